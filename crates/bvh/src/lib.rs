@@ -1,0 +1,1 @@
+//! gtubes-bvh (in progress)

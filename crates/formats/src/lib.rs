@@ -1,0 +1,1 @@
+//! gtubes-formats (in progress)

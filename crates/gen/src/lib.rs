@@ -1,0 +1,1 @@
+//! gtubes-gen (in progress)

@@ -1,0 +1,1 @@
+//! gtubes-geom (in progress)

@@ -1,0 +1,1 @@
+//! gtubes-render (in progress)

@@ -1,0 +1,1 @@
+//! gtubes-scene (in progress)

@@ -1,0 +1,185 @@
+use gtubes_math::Sphere;
+
+use crate::NO_PARENT;
+
+/// Why a list of control points is not a valid tube set. Each variant names the point (its
+/// 0-based index in the list); the formats layer maps indices back to file lines.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum TubeError {
+    /// A coordinate, radius or colour is NaN or infinite.
+    #[error("point {point}: {what} is NaN or infinite")]
+    NonFinite {
+        /// Offending point.
+        point: usize,
+        /// "position", "radius" or "colour".
+        what: &'static str,
+    },
+    /// A radius below zero.
+    #[error("point {point}: negative radius {radius}")]
+    NegativeRadius {
+        /// Offending point.
+        point: usize,
+        /// The radius given.
+        radius: f32,
+    },
+    /// A predecessor index outside `0..points`.
+    #[error("point {point}: predecessor {parent} is out of range (there are {points} points)")]
+    ParentOutOfRange {
+        /// Offending point.
+        point: usize,
+        /// The predecessor given.
+        parent: i64,
+        /// Number of points.
+        points: usize,
+    },
+    /// The predecessor chain from this point comes back to itself.
+    #[error("point {point}: predecessor chain forms a cycle")]
+    Cycle {
+        /// A point on the cycle.
+        point: usize,
+    },
+    /// The parent list does not have one entry per point.
+    #[error("{parents} predecessors given for {points} points")]
+    ParentCount {
+        /// Length of the parent list.
+        parents: usize,
+        /// Number of points.
+        points: usize,
+    },
+    /// The colour list does not have one entry per point.
+    #[error("{colors} colours given for {points} points")]
+    ColorCount {
+        /// Length of the colour list.
+        colors: usize,
+        /// Number of points.
+        points: usize,
+    },
+    /// More points than the 32-bit indices can address.
+    #[error("{points} points exceed the limit of {} points", u32::MAX - 1)]
+    TooMany {
+        /// Number of points.
+        points: usize,
+    },
+}
+
+pub(crate) fn validate(points: &[Sphere], parent: &[i64]) -> Result<Vec<u32>, TubeError> {
+    let n = points.len();
+    if parent.len() != n {
+        return Err(TubeError::ParentCount { parents: parent.len(), points: n });
+    }
+    if n >= NO_PARENT as usize {
+        return Err(TubeError::TooMany { points: n });
+    }
+    for (i, s) in points.iter().enumerate() {
+        if !s.center.is_finite() {
+            return Err(TubeError::NonFinite { point: i, what: "position" });
+        }
+        if !s.radius.is_finite() {
+            return Err(TubeError::NonFinite { point: i, what: "radius" });
+        }
+        if s.radius < 0.0 {
+            return Err(TubeError::NegativeRadius { point: i, radius: s.radius });
+        }
+    }
+    let mut out = Vec::with_capacity(n);
+    for (i, &p) in parent.iter().enumerate() {
+        if p < 0 {
+            out.push(NO_PARENT);
+        } else if (p as u64) < n as u64 {
+            out.push(p as u32);
+        } else {
+            return Err(TubeError::ParentOutOfRange { point: i, parent: p, points: n });
+        }
+    }
+    find_cycle(&out).map_or(Ok(out), |point| Err(TubeError::Cycle { point }))
+}
+
+/// Returns a point on a cycle, if any. Each point has one predecessor, so the graph is a
+/// functional graph: walk each chain once, colouring points as "on the current walk" or "done";
+/// meeting the current walk again is a cycle. O(n) time, one byte per point.
+fn find_cycle(parent: &[u32]) -> Option<usize> {
+    const NEW: u8 = 0;
+    const WALKING: u8 = 1;
+    const DONE: u8 = 2;
+    let mut state = vec![NEW; parent.len()];
+    for start in 0..parent.len() {
+        let mut i = start;
+        while i != NO_PARENT as usize && state[i] == NEW {
+            state[i] = WALKING;
+            i = parent[i] as usize;
+        }
+        if i != NO_PARENT as usize && state[i] == WALKING {
+            return Some(i);
+        }
+        let mut j = start;
+        while j != NO_PARENT as usize && state[j] == WALKING {
+            state[j] = DONE;
+            j = parent[j] as usize;
+        }
+    }
+    None
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::TubeSet;
+    use gtubes_math::Vec3;
+
+    fn pts(n: usize) -> Vec<Sphere> {
+        (0..n).map(|i| Sphere::new(Vec3::new(i as f32, 0.0, 0.0), 0.5)).collect()
+    }
+
+    #[test]
+    fn valid_tree() {
+        assert!(TubeSet::new(pts(4), &[-1, 0, 0, 1]).is_ok());
+        // children before parents are fine
+        assert!(TubeSet::new(pts(3), &[1, 2, -1]).is_ok());
+    }
+
+    #[test]
+    fn errors_name_the_point() {
+        let mut p = pts(3);
+        p[1].center.y = f32::NAN;
+        assert_eq!(
+            TubeSet::new(p, &[-1, 0, 1]).unwrap_err(),
+            TubeError::NonFinite { point: 1, what: "position" }
+        );
+        let mut p = pts(3);
+        p[2].radius = f32::INFINITY;
+        assert_eq!(
+            TubeSet::new(p, &[-1, 0, 1]).unwrap_err(),
+            TubeError::NonFinite { point: 2, what: "radius" }
+        );
+        let mut p = pts(3);
+        p[2].radius = -1.0;
+        assert_eq!(
+            TubeSet::new(p, &[-1, 0, 1]).unwrap_err(),
+            TubeError::NegativeRadius { point: 2, radius: -1.0 }
+        );
+        assert_eq!(
+            TubeSet::new(pts(3), &[-1, 0, 3]).unwrap_err(),
+            TubeError::ParentOutOfRange { point: 2, parent: 3, points: 3 }
+        );
+        assert!(matches!(
+            TubeSet::new(pts(3), &[-1, 2, 1]).unwrap_err(),
+            TubeError::Cycle { point: 1 | 2 }
+        ));
+        assert_eq!(TubeSet::new(pts(2), &[-1, 1]).unwrap_err(), TubeError::Cycle { point: 1 });
+        assert_eq!(
+            TubeSet::new(pts(2), &[-1]).unwrap_err(),
+            TubeError::ParentCount { parents: 1, points: 2 }
+        );
+    }
+
+    #[test]
+    fn long_chain_has_no_cycle_and_no_recursion() {
+        let n = 1_000_000;
+        let parent: Vec<i64> = (0..n as i64).map(|i| i - 1).collect();
+        assert!(TubeSet::new(pts(n), &parent).is_ok());
+        let mut parent = parent;
+        parent[0] = n as i64 - 1;
+        assert!(matches!(TubeSet::new(pts(n), &parent), Err(TubeError::Cycle { .. })));
+    }
+}
