@@ -1,0 +1,201 @@
+//! The one error type of the crate: which file, where in it, and what went wrong.
+//!
+//! Modelled on ripgrep's `ignore::Error::{WithPath, WithLineNumber}` and pbrt's `FileLoc`: the
+//! location is data, not text, so the CLI (or a test) can match on it, and [`Display`] renders
+//! the conventional `FILE:LINE: problem` that editors and terminals turn into links.
+//!
+//! [`Display`]: std::fmt::Display
+
+use std::fmt;
+
+use gtubes_tubes::TubeError;
+
+/// Where in a file a problem is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Location {
+    /// The whole file (I/O errors, unknown formats).
+    None,
+    /// A 1-based line of a text file.
+    Line(usize),
+    /// A byte offset into a binary file.
+    Offset(u64),
+    /// A 0-based point index, for binary formats where the point is easier to find than the byte.
+    Point(usize),
+}
+
+/// What went wrong. Matched by the CLI to pick exit codes and hints, so variants carry data
+/// rather than pre-formatted text where that data is useful.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ErrorKind {
+    /// The file could not be read or written.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    /// The path exists but is a directory or another non-file.
+    #[error("not a regular file")]
+    NotAFile,
+    /// The extension names no format this crate reads.
+    #[error("unknown file format {extension:?}: expected .swc, .tubes or .txt")]
+    UnknownFormat {
+        /// The extension as found (empty when the name has none).
+        extension: String,
+    },
+    /// A malformed text field or line; the message names the column.
+    #[error("{0}")]
+    Syntax(String),
+    /// The same sample id on two lines (the error's location is the second).
+    #[error("sample id {id} is used twice: first on line {first_line}, again on this line")]
+    DuplicateId {
+        /// The repeated id.
+        id: i64,
+        /// 1-based line of its first use.
+        first_line: usize,
+    },
+    /// The points do not form a valid tube set (NaN, negative radius, cycle, ...). The error's
+    /// location points at the offending sample; the message repeats [`TubeError`] without its
+    /// 0-based index, which would only confuse next to a line number.
+    #[error("{}", tube_message(.0))]
+    Tube(TubeError),
+    /// A binary file ends before the data its header promises.
+    #[error("file is truncated: it needs {expected} bytes but has {found}")]
+    Truncated {
+        /// Bytes the header implies.
+        expected: u64,
+        /// Bytes present.
+        found: u64,
+    },
+    /// A binary file does not start with the expected magic bytes.
+    #[error("bad magic bytes: this is not a {format} file")]
+    BadMagic {
+        /// The format that was expected.
+        format: &'static str,
+    },
+    /// A header field the reader cannot use (npy dtype, shape, version, ...).
+    #[error("{0}")]
+    BadHeader(String),
+    /// Pixel or array data whose length does not match the given dimensions.
+    #[error("{found} values given for dimensions that need {expected}")]
+    SizeMismatch {
+        /// Values the dimensions need.
+        expected: u64,
+        /// Values given.
+        found: u64,
+    },
+    /// The file is larger than the reader's indices can address.
+    #[error("{0}")]
+    TooLarge(String),
+    /// The PNG encoder failed.
+    #[error("PNG encoding failed: {0}")]
+    Png(String),
+}
+
+fn tube_message(e: &TubeError) -> String {
+    match e {
+        TubeError::NonFinite { what, .. } => format!("{what} is NaN or infinite"),
+        TubeError::NegativeRadius { radius, .. } => format!("negative radius {radius}"),
+        TubeError::Cycle { .. } => "the parent chain of this point forms a cycle".to_string(),
+        TubeError::ParentOutOfRange { parent, points, .. } => {
+            format!("parent {parent} is out of range (there are {points} points)")
+        }
+        other => other.to_string(),
+    }
+}
+
+/// An input or output failure: the file, the place in it, and the problem.
+///
+/// Displays as `FILE:LINE: problem`, `FILE: byte OFFSET: problem`, `FILE: point N: problem` or
+/// `FILE: problem`.
+#[derive(Debug)]
+pub struct FormatError {
+    /// The file as the caller named it (or the name given to a `parse_*` function).
+    pub path: String,
+    /// Where in the file.
+    pub location: Location,
+    /// What went wrong.
+    pub kind: ErrorKind,
+}
+
+impl FormatError {
+    /// Builds an error; `path` is anything displayable as a file name.
+    pub fn new(path: impl Into<String>, location: Location, kind: ErrorKind) -> FormatError {
+        FormatError {
+            path: path.into(),
+            location,
+            kind,
+        }
+    }
+
+    /// A syntax error on a 1-based line.
+    pub(crate) fn syntax(path: &str, line: usize, msg: String) -> FormatError {
+        FormatError::new(path, Location::Line(line), ErrorKind::Syntax(msg))
+    }
+
+    /// An I/O error on a whole file.
+    pub(crate) fn io(path: &std::path::Path, e: std::io::Error) -> FormatError {
+        FormatError::new(path.display().to_string(), Location::None, ErrorKind::Io(e))
+    }
+}
+
+impl fmt::Display for FormatError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self.location {
+            Location::None => write!(f, "{}: {}", self.path, self.kind),
+            Location::Line(l) => write!(f, "{}:{}: {}", self.path, l, self.kind),
+            Location::Offset(o) => write!(f, "{}: byte {}: {}", self.path, o, self.kind),
+            Location::Point(p) => write!(f, "{}: point {}: {}", self.path, p, self.kind),
+        }
+    }
+}
+
+impl std::error::Error for FormatError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match &self.kind {
+            ErrorKind::Io(e) => Some(e),
+            ErrorKind::Tube(e) => Some(e),
+            _ => None,
+        }
+    }
+}
+
+/// The 0-based point a [`TubeError`] names, if it names one; parsers map it back to a line.
+pub(crate) fn tube_point(e: &TubeError) -> Option<usize> {
+    match *e {
+        TubeError::NonFinite { point, .. }
+        | TubeError::NegativeRadius { point, .. }
+        | TubeError::ParentOutOfRange { point, .. }
+        | TubeError::Cycle { point } => Some(point),
+        _ => None,
+    }
+}
+
+/// Renders a field from the input for an error message: lossy UTF-8, escaped, at most 40 chars,
+/// so a binary file fed to a text parser gives a readable one-line error.
+pub(crate) fn show_token(tok: &[u8]) -> String {
+    let s = String::from_utf8_lossy(tok);
+    let mut out: String = s.chars().take(40).flat_map(char::escape_debug).collect();
+    if s.chars().count() > 40 {
+        out.push_str("...");
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn display_forms() {
+        let e = |loc| FormatError::new("a.swc", loc, ErrorKind::Syntax("bad".into())).to_string();
+        assert_eq!(e(Location::None), "a.swc: bad");
+        assert_eq!(e(Location::Line(3)), "a.swc:3: bad");
+        assert_eq!(e(Location::Offset(16)), "a.swc: byte 16: bad");
+        assert_eq!(e(Location::Point(2)), "a.swc: point 2: bad");
+    }
+
+    #[test]
+    fn tokens_are_escaped_and_cut() {
+        assert_eq!(show_token(b"a\tb"), "a\\tb");
+        assert_eq!(show_token(&[b'x'; 50]), format!("{}...", "x".repeat(40)));
+        assert_eq!(show_token(&[0xff]), "\u{fffd}");
+    }
+}

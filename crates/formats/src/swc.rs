@@ -1,0 +1,265 @@
+//! SWC neuron morphologies, as real files have them.
+//!
+//! Each sample line is `id type x y z radius parent`. What real files do, and what this parser
+//! does about it (every case is in `tests/data/swc/` or a unit test below):
+//!
+//! - `#` comment lines, inline `#` comments after the columns, blank lines, CRLF, trailing
+//!   blanks, extra columns: ignored. A header line before the first sample that starts with a
+//!   letter (`id,type,x,...` or `PointNo Label X ...` without a `#`) is a comment too.
+//! - ids in any order, 0- or 1-based, with gaps; parents listed after their children: ids are
+//!   mapped to 0-based point indices in file order, so nothing depends on the order of lines.
+//! - several roots (parent `-1`, or any negative parent): each starts a tree.
+//! - a parent id that no sample has: a warning, and the sample starts a new tree. Dropping it,
+//!   as some readers do, would hide data; failing would refuse files that NeuroM ships.
+//! - a duplicate id: an error naming both lines, since either choice of sample would be a guess.
+//! - a cycle, NaN/inf, a negative radius: the [`TubeSet`] validation's error, mapped back to the
+//!   line of the offending sample. A field that is not a number: an error naming line and column.
+//!
+//! Speed: one pass over the bytes with no per-line allocation (see `text.rs`, `number.rs`),
+//! then an id-to-index table that is a flat array when ids are dense (the usual case) and a
+//! sorted list otherwise, so the whole parse is O(n) or O(n log n), never quadratic.
+
+use gtubes_math::{Sphere, Vec3};
+use gtubes_tubes::TubeSet;
+
+use crate::error::{show_token, tube_point};
+use crate::number::{parse_f32, parse_i64};
+use crate::text::{cr_only, Cursor};
+use crate::{ErrorKind, FormatError, Loaded, Location};
+
+/// Column names, for error messages.
+const COLUMNS: [&str; 7] = ["id", "type", "x", "y", "z", "radius", "parent"];
+
+/// Warnings kept per file. A damaged file can have a missing parent on every line; a million
+/// identical warnings help nobody, so the rest are counted in one final line.
+pub(crate) const MAX_WARNINGS: usize = 100;
+
+/// Sample columns in file order, before ids are resolved.
+#[derive(Default)]
+struct Samples {
+    points: Vec<Sphere>,
+    ids: Vec<i64>,
+    parents: Vec<i64>,
+    types: Vec<i32>,
+    /// 1-based line of each sample, for errors and warnings found after the scan.
+    lines: Vec<u32>,
+}
+
+/// Parses an SWC file held in memory. `name` is used only in errors and warnings.
+///
+/// The returned [`Loaded::point_type`] holds the type column, one entry per point.
+pub fn parse_swc(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
+    if cr_only(bytes) {
+        return Err(FormatError::syntax(
+            name,
+            1,
+            "lines end in a lone CR (old Mac OS); convert the file to LF or CRLF".into(),
+        ));
+    }
+    let s = scan(name, bytes)?;
+    resolve(name, s)
+}
+
+/// Reads every sample line into columns; checks syntax only.
+fn scan(name: &str, bytes: &[u8]) -> Result<Samples, FormatError> {
+    let mut s = Samples::default();
+    // A typical sample line is 30-60 bytes; reserving avoids most regrowth on big files.
+    let guess = bytes.len() / 48;
+    s.points.reserve(guess);
+    s.ids.reserve(guess);
+    s.parents.reserve(guess);
+    s.types.reserve(guess);
+    s.lines.reserve(guess);
+    let mut c = Cursor::new(bytes);
+    while !c.at_end() {
+        let Some(first) = c.field() else {
+            c.next_line();
+            continue;
+        };
+        let line = c.line();
+        if s.ids.is_empty() && first[0].is_ascii_alphabetic() {
+            c.next_line(); // a header without '#'
+            continue;
+        }
+        let mut tok = [first; 7];
+        for (k, t) in tok.iter_mut().enumerate().skip(1) {
+            *t = c.field().ok_or_else(|| {
+                FormatError::syntax(
+                    name,
+                    line,
+                    format!("expected 7 columns (id type x y z radius parent), found {k}"),
+                )
+            })?;
+        }
+        let bad = |k: usize, what: &str| {
+            FormatError::syntax(
+                name,
+                line,
+                format!(
+                    "column {} ({}): expected {what}, found `{}`",
+                    k + 1,
+                    COLUMNS[k],
+                    show_token(tok[k])
+                ),
+            )
+        };
+        let int = |k: usize| parse_i64(tok[k]).ok_or_else(|| bad(k, "an integer"));
+        let float = |k: usize| parse_f32(tok[k]).ok_or_else(|| bad(k, "a number"));
+        let id = int(0)?;
+        let ty = i32::try_from(int(1)?).map_err(|_| bad(1, "a 32-bit integer"))?;
+        let center = Vec3::new(float(2)?, float(3)?, float(4)?);
+        let radius = float(5)?;
+        let parent = int(6)?;
+        let line32 = u32::try_from(line).map_err(|_| {
+            FormatError::new(
+                name,
+                Location::Line(line),
+                ErrorKind::TooLarge("more than 2^32 lines".into()),
+            )
+        })?;
+        s.points.push(Sphere::new(center, radius));
+        s.ids.push(id);
+        s.types.push(ty);
+        s.parents.push(parent);
+        s.lines.push(line32);
+        c.next_line();
+    }
+    Ok(s)
+}
+
+/// Maps ids to indices, turns missing parents into roots with a warning, and validates.
+fn resolve(name: &str, s: Samples) -> Result<Loaded, FormatError> {
+    let Samples {
+        points,
+        ids,
+        parents,
+        types,
+        lines,
+    } = s;
+    let line_of = |i: usize| lines[i] as usize;
+    if points.len() >= u32::MAX as usize {
+        let msg = format!(
+            "{} samples exceed the limit of {}",
+            points.len(),
+            u32::MAX - 1
+        );
+        return Err(FormatError::new(
+            name,
+            Location::None,
+            ErrorKind::TooLarge(msg),
+        ));
+    }
+    let index = IdIndex::build(&ids).map_err(|(first, second)| {
+        FormatError::new(
+            name,
+            Location::Line(line_of(second)),
+            ErrorKind::DuplicateId {
+                id: ids[second],
+                first_line: line_of(first),
+            },
+        )
+    })?;
+    let mut warnings = Vec::new();
+    let mut missing = 0usize;
+    let mut parent = Vec::with_capacity(parents.len());
+    for (i, &p) in parents.iter().enumerate() {
+        if p < 0 {
+            parent.push(-1);
+            continue;
+        }
+        match index.get(p) {
+            Some(j) => parent.push(j as i64),
+            None => {
+                missing += 1;
+                if missing <= MAX_WARNINGS {
+                    warnings.push(format!(
+                        "{name}:{}: parent {p} of sample {} does not exist; the sample starts a new tree",
+                        line_of(i),
+                        ids[i],
+                    ));
+                }
+                parent.push(-1);
+            }
+        }
+    }
+    if missing > MAX_WARNINGS {
+        warnings.push(format!(
+            "{name}: {} more samples with a missing parent also start new trees",
+            missing - MAX_WARNINGS
+        ));
+    }
+    if points.is_empty() {
+        warnings.push(format!("{name}: no samples"));
+    }
+    let tubes = TubeSet::new(points, &parent).map_err(|e| {
+        let loc = tube_point(&e).map_or(Location::None, |i| Location::Line(line_of(i)));
+        FormatError::new(name, loc, ErrorKind::Tube(e))
+    })?;
+    Ok(Loaded {
+        tubes,
+        point_type: types,
+        warnings,
+    })
+}
+
+/// Id-to-index map without hashing. SWC ids are nearly always a dense range (`1..=n`, `0..n`,
+/// or with a few gaps), so a flat array offset by the smallest id answers in one load; sparse
+/// ids fall back to a sorted list and binary search. Both are built in one pass (plus a sort).
+enum IdIndex {
+    Dense { min: i64, slot: Vec<u32> },
+    Sorted(Vec<(i64, u32)>),
+}
+
+const EMPTY: u32 = u32::MAX;
+
+impl IdIndex {
+    /// Builds the map, or returns the sample indices `(first, second)` of a duplicate id: the
+    /// earliest sample whose id was already used, and that earlier use.
+    fn build(ids: &[i64]) -> Result<IdIndex, (usize, usize)> {
+        let n = ids.len();
+        let (min, max) = ids
+            .iter()
+            .fold((i64::MAX, i64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        let span = (max as i128 - min as i128 + 1).max(0) as u128;
+        if n > 0 && span <= 2 * n as u128 + 64 {
+            let mut slot = vec![EMPTY; span as usize];
+            for (i, &id) in ids.iter().enumerate() {
+                let s = &mut slot[(id - min) as usize];
+                if *s != EMPTY {
+                    return Err((*s as usize, i));
+                }
+                *s = i as u32;
+            }
+            return Ok(IdIndex::Dense { min, slot });
+        }
+        let mut v: Vec<(i64, u32)> = ids
+            .iter()
+            .enumerate()
+            .map(|(i, &id)| (id, i as u32))
+            .collect();
+        v.sort_unstable();
+        let dup = v
+            .windows(2)
+            .filter(|w| w[0].0 == w[1].0)
+            .min_by_key(|w| w[1].1);
+        if let Some(w) = dup {
+            return Err((w[0].1 as usize, w[1].1 as usize));
+        }
+        Ok(IdIndex::Sorted(v))
+    }
+
+    #[inline]
+    fn get(&self, id: i64) -> Option<u32> {
+        match self {
+            IdIndex::Dense { min, slot } => {
+                let k = id.checked_sub(*min)?;
+                let s = *slot.get(usize::try_from(k).ok()?)?;
+                (s != EMPTY).then_some(s)
+            }
+            IdIndex::Sorted(v) => v
+                .binary_search_by_key(&id, |&(k, _)| k)
+                .ok()
+                .map(|k| v[k].1),
+        }
+    }
+}
