@@ -1,1 +1,182 @@
-//! gtubes-bvh (in progress)
+//! gtubes-bvh: a 4-wide bounding volume hierarchy over axis-aligned boxes.
+//!
+//! The BVH never sees tube geometry: it is built from one [`Aabb`] per primitive and traversal
+//! calls back into a closure for each leaf it reaches (the split Embree makes between builders and
+//! primitive intersectors), so the scene crate alone joins boxes, tubes and intersectors.
+//!
+//! Leaves are contiguous ranges of *slots*; slot `k` holds original primitive [`Bvh::order`]`()[k]`.
+//! The owner reorders its primitives into slot order once, so a leaf reads adjacent memory, then
+//! calls [`Bvh::drop_order`].
+//!
+//! ```
+//! use gtubes_bvh::{BuildOptions, Bvh};
+//! use gtubes_math::{Aabb, Ray, Vec3};
+//!
+//! // Three unit boxes along x.
+//! let boxes: Vec<Aabb> = (0..3).map(|i| Aabb::sphere(Vec3::new(3.0 * i as f32, 0.0, 0.0), 1.0)).collect();
+//! let bvh = Bvh::build(&boxes, &BuildOptions::default());
+//! bvh.validate(&boxes).unwrap();
+//!
+//! // Closest box along +x from x = -5: the leaf closure plays the primitive intersector.
+//! let ray = Ray::new(Vec3::new(-5.0, 0.0, 0.0), Vec3::X);
+//! let mut best = None;
+//! bvh.closest(&ray, 0.0, f32::INFINITY, |first, count, t_max| {
+//!     for slot in first..first + count {
+//!         let prim = bvh.order()[slot as usize];
+//!         if let Some((t, _)) = boxes[prim as usize].intersect(&ray, *t_max) {
+//!             *t_max = t;
+//!             best = Some(prim);
+//!         }
+//!     }
+//! });
+//! assert_eq!(best, Some(0));
+//! ```
+#![deny(missing_docs)]
+
+mod build;
+mod node;
+mod simd;
+mod traverse;
+mod validate;
+
+use gtubes_math::{Aabb, Ray};
+pub use node::{Node4, MAX_LEAF, MAX_PRIMITIVES};
+
+/// Build parameters. The defaults are the measured choice for thin-tube scenes (crate README).
+#[derive(Clone, Debug)]
+pub struct BuildOptions {
+    /// Most primitives per leaf, 1..=[`MAX_LEAF`] (larger values are clamped). Larger leaves mean
+    /// fewer nodes (bytes per primitive) but more primitive tests per ray.
+    pub max_leaf: u32,
+    /// SAH cost of one binary split relative to one primitive test. Higher values give larger
+    /// leaves and fewer nodes.
+    pub traversal_cost: f32,
+    /// SAH bins per axis, 2..=32.
+    pub bins: u32,
+}
+
+impl Default for BuildOptions {
+    fn default() -> Self {
+        BuildOptions {
+            max_leaf: 8,
+            traversal_cost: 4.0,
+            bins: 16,
+        }
+    }
+}
+
+/// A built hierarchy: 4-wide nodes (node 0 is the root) and the slot order.
+#[derive(Clone, Debug)]
+pub struct Bvh {
+    nodes: Vec<Node4>,
+    order: Vec<u32>,
+    n_slots: usize,
+    bounds: Aabb,
+}
+
+impl Bvh {
+    /// Binned-SAH build over primitive boxes, parallel with rayon; the tree is identical for any
+    /// thread count. Empty (inverted or NaN) boxes are allowed: they sit in leaves but no ray
+    /// reaches them through their own box.
+    ///
+    /// # Panics
+    /// When `bounds.len() > MAX_PRIMITIVES` (2^28); [`Bvh::try_build`] returns an error instead.
+    pub fn build(bounds: &[Aabb], opts: &BuildOptions) -> Bvh {
+        let (nodes, order, total) = build::build(bounds, opts);
+        let bvh = Bvh {
+            nodes,
+            order,
+            n_slots: bounds.len(),
+            bounds: total,
+        };
+        debug_assert_eq!(bvh.validate(bounds), Ok(()));
+        bvh
+    }
+
+    /// [`Bvh::build`] that reports too many primitives instead of panicking.
+    pub fn try_build(bounds: &[Aabb], opts: &BuildOptions) -> Result<Bvh, String> {
+        if bounds.len() > MAX_PRIMITIVES {
+            return Err(format!(
+                "{} primitives exceed the limit of {MAX_PRIMITIVES}",
+                bounds.len()
+            ));
+        }
+        Ok(Self::build(bounds, opts))
+    }
+
+    /// Slot order: slot `k` holds original primitive `order()[k]`. Empty after [`Bvh::drop_order`].
+    pub fn order(&self) -> &[u32] {
+        &self.order
+    }
+
+    /// Frees the order once the owner has reordered its primitives (4 B per primitive).
+    pub fn drop_order(&mut self) {
+        self.order = Vec::new();
+    }
+
+    /// Box of all non-empty primitive boxes ([`Aabb::EMPTY`] when there are none).
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// Bytes held: nodes plus the order while it is kept. For bytes-per-link reports.
+    pub fn memory_bytes(&self) -> usize {
+        self.nodes.len() * std::mem::size_of::<Node4>() + self.order.len() * 4
+    }
+
+    /// Number of 4-wide nodes (at least 1: the root).
+    pub fn node_count(&self) -> usize {
+        self.nodes.len()
+    }
+
+    /// Number of slots (primitives the tree was built over).
+    pub fn len(&self) -> usize {
+        self.n_slots
+    }
+
+    /// True when built over no primitives.
+    pub fn is_empty(&self) -> bool {
+        self.n_slots == 0
+    }
+
+    /// The nodes, root first (for statistics and external traversals).
+    pub fn nodes(&self) -> &[Node4] {
+        &self.nodes
+    }
+
+    /// Closest-hit traversal, front to back. `leaf(first_slot, count, &mut t_max)` tests slots
+    /// `first..first + count` and lowers `t_max` when it finds a closer hit; traversal then culls
+    /// boxes beyond the lowered `t_max`. `ray.dir` may have zero components.
+    #[inline]
+    pub fn closest<F: FnMut(u32, u32, &mut f32)>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        leaf: F,
+    ) {
+        traverse::closest(&self.nodes, ray, t_min, t_max, leaf)
+    }
+
+    /// Any-hit (shadow) traversal: stops as soon as `leaf(first, count, t_max)` returns true and
+    /// returns whether it did. A closure that always returns false visits every leaf the ray's
+    /// `[t_min, t_max]` segment overlaps (useful for collecting all hits).
+    #[inline]
+    pub fn any<F: FnMut(u32, u32, f32) -> bool>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        leaf: F,
+    ) -> bool {
+        traverse::any(&self.nodes, ray, t_min, t_max, leaf)
+    }
+
+    /// Checks every invariant: children inside parents, every slot in exactly one leaf, every
+    /// primitive box inside its leaf box, order a permutation, depth within the stack bound.
+    /// `bounds` is in original order while the order is kept, in slot order after `drop_order`.
+    pub fn validate(&self, bounds: &[Aabb]) -> Result<(), String> {
+        let order = (self.order.len() == self.n_slots).then_some(&self.order[..]);
+        validate::validate(&self.nodes, order, self.n_slots, bounds)
+    }
+}

@@ -1,0 +1,132 @@
+//! Closest-hit and any-hit traversal.
+//!
+//! Both loops keep one "current" child code and an explicit fixed-size stack, so they never
+//! allocate or recurse. A leaf code is handled when it becomes current, so leaves and inner nodes
+//! share one front-to-back order.
+//!
+//! Stack bound: a node pushes at most 3 children (the 4th becomes current), and the tree depth
+//! is at most [`MAX_DEPTH`], so `3 * MAX_DEPTH + 1` entries always suffice ([`STACK`]).
+//!
+//! Closest hit sorts the hit children by entry distance (at most 4, an insertion sort) and pushes
+//! the farther ones with their distance; a popped entry farther than the current `t_max` is
+//! skipped, which is where the shrinking `t_max` pays off. Any hit skips the sort: shadow rays
+//! stop at the first hit anywhere, and the order rarely changes how soon that is.
+
+use crate::build::MAX_DEPTH;
+use crate::node::{is_leaf, leaf_range, Node4, EMPTY};
+use crate::simd::RayPre;
+use gtubes_math::Ray;
+use std::mem::MaybeUninit;
+
+/// Traversal stack entries; see the module docs for the bound.
+const STACK: usize = 3 * MAX_DEPTH as usize + 1;
+
+pub(crate) fn closest<F: FnMut(u32, u32, &mut f32)>(
+    nodes: &[Node4],
+    ray: &Ray,
+    t_min: f32,
+    mut t_max: f32,
+    mut leaf: F,
+) {
+    let pre = RayPre::new(ray);
+    let mut stack = [MaybeUninit::<(u32, f32)>::uninit(); STACK];
+    let mut sp = 0usize;
+    let mut cur = 0u32;
+    loop {
+        if is_leaf(cur) {
+            if cur != EMPTY {
+                let (first, count) = leaf_range(cur);
+                leaf(first, count, &mut t_max);
+            }
+        } else {
+            let node = &nodes[cur as usize];
+            let (mask, tn) = pre.hit(node, t_min, t_max);
+            if mask != 0 {
+                let i = mask.trailing_zeros() as usize;
+                let rest = mask & (mask - 1);
+                if rest == 0 {
+                    cur = node.child[i];
+                    continue;
+                }
+                // Two or more hits: sort by entry distance, descending, then push all but the nearest.
+                let mut ks = [(0u32, 0f32); 4];
+                let mut k = 0;
+                let mut m = mask;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let e = (node.child[i], tn[i]);
+                    let mut j = k;
+                    while j > 0 && ks[j - 1].1 < e.1 {
+                        ks[j] = ks[j - 1];
+                        j -= 1;
+                    }
+                    ks[j] = e;
+                    k += 1;
+                }
+                for e in &ks[..k - 1] {
+                    stack[sp] = MaybeUninit::new(*e);
+                    sp += 1;
+                }
+                cur = ks[k - 1].0;
+                continue;
+            }
+        }
+        // Pop the nearest pending entry that can still hold a closer hit.
+        loop {
+            if sp == 0 {
+                return;
+            }
+            sp -= 1;
+            // SAFETY: entries below `sp` were all written by the pushes above.
+            let (c, t) = unsafe { stack[sp].assume_init() };
+            if t <= t_max {
+                cur = c;
+                break;
+            }
+        }
+    }
+}
+
+pub(crate) fn any<F: FnMut(u32, u32, f32) -> bool>(
+    nodes: &[Node4],
+    ray: &Ray,
+    t_min: f32,
+    t_max: f32,
+    mut leaf: F,
+) -> bool {
+    let pre = RayPre::new(ray);
+    let mut stack = [MaybeUninit::<u32>::uninit(); STACK];
+    let mut sp = 0usize;
+    let mut cur = 0u32;
+    loop {
+        if is_leaf(cur) {
+            if cur != EMPTY {
+                let (first, count) = leaf_range(cur);
+                if leaf(first, count, t_max) {
+                    return true;
+                }
+            }
+        } else {
+            let node = &nodes[cur as usize];
+            let (mut mask, _) = pre.hit(node, t_min, t_max);
+            if mask != 0 {
+                // Descend into the first hit child, push the others.
+                cur = node.child[mask.trailing_zeros() as usize];
+                mask &= mask - 1;
+                while mask != 0 {
+                    stack[sp] = MaybeUninit::new(node.child[mask.trailing_zeros() as usize]);
+                    sp += 1;
+                    mask &= mask - 1;
+                }
+                continue;
+            }
+        }
+        if sp == 0 {
+            return false;
+        }
+        sp -= 1;
+        // SAFETY: entries below `sp` were all written by the pushes above.
+        cur = unsafe { stack[sp].assume_init() };
+    }
+}

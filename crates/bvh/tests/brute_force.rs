@@ -1,0 +1,275 @@
+//! Traversal against brute force over spheres, degenerate inputs, and thread-count determinism.
+
+use gtubes_bvh::{BuildOptions, Bvh};
+use gtubes_math::{Aabb, Ray, Sphere, Vec3};
+
+struct Rng(u64);
+impl Rng {
+    fn f(&mut self) -> f32 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        ((self.0 >> 40) as f32) / (1u64 << 24) as f32 * 2.0 - 1.0
+    }
+    fn v(&mut self) -> Vec3 {
+        Vec3::new(self.f(), self.f(), self.f())
+    }
+}
+
+/// Nearest ray-sphere hit in `(t_min, t_max)`.
+fn hit(ray: &Ray, s: &Sphere, t_min: f32, t_max: f32) -> Option<f32> {
+    let oc = ray.origin - s.center;
+    let b = oc.dot(ray.dir);
+    let disc = b * b - (oc.length_squared() - s.radius * s.radius);
+    if disc < 0.0 {
+        return None;
+    }
+    let q = disc.sqrt();
+    [-b - q, -b + q]
+        .into_iter()
+        .find(|&t| t > t_min && t < t_max)
+}
+
+fn brute(ray: &Ray, s: &[Sphere], t_max: f32) -> Option<(f32, usize)> {
+    let mut best: Option<(f32, usize)> = None;
+    for (i, sp) in s.iter().enumerate() {
+        if let Some(t) = hit(ray, sp, 0.0, best.map_or(t_max, |b| b.0)) {
+            best = Some((t, i));
+        }
+    }
+    best
+}
+
+fn spheres(rng: &mut Rng, n: usize, r: f32) -> Vec<Sphere> {
+    (0..n)
+        .map(|_| Sphere::new(rng.v(), r * (0.2 + rng.f().abs())))
+        .collect()
+}
+
+fn boxes(s: &[Sphere]) -> Vec<Aabb> {
+    s.iter().map(|s| Aabb::sphere(s.center, s.radius)).collect()
+}
+
+/// Random rays: from outside, from inside the cloud (inside boxes), and axis-parallel ones.
+fn ray(rng: &mut Rng, k: usize, s: &[Sphere]) -> Ray {
+    let o = match k % 3 {
+        0 => rng.v() * 3.0,
+        1 => s[k % s.len()].center,
+        _ => rng.v(),
+    };
+    let mut d = rng.v();
+    match k % 5 {
+        0 => d = [Vec3::X, -Vec3::Y, Vec3::Z, -Vec3::X][k / 5 % 4],
+        1 => d.x = 0.0,
+        2 => d.z = -0.0,
+        _ => {}
+    }
+    if d.length() < 1e-3 {
+        d = Vec3::Y;
+    }
+    Ray::new(o, d)
+}
+
+fn check_against_brute(n: usize, r: f32, opts: &BuildOptions, seed: u64) {
+    let mut rng = Rng(seed);
+    let s = spheres(&mut rng, n, r);
+    let b = boxes(&s);
+    let bvh = Bvh::build(&b, opts);
+    bvh.validate(&b).unwrap();
+    for k in 0..3000 {
+        let ray = ray(&mut rng, k, &s);
+        let t_far = if k % 7 == 0 { 0.5 } else { f32::INFINITY };
+        let want = brute(&ray, &s, t_far);
+        let mut got: Option<(f32, usize)> = None;
+        bvh.closest(&ray, 0.0, t_far, |first, count, t_max| {
+            for slot in first..first + count {
+                let p = bvh.order()[slot as usize] as usize;
+                if let Some(t) = hit(&ray, &s[p], 0.0, *t_max) {
+                    *t_max = t;
+                    got = Some((t, p));
+                }
+            }
+        });
+        assert_eq!(
+            got.map(|g| g.0),
+            want.map(|w| w.0),
+            "closest, ray {k}: {ray:?}"
+        );
+        let any = bvh.any(&ray, 0.0, t_far, |first, count, t_max| {
+            (first..first + count).any(|slot| {
+                hit(&ray, &s[bvh.order()[slot as usize] as usize], 0.0, t_max).is_some()
+            })
+        });
+        assert_eq!(any, want.is_some(), "any, ray {k}: {ray:?}");
+    }
+}
+
+#[test]
+fn closest_and_any_match_brute_force() {
+    check_against_brute(2000, 0.03, &BuildOptions::default(), 1);
+    check_against_brute(
+        500,
+        0.2,
+        &BuildOptions {
+            max_leaf: 1,
+            traversal_cost: 1.0,
+            bins: 32,
+        },
+        2,
+    );
+    check_against_brute(
+        300,
+        0.01,
+        &BuildOptions {
+            max_leaf: 4,
+            traversal_cost: 0.5,
+            bins: 2,
+        },
+        3,
+    );
+}
+
+#[test]
+fn every_ray_is_tested_against_every_box_it_crosses() {
+    // Thin grazing boxes: `any` with a never-true closure must visit every box the ray overlaps.
+    let mut rng = Rng(9);
+    let b: Vec<Aabb> = (0..3000)
+        .map(|_| {
+            let c = rng.v();
+            let e = Vec3::new(rng.f().abs() * 0.1, 0.0, rng.f().abs() * 1e-4);
+            Aabb::new(c - e, c + e)
+        })
+        .collect();
+    let bvh = Bvh::build(&b, &BuildOptions::default());
+    bvh.validate(&b).unwrap();
+    for k in 0..500 {
+        // Rays along x exactly through a box's plane y = c.y.
+        let target = b[k * 5];
+        let o = Vec3::new(-3.0, target.min.y, target.center().z);
+        let ray = Ray {
+            origin: o,
+            dir: Vec3::X,
+        };
+        let mut seen = vec![false; b.len()];
+        bvh.any(&ray, 0.0, f32::INFINITY, |first, count, _| {
+            for slot in first..first + count {
+                seen[bvh.order()[slot as usize] as usize] = true;
+            }
+            false
+        });
+        assert!(seen[k * 5], "ray {k} missed the box it grazes");
+        for (i, bx) in b.iter().enumerate() {
+            if bx.intersect(&ray, f32::INFINITY).is_some() && bx.min.z < o.z && o.z < bx.max.z {
+                assert!(seen[i], "ray {k} skipped box {i}");
+            }
+        }
+    }
+}
+
+#[test]
+fn degenerate_inputs() {
+    let opts = BuildOptions::default();
+    // No primitives.
+    let bvh = Bvh::build(&[], &opts);
+    bvh.validate(&[]).unwrap();
+    assert!(bvh.is_empty() && bvh.bounds().is_empty());
+    let ray = Ray::new(Vec3::ZERO, Vec3::X);
+    assert!(!bvh.any(&ray, 0.0, f32::INFINITY, |_, _, _| true));
+    bvh.closest(&ray, 0.0, f32::INFINITY, |_, _, _| panic!("no leaves"));
+    // One primitive.
+    let one = [Aabb::sphere(Vec3::new(2.0, 0.0, 0.0), 0.5)];
+    let bvh = Bvh::build(&one, &opts);
+    bvh.validate(&one).unwrap();
+    assert!(bvh.any(&ray, 0.0, f32::INFINITY, |f, c, _| (f, c) == (0, 1)));
+    // Identical boxes (identical centroids): must terminate with bounded depth.
+    let same = vec![Aabb::sphere(Vec3::ONE, 0.1); 50_000];
+    let bvh = Bvh::build(&same, &opts);
+    bvh.validate(&same).unwrap();
+    // Empty, NaN and mixed boxes.
+    let mut rng = Rng(4);
+    let mut mixed: Vec<Aabb> = (0..5000).map(|_| Aabb::sphere(rng.v(), 0.01)).collect();
+    for i in (0..mixed.len()).step_by(3) {
+        mixed[i] = Aabb::EMPTY;
+    }
+    mixed[1] = Aabb::new(Vec3::splat(f32::NAN), Vec3::ONE);
+    mixed[2] = Aabb::new(Vec3::ONE, Vec3::ZERO);
+    let bvh = Bvh::build(&mixed, &opts);
+    bvh.validate(&mixed).unwrap();
+    let all_empty = vec![Aabb::EMPTY; 100];
+    let bvh = Bvh::build(&all_empty, &opts);
+    bvh.validate(&all_empty).unwrap();
+    assert!(!bvh.any(&ray, 0.0, f32::INFINITY, |_, _, _| true));
+    // Exponentially spaced centroids: the worst case for SAH depth.
+    let expo: Vec<Aabb> = (0..2000)
+        .map(|i| Aabb::sphere(Vec3::new(1.02f32.powi(i), 0.0, 0.0), 1e-3))
+        .collect();
+    let bvh = Bvh::build(
+        &expo,
+        &BuildOptions {
+            max_leaf: 1,
+            ..opts.clone()
+        },
+    );
+    bvh.validate(&expo).unwrap();
+    // Points (zero-size boxes), hit by an axis ray through them.
+    let pts: Vec<Aabb> = (0..100)
+        .map(|i| Aabb::new(Vec3::new(i as f32, 0.0, 0.0), Vec3::new(i as f32, 0.0, 0.0)))
+        .collect();
+    let bvh = Bvh::build(&pts, &opts);
+    bvh.validate(&pts).unwrap();
+    let mut n = 0;
+    bvh.any(
+        &Ray {
+            origin: Vec3::new(-1.0, 0.0, 0.0),
+            dir: Vec3::X,
+        },
+        0.0,
+        f32::INFINITY,
+        |_, c, _| {
+            n += c;
+            false
+        },
+    );
+    assert_eq!(n, 100);
+}
+
+#[test]
+fn drop_order_and_memory() {
+    let mut rng = Rng(5);
+    let b: Vec<Aabb> = (0..10_000).map(|_| Aabb::sphere(rng.v(), 0.01)).collect();
+    let mut bvh = Bvh::build(&b, &BuildOptions::default());
+    let with = bvh.memory_bytes();
+    let slot_boxes: Vec<Aabb> = bvh.order().iter().map(|&i| b[i as usize]).collect();
+    bvh.drop_order();
+    assert_eq!(with - bvh.memory_bytes(), 4 * b.len());
+    assert_eq!(bvh.memory_bytes(), bvh.node_count() * 112);
+    bvh.validate(&slot_boxes).unwrap();
+    assert!(
+        bvh.memory_bytes() < 16 * b.len(),
+        "{} B for {} boxes",
+        bvh.memory_bytes(),
+        b.len()
+    );
+}
+
+#[test]
+fn same_tree_for_any_thread_count() {
+    let mut rng = Rng(6);
+    // Large enough for parallel binning and parallel subtrees.
+    let b: Vec<Aabb> = (0..200_000).map(|_| Aabb::sphere(rng.v(), 0.003)).collect();
+    let build = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| Bvh::build(&b, &BuildOptions::default()))
+    };
+    let (a, c) = (build(1), build(2));
+    assert_eq!(a.order(), c.order());
+    assert_eq!(a.node_count(), c.node_count());
+    for (x, y) in a.nodes().iter().zip(c.nodes()) {
+        assert_eq!(x.child, y.child);
+        assert_eq!(format!("{:?}", x.planes), format!("{:?}", y.planes));
+    }
+}
