@@ -55,3 +55,8 @@ pub struct Loaded {
     /// Problems that did not stop the load, each already prefixed with `FILE:LINE:`.
     pub warnings: Vec<String>,
 }
+
+/// The README's examples, compiled and run as doctests so they cannot go stale.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -263,3 +263,114 @@ impl IdIndex {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn parse(text: &str) -> Loaded {
+        parse_swc("t.swc", text.as_bytes()).unwrap_or_else(|e| panic!("{e}"))
+    }
+
+    fn parents(l: &Loaded) -> Vec<i64> {
+        l.tubes
+            .parent
+            .iter()
+            .map(|&p| if p == u32::MAX { -1 } else { p as i64 })
+            .collect()
+    }
+
+    #[test]
+    fn quirks_of_real_files() {
+        let l = parse(concat!(
+            "id,type,x,y,z,radius,parent\n", // comma-separated header without '#'
+            "  # indented comment\n",
+            "\n",
+            "0 1 0 0 0 1. -1 # inline comment\r\n", // 0-based ids, CRLF, radius "1."
+            "2 3 2 0 0 .5 1   \r\n", // parent listed after its child, trailing blanks
+            "1 3 1 0 0 0.5 0 extra columns 9 9\n",
+            "7 2 5 5 5 2e-1 -2\n", // another root, any negative parent
+            "8.0 2 6 5 5 0.1 7.0", // integral float ids, no final newline
+        ));
+        assert_eq!(parents(&l), [-1, 2, 0, -1, 3]);
+        assert_eq!(l.point_type, [1, 3, 3, 2, 2]);
+        assert_eq!(l.tubes.points[1].center, Vec3::new(2.0, 0.0, 0.0));
+        assert_eq!(l.tubes.points[3].radius, 0.2);
+        assert!(l.warnings.is_empty());
+        let s = l.tubes.stats();
+        assert_eq!((s.points, s.links, s.roots), (5, 3, 2));
+    }
+
+    #[test]
+    fn sparse_ids_use_the_sorted_index() {
+        let l = parse("1000000000 1 0 0 0 1 -1\n5 3 1 0 0 1 1000000000\n77 3 2 0 0 1 5\n");
+        assert_eq!(parents(&l), [-1, 0, 1]);
+    }
+
+    #[test]
+    fn missing_parents_warn_and_are_capped() {
+        let l = parse("1 1 0 0 0 1 -1\n2 3 0 1 0 1 9\n");
+        assert_eq!(
+            l.warnings,
+            ["t.swc:2: parent 9 of sample 2 does not exist; the sample starts a new tree"]
+        );
+        assert_eq!(parents(&l), [-1, -1]);
+        let text: String = (0..250)
+            .map(|i| format!("{} 3 {i} 0 0 1 {}\n", i + 1, i + 100_000))
+            .collect();
+        let l = parse(&text);
+        assert_eq!(l.warnings.len(), MAX_WARNINGS + 1);
+        assert_eq!(
+            l.warnings[MAX_WARNINGS],
+            "t.swc: 150 more samples with a missing parent also start new trees"
+        );
+        assert_eq!(l.tubes.stats().roots, 250);
+    }
+
+    #[test]
+    fn empty_files_load_with_a_warning() {
+        for text in ["", "# nothing\n", "\n\n  \r\n"] {
+            let l = parse(text);
+            assert!(l.tubes.is_empty());
+            assert_eq!(l.warnings, ["t.swc: no samples"]);
+        }
+    }
+
+    #[test]
+    fn a_header_after_samples_is_an_error() {
+        let e = parse_swc("t.swc", b"1 1 0 0 0 1 -1\nid type x y z r parent\n").unwrap_err();
+        assert_eq!(e.location, Location::Line(2));
+    }
+
+    #[test]
+    fn never_panics_on_garbage() {
+        // A fixed-seed sweep of random byte strings built from SWC-ish pieces.
+        let pieces: [&[u8]; 14] = [
+            b"1",
+            b"-1",
+            b" ",
+            b"\n",
+            b"\r\n",
+            b"#",
+            b"0.5",
+            b"nan",
+            b"e",
+            b".",
+            b"-",
+            b"\t",
+            b"\xff",
+            b"99999999999999999999",
+        ];
+        let mut x: u64 = 12111;
+        for _ in 0..5000 {
+            let mut buf = Vec::new();
+            for _ in 0..(x % 60) {
+                x = x
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                buf.extend_from_slice(pieces[(x >> 33) as usize % pieces.len()]);
+            }
+            let _ = parse_swc("fuzz.swc", &buf);
+        }
+    }
+}

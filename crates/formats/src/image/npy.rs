@@ -5,7 +5,8 @@
 //! version bytes `1 0`, a `u16` little-endian header length, then an ASCII Python dict literal
 //! `{'descr': '<f4', 'fortran_order': False, 'shape': (H, W), }` padded with spaces and ended by
 //! `\n` so that the data starts at a multiple of 64 bytes (numpy aligns for memory mapping),
-//! then the values in C order, little-endian.
+//! then the values in C order, little-endian. Checked by hand with numpy 2.4: `numpy.load` reads
+//! these files (float32, right shape and values), and [`read_npy_f32`] reads `numpy.save`'s.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
