@@ -14,11 +14,7 @@ fn scratch(name: &str) -> PathBuf {
 fn npy_round_trip() {
     let path = scratch("depth.npy");
     let (h, w) = (3, 5);
-    let data: Vec<f32> = (0..h * w)
-        .map(|i| i as f32 * 0.25 - 1.0)
-        .chain([])
-        .collect();
-    let mut data = data;
+    let mut data: Vec<f32> = (0..h * w).map(|i| i as f32 * 0.25 - 1.0).collect();
     data[4] = f32::INFINITY; // a miss in a depth buffer
     data[7] = f32::NAN;
     write_npy_f32(&path, &[h, w], &data).unwrap();
