@@ -53,6 +53,9 @@
 //! `O`, `u`, `C` are of the link's size, not of its distance from the ray origin; the result is
 //! `t_shift + t_local`. Without the shift, `C` for a radius-1 tube at 10⁵ from the origin is
 //! `10¹⁰ - 10¹⁰`: the acne, holes and lost hits reported against OSPRay (#274, #315, #600).
+//! The shifted origin is formed as an offset, `(org - p0) + t_shift d`, never as a world point:
+//! for a camera near a far tube, a world point is rounded to the 0.008 grid of coordinates near
+//! 10⁵ while the offset keeps full precision (see `sphere.rs`).
 
 use crate::Interval;
 use gtubes_math::{solve_quadratic, Sphere, Vec3};
@@ -125,9 +128,9 @@ impl TangentCone {
     /// `dir` must be unit length. The stump is convex, so the result is one interval.
     pub fn interval(&self, org: Vec3, dir: Vec3) -> Option<Interval> {
         // Re-centre at the stump's centre (module docs, "Precision").
-        let mid = self.p0 + self.axis * (0.5 * (self.s0 + self.s1));
-        let t_shift = (mid - org).dot(dir);
-        let o = (org + t_shift * dir) - self.p0;
+        let rel = org - self.p0;
+        let t_shift = (self.axis * (0.5 * (self.s0 + self.s1)) - rel).dot(dir);
+        let o = rel + t_shift * dir;
         let (oe, de) = (o.dot(self.axis), dir.dot(self.axis));
 
         // Slab s0 <= oe + t de <= s1.
@@ -220,9 +223,9 @@ pub(crate) fn lateral_hit(
     let inv_len2 = 1.0 / len2;
 
     // Re-centre at the link midpoint; `o` is relative to it, so `D × o = D × (x - p0)`.
-    let mid = a.center + 0.5 * d;
-    let t_shift = (mid - org).dot(dir);
-    let o = (org + t_shift * dir) - mid;
+    let rel = (org - a.center) - 0.5 * d;
+    let t_shift = -rel.dot(dir);
+    let o = rel + t_shift * dir;
 
     // y = D·(x - p0) = s L along the ray; h = r0 + dr s / L = sqrt(ĝ) times the cone radius.
     let y0 = d.dot(o) + 0.5 * len2;

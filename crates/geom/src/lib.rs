@@ -33,6 +33,8 @@
 //! assert!((n.length() - 1.0).abs() < 1e-6 && n.y > 0.99);
 //! ```
 #![deny(missing_docs)]
+// `!(g > 0.0)` is how the kernels reject NaN along with non-positive values, on purpose.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 mod bounds;
 mod cone;
@@ -43,7 +45,9 @@ mod sphere;
 pub use bounds::link_bounds;
 pub use cone::TangentCone;
 pub use distance::hull_distance;
-pub use link::{intersect_link, link_normal, link_u, occludes_link, LinkHit, Surface};
+pub use link::{
+    intersect_link, link_normal, link_normal_on_ray, link_u, occludes_link, LinkHit, Surface,
+};
 pub use sphere::sphere_interval;
 
 /// The part of a ray inside a solid, as ray distances. Transparency composites per solid, so it
@@ -65,3 +69,8 @@ impl Interval {
         (t_in <= t_out).then_some(Interval { t_in, t_out })
     }
 }
+
+/// Compiles and runs the README's usage example, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

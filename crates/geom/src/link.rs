@@ -104,8 +104,29 @@ pub fn occludes_link(
 /// Unit outward normal at a hit point `p` on `surface`. Works on the two spheres directly, so
 /// the shader needs no cone record. A `Cone` hit on a link with no cone (cannot come from
 /// [`intersect_link`]) falls back to the sphere normal.
+///
+/// `p` far from the origin carries the rounding of its coordinates (0.008 at 10⁵); where that
+/// matters, [`link_normal_on_ray`] avoids forming `p`.
 pub fn link_normal(a: Sphere, b: Option<Sphere>, surface: Surface, p: Vec3) -> Vec3 {
-    let x = p - a.center;
+    normal_from_offset(a, b, surface, p - a.center)
+}
+
+/// [`link_normal`] at the hit `org + t dir`, computed as `(org - a) + t dir`: the offset from
+/// the sphere is formed before the large coordinates can round it, so a tube far from the origin
+/// seen by a nearby camera shades as precisely as one at the origin.
+pub fn link_normal_on_ray(
+    a: Sphere,
+    b: Option<Sphere>,
+    surface: Surface,
+    org: Vec3,
+    dir: Vec3,
+    t: f32,
+) -> Vec3 {
+    normal_from_offset(a, b, surface, (org - a.center) + t * dir)
+}
+
+/// The normal for a point given relative to `a.center`.
+fn normal_from_offset(a: Sphere, b: Option<Sphere>, surface: Surface, x: Vec3) -> Vec3 {
     let sphere_n = || x.try_normalize().unwrap_or(Vec3::Z);
     let Some(b) = b else { return sphere_n() };
     if surface == Surface::Sphere {

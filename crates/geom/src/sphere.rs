@@ -1,11 +1,15 @@
 //! Ray against a sphere, the joint primitive of a tube.
 //!
 //! The ray is first moved to its point closest to the centre, `t_shift = (c - o)·d` (unit `d`).
-//! From there the offset `q = o + t_shift d - c` is perpendicular to `d`, so the quadratic
+//! From there the offset `q = (o - c) + t_shift d` is perpendicular to `d`, so the quadratic
 //! `t² + 2 (q·d) t + q·q - r² = 0` has `q·d ≈ 0` and the roots are simply
 //! `t = t_shift ± sqrt(r² - q·q)`: one square root, no division, and `q·q - r²` is formed from
 //! numbers of the sphere's own size however far the sphere is from the ray origin. Without the
 //! shift, `o·o - r²` at 10⁵ radii from the origin would lose every bit of `r²` (OSPRay #600).
+//!
+//! The order of operations matters as much: `(o - c) + t_shift d` keeps the digits of a nearby
+//! camera looking at a far sphere, while `(o + t_shift d) - c` first rounds the shifted point to
+//! the coarse grid of world coordinates there (0.008 at 10⁵), which the far-tube tests catch.
 
 use crate::Interval;
 use gtubes_math::{Sphere, Vec3};
@@ -14,8 +18,9 @@ use gtubes_math::{Sphere, Vec3};
 /// or only grazes (a zero-radius sphere is never hit, so pointed tube ends stay invisible).
 #[inline(always)]
 pub(crate) fn sphere_roots(org: Vec3, dir: Vec3, s: Sphere) -> Option<(f32, f32)> {
-    let t_shift = (s.center - org).dot(dir);
-    let q = (org + t_shift * dir) - s.center;
+    let rel = org - s.center;
+    let t_shift = -rel.dot(dir);
+    let q = rel + t_shift * dir;
     let disc = s.radius * s.radius - q.dot(q);
     // `!(disc > 0)` also rejects NaN input.
     if !(disc > 0.0) {
