@@ -88,7 +88,7 @@ fn main() {
     let spheres: Vec<(Vec3, f32)> = bvh.order().iter().map(|&i| spheres[i as usize]).collect();
     bvh.drop_order();
     println!(
-        "build: median {bw:.3} s wall, {bc:.3} s CPU; {} nodes, {:.2} B/prim of nodes, {:.2} prims/leaf-ish",
+        "build: median {bw:.3} s wall, {bc:.3} s CPU; {} nodes, {:.2} B/prim of nodes, {:.2} prims per node",
         bvh.node_count(),
         nodes_bytes as f64 / n as f64,
         n as f64 / bvh.node_count() as f64
@@ -121,6 +121,16 @@ fn main() {
         });
         t_hit
     };
+    let tested = std::sync::atomic::AtomicUsize::new(0);
+    for ray in rays.iter().step_by(97) {
+        let mut n = 0;
+        bvh.closest(ray, 0.0, f32::INFINITY, |_, c, _| n += c as usize);
+        tested.fetch_add(n, std::sync::atomic::Ordering::Relaxed);
+    }
+    println!(
+        "primitives tested per ray (ignoring hits): {:.1}",
+        tested.into_inner() as f64 / rays.iter().step_by(97).count() as f64
+    );
     for (name, par) in [("1 thread", false), ("all threads", true)] {
         let mut runs = Vec::new();
         let mut hits = 0;

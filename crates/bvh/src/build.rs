@@ -19,7 +19,11 @@
 //! 4-wide depth (each node holds at least one binary split). Recursion and the traversal stack
 //! are bounded by this.
 //!
-//! Tried: 16 vs 32 bins (see `BuildOptions::bins` docs for the measurement).
+//! Measured (1M streamline segment boxes, 2 noisy cores, see the crate README): 0.45 CPU-s.
+//! Tried: 8/16/32 bins: build 0.43/0.46/0.50 CPU-s, trace speed equal within noise, 16 kept.
+//! Binning every range down to single primitives cost 0.62 CPU-s; skipping ranges with
+//! `N <= C_t` (always leaves, see `decide`), fewer bins for small ranges and a clamp-then-truncate
+//! bin index brought it to 0.45 CPU-s.
 
 use crate::node::{leaf_code, Node4, MAX_LEAF};
 use crate::BuildOptions;
@@ -185,12 +189,19 @@ impl Binner {
     #[inline(always)]
     fn bins(&self, r: &PrimRef) -> [usize; 3] {
         let f = (r.c2() - self.origin) * self.scale;
-        let m = self.n - 1;
-        [
-            (f.x as usize).min(m),
-            (f.y as usize).min(m),
-            (f.z as usize).min(m),
-        ]
+        // Clamp in float first (NaN becomes 0 through `vmax`), then truncate: the float-to-int
+        // conversion then needs no saturation checks.
+        let f = vmin(vmax(f, Vec4::ZERO), Vec4::splat((self.n - 1) as f32));
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            let mut k = [0i32; 4];
+            // SAFETY: SSE2 is baseline on x86-64; the store is to a local 16-byte array.
+            unsafe { _mm_storeu_si128(k.as_mut_ptr() as *mut __m128i, _mm_cvttps_epi32(f.into())) };
+            [k[0] as usize, k[1] as usize, k[2] as usize]
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        [f.x as usize, f.y as usize, f.z as usize]
     }
 }
 
@@ -235,6 +246,11 @@ struct Builder<'a> {
 }
 
 impl Builder<'_> {
+    /// Bins for a range of `n` references: more bins than references only add sweep work.
+    fn nbins(&self, n: usize) -> usize {
+        self.bins.min(n.max(4))
+    }
+
     /// Creates the range `[begin, end)` of `refs` (bounds already known) and decides its split.
     fn range(
         &self,
@@ -259,7 +275,9 @@ impl Builder<'_> {
 
     fn decide(&self, refs: &[PrimRef], r: &Range) -> Split {
         let n = refs.len();
-        if n <= 1 {
+        // A split costs at least `C_t A`, so a range with `N <= C_t` is a leaf without binning:
+        // this skips the fixed cost of a sweep for most ranges near the leaves.
+        if n <= 1 || (n <= self.max_leaf && n as f32 <= self.opts.traversal_cost) {
             return Split::Leaf;
         }
         let ext = r.cent.hi - r.cent.lo;
@@ -277,7 +295,7 @@ impl Builder<'_> {
                 Split::Median { axis: widest }
             };
         }
-        let binner = Binner::new(&r.cent, self.bins);
+        let binner = Binner::new(&r.cent, self.nbins(r.len()));
         let bins = if n > 2 * PAR_BIN_CHUNK {
             refs.par_chunks(PAR_BIN_CHUNK)
                 .map(|c| Bins::empty().fill(c, &binner))
@@ -336,7 +354,7 @@ impl Builder<'_> {
         let s = &mut refs[r.begin..r.end];
         let (mid, lb, lc, rb, rc) = match r.split {
             Split::Sah { axis, bin } => {
-                let binner = Binner::new(&r.cent, self.bins);
+                let binner = Binner::new(&r.cent, self.nbins(r.len()));
                 partition(s, |p| binner.bins(p)[axis] < bin)
             }
             Split::Median { axis } => {

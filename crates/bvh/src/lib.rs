@@ -49,7 +49,9 @@ pub struct BuildOptions {
     /// fewer nodes (bytes per primitive) but more primitive tests per ray.
     pub max_leaf: u32,
     /// SAH cost of one binary split relative to one primitive test. Higher values give larger
-    /// leaves and fewer nodes.
+    /// leaves and fewer nodes. Measured on 1M segment boxes (max_leaf 8): C_t = 1/2/4/8 give
+    /// 47/23/11.2/9.7 B of nodes per primitive at equal primary-ray speed; 4 keeps the BVH within
+    /// the 12 B/link budget with room, while 8 pushes leaves to the 8-primitive cap.
     pub traversal_cost: f32,
     /// SAH bins per axis, 2..=32.
     pub bins: u32,
@@ -180,3 +182,8 @@ impl Bvh {
         validate::validate(&self.nodes, order, self.n_slots, bounds)
     }
 }
+
+/// Runs the README's Usage example as a doctest, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

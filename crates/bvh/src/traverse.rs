@@ -11,6 +11,11 @@
 //! the farther ones with their distance; a popped entry farther than the current `t_max` is
 //! skipped, which is where the shrinking `t_max` pays off. Any hit skips the sort: shadow rays
 //! stop at the first hit anywhere, and the order rarely changes how soon that is.
+//!
+//! Measured on the 1M-segment bench (crate README): ~50 node visits and ~55 primitive tests per
+//! primary ray, ~1.25 us per ray on one core, insensitive to leaf size, so node visits dominate.
+//! Tried: a one-compare fast path for two hit children instead of the insertion sort: no
+//! measurable change (within the machine's noise), so it was dropped.
 
 use crate::build::MAX_DEPTH;
 use crate::node::{is_leaf, leaf_range, Node4, EMPTY};
