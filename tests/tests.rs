@@ -1,1 +1,7 @@
+//! End-to-end tests of the `gtubes` binary, as a user runs it.
 
+mod util;
+
+mod cli_errors;
+mod cli_info;
+mod cli_render;

@@ -1,1 +1,22 @@
-fn main() {}
+//! `gtubes`: the command line. Thin by design (ripgrep's two stages): `flags` parses with clap,
+//! `job` turns flags into validated library inputs, `cmd/*` calls the library crates.
+
+mod cmd;
+mod flags;
+mod job;
+mod rusage;
+
+use clap::Parser;
+
+fn main() {
+    let cli = flags::Cli::parse();
+    let result = match cli.command {
+        flags::Command::Render(a) => cmd::render::run(&a),
+        flags::Command::Info(a) => cmd::info::run(&a),
+        flags::Command::Bench(a) => cmd::bench::run(&a),
+    };
+    if let Err(e) = result {
+        eprintln!("gtubes: error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -18,7 +18,10 @@ impl Default for Aabb {
 
 impl Aabb {
     /// The box that contains nothing.
-    pub const EMPTY: Aabb = Aabb { min: Vec3::splat(f32::INFINITY), max: Vec3::splat(f32::NEG_INFINITY) };
+    pub const EMPTY: Aabb = Aabb {
+        min: Vec3::splat(f32::INFINITY),
+        max: Vec3::splat(f32::NEG_INFINITY),
+    };
 
     /// Box from two corners.
     pub fn new(min: Vec3, max: Vec3) -> Self {
@@ -27,7 +30,10 @@ impl Aabb {
 
     /// Box of a sphere.
     pub fn sphere(c: Vec3, r: f32) -> Self {
-        Aabb { min: c - Vec3::splat(r), max: c + Vec3::splat(r) }
+        Aabb {
+            min: c - Vec3::splat(r),
+            max: c + Vec3::splat(r),
+        }
     }
 
     /// True when the box contains nothing.
@@ -38,13 +44,19 @@ impl Aabb {
     /// Smallest box containing both.
     #[inline]
     pub fn union(&self, o: &Aabb) -> Aabb {
-        Aabb { min: self.min.min(o.min), max: self.max.max(o.max) }
+        Aabb {
+            min: self.min.min(o.min),
+            max: self.max.max(o.max),
+        }
     }
 
     /// Smallest box containing `self` and `p`.
     #[inline]
     pub fn grow(&self, p: Vec3) -> Aabb {
-        Aabb { min: self.min.min(p), max: self.max.max(p) }
+        Aabb {
+            min: self.min.min(p),
+            max: self.max.max(p),
+        }
     }
 
     /// Centre point.

@@ -11,7 +11,10 @@ pub struct Ray {
 impl Ray {
     /// A ray from `origin` along `dir` (normalised here).
     pub fn new(origin: crate::Vec3, dir: crate::Vec3) -> Self {
-        Ray { origin, dir: dir.normalize() }
+        Ray {
+            origin,
+            dir: dir.normalize(),
+        }
     }
 
     /// The point at distance `t`.

@@ -1,1 +1,20 @@
-//! gtubes-render (in progress)
+//! Renderers for gtubes. They see only the scene query API (`Scene::closest`,
+//! `Scene::occluded`), never the BVH: a renderer can be changed without reading traversal code.
+//!
+//! ```
+//! use gtubes_render::{render, Camera, RenderSettings};
+//! let scene = gtubes_scene::Scene::build(&gtubes_gen::y_branch());
+//! let cam = Camera::fit(scene.bounds(), 64, 48, 40.0);
+//! let frame = render(&scene, &cam, &RenderSettings::default());
+//! assert_eq!(frame.depth.len(), 64 * 48);
+//! assert!(frame.depth.iter().any(|d| d.is_finite()));
+//! ```
+#![deny(missing_docs)]
+
+mod camera;
+mod film;
+pub mod renderer;
+
+pub use camera::{Camera, CameraError};
+pub use film::Frame;
+pub use renderer::{render, RenderSettings, RendererKind};

@@ -1,1 +1,252 @@
-//! gtubes-scene (in progress)
+//! A renderable scene: a [`TubeSet`] with its BVH, and the queries renderers use.
+//!
+//! This crate is the single join between the AABB-only BVH (`gtubes-bvh`) and the tube
+//! intersectors (`gtubes-geom`); renderers see only [`Scene::closest`] and [`Scene::occluded`],
+//! so they never depend on the BVH.
+//!
+//! Primitives are the paper's option (d), "combined links": primitive `i` is the sphere of point
+//! `i` plus the lateral surface of the tangent cone stump to its predecessor. After the build the
+//! points are stored in BVH leaf order, so a leaf is a contiguous run of points (no index array:
+//! 4 bytes per link saved, and the spheres a ray tests sit next to each other in memory).
+//!
+//! ```
+//! use gtubes_math::{Ray, Vec3};
+//! let scene = gtubes_scene::Scene::build(&gtubes_gen::y_branch());
+//! let hit = scene.closest(&Ray::new(Vec3::new(0.0, 2.0, 10.0), -Vec3::Z), 0.0, f32::INFINITY);
+//! assert!((hit.unwrap().t - 9.0).abs() < 1e-3); // the trunk has radius ~1 at y = 2
+//! ```
+#![deny(missing_docs)]
+
+mod leaf;
+mod memory;
+
+pub use memory::MemoryReport;
+
+use gtubes_bvh::{BuildOptions, Bvh};
+use gtubes_geom::Surface;
+use gtubes_math::{Aabb, Ray, Sphere, Vec3};
+use gtubes_tubes::{TubeSet, NO_PARENT};
+use rayon::prelude::*;
+
+/// A closest hit, with everything shading needs.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    /// Distance along the (unit) ray.
+    pub t: f32,
+    /// World-space hit point.
+    pub position: Vec3,
+    /// Unit outward surface normal.
+    pub normal: Vec3,
+    /// Colour interpolated along the link (linear RGB).
+    pub color: [f32; 3],
+    /// Primitive slot (internal, BVH order): pass it back to [`Scene::point_of`].
+    pub slot: u32,
+    /// 0 at the hit primitive's own point, 1 at its predecessor.
+    pub u: f32,
+    /// Which surface was hit.
+    pub surface: Surface,
+}
+
+/// Tube set + BVH, in BVH order.
+pub struct Scene {
+    spheres: Vec<Sphere>,
+    parent: Vec<u32>,
+    /// sRGB-encoded colour per point (4 B instead of 12 B; decoded per hit), empty if none.
+    colors: Vec<[u8; 4]>,
+    /// Input index of each slot, kept only on request (4 B per point).
+    input_index: Vec<u32>,
+    bvh: Bvh,
+    links: usize,
+    default_color: [f32; 3],
+}
+
+/// Options for [`Scene::build_with`].
+#[derive(Clone, Debug)]
+pub struct SceneOptions {
+    /// BVH build parameters.
+    pub bvh: BuildOptions,
+    /// Keep the map from BVH slot back to the input point index (picking, attributes).
+    pub keep_input_index: bool,
+    /// Colour of points without a colour of their own (linear RGB).
+    pub default_color: [f32; 3],
+}
+
+impl Default for SceneOptions {
+    fn default() -> Self {
+        SceneOptions {
+            bvh: BuildOptions::default(),
+            keep_input_index: false,
+            // The peer harnesses' eye-light colour, so images compare directly.
+            default_color: [0.9, 0.8, 0.6],
+        }
+    }
+}
+
+impl Scene {
+    /// Builds with default options.
+    pub fn build(set: &TubeSet) -> Scene {
+        Self::build_with(set, &SceneOptions::default())
+    }
+
+    /// Computes tight primitive bounds, builds the BVH and stores the points in leaf order.
+    pub fn build_with(set: &TubeSet, opts: &SceneOptions) -> Scene {
+        let n = set.points.len();
+        let bounds: Vec<Aabb> = (0..n)
+            .into_par_iter()
+            .map(|i| gtubes_geom::link_bounds(set.points[i], parent_sphere(set, i)))
+            .collect();
+        let mut bvh = Bvh::build(&bounds, &opts.bvh);
+        drop(bounds);
+        let order = bvh.order();
+        let mut slot_of = vec![0u32; n];
+        for (slot, &i) in order.iter().enumerate() {
+            slot_of[i as usize] = slot as u32;
+        }
+        let spheres: Vec<Sphere> = order.par_iter().map(|&i| set.points[i as usize]).collect();
+        let parent: Vec<u32> = order
+            .par_iter()
+            .map(|&i| match set.parent[i as usize] {
+                NO_PARENT => NO_PARENT,
+                p => slot_of[p as usize],
+            })
+            .collect();
+        let colors = if set.colors.is_empty() {
+            Vec::new()
+        } else {
+            order
+                .par_iter()
+                .map(|&i| encode_srgb(set.colors[i as usize]))
+                .collect()
+        };
+        let input_index = if opts.keep_input_index {
+            order.to_vec()
+        } else {
+            Vec::new()
+        };
+        bvh.drop_order();
+        let links = set.parent.iter().filter(|&&p| p != NO_PARENT).count();
+        Scene {
+            spheres,
+            parent,
+            colors,
+            input_index,
+            bvh,
+            links,
+            default_color: opts.default_color,
+        }
+    }
+
+    /// Bounds of everything.
+    pub fn bounds(&self) -> Aabb {
+        self.bvh.bounds()
+    }
+
+    /// Number of control points.
+    pub fn points(&self) -> usize {
+        self.spheres.len()
+    }
+
+    /// Number of links.
+    pub fn links(&self) -> usize {
+        self.links
+    }
+
+    /// Bytes held, by kind.
+    pub fn memory(&self) -> MemoryReport {
+        MemoryReport {
+            geometry: self.spheres.len() * std::mem::size_of::<Sphere>()
+                + self.parent.len() * std::mem::size_of::<u32>(),
+            bvh: self.bvh.memory_bytes(),
+            attributes: self.colors.len() * 4 + self.input_index.len() * 4,
+            links: self.links,
+        }
+    }
+
+    /// Input point index of a slot, when the scene was built with `keep_input_index`.
+    pub fn point_of(&self, slot: u32) -> Option<u32> {
+        self.input_index.get(slot as usize).copied()
+    }
+
+    /// Nearest surface hit with `t_min < t < t_max`.
+    pub fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
+        let (slot, t, surface) = leaf::closest(self, ray, t_min, t_max)?;
+        Some(self.hit_record(ray, slot, t, surface))
+    }
+
+    /// True when anything lies on the ray with `t_min < t < t_max` (shadow rays).
+    pub fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
+        leaf::occluded(self, ray, t_min, t_max)
+    }
+
+    /// Surface attributes are gathered once, for the winning hit only.
+    fn hit_record(&self, ray: &Ray, slot: u32, t: f32, surface: Surface) -> Hit {
+        let a = self.spheres[slot as usize];
+        let b = self.parent_of(slot);
+        let position = ray.at(t);
+        // From the ray, not from `position`: the world point is rounded to the grid of its
+        // coordinates (0.008 at 1e5), the ray offset is not.
+        let normal = gtubes_geom::link_normal_on_ray(a, b, surface, ray.origin, ray.dir, t);
+        let u = gtubes_geom::link_u(a, b, position);
+        let color = if self.colors.is_empty() {
+            self.default_color
+        } else {
+            let ca = decode_srgb(self.colors[slot as usize]);
+            match self.parent[slot as usize] {
+                NO_PARENT => ca,
+                p => {
+                    let cb = decode_srgb(self.colors[p as usize]);
+                    [0, 1, 2].map(|k| ca[k] + (cb[k] - ca[k]) * u)
+                }
+            }
+        };
+        Hit {
+            t,
+            position,
+            normal,
+            color,
+            slot,
+            u,
+            surface,
+        }
+    }
+
+    #[inline(always)]
+    fn parent_of(&self, slot: u32) -> Option<Sphere> {
+        match self.parent[slot as usize] {
+            NO_PARENT => None,
+            p => Some(self.spheres[p as usize]),
+        }
+    }
+}
+
+fn parent_sphere(set: &TubeSet, i: usize) -> Option<Sphere> {
+    match set.parent[i] {
+        NO_PARENT => None,
+        p => Some(set.points[p as usize]),
+    }
+}
+
+fn encode_srgb(c: [f32; 3]) -> [u8; 4] {
+    let e = |v: f32| {
+        let v = v.clamp(0.0, 1.0);
+        let s = if v <= 0.003_130_8 {
+            12.92 * v
+        } else {
+            1.055 * v.powf(1.0 / 2.4) - 0.055
+        };
+        (s * 255.0 + 0.5) as u8
+    };
+    [e(c[0]), e(c[1]), e(c[2]), 255]
+}
+
+fn decode_srgb(c: [u8; 4]) -> [f32; 3] {
+    let d = |b: u8| {
+        let s = b as f32 / 255.0;
+        if s <= 0.04045 {
+            s / 12.92
+        } else {
+            ((s + 0.055) / 1.055).powf(2.4)
+        }
+    };
+    [d(c[0]), d(c[1]), d(c[2])]
+}

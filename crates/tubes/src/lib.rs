@@ -46,16 +46,26 @@ impl TubeSet {
     /// ancestor).
     pub fn new(points: Vec<Sphere>, parent: &[i64]) -> Result<TubeSet, TubeError> {
         let parent = validate::validate(&points, parent)?;
-        Ok(TubeSet { points, parent, colors: Vec::new() })
+        Ok(TubeSet {
+            points,
+            parent,
+            colors: Vec::new(),
+        })
     }
 
     /// Attaches per-point colours; the length must equal the number of points.
     pub fn with_colors(mut self, colors: Vec<[f32; 3]>) -> Result<TubeSet, TubeError> {
         if colors.len() != self.points.len() {
-            return Err(TubeError::ColorCount { colors: colors.len(), points: self.points.len() });
+            return Err(TubeError::ColorCount {
+                colors: colors.len(),
+                points: self.points.len(),
+            });
         }
         if let Some(i) = colors.iter().position(|c| c.iter().any(|v| !v.is_finite())) {
-            return Err(TubeError::NonFinite { point: i, what: "colour" });
+            return Err(TubeError::NonFinite {
+                point: i,
+                what: "colour",
+            });
         }
         self.colors = colors;
         Ok(self)

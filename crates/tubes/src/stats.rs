@@ -103,7 +103,13 @@ mod tests {
     fn y_branch_counts() {
         let p = |x, y, r| Sphere::new(Vec3::new(x, y, 0.0), r);
         // root, trunk, two branches from the trunk end, one point inside its predecessor
-        let pts = vec![p(0., 0., 1.), p(0., 5., 1.), p(-3., 8., 0.5), p(3., 8., 0.7), p(3., 8.1, 0.2)];
+        let pts = vec![
+            p(0., 0., 1.),
+            p(0., 5., 1.),
+            p(-3., 8., 0.5),
+            p(3., 8., 0.7),
+            p(3., 8.1, 0.2),
+        ];
         let set = TubeSet::new(pts, &[-1, 0, 1, 1, 3]).unwrap();
         let s = set.stats();
         assert_eq!((s.points, s.links, s.roots, s.bifurcations), (5, 4, 1, 1));

@@ -66,20 +66,32 @@ pub enum TubeError {
 pub(crate) fn validate(points: &[Sphere], parent: &[i64]) -> Result<Vec<u32>, TubeError> {
     let n = points.len();
     if parent.len() != n {
-        return Err(TubeError::ParentCount { parents: parent.len(), points: n });
+        return Err(TubeError::ParentCount {
+            parents: parent.len(),
+            points: n,
+        });
     }
     if n >= NO_PARENT as usize {
         return Err(TubeError::TooMany { points: n });
     }
     for (i, s) in points.iter().enumerate() {
         if !s.center.is_finite() {
-            return Err(TubeError::NonFinite { point: i, what: "position" });
+            return Err(TubeError::NonFinite {
+                point: i,
+                what: "position",
+            });
         }
         if !s.radius.is_finite() {
-            return Err(TubeError::NonFinite { point: i, what: "radius" });
+            return Err(TubeError::NonFinite {
+                point: i,
+                what: "radius",
+            });
         }
         if s.radius < 0.0 {
-            return Err(TubeError::NegativeRadius { point: i, radius: s.radius });
+            return Err(TubeError::NegativeRadius {
+                point: i,
+                radius: s.radius,
+            });
         }
     }
     let mut out = Vec::with_capacity(n);
@@ -89,7 +101,11 @@ pub(crate) fn validate(points: &[Sphere], parent: &[i64]) -> Result<Vec<u32>, Tu
         } else if (p as u64) < n as u64 {
             out.push(p as u32);
         } else {
-            return Err(TubeError::ParentOutOfRange { point: i, parent: p, points: n });
+            return Err(TubeError::ParentOutOfRange {
+                point: i,
+                parent: p,
+                points: n,
+            });
         }
     }
     find_cycle(&out).map_or(Ok(out), |point| Err(TubeError::Cycle { point }))
@@ -128,7 +144,9 @@ mod tests {
     use gtubes_math::Vec3;
 
     fn pts(n: usize) -> Vec<Sphere> {
-        (0..n).map(|i| Sphere::new(Vec3::new(i as f32, 0.0, 0.0), 0.5)).collect()
+        (0..n)
+            .map(|i| Sphere::new(Vec3::new(i as f32, 0.0, 0.0), 0.5))
+            .collect()
     }
 
     #[test]
@@ -144,32 +162,51 @@ mod tests {
         p[1].center.y = f32::NAN;
         assert_eq!(
             TubeSet::new(p, &[-1, 0, 1]).unwrap_err(),
-            TubeError::NonFinite { point: 1, what: "position" }
+            TubeError::NonFinite {
+                point: 1,
+                what: "position"
+            }
         );
         let mut p = pts(3);
         p[2].radius = f32::INFINITY;
         assert_eq!(
             TubeSet::new(p, &[-1, 0, 1]).unwrap_err(),
-            TubeError::NonFinite { point: 2, what: "radius" }
+            TubeError::NonFinite {
+                point: 2,
+                what: "radius"
+            }
         );
         let mut p = pts(3);
         p[2].radius = -1.0;
         assert_eq!(
             TubeSet::new(p, &[-1, 0, 1]).unwrap_err(),
-            TubeError::NegativeRadius { point: 2, radius: -1.0 }
+            TubeError::NegativeRadius {
+                point: 2,
+                radius: -1.0
+            }
         );
         assert_eq!(
             TubeSet::new(pts(3), &[-1, 0, 3]).unwrap_err(),
-            TubeError::ParentOutOfRange { point: 2, parent: 3, points: 3 }
+            TubeError::ParentOutOfRange {
+                point: 2,
+                parent: 3,
+                points: 3
+            }
         );
         assert!(matches!(
             TubeSet::new(pts(3), &[-1, 2, 1]).unwrap_err(),
             TubeError::Cycle { point: 1 | 2 }
         ));
-        assert_eq!(TubeSet::new(pts(2), &[-1, 1]).unwrap_err(), TubeError::Cycle { point: 1 });
+        assert_eq!(
+            TubeSet::new(pts(2), &[-1, 1]).unwrap_err(),
+            TubeError::Cycle { point: 1 }
+        );
         assert_eq!(
             TubeSet::new(pts(2), &[-1]).unwrap_err(),
-            TubeError::ParentCount { parents: 1, points: 2 }
+            TubeError::ParentCount {
+                parents: 1,
+                points: 2
+            }
         );
     }
 
@@ -180,6 +217,9 @@ mod tests {
         assert!(TubeSet::new(pts(n), &parent).is_ok());
         let mut parent = parent;
         parent[0] = n as i64 - 1;
-        assert!(matches!(TubeSet::new(pts(n), &parent), Err(TubeError::Cycle { .. })));
+        assert!(matches!(
+            TubeSet::new(pts(n), &parent),
+            Err(TubeError::Cycle { .. })
+        ));
     }
 }

@@ -1,0 +1,110 @@
+//! `gtubes bench`: a benchmark, never a test. Reports medians, and CPU seconds beside wall time
+//! because the shared machines give a process anywhere from a third of a core to all of them.
+
+use anyhow::Result;
+use gtubes_render::{RenderSettings, RendererKind};
+use gtubes_scene::Scene;
+use serde_json::json;
+use std::time::Instant;
+
+use crate::flags::{BenchArgs, Renderer};
+use crate::{job, rusage};
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n == 0 {
+        f64::NAN
+    } else if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+pub fn run(a: &BenchArgs) -> Result<()> {
+    if a.frames == 0 {
+        anyhow::bail!("--frames must be at least 1");
+    }
+    let input = job::load(&a.input)?;
+    let settings = RenderSettings {
+        renderer: match a.renderer {
+            Renderer::Raycast => RendererKind::Raycast,
+        },
+        ..RenderSettings::default()
+    };
+    let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    let report = job::with_threads(Some(threads), || -> Result<_> {
+        let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+        let scene = Scene::build(&input.tubes);
+        let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
+        let cam = job::camera(&a.camera, scene.bounds())?;
+        let warm = gtubes_render::render(&scene, &cam, &settings);
+        let (mut wall, mut cpu) = (Vec::new(), Vec::new());
+        for _ in 0..a.frames {
+            let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+            let f = gtubes_render::render(&scene, &cam, &settings);
+            wall.push(t0.elapsed().as_secs_f64());
+            cpu.push(rusage::cpu_seconds() - c0);
+            std::hint::black_box(f);
+        }
+        Ok((
+            scene.memory(),
+            build_s,
+            build_cpu,
+            warm.hits(),
+            median(&mut wall),
+            median(&mut cpu),
+        ))
+    })??;
+    let (mem, build_s, build_cpu, hits, frame_s, cpu_s) = report;
+    let rays = a.camera.size.0 as f64 * a.camera.size.1 as f64;
+    let mrays = rays / frame_s * 1e-6;
+    let mrays_cpu = rays / (cpu_s / threads as f64) * 1e-6;
+    let (w, h) = a.camera.size;
+    if a.json {
+        let v = json!({
+            "harness": "gtubes", "input": a.input, "width": w, "height": h, "threads": threads,
+            "points": input.tubes.len(), "links": mem.links,
+            "load_s": input.load_s, "build_s": build_s, "build_cpu_s": build_cpu,
+            "frame_s": frame_s, "cpu_s": cpu_s, "mrays_per_s": mrays, "mrays_cpu": mrays_cpu,
+            "hits": hits, "bytes_per_link": mem.bytes_per_link(),
+            "geometry_bytes": mem.geometry, "bvh_bytes": mem.bvh,
+            "peak_rss_bytes": rusage::peak_rss_bytes(),
+        });
+        println!("{v}");
+    } else {
+        println!(
+            "input        {}  ({} points, {} links)",
+            a.input,
+            input.tubes.len(),
+            mem.links
+        );
+        println!(
+            "image        {w}x{h}, {threads} threads, {} frames",
+            a.frames
+        );
+        println!("load_s       {:.4}", input.load_s);
+        println!("build_s      {build_s:.4}   (cpu {build_cpu:.4} s)");
+        println!("frame_s      {frame_s:.5}   (median wall)");
+        println!("cpu_s        {cpu_s:.5}   (median CPU seconds per frame, all threads)");
+        println!("Mrays_s      {mrays:.3}   (wall clock)");
+        println!("Mrays_cpu    {mrays_cpu:.3}   (rays / (cpu_s / threads))");
+        println!(
+            "hits         {hits} / {} ({:.2}%)",
+            w * h,
+            100.0 * hits as f64 / rays
+        );
+        println!(
+            "bytes/link   {:.2}   (geometry {} + BVH {} bytes)",
+            mem.bytes_per_link(),
+            mem.geometry,
+            mem.bvh
+        );
+        println!(
+            "peak_rss_MiB {:.1}",
+            rusage::peak_rss_bytes() as f64 / (1 << 20) as f64
+        );
+    }
+    Ok(())
+}

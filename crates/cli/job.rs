@@ -1,0 +1,74 @@
+//! High-level arguments: flags turned into validated library inputs.
+
+use anyhow::{Context, Result};
+use gtubes_render::Camera;
+use gtubes_tubes::TubeSet;
+use std::path::Path;
+use std::time::Instant;
+
+use crate::flags::CameraArgs;
+
+/// The input name that selects the built-in demo neuron instead of a file.
+pub const DEMO: &str = "demo";
+
+/// A loaded input with its load time.
+pub struct Input {
+    pub tubes: TubeSet,
+    pub load_s: f64,
+}
+
+/// Loads a file, or the demo; prints the loader's warnings.
+pub fn load(input: &str) -> Result<Input> {
+    let t0 = Instant::now();
+    let tubes = if input == DEMO {
+        gtubes_gen::demo_neuron(7)
+    } else {
+        let loaded = gtubes_formats::load(Path::new(input))?;
+        for w in &loaded.warnings {
+            eprintln!("gtubes: warning: {w}");
+        }
+        loaded.tubes
+    };
+    Ok(Input {
+        tubes,
+        load_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The camera the flags describe, or the fitted view of `bounds`.
+pub fn camera(a: &CameraArgs, bounds: gtubes_math::Aabb) -> Result<Camera> {
+    let (w, h) = a.size;
+    match a.camera_pos {
+        None => {
+            if a.camera_target.is_some() {
+                anyhow::bail!("--camera-target needs --camera-pos");
+            }
+            if a.view.iter().all(|&v| v == 0.0) {
+                anyhow::bail!("--view must not be the zero vector");
+            }
+            if !(a.fovy > 0.0 && a.fovy < 180.0) {
+                anyhow::bail!("--fovy {} is outside (0, 180) degrees", a.fovy);
+            }
+            Ok(Camera::fit_view(bounds, a.view, w, h, a.fovy))
+        }
+        Some(pos) => {
+            let c = bounds.center();
+            let target = a
+                .camera_target
+                .unwrap_or([c.x as f64, c.y as f64, c.z as f64]);
+            Camera::look_at(pos, target, a.camera_up, a.fovy, w, h).context("invalid camera")
+        }
+    }
+}
+
+/// Runs `f` on a rayon pool of `threads` workers (all cores by default).
+pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Send) -> Result<T> {
+    let mut b = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        if n == 0 {
+            anyhow::bail!("--threads must be at least 1");
+        }
+        b = b.num_threads(n);
+    }
+    Ok(b.build().context("cannot start worker threads")?.install(f))
+}

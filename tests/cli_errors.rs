@@ -1,0 +1,86 @@
+use crate::util::*;
+
+#[test]
+fn missing_file_names_it() {
+    let e = fails(&["info", "/no/such/file.swc"]);
+    assert!(e.contains("/no/such/file.swc"), "{e}");
+}
+
+#[test]
+fn bad_swc_names_file_and_line() {
+    let d = scratch("bad_swc");
+    let p = d.join("bad.swc");
+    std::fs::write(&p, "# header\n1 1 0 0 0 1 -1\n2 3 1 0 0 nan 1\n").unwrap();
+    let e = fails(&[
+        "render",
+        p.to_str().unwrap(),
+        "-o",
+        d.join("x.png").to_str().unwrap(),
+    ]);
+    assert!(e.contains("bad.swc") && e.contains(":3"), "{e}");
+    std::fs::write(&p, "1 1 0 0 0 1 -1\n2 3 1 0 0 -2 1\n").unwrap();
+    let e = fails(&["info", p.to_str().unwrap()]);
+    assert!(e.contains("bad.swc:2") && e.contains("negative"), "{e}");
+    std::fs::write(&p, "1 1 0 0 0 1 2\n2 3 1 0 0 1 1\n").unwrap();
+    let e = fails(&["info", p.to_str().unwrap()]);
+    assert!(e.contains("bad.swc") && e.contains("cycle"), "{e}");
+}
+
+#[test]
+fn bad_options_are_refused() {
+    let d = scratch("bad_opts");
+    let png = d.join("x.png");
+    let png = png.to_str().unwrap();
+    assert!(fails(&["render", "demo", "-o", png, "--size", "0x10"]).contains("size"));
+    assert!(fails(&["render", "demo", "-o", d.join("x.jpg").to_str().unwrap()]).contains(".png"));
+    assert!(fails(&[
+        "render",
+        "demo",
+        "-o",
+        png,
+        "--camera-pos",
+        "0,0,0",
+        "--camera-target",
+        "0,0,0"
+    ])
+    .contains("camera"));
+    assert!(fails(&[
+        "render",
+        "demo",
+        "-o",
+        png,
+        "--camera-pos",
+        "0,5,0",
+        "--camera-target",
+        "0,0,0"
+    ])
+    .contains("up"));
+    assert!(fails(&["render", "demo", "-o", png, "--fovy", "0"]).contains("fovy"));
+    assert!(fails(&["render", "demo", "-o", png, "--threads", "0"]).contains("threads"));
+    assert!(fails(&["bench", "demo", "--frames", "0"]).contains("frames"));
+}
+
+#[test]
+fn bench_prints_json() {
+    let v: serde_json::Value = serde_json::from_str(&ok(&[
+        "bench",
+        "demo",
+        "--size",
+        "64x64",
+        "--frames",
+        "2",
+        "--json",
+        "--threads",
+        "2",
+    ]))
+    .unwrap();
+    for k in [
+        "load_s",
+        "build_s",
+        "frame_s",
+        "mrays_per_s",
+        "bytes_per_link",
+    ] {
+        assert!(v[k].as_f64().unwrap() >= 0.0, "{k}");
+    }
+}

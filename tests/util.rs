@@ -1,0 +1,51 @@
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// Runs the gtubes binary built for this test run.
+pub fn gtubes(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_gtubes"))
+        .args(args)
+        .output()
+        .expect("run gtubes")
+}
+
+/// Runs and asserts success, returning stdout.
+pub fn ok(args: &[&str]) -> String {
+    let out = gtubes(args);
+    assert!(
+        out.status.success(),
+        "gtubes {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("utf-8 stdout")
+}
+
+/// Runs and asserts failure, returning stderr.
+pub fn fails(args: &[&str]) -> String {
+    let out = gtubes(args);
+    assert!(!out.status.success(), "gtubes {args:?} should fail");
+    String::from_utf8(out.stderr).expect("utf-8 stderr")
+}
+
+/// A fresh scratch directory for one test.
+pub fn scratch(name: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The repository's own test data.
+pub fn data(rel: &str) -> String {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/data")
+        .join(rel)
+        .to_string_lossy()
+        .into_owned()
+}
+
+/// The shared third-party data folder beside the repository, if present.
+pub fn shared_data() -> Option<PathBuf> {
+    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
+    d.is_dir().then_some(d)
+}
