@@ -40,3 +40,26 @@ pub(crate) fn occluded(s: &Scene, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         })
     })
 }
+
+pub(crate) fn count_work(s: &Scene, ray: &Ray) -> (u32, u32, bool) {
+    let (mut leaves, mut tests, mut hit) = (0, 0, false);
+    s.bvh
+        .closest(ray, 0.0, f32::INFINITY, |first, count, t_far| {
+            leaves += 1;
+            tests += count;
+            for slot in first..first + count {
+                if let Some(h) = intersect_link(
+                    ray.origin,
+                    ray.dir,
+                    s.spheres[slot as usize],
+                    s.parent_of(slot),
+                    0.0,
+                    *t_far,
+                ) {
+                    *t_far = h.t;
+                    hit = true;
+                }
+            }
+        });
+    (leaves, tests, hit)
+}

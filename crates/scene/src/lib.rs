@@ -173,6 +173,12 @@ impl Scene {
         Some(self.hit_record(ray, slot, t, surface))
     }
 
+    /// Work a closest-hit query does: (leaves visited, link tests, hit or not). For benchmarks
+    /// and tuning; not a hot path.
+    pub fn count_work(&self, ray: &Ray) -> (u32, u32, bool) {
+        leaf::count_work(self, ray)
+    }
+
     /// True when anything lies on the ray with `t_min < t < t_max` (shadow rays).
     pub fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         leaf::occluded(self, ray, t_min, t_max)
