@@ -40,10 +40,6 @@ fn main() {
     }
     let rays = (w * w) as f64;
     println!(
-        "node visits/ray {:.2}",
-        gtubes_bvh::VISITS.with(|v| v.get()) as f64 / rays
-    );
-    println!(
         "rays {rays}  hit {:.1}%  leaves/ray {:.2}  link tests/ray {:.2}  bytes/link {:.2}",
         100.0 * hits as f64 / rays,
         leaves as f64 / rays,
