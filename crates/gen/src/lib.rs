@@ -17,3 +17,8 @@ mod shapes;
 pub use neuron::{demo_neuron, neuron, NeuronParams, NEURITE_TYPES};
 pub use rng::Pcg32;
 pub use shapes::{branching_polyline, y_branch};
+
+/// Runs the README's usage example as a doctest, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -12,3 +12,8 @@ pub use glam::Vec3;
 pub use quadratic::solve_quadratic;
 pub use ray::Ray;
 pub use sphere::Sphere;
+
+/// Runs the README's usage example as a doctest, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -18,3 +18,8 @@ pub mod renderer;
 pub use camera::{Camera, CameraError};
 pub use film::Frame;
 pub use renderer::{render, RenderSettings, RendererKind};
+
+/// Runs the README's usage example as a doctest, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

@@ -13,7 +13,10 @@
 //! use gtubes_math::{Ray, Vec3};
 //! let scene = gtubes_scene::Scene::build(&gtubes_gen::y_branch());
 //! let hit = scene.closest(&Ray::new(Vec3::new(0.0, 2.0, 10.0), -Vec3::Z), 0.0, f32::INFINITY);
-//! assert!((hit.unwrap().t - 9.0).abs() < 1e-3); // the trunk has radius ~1 at y = 2
+//! // The trunk is the cone tangent to spheres r = 1 at y = 0 and r = 0.9 at y = 4; at y = 2
+//! // its radius is (r0 L + s dr) / sqrt(L² - dr²) = 3.8 / sqrt(15.99).
+//! let r = 3.8 / 15.99f32.sqrt();
+//! assert!((hit.unwrap().t - (10.0 - r)).abs() < 1e-5);
 //! ```
 #![deny(missing_docs)]
 
@@ -256,3 +259,8 @@ fn decode_srgb(c: [u8; 4]) -> [f32; 3] {
     };
     [d(c[0]), d(c[1]), d(c[2])]
 }
+
+/// Runs the README's usage example as a doctest, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

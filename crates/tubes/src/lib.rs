@@ -92,3 +92,8 @@ impl TubeSet {
         (p != NO_PARENT).then(|| LinkKind::of(&self.points[i], &self.points[p as usize]))
     }
 }
+
+/// Runs the README's usage example as a doctest, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
