@@ -1,4 +1,4 @@
-use anyhow::{Context, Result};
+use anyhow::Result;
 use gtubes_render::{RenderSettings, RendererKind};
 use gtubes_scene::Scene;
 
@@ -31,15 +31,14 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         let cam = job::camera(&a.camera, scene.bounds())?;
         Ok(gtubes_render::render(&scene, &cam, &settings))
     })??;
-    gtubes_formats::write_png_rgb8(&a.output, frame.width, frame.height, &frame.to_srgb8())
-        .with_context(|| format!("writing {}", a.output.display()))?;
+    // Format errors name the file already.
+    gtubes_formats::write_png_rgb8(&a.output, frame.width, frame.height, &frame.to_srgb8())?;
     if let Some(d) = &a.depth {
         gtubes_formats::write_npy_f32(
             d,
             &[frame.height as usize, frame.width as usize],
             &frame.depth,
-        )
-        .with_context(|| format!("writing {}", d.display()))?;
+        )?;
     }
     Ok(())
 }

@@ -147,15 +147,9 @@ impl fmt::Display for FormatError {
     }
 }
 
-impl std::error::Error for FormatError {
-    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
-        match &self.kind {
-            ErrorKind::Io(e) => Some(e),
-            ErrorKind::Tube(e) => Some(e),
-            _ => None,
-        }
-    }
-}
+/// No `source()`: the message already ends with the cause's text, and error reporters that walk
+/// the chain (anyhow's `{:#}`) would print it twice. The cause stays reachable through `kind`.
+impl std::error::Error for FormatError {}
 
 /// The 0-based point a [`TubeError`] names, if it names one; parsers map it back to a line.
 pub(crate) fn tube_point(e: &TubeError) -> Option<usize> {
