@@ -4,4 +4,5 @@ mod util;
 
 mod cli_errors;
 mod cli_info;
+mod cli_peers;
 mod cli_render;
