@@ -35,7 +35,9 @@ pub enum ErrorKind {
     #[error("not a regular file")]
     NotAFile,
     /// The extension names no format this crate reads.
-    #[error("unknown file format {extension:?}: expected .swc, .tubes or .txt")]
+    #[error(
+        "unknown file format {extension:?}: expected .swc, .trk, .tck, .trx, .vtk, .tubes or .txt"
+    )]
     UnknownFormat {
         /// The extension as found (empty when the name has none).
         extension: String,
@@ -84,6 +86,10 @@ pub enum ErrorKind {
     /// The file is larger than the reader's indices can address.
     #[error("{0}")]
     TooLarge(String),
+    /// A zip container (TRX) that cannot be read: bad structure, unsupported compression,
+    /// or member sizes that cannot be true.
+    #[error("{0}")]
+    Archive(String),
     /// The PNG encoder failed.
     #[error("PNG encoding failed: {0}")]
     Png(String),

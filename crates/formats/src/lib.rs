@@ -1,9 +1,11 @@
 //! Input parsers and image/array writers for gtubes.
 //!
 //! Readers turn a file into a validated [`TubeSet`] plus what the file said besides geometry
-//! ([`Loaded`]): SWC neuron morphologies ([`parse_swc`]) and the peer benchmarks' binary
-//! `.tubes` and text `.txt` point lists ([`parse_tubes_bin`], [`parse_tubes_txt`]); [`load`] picks
-//! one by extension and magic. Writers save renders: 8-bit RGB PNG ([`write_png_rgb8`]) and
+//! ([`Loaded`]): SWC neuron morphologies ([`parse_swc`]), the peer benchmarks' binary
+//! `.tubes` and text `.txt` point lists ([`parse_tubes_bin`], [`parse_tubes_txt`]), and the
+//! streamline formats of tractography and flow visualisation: TrackVis `.trk` ([`parse_trk`]),
+//! MRtrix `.tck` ([`parse_tck`]), TRX ([`parse_trx`]) and legacy VTK polydata ([`parse_vtk`]).
+//! [`load`] picks one by magic bytes, then by extension. Writers save renders: 8-bit RGB PNG ([`write_png_rgb8`]) and
 //! NumPy `.npy` float arrays for depth and other AOVs ([`write_npy_f32`]).
 //!
 //! Every parser takes `&[u8]`, so tests and fuzzers need no files. Every failure is a
@@ -27,13 +29,20 @@
 //! ```
 #![deny(missing_docs)]
 
+mod bytes;
 mod error;
 mod image;
+mod lines;
 mod number;
+mod orient;
 mod peer;
 mod sniff;
 mod swc;
+mod tck;
 mod text;
+mod trk;
+mod trx;
+mod vtk;
 
 pub use error::{ErrorKind, FormatError, Location};
 pub use image::npy::{read_npy_f32, write_npy_f32};
@@ -41,6 +50,10 @@ pub use image::png::write_png_rgb8;
 pub use peer::{parse_tubes_bin, parse_tubes_txt, TUBES_MAGIC};
 pub use sniff::{load, Format};
 pub use swc::parse_swc;
+pub use tck::parse_tck;
+pub use trk::parse_trk;
+pub use trx::parse_trx;
+pub use vtk::parse_vtk;
 
 use gtubes_tubes::TubeSet;
 
@@ -54,6 +67,66 @@ pub struct Loaded {
     pub point_type: Vec<i32>,
     /// Problems that did not stop the load, each already prefixed with `FILE:LINE:`.
     pub warnings: Vec<String>,
+    /// Index in `tubes.points` of the first point of each line (streamline) or tree: exactly
+    /// the roots (points without a predecessor), in increasing order. Per-line attributes are
+    /// indexed by position in this list.
+    pub lines: Vec<u32>,
+    /// Extra per-point or per-line values the file carried (TrackVis scalars and properties,
+    /// TRX `dpv`/`dps`, VTK `POINT_DATA`/`CELL_DATA`), in file order.
+    pub attributes: Vec<Attribute>,
+    /// True when the file gave no radii and every point got the reader's default: one tenth of
+    /// the median step between consecutive points (1.0 when no step is longer than zero).
+    /// Streamline formats set this; the caller may override the radius (`--radius R`).
+    pub radius_is_default: bool,
+}
+
+/// Whether an [`Attribute`] has a value per point or per line.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Per {
+    /// One tuple per point of `Loaded::tubes`, in point order.
+    Point,
+    /// One tuple per line, in the order of [`Loaded::lines`].
+    Line,
+}
+
+/// A named array of values attached to points or lines, converted to `f32`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Attribute {
+    /// The name the file gave (`fa`, `colors`, `mean_curvature`, ...).
+    pub name: String,
+    /// What one tuple belongs to.
+    pub per: Per,
+    /// Values per tuple (1 for a scalar, 3 for a colour or vector), always >= 1.
+    pub components: usize,
+    /// `components` values per point or line, tuple after tuple: its length is `components`
+    /// times the number of points or of lines.
+    pub values: Vec<f32>,
+}
+
+impl Loaded {
+    /// The attribute called `name`, if the file had one.
+    pub fn attribute(&self, name: &str) -> Option<&Attribute> {
+        self.attributes.iter().find(|a| a.name == name)
+    }
+
+    /// A loaded tree set without attributes: `lines` is filled from the roots.
+    pub(crate) fn plain(tubes: TubeSet, point_type: Vec<i32>, warnings: Vec<String>) -> Loaded {
+        let lines = tubes
+            .parent
+            .iter()
+            .enumerate()
+            .filter(|(_, &p)| p == gtubes_tubes::NO_PARENT)
+            .map(|(i, _)| i as u32)
+            .collect();
+        Loaded {
+            tubes,
+            point_type,
+            warnings,
+            lines,
+            attributes: Vec::new(),
+            radius_is_default: false,
+        }
+    }
 }
 
 /// The README's examples, compiled and run as doctests so they cannot go stale.

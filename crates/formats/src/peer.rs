@@ -82,11 +82,7 @@ pub fn parse_tubes_bin(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> 
         let loc = tube_point(&e).map_or(Location::None, Location::Point);
         err(loc, ErrorKind::Tube(e))
     })?;
-    Ok(Loaded {
-        tubes,
-        point_type: Vec::new(),
-        warnings,
-    })
+    Ok(Loaded::plain(tubes, Vec::new(), warnings))
 }
 
 /// Parses a peer `.txt` point list held in memory. `name` is used only in errors.
@@ -142,9 +138,5 @@ pub fn parse_tubes_txt(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> 
         let loc = tube_point(&e).map_or(Location::None, |i| Location::Line(lines[i]));
         FormatError::new(name, loc, ErrorKind::Tube(e))
     })?;
-    Ok(Loaded {
-        tubes,
-        point_type: Vec::new(),
-        warnings: Vec::new(),
-    })
+    Ok(Loaded::plain(tubes, Vec::new(), Vec::new()))
 }

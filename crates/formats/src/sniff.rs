@@ -1,10 +1,14 @@
-//! Picking a parser for a path: by extension, with the `.tubes` magic as a cross-check.
+//! Picking a parser for a path: by magic bytes first, then by extension.
+//!
+//! Magic: `TUBEPTS1` (.tubes), `TRACK` (.trk), `mrtrix tracks` (.tck), `PK` (a zip: TRX),
+//! `# vtk` (legacy VTK). Text formats without magic (SWC, peer .txt) go by extension.
 
 use std::path::Path;
 
 use crate::peer::TUBES_MAGIC;
 use crate::{
-    parse_swc, parse_tubes_bin, parse_tubes_txt, ErrorKind, FormatError, Loaded, Location,
+    parse_swc, parse_tck, parse_trk, parse_trx, parse_tubes_bin, parse_tubes_txt, parse_vtk,
+    ErrorKind, FormatError, Loaded, Location,
 };
 
 /// The input formats [`load`] knows.
@@ -17,6 +21,14 @@ pub enum Format {
     TubesBin,
     /// Peer text point list (`.txt`).
     TubesTxt,
+    /// TrackVis streamlines (`.trk`).
+    Trk,
+    /// MRtrix streamlines (`.tck`).
+    Tck,
+    /// TRX streamlines (`.trx`, a zip archive).
+    Trx,
+    /// Legacy VTK polydata (`.vtk`).
+    Vtk,
 }
 
 impl Format {
@@ -27,16 +39,39 @@ impl Format {
             "swc" => Some(Format::Swc),
             "tubes" => Some(Format::TubesBin),
             "txt" => Some(Format::TubesTxt),
+            "trk" => Some(Format::Trk),
+            "tck" => Some(Format::Tck),
+            "trx" => Some(Format::Trx),
+            "vtk" => Some(Format::Vtk),
             _ => None,
+        }
+    }
+
+    /// The format a file's first bytes announce, if they announce one.
+    pub fn from_magic(bytes: &[u8]) -> Option<Format> {
+        let head = &bytes[..bytes.len().min(64)];
+        if head.starts_with(TUBES_MAGIC) {
+            Some(Format::TubesBin)
+        } else if head.starts_with(b"TRACK") {
+            Some(Format::Trk)
+        } else if head.starts_with(b"mrtrix tracks") {
+            Some(Format::Tck)
+        } else if head.starts_with(b"PK\x03\x04") || head.starts_with(b"PK\x05\x06") {
+            Some(Format::Trx)
+        } else if head.len() >= 5 && head[..5].eq_ignore_ascii_case(b"# vtk") {
+            Some(Format::Vtk)
+        } else {
+            None
         }
     }
 }
 
-/// Reads and parses a file, choosing the parser by extension (`.swc`, `.tubes`, `.txt`).
+/// Reads and parses a file, choosing the parser by its magic bytes ([`Format::from_magic`]),
+/// then by extension (`.swc`, `.trk`, `.tck`, `.trx`, `.vtk`, `.tubes`, `.txt`).
 ///
-/// A file that starts with the `.tubes` magic is read as `.tubes` whatever its name, since a
-/// binary file can never be valid text input. Directories, missing files and unknown
-/// extensions are errors naming the path.
+/// Magic wins over the name, since a file that starts with one format's magic can never be
+/// valid input of another. Directories, missing files and unknown formats are errors naming
+/// the path.
 pub fn load(path: &Path) -> Result<Loaded, FormatError> {
     let name = path.display().to_string();
     let meta = std::fs::metadata(path).map_err(|e| FormatError::io(path, e))?;
@@ -44,13 +79,14 @@ pub fn load(path: &Path) -> Result<Loaded, FormatError> {
         return Err(FormatError::new(name, Location::None, ErrorKind::NotAFile));
     }
     let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
-    if bytes.starts_with(TUBES_MAGIC) {
-        return parse_tubes_bin(&name, &bytes);
-    }
-    match Format::from_path(path) {
+    match Format::from_magic(&bytes).or_else(|| Format::from_path(path)) {
         Some(Format::Swc) => parse_swc(&name, &bytes),
         Some(Format::TubesBin) => parse_tubes_bin(&name, &bytes),
         Some(Format::TubesTxt) => parse_tubes_txt(&name, &bytes),
+        Some(Format::Trk) => parse_trk(&name, &bytes),
+        Some(Format::Tck) => parse_tck(&name, &bytes),
+        Some(Format::Trx) => parse_trx(&name, &bytes),
+        Some(Format::Vtk) => parse_vtk(&name, &bytes),
         None => {
             let extension = path.extension().map(|e| e.to_string_lossy().into_owned());
             let kind = ErrorKind::UnknownFormat {

@@ -195,11 +195,7 @@ fn resolve(name: &str, s: Samples) -> Result<Loaded, FormatError> {
         let loc = tube_point(&e).map_or(Location::None, |i| Location::Line(line_of(i)));
         FormatError::new(name, loc, ErrorKind::Tube(e))
     })?;
-    Ok(Loaded {
-        tubes,
-        point_type: types,
-        warnings,
-    })
+    Ok(Loaded::plain(tubes, types, warnings))
 }
 
 /// Id-to-index map without hashing. SWC ids are nearly always a dense range (`1..=n`, `0..n`,

@@ -280,8 +280,9 @@ fn load_errors_name_the_file() {
     let e = load(&odd).unwrap_err();
     assert!(matches!(&e.kind, ErrorKind::UnknownFormat { extension } if extension == "obj"));
     assert!(
-        e.to_string()
-            .ends_with("unknown file format \"obj\": expected .swc, .tubes or .txt"),
+        e.to_string().ends_with(
+            "unknown file format \"obj\": expected .swc, .trk, .tck, .trx, .vtk, .tubes or .txt"
+        ),
         "{e}"
     );
 

@@ -1,0 +1,301 @@
+//! TRX tractography files (tee-ar-ex TRX specification): a zip archive of raw little-endian
+//! arrays plus a JSON header.
+//!
+//! Members read: `header.json` (`NB_VERTICES`, `NB_STREAMLINES`; `VOXEL_TO_RASMM` and
+//! `DIMENSIONS` describe the reference volume and are not needed, since positions are already
+//! RAS+ mm), `positions.3.<float16|float32|float64>` (`NB_VERTICES` × 3 values),
+//! `offsets.<uint32|uint64>` (first vertex of each streamline: `NB_STREAMLINES` entries, or one
+//! more ending in `NB_VERTICES`, as trx-python 0.6 writes), and the attribute arrays
+//! `dpv/NAME[.K].<dtype>` (per vertex) and `dps/NAME[.K].<dtype>` (per streamline), `K`
+//! components (1 when absent). Groups (`groups/`, `dpg/`) are skipped with a warning.
+//!
+//! Checks, so a hostile archive cannot make this reader allocate or loop without bound:
+//! - every member's declared uncompressed size must be exactly what the header's counts
+//!   imply (positions: `NB_VERTICES × 3 × size`), and at most 1032 × its compressed size (the
+//!   limit of deflate), before a byte is read; reads are capped at the declared size, so a
+//!   size that lies cannot inflate past it;
+//! - `NB_VERTICES × 12 bytes` cannot exceed what the positions member declares, so the header
+//!   alone cannot reserve memory;
+//! - offsets must start at 0, never decrease and stay within `NB_VERTICES`.
+
+use std::io::Read;
+
+use crate::bytes::{Endian, Scalar};
+use crate::lines::{keep_rows, point, Lines};
+use crate::{Attribute, ErrorKind, FormatError, Loaded, Location, Per};
+
+/// Deflate cannot expand by more than about 1032:1; stored members not at all.
+const MAX_RATIO: u64 = 1032;
+
+/// Parses a TRX archive held in memory. `name` is used only in errors and warnings.
+pub fn parse_trx(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
+    let fail = |kind| FormatError::new(name, Location::None, kind);
+    let bad = |msg: String| fail(ErrorKind::BadHeader(msg));
+    let zip_err = |e: zip::result::ZipError| fail(ErrorKind::Archive(e.to_string()));
+    let mut zip = zip::ZipArchive::new(std::io::Cursor::new(bytes)).map_err(zip_err)?;
+    let mut members = Vec::with_capacity(zip.len());
+    for i in 0..zip.len() {
+        let Some(n) = zip.name_for_index(i) else {
+            continue;
+        };
+        members.push((i, n.map_err(zip_err)?.into_owned()));
+    }
+    let mut warnings = Vec::new();
+    let find = |pred: fn(&str) -> bool| -> Vec<(usize, String)> {
+        members.iter().filter(|(_, n)| pred(n)).cloned().collect()
+    };
+
+    // Header.
+    let (hi, _) = find(|n| n == "header.json")
+        .into_iter()
+        .next()
+        .ok_or_else(|| bad("the archive has no header.json".into()))?;
+    let header = read_member(&mut zip, hi, None, name)?;
+    let json: serde_json::Value = serde_json::from_slice(&header)
+        .map_err(|e| bad(format!("header.json is not valid JSON: {e}")))?;
+    let count = |key: &str| {
+        json.get(key)
+            .and_then(serde_json::Value::as_u64)
+            .ok_or_else(|| {
+                bad(format!(
+                    "header.json: {key} is missing or not a whole number"
+                ))
+            })
+    };
+    let nv = count("NB_VERTICES")?;
+    let ns = count("NB_STREAMLINES")?;
+
+    // Positions.
+    let mut pos = find(|n| n.starts_with("positions.")).into_iter();
+    let (pi, pname) = pos
+        .next()
+        .ok_or_else(|| bad("the archive has no positions".into()))?;
+    if pos.next().is_some() {
+        return Err(bad("the archive has more than one positions array".into()));
+    }
+    let (pk, pt) = parse_name(&pname["positions".len()..]).ok_or_else(|| bad(unknown(&pname)))?;
+    if pk != 3 || !matches!(pt, Scalar::F16 | Scalar::F32 | Scalar::F64) {
+        return Err(bad(format!(
+            "{pname}: positions must be 3 float16/32/64 components"
+        )));
+    }
+    let raw = read_member(
+        &mut zip,
+        pi,
+        Some(nv.checked_mul(3 * pt.size() as u64)),
+        name,
+    )?;
+    let mut xyz = Vec::new();
+    pt.extend_f32(Endian::Little, &raw, &mut xyz);
+    drop(raw);
+
+    // Offsets.
+    let mut offs = find(|n| n.starts_with("offsets.")).into_iter();
+    let (oi, oname) = offs
+        .next()
+        .ok_or_else(|| bad("the archive has no offsets".into()))?;
+    let (ok_, ot) = parse_name(&oname["offsets".len()..]).ok_or_else(|| bad(unknown(&oname)))?;
+    if ok_ != 1 || !ot.is_int() {
+        return Err(bad(format!(
+            "{oname}: offsets must be one integer component"
+        )));
+    }
+    let osize = ot.size() as u64;
+    let declared = zip.by_index_raw(oi).map_err(zip_err)?.size();
+    let entries = if declared == ns.saturating_mul(osize) {
+        ns
+    } else {
+        ns.saturating_add(1)
+    };
+    let raw = read_member(&mut zip, oi, Some(entries.checked_mul(osize)), name)?;
+    let mut offsets = Vec::new();
+    ot.extend_i64(Endian::Little, &raw, &mut offsets)
+        .ok_or_else(|| bad(format!("{oname}: an offset is beyond 2^63")))?;
+    drop(raw);
+    if entries > ns {
+        if offsets.last() != Some(&(nv as i64)) {
+            let last = offsets.last().copied().unwrap_or(0);
+            return Err(bad(format!(
+                "{oname}: the sentinel offset is {last}, but NB_VERTICES is {nv}"
+            )));
+        }
+        offsets.pop();
+    }
+    if let Some(&o) = offsets.first() {
+        if o != 0 {
+            return Err(bad(format!("{oname}: the first offset is {o}, not 0")));
+        }
+    }
+    for (k, w) in offsets.windows(2).enumerate() {
+        if w[1] < w[0] {
+            return Err(bad(format!(
+                "{oname}: offset {} ({}) is below the one before it",
+                k + 1,
+                w[1]
+            )));
+        }
+    }
+    if let Some(&o) = offsets.last() {
+        if o > nv as i64 {
+            return Err(bad(format!(
+                "{oname}: offset {o} is past the {nv} vertices in the positions array"
+            )));
+        }
+    }
+
+    // Streamlines. Offsets start at 0 and never decrease, so the streamlines tile the vertex
+    // array in order: the points are the positions as they are, the roots the offsets of the
+    // non-empty streamlines.
+    let nv = nv as usize;
+    let mut lines = Lines {
+        points: xyz
+            .chunks_exact(3)
+            .map(|p| point(p[0], p[1], p[2]))
+            .collect(),
+        ..Lines::default()
+    };
+    drop(xyz);
+    let mut kept = Vec::with_capacity(offsets.len());
+    for (k, &start) in offsets.iter().enumerate() {
+        let end = offsets.get(k + 1).map_or(nv, |&e| e as usize);
+        let keep = end > start as usize;
+        if keep {
+            lines.starts.push(start as u32);
+        }
+        kept.push(keep);
+    }
+    let empty = kept.iter().filter(|k| !**k).count();
+    if empty > 0 {
+        warnings.push(format!(
+            "{name}: {empty} streamlines without points are skipped"
+        ));
+    }
+    if offsets.is_empty() && nv > 0 {
+        return Err(bad(format!("{oname}: no offsets for {nv} vertices")));
+    }
+
+    // Attributes.
+    for (i, m) in members {
+        let (per, rest, rows) = if let Some(r) = m.strip_prefix("dpv/") {
+            (Per::Point, r, nv as u64)
+        } else if let Some(r) = m.strip_prefix("dps/") {
+            (Per::Line, r, ns)
+        } else {
+            if m.starts_with("groups/") || m.starts_with("dpg/") {
+                warnings.push(format!("{name}: {m}: groups are not read"));
+            }
+            continue;
+        };
+        let Some(dot) = rest.find('.') else {
+            warnings.push(format!("{name}: {m}: no data type in the name; skipped"));
+            continue;
+        };
+        let Some((k, t)) = parse_name(&rest[dot..]) else {
+            warnings.push(format!("{name}: {m}: {}; skipped", unknown(&m)));
+            continue;
+        };
+        let expect = rows.checked_mul(k as u64 * t.size() as u64);
+        let raw = read_member(&mut zip, i, Some(expect), name)?;
+        let mut values = Vec::new();
+        t.extend_f32(Endian::Little, &raw, &mut values);
+        if per == Per::Line {
+            values = keep_rows(&values, k, &kept);
+        }
+        lines.attributes.push(Attribute {
+            name: rest[..dot].to_string(),
+            per,
+            components: k,
+            values,
+        });
+    }
+    lines.warnings = warnings;
+    lines.finish(name)
+}
+
+fn unknown(member: &str) -> String {
+    format!("{member}: expected NAME[.COMPONENTS].TYPE with a TRX data type")
+}
+
+/// Parses `.K.dtype` or `.dtype` (the part of a member name after its base name).
+fn parse_name(suffix: &str) -> Option<(usize, Scalar)> {
+    let s = suffix.strip_prefix('.')?;
+    let (k, t) = match s.split_once('.') {
+        Some((k, t)) => (k.parse::<usize>().ok().filter(|&k| k >= 1)?, t),
+        None => (1, s),
+    };
+    let t = match t {
+        "int8" => Scalar::I8,
+        "uint8" | "bool" => Scalar::U8,
+        "int16" => Scalar::I16,
+        "uint16" => Scalar::U16,
+        "int32" => Scalar::I32,
+        "uint32" => Scalar::U32,
+        "int64" => Scalar::I64,
+        "uint64" => Scalar::U64,
+        "float16" => Scalar::F16,
+        "float32" => Scalar::F32,
+        "float64" => Scalar::F64,
+        _ => return None,
+    };
+    Some((k, t))
+}
+
+/// Reads member `i` whole. `expect`: the exact size the header implies (`Some(None)` when that
+/// size overflows); `None` for header.json, capped at 1 MiB.
+fn read_member(
+    zip: &mut zip::ZipArchive<std::io::Cursor<&[u8]>>,
+    i: usize,
+    expect: Option<Option<u64>>,
+    name: &str,
+) -> Result<Vec<u8>, FormatError> {
+    let fail = |kind| FormatError::new(name, Location::None, kind);
+    let mut f = zip
+        .by_index(i)
+        .map_err(|e| fail(ErrorKind::Archive(e.to_string())))?;
+    let member = f.name().map(|n| n.into_owned()).unwrap_or_default();
+    let size = f.size();
+    let packed = f.compressed_size();
+    match expect {
+        None if size > 1 << 20 => {
+            let msg = format!("{member} declares {size} bytes; a header is at most 1 MiB");
+            return Err(fail(ErrorKind::TooLarge(msg)));
+        }
+        None => {}
+        Some(want) if want != Some(size) => {
+            let want = want.map_or("more than 2^64".to_string(), |w| w.to_string());
+            let msg = format!("{member} holds {size} bytes, but the header's counts need {want}");
+            return Err(fail(ErrorKind::BadHeader(msg)));
+        }
+        Some(_) => {}
+    }
+    if size > packed.saturating_mul(MAX_RATIO).saturating_add(1024) {
+        let msg = format!("{member} declares {size} bytes from {packed} compressed: not possible");
+        return Err(fail(ErrorKind::Archive(msg)));
+    }
+    // `size` <= 1032 x a length inside the file, so the reservation is bounded by the input.
+    let mut out = Vec::with_capacity(size as usize);
+    // Read one byte past the declared size: a member longer than declared is caught, and the
+    // reader reaches its end, where the zip crate checks the CRC.
+    let got = (&mut f)
+        .take(size + 1)
+        .read_to_end(&mut out)
+        .map_err(|e| fail(ErrorKind::Archive(format!("{member}: {e}"))))?;
+    if got as u64 != size {
+        let msg = format!("{member} holds {got} bytes or more, its entry declares {size}");
+        return Err(fail(ErrorKind::Archive(msg)));
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn member_names() {
+        assert_eq!(parse_name(".3.float16"), Some((3, Scalar::F16)));
+        assert_eq!(parse_name(".uint64"), Some((1, Scalar::U64)));
+        assert_eq!(parse_name(".0.float32"), None);
+        assert_eq!(parse_name(".float128"), None);
+    }
+}

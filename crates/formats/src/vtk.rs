@@ -1,0 +1,717 @@
+//! Legacy VTK polydata (`# vtk DataFile Version x.y`, the "simple legacy format" of the VTK
+//! file-format document), as VTK's `vtkPolyDataReader` reads it, for streamline files.
+//!
+//! Layout: a version line, a title line, `ASCII` or `BINARY`, `DATASET POLYDATA`, then
+//! sections, each a keyword line followed by its data: whitespace-separated numbers (ASCII) or
+//! raw big-endian values starting right after the keyword line's newline (BINARY).
+//!
+//! - `POINTS n type`: `n` xyz triples (any numeric type; stored as `f32`).
+//! - `LINES` in both layouts: legacy `LINES n size` with `size` integers, each cell a count
+//!   then that many point indices; and 5.x `LINES n+1 m` followed by `OFFSETS type` (n+1
+//!   values) and `CONNECTIVITY type` (m values), as VTK >= 9 and ParaView >= 5.9 write. The
+//!   layout is told by whether an `OFFSETS` line follows.
+//! - `VERTICES`, `POLYGONS`, `TRIANGLE_STRIPS`: read (to stay in step) and skipped with a
+//!   warning; their cells still count for `CELL_DATA`, which lists vertices, lines, polygons,
+//!   strips in that order.
+//! - `POINT_DATA n` / `CELL_DATA n` with `SCALARS name type [k]` (+ optional `LOOKUP_TABLE`),
+//!   `COLOR_SCALARS`, `VECTORS`, `NORMALS`, `TENSORS`, `TEXTURE_COORDINATES`, `GLOBAL_IDS`,
+//!   `PEDIGREE_IDS` and `FIELD name n` arrays (`name k tuples type`): attributes (per point,
+//!   or per line for `CELL_DATA`). `LOOKUP_TABLE` tables and `METADATA` blocks are skipped.
+//!   Names have VTK's `%XX` escapes decoded.
+//!
+//! Quirks of real files: the title line may be missing (MRtrix writes `empty.vtk` without
+//! one; VTK's own reader refuses it, this one does not); keyword lines have any spacing
+//! (`POINTS 3408       float`); the data need not end with a newline.
+//!
+//! Each line becomes a chain of points in its connectivity order. When the connectivity is
+//! `0, 1, ..., n-1` (every file seen so far) the points are used as they are; otherwise they
+//! are gathered, and points that no line uses are dropped with a warning.
+//!
+//! Memory: before any array is allocated its count is checked against the bytes left (one byte
+//! and a separator per ASCII number, the value size per binary one), so `POINTS 10000000000`
+//! in a small file is an error, not an allocation.
+//!
+//! Speed: ASCII numbers go through the SWC parser's byte-level number parser (`number.rs`);
+//! binary arrays are converted in bulk (`bytes.rs`).
+
+use crate::bytes::{Endian, Scalar};
+use crate::lines::{keep_rows, point, Lines};
+use crate::number::{parse_f32, parse_i64};
+use crate::{Attribute, ErrorKind, FormatError, Loaded, Location, Per};
+
+/// Cell arrays as offsets into a connectivity list: cell `k` is `conn[off[k]..off[k + 1]]`.
+struct Cells {
+    off: Vec<i64>,
+    conn: Vec<i64>,
+}
+
+impl Cells {
+    fn count(&self) -> usize {
+        self.off.len().saturating_sub(1)
+    }
+}
+
+struct Reader<'a> {
+    b: &'a [u8],
+    pos: usize,
+    name: &'a str,
+    binary: bool,
+}
+
+/// Which data section attribute keywords belong to.
+#[derive(Clone, Copy, PartialEq)]
+enum Section {
+    None,
+    Point(usize),
+    Cell(usize),
+}
+
+/// Parses a legacy VTK polydata file held in memory. `name` is used only in errors and
+/// warnings.
+pub fn parse_vtk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
+    let mut r = Reader {
+        b: bytes,
+        pos: 0,
+        name,
+        binary: false,
+    };
+    let mut warnings = Vec::new();
+    // Header: version line, title (optional), format.
+    let (at, version) = r.raw_line();
+    let v = version.trim_ascii();
+    let words: Vec<&[u8]> = v
+        .split(|c| c.is_ascii_whitespace())
+        .filter(|w| !w.is_empty())
+        .collect();
+    let is_vtk = words.len() >= 4
+        && (words[0] == b"#" && words[1].eq_ignore_ascii_case(b"vtk"))
+        && words[2].eq_ignore_ascii_case(b"DataFile")
+        && words[3].eq_ignore_ascii_case(b"Version");
+    if !is_vtk {
+        return Err(r.err_at(
+            at,
+            ErrorKind::BadMagic {
+                format: "legacy VTK (first line `# vtk DataFile Version x.y`)",
+            },
+        ));
+    }
+    let ver = words
+        .get(4)
+        .and_then(|w| std::str::from_utf8(w).ok())
+        .unwrap_or("");
+    let major: u32 = ver
+        .split('.')
+        .next()
+        .and_then(|m| m.parse().ok())
+        .unwrap_or(0);
+    if !(1..=5).contains(&major) {
+        warnings.push(format!(
+            "{name}:1: version `{ver}` is not one of 1.0 to 5.1; reading on"
+        ));
+    }
+    let (_, title) = r.raw_line();
+    let is_format = |l: &[u8]| {
+        let t = l.trim_ascii();
+        t.eq_ignore_ascii_case(b"ASCII") || t.eq_ignore_ascii_case(b"BINARY")
+    };
+    let (fat, format) = if is_format(title) {
+        warnings.push(format!("{name}:2: the title line is missing"));
+        (at, title)
+    } else {
+        r.raw_line()
+    };
+    let format = format.trim_ascii();
+    if format.eq_ignore_ascii_case(b"BINARY") {
+        r.binary = true;
+    } else if !format.eq_ignore_ascii_case(b"ASCII") {
+        let f = crate::error::show_token(format);
+        return Err(r.syntax(fat, format!("expected ASCII or BINARY, found `{f}`")));
+    }
+    let Some((dat, d)) = r.keyword_line() else {
+        return Err(r.syntax(bytes.len(), "no DATASET line".into()));
+    };
+    if !(kw(&d, 0, b"DATASET") && kw(&d, 1, b"POLYDATA")) {
+        let shown = d
+            .iter()
+            .map(|t| String::from_utf8_lossy(t))
+            .collect::<Vec<_>>()
+            .join(" ");
+        let msg = format!("expected `DATASET POLYDATA`, found `{shown}`: only polydata is read");
+        return Err(r.syntax(dat, msg));
+    }
+
+    let mut xyz: Vec<f32> = Vec::new();
+    let mut have_points = false;
+    let mut lines: Option<Cells> = None;
+    let mut cells_before_lines = 0usize; // vertex cells, which CELL_DATA lists first
+    let mut other_cells = 0usize;
+    let mut section = Section::None;
+    let mut attributes: Vec<(Attribute, usize)> = Vec::new(); // with the line of the keyword
+    while let Some((at, t)) = r.keyword_line() {
+        let key = t[0].to_ascii_uppercase();
+        match key.as_slice() {
+            b"POINTS" => {
+                let n = r.count(&t, 1, at)?;
+                let ty = r.scalar(&t, 2, at)?;
+                let cnt = n
+                    .checked_mul(3)
+                    .ok_or_else(|| r.syntax(at, "too many points".into()))?;
+                xyz = r.values(cnt, ty)?;
+                have_points = true;
+            }
+            b"VERTICES" | b"LINES" | b"POLYGONS" | b"TRIANGLE_STRIPS" => {
+                let cells = r.cells(&t, at)?;
+                let kind = String::from_utf8_lossy(&key).into_owned();
+                if key.as_slice() == b"LINES" {
+                    if lines.is_some() {
+                        return Err(r.syntax(at, "a second LINES section".into()));
+                    }
+                    lines = Some(cells);
+                } else {
+                    if cells.count() > 0 {
+                        warnings.push(format!(
+                            "{name}: {} {kind} cells are not lines and are skipped",
+                            cells.count()
+                        ));
+                    }
+                    if key.as_slice() == b"VERTICES" {
+                        cells_before_lines += cells.count();
+                    } else {
+                        other_cells += cells.count();
+                    }
+                }
+            }
+            b"POINT_DATA" => section = Section::Point(r.count(&t, 1, at)?),
+            b"CELL_DATA" => section = Section::Cell(r.count(&t, 1, at)?),
+            b"FIELD" => {
+                let n = r.count(&t, 2, at)?;
+                for _ in 0..n {
+                    let Some((aat, a)) = r.keyword_line() else {
+                        return Err(r.syntax(r.b.len(), "the FIELD ends early".into()));
+                    };
+                    if kw(&a, 0, b"METADATA") {
+                        r.skip_metadata();
+                        continue;
+                    }
+                    let k = r.count(&a, 1, aat)?;
+                    let tuples = r.count(&a, 2, aat)?;
+                    let ty = r.scalar(&a, 3, aat)?;
+                    let cnt = k
+                        .checked_mul(tuples)
+                        .ok_or_else(|| r.syntax(aat, "array too large".into()))?;
+                    let values = r.values(cnt, ty)?;
+                    if section != Section::None && k > 0 {
+                        let per = if matches!(section, Section::Point(_)) {
+                            Per::Point
+                        } else {
+                            Per::Line
+                        };
+                        attributes.push((
+                            Attribute {
+                                name: unescape(a[0]),
+                                per,
+                                components: k,
+                                values,
+                            },
+                            aat,
+                        ));
+                    }
+                }
+            }
+            b"SCALARS"
+            | b"VECTORS"
+            | b"NORMALS"
+            | b"TENSORS"
+            | b"TENSORS6"
+            | b"TEXTURE_COORDINATES"
+            | b"GLOBAL_IDS"
+            | b"PEDIGREE_IDS"
+            | b"COLOR_SCALARS" => {
+                let (rows, per) = match section {
+                    Section::Point(n) => (n, Per::Point),
+                    Section::Cell(n) => (n, Per::Line),
+                    Section::None => {
+                        return Err(
+                            r.syntax(at, "attribute data before POINT_DATA or CELL_DATA".into())
+                        )
+                    }
+                };
+                let aname = t.get(1).map(|n| unescape(n)).unwrap_or_default();
+                let (k, ty) = match key.as_slice() {
+                    b"SCALARS" => {
+                        let ty = r.scalar(&t, 2, at)?;
+                        let k = if t.len() > 3 { r.count(&t, 3, at)? } else { 1 };
+                        let save = r.pos;
+                        match r.keyword_line() {
+                            Some((_, l)) if kw(&l, 0, b"LOOKUP_TABLE") => {}
+                            _ => r.pos = save,
+                        }
+                        (k, ty)
+                    }
+                    b"VECTORS" | b"NORMALS" => (3, r.scalar(&t, 2, at)?),
+                    b"TENSORS" => (9, r.scalar(&t, 2, at)?),
+                    b"TENSORS6" => (6, r.scalar(&t, 2, at)?),
+                    b"TEXTURE_COORDINATES" => (r.count(&t, 2, at)?, r.scalar(&t, 3, at)?),
+                    b"COLOR_SCALARS" => (
+                        r.count(&t, 2, at)?,
+                        if r.binary { Scalar::U8 } else { Scalar::F32 },
+                    ),
+                    _ => (1, r.scalar(&t, 2, at)?),
+                };
+                let cnt = rows
+                    .checked_mul(k)
+                    .ok_or_else(|| r.syntax(at, "array too large".into()))?;
+                let mut values = r.values(cnt, ty)?;
+                if key.as_slice() == b"COLOR_SCALARS" && r.binary {
+                    values.iter_mut().for_each(|v| *v /= 255.0);
+                }
+                if k > 0 {
+                    attributes.push((
+                        Attribute {
+                            name: aname,
+                            per,
+                            components: k,
+                            values,
+                        },
+                        at,
+                    ));
+                }
+            }
+            b"LOOKUP_TABLE" => {
+                let n = r.count(&t, 2, at)?;
+                let cnt = n
+                    .checked_mul(4)
+                    .ok_or_else(|| r.syntax(at, "table too large".into()))?;
+                let ty = if r.binary { Scalar::U8 } else { Scalar::F32 };
+                r.values(cnt, ty)?;
+            }
+            b"METADATA" => r.skip_metadata(),
+            _ => {
+                let k = crate::error::show_token(t[0]);
+                return Err(r.syntax(at, format!("unknown keyword `{k}`")));
+            }
+        }
+    }
+    if !have_points && lines.as_ref().is_some_and(|c| !c.conn.is_empty()) {
+        return Err(r.syntax(bytes.len(), "LINES without POINTS".into()));
+    }
+    let npoints = xyz.len() / 3;
+    let cells = lines.unwrap_or(Cells {
+        off: vec![0],
+        conn: Vec::new(),
+    });
+    let n_cells = cells_before_lines + cells.count() + other_cells;
+
+    // Lines to chains.
+    let m = cells.conn.len();
+    if let Some((k, &i)) = cells
+        .conn
+        .iter()
+        .enumerate()
+        .find(|(_, &i)| i < 0 || i as u64 >= npoints as u64)
+    {
+        let msg =
+            format!("LINES: connectivity entry {k} is point {i}, but there are {npoints} points");
+        return Err(FormatError::new(
+            name,
+            Location::None,
+            ErrorKind::BadHeader(msg),
+        ));
+    }
+    let identity = m == npoints && cells.conn.iter().enumerate().all(|(k, &i)| i == k as i64);
+    let mut out = Lines::default();
+    let mut kept = Vec::with_capacity(cells.count());
+    let index: Vec<usize>;
+    if identity {
+        out.points = xyz
+            .chunks_exact(3)
+            .map(|p| point(p[0], p[1], p[2]))
+            .collect();
+        for w in cells.off.windows(2) {
+            if w[1] > w[0] {
+                out.starts.push(w[0] as u32);
+            }
+            kept.push(w[1] > w[0]);
+        }
+        index = Vec::new();
+    } else {
+        out.points.reserve(m);
+        for w in cells.off.windows(2) {
+            let first = out.points.len();
+            for &i in &cells.conn[w[0] as usize..w[1] as usize] {
+                let i = i as usize;
+                out.points
+                    .push(point(xyz[3 * i], xyz[3 * i + 1], xyz[3 * i + 2]));
+            }
+            kept.push(out.close_line(first));
+        }
+        let mut used = vec![false; npoints];
+        cells.conn.iter().for_each(|&i| used[i as usize] = true);
+        let unused = used.iter().filter(|u| !**u).count();
+        if unused > 0 {
+            warnings.push(format!(
+                "{name}: {unused} points belong to no line and are dropped"
+            ));
+        }
+        index = cells.conn.iter().map(|&i| i as usize).collect();
+    }
+    let empty = kept.iter().filter(|k| !**k).count();
+    if empty > 0 {
+        warnings.push(format!("{name}: {empty} lines without points are skipped"));
+    }
+    for (mut a, at) in attributes {
+        let rows = a.values.len() / a.components;
+        match a.per {
+            Per::Point => {
+                if rows != npoints {
+                    let msg = format!("POINT_DATA has {rows} tuples for {npoints} points");
+                    return Err(r.syntax(at, format!("{}: {msg}", a.name)));
+                }
+                if !identity {
+                    let k = a.components;
+                    a.values = index
+                        .iter()
+                        .flat_map(|&i| a.values[k * i..k * (i + 1)].iter().copied())
+                        .collect();
+                }
+            }
+            Per::Line => {
+                if rows != n_cells {
+                    let msg = format!("CELL_DATA has {rows} tuples for {n_cells} cells");
+                    return Err(r.syntax(at, format!("{}: {msg}", a.name)));
+                }
+                let k = a.components;
+                let mine =
+                    &a.values[k * cells_before_lines..k * (cells_before_lines + cells.count())];
+                a.values = keep_rows(mine, k, &kept);
+            }
+        }
+        out.attributes.push(a);
+    }
+    out.warnings = warnings;
+    out.finish(name)
+}
+
+/// True when token `i` is keyword `k` (case-insensitive, as VTK compares keywords).
+fn kw(t: &[&[u8]], i: usize, k: &[u8]) -> bool {
+    t.get(i).is_some_and(|w| w.eq_ignore_ascii_case(k))
+}
+
+/// Decodes VTK's `%XX` escapes in array names (`mean%20fa` is `mean fa`).
+fn unescape(n: &[u8]) -> String {
+    let mut out = Vec::with_capacity(n.len());
+    let mut i = 0;
+    while i < n.len() {
+        let hex = |c: u8| (c as char).to_digit(16);
+        if n[i] == b'%' && i + 2 < n.len() {
+            if let (Some(h), Some(l)) = (hex(n[i + 1]), hex(n[i + 2])) {
+                out.push((h * 16 + l) as u8);
+                i += 3;
+                continue;
+            }
+        }
+        out.push(n[i]);
+        i += 1;
+    }
+    String::from_utf8_lossy(&out).into_owned()
+}
+
+/// The element type a VTK type name stands for.
+fn scalar_type(t: &[u8]) -> Option<Scalar> {
+    let t = t.to_ascii_lowercase();
+    Some(match t.as_slice() {
+        b"char" | b"signed_char" | b"vtktypeint8" => Scalar::I8,
+        b"unsigned_char" | b"vtktypeuint8" => Scalar::U8,
+        b"short" | b"vtktypeint16" => Scalar::I16,
+        b"unsigned_short" | b"vtktypeuint16" => Scalar::U16,
+        b"int" | b"vtkidtype" | b"vtktypeint32" => Scalar::I32,
+        b"unsigned_int" | b"vtktypeuint32" => Scalar::U32,
+        b"long" | b"vtktypeint64" => Scalar::I64,
+        b"unsigned_long" | b"vtktypeuint64" => Scalar::U64,
+        b"float" | b"vtktypefloat32" => Scalar::F32,
+        b"double" | b"vtktypefloat64" => Scalar::F64,
+        _ => return None,
+    })
+}
+
+impl<'a> Reader<'a> {
+    fn line_of(&self, at: usize) -> usize {
+        1 + memchr::memchr_iter(b'\n', &self.b[..at.min(self.b.len())]).count()
+    }
+
+    /// An error at byte `at`: its line in an ASCII file, its offset in a binary one (where
+    /// raw data can hold newline bytes, so line numbers would mislead).
+    fn err_at(&self, at: usize, kind: ErrorKind) -> FormatError {
+        let loc = if self.binary {
+            Location::Offset(at as u64)
+        } else {
+            Location::Line(self.line_of(at))
+        };
+        FormatError::new(self.name, loc, kind)
+    }
+
+    fn syntax(&self, at: usize, msg: String) -> FormatError {
+        self.err_at(at, ErrorKind::Syntax(msg))
+    }
+
+    /// The next line as it is (without `\n`), and its start.
+    fn raw_line(&mut self) -> (usize, &'a [u8]) {
+        let start = self.pos.min(self.b.len());
+        let rest = &self.b[start..];
+        let end = memchr::memchr(b'\n', rest).unwrap_or(rest.len());
+        self.pos = start + (end + 1).min(rest.len());
+        (start, &rest[..end])
+    }
+
+    /// The next non-blank line split into tokens, and its start; the position moves past its
+    /// newline, where binary data begin.
+    fn keyword_line(&mut self) -> Option<(usize, Vec<&'a [u8]>)> {
+        while self.pos < self.b.len() && self.b[self.pos].is_ascii_whitespace() {
+            self.pos += 1;
+        }
+        if self.pos >= self.b.len() {
+            return None;
+        }
+        let (at, line) = self.raw_line();
+        let toks = line
+            .split(|c| c.is_ascii_whitespace())
+            .filter(|w| !w.is_empty())
+            .collect();
+        Some((at, toks))
+    }
+
+    /// Skips a `METADATA` block: lines up to a blank line.
+    fn skip_metadata(&mut self) {
+        loop {
+            let (_, l) = self.raw_line();
+            if l.trim_ascii().is_empty() || self.pos >= self.b.len() {
+                break;
+            }
+        }
+    }
+
+    fn count(&self, t: &[&[u8]], i: usize, at: usize) -> Result<usize, FormatError> {
+        let what = String::from_utf8_lossy(t[0]);
+        let tok = t
+            .get(i)
+            .ok_or_else(|| self.syntax(at, format!("{what}: a count is missing")))?;
+        parse_i64(tok)
+            .and_then(|v| usize::try_from(v).ok())
+            .ok_or_else(|| {
+                let s = crate::error::show_token(tok);
+                self.syntax(at, format!("{what}: expected a count, found `{s}`"))
+            })
+    }
+
+    fn scalar(&self, t: &[&[u8]], i: usize, at: usize) -> Result<Scalar, FormatError> {
+        let what = String::from_utf8_lossy(t[0]);
+        let tok = t
+            .get(i)
+            .ok_or_else(|| self.syntax(at, format!("{what}: the data type is missing")))?;
+        scalar_type(tok).ok_or_else(|| {
+            let s = crate::error::show_token(tok);
+            self.syntax(at, format!("{what}: unsupported data type `{s}`"))
+        })
+    }
+
+    /// Checks that `count` values of `size` bytes (binary) or at least 2 bytes (ASCII) fit in
+    /// what is left of the file, before anything is allocated for them.
+    fn room(&self, count: usize, size: usize) -> Result<(), FormatError> {
+        let left = (self.b.len() - self.pos.min(self.b.len())) as u64;
+        let need = if self.binary {
+            (count as u64).saturating_mul(size as u64)
+        } else {
+            (count as u64).saturating_mul(2).saturating_sub(1)
+        };
+        if need > left {
+            let kind = ErrorKind::Truncated {
+                expected: (self.pos as u64).saturating_add(need),
+                found: self.b.len() as u64,
+            };
+            return Err(self.err_at(self.pos, kind));
+        }
+        Ok(())
+    }
+
+    #[inline]
+    fn token(&mut self) -> Option<(usize, &'a [u8])> {
+        let b = self.b;
+        let mut i = self.pos;
+        while i < b.len() && b[i] <= b' ' {
+            i += 1;
+        }
+        let s = i;
+        while i < b.len() && b[i] > b' ' {
+            i += 1;
+        }
+        self.pos = i;
+        (i > s).then(|| (s, &b[s..i]))
+    }
+
+    /// Reads `count` values of type `ty` as `f32`.
+    fn values(&mut self, count: usize, ty: Scalar) -> Result<Vec<f32>, FormatError> {
+        self.room(count, ty.size())?;
+        let mut out = Vec::with_capacity(count);
+        if self.binary {
+            let end = self.pos + count * ty.size();
+            ty.extend_f32(Endian::Big, &self.b[self.pos..end], &mut out);
+            self.pos = end;
+            return Ok(out);
+        }
+        for _ in 0..count {
+            let Some((at, tok)) = self.token() else {
+                return Err(self.syntax(
+                    self.b.len(),
+                    format!("the file ends after {} of {count} values", out.len()),
+                ));
+            };
+            let v = parse_f32(tok).ok_or_else(|| {
+                let s = crate::error::show_token(tok);
+                self.syntax(at, format!("expected a number, found `{s}`"))
+            })?;
+            out.push(v);
+        }
+        Ok(out)
+    }
+
+    /// Reads `count` integers of type `ty`.
+    fn ints(&mut self, count: usize, ty: Scalar) -> Result<Vec<i64>, FormatError> {
+        if !ty.is_int() {
+            return Err(self.syntax(self.pos, "cell arrays must have an integer type".into()));
+        }
+        self.room(count, ty.size())?;
+        let mut out = Vec::with_capacity(count);
+        if self.binary {
+            let end = self.pos + count * ty.size();
+            let at = self.pos;
+            ty.extend_i64(Endian::Big, &self.b[at..end], &mut out)
+                .ok_or_else(|| self.syntax(at, "an index is beyond 2^63".into()))?;
+            self.pos = end;
+            return Ok(out);
+        }
+        for _ in 0..count {
+            let Some((at, tok)) = self.token() else {
+                return Err(self.syntax(
+                    self.b.len(),
+                    format!("the file ends after {} of {count} integers", out.len()),
+                ));
+            };
+            let v = parse_i64(tok).ok_or_else(|| {
+                let s = crate::error::show_token(tok);
+                self.syntax(at, format!("expected an integer, found `{s}`"))
+            })?;
+            out.push(v);
+        }
+        Ok(out)
+    }
+
+    /// Reads a cell array in either layout; `t` is its keyword line.
+    fn cells(&mut self, t: &[&[u8]], at: usize) -> Result<Cells, FormatError> {
+        let what = String::from_utf8_lossy(t[0]).into_owned();
+        let n = self.count(t, 1, at)?;
+        let size = self.count(t, 2, at)?;
+        let save = self.pos;
+        match self.keyword_line() {
+            Some((oat, o)) if kw(&o, 0, b"OFFSETS") => {
+                let oty = self.scalar(&o, 1, oat)?;
+                let off = self.ints(n, oty)?;
+                let Some((cat, c)) = self
+                    .keyword_line()
+                    .filter(|(_, c)| kw(c, 0, b"CONNECTIVITY"))
+                else {
+                    return Err(
+                        self.syntax(self.pos, format!("{what}: OFFSETS without CONNECTIVITY"))
+                    );
+                };
+                let cty = self.scalar(&c, 1, cat)?;
+                let conn = self.ints(size, cty)?;
+                let ok = off.first().is_none_or(|&f| f == 0)
+                    && off.windows(2).all(|w| w[0] <= w[1])
+                    && off.last().is_none_or(|&l| l == size as i64);
+                if !ok {
+                    let msg = format!("{what}: OFFSETS must rise from 0 to {size}");
+                    return Err(self.syntax(oat, msg));
+                }
+                let off = if off.is_empty() { vec![0] } else { off };
+                Ok(Cells { off, conn })
+            }
+            _ => {
+                self.pos = save;
+                let data_at = self.pos;
+                let raw = self.ints(size, Scalar::I32)?;
+                let mut off = Vec::with_capacity(n.min(size) + 1);
+                let mut conn = Vec::with_capacity(size.saturating_sub(n));
+                off.push(0);
+                let mut i = 0;
+                while i < raw.len() {
+                    let c = raw[i];
+                    if c < 0 || (c as u64) > (raw.len() - i - 1) as u64 {
+                        let msg = format!(
+                            "{what}: cell {} has {c} points, more than the data hold",
+                            off.len() - 1
+                        );
+                        return Err(self.syntax(data_at, msg));
+                    }
+                    conn.extend_from_slice(&raw[i + 1..i + 1 + c as usize]);
+                    off.push(conn.len() as i64);
+                    i += 1 + c as usize;
+                }
+                if off.len() - 1 != n {
+                    let msg = format!(
+                        "{what}: the header says {n} cells, the data hold {}",
+                        off.len() - 1
+                    );
+                    return Err(self.syntax(at, msg));
+                }
+                Ok(Cells { off, conn })
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn legacy_and_offsets_layouts_agree() {
+        let legacy = "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 4 float\n0 0 0 1 0 0 2 0 0 3 0 0\nLINES 2 6\n2 0 1\n2 2 3\n";
+        let new = "# vtk DataFile Version 5.1\nt\nASCII\nDATASET POLYDATA\nPOINTS 4 double\n0 0 0 1 0 0 2 0 0 3 0 0\nLINES 3 4\nOFFSETS vtktypeint64\n0 2 4\nCONNECTIVITY vtktypeint64\n0 1 2 3\n";
+        for f in [legacy, new] {
+            let l = parse_vtk("a.vtk", f.as_bytes()).unwrap();
+            assert_eq!(l.lines, [0, 2]);
+            assert_eq!(l.tubes.points[3].center.x, 3.0);
+        }
+    }
+
+    #[test]
+    fn gathers_out_of_order_points_and_their_data() {
+        let f = "# vtk DataFile Version 4.2\nt\nASCII\nDATASET POLYDATA\nPOINTS 3 float\n0 0 0 1 0 0 2 0 0\nLINES 1 3\n2 2 0\nPOINT_DATA 3\nSCALARS s%20x float\nLOOKUP_TABLE default\n10 11 12\n";
+        let l = parse_vtk("a.vtk", f.as_bytes()).unwrap();
+        assert_eq!(l.tubes.points[0].center.x, 2.0);
+        let a = l.attribute("s x").unwrap();
+        assert_eq!(a.values, [12.0, 10.0]);
+        assert!(l
+            .warnings
+            .iter()
+            .any(|w| w.contains("1 points belong to no line")));
+    }
+
+    #[test]
+    fn errors() {
+        let e = |s: &str| parse_vtk("b.vtk", s.as_bytes()).unwrap_err().to_string();
+        assert!(e("hello\n").contains("not a legacy VTK"));
+        let h = "# vtk DataFile Version 3.0\nt\nASCII\n";
+        assert!(e(&format!("{h}DATASET UNSTRUCTURED_GRID\n")).contains("only polydata"));
+        let big = e(&format!(
+            "{h}DATASET POLYDATA\nPOINTS 1000000000000 float\n0 0 0\n"
+        ));
+        assert!(big.starts_with("b.vtk:6: file is truncated"), "{big}");
+        let bad = e(&format!("{h}DATASET POLYDATA\nPOINTS 1 float\n0 x 0\n"));
+        assert_eq!(bad, "b.vtk:6: expected a number, found `x`");
+        let idx = e(&format!(
+            "{h}DATASET POLYDATA\nPOINTS 1 float\n0 0 0\nLINES 1 3\n2 0 5\n"
+        ));
+        assert!(idx.contains("point 5, but there are 1 points"), "{idx}");
+    }
+}
