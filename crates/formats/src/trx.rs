@@ -272,8 +272,14 @@ fn read_member(
         let msg = format!("{member} declares {size} bytes from {packed} compressed: not possible");
         return Err(fail(ErrorKind::Archive(msg)));
     }
-    // `size` <= 1032 x a length inside the file, so the reservation is bounded by the input.
-    let mut out = Vec::with_capacity(size as usize);
+    if f.compression() == zip::CompressionMethod::Stored && size != packed {
+        let msg = format!("{member} is stored uncompressed as {packed} bytes but declares {size}");
+        return Err(fail(ErrorKind::Archive(msg)));
+    }
+    // Reserve no more than the packed bytes could give at a modest ratio; a deflated member
+    // that really inflates further grows the buffer as its data arrive, so memory follows the
+    // data, not the declared size.
+    let mut out = Vec::with_capacity(size.min(packed.saturating_mul(4)) as usize);
     // Read one byte past the declared size: a member longer than declared is caught, and the
     // reader reaches its end, where the zip crate checks the CRC.
     let got = (&mut f)

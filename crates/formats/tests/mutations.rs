@@ -1,0 +1,181 @@
+//! Deterministic mutation testing of every parser: bit flips, byte overwrites with boundary
+//! values, truncations, insertions and deletions of the real test files. Each parse must return
+//! (Ok or a `FormatError`), never panic, and never make an allocation far larger than its input.
+//!
+//! A stand-in for `fuzz/` (cargo-fuzz needs nightly and is not run in CI): same targets, fixed
+//! seed, a few thousand inputs per parser. One `#[test]`, so the allocation counter below sees
+//! one parse at a time.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use gtubes_formats::{
+    parse_swc, parse_tck, parse_trk, parse_trx, parse_tubes_bin, parse_tubes_txt, parse_vtk,
+    FormatError, Loaded,
+};
+
+/// Records the largest single allocation since the last reset.
+struct Counting;
+
+static LARGEST: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, l: Layout) -> *mut u8 {
+        LARGEST.fetch_max(l.size(), Ordering::Relaxed);
+        unsafe { System.alloc(l) }
+    }
+    unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        unsafe { System.dealloc(p, l) }
+    }
+    unsafe fn realloc(&self, p: *mut u8, l: Layout, new: usize) -> *mut u8 {
+        LARGEST.fetch_max(new, Ordering::Relaxed);
+        unsafe { System.realloc(p, l, new) }
+    }
+}
+
+#[global_allocator]
+static ALLOC: Counting = Counting;
+
+type Parser = fn(&str, &[u8]) -> Result<Loaded, FormatError>;
+
+fn repo_root() -> PathBuf {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    dir.canonicalize()
+        .unwrap_or_else(|_| dir.to_path_buf())
+        .join("../..")
+}
+
+/// xorshift64*: fixed seed, so every run tries the same inputs.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 ^= self.0 >> 12;
+        self.0 ^= self.0 << 25;
+        self.0 ^= self.0 >> 27;
+        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        (self.next() % n.max(1) as u64) as usize
+    }
+}
+
+fn mutate(rng: &mut Rng, src: &[u8]) -> Vec<u8> {
+    let mut b = src.to_vec();
+    let rounds = 1 + rng.below(4);
+    for _ in 0..rounds {
+        let at = rng.below(b.len() + 1);
+        match rng.below(7) {
+            0 if !b.is_empty() => {
+                let i = at.min(b.len() - 1);
+                b[i] ^= 1 << rng.below(8);
+            }
+            1 if !b.is_empty() => {
+                // Boundary values, where headers keep their counts and sizes.
+                let v: [u8; 4] = match rng.below(4) {
+                    0 => [0xff; 4],
+                    1 => [0; 4],
+                    2 => [0x7f, 0xff, 0xff, 0xff],
+                    _ => [0xff, 0xff, 0xff, 0x7f],
+                };
+                for (k, x) in v.iter().enumerate() {
+                    if let Some(y) = b.get_mut(at + k) {
+                        *y = *x;
+                    }
+                }
+            }
+            2 => b.truncate(at),
+            3 => {
+                let n = 1 + rng.below(16);
+                let ins: Vec<u8> = (0..n).map(|_| rng.next() as u8).collect();
+                b.splice(at..at, ins);
+            }
+            4 => {
+                let end = (at + 1 + rng.below(32)).min(b.len());
+                b.drain(at.min(end)..end);
+            }
+            5 => {
+                // Text-format tokens that exercise other branches.
+                let toks: [&[u8]; 8] = [
+                    b"nan",
+                    b"-1",
+                    b"1e40",
+                    b"\n",
+                    b" ",
+                    b"99999999999",
+                    b"END\n",
+                    b"#",
+                ];
+                let t = toks[rng.below(toks.len())];
+                b.splice(at..at, t.iter().copied());
+            }
+            _ if !b.is_empty() => {
+                let i = at.min(b.len() - 1);
+                b[i] = rng.next() as u8;
+            }
+            _ => {}
+        }
+    }
+    b
+}
+
+fn files(sub: &str) -> Vec<(String, Vec<u8>)> {
+    let dir = repo_root().join("tests/data").join(sub);
+    let mut out: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+        .map(|e| e.unwrap().path())
+        .filter(|p| std::fs::metadata(p).unwrap().len() <= 200_000)
+        .map(|p| (p.display().to_string(), std::fs::read(&p).unwrap()))
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn mutated_real_files_never_panic_or_balloon() {
+    let targets: [(&str, &str, Parser, usize); 7] = [
+        ("swc", "swc", parse_swc, 3000),
+        ("peers", ".tubes", parse_tubes_bin, 2000),
+        ("peers", ".txt", parse_tubes_txt, 2000),
+        ("trk", "", parse_trk, 3000),
+        ("tck", "", parse_tck, 3000),
+        ("trx", "", parse_trx, 3000),
+        ("vtk", "", parse_vtk, 3000),
+    ];
+    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    for (sub, suffix, parse, total) in targets {
+        let inputs: Vec<_> = files(sub)
+            .into_iter()
+            .filter(|(n, _)| n.ends_with(suffix))
+            .collect();
+        assert!(!inputs.is_empty(), "no {sub}/*{suffix} files");
+        let per_file = total / inputs.len() + 1;
+        let (mut ok, mut err) = (0, 0);
+        for (name, src) in &inputs {
+            for _ in 0..per_file {
+                let input = mutate(&mut rng, src);
+                LARGEST.store(0, Ordering::Relaxed);
+                let result = parse(name, &input);
+                let largest = LARGEST.load(Ordering::Relaxed);
+                // Points become 16-byte spheres (plus parents), so output may be a small
+                // multiple of the input; anything past this bound comes from a header number.
+                let bound = 64 * input.len() + (1 << 20);
+                assert!(
+                    largest <= bound,
+                    "{name}: a {largest}-byte allocation for {} input bytes",
+                    input.len()
+                );
+                match result {
+                    Ok(_) => ok += 1,
+                    Err(e) => {
+                        assert!(e.to_string().starts_with(name.as_str()), "{e}");
+                        err += 1;
+                    }
+                }
+            }
+        }
+        eprintln!("{sub}/*{suffix}: {ok} parsed, {err} rejected");
+        assert!(ok + err >= total);
+    }
+}
