@@ -1,35 +1,44 @@
-//! Parallel binned-SAH build, straight into 4-wide nodes.
+//! Parallel binned-SAH build of a binary tree down to single primitives, collapsed into
+//! 4-wide nodes by `collapse.rs`.
 //!
-//! Each range of primitive references gets one SAH decision (leaf, binned split or median split),
-//! computed once when the range is created. A node starts with its own range as the only child
-//! and repeatedly splits the child with the largest surface area until it has four children or
-//! only leaves are left (Embree's `BVHBuilderBinnedSAH` fills wide nodes the same way). This builds
-//! a BVH4 directly, with no binary tree to collapse.
+//! Each range of primitive references is split in two: binned SAH over 16 bins per axis on the
+//! centroid bounds, a median split for degenerate centroids or past [`MAX_SAH_DEPTH`], and for
+//! ranges of at most [`SMALL`] references an exact SAH sweep along the widest centroid axis.
+//! The binary SAH has no leaf decision: the collapse chooses leaves and wide nodes together, by
+//! the cost `C_t A` per wide node and `A N` per leaf (see `collapse.rs`). Its cost table is
+//! computed as the recursion returns, so the build needs one pass over the tree.
 //!
-//! The SAH, with intersection cost 1 and [`BuildOptions::traversal_cost`] `C_t`:
-//! `C_split = C_t A + A_L N_L + A_R N_R`, `C_leaf = A N`. A range becomes a leaf when
-//! `N <= max_leaf` and `C_leaf <= C_split`. Bins span the centroid bounds on each axis.
+//! Only inner binary nodes are stored (`n - 1` for `n` references), laid out by range: a
+//! subtree over `m` references owns exactly `m - 1` consecutive entries, root first, so parallel
+//! subtrees write disjoint slices and the layout needs no offsets.
 //!
 //! Determinism: binning reduces with `min`/`max` and integer adds, which are exact and
-//! associative, so any chunking gives the same bins; partitions are sequential; subtrees built in
-//! parallel are appended in child order. The tree is identical for every thread count.
+//! associative, so any chunking gives the same bins; partitions are sequential; the tree layout
+//! is fixed by the ranges. The tree is identical for every thread count (tested).
 //!
 //! Depth: after [`MAX_SAH_DEPTH`] binary splits a range switches to median splits, which halve it,
-//! so the binary depth is at most `MAX_SAH_DEPTH + 28` (2^28 primitives at most) and so is the
-//! 4-wide depth (each node holds at least one binary split). Recursion and the traversal stack
-//! are bounded by this.
+//! so the binary depth is at most `MAX_SAH_DEPTH + 28` (2^28 primitives at most), and so is the
+//! 4-wide depth (each wide node spans at least one binary split). Recursion and the traversal
+//! stack are bounded by this.
 //!
-//! Measured (1M streamline segment boxes, 2 noisy cores, see the crate README): 0.45 CPU-s.
-//! Tried: 8/16/32 bins: build 0.43/0.46/0.50 CPU-s, trace speed equal within noise, 16 kept.
-//! Binning every range down to single primitives cost 0.62 CPU-s; skipping ranges with
-//! `N <= C_t` (always leaves, see `decide`), fewer bins for small ranges and a clamp-then-truncate
-//! bin index brought it to 0.45 CPU-s.
+//! Measured (build-only CPU-s on the 1M-link streamvar scene, `examples/build_bench.rs`, 2 busy
+//! cores): greedy top-down BVH4 fill (before) 0.45-0.50; binary tree + collapse, all ranges binned
+//! 0.57; partition predicate on one axis 0.42; exact sort-and-sweep for ranges <= 16 (instead of
+//! binning) 0.38 (8: 0.42, 32: 0.39); sorting (key, index) pairs and recursing on the sorted
+//! order without recomputing bounds 0.35.
+//! Tried, no measurable change: 8 or 12 bins instead of 16 (per-reference work dominates, not
+//! the sweeps); two interleaved bin sets against store-forwarding stalls; a branch-free block
+//! partition (BlockQuicksort) instead of the Hoare loop (streamline input is ordered, so the
+//! Hoare branches predict well). The block partition and the interleaved bins are kept: they are
+//! no slower here and protect shuffled input.
 
-use crate::node::{leaf_code, Node4, MAX_LEAF};
+use crate::collapse::{combine, flatten, leaf_costs, BNode, Costs};
+use crate::node::{Node4, MAX_LEAF};
 use crate::BuildOptions;
 use glam::Vec4;
 use gtubes_math::Aabb;
 use rayon::prelude::*;
+use std::mem::MaybeUninit;
 
 /// Binary depth after which splits are median splits (bounds the tree depth on adversarial input).
 pub(crate) const MAX_SAH_DEPTH: u32 = 48;
@@ -66,6 +75,10 @@ impl PrimRef {
             lo: Vec4::new(b.min.x, b.min.y, b.min.z, f32::from_bits(idx | IDX_TAG)),
             hi: Vec4::new(b.max.x, b.max.y, b.max.z, 0.0),
         }
+    }
+    /// Box corners `(min, max)`.
+    pub(crate) fn corners(&self) -> ([f32; 3], [f32; 3]) {
+        (self.lo.truncate().to_array(), self.hi.truncate().to_array())
     }
     pub(crate) fn index(&self) -> u32 {
         self.lo.w.to_bits() & !IDX_TAG
@@ -131,37 +144,12 @@ fn vmax(a: Vec4, b: Vec4) -> Vec4 {
 /// How a range will be split.
 #[derive(Clone, Copy, Debug)]
 enum Split {
-    Leaf,
     /// References whose bin on `axis` is below `bin` go left.
-    Sah {
-        axis: usize,
-        bin: usize,
-    },
+    Sah { axis: usize, bin: usize },
     /// Object median along `axis` (degenerate centroids or past [`MAX_SAH_DEPTH`]).
-    Median {
-        axis: usize,
-    },
+    Median { axis: usize },
 }
 
-/// A contiguous range of references with its bounds and its decision.
-#[derive(Clone, Copy, Debug)]
-struct Range {
-    begin: usize,
-    end: usize,
-    bounds: Box4,
-    /// Bounds of the doubled centroids.
-    cent: Box4,
-    depth: u32,
-    split: Split,
-}
-
-impl Range {
-    fn len(&self) -> usize {
-        self.end - self.begin
-    }
-}
-
-/// Mapping from doubled centroid to bin on each axis; scale 0 disables an axis.
 #[derive(Clone, Copy)]
 struct Binner {
     origin: Vec4,
@@ -218,15 +206,39 @@ impl Bins {
             n: [[0; MAX_BINS]; 3],
         }
     }
-    fn fill(mut self, refs: &[PrimRef], bin: &Binner) -> Self {
-        for r in refs {
+    /// Adds `refs`. Even and odd references go to two sets of bins, merged at the end:
+    /// consecutive references of a streamline fall into the same bins, and one set makes each
+    /// update wait for the previous one's store. Measured: within noise on the 1M scenes (kept
+    /// for inputs less coherent than those).
+    fn fill(&mut self, refs: &[PrimRef], bin: &Binner) {
+        let mut odd = Bins::empty();
+        let mut pairs = refs.chunks_exact(2);
+        for p in &mut pairs {
+            let (k0, k1) = (bin.bins(&p[0]), bin.bins(&p[1]));
+            for a in 0..3 {
+                self.b[a][k0[a]].grow_box(&p[0]);
+                self.n[a][k0[a]] += 1;
+                odd.b[a][k1[a]].grow_box(&p[1]);
+                odd.n[a][k1[a]] += 1;
+            }
+        }
+        for r in pairs.remainder() {
             let k = bin.bins(r);
             for (a, &ka) in k.iter().enumerate() {
                 self.b[a][ka].grow_box(r);
                 self.n[a][ka] += 1;
             }
         }
-        self
+        self.add(&odd, bin.n);
+    }
+    /// Merges the first `nb` bins of `o` into `self`.
+    fn add(&mut self, o: &Self, nb: usize) {
+        for a in 0..3 {
+            for k in 0..nb {
+                self.b[a][k] = self.b[a][k].union(&o.b[a][k]);
+                self.n[a][k] += o.n[a][k];
+            }
+        }
     }
     fn merge(mut self, o: Self) -> Self {
         for a in 0..3 {
@@ -239,48 +251,22 @@ impl Bins {
     }
 }
 
-struct Builder<'a> {
-    opts: &'a BuildOptions,
+struct Builder {
     bins: usize,
     max_leaf: usize,
+    ct: f32,
 }
 
-impl Builder<'_> {
+impl Builder {
     /// Bins for a range of `n` references: more bins than references only add sweep work.
     fn nbins(&self, n: usize) -> usize {
         self.bins.min(n.max(4))
     }
 
-    /// Creates the range `[begin, end)` of `refs` (bounds already known) and decides its split.
-    fn range(
-        &self,
-        refs: &[PrimRef],
-        begin: usize,
-        end: usize,
-        bounds: Box4,
-        cent: Box4,
-        depth: u32,
-    ) -> Range {
-        let mut r = Range {
-            begin,
-            end,
-            bounds,
-            cent,
-            depth,
-            split: Split::Leaf,
-        };
-        r.split = self.decide(&refs[begin..end], &r);
-        r
-    }
-
-    fn decide(&self, refs: &[PrimRef], r: &Range) -> Split {
+    /// The binary split of `refs` (`n >= 2`), whose bounds and doubled-centroid bounds are given.
+    fn decide(&self, refs: &[PrimRef], cent: &Box4, depth: u32) -> Split {
         let n = refs.len();
-        // A split costs at least `C_t A`, so a range with `N <= C_t` is a leaf without binning:
-        // this skips the fixed cost of a sweep for most ranges near the leaves.
-        if n <= 1 || (n <= self.max_leaf && n as f32 <= self.opts.traversal_cost) {
-            return Split::Leaf;
-        }
-        let ext = r.cent.hi - r.cent.lo;
+        let ext = cent.hi - cent.lo;
         let widest = if ext.x >= ext.y && ext.x >= ext.z {
             0
         } else if ext.y >= ext.z {
@@ -288,24 +274,26 @@ impl Builder<'_> {
         } else {
             2
         };
-        if r.depth >= MAX_SAH_DEPTH {
-            return if n <= self.max_leaf {
-                Split::Leaf
-            } else {
-                Split::Median { axis: widest }
-            };
+        if depth >= MAX_SAH_DEPTH {
+            return Split::Median { axis: widest };
         }
-        let binner = Binner::new(&r.cent, self.nbins(r.len()));
+        let binner = Binner::new(cent, self.nbins(n));
         let bins = if n > 2 * PAR_BIN_CHUNK {
             refs.par_chunks(PAR_BIN_CHUNK)
-                .map(|c| Bins::empty().fill(c, &binner))
+                .map(|c| {
+                    let mut b = Bins::empty();
+                    b.fill(c, &binner);
+                    b
+                })
                 .reduce(Bins::empty, Bins::merge)
         } else {
-            Bins::empty().fill(refs, &binner)
+            let mut b = Bins::empty();
+            b.fill(refs, &binner);
+            b
         };
         // Sweep: right-to-left areas and counts, then left-to-right costs.
         let mut best = (f32::INFINITY, 0, 0);
-        let nb = self.bins;
+        let nb = binner.n;
         for a in 0..3 {
             if binner.scale[a] == 0.0 {
                 continue;
@@ -332,13 +320,6 @@ impl Builder<'_> {
                 }
             }
         }
-        let area = r.bounds.half_area();
-        if n <= self.max_leaf {
-            let split_cost = self.opts.traversal_cost * area + best.0;
-            if area * n as f32 <= split_cost {
-                return Split::Leaf;
-            }
-        }
         if best.0.is_finite() {
             Split::Sah {
                 axis: best.1,
@@ -349,105 +330,159 @@ impl Builder<'_> {
         }
     }
 
-    /// Partitions `r`'s references (in `refs`, which spans the node) and returns both halves.
-    fn split(&self, refs: &mut [PrimRef], r: &Range) -> (Range, Range) {
-        let s = &mut refs[r.begin..r.end];
-        let (mid, lb, lc, rb, rc) = match r.split {
+    /// Partitions `refs` by `split`; returns the left count and both halves' bounds.
+    fn partition(&self, refs: &mut [PrimRef], split: Split, cent: &Box4) -> (usize, Halves) {
+        match split {
             Split::Sah { axis, bin } => {
-                let binner = Binner::new(&r.cent, self.nbins(r.len()));
-                partition(s, |p| binner.bins(p)[axis] < bin)
+                // `bins(p)[axis] < bin`, on one axis only: the bin index is the clamped and
+                // truncated `f`, so for an integer `bin >= 1` it is below `bin` exactly when
+                // `f < bin`, or `f` is NaN (an empty box, bin 0).
+                let binner = Binner::new(cent, self.nbins(refs.len()));
+                let (o, sc, b) = (binner.origin[axis], binner.scale[axis], bin as f32);
+                partition(refs, |p| {
+                    let f = ((p.lo[axis] + p.hi[axis]) - o) * sc;
+                    f < b || f.is_nan()
+                })
             }
             Split::Median { axis } => {
-                let mid = s.len() / 2;
-                s.select_nth_unstable_by(mid, |a, b| a.c2()[axis].total_cmp(&b.c2()[axis]));
-                let (l, h) = s.split_at(mid);
-                let (lb, lc) = bounds_of(l);
-                let (rb, rc) = bounds_of(h);
-                (mid, lb, lc, rb, rc)
+                let mid = refs.len() / 2;
+                refs.select_nth_unstable_by(mid, |a, b| a.c2()[axis].total_cmp(&b.c2()[axis]));
+                let (l, h) = refs.split_at(mid);
+                (mid, [bounds_of(l), bounds_of(h)])
             }
-            Split::Leaf => unreachable!("leaves are never split"),
-        };
-        let m = r.begin + mid;
-        let d = r.depth + 1;
-        (
-            self.range(refs, r.begin, m, lb, lc, d),
-            self.range(refs, m, r.end, rb, rc, d),
-        )
+        }
     }
 
-    /// Builds the node for range `root` (which spans all of `refs`, whose first slot is `base`)
-    /// and its subtree into `out`; returns the node's index in `out`.
-    fn node(&self, refs: &mut [PrimRef], root: Range, base: u32, out: &mut Vec<Node4>) -> u32 {
-        let mut kids = [root; 4];
-        let mut len = 1;
-        while len < 4 {
-            let mut pick = None;
-            let mut best_area = f32::NEG_INFINITY;
-            for (i, k) in kids[..len].iter().enumerate() {
-                if !matches!(k.split, Split::Leaf) && k.bounds.half_area() > best_area {
-                    best_area = k.bounds.half_area();
-                    pick = Some(i);
-                }
-            }
-            let Some(i) = pick else { break };
-            let (a, b) = self.split(refs, &kids[i]);
-            kids[i] = a;
-            kids[len] = b;
-            len += 1;
+    /// [`Builder::subtree`] for a small range already sorted along one axis: the exact SAH cut
+    /// among its `n - 1` positions, recursively, in that same order. The cut's prefix and suffix
+    /// boxes are the children's bounds, so no pass recomputes them.
+    fn small_subtree(
+        &self,
+        refs: &[PrimRef],
+        out: &mut [MaybeUninit<BNode>],
+        bounds: Box4,
+    ) -> Costs {
+        let n = refs.len();
+        let area = bounds.half_area();
+        if n == 1 {
+            return leaf_costs(area, 1);
         }
-        let kids = &mut kids[..len];
-        kids.sort_unstable_by_key(|k| k.begin);
+        let mut suffix = [Box4::EMPTY; SMALL];
+        let mut acc = Box4::EMPTY;
+        for k in (1..n).rev() {
+            acc.grow_box(&refs[k]);
+            suffix[k] = acc;
+        }
+        let (mut best, mut mid, mut left) = (f32::INFINITY, 1, Box4::EMPTY);
+        let mut acc = Box4::EMPTY;
+        for k in 1..n {
+            acc.grow_box(&refs[k - 1]);
+            let c = acc.half_area() * k as f32 + suffix[k].half_area() * (n - k) as f32;
+            if c < best {
+                (best, mid, left) = (c, k, acc);
+            }
+        }
+        let (me, rest) = out.split_first_mut().expect("n >= 2");
+        let (lout, rout) = rest.split_at_mut(mid - 1);
+        let dl = self.small_subtree(&refs[..mid], lout, left);
+        let dr = self.small_subtree(&refs[mid..], rout, suffix[mid]);
+        let (d, choice) = combine(area, n, self.max_leaf, self.ct, &dl, &dr);
+        me.write(BNode {
+            lo: bounds.lo.truncate().to_array(),
+            hi: bounds.hi.truncate().to_array(),
+            left_len: mid as u32,
+            choice,
+        });
+        d
+    }
 
-        let me = out.len();
-        out.push(Node4::UNUSED);
-        let mut node = Node4::UNUSED;
-        // Hand each child its own slice, rebased to start at 0.
-        let mut jobs: Vec<(usize, &mut [PrimRef], Range, u32)> = Vec::new();
-        let mut rest = refs;
-        for (i, k) in kids.iter().enumerate() {
-            let (s, r) = std::mem::take(&mut rest).split_at_mut(k.len());
-            rest = r;
-            let first = base + k.begin as u32;
-            if matches!(k.split, Split::Leaf) {
-                node.set(i, &k.bounds.aabb(), leaf_code(first, k.len() as u32));
-            } else {
-                let k2 = Range {
-                    begin: 0,
-                    end: k.len(),
-                    ..*k
-                };
-                jobs.push((i, s, k2, first));
-            }
+    /// Builds the binary subtree over `refs` (`n >= 1` references, first slot `base`) into `out`
+    /// and returns its collapse cost table. Only inner binary nodes are stored, `n - 1` of them:
+    /// the root first, the left subtree's `left_len - 1` next, then the right subtree's. A single
+    /// reference is a binary leaf whose box is its own.
+    fn subtree(
+        &self,
+        refs: &mut [PrimRef],
+        out: &mut [MaybeUninit<BNode>],
+        bounds: Box4,
+        cent: Box4,
+        depth: u32,
+    ) -> Costs {
+        let n = refs.len();
+        debug_assert_eq!(out.len(), n - 1);
+        let area = bounds.half_area();
+        if n == 1 {
+            return leaf_costs(area, 1);
         }
-        if root.len() > PAR_NODE && jobs.len() > 1 {
-            let subtrees: Vec<(usize, Range, Vec<Node4>)> = jobs
-                .into_par_iter()
-                .map(|(i, s, k, first)| {
-                    let mut v = Vec::with_capacity(k.len() / 8);
-                    self.node(s, k, first, &mut v);
-                    (i, k, v)
-                })
-                .collect();
-            for (i, k, v) in subtrees {
-                let off = out.len() as u32;
-                out.extend(v.into_iter().map(|mut n| {
-                    for c in &mut n.child {
-                        if !crate::node::is_leaf(*c) {
-                            *c += off;
-                        }
-                    }
-                    n
-                }));
-                node.set(i, &k.bounds.aabb(), off);
-            }
+        if n <= SMALL {
+            sort_small(refs, &cent);
+            return self.small_subtree(refs, out, bounds);
+        }
+        let split = self.decide(refs, &cent, depth);
+        let (mid, [(lb, lc), (rb, rc)]) = self.partition(refs, split, &cent);
+        let (lrefs, rrefs) = refs.split_at_mut(mid);
+        let (me, rest) = out.split_first_mut().expect("n >= 2");
+        let (lout, rout) = rest.split_at_mut(mid - 1);
+        let (dl, dr) = if n > PAR_NODE {
+            rayon::join(
+                || self.subtree(lrefs, lout, lb, lc, depth + 1),
+                || self.subtree(rrefs, rout, rb, rc, depth + 1),
+            )
         } else {
-            for (i, s, k, first) in jobs {
-                let idx = self.node(s, k, first, out);
-                node.set(i, &k.bounds.aabb(), idx);
-            }
+            (
+                self.subtree(lrefs, lout, lb, lc, depth + 1),
+                self.subtree(rrefs, rout, rb, rc, depth + 1),
+            )
+        };
+        let (lo, hi) = (
+            bounds.lo.truncate().to_array(),
+            bounds.hi.truncate().to_array(),
+        );
+        let (d, choice) = combine(area, n, self.max_leaf, self.ct, &dl, &dr);
+        me.write(BNode {
+            lo,
+            hi,
+            left_len: mid as u32,
+            choice,
+        });
+        d
+    }
+}
+
+/// Ranges of at most this many references split exactly along their widest centroid axis
+/// (sort, then sweep all `n - 1` cuts) instead of binning three axes: below ~8 references the
+/// fixed cost of clearing and sweeping bins outweighs the references' own work.
+const SMALL: usize = 16;
+
+/// Sorts a small range (`n <= SMALL`) by doubled centroid on its widest centroid axis. Empty
+/// boxes (NaN centroids) go last.
+fn sort_small(refs: &mut [PrimRef], cent: &Box4) {
+    let n = refs.len();
+    let ext = cent.hi - cent.lo;
+    let axis = if ext.x >= ext.y && ext.x >= ext.z {
+        0
+    } else if ext.y >= ext.z {
+        1
+    } else {
+        2
+    };
+    // Insertion sort of (key, index) pairs, then one gather: cheaper than sorting the 32-byte
+    // references themselves (measured: `sort_unstable_by` on the references was 8% of the build).
+    let mut keys = [(0f32, 0u8); SMALL];
+    for (k, r) in refs.iter().enumerate() {
+        let c = r.lo[axis] + r.hi[axis];
+        let c = if c.is_nan() { f32::INFINITY } else { c };
+        let mut j = k;
+        while j > 0 && keys[j - 1].0 > c {
+            keys[j] = keys[j - 1];
+            j -= 1;
         }
-        out[me] = node;
-        me as u32
+        keys[j] = (c, k as u8);
+    }
+    let mut tmp = [refs[0]; SMALL];
+    tmp[..n].copy_from_slice(refs);
+    for (r, &(_, k)) in refs.iter_mut().zip(&keys[..n]) {
+        *r = tmp[k as usize];
     }
 }
 
@@ -461,23 +496,69 @@ fn bounds_of(refs: &[PrimRef]) -> (Box4, Box4) {
     (b, c)
 }
 
-/// Hoare partition by `left`, gathering both sides' bounds as each reference settles.
-/// Returns `(mid, left box, left centroids, right box, right centroids)`.
-fn partition(
-    s: &mut [PrimRef],
-    left: impl Fn(&PrimRef) -> bool,
-) -> (usize, Box4, Box4, Box4, Box4) {
-    let (mut lb, mut lc, mut rb, mut rc) = (Box4::EMPTY, Box4::EMPTY, Box4::EMPTY, Box4::EMPTY);
+/// Block size of [`partition`]'s branch-free scan.
+const BLOCK: usize = 64;
+
+/// Partition by `left`, gathering both sides' bounds. Returns the left count and the bounds.
+///
+/// Block partition (Edelkamp and Weiss 2016, "BlockQuicksort"): scan a block of `BLOCK`
+/// references at each end without branches, recording the offsets of the misplaced ones, then
+/// swap misplaced pairs. A Hoare loop branches on every reference, a coin toss for shuffled
+/// input; on the (ordered) 1M streamline scenes the two measured the same. Each
+/// reference's bounds go to its side during the scan (min/max are idempotent, so the Hoare loop
+/// that finishes the last `< 2 BLOCK` references may grow a box twice without harm).
+fn partition(s: &mut [PrimRef], left: impl Fn(&PrimRef) -> bool) -> (usize, Halves) {
+    // acc[1] is the left side, acc[0] the right.
+    let mut acc = [(Box4::EMPTY, Box4::EMPTY); 2];
+    let mut grow = |r: &PrimRef, side: bool| {
+        let a = &mut acc[side as usize];
+        a.0.grow_box(r);
+        a.1.grow_point(r.c2());
+    };
     let (mut i, mut j) = (0, s.len());
+    let (mut off_l, mut off_r) = ([0u8; BLOCK], [0u8; BLOCK]);
+    let (mut start_l, mut num_l, mut start_r, mut num_r) = (0, 0, 0, 0);
+    while j - i >= 2 * BLOCK {
+        if num_l == 0 {
+            start_l = 0;
+            for (k, r) in s[i..i + BLOCK].iter().enumerate() {
+                let side = left(r);
+                grow(r, side);
+                off_l[num_l] = k as u8;
+                num_l += !side as usize;
+            }
+        }
+        if num_r == 0 {
+            start_r = 0;
+            for (k, r) in s[j - BLOCK..j].iter().rev().enumerate() {
+                let side = left(r);
+                grow(r, side);
+                off_r[num_r] = k as u8;
+                num_r += side as usize;
+            }
+        }
+        let m = num_l.min(num_r);
+        for k in 0..m {
+            s.swap(
+                i + off_l[start_l + k] as usize,
+                j - 1 - off_r[start_r + k] as usize,
+            );
+        }
+        (num_l, num_r, start_l, start_r) = (num_l - m, num_r - m, start_l + m, start_r + m);
+        if num_l == 0 {
+            i += BLOCK;
+        }
+        if num_r == 0 {
+            j -= BLOCK;
+        }
+    }
     loop {
         while i < j && left(&s[i]) {
-            lb.grow_box(&s[i]);
-            lc.grow_point(s[i].c2());
+            grow(&s[i], true);
             i += 1;
         }
         while i < j && !left(&s[j - 1]) {
-            rb.grow_box(&s[j - 1]);
-            rc.grow_point(s[j - 1].c2());
+            grow(&s[j - 1], false);
             j -= 1;
         }
         if i >= j {
@@ -485,8 +566,11 @@ fn partition(
         }
         s.swap(i, j - 1);
     }
-    (i, lb, lc, rb, rc)
+    (i, [acc[1], acc[0]])
 }
+
+/// Box and doubled-centroid box of each side of a split.
+type Halves = [(Box4, Box4); 2];
 
 /// Builds nodes and the slot order; the entry point behind [`crate::Bvh::build`].
 pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions) -> (Vec<Node4>, Vec<u32>, Aabb) {
@@ -496,9 +580,9 @@ pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions) -> (Vec<Node4>, Vec<u3
         "gtubes-bvh addresses at most 2^28 primitives, got {n}"
     );
     let b = Builder {
-        opts,
         bins: (opts.bins as usize).clamp(2, MAX_BINS),
         max_leaf: opts.max_leaf.clamp(1, MAX_LEAF) as usize,
+        ct: opts.traversal_cost,
     };
     let mut refs: Vec<PrimRef> = bounds
         .par_iter()
@@ -509,20 +593,23 @@ pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions) -> (Vec<Node4>, Vec<u3
         || (Box4::EMPTY, Box4::EMPTY),
         |a, b| (a.0.union(&b.0), a.1.union(&b.1)),
     );
-    let mut nodes = Vec::with_capacity(n / 8 + 1);
+    let mut nodes = Vec::new();
     if n == 0 {
         nodes.push(Node4::UNUSED);
         return (nodes, Vec::new(), Aabb::EMPTY);
     }
-    let root = b.range(&refs, 0, n, bx, cent, 0);
-    if matches!(root.split, Split::Leaf) {
-        // A node needs at least one child: the whole input becomes one leaf under the root.
-        let mut node = Node4::UNUSED;
-        node.set(0, &bx.aabb(), leaf_code(0, n as u32));
-        nodes.push(node);
-    } else {
-        b.node(&mut refs, root, 0, &mut nodes);
-    }
+    let mut bin: Vec<MaybeUninit<BNode>> = Vec::with_capacity(n - 1);
+    // SAFETY: `MaybeUninit` needs no initialisation; `subtree` writes every entry it reaches and
+    // `flatten` reads only entries reached from the root.
+    unsafe { bin.set_len(n - 1) };
+    b.subtree(&mut refs, &mut bin, bx, cent, 0);
+    // SAFETY: every entry `flatten` follows from the root was written by `subtree` (a subtree
+    // over `m` references fills exactly its `m - 1` entries).
+    let bin: &[BNode] =
+        unsafe { std::slice::from_raw_parts(bin.as_ptr() as *const BNode, bin.len()) };
+    nodes.reserve(n / 6 + 1);
+    let (lo, hi) = (bx.lo.truncate().to_array(), bx.hi.truncate().to_array());
+    flatten(bin, &refs, lo, hi, &mut nodes);
     nodes.shrink_to_fit();
     let order = refs.par_iter().map(PrimRef::index).collect();
     let total = if bx.aabb().is_empty() {

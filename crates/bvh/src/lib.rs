@@ -34,6 +34,7 @@
 #![deny(missing_docs)]
 
 mod build;
+mod collapse;
 mod node;
 mod simd;
 mod traverse;
@@ -48,10 +49,11 @@ pub struct BuildOptions {
     /// Most primitives per leaf, 1..=[`MAX_LEAF`] (larger values are clamped). Larger leaves mean
     /// fewer nodes (bytes per primitive) but more primitive tests per ray.
     pub max_leaf: u32,
-    /// SAH cost of one binary split relative to one primitive test. Higher values give larger
-    /// leaves and fewer nodes. Measured on 1M segment boxes (max_leaf 8): C_t = 1/2/4/8 give
-    /// 47/23/11.2/9.7 B of nodes per primitive at equal primary-ray speed; 4 keeps the BVH within
-    /// the 12 B/link budget with room, while 8 pushes leaves to the 8-primitive cap.
+    /// SAH cost of one 4-wide node visit relative to one primitive test, used by the collapse
+    /// into wide nodes. Higher values give larger leaves and fewer nodes. Measured on the 1M-link
+    /// scenes (crate README): C_t = 4 gives ~17 B of nodes per link (full nodes, ~2.2 links per
+    /// leaf), within the 20 B/link BVH budget; C_t = 3 needs ~23 B, C_t = 8 only ~9 B but
+    /// traces 15% slower.
     pub traversal_cost: f32,
     /// SAH bins per axis, 2..=32.
     pub bins: u32,

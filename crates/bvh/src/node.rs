@@ -58,10 +58,21 @@ impl Node4 {
     };
 
     /// Writes child `i`'s box and code.
+    #[cfg(test)]
     pub(crate) fn set(&mut self, i: usize, b: &gtubes_math::Aabb, code: u32) {
         for a in 0..3 {
             self.planes[plane(a, false)][i] = b.min[a];
             self.planes[plane(a, true)][i] = b.max[a];
+        }
+        self.child[i] = code;
+    }
+
+    /// Writes child `i`'s box, given as its min and max corners, and code.
+    #[inline]
+    pub(crate) fn set_planes(&mut self, i: usize, lo: &[f32; 3], hi: &[f32; 3], code: u32) {
+        for a in 0..3 {
+            self.planes[plane(a, false)][i] = lo[a];
+            self.planes[plane(a, true)][i] = hi[a];
         }
         self.child[i] = code;
     }

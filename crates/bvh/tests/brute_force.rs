@@ -246,7 +246,7 @@ fn drop_order_and_memory() {
     assert_eq!(bvh.memory_bytes(), bvh.node_count() * 112);
     bvh.validate(&slot_boxes).unwrap();
     assert!(
-        bvh.memory_bytes() < 16 * b.len(),
+        bvh.memory_bytes() < 20 * b.len(),
         "{} B for {} boxes",
         bvh.memory_bytes(),
         b.len()

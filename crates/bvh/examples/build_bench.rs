@@ -1,0 +1,72 @@
+//! Build-only benchmark on a raw box file (little-endian `f32` `min.xyz, max.xyz` per box), so
+//! builder changes can be timed on real scenes without the rest of the pipeline.
+//!
+//! `cargo run --release -p gtubes-bvh --example build_bench -- FILE [builds threads max_leaf traversal_cost bins]`
+
+use gtubes_bvh::{BuildOptions, Bvh};
+use gtubes_math::{Aabb, Vec3};
+use std::time::Instant;
+
+/// Process CPU time (user + system) in seconds, from /proc (Linux); 0 elsewhere.
+fn cpu_seconds() -> f64 {
+    let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    let f: Vec<&str> = s
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (tick(11) + tick(12)) / 100.0
+}
+
+fn main() {
+    let a: Vec<String> = std::env::args().skip(1).collect();
+    let Some(path) = a.first() else {
+        eprintln!("usage: build_bench FILE [builds threads max_leaf traversal_cost bins]");
+        return;
+    };
+    let arg = |i: usize, d: f32| a.get(i).and_then(|s| s.parse().ok()).unwrap_or(d);
+    let bytes = std::fs::read(path).expect("box file");
+    let f: Vec<f32> = bytes
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect();
+    let boxes: Vec<Aabb> = f
+        .chunks_exact(6)
+        .map(|c| Aabb::new(Vec3::new(c[0], c[1], c[2]), Vec3::new(c[3], c[4], c[5])))
+        .collect();
+    let d = BuildOptions::default();
+    let opts = BuildOptions {
+        max_leaf: arg(3, d.max_leaf as f32) as u32,
+        traversal_cost: arg(4, d.traversal_cost),
+        bins: arg(5, d.bins as f32) as u32,
+    };
+    let builds = arg(1, 5.0) as usize;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(arg(2, 2.0) as usize)
+        .build()
+        .expect("thread pool");
+    let (mut wall, mut cpu) = (Vec::new(), Vec::new());
+    let mut nodes = 0;
+    for _ in 0..builds {
+        let (t0, c0) = (Instant::now(), cpu_seconds());
+        let bvh = pool.install(|| Bvh::build(&boxes, &opts));
+        wall.push(t0.elapsed().as_secs_f64());
+        cpu.push(cpu_seconds() - c0);
+        nodes = bvh.node_count();
+        drop(bvh);
+    }
+    wall.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
+    println!(
+        "{} boxes, {opts:?}: build wall median {:.4} s (min {:.4}), CPU median {:.3} s, {:.2} B/prim",
+        boxes.len(),
+        wall[builds / 2],
+        wall[0],
+        cpu[builds / 2],
+        nodes as f64 * 112.0 / boxes.len() as f64
+    );
+}

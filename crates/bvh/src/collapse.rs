@@ -1,0 +1,231 @@
+//! Cost-optimal collapse of the binary SAH tree into 4-wide nodes.
+//!
+//! The binary build (`build.rs`) splits down to single primitives. Every binary node `n` then
+//! gets a small table, computed bottom-up as the build's recursion returns (so in parallel and
+//! without a second pass): `d_k(n)`, the least SAH cost of covering `n`'s primitives with at
+//! most `k` child slots of one wide node, `k = 1..=4` (the dynamic program of Ylitie et al. 2017,
+//! "Efficient Incoherent Ray Traversal on GPUs Through Compressed Wide BVHs", for 4 lanes):
+//!
+//! * `leaf(n) = A_n N_n` when `N_n <= max_leaf`, else infinite (intersection cost 1 per primitive);
+//! * `dist_k(n) = min_{1 <= i < k} d_i(L) + d_{k-i}(R)`: the slots shared between the two children;
+//! * `d_1(n) = min(leaf(n), C_t A_n + dist_4(n))`: one slot is a leaf or a wide node of its own;
+//! * `d_k(n) = min(d_{k-1}(n), dist_k(n))`; a binary leaf has `d_k = leaf`.
+//!
+//! Opening a child into its two halves never raises the SAH cost, so a wide node uses all four
+//! slots whenever its subtree has four binary nodes to give; the greedy top-down fill that this
+//! replaced stopped at leaves the binary SAH had already chosen and left ~1 slot in 4 empty
+//! (measured 2.9-3.1 used slots per node at max_leaf 4, C_t 2).
+//!
+//! The argmins are packed into one byte per binary node ([`Choice`]); [`flatten`] then walks the
+//! choices from the root and writes `Node4`s in depth-first order.
+
+use crate::build::PrimRef;
+use crate::node::{leaf_code, Node4};
+
+/// One binary node as the collapse needs it: its box, and how its range splits.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct BNode {
+    /// Box of the primitives below (`min`), inverted when they are all empty.
+    pub lo: [f32; 3],
+    /// Box of the primitives below (`max`).
+    pub hi: [f32; 3],
+    /// Primitives in the left child (its range starts where this node's does), `>= 1`. The left
+    /// child's inner node (if it has one) follows this one; the right child's is stored
+    /// `left_len` entries after this node (see `build.rs`).
+    pub left_len: u32,
+    /// The packed argmins of the table, see [`Choice`].
+    pub choice: Choice,
+}
+
+/// Argmins of one node's cost table, packed: bit 0 set when `d_1` is a leaf; bit 1: `d_2`
+/// splits (1 + 1) rather than taking `d_1`; bits 2-3, 4-5: the left child's share `i` of `d_3`,
+/// `d_4` (0 = take `d_{k-1}`); bits 6-7: the left share of `dist_4`, the slots of this node's own
+/// wide node.
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct Choice(u8);
+
+impl Choice {
+    fn is_leaf(self) -> bool {
+        self.0 & 1 != 0
+    }
+    /// Left share of `d_k` for `k` in 2..=4 (0 = same as `d_{k-1}`).
+    fn share(self, k: u32) -> u32 {
+        match k {
+            2 => (self.0 as u32 >> 1) & 1,
+            3 => (self.0 as u32 >> 2) & 3,
+            _ => (self.0 as u32 >> 4) & 3,
+        }
+    }
+    /// Left share of `dist_4`.
+    fn node_share(self) -> u32 {
+        (self.0 as u32 >> 6) & 3
+    }
+}
+
+/// The cost table `d_1..=d_4` of one subtree.
+pub(crate) type Costs = [f32; 4];
+
+/// Table of a binary leaf of `n` primitives with half-area `area` (`n <= max_leaf`).
+#[inline]
+pub(crate) fn leaf_costs(area: f32, n: usize) -> Costs {
+    [area * n as f32; 4]
+}
+
+/// Table and argmins of an inner binary node from its children's tables.
+#[inline]
+pub(crate) fn combine(
+    area: f32,
+    n: usize,
+    max_leaf: usize,
+    ct: f32,
+    l: &Costs,
+    r: &Costs,
+) -> (Costs, Choice) {
+    // dist_k and its argmin, k = 2..=4 (index k - 2).
+    let mut dist = [f32::INFINITY; 3];
+    let mut arg = [0u32; 3];
+    for k in 2..=4usize {
+        for i in 1..k {
+            let c = l[i - 1] + r[k - i - 1];
+            if c < dist[k - 2] {
+                dist[k - 2] = c;
+                arg[k - 2] = i as u32;
+            }
+        }
+    }
+    let leaf = if n <= max_leaf {
+        area * n as f32
+    } else {
+        f32::INFINITY
+    };
+    let node = ct * area + dist[2];
+    // Ties go to the leaf (one node fewer) and to fewer slots.
+    let mut bits = 0u32;
+    let mut d = [0f32; 4];
+    if leaf <= node {
+        d[0] = leaf;
+        bits |= 1;
+    } else {
+        d[0] = node;
+    }
+    let shift = [1, 2, 4];
+    for k in 2..=4usize {
+        if dist[k - 2] < d[k - 2] {
+            d[k - 1] = dist[k - 2];
+            bits |= arg[k - 2] << shift[k - 2];
+        } else {
+            d[k - 1] = d[k - 2];
+        }
+    }
+    bits |= arg[2] << 6;
+    (d, Choice(bits as u8))
+}
+
+/// A binary subtree: where its inner node lives (meaningless when `len == 1`) and which
+/// primitives it covers.
+#[derive(Clone, Copy)]
+struct At {
+    idx: usize,
+    begin: u32,
+    len: u32,
+}
+
+impl At {
+    fn children(self, b: &BNode) -> (At, At) {
+        let l = b.left_len;
+        (
+            At {
+                idx: self.idx + 1,
+                begin: self.begin,
+                len: l,
+            },
+            At {
+                idx: self.idx + l as usize,
+                begin: self.begin + l,
+                len: self.len - l,
+            },
+        )
+    }
+}
+
+/// The inner binary nodes and the references (for the boxes of single-reference leaves).
+struct Tree<'a> {
+    bn: &'a [BNode],
+    refs: &'a [PrimRef],
+}
+
+impl Tree<'_> {
+    /// Appends the slots that cover `at` with at most `k` slots, following the `d_k` argmins.
+    fn slots(&self, at: At, k: u32, out: &mut [At; 4], len: &mut usize) {
+        if k == 1 || at.len == 1 {
+            out[*len] = at;
+            *len += 1;
+            return;
+        }
+        let b = &self.bn[at.idx];
+        match b.choice.share(k) {
+            0 => self.slots(at, k - 1, out, len),
+            i => {
+                let (l, r) = at.children(b);
+                self.slots(l, i, out, len);
+                self.slots(r, k - i, out, len);
+            }
+        }
+    }
+
+    /// Writes the wide node rooted at inner binary node `at` and everything below it into
+    /// `out` (depth-first, each node before its subtrees); returns its index.
+    fn emit(&self, at: At, out: &mut Vec<Node4>) -> u32 {
+        let b = &self.bn[at.idx];
+        let mut kids = [at; 4];
+        let mut n = 0;
+        let (l, r) = at.children(b);
+        let i = b.choice.node_share();
+        self.slots(l, i, &mut kids, &mut n);
+        self.slots(r, 4 - i, &mut kids, &mut n);
+        let me = out.len();
+        out.push(Node4::UNUSED);
+        let mut node = Node4::UNUSED;
+        for (s, k) in kids[..n].iter().enumerate() {
+            if k.len == 1 {
+                let (lo, hi) = self.refs[k.begin as usize].corners();
+                node.set_planes(s, &lo, &hi, leaf_code(k.begin, 1));
+                continue;
+            }
+            let kb = &self.bn[k.idx];
+            let code = if kb.choice.is_leaf() {
+                leaf_code(k.begin, k.len)
+            } else {
+                self.emit(*k, out)
+            };
+            node.set_planes(s, &kb.lo, &kb.hi, code);
+        }
+        out[me] = node;
+        me as u32
+    }
+}
+
+/// Wide nodes for the binary tree `bn` over `refs` (`n = refs.len() >= 1` references, `n - 1`
+/// inner nodes, root first), whose box is `(lo, hi)`.
+pub(crate) fn flatten(
+    bn: &[BNode],
+    refs: &[PrimRef],
+    lo: [f32; 3],
+    hi: [f32; 3],
+    out: &mut Vec<Node4>,
+) {
+    let n = refs.len();
+    if n == 1 || bn[0].choice.is_leaf() {
+        // A node needs at least one child: the whole input becomes one leaf under the root.
+        let mut node = Node4::UNUSED;
+        node.set_planes(0, &lo, &hi, leaf_code(0, n as u32));
+        out.push(node);
+    } else {
+        let at = At {
+            idx: 0,
+            begin: 0,
+            len: n as u32,
+        };
+        Tree { bn, refs }.emit(at, out);
+    }
+}
