@@ -6,3 +6,4 @@ mod cli_errors;
 mod cli_info;
 mod cli_peers;
 mod cli_render;
+mod cli_style;

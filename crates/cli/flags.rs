@@ -50,15 +50,52 @@ pub struct CameraArgs {
     pub view: [f64; 3],
 }
 
+/// How data becomes tubes: radius and colour rules, type selection.
+#[derive(Args, Debug, Clone, Default)]
+pub struct StyleArgs {
+    /// Give every point this radius (tractography and streamline files carry none).
+    #[arg(long, value_parser = parse_positive)]
+    pub radius: Option<f32>,
+    /// Multiply every radius by this factor (after --radius / --radius-by).
+    #[arg(long, default_value_t = 1.0, value_parser = parse_positive)]
+    pub radius_scale: f32,
+    /// Radius from an attribute, mapped linearly from its range onto --radius-range.
+    #[arg(long, value_name = "ATTR")]
+    pub radius_by: Option<String>,
+    /// Radii for the smallest and largest value of --radius-by, MIN,MAX.
+    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX")]
+    pub radius_range: Option<[f32; 2]>,
+    /// Colour by an attribute (through --colormap), or `direction` (|dx|,|dy|,|dz| as RGB, the
+    /// tractography convention), `type` (SWC type), `line` (one hue per line or tree).
+    #[arg(long, value_name = "ATTR|direction|type|line")]
+    pub color_by: Option<String>,
+    /// Colour map for --color-by ATTR: viridis, magma, inferno, plasma, cividis, turbo,
+    /// coolwarm (diverging), spectral, greys; NAME_r reverses.
+    #[arg(long, default_value = "viridis")]
+    pub colormap: String,
+    /// Attribute values mapped to the ends of the colour map, MIN,MAX (default: the data range).
+    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX")]
+    pub color_range: Option<[f32; 2]>,
+    /// One colour for everything, R,G,B in [0, 1] (linear).
+    #[arg(long, value_parser = parse_unit_rgb)]
+    pub color: Option<[f32; 3]>,
+    /// Keep only these SWC types: soma, axon, basal, apical, dendrite (basal + apical),
+    /// undefined, or numbers, comma-separated.
+    #[arg(long, value_name = "LIST")]
+    pub types: Option<String>,
+}
+
 #[derive(Args, Debug)]
 pub struct RenderArgs {
-    /// Input file (.swc, .tubes, .txt) or `demo`.
+    /// Input file (.swc, .trk, .tck, .trx, .vtk, .gtubes, .tubes, .txt) or `demo`.
     pub input: String,
     /// Output image (.png).
     #[arg(short, long)]
     pub output: PathBuf,
     #[command(flatten)]
     pub camera: CameraArgs,
+    #[command(flatten)]
+    pub style: StyleArgs,
     /// Renderer.
     #[arg(long, value_enum, default_value_t = Renderer::Raycast)]
     pub renderer: Renderer,
@@ -77,6 +114,8 @@ pub struct RenderArgs {
 pub struct InfoArgs {
     /// Input file or `demo`.
     pub input: String,
+    #[command(flatten)]
+    pub style: StyleArgs,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -91,6 +130,8 @@ pub struct BenchArgs {
     pub input: String,
     #[command(flatten)]
     pub camera: CameraArgs,
+    #[command(flatten)]
+    pub style: StyleArgs,
     /// Frames to time (after one warm-up frame).
     #[arg(long, default_value_t = 10)]
     pub frames: usize,
@@ -123,6 +164,36 @@ fn parse_size(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
+fn parse_positive(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive number")),
+    }
+}
+
+fn parse_range(s: &str) -> Result<[f32; 2], String> {
+    let (a, b) = s
+        .split_once(',')
+        .ok_or_else(|| format!("expected MIN,MAX, got `{s}`"))?;
+    let p = |v: &str| match v.trim().parse::<f32>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        _ => Err(format!("`{v}` is not a finite number in `{s}`")),
+    };
+    let (a, b) = (p(a)?, p(b)?);
+    if !(a < b) {
+        return Err(format!("`{s}`: MIN must be below MAX"));
+    }
+    Ok([a, b])
+}
+
+fn parse_unit_rgb(s: &str) -> Result<[f32; 3], String> {
+    let v = parse_vec3(s)?;
+    if v.iter().any(|c| !(0.0..=1.0).contains(c)) {
+        return Err(format!("`{s}`: colour components must lie in [0, 1]"));
+    }
+    Ok(v.map(|c| c as f32))
+}
+
 fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
     let v: Vec<&str> = s.split(',').collect();
     if v.len() != 3 {
@@ -153,5 +224,9 @@ mod tests {
         assert_eq!(parse_vec3("1,-2,3.5"), Ok([1.0, -2.0, 3.5]));
         assert!(parse_vec3("1,2").is_err());
         assert!(parse_vec3("1,nan,2").is_err());
+        assert_eq!(parse_range("0.1,2"), Ok([0.1, 2.0]));
+        assert!(parse_range("2,1").is_err());
+        assert!(parse_positive("0").is_err() && parse_positive("-1").is_err());
+        assert!(parse_unit_rgb("1,0.5,2").is_err());
     }
 }

@@ -6,7 +6,7 @@ use gtubes_tubes::TubeSet;
 use std::path::Path;
 use std::time::Instant;
 
-use crate::flags::CameraArgs;
+use crate::flags::{CameraArgs, StyleArgs};
 
 /// The input name that selects the built-in demo neuron instead of a file.
 pub const DEMO: &str = "demo";
@@ -17,18 +17,25 @@ pub struct Input {
     pub load_s: f64,
 }
 
-/// Loads a file, or the demo; prints the loader's warnings.
-pub fn load(input: &str) -> Result<Input> {
+/// Loads a file, or the demo, with no styling; prints the loader's warnings.
+pub fn load_raw(input: &str) -> Result<gtubes_formats::Loaded> {
+    if input == DEMO {
+        let (set, types) = gtubes_gen::demo_neuron_typed(7);
+        let mut loaded = gtubes_formats::Loaded::from_tubes(set);
+        loaded.point_type = types;
+        return Ok(loaded);
+    }
+    let loaded = gtubes_formats::load(Path::new(input))?;
+    for w in &loaded.warnings {
+        eprintln!("gtubes: warning: {w}");
+    }
+    Ok(loaded)
+}
+
+/// Loads and applies the style flags (radius, colour, type selection).
+pub fn load(input: &str, style: &StyleArgs) -> Result<Input> {
     let t0 = Instant::now();
-    let tubes = if input == DEMO {
-        gtubes_gen::demo_neuron(7)
-    } else {
-        let loaded = gtubes_formats::load(Path::new(input))?;
-        for w in &loaded.warnings {
-            eprintln!("gtubes: warning: {w}");
-        }
-        loaded.tubes
-    };
+    let tubes = crate::style::apply(load_raw(input)?, style)?;
     Ok(Input {
         tubes,
         load_s: t0.elapsed().as_secs_f64(),

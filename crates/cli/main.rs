@@ -5,6 +5,7 @@ mod cmd;
 mod flags;
 mod job;
 mod rusage;
+mod style;
 
 use clap::Parser;
 

@@ -26,7 +26,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.frames == 0 {
         anyhow::bail!("--frames must be at least 1");
     }
-    let input = job::load(&a.input)?;
+    let input = job::load(&a.input, &a.style)?;
     let settings = RenderSettings {
         renderer: match a.renderer {
             Renderer::Raycast => RendererKind::Raycast,

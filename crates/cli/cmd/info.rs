@@ -6,7 +6,7 @@ use crate::flags::InfoArgs;
 use crate::job;
 
 pub fn run(a: &InfoArgs) -> Result<()> {
-    let input = job::load(&a.input)?;
+    let input = job::load(&a.input, &a.style)?;
     let s = input.tubes.stats();
     let mem = job::with_threads(a.threads, || Scene::build(&input.tubes).memory())?;
     let b = s.bounds;

@@ -19,7 +19,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             anyhow::bail!("{}: --depth must be a .npy file", d.display());
         }
     }
-    let input = job::load(&a.input)?;
+    let input = job::load(&a.input, &a.style)?;
     let settings = RenderSettings {
         renderer: match a.renderer {
             Renderer::Raycast => RendererKind::Raycast,

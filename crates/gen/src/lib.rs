@@ -14,7 +14,7 @@ mod neuron;
 mod rng;
 mod shapes;
 
-pub use neuron::{demo_neuron, neuron, NeuronParams, NEURITE_TYPES};
+pub use neuron::{demo_neuron, demo_neuron_typed, neuron, NeuronParams, NEURITE_TYPES};
 pub use rng::Pcg32;
 pub use shapes::{branching_polyline, y_branch};
 

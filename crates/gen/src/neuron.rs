@@ -47,6 +47,11 @@ impl Default for NeuronParams {
 
 /// The built-in demo scene: a neuron of a few thousand links with per-point colours by type.
 pub fn demo_neuron(seed: u64) -> TubeSet {
+    demo_neuron_typed(seed).0
+}
+
+/// [`demo_neuron`] with the SWC type of each point, for type selection and colouring.
+pub fn demo_neuron_typed(seed: u64) -> (TubeSet, Vec<i32>) {
     let (set, types) = neuron(&NeuronParams::default(), seed);
     let palette = |t: i32| -> [f32; 3] {
         match t {
@@ -57,7 +62,10 @@ pub fn demo_neuron(seed: u64) -> TubeSet {
         }
     };
     let colors = types.iter().map(|&t| palette(t)).collect();
-    set.with_colors(colors).expect("one colour per point")
+    (
+        set.with_colors(colors).expect("one colour per point"),
+        types,
+    )
 }
 
 /// Grows a neuron; returns the tube set and the SWC type of each point.

@@ -12,10 +12,12 @@
 #![deny(missing_docs)]
 
 mod camera;
+pub mod colormap;
 mod film;
 pub mod renderer;
 
 pub use camera::{Camera, CameraError};
+pub use colormap::{Colormap, COLORMAPS};
 pub use film::Frame;
 pub use renderer::{render, RenderSettings, RendererKind};
 
