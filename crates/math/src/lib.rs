@@ -6,6 +6,7 @@ mod aabb;
 mod quadratic;
 mod ray;
 mod sphere;
+pub mod srgb;
 
 pub use aabb::Aabb;
 pub use glam::Vec3;

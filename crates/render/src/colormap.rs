@@ -70,15 +70,7 @@ impl Colormap {
     }
 }
 
-/// The IEC 61966-2-1 decoding curve.
-pub fn srgb_to_linear(v: u8) -> f32 {
-    let s = v as f32 / 255.0;
-    if s <= 0.04045 {
-        s / 12.92
-    } else {
-        ((s + 0.055) / 1.055).powf(2.4)
-    }
-}
+pub use gtubes_math::srgb::srgb8_to_linear as srgb_to_linear;
 
 #[cfg(test)]
 mod tests {
@@ -103,12 +95,5 @@ mod tests {
             let m = Colormap::by_name(n).unwrap();
             assert!(m.eval(f32::NAN).iter().all(|c| c.is_finite()));
         }
-    }
-
-    #[test]
-    fn srgb_decoding() {
-        assert_eq!(srgb_to_linear(0), 0.0);
-        assert_eq!(srgb_to_linear(255), 1.0);
-        assert!((srgb_to_linear(188) - 0.5029).abs() < 1e-3);
     }
 }

@@ -27,19 +27,7 @@ impl Frame {
     pub fn to_srgb8(&self) -> Vec<u8> {
         self.rgb
             .iter()
-            .map(|&v| {
-                let v = if v.is_finite() {
-                    v.clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                let s = if v <= 0.003_130_8 {
-                    12.92 * v
-                } else {
-                    1.055 * v.powf(1.0 / 2.4) - 0.055
-                };
-                (s * 255.0 + 0.5) as u8
-            })
+            .map(|&v| gtubes_math::srgb::linear_to_srgb8(v))
             .collect()
     }
 

@@ -27,7 +27,7 @@ pub use memory::MemoryReport;
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_geom::Surface;
-use gtubes_math::{Aabb, Ray, Sphere, Vec3};
+use gtubes_math::{srgb, Aabb, Ray, Sphere, Vec3};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 use rayon::prelude::*;
 
@@ -236,31 +236,28 @@ fn parent_sphere(set: &TubeSet, i: usize) -> Option<Sphere> {
 }
 
 fn encode_srgb(c: [f32; 3]) -> [u8; 4] {
-    let e = |v: f32| {
-        let v = v.clamp(0.0, 1.0);
-        let s = if v <= 0.003_130_8 {
-            12.92 * v
-        } else {
-            1.055 * v.powf(1.0 / 2.4) - 0.055
-        };
-        (s * 255.0 + 0.5) as u8
-    };
-    [e(c[0]), e(c[1]), e(c[2]), 255]
+    let [r, g, b] = c.map(srgb::linear_to_srgb8);
+    [r, g, b, 255]
 }
 
 fn decode_srgb(c: [u8; 4]) -> [f32; 3] {
-    let d = |b: u8| {
-        let s = b as f32 / 255.0;
-        if s <= 0.04045 {
-            s / 12.92
-        } else {
-            ((s + 0.055) / 1.055).powf(2.4)
-        }
-    };
-    [d(c[0]), d(c[1]), d(c[2])]
+    [c[0], c[1], c[2]].map(srgb::srgb8_to_linear)
 }
 
 /// Runs the README's usage example as a doctest, so it cannot rot.
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctests;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb_round_trip() {
+        for v in [0.0f32, 0.001, 0.2, 0.5, 0.9, 1.0] {
+            let back = decode_srgb(encode_srgb([v; 3]))[0];
+            assert!((back - v).abs() < 0.01 * v.max(0.02), "{v} -> {back}");
+        }
+    }
+}
