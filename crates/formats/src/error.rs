@@ -36,11 +36,30 @@ pub enum ErrorKind {
     NotAFile,
     /// The extension names no format this crate reads.
     #[error(
-        "unknown file format {extension:?}: expected .swc, .trk, .tck, .trx, .vtk, .tubes or .txt"
+        "unknown file format {extension:?}: expected .gtubes, .swc, .trk, .tck, .trx, .vtk, .tubes or .txt"
     )]
     UnknownFormat {
         /// The extension as found (empty when the name has none).
         extension: String,
+    },
+    /// The extension names no format [`save`](crate::save) writes.
+    #[error("cannot write file format {extension:?}: expected .gtubes, .swc, .vtk or .tubes")]
+    UnknownOutputFormat {
+        /// The extension as found (empty when the name has none).
+        extension: String,
+    },
+    /// The data cannot be written in the chosen format (index limits, inconsistent fields).
+    #[error("cannot write this data: {0}")]
+    CannotWrite(String),
+    /// A stored checksum does not match the bytes it covers (a damaged `.gtubes` file).
+    #[error("checksum mismatch in the {what}: stored {stored:#010x}, computed {computed:#010x}; the file is damaged")]
+    Checksum {
+        /// What the checksum covers.
+        what: String,
+        /// The CRC-32 the file stores.
+        stored: u32,
+        /// The CRC-32 of the bytes as read.
+        computed: u32,
     },
     /// A malformed text field or line; the message names the column.
     #[error("{0}")]

@@ -4,8 +4,11 @@
 //! ([`Loaded`]): SWC neuron morphologies ([`parse_swc`]), the peer benchmarks' binary
 //! `.tubes` and text `.txt` point lists ([`parse_tubes_bin`], [`parse_tubes_txt`]), and the
 //! streamline formats of tractography and flow visualisation: TrackVis `.trk` ([`parse_trk`]),
-//! MRtrix `.tck` ([`parse_tck`]), TRX ([`parse_trx`]) and legacy VTK polydata ([`parse_vtk`]).
-//! [`load`] picks one by magic bytes, then by extension. Writers save renders: 8-bit RGB PNG ([`write_png_rgb8`]) and
+//! MRtrix `.tck` ([`parse_tck`]), TRX ([`parse_trx`]) and legacy VTK polydata ([`parse_vtk`]),
+//! and gtubes' own memory-mappable `.gtubes` ([`parse_native`], `docs/native-format.md`).
+//! [`load`] picks one by magic bytes, then by extension. [`save`] writes a [`Loaded`] as
+//! `.gtubes`, SWC, VTK or `.tubes` (by extension; [`save_warnings`] says what a format cannot
+//! keep). Writers save renders: 8-bit RGB PNG ([`write_png_rgb8`]) and
 //! NumPy `.npy` float arrays for depth and other AOVs ([`write_npy_f32`]).
 //!
 //! Every parser takes `&[u8]`, so tests and fuzzers need no files. Every failure is a
@@ -33,6 +36,7 @@ mod bytes;
 mod error;
 mod image;
 mod lines;
+mod native;
 mod number;
 mod orient;
 mod peer;
@@ -43,10 +47,14 @@ mod text;
 mod trk;
 mod trx;
 mod vtk;
+mod write;
 
 pub use error::{ErrorKind, FormatError, Location};
 pub use image::npy::{read_npy_f32, write_npy_f32};
 pub use image::png::write_png_rgb8;
+#[doc(hidden)]
+pub use native::reseal_native;
+pub use native::{parse_native, NATIVE_MAGIC};
 pub use peer::{parse_tubes_bin, parse_tubes_txt, TUBES_MAGIC};
 pub use sniff::{load, Format};
 pub use swc::parse_swc;
@@ -54,6 +62,7 @@ pub use tck::parse_tck;
 pub use trk::parse_trk;
 pub use trx::parse_trx;
 pub use vtk::parse_vtk;
+pub use write::{save, save_warnings};
 
 use gtubes_tubes::TubeSet;
 
@@ -107,6 +116,11 @@ impl Loaded {
     /// The attribute called `name`, if the file had one.
     pub fn attribute(&self, name: &str) -> Option<&Attribute> {
         self.attributes.iter().find(|a| a.name == name)
+    }
+
+    /// Wraps a tube set made in memory (a generator, a test) as if it had been loaded.
+    pub fn from_tubes(tubes: TubeSet) -> Loaded {
+        Loaded::plain(tubes, Vec::new(), Vec::new())
     }
 
     /// A loaded tree set without attributes: `lines` is filled from the roots.

@@ -1,20 +1,22 @@
 //! Picking a parser for a path: by magic bytes first, then by extension.
 //!
-//! Magic: `TUBEPTS1` (.tubes), `TRACK` (.trk), `mrtrix tracks` (.tck), `PK` (a zip: TRX),
+//! Magic: `\x89GTUBES\n` (.gtubes, memory-mapped), `TUBEPTS1` (.tubes), `TRACK` (.trk), `mrtrix tracks` (.tck), `PK` (a zip: TRX),
 //! `# vtk` (legacy VTK). Text formats without magic (SWC, peer .txt) go by extension.
 
 use std::path::Path;
 
 use crate::peer::TUBES_MAGIC;
 use crate::{
-    parse_swc, parse_tck, parse_trk, parse_trx, parse_tubes_bin, parse_tubes_txt, parse_vtk,
-    ErrorKind, FormatError, Loaded, Location,
+    parse_native, parse_swc, parse_tck, parse_trk, parse_trx, parse_tubes_bin, parse_tubes_txt,
+    parse_vtk, ErrorKind, FormatError, Loaded, Location,
 };
 
 /// The input formats [`load`] knows.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[non_exhaustive]
 pub enum Format {
+    /// gtubes' native binary format (`.gtubes`).
+    Native,
     /// SWC morphology (`.swc`).
     Swc,
     /// Peer binary point list (`.tubes`).
@@ -36,6 +38,7 @@ impl Format {
     pub fn from_path(path: &Path) -> Option<Format> {
         let ext = path.extension()?.to_str()?.to_ascii_lowercase();
         match ext.as_str() {
+            "gtubes" => Some(Format::Native),
             "swc" => Some(Format::Swc),
             "tubes" => Some(Format::TubesBin),
             "txt" => Some(Format::TubesTxt),
@@ -50,7 +53,9 @@ impl Format {
     /// The format a file's first bytes announce, if they announce one.
     pub fn from_magic(bytes: &[u8]) -> Option<Format> {
         let head = &bytes[..bytes.len().min(64)];
-        if head.starts_with(TUBES_MAGIC) {
+        if head.starts_with(crate::NATIVE_MAGIC) {
+            Some(Format::Native)
+        } else if head.starts_with(TUBES_MAGIC) {
             Some(Format::TubesBin)
         } else if head.starts_with(b"TRACK") {
             Some(Format::Trk)
@@ -67,7 +72,10 @@ impl Format {
 }
 
 /// Reads and parses a file, choosing the parser by its magic bytes ([`Format::from_magic`]),
-/// then by extension (`.swc`, `.trk`, `.tck`, `.trx`, `.vtk`, `.tubes`, `.txt`).
+/// then by extension (`.gtubes`, `.swc`, `.trk`, `.tck`, `.trx`, `.vtk`, `.tubes`, `.txt`).
+///
+/// A `.gtubes` file is memory-mapped rather than read, so its arrays are copied once, from the
+/// page cache straight into the [`TubeSet`](gtubes_tubes::TubeSet).
 ///
 /// Magic wins over the name, since a file that starts with one format's magic can never be
 /// valid input of another. Directories, missing files and unknown formats are errors naming
@@ -78,8 +86,12 @@ pub fn load(path: &Path) -> Result<Loaded, FormatError> {
     if !meta.is_file() {
         return Err(FormatError::new(name, Location::None, ErrorKind::NotAFile));
     }
+    if let Some(loaded) = crate::native::map::load_if_native(path, &name)? {
+        return Ok(loaded);
+    }
     let bytes = std::fs::read(path).map_err(|e| FormatError::io(path, e))?;
     match Format::from_magic(&bytes).or_else(|| Format::from_path(path)) {
+        Some(Format::Native) => parse_native(&name, &bytes),
         Some(Format::Swc) => parse_swc(&name, &bytes),
         Some(Format::TubesBin) => parse_tubes_bin(&name, &bytes),
         Some(Format::TubesTxt) => parse_tubes_txt(&name, &bytes),
