@@ -11,8 +11,8 @@ use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use gtubes_formats::{
-    parse_swc, parse_tck, parse_trk, parse_trx, parse_tubes_bin, parse_tubes_txt, parse_vtk,
-    FormatError, Loaded,
+    parse_native, parse_swc, parse_tck, parse_trk, parse_trx, parse_tubes_bin, parse_tubes_txt,
+    parse_vtk, reseal_native, FormatError, Loaded,
 };
 
 /// Records the largest single allocation since the last reset.
@@ -132,9 +132,38 @@ fn files(sub: &str) -> Vec<(String, Vec<u8>)> {
     out
 }
 
+/// `.gtubes` versions of a few real files (with attributes, branches, several lines), written
+/// by `save`: the native format has no third-party files.
+fn native_files() -> Vec<(String, Vec<u8>)> {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("mutations");
+    std::fs::create_dir_all(&dir).unwrap();
+    let sources = [
+        "trk/nibabel_complex.trk",
+        "swc/neurom_Neuron.swc",
+        "tck/nibabel_standard.tck",
+        "vtk/derived_vtk9_v42_ascii_nibabel_complex_pointdata.vtk",
+    ];
+    let mut out = Vec::new();
+    for src in sources {
+        let l = gtubes_formats::load(&repo_root().join("tests/data").join(src)).unwrap();
+        let path = dir.join(src.replace('/', "_") + ".gtubes");
+        gtubes_formats::save(&path, &l).unwrap();
+        out.push((path.display().to_string(), std::fs::read(&path).unwrap()));
+    }
+    out
+}
+
+/// The native parser after the mutation's checksums are recomputed, so mutations reach the
+/// checks behind the CRCs instead of all failing them.
+fn parse_native_resealed(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
+    let mut b = bytes.to_vec();
+    reseal_native(&mut b);
+    parse_native(name, &b)
+}
+
 #[test]
 fn mutated_real_files_never_panic_or_balloon() {
-    let targets: [(&str, &str, Parser, usize); 7] = [
+    let targets: [(&str, &str, Parser, usize); 9] = [
         ("swc", "swc", parse_swc, 3000),
         ("peers", ".tubes", parse_tubes_bin, 2000),
         ("peers", ".txt", parse_tubes_txt, 2000),
@@ -142,10 +171,17 @@ fn mutated_real_files_never_panic_or_balloon() {
         ("tck", "", parse_tck, 3000),
         ("trx", "", parse_trx, 3000),
         ("vtk", "", parse_vtk, 3000),
+        ("native", "", parse_native, 2000),
+        ("native", "", parse_native_resealed, 4000),
     ];
     let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
     for (sub, suffix, parse, total) in targets {
-        let inputs: Vec<_> = files(sub)
+        let all = if sub == "native" {
+            native_files()
+        } else {
+            files(sub)
+        };
+        let inputs: Vec<_> = all
             .into_iter()
             .filter(|(n, _)| n.ends_with(suffix))
             .collect();
