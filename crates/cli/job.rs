@@ -25,7 +25,11 @@ pub fn load_raw(input: &str) -> Result<gtubes_formats::Loaded> {
         loaded.point_type = types;
         return Ok(loaded);
     }
+    let size = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
+    let stage =
+        crate::progress::Stage::new(format!("loading {input} ({:.1} MB)", size as f64 / 1e6));
     let loaded = gtubes_formats::load(Path::new(input))?;
+    drop(stage);
     for w in &loaded.warnings {
         eprintln!("gtubes: warning: {w}");
     }
@@ -78,4 +82,11 @@ pub fn with_threads<T: Send>(threads: Option<usize>, f: impl FnOnce() -> T + Sen
         b = b.num_threads(n);
     }
     Ok(b.build().context("cannot start worker threads")?.install(f))
+}
+
+/// Builds the scene, showing progress for big inputs.
+pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
+    let _stage =
+        crate::progress::Stage::new(format!("building the BVH over {} links", tubes.len()));
+    gtubes_scene::Scene::build(tubes)
 }

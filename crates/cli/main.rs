@@ -4,6 +4,7 @@
 mod cmd;
 mod flags;
 mod job;
+mod progress;
 mod rusage;
 mod style;
 

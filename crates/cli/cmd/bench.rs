@@ -3,7 +3,6 @@
 
 use anyhow::Result;
 use gtubes_render::{RenderSettings, RendererKind};
-use gtubes_scene::Scene;
 use serde_json::json;
 use std::time::Instant;
 
@@ -36,7 +35,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     let report = job::with_threads(Some(threads), || -> Result<_> {
         let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
-        let scene = Scene::build(&input.tubes);
+        let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
         let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
         let cam = job::camera(&a.camera, scene.bounds())?;
         let warm = gtubes_render::render(&scene, &cam, &settings);

@@ -1,5 +1,4 @@
 use anyhow::Result;
-use gtubes_scene::Scene;
 use serde_json::json;
 
 use crate::flags::InfoArgs;
@@ -8,7 +7,7 @@ use crate::job;
 pub fn run(a: &InfoArgs) -> Result<()> {
     let input = job::load(&a.input, &a.style)?;
     let s = input.tubes.stats();
-    let mem = job::with_threads(a.threads, || Scene::build(&input.tubes).memory())?;
+    let mem = job::with_threads(a.threads, || job::build_scene(&input.tubes).memory())?;
     let b = s.bounds;
     let bounds = if b.is_empty() {
         json!(null)

@@ -1,6 +1,5 @@
 use anyhow::Result;
 use gtubes_render::{RenderSettings, RendererKind};
-use gtubes_scene::Scene;
 
 use crate::flags::{RenderArgs, Renderer};
 use crate::job;
@@ -27,8 +26,9 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         background: a.background.map(|v| v as f32),
     };
     let frame = job::with_threads(a.threads, || -> Result<_> {
-        let scene = Scene::build(&input.tubes);
+        let scene = job::build_scene(&input.tubes);
         let cam = job::camera(&a.camera, scene.bounds())?;
+        let _stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
         Ok(gtubes_render::render(&scene, &cam, &settings))
     })??;
     // Format errors name the file already.
