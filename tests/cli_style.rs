@@ -137,3 +137,31 @@ fn colormap_and_types() {
     );
     assert!(fails(&["info", "demo", "--types", "axxon"]).contains("unknown type"));
 }
+
+/// A VTK point array named like a radius drives the radius, as vtkTubeFilter users expect.
+#[test]
+fn vtk_radius_array_is_the_radius() {
+    let d = scratch("vtk_radius");
+    let p = d.join("r.vtk");
+    std::fs::write(
+        &p,
+        "# vtk DataFile Version 4.2\nflow\nASCII\nDATASET POLYDATA\nPOINTS 3 float\n0 0 0 1 0 0 2 0 0\n\
+         LINES 1 4\n3 0 1 2\nPOINT_DATA 3\nSCALARS TubeRadius float 1\nLOOKUP_TABLE default\n0.1 0.2 0.3\n",
+    )
+    .unwrap();
+    let v = info(&[p.to_str().unwrap()]);
+    assert_eq!(v["links"].as_u64(), Some(2));
+    let (lo, hi) = (
+        v["radius_min"].as_f64().unwrap(),
+        v["radius_max"].as_f64().unwrap(),
+    );
+    assert!(
+        (lo - 0.1).abs() < 1e-6 && (hi - 0.3).abs() < 1e-6,
+        "{lo} {hi}"
+    );
+    // --radius still wins
+    assert_eq!(
+        info(&[p.to_str().unwrap(), "--radius", "0.5"])["radius_max"].as_f64(),
+        Some(0.5)
+    );
+}

@@ -49,6 +49,19 @@ fn hue(i: u32) -> [f32; 3] {
     [r, g, b].map(|c: f32| 0.08 + 0.8 * c * c)
 }
 
+/// A per-point scalar named like a radius, when the file gave no radii of its own.
+fn radius_attribute(loaded: &Loaded) -> Option<&Attribute> {
+    if !loaded.radius_is_default {
+        return None;
+    }
+    loaded.attributes.iter().find(|a| {
+        a.per == Per::Point
+            && a.components == 1
+            && a.values.len() == loaded.tubes.len()
+            && a.name.to_ascii_lowercase().contains("radius")
+    })
+}
+
 /// Parses `--types axon,dendrite,7`.
 fn parse_types(list: &str) -> Result<Vec<i32>> {
     let mut out = Vec::new();
@@ -186,6 +199,15 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
             };
             p.radius = lo + (hi - lo) * t;
         }
+    } else if let Some(attr) = radius_attribute(&loaded) {
+        // VTK users hand vtkTubeFilter a point array called "radius" (or "TubeRadius"):
+        // take it as the radius itself, as that filter's VaryRadiusByAbsoluteScalar does.
+        for (p, v) in points.iter_mut().zip(attr.values.iter()) {
+            if v.is_finite() && *v >= 0.0 {
+                p.radius = *v;
+            }
+        }
+        eprintln!("gtubes: note: radius from the point array `{}`", attr.name);
     } else if loaded.radius_is_default && n > 0 {
         eprintln!(
             "gtubes: note: the input has no radii; using {} (set --radius R or --radius-by ATTR)",
