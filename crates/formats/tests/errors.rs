@@ -281,7 +281,8 @@ fn load_errors_name_the_file() {
     assert!(matches!(&e.kind, ErrorKind::UnknownFormat { extension } if extension == "obj"));
     assert!(
         e.to_string().ends_with(
-            "unknown file format \"obj\": expected .swc, .trk, .tck, .trx, .vtk, .tubes or .txt"
+            "unknown file format \"obj\": expected .gtubes, .swc, .trk, .tck, .trx, .vtk, .tubes \
+             or .txt"
         ),
         "{e}"
     );
