@@ -7,6 +7,8 @@
 //!
 //! * [`intersect_link`] / [`occludes_link`] are the leaf tests: sphere `a` plus the lateral
 //!   surface of the stump towards `b` (the paper's "combined link primitive", option (d)).
+//! * [`intersect_links4`] / [`occludes_links4`] are the same tests on 4 links in SIMD lanes,
+//!   bit for bit the scalar results (`wide.rs`); the scene's leaf loop uses them.
 //! * [`link_normal`], [`link_u`] shade a hit; [`link_bounds`] feeds the BVH builder.
 //! * [`sphere_interval`] and [`TangentCone::interval`] give solid entry/exit intervals for
 //!   transparency and CSG.
@@ -40,7 +42,9 @@ mod bounds;
 mod cone;
 mod distance;
 mod link;
+mod simd;
 mod sphere;
+mod wide;
 
 pub use bounds::link_bounds;
 pub use cone::TangentCone;
@@ -49,6 +53,7 @@ pub use link::{
     intersect_link, link_normal, link_normal_on_ray, link_u, occludes_link, LinkHit, Surface,
 };
 pub use sphere::sphere_interval;
+pub use wide::{intersect_links4, intersect_links4_portable, occludes_links4};
 
 /// The part of a ray inside a solid, as ray distances. Transparency composites per solid, so it
 /// needs the exit as well as the entry; the values are not clipped to any `t_min`/`t_max`.

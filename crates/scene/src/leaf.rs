@@ -1,10 +1,60 @@
 //! The hot join: BVH traversal calling the combined-link intersector on contiguous leaf runs.
 //! Monomorphised closures, no `dyn`, no allocation.
+//!
+//! A leaf (at most 8 links) is tested in groups of 4 with the SIMD kernel `intersect_links4`,
+//! the second group bounded by the first's hit. Each lane needs its sphere and its parent's:
+//! the leaf's own spheres are contiguous and are read in place, the parents are gathered. The
+//! wide kernel returns exactly what the scalar `intersect_link` loop returned (`gtubes-geom`
+//! `wide.rs`), so images do not change.
+//!
+//! Measured on `streamvar_1m` (1024², 2 threads, medians of 5, same build with a temporary
+//! switch): 0.480 CPU s per frame with the scalar loop, 0.407 s with the 4-lane kernel; its
+//! cost, gather included, is ~0.065 s of that (run twice per leaf to measure), the rest is
+//! traversal. Details and the dropped 8-lane AVX variant: `gtubes-geom` `wide.rs`.
+//!
+//! `Scene::closest` builds the hit record (normal, `u`, colour) once, for the winner only.
 
-use gtubes_geom::{intersect_link, occludes_link, Surface};
-use gtubes_math::Ray;
+use gtubes_geom::{intersect_link, intersect_links4, occludes_links4, Surface};
+use gtubes_math::{Ray, Sphere};
+use gtubes_tubes::NO_PARENT;
 
 use crate::Scene;
+
+/// Lanes `first..first + count` (`count <= N`) as the wide kernels take them: own spheres,
+/// parent spheres, the `has_b` mask (lanes with a parent) and the `valid` mask.
+///
+/// Parents are gathered branch-free: a root reads its own sphere (a valid address) and clears
+/// its `has_b` bit. Own spheres beyond the leaf are read in place from the next leaf when the
+/// array has them (masked off by `valid`), so only the very last leaf of the array is copied,
+/// into `pad`.
+#[inline(always)]
+fn gather<'a, const N: usize>(
+    s: &'a Scene,
+    first: u32,
+    count: u32,
+    pad: &'a mut [Sphere; N],
+) -> (&'a [Sphere; N], [Sphere; N], u32, u32) {
+    let (first, count) = (first as usize, count as usize);
+    debug_assert!((1..=N).contains(&count));
+    let mut b = [Sphere::default(); N];
+    let mut has_b = 0u32;
+    for (i, bi) in b.iter_mut().enumerate().take(count) {
+        let slot = first + i;
+        let p = s.parent[slot];
+        let root = p == NO_PARENT;
+        *bi = s.spheres[if root { slot } else { p as usize }];
+        has_b |= (!root as u32) << i;
+    }
+    let valid = (1u32 << count) - 1;
+    let a = match s.spheres.get(first..first + N) {
+        Some(run) => run.try_into().expect("N spheres"),
+        None => {
+            pad[..count].copy_from_slice(&s.spheres[first..first + count]);
+            &*pad
+        }
+    };
+    (a, b, has_b, valid)
+}
 
 /// Returns (slot, t, surface) of the nearest hit.
 #[inline]
@@ -12,12 +62,13 @@ pub(crate) fn closest(s: &Scene, ray: &Ray, t_min: f32, t_max: f32) -> Option<(u
     let mut best: Option<(u32, f32, Surface)> = None;
     let (o, d) = (ray.origin, ray.dir);
     s.bvh.closest(ray, t_min, t_max, |first, count, t_far| {
-        for slot in first..first + count {
-            let a = s.spheres[slot as usize];
-            let b = s.parent_of(slot);
-            if let Some(h) = intersect_link(o, d, a, b, t_min, *t_far) {
+        let mut pad = [Sphere::default(); 4];
+        for k in (0..count).step_by(4) {
+            let g = first + k;
+            let (a, b, has_b, valid) = gather(s, g, (count - k).min(4), &mut pad);
+            if let Some((lane, h)) = intersect_links4(o, d, a, &b, has_b, valid, t_min, *t_far) {
                 *t_far = h.t;
-                best = Some((slot, h.t, h.surface));
+                best = Some((g + lane as u32, h.t, h.surface));
             }
         }
     });
@@ -28,19 +79,15 @@ pub(crate) fn closest(s: &Scene, ray: &Ray, t_min: f32, t_max: f32) -> Option<(u
 pub(crate) fn occluded(s: &Scene, ray: &Ray, t_min: f32, t_max: f32) -> bool {
     let (o, d) = (ray.origin, ray.dir);
     s.bvh.any(ray, t_min, t_max, |first, count, t_far| {
-        (first..first + count).any(|slot| {
-            occludes_link(
-                o,
-                d,
-                s.spheres[slot as usize],
-                s.parent_of(slot),
-                t_min,
-                t_far,
-            )
+        let mut pad = [Sphere::default(); 4];
+        (0..count).step_by(4).any(|k| {
+            let (a, b, has_b, valid) = gather(s, first + k, (count - k).min(4), &mut pad);
+            occludes_links4(o, d, a, &b, has_b, valid, t_min, t_far)
         })
     })
 }
 
+/// Leaves and link tests of a closest-hit query, with the scalar kernel (counts, not speed).
 pub(crate) fn count_work(s: &Scene, ray: &Ray) -> (u32, u32, bool) {
     let (mut leaves, mut tests, mut hit) = (0, 0, false);
     s.bvh

@@ -10,3 +10,4 @@ mod far;
 mod intervals;
 mod normals;
 mod tangency;
+mod wide;
