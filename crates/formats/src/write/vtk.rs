@@ -14,6 +14,11 @@
 //! Version 4.2 rather than 5.1: every VTK since 4.2, ParaView, nibabel and MRtrix read it,
 //! while 5.1's `OFFSETS`/`CONNECTIVITY` layout needs VTK 9. Its cell indices are `int`, so
 //! the connectivity must stay below 2^31 entries ([`check`]).
+//!
+//! Checked by hand with VTK 9.x's own `vtkPolyDataReader` (the PyPI `vtk` wheel): it reads
+//! the converted test files with the expected point and line counts, `radius` as the active
+//! scalars, the other arrays as point and cell data, and `vtkTubeFilter` with
+//! `VaryRadiusByAbsoluteScalar` tubes them. Not in CI (no VTK there).
 
 use std::io::{self, Write};
 
