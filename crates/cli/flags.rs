@@ -180,7 +180,7 @@ fn parse_range(s: &str) -> Result<[f32; 2], String> {
         _ => Err(format!("`{v}` is not a finite number in `{s}`")),
     };
     let (a, b) = (p(a)?, p(b)?);
-    if !(a < b) {
+    if a >= b {
         return Err(format!("`{s}`: MIN must be below MAX"));
     }
     Ok([a, b])
