@@ -2,6 +2,7 @@
 
 mod util;
 
+mod cli_convert;
 mod cli_errors;
 mod cli_info;
 mod cli_peers;

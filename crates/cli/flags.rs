@@ -19,6 +19,9 @@ pub enum Command {
     Info(InfoArgs),
     /// Measure load, BVH build and frame times of INPUT.
     Bench(BenchArgs),
+    /// Convert INPUT to OUTPUT (.gtubes, .swc, .vtk or .tubes, by extension), applying the
+    /// style flags (radius rules, type selection) on the way.
+    Convert(ConvertArgs),
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
@@ -108,6 +111,17 @@ pub struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+pub struct ConvertArgs {
+    /// Input file or `demo`.
+    pub input: String,
+    /// Output file: .gtubes (native, memory-mappable), .swc, .vtk (legacy, for ParaView and
+    /// vtkTubeFilter) or .tubes (the peer benchmarks' format).
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub style: StyleArgs,
 }
 
 #[derive(Args, Debug)]

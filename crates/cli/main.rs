@@ -16,6 +16,7 @@ fn main() {
         flags::Command::Render(a) => cmd::render::run(&a),
         flags::Command::Info(a) => cmd::info::run(&a),
         flags::Command::Bench(a) => cmd::bench::run(&a),
+        flags::Command::Convert(a) => cmd::convert::run(&a),
     };
     if let Err(e) = result {
         eprintln!("gtubes: error: {e:#}");

@@ -1,3 +1,4 @@
 pub mod bench;
+pub mod convert;
 pub mod info;
 pub mod render;

@@ -146,8 +146,8 @@ pub fn save_warnings(path: &Path, data: &Loaded) -> Vec<String> {
         }
         if !data.radius_is_default {
             w.push(
-                "radii are written as the point array `radius` (for vtkTubeFilter); VTK \
-                 readers, gtubes included, load it as an attribute, not as the radius"
+                "radii are written as the point array `radius` (vtkTubeFilter's input; \
+                 `gtubes render` takes it as the radius again)"
                     .to_string(),
             );
         }
