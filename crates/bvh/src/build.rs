@@ -25,7 +25,10 @@
 //! cores): greedy top-down BVH4 fill (before) 0.45-0.50; binary tree + collapse, all ranges binned
 //! 0.57; partition predicate on one axis 0.42; exact sort-and-sweep for ranges <= 16 (instead of
 //! binning) 0.38 (8: 0.42, 32: 0.39); sorting (key, index) pairs and recursing on the sorted
-//! order without recomputing bounds 0.35.
+//! order without recomputing bounds 0.35; partition without gathering bounds (the sides' boxes
+//! come from the bins, their doubled boxes stand in for centroid bounds), one partition closure
+//! per axis, one set of bins for ranges of at most 128: 0.29-0.31, 0.160 s wall on 2 threads
+//! (was 0.193; neuron 0.203 -> 0.167), same Mrays_cpu in the product bench within noise.
 //! Tried, no measurable change: 8 or 12 bins instead of 16 (per-reference work dominates, not
 //! the sweeps); two interleaved bin sets against store-forwarding stalls; a branch-free block
 //! partition (BlockQuicksort) instead of the Hoare loop (streamline input is ordered, so the
@@ -119,6 +122,14 @@ impl Box4 {
             hi: self.hi.max(o.hi),
         }
     }
+    /// The box scaled by 2: it holds the doubled centroids of everything inside. The children
+    /// of a binned split bin over this instead of their exact centroid bounds (see `partition`).
+    fn doubled(&self) -> Box4 {
+        Box4 {
+            lo: self.lo * 2.0,
+            hi: self.hi * 2.0,
+        }
+    }
     fn half_area(&self) -> f32 {
         let e = self.hi - self.lo;
         if !(e.x >= 0.0 && e.y >= 0.0 && e.z >= 0.0) {
@@ -144,8 +155,13 @@ fn vmax(a: Vec4, b: Vec4) -> Vec4 {
 /// How a range will be split.
 #[derive(Clone, Copy, Debug)]
 enum Split {
-    /// References whose bin on `axis` is below `bin` go left.
-    Sah { axis: usize, bin: usize },
+    /// References whose bin on `axis` is below `bin` go left; the sides' boxes, from the bins.
+    Sah {
+        axis: usize,
+        bin: usize,
+        left: Box4,
+        right: Box4,
+    },
     /// Object median along `axis` (degenerate centroids or past [`MAX_SAH_DEPTH`]).
     Median { axis: usize },
 }
@@ -211,6 +227,17 @@ impl Bins {
     /// update wait for the previous one's store. Measured: within noise on the 1M scenes (kept
     /// for inputs less coherent than those).
     fn fill(&mut self, refs: &[PrimRef], bin: &Binner) {
+        if refs.len() <= 4 * MAX_BINS {
+            // Clearing a second set costs more than the stalls it saves on a short range.
+            for r in refs {
+                let k = bin.bins(r);
+                for (a, &ka) in k.iter().enumerate() {
+                    self.b[a][ka].grow_box(r);
+                    self.n[a][ka] += 1;
+                }
+            }
+            return;
+        }
         let mut odd = Bins::empty();
         let mut pairs = refs.chunks_exact(2);
         for p in &mut pairs {
@@ -292,18 +319,20 @@ impl Builder {
             b
         };
         // Sweep: right-to-left areas and counts, then left-to-right costs.
-        let mut best = (f32::INFINITY, 0, 0);
+        let mut best = (f32::INFINITY, 0, 0, Box4::EMPTY, Box4::EMPTY);
         let nb = binner.n;
         for a in 0..3 {
             if binner.scale[a] == 0.0 {
                 continue;
             }
+            let mut r_box = [Box4::EMPTY; MAX_BINS];
             let mut r_area = [0f32; MAX_BINS];
             let mut r_n = [0u32; MAX_BINS];
             let (mut acc, mut cnt) = (Box4::EMPTY, 0);
             for k in (1..nb).rev() {
                 acc = acc.union(&bins.b[a][k]);
                 cnt += bins.n[a][k];
+                r_box[k] = acc;
                 r_area[k] = acc.half_area();
                 r_n[k] = cnt;
             }
@@ -316,7 +345,7 @@ impl Builder {
                 }
                 let cost = acc.half_area() * cnt as f32 + r_area[k] * r_n[k] as f32;
                 if cost < best.0 {
-                    best = (cost, a, k);
+                    best = (cost, a, k, acc, r_box[k]);
                 }
             }
         }
@@ -324,6 +353,8 @@ impl Builder {
             Split::Sah {
                 axis: best.1,
                 bin: best.2,
+                left: best.3,
+                right: best.4,
             }
         } else {
             Split::Median { axis: widest }
@@ -333,16 +364,28 @@ impl Builder {
     /// Partitions `refs` by `split`; returns the left count and both halves' bounds.
     fn partition(&self, refs: &mut [PrimRef], split: Split, cent: &Box4) -> (usize, Halves) {
         match split {
-            Split::Sah { axis, bin } => {
+            Split::Sah {
+                axis,
+                bin,
+                left,
+                right,
+            } => {
                 // `bins(p)[axis] < bin`, on one axis only: the bin index is the clamped and
                 // truncated `f`, so for an integer `bin >= 1` it is below `bin` exactly when
                 // `f < bin`, or `f` is NaN (an empty box, bin 0).
                 let binner = Binner::new(cent, self.nbins(refs.len()));
                 let (o, sc, b) = (binner.origin[axis], binner.scale[axis], bin as f32);
-                partition(refs, |p| {
-                    let f = ((p.lo[axis] + p.hi[axis]) - o) * sc;
+                let goes_left = |c: f32| {
+                    let f = (c - o) * sc;
                     f < b || f.is_nan()
-                })
+                };
+                // One closure per axis: a variable lane index costs a branch per reference.
+                let mid = match axis {
+                    0 => partition(refs, |p| goes_left(p.lo.x + p.hi.x)),
+                    1 => partition(refs, |p| goes_left(p.lo.y + p.hi.y)),
+                    _ => partition(refs, |p| goes_left(p.lo.z + p.hi.z)),
+                };
+                (mid, [(left, left.doubled()), (right, right.doubled())])
             }
             Split::Median { axis } => {
                 let mid = refs.len() / 2;
@@ -499,22 +542,19 @@ fn bounds_of(refs: &[PrimRef]) -> (Box4, Box4) {
 /// Block size of [`partition`]'s branch-free scan.
 const BLOCK: usize = 64;
 
-/// Partition by `left`, gathering both sides' bounds. Returns the left count and the bounds.
+/// Partition by `left`; returns the left count.
 ///
 /// Block partition (Edelkamp and Weiss 2016, "BlockQuicksort"): scan a block of `BLOCK`
 /// references at each end without branches, recording the offsets of the misplaced ones, then
 /// swap misplaced pairs. A Hoare loop branches on every reference, a coin toss for shuffled
-/// input; on the (ordered) 1M streamline scenes the two measured the same. Each
-/// reference's bounds go to its side during the scan (min/max are idempotent, so the Hoare loop
-/// that finishes the last `< 2 BLOCK` references may grow a box twice without harm).
-fn partition(s: &mut [PrimRef], left: impl Fn(&PrimRef) -> bool) -> (usize, Halves) {
-    // acc[1] is the left side, acc[0] the right.
-    let mut acc = [(Box4::EMPTY, Box4::EMPTY); 2];
-    let mut grow = |r: &PrimRef, side: bool| {
-        let a = &mut acc[side as usize];
-        a.0.grow_box(r);
-        a.1.grow_point(r.c2());
-    };
+/// input; on the (ordered) 1M streamline scenes the two measured the same.
+///
+/// No bounds are gathered here: a binned split knows both sides' boxes from its bins, and the
+/// doubled box stands in for the centroid bounds the children bin over (a coarser grid by at
+/// most the boxes' own extent, which for the short segments of tube scenes is a small part of
+/// a range's). Gathering box and centroid bounds per reference was a third of the partition's
+/// time (measured in `build_bench`, see the module docs).
+fn partition(s: &mut [PrimRef], left: impl Fn(&PrimRef) -> bool) -> usize {
     let (mut i, mut j) = (0, s.len());
     let (mut off_l, mut off_r) = ([0u8; BLOCK], [0u8; BLOCK]);
     let (mut start_l, mut num_l, mut start_r, mut num_r) = (0, 0, 0, 0);
@@ -522,19 +562,15 @@ fn partition(s: &mut [PrimRef], left: impl Fn(&PrimRef) -> bool) -> (usize, Halv
         if num_l == 0 {
             start_l = 0;
             for (k, r) in s[i..i + BLOCK].iter().enumerate() {
-                let side = left(r);
-                grow(r, side);
                 off_l[num_l] = k as u8;
-                num_l += !side as usize;
+                num_l += !left(r) as usize;
             }
         }
         if num_r == 0 {
             start_r = 0;
             for (k, r) in s[j - BLOCK..j].iter().rev().enumerate() {
-                let side = left(r);
-                grow(r, side);
                 off_r[num_r] = k as u8;
-                num_r += side as usize;
+                num_r += left(r) as usize;
             }
         }
         let m = num_l.min(num_r);
@@ -554,11 +590,9 @@ fn partition(s: &mut [PrimRef], left: impl Fn(&PrimRef) -> bool) -> (usize, Halv
     }
     loop {
         while i < j && left(&s[i]) {
-            grow(&s[i], true);
             i += 1;
         }
         while i < j && !left(&s[j - 1]) {
-            grow(&s[j - 1], false);
             j -= 1;
         }
         if i >= j {
@@ -566,7 +600,7 @@ fn partition(s: &mut [PrimRef], left: impl Fn(&PrimRef) -> bool) -> (usize, Halv
         }
         s.swap(i, j - 1);
     }
-    (i, [acc[1], acc[0]])
+    i
 }
 
 /// Box and doubled-centroid box of each side of a split.
