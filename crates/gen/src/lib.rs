@@ -1,7 +1,16 @@
-//! Synthetic tube scenes: one source for the CLI's built-in demo, the tests and the benchmarks.
+//! Synthetic tube scenes: one source for the CLI's built-in demo, `gtubes generate`,
+//! `gtubes assemble`, the tests and the benchmarks.
 //!
-//! Everything here is deterministic for a given seed (a small PCG generator of our own, so the
-//! scenes never change under a dependency upgrade and reference images stay valid).
+//! - [`demo_neuron`], [`y_branch`], [`branching_polyline`]: small fixed scenes.
+//! - [`flow_lines`]: RK4 streamlines and pathlines through Crawfis's tornado, the ABC flow and
+//!   the double gyre, radius by speed ([`flow`], formulas in [`field`]).
+//! - [`dti_bundle`]: a dense fanning fibre bundle with an `fa` attribute (transparency scenes).
+//! - [`assemble`]: randomly placed and rotated copies of base neurons (the evaluation's
+//!   neuron-assembly tool), with [`density_box`] to keep density constant as the count grows.
+//!
+//! Everything is deterministic for a given seed (a small PCG generator of our own, so the
+//! scenes never change under a dependency upgrade and reference images stay valid), and the
+//! large generators give identical output for any number of rayon threads.
 //!
 //! ```
 //! let set = gtubes_gen::demo_neuron(7);
@@ -10,10 +19,21 @@
 //! ```
 #![deny(missing_docs)]
 
+mod assemble;
+mod bundle;
+mod error;
+pub mod field;
+pub mod flow;
+mod lines;
 mod neuron;
 mod rng;
 mod shapes;
 
+pub use assemble::{assemble, assemble_typed, density_box, Assembly, Base, Placement};
+pub use bundle::{dti_bundle, BundleParams};
+pub use error::GenError;
+pub use flow::{flow_lines, flow_lines_in, Field, FlowParams, RadiusRule};
+pub use lines::Generated;
 pub use neuron::{demo_neuron, demo_neuron_typed, neuron, NeuronParams, NEURITE_TYPES};
 pub use rng::Pcg32;
 pub use shapes::{branching_polyline, y_branch};

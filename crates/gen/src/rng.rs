@@ -22,6 +22,24 @@ impl Pcg32 {
         r
     }
 
+    /// Generator number `index` of a family keyed by `seed`: one independent stream per line or
+    /// per copy, so a parallel generator gives the same output for any thread count.
+    ///
+    /// PCG selects a stream by its (odd) increment, as in O'Neill's `pcg32_srandom_r(initstate,
+    /// initseq)` with `initseq = index`; the initial state is `seed` and `index` mixed by
+    /// SplitMix64 (Steele et al. 2014), so neighbouring indices do not start from neighbouring
+    /// states.
+    pub fn stream(seed: u64, index: u64) -> Self {
+        let mut r = Pcg32 {
+            state: 0,
+            inc: (index << 1) | 1,
+        };
+        r.next_u32();
+        r.state = r.state.wrapping_add(splitmix64(seed ^ splitmix64(index)));
+        r.next_u32();
+        r
+    }
+
     /// Next 32 random bits.
     pub fn next_u32(&mut self) -> u32 {
         let old = self.state;
@@ -65,5 +83,26 @@ impl Pcg32 {
                 return v / l2.sqrt();
             }
         }
+    }
+}
+
+/// SplitMix64's output function (Steele, Lea, Flood 2014): a bijective 64-bit mixer.
+fn splitmix64(x: u64) -> u64 {
+    let mut z = x.wrapping_add(0x9e3779b97f4a7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58476d1ce4e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d049bb133111eb);
+    z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn streams_differ_and_repeat() {
+        let draw = |mut r: Pcg32| (0..8).map(|_| r.next_u32()).collect::<Vec<_>>();
+        assert_eq!(draw(Pcg32::stream(1, 5)), draw(Pcg32::stream(1, 5)));
+        assert_ne!(draw(Pcg32::stream(1, 5)), draw(Pcg32::stream(1, 6)));
+        assert_ne!(draw(Pcg32::stream(1, 5)), draw(Pcg32::stream(2, 5)));
     }
 }
