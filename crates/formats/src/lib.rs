@@ -50,6 +50,7 @@ mod vtk;
 mod write;
 
 pub use error::{ErrorKind, FormatError, Location};
+pub use image::exr::write_exr_rgb_f32;
 pub use image::npy::{read_npy_f32, write_npy_f32};
 pub use image::png::write_png_rgb8;
 #[doc(hidden)]
