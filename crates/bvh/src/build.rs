@@ -209,17 +209,19 @@ impl Binner {
     }
 }
 
+/// Bins of all three axes, `N` per axis (16 or [`MAX_BINS`]: clearing 32 bins where 16 are
+/// used was ~4% of the build).
 #[derive(Clone, Copy)]
-struct Bins {
-    b: [[Box4; MAX_BINS]; 3],
-    n: [[u32; MAX_BINS]; 3],
+struct Bins<const N: usize> {
+    b: [[Box4; N]; 3],
+    n: [[u32; N]; 3],
 }
 
-impl Bins {
+impl<const N: usize> Bins<N> {
     fn empty() -> Self {
         Bins {
-            b: [[Box4::EMPTY; MAX_BINS]; 3],
-            n: [[0; MAX_BINS]; 3],
+            b: [[Box4::EMPTY; N]; 3],
+            n: [[0; N]; 3],
         }
     }
     /// Adds `refs`. Even and odd references go to two sets of bins, merged at the end:
@@ -227,7 +229,7 @@ impl Bins {
     /// update wait for the previous one's store. Measured: within noise on the 1M scenes (kept
     /// for inputs less coherent than those).
     fn fill(&mut self, refs: &[PrimRef], bin: &Binner) {
-        if refs.len() <= 4 * MAX_BINS {
+        if refs.len() <= 128 {
             // Clearing a second set costs more than the stalls it saves on a short range.
             for r in refs {
                 let k = bin.bins(r);
@@ -238,7 +240,7 @@ impl Bins {
             }
             return;
         }
-        let mut odd = Bins::empty();
+        let mut odd = Self::empty();
         let mut pairs = refs.chunks_exact(2);
         for p in &mut pairs {
             let (k0, k1) = (bin.bins(&p[0]), bin.bins(&p[1]));
@@ -269,7 +271,7 @@ impl Bins {
     }
     fn merge(mut self, o: Self) -> Self {
         for a in 0..3 {
-            for k in 0..MAX_BINS {
+            for k in 0..N {
                 self.b[a][k] = self.b[a][k].union(&o.b[a][k]);
                 self.n[a][k] += o.n[a][k];
             }
@@ -305,34 +307,55 @@ impl Builder {
             return Split::Median { axis: widest };
         }
         let binner = Binner::new(cent, self.nbins(n));
+        let best = if binner.n <= 16 {
+            Self::binned::<16>(refs, &binner)
+        } else {
+            Self::binned::<MAX_BINS>(refs, &binner)
+        };
+        match best {
+            Some((axis, bin, left, right)) => Split::Sah {
+                axis,
+                bin,
+                left,
+                right,
+            },
+            None => Split::Median { axis: widest },
+        }
+    }
+
+    /// The best binned SAH cut `(axis, bin, left box, right box)`, if any cut has references on
+    /// both sides.
+    fn binned<const N: usize>(
+        refs: &[PrimRef],
+        binner: &Binner,
+    ) -> Option<(usize, usize, Box4, Box4)> {
+        let n = refs.len();
         let bins = if n > 2 * PAR_BIN_CHUNK {
             refs.par_chunks(PAR_BIN_CHUNK)
                 .map(|c| {
-                    let mut b = Bins::empty();
-                    b.fill(c, &binner);
+                    let mut b = Bins::<N>::empty();
+                    b.fill(c, binner);
                     b
                 })
                 .reduce(Bins::empty, Bins::merge)
         } else {
-            let mut b = Bins::empty();
-            b.fill(refs, &binner);
+            let mut b = Bins::<N>::empty();
+            b.fill(refs, binner);
             b
         };
         // Sweep: right-to-left areas and counts, then left-to-right costs.
-        let mut best = (f32::INFINITY, 0, 0, Box4::EMPTY, Box4::EMPTY);
+        let mut best = (f32::INFINITY, 0, 0);
         let nb = binner.n;
         for a in 0..3 {
             if binner.scale[a] == 0.0 {
                 continue;
             }
-            let mut r_box = [Box4::EMPTY; MAX_BINS];
-            let mut r_area = [0f32; MAX_BINS];
-            let mut r_n = [0u32; MAX_BINS];
+            let mut r_area = [0f32; N];
+            let mut r_n = [0u32; N];
             let (mut acc, mut cnt) = (Box4::EMPTY, 0);
             for k in (1..nb).rev() {
                 acc = acc.union(&bins.b[a][k]);
                 cnt += bins.n[a][k];
-                r_box[k] = acc;
                 r_area[k] = acc.half_area();
                 r_n[k] = cnt;
             }
@@ -345,19 +368,18 @@ impl Builder {
                 }
                 let cost = acc.half_area() * cnt as f32 + r_area[k] * r_n[k] as f32;
                 if cost < best.0 {
-                    best = (cost, a, k, acc, r_box[k]);
+                    best = (cost, a, k);
                 }
             }
         }
         if best.0.is_finite() {
-            Split::Sah {
-                axis: best.1,
-                bin: best.2,
-                left: best.3,
-                right: best.4,
-            }
+            let (axis, bin) = (best.1, best.2);
+            let side = |r: std::ops::Range<usize>| {
+                r.fold(Box4::EMPTY, |acc, k| acc.union(&bins.b[axis][k]))
+            };
+            Some((axis, bin, side(0..bin), side(bin..nb)))
         } else {
-            Split::Median { axis: widest }
+            None
         }
     }
 
@@ -381,9 +403,9 @@ impl Builder {
                 };
                 // One closure per axis: a variable lane index costs a branch per reference.
                 let mid = match axis {
-                    0 => partition(refs, |p| goes_left(p.lo.x + p.hi.x)),
-                    1 => partition(refs, |p| goes_left(p.lo.y + p.hi.y)),
-                    _ => partition(refs, |p| goes_left(p.lo.z + p.hi.z)),
+                    0 => split_by(refs, |p| goes_left(p.lo.x + p.hi.x)),
+                    1 => split_by(refs, |p| goes_left(p.lo.y + p.hi.y)),
+                    _ => split_by(refs, |p| goes_left(p.lo.z + p.hi.z)),
                 };
                 (mid, [(left, left.doubled()), (right, right.doubled())])
             }
@@ -539,6 +561,52 @@ fn bounds_of(refs: &[PrimRef]) -> (Box4, Box4) {
     (b, c)
 }
 
+/// Ranges above this many references partition in parallel ([`par_partition`]).
+const PAR_PARTITION: usize = 256 * 1024;
+/// Chunk size of [`par_partition`] (fixed, so the result does not depend on the thread count).
+const PAR_PARTITION_CHUNK: usize = 64 * 1024;
+
+/// Partition by `left`, in parallel for large ranges; returns the left count.
+fn split_by(s: &mut [PrimRef], left: impl Fn(&PrimRef) -> bool + Sync) -> usize {
+    if s.len() > PAR_PARTITION {
+        par_partition(s, left)
+    } else {
+        partition(s, left)
+    }
+}
+
+/// Parallel in-place partition: every chunk of [`PAR_PARTITION_CHUNK`] references is
+/// partitioned on its own, then the right-going references that lie before the global split
+/// point are swapped, in order, with the left-going ones after it. At the top of a streamline
+/// scene whole chunks tend to go one way, so few references move in the second step.
+fn par_partition(s: &mut [PrimRef], left: impl Fn(&PrimRef) -> bool + Sync) -> usize {
+    let mids: Vec<usize> = s
+        .par_chunks_mut(PAR_PARTITION_CHUNK)
+        .map(|c| partition(c, &left))
+        .collect();
+    let nl: usize = mids.iter().sum();
+    // Misplaced runs: each chunk's right part before `nl`, its left part from `nl` on.
+    let (mut wrong_l, mut wrong_r) = (Vec::new(), Vec::new());
+    for (i, &m) in mids.iter().enumerate() {
+        let a = i * PAR_PARTITION_CHUNK;
+        let b = (a + PAR_PARTITION_CHUNK).min(s.len());
+        if a + m < b.min(nl) {
+            wrong_l.push(a + m..b.min(nl));
+        }
+        if a.max(nl) < a + m {
+            wrong_r.push(a.max(nl)..a + m);
+        }
+    }
+    // The two counts agree: both are the number of right-going references before `nl`.
+    let ls = wrong_l.into_iter().flatten();
+    let rs = wrong_r.into_iter().flatten();
+    for (x, y) in ls.zip(rs) {
+        s.swap(x, y);
+    }
+    debug_assert!(s[..nl].iter().all(&left) && !s[nl..].iter().any(&left));
+    nl
+}
+
 /// Block size of [`partition`]'s branch-free scan.
 const BLOCK: usize = 64;
 
@@ -627,10 +695,8 @@ pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions) -> (Vec<Node4>, Vec<u3
         || (Box4::EMPTY, Box4::EMPTY),
         |a, b| (a.0.union(&b.0), a.1.union(&b.1)),
     );
-    let mut nodes = Vec::new();
     if n == 0 {
-        nodes.push(Node4::UNUSED);
-        return (nodes, Vec::new(), Aabb::EMPTY);
+        return (vec![Node4::UNUSED], Vec::new(), Aabb::EMPTY);
     }
     let mut bin: Vec<MaybeUninit<BNode>> = Vec::with_capacity(n - 1);
     // SAFETY: `MaybeUninit` needs no initialisation; `subtree` writes every entry it reaches and
@@ -641,10 +707,8 @@ pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions) -> (Vec<Node4>, Vec<u3
     // over `m` references fills exactly its `m - 1` entries).
     let bin: &[BNode] =
         unsafe { std::slice::from_raw_parts(bin.as_ptr() as *const BNode, bin.len()) };
-    nodes.reserve(n / 6 + 1);
     let (lo, hi) = (bx.lo.truncate().to_array(), bx.hi.truncate().to_array());
-    flatten(bin, &refs, lo, hi, &mut nodes);
-    nodes.shrink_to_fit();
+    let nodes = flatten(bin, &refs, lo, hi);
     let order = refs.par_iter().map(PrimRef::index).collect();
     let total = if bx.aabb().is_empty() {
         Aabb::EMPTY

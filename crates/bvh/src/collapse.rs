@@ -20,7 +20,8 @@
 //! choices from the root and writes `Node4`s in depth-first order.
 
 use crate::build::PrimRef;
-use crate::node::{leaf_code, Node4};
+use crate::node::{is_leaf, leaf_code, Node4};
+use rayon::prelude::*;
 
 /// One binary node as the collapse needs it: its box, and how its range splits.
 #[derive(Clone, Copy, Debug)]
@@ -174,8 +175,9 @@ impl Tree<'_> {
     }
 
     /// Writes the wide node rooted at inner binary node `at` and everything below it into
-    /// `out` (depth-first, each node before its subtrees); returns its index.
-    fn emit(&self, at: At, out: &mut Vec<Node4>) -> u32 {
+    /// `out` (depth-first, each node before its subtrees); returns its index. A wide child over
+    /// at most `cut` references is not written but left to a [`Task`] (code 0 until then).
+    fn emit(&self, at: At, out: &mut Vec<Node4>, cut: u32, tasks: &mut Vec<Task>) -> u32 {
         let b = &self.bn[at.idx];
         let mut kids = [at; 4];
         let mut n = 0;
@@ -195,8 +197,15 @@ impl Tree<'_> {
             let kb = &self.bn[k.idx];
             let code = if kb.choice.is_leaf() {
                 leaf_code(k.begin, k.len)
+            } else if k.len <= cut {
+                tasks.push(Task {
+                    parent: me,
+                    slot: s,
+                    at: *k,
+                });
+                0
             } else {
-                self.emit(*k, out)
+                self.emit(*k, out, cut, tasks)
             };
             node.set_planes(s, &kb.lo, &kb.hi, code);
         }
@@ -205,27 +214,76 @@ impl Tree<'_> {
     }
 }
 
+/// A wide subtree left for the parallel pass: it hangs from slot `slot` of node `parent`.
+struct Task {
+    parent: usize,
+    slot: usize,
+    at: At,
+}
+
+/// Wide subtrees over at most this many references are written in parallel, each into its own
+/// array (a fixed size, so the layout does not depend on the thread count).
+const PAR_EMIT: u32 = 32 * 1024;
+
 /// Wide nodes for the binary tree `bn` over `refs` (`n = refs.len() >= 1` references, `n - 1`
 /// inner nodes, root first), whose box is `(lo, hi)`.
-pub(crate) fn flatten(
-    bn: &[BNode],
-    refs: &[PrimRef],
-    lo: [f32; 3],
-    hi: [f32; 3],
-    out: &mut Vec<Node4>,
-) {
+///
+/// The nodes above subtrees of [`PAR_EMIT`] references are written first, depth-first; then
+/// the subtrees, in parallel, each depth-first into its own array, appended in order with their
+/// internal child indices moved by their offset. Measured on the 1M-link scenes: the sequential
+/// walk was ~5% of the build's CPU time, all of it on one core, plus a `shrink_to_fit` copy.
+pub(crate) fn flatten(bn: &[BNode], refs: &[PrimRef], lo: [f32; 3], hi: [f32; 3]) -> Vec<Node4> {
     let n = refs.len();
     if n == 1 || bn[0].choice.is_leaf() {
         // A node needs at least one child: the whole input becomes one leaf under the root.
         let mut node = Node4::UNUSED;
         node.set_planes(0, &lo, &hi, leaf_code(0, n as u32));
-        out.push(node);
-    } else {
-        let at = At {
-            idx: 0,
-            begin: 0,
-            len: n as u32,
-        };
-        Tree { bn, refs }.emit(at, out);
+        return vec![node];
     }
+    let at = At {
+        idx: 0,
+        begin: 0,
+        len: n as u32,
+    };
+    let tree = Tree { bn, refs };
+    let (mut top, mut tasks) = (Vec::new(), Vec::new());
+    tree.emit(at, &mut top, PAR_EMIT, &mut tasks);
+    let parts: Vec<Vec<Node4>> = tasks
+        .par_iter()
+        .map(|t| {
+            let mut v = Vec::with_capacity(t.at.len as usize / 4);
+            tree.emit(t.at, &mut v, 0, &mut Vec::new());
+            v
+        })
+        .collect();
+    let mut offset = top.len();
+    for (t, p) in tasks.iter().zip(&parts) {
+        top[t.parent].child[t.slot] = offset as u32;
+        offset += p.len();
+    }
+    let mut out = Vec::with_capacity(offset);
+    out.extend_from_slice(&top);
+    // SAFETY: `Node4` is plain old data, and every entry past `top` is written below (the
+    // parts' lengths sum to `offset - top.len()`).
+    unsafe { out.set_len(offset) };
+    let mut rest = &mut out[top.len()..];
+    let mut dst = Vec::with_capacity(parts.len());
+    let mut off = top.len() as u32;
+    for p in &parts {
+        let (d, r) = rest.split_at_mut(p.len());
+        dst.push((d, off));
+        off += p.len() as u32;
+        rest = r;
+    }
+    dst.into_par_iter().zip(&parts).for_each(|((d, off), p)| {
+        for (d, s) in d.iter_mut().zip(p) {
+            *d = *s;
+            for c in &mut d.child {
+                if !is_leaf(*c) {
+                    *c += off;
+                }
+            }
+        }
+    });
+    out
 }
