@@ -52,8 +52,8 @@ pub struct BuildOptions {
     /// SAH cost of one 4-wide node visit relative to one primitive test, used by the collapse
     /// into wide nodes. Higher values give larger leaves and fewer nodes. Measured on the 1M-link
     /// scenes (crate README): C_t = 4 gives ~17 B of nodes per link (full nodes, ~2.2 links per
-    /// leaf), within the 20 B/link BVH budget; C_t = 3 needs ~23 B, C_t = 8 only ~9 B but
-    /// traces 15% slower.
+    /// leaf), within the 20 B/link BVH budget; C_t = 3 needs ~23 B for ~3% more speed,
+    /// C_t = 5 ~13 B at the same speed within noise.
     pub traversal_cost: f32,
     /// SAH bins per axis, 2..=32.
     pub bins: u32,
