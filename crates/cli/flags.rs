@@ -28,6 +28,84 @@ pub enum Command {
 pub enum Renderer {
     /// Primary rays, eye-light shading.
     Raycast,
+    /// Lights with hard or soft shadows, ambient occlusion, Blinn-Phong (OSPRay's scivis).
+    Scivis,
+    /// Path tracer: next-event estimation, MIS, Russian roulette, materials.
+    Pathtracer,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MaterialArg {
+    /// Lambertian.
+    Diffuse,
+    /// GGX conductor tinted by the tube colour (--roughness).
+    Metal,
+    /// Diffuse base under a glossy dielectric coat (--roughness).
+    Plastic,
+    /// Smooth glass (IOR 1.5) tinted by the tube colour; tubes are solids.
+    Glass,
+    /// Emits --emission x the tube colour.
+    Emissive,
+}
+
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TonemapArg {
+    /// ACES for the path tracer, clamp for the others.
+    Auto,
+    /// Clip at 1.
+    Clamp,
+    /// ACES filmic curve (soft highlights).
+    Aces,
+}
+
+/// A light as typed; the gradient sky's up axis is the camera's, known only later.
+#[derive(Clone, Debug, PartialEq)]
+pub enum LightArg {
+    Light(gtubes_render::Light),
+    GradientSky(f32),
+}
+
+/// How the image is shaded: renderer, samples, lights, material. Shared by `render` and `bench`.
+#[derive(Args, Debug, Clone)]
+pub struct ShadingArgs {
+    /// Renderer.
+    #[arg(long, value_enum, default_value_t = Renderer::Raycast)]
+    pub renderer: Renderer,
+    /// Samples per pixel: one-sample frames accumulated progressively (default: 16 for scivis,
+    /// 64 for the path tracer; the ray caster takes one).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
+    pub spp: Option<u32>,
+    /// Stop after the first whole frame that ends past SECONDS (prints the frames done).
+    #[arg(long, value_name = "SECONDS", value_parser = parse_positive_f64)]
+    pub time_limit: Option<f64>,
+    /// Seed of the per-pixel random numbers: the same seed gives the same image on any number
+    /// of threads.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Most bounces of a path tracer path (Russian roulette ends most paths sooner).
+    #[arg(long, default_value_t = 16, value_parser = clap::value_parser!(u32).range(1..=100_000))]
+    pub max_depth: u32,
+    /// Material of every tube (path tracer).
+    #[arg(long, value_enum, default_value_t = MaterialArg::Diffuse)]
+    pub material: MaterialArg,
+    /// Roughness of metal and plastic, in [0, 1].
+    #[arg(long, default_value_t = 0.3, value_parser = parse_unit)]
+    pub roughness: f32,
+    /// Radiance scale of --material emissive.
+    #[arg(long, default_value_t = 1.0, value_parser = parse_non_negative)]
+    pub emission: f32,
+    /// A light; repeat for several (replaces the default key light + ambient). Forms:
+    /// `dir:X,Y,Z[:E[:DEG]]` (travelling along X,Y,Z, irradiance E, angular radius DEG for soft
+    /// shadows), `point:X,Y,Z:I`, `sphere:X,Y,Z:RADIUS:L`, `sky:uniform[:L]`,
+    /// `sky:gradient[:SCALE]`, `ambient:L` (= sky:uniform:L). E, I and L are a number or R,G,B.
+    #[arg(long, value_parser = parse_light, allow_hyphen_values = true, value_name = "SPEC")]
+    pub light: Vec<LightArg>,
+    /// Ambient-occlusion rays per pixel sample (scivis); 0 leaves ambient light unoccluded.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=4096))]
+    pub ao_samples: u32,
+    /// Length of ambient-occlusion rays (default: a tenth of the scene diagonal).
+    #[arg(long, value_parser = parse_positive)]
+    pub ao_distance: Option<f32>,
 }
 
 /// Camera options shared by `render` and `bench`. Without them the view is fitted to the bounds.
@@ -99,12 +177,26 @@ pub struct RenderArgs {
     pub camera: CameraArgs,
     #[command(flatten)]
     pub style: StyleArgs,
-    /// Renderer.
-    #[arg(long, value_enum, default_value_t = Renderer::Raycast)]
-    pub renderer: Renderer,
+    #[command(flatten)]
+    pub shading: ShadingArgs,
+    /// Exposure in stops (the PNG shows radiance x 2^EXPOSURE).
+    #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_finite)]
+    pub exposure: f32,
+    /// Tone curve of the PNG.
+    #[arg(long, value_enum, default_value_t = TonemapArg::Auto)]
+    pub tonemap: TonemapArg,
+    /// Also write linear HDR radiance: .exr (OpenEXR, 32-bit float) or .npy (float32, H x W x 3).
+    #[arg(long)]
+    pub hdr: Option<PathBuf>,
     /// Also write the depth AOV: float32 .npy of shape (H, W), +inf where the ray misses.
     #[arg(long)]
     pub depth: Option<PathBuf>,
+    /// Also write the first-hit normal AOV (world space, outward): float32 .npy (H, W, 3).
+    #[arg(long)]
+    pub normal: Option<PathBuf>,
+    /// Also write the first-hit albedo AOV (base colour, linear): float32 .npy (H, W, 3).
+    #[arg(long)]
+    pub albedo: Option<PathBuf>,
     /// Background colour R,G,B in [0, 1] (linear).
     #[arg(long, value_parser = parse_vec3, default_value = "0,0,0")]
     pub background: [f64; 3],
@@ -146,12 +238,12 @@ pub struct BenchArgs {
     pub camera: CameraArgs,
     #[command(flatten)]
     pub style: StyleArgs,
-    /// Frames to time (after one warm-up frame).
+    /// Frames to time (after one warm-up frame); a scivis or path tracer frame is one sample
+    /// per pixel, as in the paper's frames per second.
     #[arg(long, default_value_t = 10)]
     pub frames: usize,
-    /// Renderer.
-    #[arg(long, value_enum, default_value_t = Renderer::Raycast)]
-    pub renderer: Renderer,
+    #[command(flatten)]
+    pub shading: ShadingArgs,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -183,6 +275,112 @@ fn parse_positive(s: &str) -> Result<f32, String> {
         Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
         _ => Err(format!("`{s}` is not a positive number")),
     }
+}
+
+fn parse_positive_f64(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a positive number of seconds")),
+    }
+}
+
+fn parse_non_negative(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
+        _ => Err(format!("`{s}` is not a number >= 0")),
+    }
+}
+
+fn parse_unit(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+        _ => Err(format!("`{s}` is not a number in [0, 1]")),
+    }
+}
+
+fn parse_finite(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("`{s}` is not a finite number")),
+    }
+}
+
+/// A power: one number (grey) or R,G,B, every component finite and >= 0.
+fn parse_power(s: &str, what: &str) -> Result<gtubes_math::Vec3, String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|t| t.trim().parse::<f32>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("{what} `{s}` is not a number or R,G,B"))?;
+    if v.iter().any(|c| !c.is_finite() || *c < 0.0) {
+        return Err(format!("{what} `{s}` must be finite and >= 0"));
+    }
+    match v[..] {
+        [g] => Ok(gtubes_math::Vec3::splat(g)),
+        [r, g, b] => Ok(gtubes_math::Vec3::new(r, g, b)),
+        _ => Err(format!("{what} `{s}` is not a number or R,G,B")),
+    }
+}
+
+fn parse_light(spec: &str) -> Result<LightArg, String> {
+    use gtubes_math::Vec3;
+    use gtubes_render::{light::cos_of_degrees, Light, Sky};
+    let v3 = |t: &str| parse_vec3(t).map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32));
+    let parts: Vec<&str> = spec.split(':').collect();
+    let light = match parts[..] {
+        ["dir", d, ref rest @ ..] if rest.len() <= 2 => {
+            let d = v3(d)?;
+            if d.length() == 0.0 {
+                return Err(format!("`{spec}`: the direction must not be zero"));
+            }
+            let e = match rest.first() {
+                Some(e) => parse_power(e, "irradiance")?,
+                None => Vec3::splat(3.0),
+            };
+            let deg = match rest.get(1) {
+                Some(a) => match a.trim().parse::<f32>() {
+                    Ok(a) if (0.0..=45.0).contains(&a) => a,
+                    _ => {
+                        return Err(format!(
+                            "`{spec}`: angular radius `{a}` must be 0..45 degrees"
+                        ))
+                    }
+                },
+                None => 0.0,
+            };
+            Light::Directional {
+                dir: d.normalize(),
+                irradiance: e,
+                cos_max: if deg == 0.0 { 1.0 } else { cos_of_degrees(deg) },
+            }
+        }
+        ["point", p, i] => Light::Point {
+            position: v3(p)?,
+            intensity: parse_power(i, "intensity")?,
+        },
+        ["sphere", c, r, l] => Light::Sphere {
+            center: v3(c)?,
+            radius: parse_positive(r).map_err(|e| format!("`{spec}`: radius {e}"))?,
+            radiance: parse_power(l, "radiance")?,
+        },
+        ["sky", "uniform"] => Light::Sky(Sky::Uniform(Vec3::ONE)),
+        ["sky", "uniform", l] | ["ambient", l] => {
+            Light::Sky(Sky::Uniform(parse_power(l, "radiance")?))
+        }
+        ["sky", "gradient"] => return Ok(LightArg::GradientSky(1.0)),
+        ["sky", "gradient", k] => {
+            return parse_non_negative(k)
+                .map(LightArg::GradientSky)
+                .map_err(|e| format!("`{spec}`: {e}"))
+        }
+        _ => {
+            return Err(format!(
+                "`{spec}` is not a light: expected dir:X,Y,Z[:E[:DEG]], point:X,Y,Z:I, \
+                 sphere:X,Y,Z:RADIUS:L, sky:uniform[:L], sky:gradient[:SCALE] or ambient:L"
+            ))
+        }
+    };
+    Ok(LightArg::Light(light))
 }
 
 fn parse_range(s: &str) -> Result<[f32; 2], String> {
@@ -242,5 +440,50 @@ mod tests {
         assert!(parse_range("2,1").is_err());
         assert!(parse_positive("0").is_err() && parse_positive("-1").is_err());
         assert!(parse_unit_rgb("1,0.5,2").is_err());
+    }
+
+    #[test]
+    fn lights() {
+        use gtubes_render::{Light, Sky};
+        let LightArg::Light(Light::Directional {
+            dir,
+            irradiance,
+            cos_max,
+        }) = parse_light("dir:0,-2,0:2:1").unwrap()
+        else {
+            panic!()
+        };
+        assert_eq!((dir.y, irradiance.x), (-1.0, 2.0));
+        assert!(cos_max < 1.0);
+        assert!(matches!(
+            parse_light("point:1,2,3:0.5,1,1"),
+            Ok(LightArg::Light(Light::Point { .. }))
+        ));
+        assert!(matches!(
+            parse_light("sphere:0,0,0:2:5"),
+            Ok(LightArg::Light(Light::Sphere { .. }))
+        ));
+        assert_eq!(
+            parse_light("ambient:0.3"),
+            Ok(LightArg::Light(Light::Sky(Sky::Uniform(
+                gtubes_math::Vec3::splat(0.3)
+            ))))
+        );
+        assert_eq!(
+            parse_light("sky:gradient:2"),
+            Ok(LightArg::GradientSky(2.0))
+        );
+        for bad in [
+            "dir:0,0,0",
+            "dir:1,0",
+            "point:1,2,3",
+            "sphere:0,0,0:-1:2",
+            "sky:cloudy",
+            "dir:0,1,0:-1",
+            "dir:0,1,0:1:90",
+            "spot:1",
+        ] {
+            assert!(parse_light(bad).is_err(), "{bad}");
+        }
     }
 }

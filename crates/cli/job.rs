@@ -90,3 +90,65 @@ pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
         crate::progress::Stage::new(format!("building the BVH over {} links", tubes.len()));
     gtubes_scene::Scene::build(tubes)
 }
+
+/// The render settings the shading flags describe, for camera `cam` (default lights and the
+/// gradient sky's up axis follow the camera). `bench` forces one sample per frame.
+pub fn shading(
+    a: &crate::flags::ShadingArgs,
+    cam: &Camera,
+    background: [f32; 3],
+) -> Result<gtubes_render::RenderSettings> {
+    use crate::flags::{LightArg, MaterialArg, Renderer};
+    use gtubes_render::{Light, Material, RendererKind, Sky};
+    let renderer = match a.renderer {
+        Renderer::Raycast => RendererKind::Raycast,
+        Renderer::Scivis => RendererKind::Scivis,
+        Renderer::Pathtracer => RendererKind::PathTracer,
+    };
+    if renderer != RendererKind::PathTracer && a.material != MaterialArg::Diffuse {
+        anyhow::bail!("--material needs --renderer pathtracer");
+    }
+    if renderer == RendererKind::Raycast && !a.light.is_empty() {
+        anyhow::bail!("--light needs --renderer scivis or pathtracer (raycast uses an eye light)");
+    }
+    let up = cam.basis()[2];
+    let up = gtubes_math::Vec3::new(up[0] as f32, up[1] as f32, up[2] as f32);
+    let lights = a
+        .light
+        .iter()
+        .map(|l| match *l {
+            LightArg::Light(l) => l,
+            LightArg::GradientSky(k) => Light::Sky(Sky::gradient(up, k)),
+        })
+        .collect();
+    let material = match a.material {
+        MaterialArg::Diffuse => Material::Diffuse,
+        MaterialArg::Metal => Material::Metal {
+            roughness: a.roughness,
+        },
+        MaterialArg::Plastic => Material::Plastic {
+            roughness: a.roughness,
+        },
+        MaterialArg::Glass => Material::Glass,
+        MaterialArg::Emissive => Material::Emissive {
+            strength: a.emission,
+        },
+    };
+    let spp = a.spp.unwrap_or(match renderer {
+        RendererKind::Raycast => 1,
+        RendererKind::Scivis => 16,
+        RendererKind::PathTracer => 64,
+    });
+    Ok(gtubes_render::RenderSettings {
+        renderer,
+        background,
+        lights,
+        material,
+        spp,
+        time_limit: a.time_limit,
+        seed: a.seed,
+        max_depth: a.max_depth,
+        ao_samples: a.ao_samples,
+        ao_distance: a.ao_distance,
+    })
+}

@@ -17,6 +17,11 @@ impl Stage {
         pb.enable_steady_tick(Duration::from_millis(120));
         Stage(pb)
     }
+
+    /// Replaces the message.
+    pub fn set_message(&self, msg: String) {
+        self.0.set_message(msg);
+    }
 }
 
 impl Drop for Stage {

@@ -2,11 +2,10 @@
 //! because the shared machines give a process anywhere from a third of a core to all of them.
 
 use anyhow::Result;
-use gtubes_render::{RenderSettings, RendererKind};
 use serde_json::json;
 use std::time::Instant;
 
-use crate::flags::{BenchArgs, Renderer};
+use crate::flags::BenchArgs;
 use crate::{job, rusage};
 
 fn median(v: &mut [f64]) -> f64 {
@@ -26,18 +25,19 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         anyhow::bail!("--frames must be at least 1");
     }
     let input = job::load(&a.input, &a.style)?;
-    let settings = RenderSettings {
-        renderer: match a.renderer {
-            Renderer::Raycast => RendererKind::Raycast,
-        },
-        ..RenderSettings::default()
-    };
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     let report = job::with_threads(Some(threads), || -> Result<_> {
         let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
         let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
         let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
         let cam = job::camera(&a.camera, scene.bounds())?;
+        // One sample per pixel per frame, as the paper's frames per second count them; each
+        // timed frame is sample index 0 of its own render (deterministic, same work).
+        let settings = gtubes_render::RenderSettings {
+            spp: 1,
+            time_limit: None,
+            ..job::shading(&a.shading, &cam, [0.0; 3])?
+        };
         let warm = gtubes_render::render(&scene, &cam, &settings);
         let (mut wall, mut cpu) = (Vec::new(), Vec::new());
         for _ in 0..a.frames {
@@ -63,7 +63,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let (w, h) = a.camera.size;
     if a.json {
         let v = json!({
-            "harness": "gtubes", "input": a.input, "width": w, "height": h, "threads": threads,
+            "harness": "gtubes", "renderer": format!("{:?}", a.shading.renderer).to_lowercase(),
+            "fps": 1.0 / frame_s, "input": a.input, "width": w, "height": h, "threads": threads,
             "points": input.tubes.len(), "links": mem.links,
             "load_s": input.load_s, "build_s": build_s, "build_cpu_s": build_cpu,
             "frame_s": frame_s, "cpu_s": cpu_s, "mrays_per_s": mrays, "mrays_cpu": mrays_cpu,
@@ -85,7 +86,14 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         );
         println!("load_s       {:.4}", input.load_s);
         println!("build_s      {build_s:.4}   (cpu {build_cpu:.4} s)");
-        println!("frame_s      {frame_s:.5}   (median wall)");
+        println!(
+            "renderer     {}",
+            format!("{:?}", a.shading.renderer).to_lowercase()
+        );
+        println!(
+            "frame_s      {frame_s:.5}   (median wall; {:.2} frames/s)",
+            1.0 / frame_s
+        );
         println!("cpu_s        {cpu_s:.5}   (median CPU seconds per frame, all threads)");
         println!("Mrays_s      {mrays:.3}   (wall clock)");
         println!("Mrays_cpu    {mrays_cpu:.3}   (rays / (cpu_s / threads))");

@@ -1,44 +1,93 @@
 use anyhow::Result;
-use gtubes_render::{RenderSettings, RendererKind};
+use gtubes_render::{RendererKind, Tonemap};
+use std::path::Path;
 
-use crate::flags::{RenderArgs, Renderer};
+use crate::flags::{RenderArgs, TonemapArg};
 use crate::job;
 
-pub fn run(a: &RenderArgs) -> Result<()> {
-    let ext = a
-        .output
-        .extension()
+fn ext(p: &Path) -> Option<String> {
+    p.extension()
         .and_then(|e| e.to_str())
-        .map(str::to_ascii_lowercase);
-    if ext.as_deref() != Some("png") {
+        .map(str::to_ascii_lowercase)
+}
+
+pub fn run(a: &RenderArgs) -> Result<()> {
+    if ext(&a.output).as_deref() != Some("png") {
         anyhow::bail!("{}: output must be a .png file", a.output.display());
     }
-    if let Some(d) = &a.depth {
-        if d.extension().and_then(|e| e.to_str()) != Some("npy") {
-            anyhow::bail!("{}: --depth must be a .npy file", d.display());
+    for (flag, p) in [
+        ("--depth", &a.depth),
+        ("--normal", &a.normal),
+        ("--albedo", &a.albedo),
+    ] {
+        if let Some(p) = p {
+            if ext(p).as_deref() != Some("npy") {
+                anyhow::bail!("{}: {flag} must be a .npy file", p.display());
+            }
+        }
+    }
+    if let Some(p) = &a.hdr {
+        if !matches!(ext(p).as_deref(), Some("exr" | "npy")) {
+            anyhow::bail!("{}: --hdr must be a .exr or .npy file", p.display());
         }
     }
     let input = job::load(&a.input, &a.style)?;
-    let settings = RenderSettings {
-        renderer: match a.renderer {
-            Renderer::Raycast => RendererKind::Raycast,
-        },
-        background: a.background.map(|v| v as f32),
-    };
-    let frame = job::with_threads(a.threads, || -> Result<_> {
+    let background = a.background.map(|v| v as f32);
+    let (frame, settings) = job::with_threads(a.threads, || -> Result<_> {
         let scene = job::build_scene(&input.tubes);
         let cam = job::camera(&a.camera, scene.bounds())?;
-        let _stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
-        Ok(gtubes_render::render(&scene, &cam, &settings))
+        let settings = job::shading(&a.shading, &cam, background)?;
+        let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
+        let frame = gtubes_render::render_progressive(&scene, &cam, &settings, |done, all| {
+            if all > 1 {
+                stage.set_message(format!(
+                    "rendering {}x{}, frame {done}/{all}",
+                    cam.width, cam.height
+                ));
+            }
+        });
+        Ok((frame, settings))
     })??;
+    if settings.time_limit.is_some() {
+        eprintln!(
+            "gtubes: {} of {} frames (samples per pixel) within the time limit",
+            frame.samples,
+            if settings.renderer == RendererKind::Raycast {
+                1
+            } else {
+                settings.spp
+            }
+        );
+    }
+    let tonemap = match a.tonemap {
+        TonemapArg::Clamp => Tonemap::Clamp,
+        TonemapArg::Aces => Tonemap::Aces,
+        TonemapArg::Auto if settings.renderer == RendererKind::PathTracer => Tonemap::Aces,
+        TonemapArg::Auto => Tonemap::Clamp,
+    };
+    let png = if a.exposure == 0.0 && tonemap == Tonemap::Clamp {
+        frame.to_srgb8()
+    } else {
+        frame.to_srgb8_tonemapped(a.exposure, tonemap)
+    };
     // Format errors name the file already.
-    gtubes_formats::write_png_rgb8(&a.output, frame.width, frame.height, &frame.to_srgb8())?;
+    gtubes_formats::write_png_rgb8(&a.output, frame.width, frame.height, &png)?;
+    let (h, w) = (frame.height as usize, frame.width as usize);
     if let Some(d) = &a.depth {
-        gtubes_formats::write_npy_f32(
-            d,
-            &[frame.height as usize, frame.width as usize],
-            &frame.depth,
-        )?;
+        gtubes_formats::write_npy_f32(d, &[h, w], &frame.depth)?;
+    }
+    if let Some(p) = &a.normal {
+        gtubes_formats::write_npy_f32(p, &[h, w, 3], &frame.normal)?;
+    }
+    if let Some(p) = &a.albedo {
+        gtubes_formats::write_npy_f32(p, &[h, w, 3], &frame.albedo)?;
+    }
+    if let Some(p) = &a.hdr {
+        if ext(p).as_deref() == Some("exr") {
+            gtubes_formats::write_exr_rgb_f32(p, frame.width, frame.height, &frame.rgb)?;
+        } else {
+            gtubes_formats::write_npy_f32(p, &[h, w, 3], &frame.rgb)?;
+        }
     }
     Ok(())
 }

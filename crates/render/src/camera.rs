@@ -138,8 +138,15 @@ impl Camera {
     /// Primary ray through the centre of pixel (x, y), y = 0 the top row.
     #[inline]
     pub fn ray(&self, x: u32, y: u32) -> Ray {
-        let u = (x as f64 + 0.5) * (2.0 / self.width as f64) - 1.0;
-        let v = 1.0 - (y as f64 + 0.5) * (2.0 / self.height as f64);
+        self.ray_at(x as f64 + 0.5, y as f64 + 0.5)
+    }
+
+    /// Primary ray through film position (px, py) in pixel units: (0, 0) is the top-left corner
+    /// of the image, (x + 0.5, y + 0.5) the centre of pixel (x, y).
+    #[inline]
+    pub fn ray_at(&self, px: f64, py: f64) -> Ray {
+        let u = px * (2.0 / self.width as f64) - 1.0;
+        let v = 1.0 - py * (2.0 / self.height as f64);
         let ku = u * self.tan_half * (self.width as f64 / self.height as f64);
         let kv = v * self.tan_half;
         let d = [0, 1, 2].map(|k| self.f[k] + ku * self.r[k] + kv * self.up[k]);
@@ -153,6 +160,11 @@ impl Camera {
     /// Unit view direction.
     pub fn forward(&self) -> [f64; 3] {
         self.f
+    }
+
+    /// The camera frame: forward, right and up, unit and orthogonal.
+    pub fn basis(&self) -> [[f64; 3]; 3] {
+        [self.f, self.r, self.up]
     }
 
     /// The camera as command-line options, for printing a view users can reproduce.

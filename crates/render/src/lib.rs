@@ -14,12 +14,17 @@
 mod camera;
 pub mod colormap;
 mod film;
+pub mod light;
+pub mod material;
 pub mod renderer;
+pub mod sampling;
 
 pub use camera::{Camera, CameraError};
 pub use colormap::{Colormap, COLORMAPS};
-pub use film::Frame;
-pub use renderer::{render, RenderSettings, RendererKind};
+pub use film::{Frame, Tonemap};
+pub use light::{Light, Sky};
+pub use material::Material;
+pub use renderer::{default_lights, render, render_progressive, RenderSettings, RendererKind};
 
 /// Runs the README's usage example as a doctest, so it cannot rot.
 #[cfg(doctest)]

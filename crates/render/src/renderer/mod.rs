@@ -2,14 +2,32 @@
 //!
 //! The frame is cut into bands of [`TILE`] rows (contiguous memory, so rayon hands each worker
 //! disjoint slices with no locking) and each band is walked in TILE × TILE blocks so that
-//! neighbouring rays, which visit the same BVH nodes, run back to back. Every pixel depends only
-//! on its own ray, so the image is bit-identical for any thread count.
+//! neighbouring rays, which visit the same BVH nodes, run back to back.
+//!
+//! **Progressive refinement.** The stochastic renderers (scivis, path tracer) take one sample
+//! per pixel per frame and add it to a linear f32 accumulation buffer; after `spp` frames (or
+//! when `time_limit` has passed at the end of a frame) the buffer divided by the frame count is
+//! the image. Sample 0 goes through the pixel centre (so depth and the one-sample image line up
+//! with the ray caster and the peers); sample k ≥ 1 through a uniform point of the pixel (a box
+//! filter).
+//!
+//! **Determinism.** Every pixel sample draws from its own generator seeded by
+//! (pixel, sample index, seed), see [`crate::sampling`], and depends on nothing else, so the
+//! image is bit-identical for any thread count.
 
+mod path;
 mod raycast;
+mod scivis;
+pub mod spawn;
 
+use gtubes_math::{Ray, Vec3};
 use gtubes_scene::Scene;
 use rayon::prelude::*;
+use std::time::Instant;
 
+use crate::light::{cos_of_degrees, Light, Sky};
+use crate::material::Material;
+use crate::sampling::Rng;
 use crate::{Camera, Frame};
 
 /// Side of a square block of pixels traced together.
@@ -21,6 +39,10 @@ pub enum RendererKind {
     /// Primary rays with eye-light shading.
     #[default]
     Raycast,
+    /// Direct light with shadows, ambient occlusion and Blinn–Phong (OSPRay's "scivis").
+    Scivis,
+    /// Unidirectional path tracer with next-event estimation and MIS.
+    PathTracer,
 }
 
 /// Settings shared by the renderers.
@@ -28,8 +50,24 @@ pub enum RendererKind {
 pub struct RenderSettings {
     /// Which renderer.
     pub renderer: RendererKind,
-    /// Background colour (linear RGB).
+    /// Background colour (linear RGB) of rays that miss (when no sky is seen).
     pub background: [f32; 3],
+    /// Lights; empty means the renderer's defaults ([`default_lights`]).
+    pub lights: Vec<Light>,
+    /// Material of every tube (path tracer).
+    pub material: Material,
+    /// Frames (samples per pixel) to accumulate; the ray caster always takes one.
+    pub spp: u32,
+    /// Stop after the first whole frame that ends past this many seconds.
+    pub time_limit: Option<f64>,
+    /// Seed of the per-pixel generators.
+    pub seed: u64,
+    /// Most bounces of a path.
+    pub max_depth: u32,
+    /// Ambient-occlusion rays per pixel sample (scivis); 0 turns occlusion off.
+    pub ao_samples: u32,
+    /// Ambient-occlusion ray length; `None`: a tenth of the scene diagonal.
+    pub ao_distance: Option<f32>,
 }
 
 impl Default for RenderSettings {
@@ -37,43 +75,220 @@ impl Default for RenderSettings {
         RenderSettings {
             renderer: RendererKind::Raycast,
             background: [0.0, 0.0, 0.0],
+            lights: Vec::new(),
+            material: Material::Diffuse,
+            spp: 1,
+            time_limit: None,
+            seed: 0,
+            max_depth: 16,
+            ao_samples: 1,
+            ao_distance: None,
         }
     }
 }
 
-/// Renders one frame on the current rayon pool.
-pub fn render(scene: &Scene, cam: &Camera, settings: &RenderSettings) -> Frame {
-    match settings.renderer {
-        RendererKind::Raycast => tile_loop(cam, |x, y| raycast::shade(scene, cam, settings, x, y)),
+/// The lights a renderer uses when none are given: a key light from the camera's upper left
+/// (travelling from above-left-behind the eye into the scene) plus ambient light. Scivis: a hard
+/// key light of irradiance 2.5 and a uniform ambient sky of 0.2 (a white surface facing the key
+/// light reaches 0.8 + 0.2, the ray caster's weights). Path tracer: a key light of irradiance
+/// 3 with a 1° angular radius (soft shadow edges) and a gradient sky about the camera's up.
+pub fn default_lights(kind: RendererKind, cam: &Camera) -> Vec<Light> {
+    let [f, r, u] = cam
+        .basis()
+        .map(|v| Vec3::new(v[0] as f32, v[1] as f32, v[2] as f32));
+    let to_light = (-f * 0.8 + u * 0.7 - r * 0.5).normalize();
+    match kind {
+        RendererKind::Raycast => Vec::new(),
+        RendererKind::Scivis => vec![
+            Light::Directional {
+                dir: -to_light,
+                irradiance: Vec3::splat(2.5),
+                cos_max: 1.0,
+            },
+            Light::Sky(Sky::Uniform(Vec3::splat(0.2))),
+        ],
+        RendererKind::PathTracer => vec![
+            Light::Directional {
+                dir: -to_light,
+                irradiance: Vec3::splat(3.0),
+                cos_max: cos_of_degrees(1.0),
+            },
+            Light::Sky(Sky::gradient(u, 0.6)),
+        ],
     }
 }
 
-/// Runs `pixel(x, y) -> (rgb, depth)` over the frame in parallel bands of blocks.
-fn tile_loop<F>(cam: &Camera, pixel: F) -> Frame
-where
-    F: Fn(u32, u32) -> ([f32; 3], f32) + Sync,
-{
+/// One pixel sample: radiance and the AOVs of the first hit.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct PixelSample {
+    pub rgb: Vec3,
+    pub depth: f32,
+    pub normal: Vec3,
+    pub albedo: Vec3,
+}
+
+impl PixelSample {
+    pub fn miss(background: Vec3) -> PixelSample {
+        PixelSample {
+            rgb: background,
+            depth: f32::INFINITY,
+            normal: Vec3::ZERO,
+            albedo: Vec3::ZERO,
+        }
+    }
+}
+
+/// Settings resolved against the scene and camera once per render.
+pub(crate) struct Setup {
+    pub lights: Vec<Light>,
+    pub background: Vec3,
+    pub material: Material,
+    pub seed: u64,
+    pub max_depth: u32,
+    pub ao_samples: u32,
+    pub ao_distance: f32,
+}
+
+impl Setup {
+    fn new(scene: &Scene, cam: &Camera, s: &RenderSettings) -> Setup {
+        let lights = if s.lights.is_empty() {
+            default_lights(s.renderer, cam)
+        } else {
+            s.lights.clone()
+        };
+        let diag = scene.bounds().extent().length();
+        let diag = if diag.is_finite() && diag > 0.0 {
+            diag
+        } else {
+            1.0
+        };
+        Setup {
+            lights,
+            background: Vec3::from(s.background),
+            material: s.material,
+            seed: s.seed,
+            max_depth: s.max_depth,
+            ao_samples: s.ao_samples,
+            ao_distance: s.ao_distance.unwrap_or(0.1 * diag),
+        }
+    }
+}
+
+/// The primary ray of sample `index` of pixel (x, y): the centre for sample 0, a uniform point
+/// of the pixel after that.
+#[inline]
+pub(crate) fn primary(cam: &Camera, x: u32, y: u32, index: u32, rng: &mut Rng) -> Ray {
+    if index == 0 {
+        cam.ray(x, y)
+    } else {
+        let [a, b] = rng.f2();
+        cam.ray_at(x as f64 + a as f64, y as f64 + b as f64)
+    }
+}
+
+/// Renders on the current rayon pool: one frame for the ray caster, `spp` accumulated frames
+/// (or fewer, with `time_limit`) for the others.
+pub fn render(scene: &Scene, cam: &Camera, settings: &RenderSettings) -> Frame {
+    render_progressive(scene, cam, settings, |_, _| {})
+}
+
+/// [`render`], calling `on_frame(done, planned)` after each accumulated frame.
+pub fn render_progressive(
+    scene: &Scene,
+    cam: &Camera,
+    settings: &RenderSettings,
+    mut on_frame: impl FnMut(u32, u32),
+) -> Frame {
+    let setup = Setup::new(scene, cam, settings);
+    let planned = match settings.renderer {
+        RendererKind::Raycast => 1,
+        _ => settings.spp.max(1),
+    };
     let (w, h) = (cam.width, cam.height);
+    let mut acc = vec![Accum::default(); w as usize * h as usize];
+    let start = Instant::now();
+    let mut done = 0;
+    for index in 0..planned {
+        match settings.renderer {
+            RendererKind::Raycast => pass(cam, &mut acc, index, |x, y| {
+                raycast::sample(scene, cam, &setup, x, y)
+            }),
+            RendererKind::Scivis => pass(cam, &mut acc, index, |x, y| {
+                scivis::sample(scene, cam, &setup, x, y, index)
+            }),
+            RendererKind::PathTracer => pass(cam, &mut acc, index, |x, y| {
+                path::sample(scene, cam, &setup, x, y, index)
+            }),
+        }
+        done += 1;
+        on_frame(done, planned);
+        if settings
+            .time_limit
+            .is_some_and(|t| start.elapsed().as_secs_f64() >= t)
+        {
+            break;
+        }
+    }
     let mut frame = Frame::new(w, h);
-    let band = (w * TILE) as usize;
+    frame.samples = done;
+    let k = 1.0 / done as f32;
+    for (i, a) in acc.iter().enumerate() {
+        let (rgb, n, al) = if done == 1 {
+            (a.rgb, a.normal, a.albedo)
+        } else {
+            (a.rgb * k, a.normal * k, a.albedo * k)
+        };
+        frame.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb.to_array());
+        frame.normal[3 * i..3 * i + 3].copy_from_slice(&n.to_array());
+        frame.albedo[3 * i..3 * i + 3].copy_from_slice(&al.to_array());
+        frame.depth[i] = a.depth;
+    }
     frame
-        .rgb
-        .par_chunks_mut(3 * band)
-        .zip(frame.depth.par_chunks_mut(band))
-        .enumerate()
-        .for_each(|(bi, (rgb, depth))| {
-            let y0 = bi as u32 * TILE;
-            let rows = (depth.len() / w as usize) as u32;
-            for x0 in (0..w).step_by(TILE as usize) {
-                for dy in 0..rows {
-                    for x in x0..(x0 + TILE).min(w) {
-                        let (c, d) = pixel(x, y0 + dy);
-                        let o = (dy * w + x) as usize;
-                        rgb[3 * o..3 * o + 3].copy_from_slice(&c);
-                        depth[o] = d;
+}
+
+/// Per-pixel sums.
+#[derive(Clone, Copy, Debug)]
+struct Accum {
+    rgb: Vec3,
+    normal: Vec3,
+    albedo: Vec3,
+    depth: f32,
+}
+
+impl Default for Accum {
+    fn default() -> Self {
+        Accum {
+            rgb: Vec3::ZERO,
+            normal: Vec3::ZERO,
+            albedo: Vec3::ZERO,
+            depth: f32::INFINITY,
+        }
+    }
+}
+
+/// Adds one sample per pixel, `pixel(x, y)`, over the frame in parallel bands of blocks.
+fn pass<F>(cam: &Camera, acc: &mut [Accum], index: u32, pixel: F)
+where
+    F: Fn(u32, u32) -> PixelSample + Sync,
+{
+    let w = cam.width;
+    let band = (w * TILE) as usize;
+    acc.par_chunks_mut(band).enumerate().for_each(|(bi, acc)| {
+        let y0 = bi as u32 * TILE;
+        let rows = (acc.len() / w as usize) as u32;
+        for x0 in (0..w).step_by(TILE as usize) {
+            for dy in 0..rows {
+                for x in x0..(x0 + TILE).min(w) {
+                    let s = pixel(x, y0 + dy);
+                    let a = &mut acc[(dy * w + x) as usize];
+                    a.rgb += s.rgb;
+                    a.normal += s.normal;
+                    a.albedo += s.albedo;
+                    if index == 0 {
+                        a.depth = s.depth;
                     }
                 }
             }
-        });
-    frame
+        }
+    });
 }

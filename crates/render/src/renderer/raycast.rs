@@ -2,25 +2,25 @@
 //! Cheap, shadow-free and exactly what the peer harnesses shade with (0.2 ambient + 0.8 eye
 //! light), which makes images directly comparable.
 
+use gtubes_math::Vec3;
 use gtubes_scene::Scene;
 
-use super::RenderSettings;
+use super::{PixelSample, Setup};
 use crate::Camera;
 
 #[inline]
-pub(super) fn shade(
-    scene: &Scene,
-    cam: &Camera,
-    s: &RenderSettings,
-    x: u32,
-    y: u32,
-) -> ([f32; 3], f32) {
+pub(super) fn sample(scene: &Scene, cam: &Camera, s: &Setup, x: u32, y: u32) -> PixelSample {
     let ray = cam.ray(x, y);
     match scene.closest(&ray, 0.0, f32::INFINITY) {
         Some(h) => {
             let k = 0.2 + 0.8 * h.normal.dot(ray.dir).abs();
-            (h.color.map(|c| c * k), h.t)
+            PixelSample {
+                rgb: Vec3::from(h.color.map(|c| c * k)),
+                depth: h.t,
+                normal: h.normal,
+                albedo: Vec3::from(h.color),
+            }
         }
-        None => (s.background, f32::INFINITY),
+        None => PixelSample::miss(s.background),
     }
 }

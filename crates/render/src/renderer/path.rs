@@ -1,0 +1,190 @@
+//! Unidirectional path tracer with next-event estimation and multiple importance sampling.
+//!
+//! # The estimator (pbrt-v4 §13.4)
+//!
+//! The pixel value is `L = ∫ W_e L_i`, and one sample of it follows a path
+//! `x0 (eye) → x1 → x2 → …`, carrying the throughput `β = Π f |cos| / pdf`. At every non-specular
+//! vertex two strategies estimate the light that arrives directly:
+//!
+//! * **light sampling**: each light proposes ωl with pdf `p_l`; the contribution
+//!   `β f(ωo, ωl) |cos θl| L_e / p_l` counts if a shadow ray sees the light, weighted by the
+//!   power heuristic `w_l = p_l² / (p_l² + p_f²)` (p_f the BSDF's pdf for ωl); delta lights get
+//!   `w_l = 1` (BSDF sampling can never find them);
+//! * **BSDF sampling**: the next path direction ωf, if it reaches an emitter (a sphere light, or
+//!   escapes into the sky or a soft directional light's disc), adds `β L_e w_f` with
+//!   `w_f = p_f² / (p_f² + p_l²)`; after a specular bounce, or at the camera, `w_f = 1`.
+//!
+//! Since `w_l + w_f = 1` for every direction both can produce, the sum is unbiased. Emissive
+//! tubes are found by BSDF sampling only (weight 1).
+//!
+//! **Russian roulette** from the fourth vertex on: the path survives with probability
+//! `q = min(1, max_channel(β))` and β is divided by q, so the expectation is unchanged; a path
+//! whose throughput stays 1 (a white furnace) is never cut short. `--max-depth` bounds the
+//! number of bounces (the only bias, and none while paths end before it).
+//!
+//! **Glass tubes are solids**: the tube is a union of spheres and stumps, and a ray inside it
+//! crosses interior surfaces (joint spheres inside stumps, overlapping pieces) before it reaches
+//! the union's boundary. Inside glass, a crossing into a piece (d·n < 0) is interior and skipped;
+//! a crossing out of a piece is the real exit unless the next crossing along the ray is also out
+//! of a piece (then we were still inside another one). Known limit: an exit from one piece
+//! followed by an entry into an overlapping one is taken as the exit.
+//!
+//! Each sample also records the denoiser's AOVs: first-hit normal and albedo (base colour).
+
+use gtubes_math::{Ray, Vec3};
+use gtubes_scene::{Hit, Scene};
+
+use super::spawn::{epsilon, spawn, Spawned};
+use super::{primary, PixelSample, Setup};
+use crate::material::{Bsdf, Material};
+use crate::sampling::{power_heuristic, Frame, Rng};
+use crate::Camera;
+
+/// Bounces before Russian roulette may end a path.
+const RR_START: u32 = 3;
+
+pub(super) fn sample(
+    scene: &Scene,
+    cam: &Camera,
+    s: &Setup,
+    x: u32,
+    y: u32,
+    index: u32,
+) -> PixelSample {
+    let mut rng = Rng::for_pixel(x, y, index, s.seed);
+    let mut ray = primary(cam, x, y, index, &mut rng);
+    let mut out = PixelSample::miss(Vec3::ZERO);
+    let (mut beta, mut l) = (Vec3::ONE, Vec3::ZERO);
+    let mut spawned: Option<Spawned> = None;
+    let (mut specular, mut prev_pdf) = (true, 0.0f32);
+    let (mut prev_p, mut prev_n) = (Vec3::ZERO, Vec3::ZERO);
+    let mut in_glass = false;
+    let glass = s.material == Material::Glass;
+    for depth in 0..=s.max_depth {
+        let mut hit = match &spawned {
+            None => scene.closest(&ray, 0.0, f32::INFINITY),
+            Some(sp) => sp.closest(scene, f32::INFINITY),
+        };
+        if in_glass {
+            hit = hit.and_then(|h| glass_exit(scene, &ray, h));
+        }
+        let mis = |pdf_light: f32| {
+            if specular {
+                1.0
+            } else {
+                power_heuristic(prev_pdf, pdf_light)
+            }
+        };
+        // Sphere lights in front of the surface end the path.
+        let t_geo = hit.map_or(f32::INFINITY, |h| h.t);
+        let mut lit: Option<(usize, f32)> = None;
+        for (i, light) in s.lights.iter().enumerate() {
+            if let Some(t) = light.hit_distance(&ray, lit.map_or(t_geo, |(_, t)| t)) {
+                lit = Some((i, t));
+            }
+        }
+        if let Some((i, _)) = lit {
+            let light = &s.lights[i];
+            l += beta * light.emitted() * mis(light.pdf(prev_p, prev_n, ray.dir));
+            break;
+        }
+        let Some(h) = hit else {
+            if depth == 0 && !s.lights.iter().any(|li| li.escaped(ray.dir) != Vec3::ZERO) {
+                l += s.background;
+            }
+            for light in &s.lights {
+                let le = light.escaped(ray.dir);
+                if le != Vec3::ZERO {
+                    l += beta * le * mis(light.pdf(prev_p, prev_n, ray.dir));
+                }
+            }
+            break;
+        };
+        let color = Vec3::from(h.color);
+        if depth == 0 {
+            out.depth = h.t;
+            out.normal = h.normal;
+            out.albedo = color;
+        }
+        if let Material::Emissive { strength } = s.material {
+            l += beta * color * strength;
+            break;
+        }
+        if depth == s.max_depth {
+            break;
+        }
+        let bsdf = Bsdf {
+            material: s.material,
+            color,
+        };
+        let wo_w = -ray.dir;
+        // Opaque lobes are two-sided (shade the side the ray came from); glass needs the
+        // outward normal to tell entering from leaving.
+        let n = if glass || h.normal.dot(wo_w) >= 0.0 {
+            h.normal
+        } else {
+            -h.normal
+        };
+        let frame = Frame::new(n);
+        let wo = frame.to_local(wo_w);
+        if !bsdf.is_specular() {
+            for light in &s.lights {
+                let Some(ls) = light.sample(h.position, n, rng.f2()) else {
+                    continue;
+                };
+                let (f, pdf_f) = bsdf.eval(wo, frame.to_local(ls.wi));
+                if f == Vec3::ZERO || !spawn(&h, ls.wi).unoccluded(scene, ls.dist) {
+                    continue;
+                }
+                let w = if ls.delta {
+                    1.0
+                } else {
+                    power_heuristic(ls.pdf, pdf_f)
+                };
+                l += beta * f * ls.li * (w / ls.pdf);
+            }
+        }
+        let Some(bs) = bsdf.sample(wo, rng.f32(), rng.f2()) else {
+            break;
+        };
+        beta *= bs.weight;
+        specular = bs.specular;
+        prev_pdf = bs.pdf;
+        prev_p = h.position;
+        prev_n = n;
+        let wi = frame.to_world(bs.wi).normalize();
+        if glass && (wi.dot(h.normal) < 0.0) != (wo_w.dot(h.normal) < 0.0) {
+            in_glass = !in_glass;
+        }
+        let sp = spawn(&h, wi);
+        ray = sp.ray;
+        spawned = Some(sp);
+        if depth >= RR_START {
+            let q = beta.max_element().min(1.0);
+            if q <= 0.0 || rng.f32() >= q {
+                break;
+            }
+            beta /= q;
+        }
+    }
+    out.rgb = if l.is_finite() { l } else { Vec3::ZERO };
+    out
+}
+
+/// From a hit reached inside glass, the crossing where the ray really leaves the solid.
+fn glass_exit(scene: &Scene, ray: &Ray, first: Hit) -> Option<Hit> {
+    let mut cur = first;
+    for _ in 0..64 {
+        let next = scene.closest(ray, cur.t + epsilon(&cur), f32::INFINITY);
+        if cur.normal.dot(ray.dir) < 0.0 {
+            // Into a piece while inside: an interior surface.
+            cur = next?;
+            continue;
+        }
+        match next {
+            Some(n) if n.normal.dot(ray.dir) > 0.0 => cur = n,
+            _ => return Some(cur),
+        }
+    }
+    Some(cur)
+}

@@ -1,0 +1,99 @@
+//! The "scivis" renderer (OSPRay's name): direct light with shadows, ambient occlusion and
+//! Blinn–Phong highlights on the per-point colour. One sample per pixel per frame; progressive
+//! frames average shadow, AO and pixel-position samples into soft shadows, smooth AO and
+//! anti-aliased edges.
+//!
+//! # What one sample computes
+//!
+//! For the first hit `p` with normal `n` turned towards the viewer `wo`, colour `c`:
+//!
+//! `L = Σ_lights V(p, ωl) E_l(ωl) (n·ωl) / pdf(ωl) · (c/π + ks (s + 8)/(8π) (n·h)^s)`
+//! ` + c · (1/N) Σ_k V_D(p, ωk) L_sky(ωk)`
+//!
+//! * The first sum is one sample per non-sky light: the delta direction of a hard directional
+//!   or point light (pdf 1), or a uniform direction in the cone of a soft directional or sphere
+//!   light, so penumbrae converge over frames. `V` is a shadow ray. The diffuse term is
+//!   Lambert's `c/π` (a white surface facing a light of irradiance E is E/π bright); the
+//!   specular term is energy-normalised Blinn–Phong with half vector `h = normalize(ωl + wo)`.
+//! * The second is ambient occlusion under the sky lights: `N = --ao-samples` cosine-weighted
+//!   directions ωk (pdf cos/π, which cancels the cosine and the 1/π of Lambert), each visible
+//!   if nothing lies within `D = --ao-distance`. Under a uniform sky of radiance `La` this is
+//!   `c · La · AO(p)` with `AO = (1/π) ∫ V_D cos dω`, the fraction of the cosine-weighted
+//!   hemisphere that is open: 1 on an open plane, `1 − R³/(x² + R²)^{3/2}` on a plane at
+//!   distance x from where a sphere of radius R touches it (tested). With N = 0 the sky is
+//!   unoccluded: `c · L_sky(n)`.
+//!
+//! Misses show the background colour.
+
+use gtubes_math::Vec3;
+use gtubes_scene::Scene;
+use std::f32::consts::FRAC_1_PI;
+
+use super::spawn::spawn;
+use super::{primary, PixelSample, Setup};
+use crate::sampling::{cosine_hemisphere, Frame, Rng};
+use crate::Camera;
+
+/// Blinn–Phong specular weight.
+const KS: f32 = 0.1;
+/// Blinn–Phong exponent.
+const SHININESS: f32 = 24.0;
+
+pub(super) fn sample(
+    scene: &Scene,
+    cam: &Camera,
+    s: &Setup,
+    x: u32,
+    y: u32,
+    index: u32,
+) -> PixelSample {
+    let mut rng = Rng::for_pixel(x, y, index, s.seed);
+    let ray = primary(cam, x, y, index, &mut rng);
+    let Some(h) = scene.closest(&ray, 0.0, f32::INFINITY) else {
+        return PixelSample::miss(s.background);
+    };
+    let wo = -ray.dir;
+    let n = if h.normal.dot(wo) < 0.0 {
+        -h.normal
+    } else {
+        h.normal
+    };
+    let c = Vec3::from(h.color);
+    let spec_norm = KS * (SHININESS + 8.0) / (8.0 * std::f32::consts::PI);
+    let mut l = Vec3::ZERO;
+    for light in &s.lights {
+        if let Some(sky) = light.sky() {
+            if s.ao_samples == 0 {
+                l += c * sky.radiance(n);
+                continue;
+            }
+            let frame = Frame::new(n);
+            let mut open = Vec3::ZERO;
+            for _ in 0..s.ao_samples {
+                let wi = frame.to_world(cosine_hemisphere(rng.f2()));
+                if spawn(&h, wi).unoccluded(scene, s.ao_distance) {
+                    open += sky.radiance(wi);
+                }
+            }
+            l += c * open / s.ao_samples as f32;
+            continue;
+        }
+        let Some(ls) = light.sample(h.position, n, rng.f2()) else {
+            continue;
+        };
+        let cos = n.dot(ls.wi);
+        if cos <= 0.0 || !spawn(&h, ls.wi).unoccluded(scene, ls.dist) {
+            continue;
+        }
+        let e = ls.li * (cos / ls.pdf);
+        let hv = (ls.wi + wo).normalize();
+        let spec = spec_norm * n.dot(hv).max(0.0).powf(SHININESS);
+        l += e * (c * FRAC_1_PI + Vec3::splat(spec));
+    }
+    PixelSample {
+        rgb: l,
+        depth: h.t,
+        normal: h.normal,
+        albedo: c,
+    }
+}
