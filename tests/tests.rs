@@ -7,4 +7,5 @@ mod cli_errors;
 mod cli_info;
 mod cli_peers;
 mod cli_render;
+mod cli_shading;
 mod cli_style;
