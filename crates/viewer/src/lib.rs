@@ -1,0 +1,200 @@
+//! The interactive gtubes viewer: a window (winit 0.30 + softbuffer 0.4, no GPU) showing the
+//! CPU renderers of `gtubes-render`, with orbit, pan, zoom and fly controls.
+//!
+//! The event loop only handles input and copies finished frames to the window. Loading, the BVH
+//! build and rendering run on worker threads over one rayon pool ([`worker`]); while the camera
+//! moves, frames are rendered at a reduced resolution picked from the measured ray rate and
+//! refined to full resolution when it rests ([`pacing`]). The controls are listed in the crate
+//! README and in [`CONTROLS`].
+//!
+//! ```no_run
+//! use gtubes_viewer::{run, Input, ViewerOptions};
+//! let mut opts = ViewerOptions::new(Input::Demo);
+//! opts.width = 800;
+//! opts.height = 600;
+//! run(opts).expect("viewer");
+//! ```
+//!
+//! `run` must be called on the main thread (winit's rule on every platform it supports) and at
+//! most once per process.
+#![deny(missing_docs)]
+
+mod app;
+pub mod orbit;
+pub mod pacing;
+pub mod present;
+pub mod worker;
+
+use std::path::PathBuf;
+
+pub use orbit::View;
+pub use worker::Input;
+
+use gtubes_render::{CameraError, RendererKind};
+
+/// The renderers `R` cycles through, in order. One place to extend when `gtubes-render` gains a
+/// [`RendererKind`] variant.
+pub const RENDERERS: &[RendererKind] = &[RendererKind::Raycast];
+
+/// Display name of a renderer (window title, messages).
+pub fn renderer_name(kind: RendererKind) -> String {
+    format!("{kind:?}").to_lowercase()
+}
+
+/// The controls, as shown by `gtubes-view --help` and the crate README.
+pub const CONTROLS: &str = "\
+  left drag            orbit around the target
+  right/middle drag,
+  shift + left drag    pan
+  wheel                zoom (dolly towards the target)
+  W A S D / Q E        fly forward, left, back, right / down, up (hold shift: 4x faster)
+  R                    next renderer
+  + / -                radius x1.25 / /1.25 (the BVH is rebuilt in the background)
+  P                    screenshot (PNG, full resolution)
+  C                    print the camera as command-line options
+  Home / F             reset the view
+  Esc / Ctrl+Q         quit";
+
+/// How the first view is chosen.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum InitialView {
+    /// Fitted to the scene bounds (as `gtubes render` without camera options), seen from this
+    /// direction (centre towards the eye); `[0, 0, 1]` is the default.
+    Fit {
+        /// Direction from the scene centre towards the eye.
+        from: [f64; 3],
+    },
+    /// An explicit pinhole camera (the `--camera-pos/--camera-target/--camera-up` convention).
+    LookAt {
+        /// Eye position.
+        pos: [f64; 3],
+        /// Point looked at (and orbited around).
+        target: [f64; 3],
+        /// Up vector, not parallel to the view direction.
+        up: [f64; 3],
+    },
+}
+
+/// Scripted runs, for tests and batch screenshots: count frames shown and act at a count.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Script {
+    /// After this many frames were shown, save the next full-resolution frame of the current
+    /// view to `screenshot`.
+    pub screenshot_after_frames: Option<u64>,
+    /// Where the scripted screenshot goes (PNG).
+    pub screenshot: Option<PathBuf>,
+    /// Close the window after this many frames were shown (and after a scripted screenshot
+    /// that is due was saved).
+    pub exit_after_frames: Option<u64>,
+}
+
+/// Everything [`run`] needs. Build with [`ViewerOptions::new`] and set fields; new fields get
+/// defaults, so callers keep compiling.
+#[derive(Clone, Debug)]
+#[non_exhaustive]
+pub struct ViewerOptions {
+    /// What to show.
+    pub input: Input,
+    /// Window width in physical pixels (default 1024).
+    pub width: u32,
+    /// Window height in physical pixels (default 768).
+    pub height: u32,
+    /// First view (and the one Home/F returns to).
+    pub view: InitialView,
+    /// Vertical field of view in degrees (default 40, the peers' fitted view).
+    pub fovy: f64,
+    /// Renderer at start.
+    pub renderer: RendererKind,
+    /// Background colour, linear RGB.
+    pub background: [f32; 3],
+    /// Radius scale at start (1 = as loaded).
+    pub radius_scale: f32,
+    /// Rendering and build threads; `None` = all cores.
+    pub threads: Option<usize>,
+    /// Folder for `P` screenshots (`gtubes-view-001.png`, ...), default the working directory.
+    pub screenshot_dir: PathBuf,
+    /// Scripted actions (tests).
+    pub script: Script,
+}
+
+impl ViewerOptions {
+    /// Defaults for `input`: 1024x768, fitted view from +z, fovy 40, ray casting.
+    pub fn new(input: Input) -> ViewerOptions {
+        ViewerOptions {
+            input,
+            width: 1024,
+            height: 768,
+            view: InitialView::Fit {
+                from: [0.0, 0.0, 1.0],
+            },
+            fovy: 40.0,
+            renderer: RendererKind::default(),
+            background: [0.0, 0.0, 0.0],
+            radius_scale: 1.0,
+            threads: None,
+            screenshot_dir: PathBuf::from("."),
+            script: Script::default(),
+        }
+    }
+}
+
+/// Why the viewer could not run, or what ended it.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum ViewerError {
+    /// No display, or the event loop failed.
+    #[error("cannot run the window system event loop: {0}")]
+    EventLoop(#[from] winit::error::EventLoopError),
+    /// The window could not be created.
+    #[error("cannot create the window: {0}")]
+    Window(#[from] winit::error::OsError),
+    /// The window's pixel buffer failed.
+    #[error("cannot draw into the window: {0}")]
+    Surface(String),
+    /// The input could not be read.
+    #[error(transparent)]
+    Load(#[from] gtubes_formats::FormatError),
+    /// The initial camera is unusable.
+    #[error("bad initial camera: {0}")]
+    Camera(#[from] CameraError),
+    /// Worker threads could not be started.
+    #[error("cannot start worker threads: {0}")]
+    Threads(String),
+    /// A scripted screenshot could not be written.
+    #[error("cannot save the screenshot: {0}")]
+    Screenshot(gtubes_formats::FormatError),
+    /// Bad options (window size, ...).
+    #[error("{0}")]
+    Options(String),
+}
+
+/// Opens the window and runs until it is closed. Returns at once with an error for a missing
+/// input file or bad options, before any window opens; load errors found later close the
+/// window and are returned.
+pub fn run(opts: ViewerOptions) -> Result<(), ViewerError> {
+    if opts.width == 0 || opts.height == 0 {
+        return Err(ViewerError::Options(format!(
+            "window size {}x{} is empty",
+            opts.width, opts.height
+        )));
+    }
+    if let Input::Path(p) = &opts.input {
+        use gtubes_formats::{ErrorKind, FormatError, Location};
+        std::fs::metadata(p).map_err(|e| {
+            FormatError::new(p.display().to_string(), Location::None, ErrorKind::Io(e))
+        })?;
+    }
+    if let InitialView::LookAt { pos, target, up } = opts.view {
+        View::new(pos, target, up, opts.fovy)?;
+    } else {
+        gtubes_render::Camera::look_at(
+            [0.0, 0.0, 1.0],
+            [0.0; 3],
+            [0.0, 1.0, 0.0],
+            opts.fovy,
+            1,
+            1,
+        )?;
+    }
+    app::run(opts)
+}

@@ -1,0 +1,248 @@
+//! The two threads that do the work, so the event loop never waits on a load, a build or a
+//! frame.
+//!
+//! - The **scene thread** loads the input, builds the [`Scene`] and then waits for rebuild
+//!   requests (a new radius scale). Requests that pile up during a build are coalesced: only
+//!   the newest scale is built.
+//! - The **render thread** renders one [`RenderRequest`] at a time and packs the frame for the
+//!   window. The UI keeps at most one request in flight, so there is never a queue of outdated
+//!   cameras: when a frame comes back the UI submits the camera it has *now*.
+//!
+//! Both run their parallel work on one rayon pool owned by the viewer; results go back to the
+//! event loop as [`ToUi`] user events through an [`EventLoopProxy`], which wakes it up.
+
+use std::path::PathBuf;
+use std::sync::mpsc::{Receiver, Sender};
+use std::sync::Arc;
+use std::time::Instant;
+
+use gtubes_render::{render, Camera, RenderSettings};
+use gtubes_scene::Scene;
+use gtubes_tubes::TubeSet;
+use rayon::ThreadPool;
+use winit::event_loop::EventLoopProxy;
+
+use crate::present::Packed;
+
+/// What the viewer shows.
+#[derive(Clone, Debug)]
+pub enum Input {
+    /// The built-in demo neuron (`gtubes_gen::demo_neuron(7)`).
+    Demo,
+    /// A file in any format `gtubes_formats::load` reads.
+    Path(PathBuf),
+    /// Tubes the caller already loaded and styled (radius, colour, selection flags).
+    Tubes {
+        /// The geometry.
+        tubes: Arc<TubeSet>,
+        /// Name for the window title.
+        name: String,
+    },
+}
+
+impl Input {
+    /// Name for the window title: the file name, `demo`, or the given name.
+    pub fn name(&self) -> String {
+        match self {
+            Input::Demo => "demo".into(),
+            Input::Path(p) => p
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| p.display().to_string()),
+            Input::Tubes { name, .. } => name.clone(),
+        }
+    }
+}
+
+/// Messages from the worker threads to the event loop.
+pub enum ToUi {
+    /// The scene thread started a stage ("loading", "building BVH"); shown in the title.
+    Stage(String),
+    /// A scene is ready (first build or rebuild at `radius_scale`).
+    Scene {
+        /// The scene to render from now on.
+        scene: Arc<Scene>,
+        /// Radius scale it was built with.
+        radius_scale: f32,
+        /// Seconds spent loading (0 for a rebuild) and building.
+        load_seconds: f64,
+        /// Seconds spent building the BVH.
+        build_seconds: f64,
+    },
+    /// Loading failed; the viewer closes and `run` returns the error.
+    LoadFailed(gtubes_formats::FormatError),
+    /// A rendered frame.
+    Frame(Rendered),
+}
+
+/// A frame rendered for one request.
+#[derive(Debug)]
+pub struct Rendered {
+    /// The request's camera generation.
+    pub generation: u64,
+    /// The request's reduction factor (1 = full resolution).
+    pub factor: u32,
+    /// The image, ready for the window.
+    pub image: Packed,
+    /// Primary rays traced (one per pixel).
+    pub rays: u64,
+    /// Render time in seconds (without packing).
+    pub seconds: f64,
+}
+
+/// One frame to render.
+pub struct RenderRequest {
+    /// Camera generation the UI was at when it asked; frames of older generations are stale.
+    pub generation: u64,
+    /// Reduction factor: the camera is `1/factor` of the window in each direction.
+    pub factor: u32,
+    /// The camera, already at the reduced size.
+    pub camera: Camera,
+    /// Renderer and background.
+    pub settings: RenderSettings,
+    /// The scene to render.
+    pub scene: Arc<Scene>,
+}
+
+/// Starts the render thread; it ends when `requests` is closed.
+pub fn spawn_render_thread(
+    pool: Arc<ThreadPool>,
+    requests: Receiver<RenderRequest>,
+    proxy: EventLoopProxy<ToUi>,
+) -> std::io::Result<()> {
+    std::thread::Builder::new()
+        .name("gtubes-view render".into())
+        .spawn(move || {
+            for req in requests {
+                let t0 = Instant::now();
+                let frame = pool.install(|| render(&req.scene, &req.camera, &req.settings));
+                let seconds = t0.elapsed().as_secs_f64();
+                let rendered = Rendered {
+                    generation: req.generation,
+                    factor: req.factor,
+                    image: Packed::from_frame(&frame),
+                    rays: frame.width as u64 * frame.height as u64,
+                    seconds,
+                };
+                if proxy.send_event(ToUi::Frame(rendered)).is_err() {
+                    break; // the window is gone
+                }
+            }
+        })
+        .map(|_| ())
+}
+
+/// Starts the scene thread: loads `input`, builds at `radius_scale`, then rebuilds for every
+/// scale received on `rebuilds` (newest first) until it is closed.
+pub fn spawn_scene_thread(
+    pool: Arc<ThreadPool>,
+    input: Input,
+    radius_scale: f32,
+    rebuilds: Receiver<f32>,
+    proxy: EventLoopProxy<ToUi>,
+) -> std::io::Result<()> {
+    std::thread::Builder::new()
+        .name("gtubes-view scene".into())
+        .spawn(move || {
+            let t0 = Instant::now();
+            let tubes: Arc<TubeSet> = match input {
+                Input::Demo => {
+                    let _ = proxy.send_event(ToUi::Stage("generating demo".into()));
+                    Arc::new(pool.install(|| gtubes_gen::demo_neuron(7)))
+                }
+                Input::Path(path) => {
+                    let _ = proxy.send_event(ToUi::Stage("loading".into()));
+                    match gtubes_formats::load(&path) {
+                        Ok(loaded) => {
+                            for w in &loaded.warnings {
+                                eprintln!("warning: {w}");
+                            }
+                            Arc::new(loaded.tubes)
+                        }
+                        Err(e) => {
+                            let _ = proxy.send_event(ToUi::LoadFailed(e));
+                            return;
+                        }
+                    }
+                }
+                Input::Tubes { tubes, .. } => tubes,
+            };
+            let load_seconds = t0.elapsed().as_secs_f64();
+            let mut scale = radius_scale;
+            let mut first = true;
+            loop {
+                let msg = if scale == 1.0 {
+                    format!("building BVH ({} points)", tubes.points.len())
+                } else {
+                    format!(
+                        "building BVH ({} points, radius x{scale:.3})",
+                        tubes.points.len()
+                    )
+                };
+                if proxy.send_event(ToUi::Stage(msg)).is_err() {
+                    return;
+                }
+                let t1 = Instant::now();
+                let scene = pool.install(|| {
+                    if scale == 1.0 {
+                        Scene::build(&tubes)
+                    } else {
+                        Scene::build(&scaled(&tubes, scale))
+                    }
+                });
+                let event = ToUi::Scene {
+                    scene: Arc::new(scene),
+                    radius_scale: scale,
+                    load_seconds: if first { load_seconds } else { 0.0 },
+                    build_seconds: t1.elapsed().as_secs_f64(),
+                };
+                first = false;
+                if proxy.send_event(event).is_err() {
+                    return;
+                }
+                // Wait for the next rebuild; take the newest of any that queued up meanwhile.
+                let Ok(mut next) = rebuilds.recv() else {
+                    return;
+                };
+                while let Ok(newer) = rebuilds.try_recv() {
+                    next = newer;
+                }
+                scale = next;
+            }
+        })
+        .map(|_| ())
+}
+
+/// A copy of `tubes` with every radius multiplied by `scale`.
+pub fn scaled(tubes: &TubeSet, scale: f32) -> TubeSet {
+    let mut t = tubes.clone();
+    t.points.iter_mut().for_each(|p| p.radius *= scale);
+    t
+}
+
+/// Sends to a thread that may have ended (the window keeps working without it).
+pub fn send<T>(tx: &Sender<T>, value: T) {
+    let _ = tx.send(value);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scaling_radii_keeps_topology() {
+        let t = gtubes_gen::y_branch();
+        let s = scaled(&t, 2.0);
+        assert_eq!(s.parent, t.parent);
+        for (a, b) in s.points.iter().zip(&t.points) {
+            assert_eq!(a.radius, 2.0 * b.radius);
+            assert_eq!(a.center, b.center);
+        }
+    }
+
+    #[test]
+    fn input_names() {
+        assert_eq!(Input::Demo.name(), "demo");
+        assert_eq!(Input::Path("/a/b/c.swc".into()).name(), "c.swc");
+    }
+}

@@ -1,0 +1,353 @@
+//! The viewer in a real (virtual) X server: `gtubes-view` runs under Xvfb, xdotool drags the
+//! mouse and presses keys, and the viewer's own screenshots must show the scene and change with
+//! the orbit.
+//!
+//! Needs `Xvfb` and `xdotool` (`apt-get install -y xvfb xdotool`; `.ci/run` installs them).
+//! Without them the tests print why and pass: a machine without an X server cannot run a
+//! window, which is not a bug of the viewer.
+
+use std::io::{BufRead, BufReader};
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::{channel, Receiver};
+use std::time::{Duration, Instant};
+
+const VIEWER: &str = env!("CARGO_BIN_EXE_gtubes-view");
+/// The demo neuron's dendrites are a pixel or two wide at these window sizes; thicker tubes
+/// make the pixel counts below robust.
+const RADIUS_SCALE: &str = "3";
+/// Least fraction of lit pixels that counts as "shows the scene" (the demo at radius x3 covers
+/// about 3% of a 240x180 window).
+const MIN_COVERAGE: f64 = 0.01;
+
+fn installed(cmd: &str) -> bool {
+    Command::new("sh")
+        .args(["-c", &format!("command -v {cmd} >/dev/null 2>&1")])
+        .status()
+        .is_ok_and(|s| s.success())
+}
+
+/// Skips (returns false, with a message) unless every command is installed.
+fn require(cmds: &[&str]) -> bool {
+    let missing: Vec<_> = cmds.iter().filter(|c| !installed(c)).collect();
+    if missing.is_empty() {
+        return true;
+    }
+    eprintln!(
+        "SKIPPED: {missing:?} not installed; install with `apt-get install -y xvfb xdotool` \
+         to run the viewer under a virtual X server"
+    );
+    false
+}
+
+/// A private X server on a free display, killed on drop.
+struct Xvfb {
+    child: Child,
+    display: String,
+}
+
+impl Xvfb {
+    fn start() -> Xvfb {
+        // -displayfd: Xvfb picks a free display number and writes it to fd 1 once it accepts
+        // connections, so parallel tests and other X servers never collide.
+        let mut child = Command::new("Xvfb")
+            .args([
+                "-displayfd",
+                "1",
+                "-screen",
+                "0",
+                "640x480x24",
+                "-nolisten",
+                "tcp",
+            ])
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("start Xvfb");
+        let mut line = String::new();
+        BufReader::new(child.stdout.take().unwrap())
+            .read_line(&mut line)
+            .expect("Xvfb display number");
+        let n: u32 = line.trim().parse().expect("Xvfb printed a display number");
+        Xvfb {
+            child,
+            display: format!(":{n}"),
+        }
+    }
+}
+
+impl Drop for Xvfb {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+fn tempdir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("gtubes-viewer-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn read_png(path: &Path) -> (u32, u32, Vec<u8>) {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = dec.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    assert_eq!(info.color_type, png::ColorType::Rgb);
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
+}
+
+/// Fraction of pixels that are not the black background.
+fn coverage(rgb: &[u8]) -> f64 {
+    let lit = rgb
+        .chunks_exact(3)
+        .filter(|p| p.iter().any(|&c| c > 8))
+        .count();
+    lit as f64 / (rgb.len() / 3) as f64
+}
+
+/// Fraction of pixels that differ between two images of the same size.
+fn changed(a: &[u8], b: &[u8]) -> f64 {
+    assert_eq!(a.len(), b.len());
+    let n = a
+        .chunks_exact(3)
+        .zip(b.chunks_exact(3))
+        .filter(|(p, q)| p.iter().zip(q.iter()).any(|(x, y)| x.abs_diff(*y) > 8))
+        .count();
+    n as f64 / (a.len() / 3) as f64
+}
+
+fn wait_child(child: &mut Child, limit: Duration) -> std::process::ExitStatus {
+    let t0 = Instant::now();
+    loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            return s;
+        }
+        if t0.elapsed() > limit {
+            let _ = child.kill();
+            panic!("viewer did not exit within {limit:?}");
+        }
+        std::thread::sleep(Duration::from_millis(50));
+    }
+}
+
+#[test]
+fn scripted_screenshot_shows_the_scene() {
+    if !require(&["Xvfb"]) {
+        return;
+    }
+    let x = Xvfb::start();
+    let dir = tempdir("scripted");
+    let shot = dir.join("shot.png");
+    let mut child = Command::new(VIEWER)
+        .args([
+            "demo",
+            "--size",
+            "160x120",
+            "--radius-scale",
+            RADIUS_SCALE,
+            "--screenshot-after-frames",
+            "1",
+            "--screenshot",
+        ])
+        .arg(&shot)
+        .args(["--exit-after-frames", "1"])
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("run gtubes-view");
+    let status = wait_child(&mut child, Duration::from_secs(120));
+    assert!(status.success(), "gtubes-view failed: {status}");
+    let (w, h, rgb) = read_png(&shot);
+    assert_eq!((w, h), (160, 120), "screenshots are full resolution");
+    let c = coverage(&rgb);
+    assert!(
+        c > MIN_COVERAGE,
+        "the screenshot is background only ({:.2}% lit)",
+        100.0 * c
+    );
+}
+
+/// The viewer under xdotool: output lines arrive on a channel.
+struct Session {
+    child: Child,
+    lines: Receiver<String>,
+    window: String,
+    display: String,
+}
+
+impl Session {
+    fn xdotool(&self, args: &[&str]) -> String {
+        let out = Command::new("xdotool")
+            .args(args)
+            .env("DISPLAY", &self.display)
+            .output()
+            .expect("run xdotool");
+        String::from_utf8_lossy(&out.stdout).trim().to_string()
+    }
+
+    fn title(&self) -> String {
+        self.xdotool(&["getwindowname", &self.window])
+    }
+
+    fn key(&self, key: &str) {
+        self.xdotool(&["windowfocus", &self.window]);
+        self.xdotool(&["key", key]);
+    }
+
+    /// The next stdout line starting with `prefix`.
+    fn expect_line(&self, prefix: &str) -> String {
+        let deadline = Instant::now() + Duration::from_secs(60);
+        while let Some(left) = deadline.checked_duration_since(Instant::now()) {
+            match self.lines.recv_timeout(left) {
+                Ok(l) if l.starts_with(prefix) => return l,
+                Ok(_) => {}
+                Err(_) => break,
+            }
+        }
+        panic!("no line starting with {prefix:?} from the viewer");
+    }
+
+    fn wait_title(&self, what: &str, pred: impl Fn(&str) -> bool) -> String {
+        let t0 = Instant::now();
+        loop {
+            let t = self.title();
+            if pred(&t) {
+                return t;
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "title never showed {what}: {t:?}"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        }
+    }
+
+    /// Presses P and returns the screenshot it saved.
+    fn screenshot(&self) -> (u32, u32, Vec<u8>) {
+        self.key("p");
+        let line = self.expect_line("saved ");
+        read_png(Path::new(line.trim_start_matches("saved ")))
+    }
+}
+
+#[test]
+fn mouse_and_keys_drive_the_view() {
+    if !require(&["Xvfb", "xdotool"]) {
+        return;
+    }
+    let x = Xvfb::start();
+    let dir = tempdir("input");
+    let mut child = Command::new(VIEWER)
+        .args(["demo", "--size", "240x180", "--radius-scale", RADIUS_SCALE])
+        .arg("--screenshot-dir")
+        .arg(&dir)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(Stdio::piped())
+        .spawn()
+        .expect("run gtubes-view");
+    let (tx, lines) = channel();
+    let out = child.stdout.take().unwrap();
+    std::thread::spawn(move || {
+        for l in BufReader::new(out).lines().map_while(Result::ok) {
+            if tx.send(l).is_err() {
+                break;
+            }
+        }
+    });
+    // The window appears at once; its title names the scene size once the build is done.
+    let t0 = Instant::now();
+    let window = loop {
+        let out = Command::new("xdotool")
+            .args(["search", "--name", "^gtubes view"])
+            .env("DISPLAY", &x.display)
+            .output()
+            .expect("run xdotool");
+        let id = String::from_utf8_lossy(&out.stdout);
+        if let Some(id) = id.lines().next() {
+            break id.trim().to_string();
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "no viewer window appeared"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    };
+    let s = Session {
+        child,
+        lines,
+        window,
+        display: x.display.clone(),
+    };
+    let title = s.wait_title("the scene size", |t| t.contains(" links"));
+    assert!(title.contains("points") && title.contains("fps"), "{title}");
+
+    // P waits for the full-resolution frame of the current view.
+    let (w, h, before) = s.screenshot();
+    assert_eq!((w, h), (240, 180));
+    let c = coverage(&before);
+    assert!(
+        c > MIN_COVERAGE,
+        "the view is background only ({:.2}% lit)",
+        100.0 * c
+    );
+    s.key("c");
+    let cam_before = s.expect_line("--size 240x180 --camera-pos ");
+
+    // Orbit: a left drag across the window, in steps so the viewer sees motion events.
+    let win = s.window.clone();
+    s.xdotool(&["mousemove", "--window", &win, "60", "90", "mousedown", "1"]);
+    for x in [80, 100, 120, 140, 160] {
+        std::thread::sleep(Duration::from_millis(40));
+        s.xdotool(&["mousemove", "--window", &win, &x.to_string(), "95"]);
+    }
+    s.xdotool(&["mouseup", "1"]);
+    let (_, _, after) = s.screenshot();
+    let d = changed(&before, &after);
+    assert!(
+        d > 0.5 * coverage(&before),
+        "the orbit changed only {:.2}% of the pixels",
+        100.0 * d
+    );
+    assert!(
+        coverage(&after) > MIN_COVERAGE,
+        "the orbited view is background only"
+    );
+    s.key("c");
+    let cam_after = s.expect_line("--size 240x180 --camera-pos ");
+    assert_ne!(cam_before, cam_after, "the camera did not move");
+
+    // Zoom in with the wheel (button 4): the tubes grow, more pixels are lit.
+    for _ in 0..3 {
+        s.xdotool(&["click", "4"]);
+    }
+    let (_, _, zoomed) = s.screenshot();
+    assert!(
+        coverage(&zoomed) > coverage(&after),
+        "zooming in did not enlarge the scene"
+    );
+
+    // Renderer switch, radius rebuild in the background, reset.
+    s.key("r");
+    s.expect_line("renderer: ");
+    s.key("plus");
+    s.wait_title("the rebuilt radius", |t| {
+        t.contains("radius x3.750") && !t.contains("rebuilding")
+    });
+    s.key("Home");
+    let (_, _, home) = s.screenshot();
+    assert!(
+        coverage(&home) > coverage(&before),
+        "thicker tubes cover more pixels"
+    );
+
+    s.key("Escape");
+    let mut child = s.child;
+    let status = wait_child(&mut child, Duration::from_secs(30));
+    assert!(status.success(), "gtubes-view failed: {status}");
+}
