@@ -26,7 +26,9 @@ use winit::window::{Window, WindowId};
 use crate::pacing::{self, FpsCounter, RayRate};
 use crate::present::Packed;
 use crate::worker::{self, RenderRequest, Rendered, ToUi};
-use crate::{renderer_name, InitialView, View, ViewerError, ViewerOptions, RENDERERS};
+use crate::{
+    renderer_name, samples_at_rest, InitialView, View, ViewerError, ViewerOptions, RENDERERS,
+};
 
 /// Window background before the first frame (and behind the loading state): dark grey.
 const LOADING_BACKGROUND: u32 = 0x0020_2024;
@@ -74,6 +76,7 @@ impl FlyKeys {
 struct Shown {
     generation: u64,
     factor: u32,
+    samples: u32,
 }
 
 struct Gfx {
@@ -100,9 +103,12 @@ struct App {
     in_flight: bool,
     shown: Option<Shown>,
     image: Option<Packed>,
+    /// Linear RGB of the image when it is full resolution (exact screenshots).
+    linear: Option<Vec<f32>>,
     frames_shown: u64,
     fps: FpsCounter,
-    rate: RayRate,
+    /// Ray rate per entry of [`RENDERERS`]: their costs differ by orders of magnitude.
+    rates: Vec<RayRate>,
     last_title: Instant,
     title_dirty: bool,
     // Input.
@@ -166,9 +172,10 @@ pub fn run(opts: ViewerOptions) -> Result<(), ViewerError> {
         in_flight: false,
         shown: None,
         image: None,
+        linear: None,
         frames_shown: 0,
         fps: FpsCounter::default(),
-        rate: RayRate::default(),
+        rates: vec![RayRate::default(); RENDERERS.len() + 1],
         last_title: now,
         title_dirty: true,
         last_input: now,
@@ -208,6 +215,19 @@ impl App {
 
     /// The camera changed less than [`pacing::REST_SECONDS`] ago (held fly keys change it on
     /// every tick; a mouse button held still does not count as motion).
+    /// The measured ray rate of the current renderer (the last slot: one not in RENDERERS).
+    fn rate(&mut self) -> &mut RayRate {
+        let i = self.rate_slot();
+        &mut self.rates[i]
+    }
+
+    fn rate_slot(&self) -> usize {
+        RENDERERS
+            .iter()
+            .position(|&k| k == self.settings.renderer)
+            .unwrap_or(RENDERERS.len())
+    }
+
     fn moving(&self, now: Instant) -> bool {
         self.fly.any() || now.duration_since(self.last_input).as_secs_f64() < pacing::REST_SECONDS
     }
@@ -236,16 +256,18 @@ impl App {
             return;
         };
         let current = self.shown.filter(|s| s.generation == self.generation);
-        let motion = if self.rate.rays_per_second == 0.0 {
+        let rays_per_second = self.rate().rays_per_second;
+        let motion = if rays_per_second == 0.0 {
             4 // nothing measured yet: a quick first look
         } else {
             pacing::motion_factor(
                 self.size.0,
                 self.size.1,
-                self.rate.rays_per_second,
+                rays_per_second,
                 pacing::MOTION_FRAME_SECONDS,
             )
         };
+        let mut accumulate = false;
         let factor = if self.moving(now) {
             if current.is_some() {
                 return; // the latest camera is on screen; refine once it rests
@@ -253,7 +275,13 @@ impl App {
             motion
         } else {
             match current {
-                Some(s) if s.factor == 1 => return, // final
+                Some(s) if s.factor == 1 => {
+                    if s.samples >= samples_at_rest(self.settings.renderer) {
+                        return; // converged: nothing left to do until something changes
+                    }
+                    accumulate = true;
+                    1
+                }
                 Some(s) => pacing::refine_factor(s.factor).min(motion),
                 None => motion,
             }
@@ -269,6 +297,7 @@ impl App {
                 factor,
                 camera,
                 settings: self.settings.clone(),
+                accumulate,
                 scene,
             },
         );
@@ -277,7 +306,7 @@ impl App {
 
     fn on_frame(&mut self, event_loop: &ActiveEventLoop, r: Rendered) {
         self.in_flight = false;
-        self.rate.add(r.rays, r.seconds);
+        self.rate().add(r.rays, r.seconds);
         let newer = self.shown.is_none_or(|s| r.generation > s.generation);
         let show = r.generation == self.generation || (r.factor > 1 && newer);
         if !show {
@@ -286,8 +315,10 @@ impl App {
         self.shown = Some(Shown {
             generation: r.generation,
             factor: r.factor,
+            samples: r.samples,
         });
         self.image = Some(r.image);
+        self.linear = r.linear;
         self.frames_shown += 1;
         self.fps.tick(Instant::now());
         self.title_dirty = true;
@@ -329,7 +360,14 @@ impl App {
             return;
         };
         self.screenshot = None;
-        match gtubes_formats::write_png_rgb8(&path, img.width, img.height, &img.to_rgb8()) {
+        let rgb8: Vec<u8> = match &self.linear {
+            Some(l) => l
+                .iter()
+                .map(|&v| gtubes_math::srgb::linear_to_srgb8(v))
+                .collect(),
+            None => img.to_rgb8(),
+        };
+        match gtubes_formats::write_png_rgb8(&path, img.width, img.height, &rgb8) {
             Ok(()) => println!("saved {}", path.display()),
             Err(e) if self.opts.script.screenshot.as_ref() == Some(&path) => {
                 self.fail(event_loop, ViewerError::Screenshot(e))
@@ -364,14 +402,14 @@ impl App {
             if self.radius_scale != 1.0 {
                 t += &format!(" - radius x{:.3}", self.radius_scale);
             }
-            t += &format!(
-                " - {:.1} fps, {:.1} Mrays/s",
-                self.fps.fps(now),
-                self.rate.rays_per_second / 1e6
-            );
+            let rate = self.rates[self.rate_slot()].rays_per_second;
+            t += &format!(" - {:.1} fps, {:.1} Mrays/s", self.fps.fps(now), rate / 1e6);
             if let Some(sh) = self.shown {
                 if sh.factor > 1 {
                     t += &format!(" - 1/{}", sh.factor);
+                }
+                if sh.samples > 1 {
+                    t += &format!(" - {} spp", sh.samples);
                 }
             }
         }

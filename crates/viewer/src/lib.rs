@@ -34,7 +34,22 @@ use gtubes_render::{CameraError, RendererKind};
 
 /// The renderers `R` cycles through, in order. One place to extend when `gtubes-render` gains a
 /// [`RendererKind`] variant.
-pub const RENDERERS: &[RendererKind] = &[RendererKind::Raycast];
+pub const RENDERERS: &[RendererKind] = &[
+    RendererKind::Raycast,
+    RendererKind::Scivis,
+    RendererKind::PathTracer,
+];
+
+/// Samples per pixel a resting view accumulates before the viewer stops rendering: the ray
+/// caster is exact with one; scivis' shadows and occlusion and the path tracer's noise converge
+/// over passes.
+pub fn samples_at_rest(kind: RendererKind) -> u32 {
+    match kind {
+        RendererKind::Raycast => 1,
+        RendererKind::Scivis => 64,
+        _ => 1024,
+    }
+}
 
 /// Display name of a renderer (window title, messages).
 pub fn renderer_name(kind: RendererKind) -> String {

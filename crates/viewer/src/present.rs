@@ -3,8 +3,35 @@
 //! The render thread packs a frame once into softbuffer's `0x00RRGGBB` words (sRGB-encoded);
 //! the UI thread only copies them to the window, upscaled nearest neighbour, which costs one
 //! load and store per window pixel (about 1 ms for a megapixel on this machine's cores).
+//!
+//! Packing encodes through a table of [`LUT_SIZE`] entries instead of the exact curve (three
+//! `powf` per pixel cost more than a fast frame's tracing); a value within 1/(2·LUT_SIZE) of a
+//! byte boundary may round to the neighbouring byte. That is for the screen only: screenshots
+//! encode the linear frame exactly (`Frame::to_srgb8`), as `gtubes render` does.
+
+use std::sync::OnceLock;
 
 use gtubes_render::Frame;
+
+/// Entries of the display encoding table over linear [0, 1].
+pub const LUT_SIZE: usize = 1 << 14;
+
+fn lut() -> &'static [u8] {
+    static LUT: OnceLock<Vec<u8>> = OnceLock::new();
+    LUT.get_or_init(|| {
+        (0..LUT_SIZE)
+            .map(|i| gtubes_math::srgb::linear_to_srgb8(i as f32 / (LUT_SIZE - 1) as f32))
+            .collect()
+    })
+}
+
+/// Linear value to an sRGB byte through the table (clamped; NaN gives 0).
+#[inline]
+pub fn srgb8_fast(v: f32, table: &[u8]) -> u8 {
+    // `as usize` saturates: negatives and NaN give 0, large values clamp below.
+    let i = (v * (LUT_SIZE - 1) as f32 + 0.5) as usize;
+    table[i.min(LUT_SIZE - 1)]
+}
 
 /// An sRGB image in softbuffer's pixel format, row-major, top row first.
 #[derive(Clone, Debug, PartialEq)]
@@ -18,20 +45,25 @@ pub struct Packed {
 }
 
 impl Packed {
-    /// Encodes a linear frame to sRGB and packs it.
+    /// Encodes a linear frame to sRGB (by table, for display) and packs it.
     pub fn from_frame(frame: &Frame) -> Packed {
-        let pixels = frame
-            .rgb
+        Self::from_linear(frame.width, frame.height, &frame.rgb, 1.0)
+    }
+
+    /// Packs linear RGB (`3·width·height` floats) multiplied by `scale` (1/samples for an
+    /// accumulated sum).
+    pub fn from_linear(width: u32, height: u32, rgb: &[f32], scale: f32) -> Packed {
+        let t = lut();
+        let pixels = rgb
             .chunks_exact(3)
             .map(|c| {
-                let [r, g, b] =
-                    [c[0], c[1], c[2]].map(|v| gtubes_math::srgb::linear_to_srgb8(v) as u32);
+                let [r, g, b] = [c[0], c[1], c[2]].map(|v| srgb8_fast(v * scale, t) as u32);
                 (r << 16) | (g << 8) | b
             })
             .collect();
         Packed {
-            width: frame.width,
-            height: frame.height,
+            width,
+            height,
             pixels,
         }
     }
@@ -89,6 +121,20 @@ mod tests {
         // linear 0.5 is sRGB 188
         assert_eq!(p.pixels[1], (188 << 8) | 0xFF);
         assert_eq!(p.to_rgb8(), vec![255, 0, 0, 0, 188, 255]);
+    }
+
+    #[test]
+    fn table_encoding_is_within_one_step_of_the_curve() {
+        let t = lut();
+        for i in 0..=100_000 {
+            let v = i as f32 / 100_000.0;
+            let exact = gtubes_math::srgb::linear_to_srgb8(v) as i32;
+            assert!((srgb8_fast(v, t) as i32 - exact).abs() <= 1, "{v}");
+        }
+        assert_eq!(srgb8_fast(f32::NAN, t), 0);
+        assert_eq!(srgb8_fast(-1.0, t), 0);
+        assert_eq!(srgb8_fast(7.0, t), 255);
+        assert_eq!(srgb8_fast(f32::INFINITY, t), 255);
     }
 
     #[test]

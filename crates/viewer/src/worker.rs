@@ -6,7 +6,11 @@
 //!   the newest scale is built.
 //! - The **render thread** renders one [`RenderRequest`] at a time and packs the frame for the
 //!   window. The UI keeps at most one request in flight, so there is never a queue of outdated
-//!   cameras: when a frame comes back the UI submits the camera it has *now*.
+//!   cameras: when a frame comes back the UI submits the camera it has *now*. For the sampling
+//!   renderers it also accumulates: a request marked `accumulate` for the same generation and
+//!   size as the previous one adds a pass (one sample per pixel, seeded by the pass number) to
+//!   the running sum, so a resting view converges while every pass stays a short, separate
+//!   frame (the UI can move on between any two).
 //!
 //! Both run their parallel work on one rayon pool owned by the viewer; results go back to the
 //! event loop as [`ToUi`] user events through an [`EventLoopProxy`], which wakes it up.
@@ -16,7 +20,7 @@ use std::sync::mpsc::{Receiver, Sender};
 use std::sync::Arc;
 use std::time::Instant;
 
-use gtubes_render::{render, Camera, RenderSettings};
+use gtubes_render::{render, Camera, Frame, RenderSettings};
 use gtubes_scene::Scene;
 use gtubes_tubes::TubeSet;
 use rayon::ThreadPool;
@@ -82,8 +86,13 @@ pub struct Rendered {
     pub generation: u64,
     /// The request's reduction factor (1 = full resolution).
     pub factor: u32,
+    /// Samples per pixel averaged in the image (passes accumulated).
+    pub samples: u32,
     /// The image, ready for the window.
     pub image: Packed,
+    /// The linear (averaged) RGB, kept for full-resolution frames only: screenshots encode it
+    /// exactly.
+    pub linear: Option<Vec<f32>>,
     /// Primary rays traced (one per pixel).
     pub rays: u64,
     /// Render time in seconds (without packing).
@@ -98,8 +107,10 @@ pub struct RenderRequest {
     pub factor: u32,
     /// The camera, already at the reduced size.
     pub camera: Camera,
-    /// Renderer and background.
+    /// Renderer and background; `spp` is forced to 1 and `seed` to the pass number.
     pub settings: RenderSettings,
+    /// Add this pass to the sum of the previous ones (same generation and size), or start over.
+    pub accumulate: bool,
     /// The scene to render.
     pub scene: Arc<Scene>,
 }
@@ -113,15 +124,32 @@ pub fn spawn_render_thread(
     std::thread::Builder::new()
         .name("gtubes-view render".into())
         .spawn(move || {
+            let mut acc = Accumulator::default();
             for req in requests {
+                let (w, h) = (req.camera.width, req.camera.height);
+                let key = (req.generation, w, h);
+                if !(req.accumulate && acc.key == key) {
+                    acc = Accumulator {
+                        key,
+                        ..Accumulator::default()
+                    };
+                }
+                let mut settings = req.settings.clone();
+                settings.spp = 1;
+                settings.time_limit = None;
+                settings.seed = acc.samples as u64;
                 let t0 = Instant::now();
-                let frame = pool.install(|| render(&req.scene, &req.camera, &req.settings));
+                let frame = pool.install(|| render(&req.scene, &req.camera, &settings));
                 let seconds = t0.elapsed().as_secs_f64();
+                let rays = w as u64 * h as u64;
+                let (image, linear) = acc.add(frame, req.factor == 1);
                 let rendered = Rendered {
                     generation: req.generation,
                     factor: req.factor,
-                    image: Packed::from_frame(&frame),
-                    rays: frame.width as u64 * frame.height as u64,
+                    samples: acc.samples,
+                    image,
+                    linear,
+                    rays,
                     seconds,
                 };
                 if proxy.send_event(ToUi::Frame(rendered)).is_err() {
@@ -130,6 +158,36 @@ pub fn spawn_render_thread(
             }
         })
         .map(|_| ())
+}
+
+/// Running sum of the passes of one view.
+#[derive(Default)]
+struct Accumulator {
+    key: (u64, u32, u32),
+    samples: u32,
+    sum: Option<Frame>,
+}
+
+impl Accumulator {
+    /// Adds a pass; returns the packed mean and, if `keep`, the linear mean RGB.
+    fn add(&mut self, frame: Frame, keep: bool) -> (Packed, Option<Vec<f32>>) {
+        self.samples += 1;
+        let sum = match self.sum.take() {
+            None => frame,
+            Some(mut sum) => {
+                sum.rgb
+                    .iter_mut()
+                    .zip(&frame.rgb)
+                    .for_each(|(s, v)| *s += v);
+                sum
+            }
+        };
+        let k = 1.0 / self.samples as f32;
+        let image = Packed::from_linear(sum.width, sum.height, &sum.rgb, k);
+        let mean = keep.then(|| sum.rgb.iter().map(|v| v * k).collect());
+        self.sum = Some(sum);
+        (image, mean)
+    }
 }
 
 /// Starts the scene thread: loads `input`, builds at `radius_scale`, then rebuilds for every
@@ -238,6 +296,20 @@ mod tests {
             assert_eq!(a.radius, 2.0 * b.radius);
             assert_eq!(a.center, b.center);
         }
+    }
+
+    #[test]
+    fn accumulator_averages_passes() {
+        let mut acc = Accumulator::default();
+        let mut f = Frame::new(1, 1);
+        f.rgb = vec![1.0, 0.0, 0.0];
+        let (img, mean) = acc.add(f.clone(), true);
+        assert_eq!(img.pixels[0], 0x00FF0000);
+        assert_eq!(mean.unwrap(), vec![1.0, 0.0, 0.0]);
+        f.rgb = vec![0.0, 0.0, 0.0];
+        let (_, mean) = acc.add(f, true);
+        assert_eq!(acc.samples, 2);
+        assert_eq!(mean.unwrap(), vec![0.5, 0.0, 0.0]);
     }
 
     #[test]
