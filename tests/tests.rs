@@ -4,6 +4,7 @@ mod util;
 
 mod cli_convert;
 mod cli_errors;
+mod cli_generate;
 mod cli_info;
 mod cli_peers;
 mod cli_render;

@@ -22,6 +22,12 @@ pub enum Command {
     /// Convert INPUT to OUTPUT (.gtubes, .swc, .vtk or .tubes, by extension), applying the
     /// style flags (radius rules, type selection) on the way.
     Convert(ConvertArgs),
+    /// Generate streamlines or pathlines through analytic flows (tornado, abc, double-gyre) or a
+    /// dense DTI-like bundle, RK4-integrated, the radius encoding speed if asked.
+    Generate(crate::cmd::generate::GenerateArgs),
+    /// Place COUNT randomly chosen, randomly rotated copies of base neurons in a box (the
+    /// paper's neuron assemblies).
+    Assemble(crate::cmd::generate::AssembleArgs),
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

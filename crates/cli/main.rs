@@ -17,6 +17,8 @@ fn main() {
         flags::Command::Info(a) => cmd::info::run(&a),
         flags::Command::Bench(a) => cmd::bench::run(&a),
         flags::Command::Convert(a) => cmd::convert::run(&a),
+        flags::Command::Generate(a) => cmd::generate::generate(&a),
+        flags::Command::Assemble(a) => cmd::generate::assemble(&a),
     };
     if let Err(e) = result {
         eprintln!("gtubes: error: {e:#}");

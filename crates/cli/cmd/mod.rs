@@ -1,4 +1,5 @@
 pub mod bench;
 pub mod convert;
+pub mod generate;
 pub mod info;
 pub mod render;

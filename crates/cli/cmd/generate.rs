@@ -1,0 +1,196 @@
+//! `gtubes generate` and `gtubes assemble`: the paper's evaluation data, written to any format
+//! `convert` writes (`.gtubes` loads fastest).
+
+use anyhow::{bail, Result};
+use clap::Args;
+use gtubes_formats::{Attribute, Loaded, Per};
+use gtubes_gen::{BundleParams, Field, FlowParams, RadiusRule};
+use std::path::PathBuf;
+use std::time::Instant;
+
+#[derive(Args, Debug)]
+pub struct GenerateArgs {
+    /// What to generate: tornado (Crawfis), abc (Arnold–Beltrami–Childress), double-gyre
+    /// (Shadden et al.), or bundle (a dense DTI-like fibre bundle).
+    pub kind: String,
+    /// Number of lines (seeds).
+    #[arg(long)]
+    pub lines: Option<usize>,
+    /// RK4 steps per line (flows) or points per fibre (bundle).
+    #[arg(long)]
+    pub steps: Option<usize>,
+    /// Aim for about this many links instead of --lines (flows: lines = links / steps).
+    #[arg(long)]
+    pub links: Option<usize>,
+    /// RK4 step size (default: per field).
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// Pathlines (time-dependent) instead of streamlines.
+    #[arg(long)]
+    pub pathlines: bool,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Constant radius.
+    #[arg(long)]
+    pub radius: Option<f32>,
+    /// `speed`: radius encodes the flow speed, as in the paper's tornado.
+    #[arg(long, value_name = "speed")]
+    pub radius_by: Option<String>,
+    /// Radii of the slowest and fastest points for --radius-by speed, MIN,MAX.
+    #[arg(long, value_name = "MIN,MAX")]
+    pub radius_range: Option<String>,
+    /// Output file (.gtubes, .swc, .vtk, .tubes).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+#[derive(Args, Debug)]
+pub struct AssembleArgs {
+    /// Base neurons (SWC or any input format), chosen at random for each copy.
+    #[arg(required = true)]
+    pub bases: Vec<String>,
+    /// Number of neurons to place.
+    #[arg(long)]
+    pub count: usize,
+    /// Side of the cube the somata are placed in (default: grows with cbrt(count) so the density
+    /// stays constant).
+    #[arg(long = "box")]
+    pub box_size: Option<f32>,
+    /// Density factor for the default box (1 = bases about one diameter apart).
+    #[arg(long, default_value_t = 1.0)]
+    pub density: f32,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output file (.gtubes, .swc, .vtk, .tubes).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+fn parse_range(s: &str) -> Result<(f32, f32)> {
+    let Some((a, b)) = s.split_once(',') else {
+        bail!("--radius-range: expected MIN,MAX, got `{s}`")
+    };
+    let (a, b): (f32, f32) = (a.trim().parse()?, b.trim().parse()?);
+    if !(a.is_finite() && b.is_finite() && 0.0 <= a && a <= b) {
+        bail!("--radius-range {s}: need 0 <= MIN <= MAX");
+    }
+    Ok((a, b))
+}
+
+fn save(out: &std::path::Path, loaded: &Loaded, t0: Instant) -> Result<()> {
+    for w in gtubes_formats::save_warnings(out, loaded) {
+        eprintln!("gtubes: note: {w}");
+    }
+    gtubes_formats::save(out, loaded)?;
+    let s = loaded.tubes.stats();
+    eprintln!(
+        "gtubes: wrote {} ({} points, {} links, {} lines) in {:.2} s",
+        out.display(),
+        s.points,
+        s.links,
+        s.roots,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+pub fn generate(a: &GenerateArgs) -> Result<()> {
+    let t0 = Instant::now();
+    let g = if a.kind == "bundle" {
+        let mut p = BundleParams::default();
+        if let Some(l) = a.lines {
+            p.lines = l;
+        }
+        if let Some(s) = a.steps {
+            p.points_per_line = s;
+        }
+        if let Some(n) = a.links {
+            p.lines = n.div_ceil(p.points_per_line.saturating_sub(1).max(1));
+        }
+        if let Some(r) = a.radius {
+            p.radius = r;
+        }
+        p.seed = a.seed;
+        if a.radius_by.is_some() || a.pathlines || a.dt.is_some() {
+            bail!("bundle takes --lines, --steps (points per fibre), --links, --radius, --seed");
+        }
+        gtubes_gen::dti_bundle(&p)?
+    } else {
+        let field: Field = a.kind.parse()?;
+        let mut p = FlowParams::new(field);
+        if let Some(s) = a.steps {
+            p.steps = s;
+        }
+        if let Some(l) = a.lines {
+            p.lines = l;
+        }
+        if let Some(n) = a.links {
+            p = p.with_links(n);
+        }
+        if let Some(dt) = a.dt {
+            p.dt = dt;
+        }
+        p.seed = a.seed;
+        p.pathlines = a.pathlines;
+        match (a.radius, a.radius_by.as_deref()) {
+            (Some(_), Some(_)) => bail!("--radius and --radius-by exclude each other"),
+            (Some(r), None) => p.radius = RadiusRule::Constant(r),
+            (None, Some("speed")) => {
+                if let Some(r) = &a.radius_range {
+                    let (min, max) = parse_range(r)?;
+                    p.radius = RadiusRule::BySpeed { min, max };
+                }
+            }
+            (None, Some(other)) => bail!("--radius-by {other}: only `speed` is known here"),
+            (None, None) => {}
+        }
+        gtubes_gen::flow_lines(field, &p)?
+    };
+    let loaded = Loaded {
+        lines: g.lines,
+        attributes: g
+            .attributes
+            .into_iter()
+            .map(|(name, values)| Attribute {
+                name,
+                per: Per::Point,
+                components: 1,
+                values,
+            })
+            .collect(),
+        ..Loaded::from_tubes(g.tubes)
+    };
+    save(&a.output, &loaded, t0)
+}
+
+pub fn assemble(a: &AssembleArgs) -> Result<()> {
+    let t0 = Instant::now();
+    if a.count == 0 {
+        bail!("--count must be at least 1");
+    }
+    let loaded: Vec<Loaded> = a
+        .bases
+        .iter()
+        .map(|b| crate::job::load_raw(b))
+        .collect::<Result<_>>()?;
+    let bases: Vec<gtubes_gen::Base> = loaded
+        .iter()
+        .map(|l| gtubes_gen::Base {
+            tubes: &l.tubes,
+            point_type: &l.point_type,
+        })
+        .collect();
+    let side = match a.box_size {
+        Some(s) if s.is_finite() && s > 0.0 => s,
+        Some(s) => bail!("--box {s}: must be a positive size"),
+        None => gtubes_gen::density_box(loaded.iter().map(|l| &l.tubes), a.count, a.density),
+    };
+    let out = gtubes_gen::assemble_typed(&bases, a.count, side, a.seed)?;
+    let loaded = Loaded {
+        point_type: out.point_type,
+        ..Loaded::from_tubes(out.tubes)
+    };
+    save(&a.output, &loaded, t0)
+}
