@@ -257,7 +257,9 @@ impl App {
         };
         let current = self.shown.filter(|s| s.generation == self.generation);
         let rays_per_second = self.rate().rays_per_second;
-        let motion = if rays_per_second == 0.0 {
+        let motion = if let Some(f) = self.opts.motion_factor {
+            f.max(1)
+        } else if rays_per_second == 0.0 {
             4 // nothing measured yet: a quick first look
         } else {
             pacing::motion_factor(
@@ -268,7 +270,8 @@ impl App {
             )
         };
         let mut accumulate = false;
-        let factor = if self.moving(now) {
+        let motion_frame = self.moving(now);
+        let factor = if motion_frame {
             if current.is_some() {
                 return; // the latest camera is on screen; refine once it rests
             }
@@ -298,6 +301,7 @@ impl App {
                 camera,
                 settings: self.settings.clone(),
                 accumulate,
+                motion: motion_frame,
                 scene,
             },
         );
@@ -308,7 +312,7 @@ impl App {
         self.in_flight = false;
         self.rate().add(r.rays, r.seconds);
         let newer = self.shown.is_none_or(|s| r.generation > s.generation);
-        let show = r.generation == self.generation || (r.factor > 1 && newer);
+        let show = r.generation == self.generation || (r.motion && newer);
         if !show {
             return; // a refinement of a camera the user has left
         }

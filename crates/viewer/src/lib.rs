@@ -124,6 +124,9 @@ pub struct ViewerOptions {
     pub background: [f32; 3],
     /// Radius scale at start (1 = as loaded).
     pub radius_scale: f32,
+    /// Reduction factor while the camera moves; `None` picks it from the measured ray rate
+    /// (see [`pacing`]), `Some(1)` always renders at full resolution.
+    pub motion_factor: Option<u32>,
     /// Rendering and build threads; `None` = all cores.
     pub threads: Option<usize>,
     /// Folder for `P` screenshots (`gtubes-view-001.png`, ...), default the working directory.
@@ -146,6 +149,7 @@ impl ViewerOptions {
             renderer: RendererKind::default(),
             background: [0.0, 0.0, 0.0],
             radius_scale: 1.0,
+            motion_factor: None,
             threads: None,
             screenshot_dir: PathBuf::from("."),
             script: Script::default(),
@@ -213,3 +217,8 @@ pub fn run(opts: ViewerOptions) -> Result<(), ViewerError> {
     }
     app::run(opts)
 }
+
+/// Runs the README's examples as doctests, so they cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;

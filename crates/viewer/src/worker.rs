@@ -86,6 +86,8 @@ pub struct Rendered {
     pub generation: u64,
     /// The request's reduction factor (1 = full resolution).
     pub factor: u32,
+    /// Rendered for a moving camera (shown even when one step behind), not as a refinement.
+    pub motion: bool,
     /// Samples per pixel averaged in the image (passes accumulated).
     pub samples: u32,
     /// The image, ready for the window.
@@ -109,6 +111,8 @@ pub struct RenderRequest {
     pub camera: Camera,
     /// Renderer and background; `spp` is forced to 1 and `seed` to the pass number.
     pub settings: RenderSettings,
+    /// Asked for while the camera moves (see [`Rendered::motion`]).
+    pub motion: bool,
     /// Add this pass to the sum of the previous ones (same generation and size), or start over.
     pub accumulate: bool,
     /// The scene to render.
@@ -146,6 +150,7 @@ pub fn spawn_render_thread(
                 let rendered = Rendered {
                     generation: req.generation,
                     factor: req.factor,
+                    motion: req.motion,
                     samples: acc.samples,
                     image,
                     linear,

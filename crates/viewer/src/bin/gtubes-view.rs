@@ -17,6 +17,8 @@ options:
   --camera-pos X,Y,Z --camera-target X,Y,Z [--camera-up X,Y,Z]
                                   explicit camera (as printed by the C key)
   --radius-scale S                multiply every radius by S
+  --motion-factor N               render at 1/N resolution while moving (default: adaptive;
+                                  1: always full resolution)
   --screenshot-dir DIR            where P saves gtubes-view-NNN.png (default .)
   --screenshot-after-frames N --screenshot FILE
                                   save FILE from the first full-resolution frame after N frames
@@ -67,6 +69,7 @@ fn parse(args: Vec<String>) -> Result<Option<ViewerOptions>, String> {
             "--threads" => opts.threads = Some(number(&a, &value()?)?),
             "--fovy" => opts.fovy = number(&a, &value()?)?,
             "--radius-scale" => opts.radius_scale = number(&a, &value()?)?,
+            "--motion-factor" => opts.motion_factor = Some(number(&a, &value()?)?),
             "--view" => {
                 opts.view = InitialView::Fit {
                     from: vec3(&a, &value()?)?,
