@@ -38,20 +38,24 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             time_limit: None,
             ..job::shading(&a.shading, &cam, [0.0; 3])?
         };
-        let warm = gtubes_render::render(&scene, &cam, &settings);
+        // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
+        // per frame would time the kernel's page faults, not the renderer.
+        let mut buffers = gtubes_render::Buffers::default();
+        let hits =
+            gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {}).hits();
         let (mut wall, mut cpu) = (Vec::new(), Vec::new());
         for _ in 0..a.frames {
             let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
-            let f = gtubes_render::render(&scene, &cam, &settings);
+            let f = gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {});
+            std::hint::black_box(f);
             wall.push(t0.elapsed().as_secs_f64());
             cpu.push(rusage::cpu_seconds() - c0);
-            std::hint::black_box(f);
         }
         Ok((
             scene.memory(),
             build_s,
             build_cpu,
-            warm.hits(),
+            hits,
             median(&mut wall),
             median(&mut cpu),
         ))

@@ -12,7 +12,7 @@
 //!   rolls highlights off instead of clipping them, 1 reached only as x → ∞.
 
 /// One rendered frame: linear RGB and the AOVs, row-major, top row first.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Default)]
 pub struct Frame {
     /// Width in pixels.
     pub width: u32,

@@ -24,7 +24,9 @@ pub use colormap::{Colormap, COLORMAPS};
 pub use film::{Frame, Tonemap};
 pub use light::{Light, Sky};
 pub use material::Material;
-pub use renderer::{default_lights, render, render_progressive, RenderSettings, RendererKind};
+pub use renderer::{
+    default_lights, render, render_into, render_progressive, Buffers, RenderSettings, RendererKind,
+};
 
 /// Runs the README's usage example as a doctest, so it cannot rot.
 #[cfg(doctest)]

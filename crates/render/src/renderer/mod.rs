@@ -197,26 +197,58 @@ pub fn render_progressive(
     scene: &Scene,
     cam: &Camera,
     settings: &RenderSettings,
-    mut on_frame: impl FnMut(u32, u32),
+    on_frame: impl FnMut(u32, u32),
 ) -> Frame {
+    let mut buffers = Buffers::default();
+    render_into(scene, cam, settings, &mut buffers, on_frame);
+    buffers.frame
+}
+
+/// Reusable frame and accumulation memory. A 1024² frame holds 80 MB of buffers; allocating
+/// them afresh every frame costs more in page faults than tracing an empty scene, so loops that
+/// render many frames (bench, viewer) keep one `Buffers` and call [`render_into`].
+#[derive(Default)]
+pub struct Buffers {
+    acc: Vec<Accum>,
+    frame: Frame,
+}
+
+impl Buffers {
+    /// The last frame rendered into these buffers.
+    pub fn frame(&self) -> &Frame {
+        &self.frame
+    }
+}
+
+/// [`render_progressive`] into reused buffers; returns the finished frame.
+pub fn render_into<'b>(
+    scene: &Scene,
+    cam: &Camera,
+    settings: &RenderSettings,
+    buffers: &'b mut Buffers,
+    mut on_frame: impl FnMut(u32, u32),
+) -> &'b Frame {
     let setup = Setup::new(scene, cam, settings);
     let planned = match settings.renderer {
         RendererKind::Raycast => 1,
         _ => settings.spp.max(1),
     };
     let (w, h) = (cam.width, cam.height);
-    let mut acc = vec![Accum::default(); w as usize * h as usize];
+    let n = w as usize * h as usize;
+    // Sample 0 assigns instead of adding, so the buffer needs no clearing between frames.
+    buffers.acc.resize(n, Accum::default());
+    let acc = &mut buffers.acc;
     let start = Instant::now();
     let mut done = 0;
     for index in 0..planned {
         match settings.renderer {
-            RendererKind::Raycast => pass(cam, &mut acc, index, |x, y| {
+            RendererKind::Raycast => pass(cam, acc, index, |x, y| {
                 raycast::sample(scene, cam, &setup, x, y)
             }),
-            RendererKind::Scivis => pass(cam, &mut acc, index, |x, y| {
+            RendererKind::Scivis => pass(cam, acc, index, |x, y| {
                 scivis::sample(scene, cam, &setup, x, y, index)
             }),
-            RendererKind::PathTracer => pass(cam, &mut acc, index, |x, y| {
+            RendererKind::PathTracer => pass(cam, acc, index, |x, y| {
                 path::sample(scene, cam, &setup, x, y, index)
             }),
         }
@@ -229,20 +261,33 @@ pub fn render_progressive(
             break;
         }
     }
-    let mut frame = Frame::new(w, h);
+    let frame = &mut buffers.frame;
+    if (frame.width, frame.height) != (w, h) || frame.depth.len() != n {
+        *frame = Frame::new(w, h);
+    }
     frame.samples = done;
     let k = 1.0 / done as f32;
-    for (i, a) in acc.iter().enumerate() {
-        let (rgb, n, al) = if done == 1 {
-            (a.rgb, a.normal, a.albedo)
-        } else {
-            (a.rgb * k, a.normal * k, a.albedo * k)
-        };
-        frame.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb.to_array());
-        frame.normal[3 * i..3 * i + 3].copy_from_slice(&n.to_array());
-        frame.albedo[3 * i..3 * i + 3].copy_from_slice(&al.to_array());
-        frame.depth[i] = a.depth;
-    }
+    const CHUNK: usize = 4096;
+    frame
+        .rgb
+        .par_chunks_mut(3 * CHUNK)
+        .zip(frame.normal.par_chunks_mut(3 * CHUNK))
+        .zip(frame.albedo.par_chunks_mut(3 * CHUNK))
+        .zip(frame.depth.par_chunks_mut(CHUNK))
+        .zip(acc.par_chunks(CHUNK))
+        .for_each(|((((rgb, nrm), alb), depth), acc)| {
+            for (i, a) in acc.iter().enumerate() {
+                let (c, nn, al) = if done == 1 {
+                    (a.rgb, a.normal, a.albedo)
+                } else {
+                    (a.rgb * k, a.normal * k, a.albedo * k)
+                };
+                rgb[3 * i..3 * i + 3].copy_from_slice(&c.to_array());
+                nrm[3 * i..3 * i + 3].copy_from_slice(&nn.to_array());
+                alb[3 * i..3 * i + 3].copy_from_slice(&al.to_array());
+                depth[i] = a.depth;
+            }
+        });
     frame
 }
 
@@ -281,11 +326,17 @@ where
                 for x in x0..(x0 + TILE).min(w) {
                     let s = pixel(x, y0 + dy);
                     let a = &mut acc[(dy * w + x) as usize];
-                    a.rgb += s.rgb;
-                    a.normal += s.normal;
-                    a.albedo += s.albedo;
                     if index == 0 {
-                        a.depth = s.depth;
+                        *a = Accum {
+                            rgb: s.rgb,
+                            normal: s.normal,
+                            albedo: s.albedo,
+                            depth: s.depth,
+                        };
+                    } else {
+                        a.rgb += s.rgb;
+                        a.normal += s.normal;
+                        a.albedo += s.albedo;
                     }
                 }
             }
