@@ -15,6 +15,9 @@ pub struct Cli {
 pub enum Command {
     /// Render an image of INPUT (a file, or `demo` for the built-in neuron).
     Render(RenderArgs),
+    /// Open INPUT in an interactive window: orbit (left drag), pan (right drag), zoom (wheel),
+    /// fly (WASD/QE), R renderer, +/- radius, P screenshot, C print camera, Esc quit.
+    View(ViewArgs),
     /// Print counts, bounds and memory of INPUT.
     Info(InfoArgs),
     /// Measure load, BVH build and frame times of INPUT.
@@ -206,6 +209,22 @@ pub struct RenderArgs {
     /// Background colour R,G,B in [0, 1] (linear).
     #[arg(long, value_parser = parse_vec3, default_value = "0,0,0")]
     pub background: [f64; 3],
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+}
+
+#[derive(Args, Debug)]
+pub struct ViewArgs {
+    /// Input file or `demo`.
+    pub input: String,
+    #[command(flatten)]
+    pub camera: CameraArgs,
+    #[command(flatten)]
+    pub style: StyleArgs,
+    /// Renderer at start (R cycles).
+    #[arg(long, value_enum, default_value_t = Renderer::Raycast)]
+    pub renderer: Renderer,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

@@ -15,6 +15,7 @@ fn main() {
     let result = match cli.command {
         flags::Command::Render(a) => cmd::render::run(&a),
         flags::Command::Info(a) => cmd::info::run(&a),
+        flags::Command::View(a) => cmd::view::run(&a),
         flags::Command::Bench(a) => cmd::bench::run(&a),
         flags::Command::Convert(a) => cmd::convert::run(&a),
         flags::Command::Generate(a) => cmd::generate::generate(&a),

@@ -3,3 +3,4 @@ pub mod convert;
 pub mod generate;
 pub mod info;
 pub mod render;
+pub mod view;
