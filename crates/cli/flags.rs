@@ -1,6 +1,7 @@
 //! Low-level arguments: what the user typed, parsed by clap and not yet checked against data.
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use std::collections::HashSet;
 use std::path::PathBuf;
 
 /// Fast, exact ray tracing of generalized tubes (Han et al., EuroVis 2019).
@@ -33,7 +34,8 @@ pub enum Command {
     Assemble(crate::cmd::generate::AssembleArgs),
 }
 
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum Renderer {
     /// Primary rays, eye-light shading.
     Raycast,
@@ -43,7 +45,8 @@ pub enum Renderer {
     Pathtracer,
 }
 
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum MaterialArg {
     /// Lambertian.
     Diffuse,
@@ -57,7 +60,8 @@ pub enum MaterialArg {
     Emissive,
 }
 
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
 pub enum TonemapArg {
     /// ACES for the path tracer, clamp for the others.
     Auto,
@@ -65,6 +69,45 @@ pub enum TonemapArg {
     Clamp,
     /// ACES filmic curve (soft highlights).
     Aces,
+}
+
+/// Camera presets of the paper's evaluation.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CameraPreset {
+    /// The fitted view: the bounding sphere just fills the field of view.
+    #[default]
+    Far,
+    /// A close view into the densest part: looking at the centroid of the points from
+    /// `NEAR_FRACTION` of the fitted distance.
+    Near,
+}
+
+/// The argument ids (clap's, i.e. the field names) the user typed on the command line, so a
+/// scene file's values apply only where no flag was given.
+#[derive(Clone, Debug, Default)]
+pub struct Explicit(HashSet<String>);
+
+impl Explicit {
+    /// The ids of `m` whose values came from the command line (not defaults).
+    pub fn from_matches(m: Option<&clap::ArgMatches>) -> Explicit {
+        let Some(m) = m else {
+            return Explicit::default();
+        };
+        Explicit(
+            m.ids()
+                .filter(|id| {
+                    m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine)
+                })
+                .map(|id| id.as_str().to_string())
+                .collect(),
+        )
+    }
+
+    /// Whether the flag with field name `id` was typed.
+    pub fn has(&self, id: &str) -> bool {
+        self.0.contains(id)
+    }
 }
 
 /// A light as typed; the gradient sky's up axis is the camera's, known only later.
@@ -138,6 +181,19 @@ pub struct CameraArgs {
     /// Direction from the scene centre to the eye for the fitted view, X,Y,Z.
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true, default_value = "0,0,1")]
     pub view: [f64; 3],
+    /// View preset without --camera-pos: `far` (fitted to the bounds) or `near` (close to the
+    /// centroid of the points, the densest part).
+    #[arg(long, value_enum, default_value_t = CameraPreset::Far)]
+    pub camera_preset: CameraPreset,
+    /// Rotate the view about the up axis by DEG degrees (around the target).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_finite_f64)]
+    pub orbit: f64,
+    /// Raise the eye by DEG degrees towards the up axis (around the target; negative lowers).
+    #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_finite_f64)]
+    pub elevation: f64,
+    /// Print the resulting camera as --camera-pos/--camera-target/--camera-up/--fovy flags.
+    #[arg(long)]
+    pub print_camera: bool,
 }
 
 /// How data becomes tubes: radius and colour rules, type selection.
@@ -175,9 +231,10 @@ pub struct StyleArgs {
     pub types: Option<String>,
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
-    /// Input file (.swc, .trk, .tck, .trx, .vtk, .gtubes, .tubes, .txt) or `demo`.
+    /// Input file (.swc, .trk, .tck, .trx, .vtk, .gtubes, .tubes, .txt), a scene file (.toml,
+    /// see docs/scene-files.md; flags override it) or `demo`.
     pub input: String,
     /// Output image (.png).
     #[arg(short, long)]
@@ -212,11 +269,14 @@ pub struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Flags typed on the command line (filled in by `main`).
+    #[arg(skip)]
+    pub explicit: Explicit,
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct ViewArgs {
-    /// Input file or `demo`.
+    /// Input file, scene file (.toml) or `demo`.
     pub input: String,
     #[command(flatten)]
     pub camera: CameraArgs,
@@ -228,22 +288,28 @@ pub struct ViewArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Flags typed on the command line (filled in by `main`).
+    #[arg(skip)]
+    pub explicit: Explicit,
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct ConvertArgs {
-    /// Input file or `demo`.
+    /// Input file, scene file (.toml) or `demo`.
     pub input: String,
     /// Output file: .gtubes (native, memory-mappable), .swc, .vtk (legacy, for ParaView and
     /// vtkTubeFilter) or .tubes (the peer benchmarks' format).
     pub output: PathBuf,
     #[command(flatten)]
     pub style: StyleArgs,
+    /// Flags typed on the command line (filled in by `main`).
+    #[arg(skip)]
+    pub explicit: Explicit,
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct InfoArgs {
-    /// Input file or `demo`.
+    /// Input file, scene file (.toml) or `demo`.
     pub input: String,
     #[command(flatten)]
     pub style: StyleArgs,
@@ -253,11 +319,14 @@ pub struct InfoArgs {
     /// Worker threads for the BVH build (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Flags typed on the command line (filled in by `main`).
+    #[arg(skip)]
+    pub explicit: Explicit,
 }
 
-#[derive(Args, Debug)]
+#[derive(Args, Debug, Clone)]
 pub struct BenchArgs {
-    /// Input file or `demo`.
+    /// Input file, scene file (.toml) or `demo`.
     pub input: String,
     #[command(flatten)]
     pub camera: CameraArgs,
@@ -275,9 +344,12 @@ pub struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Flags typed on the command line (filled in by `main`).
+    #[arg(skip)]
+    pub explicit: Explicit,
 }
 
-fn parse_size(s: &str) -> Result<(u32, u32), String> {
+pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
     let (w, h) = s
         .split_once(['x', 'X'])
         .ok_or_else(|| format!("expected WIDTHxHEIGHT, got `{s}`"))?;
@@ -323,6 +395,13 @@ fn parse_unit(s: &str) -> Result<f32, String> {
     }
 }
 
+fn parse_finite_f64(s: &str) -> Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(v) if v.is_finite() => Ok(v),
+        _ => Err(format!("`{s}` is not a finite number")),
+    }
+}
+
 fn parse_finite(s: &str) -> Result<f32, String> {
     match s.trim().parse::<f32>() {
         Ok(v) if v.is_finite() => Ok(v),
@@ -347,7 +426,7 @@ fn parse_power(s: &str, what: &str) -> Result<gtubes_math::Vec3, String> {
     }
 }
 
-fn parse_light(spec: &str) -> Result<LightArg, String> {
+pub(crate) fn parse_light(spec: &str) -> Result<LightArg, String> {
     use gtubes_math::Vec3;
     use gtubes_render::{light::cos_of_degrees, Light, Sky};
     let v3 = |t: &str| parse_vec3(t).map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32));

@@ -6,7 +6,7 @@ use gtubes_tubes::TubeSet;
 use std::path::Path;
 use std::time::Instant;
 
-use crate::flags::{CameraArgs, StyleArgs};
+use crate::flags::{Explicit, StyleArgs};
 
 /// The input name that selects the built-in demo neuron instead of a file.
 pub const DEMO: &str = "demo";
@@ -36,6 +36,20 @@ pub fn load_raw(input: &str) -> Result<gtubes_formats::Loaded> {
     Ok(loaded)
 }
 
+/// Loads a data file with the style flags, or every data file of a scene file (already read
+/// into `scene`) with its own style, flags overriding.
+pub fn load_input(
+    input: &str,
+    scene: Option<&crate::scenefile::SceneFile>,
+    style: &StyleArgs,
+    explicit: &Explicit,
+) -> Result<Input> {
+    match scene {
+        Some(sc) => sc.load(style, explicit),
+        None => load(input, style),
+    }
+}
+
 /// Loads and applies the style flags (radius, colour, type selection).
 pub fn load(input: &str, style: &StyleArgs) -> Result<Input> {
     let t0 = Instant::now();
@@ -44,32 +58,6 @@ pub fn load(input: &str, style: &StyleArgs) -> Result<Input> {
         tubes,
         load_s: t0.elapsed().as_secs_f64(),
     })
-}
-
-/// The camera the flags describe, or the fitted view of `bounds`.
-pub fn camera(a: &CameraArgs, bounds: gtubes_math::Aabb) -> Result<Camera> {
-    let (w, h) = a.size;
-    match a.camera_pos {
-        None => {
-            if a.camera_target.is_some() {
-                anyhow::bail!("--camera-target needs --camera-pos");
-            }
-            if a.view.iter().all(|&v| v == 0.0) {
-                anyhow::bail!("--view must not be the zero vector");
-            }
-            if !(a.fovy > 0.0 && a.fovy < 180.0) {
-                anyhow::bail!("--fovy {} is outside (0, 180) degrees", a.fovy);
-            }
-            Ok(Camera::fit_view(bounds, a.view, w, h, a.fovy))
-        }
-        Some(pos) => {
-            let c = bounds.center();
-            let target = a
-                .camera_target
-                .unwrap_or([c.x as f64, c.y as f64, c.z as f64]);
-            Camera::look_at(pos, target, a.camera_up, a.fovy, w, h).context("invalid camera")
-        }
-    }
 }
 
 /// Runs `f` on a rayon pool of `threads` workers (all cores by default).

@@ -24,13 +24,23 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.frames == 0 {
         anyhow::bail!("--frames must be at least 1");
     }
-    let input = job::load(&a.input, &a.style)?;
+    let scene_file = crate::scenefile::open(&a.input)?;
+    let mut a = a.clone();
+    if let Some(sc) = &scene_file {
+        sc.apply_bench(&mut a);
+    }
+    let a = &a;
+    let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     let report = job::with_threads(Some(threads), || -> Result<_> {
         let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
         let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
         let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-        let cam = job::camera(&a.camera, scene.bounds())?;
+        let cam = crate::camera::camera(&a.camera, &input.tubes, scene.bounds())?;
+        if a.camera.print_camera {
+            // stderr: stdout is the report (one JSON object with --json).
+            eprintln!("{}", cam.to_args());
+        }
         // One sample per pixel per frame, as the paper's frames per second count them; each
         // timed frame is sample index 0 of its own render (deterministic, same work).
         let settings = gtubes_render::RenderSettings {

@@ -6,6 +6,13 @@ use crate::flags::ConvertArgs;
 use crate::job;
 
 pub fn run(a: &ConvertArgs) -> Result<()> {
+    if let Some(sc) = crate::scenefile::open(&a.input)? {
+        // A scene merges and styles its files: what is written is the merged tube set.
+        let tubes = sc.load(&a.style, &a.explicit)?.tubes;
+        let loaded = gtubes_formats::Loaded::from_tubes(tubes);
+        gtubes_formats::save(&a.output, &loaded)?;
+        return Ok(());
+    }
     let mut loaded = job::load_raw(&a.input)?;
     let styled = a.style.radius.is_some()
         || a.style.radius_by.is_some()

@@ -5,7 +5,8 @@ use crate::flags::InfoArgs;
 use crate::job;
 
 pub fn run(a: &InfoArgs) -> Result<()> {
-    let input = job::load(&a.input, &a.style)?;
+    let scene_file = crate::scenefile::open(&a.input)?;
+    let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
     let s = input.tubes.stats();
     let mem = job::with_threads(a.threads, || job::build_scene(&input.tubes).memory())?;
     let b = s.bounds;

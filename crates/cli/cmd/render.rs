@@ -12,6 +12,12 @@ fn ext(p: &Path) -> Option<String> {
 }
 
 pub fn run(a: &RenderArgs) -> Result<()> {
+    let scene_file = crate::scenefile::open(&a.input)?;
+    let mut a = a.clone();
+    if let Some(sc) = &scene_file {
+        sc.apply_render(&mut a);
+    }
+    let a = &a;
     if ext(&a.output).as_deref() != Some("png") {
         anyhow::bail!("{}: output must be a .png file", a.output.display());
     }
@@ -31,11 +37,14 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             anyhow::bail!("{}: --hdr must be a .exr or .npy file", p.display());
         }
     }
-    let input = job::load(&a.input, &a.style)?;
+    let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
     let background = a.background.map(|v| v as f32);
     let (frame, settings) = job::with_threads(a.threads, || -> Result<_> {
         let scene = job::build_scene(&input.tubes);
-        let cam = job::camera(&a.camera, scene.bounds())?;
+        let cam = crate::camera::camera(&a.camera, &input.tubes, scene.bounds())?;
+        if a.camera.print_camera {
+            println!("{}", cam.to_args());
+        }
         let settings = job::shading(&a.shading, &cam, background)?;
         let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
         let frame = gtubes_render::render_progressive(&scene, &cam, &settings, |done, all| {

@@ -1,0 +1,260 @@
+//! From a scene file to the same argument structs the flags fill, flags winning; and loading
+//! its data files into one tube set.
+//!
+//! Merging: each file is loaded and styled on its own (its radius and colour ranges are its own),
+//! then scaled, rotated and translated (`p' = R (s p) + t`, radii times `s`), and appended with
+//! its predecessor indices offset by the points before it. Colour rules are evaluated in the
+//! file's own frame, so `color_by = "direction"` keeps its anatomical meaning under a rotation.
+//! The renderer has one material for the whole scene, so the first file's material is used
+//! and a different one on a later file draws a warning (per-point material ids would need the
+//! hit record and the path tracer to carry them: not done).
+
+use anyhow::{Context, Result};
+use gtubes_math::{Sphere, Vec3};
+use gtubes_tubes::{TubeSet, NO_PARENT};
+use std::time::Instant;
+
+use super::schema::{DataToml, MaterialToml};
+use super::SceneFile;
+use crate::flags::{
+    BenchArgs, CameraArgs, Explicit, MaterialArg, RenderArgs, Renderer, ShadingArgs, StyleArgs,
+    ViewArgs,
+};
+use crate::job::Input;
+
+/// Sets `dst` from the file unless the flag `id` was typed.
+macro_rules! take {
+    ($ex:expr, $id:literal, $dst:expr, $src:expr) => {
+        if !$ex.has($id) {
+            if let Some(v) = $src {
+                $dst = v;
+            }
+        }
+    };
+}
+
+impl SceneFile {
+    /// The `[camera]` table and `[render] size`.
+    pub fn apply_camera(&self, c: &mut CameraArgs, ex: &Explicit) {
+        let f = &self.camera;
+        take!(ex, "size", c.size, self.render.size.map(|s| s.0));
+        take!(ex, "camera_pos", c.camera_pos, f.pos.map(|v| Some(v.0)));
+        take!(
+            ex,
+            "camera_target",
+            c.camera_target,
+            f.target.map(|v| Some(v.0))
+        );
+        take!(ex, "camera_up", c.camera_up, f.up.map(|v| v.0));
+        take!(ex, "fovy", c.fovy, f.fovy.map(|v| v.0 as f64));
+        take!(ex, "view", c.view, f.view.map(|v| v.0));
+        take!(ex, "camera_preset", c.camera_preset, f.preset);
+        take!(ex, "orbit", c.orbit, f.orbit.map(|v| v.0 as f64));
+        take!(
+            ex,
+            "elevation",
+            c.elevation,
+            f.elevation.map(|v| v.0 as f64)
+        );
+    }
+
+    /// The first data file's material.
+    fn material(&self) -> Option<MaterialToml> {
+        self.files.first().and_then(|f| f.entry.material)
+    }
+
+    /// The `[render]` table's shading keys, and the first file's material.
+    pub fn apply_shading(&self, s: &mut ShadingArgs, ex: &Explicit) {
+        let r = &self.render;
+        take!(ex, "renderer", s.renderer, r.renderer);
+        take!(ex, "spp", s.spp, r.spp.map(|v| Some(v.0)));
+        take!(
+            ex,
+            "time_limit",
+            s.time_limit,
+            r.time_limit.map(|v| Some(v.0 as f64))
+        );
+        take!(ex, "seed", s.seed, r.seed);
+        take!(ex, "max_depth", s.max_depth, r.max_depth.map(|v| v.0));
+        take!(ex, "ao_samples", s.ao_samples, r.ao_samples.map(|v| v.0));
+        take!(
+            ex,
+            "ao_distance",
+            s.ao_distance,
+            r.ao_distance.map(|v| Some(v.0))
+        );
+        if let Some(m) = self.material() {
+            take!(ex, "material", s.material, Some(m.kind));
+            take!(ex, "roughness", s.roughness, m.roughness);
+            take!(ex, "emission", s.emission, m.emission);
+        }
+        if !ex.has("light") {
+            if let Some(l) = &r.lights {
+                s.light = l.iter().map(|l| l.0.clone()).collect();
+            }
+        }
+        // A file written for the path tracer still renders with another renderer from the
+        // command line: its material and (for raycast) its lights are dropped, not errors.
+        if s.renderer != Renderer::Pathtracer
+            && s.material != MaterialArg::Diffuse
+            && !ex.has("material")
+        {
+            eprintln!(
+                "gtubes: note: {}: the material is used by the path tracer only",
+                self.path.display()
+            );
+            s.material = MaterialArg::Diffuse;
+        }
+        if s.renderer == Renderer::Raycast && !s.light.is_empty() && !ex.has("light") {
+            eprintln!(
+                "gtubes: note: {}: the ray caster uses an eye light; the scene's lights are unused",
+                self.path.display()
+            );
+            s.light.clear();
+        }
+    }
+
+    /// Everything `gtubes render` takes from the file.
+    pub fn apply_render(&self, a: &mut RenderArgs) {
+        let ex = a.explicit.clone();
+        self.apply_camera(&mut a.camera, &ex);
+        self.apply_shading(&mut a.shading, &ex);
+        let r = &self.render;
+        take!(ex, "exposure", a.exposure, r.exposure.map(|v| v.0));
+        take!(ex, "tonemap", a.tonemap, r.tonemap);
+        take!(
+            ex,
+            "background",
+            a.background,
+            r.background.map(|c| c.0.map(|v| v as f64))
+        );
+    }
+
+    /// Everything `gtubes bench` takes from the file.
+    pub fn apply_bench(&self, a: &mut BenchArgs) {
+        let ex = a.explicit.clone();
+        self.apply_camera(&mut a.camera, &ex);
+        self.apply_shading(&mut a.shading, &ex);
+    }
+
+    /// Everything `gtubes view` takes from the file.
+    pub fn apply_view(&self, a: &mut ViewArgs) {
+        let ex = a.explicit.clone();
+        self.apply_camera(&mut a.camera, &ex);
+        take!(ex, "renderer", a.renderer, self.render.renderer);
+    }
+
+    /// Loads, styles, transforms and merges every data file.
+    pub fn load(&self, cli: &StyleArgs, ex: &Explicit) -> Result<Input> {
+        let t0 = Instant::now();
+        let mut points: Vec<Sphere> = Vec::new();
+        let mut parents: Vec<i64> = Vec::new();
+        let mut colors: Vec<[f32; 3]> = Vec::new();
+        let default_color = gtubes_scene::SceneOptions::default().default_color;
+        let first_material = self.material();
+        for (k, f) in self.files.iter().enumerate() {
+            let e = &f.entry;
+            let what = || format!("{}: {}", self.path.display(), f.label);
+            if let Some(o) = e.opacity {
+                if o.0 < 1.0 {
+                    eprintln!(
+                        "gtubes: warning: {}: opacity {} is not rendered yet (transparency is \
+                         to come); drawn opaque",
+                        what(),
+                        o.0
+                    );
+                }
+            }
+            if k > 0 && e.material.is_some() && e.material != first_material {
+                eprintln!(
+                    "gtubes: warning: {}: the renderer takes one material for the whole scene; \
+                     using the first file's",
+                    what()
+                );
+            }
+            let style = style_of(e, cli, ex);
+            let raw = crate::job::load_raw(&f.input).with_context(what)?;
+            let set = crate::style::apply(raw, &style).with_context(what)?;
+            let offset = points.len() as i64;
+            if !set.colors.is_empty() && colors.len() < points.len() {
+                colors.resize(points.len(), default_color);
+            }
+            let (s, rot, t) = (
+                e.scale.map_or(1.0, |v| v.0 as f64),
+                e.rotate,
+                e.translate.map_or([0.0; 3], |v| v.0),
+            );
+            points.extend(set.points.iter().map(|p| {
+                let c = [p.center.x, p.center.y, p.center.z].map(|v| v as f64 * s);
+                let c = rot.map_or(c, |r| r.apply(c));
+                let c = [0, 1, 2].map(|i| (c[i] + t[i]) as f32);
+                Sphere::new(Vec3::from_array(c), (p.radius as f64 * s) as f32)
+            }));
+            parents.extend(set.parent.iter().map(|&p| {
+                if p == NO_PARENT {
+                    -1
+                } else {
+                    p as i64 + offset
+                }
+            }));
+            if !set.colors.is_empty() {
+                colors.extend_from_slice(&set.colors);
+            } else if !colors.is_empty() {
+                colors.resize(points.len(), default_color);
+            }
+        }
+        let set = TubeSet::new(points, &parents)
+            .with_context(|| format!("{}: merged tube set", self.path.display()))?;
+        let tubes = if colors.is_empty() {
+            set
+        } else {
+            colors.resize(set.len(), default_color);
+            set.with_colors(colors)?
+        };
+        Ok(Input {
+            tubes,
+            load_s: t0.elapsed().as_secs_f64(),
+        })
+    }
+}
+
+/// The style of one data file: its keys, each replaced by the flag when that was typed.
+fn style_of(e: &DataToml, cli: &StyleArgs, ex: &Explicit) -> StyleArgs {
+    let mut s = StyleArgs {
+        radius: e.radius.map(|v| v.0),
+        radius_scale: e.radius_scale.map_or(1.0, |v| v.0),
+        radius_by: e.radius_by.clone(),
+        radius_range: e.radius_range.map(|v| v.0),
+        color_by: e.color_by.clone(),
+        colormap: e.colormap.clone().unwrap_or_else(|| cli.colormap.clone()),
+        color_range: e.color_range.map(|v| v.0),
+        // A material's colour is the file's colour unless a colour rule is given.
+        color: e.color.map(|c| c.0).or(e.material.and_then(|m| m.color)),
+        types: e.types.as_ref().map(|t| t.0.clone()),
+    };
+    macro_rules! flag {
+        ($($f:ident),*) => { $( if ex.has(stringify!($f)) { s.$f = cli.$f.clone(); } )* };
+    }
+    flag!(
+        radius,
+        radius_scale,
+        radius_by,
+        radius_range,
+        color_by,
+        colormap,
+        color_range,
+        color,
+        types
+    );
+    // A typed --radius or --color replaces the file's rule of the same kind.
+    if ex.has("radius") {
+        s.radius_by = None;
+    }
+    if ex.has("radius_by") && !ex.has("radius") {
+        s.radius = None;
+    }
+    if ex.has("color") && !ex.has("color_by") {
+        s.color_by = None;
+    }
+    s
+}
