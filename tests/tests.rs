@@ -8,5 +8,6 @@ mod cli_generate;
 mod cli_info;
 mod cli_peers;
 mod cli_render;
+mod cli_scene;
 mod cli_shading;
 mod cli_style;
