@@ -1,7 +1,8 @@
 //! Build-only benchmark on a raw box file (little-endian `f32` `min.xyz, max.xyz` per box), so
 //! builder changes can be timed on real scenes without the rest of the pipeline.
 //!
-//! `cargo run --release -p gtubes-bvh --example build_bench -- FILE [builds threads max_leaf traversal_cost bins]`
+//! `cargo run --release -p gtubes-bvh --example build_bench -- FILE [builds threads max_leaf traversal_cost bins wide8]`
+//! (`wide8` 0 forces the 4-wide tree; default 1: 8-wide where the CPU has AVX2)
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_math::{Aabb, Vec3};
@@ -43,6 +44,7 @@ fn main() {
         max_leaf: arg(3, d.max_leaf as f32) as u32,
         traversal_cost: arg(4, d.traversal_cost),
         bins: arg(5, d.bins as f32) as u32,
+        wide8: arg(6, 1.0) != 0.0,
     };
     let builds = arg(1, 5.0) as usize;
     let pool = rayon::ThreadPoolBuilder::new()

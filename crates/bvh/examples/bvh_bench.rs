@@ -49,6 +49,7 @@ fn main() {
         max_leaf: arg(2, d.max_leaf as f32) as u32,
         traversal_cost: arg(3, d.traversal_cost),
         bins: arg(4, d.bins as f32) as u32,
+        ..d.clone()
     };
     let r = 0.002;
     let mut rng = Rng(1);
@@ -83,7 +84,7 @@ fn main() {
     bvh.validate(&boxes).unwrap();
     builds.sort_by(|a, b| a.0.total_cmp(&b.0));
     let (bw, bc) = builds[builds.len() / 2];
-    let nodes_bytes = bvh.node_count() * std::mem::size_of::<gtubes_bvh::Node4>();
+    let nodes_bytes = bvh.memory_bytes() - 4 * bvh.order().len();
     // Reorder into slot order, as the scene does.
     let spheres: Vec<(Vec3, f32)> = bvh.order().iter().map(|&i| spheres[i as usize]).collect();
     bvh.drop_order();

@@ -1,5 +1,5 @@
 //! Parallel binned-SAH build of a binary tree down to single primitives, collapsed into
-//! 4-wide nodes by `collapse.rs`.
+//! 4- or 8-wide nodes by `collapse.rs`.
 //!
 //! Each range of primitive references is split in two: binned SAH over 16 bins per axis on the
 //! centroid bounds, a median split for degenerate centroids or past [`MAX_SAH_DEPTH`], and for
@@ -18,7 +18,7 @@
 //!
 //! Depth: after [`MAX_SAH_DEPTH`] binary splits a range switches to median splits, which halve it,
 //! so the binary depth is at most `MAX_SAH_DEPTH + 28` (2^28 primitives at most), and so is the
-//! 4-wide depth (each wide node spans at least one binary split). Recursion and the traversal
+//! 4- or 8-wide depth (each wide node spans at least one binary split). Recursion and the traversal
 //! stack are bounded by this.
 //!
 //! Measured (build-only CPU-s on the 1M-link streamvar scene, `examples/build_bench.rs`, 2 busy
@@ -36,8 +36,9 @@
 //! no slower here and protect shuffled input.
 
 use crate::collapse::{combine, flatten, leaf_costs, BNode, Costs};
-use crate::node::{Node4, MAX_LEAF};
+use crate::node::{Node4, WideNode, MAX_LEAF};
 use crate::BuildOptions;
+use crate::Nodes;
 use glam::Vec4;
 use gtubes_math::Aabb;
 use rayon::prelude::*;
@@ -45,8 +46,16 @@ use std::mem::MaybeUninit;
 
 /// Binary depth after which splits are median splits (bounds the tree depth on adversarial input).
 pub(crate) const MAX_SAH_DEPTH: u32 = 48;
-/// Bound on the 4-wide tree depth that follows from [`MAX_SAH_DEPTH`].
+/// Bound on the wide (4 or 8) tree depth that follows from [`MAX_SAH_DEPTH`].
 pub(crate) const MAX_DEPTH: u32 = MAX_SAH_DEPTH + 28 + 1;
+/// An 8-wide node visit costs this many 4-wide ones in the collapse's SAH
+/// ([`crate::BuildOptions::traversal_cost`] is per 4-wide visit). Measured on the 1M-link scenes
+/// with the 8-wide AVX2 traversal (C_t of the 8-wide node, Mrays_cpu neuron / streamvar, B/link;
+/// single runs, ~2% noise): 4: 9.3 / 5.7, 43 B (over budget); 5: 9.8 / 5.7, 39 / 38 B;
+/// 6: 9.4-9.6 / 5.7, 36 / 35 B; 7: 9.7 / 5.7, 34 / 32 B; 8: 9.8 / 5.5-5.6, 32 / 30 B;
+/// 10: 9.7 / 5.4; 12: 9.5 / 5.3, 31 / 29 B. 7 (= 1.75 x 4) keeps the speed at 6 B/link under
+/// the 40 B budget.
+pub(crate) const WIDE8_COST_SCALE: f32 = 1.75;
 /// Most bins per axis.
 pub(crate) const MAX_BINS: usize = 32;
 /// Ranges above this many references bin in parallel chunks of this size.
@@ -284,6 +293,8 @@ struct Builder {
     bins: usize,
     max_leaf: usize,
     ct: f32,
+    /// Slots per wide node the collapse fills (4 or 8).
+    width: usize,
 }
 
 impl Builder {
@@ -451,7 +462,7 @@ impl Builder {
         let (lout, rout) = rest.split_at_mut(mid - 1);
         let dl = self.small_subtree(&refs[..mid], lout, left);
         let dr = self.small_subtree(&refs[mid..], rout, suffix[mid]);
-        let (d, choice) = combine(area, n, self.max_leaf, self.ct, &dl, &dr);
+        let (d, choice) = combine(area, n, self.max_leaf, self.ct, self.width, &dl, &dr);
         me.write(BNode {
             lo: bounds.lo.truncate().to_array(),
             hi: bounds.hi.truncate().to_array(),
@@ -503,7 +514,7 @@ impl Builder {
             bounds.lo.truncate().to_array(),
             bounds.hi.truncate().to_array(),
         );
-        let (d, choice) = combine(area, n, self.max_leaf, self.ct, &dl, &dr);
+        let (d, choice) = combine(area, n, self.max_leaf, self.ct, self.width, &dl, &dr);
         me.write(BNode {
             lo,
             hi,
@@ -675,7 +686,8 @@ fn partition(s: &mut [PrimRef], left: impl Fn(&PrimRef) -> bool) -> usize {
 type Halves = [(Box4, Box4); 2];
 
 /// Builds nodes and the slot order; the entry point behind [`crate::Bvh::build`].
-pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions) -> (Vec<Node4>, Vec<u32>, Aabb) {
+/// `wide8`: build [`crate::node::Node8`]s (the caller checked that the CPU has AVX2).
+pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions, wide8: bool) -> (Nodes, Vec<u32>, Aabb) {
     let n = bounds.len();
     assert!(
         n <= crate::MAX_PRIMITIVES,
@@ -684,7 +696,8 @@ pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions) -> (Vec<Node4>, Vec<u3
     let b = Builder {
         bins: (opts.bins as usize).clamp(2, MAX_BINS),
         max_leaf: opts.max_leaf.clamp(1, MAX_LEAF) as usize,
-        ct: opts.traversal_cost,
+        ct: opts.traversal_cost * if wide8 { WIDE8_COST_SCALE } else { 1.0 },
+        width: if wide8 { 8 } else { 4 },
     };
     let mut refs: Vec<PrimRef> = bounds
         .par_iter()
@@ -696,7 +709,7 @@ pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions) -> (Vec<Node4>, Vec<u3
         |a, b| (a.0.union(&b.0), a.1.union(&b.1)),
     );
     if n == 0 {
-        return (vec![Node4::UNUSED], Vec::new(), Aabb::EMPTY);
+        return (Nodes::N4(vec![Node4::UNUSED]), Vec::new(), Aabb::EMPTY);
     }
     let mut bin: Vec<MaybeUninit<BNode>> = Vec::with_capacity(n - 1);
     // SAFETY: `MaybeUninit` needs no initialisation; `subtree` writes every entry it reaches and
@@ -708,7 +721,11 @@ pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions) -> (Vec<Node4>, Vec<u3
     let bin: &[BNode] =
         unsafe { std::slice::from_raw_parts(bin.as_ptr() as *const BNode, bin.len()) };
     let (lo, hi) = (bx.lo.truncate().to_array(), bx.hi.truncate().to_array());
-    let nodes = flatten(bin, &refs, lo, hi);
+    let nodes = if wide8 {
+        Nodes::N8(flatten(bin, &refs, lo, hi))
+    } else {
+        Nodes::N4(flatten(bin, &refs, lo, hi))
+    };
     let order = refs.par_iter().map(PrimRef::index).collect();
     let total = if bx.aabb().is_empty() {
         Aabb::EMPTY

@@ -1,14 +1,15 @@
-//! Cost-optimal collapse of the binary SAH tree into 4-wide nodes.
+//! Cost-optimal collapse of the binary SAH tree into 4- or 8-wide nodes.
 //!
 //! The binary build (`build.rs`) splits down to single primitives. Every binary node `n` then
 //! gets a small table, computed bottom-up as the build's recursion returns (so in parallel and
 //! without a second pass): `d_k(n)`, the least SAH cost of covering `n`'s primitives with at
-//! most `k` child slots of one wide node, `k = 1..=4` (the dynamic program of Ylitie et al. 2017,
-//! "Efficient Incoherent Ray Traversal on GPUs Through Compressed Wide BVHs", for 4 lanes):
+//! most `k` child slots of one wide node, `k = 1..=W` for width `W` = 4 or 8 (the dynamic
+//! program of Ylitie et al. 2017, "Efficient Incoherent Ray Traversal on GPUs Through Compressed
+//! Wide BVHs"):
 //!
 //! * `leaf(n) = A_n N_n` when `N_n <= max_leaf`, else infinite (intersection cost 1 per primitive);
 //! * `dist_k(n) = min_{1 <= i < k} d_i(L) + d_{k-i}(R)`: the slots shared between the two children;
-//! * `d_1(n) = min(leaf(n), C_t A_n + dist_4(n))`: one slot is a leaf or a wide node of its own;
+//! * `d_1(n) = min(leaf(n), C_t A_n + dist_W(n))`: one slot is a leaf or a wide node of its own;
 //! * `d_k(n) = min(d_{k-1}(n), dist_k(n))`; a binary leaf has `d_k = leaf`.
 //!
 //! Opening a child into its two halves never raises the SAH cost, so a wide node uses all four
@@ -16,11 +17,13 @@
 //! replaced stopped at leaves the binary SAH had already chosen and left ~1 slot in 4 empty
 //! (measured 2.9-3.1 used slots per node at max_leaf 4, C_t 2).
 //!
-//! The argmins are packed into one byte per binary node ([`Choice`]); [`flatten`] then walks the
-//! choices from the root and writes `Node4`s in depth-first order.
+//! The argmins are packed into one `u32` per binary node ([`Choice`], 25 bits; `BNode` stays
+//! 32 B); [`flatten`] then walks the choices from the root and writes `Node4`s or `Node8`s in
+//! depth-first order. The 8-wide table costs 28 candidate sums per binary node instead of 6:
+//! ~0.03 CPU-s more per 1M-link build (0.38 -> 0.41 build_cpu_s in the product).
 
 use crate::build::PrimRef;
-use crate::node::{is_leaf, leaf_code, Node4};
+use crate::node::{is_leaf, leaf_code, WideNode};
 use rayon::prelude::*;
 
 /// One binary node as the collapse needs it: its box, and how its range splits.
@@ -38,54 +41,56 @@ pub(crate) struct BNode {
     pub choice: Choice,
 }
 
-/// Argmins of one node's cost table, packed: bit 0 set when `d_1` is a leaf; bit 1: `d_2`
-/// splits (1 + 1) rather than taking `d_1`; bits 2-3, 4-5: the left child's share `i` of `d_3`,
-/// `d_4` (0 = take `d_{k-1}`); bits 6-7: the left share of `dist_4`, the slots of this node's own
-/// wide node.
+/// Most slots of a wide node the collapse can fill (the 8-wide AVX2 tree).
+pub(crate) const MAX_W: usize = 8;
+
+/// Argmins of one node's cost table, packed: bit 0 set when `d_1` is a leaf; bits
+/// `1 + 3 (k - 2)` to `3 + 3 (k - 2)`: the left child's share `i` of `d_k`, `k = 2..=8`
+/// (0 = take `d_{k-1}`); bits 22-24: the left share of `dist_W`, the slots of this node's own
+/// wide node (`W` = the width the tree is built for).
 #[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct Choice(u8);
+pub(crate) struct Choice(u32);
 
 impl Choice {
     fn is_leaf(self) -> bool {
         self.0 & 1 != 0
     }
-    /// Left share of `d_k` for `k` in 2..=4 (0 = same as `d_{k-1}`).
+    /// Left share of `d_k` for `k` in 2..=8 (0 = same as `d_{k-1}`).
     fn share(self, k: u32) -> u32 {
-        match k {
-            2 => (self.0 as u32 >> 1) & 1,
-            3 => (self.0 as u32 >> 2) & 3,
-            _ => (self.0 as u32 >> 4) & 3,
-        }
+        (self.0 >> (1 + 3 * (k - 2))) & 7
     }
-    /// Left share of `dist_4`.
+    /// Left share of `dist_W`.
     fn node_share(self) -> u32 {
-        (self.0 as u32 >> 6) & 3
+        (self.0 >> 22) & 7
     }
 }
 
-/// The cost table `d_1..=d_4` of one subtree.
-pub(crate) type Costs = [f32; 4];
+/// The cost table `d_1..=d_W` of one subtree (entries past `W` are unused).
+pub(crate) type Costs = [f32; MAX_W];
 
 /// Table of a binary leaf of `n` primitives with half-area `area` (`n <= max_leaf`).
 #[inline]
 pub(crate) fn leaf_costs(area: f32, n: usize) -> Costs {
-    [area * n as f32; 4]
+    [area * n as f32; MAX_W]
 }
 
-/// Table and argmins of an inner binary node from its children's tables.
+/// Table and argmins of an inner binary node from its children's tables, for wide nodes of `w`
+/// slots (4 or 8).
 #[inline]
 pub(crate) fn combine(
     area: f32,
     n: usize,
     max_leaf: usize,
     ct: f32,
+    w: usize,
     l: &Costs,
     r: &Costs,
 ) -> (Costs, Choice) {
-    // dist_k and its argmin, k = 2..=4 (index k - 2).
-    let mut dist = [f32::INFINITY; 3];
-    let mut arg = [0u32; 3];
-    for k in 2..=4usize {
+    debug_assert!((2..=MAX_W).contains(&w));
+    // dist_k and its argmin, k = 2..=w (index k - 2).
+    let mut dist = [f32::INFINITY; MAX_W - 1];
+    let mut arg = [0u32; MAX_W - 1];
+    for k in 2..=w {
         for i in 1..k {
             let c = l[i - 1] + r[k - i - 1];
             if c < dist[k - 2] {
@@ -99,27 +104,29 @@ pub(crate) fn combine(
     } else {
         f32::INFINITY
     };
-    let node = ct * area + dist[2];
+    let node = ct * area + dist[w - 2];
     // Ties go to the leaf (one node fewer) and to fewer slots.
     let mut bits = 0u32;
-    let mut d = [0f32; 4];
+    let mut d = [0f32; MAX_W];
     if leaf <= node {
         d[0] = leaf;
         bits |= 1;
     } else {
         d[0] = node;
     }
-    let shift = [1, 2, 4];
-    for k in 2..=4usize {
+    for k in 2..=w {
         if dist[k - 2] < d[k - 2] {
             d[k - 1] = dist[k - 2];
-            bits |= arg[k - 2] << shift[k - 2];
+            bits |= arg[k - 2] << (1 + 3 * (k - 2));
         } else {
             d[k - 1] = d[k - 2];
         }
     }
-    bits |= arg[2] << 6;
-    (d, Choice(bits as u8))
+    for k in w..MAX_W {
+        d[k] = d[w - 1];
+    }
+    bits |= arg[w - 2] << 22;
+    (d, Choice(bits))
 }
 
 /// A binary subtree: where its inner node lives (meaningless when `len == 1`) and which
@@ -157,7 +164,7 @@ struct Tree<'a> {
 
 impl Tree<'_> {
     /// Appends the slots that cover `at` with at most `k` slots, following the `d_k` argmins.
-    fn slots(&self, at: At, k: u32, out: &mut [At; 4], len: &mut usize) {
+    fn slots(&self, at: At, k: u32, out: &mut [At; MAX_W], len: &mut usize) {
         if k == 1 || at.len == 1 {
             out[*len] = at;
             *len += 1;
@@ -177,17 +184,17 @@ impl Tree<'_> {
     /// Writes the wide node rooted at inner binary node `at` and everything below it into
     /// `out` (depth-first, each node before its subtrees); returns its index. A wide child over
     /// at most `cut` references is not written but left to a [`Task`] (code 0 until then).
-    fn emit(&self, at: At, out: &mut Vec<Node4>, cut: u32, tasks: &mut Vec<Task>) -> u32 {
+    fn emit<N: WideNode>(&self, at: At, out: &mut Vec<N>, cut: u32, tasks: &mut Vec<Task>) -> u32 {
         let b = &self.bn[at.idx];
-        let mut kids = [at; 4];
+        let mut kids = [at; MAX_W];
         let mut n = 0;
         let (l, r) = at.children(b);
         let i = b.choice.node_share();
         self.slots(l, i, &mut kids, &mut n);
-        self.slots(r, 4 - i, &mut kids, &mut n);
+        self.slots(r, N::W as u32 - i, &mut kids, &mut n);
         let me = out.len();
-        out.push(Node4::UNUSED);
-        let mut node = Node4::UNUSED;
+        out.push(N::UNUSED);
+        let mut node = N::UNUSED;
         for (s, k) in kids[..n].iter().enumerate() {
             if k.len == 1 {
                 let (lo, hi) = self.refs[k.begin as usize].corners();
@@ -232,11 +239,16 @@ const PAR_EMIT: u32 = 32 * 1024;
 /// the subtrees, in parallel, each depth-first into its own array, appended in order with their
 /// internal child indices moved by their offset. Measured on the 1M-link scenes: the sequential
 /// walk was ~5% of the build's CPU time, all of it on one core, plus a `shrink_to_fit` copy.
-pub(crate) fn flatten(bn: &[BNode], refs: &[PrimRef], lo: [f32; 3], hi: [f32; 3]) -> Vec<Node4> {
+pub(crate) fn flatten<N: WideNode>(
+    bn: &[BNode],
+    refs: &[PrimRef],
+    lo: [f32; 3],
+    hi: [f32; 3],
+) -> Vec<N> {
     let n = refs.len();
     if n == 1 || bn[0].choice.is_leaf() {
         // A node needs at least one child: the whole input becomes one leaf under the root.
-        let mut node = Node4::UNUSED;
+        let mut node = N::UNUSED;
         node.set_planes(0, &lo, &hi, leaf_code(0, n as u32));
         return vec![node];
     }
@@ -246,24 +258,24 @@ pub(crate) fn flatten(bn: &[BNode], refs: &[PrimRef], lo: [f32; 3], hi: [f32; 3]
         len: n as u32,
     };
     let tree = Tree { bn, refs };
-    let (mut top, mut tasks) = (Vec::new(), Vec::new());
+    let (mut top, mut tasks) = (Vec::<N>::new(), Vec::new());
     tree.emit(at, &mut top, PAR_EMIT, &mut tasks);
-    let parts: Vec<Vec<Node4>> = tasks
+    let parts: Vec<Vec<N>> = tasks
         .par_iter()
         .map(|t| {
-            let mut v = Vec::with_capacity(t.at.len as usize / 4);
+            let mut v = Vec::with_capacity(t.at.len as usize / N::W);
             tree.emit(t.at, &mut v, 0, &mut Vec::new());
             v
         })
         .collect();
     let mut offset = top.len();
     for (t, p) in tasks.iter().zip(&parts) {
-        top[t.parent].child[t.slot] = offset as u32;
+        top[t.parent].codes_mut()[t.slot] = offset as u32;
         offset += p.len();
     }
     let mut out = Vec::with_capacity(offset);
     out.extend_from_slice(&top);
-    // SAFETY: `Node4` is plain old data, and every entry past `top` is written below (the
+    // SAFETY: `Node4` and `Node8` are plain old data, and every entry past `top` is written below (the
     // parts' lengths sum to `offset - top.len()`).
     unsafe { out.set_len(offset) };
     let mut rest = &mut out[top.len()..];
@@ -278,7 +290,7 @@ pub(crate) fn flatten(bn: &[BNode], refs: &[PrimRef], lo: [f32; 3], hi: [f32; 3]
     dst.into_par_iter().zip(&parts).for_each(|((d, off), p)| {
         for (d, s) in d.iter_mut().zip(p) {
             *d = *s;
-            for c in &mut d.child {
+            for c in d.codes_mut() {
                 if !is_leaf(*c) {
                     *c += off;
                 }

@@ -1,4 +1,6 @@
-//! gtubes-bvh: a 4-wide bounding volume hierarchy over axis-aligned boxes.
+//! gtubes-bvh: a wide bounding volume hierarchy over axis-aligned boxes: 8-wide nodes traced
+//! with AVX2 where the CPU has it (detected at run time), 4-wide nodes traced with SSE (or a
+//! portable loop off x86-64) elsewhere.
 //!
 //! The BVH never sees tube geometry: it is built from one [`Aabb`] per primitive and traversal
 //! calls back into a closure for each leaf it reaches (the split Embree makes between builders and
@@ -41,7 +43,7 @@ mod traverse;
 mod validate;
 
 use gtubes_math::{Aabb, Ray};
-pub use node::{Node4, MAX_LEAF, MAX_PRIMITIVES};
+pub use node::{Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
 
 /// Build parameters. The defaults are the measured choice for thin-tube scenes (crate README).
 #[derive(Clone, Debug)]
@@ -53,10 +55,15 @@ pub struct BuildOptions {
     /// into wide nodes. Higher values give larger leaves and fewer nodes. Measured on the 1M-link
     /// scenes (crate README): C_t = 4 gives ~17 B of nodes per link (full nodes, ~2.2 links per
     /// leaf), within the 20 B/link BVH budget; C_t = 3 needs ~23 B for ~3% more speed,
-    /// C_t = 5 ~13 B at the same speed within noise.
+    /// C_t = 5 ~13 B at the same speed within noise. An 8-wide tree prices its node visit at
+    /// 1.75 times this (measured, crate README).
     pub traversal_cost: f32,
     /// SAH bins per axis, 2..=32.
     pub bins: u32,
+    /// Build 8-wide nodes ([`Node8`]) and trace them with AVX2 when the CPU has AVX2 (checked at
+    /// run time). `false`, or a CPU without AVX2, or a non-x86 target, gives 4-wide nodes
+    /// ([`Node4`]) and the SSE (x86-64) or portable test; tests set it to cover that fallback.
+    pub wide8: bool,
 }
 
 impl Default for BuildOptions {
@@ -65,14 +72,36 @@ impl Default for BuildOptions {
             max_leaf: 8,
             traversal_cost: 4.0,
             bins: 16,
+            wide8: true,
         }
     }
 }
 
-/// A built hierarchy: 4-wide nodes (node 0 is the root) and the slot order.
+/// The node array, root first, in the width chosen at build time.
+#[derive(Clone, Debug)]
+pub(crate) enum Nodes {
+    /// 4-wide nodes: the SSE (x86-64) or portable traversal.
+    N4(Vec<Node4>),
+    /// 8-wide nodes: built only when the CPU has AVX2, traced only with the AVX2 traversal.
+    N8(Vec<Node8>),
+}
+
+/// True when this CPU runs the 8-wide AVX2 traversal.
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// A built hierarchy: 4- or 8-wide nodes (node 0 is the root) and the slot order.
 #[derive(Clone, Debug)]
 pub struct Bvh {
-    nodes: Vec<Node4>,
+    nodes: Nodes,
     order: Vec<u32>,
     n_slots: usize,
     bounds: Aabb,
@@ -86,7 +115,7 @@ impl Bvh {
     /// # Panics
     /// When `bounds.len() > MAX_PRIMITIVES` (2^28); [`Bvh::try_build`] returns an error instead.
     pub fn build(bounds: &[Aabb], opts: &BuildOptions) -> Bvh {
-        let (nodes, order, total) = build::build(bounds, opts);
+        let (nodes, order, total) = build::build(bounds, opts, opts.wide8 && has_avx2());
         let bvh = Bvh {
             nodes,
             order,
@@ -125,12 +154,27 @@ impl Bvh {
 
     /// Bytes held: nodes plus the order while it is kept. For bytes-per-link reports.
     pub fn memory_bytes(&self) -> usize {
-        self.nodes.len() * std::mem::size_of::<Node4>() + self.order.len() * 4
+        let nodes = match &self.nodes {
+            Nodes::N4(n) => std::mem::size_of_val(&n[..]),
+            Nodes::N8(n) => std::mem::size_of_val(&n[..]),
+        };
+        nodes + self.order.len() * 4
     }
 
-    /// Number of 4-wide nodes (at least 1: the root).
+    /// Number of wide nodes, 4- or 8-wide (at least 1: the root).
     pub fn node_count(&self) -> usize {
-        self.nodes.len()
+        match &self.nodes {
+            Nodes::N4(n) => n.len(),
+            Nodes::N8(n) => n.len(),
+        }
+    }
+
+    /// Slots per node: 8 when the tree was built 8-wide (AVX2), else 4.
+    pub fn width(&self) -> usize {
+        match &self.nodes {
+            Nodes::N4(_) => 4,
+            Nodes::N8(_) => 8,
+        }
     }
 
     /// Number of slots (primitives the tree was built over).
@@ -143,9 +187,21 @@ impl Bvh {
         self.n_slots == 0
     }
 
-    /// The nodes, root first (for statistics and external traversals).
+    /// The 4-wide nodes, root first (for statistics and external traversals); empty when the
+    /// tree is 8-wide (see [`Bvh::nodes8`]).
     pub fn nodes(&self) -> &[Node4] {
-        &self.nodes
+        match &self.nodes {
+            Nodes::N4(n) => n,
+            Nodes::N8(_) => &[],
+        }
+    }
+
+    /// The 8-wide nodes, root first; empty when the tree is 4-wide (see [`Bvh::nodes`]).
+    pub fn nodes8(&self) -> &[Node8] {
+        match &self.nodes {
+            Nodes::N4(_) => &[],
+            Nodes::N8(n) => n,
+        }
     }
 
     /// Closest-hit traversal, front to back. `leaf(first_slot, count, &mut t_max)` tests slots
@@ -159,7 +215,14 @@ impl Bvh {
         t_max: f32,
         leaf: F,
     ) {
-        traverse::closest(&self.nodes, ray, t_min, t_max, leaf)
+        match &self.nodes {
+            Nodes::N4(n) => traverse::closest(n, ray, t_min, t_max, leaf),
+            // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
+            #[cfg(target_arch = "x86_64")]
+            Nodes::N8(n) => unsafe { traverse::closest8(n, ray, t_min, t_max, leaf) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Nodes::N8(_) => unreachable!("8-wide nodes need x86-64 AVX2"),
+        }
     }
 
     /// Any-hit (shadow) traversal: stops as soon as `leaf(first, count, t_max)` returns true and
@@ -173,7 +236,14 @@ impl Bvh {
         t_max: f32,
         leaf: F,
     ) -> bool {
-        traverse::any(&self.nodes, ray, t_min, t_max, leaf)
+        match &self.nodes {
+            Nodes::N4(n) => traverse::any(n, ray, t_min, t_max, leaf),
+            // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
+            #[cfg(target_arch = "x86_64")]
+            Nodes::N8(n) => unsafe { traverse::any8(n, ray, t_min, t_max, leaf) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Nodes::N8(_) => unreachable!("8-wide nodes need x86-64 AVX2"),
+        }
     }
 
     /// Checks every invariant: children inside parents, every slot in exactly one leaf, every
@@ -181,7 +251,10 @@ impl Bvh {
     /// `bounds` is in original order while the order is kept, in slot order after `drop_order`.
     pub fn validate(&self, bounds: &[Aabb]) -> Result<(), String> {
         let order = (self.order.len() == self.n_slots).then_some(&self.order[..]);
-        validate::validate(&self.nodes, order, self.n_slots, bounds)
+        match &self.nodes {
+            Nodes::N4(n) => validate::validate(n, order, self.n_slots, bounds),
+            Nodes::N8(n) => validate::validate(n, order, self.n_slots, bounds),
+        }
     }
 }
 

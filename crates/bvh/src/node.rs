@@ -1,4 +1,4 @@
-//! The 4-wide node and its child encoding.
+//! The 4- and 8-wide nodes and their child encoding.
 //!
 //! A [`Node4`] stores the boxes of its four children as a structure of arrays, so one SSE load
 //! fetches one plane of all four boxes and the slab test runs on four children at once
@@ -44,35 +44,12 @@ const _: () = assert!(std::mem::size_of::<Node4>() == 112);
 const _: () = assert!(std::mem::align_of::<Node4>() == 16);
 
 impl Node4 {
-    /// A node whose four slots are all unused.
-    pub(crate) const UNUSED: Node4 = Node4 {
-        planes: [
-            [f32::INFINITY; 4],
-            [f32::NEG_INFINITY; 4],
-            [f32::INFINITY; 4],
-            [f32::NEG_INFINITY; 4],
-            [f32::INFINITY; 4],
-            [f32::NEG_INFINITY; 4],
-        ],
-        child: [EMPTY; 4],
-    };
-
     /// Writes child `i`'s box and code.
     #[cfg(test)]
     pub(crate) fn set(&mut self, i: usize, b: &gtubes_math::Aabb, code: u32) {
         for a in 0..3 {
             self.planes[plane(a, false)][i] = b.min[a];
             self.planes[plane(a, true)][i] = b.max[a];
-        }
-        self.child[i] = code;
-    }
-
-    /// Writes child `i`'s box, given as its min and max corners, and code.
-    #[inline]
-    pub(crate) fn set_planes(&mut self, i: usize, lo: &[f32; 3], hi: &[f32; 3], code: u32) {
-        for a in 0..3 {
-            self.planes[plane(a, false)][i] = lo[a];
-            self.planes[plane(a, true)][i] = hi[a];
         }
         self.child[i] = code;
     }
@@ -86,6 +63,79 @@ impl Node4 {
         )
     }
 }
+
+/// An 8-wide BVH node: 224 bytes, 32-aligned for AVX loads. Same layout and invariants as
+/// [`Node4`] with eight lanes per plane row; built and traversed only on CPUs with AVX2.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(32))]
+pub struct Node8 {
+    /// `[min_x, max_x, min_y, max_y, min_z, max_z]`, each for the eight children. Invariant: a
+    /// used child's box contains everything below it; an unused child's box is inverted.
+    pub planes: [[f32; 8]; 6],
+    /// Child codes (see the module docs): internal node index, leaf, or `EMPTY`.
+    pub child: [u32; 8],
+}
+
+const _: () = assert!(std::mem::size_of::<Node8>() == 224);
+const _: () = assert!(std::mem::align_of::<Node8>() == 32);
+
+/// What the collapse, the flatten and `validate` need of a wide node, for both widths.
+pub(crate) trait WideNode: Copy + Send + Sync {
+    /// Child slots.
+    const W: usize;
+    /// A node whose slots are all unused.
+    const UNUSED: Self;
+    /// Writes child `i`'s box, given as its min and max corners, and code.
+    fn set_planes(&mut self, i: usize, lo: &[f32; 3], hi: &[f32; 3], code: u32);
+    /// The child codes.
+    fn codes(&self) -> &[u32];
+    /// The child codes, mutable.
+    fn codes_mut(&mut self) -> &mut [u32];
+    /// Child `i`'s box (inverted for an unused slot).
+    fn child_aabb(&self, i: usize) -> gtubes_math::Aabb;
+}
+
+macro_rules! wide_node {
+    ($t:ty, $w:expr) => {
+        impl WideNode for $t {
+            const W: usize = $w;
+            const UNUSED: Self = Self {
+                planes: [
+                    [f32::INFINITY; $w],
+                    [f32::NEG_INFINITY; $w],
+                    [f32::INFINITY; $w],
+                    [f32::NEG_INFINITY; $w],
+                    [f32::INFINITY; $w],
+                    [f32::NEG_INFINITY; $w],
+                ],
+                child: [EMPTY; $w],
+            };
+            #[inline]
+            fn set_planes(&mut self, i: usize, lo: &[f32; 3], hi: &[f32; 3], code: u32) {
+                for a in 0..3 {
+                    self.planes[plane(a, false)][i] = lo[a];
+                    self.planes[plane(a, true)][i] = hi[a];
+                }
+                self.child[i] = code;
+            }
+            fn codes(&self) -> &[u32] {
+                &self.child
+            }
+            fn codes_mut(&mut self) -> &mut [u32] {
+                &mut self.child
+            }
+            fn child_aabb(&self, i: usize) -> gtubes_math::Aabb {
+                let p = &self.planes;
+                gtubes_math::Aabb::new(
+                    gtubes_math::Vec3::new(p[0][i], p[2][i], p[4][i]),
+                    gtubes_math::Vec3::new(p[1][i], p[3][i], p[5][i]),
+                )
+            }
+        }
+    };
+}
+wide_node!(Node4, 4);
+wide_node!(Node8, 8);
 
 /// Leaf code for `count` (1..=8) slots starting at `first` (< 2^28).
 #[inline]

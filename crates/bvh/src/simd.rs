@@ -15,9 +15,12 @@
 //! (`minps`/`maxps` return the second operand when either is NaN, and `f32::min`/`max` ignore NaN),
 //! which treats a ray lying in a slab's boundary plane as inside it.
 //!
-//! Tried: nothing else yet; an AVX2 8-wide variant needs 8-wide nodes (one 8-wide test per
-//! 4-wide node wastes half the lanes) and is left for later.
+//! The 8-wide variant ([`avx`]) runs the same operations on a `Node8` with 256-bit AVX; the
+//! traversal that calls it is compiled for AVX2 and chosen at run time (`Bvh::build`), so the
+//! shipped binary needs only x86-64 baseline (or any other target) and uses AVX2 where it exists.
 
+#[cfg(test)]
+use crate::node::WideNode;
 use crate::node::{plane, Node4};
 use gtubes_math::Ray;
 
@@ -124,6 +127,85 @@ mod sse {
     }
 }
 
+/// The 8-wide test of a [`crate::node::Node8`] with AVX (the traversal that uses it is compiled
+/// for AVX2). It performs exactly the operations of [`RayScalar::hit`] in the same order, lane by
+/// lane, so the two agree bit for bit (tested). FMA is not used: `fma(p, inv, -o inv)` rounds
+/// differently from `(p - o) inv`, which the far scaling's error bound assumes.
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod avx {
+    use super::*;
+    use crate::node::Node8;
+    use std::arch::x86_64::*;
+
+    /// Per-ray constants broadcast to all eight lanes.
+    #[derive(Clone, Copy, Debug)]
+    pub(crate) struct RayAvx {
+        org: [__m256; 3],
+        inv: [__m256; 3],
+        near: [usize; 3],
+        far: [usize; 3],
+    }
+
+    impl RayAvx {
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub(crate) fn new(ray: &Ray) -> Self {
+            let s = RayScalar::new(ray);
+            RayAvx {
+                org: [
+                    _mm256_set1_ps(s.org[0]),
+                    _mm256_set1_ps(s.org[1]),
+                    _mm256_set1_ps(s.org[2]),
+                ],
+                inv: [
+                    _mm256_set1_ps(s.inv[0]),
+                    _mm256_set1_ps(s.inv[1]),
+                    _mm256_set1_ps(s.inv[2]),
+                ],
+                near: s.near,
+                far: s.far,
+            }
+        }
+
+        /// Hit mask (bit `i` for child `i`) and entry distances; `t_min` broadcast.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub(crate) fn hit(&self, n: &Node8, t_min: __m256, t_max: f32) -> (u32, __m256) {
+            let p = n.planes.as_ptr() as *const f32;
+            // SAFETY: `Node8` is 32-aligned and each plane row is 32 bytes at a 32-byte offset,
+            // and the plane indices are below 6, so the aligned loads are in bounds and aligned.
+            let (nx, ny, nz, fx, fy, fz) = unsafe {
+                (
+                    _mm256_load_ps(p.add(8 * self.near[0])),
+                    _mm256_load_ps(p.add(8 * self.near[1])),
+                    _mm256_load_ps(p.add(8 * self.near[2])),
+                    _mm256_load_ps(p.add(8 * self.far[0])),
+                    _mm256_load_ps(p.add(8 * self.far[1])),
+                    _mm256_load_ps(p.add(8 * self.far[2])),
+                )
+            };
+            let tx0 = _mm256_mul_ps(_mm256_sub_ps(nx, self.org[0]), self.inv[0]);
+            let ty0 = _mm256_mul_ps(_mm256_sub_ps(ny, self.org[1]), self.inv[1]);
+            let tz0 = _mm256_mul_ps(_mm256_sub_ps(nz, self.org[2]), self.inv[2]);
+            let tx1 = _mm256_mul_ps(_mm256_sub_ps(fx, self.org[0]), self.inv[0]);
+            let ty1 = _mm256_mul_ps(_mm256_sub_ps(fy, self.org[1]), self.inv[1]);
+            let tz1 = _mm256_mul_ps(_mm256_sub_ps(fz, self.org[2]), self.inv[2]);
+            // NaN-dropping order: the accumulator is always the second operand.
+            let lo = _mm256_max_ps(tx0, _mm256_max_ps(ty0, _mm256_max_ps(tz0, t_min)));
+            let hi = _mm256_min_ps(
+                tx1,
+                _mm256_min_ps(ty1, _mm256_min_ps(tz1, _mm256_set1_ps(f32::INFINITY))),
+            );
+            let hi = _mm256_min_ps(
+                _mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)),
+                _mm256_set1_ps(t_max),
+            );
+            let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
+            (mask, lo)
+        }
+    }
+}
+
 /// The slab test traversal uses: SSE on x86-64, the portable loop elsewhere.
 #[cfg(target_arch = "x86_64")]
 pub(crate) type RayPre = sse::RaySse;
@@ -187,6 +269,74 @@ mod tests {
                 }
             }
             assert_eq!(s.0 & 8, 0, "unused slot hit");
+        }
+    }
+
+    /// The portable reference for one box: the same operations as [`RayScalar::hit`].
+    #[cfg(target_arch = "x86_64")]
+    fn scalar_box(s: &RayScalar, b: &Aabb, t_min: f32, t_max: f32) -> (bool, f32) {
+        let mut n = Node4::UNUSED;
+        n.set(0, b, 0);
+        let (m, t) = s.hit(&n, t_min, t_max);
+        (m & 1 == 1, t[0])
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx_and_scalar_agree() {
+        use crate::node::Node8;
+        use std::arch::x86_64::*;
+        if !is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut rng = Rng(11);
+        for it in 0..20_000 {
+            let mut node = Node8::UNUSED;
+            let mut boxes = [Aabb::EMPTY; 8];
+            let used = 1 + it % 8;
+            for (i, b) in boxes.iter_mut().enumerate().take(used) {
+                let (a, c) = (rng.v(), rng.v());
+                *b = Aabb::new(a.min(c), a.max(c));
+                if it % 3 == 0 && i == 0 {
+                    b.max.x = b.min.x;
+                }
+                node.set_planes(i, &b.min.to_array(), &b.max.to_array(), 0);
+            }
+            let mut d = rng.v();
+            if it % 4 == 0 {
+                d.x = 0.0;
+            }
+            if it % 8 == 0 {
+                d.y = -0.0;
+            }
+            if d.length() == 0.0 {
+                d = Vec3::Z;
+            }
+            let mut o = rng.v() * 2.0;
+            if it % 5 == 0 {
+                o.x = boxes[0].min.x;
+            }
+            let ray = Ray::new(o, d);
+            let s = RayScalar::new(&ray);
+            // SAFETY: AVX2 was detected above.
+            let (mask, tn) = unsafe {
+                let v = avx::RayAvx::new(&ray);
+                let (m, t) = v.hit(&node, _mm256_set1_ps(0.0), 10.0);
+                let mut tn = [0f32; 8];
+                _mm256_storeu_ps(tn.as_mut_ptr(), t);
+                (m, tn)
+            };
+            for i in 0..8 {
+                let (h, t) = if i < used {
+                    scalar_box(&s, &boxes[i], 0.0, 10.0)
+                } else {
+                    (false, 0.0)
+                };
+                assert_eq!(mask >> i & 1 == 1, h, "ray {ray:?} child {i}");
+                if h {
+                    assert_eq!(t, tn[i]);
+                }
+            }
         }
     }
 

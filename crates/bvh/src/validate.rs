@@ -1,13 +1,13 @@
 //! Structural checks, run by tests and (in debug builds) after every build.
 
 use crate::build::MAX_DEPTH;
-use crate::node::{is_leaf, leaf_range, Node4, EMPTY, MAX_LEAF};
+use crate::node::{is_leaf, leaf_range, WideNode, EMPTY, MAX_LEAF};
 use gtubes_math::Aabb;
 
 /// Checks the tree reached from node 0. `order` maps slots to `bounds` indices; `None` means the
 /// caller already reordered `bounds` into slot order.
-pub(crate) fn validate(
-    nodes: &[Node4],
+pub(crate) fn validate<N: WideNode>(
+    nodes: &[N],
     order: Option<&[u32]>,
     n_slots: usize,
     bounds: &[Aabb],
@@ -48,9 +48,9 @@ pub(crate) fn validate(
         if std::mem::replace(&mut node_seen[ni as usize], true) {
             return Err(format!("node {ni} reached twice"));
         }
-        for i in 0..4 {
-            let code = node.child[i];
-            let b = node.child_box(i);
+        for i in 0..N::W {
+            let code = node.codes()[i];
+            let b = node.child_aabb(i);
             if code == EMPTY {
                 if !(b.min.cmpgt(b.max).all()) {
                     return Err(format!(

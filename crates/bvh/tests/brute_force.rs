@@ -71,11 +71,36 @@ fn ray(rng: &mut Rng, k: usize, s: &[Sphere]) -> Ray {
     Ray::new(o, d)
 }
 
+/// Both node widths: 8-wide AVX2 (where the CPU has it) and the 4-wide fallback.
+fn widths(opts: &BuildOptions) -> [BuildOptions; 2] {
+    [true, false].map(|wide8| BuildOptions {
+        wide8,
+        ..opts.clone()
+    })
+}
+
+/// The width a build with `opts` must have on this CPU.
+fn expected_width(opts: &BuildOptions) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if opts.wide8 && is_x86_feature_detected!("avx2") {
+        return 8;
+    }
+    let _ = opts;
+    4
+}
+
 fn check_against_brute(n: usize, r: f32, opts: &BuildOptions, seed: u64) {
+    for o in widths(opts) {
+        check_width(n, r, &o, seed);
+    }
+}
+
+fn check_width(n: usize, r: f32, opts: &BuildOptions, seed: u64) {
     let mut rng = Rng(seed);
     let s = spheres(&mut rng, n, r);
     let b = boxes(&s);
     let bvh = Bvh::build(&b, opts);
+    assert_eq!(bvh.width(), expected_width(opts));
     bvh.validate(&b).unwrap();
     for k in 0..3000 {
         let ray = ray(&mut rng, k, &s);
@@ -115,6 +140,7 @@ fn closest_and_any_match_brute_force() {
             max_leaf: 1,
             traversal_cost: 1.0,
             bins: 32,
+            ..Default::default()
         },
         2,
     );
@@ -125,6 +151,7 @@ fn closest_and_any_match_brute_force() {
             max_leaf: 4,
             traversal_cost: 0.5,
             bins: 2,
+            ..Default::default()
         },
         3,
     );
@@ -132,6 +159,12 @@ fn closest_and_any_match_brute_force() {
 
 #[test]
 fn every_ray_is_tested_against_every_box_it_crosses() {
+    for opts in widths(&BuildOptions::default()) {
+        grazing(&opts);
+    }
+}
+
+fn grazing(opts: &BuildOptions) {
     // Thin grazing boxes: `any` with a never-true closure must visit every box the ray overlaps.
     let mut rng = Rng(9);
     let b: Vec<Aabb> = (0..3000)
@@ -141,7 +174,8 @@ fn every_ray_is_tested_against_every_box_it_crosses() {
             Aabb::new(c - e, c + e)
         })
         .collect();
-    let bvh = Bvh::build(&b, &BuildOptions::default());
+    let bvh = Bvh::build(&b, opts);
+    assert_eq!(bvh.width(), expected_width(opts));
     bvh.validate(&b).unwrap();
     for k in 0..500 {
         // Rays along x exactly through a box's plane y = c.y.
@@ -169,7 +203,13 @@ fn every_ray_is_tested_against_every_box_it_crosses() {
 
 #[test]
 fn degenerate_inputs() {
-    let opts = BuildOptions::default();
+    for opts in widths(&BuildOptions::default()) {
+        degenerate(&opts);
+    }
+}
+
+fn degenerate(opts: &BuildOptions) {
+    let opts = opts.clone();
     // No primitives.
     let bvh = Bvh::build(&[], &opts);
     bvh.validate(&[]).unwrap();
@@ -236,14 +276,21 @@ fn degenerate_inputs() {
 
 #[test]
 fn drop_order_and_memory() {
+    for opts in widths(&BuildOptions::default()) {
+        memory(&opts);
+    }
+}
+
+fn memory(opts: &BuildOptions) {
     let mut rng = Rng(5);
     let b: Vec<Aabb> = (0..10_000).map(|_| Aabb::sphere(rng.v(), 0.01)).collect();
-    let mut bvh = Bvh::build(&b, &BuildOptions::default());
+    let mut bvh = Bvh::build(&b, opts);
     let with = bvh.memory_bytes();
     let slot_boxes: Vec<Aabb> = bvh.order().iter().map(|&i| b[i as usize]).collect();
     bvh.drop_order();
     assert_eq!(with - bvh.memory_bytes(), 4 * b.len());
-    assert_eq!(bvh.memory_bytes(), bvh.node_count() * 112);
+    let node_bytes = if bvh.width() == 8 { 224 } else { 112 };
+    assert_eq!(bvh.memory_bytes(), bvh.node_count() * node_bytes);
     bvh.validate(&slot_boxes).unwrap();
     assert!(
         bvh.memory_bytes() < 20 * b.len(),
@@ -255,6 +302,12 @@ fn drop_order_and_memory() {
 
 #[test]
 fn same_tree_for_any_thread_count() {
+    for opts in widths(&BuildOptions::default()) {
+        same_tree(&opts);
+    }
+}
+
+fn same_tree(opts: &BuildOptions) {
     let mut rng = Rng(6);
     // Large enough for parallel binning and parallel subtrees.
     let b: Vec<Aabb> = (0..200_000).map(|_| Aabb::sphere(rng.v(), 0.003)).collect();
@@ -263,12 +316,17 @@ fn same_tree_for_any_thread_count() {
             .num_threads(threads)
             .build()
             .unwrap();
-        pool.install(|| Bvh::build(&b, &BuildOptions::default()))
+        pool.install(|| Bvh::build(&b, opts))
     };
     let (a, c) = (build(1), build(2));
     assert_eq!(a.order(), c.order());
     assert_eq!(a.node_count(), c.node_count());
     for (x, y) in a.nodes().iter().zip(c.nodes()) {
+        assert_eq!(x.child, y.child);
+        assert_eq!(format!("{:?}", x.planes), format!("{:?}", y.planes));
+    }
+    assert_eq!(a.nodes8().len(), c.nodes8().len());
+    for (x, y) in a.nodes8().iter().zip(c.nodes8()) {
         assert_eq!(x.child, y.child);
         assert_eq!(format!("{:?}", x.planes), format!("{:?}", y.planes));
     }
