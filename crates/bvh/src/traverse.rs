@@ -12,7 +12,8 @@
 //! `#[target_feature(enable = "avx2")]`; the leaf closure is inlined into them. Measured on the
 //! 1M-link scenes (2 threads, CPU seconds, crate README): 8-wide +32% Mrays_cpu on neuron,
 //! +17% on streamvar over the 4-wide SSE loop. Sorting the hit children on the stack itself
-//! rather than in a staging array: +1-2% on neuron, within noise on streamvar (kept).
+//! rather than in a staging array: +1-2% on neuron, within noise on streamvar (kept). Tried: a
+//! one-compare path for exactly two hits on top of it: 1-5% slower on both scenes, dropped.
 //!
 //! Closest hit sorts the hit children by entry distance (at most 4, an insertion sort) and pushes
 //! the farther ones with their distance; a popped entry farther than the current `t_max` is
