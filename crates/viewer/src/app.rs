@@ -25,7 +25,7 @@ use winit::window::{Window, WindowId};
 
 use crate::pacing::{self, FpsCounter, RayRate};
 use crate::present::Packed;
-use crate::worker::{self, RenderRequest, Rendered, ToUi};
+use crate::worker::{self, RenderRequest, Rendered, Style, ToUi};
 use crate::{
     renderer_name, samples_at_rest, InitialView, View, ViewerError, ViewerOptions, RENDERERS,
 };
@@ -93,9 +93,12 @@ struct App {
     // Scene and its state.
     scene: Option<Arc<Scene>>,
     stage: Option<(String, Instant)>,
-    radius_scale: f32,
-    /// Scale asked for but not yet built.
-    pending_scale: Option<f32>,
+    /// The style the scene on screen was built with.
+    style: Style,
+    /// Style asked for but not yet built.
+    pending: Option<Style>,
+    /// Colour sources of the input (`K` cycles through them, after the input's own colours).
+    sources: Arc<Vec<String>>,
     home: Option<View>,
     view: Option<View>,
     // Frames.
@@ -124,11 +127,11 @@ struct App {
     script_screenshot_done: bool,
     error: Option<ViewerError>,
     render_tx: Sender<RenderRequest>,
-    rebuild_tx: Sender<f32>,
+    rebuild_tx: Sender<Style>,
 }
 
 /// Sets up the threads and runs the event loop until the window closes.
-pub fn run(opts: ViewerOptions) -> Result<(), ViewerError> {
+pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
     let event_loop = EventLoop::<ToUi>::with_user_event().build()?;
     let mut pool = rayon::ThreadPoolBuilder::new().thread_name(|i| format!("gtubes-view {i}"));
     if let Some(n) = opts.threads {
@@ -143,29 +146,33 @@ pub fn run(opts: ViewerOptions) -> Result<(), ViewerError> {
     let threads = |e: std::io::Error| ViewerError::Threads(e.to_string());
     worker::spawn_render_thread(pool.clone(), render_rx, event_loop.create_proxy())
         .map_err(threads)?;
+    let name = opts.input.name();
+    // The scene thread owns the input (no second copy of caller-given tubes).
+    let input = std::mem::replace(&mut opts.input, worker::Input::Demo);
     worker::spawn_scene_thread(
         pool,
-        opts.input.clone(),
-        opts.radius_scale,
+        input,
+        Style::new(opts.radius_scale),
         rebuild_rx,
         event_loop.create_proxy(),
     )
     .map_err(threads)?;
     let now = Instant::now();
     let mut app = App {
-        name: opts.input.name(),
+        name,
         size: (opts.width, opts.height),
         settings: RenderSettings {
             renderer: opts.renderer,
             background: opts.background,
             ..RenderSettings::default()
         },
-        radius_scale: opts.radius_scale,
+        style: Style::new(opts.radius_scale),
+        pending: None,
+        sources: Arc::new(Vec::new()),
         opts,
         gfx: None,
         scene: None,
         stage: Some(("starting".into(), now)),
-        pending_scale: None,
         home: None,
         view: None,
         generation: 0,
@@ -403,9 +410,10 @@ impl App {
                 thousands(s.links()),
                 renderer_name(self.settings.renderer)
             );
-            if self.radius_scale != 1.0 {
-                t += &format!(" - radius x{:.3}", self.radius_scale);
+            if self.style.radius_scale != 1.0 {
+                t += &format!(" - radius x{:.3}", self.style.radius_scale);
             }
+            t += &format!(" - {}", style_label(&self.style));
             let rate = self.rates[self.rate_slot()].rays_per_second;
             t += &format!(" - {:.1} fps, {:.1} Mrays/s", self.fps.fps(now), rate / 1e6);
             if let Some(sh) = self.shown {
@@ -479,8 +487,10 @@ impl App {
                     self.screenshot = Some(self.next_screenshot_path());
                     self.try_save_screenshot(event_loop);
                 }
-                "+" | "=" => self.rescale(self.radius_scale * RADIUS_STEP),
-                "-" | "_" => self.rescale(self.radius_scale / RADIUS_STEP),
+                "+" | "=" => self.rescale(self.wanted().radius_scale * RADIUS_STEP),
+                "-" | "_" => self.rescale(self.wanted().radius_scale / RADIUS_STEP),
+                "k" if !ev.repeat => self.next_color_source(),
+                "m" if !ev.repeat => self.next_colormap(),
                 _ => {}
             },
             _ => {}
@@ -511,17 +521,64 @@ impl App {
         }
     }
 
-    fn rescale(&mut self, scale: f32) {
-        let scale = scale.clamp(1e-3, 1e3);
-        if self.scene.is_none() && self.pending_scale.is_none() {
-            return; // the first build is still running
-        }
-        self.pending_scale = Some(scale);
-        worker::send(&self.rebuild_tx, scale);
-        self.stage = Some((format!("rebuilding (radius x{scale:.3})"), Instant::now()));
+    /// The style the scene will have once pending rebuilds are done.
+    fn wanted(&self) -> Style {
+        self.pending.clone().unwrap_or_else(|| self.style.clone())
     }
 
-    fn on_scene(&mut self, scene: Arc<Scene>, radius_scale: f32, load: f64, build: f64) {
+    fn rescale(&mut self, scale: f32) {
+        let radius_scale = scale.clamp(1e-3, 1e3);
+        self.restyle(Style {
+            radius_scale,
+            ..self.wanted()
+        });
+    }
+
+    /// `K`: the input's own colours, then each source of [`Self::sources`], then round again.
+    fn next_color_source(&mut self) {
+        let want = self.wanted();
+        let next = next_source(&self.sources, want.color_by.as_deref());
+        println!("colour: {}", next.as_deref().unwrap_or("file"));
+        self.restyle(Style {
+            color_by: next,
+            ..want
+        });
+    }
+
+    /// `M`: the next map of [`gtubes_render::COLORMAPS`] (used by scalar attributes).
+    fn next_colormap(&mut self) {
+        let want = self.wanted();
+        let colormap = next_colormap(want.colormap);
+        println!("colour map: {colormap}");
+        self.restyle(Style { colormap, ..want });
+    }
+
+    /// Asks the scene thread for a rebuild with `style` (coalesced there with later ones).
+    fn restyle(&mut self, style: Style) {
+        if self.scene.is_none() && self.pending.is_none() {
+            return; // the first build is still running
+        }
+        if style == self.wanted() {
+            return;
+        }
+        self.stage = Some((
+            format!("rebuilding ({})", rebuild_label(&style)),
+            Instant::now(),
+        ));
+        self.pending = Some(style.clone());
+        worker::send(&self.rebuild_tx, style);
+        self.title_dirty = true;
+    }
+
+    fn on_scene(
+        &mut self,
+        scene: Arc<Scene>,
+        style: Style,
+        sources: Arc<Vec<String>>,
+        load: f64,
+        build: f64,
+    ) {
+        let radius_scale = style.radius_scale;
         let first = self.scene.is_none();
         let m = scene.memory();
         eprintln!(
@@ -549,13 +606,15 @@ impl App {
             self.view = Some(home);
         }
         self.scene = Some(scene);
-        self.radius_scale = radius_scale;
-        if self.pending_scale == Some(radius_scale) {
-            self.pending_scale = None;
+        if self.pending.as_ref() == Some(&style) {
+            self.pending = None;
         }
+        self.style = style;
+        self.sources = sources;
         self.stage = self
-            .pending_scale
-            .map(|s| (format!("rebuilding (radius x{s:.3})"), Instant::now()));
+            .pending
+            .as_ref()
+            .map(|s| (format!("rebuilding ({})", rebuild_label(s)), Instant::now()));
         self.generation += 1; // new geometry: every frame on screen is outdated
         self.title_dirty = true;
     }
@@ -590,16 +649,17 @@ impl ApplicationHandler<ToUi> for App {
     fn user_event(&mut self, event_loop: &ActiveEventLoop, event: ToUi) {
         match event {
             ToUi::Stage(s) => {
-                if self.scene.is_none() || self.pending_scale.is_some() {
+                if self.scene.is_none() || self.pending.is_some() {
                     self.stage = Some((s, Instant::now()));
                 }
             }
             ToUi::Scene {
                 scene,
-                radius_scale,
+                style,
+                sources,
                 load_seconds,
                 build_seconds,
-            } => self.on_scene(scene, radius_scale, load_seconds, build_seconds),
+            } => self.on_scene(scene, style, sources, load_seconds, build_seconds),
             ToUi::LoadFailed(e) => self.fail(event_loop, e.into()),
             ToUi::Frame(r) => self.on_frame(event_loop, r),
         }
@@ -706,6 +766,35 @@ impl ApplicationHandler<ToUi> for App {
     }
 }
 
+/// The colour source after `current` in the cycle file colours → `sources`... → file colours.
+fn next_source(sources: &[String], current: Option<&str>) -> Option<String> {
+    let i = match current {
+        None => 0,
+        Some(c) => sources.iter().position(|s| s == c).map_or(0, |i| i + 1),
+    };
+    sources.get(i).cloned()
+}
+
+/// The colour map after `current` in [`gtubes_render::COLORMAPS`], round again at the end.
+fn next_colormap(current: &str) -> &'static str {
+    let maps = &gtubes_render::COLORMAPS;
+    let i = maps.iter().position(|m| *m == current).map_or(0, |i| i + 1);
+    maps[i % maps.len()]
+}
+
+/// Title text for the colouring: `colour file, map viridis`, `colour fa, map magma`.
+fn style_label(s: &Style) -> String {
+    match s.color_by.as_deref() {
+        None => format!("colour file, map {}", s.colormap),
+        Some(by) => format!("colour {by}, map {}", s.colormap),
+    }
+}
+
+/// What a rebuild is for, in the title while it runs.
+fn rebuild_label(s: &Style) -> String {
+    format!("radius x{:.3}, {}", s.radius_scale, style_label(s))
+}
+
 /// 1234567 -> "1,234,567".
 fn thousands(n: usize) -> String {
     let s = n.to_string();
@@ -729,6 +818,18 @@ mod tests {
         assert_eq!(thousands(999), "999");
         assert_eq!(thousands(1000), "1,000");
         assert_eq!(thousands(1234567), "1,234,567");
+    }
+
+    #[test]
+    fn colour_keys_cycle() {
+        let src = vec!["fa".to_string(), "direction".to_string()];
+        assert_eq!(next_source(&src, None).as_deref(), Some("fa"));
+        assert_eq!(next_source(&src, Some("fa")).as_deref(), Some("direction"));
+        assert_eq!(next_source(&src, Some("direction")), None);
+        assert_eq!(next_source(&[], None), None);
+        assert_eq!(next_colormap("viridis"), "magma");
+        let last = gtubes_render::COLORMAPS[gtubes_render::COLORMAPS.len() - 1];
+        assert_eq!(next_colormap(last), "viridis");
     }
 
     #[test]

@@ -65,6 +65,8 @@ pub const CONTROLS: &str = "\
   W A S D / Q E        fly forward, left, back, right / down, up (hold shift: 4x faster)
   R                    next renderer
   + / -                radius x1.25 / /1.25 (the BVH is rebuilt in the background)
+  K                    next colour source: file colours, each attribute, direction, type, line
+  M                    next colour map (viridis, magma, ..., greys) for scalar attributes
   P                    screenshot (PNG, full resolution)
   C                    print the camera as command-line options
   Home / F             reset the view

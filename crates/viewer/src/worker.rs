@@ -2,8 +2,10 @@
 //! frame.
 //!
 //! - The **scene thread** loads the input, builds the [`Scene`] and then waits for rebuild
-//!   requests (a new radius scale). Requests that pile up during a build are coalesced: only
-//!   the newest scale is built.
+//!   requests ([`Style`]: a new radius scale, colour source or colour map; the scene has no way
+//!   to change colours in place, so a recolouring is a rebuild too). It keeps the loaded file
+//!   (its attributes) and recolours from it with `gtubes-style`, the rules of `gtubes render
+//!   --color-by`. Requests that pile up during a build are coalesced: only the newest is built.
 //! - The **render thread** renders one [`RenderRequest`] at a time and packs the frame for the
 //!   window. The UI keeps at most one request in flight, so there is never a queue of outdated
 //!   cameras: when a frame comes back the UI submits the camera it has *now*. For the sampling
@@ -20,6 +22,7 @@ use std::sync::mpsc::{Receiver, Sender};
 use std::sync::Arc;
 use std::time::Instant;
 
+use gtubes_formats::Loaded;
 use gtubes_render::{render, Camera, Frame, RenderSettings};
 use gtubes_scene::Scene;
 use gtubes_tubes::TubeSet;
@@ -58,16 +61,42 @@ impl Input {
     }
 }
 
+/// How the scene is built: radius scale and colouring.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Style {
+    /// Radius scale (1 = as loaded).
+    pub radius_scale: f32,
+    /// Colour source (see `gtubes_style::color_by`: an attribute name, `direction`, `type` or
+    /// `line`); `None` keeps the colours the input came with.
+    pub color_by: Option<String>,
+    /// Colour map for scalar sources, one of [`gtubes_render::COLORMAPS`].
+    pub colormap: &'static str,
+}
+
+impl Style {
+    /// The input as loaded: radius x`radius_scale`, its own colours, viridis for scalars.
+    pub fn new(radius_scale: f32) -> Style {
+        Style {
+            radius_scale,
+            color_by: None,
+            colormap: gtubes_render::COLORMAPS[0],
+        }
+    }
+}
+
 /// Messages from the worker threads to the event loop.
 pub enum ToUi {
     /// The scene thread started a stage ("loading", "building BVH"); shown in the title.
     Stage(String),
-    /// A scene is ready (first build or rebuild at `radius_scale`).
+    /// A scene is ready (first build or rebuild with `style`).
     Scene {
         /// The scene to render from now on.
         scene: Arc<Scene>,
-        /// Radius scale it was built with.
-        radius_scale: f32,
+        /// The style it was built with (as asked for, even when the colouring failed and the
+        /// input's colours were kept).
+        style: Style,
+        /// The colour sources the input offers (`gtubes_style::color_sources`).
+        sources: Arc<Vec<String>>,
         /// Seconds spent loading (0 for a rebuild) and building.
         load_seconds: f64,
         /// Seconds spent building the BVH.
@@ -195,23 +224,26 @@ impl Accumulator {
     }
 }
 
-/// Starts the scene thread: loads `input`, builds at `radius_scale`, then rebuilds for every
-/// scale received on `rebuilds` (newest first) until it is closed.
+/// Starts the scene thread: loads `input`, builds with `style`, then rebuilds for every style
+/// received on `rebuilds` (newest first) until it is closed.
 pub fn spawn_scene_thread(
     pool: Arc<ThreadPool>,
     input: Input,
-    radius_scale: f32,
-    rebuilds: Receiver<f32>,
+    style: Style,
+    rebuilds: Receiver<Style>,
     proxy: EventLoopProxy<ToUi>,
 ) -> std::io::Result<()> {
     std::thread::Builder::new()
         .name("gtubes-view scene".into())
         .spawn(move || {
             let t0 = Instant::now();
-            let tubes: Arc<TubeSet> = match input {
+            let loaded: Loaded = match input {
                 Input::Demo => {
                     let _ = proxy.send_event(ToUi::Stage("generating demo".into()));
-                    Arc::new(pool.install(|| gtubes_gen::demo_neuron(7)))
+                    let (tubes, types) = pool.install(|| gtubes_gen::demo_neuron_typed(7));
+                    let mut l = Loaded::from_tubes(tubes);
+                    l.point_type = types;
+                    l
                 }
                 Input::Path(path) => {
                     let _ = proxy.send_event(ToUi::Stage("loading".into()));
@@ -220,7 +252,7 @@ pub fn spawn_scene_thread(
                             for w in &loaded.warnings {
                                 eprintln!("warning: {w}");
                             }
-                            Arc::new(loaded.tubes)
+                            loaded
                         }
                         Err(e) => {
                             let _ = proxy.send_event(ToUi::LoadFailed(e));
@@ -228,18 +260,24 @@ pub fn spawn_scene_thread(
                         }
                     }
                 }
-                Input::Tubes { tubes, .. } => tubes,
+                Input::Tubes { tubes, .. } => {
+                    Loaded::from_tubes(Arc::try_unwrap(tubes).unwrap_or_else(|t| (*t).clone()))
+                }
             };
+            let sources = Arc::new(gtubes_style::color_sources(&loaded));
             let load_seconds = t0.elapsed().as_secs_f64();
-            let mut scale = radius_scale;
+            let mut style = style;
             let mut first = true;
+            // The line of every point, computed once when a colouring needs it.
+            let mut lines = None;
             loop {
+                let scale = style.radius_scale;
                 let msg = if scale == 1.0 {
-                    format!("building BVH ({} points)", tubes.points.len())
+                    format!("building BVH ({} points)", loaded.tubes.len())
                 } else {
                     format!(
                         "building BVH ({} points, radius x{scale:.3})",
-                        tubes.points.len()
+                        loaded.tubes.len()
                     )
                 };
                 if proxy.send_event(ToUi::Stage(msg)).is_err() {
@@ -247,15 +285,25 @@ pub fn spawn_scene_thread(
                 }
                 let t1 = Instant::now();
                 let scene = pool.install(|| {
-                    if scale == 1.0 {
-                        Scene::build(&tubes)
+                    let colors = style.color_by.as_deref().and_then(|by| {
+                        gtubes_style::color_by(&loaded, by, style.colormap, None, &mut lines)
+                            .map_err(|e| eprintln!("error: colour by {by}: {e:#}"))
+                            .ok()
+                    });
+                    if scale == 1.0 && colors.is_none() {
+                        Scene::build(&loaded.tubes)
                     } else {
-                        Scene::build(&scaled(&tubes, scale))
+                        let mut t = scaled(&loaded.tubes, scale);
+                        if let Some(c) = colors {
+                            t.colors = c; // one per point: color_by's contract
+                        }
+                        Scene::build(&t)
                     }
                 });
                 let event = ToUi::Scene {
                     scene: Arc::new(scene),
-                    radius_scale: scale,
+                    style: style.clone(),
+                    sources: sources.clone(),
                     load_seconds: if first { load_seconds } else { 0.0 },
                     build_seconds: t1.elapsed().as_secs_f64(),
                 };
@@ -270,7 +318,7 @@ pub fn spawn_scene_thread(
                 while let Ok(newer) = rebuilds.try_recv() {
                     next = newer;
                 }
-                scale = next;
+                style = next;
             }
         })
         .map(|_| ())

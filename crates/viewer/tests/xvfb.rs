@@ -235,6 +235,68 @@ impl Session {
     }
 }
 
+impl Session {
+    /// Starts `gtubes-view ARGS --screenshot-dir DIR` on `x` and waits for its window.
+    fn start(x: &Xvfb, args: &[&str], dir: &Path) -> Session {
+        let mut child = Command::new(VIEWER)
+            .args(args)
+            .arg("--screenshot-dir")
+            .arg(dir)
+            .env("DISPLAY", &x.display)
+            .env_remove("WAYLAND_DISPLAY")
+            .stdout(Stdio::piped())
+            .spawn()
+            .expect("run gtubes-view");
+        let (tx, lines) = channel();
+        let out = child.stdout.take().unwrap();
+        std::thread::spawn(move || {
+            for l in BufReader::new(out).lines().map_while(Result::ok) {
+                if tx.send(l).is_err() {
+                    break;
+                }
+            }
+        });
+        // The window appears at once; its title names the scene size once the build is done.
+        let t0 = Instant::now();
+        let window = loop {
+            let out = Command::new("xdotool")
+                .args(["search", "--name", "^gtubes view"])
+                .env("DISPLAY", &x.display)
+                .output()
+                .expect("run xdotool");
+            let id = String::from_utf8_lossy(&out.stdout);
+            if let Some(id) = id.lines().next() {
+                break id.trim().to_string();
+            }
+            assert!(
+                t0.elapsed() < Duration::from_secs(60),
+                "no viewer window appeared"
+            );
+            std::thread::sleep(Duration::from_millis(100));
+        };
+        Session {
+            child,
+            lines,
+            window,
+            display: x.display.clone(),
+        }
+    }
+
+    /// Presses `key` (K or M) and waits until the title shows `label` with no rebuild left.
+    fn restyle(&self, key: &str, label: &str) {
+        self.key(key);
+        self.wait_title(label, |t| t.contains(label) && !t.contains("rebuilding"));
+    }
+
+    /// Presses Esc; the viewer must exit cleanly.
+    fn quit(self) {
+        self.key("Escape");
+        let mut child = self.child;
+        let status = wait_child(&mut child, Duration::from_secs(30));
+        assert!(status.success(), "gtubes-view failed: {status}");
+    }
+}
+
 #[test]
 fn mouse_and_keys_drive_the_view() {
     if !require(&["Xvfb", "xdotool"]) {
@@ -242,48 +304,11 @@ fn mouse_and_keys_drive_the_view() {
     }
     let x = Xvfb::start();
     let dir = tempdir("input");
-    let mut child = Command::new(VIEWER)
-        .args(["demo", "--size", "240x180", "--radius-scale", RADIUS_SCALE])
-        .arg("--screenshot-dir")
-        .arg(&dir)
-        .env("DISPLAY", &x.display)
-        .env_remove("WAYLAND_DISPLAY")
-        .stdout(Stdio::piped())
-        .spawn()
-        .expect("run gtubes-view");
-    let (tx, lines) = channel();
-    let out = child.stdout.take().unwrap();
-    std::thread::spawn(move || {
-        for l in BufReader::new(out).lines().map_while(Result::ok) {
-            if tx.send(l).is_err() {
-                break;
-            }
-        }
-    });
-    // The window appears at once; its title names the scene size once the build is done.
-    let t0 = Instant::now();
-    let window = loop {
-        let out = Command::new("xdotool")
-            .args(["search", "--name", "^gtubes view"])
-            .env("DISPLAY", &x.display)
-            .output()
-            .expect("run xdotool");
-        let id = String::from_utf8_lossy(&out.stdout);
-        if let Some(id) = id.lines().next() {
-            break id.trim().to_string();
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "no viewer window appeared"
-        );
-        std::thread::sleep(Duration::from_millis(100));
-    };
-    let s = Session {
-        child,
-        lines,
-        window,
-        display: x.display.clone(),
-    };
+    let s = Session::start(
+        &x,
+        &["demo", "--size", "240x180", "--radius-scale", RADIUS_SCALE],
+        &dir,
+    );
     let title = s.wait_title("the scene size", |t| t.contains(" links"));
     assert!(title.contains("points") && title.contains("fps"), "{title}");
 
@@ -346,8 +371,65 @@ fn mouse_and_keys_drive_the_view() {
         "thicker tubes cover more pixels"
     );
 
-    s.key("Escape");
-    let mut child = s.child;
-    let status = wait_child(&mut child, Duration::from_secs(30));
-    assert!(status.success(), "gtubes-view failed: {status}");
+    assert!(
+        title.contains("colour file, map viridis"),
+        "the title names the colouring: {title}"
+    );
+
+    // K: the demo's own (type) colours, then colour by direction.
+    s.restyle("k", "colour direction");
+    let (_, _, direction) = s.screenshot();
+    let d = changed(&home, &direction);
+    assert!(
+        d > 0.5 * coverage(&home),
+        "colouring by direction changed only {:.2}% of the pixels",
+        100.0 * d
+    );
+    s.quit();
+}
+
+#[test]
+fn colour_keys_recolour_a_file_by_attribute() {
+    if !require(&["Xvfb", "xdotool"]) {
+        return;
+    }
+    let x = Xvfb::start();
+    let dir = tempdir("colour");
+    let trk = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../tests/data/trk/nibabel_complex.trk"
+    );
+    let s = Session::start(
+        &x,
+        &[trk, "--size", "200x150", "--radius-scale", "10"],
+        &dir,
+    );
+    let title = s.wait_title("the scene size", |t| t.contains(" links"));
+    assert!(title.contains("colour file, map viridis"), "{title}");
+    let (_, _, file) = s.screenshot();
+    assert!(
+        coverage(&file) > MIN_COVERAGE,
+        "the file is background only"
+    );
+
+    // K: `colors` (RGB per point), then the scalar `fa` through viridis.
+    s.restyle("k", "colour colors, map viridis");
+    s.restyle("k", "colour fa, map viridis");
+    let (_, _, fa) = s.screenshot();
+    let d = changed(&file, &fa);
+    assert!(
+        d > 0.5 * coverage(&file),
+        "colouring by fa changed only {:.2}% of the pixels",
+        100.0 * d
+    );
+    // M: the same scalar through the next map.
+    s.restyle("m", "colour fa, map magma");
+    let (_, _, magma) = s.screenshot();
+    let d = changed(&fa, &magma);
+    assert!(
+        d > 0.5 * coverage(&fa),
+        "the magma map changed only {:.2}% of the pixels",
+        100.0 * d
+    );
+    s.quit();
 }
