@@ -231,6 +231,19 @@ pub struct StyleArgs {
     pub types: Option<String>,
 }
 
+impl StyleArgs {
+    /// True when any flag asks to change the loaded tubes (radius, colour or type selection), so
+    /// the caller must style them instead of passing the file through.
+    pub fn changes_anything(&self) -> bool {
+        self.radius.is_some()
+            || self.radius_by.is_some()
+            || self.radius_scale != 1.0
+            || self.color_by.is_some()
+            || self.color.is_some()
+            || self.types.is_some()
+    }
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
     /// Input file (.swc, .trk, .tck, .trx, .vtk, .gtubes, .tubes, .txt), a scene file (.toml,

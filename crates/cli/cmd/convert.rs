@@ -14,12 +14,7 @@ pub fn run(a: &ConvertArgs) -> Result<()> {
         return Ok(());
     }
     let mut loaded = job::load_raw(&a.input)?;
-    let styled = a.style.radius.is_some()
-        || a.style.radius_by.is_some()
-        || a.style.radius_scale != 1.0
-        || a.style.types.is_some()
-        || a.style.color_by.is_some()
-        || a.style.color.is_some();
+    let styled = a.style.changes_anything();
     if styled {
         if a.style.types.is_some() {
             // Type selection renumbers points, so attributes and lines no longer line up.

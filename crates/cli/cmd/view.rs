@@ -20,12 +20,7 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     let a = &a;
     let s = &a.style;
     let c = &a.camera;
-    let styled = s.radius.is_some()
-        || s.radius_by.is_some()
-        || s.radius_scale != 1.0
-        || s.color_by.is_some()
-        || s.color.is_some()
-        || s.types.is_some();
+    let styled = s.changes_anything();
     let posed = c.camera_preset != CameraPreset::Far
         || c.orbit != 0.0
         || c.elevation != 0.0
