@@ -38,12 +38,14 @@
 mod build;
 mod collapse;
 mod node;
+mod ordered;
 mod simd;
 mod traverse;
 mod validate;
 
 use gtubes_math::{Aabb, Ray};
 pub use node::{Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
+pub use ordered::OrderedScratch;
 
 /// Build parameters. The defaults are the measured choice for thin-tube scenes (crate README).
 #[derive(Clone, Debug)]
@@ -241,6 +243,30 @@ impl Bvh {
             // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
             #[cfg(target_arch = "x86_64")]
             Nodes::N8(n) => unsafe { traverse::any8(n, ray, t_min, t_max, leaf) },
+            #[cfg(not(target_arch = "x86_64"))]
+            Nodes::N8(_) => unreachable!("8-wide nodes need x86-64 AVX2"),
+        }
+    }
+
+    /// Ordered traversal for transparency: leaves come in increasing order of the distance at
+    /// which the ray enters their box, and `leaf(first, count, t_entry, &mut t_max)` learns that
+    /// distance, a lower bound (up to rounding) for every primitive it has not been shown yet
+    /// (`ordered.rs`). Returning `false` stops; lowering `t_max` culls farther boxes. `scratch`
+    /// is reused between rays so the heap does not allocate once warm.
+    #[inline]
+    pub fn ordered<F: FnMut(u32, u32, f32, &mut f32) -> bool>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        scratch: &mut OrderedScratch,
+        leaf: F,
+    ) {
+        match &self.nodes {
+            Nodes::N4(n) => ordered::ordered4(n, ray, t_min, t_max, scratch, leaf),
+            // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
+            #[cfg(target_arch = "x86_64")]
+            Nodes::N8(n) => unsafe { ordered::ordered8(n, ray, t_min, t_max, scratch, leaf) },
             #[cfg(not(target_arch = "x86_64"))]
             Nodes::N8(_) => unreachable!("8-wide nodes need x86-64 AVX2"),
         }

@@ -22,8 +22,10 @@
 
 mod leaf;
 mod memory;
+mod surfaces;
 
 pub use memory::MemoryReport;
+pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_geom::Surface;
@@ -48,6 +50,8 @@ pub struct Hit {
     pub u: f32,
     /// Which surface was hit.
     pub surface: Surface,
+    /// Opacity interpolated along the link like the colour (1 when the set has none).
+    pub alpha: f32,
 }
 
 /// Tube set + BVH, in BVH order.
@@ -56,6 +60,9 @@ pub struct Scene {
     parent: Vec<u32>,
     /// sRGB-encoded colour per point (4 B instead of 12 B; decoded per hit), empty if none.
     colors: Vec<[u8; 4]>,
+    /// Opacity per point as unorm16 (precise enough for the 1% opacities of dense tractography,
+    /// half the bytes of f32), empty when the set is opaque.
+    alpha: Vec<u16>,
     /// Input index of each slot, kept only on request (4 B per point).
     input_index: Vec<u32>,
     bvh: Bvh,
@@ -121,6 +128,14 @@ impl Scene {
                 .map(|&i| encode_srgb(set.colors[i as usize]))
                 .collect()
         };
+        let alpha = if set.opacity.is_empty() {
+            Vec::new()
+        } else {
+            order
+                .par_iter()
+                .map(|&i| (set.opacity[i as usize].clamp(0.0, 1.0) * 65535.0).round() as u16)
+                .collect()
+        };
         let input_index = if opts.keep_input_index {
             order.to_vec()
         } else {
@@ -132,6 +147,7 @@ impl Scene {
             spheres,
             parent,
             colors,
+            alpha,
             input_index,
             bvh,
             links,
@@ -160,9 +176,14 @@ impl Scene {
             geometry: self.spheres.len() * std::mem::size_of::<Sphere>()
                 + self.parent.len() * std::mem::size_of::<u32>(),
             bvh: self.bvh.memory_bytes(),
-            attributes: self.colors.len() * 4 + self.input_index.len() * 4,
+            attributes: self.colors.len() * 4 + self.alpha.len() * 2 + self.input_index.len() * 4,
             links: self.links,
         }
+    }
+
+    /// True when some point has an opacity below 1 of its own.
+    pub fn has_transparency(&self) -> bool {
+        self.alpha.iter().any(|&a| a < u16::MAX)
     }
 
     /// Input point index of a slot, when the scene was built with `keep_input_index`.
@@ -208,6 +229,15 @@ impl Scene {
                 }
             }
         };
+        let alpha = if self.alpha.is_empty() {
+            1.0
+        } else {
+            let aa = f32::from(self.alpha[slot as usize]) * (1.0 / 65535.0);
+            match self.parent[slot as usize] {
+                NO_PARENT => aa,
+                p => aa + (f32::from(self.alpha[p as usize]) * (1.0 / 65535.0) - aa) * u,
+            }
+        };
         Hit {
             t,
             position,
@@ -216,6 +246,7 @@ impl Scene {
             slot,
             u,
             surface,
+            alpha,
         }
     }
 

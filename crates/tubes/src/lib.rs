@@ -36,6 +36,9 @@ pub struct TubeSet {
     pub parent: Vec<u32>,
     /// Optional per-point colour (linear RGB in `[0, 1]`); empty means the default colour.
     pub colors: Vec<[f32; 3]>,
+    /// Optional per-point opacity in `[0, 1]`, interpolated along links like the colour; empty
+    /// means opaque (a renderer-wide opacity still applies).
+    pub opacity: Vec<f32>,
 }
 
 impl TubeSet {
@@ -50,6 +53,7 @@ impl TubeSet {
             points,
             parent,
             colors: Vec::new(),
+            opacity: Vec::new(),
         })
     }
 
@@ -68,6 +72,25 @@ impl TubeSet {
             });
         }
         self.colors = colors;
+        Ok(self)
+    }
+
+    /// Attaches per-point opacities; the length must equal the number of points and every
+    /// value must lie in `[0, 1]`.
+    pub fn with_opacity(mut self, opacity: Vec<f32>) -> Result<TubeSet, TubeError> {
+        if opacity.len() != self.points.len() {
+            return Err(TubeError::OpacityCount {
+                values: opacity.len(),
+                points: self.points.len(),
+            });
+        }
+        if let Some(i) = opacity.iter().position(|a| !(0.0..=1.0).contains(a)) {
+            return Err(TubeError::Opacity {
+                point: i,
+                value: opacity[i],
+            });
+        }
+        self.opacity = opacity;
         Ok(self)
     }
 

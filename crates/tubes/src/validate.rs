@@ -55,6 +55,22 @@ pub enum TubeError {
         /// Number of points.
         points: usize,
     },
+    /// The opacity list does not have one entry per point.
+    #[error("{values} opacities given for {points} points")]
+    OpacityCount {
+        /// Length of the opacity list.
+        values: usize,
+        /// Number of points.
+        points: usize,
+    },
+    /// An opacity outside `[0, 1]` (or NaN).
+    #[error("point {point}: opacity {value} is outside [0, 1]")]
+    Opacity {
+        /// Index of the point.
+        point: usize,
+        /// The value given.
+        value: f32,
+    },
     /// More points than the 32-bit indices can address.
     #[error("{points} points exceed the limit of {} points", u32::MAX - 1)]
     TooMany {

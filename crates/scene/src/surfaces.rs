@@ -1,0 +1,332 @@
+//! The exterior surfaces of the union along a ray, front to back: what transparency composites
+//! (Han et al. 2019, §4.3).
+//!
+//! A tube set is a union `U` of spheres and tangent stumps. Seen through, only the boundary of
+//! `U` is a surface: a joint sphere inside two stumps, the cap region of a bifurcation, a tube
+//! crossing another, are all interior and must not show. Along a ray each piece is one solid
+//! interval (both pieces are convex), so `U` meets the ray in the union of those intervals and
+//! its exterior surfaces are exactly the ends of the merged intervals: entries where coverage
+//! goes 0 → 1, exits where it goes 1 → 0. No piece needs to know its neighbours.
+//!
+//! # Two ways to find them
+//!
+//! * [`SurfaceMode::Csg`] is the paper's method, kept as the reference: collect the interval of
+//!   every piece whose box the ray crosses, sort, sweep. Correct, but every piece along the
+//!   whole ray is intersected before the first surface can be shaded.
+//! * [`SurfaceMode::Sweep`] (the default) gives the same surfaces incrementally, and stops as
+//!   soon as the caller has seen enough (the accumulated opacity saturates). Leaves come from the
+//!   BVH in order of box entry ([`gtubes_bvh::Bvh::ordered`]); the entry of the next leaf is a
+//!   frontier before which every interval is already known, so every boundary before the
+//!   frontier is final and is handed out at once. An opaque scene costs about one closest-hit
+//!   query: its first entry is final as soon as the frontier passes it.
+//!
+//! Both sweep the same intervals in the same order of entry, so they give the same surfaces
+//! (only ties between intervals with equal entry may pick a different owner for it).
+//!
+//! # Rounding
+//!
+//! Where two pieces meet at a joint, the sphere's and the stump's intervals end and begin at the
+//! same point (the stump's cap is the sphere's cross-section there) and rounding may open a gap
+//! of a few ulps between them, which would be two false surfaces. Intervals closer than
+//! `tol = 2⁻¹⁹ (‖o‖∞ + |t|) + 2⁻¹⁷ r` (`r` the piece's radius, the scale its roots are exact
+//! to) are merged; a real gap that thin is invisible anyway. The frontier from the slab test can
+//! overshoot the true box entry by as much, so boundaries are finalised only `tol` before it.
+//!
+//! A ray that only touches a piece (a zero-length interval: a tangent ray, the tip of a cone
+//! ending in radius 0) crosses no surface there, as for the closest-hit kernels.
+//!
+//! A ray that starts inside `U` (`t_min` inside an interval) reports no entry there: its first
+//! surface is the exit. Intervals are not clipped to `t_max`; an exit beyond it is not reported.
+
+use gtubes_bvh::OrderedScratch;
+use gtubes_geom::{sphere_interval, Surface, TangentCone};
+use gtubes_math::Ray;
+use gtubes_tubes::NO_PARENT;
+use std::cmp::Ordering;
+use std::collections::BinaryHeap;
+
+use crate::Scene;
+
+/// How [`Scene::surfaces`] finds the union's surfaces (module docs).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum SurfaceMode {
+    /// Ordered traversal with incremental sweep and early termination.
+    #[default]
+    Sweep,
+    /// The paper's reference: collect every interval, sort, sweep.
+    Csg,
+}
+
+/// One exterior surface of the union crossed by the ray.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SurfaceHit {
+    /// Ray distance.
+    pub t: f32,
+    /// Primitive slot whose piece owns the surface there.
+    pub slot: u32,
+    /// Which piece of the primitive.
+    pub surface: Surface,
+    /// True where the ray enters the union, false where it leaves.
+    pub entering: bool,
+}
+
+/// Reusable buffers for [`Scene::surfaces`]; keep one per thread.
+#[derive(Debug, Default)]
+pub struct SurfaceScratch {
+    ordered: OrderedScratch,
+    pending: BinaryHeap<Pending>,
+    all: Vec<Pending>,
+}
+
+/// A piece's solid interval; the heap pops the smallest entry first.
+#[derive(Clone, Copy, Debug)]
+struct Pending {
+    t_in: f32,
+    t_out: f32,
+    /// `slot << 1 | 1` for the stump, `slot << 1` for the sphere.
+    id: u32,
+    /// Radius part of the merge tolerance.
+    tol: f32,
+}
+
+impl PartialEq for Pending {
+    fn eq(&self, o: &Self) -> bool {
+        self.cmp(o) == Ordering::Equal
+    }
+}
+impl Eq for Pending {}
+impl PartialOrd for Pending {
+    fn partial_cmp(&self, o: &Self) -> Option<Ordering> {
+        Some(self.cmp(o))
+    }
+}
+impl Ord for Pending {
+    /// Reversed (the std heap is a max-heap); the id breaks ties so both modes agree.
+    fn cmp(&self, o: &Self) -> Ordering {
+        o.t_in.total_cmp(&self.t_in).then(o.id.cmp(&self.id))
+    }
+}
+
+/// 2⁻¹⁹ and 2⁻¹⁷: see "Rounding".
+const TOL_T: f32 = 1.0 / 524_288.0;
+const TOL_R: f32 = 1.0 / 131_072.0;
+
+/// The merge sweep shared by both modes.
+struct Sweep<F> {
+    t_min: f32,
+    t_max: f32,
+    ray_scale: f32,
+    /// Current merged interval: its end, the piece that ends it, its tolerance.
+    open: Option<(f32, u32, f32)>,
+    visit: F,
+    stopped: bool,
+}
+
+impl<F: FnMut(SurfaceHit) -> bool> Sweep<F> {
+    #[inline]
+    fn tol(&self, t: f32, r_tol: f32) -> f32 {
+        (self.ray_scale + t.abs()) * TOL_T + r_tol
+    }
+
+    #[inline]
+    fn emit(&mut self, t: f32, id: u32, entering: bool) {
+        let surface = if id & 1 == 1 {
+            Surface::Cone
+        } else {
+            Surface::Sphere
+        };
+        let h = SurfaceHit {
+            t,
+            slot: id >> 1,
+            surface,
+            entering,
+        };
+        if !(self.visit)(h) {
+            self.stopped = true;
+        }
+    }
+
+    /// Takes the next interval in order of entry.
+    #[inline]
+    fn take(&mut self, p: Pending) {
+        if let Some((end, id, tol)) = self.open {
+            if p.t_in <= end + self.tol(end, tol.max(p.tol)) {
+                if p.t_out > end {
+                    self.open = Some((p.t_out, p.id, p.tol));
+                }
+                return;
+            }
+            self.close(end, id);
+            if self.stopped {
+                return;
+            }
+        }
+        if p.t_in > self.t_min {
+            self.emit(p.t_in, p.id, true);
+        }
+        self.open = Some((p.t_out, p.id, p.tol));
+    }
+
+    fn close(&mut self, end: f32, id: u32) {
+        self.open = None;
+        if end < self.t_max {
+            self.emit(end, id, false);
+        }
+    }
+
+    /// Closes the open interval if nothing still unknown can begin before its end.
+    #[inline]
+    fn settle(&mut self, frontier: f32, next_in: f32) {
+        if let Some((end, id, tol)) = self.open {
+            let tol = self.tol(end, tol);
+            if end + tol < next_in && end + 2.0 * tol < frontier {
+                self.close(end, id);
+            }
+        }
+    }
+}
+
+impl Scene {
+    /// Calls `visit` with each exterior surface of the union on the ray with
+    /// `t_min < t < t_max`, nearest first, until it returns `false` (module docs). `ray.dir`
+    /// must be unit length.
+    pub fn surfaces<F: FnMut(SurfaceHit) -> bool>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        mode: SurfaceMode,
+        scratch: &mut SurfaceScratch,
+        visit: F,
+    ) {
+        let mut sw = Sweep {
+            t_min,
+            t_max,
+            ray_scale: ray.origin.abs().max_element(),
+            open: None,
+            visit,
+            stopped: false,
+        };
+        match mode {
+            SurfaceMode::Sweep => {
+                let SurfaceScratch {
+                    ordered, pending, ..
+                } = scratch;
+                pending.clear();
+                self.bvh
+                    .ordered(ray, t_min, t_max, ordered, |first, count, frontier, _| {
+                        // Everything that begins before this leaf's box is known: settle it.
+                        let slack = sw.tol(frontier, 0.0);
+                        while let Some(&p) = pending.peek() {
+                            if p.t_in + slack >= frontier {
+                                break;
+                            }
+                            pending.pop();
+                            sw.take(p);
+                            if sw.stopped {
+                                return false;
+                            }
+                        }
+                        let next_in = pending.peek().map_or(f32::INFINITY, |p| p.t_in);
+                        sw.settle(frontier, next_in.min(frontier));
+                        if sw.stopped {
+                            return false;
+                        }
+                        self.pieces(ray, t_min, t_max, first, count, |p| pending.push(p));
+                        true
+                    });
+                while !sw.stopped {
+                    match pending.pop() {
+                        Some(p) => sw.take(p),
+                        None => break,
+                    }
+                }
+            }
+            SurfaceMode::Csg => {
+                let all = &mut scratch.all;
+                all.clear();
+                self.bvh.any(ray, t_min, t_max, |first, count, _| {
+                    self.pieces(ray, t_min, t_max, first, count, |p| all.push(p));
+                    false
+                });
+                all.sort_unstable_by(|a, b| b.cmp(a));
+                for &p in all.iter() {
+                    sw.take(p);
+                    if sw.stopped {
+                        break;
+                    }
+                }
+            }
+        }
+        if !sw.stopped {
+            if let Some((end, id, _)) = sw.open {
+                sw.close(end, id);
+            }
+        }
+    }
+
+    /// The solid intervals of primitives `first..first + count` that overlap `t_min..t_max`.
+    #[inline(always)]
+    fn pieces<G: FnMut(Pending)>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        first: u32,
+        count: u32,
+        mut out: G,
+    ) {
+        let (o, d) = (ray.origin, ray.dir);
+        for slot in first..first + count {
+            let a = self.spheres[slot as usize];
+            if let Some(i) = sphere_interval(o, d, a) {
+                if i.t_out > t_min && i.t_in < t_max && i.t_out > i.t_in {
+                    out(Pending {
+                        t_in: i.t_in,
+                        t_out: i.t_out,
+                        id: slot << 1,
+                        tol: a.radius * TOL_R,
+                    });
+                }
+            }
+            let p = self.parent[slot as usize];
+            if p == NO_PARENT {
+                continue;
+            }
+            let b = self.spheres[p as usize];
+            if let Some(i) = TangentCone::new(a, b).and_then(|c| c.interval(o, d)) {
+                if i.t_out > t_min && i.t_in < t_max && i.t_out > i.t_in {
+                    out(Pending {
+                        t_in: i.t_in,
+                        t_out: i.t_out,
+                        id: slot << 1 | 1,
+                        tol: a.radius.max(b.radius) * TOL_R,
+                    });
+                }
+            }
+        }
+    }
+
+    /// Number of exterior surfaces on the ray with `t_min < t < t_max` (entries plus exits).
+    pub fn surface_count(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        mode: SurfaceMode,
+        scratch: &mut SurfaceScratch,
+    ) -> u32 {
+        let mut n = 0;
+        self.surfaces(ray, t_min, t_max, mode, scratch, |_| {
+            n += 1;
+            true
+        });
+        n
+    }
+
+    /// The shading record of a surface from [`Scene::surfaces`]: the same as a closest hit at
+    /// that point (the normal points out of the union, so along the ray at an exit).
+    pub fn surface_record(&self, ray: &Ray, s: SurfaceHit) -> crate::Hit {
+        self.hit_record(ray, s.slot, s.t, s.surface)
+    }
+}
