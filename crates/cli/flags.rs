@@ -34,6 +34,21 @@ pub enum Command {
     Assemble(crate::cmd::generate::AssembleArgs),
 }
 
+/// How opacity is rendered.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TransparencyArg {
+    /// Exact compositing where anything is transparent, plain first hit otherwise.
+    #[default]
+    Auto,
+    /// Always the exact sweep with early termination (the default method).
+    Exact,
+    /// The paper's CSG traversal: every interval collected and sorted (reference, slower).
+    Csg,
+    /// Ignore opacity, draw everything opaque.
+    Off,
+}
+
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Renderer {
@@ -158,6 +173,14 @@ pub struct ShadingArgs {
     /// Length of ambient-occlusion rays (default: a tenth of the scene diagonal).
     #[arg(long, value_parser = parse_positive)]
     pub ao_distance: Option<f32>,
+    /// Opacity of every tube in [0, 1], multiplied into per-point opacity (--opacity-by, a
+    /// scene file's `opacity`). Below 1 the tubes are composited through.
+    #[arg(long, default_value_t = 1.0, value_parser = parse_unit)]
+    pub opacity: f32,
+    /// How transparency is rendered: `auto` (exact where anything is transparent), `exact`,
+    /// `csg` (the paper's reference traversal) or `off` (everything opaque).
+    #[arg(long, value_enum, default_value_t = TransparencyArg::Auto)]
+    pub transparency: TransparencyArg,
 }
 
 /// Camera options shared by `render` and `bench`. Without them the view is fitted to the bounds.
@@ -229,6 +252,16 @@ pub struct StyleArgs {
     /// undefined, or numbers, comma-separated.
     #[arg(long, value_name = "LIST")]
     pub types: Option<String>,
+    /// Opacity from an attribute (per point or per line) through --opacity-tf.
+    #[arg(long, value_name = "ATTR")]
+    pub opacity_by: Option<String>,
+    /// Attribute values mapped to 0 and 1 of --opacity-tf, MIN,MAX (default: the data range).
+    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX")]
+    pub opacity_range: Option<[f32; 2]>,
+    /// Transfer function of --opacity-by: X:ALPHA pairs, X the attribute scaled to [0, 1],
+    /// increasing, e.g. `0:0.02,0.5:0.1,1:0.8`; linear in between, constant outside.
+    #[arg(long, value_name = "X:A,...", default_value = "0:0.05,1:1")]
+    pub opacity_tf: String,
 }
 
 impl StyleArgs {
@@ -241,6 +274,7 @@ impl StyleArgs {
             || self.color_by.is_some()
             || self.color.is_some()
             || self.types.is_some()
+            || self.opacity_by.is_some()
     }
 }
 
@@ -276,6 +310,10 @@ pub struct RenderArgs {
     /// Also write the first-hit albedo AOV (base colour, linear): float32 .npy (H, W, 3).
     #[arg(long)]
     pub albedo: Option<PathBuf>,
+    /// Write the exterior surfaces each primary ray crosses (entries plus exits of the union)
+    /// as float32 (H, W) .npy.
+    #[arg(long, value_name = "FILE.npy")]
+    pub surface_count: Option<PathBuf>,
     /// Background colour R,G,B in [0, 1] (linear).
     #[arg(long, value_parser = parse_vec3, default_value = "0,0,0")]
     pub background: [f64; 3],

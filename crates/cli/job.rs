@@ -138,5 +138,19 @@ pub fn shading(
         max_depth: a.max_depth,
         ao_samples: a.ao_samples,
         ao_distance: a.ao_distance,
+        transparency: transparency(a.transparency),
+        opacity: a.opacity,
     })
+}
+
+/// The library's transparency mode for the flag.
+pub fn transparency(t: crate::flags::TransparencyArg) -> gtubes_render::Transparency {
+    use crate::flags::TransparencyArg as T;
+    use gtubes_render::Transparency;
+    match t {
+        T::Auto => Transparency::Auto,
+        T::Exact => Transparency::Exact,
+        T::Csg => Transparency::Csg,
+        T::Off => Transparency::Off,
+    }
 }

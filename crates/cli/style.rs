@@ -10,7 +10,8 @@ use anyhow::{bail, Context, Result};
 use gtubes_formats::Loaded;
 use gtubes_math::Sphere;
 use gtubes_style::{
-    color_by, find_attr, normalise, parse_types, per_point, radius_attribute, range, scalar,
+    color_by, find_attr, normalise, opacity_by, parse_types, per_point, radius_attribute, range,
+    scalar, TransferFunction,
 };
 use gtubes_tubes::{TubeSet, NO_PARENT};
 
@@ -69,6 +70,15 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
         (None, None) => loaded.tubes.colors.clone(),
     };
 
+    // Opacity.
+    let opacity: Vec<f32> = match &s.opacity_by {
+        Some(by) => {
+            let tf = TransferFunction::parse(&s.opacity_tf)?;
+            opacity_by(&loaded, by, s.opacity_range, &tf, &mut lines)?
+        }
+        None => loaded.tubes.opacity.clone(),
+    };
+
     // Type selection last, so ranges and line colours are those of the whole file.
     let keep: Option<Vec<bool>> = match &s.types {
         None => None,
@@ -81,13 +91,13 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
         }
     };
     let parent = &loaded.tubes.parent;
-    let (points, parents, colors) = match keep {
+    let (points, parents, colors, opacity) = match keep {
         None => {
             let p: Vec<i64> = parent
                 .iter()
                 .map(|&p| if p == NO_PARENT { -1 } else { p as i64 })
                 .collect();
-            (points, p, colors)
+            (points, p, colors, opacity)
         }
         Some(keep) => {
             let mut new_index = vec![u32::MAX; n];
@@ -118,13 +128,20 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
             } else {
                 (0..n).filter(|&i| keep[i]).map(|i| colors[i]).collect()
             };
-            (pts, par, col)
+            let op = if opacity.is_empty() {
+                opacity
+            } else {
+                (0..n).filter(|&i| keep[i]).map(|i| opacity[i]).collect()
+            };
+            (pts, par, col, op)
         }
     };
-    let set = TubeSet::new(points, &parents).context("styled tube set")?;
-    Ok(if colors.is_empty() {
-        set
-    } else {
-        set.with_colors(colors)?
-    })
+    let mut set = TubeSet::new(points, &parents).context("styled tube set")?;
+    if !colors.is_empty() {
+        set = set.with_colors(colors)?;
+    }
+    if !opacity.is_empty() {
+        set = set.with_opacity(opacity)?;
+    }
+    Ok(set)
 }

@@ -45,7 +45,7 @@ mod validate;
 
 use gtubes_math::{Aabb, Ray};
 pub use node::{Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
-pub use ordered::OrderedScratch;
+pub use ordered::{Cull, OrderedScratch};
 
 /// Build parameters. The defaults are the measured choice for thin-tube scenes (crate README).
 #[derive(Clone, Debug)]
@@ -251,10 +251,11 @@ impl Bvh {
     /// Ordered traversal for transparency: leaves come in increasing order of the distance at
     /// which the ray enters their box, and `leaf(first, count, t_entry, &mut t_max)` learns that
     /// distance, a lower bound (up to rounding) for every primitive it has not been shown yet
-    /// (`ordered.rs`). Returning `false` stops; lowering `t_max` culls farther boxes. `scratch`
-    /// is reused between rays so the heap does not allocate once warm.
+    /// (`ordered.rs`). Returning `false` stops; lowering [`Cull::t_max`] culls farther boxes,
+    /// raising [`Cull::covered`] skips boxes the ray leaves before it. `scratch` is reused
+    /// between rays so the heap does not allocate once warm.
     #[inline]
-    pub fn ordered<F: FnMut(u32, u32, f32, &mut f32) -> bool>(
+    pub fn ordered<F: FnMut(u32, u32, f32, &mut Cull) -> bool>(
         &self,
         ray: &Ray,
         t_min: f32,

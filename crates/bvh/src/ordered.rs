@@ -26,18 +26,36 @@ use gtubes_math::Ray;
 /// Reusable heap storage for [`crate::Bvh::ordered`].
 #[derive(Clone, Debug, Default)]
 pub struct OrderedScratch {
-    heap: Vec<(f32, u32)>,
+    heap: Vec<Entry>,
+}
+
+/// A waiting child: box entry and exit distances and its code.
+#[derive(Clone, Copy, Debug)]
+struct Entry {
+    t_in: f32,
+    t_out: f32,
+    code: u32,
+}
+
+/// What the leaf closure of [`crate::Bvh::ordered`] may tighten as it learns about the ray.
+#[derive(Clone, Copy, Debug)]
+pub struct Cull {
+    /// Boxes entered beyond this are not visited.
+    pub t_max: f32,
+    /// Boxes the ray leaves before this are not visited: the caller knows everything it
+    /// needs up to here (a transparency sweep inside a run of overlapping tubes).
+    pub covered: f32,
 }
 
 impl OrderedScratch {
     #[inline(always)]
-    fn push(&mut self, e: (f32, u32)) {
+    fn push(&mut self, e: Entry) {
         let h = &mut self.heap;
         h.push(e);
         let mut i = h.len() - 1;
         while i > 0 {
             let p = (i - 1) / 2;
-            if h[p].0 <= e.0 {
+            if h[p].t_in <= e.t_in {
                 break;
             }
             h[i] = h[p];
@@ -47,7 +65,7 @@ impl OrderedScratch {
     }
 
     #[inline(always)]
-    fn pop(&mut self) -> Option<(f32, u32)> {
+    fn pop(&mut self) -> Option<Entry> {
         let h = &mut self.heap;
         let last = h.pop()?;
         if h.is_empty() {
@@ -62,8 +80,8 @@ impl OrderedScratch {
                 break;
             }
             let r = l + 1;
-            let c = if r < n && h[r].0 < h[l].0 { r } else { l };
-            if h[c].0 >= last.0 {
+            let c = if r < n && h[r].t_in < h[l].t_in { r } else { l };
+            if h[c].t_in >= last.t_in {
                 break;
             }
             h[i] = h[c];
@@ -79,41 +97,58 @@ impl OrderedScratch {
 fn run<const W: usize, T, F>(
     scratch: &mut OrderedScratch,
     t_min: f32,
-    mut t_max: f32,
+    t_max: f32,
     mut test: T,
     mut leaf: F,
 ) where
-    T: FnMut(u32, f32) -> (u32, [f32; W], [u32; W]),
-    F: FnMut(u32, u32, f32, &mut f32) -> bool,
+    T: FnMut(u32, f32) -> (u32, [f32; W], [f32; W], [u32; W]),
+    F: FnMut(u32, u32, f32, &mut Cull) -> bool,
 {
+    let mut cull = Cull {
+        t_max,
+        covered: f32::NEG_INFINITY,
+    };
     scratch.heap.clear();
-    scratch.push((t_min, 0));
-    while let Some((t, code)) = scratch.pop() {
-        if t > t_max {
+    scratch.push(Entry {
+        t_in: t_min,
+        t_out: t_max,
+        code: 0,
+    });
+    while let Some(e) = scratch.pop() {
+        if e.t_in > cull.t_max {
             // Every other entry is at least as far: nothing left can matter.
             break;
         }
-        if is_leaf(code) {
-            if code != EMPTY {
-                let (first, count) = leaf_range(code);
-                if !leaf(first, count, t, &mut t_max) {
+        if e.t_out < cull.covered {
+            continue;
+        }
+        if is_leaf(e.code) {
+            if e.code != EMPTY {
+                let (first, count) = leaf_range(e.code);
+                if !leaf(first, count, e.t_in, &mut cull) {
                     break;
                 }
             }
             continue;
         }
-        let (mut mask, tn, child) = test(code, t_max);
+        let (mut mask, tn, tf, child) = test(e.code, cull.t_max);
         while mask != 0 {
             let i = mask.trailing_zeros() as usize;
             mask &= mask - 1;
-            scratch.push((tn[i], child[i]));
+            if tf[i] >= cull.covered {
+                scratch.push(Entry {
+                    t_in: tn[i],
+                    t_out: tf[i],
+                    code: child[i],
+                });
+            }
         }
     }
     scratch.heap.clear();
 }
 
 /// 4-wide (SSE or portable) ordered traversal.
-pub(crate) fn ordered4<F: FnMut(u32, u32, f32, &mut f32) -> bool>(
+pub(crate) fn ordered4<F: FnMut(u32, u32, f32, &mut Cull) -> bool>(
     nodes: &[Node4],
     ray: &Ray,
     t_min: f32,
@@ -124,8 +159,8 @@ pub(crate) fn ordered4<F: FnMut(u32, u32, f32, &mut f32) -> bool>(
     let pre = RayPre::new(ray);
     let test = |code: u32, t_max: f32| {
         let n = &nodes[code as usize];
-        let (mask, tn) = pre.hit(n, t_min, t_max);
-        (mask, tn, n.child)
+        let (mask, tn, tf) = pre.hit_range(n, t_min, t_max);
+        (mask, tn, tf, n.child)
     };
     run::<4, _, _>(scratch, t_min, t_max, test, leaf);
 }
@@ -133,7 +168,7 @@ pub(crate) fn ordered4<F: FnMut(u32, u32, f32, &mut f32) -> bool>(
 /// 8-wide ordered traversal with the AVX slab test; compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-pub(crate) fn ordered8<F: FnMut(u32, u32, f32, &mut f32) -> bool>(
+pub(crate) fn ordered8<F: FnMut(u32, u32, f32, &mut Cull) -> bool>(
     nodes: &[Node8],
     ray: &Ray,
     t_min: f32,
@@ -146,11 +181,14 @@ pub(crate) fn ordered8<F: FnMut(u32, u32, f32, &mut f32) -> bool>(
     let tmin = _mm256_set1_ps(t_min);
     let test = |code: u32, t_max: f32| {
         let n = &nodes[code as usize];
-        let (mask, tv) = pre.hit(n, tmin, t_max);
-        let mut tn = [0f32; 8];
-        // SAFETY: `tn` holds 8 floats; the store is unaligned.
-        unsafe { _mm256_storeu_ps(tn.as_mut_ptr(), tv) };
-        (mask, tn, n.child)
+        let (mask, lo, hi) = pre.hit_range(n, tmin, t_max);
+        let (mut tn, mut tf) = ([0f32; 8], [0f32; 8]);
+        // SAFETY: both arrays hold 8 floats; the stores are unaligned.
+        unsafe {
+            _mm256_storeu_ps(tn.as_mut_ptr(), lo);
+            _mm256_storeu_ps(tf.as_mut_ptr(), hi);
+        }
+        (mask, tn, tf, n.child)
     };
     run::<8, _, _>(scratch, t_min, t_max, test, leaf);
 }
@@ -168,10 +206,14 @@ mod tests {
             x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
             let t = (x >> 8) as f32 / 65536.0;
             v.push(t);
-            s.push((t, i));
+            s.push(Entry {
+                t_in: t,
+                t_out: t,
+                code: i,
+            });
         }
         v.sort_by(f32::total_cmp);
-        let got: Vec<f32> = std::iter::from_fn(|| s.pop().map(|e| e.0)).collect();
+        let got: Vec<f32> = std::iter::from_fn(|| s.pop().map(|e| e.t_in)).collect();
         assert_eq!(got, v);
     }
 }

@@ -53,19 +53,29 @@ impl RayScalar {
     #[inline(always)]
     #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
     pub(crate) fn hit(&self, n: &Node4, t_min: f32, t_max: f32) -> (u32, [f32; 4]) {
+        let (mask, lo, _) = self.hit_range(n, t_min, t_max);
+        (mask, lo)
+    }
+
+    /// Hit mask, entry distances and (conservative, clipped to `t_max`) exit distances.
+    #[inline(always)]
+    #[cfg_attr(target_arch = "x86_64", allow(dead_code))]
+    pub(crate) fn hit_range(&self, n: &Node4, t_min: f32, t_max: f32) -> (u32, [f32; 4], [f32; 4]) {
         let mut mask = 0;
         let mut tn = [0f32; 4];
-        for (i, t) in tn.iter_mut().enumerate() {
+        let mut tf = [0f32; 4];
+        for i in 0..4 {
             let (mut lo, mut hi) = (t_min, f32::INFINITY);
             for a in 0..3 {
                 lo = lo.max((n.planes[self.near[a]][i] - self.org[a]) * self.inv[a]);
                 hi = hi.min((n.planes[self.far[a]][i] - self.org[a]) * self.inv[a]);
             }
             let hi = (hi * FAR_SCALE).min(t_max);
-            *t = lo;
+            tn[i] = lo;
+            tf[i] = hi;
             mask |= ((lo <= hi) as u32) << i;
         }
-        (mask, tn)
+        (mask, tn, tf)
     }
 }
 
@@ -100,6 +110,18 @@ mod sse {
         /// Same contract as [`RayScalar::hit`].
         #[inline(always)]
         pub(crate) fn hit(&self, n: &Node4, t_min: f32, t_max: f32) -> (u32, [f32; 4]) {
+            let (mask, lo, _) = self.hit_range(n, t_min, t_max);
+            (mask, lo)
+        }
+
+        /// Same contract as [`RayScalar::hit_range`].
+        #[inline(always)]
+        pub(crate) fn hit_range(
+            &self,
+            n: &Node4,
+            t_min: f32,
+            t_max: f32,
+        ) -> (u32, [f32; 4], [f32; 4]) {
             // SAFETY: SSE2 is baseline on x86-64; `Node4` is 16-aligned and each plane row is
             // 16 bytes at a 16-byte offset, so the aligned loads are in bounds and aligned.
             unsafe {
@@ -120,8 +142,10 @@ mod sse {
                 let hi = _mm_min_ps(_mm_mul_ps(hi, _mm_set1_ps(FAR_SCALE)), _mm_set1_ps(t_max));
                 let mask = _mm_movemask_ps(_mm_cmple_ps(lo, hi)) as u32;
                 let mut tn = [0f32; 4];
+                let mut tf = [0f32; 4];
                 _mm_storeu_ps(tn.as_mut_ptr(), lo);
-                (mask, tn)
+                _mm_storeu_ps(tf.as_mut_ptr(), hi);
+                (mask, tn, tf)
             }
         }
     }
@@ -171,6 +195,19 @@ pub(crate) mod avx {
         #[inline]
         #[target_feature(enable = "avx2")]
         pub(crate) fn hit(&self, n: &Node8, t_min: __m256, t_max: f32) -> (u32, __m256) {
+            let (mask, lo, _) = self.hit_range(n, t_min, t_max);
+            (mask, lo)
+        }
+
+        /// Hit mask, entry and (conservative, clipped) exit distances.
+        #[inline]
+        #[target_feature(enable = "avx2")]
+        pub(crate) fn hit_range(
+            &self,
+            n: &Node8,
+            t_min: __m256,
+            t_max: f32,
+        ) -> (u32, __m256, __m256) {
             let p = n.planes.as_ptr() as *const f32;
             // SAFETY: `Node8` is 32-aligned and each plane row is 32 bytes at a 32-byte offset,
             // and the plane indices are below 6, so the aligned loads are in bounds and aligned.
@@ -201,7 +238,7 @@ pub(crate) mod avx {
                 _mm256_set1_ps(t_max),
             );
             let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
-            (mask, lo)
+            (mask, lo, hi)
         }
     }
 }

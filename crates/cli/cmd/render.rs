@@ -25,6 +25,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         ("--depth", &a.depth),
         ("--normal", &a.normal),
         ("--albedo", &a.albedo),
+        ("--surface-count", &a.surface_count),
     ] {
         if let Some(p) = p {
             if ext(p).as_deref() != Some("npy") {
@@ -39,7 +40,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     }
     let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
     let background = a.background.map(|v| v as f32);
-    let (frame, settings) = job::with_threads(a.threads, || -> Result<_> {
+    let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let scene = job::build_scene(&input.tubes);
         let cam = crate::camera::camera(&a.camera, &input.tubes, scene.bounds())?;
         if a.camera.print_camera {
@@ -55,7 +56,15 @@ pub fn run(a: &RenderArgs) -> Result<()> {
                 ));
             }
         });
-        Ok((frame, settings))
+        // Counted with the mode the image used (the sweep unless --transparency csg).
+        let counts = a.surface_count.as_ref().map(|_| {
+            let mode = match settings.transparency {
+                gtubes_render::Transparency::Csg => gtubes_render::SurfaceMode::Csg,
+                _ => gtubes_render::SurfaceMode::Sweep,
+            };
+            gtubes_render::surface_counts(&scene, &cam, mode)
+        });
+        Ok((frame, settings, counts))
     })??;
     if settings.time_limit.is_some() {
         eprintln!(
@@ -90,6 +99,9 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     }
     if let Some(p) = &a.albedo {
         gtubes_formats::write_npy_f32(p, &[h, w, 3], &frame.albedo)?;
+    }
+    if let (Some(p), Some(c)) = (&a.surface_count, &counts) {
+        gtubes_formats::write_npy_f32(p, &[h, w], c)?;
     }
     if let Some(p) = &a.hdr {
         if ext(p).as_deref() == Some("exr") {

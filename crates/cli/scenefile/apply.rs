@@ -77,6 +77,7 @@ impl SceneFile {
         take!(ex, "seed", s.seed, r.seed);
         take!(ex, "max_depth", s.max_depth, r.max_depth.map(|v| v.0));
         take!(ex, "ao_samples", s.ao_samples, r.ao_samples.map(|v| v.0));
+        take!(ex, "transparency", s.transparency, r.transparency);
         take!(
             ex,
             "ao_distance",
@@ -150,21 +151,13 @@ impl SceneFile {
         let mut points: Vec<Sphere> = Vec::new();
         let mut parents: Vec<i64> = Vec::new();
         let mut colors: Vec<[f32; 3]> = Vec::new();
+        // Per point: the file's `opacity` times its `opacity_by` rule; empty while all opaque.
+        let mut opacity: Vec<f32> = Vec::new();
         let default_color = gtubes_scene::SceneOptions::default().default_color;
         let first_material = self.material();
         for (k, f) in self.files.iter().enumerate() {
             let e = &f.entry;
             let what = || format!("{}: {}", self.path.display(), f.label);
-            if let Some(o) = e.opacity {
-                if o.0 < 1.0 {
-                    eprintln!(
-                        "gtubes: warning: {}: opacity {} is not rendered yet (transparency is \
-                         to come); drawn opaque",
-                        what(),
-                        o.0
-                    );
-                }
-            }
             if k > 0 && e.material.is_some() && e.material != first_material {
                 eprintln!(
                     "gtubes: warning: {}: the renderer takes one material for the whole scene; \
@@ -176,6 +169,17 @@ impl SceneFile {
             let raw = crate::job::load_raw(&f.input).with_context(what)?;
             let set = crate::style::apply(raw, &style).with_context(what)?;
             let offset = points.len() as i64;
+            let file_opacity = e.opacity.map_or(1.0, |o| o.0);
+            if (file_opacity < 1.0 || !set.opacity.is_empty()) && opacity.len() < points.len() {
+                opacity.resize(points.len(), 1.0);
+            }
+            if !opacity.is_empty() {
+                if set.opacity.is_empty() {
+                    opacity.resize(points.len() + set.len(), file_opacity);
+                } else {
+                    opacity.extend(set.opacity.iter().map(|a| a * file_opacity));
+                }
+            }
             if !set.colors.is_empty() && colors.len() < points.len() {
                 colors.resize(points.len(), default_color);
             }
@@ -205,12 +209,16 @@ impl SceneFile {
         }
         let set = TubeSet::new(points, &parents)
             .with_context(|| format!("{}: merged tube set", self.path.display()))?;
-        let tubes = if colors.is_empty() {
+        let mut tubes = if colors.is_empty() {
             set
         } else {
             colors.resize(set.len(), default_color);
             set.with_colors(colors)?
         };
+        if !opacity.is_empty() {
+            opacity.resize(tubes.len(), 1.0);
+            tubes = tubes.with_opacity(opacity)?;
+        }
         Ok(Input {
             tubes,
             load_s: t0.elapsed().as_secs_f64(),
@@ -231,6 +239,12 @@ fn style_of(e: &DataToml, cli: &StyleArgs, ex: &Explicit) -> StyleArgs {
         // A material's colour is the file's colour unless a colour rule is given.
         color: e.color.map(|c| c.0).or(e.material.and_then(|m| m.color)),
         types: e.types.as_ref().map(|t| t.0.clone()),
+        opacity_by: e.opacity_by.clone(),
+        opacity_range: e.opacity_range.map(|v| v.0),
+        opacity_tf: e
+            .opacity_tf
+            .clone()
+            .unwrap_or_else(|| cli.opacity_tf.clone()),
     };
     macro_rules! flag {
         ($($f:ident),*) => { $( if ex.has(stringify!($f)) { s.$f = cli.$f.clone(); } )* };
@@ -244,7 +258,10 @@ fn style_of(e: &DataToml, cli: &StyleArgs, ex: &Explicit) -> StyleArgs {
         colormap,
         color_range,
         color,
-        types
+        types,
+        opacity_by,
+        opacity_range,
+        opacity_tf
     );
     // A typed --radius or --color replaces the file's rule of the same kind.
     if ex.has("radius") {

@@ -7,7 +7,7 @@ use serde::Deserialize;
 use std::fmt;
 use toml::Spanned;
 
-use crate::flags::{CameraPreset, LightArg, MaterialArg, Renderer, TonemapArg};
+use crate::flags::{CameraPreset, LightArg, MaterialArg, Renderer, TonemapArg, TransparencyArg};
 
 /// A whole scene file.
 #[derive(Deserialize, Debug, Default)]
@@ -41,6 +41,9 @@ pub struct DataToml {
     pub types: Option<Types>,
     pub material: Option<MaterialToml>,
     pub opacity: Option<Unit>,
+    pub opacity_by: Option<String>,
+    pub opacity_range: Option<Range>,
+    pub opacity_tf: Option<String>,
 }
 
 /// `[camera]`.
@@ -73,6 +76,7 @@ pub struct RenderToml {
     pub size: Option<Size>,
     pub time_limit: Option<Positive>,
     pub lights: Option<Vec<LightSpec>>,
+    pub transparency: Option<TransparencyArg>,
 }
 
 /// The material of one data file: `"plastic"` or `{ type = "plastic", roughness = 0.2 }`.

@@ -86,6 +86,7 @@ pub struct TangentCone {
 impl TangentCone {
     /// The tangent stump from `a` to `b`, or `None` when one sphere holds the other (`g <= 0`)
     /// and no tangent cone exists.
+    #[inline]
     pub fn new(a: Sphere, b: Sphere) -> Option<TangentCone> {
         let d = b.center - a.center;
         let len2 = d.dot(d);
@@ -126,6 +127,7 @@ impl TangentCone {
 
     /// Solid interval of the ray through the stump (cone solid ∩ slab `s0..s1`, caps included);
     /// `dir` must be unit length. The stump is convex, so the result is one interval.
+    #[inline]
     pub fn interval(&self, org: Vec3, dir: Vec3) -> Option<Interval> {
         // Re-centre at the stump's centre (module docs, "Precision").
         let rel = org - self.p0;

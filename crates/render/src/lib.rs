@@ -22,10 +22,12 @@ pub mod sampling;
 pub use camera::{Camera, CameraError};
 pub use colormap::{Colormap, COLORMAPS};
 pub use film::{Frame, Tonemap};
+pub use gtubes_scene::SurfaceMode;
 pub use light::{Light, Sky};
 pub use material::Material;
 pub use renderer::{
-    default_lights, render, render_into, render_progressive, Buffers, RenderSettings, RendererKind,
+    default_lights, render, render_into, render_progressive, surface_counts, Buffers,
+    RenderSettings, RendererKind, Transparency,
 };
 
 /// Runs the README's usage example as a doctest, so it cannot rot.

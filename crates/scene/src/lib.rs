@@ -229,15 +229,7 @@ impl Scene {
                 }
             }
         };
-        let alpha = if self.alpha.is_empty() {
-            1.0
-        } else {
-            let aa = f32::from(self.alpha[slot as usize]) * (1.0 / 65535.0);
-            match self.parent[slot as usize] {
-                NO_PARENT => aa,
-                p => aa + (f32::from(self.alpha[p as usize]) * (1.0 / 65535.0) - aa) * u,
-            }
-        };
+        let alpha = self.alpha_at(slot, u);
         Hit {
             t,
             position,
@@ -247,6 +239,20 @@ impl Scene {
             u,
             surface,
             alpha,
+        }
+    }
+
+    /// Opacity of a slot's link at parameter `u`, interpolated like the colour.
+    #[inline]
+    fn alpha_at(&self, slot: u32, u: f32) -> f32 {
+        if self.alpha.is_empty() {
+            return 1.0;
+        }
+        let unorm = |v: u16| f32::from(v) * (1.0 / 65535.0);
+        let a = unorm(self.alpha[slot as usize]);
+        match self.parent[slot as usize] {
+            NO_PARENT => a,
+            p => a + (unorm(self.alpha[p as usize]) - a) * u,
         }
     }
 

@@ -43,7 +43,6 @@ use gtubes_geom::{sphere_interval, Surface, TangentCone};
 use gtubes_math::Ray;
 use gtubes_tubes::NO_PARENT;
 use std::cmp::Ordering;
-use std::collections::BinaryHeap;
 
 use crate::Scene;
 
@@ -74,8 +73,33 @@ pub struct SurfaceHit {
 #[derive(Debug, Default)]
 pub struct SurfaceScratch {
     ordered: OrderedScratch,
-    pending: BinaryHeap<Pending>,
+    pending: Pending2,
     all: Vec<Pending>,
+}
+
+/// The pieces seen but not yet swept, sorted by decreasing entry so the next one pops off the
+/// end. A handful at a time (those of the last few leaves), so a sorted vector beats a heap.
+#[derive(Debug, Default)]
+struct Pending2(Vec<Pending>);
+
+impl Pending2 {
+    #[inline(always)]
+    fn clear(&mut self) {
+        self.0.clear();
+    }
+    #[inline(always)]
+    fn push(&mut self, p: Pending) {
+        let i = self.0.partition_point(|x| x.cmp(&p) != Ordering::Greater);
+        self.0.insert(i, p);
+    }
+    #[inline(always)]
+    fn peek(&self) -> Option<&Pending> {
+        self.0.last()
+    }
+    #[inline(always)]
+    fn pop(&mut self) -> Option<Pending> {
+        self.0.pop()
+    }
 }
 
 /// A piece's solid interval; the heap pops the smallest entry first.
@@ -101,7 +125,8 @@ impl PartialOrd for Pending {
     }
 }
 impl Ord for Pending {
-    /// Reversed (the std heap is a max-heap); the id breaks ties so both modes agree.
+    /// Reversed: "greater" means "earlier", so a descending sort puts the next piece last; the
+    /// id breaks ties so both modes agree.
     fn cmp(&self, o: &Self) -> Ordering {
         o.t_in.total_cmp(&self.t_in).then(o.id.cmp(&self.id))
     }
@@ -213,8 +238,12 @@ impl Scene {
                     ordered, pending, ..
                 } = scratch;
                 pending.clear();
-                self.bvh
-                    .ordered(ray, t_min, t_max, ordered, |first, count, frontier, _| {
+                self.bvh.ordered(
+                    ray,
+                    t_min,
+                    t_max,
+                    ordered,
+                    |first, count, frontier, cull| {
                         // Everything that begins before this leaf's box is known: settle it.
                         let slack = sw.tol(frontier, 0.0);
                         while let Some(&p) = pending.peek() {
@@ -232,9 +261,19 @@ impl Scene {
                         if sw.stopped {
                             return false;
                         }
-                        self.pieces(ray, t_min, t_max, first, count, |p| pending.push(p));
+                        // Inside a run of overlapping pieces that reaches `end`, a box the ray
+                        // leaves before `end` holds nothing that could end the run or show a
+                        // surface: skip such boxes, and such pieces.
+                        let end = sw.open.map_or(f32::NEG_INFINITY, |o| o.0);
+                        cull.covered = cull.covered.max(end);
+                        self.pieces(ray, t_min, t_max, first, count, |p| {
+                            if p.t_out > end {
+                                pending.push(p)
+                            }
+                        });
                         true
-                    });
+                    },
+                );
                 while !sw.stopped {
                     match pending.pop() {
                         Some(p) => sw.take(p),
@@ -322,6 +361,19 @@ impl Scene {
             true
         });
         n
+    }
+
+    /// The opacity at a surface from [`Scene::surfaces`] (1 for a set without opacities):
+    /// the part of [`Scene::surface_record`] a shadow ray needs.
+    #[inline]
+    pub fn surface_alpha(&self, ray: &Ray, s: SurfaceHit) -> f32 {
+        if self.alpha.is_empty() {
+            return 1.0;
+        }
+        let a = self.spheres[s.slot as usize];
+        let b = self.parent_of(s.slot);
+        let u = gtubes_geom::link_u(a, b, ray.at(s.t));
+        self.alpha_at(s.slot, u)
     }
 
     /// The shading record of a surface from [`Scene::surfaces`]: the same as a closest hit at

@@ -303,3 +303,100 @@ mod tests {
         }
     }
 }
+
+/// A piecewise-linear opacity transfer function over the attribute scaled to `[0, 1]`, as
+/// ParaView's opacity editor draws one: `X:ALPHA` control points, linear in between, constant
+/// beyond the first and last.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TransferFunction {
+    points: Vec<(f32, f32)>,
+}
+
+impl TransferFunction {
+    /// Parses `X:A,X:A,...` (X increasing, both in `[0, 1]`).
+    pub fn parse(s: &str) -> Result<TransferFunction> {
+        let mut points: Vec<(f32, f32)> = Vec::new();
+        for part in s.split(',') {
+            let (x, a) = part
+                .split_once(':')
+                .with_context(|| format!("--opacity-tf: `{part}` is not X:ALPHA (in `{s}`)"))?;
+            let num = |v: &str| -> Result<f32> {
+                match v.trim().parse::<f32>() {
+                    Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
+                    _ => bail!("--opacity-tf: `{v}` is not a number in [0, 1] (in `{s}`)"),
+                }
+            };
+            let (x, a) = (num(x)?, num(a)?);
+            if points.last().is_some_and(|&(px, _)| x <= px) {
+                bail!("--opacity-tf: X must increase (`{part}` in `{s}`)");
+            }
+            points.push((x, a));
+        }
+        Ok(TransferFunction { points })
+    }
+
+    /// Opacity at `x` (attribute scaled to `[0, 1]`).
+    pub fn eval(&self, x: f32) -> f32 {
+        let p = &self.points;
+        let (x0, a0) = p[0];
+        if x <= x0 {
+            return a0;
+        }
+        for w in p.windows(2) {
+            let ((xa, aa), (xb, ab)) = (w[0], w[1]);
+            if x <= xb {
+                return aa + (ab - aa) * (x - xa) / (xb - xa);
+            }
+        }
+        p[p.len() - 1].1
+    }
+}
+
+/// One opacity per point from attribute `by` (per point or per line): the attribute's scalar
+/// scaled from `range` (default: its finite range) to `[0, 1]`, then through `tf`. Points whose
+/// value is not finite get the transfer function's value at 0.
+pub fn opacity_by(
+    loaded: &Loaded,
+    by: &str,
+    range_: Option<[f32; 2]>,
+    tf: &TransferFunction,
+    lines: &mut Option<Vec<u32>>,
+) -> Result<Vec<f32>> {
+    let attr = find_attr(loaded, by, "--opacity-by")?;
+    let vals: Vec<f32> = per_point(loaded, attr, lines)
+        .iter()
+        .map(|v| scalar(v))
+        .collect();
+    let span = match range_ {
+        Some([lo, hi]) => (lo, hi),
+        None => range(&vals, by)?,
+    };
+    Ok(vals
+        .iter()
+        .map(|&v| {
+            let x = if v.is_finite() {
+                normalise(v, span).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            tf.eval(x)
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod transfer_tests {
+    use super::*;
+
+    #[test]
+    fn transfer_function_is_piecewise_linear() {
+        let tf = TransferFunction::parse("0.2:0.1, 0.6:0.5,1:1").unwrap();
+        assert_eq!(tf.eval(0.0), 0.1);
+        assert!((tf.eval(0.4) - 0.3).abs() < 1e-6);
+        assert!((tf.eval(0.8) - 0.75).abs() < 1e-6);
+        assert_eq!(tf.eval(1.0), 1.0);
+        for bad in ["", "0.5", "0:2", "0.5:0.1,0.4:0.2", "a:b", "0:0.1,0:0.2"] {
+            assert!(TransferFunction::parse(bad).is_err(), "{bad}");
+        }
+    }
+}

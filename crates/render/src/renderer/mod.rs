@@ -19,6 +19,7 @@ mod path;
 mod raycast;
 mod scivis;
 pub mod spawn;
+pub mod transparency;
 
 use gtubes_math::{Ray, Vec3};
 use gtubes_scene::Scene;
@@ -29,6 +30,8 @@ use crate::light::{cos_of_degrees, Light, Sky};
 use crate::material::Material;
 use crate::sampling::Rng;
 use crate::{Camera, Frame};
+use gtubes_scene::SurfaceMode;
+pub use transparency::Transparency;
 
 /// Side of a square block of pixels traced together.
 pub const TILE: u32 = 8;
@@ -68,6 +71,10 @@ pub struct RenderSettings {
     pub ao_samples: u32,
     /// Ambient-occlusion ray length; `None`: a tenth of the scene diagonal.
     pub ao_distance: Option<f32>,
+    /// How opacity is rendered ([`Transparency`]).
+    pub transparency: Transparency,
+    /// Opacity of every tube, multiplied into the per-point opacity (1: as the data says).
+    pub opacity: f32,
 }
 
 impl Default for RenderSettings {
@@ -83,6 +90,8 @@ impl Default for RenderSettings {
             max_depth: 16,
             ao_samples: 1,
             ao_distance: None,
+            transparency: Transparency::Auto,
+            opacity: 1.0,
         }
     }
 }
@@ -147,6 +156,11 @@ pub(crate) struct Setup {
     pub max_depth: u32,
     pub ao_samples: u32,
     pub ao_distance: f32,
+    /// `Some` when surfaces are composited through ([`Transparency::resolve`]).
+    pub layered: Option<SurfaceMode>,
+    pub opacity: f32,
+    /// The camera is outside every tube, so primary rays may probe (`transparency::layers`).
+    pub camera_outside: bool,
 }
 
 impl Setup {
@@ -170,6 +184,9 @@ impl Setup {
             max_depth: s.max_depth,
             ao_samples: s.ao_samples,
             ao_distance: s.ao_distance.unwrap_or(0.1 * diag),
+            layered: s.transparency.resolve(scene, s.opacity),
+            opacity: s.opacity.clamp(0.0, 1.0),
+            camera_outside: !transparency::inside(scene, cam.ray(0, 0).origin),
         }
     }
 }
@@ -202,6 +219,20 @@ pub fn render_progressive(
     let mut buffers = Buffers::default();
     render_into(scene, cam, settings, &mut buffers, on_frame);
     buffers.frame
+}
+
+/// The `--surface-count` AOV: for each pixel's centre ray, the number of exterior surfaces of
+/// the union it crosses (entries plus exits; 0 for a miss), row-major from the top row. Counts
+/// every surface, with no early termination.
+pub fn surface_counts(scene: &Scene, cam: &Camera, mode: SurfaceMode) -> Vec<f32> {
+    let w = cam.width as usize;
+    let mut out = vec![0f32; w * cam.height as usize];
+    out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+        for (x, v) in row.iter_mut().enumerate() {
+            *v = transparency::count(scene, &cam.ray(x as u32, y as u32), mode) as f32;
+        }
+    });
+    out
 }
 
 /// Reusable frame and accumulation memory. A 1024² frame holds 80 MB of buffers; allocating
@@ -242,9 +273,14 @@ pub fn render_into<'b>(
     let mut done = 0;
     for index in 0..planned {
         match settings.renderer {
-            RendererKind::Raycast => pass(cam, acc, index, |x, y| {
-                raycast::sample(scene, cam, &setup, x, y)
-            }),
+            RendererKind::Raycast => match setup.layered {
+                None => pass(cam, acc, index, |x, y| {
+                    raycast::sample(scene, cam, &setup, x, y)
+                }),
+                Some(mode) => pass(cam, acc, index, |x, y| {
+                    raycast::sample_layered(scene, cam, &setup, x, y, mode)
+                }),
+            },
             RendererKind::Scivis => pass(cam, acc, index, |x, y| {
                 scivis::sample(scene, cam, &setup, x, y, index)
             }),

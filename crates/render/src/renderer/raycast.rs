@@ -5,8 +5,10 @@
 use gtubes_math::Vec3;
 use gtubes_scene::Scene;
 
+use super::transparency::{layers, over};
 use super::{PixelSample, Setup};
 use crate::Camera;
+use gtubes_scene::SurfaceMode;
 
 #[inline]
 pub(super) fn sample(scene: &Scene, cam: &Camera, s: &Setup, x: u32, y: u32) -> PixelSample {
@@ -23,4 +25,38 @@ pub(super) fn sample(scene: &Scene, cam: &Camera, s: &Setup, x: u32, y: u32) -> 
         }
         None => PixelSample::miss(s.background),
     }
+}
+
+/// The same shading composited front to back over every exterior surface
+/// (`transparency.rs`); AOVs from the first surface that is not fully clear.
+pub(super) fn sample_layered(
+    scene: &Scene,
+    cam: &Camera,
+    s: &Setup,
+    x: u32,
+    y: u32,
+    mode: SurfaceMode,
+) -> PixelSample {
+    let ray = cam.ray(x, y);
+    let mut out = PixelSample::miss(s.background);
+    let mut sum = Vec3::ZERO;
+    let tr = layers(
+        scene,
+        &ray,
+        0.0,
+        mode,
+        s.opacity,
+        s.camera_outside,
+        |h, a, t| {
+            let k = 0.2 + 0.8 * h.normal.dot(ray.dir).abs();
+            sum += Vec3::from(h.color) * (k * a * t);
+            if out.depth == f32::INFINITY {
+                out.depth = h.t;
+                out.normal = h.normal;
+                out.albedo = Vec3::from(h.color);
+            }
+        },
+    );
+    out.rgb = over(sum, tr, s.background);
+    out
 }

@@ -24,12 +24,17 @@
 //!   unoccluded: `c · L_sky(n)`.
 //!
 //! Misses show the background colour.
+//!
+//! With transparent tubes every exterior surface on the primary ray is shaded this way and the
+//! results are composited front to back (`transparency.rs`); shadow and AO rays then carry the
+//! transmittance of the transparent tubes they cross instead of a yes/no visibility.
 
 use gtubes_math::Vec3;
-use gtubes_scene::Scene;
+use gtubes_scene::{Hit, Scene};
 use std::f32::consts::FRAC_1_PI;
 
-use super::spawn::spawn;
+use super::spawn::{spawn, Spawned};
+use super::transparency::{layers, over};
 use super::{primary, PixelSample, Setup};
 use crate::sampling::{cosine_hemisphere, Frame, Rng};
 use crate::Camera;
@@ -49,14 +54,53 @@ pub(super) fn sample(
 ) -> PixelSample {
     let mut rng = Rng::for_pixel(x, y, index, s.seed);
     let ray = primary(cam, x, y, index, &mut rng);
-    let Some(h) = scene.closest(&ray, 0.0, f32::INFINITY) else {
-        return PixelSample::miss(s.background);
+    let Some(mode) = s.layered else {
+        let Some(h) = scene.closest(&ray, 0.0, f32::INFINITY) else {
+            return PixelSample::miss(s.background);
+        };
+        return PixelSample {
+            rgb: shade(scene, s, &h, -ray.dir, &mut rng),
+            depth: h.t,
+            normal: h.normal,
+            albedo: Vec3::from(h.color),
+        };
     };
-    let wo = -ray.dir;
+    // Transparent tubes: every exterior surface is shaded, with shadows and occlusion that
+    // themselves pass through transparent tubes, and composited front to back.
+    let mut out = PixelSample::miss(s.background);
+    let mut sum = Vec3::ZERO;
+    let tr = layers(
+        scene,
+        &ray,
+        0.0,
+        mode,
+        s.opacity,
+        s.camera_outside,
+        |h, a, t| {
+            sum += shade(scene, s, h, -ray.dir, &mut rng) * (a * t);
+            if out.depth == f32::INFINITY {
+                out.depth = h.t;
+                out.normal = h.normal;
+                out.albedo = Vec3::from(h.color);
+            }
+        },
+    );
+    out.rgb = over(sum, tr, s.background);
+    out
+}
+
+/// Light leaving hit `h` towards `wo` (module docs): one sample per light, AO under the sky.
+fn shade(scene: &Scene, s: &Setup, h: &Hit, wo: Vec3, rng: &mut Rng) -> Vec3 {
     let n = if h.normal.dot(wo) < 0.0 {
         -h.normal
     } else {
         h.normal
+    };
+    // Fraction of light that gets through to `h` along a spawned ray: all or nothing for
+    // opaque tubes, the product of `1 - alpha` through transparent ones.
+    let visible = |sp: Spawned, dist: f32| match s.layered {
+        None => sp.unoccluded(scene, dist) as u32 as f32,
+        Some(mode) => sp.transmittance(scene, dist, mode, s.opacity),
     };
     let c = Vec3::from(h.color);
     let spec_norm = KS * (SHININESS + 8.0) / (8.0 * std::f32::consts::PI);
@@ -71,8 +115,9 @@ pub(super) fn sample(
             let mut open = Vec3::ZERO;
             for _ in 0..s.ao_samples {
                 let wi = frame.to_world(cosine_hemisphere(rng.f2()));
-                if spawn(&h, wi).unoccluded(scene, s.ao_distance) {
-                    open += sky.radiance(wi);
+                let v = visible(spawn(h, wi), s.ao_distance);
+                if v > 0.0 {
+                    open += sky.radiance(wi) * v;
                 }
             }
             l += c * open / s.ao_samples as f32;
@@ -82,18 +127,17 @@ pub(super) fn sample(
             continue;
         };
         let cos = n.dot(ls.wi);
-        if cos <= 0.0 || !spawn(&h, ls.wi).unoccluded(scene, ls.dist) {
+        if cos <= 0.0 {
             continue;
         }
-        let e = ls.li * (cos / ls.pdf);
+        let v = visible(spawn(h, ls.wi), ls.dist);
+        if v <= 0.0 {
+            continue;
+        }
+        let e = ls.li * (cos * v / ls.pdf);
         let hv = (ls.wi + wo).normalize();
         let spec = spec_norm * n.dot(hv).max(0.0).powf(SHININESS);
         l += e * (c * FRAC_1_PI + Vec3::splat(spec));
     }
-    PixelSample {
-        rgb: l,
-        depth: h.t,
-        normal: h.normal,
-        albedo: c,
-    }
+    l
 }

@@ -80,6 +80,25 @@ impl Spawned {
         None
     }
 
+    /// Fraction of light that passes the segment up to `t_max` through transparent tubes
+    /// (`transparency.rs`). Rays entering the tube start at the surface itself, so the piece
+    /// they enter is skipped by starting the sweep at ε: it counts as already entered.
+    #[inline]
+    pub fn transmittance(
+        &self,
+        scene: &Scene,
+        t_max: f32,
+        mode: gtubes_scene::SurfaceMode,
+        opacity: f32,
+    ) -> f32 {
+        let t_min = if self.outward {
+            0.0
+        } else {
+            epsilon(&self.from)
+        };
+        super::transparency::transmittance(scene, &self.ray, t_min, t_max, mode, opacity)
+    }
+
     /// True when nothing but the surface left lies on the ray before `t_max`.
     #[inline]
     pub fn unoccluded(&self, scene: &Scene, t_max: f32) -> bool {

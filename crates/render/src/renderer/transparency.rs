@@ -1,0 +1,156 @@
+//! Front-to-back compositing through transparent tubes, shared by the renderers.
+//!
+//! Each exterior surface of the union (entries and exits alike: a transparent tube seen side on
+//! shows its front wall and, through it, its back wall) has an opacity `α = α_point · opacity`.
+//! Composited front to back, `C += T α c`, `T *= 1 − α`, so `n` surfaces of equal `α` leave
+//! `T = (1 − α)ⁿ` and the pixel's alpha is `1 − (1 − α)ⁿ`. The surfaces come from
+//! [`Scene::surfaces`], which never reports an interior surface (joints, bifurcations, crossing
+//! tubes), so there are no seams.
+//!
+//! The default sweep stops once `T` falls below [`T_MIN`] (what remains could change an 8-bit
+//! pixel by at most a quarter of a step); the paper's CSG mode composites every surface, as the
+//! paper does. Shadow rays use the same traversal: their transmittance is the product of
+//! `1 − α` over the surfaces they cross.
+//!
+//! Scratch buffers live in thread-locals: the renderers run on rayon's pool, and a buffer per
+//! thread is reused for every ray it traces. There are two, because a scivis sample traces
+//! shadow rays while it holds the primary ray's layers.
+
+use gtubes_math::{Ray, Vec3};
+use gtubes_scene::{Hit, Scene, SurfaceMode, SurfaceScratch};
+use std::cell::RefCell;
+
+/// Transmittance below which the sweep stops: 2⁻¹⁰, a quarter of an 8-bit step of white.
+pub const T_MIN: f32 = 1.0 / 1024.0;
+
+/// How renderers treat opacity.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Transparency {
+    /// The exact sweep where anything is transparent, the plain closest hit otherwise.
+    #[default]
+    Auto,
+    /// Always the exact sweep with early termination (even for opaque tubes).
+    Exact,
+    /// Always the paper's CSG: every interval collected, sorted, counted; no early stop.
+    Csg,
+    /// Ignore opacity: every tube opaque.
+    Off,
+}
+
+impl Transparency {
+    /// The surface mode to render with, or `None` for the opaque closest-hit path.
+    pub(crate) fn resolve(self, scene: &Scene, opacity: f32) -> Option<SurfaceMode> {
+        match self {
+            Transparency::Auto if scene.has_transparency() || opacity < 1.0 => {
+                Some(SurfaceMode::Sweep)
+            }
+            Transparency::Auto | Transparency::Off => None,
+            Transparency::Exact => Some(SurfaceMode::Sweep),
+            Transparency::Csg => Some(SurfaceMode::Csg),
+        }
+    }
+}
+
+thread_local! {
+    static PRIMARY: RefCell<SurfaceScratch> = RefCell::new(SurfaceScratch::default());
+    static SHADOW: RefCell<SurfaceScratch> = RefCell::new(SurfaceScratch::default());
+}
+
+/// Calls `layer(hit, alpha, transmittance_before)` for each surface on the ray front to back
+/// while the transmittance stays above [`T_MIN`] (always, in CSG mode); returns the
+/// transmittance left.
+///
+/// `outside`: the ray starts outside every tube (a primary ray from a camera outside them).
+/// Then the sweep is preceded by a closest-hit probe, exact by the argument of `link.rs`: the
+/// closest surface of any piece is the union's first entry. A miss has no surfaces at all, and
+/// an opaque first entry is the only surface that shows, so both end at closest-hit cost; only
+/// rays that meet a transparent surface pay for the sweep. The CSG reference never probes.
+#[inline]
+pub(crate) fn layers(
+    scene: &Scene,
+    ray: &Ray,
+    t_min: f32,
+    mode: SurfaceMode,
+    opacity: f32,
+    outside: bool,
+    mut layer: impl FnMut(&Hit, f32, f32),
+) -> f32 {
+    let stop = mode == SurfaceMode::Sweep;
+    if stop && outside {
+        let Some(h) = scene.closest(ray, t_min, f32::INFINITY) else {
+            return 1.0;
+        };
+        if h.alpha * opacity >= 1.0 {
+            layer(&h, 1.0, 1.0);
+            return 0.0;
+        }
+    }
+    let mut tr = 1.0f32;
+    PRIMARY.with_borrow_mut(|scratch| {
+        scene.surfaces(ray, t_min, f32::INFINITY, mode, scratch, |s| {
+            let h = scene.surface_record(ray, s);
+            let a = (h.alpha * opacity).clamp(0.0, 1.0);
+            if a > 0.0 {
+                layer(&h, a, tr);
+                tr *= 1.0 - a;
+            }
+            !(stop && tr < T_MIN)
+        });
+    });
+    tr
+}
+
+/// Transmittance of the segment `t_min < t < t_max` of `ray`: the product of `1 − α` over the
+/// surfaces it crosses (0 once below [`T_MIN`] in sweep mode).
+#[inline]
+pub(crate) fn transmittance(
+    scene: &Scene,
+    ray: &Ray,
+    t_min: f32,
+    t_max: f32,
+    mode: SurfaceMode,
+    opacity: f32,
+) -> f32 {
+    let stop = mode == SurfaceMode::Sweep;
+    // Probe: a segment with no surface at all passes everything (exact, and the common case).
+    if stop && !scene.occluded(ray, t_min, t_max) {
+        return 1.0;
+    }
+    let mut tr = 1.0f32;
+    SHADOW.with_borrow_mut(|scratch| {
+        scene.surfaces(ray, t_min, t_max, mode, scratch, |s| {
+            let a = (scene.surface_alpha(ray, s) * opacity).clamp(0.0, 1.0);
+            tr *= 1.0 - a;
+            if stop && tr < T_MIN {
+                tr = 0.0;
+                return false;
+            }
+            true
+        });
+    });
+    tr
+}
+
+/// Exterior surfaces the ray crosses (entries plus exits), for the `--surface-count` AOV.
+pub(crate) fn count(scene: &Scene, ray: &Ray, mode: SurfaceMode) -> u32 {
+    PRIMARY.with_borrow_mut(|scratch| scene.surface_count(ray, 0.0, f32::INFINITY, mode, scratch))
+}
+
+/// Colour of a layered pixel: `Σ T α c` plus `T_end` times the background.
+#[inline]
+pub(crate) fn over(sum: Vec3, tr: f32, background: Vec3) -> Vec3 {
+    sum + background * tr
+}
+
+/// True when `origin` lies inside some tube: the first surface a ray from it meets is an exit.
+pub(crate) fn inside(scene: &Scene, origin: Vec3) -> bool {
+    let ray = Ray::new(origin, Vec3::new(0.267, 0.535, 0.802));
+    let mut inside = false;
+    SHADOW.with_borrow_mut(|scratch| {
+        scene.surfaces(&ray, 0.0, f32::INFINITY, SurfaceMode::Sweep, scratch, |s| {
+            inside = !s.entering;
+            false
+        });
+    });
+    inside
+}
