@@ -336,6 +336,12 @@ pub struct ViewArgs {
     /// Renderer at start (R cycles).
     #[arg(long, value_enum, default_value_t = Renderer::Raycast)]
     pub renderer: Renderer,
+    /// Opacity of every tube at start (O / shift+O change it).
+    #[arg(long, default_value_t = 1.0, value_parser = parse_unit)]
+    pub opacity: f32,
+    /// Transparency mode at start (T cycles): auto, exact, csg, off.
+    #[arg(long, value_enum, default_value_t = TransparencyArg::Auto)]
+    pub transparency: TransparencyArg,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

@@ -65,6 +65,8 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     (o.width, o.height) = c.size;
     o.fovy = c.fovy;
     o.threads = a.threads;
+    o.opacity = a.opacity;
+    o.transparency = crate::job::transparency(a.transparency);
     o.renderer = match a.renderer {
         Renderer::Raycast => RendererKind::Raycast,
         Renderer::Scivis => RendererKind::Scivis,

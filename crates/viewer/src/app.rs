@@ -27,7 +27,8 @@ use crate::pacing::{self, FpsCounter, RayRate};
 use crate::present::Packed;
 use crate::worker::{self, RenderRequest, Rendered, Style, ToUi};
 use crate::{
-    renderer_name, samples_at_rest, InitialView, View, ViewerError, ViewerOptions, RENDERERS,
+    renderer_name, samples_at_rest, transparency_name, InitialView, View, ViewerError,
+    ViewerOptions, RENDERERS, TRANSPARENCY,
 };
 
 /// Window background before the first frame (and behind the loading state): dark grey.
@@ -38,6 +39,8 @@ const TITLE_INTERVAL: Duration = Duration::from_millis(250);
 const FLY_TICK: Duration = Duration::from_millis(16);
 /// Radius scale step of `+` and `−`.
 const RADIUS_STEP: f32 = 1.25;
+/// Opacity step of `O` and `o`.
+const OPACITY_STEP: f32 = 1.25;
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Drag {
@@ -164,6 +167,8 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
         settings: RenderSettings {
             renderer: opts.renderer,
             background: opts.background,
+            opacity: opts.opacity,
+            transparency: opts.transparency,
             ..RenderSettings::default()
         },
         style: Style::new(opts.radius_scale),
@@ -413,6 +418,15 @@ impl App {
             if self.style.radius_scale != 1.0 {
                 t += &format!(" - radius x{:.3}", self.style.radius_scale);
             }
+            if self.settings.opacity < 1.0
+                || self.settings.transparency != gtubes_render::Transparency::Auto
+            {
+                t += &format!(
+                    " - opacity {:.2} ({})",
+                    self.settings.opacity,
+                    transparency_name(self.settings.transparency)
+                );
+            }
             t += &format!(" - {}", style_label(&self.style));
             let rate = self.rates[self.rate_slot()].rays_per_second;
             t += &format!(" - {:.1} fps, {:.1} Mrays/s", self.fps.fps(now), rate / 1e6);
@@ -491,6 +505,13 @@ impl App {
                 "-" | "_" => self.rescale(self.wanted().radius_scale / RADIUS_STEP),
                 "k" if !ev.repeat => self.next_color_source(),
                 "m" if !ev.repeat => self.next_colormap(),
+                "t" if !ev.repeat => self.next_transparency(),
+                // `o` lowers, `O` (shift) raises the opacity of every tube.
+                "o" => self.set_opacity(if c.as_str() == "O" {
+                    self.settings.opacity * OPACITY_STEP
+                } else {
+                    self.settings.opacity / OPACITY_STEP
+                }),
                 _ => {}
             },
             _ => {}
@@ -512,6 +533,37 @@ impl App {
         self.settings.renderer = RENDERERS[i];
         self.title_dirty = true;
         println!("renderer: {}", renderer_name(self.settings.renderer));
+        self.changed();
+    }
+
+    fn next_transparency(&mut self) {
+        let i = TRANSPARENCY
+            .iter()
+            .position(|&k| k == self.settings.transparency)
+            .map_or(0, |i| (i + 1) % TRANSPARENCY.len());
+        self.settings.transparency = TRANSPARENCY[i];
+        self.title_dirty = true;
+        println!(
+            "transparency: {}",
+            transparency_name(self.settings.transparency)
+        );
+        self.changed();
+    }
+
+    /// Opacity of every tube, a render setting: no rebuild, the next frame shows it.
+    fn set_opacity(&mut self, opacity: f32) {
+        // Steps of 1.25 from 1 reach 0.8, 0.64, ...; snap back to exactly 1 (opaque, fast).
+        let o = if opacity > 0.99 {
+            1.0
+        } else {
+            opacity.max(0.01)
+        };
+        if o == self.settings.opacity {
+            return;
+        }
+        self.settings.opacity = o;
+        self.title_dirty = true;
+        println!("opacity: {o:.3}");
         self.changed();
     }
 

@@ -30,7 +30,7 @@ use std::path::PathBuf;
 pub use orbit::View;
 pub use worker::Input;
 
-use gtubes_render::{CameraError, RendererKind};
+use gtubes_render::{CameraError, RendererKind, Transparency};
 
 /// The renderers `R` cycles through, in order. One place to extend when `gtubes-render` gains a
 /// [`RendererKind`] variant.
@@ -51,6 +51,24 @@ pub fn samples_at_rest(kind: RendererKind) -> u32 {
     }
 }
 
+/// The transparency modes `T` cycles through.
+pub const TRANSPARENCY: [Transparency; 4] = [
+    Transparency::Auto,
+    Transparency::Exact,
+    Transparency::Csg,
+    Transparency::Off,
+];
+
+/// Display name of a transparency mode (window title, messages): the CLI's names.
+pub fn transparency_name(t: Transparency) -> &'static str {
+    match t {
+        Transparency::Auto => "auto",
+        Transparency::Exact => "exact",
+        Transparency::Csg => "csg",
+        Transparency::Off => "off",
+    }
+}
+
 /// Display name of a renderer (window title, messages).
 pub fn renderer_name(kind: RendererKind) -> String {
     format!("{kind:?}").to_lowercase()
@@ -67,6 +85,8 @@ pub const CONTROLS: &str = "\
   + / -                radius x1.25 / /1.25 (the BVH is rebuilt in the background)
   K                    next colour source: file colours, each attribute, direction, type, line
   M                    next colour map (viridis, magma, ..., greys) for scalar attributes
+  O / shift+O          opacity of every tube /1.25 / x1.25 (composited exactly, no seams)
+  T                    transparency: auto -> exact -> csg (the paper's reference) -> off
   P                    screenshot (PNG, full resolution)
   C                    print the camera as command-line options
   Home / F             reset the view
@@ -122,6 +142,10 @@ pub struct ViewerOptions {
     pub fovy: f64,
     /// Renderer at start.
     pub renderer: RendererKind,
+    /// Opacity of every tube at start (multiplies per-point opacity; `O`/`o` change it).
+    pub opacity: f32,
+    /// Transparency mode at start (`T` cycles).
+    pub transparency: Transparency,
     /// Background colour, linear RGB.
     pub background: [f32; 3],
     /// Radius scale at start (1 = as loaded).
@@ -149,6 +173,8 @@ impl ViewerOptions {
             },
             fovy: 40.0,
             renderer: RendererKind::default(),
+            opacity: 1.0,
+            transparency: Transparency::Auto,
             background: [0.0, 0.0, 0.0],
             radius_scale: 1.0,
             motion_factor: None,
