@@ -88,6 +88,7 @@ pub(crate) fn tubes_valid_by_construction(
         points,
         parent,
         colors,
+        material: Vec::new(),
     };
     #[cfg(debug_assertions)]
     {

@@ -48,6 +48,10 @@ pub struct Hit {
     pub u: f32,
     /// Which surface was hit.
     pub surface: Surface,
+    /// Material id of the hit point (the tube set's `material`, 0 when it has none); a link
+    /// takes its own point's id, never its predecessor's, so a file's tubes never borrow a
+    /// neighbouring file's material.
+    pub material: u16,
 }
 
 /// Tube set + BVH, in BVH order.
@@ -56,6 +60,13 @@ pub struct Scene {
     parent: Vec<u32>,
     /// sRGB-encoded colour per point (4 B instead of 12 B; decoded per hit), empty if none.
     colors: Vec<[u8; 4]>,
+    /// Material id per slot, kept only when the points use more than one id (2 B per point
+    /// then, none otherwise).
+    material: Vec<u16>,
+    /// The id of every point when `material` is empty.
+    uniform_material: u16,
+    /// One more than the largest material id used (what the material list must cover).
+    material_count: u32,
     /// Input index of each slot, kept only on request (4 B per point).
     input_index: Vec<u32>,
     bvh: Bvh,
@@ -121,6 +132,16 @@ impl Scene {
                 .map(|&i| encode_srgb(set.colors[i as usize]))
                 .collect()
         };
+        let uniform_material = set.material.first().copied().unwrap_or(0);
+        let material = if set.material.iter().all(|&m| m == uniform_material) {
+            Vec::new()
+        } else {
+            order
+                .par_iter()
+                .map(|&i| set.material[i as usize])
+                .collect()
+        };
+        let material_count = set.material.iter().max().map_or(1, |&m| u32::from(m) + 1);
         let input_index = if opts.keep_input_index {
             order.to_vec()
         } else {
@@ -132,6 +153,9 @@ impl Scene {
             spheres,
             parent,
             colors,
+            material,
+            uniform_material,
+            material_count,
             input_index,
             bvh,
             links,
@@ -160,9 +184,17 @@ impl Scene {
             geometry: self.spheres.len() * std::mem::size_of::<Sphere>()
                 + self.parent.len() * std::mem::size_of::<u32>(),
             bvh: self.bvh.memory_bytes(),
-            attributes: self.colors.len() * 4 + self.input_index.len() * 4,
+            attributes: self.colors.len() * 4
+                + self.material.len() * std::mem::size_of::<u16>()
+                + self.input_index.len() * 4,
             links: self.links,
         }
+    }
+
+    /// One more than the largest material id of any point: a material list of at least this
+    /// length gives every hit a material.
+    pub fn material_count(&self) -> u32 {
+        self.material_count
     }
 
     /// Input point index of a slot, when the scene was built with `keep_input_index`.
@@ -208,6 +240,10 @@ impl Scene {
                 }
             }
         };
+        let material = match self.material.get(slot as usize) {
+            Some(&m) => m,
+            None => self.uniform_material,
+        };
         Hit {
             t,
             position,
@@ -216,6 +252,7 @@ impl Scene {
             slot,
             u,
             surface,
+            material,
         }
     }
 
@@ -252,6 +289,28 @@ struct ReadmeDoctests;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Ids follow their points through the BVH reordering, and one id costs no memory.
+    #[test]
+    fn material_ids_follow_points() {
+        let pts: Vec<Sphere> = (0..40)
+            .map(|i| Sphere::new(Vec3::new(3.0 * i as f32, 0.0, 0.0), 1.0))
+            .collect();
+        let parents = vec![-1i64; 40];
+        let set = TubeSet::new(pts, &parents).unwrap();
+        let one = Scene::build(&set.clone().with_materials(vec![3; 40]).unwrap());
+        assert_eq!(one.memory().attributes, 0);
+        assert_eq!(one.material_count(), 4);
+        let ids: Vec<u16> = (0..40).map(|i| (i % 3) as u16).collect();
+        let many = Scene::build(&set.with_materials(ids).unwrap());
+        assert_eq!(many.memory().attributes, 40 * 2);
+        for i in 0..40 {
+            let ray = Ray::new(Vec3::new(3.0 * i as f32, 0.0, 10.0), -Vec3::Z);
+            let a = one.closest(&ray, 0.0, f32::INFINITY).unwrap();
+            let b = many.closest(&ray, 0.0, f32::INFINITY).unwrap();
+            assert_eq!((a.material, b.material), (3, (i % 3) as u16));
+        }
+    }
 
     #[test]
     fn srgb_round_trip() {

@@ -5,7 +5,8 @@ pub struct MemoryReport {
     pub geometry: usize,
     /// BVH nodes.
     pub bvh: usize,
-    /// Colours and optional index maps: not geometry, reported apart.
+    /// Colours, material ids (only with more than one) and optional index maps: not
+    /// geometry, reported apart.
     pub attributes: usize,
     /// Number of links, the denominator of bytes per link.
     pub links: usize,

@@ -36,6 +36,10 @@ pub struct TubeSet {
     pub parent: Vec<u32>,
     /// Optional per-point colour (linear RGB in `[0, 1]`); empty means the default colour.
     pub colors: Vec<[f32; 3]>,
+    /// Optional per-point material id, an index into the renderer's material list (one entry
+    /// per data file of a scene file); empty means every point uses material 0. Ids live here,
+    /// not in the renderer, so merging files carries them with the points they belong to.
+    pub material: Vec<u16>,
 }
 
 impl TubeSet {
@@ -50,6 +54,7 @@ impl TubeSet {
             points,
             parent,
             colors: Vec::new(),
+            material: Vec::new(),
         })
     }
 
@@ -68,6 +73,19 @@ impl TubeSet {
             });
         }
         self.colors = colors;
+        Ok(self)
+    }
+
+    /// Attaches per-point material ids; the length must equal the number of points. Whether
+    /// each id names a material is checked by the renderer, which owns the material list.
+    pub fn with_materials(mut self, material: Vec<u16>) -> Result<TubeSet, TubeError> {
+        if material.len() != self.points.len() {
+            return Err(TubeError::MaterialCount {
+                materials: material.len(),
+                points: self.points.len(),
+            });
+        }
+        self.material = material;
         Ok(self)
     }
 

@@ -55,6 +55,14 @@ pub enum TubeError {
         /// Number of points.
         points: usize,
     },
+    /// The material id list does not have one entry per point.
+    #[error("{materials} material ids given for {points} points")]
+    MaterialCount {
+        /// Length of the material id list.
+        materials: usize,
+        /// Number of points.
+        points: usize,
+    },
     /// More points than the 32-bit indices can address.
     #[error("{points} points exceed the limit of {} points", u32::MAX - 1)]
     TooMany {
@@ -207,6 +215,22 @@ mod tests {
                 parents: 1,
                 points: 2
             }
+        );
+    }
+
+    #[test]
+    fn material_ids_need_one_per_point() {
+        let set = TubeSet::new(pts(3), &[-1, 0, 1]).unwrap();
+        assert_eq!(
+            set.clone().with_materials(vec![0, 1]).unwrap_err(),
+            TubeError::MaterialCount {
+                materials: 2,
+                points: 3
+            }
+        );
+        assert_eq!(
+            set.with_materials(vec![0, 1, 1]).unwrap().material,
+            [0, 1, 1]
         );
     }
 
