@@ -131,7 +131,7 @@ pub fn shading(
         renderer,
         background,
         lights,
-        material,
+        materials: vec![material],
         spp,
         time_limit: a.time_limit,
         seed: a.seed,

@@ -25,7 +25,8 @@ pub use film::{Frame, Tonemap};
 pub use light::{Light, Sky};
 pub use material::Material;
 pub use renderer::{
-    default_lights, render, render_into, render_progressive, Buffers, RenderSettings, RendererKind,
+    default_lights, render, render_into, render_progressive, Buffers, MaterialError,
+    RenderSettings, RendererKind,
 };
 
 /// Runs the README's usage example as a doctest, so it cannot rot.

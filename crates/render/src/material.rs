@@ -45,7 +45,7 @@ pub const IOR: f32 = 1.5;
 /// Smallest GGX α: below it the lobe is a mirror to within f32 precision anyway.
 const ALPHA_MIN: f32 = 2e-3;
 
-/// A material for every tube of the scene.
+/// A path tracer material: [`crate::RenderSettings::materials`] holds one per material id.
 #[derive(Clone, Copy, Debug, PartialEq, Default)]
 pub enum Material {
     /// Lambertian.

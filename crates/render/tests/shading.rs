@@ -37,7 +37,7 @@ fn furnace(material: Material, spp: u32) -> Vec<f32> {
     let s = RenderSettings {
         renderer: RendererKind::PathTracer,
         lights: vec![Light::Sky(Sky::Uniform(Vec3::splat(0.5)))],
-        material,
+        materials: vec![material],
         spp,
         max_depth: 200,
         seed: 11,
@@ -236,7 +236,7 @@ fn identical_images_for_any_thread_count() {
     ] {
         let s = RenderSettings {
             renderer,
-            material,
+            materials: vec![material],
             spp: 3,
             seed: 42,
             ..RenderSettings::default()

@@ -54,8 +54,11 @@ pub struct RenderSettings {
     pub background: [f32; 3],
     /// Lights; empty means the renderer's defaults ([`default_lights`]).
     pub lights: Vec<Light>,
-    /// Material of every tube (path tracer).
-    pub material: Material,
+    /// Path tracer materials, indexed by the points' material ids (one per data file of a scene
+    /// file; a single entry when every tube shares one). An id past the end shades as
+    /// [`Material::Diffuse`] rather than panicking mid-frame; [`RenderSettings::check`] turns
+    /// that case into an error before rendering.
+    pub materials: Vec<Material>,
     /// Frames (samples per pixel) to accumulate; the ray caster always takes one.
     pub spp: u32,
     /// Stop after the first whole frame that ends past this many seconds.
@@ -76,7 +79,7 @@ impl Default for RenderSettings {
             renderer: RendererKind::Raycast,
             background: [0.0, 0.0, 0.0],
             lights: Vec::new(),
-            material: Material::Diffuse,
+            materials: vec![Material::Diffuse],
             spp: 1,
             time_limit: None,
             seed: 0,
@@ -85,6 +88,33 @@ impl Default for RenderSettings {
             ao_distance: None,
         }
     }
+}
+
+impl RenderSettings {
+    /// Fails when a point of `scene` names a material this list does not have. Only the path
+    /// tracer reads materials, so the other renderers accept any list.
+    pub fn check(&self, scene: &Scene) -> Result<(), MaterialError> {
+        let needed = scene.material_count();
+        if self.renderer == RendererKind::PathTracer
+            && (self.materials.len() as u64) < needed as u64
+        {
+            return Err(MaterialError {
+                id: needed - 1,
+                count: self.materials.len(),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// A point's material id with no entry in [`RenderSettings::materials`].
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[error("material id {id} is used by the scene but only {count} materials are given")]
+pub struct MaterialError {
+    /// The largest id the scene uses.
+    pub id: u32,
+    /// Length of the material list.
+    pub count: usize,
 }
 
 /// The lights a renderer uses when none are given: a key light from the camera's upper left
@@ -142,7 +172,7 @@ impl PixelSample {
 pub(crate) struct Setup {
     pub lights: Vec<Light>,
     pub background: Vec3,
-    pub material: Material,
+    pub materials: Vec<Material>,
     pub seed: u64,
     pub max_depth: u32,
     pub ao_samples: u32,
@@ -150,6 +180,12 @@ pub(crate) struct Setup {
 }
 
 impl Setup {
+    /// The material of a hit's id (see [`RenderSettings::materials`] for ids past the end).
+    #[inline]
+    pub fn material(&self, id: u16) -> Material {
+        self.materials.get(id as usize).copied().unwrap_or_default()
+    }
+
     fn new(scene: &Scene, cam: &Camera, s: &RenderSettings) -> Setup {
         let lights = if s.lights.is_empty() {
             default_lights(s.renderer, cam)
@@ -165,7 +201,7 @@ impl Setup {
         Setup {
             lights,
             background: Vec3::from(s.background),
-            material: s.material,
+            materials: s.materials.clone(),
             seed: s.seed,
             max_depth: s.max_depth,
             ao_samples: s.ao_samples,

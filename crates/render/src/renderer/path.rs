@@ -29,6 +29,13 @@
 //! of a piece (then we were still inside another one). Known limit: an exit from one piece
 //! followed by an entry into an overlapping one is taken as the exit.
 //!
+//! **Materials per hit**: each hit shades with the material of its point's id (one per data
+//! file of a scene file), so the state above is the *id* of the glass the path is inside, not a
+//! flag. Only crossings of that id's pieces count as interior or exit; a surface of any other
+//! id met inside the glass is a real surface (a diffuse tube embedded in glass is shaded, and
+//! the path stays inside the glass after it). Known limit: glass of another id inside glass
+//! is entered as if from air (no stack of nested media).
+//!
 //! Each sample also records the denoiser's AOVs: first-hit normal and albedo (base colour).
 
 use gtubes_math::{Ray, Vec3};
@@ -58,15 +65,15 @@ pub(super) fn sample(
     let mut spawned: Option<Spawned> = None;
     let (mut specular, mut prev_pdf) = (true, 0.0f32);
     let (mut prev_p, mut prev_n) = (Vec3::ZERO, Vec3::ZERO);
-    let mut in_glass = false;
-    let glass = s.material == Material::Glass;
+    // Id of the glass solid the path is inside.
+    let mut in_glass: Option<u16> = None;
     for depth in 0..=s.max_depth {
         let mut hit = match &spawned {
             None => scene.closest(&ray, 0.0, f32::INFINITY),
             Some(sp) => sp.closest(scene, f32::INFINITY),
         };
-        if in_glass {
-            hit = hit.and_then(|h| glass_exit(scene, &ray, h));
+        if let Some(id) = in_glass {
+            hit = hit.and_then(|h| glass_exit(scene, &ray, h, id));
         }
         let mis = |pdf_light: f32| {
             if specular {
@@ -106,17 +113,16 @@ pub(super) fn sample(
             out.normal = h.normal;
             out.albedo = color;
         }
-        if let Material::Emissive { strength } = s.material {
+        let material = s.material(h.material);
+        if let Material::Emissive { strength } = material {
             l += beta * color * strength;
             break;
         }
         if depth == s.max_depth {
             break;
         }
-        let bsdf = Bsdf {
-            material: s.material,
-            color,
-        };
+        let glass = material == Material::Glass;
+        let bsdf = Bsdf { material, color };
         let wo_w = -ray.dir;
         // Opaque lobes are two-sided (shade the side the ray came from); glass needs the
         // outward normal to tell entering from leaving.
@@ -154,7 +160,11 @@ pub(super) fn sample(
         prev_n = n;
         let wi = frame.to_world(bs.wi).normalize();
         if glass && (wi.dot(h.normal) < 0.0) != (wo_w.dot(h.normal) < 0.0) {
-            in_glass = !in_glass;
+            in_glass = if in_glass == Some(h.material) {
+                None
+            } else {
+                Some(h.material)
+            };
         }
         let sp = spawn(&h, wi);
         ray = sp.ray;
@@ -171,10 +181,14 @@ pub(super) fn sample(
     out
 }
 
-/// From a hit reached inside glass, the crossing where the ray really leaves the solid.
-fn glass_exit(scene: &Scene, ray: &Ray, first: Hit) -> Option<Hit> {
+/// From a hit reached inside the glass of material `id`, the crossing where the ray really
+/// leaves that solid, or the first surface of another material on the way.
+fn glass_exit(scene: &Scene, ray: &Ray, first: Hit, id: u16) -> Option<Hit> {
     let mut cur = first;
     for _ in 0..64 {
+        if cur.material != id {
+            return Some(cur);
+        }
         let next = scene.closest(ray, cur.t + epsilon(&cur), f32::INFINITY);
         if cur.normal.dot(ray.dir) < 0.0 {
             // Into a piece while inside: an interior surface.
@@ -182,7 +196,7 @@ fn glass_exit(scene: &Scene, ray: &Ray, first: Hit) -> Option<Hit> {
             continue;
         }
         match next {
-            Some(n) if n.normal.dot(ray.dir) > 0.0 => cur = n,
+            Some(n) if n.material == id && n.normal.dot(ray.dir) > 0.0 => cur = n,
             _ => return Some(cur),
         }
     }
