@@ -243,3 +243,65 @@ fn example_scenes_render() {
     assert_eq!(v["renderer"], "scivis");
     assert_eq!(v["width"], 32);
 }
+
+/// Each `[[data]]` entry's material shades that file's points (issue 4): an emissive bar above a
+/// diffuse one. Per pixel, the albedo AOV is the file's colour, the emissive pixels are exactly
+/// emission × colour and the diffuse ones only what the key light gives; no warning is drawn.
+/// A typed `--material` replaces every file's.
+#[test]
+fn each_file_has_its_own_material() {
+    let d = scratch("scene_materials");
+    write(&d, "bar.swc", BAR);
+    let s = write(
+        &d,
+        "two.toml",
+        "[[data]]\nfile = \"bar.swc\"\ntranslate = [0, 3, 0]\n\
+         material = { type = \"emissive\", emission = 3, color = [1, 0.3, 0.1] }\n\
+         [[data]]\nfile = \"bar.swc\"\ntranslate = [0, -3, 0]\ncolor = [0.5, 0.5, 0.5]\n\
+         material = \"diffuse\"\n\
+         [camera]\npos = [0, 0, 40]\ntarget = [0, 0, 0]\n\
+         [render]\nsize = [64, 48]\nrenderer = \"pathtracer\"\nspp = 1\nlights = [\"dir:0,0,-1:3\"]\n",
+    );
+    let npy = |n: &str| d.join(n).to_str().unwrap().to_owned();
+    let run = |extra: &[&str]| {
+        let mut a = vec!["render", s.to_str().unwrap(), "-o"];
+        let (png, hdr, alb, dep) = (npy("o.png"), npy("h.npy"), npy("a.npy"), npy("d.npy"));
+        a.extend_from_slice(&[&png, "--hdr", &hdr, "--albedo", &alb, "--depth", &dep]);
+        a.extend_from_slice(extra);
+        let out = gtubes(&a);
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert!(out.status.success(), "{err}");
+        assert!(!err.contains("warning"), "{err}");
+        let read = |p: &str| gtubes_formats::read_npy_f32(Path::new(p)).unwrap().1;
+        (read(&hdr), read(&alb), read(&dep))
+    };
+    let (rgb, alb, dep) = run(&[]);
+    let (mut glow, mut lit, mut lit_sum) = (0, 0, 0.0f64);
+    for i in (0..dep.len()).filter(|&i| dep[i].is_finite()) {
+        let (c, a) = (&rgb[3 * i..3 * i + 3], &alb[3 * i..3 * i + 3]);
+        if i / 64 < 24 {
+            assert!(
+                (a[0] - 1.0).abs() < 0.01 && (a[1] - 0.3).abs() < 0.01,
+                "{a:?}"
+            );
+            assert_eq!(
+                c,
+                a.iter().map(|v| v * 3.0).collect::<Vec<_>>(),
+                "pixel {i}"
+            );
+            glow += 1;
+        } else {
+            assert!(a.iter().all(|v| (v - 0.5).abs() < 0.01), "{a:?}");
+            lit_sum += c[1] as f64;
+            lit += 1;
+        }
+    }
+    assert!(glow > 40 && lit > 40, "{glow} glowing, {lit} lit pixels");
+    // 0.5 / π × 3 cos θ from the key light (≤ 0.48), plus a little glow from above; as
+    // emissive (the first file's material) it would be 3 × 0.5.
+    let lit_mean = lit_sum / lit as f64;
+    assert!(lit_mean > 0.1 && lit_mean < 0.6, "{lit_mean}");
+    let (rgb, _, dep) = run(&["--material", "diffuse"]);
+    let top = (0..24 * 64).filter(|&i| dep[i].is_finite());
+    assert!(top.into_iter().all(|i| rgb[3 * i] < 1.5));
+}

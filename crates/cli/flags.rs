@@ -158,6 +158,38 @@ pub struct ShadingArgs {
     /// Length of ambient-occlusion rays (default: a tenth of the scene diagonal).
     #[arg(long, value_parser = parse_positive)]
     pub ao_distance: Option<f32>,
+    /// A scene file's materials, one per material id of its points, when its data files differ
+    /// (flags already applied); empty: `material`, `roughness` and `emission` shade every tube.
+    #[arg(skip)]
+    pub file_materials: Vec<MaterialChoice>,
+}
+
+/// One material as the flags or a scene file's `material` key describe it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaterialChoice {
+    pub kind: MaterialArg,
+    pub roughness: f32,
+    pub emission: f32,
+}
+
+impl MaterialChoice {
+    /// The path tracer's material.
+    pub fn material(&self) -> gtubes_render::Material {
+        use gtubes_render::Material;
+        match self.kind {
+            MaterialArg::Diffuse => Material::Diffuse,
+            MaterialArg::Metal => Material::Metal {
+                roughness: self.roughness,
+            },
+            MaterialArg::Plastic => Material::Plastic {
+                roughness: self.roughness,
+            },
+            MaterialArg::Glass => Material::Glass,
+            MaterialArg::Emissive => Material::Emissive {
+                strength: self.emission,
+            },
+        }
+    }
 }
 
 /// Camera options shared by `render` and `bench`. Without them the view is fitted to the bounds.

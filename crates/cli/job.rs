@@ -86,8 +86,8 @@ pub fn shading(
     cam: &Camera,
     background: [f32; 3],
 ) -> Result<gtubes_render::RenderSettings> {
-    use crate::flags::{LightArg, MaterialArg, Renderer};
-    use gtubes_render::{Light, Material, RendererKind, Sky};
+    use crate::flags::{LightArg, MaterialArg, MaterialChoice, Renderer};
+    use gtubes_render::{Light, RendererKind, Sky};
     let renderer = match a.renderer {
         Renderer::Raycast => RendererKind::Raycast,
         Renderer::Scivis => RendererKind::Scivis,
@@ -109,18 +109,18 @@ pub fn shading(
             LightArg::GradientSky(k) => Light::Sky(Sky::gradient(up, k)),
         })
         .collect();
-    let material = match a.material {
-        MaterialArg::Diffuse => Material::Diffuse,
-        MaterialArg::Metal => Material::Metal {
+    let materials = if a.file_materials.is_empty() {
+        let one = MaterialChoice {
+            kind: a.material,
             roughness: a.roughness,
-        },
-        MaterialArg::Plastic => Material::Plastic {
-            roughness: a.roughness,
-        },
-        MaterialArg::Glass => Material::Glass,
-        MaterialArg::Emissive => Material::Emissive {
-            strength: a.emission,
-        },
+            emission: a.emission,
+        };
+        vec![one.material()]
+    } else {
+        a.file_materials
+            .iter()
+            .map(MaterialChoice::material)
+            .collect()
     };
     let spp = a.spp.unwrap_or(match renderer {
         RendererKind::Raycast => 1,
@@ -131,7 +131,7 @@ pub fn shading(
         renderer,
         background,
         lights,
-        materials: vec![material],
+        materials,
         spp,
         time_limit: a.time_limit,
         seed: a.seed,

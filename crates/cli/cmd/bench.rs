@@ -48,6 +48,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             time_limit: None,
             ..job::shading(&a.shading, &cam, [0.0; 3])?
         };
+        settings.check(&scene)?;
         // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
         // per frame would time the kernel's page faults, not the renderer.
         let mut buffers = gtubes_render::Buffers::default();

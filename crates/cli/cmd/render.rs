@@ -46,6 +46,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             println!("{}", cam.to_args());
         }
         let settings = job::shading(&a.shading, &cam, background)?;
+        settings.check(&scene)?;
         let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
         let frame = gtubes_render::render_progressive(&scene, &cam, &settings, |done, all| {
             if all > 1 {

@@ -5,9 +5,9 @@
 //! then scaled, rotated and translated (`p' = R (s p) + t`, radii times `s`), and appended with
 //! its predecessor indices offset by the points before it. Colour rules are evaluated in the
 //! file's own frame, so `color_by = "direction"` keeps its anatomical meaning under a rotation.
-//! The renderer has one material for the whole scene, so the first file's material is used
-//! and a different one on a later file draws a warning (per-point material ids would need the
-//! hit record and the path tracer to carry them: not done).
+//! Each file's points carry the id of its material (files with equal `material` keys share one),
+//! and the shading settings get the list of those materials in id order; when every file agrees
+//! there is one material and no ids at all, so such a scene renders exactly as one data file.
 
 use anyhow::{Context, Result};
 use gtubes_math::{Sphere, Vec3};
@@ -17,8 +17,8 @@ use std::time::Instant;
 use super::schema::{DataToml, MaterialToml};
 use super::SceneFile;
 use crate::flags::{
-    BenchArgs, CameraArgs, Explicit, MaterialArg, RenderArgs, Renderer, ShadingArgs, StyleArgs,
-    ViewArgs,
+    BenchArgs, CameraArgs, Explicit, MaterialArg, MaterialChoice, RenderArgs, Renderer,
+    ShadingArgs, StyleArgs, ViewArgs,
 };
 use crate::job::Input;
 
@@ -58,12 +58,26 @@ impl SceneFile {
         );
     }
 
-    /// The first data file's material.
-    fn material(&self) -> Option<MaterialToml> {
-        self.files.first().and_then(|f| f.entry.material)
+    /// The scene's material list and each data file's index into it. Files whose `material`
+    /// keys agree share an entry (the key's `color` aside: that is the file's colour, not part
+    /// of the material), so a scene whose files all agree has one material and stores no ids.
+    fn material_slots(&self) -> (Vec<Option<MaterialToml>>, Vec<usize>) {
+        let mut list: Vec<Option<MaterialToml>> = Vec::new();
+        let of_file = self
+            .files
+            .iter()
+            .map(|f| {
+                let m = f.entry.material.map(|m| MaterialToml { color: None, ..m });
+                list.iter().position(|x| *x == m).unwrap_or_else(|| {
+                    list.push(m);
+                    list.len() - 1
+                })
+            })
+            .collect();
+        (list, of_file)
     }
 
-    /// The `[render]` table's shading keys, and the first file's material.
+    /// The `[render]` table's shading keys, and the data files' materials.
     pub fn apply_shading(&self, s: &mut ShadingArgs, ex: &Explicit) {
         let r = &self.render;
         take!(ex, "renderer", s.renderer, r.renderer);
@@ -83,10 +97,35 @@ impl SceneFile {
             s.ao_distance,
             r.ao_distance.map(|v| Some(v.0))
         );
-        if let Some(m) = self.material() {
-            take!(ex, "material", s.material, Some(m.kind));
-            take!(ex, "roughness", s.roughness, m.roughness);
-            take!(ex, "emission", s.emission, m.emission);
+        match self.material_slots().0.as_slice() {
+            // One material: the flags' single material, as for a plain data file.
+            [one] => {
+                if let Some(m) = one {
+                    take!(ex, "material", s.material, Some(m.kind));
+                    take!(ex, "roughness", s.roughness, m.roughness);
+                    take!(ex, "emission", s.emission, m.emission);
+                }
+            }
+            // A file without the key takes the flags' material (diffuse by default); a typed
+            // flag replaces its key in every file, as style flags do.
+            slots => {
+                s.file_materials = slots
+                    .iter()
+                    .map(|m| {
+                        let mut c = MaterialChoice {
+                            kind: s.material,
+                            roughness: s.roughness,
+                            emission: s.emission,
+                        };
+                        if let Some(m) = m {
+                            take!(ex, "material", c.kind, Some(m.kind));
+                            take!(ex, "roughness", c.roughness, m.roughness);
+                            take!(ex, "emission", c.emission, m.emission);
+                        }
+                        c
+                    })
+                    .collect();
+            }
         }
         if !ex.has("light") {
             if let Some(l) = &r.lights {
@@ -96,14 +135,20 @@ impl SceneFile {
         // A file written for the path tracer still renders with another renderer from the
         // command line: its material and (for raycast) its lights are dropped, not errors.
         if s.renderer != Renderer::Pathtracer
-            && s.material != MaterialArg::Diffuse
             && !ex.has("material")
+            && (s.material != MaterialArg::Diffuse
+                || s.file_materials
+                    .iter()
+                    .any(|m| m.kind != MaterialArg::Diffuse))
         {
             eprintln!(
-                "gtubes: note: {}: the material is used by the path tracer only",
+                "gtubes: note: {}: materials are used by the path tracer only",
                 self.path.display()
             );
             s.material = MaterialArg::Diffuse;
+            s.file_materials
+                .iter_mut()
+                .for_each(|m| m.kind = MaterialArg::Diffuse);
         }
         if s.renderer == Renderer::Raycast && !s.light.is_empty() && !ex.has("light") {
             eprintln!(
@@ -151,7 +196,16 @@ impl SceneFile {
         let mut parents: Vec<i64> = Vec::new();
         let mut colors: Vec<[f32; 3]> = Vec::new();
         let default_color = gtubes_scene::SceneOptions::default().default_color;
-        let first_material = self.material();
+        let (slots, slot_of_file) = self.material_slots();
+        if slots.len() > usize::from(u16::MAX) + 1 {
+            anyhow::bail!(
+                "{}: {} different materials; at most {} are supported",
+                self.path.display(),
+                slots.len(),
+                usize::from(u16::MAX) + 1
+            );
+        }
+        let mut material: Vec<u16> = Vec::new();
         for (k, f) in self.files.iter().enumerate() {
             let e = &f.entry;
             let what = || format!("{}: {}", self.path.display(), f.label);
@@ -164,13 +218,6 @@ impl SceneFile {
                         o.0
                     );
                 }
-            }
-            if k > 0 && e.material.is_some() && e.material != first_material {
-                eprintln!(
-                    "gtubes: warning: {}: the renderer takes one material for the whole scene; \
-                     using the first file's",
-                    what()
-                );
             }
             let style = style_of(e, cli, ex);
             let raw = crate::job::load_raw(&f.input).with_context(what)?;
@@ -202,9 +249,18 @@ impl SceneFile {
             } else if !colors.is_empty() {
                 colors.resize(points.len(), default_color);
             }
+            if slots.len() > 1 {
+                // In range: checked against u16 above.
+                material.resize(points.len(), slot_of_file[k] as u16);
+            }
         }
         let set = TubeSet::new(points, &parents)
             .with_context(|| format!("{}: merged tube set", self.path.display()))?;
+        let set = if material.is_empty() {
+            set
+        } else {
+            set.with_materials(material)?
+        };
         let tubes = if colors.is_empty() {
             set
         } else {
