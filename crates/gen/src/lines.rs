@@ -89,6 +89,7 @@ pub(crate) fn tubes_valid_by_construction(
         parent,
         colors,
         opacity: Vec::new(),
+        material: Vec::new(),
     };
     #[cfg(debug_assertions)]
     {

@@ -27,7 +27,7 @@ pub use light::{Light, Sky};
 pub use material::Material;
 pub use renderer::{
     default_lights, render, render_into, render_progressive, surface_counts, Buffers,
-    RenderSettings, RendererKind, Transparency,
+    MaterialError, RenderSettings, RendererKind, Transparency,
 };
 
 /// Runs the README's usage example as a doctest, so it cannot rot.

@@ -52,6 +52,10 @@ pub struct Hit {
     pub surface: Surface,
     /// Opacity interpolated along the link like the colour (1 when the set has none).
     pub alpha: f32,
+    /// Material id of the hit point (the tube set's `material`, 0 when it has none); a link
+    /// takes its own point's id, never its predecessor's, so a file's tubes never borrow a
+    /// neighbouring file's material.
+    pub material: u16,
 }
 
 /// Tube set + BVH, in BVH order.
@@ -63,6 +67,13 @@ pub struct Scene {
     /// Opacity per point as unorm16 (precise enough for the 1% opacities of dense tractography,
     /// half the bytes of f32), empty when the set is opaque.
     alpha: Vec<u16>,
+    /// Material id per slot, kept only when the points use more than one id (2 B per point
+    /// then, none otherwise).
+    material: Vec<u16>,
+    /// The id of every point when `material` is empty.
+    uniform_material: u16,
+    /// One more than the largest material id used (what the material list must cover).
+    material_count: u32,
     /// Input index of each slot, kept only on request (4 B per point).
     input_index: Vec<u32>,
     bvh: Bvh,
@@ -136,6 +147,16 @@ impl Scene {
                 .map(|&i| (set.opacity[i as usize].clamp(0.0, 1.0) * 65535.0).round() as u16)
                 .collect()
         };
+        let uniform_material = set.material.first().copied().unwrap_or(0);
+        let material = if set.material.iter().all(|&m| m == uniform_material) {
+            Vec::new()
+        } else {
+            order
+                .par_iter()
+                .map(|&i| set.material[i as usize])
+                .collect()
+        };
+        let material_count = set.material.iter().max().map_or(1, |&m| u32::from(m) + 1);
         let input_index = if opts.keep_input_index {
             order.to_vec()
         } else {
@@ -148,6 +169,9 @@ impl Scene {
             parent,
             colors,
             alpha,
+            material,
+            uniform_material,
+            material_count,
             input_index,
             bvh,
             links,
@@ -176,7 +200,10 @@ impl Scene {
             geometry: self.spheres.len() * std::mem::size_of::<Sphere>()
                 + self.parent.len() * std::mem::size_of::<u32>(),
             bvh: self.bvh.memory_bytes(),
-            attributes: self.colors.len() * 4 + self.alpha.len() * 2 + self.input_index.len() * 4,
+            attributes: self.colors.len() * 4
+                + self.alpha.len() * 2
+                + self.material.len() * std::mem::size_of::<u16>()
+                + self.input_index.len() * 4,
             links: self.links,
         }
     }
@@ -184,6 +211,12 @@ impl Scene {
     /// True when some point has an opacity below 1 of its own.
     pub fn has_transparency(&self) -> bool {
         self.alpha.iter().any(|&a| a < u16::MAX)
+    }
+
+    /// One more than the largest material id of any point: a material list of at least this
+    /// length gives every hit a material.
+    pub fn material_count(&self) -> u32 {
+        self.material_count
     }
 
     /// Input point index of a slot, when the scene was built with `keep_input_index`.
@@ -230,6 +263,10 @@ impl Scene {
             }
         };
         let alpha = self.alpha_at(slot, u);
+        let material = match self.material.get(slot as usize) {
+            Some(&m) => m,
+            None => self.uniform_material,
+        };
         Hit {
             t,
             position,
@@ -239,6 +276,7 @@ impl Scene {
             u,
             surface,
             alpha,
+            material,
         }
     }
 
@@ -289,6 +327,28 @@ struct ReadmeDoctests;
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Ids follow their points through the BVH reordering, and one id costs no memory.
+    #[test]
+    fn material_ids_follow_points() {
+        let pts: Vec<Sphere> = (0..40)
+            .map(|i| Sphere::new(Vec3::new(3.0 * i as f32, 0.0, 0.0), 1.0))
+            .collect();
+        let parents = vec![-1i64; 40];
+        let set = TubeSet::new(pts, &parents).unwrap();
+        let one = Scene::build(&set.clone().with_materials(vec![3; 40]).unwrap());
+        assert_eq!(one.memory().attributes, 0);
+        assert_eq!(one.material_count(), 4);
+        let ids: Vec<u16> = (0..40).map(|i| (i % 3) as u16).collect();
+        let many = Scene::build(&set.with_materials(ids).unwrap());
+        assert_eq!(many.memory().attributes, 40 * 2);
+        for i in 0..40 {
+            let ray = Ray::new(Vec3::new(3.0 * i as f32, 0.0, 10.0), -Vec3::Z);
+            let a = one.closest(&ray, 0.0, f32::INFINITY).unwrap();
+            let b = many.closest(&ray, 0.0, f32::INFINITY).unwrap();
+            assert_eq!((a.material, b.material), (3, (i % 3) as u16));
+        }
+    }
 
     #[test]
     fn srgb_round_trip() {

@@ -39,6 +39,10 @@ pub struct TubeSet {
     /// Optional per-point opacity in `[0, 1]`, interpolated along links like the colour; empty
     /// means opaque (a renderer-wide opacity still applies).
     pub opacity: Vec<f32>,
+    /// Optional per-point material id, an index into the renderer's material list (one entry
+    /// per data file of a scene file); empty means every point uses material 0. Ids live here,
+    /// not in the renderer, so merging files carries them with the points they belong to.
+    pub material: Vec<u16>,
 }
 
 impl TubeSet {
@@ -54,6 +58,7 @@ impl TubeSet {
             parent,
             colors: Vec::new(),
             opacity: Vec::new(),
+            material: Vec::new(),
         })
     }
 
@@ -91,6 +96,19 @@ impl TubeSet {
             });
         }
         self.opacity = opacity;
+        Ok(self)
+    }
+
+    /// Attaches per-point material ids; the length must equal the number of points. Whether
+    /// each id names a material is checked by the renderer, which owns the material list.
+    pub fn with_materials(mut self, material: Vec<u16>) -> Result<TubeSet, TubeError> {
+        if material.len() != self.points.len() {
+            return Err(TubeError::MaterialCount {
+                materials: material.len(),
+                points: self.points.len(),
+            });
+        }
+        self.material = material;
         Ok(self)
     }
 
