@@ -203,8 +203,12 @@ impl TangentCone {
 /// Nearest ray distance in `(t_min, t_max)` where the ray meets the lateral surface of the stump
 /// from `a` to `b`, or `None`; `dir` unit. The leaf kernel: sqrt-free set-up (module docs), one
 /// division, then one square root and two divisions in the quadratic.
+///
+/// Public (as `intersect_stump`) for callers that keep stumps as primitives of their own, apart
+/// from the spheres (`gtubes-variants`, the paper's "separate primitives"); `None` also for a
+/// link with no cone (`g <= 0`) or with both radii zero.
 #[inline(always)]
-pub(crate) fn lateral_hit(
+pub fn lateral_hit(
     org: Vec3,
     dir: Vec3,
     a: Sphere,

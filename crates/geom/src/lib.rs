@@ -9,6 +9,8 @@
 //!   surface of the stump towards `b` (the paper's "combined link primitive", option (d)).
 //! * [`intersect_links4`] / [`occludes_links4`] are the same tests on 4 links in SIMD lanes,
 //!   bit for bit the scalar results (`wide.rs`); the scene's leaf loop uses them.
+//! * [`intersect_stump`] is the stump's lateral surface alone, for scenes that keep spheres and
+//!   stumps as separate primitives.
 //! * [`link_normal`], [`link_u`] shade a hit; [`link_bounds`] feeds the BVH builder.
 //! * [`sphere_interval`] and [`TangentCone::interval`] give solid entry/exit intervals for
 //!   transparency and CSG.
@@ -47,7 +49,7 @@ mod sphere;
 mod wide;
 
 pub use bounds::link_bounds;
-pub use cone::TangentCone;
+pub use cone::{lateral_hit as intersect_stump, TangentCone};
 pub use distance::hull_distance;
 pub use link::{
     intersect_link, link_normal, link_normal_on_ray, link_u, occludes_link, LinkHit, Surface,
