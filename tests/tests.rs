@@ -11,3 +11,4 @@ mod cli_render;
 mod cli_scene;
 mod cli_shading;
 mod cli_style;
+mod cli_variants;

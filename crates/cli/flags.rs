@@ -351,6 +351,12 @@ pub struct BenchArgs {
     pub frames: usize,
     #[command(flatten)]
     pub shading: ShadingArgs,
+    /// Implementation variant of the paper's Table 1 (crates/variants): combined-onthefly
+    /// (shipped), combined-onthefly-scalar, combined-precomputed, separate-onthefly or
+    /// separate-precomputed. Times primary rays (depth + eye light) through the variants' ray
+    /// caster; without it, the shipped scene through the shipped renderer.
+    #[arg(long, value_parser = parse_variant)]
+    pub variant: Option<gtubes_variants::Variant>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -360,6 +366,11 @@ pub struct BenchArgs {
     /// Flags typed on the command line (filled in by `main`).
     #[arg(skip)]
     pub explicit: Explicit,
+}
+
+fn parse_variant(s: &str) -> Result<gtubes_variants::Variant, String> {
+    s.parse()
+        .map_err(|e: gtubes_variants::VariantError| e.to_string())
 }
 
 pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {

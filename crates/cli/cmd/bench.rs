@@ -20,6 +20,89 @@ fn median(v: &mut [f64]) -> f64 {
     }
 }
 
+/// What one benchmark measured.
+struct Report {
+    mem: gtubes_variants::Memory,
+    build_s: f64,
+    build_cpu: f64,
+    hits: usize,
+    frame_s: f64,
+    cpu_s: f64,
+}
+
+/// Median wall and CPU seconds of `frames` calls of `frame`.
+fn time_frames(frames: usize, mut frame: impl FnMut()) -> (f64, f64) {
+    let (mut wall, mut cpu) = (Vec::new(), Vec::new());
+    for _ in 0..frames {
+        let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+        frame();
+        wall.push(t0.elapsed().as_secs_f64());
+        cpu.push(rusage::cpu_seconds() - c0);
+    }
+    (median(&mut wall), median(&mut cpu))
+}
+
+/// The shipped scene through the shipped renderer (any `--renderer`).
+fn bench_shipped(a: &BenchArgs, input: &job::Input) -> Result<Report> {
+    let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+    let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
+    let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
+    let cam = crate::camera::camera(&a.camera, &input.tubes, scene.bounds())?;
+    if a.camera.print_camera {
+        // stderr: stdout is the report (one JSON object with --json).
+        eprintln!("{}", cam.to_args());
+    }
+    // One sample per pixel per frame, as the paper's frames per second count them; each
+    // timed frame is sample index 0 of its own render (deterministic, same work).
+    let settings = gtubes_render::RenderSettings {
+        spp: 1,
+        time_limit: None,
+        ..job::shading(&a.shading, &cam, [0.0; 3])?
+    };
+    // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
+    // per frame would time the kernel's page faults, not the renderer.
+    let mut buffers = gtubes_render::Buffers::default();
+    let hits = gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {}).hits();
+    let (frame_s, cpu_s) = time_frames(a.frames, || {
+        let f = gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {});
+        std::hint::black_box(f);
+    });
+    Ok(Report {
+        mem: gtubes_variants::Tracer::memory(&scene),
+        build_s,
+        build_cpu,
+        hits,
+        frame_s,
+        cpu_s,
+    })
+}
+
+/// A Table 1 variant through the variants' ray caster (depth + eye light, reused buffers).
+fn bench_variant(a: &BenchArgs, input: &job::Input, v: gtubes_variants::Variant) -> Result<Report> {
+    let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+    let scene = gtubes_variants::VariantScene::build(&input.tubes, v)?;
+    let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
+    let cam = crate::camera::camera(&a.camera, &input.tubes, scene.bounds())?;
+    if a.camera.print_camera {
+        eprintln!("{}", cam.to_args());
+    }
+    let mut frame = gtubes_variants::RaycastFrame::default();
+    scene.raycast(&cam, &mut frame);
+    let hits = frame.hits();
+    let (frame_s, cpu_s) = time_frames(a.frames, || {
+        scene.raycast(&cam, &mut frame);
+        std::hint::black_box(&frame);
+    });
+    Ok(Report {
+        mem: scene.memory(),
+        build_s,
+        build_cpu,
+        hits,
+        frame_s,
+        cpu_s,
+    })
+}
+
 pub fn run(a: &BenchArgs) -> Result<()> {
     if a.frames == 0 {
         anyhow::bail!("--frames must be at least 1");
@@ -32,45 +115,31 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let a = &a;
     let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    if a.variant.is_some() && a.shading.renderer != crate::flags::Renderer::Raycast {
+        anyhow::bail!(
+            "--variant times primary rays only: use it with --renderer raycast (the default)"
+        );
+    }
     let report = job::with_threads(Some(threads), || -> Result<_> {
-        let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
-        let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
-        let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-        let cam = crate::camera::camera(&a.camera, &input.tubes, scene.bounds())?;
-        if a.camera.print_camera {
-            // stderr: stdout is the report (one JSON object with --json).
-            eprintln!("{}", cam.to_args());
+        match a.variant {
+            None => bench_shipped(a, &input),
+            Some(v) => bench_variant(a, &input, v),
         }
-        // One sample per pixel per frame, as the paper's frames per second count them; each
-        // timed frame is sample index 0 of its own render (deterministic, same work).
-        let settings = gtubes_render::RenderSettings {
-            spp: 1,
-            time_limit: None,
-            ..job::shading(&a.shading, &cam, [0.0; 3])?
-        };
-        // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
-        // per frame would time the kernel's page faults, not the renderer.
-        let mut buffers = gtubes_render::Buffers::default();
-        let hits =
-            gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {}).hits();
-        let (mut wall, mut cpu) = (Vec::new(), Vec::new());
-        for _ in 0..a.frames {
-            let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
-            let f = gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {});
-            std::hint::black_box(f);
-            wall.push(t0.elapsed().as_secs_f64());
-            cpu.push(rusage::cpu_seconds() - c0);
-        }
-        Ok((
-            scene.memory(),
-            build_s,
-            build_cpu,
-            hits,
-            median(&mut wall),
-            median(&mut cpu),
-        ))
     })??;
-    let (mem, build_s, build_cpu, hits, frame_s, cpu_s) = report;
+    let Report {
+        mem,
+        build_s,
+        build_cpu,
+        hits,
+        frame_s,
+        cpu_s,
+    } = report;
+    let variant = a.variant.unwrap_or_default().name();
+    let frame_loop = if a.variant.is_some() {
+        "variants"
+    } else {
+        "render"
+    };
     let rays = a.camera.size.0 as f64 * a.camera.size.1 as f64;
     let mrays = rays / frame_s * 1e-6;
     let mrays_cpu = rays / (cpu_s / threads as f64) * 1e-6;
@@ -84,6 +153,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             "frame_s": frame_s, "cpu_s": cpu_s, "mrays_per_s": mrays, "mrays_cpu": mrays_cpu,
             "hits": hits, "bytes_per_link": mem.bytes_per_link(),
             "geometry_bytes": mem.geometry, "bvh_bytes": mem.bvh,
+            "variant": variant, "frame_loop": frame_loop, "bvh_primitives": mem.primitives,
             "peak_rss_bytes": rusage::peak_rss_bytes(),
         });
         println!("{v}");
@@ -98,6 +168,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             "image        {w}x{h}, {threads} threads, {} frames",
             a.frames
         );
+        println!("variant      {variant}   (frame loop: {frame_loop})");
         println!("load_s       {:.4}", input.load_s);
         println!("build_s      {build_s:.4}   (cpu {build_cpu:.4} s)");
         println!(
@@ -122,6 +193,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             mem.geometry,
             mem.bvh
         );
+        println!("primitives   {}   (BVH primitives)", mem.primitives);
         println!(
             "peak_rss_MiB {:.1}",
             rusage::peak_rss_bytes() as f64 / (1 << 20) as f64

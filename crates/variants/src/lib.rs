@@ -282,3 +282,8 @@ impl VariantScene {
         each!(self, t => raycast(t, cam, frame))
     }
 }
+
+/// Runs the README's usage example as a doctest, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
