@@ -60,6 +60,41 @@ def run(exe, path, variant, a):
             "primitives": d["bvh_primitives"]}
 
 
+def table(kind, links, rows):
+    """Markdown table: medians, and medians of per-round ratios to the shipped variant and to
+    its scalar twin (the fair baseline for the scalar variants)."""
+    def med(n, k):
+        return statistics.median(x[k] for x in rows[n])
+
+    def ratio(n, k, base=BASE):
+        return statistics.median(x[k] / b[k] for x, b in zip(rows[n], rows[base]))
+
+    print(f"\n{kind}, {links} links, {len(rows[BASE])} rounds")
+    print("| variant | fps (CPU) | fps (wall) | fps (CPU) / shipped | fps (CPU) / scalar shipped "
+          "| B/link | B/link / shipped | build_s | build / shipped | BVH primitives | hits |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for n in rows:
+        print(f"| `{n}` | {med(n, 'fps_cpu'):.2f} | {med(n, 'fps'):.2f} | {ratio(n, 'fps_cpu'):.2f}x "
+              f"| {ratio(n, 'fps_cpu', 'combined-onthefly-scalar'):.2f}x "
+              f"| {med(n, 'bytes_per_link'):.1f} | {ratio(n, 'bytes_per_link'):.2f}x "
+              f"| {med(n, 'build_s'):.3f} | {ratio(n, 'build_s'):.2f}x "
+              f"| {rows[n][0]['primitives']:,} | {rows[n][0]['hits']:,} |")
+
+
+def from_log(path):
+    """Rebuilds the tables from a JSONL log (`--report`), without running anything."""
+    by_scene = {}
+    with open(path) as f:
+        for line in f:
+            d = json.loads(line)
+            rows = by_scene.setdefault((d["scene"], d["links"]), {n: [] for n in VARIANTS + ["shipped-render"]})
+            rows[d["variant"]].append(d)
+    for (kind, links), rows in by_scene.items():
+        for n in rows:
+            rows[n].sort(key=lambda d: d["round"])
+        table(kind, links, rows)
+
+
 def main():
     p = argparse.ArgumentParser()
     p.add_argument("--links", type=int, default=1_000_000)
@@ -68,7 +103,10 @@ def main():
     p.add_argument("--threads", type=int, default=2)
     p.add_argument("--size", type=int, default=1024)
     p.add_argument("--kinds", default="neuron,stream-var")
+    p.add_argument("--report", metavar="LOG", help="print the tables of an earlier JSONL log")
     a = p.parse_args()
+    if a.report:
+        return from_log(a.report)
     target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
     exe = os.path.join(target, "release", "gtubes")
     if not os.path.exists(exe):
@@ -91,21 +129,7 @@ def main():
                     f.write(json.dumps({"scene": kind, "links": a.links, "variant": n,
                                         "round": r, "size": a.size, "threads": a.threads, **res}) + "\n")
 
-        def med(n, k):
-            return statistics.median(x[k] for x in rows[n])
-
-        def ratio(n, k):
-            return statistics.median(x[k] / b[k] for x, b in zip(rows[n], rows[BASE]))
-
-        print(f"\n{kind}, {a.links} links")
-        print("| variant | fps (CPU) | fps (wall) | fps (CPU) / shipped | B/link | B/link / shipped "
-              "| build_s | build / shipped | BVH primitives | hits |")
-        print("|---|---|---|---|---|---|---|---|---|---|")
-        for n in names:
-            print(f"| `{n}` | {med(n, 'fps_cpu'):.2f} | {med(n, 'fps'):.2f} | {ratio(n, 'fps_cpu'):.2f}x "
-                  f"| {med(n, 'bytes_per_link'):.1f} | {ratio(n, 'bytes_per_link'):.2f}x "
-                  f"| {med(n, 'build_s'):.3f} | {ratio(n, 'build_s'):.2f}x "
-                  f"| {rows[n][0]['primitives']:,} | {rows[n][0]['hits']:,} |")
+        table(kind, a.links, rows)
 
 
 if __name__ == "__main__":
