@@ -1,0 +1,42 @@
+//! gtubes-mesh: the triangle baseline of the paper's Table 3, in the same engine as the tubes.
+//!
+//! A tessellated tube set is what VTK and ParaView users render (`vtkTubeFilter`, sphere
+//! glyphs); the paper measures its memory against the exact primitive. This crate makes that
+//! mesh with every vertex on the exact tube surface ([`tessellate`]), writes it for Blender and
+//! ParaView ([`save`]: binary PLY or ASCII OBJ), and traces it with the same BVH
+//! (`gtubes-bvh`) and the same eye-light shading and frame layout as `gtubes-render`'s ray
+//! caster ([`MeshScene`], [`render`]), so memory and frame rate of tubes and triangles compare
+//! directly with nothing else changed.
+//!
+//! ```
+//! use gtubes_mesh::{tessellate, MeshScene, Quality};
+//! use gtubes_math::{Ray, Vec3};
+//!
+//! let set = gtubes_gen::y_branch(); // 5 spheres, 4 links
+//! let mesh = tessellate(&set, Quality::PAPER).unwrap();
+//! assert_eq!(mesh.triangles.len(), 5 * 960 + 4 * 124);
+//! let scene = MeshScene::build(mesh, set.stats().links).unwrap();
+//! let hit = scene.closest(&Ray::new(Vec3::new(0.0, 2.0, 10.0), -Vec3::Z), 0.0, f32::INFINITY);
+//! // The exact trunk surface is at 10 - 0.950..: the inscribed mesh lies just behind it.
+//! let t = hit.unwrap().t;
+//! assert!(t > 10.0 - 0.9503 && t < 10.0 - 0.945, "{t}");
+//! ```
+#![deny(missing_docs)]
+
+mod quality;
+mod render;
+mod scene;
+mod tessellate;
+pub mod triangle;
+mod write;
+
+pub use quality::{Quality, MAX_SIDES};
+pub use render::{render, render_into};
+pub use scene::{MeshHit, MeshMemory, MeshScene};
+pub use tessellate::{tessellate, Mesh, TooLarge, DEFAULT_COLOR};
+pub use write::{save, write_obj, write_ply, MeshFormat, WriteError};
+
+/// Runs the README's usage example as a doctest, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
