@@ -6,6 +6,7 @@ mod cli_convert;
 mod cli_errors;
 mod cli_generate;
 mod cli_info;
+mod cli_mesh;
 mod cli_peers;
 mod cli_render;
 mod cli_scene;

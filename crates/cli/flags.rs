@@ -26,6 +26,10 @@ pub enum Command {
     /// Convert INPUT to OUTPUT (.gtubes, .swc, .vtk or .tubes, by extension), applying the
     /// style flags (radius rules, type selection) on the way.
     Convert(ConvertArgs),
+    /// Tessellate INPUT into a triangle mesh (binary PLY or ASCII OBJ, by extension) with every
+    /// vertex on the exact tube surface: what a VTK or ParaView pipeline would render, for
+    /// Blender and ParaView users and for the paper's Table 3 comparison.
+    Tessellate(TessellateArgs),
     /// Generate streamlines or pathlines through analytic flows (tornado, abc, double-gyre) or a
     /// dense DTI-like bundle, RK4-integrated, the radius encoding speed if asked.
     Generate(crate::cmd::generate::GenerateArgs),
@@ -320,6 +324,82 @@ pub struct ConvertArgs {
     pub explicit: Explicit,
 }
 
+/// Tessellation presets (`gtubes-mesh` `Quality`).
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum QualityArg {
+    /// The paper's Table 3 counts: 32 sides with caps (124 triangles per link), 16-stack
+    /// spheres (960 triangles per point).
+    Paper,
+    /// VTK's tube filter at 12 sides: 24 triangles per link, no caps, no spheres.
+    Vtk12,
+}
+
+/// How finely to tessellate: a preset, then the flags that override parts of it.
+#[derive(Args, Debug, Clone)]
+pub struct MeshQualityArgs {
+    /// Tessellation preset.
+    #[arg(long, value_enum, default_value_t = QualityArg::Paper)]
+    pub quality: QualityArg,
+    /// Sides of the tube cross-section (overrides the preset).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(3..=4096))]
+    pub sides: Option<u32>,
+    /// Latitude bands of each sphere (twice as many slices); 0: no spheres (overrides the
+    /// preset).
+    #[arg(long, value_parser = clap::value_parser!(u32).range(0..=2048))]
+    pub sphere_stacks: Option<u32>,
+    /// Close each stump with a fan over each ring (overrides the preset).
+    #[arg(long, overrides_with = "no_caps")]
+    pub caps: bool,
+    /// Leave each stump open at both ends (overrides the preset).
+    #[arg(long, overrides_with = "caps")]
+    pub no_caps: bool,
+}
+
+impl MeshQualityArgs {
+    /// The flag ids, to reject them where they do nothing.
+    pub const IDS: [&'static str; 5] = ["quality", "sides", "sphere_stacks", "caps", "no_caps"];
+
+    /// The preset with the overrides applied, range-checked.
+    pub fn quality(&self) -> Result<gtubes_mesh::Quality, String> {
+        let base = match self.quality {
+            QualityArg::Paper => gtubes_mesh::Quality::PAPER,
+            QualityArg::Vtk12 => gtubes_mesh::Quality::VTK12,
+        };
+        let caps = if self.caps {
+            true
+        } else if self.no_caps {
+            false
+        } else {
+            base.caps()
+        };
+        gtubes_mesh::Quality::new(
+            self.sides.unwrap_or(base.sides()),
+            self.sphere_stacks.unwrap_or(base.sphere_stacks()),
+            caps,
+        )
+    }
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct TessellateArgs {
+    /// Input file, scene file (.toml) or `demo`.
+    pub input: String,
+    /// Output mesh: .ply (binary little-endian, positions, normals, sRGB colours) or .obj
+    /// (ASCII, with vertex colours and normals).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    #[command(flatten)]
+    pub mesh: MeshQualityArgs,
+    #[command(flatten)]
+    pub style: StyleArgs,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Flags typed on the command line (filled in by `main`).
+    #[arg(skip)]
+    pub explicit: Explicit,
+}
+
 #[derive(Args, Debug, Clone)]
 pub struct InfoArgs {
     /// Input file, scene file (.toml) or `demo`.
@@ -357,6 +437,12 @@ pub struct BenchArgs {
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
+    /// Bench the tessellated scene instead (triangles in the same BVH and ray caster, the same
+    /// camera): the paper's Table 3 baseline. Takes --quality, --sides, --sphere-stacks, --caps.
+    #[arg(long)]
+    pub mesh: bool,
+    #[command(flatten)]
+    pub mesh_quality: MeshQualityArgs,
     /// Flags typed on the command line (filled in by `main`).
     #[arg(skip)]
     pub explicit: Explicit,

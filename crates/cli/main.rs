@@ -38,6 +38,10 @@ fn main() {
             a.explicit = explicit;
             cmd::convert::run(&a)
         }
+        flags::Command::Tessellate(mut a) => {
+            a.explicit = explicit;
+            cmd::tessellate::run(&a)
+        }
         flags::Command::Generate(a) => cmd::generate::generate(&a),
         flags::Command::Assemble(a) => cmd::generate::assemble(&a),
     };

@@ -8,7 +8,7 @@ use std::time::Instant;
 use crate::flags::BenchArgs;
 use crate::{job, rusage};
 
-fn median(v: &mut [f64]) -> f64 {
+pub(crate) fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n == 0 {
@@ -30,8 +30,19 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         sc.apply_bench(&mut a);
     }
     let a = &a;
+    if !a.mesh {
+        if let Some(id) = crate::flags::MeshQualityArgs::IDS
+            .iter()
+            .find(|id| a.explicit.has(id))
+        {
+            anyhow::bail!("--{} needs --mesh", id.replace('_', "-"));
+        }
+    }
     let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    if a.mesh {
+        return crate::cmd::bench_mesh::run(a, &input, threads);
+    }
     let report = job::with_threads(Some(threads), || -> Result<_> {
         let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
         let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing

@@ -40,3 +40,21 @@ pub use write::{save, write_obj, write_ply, MeshFormat, WriteError};
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctests;
+
+/// Bounds of the exact tubes (the union of the tight link boxes the tube scene's BVH is built
+/// over), so a mesh bench fits the camera exactly as the tube bench does: the inscribed mesh's
+/// own bounds are a little smaller and would move the fitted camera.
+pub fn tube_bounds(set: &gtubes_tubes::TubeSet) -> gtubes_math::Aabb {
+    use rayon::prelude::*;
+    (0..set.len())
+        .into_par_iter()
+        .map(|i| {
+            let b = match set.parent[i] {
+                gtubes_tubes::NO_PARENT => None,
+                p => Some(set.points[p as usize]),
+            };
+            gtubes_geom::link_bounds(set.points[i], b)
+        })
+        .filter(|b| !b.is_empty())
+        .reduce(|| gtubes_math::Aabb::EMPTY, |a, b| a.union(&b))
+}
