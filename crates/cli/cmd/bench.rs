@@ -8,7 +8,7 @@ use std::time::Instant;
 use crate::flags::BenchArgs;
 use crate::{job, rusage};
 
-fn median(v: &mut [f64]) -> f64 {
+pub(crate) fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
     if n == 0 {
@@ -114,8 +114,22 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         sc.apply_bench(&mut a);
     }
     let a = &a;
+    if !a.mesh {
+        if let Some(id) = crate::flags::MeshQualityArgs::IDS
+            .iter()
+            .find(|id| a.explicit.has(id))
+        {
+            anyhow::bail!("--{} needs --mesh", id.replace('_', "-"));
+        }
+    }
     let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    if a.mesh && a.variant.is_some() {
+        anyhow::bail!("--mesh and --variant are different benchmarks: give one of them");
+    }
+    if a.mesh {
+        return crate::cmd::bench_mesh::run(a, &input, threads);
+    }
     if a.variant.is_some() && a.shading.renderer != crate::flags::Renderer::Raycast {
         anyhow::bail!(
             "--variant times primary rays only: use it with --renderer raycast (the default)"
