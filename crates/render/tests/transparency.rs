@@ -74,7 +74,11 @@ fn transparent_y_branch_has_no_seams() {
 fn opaque_through_the_transparent_path_is_the_opaque_image() {
     let scene = Scene::build(&demo_neuron(2));
     let cam = Camera::fit(scene.bounds(), 160, 120, 40.0);
-    for r in [RendererKind::Raycast, RendererKind::Scivis] {
+    for r in [
+        RendererKind::Raycast,
+        RendererKind::Scivis,
+        RendererKind::PathTracer,
+    ] {
         let opaque = render(&scene, &cam, &settings(r, Transparency::Off, 1.0, 0.1));
         for t in [Transparency::Exact, Transparency::Csg] {
             let f = render(&scene, &cam, &settings(r, t, 1.0, 0.1));
@@ -167,5 +171,78 @@ fn shadows_pass_through_transparent_tubes() {
     assert!(
         (through - 0.25 * full).abs() < 0.02,
         "shadow through glass {through}"
+    );
+}
+
+/// A white furnace through transparent tubes: whether a path stops at a surface (albedo 1) or
+/// passes it, it ends in the sky, so every pixel still converges to the sky's radiance.
+#[test]
+fn path_traced_furnace_through_transparent_tubes() {
+    use gtubes_render::{Light, Sky};
+    use gtubes_scene::SceneOptions;
+    let mut set = y_branch();
+    set.colors.clear();
+    let scene = Scene::build_with(
+        &set,
+        &SceneOptions {
+            default_color: [1.0; 3],
+            ..SceneOptions::default()
+        },
+    );
+    let cam = Camera::fit(scene.bounds(), 64, 48, 40.0);
+    let s = RenderSettings {
+        renderer: RendererKind::PathTracer,
+        lights: vec![Light::Sky(Sky::Uniform(Vec3::splat(0.5)))],
+        opacity: 0.5,
+        spp: 8,
+        max_depth: 200,
+        seed: 5,
+        ..RenderSettings::default()
+    };
+    let f = render(&scene, &cam, &s);
+    let v: Vec<f64> = (0..f.depth.len())
+        .filter(|&i| f.depth[i].is_finite())
+        .map(|i| f.rgb[3 * i] as f64)
+        .collect();
+    assert!(v.len() > 100);
+    let n = v.len() as f64;
+    let m = v.iter().sum::<f64>() / n;
+    let se = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    assert!((m - 0.5).abs() < 4.0 * se + 1e-3, "mean {m} +- {se}");
+}
+
+/// The path tracer's transparency is stochastic, but its mean over a plain background is what
+/// the ray caster composites: a transparent tube over a black background with a bright sky
+/// behind lets `(1 − α)ⁿ` of the sky through.
+#[test]
+fn path_traced_transparency_lets_the_right_fraction_through() {
+    use gtubes_render::{Light, Material, Sky};
+    let scene = Scene::build(&y_branch());
+    let cam = Camera::fit_view(scene.bounds(), [0.0, 0.0, 1.0], 96, 96, 40.0);
+    // Black tubes: all light reaching the camera through a pixel is sky seen through them.
+    let s = RenderSettings {
+        renderer: RendererKind::PathTracer,
+        lights: vec![Light::Sky(Sky::Uniform(Vec3::ONE))],
+        materials: vec![Material::Emissive { strength: 0.0 }],
+        opacity: 0.3,
+        spp: 64,
+        seed: 2,
+        ..RenderSettings::default()
+    };
+    let f = render(&scene, &cam, &s);
+    let counts = surface_counts(&scene, &cam, SurfaceMode::Sweep);
+    let (mut sum, mut want, mut n) = (0.0f64, 0.0f64, 0);
+    for (i, &c) in counts.iter().enumerate() {
+        if c == 2.0 {
+            sum += f.rgb[3 * i] as f64;
+            want += 0.49;
+            n += 1;
+        }
+    }
+    assert!(n > 300, "{n} pixels");
+    let (got, want) = (sum / n as f64, want / n as f64);
+    assert!(
+        (got - want).abs() < 0.02,
+        "sky through two surfaces: {got}, want {want}"
     );
 }

@@ -36,13 +36,19 @@
 //! the path stays inside the glass after it). Known limit: glass of another id inside glass
 //! is entered as if from air (no stack of nested media).
 //!
+//! **Transparent tubes** (`transparency.rs`): the path walks the exterior surfaces of the union
+//! and stops at each with probability `α` (stochastic transparency: unbiased for the composite
+//! the ray caster computes, with no branching); shadow rays carry the transmittance `Π (1 − α)`
+//! of the surfaces they cross. The sweep reports no interior surface, so a glass path inside a
+//! transparent tube needs no `glass_exit` bookkeeping there.
+//!
 //! Each sample also records the denoiser's AOVs: first-hit normal and albedo (base colour).
 
 use gtubes_math::{Ray, Vec3};
 use gtubes_scene::{Hit, Scene};
 
 use super::spawn::{epsilon, spawn, Spawned};
-use super::{primary, PixelSample, Setup};
+use super::{primary, transparency, PixelSample, Setup};
 use crate::material::{Bsdf, Material};
 use crate::sampling::{power_heuristic, Frame, Rng};
 use crate::Camera;
@@ -68,13 +74,27 @@ pub(super) fn sample(
     // Id of the glass solid the path is inside.
     let mut in_glass: Option<u16> = None;
     for depth in 0..=s.max_depth {
-        let mut hit = match &spawned {
-            None => scene.closest(&ray, 0.0, f32::INFINITY),
-            Some(sp) => sp.closest(scene, f32::INFINITY),
+        let hit = match s.layered {
+            None => {
+                let hit = match &spawned {
+                    None => scene.closest(&ray, 0.0, f32::INFINITY),
+                    Some(sp) => sp.closest(scene, f32::INFINITY),
+                };
+                match in_glass {
+                    Some(id) => hit.and_then(|h| glass_exit(scene, &ray, h, id)),
+                    None => hit,
+                }
+            }
+            // Transparent tubes: the next surface of the union that the path stops at. The
+            // sweep never reports an interior surface, so no glass bookkeeping is needed.
+            Some(mode) => {
+                let (t_min, outside) = match &spawned {
+                    None => (0.0, s.camera_outside),
+                    Some(sp) => (sp.sweep_t_min(), false),
+                };
+                transparency::choose(scene, &ray, t_min, mode, s.opacity, outside, &mut rng)
+            }
         };
-        if let Some(id) = in_glass {
-            hit = hit.and_then(|h| glass_exit(scene, &ray, h, id));
-        }
         let mis = |pdf_light: f32| {
             if specular {
                 1.0
@@ -139,7 +159,16 @@ pub(super) fn sample(
                     continue;
                 };
                 let (f, pdf_f) = bsdf.eval(wo, frame.to_local(ls.wi));
-                if f == Vec3::ZERO || !spawn(&h, ls.wi).unoccluded(scene, ls.dist) {
+                if f == Vec3::ZERO {
+                    continue;
+                }
+                let sp = spawn(&h, ls.wi);
+                // Light through transparent tubes arrives attenuated by `Π (1 − α)`.
+                let v = match s.layered {
+                    None => sp.unoccluded(scene, ls.dist) as u32 as f32,
+                    Some(mode) => sp.transmittance(scene, ls.dist, mode, s.opacity),
+                };
+                if v <= 0.0 {
                     continue;
                 }
                 let w = if ls.delta {
@@ -147,7 +176,7 @@ pub(super) fn sample(
                 } else {
                     power_heuristic(ls.pdf, pdf_f)
                 };
-                l += beta * f * ls.li * (w / ls.pdf);
+                l += beta * f * ls.li * (w * v / ls.pdf);
             }
         }
         let Some(bs) = bsdf.sample(wo, rng.f32(), rng.f2()) else {

@@ -91,12 +91,26 @@ impl Spawned {
         mode: gtubes_scene::SurfaceMode,
         opacity: f32,
     ) -> f32 {
-        let t_min = if self.outward {
+        super::transparency::transmittance(
+            scene,
+            &self.ray,
+            self.sweep_t_min(),
+            t_max,
+            mode,
+            opacity,
+        )
+    }
+
+    /// Where a surface sweep along this ray starts: at the origin for a ray leaving outward
+    /// (the origin is offset off the surface), at ε for one entering (its origin is the surface
+    /// point itself, so the piece it enters counts as already entered).
+    #[inline]
+    pub fn sweep_t_min(&self) -> f32 {
+        if self.outward {
             0.0
         } else {
             epsilon(&self.from)
-        };
-        super::transparency::transmittance(scene, &self.ray, t_min, t_max, mode, opacity)
+        }
     }
 
     /// True when nothing but the surface left lies on the ray before `t_max`.

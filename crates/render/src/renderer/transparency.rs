@@ -100,6 +100,41 @@ pub(crate) fn layers(
     tr
 }
 
+/// Stochastic transparency for the path tracer: walks the surfaces front to back and stops at
+/// each with probability `α` (a surface of opacity 1 always stops it). The expected result is
+/// what [`layers`] composites, `Σ T α L`, without branching the path. The probe of [`layers`]
+/// applies to rays that start outside every tube. Draws no random number at an opaque surface,
+/// so opaque scenes trace the same paths as without transparency.
+pub(crate) fn choose(
+    scene: &Scene,
+    ray: &Ray,
+    t_min: f32,
+    mode: SurfaceMode,
+    opacity: f32,
+    outside: bool,
+    rng: &mut crate::sampling::Rng,
+) -> Option<Hit> {
+    if mode == SurfaceMode::Sweep && outside {
+        let h = scene.closest(ray, t_min, f32::INFINITY)?;
+        if h.alpha * opacity >= 1.0 {
+            return Some(h);
+        }
+    }
+    let mut chosen = None;
+    PRIMARY.with_borrow_mut(|scratch| {
+        scene.surfaces(ray, t_min, f32::INFINITY, mode, scratch, |s| {
+            let h = scene.surface_record(ray, s);
+            let a = (h.alpha * opacity).clamp(0.0, 1.0);
+            if a >= 1.0 || (a > 0.0 && rng.f32() < a) {
+                chosen = Some(h);
+                return false;
+            }
+            true
+        });
+    });
+    chosen
+}
+
 /// Transmittance of the segment `t_min < t < t_max` of `ray`: the product of `1 − α` over the
 /// surfaces it crosses (0 once below [`T_MIN`] in sweep mode).
 #[inline]
