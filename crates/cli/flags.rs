@@ -392,12 +392,29 @@ pub struct ConvertArgs {
     pub input: String,
     /// Output file: .gtubes (native, memory-mappable), .swc, .vtk (legacy, for ParaView and
     /// vtkTubeFilter) or .tubes (the peer benchmarks' format).
-    pub output: PathBuf,
+    #[arg(
+        required_unless_present = "output_flag",
+        conflicts_with = "output_flag"
+    )]
+    pub output: Option<PathBuf>,
+    /// The output file as an option, as `render`, `generate` and `tessellate` take it.
+    #[arg(short = 'o', long = "output", value_name = "OUTPUT")]
+    pub output_flag: Option<PathBuf>,
     #[command(flatten)]
     pub style: StyleArgs,
     /// Flags typed on the command line (filled in by `main`).
     #[arg(skip)]
     pub explicit: Explicit,
+}
+
+impl ConvertArgs {
+    /// The output path, given positionally or with `-o`.
+    pub fn output_path(&self) -> &std::path::Path {
+        self.output
+            .as_deref()
+            .or(self.output_flag.as_deref())
+            .expect("clap requires one of the two")
+    }
 }
 
 /// Tessellation presets (`gtubes-mesh` `Quality`).

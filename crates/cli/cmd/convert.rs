@@ -10,7 +10,7 @@ pub fn run(a: &ConvertArgs) -> Result<()> {
         // A scene merges and styles its files: what is written is the merged tube set.
         let tubes = sc.load(&a.style, &a.explicit)?.tubes;
         let loaded = gtubes_formats::Loaded::from_tubes(tubes);
-        gtubes_formats::save(&a.output, &loaded)?;
+        gtubes_formats::save(a.output_path(), &loaded)?;
         return Ok(());
     }
     let mut loaded = job::load_raw(&a.input)?;
@@ -28,9 +28,9 @@ pub fn run(a: &ConvertArgs) -> Result<()> {
             loaded.radius_is_default &= !radius_given;
         }
     }
-    for w in gtubes_formats::save_warnings(&a.output, &loaded) {
+    for w in gtubes_formats::save_warnings(a.output_path(), &loaded) {
         eprintln!("gtubes: note: {w}");
     }
-    gtubes_formats::save(&a.output, &loaded)?;
+    gtubes_formats::save(a.output_path(), &loaded)?;
     Ok(())
 }
