@@ -305,3 +305,103 @@ fn each_file_has_its_own_material() {
     let top = (0..24 * 64).filter(|&i| dep[i].is_finite());
     assert!(top.into_iter().all(|i| rgb[3 * i] < 1.5));
 }
+
+/// Emission strength from an attribute: over the attribute's range an emissive tube radiates
+/// nothing below MIN and its full colour x strength above MAX; other materials refuse it.
+#[test]
+fn emission_strength_from_an_attribute() {
+    let dir = scratch("emission_by");
+    let input = data("vtk/derived_vtk9_v42_ascii_nibabel_complex_pointdata.vtk");
+    let hdr = |name: &str, extra: &[&str]| {
+        let out = dir
+            .join(format!("{name}.npy"))
+            .to_string_lossy()
+            .into_owned();
+        let png = dir
+            .join(format!("{name}.png"))
+            .to_string_lossy()
+            .into_owned();
+        let mut args = vec![
+            "render",
+            &input,
+            "-o",
+            &png,
+            "--hdr",
+            &out,
+            "--size",
+            "64x48",
+            "--radius",
+            "0.3",
+            "--renderer",
+            "pathtracer",
+            "--material",
+            "emissive",
+            "--emission",
+            "2",
+            "--spp",
+            "1",
+            "--light",
+            "ambient:0",
+        ];
+        args.extend_from_slice(extra);
+        ok(&args);
+        gtubes_formats::read_npy_f32(Path::new(&out)).unwrap().1
+    };
+    let plain = hdr("plain", &[]);
+    let full = hdr(
+        "full",
+        &["--emission-by", "fa", "--emission-range", "-1e9,-1e8"],
+    );
+    let none = hdr(
+        "none",
+        &["--emission-by", "fa", "--emission-range", "1e8,1e9"],
+    );
+    let some = hdr("some", &["--emission-by", "fa"]);
+    assert!(plain.iter().any(|&v| v > 0.5), "emissive tubes are seen");
+    // Full strength (the per-point colour goes through the 8-bit sRGB store: within 1%).
+    let worst = plain
+        .iter()
+        .zip(&full)
+        .map(|(a, b)| (a - b).abs() / a.max(0.01))
+        .fold(0.0f32, f32::max);
+    assert!(worst < 0.01, "every value above MAX is full strength: off by {worst}");
+    assert!(
+        none.iter().all(|&v| v == 0.0),
+        "every value below MIN: dark"
+    );
+    // Over the data range: in between, and not uniform.
+    let (s, p): (f32, f32) = (some.iter().sum(), plain.iter().sum());
+    assert!(s > 0.01 * p && s < 0.99 * p, "{s} vs {p}");
+    let err = fails(&[
+        "render",
+        &input,
+        "-o",
+        "/tmp/x.png",
+        "--radius",
+        "0.3",
+        "--emission-by",
+        "fa",
+    ]);
+    assert!(
+        err.contains("--emission-by needs --material emissive"),
+        "{err}"
+    );
+    let err = fails(&[
+        "render",
+        &input,
+        "-o",
+        "/tmp/x.png",
+        "--radius",
+        "0.3",
+        "--renderer",
+        "pathtracer",
+        "--material",
+        "emissive",
+        "--emission-by",
+        "nosuch",
+    ]);
+    assert!(
+        err.contains("no attribute `nosuch`") && err.contains("fa"),
+        "{err}"
+    );
+}

@@ -268,7 +268,7 @@ pub struct StyleArgs {
     #[arg(long, value_name = "ATTR")]
     pub radius_by: Option<String>,
     /// Radii for the smallest and largest value of --radius-by, MIN,MAX.
-    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX")]
+    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX", allow_hyphen_values = true)]
     pub radius_range: Option<[f32; 2]>,
     /// Colour by an attribute (through --colormap), or `direction` (|dx|,|dy|,|dz| as RGB, the
     /// tractography convention), `type` (SWC type), `line` (one hue per line or tree).
@@ -279,7 +279,7 @@ pub struct StyleArgs {
     #[arg(long, default_value = "viridis")]
     pub colormap: String,
     /// Attribute values mapped to the ends of the colour map, MIN,MAX (default: the data range).
-    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX")]
+    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX", allow_hyphen_values = true)]
     pub color_range: Option<[f32; 2]>,
     /// One colour for everything, R,G,B in [0, 1] (linear).
     #[arg(long, value_parser = parse_unit_rgb)]
@@ -292,12 +292,19 @@ pub struct StyleArgs {
     #[arg(long, value_name = "ATTR")]
     pub opacity_by: Option<String>,
     /// Attribute values mapped to 0 and 1 of --opacity-tf, MIN,MAX (default: the data range).
-    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX")]
+    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX", allow_hyphen_values = true)]
     pub opacity_range: Option<[f32; 2]>,
     /// Transfer function of --opacity-by: X:ALPHA pairs, X the attribute scaled to [0, 1],
     /// increasing, e.g. `0:0.02,0.5:0.1,1:0.8`; linear in between, constant outside.
     #[arg(long, value_name = "X:A,...", default_value = "0:0.05,1:1")]
     pub opacity_tf: String,
+    /// Emission strength from an attribute (emissive material only): each point's emitted
+    /// radiance is colour x --emission x the attribute scaled to [0, 1] over --emission-range.
+    #[arg(long, value_name = "ATTR")]
+    pub emission_by: Option<String>,
+    /// Attribute values that emit nothing and full strength, MIN,MAX (default: the data range).
+    #[arg(long, value_parser = parse_range, value_name = "MIN,MAX", allow_hyphen_values = true)]
+    pub emission_range: Option<[f32; 2]>,
 }
 
 impl StyleArgs {
@@ -311,6 +318,7 @@ impl StyleArgs {
             || self.color.is_some()
             || self.types.is_some()
             || self.opacity_by.is_some()
+            || self.emission_by.is_some()
     }
 }
 

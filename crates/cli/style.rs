@@ -64,11 +64,36 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
     }
 
     // Colour.
-    let colors: Vec<[f32; 3]> = match (&s.color_by, s.color) {
+    let mut colors: Vec<[f32; 3]> = match (&s.color_by, s.color) {
         (Some(by), _) => color_by(&loaded, by, &s.colormap, s.color_range, &mut lines)?,
         (None, Some(c)) => vec![c; n],
         (None, None) => loaded.tubes.colors.clone(),
     };
+
+    // Emission strength: an emissive tube radiates its colour times the strength, so the
+    // attribute scales the colour (the paper's Fig. 7 lights neurons by activity this way).
+    if let Some(name) = &s.emission_by {
+        let attr = find_attr(&loaded, name, "--emission-by")?;
+        let vals: Vec<f32> = per_point(&loaded, attr, &mut lines)
+            .iter()
+            .map(|v| scalar(v))
+            .collect();
+        let span = match s.emission_range {
+            Some([lo, hi]) => (lo, hi),
+            None => range(&vals, name)?,
+        };
+        if colors.is_empty() {
+            colors = vec![gtubes_scene::SceneOptions::default().default_color; n];
+        }
+        for (c, v) in colors.iter_mut().zip(&vals) {
+            let t = if v.is_finite() {
+                normalise(*v, span).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            *c = c.map(|x| x * t);
+        }
+    }
 
     // Opacity.
     let opacity: Vec<f32> = match &s.opacity_by {

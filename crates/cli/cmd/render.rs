@@ -38,6 +38,12 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             anyhow::bail!("{}: --hdr must be a .exr or .npy file", p.display());
         }
     }
+    if scene_file.is_none()
+        && a.style.emission_by.is_some()
+        && a.shading.material != crate::flags::MaterialArg::Emissive
+    {
+        anyhow::bail!("--emission-by needs --material emissive (and --renderer pathtracer)");
+    }
     let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
     let background = a.background.map(|v| v as f32);
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {

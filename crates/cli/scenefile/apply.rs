@@ -213,6 +213,16 @@ impl SceneFile {
             let e = &f.entry;
             let what = || format!("{}: {}", self.path.display(), f.label);
             let style = style_of(e, cli, ex);
+            if style.emission_by.is_some()
+                && !e
+                    .material
+                    .is_some_and(|m| m.kind == crate::flags::MaterialArg::Emissive)
+            {
+                anyhow::bail!(
+                    "{}: emission_by needs material = \"emissive\" for this file",
+                    what()
+                );
+            }
             let raw = crate::job::load_raw(&f.input).with_context(what)?;
             let set = crate::style::apply(raw, &style).with_context(what)?;
             let offset = points.len() as i64;
@@ -301,6 +311,8 @@ fn style_of(e: &DataToml, cli: &StyleArgs, ex: &Explicit) -> StyleArgs {
             .opacity_tf
             .clone()
             .unwrap_or_else(|| cli.opacity_tf.clone()),
+        emission_by: e.emission_by.clone(),
+        emission_range: e.emission_range.map(|v| v.0),
     };
     macro_rules! flag {
         ($($f:ident),*) => { $( if ex.has(stringify!($f)) { s.$f = cli.$f.clone(); } )* };
@@ -317,7 +329,9 @@ fn style_of(e: &DataToml, cli: &StyleArgs, ex: &Explicit) -> StyleArgs {
         types,
         opacity_by,
         opacity_range,
-        opacity_tf
+        opacity_tf,
+        emission_by,
+        emission_range
     );
     // A typed --radius or --color replaces the file's rule of the same kind.
     if ex.has("radius") {

@@ -44,6 +44,8 @@ pub struct DataToml {
     pub opacity_by: Option<String>,
     pub opacity_range: Option<Range>,
     pub opacity_tf: Option<String>,
+    pub emission_by: Option<String>,
+    pub emission_range: Option<Range>,
 }
 
 /// `[camera]`.
