@@ -268,8 +268,10 @@ impl Session {
             if let Some(id) = id.lines().next() {
                 break id.trim().to_string();
             }
+            // Generous: on a loaded 2-core machine (other builds running) the X server and
+            // the viewer's first frame were seen to take over a minute.
             assert!(
-                t0.elapsed() < Duration::from_secs(60),
+                t0.elapsed() < Duration::from_secs(180),
                 "no viewer window appeared"
             );
             std::thread::sleep(Duration::from_millis(100));
