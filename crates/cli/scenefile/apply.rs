@@ -217,10 +217,11 @@ impl SceneFile {
             let set = crate::style::apply(raw, &style).with_context(what)?;
             let offset = points.len() as i64;
             let file_opacity = e.opacity.map_or(1.0, |o| o.0);
-            if (file_opacity < 1.0 || !set.opacity.is_empty()) && opacity.len() < points.len() {
+            // From the first transparent file on, every point has an opacity (the files before
+            // it were opaque). Testing `opacity.len() < points.len()` instead misses the first
+            // file, whose `points.len()` is still 0.
+            if file_opacity < 1.0 || !set.opacity.is_empty() || !opacity.is_empty() {
                 opacity.resize(points.len(), 1.0);
-            }
-            if !opacity.is_empty() {
                 if set.opacity.is_empty() {
                     opacity.resize(points.len() + set.len(), file_opacity);
                 } else {
@@ -299,8 +300,8 @@ fn style_of(e: &DataToml, cli: &StyleArgs, ex: &Explicit) -> StyleArgs {
         opacity_range: e.opacity_range.map(|v| v.0),
         opacity_tf: e
             .opacity_tf
-            .clone()
-            .unwrap_or_else(|| cli.opacity_tf.clone()),
+            .as_ref()
+            .map_or_else(|| cli.opacity_tf.clone(), |t| t.0.clone()),
     };
     macro_rules! flag {
         ($($f:ident),*) => { $( if ex.has(stringify!($f)) { s.$f = cli.$f.clone(); } )* };
