@@ -296,7 +296,7 @@ pub struct StyleArgs {
     pub opacity_range: Option<[f32; 2]>,
     /// Transfer function of --opacity-by: X:ALPHA pairs, X the attribute scaled to [0, 1],
     /// increasing, e.g. `0:0.02,0.5:0.1,1:0.8`; linear in between, constant outside.
-    #[arg(long, value_name = "X:A,...", default_value = "0:0.05,1:1")]
+    #[arg(long, value_name = "X:A,...", default_value = "0:0.05,1:1", value_parser = parse_opacity_tf)]
     pub opacity_tf: String,
 }
 
@@ -671,6 +671,14 @@ pub(crate) fn parse_light(spec: &str) -> Result<LightArg, String> {
         }
     };
     Ok(LightArg::Light(light))
+}
+
+/// Checked here, not only where --opacity-by uses it: a bad --opacity-tf without --opacity-by
+/// (or a typo beside one that fails for another reason) must not pass silently.
+fn parse_opacity_tf(s: &str) -> Result<String, String> {
+    gtubes_style::TransferFunction::parse(s)
+        .map(|_| s.to_string())
+        .map_err(|e| e.to_string().replacen("--opacity-tf: ", "", 1))
 }
 
 fn parse_range(s: &str) -> Result<[f32; 2], String> {

@@ -43,7 +43,7 @@ pub struct DataToml {
     pub opacity: Option<Unit>,
     pub opacity_by: Option<String>,
     pub opacity_range: Option<Range>,
-    pub opacity_tf: Option<String>,
+    pub opacity_tf: Option<OpacityTf>,
 }
 
 /// `[camera]`.
@@ -440,6 +440,22 @@ impl TryFrom<[f64; 3]> for Rgb {
             Ok(Rgb(v.map(|c| c as f32)))
         } else {
             Err(format!("{v:?}: colour components must lie in [0, 1]"))
+        }
+    }
+}
+
+/// An opacity transfer function, `X:A,...` as `--opacity-tf` takes it; checked even where no
+/// `opacity_by` uses it.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(try_from = "String")]
+pub struct OpacityTf(pub String);
+
+impl TryFrom<String> for OpacityTf {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, String> {
+        match gtubes_style::TransferFunction::parse(&s) {
+            Ok(_) => Ok(OpacityTf(s)),
+            Err(e) => Err(e.to_string().replacen("--opacity-tf: ", "", 1)),
         }
     }
 }
