@@ -12,4 +12,5 @@ mod cli_render;
 mod cli_scene;
 mod cli_shading;
 mod cli_style;
+mod cli_transparency;
 mod cli_variants;
