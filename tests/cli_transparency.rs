@@ -416,3 +416,55 @@ fn bad_opacity_in_a_scene_file_names_file_line_and_key() {
         "{e}"
     );
 }
+
+/// The path tracer does not composite transparency yet (crates/render/src/renderer/path.rs):
+/// asked for it, it must say so rather than draw opaque tubes silently. Replace this test with
+/// a transmittance check once it does.
+#[test]
+fn path_tracer_says_it_draws_transparent_tubes_opaque() {
+    let d = scratch("transp_path");
+    let png = d.join("p.png");
+    let run = |extra: &[&str]| {
+        let mut a = vec!["render", "demo", "-o", png.to_str().unwrap()];
+        a.extend_from_slice(&["--size", "24x18", "--spp", "1"]);
+        a.extend_from_slice(extra);
+        let out = gtubes(&a);
+        assert!(out.status.success(), "{a:?}");
+        String::from_utf8(out.stderr).unwrap()
+    };
+    let warned = |e: &str| e.contains("warning") && e.contains("transparency");
+    let e = run(&["--renderer", "pathtracer", "--opacity", "0.5"]);
+    assert!(warned(&e), "no warning: {e}");
+    // Per-point opacity from a scene file counts too.
+    let scene = write(
+        &d,
+        "s.toml",
+        "[[data]]\nfile = \"demo\"\nopacity = 0.5\n[render]\nrenderer = \"pathtracer\"\n",
+    );
+    let mut a = vec![
+        "render",
+        scene.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+    ];
+    a.extend_from_slice(&["--size", "24x18", "--spp", "1"]);
+    let out = gtubes(&a);
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success() && warned(&e), "no warning: {e}");
+    // Nothing to warn about: opaque, transparency off, or a renderer that composites.
+    for quiet in [
+        &["--renderer", "pathtracer"][..],
+        &[
+            "--renderer",
+            "pathtracer",
+            "--opacity",
+            "0.5",
+            "--transparency",
+            "off",
+        ],
+        &["--renderer", "scivis", "--opacity", "0.5"],
+    ] {
+        let e = run(quiet);
+        assert!(!warned(&e), "{quiet:?}: {e}");
+    }
+}

@@ -144,6 +144,22 @@ pub fn shading(
 }
 
 /// The library's transparency mode for the flag.
+/// Warns when the path tracer is asked for transparency: it does not composite yet and would
+/// draw the tubes opaque without a word. (A warning, not an error: scene files with `opacity`
+/// still render, opaque, as they did before transparency.)
+pub fn warn_opacity_ignored(settings: &gtubes_render::RenderSettings, scene: &gtubes_scene::Scene) {
+    use gtubes_render::{RendererKind, Transparency};
+    if settings.renderer == RendererKind::PathTracer
+        && settings.transparency != Transparency::Off
+        && (settings.opacity < 1.0 || scene.has_transparency())
+    {
+        eprintln!(
+            "gtubes: warning: --renderer pathtracer does not render transparency yet: the tubes \
+             are drawn opaque (--renderer raycast or scivis composite them)"
+        );
+    }
+}
+
 pub fn transparency(t: crate::flags::TransparencyArg) -> gtubes_render::Transparency {
     use crate::flags::TransparencyArg as T;
     use gtubes_render::Transparency;

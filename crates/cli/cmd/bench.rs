@@ -60,6 +60,7 @@ fn bench_shipped(a: &BenchArgs, input: &job::Input) -> Result<Report> {
         ..job::shading(&a.shading, &cam, [0.0; 3])?
     };
     settings.check(&scene)?;
+    job::warn_opacity_ignored(&settings, &scene);
     // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
     // per frame would time the kernel's page faults, not the renderer.
     let mut buffers = gtubes_render::Buffers::default();

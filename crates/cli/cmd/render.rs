@@ -48,6 +48,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         }
         let settings = job::shading(&a.shading, &cam, background)?;
         settings.check(&scene)?;
+        job::warn_opacity_ignored(&settings, &scene);
         let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
         let frame = gtubes_render::render_progressive(&scene, &cam, &settings, |done, all| {
             if all > 1 {
