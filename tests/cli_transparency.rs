@@ -468,3 +468,56 @@ fn path_tracer_says_it_draws_transparent_tubes_opaque() {
         assert!(!warned(&e), "{quiet:?}: {e}");
     }
 }
+
+/// `info` reports per-point opacity; `convert` says it drops it (no format has a slot for it,
+/// docs/native-format.md) instead of writing opaque tubes silently.
+#[test]
+fn info_reports_opacity_and_convert_says_it_is_not_kept() {
+    let d = scratch("transp_convert");
+    write(&d, "upper.swc", "1 3 -5 3 0 1 -1\n2 3 5 3 0 1 1\n");
+    write(&d, "lower.swc", "1 3 -5 -3 0 1 -1\n2 3 5 -3 0 1 1\n");
+    let scene = write(
+        &d,
+        "two.toml",
+        "[[data]]\nfile = \"upper.swc\"\nopacity = 0.25\n\n\
+         [[data]]\nfile = \"lower.swc\"\nopacity = 0.75\n",
+    );
+    let s = scene.to_str().unwrap();
+    let text = ok(&["info", s]);
+    assert!(text.contains("opacity        0.25 .. 0.75"), "{text}");
+    let v: serde_json::Value = serde_json::from_str(&ok(&["info", s, "--json"])).unwrap();
+    assert_eq!(
+        (v["opacity_min"].as_f64(), v["opacity_max"].as_f64()),
+        (Some(0.25), Some(0.75))
+    );
+    let vtk = data(COMPLEX_VTK);
+    let v: serde_json::Value =
+        serde_json::from_str(&ok(&["info", &vtk, "--radius", "1", "--json"])).unwrap();
+    assert!(
+        v["opacity_min"].is_null(),
+        "an opaque file has no opacity: {v}"
+    );
+    assert!(!ok(&["info", &vtk, "--radius", "1"]).contains("opacity"));
+
+    let note = "per-point opacity is not kept: .gtubes has no opacity";
+    let convert = |args: &[&str]| {
+        let out = gtubes(args);
+        assert!(out.status.success(), "{args:?}");
+        String::from_utf8(out.stderr).unwrap()
+    };
+    let out = d.join("two.gtubes");
+    let e = convert(&["convert", s, out.to_str().unwrap()]);
+    assert!(e.contains(note), "{e}");
+    let e = convert(&[
+        "convert",
+        &vtk,
+        out.to_str().unwrap(),
+        "--radius",
+        "1",
+        "--opacity-by",
+        "fa",
+    ]);
+    assert!(e.contains(note), "{e}");
+    let e = convert(&["convert", &vtk, out.to_str().unwrap(), "--radius", "1"]);
+    assert!(!e.contains("opacity"), "{e}");
+}

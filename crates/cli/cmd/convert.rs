@@ -10,6 +10,9 @@ pub fn run(a: &ConvertArgs) -> Result<()> {
         // A scene merges and styles its files: what is written is the merged tube set.
         let tubes = sc.load(&a.style, &a.explicit)?.tubes;
         let loaded = gtubes_formats::Loaded::from_tubes(tubes);
+        for w in gtubes_formats::save_warnings(&a.output, &loaded) {
+            eprintln!("gtubes: note: {w}");
+        }
         gtubes_formats::save(&a.output, &loaded)?;
         return Ok(());
     }

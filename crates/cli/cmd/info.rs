@@ -15,6 +15,14 @@ pub fn run(a: &InfoArgs) -> Result<()> {
     } else {
         json!({"min": [b.min.x, b.min.y, b.min.z], "max": [b.max.x, b.max.y, b.max.z]})
     };
+    // Per-point opacity (a scene file's `opacity`, --opacity-by): its range, or none (opaque).
+    let opacity = input
+        .tubes
+        .opacity
+        .iter()
+        .fold(None, |r: Option<(f32, f32)>, &v| {
+            Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))))
+        });
     if a.json {
         let v = json!({
             "input": a.input,
@@ -23,6 +31,7 @@ pub fn run(a: &InfoArgs) -> Result<()> {
             "bounds": bounds, "radius_min": s.radius_min, "radius_max": s.radius_max,
             "geometry_bytes": mem.geometry, "bvh_bytes": mem.bvh, "attribute_bytes": mem.attributes,
             "bytes_per_link": mem.bytes_per_link(),
+            "opacity_min": opacity.map(|o| o.0), "opacity_max": opacity.map(|o| o.1),
         });
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -44,6 +53,9 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         );
     }
     println!("radius         {} .. {}", s.radius_min, s.radius_max);
+    if let Some((lo, hi)) = opacity {
+        println!("opacity        {lo} .. {hi}  (per point)");
+    }
     println!("geometry       {} bytes", mem.geometry);
     println!("bvh            {} bytes", mem.bvh);
     println!("attributes     {} bytes", mem.attributes);

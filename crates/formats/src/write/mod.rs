@@ -98,8 +98,10 @@ pub fn save(path: &Path, data: &Loaded) -> Result<(), FormatError> {
     })
 }
 
-/// What [`save`] to `path` would not keep of `data`, one sentence each (empty for `.gtubes`,
-/// which keeps everything, and for an unknown extension, which [`save`] refuses).
+/// What [`save`] to `path` would not keep of `data`, one sentence each (empty for an unknown
+/// extension, which [`save`] refuses). `.gtubes` keeps everything the file formats carry, but no
+/// format has a slot for the per-point opacity and material ids a scene file or `--opacity-by`
+/// gives the tubes.
 ///
 /// ```
 /// let cell = gtubes_formats::parse_swc("cell.swc", b"1 1 0 0 0 1 -1\n2 3 0 5 0 0.5 1\n")?;
@@ -112,12 +114,26 @@ pub fn save_warnings(path: &Path, data: &Loaded) -> Vec<String> {
         return Vec::new();
     };
     let ext = match out {
-        Out::Native => return Vec::new(),
+        Out::Native => ".gtubes",
         Out::Swc => ".swc",
         Out::Vtk => ".vtk",
         Out::Tubes => ".tubes",
     };
     let mut w = Vec::new();
+    if !data.tubes.opacity.is_empty() {
+        w.push(format!(
+            "the per-point opacity is not kept: {ext} has no opacity (give --opacity-by or \
+             the scene file when rendering)"
+        ));
+    }
+    if !data.tubes.material.is_empty() {
+        w.push(format!(
+            "the per-point material ids are not kept: {ext} has no materials"
+        ));
+    }
+    if out == Out::Native {
+        return w;
+    }
     let names = |per: Per| {
         let v: Vec<&str> = data
             .attributes
