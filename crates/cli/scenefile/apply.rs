@@ -188,6 +188,7 @@ impl SceneFile {
         let ex = a.explicit.clone();
         self.apply_camera(&mut a.camera, &ex);
         take!(ex, "renderer", a.renderer, self.render.renderer);
+        take!(ex, "transparency", a.transparency, self.render.transparency);
     }
 
     /// Loads, styles, transforms and merges every data file.
