@@ -433,3 +433,113 @@ fn colour_keys_recolour_a_file_by_attribute() {
     );
     s.quit();
 }
+
+/// Sum of all channel values: the light an image shows.
+fn brightness(rgb: &[u8]) -> u64 {
+    rgb.iter().map(|&c| u64::from(c)).sum()
+}
+
+#[test]
+fn transparency_and_opacity_keys_see_through_the_tubes() {
+    if !require(&["Xvfb", "xdotool"]) {
+        return;
+    }
+    let x = Xvfb::start();
+    let dir = tempdir("transparency");
+    let s = Session::start(
+        &x,
+        &["demo", "--size", "240x180", "--radius-scale", RADIUS_SCALE],
+        &dir,
+    );
+    let title = s.wait_title("the scene size", |t| t.contains(" links"));
+    assert!(!title.contains("opacity"), "opaque at start: {title}");
+    let (_, _, opaque) = s.screenshot();
+    let lit = coverage(&opaque);
+    assert!(lit > MIN_COVERAGE, "the view is background only");
+
+    // T: auto -> exact. O (lower) steps by 1/1.25 — each step on stdout and in the title.
+    s.key("t");
+    assert_eq!(s.expect_line("transparency: "), "transparency: exact");
+    s.wait_title("the transparency mode", |t| {
+        t.contains("opacity 1.00 (exact)")
+    });
+    // Opaque tubes through the exact sweep: the same image.
+    let (_, _, exact) = s.screenshot();
+    assert!(
+        changed(&opaque, &exact) < 0.001,
+        "opaque tubes drawn by the exact sweep changed {:.2}% of the pixels",
+        100.0 * changed(&opaque, &exact)
+    );
+    for want in ["0.800", "0.640", "0.512", "0.410", "0.328"] {
+        s.key("o");
+        assert_eq!(s.expect_line("opacity: "), format!("opacity: {want}"));
+    }
+    s.wait_title("the lowered opacity", |t| {
+        t.contains("opacity 0.33 (exact)")
+    });
+    let (_, _, seethrough) = s.screenshot();
+    let d = changed(&opaque, &seethrough);
+    assert!(
+        d > 0.5 * lit,
+        "opacity 0.328 changed only {:.2}% of the pixels ({:.2}% lit)",
+        100.0 * d,
+        100.0 * lit
+    );
+    // The black background shows through: the tubes are still there, but most of their
+    // pixels are darker (a back wall or a tube behind adds less than the front one loses).
+    assert!(
+        coverage(&seethrough) > 0.5 * lit,
+        "the transparent tubes vanished"
+    );
+    let n = opaque.len() / 3;
+    let darker = (0..n)
+        .filter(|&i| {
+            let (p, q) = (&opaque[3 * i..3 * i + 3], &seethrough[3 * i..3 * i + 3]);
+            p.iter()
+                .zip(q)
+                .map(|(&a, &b)| a as i32 - b as i32)
+                .sum::<i32>()
+                > 24
+        })
+        .count();
+    assert!(
+        darker as f64 > 0.5 * lit * n as f64,
+        "only {darker} of {:.0} tube pixels got darker over the black background",
+        lit * n as f64
+    );
+    let (b0, b1) = (brightness(&opaque), brightness(&seethrough));
+    assert!(
+        (b1 as f64) < 0.85 * b0 as f64,
+        "the transparent view is not darker over black: {b1} vs {b0} opaque"
+    );
+
+    // Shift+O raises it again and snaps to exactly 1: the opaque image comes back.
+    for want in ["0.410", "0.512", "0.640", "0.800", "1.000"] {
+        s.key("shift+o");
+        assert_eq!(s.expect_line("opacity: "), format!("opacity: {want}"));
+    }
+    s.wait_title("the raised opacity", |t| t.contains("opacity 1.00 (exact)"));
+    let (_, _, back) = s.screenshot();
+    assert!(
+        changed(&opaque, &back) < 0.001,
+        "back at opacity 1 the view differs from the opaque one"
+    );
+
+    // T twice more: csg, off. Off ignores the opacity.
+    s.key("t");
+    assert_eq!(s.expect_line("transparency: "), "transparency: csg");
+    s.key("t");
+    assert_eq!(s.expect_line("transparency: "), "transparency: off");
+    s.key("o");
+    assert_eq!(s.expect_line("opacity: "), "opacity: 0.800");
+    s.wait_title("opacity with transparency off", |t| {
+        t.contains("opacity 0.80 (off)")
+    });
+    let (_, _, off) = s.screenshot();
+    assert!(
+        changed(&opaque, &off) < 0.001,
+        "with transparency off, opacity 0.8 changed {:.2}% of the pixels",
+        100.0 * changed(&opaque, &off)
+    );
+    s.quit();
+}
