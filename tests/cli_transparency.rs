@@ -109,7 +109,7 @@ fn surface_count_is_even_and_the_same_for_exact_and_csg() {
     let mut hist = std::collections::BTreeMap::new();
     for (i, &n) in exact.iter().enumerate() {
         assert!(
-            n >= 0.0 && n.fract() == 0.0 && n as u32 % 2 == 0,
+            n >= 0.0 && n % 2.0 == 0.0,
             "pixel {i}: {n} surfaces; a ray from outside enters and leaves each time"
         );
         *hist.entry(n as u32).or_insert(0usize) += 1;
