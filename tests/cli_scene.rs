@@ -364,7 +364,10 @@ fn emission_strength_from_an_attribute() {
         .zip(&full)
         .map(|(a, b)| (a - b).abs() / a.max(0.01))
         .fold(0.0f32, f32::max);
-    assert!(worst < 0.01, "every value above MAX is full strength: off by {worst}");
+    assert!(
+        worst < 0.01,
+        "every value above MAX is full strength: off by {worst}"
+    );
     assert!(
         none.iter().all(|&v| v == 0.0),
         "every value below MIN: dark"
