@@ -17,6 +17,8 @@ options:
   --camera-pos X,Y,Z --camera-target X,Y,Z [--camera-up X,Y,Z]
                                   explicit camera (as printed by the C key)
   --radius-scale S                multiply every radius by S
+  --opacity A                     opacity of every tube in [0, 1] (O / shift+O change it)
+  --transparency MODE             auto, exact, csg or off (T cycles)
   --motion-factor N               render at 1/N resolution while moving (default: adaptive;
                                   1: always full resolution)
   --screenshot-dir DIR            where P saves gtubes-view-NNN.png (default .)
@@ -70,6 +72,20 @@ fn parse(args: Vec<String>) -> Result<Option<ViewerOptions>, String> {
             "--fovy" => opts.fovy = number(&a, &value()?)?,
             "--radius-scale" => opts.radius_scale = number(&a, &value()?)?,
             "--motion-factor" => opts.motion_factor = Some(number(&a, &value()?)?),
+            "--opacity" => {
+                let v: f32 = number(&a, &value()?)?;
+                if !(0.0..=1.0).contains(&v) {
+                    return Err(format!("--opacity {v}: must lie in [0, 1]"));
+                }
+                opts.opacity = v;
+            }
+            "--transparency" => {
+                let v = value()?;
+                opts.transparency = gtubes_viewer::TRANSPARENCY
+                    .into_iter()
+                    .find(|&t| gtubes_viewer::transparency_name(t) == v)
+                    .ok_or_else(|| format!("--transparency {v}: use auto, exact, csg or off"))?;
+            }
             "--view" => {
                 opts.view = InitialView::Fit {
                     from: vec3(&a, &value()?)?,
