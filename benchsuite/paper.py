@@ -599,7 +599,7 @@ def write_report(log, path, img):
     meta, end = (metas or [{}])[0], (ends or [{}])[-1]
     recs = [x for x in recs if x.get("exp") not in ("meta", "end")]
     os.makedirs(img, exist_ok=True)
-    sessions = [f"| run {i + 1} | {m.get('date')}: `{m.get('only')}`, {m.get('threads')} threads, "
+    sessions = [f"| run {i + 1} | {m.get('date')}: `{m.get('only') or 'all'}`, {m.get('threads')} threads, "
                 f"{m.get('size')}² pixels, {m.get('frames')} frames per run after a warm-up, "
                 f"{m.get('rounds')} rounds; commit {m.get('commit')}"
                 f"{' (with uncommitted changes)' if m.get('dirty') else ''}; load average at start "
