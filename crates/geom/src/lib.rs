@@ -55,7 +55,10 @@ pub use link::{
     intersect_link, link_normal, link_normal_on_ray, link_u, occludes_link, LinkHit, Surface,
 };
 pub use sphere::sphere_interval;
-pub use wide::{intersect_links4, intersect_links4_portable, occludes_links4};
+pub use wide::{
+    intersect_links4, intersect_links4_portable, link_intervals4, link_intervals4_portable,
+    occludes_links4, LinkIntervals4,
+};
 
 /// The part of a ray inside a solid, as ray distances. Transparency composites per solid, so it
 /// needs the exit as well as the entry; the values are not clipped to any `t_min`/`t_max`.

@@ -52,6 +52,12 @@ pub(crate) trait Lanes:
     fn from_bits(bits: u32) -> Self::Mask;
     /// Smallest lane (lanes must not be NaN).
     fn reduce_min(self) -> f32;
+    /// Per-lane `f32::min`: a NaN operand yields the other one.
+    fn min(self, o: Self) -> Self;
+    /// Per-lane `f32::max`: a NaN operand yields the other one.
+    fn max(self, o: Self) -> Self;
+    /// Writes the `N` lanes to `out[..N]`.
+    fn store(self, out: &mut [f32]);
     /// Gathers `N` AoS spheres (`s.len() >= N`) into centre x, y, z and radius lanes.
     fn spheres(s: &[Sphere]) -> [Self; 4];
 }
@@ -147,6 +153,18 @@ impl<const N: usize> Lanes for Portable<N> {
     #[inline(always)]
     fn reduce_min(self) -> f32 {
         self.0.into_iter().fold(f32::INFINITY, f32::min)
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        Portable(std::array::from_fn(|i| self.0[i].min(o.0[i])))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Portable(std::array::from_fn(|i| self.0[i].max(o.0[i])))
+    }
+    #[inline(always)]
+    fn store(self, out: &mut [f32]) {
+        out[..N].copy_from_slice(&self.0);
     }
     #[inline(always)]
     fn spheres(s: &[Sphere]) -> [Self; 4] {
@@ -296,6 +314,31 @@ mod x86 {
                 let m = _mm_min_ps(m, _mm_shuffle_ps::<0b01_00_11_10>(m, m));
                 _mm_cvtss_f32(m)
             }
+        }
+        #[inline(always)]
+        fn min(self, o: Self) -> Self {
+            // `minps(a, b)` is `a < b ? a : b`, so it yields `b` when either is NaN; a NaN `b`
+            // is then replaced by `a`, which gives `f32::min`'s NaN rule. (Of `-0` and `+0`,
+            // which `f32::min` leaves unspecified, this returns `o`.)
+            unsafe {
+                let m = _mm_min_ps(self.0, o.0);
+                let nan = _mm_cmpunord_ps(o.0, o.0);
+                Sse4(_mm_or_ps(_mm_and_ps(nan, self.0), _mm_andnot_ps(nan, m)))
+            }
+        }
+        #[inline(always)]
+        fn max(self, o: Self) -> Self {
+            unsafe {
+                let m = _mm_max_ps(self.0, o.0);
+                let nan = _mm_cmpunord_ps(o.0, o.0);
+                Sse4(_mm_or_ps(_mm_and_ps(nan, self.0), _mm_andnot_ps(nan, m)))
+            }
+        }
+        #[inline(always)]
+        fn store(self, out: &mut [f32]) {
+            let out = &mut out[..4];
+            // SAFETY: `out` holds 4 f32; storeu has no alignment requirement.
+            unsafe { _mm_storeu_ps(out.as_mut_ptr(), self.0) }
         }
         #[inline(always)]
         fn spheres(s: &[Sphere]) -> [Self; 4] {

@@ -364,6 +364,192 @@ pub fn intersect_links4_portable(
     closest_lanes::<Portable<4>>(org, dir, a, b, has_b, valid, t_min, t_max).map(nearest)
 }
 
+/// Solid intervals of 4 links (sphere `a[i]` and, where bit `i` of `has_b` is set, the stump
+/// from `a[i]` to `b[i]`): what [`crate::sphere_interval`] and
+/// `TangentCone::new(a, b).and_then(|c| c.interval(org, dir))` give lane by lane, bit for bit.
+/// Lanes without an interval have their bit clear in `sphere_ok` / `stump_ok` and garbage in
+/// the arrays.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct LinkIntervals4 {
+    /// Sphere entry per lane.
+    pub sphere_in: [f32; 4],
+    /// Sphere exit per lane.
+    pub sphere_out: [f32; 4],
+    /// Lanes with a sphere interval.
+    pub sphere_ok: u32,
+    /// Stump entry per lane.
+    pub stump_in: [f32; 4],
+    /// Stump exit per lane.
+    pub stump_out: [f32; 4],
+    /// Lanes with a stump interval.
+    pub stump_ok: u32,
+}
+
+/// The interval kernel, lane-generic. Line by line the scalar code of `sphere_roots`,
+/// `TangentCone::new`, `TangentCone::interval` and `solve_quadratic`, every branch computed
+/// for all lanes and chosen by a select, so each lane rounds exactly as the scalar code does.
+#[inline(always)]
+fn intervals_lanes<W: Lanes>(
+    org: Vec3,
+    dir: Vec3,
+    a: &[Sphere],
+    b: &[Sphere],
+    has_b: u32,
+    valid: u32,
+) -> LinkIntervals4 {
+    let [ax, ay, az, ar] = W::spheres(a);
+    let [bx, by, bz, br] = W::spheres(b);
+    let zero = W::splat(0.0);
+    let dv = [W::splat(dir.x), W::splat(dir.y), W::splat(dir.z)];
+    let valid = W::from_bits(valid);
+    let mut out = LinkIntervals4::default();
+
+    // `sphere_roots`.
+    let rel = [
+        W::splat(org.x) - ax,
+        W::splat(org.y) - ay,
+        W::splat(org.z) - az,
+    ];
+    let s_shift = -dot(rel, dv);
+    let q = madd(rel, s_shift, dv);
+    let s_disc = ar * ar - dot(q, q);
+    let s_ok = valid & s_disc.gt(zero);
+    out.sphere_ok = W::bits(s_ok);
+    if out.sphere_ok != 0 {
+        let h = s_disc.sqrt();
+        (s_shift - h).store(&mut out.sphere_in);
+        (s_shift + h).store(&mut out.sphere_out);
+    }
+
+    // `TangentCone::new`: the cone exists for g > 0.
+    let d = [bx - ax, by - ay, bz - az];
+    let len2 = dot(d, d);
+    let dr = br - ar;
+    let g = len2 - dr * dr;
+    let mut ok = W::from_bits(has_b) & valid & g.gt(zero);
+    if W::bits(ok) == 0 {
+        return out;
+    }
+    let length = len2.sqrt();
+    let sqrt_g = g.sqrt();
+    let cos_half_angle = sqrt_g / length;
+    let axis = [d[0] / length, d[1] / length, d[2] / length];
+    let slope = dr / sqrt_g;
+    let radius0 = ar / cos_half_angle;
+    let s0 = -ar * dr / length;
+    let s1 = length - br * dr / length;
+
+    // `TangentCone::interval`: re-centre at the stump's centre (`rel` is `org - p0` already).
+    let mid = W::splat(0.5) * (s0 + s1);
+    let t_shift = dot(
+        [
+            axis[0] * mid - rel[0],
+            axis[1] * mid - rel[1],
+            axis[2] * mid - rel[2],
+        ],
+        dv,
+    );
+    let o = madd(rel, t_shift, dv);
+    let (oe, de) = (dot(o, axis), dot(dv, axis));
+
+    // Slab; `de = 0` takes all of the line or none of it.
+    let inv = W::splat(1.0) / de;
+    let (t0, t1) = ((s0 - oe) * inv, (s1 - oe) * inv);
+    let de_zero = de.eq(zero);
+    let inf = W::splat(f32::INFINITY);
+    let ta = W::select(de_zero, -inf, t0.min(t1));
+    let tb = W::select(de_zero, inf, t0.max(t1));
+    ok = ok & !(de_zero & !(oe.ge(s0) & oe.le(s1)));
+
+    // Cone solid F(t) = A t² + 2 B t + C <= 0.
+    let (u, w) = (cross(axis, o), cross(axis, dv));
+    let h0 = radius0 + slope * oe;
+    let h1 = slope * de;
+    let qa = dot(w, w) - h1 * h1;
+    let qb = dot(u, w) - h0 * h1;
+    let qc = dot(u, u) - h0 * h0;
+
+    // `solve_quadratic`, and which of its outcomes each lane has.
+    let disc = qb * qb - qa * qc;
+    let a_zero = qa.eq(zero);
+    let no_roots = disc.lt(zero) | (a_zero & qb.eq(zero));
+    let q = -(qb + disc.sqrt().copysign(qb));
+    let (r0, r1) = (q / qa, qc / q);
+    let ordered = r0.le(r1);
+    let q0 = q.eq(zero);
+    let mut lo_root = W::select(q0, zero, W::select(ordered, r0, r1));
+    let mut hi_root = W::select(q0, zero, W::select(ordered, r1, r0));
+    if W::bits(ok & a_zero & !no_roots) != 0 {
+        // The linear root -C / 2B, for rays parallel to a generating line.
+        let t = -qc / (W::splat(2.0) * qb);
+        lo_root = W::select(a_zero, t, lo_root);
+        hi_root = W::select(a_zero, t, hi_root);
+    }
+
+    // The `match` of `interval`, arm by arm; `A < 0` is "neither A > 0 nor A = 0", as there.
+    let a_pos = qa.gt(zero);
+    // No sign change: inside everywhere, or nowhere.
+    let inside_all = qa.lt(zero) | (a_zero & qc.le(zero));
+    ok = ok & !(no_roots & !inside_all);
+    // A > 0.
+    let pos = (ta.max(lo_root), tb.min(hi_root));
+    // A = 0: a half line.
+    let b_pos = qb.gt(zero);
+    let lin = (
+        W::select(b_pos, ta, ta.max(lo_root)),
+        W::select(b_pos, tb.min(lo_root), tb),
+    );
+    // A < 0: the longer of the two pieces.
+    let first = (ta, tb.min(lo_root));
+    let second = (ta.max(hi_root), tb);
+    let take_first = (first.1 - first.0).ge(second.1 - second.0);
+    let neg = (
+        W::select(take_first, first.0, second.0),
+        W::select(take_first, first.1, second.1),
+    );
+    let pick = |p: W, l: W, n: W| W::select(a_pos, p, W::select(a_zero, l, n));
+    let lo = W::select(no_roots, ta, pick(pos.0, lin.0, neg.0));
+    let hi = W::select(no_roots, tb, pick(pos.1, lin.1, neg.1));
+    out.stump_ok = W::bits(ok & lo.le(hi));
+    if out.stump_ok != 0 {
+        (t_shift + lo).store(&mut out.stump_in);
+        (t_shift + hi).store(&mut out.stump_out);
+    }
+    out
+}
+
+/// Solid intervals of 4 links at once (see [`LinkIntervals4`]); lanes as for
+/// [`intersect_links4`]: `a[i]` the link's sphere, `b[i]` its predecessor where bit `i` of
+/// `has_b` is set, only lanes in `valid` count. `dir` must be unit.
+#[inline]
+pub fn link_intervals4(
+    org: Vec3,
+    dir: Vec3,
+    a: &[Sphere; 4],
+    b: &[Sphere; 4],
+    has_b: u32,
+    valid: u32,
+) -> LinkIntervals4 {
+    #[cfg(target_arch = "x86_64")]
+    type W = crate::simd::Sse4;
+    #[cfg(not(target_arch = "x86_64"))]
+    type W = Portable<4>;
+    intervals_lanes::<W>(org, dir, a, b, has_b, valid)
+}
+
+/// [`link_intervals4`] on plain arrays: the tests' second reference. Not a hot path.
+#[doc(hidden)]
+pub fn link_intervals4_portable(
+    org: Vec3,
+    dir: Vec3,
+    a: &[Sphere; 4],
+    b: &[Sphere; 4],
+    has_b: u32,
+    valid: u32,
+) -> LinkIntervals4 {
+    intervals_lanes::<Portable<4>>(org, dir, a, b, has_b, valid)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -421,5 +607,139 @@ mod tests {
         assert!(!occludes_links4(org, Vec3::Z, &a, &a, 0b1111, 0, 0.0, INF));
         let (lane, h) = intersect_links4(org, Vec3::Z, &a, &a, 0, 0b1100, 0.0, INF).unwrap();
         assert_eq!((lane, h.t, h.surface), (2, 4.0, Surface::Sphere));
+    }
+
+    /// xorshift64*: deterministic test randomness without a dependency.
+    struct Rng(u64);
+    impl Rng {
+        fn f(&mut self) -> f32 {
+            self.0 ^= self.0 >> 12;
+            self.0 ^= self.0 << 25;
+            self.0 ^= self.0 >> 27;
+            (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 40) as f32 / (1u64 << 24) as f32
+        }
+        fn range(&mut self, lo: f32, hi: f32) -> f32 {
+            lo + (hi - lo) * self.f()
+        }
+        fn v(&mut self, s: f32) -> Vec3 {
+            Vec3::new(self.range(-s, s), self.range(-s, s), self.range(-s, s))
+        }
+        fn unit(&mut self) -> Vec3 {
+            loop {
+                let v = self.v(1.0);
+                if v.length() > 0.1 {
+                    return v.normalize();
+                }
+            }
+        }
+    }
+
+    /// The scalar pieces, as `Scene::pieces` computes them, bit patterns for exact comparison.
+    fn scalar(org: Vec3, dir: Vec3, a: Sphere, b: Option<Sphere>) -> [Option<(u32, u32)>; 2] {
+        let bits = |i: crate::Interval| (i.t_in.to_bits(), i.t_out.to_bits());
+        [
+            crate::sphere_interval(org, dir, a).map(bits),
+            b.and_then(|b| crate::TangentCone::new(a, b))
+                .and_then(|c| c.interval(org, dir))
+                .map(bits),
+        ]
+    }
+
+    fn lanes(r: &LinkIntervals4, i: usize) -> [Option<(u32, u32)>; 2] {
+        [
+            (r.sphere_ok >> i & 1 != 0)
+                .then(|| (r.sphere_in[i].to_bits(), r.sphere_out[i].to_bits())),
+            (r.stump_ok >> i & 1 != 0).then(|| (r.stump_in[i].to_bits(), r.stump_out[i].to_bits())),
+        ]
+    }
+
+    /// A random link of one of the awkward kinds near `c`, of size about `s`.
+    fn link(rng: &mut Rng, c: Vec3, s: f32) -> (Sphere, Sphere) {
+        let p0 = c + rng.v(s);
+        let r0 = rng.range(0.0, 0.5) * s;
+        let kind = (rng.f() * 8.0) as u32;
+        let (p1, r1) = match kind {
+            // One sphere inside the other.
+            0 => (p0 + rng.v(0.1 * s), r0 + 0.3 * s),
+            // Zero length.
+            1 => (p0, rng.range(0.0, 0.5) * s),
+            // Zero radius at one or both ends.
+            2 => (p0 + rng.v(s), 0.0),
+            3 => (p0 + rng.v(s), if rng.f() < 0.5 { 0.0 } else { r0 }),
+            // Cylinders.
+            4 | 5 => (p0 + rng.v(2.0 * s), r0),
+            // Long thin links.
+            6 => (p0 + rng.v(20.0 * s), 0.01 * s),
+            _ => (p0 + rng.v(s), rng.range(0.0, 0.5) * s),
+        };
+        let (r0, r1) = if kind == 3 && rng.f() < 0.5 {
+            (0.0, r1)
+        } else {
+            (r0, r1)
+        };
+        (Sphere::new(p0, r0), Sphere::new(p1, r1))
+    }
+
+    #[test]
+    fn intervals_match_scalar_bit_for_bit() {
+        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let (mut stumps, mut spheres) = (0, 0);
+        for round in 0..40_000 {
+            // Scene near the origin, or far from it with the camera near or at the origin.
+            let (c, s) = match round % 4 {
+                0 => (Vec3::ZERO, 1.0),
+                1 => (Vec3::new(1.0e5, -3.0e4, 2.0e5), 1.0),
+                2 => (rng.v(100.0), 1.0e-3),
+                _ => (rng.v(10.0), 5.0),
+            };
+            let mut a = [Sphere::default(); 4];
+            let mut b = [Sphere::default(); 4];
+            for i in 0..4 {
+                (a[i], b[i]) = link(&mut rng, c, s);
+            }
+            let has_b = (rng.f() * 16.0) as u32;
+            let valid = if round % 7 == 0 { 0b0111 } else { 0b1111 };
+            let org = if round % 8 == 1 {
+                Vec3::ZERO
+            } else {
+                c + rng.v(5.0 * s)
+            };
+            // Aimed at a link point, or along a link's axis, or anywhere.
+            let k = (rng.f() * 4.0) as usize;
+            let dir = match round % 3 {
+                0 => ((a[k].center + rng.f() * (b[k].center - a[k].center)) - org)
+                    .try_normalize()
+                    .unwrap_or(Vec3::X),
+                1 => (b[k].center - a[k].center)
+                    .try_normalize()
+                    .map(|e| if rng.f() < 0.5 { e } else { -e })
+                    .unwrap_or(Vec3::Y),
+                _ => rng.unit(),
+            };
+            // Parallel to the axis and through it, for the axis-aligned case too.
+            let (org, dir) = if round % 11 == 0 {
+                let e = Vec3::Z;
+                b[k].center = a[k].center + rng.range(0.0, 2.0) * s * e;
+                (a[k].center - 3.0 * s * e, e)
+            } else {
+                (org, dir)
+            };
+            let got = link_intervals4(org, dir, &a, &b, has_b, valid);
+            let port = link_intervals4_portable(org, dir, &a, &b, has_b, valid);
+            for i in 0..4 {
+                let want = if valid >> i & 1 != 0 {
+                    scalar(org, dir, a[i], (has_b >> i & 1 != 0).then_some(b[i]))
+                } else {
+                    [None, None]
+                };
+                spheres += want[0].is_some() as u32;
+                stumps += want[1].is_some() as u32;
+                let ctx = || format!("round {round} lane {i}: {org} {dir} {:?} {:?}", a[i], b[i]);
+                assert_eq!(lanes(&got, i), want, "{}", ctx());
+                assert_eq!(lanes(&port, i), want, "{}", ctx());
+            }
+        }
+        // The rays do hit things, of both kinds.
+        assert!(spheres > 5_000 && stumps > 5_000, "{spheres} {stumps}");
     }
 }

@@ -28,7 +28,7 @@ use crate::Scene;
 /// array has them (masked off by `valid`), so only the very last leaf of the array is copied,
 /// into `pad`.
 #[inline(always)]
-fn gather<'a, const N: usize>(
+pub(crate) fn gather<'a, const N: usize>(
     s: &'a Scene,
     first: u32,
     count: u32,

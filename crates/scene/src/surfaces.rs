@@ -39,9 +39,8 @@
 //! surface is the exit. Intervals are not clipped to `t_max`; an exit beyond it is not reported.
 
 use gtubes_bvh::OrderedScratch;
-use gtubes_geom::{sphere_interval, Surface, TangentCone};
-use gtubes_math::Ray;
-use gtubes_tubes::NO_PARENT;
+use gtubes_geom::{link_intervals4, Surface};
+use gtubes_math::{Ray, Sphere};
 use std::cmp::Ordering;
 
 use crate::Scene;
@@ -304,7 +303,10 @@ impl Scene {
         }
     }
 
-    /// The solid intervals of primitives `first..first + count` that overlap `t_min..t_max`.
+    /// The solid intervals of primitives `first..first + count` that overlap `t_min..t_max`,
+    /// in slot order, sphere before stump. Four links at a time through the SIMD kernel
+    /// `link_intervals4` (lanes gathered as for the closest-hit test, `leaf.rs`), which gives
+    /// the scalar `sphere_interval` / `TangentCone::interval` results bit for bit.
     #[inline(always)]
     fn pieces<G: FnMut(Pending)>(
         &self,
@@ -316,31 +318,39 @@ impl Scene {
         mut out: G,
     ) {
         let (o, d) = (ray.origin, ray.dir);
-        for slot in first..first + count {
-            let a = self.spheres[slot as usize];
-            if let Some(i) = sphere_interval(o, d, a) {
-                if i.t_out > t_min && i.t_in < t_max && i.t_out > i.t_in {
-                    out(Pending {
-                        t_in: i.t_in,
-                        t_out: i.t_out,
-                        id: slot << 1,
-                        tol: a.radius * TOL_R,
-                    });
+        let mut pad = [Sphere::default(); 4];
+        for k in (0..count).step_by(4) {
+            let g = first + k;
+            let n = (count - k).min(4);
+            let (a, b, has_b, valid) = crate::leaf::gather(self, g, n, &mut pad);
+            let r = link_intervals4(o, d, a, &b, has_b, valid);
+            let mut any = r.sphere_ok | r.stump_ok;
+            while any != 0 {
+                let i = any.trailing_zeros() as usize;
+                any &= any - 1;
+                let slot = g + i as u32;
+                let ar = a[i].radius;
+                if r.sphere_ok >> i & 1 != 0 {
+                    let (t_in, t_out) = (r.sphere_in[i], r.sphere_out[i]);
+                    if t_out > t_min && t_in < t_max && t_out > t_in {
+                        out(Pending {
+                            t_in,
+                            t_out,
+                            id: slot << 1,
+                            tol: ar * TOL_R,
+                        });
+                    }
                 }
-            }
-            let p = self.parent[slot as usize];
-            if p == NO_PARENT {
-                continue;
-            }
-            let b = self.spheres[p as usize];
-            if let Some(i) = TangentCone::new(a, b).and_then(|c| c.interval(o, d)) {
-                if i.t_out > t_min && i.t_in < t_max && i.t_out > i.t_in {
-                    out(Pending {
-                        t_in: i.t_in,
-                        t_out: i.t_out,
-                        id: slot << 1 | 1,
-                        tol: a.radius.max(b.radius) * TOL_R,
-                    });
+                if r.stump_ok >> i & 1 != 0 {
+                    let (t_in, t_out) = (r.stump_in[i], r.stump_out[i]);
+                    if t_out > t_min && t_in < t_max && t_out > t_in {
+                        out(Pending {
+                            t_in,
+                            t_out,
+                            id: slot << 1 | 1,
+                            tol: ar.max(b[i].radius) * TOL_R,
+                        });
+                    }
                 }
             }
         }
