@@ -687,8 +687,16 @@ type Halves = [(Box4, Box4); 2];
 
 /// Builds nodes and the slot order; the entry point behind [`crate::Bvh::build`].
 /// `wide8`: build [`crate::node::Node8`]s (the caller checked that the CPU has AVX2).
-pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions, wide8: bool) -> (Nodes, Vec<u32>, Aabb) {
-    let n = bounds.len();
+///
+/// The boxes come from `box_of(i)`, `i < n`, called once each: a caller that computes them
+/// (the scene's link bounds) needs no array of its own, which would be alive through the whole
+/// build (24 B per primitive at the peak).
+pub(crate) fn build(
+    n: usize,
+    box_of: impl Fn(usize) -> Aabb + Sync,
+    opts: &BuildOptions,
+    wide8: bool,
+) -> (Nodes, Vec<u32>, Aabb) {
     assert!(
         n <= crate::MAX_PRIMITIVES,
         "gtubes-bvh addresses at most 2^28 primitives, got {n}"
@@ -699,10 +707,9 @@ pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions, wide8: bool) -> (Nodes
         ct: opts.traversal_cost * if wide8 { WIDE8_COST_SCALE } else { 1.0 },
         width: if wide8 { 8 } else { 4 },
     };
-    let mut refs: Vec<PrimRef> = bounds
-        .par_iter()
-        .enumerate()
-        .map(|(i, a)| PrimRef::new(a, i as u32))
+    let mut refs: Vec<PrimRef> = (0..n)
+        .into_par_iter()
+        .map(|i| PrimRef::new(&box_of(i), i as u32))
         .collect();
     let (bx, cent) = refs.par_chunks(PAR_BIN_CHUNK).map(bounds_of).reduce(
         || (Box4::EMPTY, Box4::EMPTY),
@@ -716,17 +723,26 @@ pub(crate) fn build(bounds: &[Aabb], opts: &BuildOptions, wide8: bool) -> (Nodes
     // `flatten` reads only entries reached from the root.
     unsafe { bin.set_len(n - 1) };
     b.subtree(&mut refs, &mut bin, bx, cent, 0);
-    // SAFETY: every entry `flatten` follows from the root was written by `subtree` (a subtree
-    // over `m` references fills exactly its `m - 1` entries).
-    let bin: &[BNode] =
-        unsafe { std::slice::from_raw_parts(bin.as_ptr() as *const BNode, bin.len()) };
+    // The references (32 B per primitive) are freed before the wide nodes are written: the
+    // flatten needs only the order and the boxes of single-primitive slots, which it asks
+    // `box_of` for again. With the binary tree (32 B) and the nodes this was the build's
+    // memory peak.
+    let order: Vec<u32> = refs.par_iter().map(PrimRef::index).collect();
+    drop(refs);
+    let leaf_box = |slot: u32| PrimRef::new(&box_of(order[slot as usize] as usize), 0).corners();
     let (lo, hi) = (bx.lo.truncate().to_array(), bx.hi.truncate().to_array());
-    let nodes = if wide8 {
-        Nodes::N8(flatten(bin, &refs, lo, hi))
-    } else {
-        Nodes::N4(flatten(bin, &refs, lo, hi))
+    let nodes = {
+        // SAFETY: every entry `flatten` follows from the root was written by `subtree` (a
+        // subtree over `m` references fills exactly its `m - 1` entries).
+        let bin: &[BNode] =
+            unsafe { std::slice::from_raw_parts(bin.as_ptr() as *const BNode, bin.len()) };
+        if wide8 {
+            Nodes::N8(flatten(bin, n, &leaf_box, lo, hi))
+        } else {
+            Nodes::N4(flatten(bin, n, &leaf_box, lo, hi))
+        }
     };
-    let order = refs.par_iter().map(PrimRef::index).collect();
+    drop(bin);
     let total = if bx.aabb().is_empty() {
         Aabb::EMPTY
     } else {

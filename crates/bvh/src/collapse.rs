@@ -22,8 +22,7 @@
 //! depth-first order. The 8-wide table costs 28 candidate sums per binary node instead of 6:
 //! ~0.03 CPU-s more per 1M-link build (0.38 -> 0.41 build_cpu_s in the product).
 
-use crate::build::PrimRef;
-use crate::node::{is_leaf, leaf_code, WideNode};
+use crate::node::{leaf_code, WideNode};
 use rayon::prelude::*;
 
 /// One binary node as the collapse needs it: its box, and how its range splits.
@@ -156,10 +155,14 @@ impl At {
     }
 }
 
-/// The inner binary nodes and the references (for the boxes of single-reference leaves).
+/// Box corners `(min, max)` of the primitive in a slot (the canonical empty box for an empty
+/// one, as the references stored it).
+pub(crate) type LeafBox<'a> = dyn Fn(u32) -> ([f32; 3], [f32; 3]) + Sync + 'a;
+
+/// The inner binary nodes and the boxes of single-primitive slots.
 struct Tree<'a> {
     bn: &'a [BNode],
-    refs: &'a [PrimRef],
+    leaf_box: &'a LeafBox<'a>,
 }
 
 impl Tree<'_> {
@@ -181,23 +184,46 @@ impl Tree<'_> {
         }
     }
 
-    /// Writes the wide node rooted at inner binary node `at` and everything below it into
-    /// `out` (depth-first, each node before its subtrees); returns its index. A wide child over
-    /// at most `cut` references is not written but left to a [`Task`] (code 0 until then).
-    fn emit<N: WideNode>(&self, at: At, out: &mut Vec<N>, cut: u32, tasks: &mut Vec<Task>) -> u32 {
+    /// The slots of the wide node rooted at inner binary node `at`, for `w`-wide nodes.
+    fn kids(&self, at: At, w: u32, kids: &mut [At; MAX_W]) -> usize {
         let b = &self.bn[at.idx];
-        let mut kids = [at; MAX_W];
         let mut n = 0;
         let (l, r) = at.children(b);
         let i = b.choice.node_share();
-        self.slots(l, i, &mut kids, &mut n);
-        self.slots(r, N::W as u32 - i, &mut kids, &mut n);
-        let me = out.len();
-        out.push(N::UNUSED);
+        self.slots(l, i, kids, &mut n);
+        self.slots(r, w - i, kids, &mut n);
+        n
+    }
+
+    /// How many `w`-wide nodes [`Tree::emit`] writes for the wide node rooted at `at` and
+    /// everything below it (with no cut).
+    fn count(&self, at: At, w: u32) -> usize {
+        let mut kids = [at; MAX_W];
+        let n = self.kids(at, w, &mut kids);
+        1 + kids[..n]
+            .iter()
+            .filter(|k| k.len > 1 && !self.bn[k.idx].choice.is_leaf())
+            .map(|k| self.count(*k, w))
+            .sum::<usize>()
+    }
+
+    /// Writes the wide node rooted at inner binary node `at` and everything below it into
+    /// `out` (depth-first, each node before its subtrees); returns its index. A wide child over
+    /// at most `cut` references is not written but left to a [`Task`] (code 0 until then).
+    fn emit<N: WideNode>(
+        &self,
+        at: At,
+        out: &mut impl Sink<N>,
+        cut: u32,
+        tasks: &mut Vec<Task>,
+    ) -> u32 {
+        let mut kids = [at; MAX_W];
+        let n = self.kids(at, N::W as u32, &mut kids);
+        let me = out.push(N::UNUSED);
         let mut node = N::UNUSED;
         for (s, k) in kids[..n].iter().enumerate() {
             if k.len == 1 {
-                let (lo, hi) = self.refs[k.begin as usize].corners();
+                let (lo, hi) = (self.leaf_box)(k.begin);
                 node.set_planes(s, &lo, &hi, leaf_code(k.begin, 1));
                 continue;
             }
@@ -216,8 +242,44 @@ impl Tree<'_> {
             };
             node.set_planes(s, &kb.lo, &kb.hi, code);
         }
-        out[me] = node;
+        out.set(me, node);
         me as u32
+    }
+}
+
+/// Where [`Tree::emit`] writes nodes: indices are those of the final node array.
+trait Sink<N> {
+    /// Appends `n`; returns its index.
+    fn push(&mut self, n: N) -> usize;
+    /// Overwrites node `i`.
+    fn set(&mut self, i: usize, n: N);
+}
+
+impl<N> Sink<N> for Vec<N> {
+    fn push(&mut self, n: N) -> usize {
+        self.push(n);
+        self.len() - 1
+    }
+    fn set(&mut self, i: usize, n: N) {
+        self[i] = n;
+    }
+}
+
+/// A slice of the final array that starts at node `base`, filled front to back.
+struct Part<'a, N> {
+    buf: &'a mut [N],
+    len: usize,
+    base: usize,
+}
+
+impl<N> Sink<N> for Part<'_, N> {
+    fn push(&mut self, n: N) -> usize {
+        self.buf[self.len] = n;
+        self.len += 1;
+        self.base + self.len - 1
+    }
+    fn set(&mut self, i: usize, n: N) {
+        self.buf[i - self.base] = n;
     }
 }
 
@@ -232,20 +294,22 @@ struct Task {
 /// array (a fixed size, so the layout does not depend on the thread count).
 const PAR_EMIT: u32 = 32 * 1024;
 
-/// Wide nodes for the binary tree `bn` over `refs` (`n = refs.len() >= 1` references, `n - 1`
-/// inner nodes, root first), whose box is `(lo, hi)`.
+/// Wide nodes for the binary tree `bn` over `n >= 1` primitives in slot order (`n - 1` inner
+/// nodes, root first), whose box is `(lo, hi)`; `leaf_box` gives single-primitive slots' boxes.
 ///
 /// The nodes above subtrees of [`PAR_EMIT`] references are written first, depth-first; then
-/// the subtrees, in parallel, each depth-first into its own array, appended in order with their
-/// internal child indices moved by their offset. Measured on the 1M-link scenes: the sequential
-/// walk was ~5% of the build's CPU time, all of it on one core, plus a `shrink_to_fit` copy.
+/// the subtrees, in parallel, each depth-first into its own stretch of the final array, in
+/// order (each subtree's node count comes from a dry walk first). Measured on the 1M-link
+/// scenes: the sequential walk was ~5% of the build's CPU time, all of it on one core, plus a
+/// `shrink_to_fit` copy. The subtrees used to be written into arrays of their own and then
+/// copied, which held the nodes twice at the build's memory peak (~14 B per link at 8 / 4).
 pub(crate) fn flatten<N: WideNode>(
     bn: &[BNode],
-    refs: &[PrimRef],
+    n: usize,
+    leaf_box: &LeafBox<'_>,
     lo: [f32; 3],
     hi: [f32; 3],
 ) -> Vec<N> {
-    let n = refs.len();
     if n == 1 || bn[0].choice.is_leaf() {
         // A node needs at least one child: the whole input becomes one leaf under the root.
         let mut node = N::UNUSED;
@@ -257,45 +321,33 @@ pub(crate) fn flatten<N: WideNode>(
         begin: 0,
         len: n as u32,
     };
-    let tree = Tree { bn, refs };
+    let tree = Tree { bn, leaf_box };
     let (mut top, mut tasks) = (Vec::<N>::new(), Vec::new());
     tree.emit(at, &mut top, PAR_EMIT, &mut tasks);
-    let parts: Vec<Vec<N>> = tasks
+    let counts: Vec<usize> = tasks
         .par_iter()
-        .map(|t| {
-            let mut v = Vec::with_capacity(t.at.len as usize / N::W);
-            tree.emit(t.at, &mut v, 0, &mut Vec::new());
-            v
-        })
+        .map(|t| tree.count(t.at, N::W as u32))
         .collect();
+    let total = top.len() + counts.iter().sum::<usize>();
+    let mut out = vec![N::UNUSED; total];
+    let (head, mut rest) = out.split_at_mut(top.len());
+    head.copy_from_slice(&top);
+    let mut parts = Vec::with_capacity(tasks.len());
     let mut offset = top.len();
-    for (t, p) in tasks.iter().zip(&parts) {
-        top[t.parent].codes_mut()[t.slot] = offset as u32;
-        offset += p.len();
-    }
-    let mut out = Vec::with_capacity(offset);
-    out.extend_from_slice(&top);
-    // SAFETY: `Node4` and `Node8` are plain old data, and every entry past `top` is written below (the
-    // parts' lengths sum to `offset - top.len()`).
-    unsafe { out.set_len(offset) };
-    let mut rest = &mut out[top.len()..];
-    let mut dst = Vec::with_capacity(parts.len());
-    let mut off = top.len() as u32;
-    for p in &parts {
-        let (d, r) = rest.split_at_mut(p.len());
-        dst.push((d, off));
-        off += p.len() as u32;
+    for (t, &c) in tasks.iter().zip(&counts) {
+        head[t.parent].codes_mut()[t.slot] = offset as u32;
+        let (d, r) = rest.split_at_mut(c);
+        parts.push(Part {
+            buf: d,
+            len: 0,
+            base: offset,
+        });
+        offset += c;
         rest = r;
     }
-    dst.into_par_iter().zip(&parts).for_each(|((d, off), p)| {
-        for (d, s) in d.iter_mut().zip(p) {
-            *d = *s;
-            for c in d.codes_mut() {
-                if !is_leaf(*c) {
-                    *c += off;
-                }
-            }
-        }
+    parts.into_par_iter().zip(&tasks).for_each(|(mut p, t)| {
+        tree.emit(t.at, &mut p, 0, &mut Vec::new());
+        debug_assert_eq!(p.len, p.buf.len());
     });
     out
 }

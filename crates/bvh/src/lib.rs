@@ -117,15 +117,36 @@ impl Bvh {
     /// # Panics
     /// When `bounds.len() > MAX_PRIMITIVES` (2^28); [`Bvh::try_build`] returns an error instead.
     pub fn build(bounds: &[Aabb], opts: &BuildOptions) -> Bvh {
-        let (nodes, order, total) = build::build(bounds, opts, opts.wide8 && has_avx2());
-        let bvh = Bvh {
-            nodes,
-            order,
-            n_slots: bounds.len(),
-            bounds: total,
-        };
+        let bvh = Self::build_raw(bounds.len(), |i| bounds[i], opts);
         debug_assert_eq!(bvh.validate(bounds), Ok(()));
         bvh
+    }
+
+    /// [`Bvh::build`] over `n` boxes computed on demand: `box_of(i)` is called once for each
+    /// `i < n` (in parallel), and the tree is the one [`Bvh::build`] gives for the array of those
+    /// boxes. A caller that derives its boxes (the scene's link bounds) then needs no box array
+    /// during the build, 24 B per primitive less at the peak.
+    ///
+    /// # Panics
+    /// When `n > MAX_PRIMITIVES` (2^28).
+    pub fn build_fn(n: usize, box_of: impl Fn(usize) -> Aabb + Sync, opts: &BuildOptions) -> Bvh {
+        let bvh = Self::build_raw(n, &box_of, opts);
+        #[cfg(debug_assertions)]
+        {
+            let bounds: Vec<Aabb> = (0..n).map(&box_of).collect();
+            debug_assert_eq!(bvh.validate(&bounds), Ok(()));
+        }
+        bvh
+    }
+
+    fn build_raw(n: usize, box_of: impl Fn(usize) -> Aabb + Sync, opts: &BuildOptions) -> Bvh {
+        let (nodes, order, total) = build::build(n, box_of, opts, opts.wide8 && has_avx2());
+        Bvh {
+            nodes,
+            order,
+            n_slots: n,
+            bounds: total,
+        }
     }
 
     /// [`Bvh::build`] that reports too many primitives instead of panicking.

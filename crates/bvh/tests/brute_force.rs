@@ -377,3 +377,24 @@ fn ordered_visits_every_hit_in_front_to_back_order() {
         }
     }
 }
+
+/// `Bvh::build_fn` (boxes computed on demand, the scene's path) gives the tree `Bvh::build`
+/// gives for the array of the same boxes, empty ones included.
+#[test]
+fn build_fn_equals_build() {
+    for opts in widths(&BuildOptions::default()) {
+        let mut rng = Rng(7);
+        let b: Vec<Aabb> = (0..100_000)
+            .map(|i| {
+                if i % 97 == 0 {
+                    Aabb::EMPTY
+                } else {
+                    Aabb::sphere(rng.v(), 0.003)
+                }
+            })
+            .collect();
+        let x = Bvh::build(&b, &opts);
+        let y = Bvh::build_fn(b.len(), |i| b[i], &opts);
+        assert_eq!(format!("{x:?}"), format!("{y:?}"));
+    }
+}

@@ -112,12 +112,13 @@ impl Scene {
     /// Computes tight primitive bounds, builds the BVH and stores the points in leaf order.
     pub fn build_with(set: &TubeSet, opts: &SceneOptions) -> Scene {
         let n = set.points.len();
-        let bounds: Vec<Aabb> = (0..n)
-            .into_par_iter()
-            .map(|i| gtubes_geom::link_bounds(set.points[i], parent_sphere(set, i)))
-            .collect();
-        let mut bvh = Bvh::build(&bounds, &opts.bvh);
-        drop(bounds);
+        // The link bounds go straight into the builder's references: an array of them would be
+        // alive through the whole build (24 B per point at the peak).
+        let mut bvh = Bvh::build_fn(
+            n,
+            |i| gtubes_geom::link_bounds(set.points[i], parent_sphere(set, i)),
+            &opts.bvh,
+        );
         let order = bvh.order();
         let mut slot_of = vec![0u32; n];
         for (slot, &i) in order.iter().enumerate() {
