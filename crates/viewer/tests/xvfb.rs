@@ -44,10 +44,36 @@ fn require(cmds: &[&str]) -> bool {
 struct Xvfb {
     child: Child,
     display: String,
+    /// Its stdout, kept open: a server writing to a closed pipe would die of SIGPIPE.
+    _stdout: BufReader<std::process::ChildStdout>,
 }
 
 impl Xvfb {
+    /// Starts a server and waits until it accepts clients. Several tests start servers at
+    /// once; one that printed its display but then lost the race for it (seen on a loaded
+    /// machine: the viewer got "Failed to open connection to X server") is replaced.
     fn start() -> Xvfb {
+        for _ in 0..5 {
+            let x = Self::spawn();
+            let t0 = Instant::now();
+            while t0.elapsed() < Duration::from_secs(30) {
+                let ok = Command::new("xdotool")
+                    .arg("getdisplaygeometry")
+                    .env("DISPLAY", &x.display)
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::null())
+                    .status()
+                    .is_ok_and(|s| s.success());
+                if ok {
+                    return x;
+                }
+                std::thread::sleep(Duration::from_millis(100));
+            }
+        }
+        panic!("no Xvfb server accepted connections");
+    }
+
+    fn spawn() -> Xvfb {
         // -displayfd: Xvfb picks a free display number and writes it to fd 1 once it accepts
         // connections, so parallel tests and other X servers never collide.
         let mut child = Command::new("Xvfb")
@@ -65,13 +91,13 @@ impl Xvfb {
             .spawn()
             .expect("start Xvfb");
         let mut line = String::new();
-        BufReader::new(child.stdout.take().unwrap())
-            .read_line(&mut line)
-            .expect("Xvfb display number");
+        let mut stdout = BufReader::new(child.stdout.take().unwrap());
+        stdout.read_line(&mut line).expect("Xvfb display number");
         let n: u32 = line.trim().parse().expect("Xvfb printed a display number");
         Xvfb {
             child,
             display: format!(":{n}"),
+            _stdout: stdout,
         }
     }
 }
@@ -238,6 +264,19 @@ impl Session {
 impl Session {
     /// Starts `gtubes-view ARGS --screenshot-dir DIR` on `x` and waits for its window.
     fn start(x: &Xvfb, args: &[&str], dir: &Path) -> Session {
+        // A viewer that exits before its window appears (a transient X connection failure
+        // under load) is started again, up to three times; any other failure still shows.
+        for attempt in 0..3 {
+            if let Some(s) = Self::try_start(x, args, dir) {
+                return s;
+            }
+            eprintln!("gtubes-view exited before its window appeared (attempt {attempt})");
+            std::thread::sleep(Duration::from_millis(500));
+        }
+        panic!("gtubes-view exited before its window appeared, three times");
+    }
+
+    fn try_start(x: &Xvfb, args: &[&str], dir: &Path) -> Option<Session> {
         let mut child = Command::new(VIEWER)
             .args(args)
             .arg("--screenshot-dir")
@@ -268,6 +307,9 @@ impl Session {
             if let Some(id) = id.lines().next() {
                 break id.trim().to_string();
             }
+            if child.try_wait().ok().flatten().is_some() {
+                return None;
+            }
             // Generous: on a loaded 2-core machine (other builds running) the X server and
             // the viewer's first frame were seen to take over a minute.
             assert!(
@@ -276,12 +318,12 @@ impl Session {
             );
             std::thread::sleep(Duration::from_millis(100));
         };
-        Session {
+        Some(Session {
             child,
             lines,
             window,
             display: x.display.clone(),
-        }
+        })
     }
 
     /// Presses `key` (K or M) and waits until the title shows `label` with no rebuild left.
