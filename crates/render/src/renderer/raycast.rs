@@ -5,7 +5,7 @@
 use gtubes_math::Vec3;
 use gtubes_scene::Scene;
 
-use super::transparency::{layers, over};
+use super::transparency::composite;
 use super::{PixelSample, Setup};
 use crate::Camera;
 use gtubes_scene::SurfaceMode;
@@ -38,25 +38,7 @@ pub(super) fn sample_layered(
     mode: SurfaceMode,
 ) -> PixelSample {
     let ray = cam.ray(x, y);
-    let mut out = PixelSample::miss(s.background);
-    let mut sum = Vec3::ZERO;
-    let tr = layers(
-        scene,
-        &ray,
-        0.0,
-        mode,
-        s.opacity,
-        s.camera_outside,
-        |h, a, t| {
-            let k = 0.2 + 0.8 * h.normal.dot(ray.dir).abs();
-            sum += Vec3::from(h.color) * (k * a * t);
-            if out.depth == f32::INFINITY {
-                out.depth = h.t;
-                out.normal = h.normal;
-                out.albedo = Vec3::from(h.color);
-            }
-        },
-    );
-    out.rgb = over(sum, tr, s.background);
-    out
+    composite(scene, &ray, mode, s, |h| {
+        Vec3::from(h.color) * (0.2 + 0.8 * h.normal.dot(ray.dir).abs())
+    })
 }

@@ -34,7 +34,7 @@ use gtubes_scene::{Hit, Scene};
 use std::f32::consts::FRAC_1_PI;
 
 use super::spawn::{spawn, Spawned};
-use super::transparency::{layers, over};
+use super::transparency::composite;
 use super::{primary, PixelSample, Setup};
 use crate::sampling::{cosine_hemisphere, Frame, Rng};
 use crate::Camera;
@@ -67,26 +67,9 @@ pub(super) fn sample(
     };
     // Transparent tubes: every exterior surface is shaded, with shadows and occlusion that
     // themselves pass through transparent tubes, and composited front to back.
-    let mut out = PixelSample::miss(s.background);
-    let mut sum = Vec3::ZERO;
-    let tr = layers(
-        scene,
-        &ray,
-        0.0,
-        mode,
-        s.opacity,
-        s.camera_outside,
-        |h, a, t| {
-            sum += shade(scene, s, h, -ray.dir, &mut rng) * (a * t);
-            if out.depth == f32::INFINITY {
-                out.depth = h.t;
-                out.normal = h.normal;
-                out.albedo = Vec3::from(h.color);
-            }
-        },
-    );
-    out.rgb = over(sum, tr, s.background);
-    out
+    composite(scene, &ray, mode, s, |h| {
+        shade(scene, s, h, -ray.dir, &mut rng)
+    })
 }
 
 /// Light leaving hit `h` towards `wo` (module docs): one sample per light, AO under the sky.

@@ -171,10 +171,38 @@ pub(crate) fn count(scene: &Scene, ray: &Ray, mode: SurfaceMode) -> u32 {
     PRIMARY.with_borrow_mut(|scratch| scene.surface_count(ray, 0.0, f32::INFINITY, mode, scratch))
 }
 
-/// Colour of a layered pixel: `Σ T α c` plus `T_end` times the background.
+/// A primary ray's pixel through transparent tubes: `Σ T α shade(surface)` over the
+/// surfaces front to back, plus the transmittance left times the background; the AOVs come
+/// from the first surface that is not fully clear. Shared by the ray caster and scivis, which
+/// differ only in `shade`.
 #[inline]
-pub(crate) fn over(sum: Vec3, tr: f32, background: Vec3) -> Vec3 {
-    sum + background * tr
+pub(crate) fn composite(
+    scene: &Scene,
+    ray: &Ray,
+    mode: SurfaceMode,
+    s: &super::Setup,
+    mut shade: impl FnMut(&Hit) -> Vec3,
+) -> super::PixelSample {
+    let mut out = super::PixelSample::miss(s.background);
+    let mut sum = Vec3::ZERO;
+    let tr = layers(
+        scene,
+        ray,
+        0.0,
+        mode,
+        s.opacity,
+        s.camera_outside,
+        |h, a, t| {
+            sum += shade(h) * (a * t);
+            if out.depth == f32::INFINITY {
+                out.depth = h.t;
+                out.normal = h.normal;
+                out.albedo = Vec3::from(h.color);
+            }
+        },
+    );
+    out.rgb = sum + s.background * tr;
+    out
 }
 
 /// True when `origin` lies inside some tube: the first surface a ray from it meets is an exit.
