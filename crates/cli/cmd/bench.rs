@@ -104,6 +104,31 @@ fn bench_variant(a: &BenchArgs, input: &job::Input, v: gtubes_variants::Variant)
     })
 }
 
+/// The timing lines of the text report, shared with `bench --mesh` so both read the same.
+pub(crate) fn print_timing(
+    frame_s: f64,
+    cpu_s: f64,
+    threads: usize,
+    (w, h): (u32, u32),
+    hits: usize,
+) {
+    let rays = w as f64 * h as f64;
+    let mrays = rays / frame_s * 1e-6;
+    let mrays_cpu = rays / (cpu_s / threads as f64) * 1e-6;
+    println!(
+        "frame_s      {frame_s:.5}   (median wall; {:.2} frames/s)",
+        1.0 / frame_s
+    );
+    println!("cpu_s        {cpu_s:.5}   (median CPU seconds per frame, all threads)");
+    println!("Mrays_s      {mrays:.3}   (wall clock)");
+    println!("Mrays_cpu    {mrays_cpu:.3}   (rays / (cpu_s / threads))");
+    println!(
+        "hits         {hits} / {} ({:.2}%)",
+        w * h,
+        100.0 * hits as f64 / rays
+    );
+}
+
 pub fn run(a: &BenchArgs) -> Result<()> {
     if a.frames == 0 {
         anyhow::bail!("--frames must be at least 1");
@@ -190,18 +215,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             "renderer     {}",
             format!("{:?}", a.shading.renderer).to_lowercase()
         );
-        println!(
-            "frame_s      {frame_s:.5}   (median wall; {:.2} frames/s)",
-            1.0 / frame_s
-        );
-        println!("cpu_s        {cpu_s:.5}   (median CPU seconds per frame, all threads)");
-        println!("Mrays_s      {mrays:.3}   (wall clock)");
-        println!("Mrays_cpu    {mrays_cpu:.3}   (rays / (cpu_s / threads))");
-        println!(
-            "hits         {hits} / {} ({:.2}%)",
-            w * h,
-            100.0 * hits as f64 / rays
-        );
+        print_timing(frame_s, cpu_s, threads, (w, h), hits);
         println!(
             "bytes/link   {:.2}   (geometry {} + BVH {} bytes)",
             mem.bytes_per_link(),

@@ -95,18 +95,7 @@ pub fn run(a: &BenchArgs, input: &job::Input, threads: usize) -> Result<()> {
     println!("load_s       {:.4}", input.load_s);
     println!("tessellate_s {:.4}   (cpu {:.4} s)", tess.0, tess.1);
     println!("build_s      {:.4}   (cpu {:.4} s)", build.0, build.1);
-    println!(
-        "frame_s      {frame_s:.5}   (median wall; {:.2} frames/s)",
-        1.0 / frame_s
-    );
-    println!("cpu_s        {cpu_s:.5}   (median CPU seconds per frame, all threads)");
-    println!("Mrays_s      {mrays:.3}   (wall clock)");
-    println!("Mrays_cpu    {mrays_cpu:.3}   (rays / (cpu_s / threads))");
-    println!(
-        "hits         {hits} / {} ({:.2}%)",
-        w * h,
-        100.0 * hits as f64 / rays
-    );
+    super::bench::print_timing(frame_s, cpu_s, threads, (w, h), hits);
     println!(
         "bytes/link   {:.2}   (vertices {} + indices {} + BVH {} bytes; normals and colours {} more)",
         mem.bytes_per_link(),
