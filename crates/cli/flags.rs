@@ -4,6 +4,12 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 use std::collections::HashSet;
 use std::path::PathBuf;
 
+use gtubes_request::value::{
+    parse_finite, parse_finite_f64, parse_light, parse_non_negative, parse_opacity_tf,
+    parse_positive, parse_positive_f64, parse_range, parse_size, parse_unit, parse_unit_rgb,
+    parse_vec3, LightSpec,
+};
+
 /// Fast, exact ray tracing of generalized tubes (Han et al., EuroVis 2019).
 #[derive(Parser, Debug)]
 #[command(name = "gtubes", version, about)]
@@ -39,8 +45,7 @@ pub enum Command {
 }
 
 /// How opacity is rendered.
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum TransparencyArg {
     /// Exact compositing where anything is transparent, plain first hit otherwise.
     #[default]
@@ -53,8 +58,7 @@ pub enum TransparencyArg {
     Off,
 }
 
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Renderer {
     /// Primary rays, eye-light shading.
     Raycast,
@@ -64,8 +68,7 @@ pub enum Renderer {
     Pathtracer,
 }
 
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum MaterialArg {
     /// Lambertian.
     Diffuse,
@@ -79,8 +82,7 @@ pub enum MaterialArg {
     Emissive,
 }
 
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum TonemapArg {
     /// ACES for the path tracer, clamp for the others.
     Auto,
@@ -91,8 +93,7 @@ pub enum TonemapArg {
 }
 
 /// Camera presets of the paper's evaluation.
-#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum CameraPreset {
     /// The fitted view: the bounding sphere just fills the field of view.
     #[default]
@@ -105,7 +106,11 @@ pub enum CameraPreset {
 /// The argument ids (clap's, i.e. the field names) the user typed on the command line, so a
 /// scene file's values apply only where no flag was given.
 #[derive(Clone, Debug, Default)]
-pub struct Explicit(HashSet<String>);
+pub struct Explicit {
+    typed: HashSet<String>,
+    /// Every flag counts as given (a plain data file takes every value the flags have).
+    all: bool,
+}
 
 impl Explicit {
     /// The ids of `m` whose values came from the command line (not defaults).
@@ -113,27 +118,30 @@ impl Explicit {
         let Some(m) = m else {
             return Explicit::default();
         };
-        Explicit(
-            m.ids()
+        Explicit {
+            typed: m
+                .ids()
                 .filter(|id| {
                     m.value_source(id.as_str()) == Some(clap::parser::ValueSource::CommandLine)
                 })
                 .map(|id| id.as_str().to_string())
                 .collect(),
-        )
+            all: false,
+        }
+    }
+
+    /// Every flag, typed or not.
+    pub fn all() -> Explicit {
+        Explicit {
+            typed: HashSet::new(),
+            all: true,
+        }
     }
 
     /// Whether the flag with field name `id` was typed.
     pub fn has(&self, id: &str) -> bool {
-        self.0.contains(id)
+        self.all || self.typed.contains(id)
     }
-}
-
-/// A light as typed; the gradient sky's up axis is the camera's, known only later.
-#[derive(Clone, Debug, PartialEq)]
-pub enum LightArg {
-    Light(gtubes_render::Light),
-    GradientSky(f32),
 }
 
 /// How the image is shaded: renderer, samples, lights, material. Shared by `render` and `bench`.
@@ -170,7 +178,7 @@ pub struct ShadingArgs {
     /// shadows), `point:X,Y,Z:I`, `sphere:X,Y,Z:RADIUS:L`, `sky:uniform[:L]`,
     /// `sky:gradient[:SCALE]`, `ambient:L` (= sky:uniform:L). E, I and L are a number or R,G,B.
     #[arg(long, value_parser = parse_light, allow_hyphen_values = true, value_name = "SPEC")]
-    pub light: Vec<LightArg>,
+    pub light: Vec<LightSpec>,
     /// Ambient-occlusion rays per pixel sample (scivis); 0 leaves ambient light unoccluded.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=4096))]
     pub ao_samples: u32,
@@ -185,38 +193,6 @@ pub struct ShadingArgs {
     /// `csg` (the paper's reference traversal) or `off` (everything opaque).
     #[arg(long, value_enum, default_value_t = TransparencyArg::Auto)]
     pub transparency: TransparencyArg,
-    /// A scene file's materials, one per material id of its points, when its data files differ
-    /// (flags already applied); empty: `material`, `roughness` and `emission` shade every tube.
-    #[arg(skip)]
-    pub file_materials: Vec<MaterialChoice>,
-}
-
-/// One material as the flags or a scene file's `material` key describe it.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MaterialChoice {
-    pub kind: MaterialArg,
-    pub roughness: f32,
-    pub emission: f32,
-}
-
-impl MaterialChoice {
-    /// The path tracer's material.
-    pub fn material(&self) -> gtubes_render::Material {
-        use gtubes_render::Material;
-        match self.kind {
-            MaterialArg::Diffuse => Material::Diffuse,
-            MaterialArg::Metal => Material::Metal {
-                roughness: self.roughness,
-            },
-            MaterialArg::Plastic => Material::Plastic {
-                roughness: self.roughness,
-            },
-            MaterialArg::Glass => Material::Glass,
-            MaterialArg::Emissive => Material::Emissive {
-                strength: self.emission,
-            },
-        }
-    }
 }
 
 /// Camera options shared by `render` and `bench`. Without them the view is fitted to the bounds.
@@ -307,21 +283,6 @@ pub struct StyleArgs {
     pub emission_range: Option<[f32; 2]>,
 }
 
-impl StyleArgs {
-    /// True when any flag asks to change the loaded tubes (radius, colour or type selection), so
-    /// the caller must style them instead of passing the file through.
-    pub fn changes_anything(&self) -> bool {
-        self.radius.is_some()
-            || self.radius_by.is_some()
-            || self.radius_scale != 1.0
-            || self.color_by.is_some()
-            || self.color.is_some()
-            || self.types.is_some()
-            || self.opacity_by.is_some()
-            || self.emission_by.is_some()
-    }
-}
-
 #[derive(Args, Debug, Clone)]
 pub struct RenderArgs {
     /// Input file (.swc, .trk, .tck, .trx, .vtk, .gtubes, .tubes, .txt), a scene file (.toml,
@@ -389,6 +350,23 @@ pub struct ViewArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Render at 1/N resolution while the camera moves (default: picked from the measured ray
+    /// rate; 1: always full resolution).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u32).range(1..=64))]
+    pub motion_factor: Option<u32>,
+    /// Where P saves gtubes-view-NNN.png.
+    #[arg(long, value_name = "DIR", default_value = ".")]
+    pub screenshot_dir: PathBuf,
+    /// Save FILE (PNG) from the first full-resolution frame after --screenshot-after-frames
+    /// frames (default 1).
+    #[arg(long, value_name = "FILE")]
+    pub screenshot: Option<PathBuf>,
+    /// Frames to show before the scripted --screenshot.
+    #[arg(long, value_name = "N", requires = "screenshot")]
+    pub screenshot_after_frames: Option<u64>,
+    /// Close the window after N frames (and after a due --screenshot).
+    #[arg(long, value_name = "N")]
+    pub exit_after_frames: Option<u64>,
     /// Flags typed on the command line (filled in by `main`).
     #[arg(skip)]
     pub explicit: Explicit,
@@ -558,255 +536,4 @@ pub struct BenchArgs {
 fn parse_variant(s: &str) -> Result<gtubes_variants::Variant, String> {
     s.parse()
         .map_err(|e: gtubes_variants::VariantError| e.to_string())
-}
-
-pub(crate) fn parse_size(s: &str) -> Result<(u32, u32), String> {
-    let (w, h) = s
-        .split_once(['x', 'X'])
-        .ok_or_else(|| format!("expected WIDTHxHEIGHT, got `{s}`"))?;
-    let p = |v: &str| {
-        v.trim()
-            .parse::<u32>()
-            .map_err(|_| format!("`{v}` is not a pixel count in `{s}`"))
-    };
-    let (w, h) = (p(w)?, p(h)?);
-    if w == 0 || h == 0 || w > 65536 || h > 65536 {
-        return Err(format!(
-            "image size {w}x{h} must be between 1x1 and 65536x65536"
-        ));
-    }
-    Ok((w, h))
-}
-
-fn parse_positive(s: &str) -> Result<f32, String> {
-    match s.trim().parse::<f32>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("`{s}` is not a positive number")),
-    }
-}
-
-fn parse_positive_f64(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
-        _ => Err(format!("`{s}` is not a positive number of seconds")),
-    }
-}
-
-fn parse_non_negative(s: &str) -> Result<f32, String> {
-    match s.trim().parse::<f32>() {
-        Ok(v) if v.is_finite() && v >= 0.0 => Ok(v),
-        _ => Err(format!("`{s}` is not a number >= 0")),
-    }
-}
-
-fn parse_unit(s: &str) -> Result<f32, String> {
-    match s.trim().parse::<f32>() {
-        Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
-        _ => Err(format!("`{s}` is not a number in [0, 1]")),
-    }
-}
-
-fn parse_finite_f64(s: &str) -> Result<f64, String> {
-    match s.trim().parse::<f64>() {
-        Ok(v) if v.is_finite() => Ok(v),
-        _ => Err(format!("`{s}` is not a finite number")),
-    }
-}
-
-fn parse_finite(s: &str) -> Result<f32, String> {
-    match s.trim().parse::<f32>() {
-        Ok(v) if v.is_finite() => Ok(v),
-        _ => Err(format!("`{s}` is not a finite number")),
-    }
-}
-
-/// A power: one number (grey) or R,G,B, every component finite and >= 0.
-fn parse_power(s: &str, what: &str) -> Result<gtubes_math::Vec3, String> {
-    let v: Vec<f32> = s
-        .split(',')
-        .map(|t| t.trim().parse::<f32>())
-        .collect::<Result<_, _>>()
-        .map_err(|_| format!("{what} `{s}` is not a number or R,G,B"))?;
-    if v.iter().any(|c| !c.is_finite() || *c < 0.0) {
-        return Err(format!("{what} `{s}` must be finite and >= 0"));
-    }
-    match v[..] {
-        [g] => Ok(gtubes_math::Vec3::splat(g)),
-        [r, g, b] => Ok(gtubes_math::Vec3::new(r, g, b)),
-        _ => Err(format!("{what} `{s}` is not a number or R,G,B")),
-    }
-}
-
-pub(crate) fn parse_light(spec: &str) -> Result<LightArg, String> {
-    use gtubes_math::Vec3;
-    use gtubes_render::{light::cos_of_degrees, Light, Sky};
-    let v3 = |t: &str| parse_vec3(t).map(|p| Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32));
-    let parts: Vec<&str> = spec.split(':').collect();
-    let light = match parts[..] {
-        ["dir", d, ref rest @ ..] if rest.len() <= 2 => {
-            let d = v3(d)?;
-            if d.length() == 0.0 {
-                return Err(format!("`{spec}`: the direction must not be zero"));
-            }
-            let e = match rest.first() {
-                Some(e) => parse_power(e, "irradiance")?,
-                None => Vec3::splat(3.0),
-            };
-            let deg = match rest.get(1) {
-                Some(a) => match a.trim().parse::<f32>() {
-                    Ok(a) if (0.0..=45.0).contains(&a) => a,
-                    _ => {
-                        return Err(format!(
-                            "`{spec}`: angular radius `{a}` must be 0..45 degrees"
-                        ))
-                    }
-                },
-                None => 0.0,
-            };
-            Light::Directional {
-                dir: d.normalize(),
-                irradiance: e,
-                cos_max: if deg == 0.0 { 1.0 } else { cos_of_degrees(deg) },
-            }
-        }
-        ["point", p, i] => Light::Point {
-            position: v3(p)?,
-            intensity: parse_power(i, "intensity")?,
-        },
-        ["sphere", c, r, l] => Light::Sphere {
-            center: v3(c)?,
-            radius: parse_positive(r).map_err(|e| format!("`{spec}`: radius {e}"))?,
-            radiance: parse_power(l, "radiance")?,
-        },
-        ["sky", "uniform"] => Light::Sky(Sky::Uniform(Vec3::ONE)),
-        ["sky", "uniform", l] | ["ambient", l] => {
-            Light::Sky(Sky::Uniform(parse_power(l, "radiance")?))
-        }
-        ["sky", "gradient"] => return Ok(LightArg::GradientSky(1.0)),
-        ["sky", "gradient", k] => {
-            return parse_non_negative(k)
-                .map(LightArg::GradientSky)
-                .map_err(|e| format!("`{spec}`: {e}"))
-        }
-        _ => {
-            return Err(format!(
-                "`{spec}` is not a light: expected dir:X,Y,Z[:E[:DEG]], point:X,Y,Z:I, \
-                 sphere:X,Y,Z:RADIUS:L, sky:uniform[:L], sky:gradient[:SCALE] or ambient:L"
-            ))
-        }
-    };
-    Ok(LightArg::Light(light))
-}
-
-/// Checked here, not only where --opacity-by uses it: a bad --opacity-tf without --opacity-by
-/// (or a typo beside one that fails for another reason) must not pass silently.
-fn parse_opacity_tf(s: &str) -> Result<String, String> {
-    gtubes_style::TransferFunction::parse(s)
-        .map(|_| s.to_string())
-        .map_err(|e| e.to_string().replacen("--opacity-tf: ", "", 1))
-}
-
-fn parse_range(s: &str) -> Result<[f32; 2], String> {
-    let (a, b) = s
-        .split_once(',')
-        .ok_or_else(|| format!("expected MIN,MAX, got `{s}`"))?;
-    let p = |v: &str| match v.trim().parse::<f32>() {
-        Ok(x) if x.is_finite() => Ok(x),
-        _ => Err(format!("`{v}` is not a finite number in `{s}`")),
-    };
-    let (a, b) = (p(a)?, p(b)?);
-    if a >= b {
-        return Err(format!("`{s}`: MIN must be below MAX"));
-    }
-    Ok([a, b])
-}
-
-fn parse_unit_rgb(s: &str) -> Result<[f32; 3], String> {
-    let v = parse_vec3(s)?;
-    if v.iter().any(|c| !(0.0..=1.0).contains(c)) {
-        return Err(format!("`{s}`: colour components must lie in [0, 1]"));
-    }
-    Ok(v.map(|c| c as f32))
-}
-
-fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
-    let v: Vec<&str> = s.split(',').collect();
-    if v.len() != 3 {
-        return Err(format!("expected X,Y,Z, got `{s}`"));
-    }
-    let mut out = [0.0; 3];
-    for (o, t) in out.iter_mut().zip(&v) {
-        *o = t
-            .trim()
-            .parse::<f64>()
-            .map_err(|_| format!("`{t}` is not a number in `{s}`"))?;
-        if !o.is_finite() {
-            return Err(format!("`{t}` is not finite in `{s}`"));
-        }
-    }
-    Ok(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn sizes_and_vectors() {
-        assert_eq!(parse_size("640x480"), Ok((640, 480)));
-        assert!(parse_size("640").is_err());
-        assert!(parse_size("0x10").is_err());
-        assert_eq!(parse_vec3("1,-2,3.5"), Ok([1.0, -2.0, 3.5]));
-        assert!(parse_vec3("1,2").is_err());
-        assert!(parse_vec3("1,nan,2").is_err());
-        assert_eq!(parse_range("0.1,2"), Ok([0.1, 2.0]));
-        assert!(parse_range("2,1").is_err());
-        assert!(parse_positive("0").is_err() && parse_positive("-1").is_err());
-        assert!(parse_unit_rgb("1,0.5,2").is_err());
-    }
-
-    #[test]
-    fn lights() {
-        use gtubes_render::{Light, Sky};
-        let LightArg::Light(Light::Directional {
-            dir,
-            irradiance,
-            cos_max,
-        }) = parse_light("dir:0,-2,0:2:1").unwrap()
-        else {
-            panic!()
-        };
-        assert_eq!((dir.y, irradiance.x), (-1.0, 2.0));
-        assert!(cos_max < 1.0);
-        assert!(matches!(
-            parse_light("point:1,2,3:0.5,1,1"),
-            Ok(LightArg::Light(Light::Point { .. }))
-        ));
-        assert!(matches!(
-            parse_light("sphere:0,0,0:2:5"),
-            Ok(LightArg::Light(Light::Sphere { .. }))
-        ));
-        assert_eq!(
-            parse_light("ambient:0.3"),
-            Ok(LightArg::Light(Light::Sky(Sky::Uniform(
-                gtubes_math::Vec3::splat(0.3)
-            ))))
-        );
-        assert_eq!(
-            parse_light("sky:gradient:2"),
-            Ok(LightArg::GradientSky(2.0))
-        );
-        for bad in [
-            "dir:0,0,0",
-            "dir:1,0",
-            "point:1,2,3",
-            "sphere:0,0,0:-1:2",
-            "sky:cloudy",
-            "dir:0,1,0:-1",
-            "dir:0,1,0:1:90",
-            "spot:1",
-        ] {
-            assert!(parse_light(bad).is_err(), "{bad}");
-        }
-    }
 }

@@ -1,19 +1,29 @@
 //! `gtubes`: the command line. Thin by design (ripgrep's two stages): `flags` parses with clap,
-//! `job` turns flags into validated library inputs, `cmd/*` calls the library crates.
+//! `request` turns the flags into the typed `gtubes_request::Request`, `cmd/*` calls the
+//! library crates and prints.
 
-mod camera;
 mod cmd;
 mod flags;
 mod job;
 mod progress;
+mod request;
 mod rusage;
-mod scenefile;
-mod style;
 
 use clap::{CommandFactory, FromArgMatches};
 
 fn main() {
-    let matches = flags::Cli::command().get_matches();
+    // A negative number after a flag is its value (`--radius -1` then gets the value's own
+    // message, not clap's "to pass '-1' as a value, use '-- -1'").
+    let command = flags::Cli::command().mut_subcommands(|sc| {
+        sc.mut_args(|a| {
+            if a.get_action().takes_values() && !a.is_positional() {
+                a.allow_negative_numbers(true)
+            } else {
+                a
+            }
+        })
+    });
+    let matches = command.get_matches();
     let cli = flags::Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     // Which flags were typed, so a scene file fills in only the others.
     let explicit = flags::Explicit::from_matches(matches.subcommand().map(|(_, m)| m));

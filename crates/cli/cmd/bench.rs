@@ -5,6 +5,8 @@ use anyhow::Result;
 use serde_json::json;
 use std::time::Instant;
 
+use gtubes_request::{Loaded, Overrides, Request};
+
 use crate::flags::BenchArgs;
 use crate::{job, rusage};
 
@@ -43,11 +45,11 @@ fn time_frames(frames: usize, mut frame: impl FnMut()) -> (f64, f64) {
 }
 
 /// The shipped scene through the shipped renderer (any `--renderer`).
-fn bench_shipped(a: &BenchArgs, input: &job::Input) -> Result<Report> {
+fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report> {
     let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
     let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
     let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-    let cam = crate::camera::camera(&a.camera, &input.tubes, scene.bounds())?;
+    let cam = req.camera.camera(&input.tubes, scene.bounds())?;
     if a.camera.print_camera {
         // stderr: stdout is the report (one JSON object with --json).
         eprintln!("{}", cam.to_args());
@@ -57,7 +59,8 @@ fn bench_shipped(a: &BenchArgs, input: &job::Input) -> Result<Report> {
     let settings = gtubes_render::RenderSettings {
         spp: 1,
         time_limit: None,
-        ..job::shading(&a.shading, &cam, [0.0; 3])?
+        background: [0.0; 3],
+        ..req.settings(&cam)?
     };
     settings.check(&scene)?;
     // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
@@ -79,11 +82,16 @@ fn bench_shipped(a: &BenchArgs, input: &job::Input) -> Result<Report> {
 }
 
 /// A Table 1 variant through the variants' ray caster (depth + eye light, reused buffers).
-fn bench_variant(a: &BenchArgs, input: &job::Input, v: gtubes_variants::Variant) -> Result<Report> {
+fn bench_variant(
+    a: &BenchArgs,
+    req: &Request,
+    input: &Loaded,
+    v: gtubes_variants::Variant,
+) -> Result<Report> {
     let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
     let scene = gtubes_variants::VariantScene::build(&input.tubes, v)?;
     let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-    let cam = crate::camera::camera(&a.camera, &input.tubes, scene.bounds())?;
+    let cam = req.camera.camera(&input.tubes, scene.bounds())?;
     if a.camera.print_camera {
         eprintln!("{}", cam.to_args());
     }
@@ -133,12 +141,11 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.frames == 0 {
         anyhow::bail!("--frames must be at least 1");
     }
-    let scene_file = crate::scenefile::open(&a.input)?;
-    let mut a = a.clone();
-    if let Some(sc) = &scene_file {
-        sc.apply_bench(&mut a);
-    }
-    let a = &a;
+    let ex = crate::request::given(&a.input, &a.explicit);
+    let mut o = Overrides::default();
+    crate::request::camera(&a.camera, &ex, &mut o);
+    crate::request::shading(&a.shading, &ex, &mut o);
+    o.style = crate::request::style(&a.style, &ex);
     if !a.mesh {
         if let Some(id) = crate::flags::MeshQualityArgs::IDS
             .iter()
@@ -147,23 +154,24 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             anyhow::bail!("--{} needs --mesh", id.replace('_', "-"));
         }
     }
-    let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
+    let req = crate::request::open(&a.input, &o)?;
+    let input = req.load(&job::Stderr)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     if a.mesh && a.variant.is_some() {
         anyhow::bail!("--mesh and --variant are different benchmarks: give one of them");
     }
     if a.mesh {
-        return crate::cmd::bench_mesh::run(a, &input, threads);
+        return crate::cmd::bench_mesh::run(a, &req, &input, threads);
     }
-    if a.variant.is_some() && a.shading.renderer != crate::flags::Renderer::Raycast {
+    if a.variant.is_some() && req.render.renderer != gtubes_request::Renderer::Raycast {
         anyhow::bail!(
             "--variant times primary rays only: use it with --renderer raycast (the default)"
         );
     }
     let report = job::with_threads(Some(threads), || -> Result<_> {
         match a.variant {
-            None => bench_shipped(a, &input),
-            Some(v) => bench_variant(a, &input, v),
+            None => bench_shipped(a, &req, &input),
+            Some(v) => bench_variant(a, &req, &input, v),
         }
     })??;
     let Report {
@@ -180,13 +188,14 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     } else {
         "render"
     };
-    let rays = a.camera.size.0 as f64 * a.camera.size.1 as f64;
+    let (w, h) = req.camera.size;
+    let rays = w as f64 * h as f64;
     let mrays = rays / frame_s * 1e-6;
     let mrays_cpu = rays / (cpu_s / threads as f64) * 1e-6;
-    let (w, h) = a.camera.size;
+    let renderer = format!("{:?}", req.render.renderer).to_lowercase();
     if a.json {
         let v = json!({
-            "harness": "gtubes", "renderer": format!("{:?}", a.shading.renderer).to_lowercase(),
+            "harness": "gtubes", "renderer": renderer,
             "fps": 1.0 / frame_s, "input": a.input, "width": w, "height": h, "threads": threads,
             "points": input.tubes.len(), "links": mem.links,
             "load_s": input.load_s, "build_s": build_s, "build_cpu_s": build_cpu,
@@ -211,10 +220,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         println!("variant      {variant}   (frame loop: {frame_loop})");
         println!("load_s       {:.4}", input.load_s);
         println!("build_s      {build_s:.4}   (cpu {build_cpu:.4} s)");
-        println!(
-            "renderer     {}",
-            format!("{:?}", a.shading.renderer).to_lowercase()
-        );
+        println!("renderer     {renderer}");
         print_timing(frame_s, cpu_s, threads, (w, h), hits);
         println!(
             "bytes/link   {:.2}   (geometry {} + BVH {} bytes)",

@@ -7,19 +7,21 @@ use serde_json::json;
 use std::time::Instant;
 
 use crate::cmd::bench::median;
-use crate::flags::{BenchArgs, Renderer};
+use gtubes_request::{Loaded, Renderer, Request};
+
+use crate::flags::BenchArgs;
 use crate::{job, rusage};
 
-pub fn run(a: &BenchArgs, input: &job::Input, threads: usize) -> Result<()> {
+pub fn run(a: &BenchArgs, req: &Request, input: &Loaded, threads: usize) -> Result<()> {
     let q = a.mesh_quality.quality().map_err(anyhow::Error::msg)?;
-    if a.shading.renderer != Renderer::Raycast {
+    if req.render.renderer != Renderer::Raycast {
         anyhow::bail!("--mesh renders with the ray caster's eye light only (--renderer raycast)");
     }
     let tubes = &input.tubes;
     let links = tubes.stats().links;
     let r = job::with_threads(Some(threads), || -> Result<_> {
         // The tube scene's bounds, so the fitted camera is the tube bench's camera.
-        let cam = crate::camera::camera(&a.camera, tubes, gtubes_mesh::tube_bounds(tubes))?;
+        let cam = req.camera.camera(tubes, gtubes_mesh::tube_bounds(tubes))?;
         if a.camera.print_camera {
             eprintln!("{}", cam.to_args());
         }
@@ -52,7 +54,7 @@ pub fn run(a: &BenchArgs, input: &job::Input, threads: usize) -> Result<()> {
         ))
     })??;
     let (mem, tris, verts, (stumps, spheres), tess, build, hits, frame_s, cpu_s) = r;
-    let (w, h) = a.camera.size;
+    let (w, h) = req.camera.size;
     let rays = w as f64 * h as f64;
     let mrays = rays / frame_s * 1e-6;
     let mrays_cpu = rays / (cpu_s / threads as f64) * 1e-6;

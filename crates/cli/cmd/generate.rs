@@ -173,7 +173,7 @@ pub fn assemble(a: &AssembleArgs) -> Result<()> {
     let loaded: Vec<Loaded> = a
         .bases
         .iter()
-        .map(|b| crate::job::load_raw(b))
+        .map(|b| Ok(gtubes_request::load_raw(b, &crate::job::Stderr)?))
         .collect::<Result<_>>()?;
     let bases: Vec<gtubes_gen::Base> = loaded
         .iter()

@@ -5,8 +5,11 @@ use crate::flags::InfoArgs;
 use crate::job;
 
 pub fn run(a: &InfoArgs) -> Result<()> {
-    let scene_file = crate::scenefile::open(&a.input)?;
-    let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
+    let o = gtubes_request::Overrides {
+        style: crate::request::style(&a.style, &crate::request::given(&a.input, &a.explicit)),
+        ..Default::default()
+    };
+    let input = crate::request::open(&a.input, &o)?.load(&job::Stderr)?;
     let s = input.tubes.stats();
     let mem = job::with_threads(a.threads, || job::build_scene(&input.tubes).memory())?;
     let b = s.bounds;

@@ -2,7 +2,9 @@ use anyhow::Result;
 use gtubes_render::{RendererKind, Tonemap};
 use std::path::Path;
 
-use crate::flags::{RenderArgs, TonemapArg};
+use gtubes_request::{Overrides, ToneCurve};
+
+use crate::flags::RenderArgs;
 use crate::job;
 
 fn ext(p: &Path) -> Option<String> {
@@ -12,12 +14,14 @@ fn ext(p: &Path) -> Option<String> {
 }
 
 pub fn run(a: &RenderArgs) -> Result<()> {
-    let scene_file = crate::scenefile::open(&a.input)?;
-    let mut a = a.clone();
-    if let Some(sc) = &scene_file {
-        sc.apply_render(&mut a);
-    }
-    let a = &a;
+    let ex = crate::request::given(&a.input, &a.explicit);
+    let mut o = Overrides::default();
+    crate::request::camera(&a.camera, &ex, &mut o);
+    crate::request::shading(&a.shading, &ex, &mut o);
+    o.style = crate::request::style(&a.style, &ex);
+    o.exposure = ex.has("exposure").then_some(a.exposure);
+    o.tonemap = ex.has("tonemap").then(|| a.tonemap.into());
+    o.background = ex.has("background").then(|| a.background.map(|v| v as f32));
     if ext(&a.output).as_deref() != Some("png") {
         anyhow::bail!("{}: output must be a .png file", a.output.display());
     }
@@ -38,21 +42,21 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             anyhow::bail!("{}: --hdr must be a .exr or .npy file", p.display());
         }
     }
-    if scene_file.is_none()
+    if !gtubes_request::is_scene(&a.input)
         && a.style.emission_by.is_some()
         && a.shading.material != crate::flags::MaterialArg::Emissive
     {
         anyhow::bail!("--emission-by needs --material emissive (and --renderer pathtracer)");
     }
-    let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
-    let background = a.background.map(|v| v as f32);
+    let req = crate::request::open(&a.input, &o)?;
+    let input = req.load(&job::Stderr)?;
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let scene = job::build_scene(&input.tubes);
-        let cam = crate::camera::camera(&a.camera, &input.tubes, scene.bounds())?;
+        let cam = req.camera.camera(&input.tubes, scene.bounds())?;
         if a.camera.print_camera {
             println!("{}", cam.to_args());
         }
-        let settings = job::shading(&a.shading, &cam, background)?;
+        let settings = req.settings(&cam)?;
         settings.check(&scene)?;
         let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
         let frame = gtubes_render::render_progressive(&scene, &cam, &settings, |done, all| {
@@ -84,16 +88,17 @@ pub fn run(a: &RenderArgs) -> Result<()> {
             }
         );
     }
-    let tonemap = match a.tonemap {
-        TonemapArg::Clamp => Tonemap::Clamp,
-        TonemapArg::Aces => Tonemap::Aces,
-        TonemapArg::Auto if settings.renderer == RendererKind::PathTracer => Tonemap::Aces,
-        TonemapArg::Auto => Tonemap::Clamp,
+    let tonemap = match req.render.tonemap {
+        ToneCurve::Clamp => Tonemap::Clamp,
+        ToneCurve::Aces => Tonemap::Aces,
+        ToneCurve::Auto if settings.renderer == RendererKind::PathTracer => Tonemap::Aces,
+        ToneCurve::Auto => Tonemap::Clamp,
     };
-    let png = if a.exposure == 0.0 && tonemap == Tonemap::Clamp {
+    let exposure = req.render.exposure;
+    let png = if exposure == 0.0 && tonemap == Tonemap::Clamp {
         frame.to_srgb8()
     } else {
-        frame.to_srgb8_tonemapped(a.exposure, tonemap)
+        frame.to_srgb8_tonemapped(exposure, tonemap)
     };
     // Format errors name the file already.
     gtubes_formats::write_png_rgb8(&a.output, frame.width, frame.height, &png)?;

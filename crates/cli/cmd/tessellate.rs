@@ -19,8 +19,11 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
             );
         }
     }
-    let scene_file = crate::scenefile::open(&a.input)?;
-    let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
+    let o = gtubes_request::Overrides {
+        style: crate::request::style(&a.style, &crate::request::given(&a.input, &a.explicit)),
+        ..Default::default()
+    };
+    let input = crate::request::open(&a.input, &o)?.load(&job::Stderr)?;
     let mesh = job::with_threads(a.threads, || {
         let _stage = crate::progress::Stage::new(format!(
             "tessellating {} points ({})",

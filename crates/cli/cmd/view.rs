@@ -1,50 +1,51 @@
-//! `gtubes view`: the interactive window of `gtubes-viewer`. Without style flags the viewer loads
-//! the file itself on a worker thread (the window opens at once); with them, with a scene file,
-//! or with a camera preset that needs the points (`near`, `--orbit`, `--elevation`), the tubes
-//! are loaded and styled here first, so the window shows exactly what `render` would.
+//! `gtubes view`: the interactive window of `gtubes-viewer`, from the same request as `render`.
+//! Without style rules, a scene file or a camera that needs the points (`near`, `--orbit`,
+//! `--elevation`, `--print-camera`), the viewer loads the file itself on a worker thread (the
+//! window opens at once); otherwise the tubes are loaded and styled here first, so the window
+//! shows exactly what `render` would. The camera is fitted to the tubes' bounds, computed from
+//! the points: the viewer builds the one BVH.
 
 use anyhow::Result;
-use gtubes_render::RendererKind;
-use gtubes_viewer::{InitialView, Input, ViewerOptions};
+use gtubes_request::Overrides;
+use gtubes_viewer::{InitialView, Input, Script, ViewerOptions};
 use std::sync::Arc;
 
-use crate::flags::{CameraPreset, Renderer, ViewArgs};
+use crate::flags::ViewArgs;
 use crate::job;
 
 pub fn run(a: &ViewArgs) -> Result<()> {
-    let scene_file = crate::scenefile::open(&a.input)?;
-    let mut a = a.clone();
-    if let Some(sc) = &scene_file {
-        sc.apply_view(&mut a);
-    }
-    let a = &a;
-    let s = &a.style;
-    let c = &a.camera;
-    let styled = s.changes_anything();
-    let posed = c.camera_preset != CameraPreset::Far
-        || c.orbit != 0.0
-        || c.elevation != 0.0
-        || c.print_camera;
-    let mut view = match c.camera_pos {
+    let ex = crate::request::given(&a.input, &a.explicit);
+    let mut o = Overrides::default();
+    crate::request::camera(&a.camera, &ex, &mut o);
+    o.style = crate::request::style(&a.style, &ex);
+    o.renderer = ex.has("renderer").then(|| a.renderer.into());
+    o.opacity = ex.has("opacity").then_some(a.opacity);
+    o.transparency = ex.has("transparency").then(|| a.transparency.into());
+    let req = crate::request::open(&a.input, &o)?;
+    let c = &req.camera;
+    let styled = req.data.iter().any(|d| d.style.changes_anything());
+    let posed = c.is_posed() || a.camera.print_camera;
+    let mut view = match c.pos {
         Some(pos) => {
-            let Some(target) = c.camera_target else {
+            let Some(target) = c.target else {
                 anyhow::bail!("gtubes view needs --camera-target with --camera-pos");
             };
             InitialView::LookAt {
                 pos,
                 target,
-                up: c.camera_up,
+                up: c.up,
             }
         }
         None => InitialView::Fit { from: c.view },
     };
-    let input = if styled || posed || scene_file.is_some() {
-        let tubes = job::load_input(&a.input, scene_file.as_ref(), s, &a.explicit)?.tubes;
+    let input = if styled || posed || req.scene_file.is_some() {
+        let tubes = req.load(&job::Stderr)?.tubes;
         if posed {
-            let bounds = job::build_scene(&tubes).bounds();
-            let p = crate::camera::pose(c, &tubes, bounds)?;
-            if c.print_camera {
-                println!("{}", crate::camera::camera(c, &tubes, bounds)?.to_args());
+            // The scene's bounds without building its BVH: every link's box, radii included.
+            let bounds = gtubes_mesh::tube_bounds(&tubes);
+            let p = c.pose(&tubes, bounds)?;
+            if a.camera.print_camera {
+                println!("{}", c.camera(&tubes, bounds)?.to_args());
             }
             view = InitialView::LookAt {
                 pos: p.eye,
@@ -56,7 +57,7 @@ pub fn run(a: &ViewArgs) -> Result<()> {
             tubes: Arc::new(tubes),
             name: a.input.clone(),
         }
-    } else if a.input == job::DEMO {
+    } else if a.input == gtubes_request::DEMO {
         Input::Demo
     } else {
         Input::Path(a.input.clone().into())
@@ -65,14 +66,43 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     (o.width, o.height) = c.size;
     o.fovy = c.fovy;
     o.threads = a.threads;
-    o.opacity = a.opacity;
-    o.transparency = crate::job::transparency(a.transparency);
-    o.renderer = match a.renderer {
-        Renderer::Raycast => RendererKind::Raycast,
-        Renderer::Scivis => RendererKind::Scivis,
-        Renderer::Pathtracer => RendererKind::PathTracer,
-    };
+    o.opacity = req.render.opacity;
+    o.transparency = req.render.transparency.mode();
+    o.renderer = req.render.renderer.kind();
     o.view = view;
+    o.motion_factor = a.motion_factor;
+    o.screenshot_dir = a.screenshot_dir.clone();
+    o.script = Script {
+        screenshot_after_frames: a
+            .screenshot_after_frames
+            .or(a.screenshot.as_ref().map(|_| 1)),
+        screenshot: a.screenshot.clone(),
+        exit_after_frames: a.exit_after_frames,
+    };
     gtubes_viewer::run(o)?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    /// The bounds `view` fits to are the BVH's, without building one.
+    #[test]
+    fn tube_bounds_are_the_scene_bounds() {
+        for t in [
+            gtubes_gen::demo_neuron(7),
+            gtubes_gen::y_branch(),
+            gtubes_tubes::TubeSet::new(Vec::new(), &[]).unwrap(),
+        ] {
+            let scene = gtubes_scene::Scene::build(&t);
+            let b = gtubes_mesh::tube_bounds(&t);
+            assert_eq!(
+                (b.min, b.max, b.is_empty()),
+                (
+                    scene.bounds().min,
+                    scene.bounds().max,
+                    scene.bounds().is_empty()
+                )
+            );
+        }
+    }
 }

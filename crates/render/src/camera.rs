@@ -28,6 +28,82 @@ pub enum CameraError {
     NonFinite,
 }
 
+/// Eye, target and up of a view, before an image size makes it a [`Camera`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Pose {
+    /// Eye position.
+    pub eye: [f64; 3],
+    /// Point looked at.
+    pub target: [f64; 3],
+    /// Up vector (not parallel to `target - eye` when it comes from [`usable_up`]).
+    pub up: [f64; 3],
+}
+
+/// The one rule for fitting a view to bounds, used by `gtubes render`, the request crate's
+/// camera presets and the viewer: the bounding sphere of the box (centre, half-diagonal R; a unit
+/// box when empty) just fills the vertical field of view from distance `R / sin(fovy / 2)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Fit {
+    /// Centre of the bounds.
+    pub center: [f64; 3],
+    /// Half-diagonal of the bounds (at least 1e-30).
+    pub radius: f64,
+    /// Distance from the centre at which the bounding sphere fills the field of view.
+    pub distance: f64,
+}
+
+impl Fit {
+    /// The fit of `bounds` for a vertical field of view of `fovy` degrees.
+    pub fn new(bounds: Aabb, fovy: f64) -> Fit {
+        let b = if bounds.is_empty() {
+            Aabb::new(Vec3::splat(-1.0), Vec3::ONE)
+        } else {
+            bounds
+        };
+        let lo = [b.min.x as f64, b.min.y as f64, b.min.z as f64];
+        let hi = [b.max.x as f64, b.max.y as f64, b.max.z as f64];
+        let center = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
+        let radius = norm([0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]))).max(1e-30);
+        let distance = radius / (0.5 * fovy.to_radians()).sin();
+        Fit {
+            center,
+            radius,
+            distance,
+        }
+    }
+
+    /// Looking at `target` from `distance` along `view` (towards the eye), with
+    /// [`usable_up`]`(view, up)`.
+    pub fn pose_at(target: [f64; 3], distance: f64, view: [f64; 3], up: [f64; 3]) -> Pose {
+        let v = scale(view, 1.0 / norm(view));
+        Pose {
+            eye: [0, 1, 2].map(|k| target[k] + distance * v[k]),
+            target,
+            up: usable_up(v, up),
+        }
+    }
+
+    /// The fitted pose: looking at the centre from [`Fit::distance`] along `view`.
+    pub fn pose(&self, view: [f64; 3], up: [f64; 3]) -> Pose {
+        Fit::pose_at(self.center, self.distance, view, up)
+    }
+}
+
+/// The up vector for a view along `dir` (either sign): `up` unless it is nearly parallel to
+/// `dir`, then z, or y when `up` itself is z. The only place this choice is made.
+pub fn usable_up(dir: [f64; 3], up: [f64; 3]) -> [f64; 3] {
+    let (d, u) = (scale(dir, 1.0 / norm(dir)), scale(up, 1.0 / norm(up)));
+    if (d[0] * u[0] + d[1] * u[1] + d[2] * u[2]).abs() > 0.999 {
+        if u[2].abs() > 0.999 {
+            [0.0, 1.0, 0.0]
+        } else {
+            [0.0, 0.0, 1.0]
+        }
+    } else {
+        up
+    }
+}
+
 /// Pinhole camera for a fixed image size.
 #[derive(Clone, Copy, Debug)]
 pub struct Camera {
@@ -111,27 +187,11 @@ impl Camera {
         Self::fit_view(bounds, [0.0, 0.0, 1.0], width, height, fovy_deg)
     }
 
-    /// Fitted view from direction `view` (from the centre towards the eye).
+    /// Fitted view from direction `view` (from the centre towards the eye): the pose of
+    /// [`Fit::pose`] with world up y.
     pub fn fit_view(bounds: Aabb, view: [f64; 3], width: u32, height: u32, fovy: f64) -> Camera {
-        let b = if bounds.is_empty() {
-            Aabb::new(Vec3::splat(-1.0), Vec3::ONE)
-        } else {
-            bounds
-        };
-        let lo = [b.min.x as f64, b.min.y as f64, b.min.z as f64];
-        let hi = [b.max.x as f64, b.max.y as f64, b.max.z as f64];
-        let c = [0, 1, 2].map(|k| 0.5 * (lo[k] + hi[k]));
-        let radius = norm([0, 1, 2].map(|k| 0.5 * (hi[k] - lo[k]))).max(1e-30);
-        let v = scale(view, 1.0 / norm(view));
-        let dist = radius / (0.5 * fovy.to_radians()).sin();
-        let eye = [0, 1, 2].map(|k| c[k] + dist * v[k]);
-        let f = scale(v, -1.0);
-        let up = if f[1].abs() > 0.999 {
-            [0.0, 0.0, 1.0]
-        } else {
-            [0.0, 1.0, 0.0]
-        };
-        Camera::look_at(eye, c, up, fovy, width.max(1), height.max(1))
+        let p = Fit::new(bounds, fovy).pose(view, [0.0, 1.0, 0.0]);
+        Camera::look_at(p.eye, p.target, p.up, fovy, width.max(1), height.max(1))
             .expect("fitted camera is valid")
     }
 

@@ -19,7 +19,7 @@ pub mod material;
 pub mod renderer;
 pub mod sampling;
 
-pub use camera::{Camera, CameraError};
+pub use camera::{usable_up, Camera, CameraError, Fit, Pose};
 pub use colormap::{Colormap, COLORMAPS};
 pub use film::{Frame, Tonemap};
 pub use gtubes_scene::SurfaceMode;

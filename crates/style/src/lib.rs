@@ -7,7 +7,47 @@
 //! their line; vector attributes are coloured by their length, except 3-component ones, which
 //! are taken as RGB.
 
-use anyhow::{bail, Context, Result};
+/// Why a style rule cannot be applied; the messages name the flag (`--types`, `--color-by`, ...)
+/// the rule comes from.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum StyleError {
+    /// `--types` names a type that is neither a known name nor a number.
+    #[error("--types: unknown type `{name}` (use {known} or a number)")]
+    UnknownType {
+        /// The word given.
+        name: String,
+        /// The known names, comma-separated.
+        known: String,
+    },
+    /// `--types` lists nothing.
+    #[error("--types: empty list")]
+    EmptyTypes,
+    /// A rule names an attribute the input does not have.
+    #[error("{flag}: the input has no attribute `{name}` ({})", if have.is_empty() { "it has no attributes".to_string() } else { format!("it has: {}", have.join(", ")) })]
+    NoAttribute {
+        /// The flag that named it.
+        flag: String,
+        /// The attribute asked for.
+        name: String,
+        /// The attributes the input has.
+        have: Vec<String>,
+    },
+    /// An attribute has no finite value, so it has no range.
+    #[error("attribute `{0}` has no finite values")]
+    NoFiniteValues(String),
+    /// `--colormap` names no known map.
+    #[error("--colormap: unknown map `{0}` (use {known})", known = gtubes_render::COLORMAPS.join(", "))]
+    UnknownColormap(String),
+    /// `--color-by type` on an input without SWC types.
+    #[error("--color-by type: the input has no type column (only SWC files have one)")]
+    NoTypeColumn,
+    /// A malformed `--opacity-tf`.
+    #[error("--opacity-tf: {0}")]
+    TransferFunction(String),
+}
+
+type Result<T> = std::result::Result<T, StyleError>;
 use gtubes_formats::{Attribute, Loaded, Per};
 use gtubes_render::Colormap;
 use gtubes_tubes::NO_PARENT;
@@ -73,14 +113,14 @@ pub fn parse_types(list: &str) -> Result<Vec<i32>> {
             out.push(id);
         } else {
             let names: Vec<&str> = TYPE_NAMES.iter().map(|(n, _)| *n).collect();
-            bail!(
-                "--types: unknown type `{t}` (use {} or a number)",
-                names.join(", ")
-            );
+            return Err(StyleError::UnknownType {
+                name: t.to_string(),
+                known: names.join(", "),
+            });
         }
     }
     if out.is_empty() {
-        bail!("--types: empty list");
+        return Err(StyleError::EmptyTypes);
     }
     Ok(out)
 }
@@ -130,17 +170,13 @@ pub fn per_point<'a>(
 
 /// The attribute `name`, or an error for `flag` listing the attributes the input has.
 pub fn find_attr<'a>(loaded: &'a Loaded, name: &str, flag: &str) -> Result<&'a Attribute> {
-    loaded.attribute(name).with_context(|| {
-        let have: Vec<&str> = loaded.attributes.iter().map(|a| a.name.as_str()).collect();
-        if have.is_empty() {
-            format!("{flag}: the input has no attribute `{name}` (it has no attributes)")
-        } else {
-            format!(
-                "{flag}: the input has no attribute `{name}` (it has: {})",
-                have.join(", ")
-            )
-        }
-    })
+    loaded
+        .attribute(name)
+        .ok_or_else(|| StyleError::NoAttribute {
+            flag: flag.to_string(),
+            name: name.to_string(),
+            have: loaded.attributes.iter().map(|a| a.name.clone()).collect(),
+        })
 }
 
 /// Scalar of a tuple: the value itself, or the length of a vector.
@@ -161,7 +197,7 @@ pub fn range(values: &[f32], name: &str) -> Result<(f32, f32)> {
             (l.min(v), h.max(v))
         });
     if lo > hi {
-        bail!("attribute `{name}` has no finite values");
+        return Err(StyleError::NoFiniteValues(name.to_string()));
     }
     Ok((lo, hi))
 }
@@ -186,13 +222,8 @@ pub fn color_by(
     lines: &mut Option<Vec<u32>>,
 ) -> Result<Vec<[f32; 3]>> {
     let n = loaded.tubes.len();
-    let cmap = Colormap::by_name(colormap).with_context(|| {
-        format!(
-            "--colormap: unknown map `{}` (use {})",
-            colormap,
-            gtubes_render::COLORMAPS.join(", ")
-        )
-    })?;
+    let cmap = Colormap::by_name(colormap)
+        .ok_or_else(|| StyleError::UnknownColormap(colormap.to_string()))?;
     let t = &loaded.tubes;
     Ok(match by {
         // Tractography's convention: |dx|, |dy|, |dz| of the local direction as red, green, blue.
@@ -212,7 +243,7 @@ pub fn color_by(
         }
         "type" => {
             if loaded.point_type.is_empty() {
-                bail!("--color-by type: the input has no type column (only SWC files have one)");
+                return Err(StyleError::NoTypeColumn);
             }
             loaded.point_type.iter().map(|&ty| type_color(ty)).collect()
         }
@@ -317,18 +348,22 @@ impl TransferFunction {
     pub fn parse(s: &str) -> Result<TransferFunction> {
         let mut points: Vec<(f32, f32)> = Vec::new();
         for part in s.split(',') {
-            let (x, a) = part
-                .split_once(':')
-                .with_context(|| format!("--opacity-tf: `{part}` is not X:ALPHA (in `{s}`)"))?;
+            let (x, a) = part.split_once(':').ok_or_else(|| {
+                StyleError::TransferFunction(format!("`{part}` is not X:ALPHA (in `{s}`)"))
+            })?;
             let num = |v: &str| -> Result<f32> {
                 match v.trim().parse::<f32>() {
                     Ok(v) if (0.0..=1.0).contains(&v) => Ok(v),
-                    _ => bail!("--opacity-tf: `{v}` is not a number in [0, 1] (in `{s}`)"),
+                    _ => Err(StyleError::TransferFunction(format!(
+                        "`{v}` is not a number in [0, 1] (in `{s}`)"
+                    ))),
                 }
             };
             let (x, a) = (num(x)?, num(a)?);
             if points.last().is_some_and(|&(px, _)| x <= px) {
-                bail!("--opacity-tf: X must increase (`{part}` in `{s}`)");
+                return Err(StyleError::TransferFunction(format!(
+                    "X must increase (`{part}` in `{s}`)"
+                )));
             }
             points.push((x, a));
         }

@@ -52,28 +52,15 @@ impl View {
         })
     }
 
-    /// The fitted view of [`Camera::fit_view`]: the bounding sphere just fills the field of view,
-    /// seen from direction `from` (centre towards the eye).
+    /// The fitted view of [`Camera::fit_view`] ([`gtubes_render::Fit`], the one fitting rule):
+    /// the bounding sphere just fills the field of view, seen from direction `from` (centre
+    /// towards the eye), with world up y (z when looking along y).
     pub fn fit(bounds: Aabb, from: [f64; 3], fovy: f64) -> View {
-        let cam = Camera::fit_view(bounds, from, 1, 1, fovy);
-        let b = if bounds.is_empty() {
-            Aabb::new(gtubes_math::Vec3::splat(-1.0), gtubes_math::Vec3::ONE)
-        } else {
-            bounds
-        };
-        let c = 0.5 * (b.min + b.max);
-        let target = DVec3::new(c.x as f64, c.y as f64, c.z as f64);
-        let f = DVec3::from(cam.forward());
-        // The same up rule as fit_view.
-        let up = if f.y.abs() > 0.999 {
-            DVec3::Z
-        } else {
-            DVec3::Y
-        };
+        let p = gtubes_render::Fit::new(bounds, fovy).pose(from, [0.0, 1.0, 0.0]);
         View {
-            eye: DVec3::from(cam.eye),
-            target,
-            up,
+            eye: DVec3::from(p.eye),
+            target: DVec3::from(p.target),
+            up: DVec3::from(p.up).normalize(),
             fovy,
         }
     }

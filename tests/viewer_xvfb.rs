@@ -1,4 +1,4 @@
-//! The viewer in a real (virtual) X server: `gtubes-view` runs under Xvfb, xdotool drags the
+//! The viewer in a real (virtual) X server: `gtubes view` runs under Xvfb, xdotool drags the
 //! mouse and presses keys, and the viewer's own screenshots must show the scene and change with
 //! the orbit.
 //!
@@ -12,7 +12,7 @@ use std::process::{Child, Command, Stdio};
 use std::sync::mpsc::{channel, Receiver};
 use std::time::{Duration, Instant};
 
-const VIEWER: &str = env!("CARGO_BIN_EXE_gtubes-view");
+const GTUBES: &str = env!("CARGO_BIN_EXE_gtubes");
 /// The demo neuron's dendrites are a pixel or two wide at these window sizes; thicker tubes
 /// make the pixel counts below robust.
 const RADIUS_SCALE: &str = "3";
@@ -110,7 +110,7 @@ impl Drop for Xvfb {
 }
 
 fn tempdir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("gtubes-viewer-{name}-{}", std::process::id()));
+    let d = std::env::temp_dir().join(format!("gtubes viewer-{name}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).unwrap();
     d
@@ -168,8 +168,9 @@ fn scripted_screenshot_shows_the_scene() {
     let x = Xvfb::start();
     let dir = tempdir("scripted");
     let shot = dir.join("shot.png");
-    let mut child = Command::new(VIEWER)
+    let mut child = Command::new(GTUBES)
         .args([
+            "view",
             "demo",
             "--size",
             "160x120",
@@ -185,9 +186,9 @@ fn scripted_screenshot_shows_the_scene() {
         .env_remove("WAYLAND_DISPLAY")
         .stdout(Stdio::null())
         .spawn()
-        .expect("run gtubes-view");
+        .expect("run gtubes view");
     let status = wait_child(&mut child, Duration::from_secs(120));
-    assert!(status.success(), "gtubes-view failed: {status}");
+    assert!(status.success(), "gtubes view failed: {status}");
     let (w, h, rgb) = read_png(&shot);
     assert_eq!((w, h), (160, 120), "screenshots are full resolution");
     let c = coverage(&rgb);
@@ -262,7 +263,7 @@ impl Session {
 }
 
 impl Session {
-    /// Starts `gtubes-view ARGS --screenshot-dir DIR` on `x` and waits for its window.
+    /// Starts `gtubes view ARGS --screenshot-dir DIR` on `x` and waits for its window.
     fn start(x: &Xvfb, args: &[&str], dir: &Path) -> Session {
         // A viewer that exits before its window appears (a transient X connection failure
         // under load) is started again, up to three times; any other failure still shows.
@@ -270,14 +271,15 @@ impl Session {
             if let Some(s) = Self::try_start(x, args, dir) {
                 return s;
             }
-            eprintln!("gtubes-view exited before its window appeared (attempt {attempt})");
+            eprintln!("gtubes view exited before its window appeared (attempt {attempt})");
             std::thread::sleep(Duration::from_millis(500));
         }
-        panic!("gtubes-view exited before its window appeared, three times");
+        panic!("gtubes view exited before its window appeared, three times");
     }
 
     fn try_start(x: &Xvfb, args: &[&str], dir: &Path) -> Option<Session> {
-        let mut child = Command::new(VIEWER)
+        let mut child = Command::new(GTUBES)
+            .arg("view")
             .args(args)
             .arg("--screenshot-dir")
             .arg(dir)
@@ -285,7 +287,7 @@ impl Session {
             .env_remove("WAYLAND_DISPLAY")
             .stdout(Stdio::piped())
             .spawn()
-            .expect("run gtubes-view");
+            .expect("run gtubes view");
         let (tx, lines) = channel();
         let out = child.stdout.take().unwrap();
         std::thread::spawn(move || {
@@ -337,7 +339,7 @@ impl Session {
         self.key("Escape");
         let mut child = self.child;
         let status = wait_child(&mut child, Duration::from_secs(30));
-        assert!(status.success(), "gtubes-view failed: {status}");
+        assert!(status.success(), "gtubes view failed: {status}");
     }
 }
 

@@ -1,12 +1,10 @@
-//! From a loaded file to the tube set that is rendered: SWC type selection, the radius rule and
-//! the colour rule the command line asks for (`--types`, `--radius`, `--radius-by`,
-//! `--color-by`, `--colormap`). Attributes stay general (per point or per line, any number of
-//! components) so opacity by attribute can reuse the same plumbing.
-
+//! From a loaded file to the tube set that is rendered: SWC type selection, the radius rule,
+//! the colour, emission and opacity rules of a [`StyleSpec`] (`--types`, `--radius`,
+//! `--radius-by`, `--color-by`, `--colormap`, ...). Attributes stay general (per point or per
+//! line, any number of components) so opacity by attribute reuses the same plumbing.
 //!
 //! The colouring rules themselves live in `gtubes-style`, shared with the viewer's colour keys.
 
-use anyhow::{bail, Context, Result};
 use gtubes_formats::Loaded;
 use gtubes_math::Sphere;
 use gtubes_style::{
@@ -15,10 +13,12 @@ use gtubes_style::{
 };
 use gtubes_tubes::{TubeSet, NO_PARENT};
 
-use crate::flags::StyleArgs;
+use crate::{Report, RequestError, StyleSpec};
 
-/// Applies the style flags; prints notes about defaults to stderr.
-pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
+type Result<T> = std::result::Result<T, RequestError>;
+
+/// Applies the style rules; notes about defaults go to `report`.
+pub fn apply(loaded: Loaded, s: &StyleSpec, report: &impl Report) -> Result<TubeSet> {
     let n = loaded.tubes.len();
     let mut lines = None;
     let mut points = loaded.tubes.points.clone();
@@ -33,9 +33,9 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
             .map(|v| scalar(v))
             .collect();
         let span = range(&vals, name)?;
-        let [lo, hi] = s
-            .radius_range
-            .context("--radius-by needs --radius-range MIN,MAX")?;
+        let [lo, hi] = s.radius_range.ok_or_else(|| {
+            RequestError::Invalid("--radius-by needs --radius-range MIN,MAX".into())
+        })?;
         for (p, v) in points.iter_mut().zip(&vals) {
             let t = if v.is_finite() {
                 normalise(*v, span)
@@ -52,12 +52,12 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
                 p.radius = *v;
             }
         }
-        eprintln!("gtubes: note: radius from the point array `{}`", attr.name);
+        report.note(&format!("radius from the point array `{}`", attr.name));
     } else if loaded.radius_is_default && n > 0 {
-        eprintln!(
-            "gtubes: note: the input has no radii; using {} (set --radius R or --radius-by ATTR)",
+        report.note(&format!(
+            "the input has no radii; using {} (set --radius R or --radius-by ATTR)",
             loaded.tubes.points[0].radius
-        );
+        ));
     }
     if s.radius_scale != 1.0 {
         points.iter_mut().for_each(|p| p.radius *= s.radius_scale);
@@ -109,7 +109,9 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
         None => None,
         Some(list) => {
             if loaded.point_type.is_empty() {
-                bail!("--types: the input has no type column (only SWC files have one)");
+                return Err(RequestError::Invalid(
+                    "--types: the input has no type column (only SWC files have one)".into(),
+                ));
             }
             let want = parse_types(list)?;
             Some(loaded.point_type.iter().map(|t| want.contains(t)).collect())
@@ -134,10 +136,10 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
                 }
             }
             if k == 0 {
-                bail!(
+                return Err(RequestError::Invalid(format!(
                     "--types {}: no point has one of these types",
                     s.types.as_deref().unwrap_or("")
-                );
+                )));
             }
             let pts: Vec<Sphere> = (0..n).filter(|&i| keep[i]).map(|i| points[i]).collect();
             let par: Vec<i64> = (0..n)
@@ -161,7 +163,7 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
             (pts, par, col, op)
         }
     };
-    let mut set = TubeSet::new(points, &parents).context("styled tube set")?;
+    let mut set = TubeSet::new(points, &parents)?;
     if !colors.is_empty() {
         set = set.with_colors(colors)?;
     }

@@ -7,7 +7,11 @@ use serde::Deserialize;
 use std::fmt;
 use toml::Spanned;
 
-use crate::flags::{CameraPreset, LightArg, MaterialArg, Renderer, TonemapArg, TransparencyArg};
+use crate::value::{parse_light, parse_size};
+use crate::{
+    CameraPreset, FileMaterial as MaterialToml, LightSpec, MaterialKind as MaterialArg, Renderer,
+    ToneCurve as TonemapArg, TransparencyMode as TransparencyArg,
+};
 
 /// A whole scene file.
 #[derive(Deserialize, Debug, Default)]
@@ -39,7 +43,7 @@ pub struct DataToml {
     pub color_range: Option<Range>,
     pub color: Option<Rgb>,
     pub types: Option<Types>,
-    pub material: Option<MaterialToml>,
+    pub material: Option<MaterialKey>,
     pub opacity: Option<Unit>,
     pub opacity_by: Option<String>,
     pub opacity_range: Option<Range>,
@@ -77,18 +81,13 @@ pub struct RenderToml {
     pub background: Option<Rgb>,
     pub size: Option<Size>,
     pub time_limit: Option<Positive>,
-    pub lights: Option<Vec<LightSpec>>,
+    pub lights: Option<Vec<LightKey>>,
     pub transparency: Option<TransparencyArg>,
 }
 
 /// The material of one data file: `"plastic"` or `{ type = "plastic", roughness = 0.2 }`.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MaterialToml {
-    pub kind: MaterialArg,
-    pub roughness: Option<f32>,
-    pub emission: Option<f32>,
-    pub color: Option<[f32; 3]>,
-}
+pub struct MaterialKey(pub MaterialToml);
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -100,33 +99,33 @@ struct MaterialTable {
     color: Option<Rgb>,
 }
 
-impl<'de> Deserialize<'de> for MaterialToml {
+impl<'de> Deserialize<'de> for MaterialKey {
     fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
         struct V;
         impl<'de> Visitor<'de> for V {
-            type Value = MaterialToml;
+            type Value = MaterialKey;
             fn expecting(&self, f: &mut fmt::Formatter) -> fmt::Result {
                 f.write_str(
                     "a material name or a table { type = NAME, roughness, emission, color }",
                 )
             }
-            fn visit_str<E: de::Error>(self, s: &str) -> Result<MaterialToml, E> {
+            fn visit_str<E: de::Error>(self, s: &str) -> Result<MaterialKey, E> {
                 let kind = MaterialArg::deserialize(de::value::StrDeserializer::<E>::new(s))?;
-                Ok(MaterialToml {
+                Ok(MaterialKey(MaterialToml {
                     kind,
                     roughness: None,
                     emission: None,
                     color: None,
-                })
+                }))
             }
-            fn visit_map<M: MapAccess<'de>>(self, m: M) -> Result<MaterialToml, M::Error> {
+            fn visit_map<M: MapAccess<'de>>(self, m: M) -> Result<MaterialKey, M::Error> {
                 let t = MaterialTable::deserialize(de::value::MapAccessDeserializer::new(m))?;
-                Ok(MaterialToml {
+                Ok(MaterialKey(MaterialToml {
                     kind: t.kind,
                     roughness: t.roughness.map(|v| v.0),
                     emission: t.emission.map(|v| v.0),
                     color: t.color.map(|v| v.0),
-                })
+                }))
             }
         }
         d.deserialize_any(V)
@@ -216,7 +215,7 @@ impl<'de> Deserialize<'de> for Size {
                 f.write_str("\"WIDTHxHEIGHT\" or [WIDTH, HEIGHT]")
             }
             fn visit_str<E: de::Error>(self, s: &str) -> Result<Size, E> {
-                crate::flags::parse_size(s).map(Size).map_err(E::custom)
+                parse_size(s).map(Size).map_err(E::custom)
             }
             fn visit_seq<S: SeqAccess<'de>>(self, mut s: S) -> Result<Size, S::Error> {
                 let w: u32 = s
@@ -228,7 +227,7 @@ impl<'de> Deserialize<'de> for Size {
                 if s.next_element::<u32>()?.is_some() {
                     return Err(de::Error::custom("size needs [WIDTH, HEIGHT]"));
                 }
-                crate::flags::parse_size(&format!("{w}x{h}"))
+                parse_size(&format!("{w}x{h}"))
                     .map(Size)
                     .map_err(de::Error::custom)
             }
@@ -302,22 +301,15 @@ impl TryFrom<RotationTable> for Rotation {
     }
 }
 
-impl Rotation {
-    /// `R v`.
-    pub fn apply(&self, v: [f64; 3]) -> [f64; 3] {
-        self.0.map(|r| r[0] * v[0] + r[1] * v[1] + r[2] * v[2])
-    }
-}
-
 /// A light in the `--light` forms, parsed by the same parser.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(try_from = "String")]
-pub struct LightSpec(pub LightArg);
+pub struct LightKey(pub LightSpec);
 
-impl TryFrom<String> for LightSpec {
+impl TryFrom<String> for LightKey {
     type Error = String;
     fn try_from(s: String) -> Result<Self, String> {
-        crate::flags::parse_light(&s).map(LightSpec)
+        parse_light(&s).map(LightKey)
     }
 }
 
@@ -455,10 +447,7 @@ pub struct OpacityTf(pub String);
 impl TryFrom<String> for OpacityTf {
     type Error = String;
     fn try_from(s: String) -> Result<Self, String> {
-        match gtubes_style::TransferFunction::parse(&s) {
-            Ok(_) => Ok(OpacityTf(s)),
-            Err(e) => Err(e.to_string().replacen("--opacity-tf: ", "", 1)),
-        }
+        crate::value::parse_opacity_tf(&s).map(OpacityTf)
     }
 }
 

@@ -1,0 +1,762 @@
+//! `gtubes-request`: the scene description, and the one path from it to what a renderer takes.
+//!
+//! A [`Request`] says what to show and how: the data files with their transforms, radius rules,
+//! SWC type selection, colour and opacity rules, materials and emission ([`DataSpec`],
+//! [`StyleSpec`]); the camera ([`CameraRequest`]: explicit pose, preset, orbit, elevation, fit to
+//! the bounds); lights and render settings ([`RenderRequest`]). Two front ends produce it: the
+//! command line (`crates/cli`, through [`Overrides`]) and the TOML scene file
+//! ([`Request::from_scene_file`]); the Python binding will be a third. Then
+//!
+//! - [`Request::load`] turns the data into one validated [`TubeSet`],
+//! - [`CameraRequest::camera`] resolves the camera against the scene's bounds,
+//! - [`Request::settings`] gives the [`RenderSettings`] for that camera.
+//!
+//! Every value is checked where it enters (the value parsers of [`value`], the scene file's
+//! typed keys), and errors are typed ([`RequestError`]) and name the file, line and key or the
+//! flag. This crate knows no command-line parser and prints nothing: notes and slow stages go
+//! to a [`Report`].
+//!
+//! ```
+//! use gtubes_request::{Quiet, Request};
+//! let req = Request::for_input("demo");
+//! let tubes = req.load(&Quiet).unwrap().tubes;
+//! let bounds = gtubes_scene::Scene::build(&tubes).bounds();
+//! let cam = req.camera.camera(&tubes, bounds).unwrap();
+//! let settings = req.settings(&cam).unwrap();
+//! assert_eq!(settings.spp, 1);
+//! ```
+
+pub mod camera;
+mod merge;
+pub mod scenefile;
+mod settings;
+pub mod style;
+pub mod value;
+
+use std::path::PathBuf;
+
+pub use camera::{CameraPreset, CameraRequest, NEAR_FRACTION};
+pub use gtubes_render::{RenderSettings, RendererKind, Transparency};
+pub use gtubes_tubes::TubeSet;
+pub use scenefile::is_scene;
+pub use value::LightSpec;
+
+/// The input name that selects the built-in demo neuron instead of a file.
+pub const DEMO: &str = "demo";
+
+/// Why a request cannot be turned into tubes, a camera or settings.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum RequestError {
+    /// A scene file is unreadable, malformed or holds a bad value.
+    #[error("{}", scenefile::describe_loc(path, *loc, key.as_deref(), message))]
+    SceneFile {
+        /// The scene file.
+        path: PathBuf,
+        /// Line and column (1-based) of the offending key or value, where known.
+        loc: Option<(usize, usize)>,
+        /// The dotted key there (`render.spp`, `data[2].radius`), where known.
+        key: Option<String>,
+        /// What is wrong.
+        message: String,
+    },
+    /// A data file cannot be read or parsed (the error names the file and line or offset).
+    #[error(transparent)]
+    Format(#[from] gtubes_formats::FormatError),
+    /// A style rule does not fit the data (the message names the flag).
+    #[error(transparent)]
+    Style(#[from] gtubes_style::StyleError),
+    /// The styled or merged tubes are invalid.
+    #[error("{what}")]
+    Tubes {
+        /// Which tube set (`styled tube set`, `scene.toml: merged tube set`).
+        what: String,
+        /// The problem.
+        #[source]
+        source: gtubes_tubes::TubeError,
+    },
+    /// The camera is unusable.
+    #[error("invalid camera")]
+    Camera(#[source] gtubes_render::CameraError),
+    /// A value or a combination of values cannot be used; the message names the flag or key.
+    #[error("{0}")]
+    Invalid(String),
+    /// An error in one data file of a scene file, with the file named.
+    #[error("{label}")]
+    InData {
+        /// `scene.toml: data[2] (neuron.swc)`.
+        label: String,
+        /// The error.
+        #[source]
+        source: Box<RequestError>,
+    },
+}
+
+impl From<gtubes_tubes::TubeError> for RequestError {
+    fn from(source: gtubes_tubes::TubeError) -> RequestError {
+        RequestError::Tubes {
+            what: "styled tube set".into(),
+            source,
+        }
+    }
+}
+
+/// Where the library reports what the user should see: notes about defaults, the loaders'
+/// warnings, and slow stages (a spinner in the command line, the window title in a viewer).
+pub trait Report {
+    /// Ends the stage when dropped.
+    type Stage;
+    /// A slow stage starts (`loading FILE (12.3 MB)`).
+    fn stage(&self, message: String) -> Self::Stage;
+    /// A note about a default or an unused setting.
+    fn note(&self, message: &str);
+    /// A loader's warning about the input.
+    fn warning(&self, message: &str);
+}
+
+/// A [`Report`] that drops everything.
+pub struct Quiet;
+
+impl Report for Quiet {
+    type Stage = ();
+    fn stage(&self, _: String) {}
+    fn note(&self, _: &str) {}
+    fn warning(&self, _: &str) {}
+}
+
+/// The material kinds of the path tracer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MaterialKind {
+    /// Lambertian.
+    #[default]
+    Diffuse,
+    /// GGX conductor tinted by the tube colour.
+    Metal,
+    /// Diffuse base under a glossy dielectric coat.
+    Plastic,
+    /// Smooth glass (IOR 1.5) tinted by the tube colour.
+    Glass,
+    /// Emits `emission` x the tube colour.
+    Emissive,
+}
+
+/// One complete material.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MaterialSpec {
+    /// Kind.
+    pub kind: MaterialKind,
+    /// Roughness of metal and plastic, in [0, 1].
+    pub roughness: f32,
+    /// Radiance scale of an emissive material, >= 0.
+    pub emission: f32,
+}
+
+impl Default for MaterialSpec {
+    /// Diffuse, roughness 0.3, emission 1.
+    fn default() -> MaterialSpec {
+        MaterialSpec {
+            kind: MaterialKind::Diffuse,
+            roughness: 0.3,
+            emission: 1.0,
+        }
+    }
+}
+
+impl MaterialSpec {
+    /// The path tracer's material.
+    pub fn material(&self) -> gtubes_render::Material {
+        use gtubes_render::Material;
+        match self.kind {
+            MaterialKind::Diffuse => Material::Diffuse,
+            MaterialKind::Metal => Material::Metal {
+                roughness: self.roughness,
+            },
+            MaterialKind::Plastic => Material::Plastic {
+                roughness: self.roughness,
+            },
+            MaterialKind::Glass => Material::Glass,
+            MaterialKind::Emissive => Material::Emissive {
+                strength: self.emission,
+            },
+        }
+    }
+}
+
+/// The material of one data file as a scene file gives it: a kind, and the keys it sets (the
+/// others come from [`RenderRequest::material`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FileMaterial {
+    /// Kind.
+    pub kind: MaterialKind,
+    /// Roughness in [0, 1], if given.
+    pub roughness: Option<f32>,
+    /// Emission >= 0, if given.
+    pub emission: Option<f32>,
+    /// The file's colour (linear RGB in [0, 1]) unless a colour rule is given; not part of the
+    /// material.
+    pub color: Option<[f32; 3]>,
+}
+
+/// Renderer names as the flags and the scene file spell them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Renderer {
+    /// Primary rays, eye-light shading.
+    #[default]
+    Raycast,
+    /// Lights with shadows, ambient occlusion, Blinn-Phong.
+    Scivis,
+    /// Path tracer.
+    Pathtracer,
+}
+
+impl Renderer {
+    /// The library's renderer.
+    pub fn kind(self) -> RendererKind {
+        match self {
+            Renderer::Raycast => RendererKind::Raycast,
+            Renderer::Scivis => RendererKind::Scivis,
+            Renderer::Pathtracer => RendererKind::PathTracer,
+        }
+    }
+}
+
+/// Transparency modes as the flags and the scene file spell them.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TransparencyMode {
+    /// Exact compositing where anything is transparent.
+    #[default]
+    Auto,
+    /// Always the exact sweep.
+    Exact,
+    /// The paper's CSG traversal (reference).
+    Csg,
+    /// Everything opaque.
+    Off,
+}
+
+impl TransparencyMode {
+    /// The library's mode.
+    pub fn mode(self) -> Transparency {
+        match self {
+            TransparencyMode::Auto => Transparency::Auto,
+            TransparencyMode::Exact => Transparency::Exact,
+            TransparencyMode::Csg => Transparency::Csg,
+            TransparencyMode::Off => Transparency::Off,
+        }
+    }
+}
+
+/// Tone curves of the PNG.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ToneCurve {
+    /// ACES for the path tracer, clamp for the others.
+    #[default]
+    Auto,
+    /// Clip at 1.
+    Clamp,
+    /// ACES filmic curve.
+    Aces,
+}
+
+/// How one data file becomes tubes: radius and colour rules, opacity, emission, selection.
+/// Every value was checked where it entered (finite, positive, ranges with MIN < MAX, a valid
+/// transfer function); what depends on the data (attribute names, type names) is checked by
+/// [`style::apply`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct StyleSpec {
+    /// Every point gets this radius (> 0).
+    pub radius: Option<f32>,
+    /// Every radius times this (> 0), after `radius` / `radius_by`.
+    pub radius_scale: f32,
+    /// Radius from an attribute, mapped linearly onto `radius_range`.
+    pub radius_by: Option<String>,
+    /// Radii for the smallest and largest value of `radius_by`.
+    pub radius_range: Option<[f32; 2]>,
+    /// Colour source: an attribute, `direction`, `type` or `line`.
+    pub color_by: Option<String>,
+    /// Colour map name for scalar sources.
+    pub colormap: String,
+    /// Attribute values at the ends of the colour map.
+    pub color_range: Option<[f32; 2]>,
+    /// One colour for everything (linear RGB in [0, 1]).
+    pub color: Option<[f32; 3]>,
+    /// SWC types to keep, in the `--types` form (`axon,dendrite,7`).
+    pub types: Option<String>,
+    /// Opacity from an attribute through `opacity_tf`.
+    pub opacity_by: Option<String>,
+    /// Attribute values mapped to 0 and 1 of `opacity_tf`.
+    pub opacity_range: Option<[f32; 2]>,
+    /// Transfer function `X:A,...` (valid).
+    pub opacity_tf: String,
+    /// Emission strength from an attribute (emissive material only).
+    pub emission_by: Option<String>,
+    /// Attribute values that emit nothing and full strength.
+    pub emission_range: Option<[f32; 2]>,
+}
+
+impl Default for StyleSpec {
+    /// The data as loaded: radius scale 1, viridis, the transfer function `0:0.05,1:1`.
+    fn default() -> StyleSpec {
+        StyleSpec {
+            radius: None,
+            radius_scale: 1.0,
+            radius_by: None,
+            radius_range: None,
+            color_by: None,
+            colormap: "viridis".into(),
+            color_range: None,
+            color: None,
+            types: None,
+            opacity_by: None,
+            opacity_range: None,
+            opacity_tf: "0:0.05,1:1".into(),
+            emission_by: None,
+            emission_range: None,
+        }
+    }
+}
+
+impl StyleSpec {
+    /// True when a rule changes the loaded tubes (radius, colour, opacity, emission or type
+    /// selection), so they must be styled rather than passed through.
+    pub fn changes_anything(&self) -> bool {
+        self.radius.is_some()
+            || self.radius_by.is_some()
+            || self.radius_scale != 1.0
+            || self.color_by.is_some()
+            || self.color.is_some()
+            || self.types.is_some()
+            || self.opacity_by.is_some()
+            || self.emission_by.is_some()
+    }
+}
+
+/// `p' = R (s p) + t`, radii times `s`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Transform {
+    /// Uniform scale (> 0).
+    pub scale: f64,
+    /// Rotation matrix (row-major), applied after the scale.
+    pub rotate: Option<[[f64; 3]; 3]>,
+    /// Translation, applied last.
+    pub translate: [f64; 3],
+}
+
+impl Default for Transform {
+    fn default() -> Transform {
+        Transform {
+            scale: 1.0,
+            rotate: None,
+            translate: [0.0; 3],
+        }
+    }
+}
+
+impl Transform {
+    /// Whether it changes nothing.
+    pub fn is_identity(&self) -> bool {
+        *self == Transform::default()
+    }
+}
+
+/// One data file and how it becomes tubes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DataSpec {
+    /// Path to load, or [`DEMO`].
+    pub input: String,
+    /// `data[K] (NAME)` in a scene file, for messages.
+    pub label: String,
+    /// Placement in the scene.
+    pub transform: Transform,
+    /// Radius, colour, opacity and selection rules.
+    pub style: StyleSpec,
+    /// This file's material; `None`: [`RenderRequest::material`].
+    pub material: Option<FileMaterial>,
+    /// Opacity of the file in [0, 1], times its `opacity_by` rule.
+    pub opacity: f32,
+}
+
+impl DataSpec {
+    /// `input` with no style, transform or material.
+    pub fn new(input: &str) -> DataSpec {
+        DataSpec {
+            input: input.to_string(),
+            label: input.to_string(),
+            transform: Transform::default(),
+            style: StyleSpec::default(),
+            material: None,
+            opacity: 1.0,
+        }
+    }
+
+    /// Whether the file loads as it is styled, with nothing a scene adds.
+    fn is_plain(&self) -> bool {
+        self.transform.is_identity() && self.material.is_none() && self.opacity == 1.0
+    }
+}
+
+/// Renderer, samples, lights, material and image settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RenderRequest {
+    /// Renderer.
+    pub renderer: Renderer,
+    /// Samples per pixel (1..=1e6); `None`: 1, 16 for scivis, 64 for the path tracer.
+    pub spp: Option<u32>,
+    /// Seconds after which no new frame starts (> 0).
+    pub time_limit: Option<f64>,
+    /// Seed of the per-pixel random numbers.
+    pub seed: u64,
+    /// Most bounces of a path (1..=100000).
+    pub max_depth: u32,
+    /// The material of every file that has none of its own.
+    pub material: MaterialSpec,
+    /// Lights; empty: a key light from the camera's upper left plus ambient light.
+    pub lights: Vec<LightSpec>,
+    /// Ambient-occlusion rays per sample (0..=4096).
+    pub ao_samples: u32,
+    /// Length of ambient-occlusion rays (> 0); `None`: a tenth of the scene diagonal.
+    pub ao_distance: Option<f32>,
+    /// Opacity of every tube in [0, 1], times the per-point opacity.
+    pub opacity: f32,
+    /// How transparency is rendered.
+    pub transparency: TransparencyMode,
+    /// Exposure in stops (finite).
+    pub exposure: f32,
+    /// Tone curve.
+    pub tonemap: ToneCurve,
+    /// Background colour, linear RGB.
+    pub background: [f32; 3],
+}
+
+impl Default for RenderRequest {
+    fn default() -> RenderRequest {
+        RenderRequest {
+            renderer: Renderer::Raycast,
+            spp: None,
+            time_limit: None,
+            seed: 0,
+            max_depth: 16,
+            material: MaterialSpec::default(),
+            lights: Vec::new(),
+            ao_samples: 1,
+            ao_distance: None,
+            opacity: 1.0,
+            transparency: TransparencyMode::Auto,
+            exposure: 0.0,
+            tonemap: ToneCurve::Auto,
+            background: [0.0; 3],
+        }
+    }
+}
+
+/// A whole request: what to load and how, the camera, the render settings.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Request {
+    /// The scene file it was read from, if any (names it in messages).
+    pub scene_file: Option<PathBuf>,
+    /// The data files, in order (at least one).
+    pub data: Vec<DataSpec>,
+    /// The camera.
+    pub camera: CameraRequest,
+    /// Renderer and image settings.
+    pub render: RenderRequest,
+    /// Notes made while the request was put together (values of a scene file that a typed
+    /// flag made unusable and that were dropped); the front end shows them.
+    pub notes: Vec<String>,
+}
+
+/// Values typed on a front end that replace a scene file's (each `Some` was given). A
+/// command line for a plain data file gives every value it has.
+#[derive(Clone, Debug, Default, PartialEq)]
+#[allow(missing_docs)]
+pub struct Overrides {
+    pub size: Option<(u32, u32)>,
+    pub camera_pos: Option<[f64; 3]>,
+    pub camera_target: Option<[f64; 3]>,
+    pub camera_up: Option<[f64; 3]>,
+    pub fovy: Option<f64>,
+    pub view: Option<[f64; 3]>,
+    pub camera_preset: Option<CameraPreset>,
+    pub orbit: Option<f64>,
+    pub elevation: Option<f64>,
+    pub renderer: Option<Renderer>,
+    pub spp: Option<u32>,
+    pub time_limit: Option<f64>,
+    pub seed: Option<u64>,
+    pub max_depth: Option<u32>,
+    pub material: Option<MaterialKind>,
+    pub roughness: Option<f32>,
+    pub emission: Option<f32>,
+    pub lights: Option<Vec<LightSpec>>,
+    pub ao_samples: Option<u32>,
+    pub ao_distance: Option<f32>,
+    pub opacity: Option<f32>,
+    pub transparency: Option<TransparencyMode>,
+    pub exposure: Option<f32>,
+    pub tonemap: Option<ToneCurve>,
+    pub background: Option<[f32; 3]>,
+    pub style: StyleOverrides,
+}
+
+/// Style values typed on a front end; they replace the key of the same name in every data file.
+#[derive(Clone, Debug, Default, PartialEq)]
+#[allow(missing_docs)]
+pub struct StyleOverrides {
+    pub radius: Option<f32>,
+    pub radius_scale: Option<f32>,
+    pub radius_by: Option<String>,
+    pub radius_range: Option<[f32; 2]>,
+    pub color_by: Option<String>,
+    pub colormap: Option<String>,
+    pub color_range: Option<[f32; 2]>,
+    pub color: Option<[f32; 3]>,
+    pub types: Option<String>,
+    pub opacity_by: Option<String>,
+    pub opacity_range: Option<[f32; 2]>,
+    pub opacity_tf: Option<String>,
+    pub emission_by: Option<String>,
+    pub emission_range: Option<[f32; 2]>,
+}
+
+impl StyleOverrides {
+    /// Applies the typed values to `s`; a typed radius or colour replaces the file's rule of the
+    /// same kind.
+    pub fn apply(&self, s: &mut StyleSpec) {
+        macro_rules! set {
+            ($($f:ident),*) => { $( if let Some(v) = &self.$f { s.$f = v.clone(); } )* };
+        }
+        macro_rules! set_opt {
+            ($($f:ident),*) => { $( if self.$f.is_some() { s.$f = self.$f.clone(); } )* };
+        }
+        set!(radius_scale, colormap, opacity_tf);
+        set_opt!(
+            radius,
+            radius_by,
+            radius_range,
+            color_by,
+            color_range,
+            color,
+            types,
+            opacity_by,
+            opacity_range,
+            emission_by,
+            emission_range
+        );
+        if self.radius.is_some() {
+            s.radius_by = None;
+        }
+        if self.radius_by.is_some() && self.radius.is_none() {
+            s.radius = None;
+        }
+        if self.color.is_some() && self.color_by.is_none() {
+            s.color_by = None;
+        }
+    }
+}
+
+/// Loaded tubes with the time the load took.
+pub struct Loaded {
+    /// The validated tube set.
+    pub tubes: TubeSet,
+    /// Seconds spent loading and styling.
+    pub load_s: f64,
+}
+
+impl Request {
+    /// One data file (or [`DEMO`]) with every default.
+    pub fn for_input(input: &str) -> Request {
+        Request {
+            scene_file: None,
+            data: vec![DataSpec::new(input)],
+            camera: CameraRequest::default(),
+            render: RenderRequest::default(),
+            notes: Vec::new(),
+        }
+    }
+
+    /// A scene file when `input` ends in `.toml`, else [`Request::for_input`].
+    pub fn open(input: &str) -> Result<Request, RequestError> {
+        if is_scene(input) {
+            Request::from_scene_file(std::path::Path::new(input))
+        } else {
+            Ok(Request::for_input(input))
+        }
+    }
+
+    /// Replaces values with the typed ones. For a scene file, a typed material key replaces it
+    /// in every file, and what a typed renderer cannot use (materials outside the path tracer,
+    /// lights in the ray caster) is dropped with a note in [`Request::notes`].
+    pub fn apply(&mut self, o: &Overrides) {
+        macro_rules! set {
+            ($dst:expr, $src:expr) => {
+                if let Some(v) = &$src {
+                    $dst = v.clone();
+                }
+            };
+        }
+        let c = &mut self.camera;
+        set!(c.size, o.size);
+        if o.camera_pos.is_some() {
+            c.pos = o.camera_pos;
+        }
+        if o.camera_target.is_some() {
+            c.target = o.camera_target;
+        }
+        set!(c.up, o.camera_up);
+        set!(c.fovy, o.fovy);
+        set!(c.view, o.view);
+        set!(c.preset, o.camera_preset);
+        set!(c.orbit, o.orbit);
+        set!(c.elevation, o.elevation);
+        let r = &mut self.render;
+        set!(r.renderer, o.renderer);
+        if o.spp.is_some() {
+            r.spp = o.spp;
+        }
+        if o.time_limit.is_some() {
+            r.time_limit = o.time_limit;
+        }
+        set!(r.seed, o.seed);
+        set!(r.max_depth, o.max_depth);
+        set!(r.material.kind, o.material);
+        set!(r.material.roughness, o.roughness);
+        set!(r.material.emission, o.emission);
+        set!(r.lights, o.lights);
+        set!(r.ao_samples, o.ao_samples);
+        if o.ao_distance.is_some() {
+            r.ao_distance = o.ao_distance;
+        }
+        set!(r.opacity, o.opacity);
+        set!(r.transparency, o.transparency);
+        set!(r.exposure, o.exposure);
+        set!(r.tonemap, o.tonemap);
+        set!(r.background, o.background);
+        for d in &mut self.data {
+            o.style.apply(&mut d.style);
+            if let Some(m) = &mut d.material {
+                set!(m.kind, o.material);
+                if o.roughness.is_some() {
+                    m.roughness = o.roughness;
+                }
+                if o.emission.is_some() {
+                    m.emission = o.emission;
+                }
+            }
+        }
+        let Some(path) = &self.scene_file else {
+            return;
+        };
+        // A file written for the path tracer still renders with another renderer from the
+        // command line: its materials and (for raycast) its lights are dropped, not errors.
+        let r = &mut self.render;
+        if r.renderer != Renderer::Pathtracer
+            && o.material.is_none()
+            && (r.material.kind != MaterialKind::Diffuse
+                || self
+                    .data
+                    .iter()
+                    .any(|d| d.material.is_some_and(|m| m.kind != MaterialKind::Diffuse)))
+        {
+            self.notes.push(format!(
+                "{}: materials are used by the path tracer only",
+                path.display()
+            ));
+            r.material.kind = MaterialKind::Diffuse;
+            for d in &mut self.data {
+                if let Some(m) = &mut d.material {
+                    m.kind = MaterialKind::Diffuse;
+                }
+            }
+        }
+        if r.renderer == Renderer::Raycast && !r.lights.is_empty() && o.lights.is_none() {
+            self.notes.push(format!(
+                "{}: the ray caster uses an eye light; the scene's lights are unused",
+                path.display()
+            ));
+            r.lights.clear();
+        }
+    }
+
+    /// Loads, styles, transforms and merges the data files into one validated tube set.
+    pub fn load(&self, report: &impl Report) -> Result<Loaded, RequestError> {
+        let t0 = std::time::Instant::now();
+        let tubes = match &self.data[..] {
+            [one] if self.scene_file.is_none() && one.is_plain() => {
+                style::apply(load_raw(&one.input, report)?, &one.style, report)?
+            }
+            _ => merge::merge(self, report)?,
+        };
+        Ok(Loaded {
+            tubes,
+            load_s: t0.elapsed().as_secs_f64(),
+        })
+    }
+
+    /// The render settings for camera `cam` (default lights and the gradient sky's up axis
+    /// follow the camera).
+    pub fn settings(&self, cam: &gtubes_render::Camera) -> Result<RenderSettings, RequestError> {
+        settings::settings(self, cam)
+    }
+
+    /// The materials in id order and the id of each data file (see [`merge`]): files whose
+    /// materials agree share one, so a scene whose files agree has one material and no ids.
+    fn material_slots(&self) -> (Vec<Option<FileMaterial>>, Vec<usize>) {
+        let mut list: Vec<Option<FileMaterial>> = Vec::new();
+        let of_file = self
+            .data
+            .iter()
+            .map(|f| {
+                let m = f.material.map(|m| FileMaterial { color: None, ..m });
+                list.iter().position(|x| *x == m).unwrap_or_else(|| {
+                    list.push(m);
+                    list.len() - 1
+                })
+            })
+            .collect();
+        (list, of_file)
+    }
+
+    /// The complete materials in id order.
+    pub fn materials(&self) -> Vec<MaterialSpec> {
+        let base = self.render.material;
+        self.material_slots()
+            .0
+            .iter()
+            .map(|m| match m {
+                None => base,
+                Some(m) => MaterialSpec {
+                    kind: m.kind,
+                    roughness: m.roughness.unwrap_or(base.roughness),
+                    emission: m.emission.unwrap_or(base.emission),
+                },
+            })
+            .collect()
+    }
+}
+
+/// Loads a file, or the demo, with no styling; reports the loader's warnings.
+pub fn load_raw(input: &str, report: &impl Report) -> Result<gtubes_formats::Loaded, RequestError> {
+    if input == DEMO {
+        let (set, types) = gtubes_gen::demo_neuron_typed(7);
+        let mut loaded = gtubes_formats::Loaded::from_tubes(set);
+        loaded.point_type = types;
+        return Ok(loaded);
+    }
+    let size = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
+    let stage = report.stage(format!("loading {input} ({:.1} MB)", size as f64 / 1e6));
+    let loaded = gtubes_formats::load(std::path::Path::new(input))?;
+    drop(stage);
+    for w in &loaded.warnings {
+        report.warning(&w.to_string());
+    }
+    Ok(loaded)
+}
+
+/// Runs the README's example as a doctest, so it cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+struct ReadmeDoctests;
