@@ -84,3 +84,54 @@ fn bench_prints_json() {
         assert!(v[k].as_f64().unwrap() >= 0.0, "{k}");
     }
 }
+
+/// Issue 12: a negative number after a numeric flag is its value, so it gets the value's own
+/// message, not clap's "to pass '-1' as a value, use '-- -1'".
+#[test]
+fn negative_numbers_reach_the_validation_message() {
+    let d = scratch("negative");
+    let png = d.join("x.png");
+    let png = png.to_str().unwrap();
+    for (flag, value, msg) in [
+        ("--radius", "-1", "`-1` is not a positive number"),
+        ("--radius-scale", "-2", "`-2` is not a positive number"),
+        ("--opacity", "-0.5", "`-0.5` is not a number in [0, 1]"),
+        ("--spp", "-3", "-3 is not in 1..=1000000"),
+    ] {
+        let e = fails(&["render", "demo", "-o", png, flag, value]);
+        assert!(e.contains(msg) && e.contains(flag), "{flag} {value}: {e}");
+        assert!(!e.contains("-- "), "{flag} {value}: {e}");
+    }
+    let e = fails(&["render", "demo", "-o", png, "--fovy", "-5"]);
+    assert!(e.contains("--fovy -5 is outside (0, 180) degrees"), "{e}");
+}
+
+/// `gtubes view` takes the same flags as `render` through the same parser (the separate
+/// `gtubes-view` binary with its own parser is gone): the same bad values, the same messages.
+/// Every case fails before a window would open.
+#[test]
+fn view_rejects_bad_flags_as_render_does() {
+    let d = scratch("view_flags");
+    let png = d.join("x.png");
+    let png = png.to_str().unwrap();
+    for bad in [
+        &["--radius", "-1"][..],
+        &["--size", "0x10"],
+        &["--opacity", "2"],
+        &["--transparency", "sometimes"],
+        &["--view", "1,2"],
+        &["--colormap", "nope", "--color-by", "type"],
+        &["--types", "wings"],
+        &["--fovy", "0", "--camera-preset", "near"],
+    ] {
+        let mut render = vec!["render", "demo", "-o", png];
+        render.extend_from_slice(bad);
+        let mut view = vec!["view", "demo"];
+        view.extend_from_slice(bad);
+        // The message line; clap's usage line below it names the subcommand.
+        let first = |e: String| e.lines().next().unwrap_or("").to_string();
+        let (r, v) = (first(fails(&render)), first(fails(&view)));
+        assert!(r.contains("error"), "{bad:?}: {r}");
+        assert_eq!(r, v, "{bad:?}");
+    }
+}

@@ -443,7 +443,7 @@ fn colour_keys_recolour_a_file_by_attribute() {
     let dir = tempdir("colour");
     let trk = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../tests/data/trk/nibabel_complex.trk"
+        "/tests/data/trk/nibabel_complex.trk"
     );
     let s = Session::start(
         &x,

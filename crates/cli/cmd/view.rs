@@ -1,7 +1,7 @@
 //! `gtubes view`: the interactive window of `gtubes-viewer`, from the same request as `render`.
 //! Without style rules, a scene file or a camera that needs the points (`near`, `--orbit`,
 //! `--elevation`, `--print-camera`), the viewer loads the file itself on a worker thread (the
-//! window opens at once); otherwise the tubes are loaded and styled here first, so the window
+//! window opens at once; the viewer applies `--radius-scale`); otherwise the tubes are loaded and styled here first, so the window
 //! shows exactly what `render` would. The camera is fitted to the tubes' bounds, computed from
 //! the points: the viewer builds the one BVH.
 
@@ -18,6 +18,14 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     let mut o = Overrides::default();
     crate::request::camera(&a.camera, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
+    // For one data file the viewer applies the radius scale itself (its +/- keys change it),
+    // so the file stays unstyled and keeps its attributes for the colour keys. A scene file's
+    // typed scale replaces its files' own, as in `render`.
+    let radius_scale = if gtubes_request::is_scene(&a.input) {
+        1.0
+    } else {
+        o.style.radius_scale.take().unwrap_or(1.0)
+    };
     o.renderer = ex.has("renderer").then(|| a.renderer.into());
     o.opacity = ex.has("opacity").then_some(a.opacity);
     o.transparency = ex.has("transparency").then(|| a.transparency.into());
@@ -70,6 +78,7 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     o.transparency = req.render.transparency.mode();
     o.renderer = req.render.renderer.kind();
     o.view = view;
+    o.radius_scale = radius_scale;
     o.motion_factor = a.motion_factor;
     o.screenshot_dir = a.screenshot_dir.clone();
     o.script = Script {
