@@ -2,71 +2,11 @@
 //! `convert` writes (`.gtubes` loads fastest).
 
 use anyhow::{bail, Result};
-use clap::Args;
 use gtubes_formats::{Attribute, Loaded, Per};
 use gtubes_gen::{BundleParams, Field, FlowParams, RadiusRule};
-use std::path::PathBuf;
 use std::time::Instant;
 
-#[derive(Args, Debug)]
-pub struct GenerateArgs {
-    /// What to generate: tornado (Crawfis), abc (Arnold–Beltrami–Childress), double-gyre
-    /// (Shadden et al.), or bundle (a dense DTI-like fibre bundle).
-    pub kind: String,
-    /// Number of lines (seeds).
-    #[arg(long)]
-    pub lines: Option<usize>,
-    /// RK4 steps per line (flows) or points per fibre (bundle).
-    #[arg(long)]
-    pub steps: Option<usize>,
-    /// Aim for about this many links instead of --lines (flows: lines = links / steps).
-    #[arg(long)]
-    pub links: Option<usize>,
-    /// RK4 step size (default: per field).
-    #[arg(long)]
-    pub dt: Option<f64>,
-    /// Pathlines (time-dependent) instead of streamlines.
-    #[arg(long)]
-    pub pathlines: bool,
-    /// Random seed.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Constant radius.
-    #[arg(long)]
-    pub radius: Option<f32>,
-    /// `speed`: radius encodes the flow speed, as in the paper's tornado.
-    #[arg(long, value_name = "speed")]
-    pub radius_by: Option<String>,
-    /// Radii of the slowest and fastest points for --radius-by speed, MIN,MAX.
-    #[arg(long, value_name = "MIN,MAX")]
-    pub radius_range: Option<String>,
-    /// Output file (.gtubes, .swc, .vtk, .tubes).
-    #[arg(short, long)]
-    pub output: PathBuf,
-}
-
-#[derive(Args, Debug)]
-pub struct AssembleArgs {
-    /// Base neurons (SWC or any input format), chosen at random for each copy.
-    #[arg(required = true)]
-    pub bases: Vec<String>,
-    /// Number of neurons to place.
-    #[arg(long)]
-    pub count: usize,
-    /// Side of the cube the somata are placed in (default: grows with cbrt(count) so the density
-    /// stays constant).
-    #[arg(long = "box")]
-    pub box_size: Option<f32>,
-    /// Density factor for the default box (1 = bases about one diameter apart).
-    #[arg(long, default_value_t = 1.0)]
-    pub density: f32,
-    /// Random seed.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Output file (.gtubes, .swc, .vtk, .tubes).
-    #[arg(short, long)]
-    pub output: PathBuf,
-}
+use crate::flags::{AssembleArgs, GenerateArgs};
 
 fn parse_range(s: &str) -> Result<(f32, f32)> {
     let Some((a, b)) = s.split_once(',') else {
