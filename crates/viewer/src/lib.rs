@@ -74,7 +74,7 @@ pub fn renderer_name(kind: RendererKind) -> String {
     format!("{kind:?}").to_lowercase()
 }
 
-/// The controls, as shown by `gtubes-view --help` and the crate README.
+/// The controls, as listed in the crate README (and `gtubes view --help` in short).
 pub const CONTROLS: &str = "\
   left drag            orbit around the target
   right/middle drag,
