@@ -4,12 +4,14 @@
 //! disjoint slices with no locking) and each band is walked in TILE × TILE blocks so that
 //! neighbouring rays, which visit the same BVH nodes, run back to back.
 //!
-//! **Progressive refinement.** The stochastic renderers (scivis, path tracer) take one sample
-//! per pixel per frame and add it to a linear f32 accumulation buffer; after `spp` frames (or
+//! **Progressive refinement.** Every renderer takes one sample per pixel per frame and adds it
+//! to a linear f32 accumulation buffer; after `spp` frames (or
 //! when `time_limit` has passed at the end of a frame) the buffer divided by the frame count is
 //! the image. Sample 0 goes through the pixel centre (so depth and the one-sample image line up
-//! with the ray caster and the peers); sample k ≥ 1 through a uniform point of the pixel (a box
-//! filter).
+//! with the peers); sample k ≥ 1 through a uniform point of the pixel (a box filter), which
+//! anti-aliases edges in every renderer, the ray caster included. With `spp > 1` the depth
+//! buffer stays the centre ray's (sample 0's, exact and comparable pixel by pixel), while
+//! colour, normal and albedo are the means over all samples.
 //!
 //! **Determinism.** Every pixel sample draws from its own generator seeded by
 //! (pixel, sample index, seed), see [`crate::sampling`], and depends on nothing else, so the
@@ -62,7 +64,8 @@ pub struct RenderSettings {
     /// [`Material::Diffuse`] rather than panicking mid-frame; [`RenderSettings::check`] turns
     /// that case into an error before rendering.
     pub materials: Vec<Material>,
-    /// Frames (samples per pixel) to accumulate; the ray caster always takes one.
+    /// Frames (samples per pixel) to accumulate, for every renderer (the ray caster's frames
+    /// anti-alias: sample 0 through the pixel centre, the others jittered).
     pub spp: u32,
     /// Stop after the first whole frame that ends past this many seconds.
     pub time_limit: Option<f64>,
@@ -239,8 +242,7 @@ pub(crate) fn primary(cam: &Camera, x: u32, y: u32, index: u32, rng: &mut Rng) -
     }
 }
 
-/// Renders on the current rayon pool: one frame for the ray caster, `spp` accumulated frames
-/// (or fewer, with `time_limit`) for the others.
+/// Renders on the current rayon pool: `spp` accumulated frames (or fewer, with `time_limit`).
 pub fn render(scene: &Scene, cam: &Camera, settings: &RenderSettings) -> Frame {
     render_progressive(scene, cam, settings, |_, _| {})
 }
@@ -296,10 +298,7 @@ pub fn render_into<'b>(
     mut on_frame: impl FnMut(u32, u32),
 ) -> &'b Frame {
     let setup = Setup::new(scene, cam, settings);
-    let planned = match settings.renderer {
-        RendererKind::Raycast => 1,
-        _ => settings.spp.max(1),
-    };
+    let planned = settings.spp.max(1);
     let (w, h) = (cam.width, cam.height);
     let n = w as usize * h as usize;
     // Sample 0 assigns instead of adding, so the buffer needs no clearing between frames.
@@ -311,10 +310,10 @@ pub fn render_into<'b>(
         match settings.renderer {
             RendererKind::Raycast => match setup.layered {
                 None => pass(cam, acc, index, |x, y| {
-                    raycast::sample(scene, cam, &setup, x, y)
+                    raycast::sample(scene, cam, &setup, x, y, index)
                 }),
                 Some(mode) => pass(cam, acc, index, |x, y| {
-                    raycast::sample_layered(scene, cam, &setup, x, y, mode)
+                    raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
                 }),
             },
             RendererKind::Scivis => pass(cam, acc, index, |x, y| {

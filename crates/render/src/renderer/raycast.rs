@@ -1,18 +1,30 @@
 //! Ray casting with an eye light: the light sits at the camera, so brightness is |n · d|.
 //! Cheap, shadow-free and exactly what the peer harnesses shade with (0.2 ambient + 0.8 eye
 //! light), which makes images directly comparable.
+//!
+//! Anti-aliasing: frame `index` traces the pixel's ray through [`primary`]'s point (the centre
+//! for frame 0, a seeded uniform point of the pixel after that), so `--spp N` averages N
+//! box-filtered samples and `--spp 1` is the plain centre ray the peers compare against.
 
 use gtubes_math::Vec3;
 use gtubes_scene::Scene;
 
 use super::transparency::composite;
-use super::{PixelSample, Setup};
+use super::{primary, PixelSample, Setup};
+use crate::sampling::Rng;
 use crate::Camera;
 use gtubes_scene::SurfaceMode;
 
 #[inline]
-pub(super) fn sample(scene: &Scene, cam: &Camera, s: &Setup, x: u32, y: u32) -> PixelSample {
-    let ray = cam.ray(x, y);
+pub(super) fn sample(
+    scene: &Scene,
+    cam: &Camera,
+    s: &Setup,
+    x: u32,
+    y: u32,
+    index: u32,
+) -> PixelSample {
+    let ray = ray(cam, s, x, y, index);
     match scene.closest(&ray, 0.0, f32::INFINITY) {
         Some(h) => {
             let k = 0.2 + 0.8 * h.normal.dot(ray.dir).abs();
@@ -35,10 +47,21 @@ pub(super) fn sample_layered(
     s: &Setup,
     x: u32,
     y: u32,
+    index: u32,
     mode: SurfaceMode,
 ) -> PixelSample {
-    let ray = cam.ray(x, y);
+    let ray = ray(cam, s, x, y, index);
     composite(scene, &ray, mode, s, |h| {
         Vec3::from(h.color) * (0.2 + 0.8 * h.normal.dot(ray.dir).abs())
     })
+}
+
+/// The primary ray of frame `index`: the centre ray for frame 0 (no generator is made).
+#[inline]
+fn ray(cam: &Camera, s: &Setup, x: u32, y: u32, index: u32) -> gtubes_math::Ray {
+    if index == 0 {
+        cam.ray(x, y)
+    } else {
+        primary(cam, x, y, index, &mut Rng::for_pixel(x, y, index, s.seed))
+    }
 }
