@@ -109,6 +109,25 @@ pub enum ErrorKind {
     /// or member sizes that cannot be true.
     #[error("{0}")]
     Archive(String),
+    /// An output's directory does not exist (or is not a directory).
+    #[error("cannot write here: directory {dir:?} does not exist")]
+    NoDirectory {
+        /// The directory as named (`.` for a bare file name).
+        dir: String,
+    },
+    /// The extension names no image format [`ImageFormat::of`](crate::ImageFormat::of) knows.
+    #[error(
+        "cannot write image format {extension:?}: expected .png (sRGB, tone mapped), .exr \
+         (linear HDR, 32-bit float RGB) or .npy (linear float32, (H, W, 3)); depth goes to \
+         --depth FILE.npy, and --hdr FILE.exr|FILE.npy adds linear radiance beside a PNG"
+    )]
+    UnknownImageFormat {
+        /// The extension as found (empty when the name has none).
+        extension: String,
+    },
+    /// Two outputs of one run name the same file.
+    #[error("named twice as an output")]
+    DuplicateOutput,
     /// The PNG encoder failed.
     #[error("PNG encoding failed: {0}")]
     Png(String),

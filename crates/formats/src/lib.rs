@@ -53,6 +53,8 @@ pub use error::{ErrorKind, FormatError, Location};
 pub use image::exr::write_exr_rgb_f32;
 pub use image::npy::{read_npy_f32, write_npy_f32};
 pub use image::png::write_png_rgb8;
+pub use image::staged::Staged;
+pub use image::ImageFormat;
 #[doc(hidden)]
 pub use native::reseal_native;
 pub use native::{parse_native, NATIVE_MAGIC};
