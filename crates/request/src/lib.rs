@@ -23,7 +23,7 @@
 //! let bounds = gtubes_scene::Scene::build(&tubes).bounds();
 //! let cam = req.camera.camera(&tubes, bounds).unwrap();
 //! let settings = req.settings(&cam).unwrap();
-//! assert_eq!(settings.spp, 1);
+//! assert_eq!(settings.spp, 4);
 //! ```
 
 pub mod camera;
@@ -39,6 +39,7 @@ pub use camera::{CameraPreset, CameraRequest, NEAR_FRACTION};
 pub use gtubes_render::{RenderSettings, RendererKind, Transparency};
 pub use gtubes_tubes::TubeSet;
 pub use scenefile::is_scene;
+pub use settings::{check_used, default_spp, RENDERER_ONLY};
 pub use value::LightSpec;
 
 /// The input name that selects the built-in demo neuron instead of a file.
@@ -218,6 +219,15 @@ impl Renderer {
             Renderer::Raycast => RendererKind::Raycast,
             Renderer::Scivis => RendererKind::Scivis,
             Renderer::Pathtracer => RendererKind::PathTracer,
+        }
+    }
+
+    /// The name as `--renderer` and the scene file spell it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Renderer::Raycast => "raycast",
+            Renderer::Scivis => "scivis",
+            Renderer::Pathtracer => "pathtracer",
         }
     }
 }
@@ -404,7 +414,8 @@ impl DataSpec {
 pub struct RenderRequest {
     /// Renderer.
     pub renderer: Renderer,
-    /// Samples per pixel (1..=1e6); `None`: 1, 16 for scivis, 64 for the path tracer.
+    /// Samples per pixel (1..=1e6); `None`: [`default_spp`] (4 for the ray caster, 16 for
+    /// scivis, 64 for the path tracer).
     pub spp: Option<u32>,
     /// Seconds after which no new frame starts (> 0).
     pub time_limit: Option<f64>,
@@ -678,6 +689,32 @@ impl Request {
                 path.display()
             ));
             r.lights.clear();
+        }
+        // The same for the renderer-only numbers (ambient occlusion, path depth): a note.
+        let d = RenderRequest::default();
+        let file_values = [
+            (
+                "ao_samples",
+                r.ao_samples != d.ao_samples && o.ao_samples.is_none(),
+            ),
+            (
+                "ao_distance",
+                r.ao_distance.is_some() && o.ao_distance.is_none(),
+            ),
+            (
+                "max_depth",
+                r.max_depth != d.max_depth && o.max_depth.is_none(),
+            ),
+        ];
+        for (key, set) in file_values {
+            let readers = settings::RENDERER_ONLY.iter().find(|(k, _)| *k == key);
+            if set && readers.is_some_and(|(_, rs)| !rs.contains(&r.renderer)) {
+                self.notes.push(format!(
+                    "{}: `{key}` is unused by the {} renderer",
+                    path.display(),
+                    r.renderer.name()
+                ));
+            }
         }
     }
 
