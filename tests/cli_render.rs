@@ -68,6 +68,8 @@ fn image_is_identical_for_any_thread_count() {
 /// The demo against a stored reference image, within a tolerance (it guards the camera
 /// convention, shading and geometry together; regenerate deliberately with
 /// `gtubes render demo -o tests/data/ref/demo_128x96.png --size 128x96` when they change).
+/// Renewed for issue 12: the ray caster now takes 4 anti-aliasing samples by default (the
+/// old reference is byte for byte what `--spp 1` gives).
 #[test]
 fn demo_matches_reference_image() {
     let d = scratch("render_ref");

@@ -7,6 +7,7 @@ mod cli_errors;
 mod cli_generate;
 mod cli_info;
 mod cli_mesh;
+mod cli_outputs;
 mod cli_peers;
 mod cli_render;
 mod cli_scene;

@@ -38,3 +38,38 @@ pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
         crate::progress::Stage::new(format!("building the BVH over {} links", tubes.len()));
     gtubes_scene::Scene::build(tubes)
 }
+
+/// Bytes of memory the system can give now: `MemAvailable` of /proc/meminfo (Linux); `None`
+/// where that is unknown.
+fn memory_available() -> Option<u64> {
+    let info = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = info.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kib: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib.saturating_mul(1024))
+}
+
+/// Fails, before anything is loaded, when the buffers of a `width` × `height` image
+/// (`extra_per_pixel` bytes of outputs beside the render's own buffers) need more memory than
+/// is available: a clear message naming `--size` and the bytes, not an allocation abort
+/// mid-render. Where the available memory is unknown, 2³¹ pixels is the limit.
+pub fn check_image_memory(width: u32, height: u32, extra_per_pixel: u64) -> Result<()> {
+    let pixels = width as u64 * height as u64;
+    let render = gtubes_render::Buffers::bytes_for(width, height);
+    let need = render.saturating_add(pixels.saturating_mul(extra_per_pixel));
+    let gib = |b: u64| b as f64 / (1u64 << 30) as f64;
+    match memory_available() {
+        Some(avail) if need > avail => anyhow::bail!(
+            "--size {width}x{height} needs {need} bytes ({:.1} GiB: {} B per pixel for the \
+             render, {extra_per_pixel} for the outputs) but only {avail} bytes ({:.1} GiB) of \
+             memory are available",
+            gib(need),
+            render / pixels.max(1),
+            gib(avail)
+        ),
+        None if pixels > 1 << 31 => anyhow::bail!(
+            "--size {width}x{height} is {pixels} pixels ({need} bytes of buffers); the limit is \
+             2^31 pixels"
+        ),
+        _ => Ok(()),
+    }
+}

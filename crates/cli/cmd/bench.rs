@@ -154,7 +154,18 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             anyhow::bail!("--{} needs --mesh", id.replace('_', "-"));
         }
     }
+    // Each timed frame is one sample per pixel (the paper's frames per second).
+    for flag in ["spp", "time_limit"] {
+        if a.explicit.has(flag) {
+            anyhow::bail!(
+                "--{} is for gtubes render: bench times frames of one sample per pixel \
+                 (see --frames)",
+                flag.replace('_', "-")
+            );
+        }
+    }
     let req = crate::request::open(&a.input, &o)?;
+    gtubes_request::check_used(req.render.renderer, |f| a.explicit.has(f))?;
     let input = req.load(&job::Stderr)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     if a.mesh && a.variant.is_some() {

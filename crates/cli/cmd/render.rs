@@ -1,6 +1,7 @@
 use anyhow::Result;
+use gtubes_formats::{ImageFormat, Staged};
 use gtubes_render::{RendererKind, Tonemap};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use gtubes_request::{Overrides, ToneCurve};
 
@@ -13,6 +14,57 @@ fn ext(p: &Path) -> Option<String> {
         .map(str::to_ascii_lowercase)
 }
 
+/// The image and the extra outputs, formats checked (nothing touched on disk yet).
+struct Outputs {
+    image: ImageFormat,
+    /// (flag, path) of the float32 `.npy` AOVs.
+    aovs: Vec<(&'static str, PathBuf)>,
+    /// `--hdr`: `.exr` or `.npy`.
+    hdr: Option<ImageFormat>,
+}
+
+impl Outputs {
+    fn check(a: &RenderArgs) -> Result<Outputs> {
+        let image = ImageFormat::of(&a.output)?;
+        let mut aovs = Vec::new();
+        for (flag, p) in [
+            ("--depth", &a.depth),
+            ("--normal", &a.normal),
+            ("--albedo", &a.albedo),
+            ("--surface-count", &a.surface_count),
+        ] {
+            if let Some(p) = p {
+                if ext(p).as_deref() != Some("npy") {
+                    anyhow::bail!("{}: {flag} must be a .npy file", p.display());
+                }
+                aovs.push((flag, p.clone()));
+            }
+        }
+        let hdr = match &a.hdr {
+            Some(p) => match ImageFormat::of(p) {
+                Ok(f @ (ImageFormat::Exr | ImageFormat::Npy)) => Some(f),
+                _ => anyhow::bail!("{}: --hdr must be a .exr or .npy file", p.display()),
+            },
+            None => None,
+        };
+        Ok(Outputs { image, aovs, hdr })
+    }
+
+    /// Bytes per pixel the outputs allocate beside the render's buffers (the PNG's 8-bit
+    /// copy, the surface counts); the float outputs are streamed from the frame.
+    fn bytes_per_pixel(&self, a: &RenderArgs) -> u64 {
+        let png = if self.image == ImageFormat::Png { 3 } else { 0 };
+        png + if a.surface_count.is_some() { 4 } else { 0 }
+    }
+
+    /// Every path, in the order they are written.
+    fn paths<'a>(&'a self, a: &'a RenderArgs) -> impl Iterator<Item = &'a Path> {
+        std::iter::once(a.output.as_path())
+            .chain(self.aovs.iter().map(|(_, p)| p.as_path()))
+            .chain(a.hdr.as_deref())
+    }
+}
+
 pub fn run(a: &RenderArgs) -> Result<()> {
     let ex = crate::request::given(&a.input, &a.explicit);
     let mut o = Overrides::default();
@@ -22,24 +74,16 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     o.exposure = ex.has("exposure").then_some(a.exposure);
     o.tonemap = ex.has("tonemap").then(|| a.tonemap.into());
     o.background = ex.has("background").then(|| a.background.map(|v| v as f32));
-    if ext(&a.output).as_deref() != Some("png") {
-        anyhow::bail!("{}: output must be a .png file", a.output.display());
-    }
-    for (flag, p) in [
-        ("--depth", &a.depth),
-        ("--normal", &a.normal),
-        ("--albedo", &a.albedo),
-        ("--surface-count", &a.surface_count),
-    ] {
-        if let Some(p) = p {
-            if ext(p).as_deref() != Some("npy") {
-                anyhow::bail!("{}: {flag} must be a .npy file", p.display());
+    let outputs = Outputs::check(a)?;
+    if outputs.image != ImageFormat::Png {
+        for flag in ["exposure", "tonemap"] {
+            if a.explicit.has(flag) {
+                anyhow::bail!(
+                    "--{flag} shapes the PNG only; {} holds linear radiance (write a .png, or \
+                     add --hdr beside one)",
+                    a.output.display()
+                );
             }
-        }
-    }
-    if let Some(p) = &a.hdr {
-        if !matches!(ext(p).as_deref(), Some("exr" | "npy")) {
-            anyhow::bail!("{}: --hdr must be a .exr or .npy file", p.display());
         }
     }
     if !gtubes_request::is_scene(&a.input)
@@ -49,6 +93,17 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         anyhow::bail!("--emission-by needs --material emissive (and --renderer pathtracer)");
     }
     let req = crate::request::open(&a.input, &o)?;
+    // What was typed for another renderer can only be a mistake (a scene file's values for
+    // another renderer were dropped with a note by the request already).
+    gtubes_request::check_used(req.render.renderer, |f| a.explicit.has(f))?;
+    let (w, h) = req.camera.size;
+    job::check_image_memory(w, h, outputs.bytes_per_pixel(a))?;
+    // Every output checked (directory, name, duplicates) and staged before any work.
+    let mut staged = Staged::new();
+    let mut temps = Vec::new();
+    for p in outputs.paths(a) {
+        temps.push(staged.add(p)?);
+    }
     let input = req.load(&job::Stderr)?;
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let scene = job::build_scene(&input.tubes);
@@ -80,47 +135,59 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     if settings.time_limit.is_some() {
         eprintln!(
             "gtubes: {} of {} frames (samples per pixel) within the time limit",
-            frame.samples,
-            if settings.renderer == RendererKind::Raycast {
-                1
-            } else {
-                settings.spp
-            }
+            frame.samples, settings.spp
         );
     }
-    let tonemap = match req.render.tonemap {
-        ToneCurve::Clamp => Tonemap::Clamp,
-        ToneCurve::Aces => Tonemap::Aces,
-        ToneCurve::Auto if settings.renderer == RendererKind::PathTracer => Tonemap::Aces,
-        ToneCurve::Auto => Tonemap::Clamp,
+    // Format errors name the file; they name the temporary file, so say which output it is.
+    let named = |p: &Path| {
+        let p = p.display().to_string();
+        move |e: gtubes_formats::FormatError| anyhow::anyhow!("writing {p}: {e}")
     };
-    let exposure = req.render.exposure;
-    let png = if exposure == 0.0 && tonemap == Tonemap::Clamp {
-        frame.to_srgb8()
-    } else {
-        frame.to_srgb8_tonemapped(exposure, tonemap)
-    };
-    // Format errors name the file already.
-    gtubes_formats::write_png_rgb8(&a.output, frame.width, frame.height, &png)?;
-    let (h, w) = (frame.height as usize, frame.width as usize);
-    if let Some(d) = &a.depth {
-        gtubes_formats::write_npy_f32(d, &[h, w], &frame.depth)?;
-    }
-    if let Some(p) = &a.normal {
-        gtubes_formats::write_npy_f32(p, &[h, w, 3], &frame.normal)?;
-    }
-    if let Some(p) = &a.albedo {
-        gtubes_formats::write_npy_f32(p, &[h, w, 3], &frame.albedo)?;
-    }
-    if let (Some(p), Some(c)) = (&a.surface_count, &counts) {
-        gtubes_formats::write_npy_f32(p, &[h, w], c)?;
-    }
-    if let Some(p) = &a.hdr {
-        if ext(p).as_deref() == Some("exr") {
-            gtubes_formats::write_exr_rgb_f32(p, frame.width, frame.height, &frame.rgb)?;
-        } else {
-            gtubes_formats::write_npy_f32(p, &[h, w, 3], &frame.rgb)?;
+    let (hh, ww) = (frame.height as usize, frame.width as usize);
+    let mut temp = temps.iter();
+    let mut next = || temp.next().expect("one temporary file per output");
+    let image = next();
+    match outputs.image {
+        ImageFormat::Png => {
+            let tonemap = match req.render.tonemap {
+                ToneCurve::Clamp => Tonemap::Clamp,
+                ToneCurve::Aces => Tonemap::Aces,
+                ToneCurve::Auto if settings.renderer == RendererKind::PathTracer => Tonemap::Aces,
+                ToneCurve::Auto => Tonemap::Clamp,
+            };
+            let exposure = req.render.exposure;
+            let png = if exposure == 0.0 && tonemap == Tonemap::Clamp {
+                frame.to_srgb8()
+            } else {
+                frame.to_srgb8_tonemapped(exposure, tonemap)
+            };
+            gtubes_formats::write_png_rgb8(image, frame.width, frame.height, &png)
         }
+        ImageFormat::Exr => {
+            gtubes_formats::write_exr_rgb_f32(image, frame.width, frame.height, &frame.rgb)
+        }
+        ImageFormat::Npy => gtubes_formats::write_npy_f32(image, &[hh, ww, 3], &frame.rgb),
     }
+    .map_err(named(&a.output))?;
+    for (flag, p) in &outputs.aovs {
+        let (shape, data): (&[usize], &[f32]) = match *flag {
+            "--depth" => (&[hh, ww], &frame.depth),
+            "--normal" => (&[hh, ww, 3], &frame.normal),
+            "--albedo" => (&[hh, ww, 3], &frame.albedo),
+            _ => (&[hh, ww], counts.as_deref().unwrap_or_default()),
+        };
+        gtubes_formats::write_npy_f32(next(), shape, data).map_err(named(p))?;
+    }
+    if let (Some(p), Some(format)) = (&a.hdr, outputs.hdr) {
+        let t = next();
+        if format == ImageFormat::Exr {
+            gtubes_formats::write_exr_rgb_f32(t, frame.width, frame.height, &frame.rgb)
+        } else {
+            gtubes_formats::write_npy_f32(t, &[hh, ww, 3], &frame.rgb)
+        }
+        .map_err(named(p))?;
+    }
+    // All written: publish them together (a failure above removed every temporary file).
+    staged.commit()?;
     Ok(())
 }

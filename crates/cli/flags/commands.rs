@@ -12,7 +12,9 @@ pub struct RenderArgs {
     /// Input file (.swc, .trk, .tck, .trx, .vtk, .gtubes, .tubes, .txt), a scene file (.toml,
     /// see docs/scene-files.md; flags override it) or `demo`.
     pub input: String,
-    /// Output image (.png).
+    /// Output image, by extension: .png (sRGB after --exposure and --tonemap), .exr (linear
+    /// HDR, 32-bit float RGB) or .npy (linear float32, H x W x 3). Every output is checked
+    /// before the render and written under a temporary name: a failed run leaves none.
     #[arg(short, long)]
     pub output: PathBuf,
     #[command(flatten)]
@@ -21,7 +23,8 @@ pub struct RenderArgs {
     pub style: StyleArgs,
     #[command(flatten)]
     pub shading: ShadingArgs,
-    /// Exposure in stops (the PNG shows radiance x 2^EXPOSURE).
+    /// Exposure in stops (the PNG shows radiance x 2^EXPOSURE; .exr, .npy and --hdr stay
+    /// linear).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_finite)]
     pub exposure: f32,
     /// Tone curve of the PNG.
@@ -43,7 +46,9 @@ pub struct RenderArgs {
     /// as float32 (H, W) .npy.
     #[arg(long, value_name = "FILE.npy")]
     pub surface_count: Option<PathBuf>,
-    /// Background colour R,G,B in [0, 1] (linear).
+    /// Background colour R,G,B in [0, 1] (linear) of rays that miss. Where a sky light
+    /// (`--light sky:...`, the path tracer's default gradient sky) is seen instead, the sky shows
+    /// and the background does not.
     #[arg(long, value_parser = parse_vec3, default_value = "0,0,0")]
     pub background: [f64; 3],
     /// Worker threads (default: all cores).

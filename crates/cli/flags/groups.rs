@@ -15,8 +15,10 @@ pub struct ShadingArgs {
     /// Renderer.
     #[arg(long, value_enum, default_value_t = Renderer::Raycast)]
     pub renderer: Renderer,
-    /// Samples per pixel: one-sample frames accumulated progressively (default: 16 for scivis,
-    /// 64 for the path tracer; the ray caster takes one).
+    /// Samples per pixel: one-sample frames accumulated progressively, sample 0 through the
+    /// pixel centre, the others jittered (anti-aliasing). Default: 4 for the ray caster, 16 for
+    /// scivis, 64 for the path tracer. --depth is the centre ray's; colour, --normal and
+    /// --albedo are means over the samples.
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
     pub spp: Option<u32>,
     /// Stop after the first whole frame that ends past SECONDS (prints the frames done).
@@ -44,7 +46,8 @@ pub struct ShadingArgs {
     /// `sky:gradient[:SCALE]`, `ambient:L` (= sky:uniform:L). E, I and L are a number or R,G,B.
     #[arg(long, value_parser = parse_light, allow_hyphen_values = true, value_name = "SPEC")]
     pub light: Vec<LightSpec>,
-    /// Ambient-occlusion rays per pixel sample (scivis); 0 leaves ambient light unoccluded.
+    /// Ambient-occlusion rays per pixel sample (scivis only; refused with another renderer); 0
+    /// leaves ambient light unoccluded.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(0..=4096))]
     pub ao_samples: u32,
     /// Length of ambient-occlusion rays (default: a tenth of the scene diagonal).

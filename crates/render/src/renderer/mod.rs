@@ -283,6 +283,14 @@ pub struct Buffers {
 }
 
 impl Buffers {
+    /// Bytes a render of `width` × `height` allocates (the accumulation buffer and the
+    /// [`Frame`]'s colour, depth, normal and albedo), so a front end can refuse a size that does
+    /// not fit in memory before allocating. Saturates instead of overflowing.
+    pub fn bytes_for(width: u32, height: u32) -> u64 {
+        let per_pixel = std::mem::size_of::<Accum>() as u64 + 10 * 4;
+        (width as u64 * height as u64).saturating_mul(per_pixel)
+    }
+
     /// The last frame rendered into these buffers.
     pub fn frame(&self) -> &Frame {
         &self.frame
