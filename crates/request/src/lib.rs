@@ -760,3 +760,74 @@ pub fn load_raw(input: &str, report: &impl Report) -> Result<gtubes_formats::Loa
 #[cfg(doctest)]
 #[doc = include_str!("../README.md")]
 struct ReadmeDoctests;
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene() -> Request {
+        let mut req = Request::for_input(DEMO);
+        req.scene_file = Some(PathBuf::from("s.toml"));
+        let mut a = DataSpec::new(DEMO);
+        a.style.radius_by = Some("fa".into());
+        a.material = Some(FileMaterial {
+            kind: MaterialKind::Plastic,
+            roughness: Some(0.1),
+            emission: None,
+            color: None,
+        });
+        let mut b = DataSpec::new(DEMO);
+        b.style.radius = Some(2.0);
+        req.data = vec![a, b];
+        req.render.lights = vec![LightSpec::GradientSky(1.0)];
+        req
+    }
+
+    #[test]
+    fn typed_values_replace_the_scene_files() {
+        let mut req = scene();
+        req.apply(&Overrides {
+            renderer: Some(Renderer::Pathtracer),
+            roughness: Some(0.5),
+            style: StyleOverrides {
+                radius: Some(3.0),
+                ..StyleOverrides::default()
+            },
+            ..Overrides::default()
+        });
+        // A typed radius replaces every file's radius rule.
+        for d in &req.data {
+            assert_eq!(
+                (d.style.radius, d.style.radius_by.as_deref()),
+                (Some(3.0), None)
+            );
+        }
+        // A typed roughness replaces the file's key; the file without a material takes the
+        // request's, so there are two materials.
+        let m = req.materials();
+        assert_eq!(m.len(), 2);
+        assert_eq!((m[0].kind, m[0].roughness), (MaterialKind::Plastic, 0.5));
+        assert_eq!((m[1].kind, m[1].roughness), (MaterialKind::Diffuse, 0.5));
+        assert!(req.notes.is_empty(), "{:?}", req.notes);
+    }
+
+    #[test]
+    fn what_a_typed_renderer_cannot_use_is_dropped_with_a_note() {
+        let mut req = scene();
+        req.apply(&Overrides::default());
+        assert_eq!(req.notes.len(), 2, "{:?}", req.notes);
+        assert!(req.notes[0].contains("path tracer only"));
+        assert!(req.render.lights.is_empty());
+        assert!(req
+            .materials()
+            .iter()
+            .all(|m| m.kind == MaterialKind::Diffuse));
+        // Without a scene file nothing is dropped: the settings refuse instead.
+        let mut one = Request::for_input(DEMO);
+        one.render.material.kind = MaterialKind::Metal;
+        one.apply(&Overrides::default());
+        let cam = gtubes_render::Camera::fit(gtubes_math::Aabb::EMPTY, 4, 4, 40.0);
+        let e = one.settings(&cam).unwrap_err().to_string();
+        assert!(e.contains("--material needs --renderer pathtracer"), "{e}");
+    }
+}
