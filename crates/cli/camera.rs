@@ -83,7 +83,7 @@ fn centroid(tubes: &TubeSet) -> Option<[f64; 3]> {
         return None;
     }
     let mut s = [0.0f64; 3];
-    for p in &tubes.points {
+    for p in tubes.points() {
         s = add(s, [p.center.x as f64, p.center.y as f64, p.center.z as f64]);
     }
     Some(scale(s, 1.0 / tubes.len() as f64))

@@ -21,7 +21,7 @@ use crate::flags::StyleArgs;
 pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
     let n = loaded.tubes.len();
     let mut lines = None;
-    let mut points = loaded.tubes.points.clone();
+    let mut points = loaded.tubes.points().to_vec();
 
     // Radius.
     if let Some(r) = s.radius {
@@ -56,18 +56,15 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
     } else if loaded.radius_is_default && n > 0 {
         eprintln!(
             "gtubes: note: the input has no radii; using {} (set --radius R or --radius-by ATTR)",
-            loaded.tubes.points[0].radius
+            loaded.tubes.points()[0].radius
         );
-    }
-    if s.radius_scale != 1.0 {
-        points.iter_mut().for_each(|p| p.radius *= s.radius_scale);
     }
 
     // Colour.
     let mut colors: Vec<[f32; 3]> = match (&s.color_by, s.color) {
         (Some(by), _) => color_by(&loaded, by, &s.colormap, s.color_range, &mut lines)?,
         (None, Some(c)) => vec![c; n],
-        (None, None) => loaded.tubes.colors.clone(),
+        (None, None) => loaded.tubes.colors().to_vec(),
     };
 
     // Emission strength: an emissive tube radiates its colour times the strength, so the
@@ -101,7 +98,7 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
             let tf = TransferFunction::parse(&s.opacity_tf)?;
             opacity_by(&loaded, by, s.opacity_range, &tf, &mut lines)?
         }
-        None => loaded.tubes.opacity.clone(),
+        None => loaded.tubes.opacity().to_vec(),
     };
 
     // Type selection last, so ranges and line colours are those of the whole file.
@@ -115,7 +112,7 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
             Some(loaded.point_type.iter().map(|t| want.contains(t)).collect())
         }
     };
-    let parent = &loaded.tubes.parent;
+    let parent = loaded.tubes.parent();
     let (points, parents, colors, opacity) = match keep {
         None => {
             let p: Vec<i64> = parent
@@ -167,6 +164,9 @@ pub fn apply(loaded: Loaded, s: &StyleArgs) -> Result<TubeSet> {
     }
     if !opacity.is_empty() {
         set = set.with_opacity(opacity)?;
+    }
+    if s.radius_scale != 1.0 {
+        set.scale_radii(s.radius_scale).context("--radius-scale")?;
     }
     Ok(set)
 }

@@ -18,7 +18,7 @@ pub fn run(a: &InfoArgs) -> Result<()> {
     // Per-point opacity (a scene file's `opacity`, --opacity-by): its range, or none (opaque).
     let opacity = input
         .tubes
-        .opacity
+        .opacity()
         .iter()
         .fold(None, |r: Option<(f32, f32)>, &v| {
             Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))))

@@ -11,7 +11,7 @@
 
 use anyhow::{Context, Result};
 use gtubes_math::{Sphere, Vec3};
-use gtubes_tubes::{TubeSet, NO_PARENT};
+use gtubes_tubes::TubeSet;
 use std::time::Instant;
 
 use super::schema::{DataToml, MaterialToml};
@@ -194,11 +194,6 @@ impl SceneFile {
     /// Loads, styles, transforms and merges every data file.
     pub fn load(&self, cli: &StyleArgs, ex: &Explicit) -> Result<Input> {
         let t0 = Instant::now();
-        let mut points: Vec<Sphere> = Vec::new();
-        let mut parents: Vec<i64> = Vec::new();
-        let mut colors: Vec<[f32; 3]> = Vec::new();
-        // Per point: the file's `opacity` times its `opacity_by` rule; empty while all opaque.
-        let mut opacity: Vec<f32> = Vec::new();
         let default_color = gtubes_scene::SceneOptions::default().default_color;
         let (slots, slot_of_file) = self.material_slots();
         if slots.len() > usize::from(u16::MAX) + 1 {
@@ -209,7 +204,7 @@ impl SceneFile {
                 usize::from(u16::MAX) + 1
             );
         }
-        let mut material: Vec<u16> = Vec::new();
+        let mut tubes = TubeSet::default();
         for (k, f) in self.files.iter().enumerate() {
             let e = &f.entry;
             let what = || format!("{}: {}", self.path.display(), f.label);
@@ -225,67 +220,38 @@ impl SceneFile {
                 );
             }
             let raw = crate::job::load_raw(&f.input).with_context(what)?;
-            let set = crate::style::apply(raw, &style).with_context(what)?;
-            let offset = points.len() as i64;
+            let mut set = crate::style::apply(raw, &style).with_context(what)?;
+            // The file's `opacity` multiplies its `opacity_by` rule.
             let file_opacity = e.opacity.map_or(1.0, |o| o.0);
-            // From the first transparent file on, every point has an opacity (the files before
-            // it were opaque). Testing `opacity.len() < points.len()` instead misses the first
-            // file, whose `points.len()` is still 0.
-            if file_opacity < 1.0 || !set.opacity.is_empty() || !opacity.is_empty() {
-                opacity.resize(points.len(), 1.0);
-                if set.opacity.is_empty() {
-                    opacity.resize(points.len() + set.len(), file_opacity);
+            if file_opacity < 1.0 {
+                let opacity = if set.opacity().is_empty() {
+                    vec![file_opacity; set.len()]
                 } else {
-                    opacity.extend(set.opacity.iter().map(|a| a * file_opacity));
-                }
-            }
-            if !set.colors.is_empty() && colors.len() < points.len() {
-                colors.resize(points.len(), default_color);
+                    set.opacity().iter().map(|a| a * file_opacity).collect()
+                };
+                set.set_opacity(opacity).with_context(what)?;
             }
             let (s, rot, t) = (
                 e.scale.map_or(1.0, |v| v.0 as f64),
                 e.rotate,
                 e.translate.map_or([0.0; 3], |v| v.0),
             );
-            points.extend(set.points.iter().map(|p| {
+            set.map_points(|p| {
                 let c = [p.center.x, p.center.y, p.center.z].map(|v| v as f64 * s);
                 let c = rot.map_or(c, |r| r.apply(c));
                 let c = [0, 1, 2].map(|i| (c[i] + t[i]) as f32);
                 Sphere::new(Vec3::from_array(c), (p.radius as f64 * s) as f32)
-            }));
-            parents.extend(set.parent.iter().map(|&p| {
-                if p == NO_PARENT {
-                    -1
-                } else {
-                    p as i64 + offset
-                }
-            }));
-            if !set.colors.is_empty() {
-                colors.extend_from_slice(&set.colors);
-            } else if !colors.is_empty() {
-                colors.resize(points.len(), default_color);
-            }
+            })
+            .with_context(|| format!("{}: transform", what()))?;
             if slots.len() > 1 {
                 // In range: checked against u16 above.
-                material.resize(points.len(), slot_of_file[k] as u16);
+                set.set_materials(vec![slot_of_file[k] as u16; set.len()])
+                    .with_context(what)?;
             }
-        }
-        let set = TubeSet::new(points, &parents)
-            .with_context(|| format!("{}: merged tube set", self.path.display()))?;
-        let set = if material.is_empty() {
-            set
-        } else {
-            set.with_materials(material)?
-        };
-        let mut tubes = if colors.is_empty() {
-            set
-        } else {
-            colors.resize(set.len(), default_color);
-            set.with_colors(colors)?
-        };
-        if !opacity.is_empty() {
-            opacity.resize(tubes.len(), 1.0);
-            tubes = tubes.with_opacity(opacity)?;
+            // Files without colours get the default colour once another file has some.
+            tubes
+                .append(set, default_color)
+                .with_context(|| format!("{}: merged tube set", self.path.display()))?;
         }
         Ok(Input {
             tubes,

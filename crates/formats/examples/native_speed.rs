@@ -93,7 +93,7 @@ fn main() {
         mb / tr
     );
     let (tl, loaded) = best(reps, || gtubes_formats::load(&path).expect("load"));
-    assert_eq!(loaded.tubes.points, l.tubes.points);
+    assert_eq!(loaded.tubes.points(), l.tubes.points());
     println!(
         "load (mmap, whole)     {:8.1} ms  {:6.0} MB/s",
         tl * 1e3,
@@ -117,14 +117,14 @@ fn main() {
     );
     let parent: Vec<i64> = l
         .tubes
-        .parent
+        .parent()
         .iter()
         .map(|&p| if p == u32::MAX { -1 } else { p as i64 })
         .collect();
     let (tv, _) = best(reps, || {
-        TubeSet::new(l.tubes.points.clone(), &parent).expect("valid")
+        TubeSet::new(l.tubes.points().to_vec(), &parent).expect("valid")
     });
-    let (tclone, _) = best(reps, || l.tubes.points.clone());
+    let (tclone, _) = best(reps, || l.tubes.points().to_vec());
     println!(
         "  TubeSet::new         {:8.1} ms  (incl. {:.1} ms to clone its input spheres)",
         tv * 1e3,

@@ -127,7 +127,7 @@ impl Loaded {
     /// A loaded tree set without attributes: `lines` is filled from the roots.
     pub(crate) fn plain(tubes: TubeSet, point_type: Vec<i32>, warnings: Vec<String>) -> Loaded {
         let lines = tubes
-            .parent
+            .parent()
             .iter()
             .enumerate()
             .filter(|(_, &p)| p == gtubes_tubes::NO_PARENT)

@@ -57,18 +57,10 @@ impl Lines {
             attributes,
             mut warnings,
         } = self;
-        if points.len() >= u32::MAX as usize {
-            let msg = format!(
-                "{} points exceed the limit of {}",
-                points.len(),
-                u32::MAX - 1
-            );
-            return Err(FormatError::new(
-                name,
-                Location::None,
-                ErrorKind::TooLarge(msg),
-            ));
-        }
+        // The one limit of gtubes-tubes, checked before anything is built from the points.
+        gtubes_tubes::check_point_count(points.len() as u64).map_err(|e| {
+            FormatError::new(name, Location::None, ErrorKind::TooLarge(e.to_string()))
+        })?;
         for a in &attributes {
             let rows = match a.per {
                 Per::Point => points.len(),
@@ -170,7 +162,7 @@ mod tests {
         assert_eq!(loaded.lines, [0, 3]);
         assert_eq!(loaded.tubes.stats().links, 4);
         assert!(loaded.radius_is_default);
-        assert!((loaded.tubes.points[0].radius - 0.2).abs() < 1e-6);
+        assert!((loaded.tubes.points()[0].radius - 0.2).abs() < 1e-6);
     }
 
     #[test]

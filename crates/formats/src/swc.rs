@@ -137,18 +137,9 @@ fn resolve(name: &str, s: Samples) -> Result<Loaded, FormatError> {
         lines,
     } = s;
     let line_of = |i: usize| lines[i] as usize;
-    if points.len() >= u32::MAX as usize {
-        let msg = format!(
-            "{} samples exceed the limit of {}",
-            points.len(),
-            u32::MAX - 1
-        );
-        return Err(FormatError::new(
-            name,
-            Location::None,
-            ErrorKind::TooLarge(msg),
-        ));
-    }
+    // The one limit of gtubes-tubes, checked before anything is built from the points.
+    gtubes_tubes::check_point_count(points.len() as u64)
+        .map_err(|e| FormatError::new(name, Location::None, ErrorKind::TooLarge(e.to_string())))?;
     let index = IdIndex::build(&ids).map_err(|(first, second)| {
         FormatError::new(
             name,
@@ -270,7 +261,7 @@ mod tests {
 
     fn parents(l: &Loaded) -> Vec<i64> {
         l.tubes
-            .parent
+            .parent()
             .iter()
             .map(|&p| if p == u32::MAX { -1 } else { p as i64 })
             .collect()
@@ -290,8 +281,8 @@ mod tests {
         ));
         assert_eq!(parents(&l), [-1, 2, 0, -1, 3]);
         assert_eq!(l.point_type, [1, 3, 3, 2, 2]);
-        assert_eq!(l.tubes.points[1].center, Vec3::new(2.0, 0.0, 0.0));
-        assert_eq!(l.tubes.points[3].radius, 0.2);
+        assert_eq!(l.tubes.points()[1].center, Vec3::new(2.0, 0.0, 0.0));
+        assert_eq!(l.tubes.points()[3].radius, 0.2);
         assert!(l.warnings.is_empty());
         let s = l.tubes.stats();
         assert_eq!((s.points, s.links, s.roots), (5, 3, 2));

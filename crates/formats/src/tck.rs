@@ -276,7 +276,7 @@ mod tests {
         );
         let l = parse_tck("a.tck", &f).unwrap();
         assert_eq!(l.lines, [0, 2]);
-        assert_eq!(l.tubes.points[2].center.to_array(), [7.0, 8.0, 9.0]);
+        assert_eq!(l.tubes.points()[2].center.to_array(), [7.0, 8.0, 9.0]);
         assert!(
             l.warnings.iter().any(|w| w.contains("count: 999")),
             "{:?}",

@@ -353,7 +353,12 @@ mod tests {
                 f.extend_from_slice(&word(v.to_le_bytes()));
             }
             let l = parse_trk("t.trk", &f).unwrap();
-            let c: Vec<_> = l.tubes.points.iter().map(|p| p.center.to_array()).collect();
+            let c: Vec<_> = l
+                .tubes
+                .points()
+                .iter()
+                .map(|p| p.center.to_array())
+                .collect();
             assert_eq!(c, [[0.0, 1.0, 2.0], [1.0, 1.0, 2.0]]);
             assert_eq!(l.lines, [0]);
         }

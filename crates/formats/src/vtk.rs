@@ -680,7 +680,7 @@ mod tests {
         for f in [legacy, new] {
             let l = parse_vtk("a.vtk", f.as_bytes()).unwrap();
             assert_eq!(l.lines, [0, 2]);
-            assert_eq!(l.tubes.points[3].center.x, 3.0);
+            assert_eq!(l.tubes.points()[3].center.x, 3.0);
         }
     }
 
@@ -688,7 +688,7 @@ mod tests {
     fn gathers_out_of_order_points_and_their_data() {
         let f = "# vtk DataFile Version 4.2\nt\nASCII\nDATASET POLYDATA\nPOINTS 3 float\n0 0 0 1 0 0 2 0 0\nLINES 1 3\n2 2 0\nPOINT_DATA 3\nSCALARS s%20x float\nLOOKUP_TABLE default\n10 11 12\n";
         let l = parse_vtk("a.vtk", f.as_bytes()).unwrap();
-        assert_eq!(l.tubes.points[0].center.x, 2.0);
+        assert_eq!(l.tubes.points()[0].center.x, 2.0);
         let a = l.attribute("s x").unwrap();
         assert_eq!(a.values, [12.0, 10.0]);
         assert!(l

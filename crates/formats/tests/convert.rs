@@ -52,7 +52,7 @@ fn bits(v: &[f32]) -> Vec<u32> {
 }
 
 fn sphere_bits(l: &Loaded) -> Vec<[u32; 4]> {
-    let p = &l.tubes.points;
+    let p = l.tubes.points();
     p.iter()
         .map(|s| {
             let c = s.center;
@@ -63,7 +63,7 @@ fn sphere_bits(l: &Loaded) -> Vec<[u32; 4]> {
 
 fn same_geometry(a: &Loaded, b: &Loaded, what: &str) {
     assert_eq!(sphere_bits(a), sphere_bits(b), "{what}: spheres");
-    assert_eq!(a.tubes.parent, b.tubes.parent, "{what}: parents");
+    assert_eq!(a.tubes.parent(), b.tubes.parent(), "{what}: parents");
     assert_eq!(a.lines, b.lines, "{what}: lines");
 }
 
@@ -105,7 +105,7 @@ fn native_keeps_colors() {
     let colors = (0..n).map(|i| [i as f32 / n as f32, 0.5, 1.0]).collect();
     l.tubes = l.tubes.with_colors(colors).unwrap();
     let back = save_load(&dir, "colors", "gtubes", &l);
-    assert_eq!(back.tubes.colors, l.tubes.colors);
+    assert_eq!(back.tubes.colors(), l.tubes.colors());
     let lost = save_warnings(Path::new("x.swc"), &l);
     assert!(lost.iter().any(|w| w.contains("colours")), "{lost:?}");
 }
@@ -156,11 +156,11 @@ fn swc_output_has_a_header_and_shortest_exact_numbers() {
 
 /// Links as geometry: (parent centre and radius, child centre and radius), sorted.
 fn links(l: &Loaded, radius: &[f32]) -> Vec<[u32; 8]> {
-    let p = &l.tubes.points;
+    let p = l.tubes.points();
     let mut v: Vec<[u32; 8]> = (0..p.len())
-        .filter(|&i| l.tubes.parent[i] != NO_PARENT)
+        .filter(|&i| l.tubes.parent()[i] != NO_PARENT)
         .map(|i| {
-            let j = l.tubes.parent[i] as usize;
+            let j = l.tubes.parent()[i] as usize;
             let (a, b) = (p[j].center, p[i].center);
             [a.x, a.y, a.z, radius[j], b.x, b.y, b.z, radius[i]].map(f32::to_bits)
         })
@@ -180,17 +180,17 @@ fn vtk_round_trip_keeps_links_radius_and_attributes() {
             .attribute("radius")
             .unwrap_or_else(|| panic!("{what}: no radius"));
         assert_eq!((radius.per, radius.components), (Per::Point, 1), "{what}");
-        let orig_r: Vec<f32> = l.tubes.points.iter().map(|s| s.radius).collect();
+        let orig_r: Vec<f32> = l.tubes.points().iter().map(|s| s.radius).collect();
         let got = links(&back, &radius.values);
         assert_eq!(got.len(), l.tubes.stats().links, "{what}: link count");
         assert_eq!(got, links(&l, &orig_r), "{what}: links");
-        let chains = (l.tubes.parent.iter().enumerate())
+        let chains = (l.tubes.parent().iter().enumerate())
             .all(|(i, &p)| p == NO_PARENT || p as usize + 1 == i);
         if chains {
             // Chains stored in order: the same points in the same order, every attribute back.
             one_to_one += 1;
             let c = |x: &Loaded| -> Vec<[u32; 3]> {
-                let p = &x.tubes.points;
+                let p = x.tubes.points();
                 p.iter()
                     .map(|s| s.center.to_array().map(f32::to_bits))
                     .collect()

@@ -213,8 +213,8 @@ fn crlf_and_trailing_space_files_equal_their_plain_twin() {
     let dir = repo_root().join("tests/data/swc");
     let plain = load(&dir.join("morphio_simple.swc")).unwrap();
     let crlf = load(&dir.join("morphio_simple-windows-eol.swc")).unwrap();
-    assert_eq!(plain.tubes.points, crlf.tubes.points);
-    assert_eq!(plain.tubes.parent, crlf.tubes.parent);
+    assert_eq!(plain.tubes.points(), crlf.tubes.points());
+    assert_eq!(plain.tubes.parent(), crlf.tubes.parent());
     assert_eq!(plain.point_type, crlf.point_type);
 }
 

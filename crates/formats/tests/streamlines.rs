@@ -257,7 +257,7 @@ const NIBABEL_POINTS: &[Expected] = &[
 fn coordinates_match_nibabel() {
     for &(file, first, mid, last) in NIBABEL_POINTS {
         let l = loaded(file);
-        let p = &l.tubes.points;
+        let p = l.tubes.points();
         close(p[0].center.to_array(), first, file);
         close(p[p.len() / 2].center.to_array(), mid, file);
         close(p[p.len() - 1].center.to_array(), last, file);
@@ -271,7 +271,7 @@ fn streamline_formats_agree_on_the_same_tracks() {
     let same = |a: &str, b: &str, tol: f32| {
         let (x, y) = (loaded(a), loaded(b));
         assert_eq!(x.lines, y.lines, "{a} vs {b}");
-        for (p, q) in x.tubes.points.iter().zip(&y.tubes.points) {
+        for (p, q) in x.tubes.points().iter().zip(y.tubes.points()) {
             assert!(
                 p.center.distance(q.center) <= tol,
                 "{a} vs {b}: {p:?} {q:?}"
@@ -313,7 +313,7 @@ fn big_endian_files_equal_their_little_endian_twins() {
         ),
     ] {
         let (a, b) = (loaded(le), loaded(be));
-        assert_eq!(a.tubes.points, b.tubes.points, "{be}");
+        assert_eq!(a.tubes.points(), b.tubes.points(), "{be}");
         assert_eq!(a.lines, b.lines, "{be}");
         assert_eq!(a.attributes, b.attributes, "{be}");
     }
@@ -385,7 +385,7 @@ fn attributes_of_complex_files() {
     );
     check_complex(&trx, "trx");
     // float16 positions: 0..14 are exact in half precision.
-    assert_eq!(trx.tubes.points[7].center.to_array(), [12.0, 13.0, 14.0]);
+    assert_eq!(trx.tubes.points()[7].center.to_array(), [12.0, 13.0, 14.0]);
 
     let vtk = loaded("vtk/derived_vtk9_v42_ascii_nibabel_complex_pointdata.vtk");
     let names: Vec<_> = vtk.attributes.iter().map(|a| a.name.as_str()).collect();

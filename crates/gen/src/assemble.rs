@@ -153,7 +153,7 @@ pub fn assemble_typed(
         })
         .collect();
     let n = check_points(total)?;
-    let with_colors = bases.iter().all(|b| !b.tubes.colors.is_empty());
+    let with_colors = bases.iter().all(|b| !b.tubes.colors().is_empty());
     let with_types = bases.iter().all(|b| !b.point_type.is_empty());
     // One exact allocation per array, split into per-copy slices, filled in parallel.
     let mut points = vec![Sphere::default(); n];
@@ -177,10 +177,10 @@ pub fn assemble_typed(
     work.into_par_iter().for_each(|(copy, pts, par, col, ty)| {
         let base = bases[copy.base as usize];
         let m = Mat3::from_quat(copy.rotation);
-        for (out, s) in pts.iter_mut().zip(&base.tubes.points) {
+        for (out, s) in pts.iter_mut().zip(base.tubes.points()) {
             *out = Sphere::new(m * (s.center - copy.anchor) + copy.position, s.radius);
         }
-        for (out, &b) in par.iter_mut().zip(&base.tubes.parent) {
+        for (out, &b) in par.iter_mut().zip(base.tubes.parent()) {
             *out = if b == NO_PARENT {
                 NO_PARENT
             } else {
@@ -190,7 +190,7 @@ pub fn assemble_typed(
         col.copy_from_slice(if col.is_empty() {
             &[]
         } else {
-            &base.tubes.colors
+            base.tubes.colors()
         });
         ty.copy_from_slice(if ty.is_empty() { &[] } else { base.point_type });
     });
@@ -212,7 +212,7 @@ pub fn density_box<'a>(
     for b in bases {
         let a = anchor(b);
         let r = b
-            .points
+            .points()
             .iter()
             .map(|s| s.center.distance(a) + s.radius)
             .fold(0f32, f32::max);
@@ -227,11 +227,15 @@ pub fn density_box<'a>(
 
 /// The soma (the only root) or, for several roots, the bounding-box centre of the points.
 fn anchor(t: &TubeSet) -> Vec3 {
-    let mut roots = t.parent.iter().enumerate().filter(|(_, &p)| p == NO_PARENT);
+    let mut roots = t
+        .parent()
+        .iter()
+        .enumerate()
+        .filter(|(_, &p)| p == NO_PARENT);
     match (roots.next(), roots.next()) {
-        (Some((i, _)), None) => t.points[i].center,
+        (Some((i, _)), None) => t.points()[i].center,
         _ => {
-            let (lo, hi) = t.points.iter().fold(
+            let (lo, hi) = t.points().iter().fold(
                 (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
                 |(lo, hi), s| (lo.min(s.center), hi.max(s.center)),
             );

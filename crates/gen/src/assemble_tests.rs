@@ -37,7 +37,7 @@ fn copies_are_congruent_placed_and_linked() {
     assert_eq!(a.tubes.stats().roots, count, "each neuron has one root");
     assert!(a.copies.iter().any(|c| c.base == 0) && a.copies.iter().any(|c| c.base == 1));
     assert_eq!(a.point_type.len(), total);
-    assert_eq!(a.tubes.colors.len(), total);
+    assert_eq!(a.tubes.colors().len(), total);
     let mut next = 0;
     for c in &a.copies {
         let base = bases[c.base as usize];
@@ -45,7 +45,7 @@ fn copies_are_congruent_placed_and_linked() {
         assert_eq!(c.first_point as usize, next);
         next += n;
         let range = c.first_point as usize..c.first_point as usize + n;
-        let copy = &a.tubes.points[range.clone()];
+        let copy = &a.tubes.points()[range.clone()];
         // Inside the box, anchored at the soma.
         assert!(c.position.cmpge(Vec3::ZERO).all() && c.position.cmple(Vec3::splat(side)).all());
         assert!((c.rotation.length() - 1.0).abs() < 1e-6);
@@ -56,17 +56,17 @@ fn copies_are_congruent_placed_and_linked() {
         // Congruent: pairwise distances (a strided sample) and radii preserved.
         let step = (n / 40).max(1);
         for i in (0..n).step_by(step) {
-            assert_eq!(copy[i].radius, base.tubes.points[i].radius);
+            assert_eq!(copy[i].radius, base.tubes.points()[i].radius);
             assert!(
                 copy[i]
                     .center
-                    .distance(c.apply(base.tubes.points[i].center))
+                    .distance(c.apply(base.tubes.points()[i].center))
                     < 1e-3
             );
             for j in (0..n).step_by(step * 3) {
-                let d0 = base.tubes.points[i]
+                let d0 = base.tubes.points()[i]
                     .center
-                    .distance(base.tubes.points[j].center);
+                    .distance(base.tubes.points()[j].center);
                 let d1 = copy[i].center.distance(copy[j].center);
                 // f32 rounding of coordinates of size up to `side`: a few ulp of that.
                 let mag = copy[i].center.abs().max(copy[j].center.abs()).max_element();
@@ -77,8 +77,8 @@ fn copies_are_congruent_placed_and_linked() {
             }
         }
         // Predecessors offset into the copy's own range; types and colours passed through.
-        for (k, &p) in a.tubes.parent[range.clone()].iter().enumerate() {
-            let b = base.tubes.parent[k];
+        for (k, &p) in a.tubes.parent()[range.clone()].iter().enumerate() {
+            let b = base.tubes.parent()[k];
             if b == NO_PARENT {
                 assert_eq!(p, NO_PARENT);
             } else {
@@ -87,7 +87,7 @@ fn copies_are_congruent_placed_and_linked() {
             }
         }
         assert_eq!(&a.point_type[range.clone()], base.point_type);
-        assert_eq!(&a.tubes.colors[range], &base.tubes.colors[..]);
+        assert_eq!(&a.tubes.colors()[range], base.tubes.colors());
     }
 }
 
@@ -103,11 +103,11 @@ fn deterministic_for_any_thread_count() {
             .install(|| assemble_typed(&bases, 12, 800.0, 3).unwrap())
     };
     let (a, b) = (run(1), run(2));
-    assert_eq!(a.tubes.points, b.tubes.points);
-    assert_eq!(a.tubes.parent, b.tubes.parent);
+    assert_eq!(a.tubes.points(), b.tubes.points());
+    assert_eq!(a.tubes.parent(), b.tubes.parent());
     assert_eq!(a.copies, b.copies);
     let c = assemble_typed(&bases, 12, 800.0, 4).unwrap();
-    assert_ne!(a.tubes.points, c.tubes.points);
+    assert_ne!(a.tubes.points(), c.tubes.points());
 }
 
 #[test]
@@ -125,7 +125,7 @@ fn passthrough_only_when_every_base_has_it() {
         },
     ];
     let a = assemble_typed(&b, 10, 100.0, 1).unwrap();
-    assert!(a.point_type.is_empty() && a.tubes.colors.is_empty());
+    assert!(a.point_type.is_empty() && a.tubes.colors().is_empty());
     // y_branch has one root at the origin: it is its anchor.
     let set = assemble(std::slice::from_ref(&plain), 3, 10.0, 1).unwrap();
     assert_eq!(set.len(), 15);

@@ -200,7 +200,7 @@ mod tests {
         // Tight at the waist, fanned at the ends: spread of y across fibres.
         let spread = |k: usize| {
             let ys: Vec<f32> = (0..300)
-                .map(|l| g.tubes.points[l * 40 + k].center.y)
+                .map(|l| g.tubes.points()[l * 40 + k].center.y)
                 .collect();
             ys.iter().fold(0f32, |m, y| m.max(y.abs()))
         };
@@ -208,11 +208,11 @@ mod tests {
         assert!(spread(0) > p.waist * 2.0 && spread(0) < p.fan * 1.5);
         // Ends near the two regions at x = ∓L/2.
         let x0 = (0..300)
-            .map(|l| g.tubes.points[l * 40].center.x)
+            .map(|l| g.tubes.points()[l * 40].center.x)
             .sum::<f32>()
             / 300.0;
         assert!((x0 + p.length / 2.0).abs() < 0.15 * p.length, "{x0}");
-        assert!(g.tubes.points.iter().all(|q| q.radius == p.radius));
+        assert!(g.tubes.points().iter().all(|q| q.radius == p.radius));
     }
 
     #[test]
@@ -227,11 +227,11 @@ mod tests {
                 .install(|| dti_bundle(&p).unwrap())
         };
         for b in [in_pool(1), in_pool(2), dti_bundle(&p).unwrap()] {
-            assert_eq!(a.tubes.points, b.tubes.points);
+            assert_eq!(a.tubes.points(), b.tubes.points());
             assert_eq!(a.attributes, b.attributes);
         }
         let c = dti_bundle(&BundleParams { seed: 9, ..p }).unwrap();
-        assert_ne!(a.tubes.points, c.tubes.points);
+        assert_ne!(a.tubes.points(), c.tubes.points());
     }
 
     #[test]

@@ -15,7 +15,10 @@ pub enum GenError {
         expected: &'static str,
     },
     /// The scene would have more points than `u32` indices can address.
-    #[error("{points} points exceed the limit of {} points", u32::MAX - 1)]
+    #[error(
+        "{points} points exceed the limit of {} points",
+        gtubes_tubes::MAX_POINTS
+    )]
     TooManyPoints {
         /// Number of points the parameters ask for.
         points: u64,
@@ -45,8 +48,6 @@ pub(crate) fn parameter(
 
 /// Checks that `points` fits the `u32` index space of `gtubes-tubes`.
 pub(crate) fn check_points(points: u64) -> Result<usize, GenError> {
-    if points >= u64::from(u32::MAX) {
-        return Err(GenError::TooManyPoints { points });
-    }
+    gtubes_tubes::check_point_count(points).map_err(|_| GenError::TooManyPoints { points })?;
     Ok(points as usize)
 }

@@ -28,8 +28,8 @@ impl VelocityField for Rotation {
 }
 
 fn same(a: &Generated, b: &Generated) -> bool {
-    a.tubes.points == b.tubes.points
-        && a.tubes.parent == b.tubes.parent
+    a.tubes.points() == b.tubes.points()
+        && a.tubes.parent() == b.tubes.parent()
         && a.lines == b.lines
         && a.attributes == b.attributes
 }
@@ -49,8 +49,8 @@ fn deterministic_per_seed_and_thread_count() {
                 ..p.clone()
             };
             assert_ne!(
-                a.tubes.points,
-                flow_lines(field, &other).unwrap().tubes.points
+                a.tubes.points(),
+                flow_lines(field, &other).unwrap().tubes.points()
             );
             let run = |threads| {
                 rayon::ThreadPoolBuilder::new()
@@ -91,7 +91,7 @@ fn counts_follow_the_documented_rule() {
     assert_eq!(s.links, s.points - s.roots);
     assert_eq!(g.lines.len(), s.roots);
     let roots: Vec<u32> = (0..g.tubes.len() as u32)
-        .filter(|&i| g.tubes.parent[i as usize] == NO_PARENT)
+        .filter(|&i| g.tubes.parent()[i as usize] == NO_PARENT)
         .collect();
     assert_eq!(roots, g.lines);
     let mut ends = g.lines[1..].iter().map(|&x| x as usize).collect::<Vec<_>>();
@@ -99,7 +99,7 @@ fn counts_follow_the_documented_rule() {
     for (&start, &end) in g.lines.iter().zip(&ends) {
         assert!(end - start as usize >= 2);
     }
-    for q in &g.tubes.points {
+    for q in g.tubes.points() {
         assert!(q.center.cmpge(Vec3::ZERO).all() && q.center.cmple(Vec3::ONE).all());
     }
     for (name, v) in &g.attributes {
@@ -134,8 +134,8 @@ fn abc_error(dt: f64, steps: usize, r: usize) -> f64 {
     let mut err: f64 = 0.0;
     for l in 0..base.lines {
         for k in 0..=steps {
-            let pa = a.tubes.points[l * (steps + 1) + k].center;
-            let pb = b.tubes.points[l * (steps * r + 1) + k * r].center;
+            let pa = a.tubes.points()[l * (steps + 1) + k].center;
+            let pb = b.tubes.points()[l * (steps * r + 1) + k * r].center;
             err = err.max(pa.distance(pb) as f64);
         }
     }
@@ -170,7 +170,7 @@ fn solid_body_rotation_stays_on_its_circles() {
     let rho = |v: Vec3| ((v - c) * Vec3::new(1.0, 1.0, 0.0)).length();
     let speed = g.attribute("speed").unwrap();
     for l in 0..p.lines {
-        let line = &g.tubes.points[l * (p.steps + 1)..(l + 1) * (p.steps + 1)];
+        let line = &g.tubes.points()[l * (p.steps + 1)..(l + 1) * (p.steps + 1)];
         let r0 = rho(line[0].center);
         for (k, q) in line.iter().enumerate() {
             assert!((rho(q.center) - r0).abs() < 2e-6, "line {l} point {k}");
@@ -199,7 +199,7 @@ fn speed_and_time_attributes_match_the_field_at_the_points() {
         let speed = g.attribute("speed").unwrap();
         let time = g.attribute("time").unwrap();
         let mut bad = 0;
-        for (i, q) in g.tubes.points.iter().enumerate() {
+        for (i, q) in g.tubes.points().iter().enumerate() {
             let t = if pathlines { time[i] as f64 } else { p.t0 };
             let want = f(q.center.as_dvec3(), t).length();
             if (speed[i] as f64 - want).abs() > 1e-4 * (1.0 + want) {
@@ -242,7 +242,7 @@ fn double_gyre_z_is_a_layer_or_time() {
         };
         let g = flow_lines(Field::DoubleGyre, &p).unwrap();
         for &start in &g.lines {
-            let line = &g.tubes.points[start as usize..start as usize + 2];
+            let line = &g.tubes.points()[start as usize..start as usize + 2];
             if pathlines {
                 assert_eq!(line[0].center.z, 0.0);
                 assert!((line[1].center.z - 1.0 / p.steps as f32).abs() < 1e-6);
@@ -252,7 +252,7 @@ fn double_gyre_z_is_a_layer_or_time() {
         }
         let b = g.tubes.stats();
         assert!(b.points > 0);
-        for q in &g.tubes.points {
+        for q in g.tubes.points() {
             assert!((0.0..=1.0).contains(&q.center.z));
             assert!((0.0..=2.0).contains(&q.center.x) && (0.0..=1.0).contains(&q.center.y));
         }
@@ -271,7 +271,7 @@ fn radius_by_speed_spans_min_to_max() {
         };
         let g = flow_lines(field, &p).unwrap();
         let speed = g.attribute("speed").unwrap();
-        let r: Vec<f32> = g.tubes.points.iter().map(|q| q.radius).collect();
+        let r: Vec<f32> = g.tubes.points().iter().map(|q| q.radius).collect();
         assert!(r.iter().all(|&r| (0.01..=0.05).contains(&r)));
         let slowest = (0..r.len())
             .min_by(|&a, &b| speed[a].total_cmp(&speed[b]))
@@ -291,7 +291,7 @@ fn radius_by_speed_spans_min_to_max() {
         ..small(Field::Abc)
     };
     let g = flow_lines(Field::Abc, &p).unwrap();
-    assert!(g.tubes.points.iter().all(|q| q.radius == 0.02));
+    assert!(g.tubes.points().iter().all(|q| q.radius == 0.02));
 }
 
 #[test]

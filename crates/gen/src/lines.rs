@@ -9,8 +9,9 @@
 //! 8-byte `i64` list that [`TubeSet::new`] takes.
 //!
 //! Validity holds by construction (finite positions, radii >= 0, predecessors `i - 1` within a
-//! line), so the generators build the [`TubeSet`] directly and skip the `i64` staging copy and
-//! the validation pass; debug builds still run [`TubeSet::new`] over every result.
+//! line), so the generators skip the `i64` staging copy and hand the `u32` predecessors to
+//! [`TubeSet::from_indices`], whose validation is one streaming pass when every predecessor
+//! precedes its point (no cycle search needed).
 
 use gtubes_math::Sphere;
 use gtubes_tubes::{TubeSet, NO_PARENT};
@@ -83,30 +84,7 @@ pub(crate) fn tubes_valid_by_construction(
     parent: Vec<u32>,
     colors: Vec<[f32; 3]>,
 ) -> TubeSet {
-    debug_assert_eq!(points.len(), parent.len());
-    let set = TubeSet {
-        points,
-        parent,
-        colors,
-        opacity: Vec::new(),
-        material: Vec::new(),
-    };
-    #[cfg(debug_assertions)]
-    {
-        let p: Vec<i64> = set
-            .parent
-            .iter()
-            .map(|&p| if p == NO_PARENT { -1 } else { i64::from(p) })
-            .collect();
-        let checked = TubeSet::new(set.points.clone(), &p).expect("generator output is valid");
-        let checked = if set.colors.is_empty() {
-            checked
-        } else {
-            checked
-                .with_colors(set.colors.clone())
-                .expect("generator colours are valid")
-        };
-        debug_assert_eq!(checked.parent, set.parent);
-    }
-    set
+    TubeSet::from_indices(points, parent)
+        .and_then(|set| set.with_colors(colors))
+        .expect("generator output is valid by construction")
 }

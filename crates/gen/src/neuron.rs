@@ -137,12 +137,12 @@ mod tests {
     fn deterministic_and_branched() {
         let a = demo_neuron(3);
         let b = demo_neuron(3);
-        assert_eq!(a.points, b.points);
+        assert_eq!(a.points(), b.points());
         let s = a.stats();
         assert_eq!(s.roots, 1);
         assert!(s.points > 1000 && s.points < 50_000, "{}", s.points);
         assert!(s.bifurcations > 20, "{}", s.bifurcations);
         assert!(s.degenerate >= 7, "soma-internal samples: {}", s.degenerate);
-        assert_ne!(demo_neuron(4).points, a.points);
+        assert_ne!(demo_neuron(4).points(), a.points());
     }
 }

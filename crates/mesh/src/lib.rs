@@ -49,11 +49,11 @@ pub fn tube_bounds(set: &gtubes_tubes::TubeSet) -> gtubes_math::Aabb {
     (0..set.len())
         .into_par_iter()
         .map(|i| {
-            let b = match set.parent[i] {
+            let b = match set.parent()[i] {
                 gtubes_tubes::NO_PARENT => None,
-                p => Some(set.points[p as usize]),
+                p => Some(set.points()[p as usize]),
             };
-            gtubes_geom::link_bounds(set.points[i], b)
+            gtubes_geom::link_bounds(set.points()[i], b)
         })
         .filter(|b| !b.is_empty())
         .reduce(|| gtubes_math::Aabb::EMPTY, |a, b| a.union(&b))

@@ -160,19 +160,19 @@ fn frames(set: &TubeSet) -> Vec<Vec3> {
         let mut i = start;
         while !done[i] {
             stack.push(i);
-            match set.parent[i] {
+            match set.parent()[i] {
                 NO_PARENT => break,
                 p => i = p as usize,
             }
         }
         while let Some(i) = stack.pop() {
             done[i] = true;
-            let p = set.parent[i];
+            let p = set.parent()[i];
             if p == NO_PARENT {
                 continue;
             }
             let p = p as usize;
-            let d = set.points[i].center - set.points[p].center;
+            let d = set.points()[i].center - set.points()[p].center;
             let len = d.length();
             if len.is_nan() || len <= 0.0 {
                 // No axis of its own: children transport the parent's frame.
@@ -216,13 +216,13 @@ struct Plan<'a> {
 
 impl Plan<'_> {
     fn has_sphere(&self, i: usize) -> bool {
-        self.q.sphere_stacks() > 0 && self.set.points[i].radius > 0.0
+        self.q.sphere_stacks() > 0 && self.set.points()[i].radius > 0.0
     }
 
     fn stump_of(&self, i: usize) -> Option<Stump> {
-        match self.set.parent[i] {
+        match self.set.parent()[i] {
             NO_PARENT => None,
-            p => stump(self.set.points[p as usize], self.set.points[i]),
+            p => stump(self.set.points()[p as usize], self.set.points()[i]),
         }
     }
 
@@ -253,10 +253,10 @@ impl Plan<'_> {
     /// first free vertex.
     fn emit(&self, i: usize, out: &mut Out<'_>) {
         if self.has_sphere(i) {
-            self.emit_sphere(self.set.points[i], self.color(i), out);
+            self.emit_sphere(self.set.points()[i], self.color(i), out);
         }
         if let Some(st) = self.stump_of(i) {
-            let p = self.set.parent[i] as usize;
+            let p = self.set.parent()[i] as usize;
             self.emit_stump(&st, self.u[i], self.color(p), self.color(i), out);
         }
     }
@@ -374,10 +374,10 @@ pub fn tessellate(set: &TubeSet, q: Quality) -> Result<Mesh, TooLarge> {
             (t.cos() as f32, t.sin() as f32)
         })
         .collect();
-    let colors = if set.colors.is_empty() {
+    let colors = if set.colors().is_empty() {
         vec![encode(DEFAULT_COLOR)]
     } else {
-        set.colors.par_iter().map(|&c| encode(c)).collect()
+        set.colors().par_iter().map(|&c| encode(c)).collect()
     };
     let plan = Plan {
         set,

@@ -18,9 +18,9 @@ fn single_link() -> TubeSet {
 /// The same tubes with the point order reversed: predecessors now come after their children.
 fn reversed(set: &TubeSet) -> TubeSet {
     let n = set.len();
-    let pts: Vec<Sphere> = set.points.iter().rev().copied().collect();
+    let pts: Vec<Sphere> = set.points().iter().rev().copied().collect();
     let parent: Vec<i64> = set
-        .parent
+        .parent()
         .iter()
         .rev()
         .map(|&p| {
@@ -46,7 +46,7 @@ fn parts(set: &TubeSet, q: Quality) -> Vec<(usize, bool, usize, usize, usize, us
     let (mut v, mut t) = (0, 0);
     let mut out = Vec::new();
     for i in 0..set.len() {
-        if q.sphere_stacks() > 0 && set.points[i].radius > 0.0 {
+        if q.sphere_stacks() > 0 && set.points()[i].radius > 0.0 {
             let (nv, nt) = (
                 q.vertices_per_sphere() as usize,
                 q.triangles_per_sphere() as usize,
@@ -55,8 +55,8 @@ fn parts(set: &TubeSet, q: Quality) -> Vec<(usize, bool, usize, usize, usize, us
             v += nv;
             t += nt;
         }
-        let p = set.parent[i];
-        if p != NO_PARENT && has_stump(set.points[p as usize], set.points[i]) {
+        let p = set.parent()[i];
+        if p != NO_PARENT && has_stump(set.points()[p as usize], set.points()[i]) {
             let (nv, nt) = (
                 q.vertices_per_link() as usize,
                 q.triangles_per_link() as usize,
@@ -119,7 +119,7 @@ fn every_vertex_is_on_the_exact_surface() {
             let (last_v, last_t) = ps.last().map(|p| (p.2 + p.3, p.4 + p.5)).unwrap_or((0, 0));
             assert_eq!((m.positions.len(), m.triangles.len()), (last_v, last_t));
             for &(i, sphere, v0, nv, t0, nt) in &ps {
-                let b = set.points[i];
+                let b = set.points()[i];
                 // f32 positions: a vertex is rounded to the grid of its coordinates, so the
                 // tolerance is relative to the radius plus two ulps of the coordinates.
                 let grid = |c: Vec3| 2.4e-7 * c.abs().max_element();
@@ -134,7 +134,7 @@ fn every_vertex_is_on_the_exact_surface() {
                         );
                         assert!((n - (p - b.center) / b.radius).length() < 1e-4);
                     } else {
-                        let a = set.points[set.parent[i] as usize];
+                        let a = set.points()[set.parent()[i] as usize];
                         let r = a.radius.max(b.radius);
                         let d = hull_distance(p, a, b);
                         assert!(
@@ -196,10 +196,10 @@ fn meshes_with_caps_and_spheres_are_closed_and_face_outward() {
             assert!(closed(&m), "{q:?}");
             // Exact volumes of the pieces; the inscribed polyhedra hold a little less.
             let mut exact = 0.0f64;
-            for (i, s) in set.points.iter().enumerate() {
+            for (i, s) in set.points().iter().enumerate() {
                 exact += 4.0 / 3.0 * std::f64::consts::PI * (s.radius as f64).powi(3);
-                if set.parent[i] != NO_PARENT {
-                    let a = set.points[set.parent[i] as usize];
+                if set.parent()[i] != NO_PARENT {
+                    let a = set.points()[set.parent()[i] as usize];
                     let (l, dr) = (
                         (s.center - a.center).length() as f64,
                         (s.radius - a.radius) as f64,
@@ -246,7 +246,7 @@ fn triangle_bvh_equals_brute_force() {
         } else {
             // At a control point: the tubes are thin against their bounds.
             let k = rng.below(set.len() as u32) as usize;
-            (set.points[k].center + rng.unit_vector() * 0.5 - org).normalize()
+            (set.points()[k].center + rng.unit_vector() * 0.5 - org).normalize()
         };
         let ray = Ray::new(org, dir);
         let got = scene.closest(&ray, 0.0, f32::INFINITY).map(|h| h.t);

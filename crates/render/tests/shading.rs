@@ -9,7 +9,7 @@ use gtubes_scene::{Scene, SceneOptions};
 use gtubes_tubes::TubeSet;
 
 fn white(mut set: TubeSet) -> Scene {
-    set.colors.clear();
+    set.set_colors(Vec::new()).unwrap();
     let opts = SceneOptions {
         default_color: [1.0; 3],
         ..SceneOptions::default()

@@ -181,7 +181,7 @@ fn path_traced_furnace_through_transparent_tubes() {
     use gtubes_render::{Light, Sky};
     use gtubes_scene::SceneOptions;
     let mut set = y_branch();
-    set.colors.clear();
+    set.set_colors(Vec::new()).unwrap();
     let scene = Scene::build_with(
         &set,
         &SceneOptions {

@@ -111,12 +111,12 @@ impl Scene {
 
     /// Computes tight primitive bounds, builds the BVH and stores the points in leaf order.
     pub fn build_with(set: &TubeSet, opts: &SceneOptions) -> Scene {
-        let n = set.points.len();
+        let n = set.points().len();
         // The link bounds go straight into the builder's references: an array of them would be
         // alive through the whole build (24 B per point at the peak).
         let mut bvh = Bvh::build_fn(
             n,
-            |i| gtubes_geom::link_bounds(set.points[i], parent_sphere(set, i)),
+            |i| gtubes_geom::link_bounds(set.points()[i], parent_sphere(set, i)),
             &opts.bvh,
         );
         let order = bvh.order();
@@ -124,47 +124,50 @@ impl Scene {
         for (slot, &i) in order.iter().enumerate() {
             slot_of[i as usize] = slot as u32;
         }
-        let spheres: Vec<Sphere> = order.par_iter().map(|&i| set.points[i as usize]).collect();
+        let spheres: Vec<Sphere> = order
+            .par_iter()
+            .map(|&i| set.points()[i as usize])
+            .collect();
         let parent: Vec<u32> = order
             .par_iter()
-            .map(|&i| match set.parent[i as usize] {
+            .map(|&i| match set.parent()[i as usize] {
                 NO_PARENT => NO_PARENT,
                 p => slot_of[p as usize],
             })
             .collect();
-        let colors = if set.colors.is_empty() {
+        let colors = if set.colors().is_empty() {
             Vec::new()
         } else {
             order
                 .par_iter()
-                .map(|&i| encode_srgb(set.colors[i as usize]))
+                .map(|&i| encode_srgb(set.colors()[i as usize]))
                 .collect()
         };
-        let alpha = if set.opacity.is_empty() {
+        let alpha = if set.opacity().is_empty() {
             Vec::new()
         } else {
             order
                 .par_iter()
-                .map(|&i| (set.opacity[i as usize].clamp(0.0, 1.0) * 65535.0).round() as u16)
+                .map(|&i| (set.opacity()[i as usize].clamp(0.0, 1.0) * 65535.0).round() as u16)
                 .collect()
         };
-        let uniform_material = set.material.first().copied().unwrap_or(0);
-        let material = if set.material.iter().all(|&m| m == uniform_material) {
+        let uniform_material = set.material().first().copied().unwrap_or(0);
+        let material = if set.material().iter().all(|&m| m == uniform_material) {
             Vec::new()
         } else {
             order
                 .par_iter()
-                .map(|&i| set.material[i as usize])
+                .map(|&i| set.material()[i as usize])
                 .collect()
         };
-        let material_count = set.material.iter().max().map_or(1, |&m| u32::from(m) + 1);
+        let material_count = set.material().iter().max().map_or(1, |&m| u32::from(m) + 1);
         let input_index = if opts.keep_input_index {
             order.to_vec()
         } else {
             Vec::new()
         };
         bvh.drop_order();
-        let links = set.parent.iter().filter(|&&p| p != NO_PARENT).count();
+        let links = set.parent().iter().filter(|&&p| p != NO_PARENT).count();
         Scene {
             spheres,
             parent,
@@ -305,9 +308,9 @@ impl Scene {
 }
 
 fn parent_sphere(set: &TubeSet, i: usize) -> Option<Sphere> {
-    match set.parent[i] {
+    match set.parent()[i] {
         NO_PARENT => None,
-        p => Some(set.points[p as usize]),
+        p => Some(set.points()[p as usize]),
     }
 }
 

@@ -15,10 +15,10 @@ use gtubes_tubes::{TubeSet, NO_PARENT};
 fn prims(set: &TubeSet) -> Vec<(Sphere, Option<Sphere>)> {
     (0..set.len())
         .map(|i| {
-            let p = set.parent[i];
+            let p = set.parent()[i];
             (
-                set.points[i],
-                (p != NO_PARENT).then(|| set.points[p as usize]),
+                set.points()[i],
+                (p != NO_PARENT).then(|| set.points()[p as usize]),
             )
         })
         .collect()
@@ -116,7 +116,7 @@ fn random_rays(set: &TubeSet, n: usize, seed: u64) -> Vec<Ray> {
             let o = c + rng.unit_vector() * r * 1.5;
             // aim near a random control point (within twice its radius) so that about half the
             // rays hit and many graze
-            let s = set.points[rng.below(set.len() as u32) as usize];
+            let s = set.points()[rng.below(set.len() as u32) as usize];
             let target = s.center + rng.unit_vector() * (2.0 * s.radius * rng.f32());
             Ray::new(o, target - o)
         })
@@ -147,7 +147,7 @@ fn scene_matches_distance_function_oracle() {
     let set = branching_polyline(120, 3);
     let scene = Scene::build(&set);
     let rmin = set
-        .points
+        .points()
         .iter()
         .map(|s| s.radius)
         .fold(f32::INFINITY, f32::min);
@@ -229,12 +229,12 @@ fn far_from_origin_renders_like_at_origin() {
     let q = |v: Vec3| (v * 64.0).round() / 64.0;
     let base = branching_polyline(40, 4);
     let parent: Vec<i64> = base
-        .parent
+        .parent()
         .iter()
         .map(|&p| if p == NO_PARENT { -1 } else { p as i64 })
         .collect();
     let near: Vec<Sphere> = base
-        .points
+        .points()
         .iter()
         .map(|s| Sphere::new(q(s.center), s.radius))
         .collect();

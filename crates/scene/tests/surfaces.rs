@@ -16,10 +16,10 @@ use gtubes_tubes::{TubeSet, NO_PARENT};
 
 fn distance(set: &TubeSet, p: Vec3) -> f32 {
     let mut d = f32::INFINITY;
-    for (i, &a) in set.points.iter().enumerate() {
-        let b = match set.parent[i] {
+    for (i, &a) in set.points().iter().enumerate() {
+        let b = match set.parent()[i] {
             NO_PARENT => a,
-            q => set.points[q as usize],
+            q => set.points()[q as usize],
         };
         d = d.min(hull_distance(p, a, b));
     }
@@ -64,7 +64,7 @@ fn check(name: &str, set: &TubeSet, rays: usize, seed: u64) {
     let c = (b.min + b.max) * 0.5;
     let rad = (b.max - b.min).length() * 0.5;
     let r_min = set
-        .points
+        .points()
         .iter()
         .map(|p| p.radius)
         .filter(|&r| r > 0.0)
@@ -76,7 +76,7 @@ fn check(name: &str, set: &TubeSet, rays: usize, seed: u64) {
         // Aim near a random control point, so most rays meet the tubes (grazing ones included).
         // Not exactly at a radius-0 end: a ray through a cone's apex meets a double root, whose
         // rounding (sqrt of an ulp) is a sliver no sampling can resolve.
-        let q = set.points[rng.below(set.points.len() as u32) as usize];
+        let q = set.points()[rng.below(set.points().len() as u32) as usize];
         let aim = q.center + rng.unit_vector() * (q.radius.max(0.1) * 1.2 * rng.f32());
         let ray = Ray::new(from, aim - from);
         let sweep = surfaces(&scene, &ray, SurfaceMode::Sweep);

@@ -88,7 +88,7 @@ pub fn parse_types(list: &str) -> Result<Vec<i32>> {
 /// The line (index into `loaded.lines`) of every point: walks each point up to its root once,
 /// memoised, without recursion.
 pub fn line_of_points(loaded: &Loaded) -> Vec<u32> {
-    let parent = &loaded.tubes.parent;
+    let parent = loaded.tubes.parent();
     let n = parent.len();
     const UNSET: u32 = u32::MAX;
     let mut line = vec![UNSET; n];
@@ -199,9 +199,9 @@ pub fn color_by(
         "direction" => {
             let mut dir = vec![gtubes_math::Vec3::ZERO; n];
             for i in 0..n {
-                let p = t.parent[i];
+                let p = t.parent()[i];
                 if p != NO_PARENT {
-                    let d = t.points[i].center - t.points[p as usize].center;
+                    let d = t.points()[i].center - t.points()[p as usize].center;
                     dir[i] += d;
                     dir[p as usize] += d; // a root takes its children's direction
                 }

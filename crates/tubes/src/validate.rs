@@ -1,6 +1,6 @@
 use gtubes_math::Sphere;
 
-use crate::NO_PARENT;
+use crate::{check_point_count, NO_PARENT};
 
 /// Why a list of control points is not a valid tube set. Each variant names the point (its
 /// 0-based index in the list); the formats layer maps indices back to file lines.
@@ -79,12 +79,59 @@ pub enum TubeError {
         /// Number of points.
         points: usize,
     },
-    /// More points than the 32-bit indices can address.
-    #[error("{points} points exceed the limit of {} points", u32::MAX - 1)]
+    /// More points than the 32-bit indices can address (see [`crate::check_point_count`]).
+    #[error("{points} points exceed the limit of {} points", crate::MAX_POINTS)]
     TooMany {
+        /// Number of points.
+        points: u64,
+    },
+    /// A radius scale factor that is negative, NaN or infinite.
+    #[error("radius scale factor {factor} is not a finite number >= 0")]
+    ScaleFactor {
+        /// The factor given.
+        factor: f32,
+    },
+    /// The radius list does not have one entry per point.
+    #[error("{radii} radii given for {points} points")]
+    RadiusCount {
+        /// Length of the radius list.
+        radii: usize,
         /// Number of points.
         points: usize,
     },
+}
+
+/// Checks one radius: finite and not negative.
+pub(crate) fn check_radius(point: usize, radius: f32) -> Result<(), TubeError> {
+    if !radius.is_finite() {
+        return Err(TubeError::NonFinite {
+            point,
+            what: "radius",
+        });
+    }
+    if radius < 0.0 {
+        return Err(TubeError::NegativeRadius { point, radius });
+    }
+    Ok(())
+}
+
+/// Checks one sphere: finite centre, finite radius `>= 0`.
+pub(crate) fn check_sphere(point: usize, s: &Sphere) -> Result<(), TubeError> {
+    if !s.center.is_finite() {
+        return Err(TubeError::NonFinite {
+            point,
+            what: "position",
+        });
+    }
+    check_radius(point, s.radius)
+}
+
+fn check_points(points: &[Sphere]) -> Result<(), TubeError> {
+    check_point_count(points.len() as u64)?;
+    for (i, s) in points.iter().enumerate() {
+        check_sphere(i, s)?;
+    }
+    Ok(())
 }
 
 pub(crate) fn validate(points: &[Sphere], parent: &[i64]) -> Result<Vec<u32>, TubeError> {
@@ -95,29 +142,7 @@ pub(crate) fn validate(points: &[Sphere], parent: &[i64]) -> Result<Vec<u32>, Tu
             points: n,
         });
     }
-    if n >= NO_PARENT as usize {
-        return Err(TubeError::TooMany { points: n });
-    }
-    for (i, s) in points.iter().enumerate() {
-        if !s.center.is_finite() {
-            return Err(TubeError::NonFinite {
-                point: i,
-                what: "position",
-            });
-        }
-        if !s.radius.is_finite() {
-            return Err(TubeError::NonFinite {
-                point: i,
-                what: "radius",
-            });
-        }
-        if s.radius < 0.0 {
-            return Err(TubeError::NegativeRadius {
-                point: i,
-                radius: s.radius,
-            });
-        }
-    }
+    check_points(points)?;
     let mut out = Vec::with_capacity(n);
     for (i, &p) in parent.iter().enumerate() {
         if p < 0 {
@@ -135,10 +160,43 @@ pub(crate) fn validate(points: &[Sphere], parent: &[i64]) -> Result<Vec<u32>, Tu
     find_cycle(&out).map_or(Ok(out), |point| Err(TubeError::Cycle { point }))
 }
 
+/// As [`validate`], for predecessors that are already `u32` indices.
+pub(crate) fn validate_indices(points: &[Sphere], parent: &[u32]) -> Result<(), TubeError> {
+    let n = points.len();
+    if parent.len() != n {
+        return Err(TubeError::ParentCount {
+            parents: parent.len(),
+            points: n,
+        });
+    }
+    check_points(points)?;
+    if let Some(i) = parent
+        .iter()
+        .position(|&p| p != NO_PARENT && p as usize >= n)
+    {
+        return Err(TubeError::ParentOutOfRange {
+            point: i,
+            parent: i64::from(parent[i]),
+            points: n,
+        });
+    }
+    find_cycle(parent).map_or(Ok(()), |point| Err(TubeError::Cycle { point }))
+}
+
 /// Returns a point on a cycle, if any. Each point has one predecessor, so the graph is a
 /// functional graph: walk each chain once, colouring points as "on the current walk" or "done";
 /// meeting the current walk again is a cycle. O(n) time, one byte per point.
 fn find_cycle(parent: &[u32]) -> Option<usize> {
+    // Fast path: when every predecessor precedes its point (as in every writer's and
+    // generator's output), following predecessors always decreases the index, so there is no
+    // cycle; one streaming pass, no state array.
+    if parent
+        .iter()
+        .enumerate()
+        .all(|(i, &p)| p == NO_PARENT || (p as usize) < i)
+    {
+        return None;
+    }
     const NEW: u8 = 0;
     const WALKING: u8 = 1;
     const DONE: u8 = 2;
@@ -245,7 +303,7 @@ mod tests {
             }
         );
         assert_eq!(
-            set.with_materials(vec![0, 1, 1]).unwrap().material,
+            set.with_materials(vec![0, 1, 1]).unwrap().material(),
             [0, 1, 1]
         );
     }

@@ -20,10 +20,10 @@ use crate::{Memory, TraceHit, Tracer, VariantError};
 /// One box per point (sphere plus stump to its parent), the BVH over them, and the leaf order
 /// with its inverse.
 fn build_links(set: &TubeSet, opts: &BuildOptions) -> Result<(Bvh, Vec<u32>), VariantError> {
-    let n = set.points.len();
+    let n = set.points().len();
     let bounds: Vec<Aabb> = (0..n)
         .into_par_iter()
-        .map(|i| link_bounds(set.points[i], parent_sphere(set, i)))
+        .map(|i| link_bounds(set.points()[i], parent_sphere(set, i)))
         .collect();
     let mut bvh = Bvh::try_build(&bounds, opts).map_err(VariantError::TooLarge)?;
     let order = bvh.order().to_vec();
@@ -32,14 +32,14 @@ fn build_links(set: &TubeSet, opts: &BuildOptions) -> Result<(Bvh, Vec<u32>), Va
 }
 
 fn parent_sphere(set: &TubeSet, i: usize) -> Option<Sphere> {
-    match set.parent[i] {
+    match set.parent()[i] {
         NO_PARENT => None,
-        p => Some(set.points[p as usize]),
+        p => Some(set.points()[p as usize]),
     }
 }
 
 fn count_links(set: &TubeSet) -> usize {
-    set.parent.iter().filter(|&&p| p != NO_PARENT).count()
+    set.parent().iter().filter(|&&p| p != NO_PARENT).count()
 }
 
 /// The shipped layout with the scalar kernel.
@@ -58,10 +58,13 @@ impl CombinedOnTheFly {
         for (slot, &i) in order.iter().enumerate() {
             slot_of[i as usize] = slot as u32;
         }
-        let spheres = order.par_iter().map(|&i| set.points[i as usize]).collect();
+        let spheres = order
+            .par_iter()
+            .map(|&i| set.points()[i as usize])
+            .collect();
         let parent = order
             .par_iter()
-            .map(|&i| match set.parent[i as usize] {
+            .map(|&i| match set.parent()[i as usize] {
                 NO_PARENT => NO_PARENT,
                 p => slot_of[p as usize],
             })
@@ -142,7 +145,7 @@ impl CombinedPrecomputed {
         let records = order
             .par_iter()
             .map(|&i| {
-                let a = set.points[i as usize];
+                let a = set.points()[i as usize];
                 LinkRecord {
                     sphere: a,
                     cone: parent_sphere(set, i as usize)

@@ -115,11 +115,11 @@ pub type SeparatePrecomputed = Separate<Precomputed>;
 impl<S: Stump> Separate<S> {
     /// Boxes for every sphere and every stump, one BVH, then both arrays in leaf order.
     pub fn build(set: &TubeSet, opts: &BuildOptions) -> Result<Self, VariantError> {
-        let n = set.points.len();
-        let has_stump = |i: usize| match set.parent[i] {
+        let n = set.points().len();
+        let has_stump = |i: usize| match set.parent()[i] {
             NO_PARENT => None,
             p => {
-                let (a, b) = (set.points[i], set.points[p as usize]);
+                let (a, b) = (set.points()[i], set.points()[p as usize]);
                 if a.radius > 0.0 || b.radius > 0.0 {
                     stump_bounds(a, b)
                 } else {
@@ -137,7 +137,7 @@ impl<S: Stump> Separate<S> {
                 "{total} primitives exceed the u32 index range"
             )));
         }
-        let mut bounds: Vec<Aabb> = set.points.par_iter().map(|&s| sphere_bounds(s)).collect();
+        let mut bounds: Vec<Aabb> = set.points().par_iter().map(|&s| sphere_bounds(s)).collect();
         bounds.extend(stump_boxes.iter().map(|&(_, bb)| bb));
         let mut bvh = Bvh::try_build(&bounds, opts).map_err(VariantError::TooLarge)?;
         drop(bounds);
@@ -148,14 +148,14 @@ impl<S: Stump> Separate<S> {
         let mut spheres = Vec::with_capacity(n);
         for &k in order.iter().filter(|&&k| (k as usize) < n) {
             slot_of[k as usize] = spheres.len() as u32;
-            spheres.push(set.points[k as usize]);
+            spheres.push(set.points()[k as usize]);
         }
         let stumps: Vec<S> = order
             .par_iter()
             .filter(|&&k| k as usize >= n)
             .map(|&k| {
                 let child = stump_boxes[k as usize - n].0 as usize;
-                let parent = set.parent[child] as usize;
+                let parent = set.parent()[child] as usize;
                 S::new(&spheres, slot_of[child], slot_of[parent])
             })
             .collect();
@@ -166,7 +166,7 @@ impl<S: Stump> Separate<S> {
             stumps,
             kinds,
             bvh,
-            links: set.parent.iter().filter(|&&p| p != NO_PARENT).count(),
+            links: set.parent().iter().filter(|&&p| p != NO_PARENT).count(),
         })
     }
 

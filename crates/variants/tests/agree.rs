@@ -197,9 +197,9 @@ fn memory_is_the_array_sizes() {
         // Links with a visible stump: tangent cone exists and not both radii zero.
         let stumps = (0..n)
             .filter(|&i| {
-                let p = set.parent[i];
+                let p = set.parent()[i];
                 p != gtubes_tubes::NO_PARENT && {
-                    let (a, b) = (set.points[i], set.points[p as usize]);
+                    let (a, b) = (set.points()[i], set.points()[p as usize]);
                     (a.radius > 0.0 || b.radius > 0.0)
                         && gtubes_geom::TangentCone::new(a, b).is_some()
                 }

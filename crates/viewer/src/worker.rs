@@ -25,7 +25,7 @@ use std::time::Instant;
 use gtubes_formats::Loaded;
 use gtubes_render::{render, Camera, Frame, RenderSettings};
 use gtubes_scene::Scene;
-use gtubes_tubes::TubeSet;
+use gtubes_tubes::{TubeError, TubeSet};
 use rayon::ThreadPool;
 use winit::event_loop::EventLoopProxy;
 
@@ -293,11 +293,19 @@ pub fn spawn_scene_thread(
                     if scale == 1.0 && colors.is_none() {
                         Scene::build(&loaded.tubes)
                     } else {
-                        let mut t = scaled(&loaded.tubes, scale);
-                        if let Some(c) = colors {
-                            t.colors = c; // one per point: color_by's contract
+                        let styled = scaled(&loaded.tubes, scale).and_then(|mut t| {
+                            if let Some(c) = colors {
+                                t.set_colors(c)?; // one per point: color_by's contract
+                            }
+                            Ok(t)
+                        });
+                        match styled {
+                            Ok(t) => Scene::build(&t),
+                            Err(e) => {
+                                eprintln!("error: radius scale {scale}: {e}");
+                                Scene::build(&loaded.tubes)
+                            }
                         }
-                        Scene::build(&t)
                     }
                 });
                 let event = ToUi::Scene {
@@ -324,11 +332,12 @@ pub fn spawn_scene_thread(
         .map(|_| ())
 }
 
-/// A copy of `tubes` with every radius multiplied by `scale`.
-pub fn scaled(tubes: &TubeSet, scale: f32) -> TubeSet {
+/// A copy of `tubes` with every radius multiplied by `scale` (checked: see
+/// [`TubeSet::scale_radii`]).
+pub fn scaled(tubes: &TubeSet, scale: f32) -> Result<TubeSet, TubeError> {
     let mut t = tubes.clone();
-    t.points.iter_mut().for_each(|p| p.radius *= scale);
-    t
+    t.scale_radii(scale)?;
+    Ok(t)
 }
 
 /// Sends to a thread that may have ended (the window keeps working without it).
@@ -343,9 +352,9 @@ mod tests {
     #[test]
     fn scaling_radii_keeps_topology() {
         let t = gtubes_gen::y_branch();
-        let s = scaled(&t, 2.0);
-        assert_eq!(s.parent, t.parent);
-        for (a, b) in s.points.iter().zip(&t.points) {
+        let s = scaled(&t, 2.0).unwrap();
+        assert_eq!(s.parent(), t.parent());
+        for (a, b) in s.points().iter().zip(t.points()) {
             assert_eq!(a.radius, 2.0 * b.radius);
             assert_eq!(a.center, b.center);
         }

@@ -82,7 +82,7 @@ pub(crate) fn max_attribute_name(per: Per) -> usize {
 /// (`save::check`): attribute lengths, names that fit, `lines` equal to the roots.
 pub(crate) fn write_native(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
     let t = &data.tubes;
-    let (points, lines) = (t.points.len() as u64, data.lines.len() as u64);
+    let (points, lines) = (t.points().len() as u64, data.lines.len() as u64);
     let mut arrays = vec![
         Array {
             name: SPHERES.into(),
@@ -90,7 +90,7 @@ pub(crate) fn write_native(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
             components: 4,
             count: points,
             per: Per::Point,
-            src: Source::Spheres(&t.points),
+            src: Source::Spheres(t.points()),
         },
         Array {
             name: PARENT.into(),
@@ -98,7 +98,7 @@ pub(crate) fn write_native(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
             components: 1,
             count: points,
             per: Per::Point,
-            src: Source::U32(&t.parent),
+            src: Source::U32(t.parent()),
         },
         Array {
             name: LINES.into(),
@@ -110,7 +110,7 @@ pub(crate) fn write_native(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
         },
     ];
     debug_assert!(t
-        .parent
+        .parent()
         .iter()
         .all(|&p| p == NO_PARENT || (p as u64) < points));
     if !data.point_type.is_empty() {
@@ -123,14 +123,14 @@ pub(crate) fn write_native(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
             src: Source::I32(&data.point_type),
         });
     }
-    if !t.colors.is_empty() {
+    if !t.colors().is_empty() {
         arrays.push(Array {
             name: COLORS.into(),
             dtype: Dtype::F32,
             components: 3,
             count: points,
             per: Per::Point,
-            src: Source::Rgb(&t.colors),
+            src: Source::Rgb(t.colors()),
         });
     }
     for a in &data.attributes {

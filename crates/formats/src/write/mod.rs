@@ -120,13 +120,13 @@ pub fn save_warnings(path: &Path, data: &Loaded) -> Vec<String> {
         Out::Tubes => ".tubes",
     };
     let mut w = Vec::new();
-    if !data.tubes.opacity.is_empty() {
+    if !data.tubes.opacity().is_empty() {
         w.push(format!(
             "the per-point opacity is not kept: {ext} has no opacity (give --opacity-by or \
              the scene file when rendering)"
         ));
     }
-    if !data.tubes.material.is_empty() {
+    if !data.tubes.material().is_empty() {
         w.push(format!(
             "the per-point material ids are not kept: {ext} has no materials"
         ));
@@ -174,7 +174,7 @@ pub fn save_warnings(path: &Path, data: &Loaded) -> Vec<String> {
             "the SWC types (point_type) are not kept: {ext} has no type column"
         ));
     }
-    if !data.tubes.colors.is_empty() {
+    if !data.tubes.colors().is_empty() {
         w.push(format!(
             "the per-point colours are not kept: {ext} has no colours"
         ));
@@ -196,19 +196,22 @@ pub fn save_warnings(path: &Path, data: &Loaded) -> Vec<String> {
 /// the invariants the parsers guarantee, and each format has its own index limits.
 fn check(out: Out, data: &Loaded) -> Result<(), String> {
     let t = &data.tubes;
-    let n = t.points.len();
-    if t.parent.len() != n {
-        return Err(format!("{} parents for {n} points", t.parent.len()));
+    let n = t.points().len();
+    if t.parent().len() != n {
+        return Err(format!("{} parents for {n} points", t.parent().len()));
     }
     if let Some(i) = t
-        .parent
+        .parent()
         .iter()
         .position(|&p| p != NO_PARENT && p as usize >= n)
     {
-        return Err(format!("point {i}: parent {} is out of range", t.parent[i]));
+        return Err(format!(
+            "point {i}: parent {} is out of range",
+            t.parent()[i]
+        ));
     }
-    if !t.colors.is_empty() && t.colors.len() != n {
-        return Err(format!("{} colours for {n} points", t.colors.len()));
+    if !t.colors().is_empty() && t.colors().len() != n {
+        return Err(format!("{} colours for {n} points", t.colors().len()));
     }
     if !data.point_type.is_empty() && data.point_type.len() != n {
         return Err(format!(
@@ -216,12 +219,12 @@ fn check(out: Out, data: &Loaded) -> Result<(), String> {
             data.point_type.len()
         ));
     }
-    let roots = t.parent.iter().filter(|&&p| p == NO_PARENT).count();
+    let roots = t.parent().iter().filter(|&&p| p == NO_PARENT).count();
     let lines_ok = data.lines.len() == roots
         && data
             .lines
             .iter()
-            .all(|&l| (l as usize) < n && t.parent[l as usize] == NO_PARENT)
+            .all(|&l| (l as usize) < n && t.parent()[l as usize] == NO_PARENT)
         && data.lines.windows(2).all(|w| w[0] < w[1]);
     if !lines_ok {
         return Err("`lines` is not the list of roots in increasing order".into());

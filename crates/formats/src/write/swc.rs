@@ -20,7 +20,7 @@ pub(crate) fn write_swc(w: &mut dyn Write, data: &Loaded, lost: &[String]) -> io
         s,
         "# written by gtubes-formats {}\n# {} points, {} trees",
         env!("CARGO_PKG_VERSION"),
-        t.points.len(),
+        t.points().len(),
         data.lines.len()
     );
     if data.radius_is_default {
@@ -30,7 +30,7 @@ pub(crate) fn write_swc(w: &mut dyn Write, data: &Loaded, lost: &[String]) -> io
         let _ = writeln!(s, "# not kept: {l}");
     }
     s.push_str("# id type x y z radius parent\n");
-    for (i, (p, &parent)) in t.points.iter().zip(&t.parent).enumerate() {
+    for (i, (p, &parent)) in t.points().iter().zip(t.parent()).enumerate() {
         let ty = data.point_type.get(i).copied().unwrap_or(0);
         let _ = write!(s, "{} {ty}", i + 1);
         for v in [p.center.x, p.center.y, p.center.z, p.radius] {

@@ -12,9 +12,9 @@ use crate::Loaded;
 pub(crate) fn write_tubes(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
     let t = &data.tubes;
     w.write_all(TUBES_MAGIC)?;
-    w.write_all(&(t.points.len() as u64).to_le_bytes())?;
+    w.write_all(&(t.points().len() as u64).to_le_bytes())?;
     let mut buf = Vec::with_capacity(20 * 4096);
-    for (ps, parents) in t.points.chunks(4096).zip(t.parent.chunks(4096)) {
+    for (ps, parents) in t.points().chunks(4096).zip(t.parent().chunks(4096)) {
         buf.clear();
         for (p, &parent) in ps.iter().zip(parents) {
             for v in [p.center.x, p.center.y, p.center.z, p.radius] {

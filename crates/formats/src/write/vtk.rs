@@ -29,7 +29,7 @@ use crate::{Loaded, Per};
 /// The unbranched sections of every tree, as (tree, point indices): trees in the order of
 /// `data.lines`, each tree's sections depth first, children in increasing index order.
 pub(crate) fn sections(data: &Loaded) -> Vec<(usize, Vec<u32>)> {
-    let parent = &data.tubes.parent;
+    let parent = data.tubes.parent();
     let n = parent.len();
     // Children lists in CSR form.
     let mut start = vec![0u32; n + 1];
@@ -76,7 +76,7 @@ pub(crate) fn sections(data: &Loaded) -> Vec<(usize, Vec<u32>)> {
 
 /// The index limits of legacy VTK: `int` cell entries.
 pub(crate) fn check(data: &Loaded) -> Result<(), String> {
-    let n = data.tubes.points.len() as u64;
+    let n = data.tubes.points().len() as u64;
     // Each section adds its count and, when it leaves a branch point, one repeated index.
     let size = n + 2 * data.lines.len() as u64 + 2 * n;
     if size > i32::MAX as u64 {
@@ -119,14 +119,14 @@ fn floats(w: &mut dyn Write, vs: impl Iterator<Item = f32>) -> io::Result<()> {
 
 pub(crate) fn write_vtk(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
     let t = &data.tubes;
-    let n = t.points.len();
+    let n = t.points().len();
     write!(
         w,
         "# vtk DataFile Version 4.2\nwritten by gtubes-formats {}\nBINARY\nDATASET POLYDATA\n\
          POINTS {n} float\n",
         env!("CARGO_PKG_VERSION")
     )?;
-    floats(w, t.points.iter().flat_map(|p| p.center.to_array()))?;
+    floats(w, t.points().iter().flat_map(|p| p.center.to_array()))?;
 
     let secs = sections(data);
     let size: usize = secs.iter().map(|(_, s)| s.len() + 1).sum();
@@ -150,13 +150,13 @@ pub(crate) fn write_vtk(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
         w,
         "POINT_DATA {n}\nSCALARS radius float 1\nLOOKUP_TABLE default"
     )?;
-    floats(w, t.points.iter().map(|p| p.radius))?;
+    floats(w, t.points().iter().map(|p| p.radius))?;
     let point_attrs: Vec<_> = data
         .attributes
         .iter()
         .filter(|a| a.per == Per::Point)
         .collect();
-    let extra = !data.point_type.is_empty() as usize + !t.colors.is_empty() as usize;
+    let extra = !data.point_type.is_empty() as usize + !t.colors().is_empty() as usize;
     if point_attrs.len() + extra > 0 {
         writeln!(w, "FIELD FieldData {}", point_attrs.len() + extra)?;
         if !data.point_type.is_empty() {
@@ -169,9 +169,9 @@ pub(crate) fn write_vtk(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
             buf.push(b'\n');
             w.write_all(&buf)?;
         }
-        if !t.colors.is_empty() {
+        if !t.colors().is_empty() {
             writeln!(w, "colors 3 {n} float")?;
-            floats(w, t.colors.iter().flatten().copied())?;
+            floats(w, t.colors().iter().flatten().copied())?;
         }
         for a in point_attrs {
             writeln!(w, "{} {} {n} float", escape(&a.name), a.components)?;
