@@ -84,3 +84,22 @@ fn bench_prints_json() {
         assert!(v[k].as_f64().unwrap() >= 0.0, "{k}");
     }
 }
+
+/// Without a window system `gtubes view` says so in one line, with no panic and no path into
+/// winit's sources.
+#[test]
+fn view_without_display_says_so() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_gtubes"))
+        .args(["view", "demo"])
+        .env_remove("DISPLAY")
+        .env_remove("WAYLAND_DISPLAY")
+        .env_remove("WAYLAND_SOCKET")
+        .output()
+        .expect("run gtubes");
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8(out.stderr).unwrap();
+    assert_eq!(
+        err,
+        "gtubes: error: cannot open a window: no display (DISPLAY/WAYLAND_DISPLAY unset)\n"
+    );
+}

@@ -195,20 +195,16 @@ impl TubeSet {
         if !factor.is_finite() || factor < 0.0 {
             return Err(TubeError::ScaleFactor { factor });
         }
-        // Multiplying by a non-negative factor is monotonic: the largest radius overflows
-        // first, so checking it checks every point.
-        if let Some((i, p)) = self
+        // Check before changing anything, so that an error leaves the set as it was.
+        if let Some(i) = self
             .points
             .iter()
-            .enumerate()
-            .max_by(|a, b| a.1.radius.total_cmp(&b.1.radius))
+            .position(|p| !(p.radius * factor).is_finite())
         {
-            if !(p.radius * factor).is_finite() {
-                return Err(TubeError::NonFinite {
-                    point: i,
-                    what: "radius",
-                });
-            }
+            return Err(TubeError::NonFinite {
+                point: i,
+                what: "radius",
+            });
         }
         self.points.iter_mut().for_each(|p| p.radius *= factor);
         Ok(())

@@ -189,11 +189,15 @@ impl ViewerOptions {
 #[derive(Debug, thiserror::Error)]
 #[non_exhaustive]
 pub enum ViewerError {
-    /// No display, or the event loop failed.
-    #[error("cannot run the window system event loop: {0}")]
+    /// Neither `DISPLAY` nor `WAYLAND_DISPLAY` (nor `WAYLAND_SOCKET`) is set: there is no
+    /// window system to open a window on.
+    #[error("cannot open a window: no display (DISPLAY/WAYLAND_DISPLAY unset)")]
+    NoDisplay,
+    /// The display could not be reached, or the event loop failed.
+    #[error("cannot run the window system event loop: {}", os_message(.0))]
     EventLoop(#[from] winit::error::EventLoopError),
     /// The window could not be created.
-    #[error("cannot create the window: {0}")]
+    #[error("cannot create the window: {}", os_message(.0))]
     Window(#[from] winit::error::OsError),
     /// The window's pixel buffer failed.
     #[error("cannot draw into the window: {0}")]
@@ -243,7 +247,55 @@ pub fn run(opts: ViewerOptions) -> Result<(), ViewerError> {
             1,
         )?;
     }
+    check_display()?;
     app::run(opts)
+}
+
+/// Fails with [`ViewerError::NoDisplay`] where winit would find no window system: on Linux and
+/// the BSDs it needs `WAYLAND_DISPLAY`, `WAYLAND_SOCKET` or `DISPLAY` (the same variables it
+/// reads), and its own error names one of its source files.
+fn check_display() -> Result<(), ViewerError> {
+    if cfg!(all(
+        unix,
+        not(any(
+            target_os = "macos",
+            target_os = "ios",
+            target_os = "android"
+        ))
+    )) && ["WAYLAND_DISPLAY", "WAYLAND_SOCKET", "DISPLAY"]
+        .iter()
+        .all(|v| std::env::var_os(v).is_none())
+    {
+        return Err(ViewerError::NoDisplay);
+    }
+    Ok(())
+}
+
+/// A winit error's message without the `os error at FILE:LINE: ` prefix winit puts before it
+/// (a path in its own sources, of no use to a user).
+fn os_message(e: &impl std::fmt::Display) -> String {
+    let s = e.to_string();
+    match s.strip_prefix("os error at ") {
+        Some(rest) => match rest.find(": ") {
+            Some(i) => rest[i + 2..].to_string(),
+            None => s,
+        },
+        None => s,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::os_message;
+
+    #[test]
+    fn winit_locations_are_dropped() {
+        assert_eq!(
+            os_message(&"os error at /x/winit/src/linux/mod.rs:788: Failed to open connection"),
+            "Failed to open connection"
+        );
+        assert_eq!(os_message(&"exit code 3"), "exit code 3");
+    }
 }
 
 /// Runs the README's examples as doctests, so they cannot rot.

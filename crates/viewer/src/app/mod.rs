@@ -1,4 +1,5 @@
-//! The event loop: input, scheduling of frames, presenting them, the title and the keys.
+//! The event loop: input, scheduling of frames, presenting them. The keys are in [`keys`], the
+//! window title in [`title`].
 //!
 //! Scheduling keeps **one render request in flight**. When a frame comes back the UI looks at
 //! the camera it has now and asks for the next frame: at the motion factor while the camera
@@ -18,60 +19,30 @@ use gtubes_render::RenderSettings;
 use gtubes_scene::Scene;
 use winit::application::ApplicationHandler;
 use winit::dpi::{PhysicalPosition, PhysicalSize};
-use winit::event::{ElementState, KeyEvent, MouseButton, MouseScrollDelta, WindowEvent};
+use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
 use winit::event_loop::{ActiveEventLoop, ControlFlow, EventLoop};
-use winit::keyboard::{Key, KeyCode, ModifiersState, NamedKey, PhysicalKey};
+use winit::keyboard::ModifiersState;
 use winit::window::{Window, WindowId};
+
+mod keys;
+mod title;
+
+use keys::FlyKeys;
+use title::{rebuild_label, TITLE_INTERVAL};
 
 use crate::pacing::{self, FpsCounter, RayRate};
 use crate::present::Packed;
 use crate::worker::{self, RenderRequest, Rendered, Style, ToUi};
-use crate::{
-    renderer_name, samples_at_rest, transparency_name, InitialView, View, ViewerError,
-    ViewerOptions, RENDERERS, TRANSPARENCY,
-};
+use crate::{samples_at_rest, InitialView, View, ViewerError, ViewerOptions, RENDERERS};
 
 /// Window background before the first frame (and behind the loading state): dark grey.
 const LOADING_BACKGROUND: u32 = 0x0020_2024;
-/// Title refresh interval while loading, building or rendering.
-const TITLE_INTERVAL: Duration = Duration::from_millis(250);
 /// Fly key repeat while held (60 Hz).
 const FLY_TICK: Duration = Duration::from_millis(16);
-/// Radius scale step of `+` and `−`.
-const RADIUS_STEP: f32 = 1.25;
-/// Opacity step of `O` and `o`.
-const OPACITY_STEP: f32 = 1.25;
-
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 enum Drag {
     Orbit,
     Pan,
-}
-
-/// Which fly keys are held: forward, back, left, right, down, up.
-#[derive(Clone, Copy, Debug, Default)]
-struct FlyKeys([bool; 6]);
-
-impl FlyKeys {
-    fn slot(code: KeyCode) -> Option<usize> {
-        Some(match code {
-            KeyCode::KeyW => 0,
-            KeyCode::KeyS => 1,
-            KeyCode::KeyA => 2,
-            KeyCode::KeyD => 3,
-            KeyCode::KeyQ => 4,
-            KeyCode::KeyE => 5,
-            _ => return None,
-        })
-    }
-    fn any(&self) -> bool {
-        self.0.iter().any(|&k| k)
-    }
-    /// (forward, right, up) in {−1, 0, 1}.
-    fn axes(&self) -> (f64, f64, f64) {
-        let k = |i: usize| self.0[i] as i32 as f64;
-        (k(0) - k(1), k(3) - k(2), k(5) - k(4))
-    }
 }
 
 /// What is on screen.
@@ -405,51 +376,6 @@ impl App {
         }
     }
 
-    fn update_title(&mut self, now: Instant) {
-        let Some(g) = &self.gfx else { return };
-        let mut t = format!("gtubes view - {}", self.name);
-        if let Some(s) = &self.scene {
-            t += &format!(
-                " - {} points, {} links - {}",
-                thousands(s.points()),
-                thousands(s.links()),
-                renderer_name(self.settings.renderer)
-            );
-            if self.style.radius_scale != 1.0 {
-                t += &format!(" - radius x{:.3}", self.style.radius_scale);
-            }
-            if self.settings.opacity < 1.0
-                || self.settings.transparency != gtubes_render::Transparency::Auto
-            {
-                t += &format!(
-                    " - opacity {:.2} ({})",
-                    self.settings.opacity,
-                    transparency_name(self.settings.transparency)
-                );
-            }
-            t += &format!(" - {}", style_label(&self.style));
-            let rate = self.rates[self.rate_slot()].rays_per_second;
-            t += &format!(" - {:.1} fps, {:.1} Mrays/s", self.fps.fps(now), rate / 1e6);
-            if let Some(sh) = self.shown {
-                if sh.factor > 1 {
-                    t += &format!(" - 1/{}", sh.factor);
-                }
-                if sh.samples > 1 {
-                    t += &format!(" - {} spp", sh.samples);
-                }
-            }
-        }
-        if let Some((stage, since)) = &self.stage {
-            t += &format!(
-                " - {stage}... {:.1} s",
-                now.duration_since(*since).as_secs_f64()
-            );
-        }
-        g.window.set_title(&t);
-        self.last_title = now;
-        self.title_dirty = false;
-    }
-
     fn redraw(&mut self, event_loop: &ActiveEventLoop) {
         let Some(g) = &mut self.gfx else { return };
         let (w, h) = self.size;
@@ -467,159 +393,6 @@ impl App {
         if let Err(e) = result {
             self.fail(event_loop, ViewerError::Surface(e.to_string()));
         }
-    }
-
-    fn on_key(&mut self, event_loop: &ActiveEventLoop, ev: &KeyEvent) {
-        if let PhysicalKey::Code(code) = ev.physical_key {
-            if let Some(i) = FlyKeys::slot(code) {
-                let ctrl_q = code == KeyCode::KeyQ && self.modifiers.control_key();
-                if ev.state == ElementState::Released {
-                    self.fly.0[i] = false;
-                    return;
-                }
-                if !ctrl_q {
-                    if !self.fly.any() {
-                        self.last_fly = Instant::now();
-                    }
-                    self.fly.0[i] = true;
-                    return;
-                }
-            }
-        }
-        if ev.state != ElementState::Pressed {
-            return;
-        }
-        match &ev.logical_key {
-            Key::Named(NamedKey::Escape) => event_loop.exit(),
-            Key::Named(NamedKey::Home) => self.reset_view(),
-            Key::Character(c) => match c.to_lowercase().as_str() {
-                "q" if self.modifiers.control_key() => event_loop.exit(),
-                "f" => self.reset_view(),
-                "r" if !ev.repeat => self.next_renderer(),
-                "c" if !ev.repeat => self.print_camera(),
-                "p" if !ev.repeat => {
-                    self.screenshot = Some(self.next_screenshot_path());
-                    self.try_save_screenshot(event_loop);
-                }
-                "+" | "=" => self.rescale(self.wanted().radius_scale * RADIUS_STEP),
-                "-" | "_" => self.rescale(self.wanted().radius_scale / RADIUS_STEP),
-                "k" if !ev.repeat => self.next_color_source(),
-                "m" if !ev.repeat => self.next_colormap(),
-                "t" if !ev.repeat => self.next_transparency(),
-                // `o` lowers, `O` (shift) raises the opacity of every tube.
-                "o" => self.set_opacity(if c.as_str() == "O" {
-                    self.settings.opacity * OPACITY_STEP
-                } else {
-                    self.settings.opacity / OPACITY_STEP
-                }),
-                _ => {}
-            },
-            _ => {}
-        }
-    }
-
-    fn reset_view(&mut self) {
-        if let Some(h) = self.home {
-            self.view = Some(h);
-            self.changed();
-        }
-    }
-
-    fn next_renderer(&mut self) {
-        let i = RENDERERS
-            .iter()
-            .position(|&k| k == self.settings.renderer)
-            .map_or(0, |i| (i + 1) % RENDERERS.len());
-        self.settings.renderer = RENDERERS[i];
-        self.title_dirty = true;
-        println!("renderer: {}", renderer_name(self.settings.renderer));
-        self.changed();
-    }
-
-    fn next_transparency(&mut self) {
-        let i = TRANSPARENCY
-            .iter()
-            .position(|&k| k == self.settings.transparency)
-            .map_or(0, |i| (i + 1) % TRANSPARENCY.len());
-        self.settings.transparency = TRANSPARENCY[i];
-        self.title_dirty = true;
-        println!(
-            "transparency: {}",
-            transparency_name(self.settings.transparency)
-        );
-        self.changed();
-    }
-
-    /// Opacity of every tube, a render setting: no rebuild, the next frame shows it.
-    fn set_opacity(&mut self, opacity: f32) {
-        // Steps of 1.25 from 1 reach 0.8, 0.64, ...; snap back to exactly 1 (opaque, fast).
-        let o = if opacity > 0.99 {
-            1.0
-        } else {
-            opacity.max(0.01)
-        };
-        if o == self.settings.opacity {
-            return;
-        }
-        self.settings.opacity = o;
-        self.title_dirty = true;
-        println!("opacity: {o:.3}");
-        self.changed();
-    }
-
-    fn print_camera(&self) {
-        if let Some(Ok(cam)) = self.view.map(|v| v.camera(self.size.0, self.size.1)) {
-            println!("--size {}x{} {}", self.size.0, self.size.1, cam.to_args());
-        }
-    }
-
-    /// The style the scene will have once pending rebuilds are done.
-    fn wanted(&self) -> Style {
-        self.pending.clone().unwrap_or_else(|| self.style.clone())
-    }
-
-    fn rescale(&mut self, scale: f32) {
-        let radius_scale = scale.clamp(1e-3, 1e3);
-        self.restyle(Style {
-            radius_scale,
-            ..self.wanted()
-        });
-    }
-
-    /// `K`: the input's own colours, then each source of [`Self::sources`], then round again.
-    fn next_color_source(&mut self) {
-        let want = self.wanted();
-        let next = next_source(&self.sources, want.color_by.as_deref());
-        println!("colour: {}", next.as_deref().unwrap_or("file"));
-        self.restyle(Style {
-            color_by: next,
-            ..want
-        });
-    }
-
-    /// `M`: the next map of [`gtubes_render::COLORMAPS`] (used by scalar attributes).
-    fn next_colormap(&mut self) {
-        let want = self.wanted();
-        let colormap = next_colormap(want.colormap);
-        println!("colour map: {colormap}");
-        self.restyle(Style { colormap, ..want });
-    }
-
-    /// Asks the scene thread for a rebuild with `style` (coalesced there with later ones).
-    fn restyle(&mut self, style: Style) {
-        if self.scene.is_none() && self.pending.is_none() {
-            return; // the first build is still running
-        }
-        if style == self.wanted() {
-            return;
-        }
-        self.stage = Some((
-            format!("rebuilding ({})", rebuild_label(&style)),
-            Instant::now(),
-        ));
-        self.pending = Some(style.clone());
-        worker::send(&self.rebuild_tx, style);
-        self.title_dirty = true;
     }
 
     fn on_scene(
@@ -815,82 +588,5 @@ impl ApplicationHandler<ToUi> for App {
             Some(t) => ControlFlow::WaitUntil(t.max(now + Duration::from_millis(1))),
             None => ControlFlow::Wait,
         });
-    }
-}
-
-/// The colour source after `current` in the cycle file colours → `sources`... → file colours.
-fn next_source(sources: &[String], current: Option<&str>) -> Option<String> {
-    let i = match current {
-        None => 0,
-        Some(c) => sources.iter().position(|s| s == c).map_or(0, |i| i + 1),
-    };
-    sources.get(i).cloned()
-}
-
-/// The colour map after `current` in [`gtubes_render::COLORMAPS`], round again at the end.
-fn next_colormap(current: &str) -> &'static str {
-    let maps = &gtubes_render::COLORMAPS;
-    let i = maps.iter().position(|m| *m == current).map_or(0, |i| i + 1);
-    maps[i % maps.len()]
-}
-
-/// Title text for the colouring: `colour file, map viridis`, `colour fa, map magma`.
-fn style_label(s: &Style) -> String {
-    match s.color_by.as_deref() {
-        None => format!("colour file, map {}", s.colormap),
-        Some(by) => format!("colour {by}, map {}", s.colormap),
-    }
-}
-
-/// What a rebuild is for, in the title while it runs.
-fn rebuild_label(s: &Style) -> String {
-    format!("radius x{:.3}, {}", s.radius_scale, style_label(s))
-}
-
-/// 1234567 -> "1,234,567".
-fn thousands(n: usize) -> String {
-    let s = n.to_string();
-    let mut out = String::with_capacity(s.len() + s.len() / 3);
-    for (i, c) in s.chars().enumerate() {
-        if i > 0 && i % 3 == s.len() % 3 {
-            out.push(',');
-        }
-        out.push(c);
-    }
-    out
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn thousands_separators() {
-        assert_eq!(thousands(0), "0");
-        assert_eq!(thousands(999), "999");
-        assert_eq!(thousands(1000), "1,000");
-        assert_eq!(thousands(1234567), "1,234,567");
-    }
-
-    #[test]
-    fn colour_keys_cycle() {
-        let src = vec!["fa".to_string(), "direction".to_string()];
-        assert_eq!(next_source(&src, None).as_deref(), Some("fa"));
-        assert_eq!(next_source(&src, Some("fa")).as_deref(), Some("direction"));
-        assert_eq!(next_source(&src, Some("direction")), None);
-        assert_eq!(next_source(&[], None), None);
-        assert_eq!(next_colormap("viridis"), "magma");
-        let last = gtubes_render::COLORMAPS[gtubes_render::COLORMAPS.len() - 1];
-        assert_eq!(next_colormap(last), "viridis");
-    }
-
-    #[test]
-    fn fly_axes() {
-        let mut k = FlyKeys::default();
-        k.0[FlyKeys::slot(KeyCode::KeyW).unwrap()] = true;
-        k.0[FlyKeys::slot(KeyCode::KeyA).unwrap()] = true;
-        k.0[FlyKeys::slot(KeyCode::KeyE).unwrap()] = true;
-        assert_eq!(k.axes(), (1.0, -1.0, 1.0));
-        assert!(FlyKeys::slot(KeyCode::KeyR).is_none());
     }
 }
