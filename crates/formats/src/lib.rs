@@ -73,11 +73,11 @@ pub struct Loaded {
     /// The control points and their links, validated.
     pub tubes: TubeSet,
     /// The SWC type column (soma 1, axon 2, dendrite 3, apical 4, custom 5+), one per point in
-    /// the order of `tubes.points`; empty for formats without one.
+    /// the order of `tubes.points()`; empty for formats without one.
     pub point_type: Vec<i32>,
     /// Problems that did not stop the load, each already prefixed with `FILE:LINE:`.
     pub warnings: Vec<String>,
-    /// Index in `tubes.points` of the first point of each line (streamline) or tree: exactly
+    /// Index in `tubes.points()` of the first point of each line (streamline) or tree: exactly
     /// the roots (points without a predecessor), in increasing order. Per-line attributes are
     /// indexed by position in this list.
     pub lines: Vec<u32>,

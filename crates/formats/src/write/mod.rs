@@ -60,8 +60,8 @@ impl Out {
 /// let path = dir.join("cell.gtubes");
 /// gtubes_formats::save(&path, &cell)?;
 /// let back = gtubes_formats::load(&path)?;
-/// assert_eq!(back.tubes.points, cell.tubes.points);
-/// assert_eq!(back.tubes.parent, cell.tubes.parent);
+/// assert_eq!(back.tubes.points(), cell.tubes.points());
+/// assert_eq!(back.tubes.parent(), cell.tubes.parent());
 /// assert_eq!(back.point_type, [1, 3, 3, 3]);
 /// # std::fs::remove_dir_all(&dir).unwrap();
 /// # Ok::<(), gtubes_formats::FormatError>(())
