@@ -193,12 +193,14 @@ pub enum ViewerError {
     /// window system to open a window on.
     #[error("cannot open a window: no display (DISPLAY/WAYLAND_DISPLAY unset)")]
     NoDisplay,
-    /// The display could not be reached, or the event loop failed.
-    #[error("cannot run the window system event loop: {}", os_message(.0))]
-    EventLoop(#[from] winit::error::EventLoopError),
-    /// The window could not be created.
-    #[error("cannot create the window: {}", os_message(.0))]
-    Window(#[from] winit::error::OsError),
+    /// The display could not be reached, or the event loop failed (winit's message, without
+    /// the location in winit's sources that it starts with; kept as text, not as a source
+    /// error, so that error chains do not print that location again).
+    #[error("cannot run the window system event loop: {0}")]
+    EventLoop(String),
+    /// The window could not be created (winit's message, as for [`ViewerError::EventLoop`]).
+    #[error("cannot create the window: {0}")]
+    Window(String),
     /// The window's pixel buffer failed.
     #[error("cannot draw into the window: {0}")]
     Surface(String),
@@ -269,6 +271,18 @@ fn check_display() -> Result<(), ViewerError> {
         return Err(ViewerError::NoDisplay);
     }
     Ok(())
+}
+
+impl From<winit::error::EventLoopError> for ViewerError {
+    fn from(e: winit::error::EventLoopError) -> Self {
+        ViewerError::EventLoop(os_message(&e))
+    }
+}
+
+impl From<winit::error::OsError> for ViewerError {
+    fn from(e: winit::error::OsError) -> Self {
+        ViewerError::Window(os_message(&e))
+    }
 }
 
 /// A winit error's message without the `os error at FILE:LINE: ` prefix winit puts before it
