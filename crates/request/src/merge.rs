@@ -9,17 +9,12 @@
 //! there is one material and no ids at all, so such a scene renders exactly as one data file.
 
 use gtubes_math::{Sphere, Vec3};
-use gtubes_tubes::{TubeSet, NO_PARENT};
+use gtubes_tubes::TubeSet;
 
 use crate::{MaterialKind, Report, Request, RequestError};
 
 /// Loads, styles, transforms and merges every data file of `req`.
 pub(crate) fn merge(req: &Request, report: &impl Report) -> Result<TubeSet, RequestError> {
-    let mut points: Vec<Sphere> = Vec::new();
-    let mut parents: Vec<i64> = Vec::new();
-    let mut colors: Vec<[f32; 3]> = Vec::new();
-    // Per point: the file's `opacity` times its `opacity_by` rule; empty while all opaque.
-    let mut opacity: Vec<f32> = Vec::new();
     let default_color = gtubes_scene::SceneOptions::default().default_color;
     let name = req
         .scene_file
@@ -33,7 +28,7 @@ pub(crate) fn merge(req: &Request, report: &impl Report) -> Result<TubeSet, Requ
             usize::from(u16::MAX) + 1
         )));
     }
-    let mut material: Vec<u16> = Vec::new();
+    let mut tubes = TubeSet::default();
     for (k, f) in req.data.iter().enumerate() {
         let what = || format!("{name}: {}", f.label);
         let in_file = |e: RequestError| RequestError::InData {
@@ -50,65 +45,35 @@ pub(crate) fn merge(req: &Request, report: &impl Report) -> Result<TubeSet, Requ
             )));
         }
         let raw = crate::load_raw(&f.input, report).map_err(in_file)?;
-        let set = crate::style::apply(raw, style, report).map_err(in_file)?;
-        let offset = points.len() as i64;
+        let mut set = crate::style::apply(raw, style, report).map_err(in_file)?;
+        let tubes_error = |what: String| move |source| RequestError::Tubes { what, source };
+        // The file's `opacity` multiplies its `opacity_by` rule.
         let file_opacity = f.opacity;
-        // From the first transparent file on, every point has an opacity (the files before
-        // it were opaque). Testing `opacity.len() < points.len()` instead misses the first
-        // file, whose `points.len()` is still 0.
-        if file_opacity < 1.0 || !set.opacity.is_empty() || !opacity.is_empty() {
-            opacity.resize(points.len(), 1.0);
-            if set.opacity.is_empty() {
-                opacity.resize(points.len() + set.len(), file_opacity);
+        if file_opacity < 1.0 {
+            let opacity = if set.opacity().is_empty() {
+                vec![file_opacity; set.len()]
             } else {
-                opacity.extend(set.opacity.iter().map(|a| a * file_opacity));
-            }
-        }
-        if !set.colors.is_empty() && colors.len() < points.len() {
-            colors.resize(points.len(), default_color);
+                set.opacity().iter().map(|a| a * file_opacity).collect()
+            };
+            set.set_opacity(opacity).map_err(tubes_error(what()))?;
         }
         let (s, rot, t) = (f.transform.scale, f.transform.rotate, f.transform.translate);
-        points.extend(set.points.iter().map(|p| {
+        set.map_points(|p| {
             let c = [p.center.x, p.center.y, p.center.z].map(|v| v as f64 * s);
             let c = rot.map_or(c, |r| r.map(|r| r[0] * c[0] + r[1] * c[1] + r[2] * c[2]));
             let c = [0, 1, 2].map(|i| (c[i] + t[i]) as f32);
             Sphere::new(Vec3::from_array(c), (p.radius as f64 * s) as f32)
-        }));
-        parents.extend(set.parent.iter().map(|&p| {
-            if p == NO_PARENT {
-                -1
-            } else {
-                p as i64 + offset
-            }
-        }));
-        if !set.colors.is_empty() {
-            colors.extend_from_slice(&set.colors);
-        } else if !colors.is_empty() {
-            colors.resize(points.len(), default_color);
-        }
+        })
+        .map_err(tubes_error(format!("{}: transform", what())))?;
         if slots.len() > 1 {
             // In range: checked against u16 above.
-            material.resize(points.len(), slot_of_file[k] as u16);
+            set.set_materials(vec![slot_of_file[k] as u16; set.len()])
+                .map_err(tubes_error(what()))?;
         }
-    }
-    let set = TubeSet::new(points, &parents).map_err(|source| RequestError::Tubes {
-        what: format!("{name}: merged tube set"),
-        source,
-    })?;
-    let set = if material.is_empty() {
-        set
-    } else {
-        set.with_materials(material)?
-    };
-    let mut tubes = if colors.is_empty() {
-        set
-    } else {
-        colors.resize(set.len(), default_color);
-        set.with_colors(colors)?
-    };
-    if !opacity.is_empty() {
-        opacity.resize(tubes.len(), 1.0);
-        tubes = tubes.with_opacity(opacity)?;
+        // Files without colours get the default colour once another file has some.
+        tubes
+            .append(set, default_color)
+            .map_err(tubes_error(format!("{name}: merged tube set")))?;
     }
     Ok(tubes)
 }
