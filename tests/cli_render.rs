@@ -23,6 +23,10 @@ fn renders_the_demo_with_depth() {
         "160x120",
         "--depth",
         npy.to_str().unwrap(),
+        // The centre ray only: with anti-aliasing a pixel beside a silhouette is lit while
+        // its centre ray (the depth) misses.
+        "--spp",
+        "1",
     ]);
     let (w, h, px) = read_png(&png);
     assert_eq!((w, h), (160, 120));

@@ -176,7 +176,10 @@ fn bad_shading_flags_get_clear_errors() {
             &["--renderer", "scivis", "--material", "glass"][..],
             "--material needs --renderer pathtracer",
         ),
-        (&["--light", "ambient:1"][..], "--light needs"),
+        (
+            &["--light", "ambient:1"][..],
+            "--light is used by --renderer scivis or pathtracer only",
+        ),
         (
             &["--renderer", "pathtracer", "--hdr", "x.hdr"][..],
             "--hdr must be a .exr or .npy",

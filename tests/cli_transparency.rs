@@ -37,11 +37,16 @@ fn npy(path: &Path) -> (Vec<usize>, Vec<f32>) {
     gtubes_formats::read_npy_f32(path).unwrap()
 }
 
-/// `gtubes render ARGS -o DIR/NAME.png`, returning the PNG's bytes.
+/// `gtubes render ARGS -o DIR/NAME.png`, returning the PNG's bytes. One sample per pixel unless
+/// ARGS say otherwise: these tests measure the transmittance along each pixel's centre ray
+/// (the ray caster's default 4 jittered samples would blend pixels on silhouettes).
 fn render_png(dir: &Path, name: &str, args: &[&str]) -> Vec<u8> {
     let png = dir.join(format!("{name}.png"));
     let mut a = vec!["render"];
     a.extend_from_slice(args);
+    if !args.contains(&"--spp") {
+        a.extend_from_slice(&["--spp", "1"]);
+    }
     a.extend_from_slice(&["-o", png.to_str().unwrap()]);
     ok(&a);
     read_png(&png)
