@@ -10,13 +10,20 @@ use gtubes_render::{
 };
 use gtubes_scene::Scene;
 
+/// Two samples for the stochastic renderers; one for the ray caster, whose images here are
+/// compared per centre ray (against the surface counts, and exactly across modes): its later
+/// samples are jittered for anti-aliasing and would blend silhouette pixels.
 fn settings(renderer: RendererKind, t: Transparency, opacity: f32, bg: f32) -> RenderSettings {
     RenderSettings {
         renderer,
         transparency: t,
         opacity,
         background: [bg; 3],
-        spp: 2,
+        spp: if renderer == RendererKind::Raycast {
+            1
+        } else {
+            2
+        },
         seed: 3,
         ..RenderSettings::default()
     }
