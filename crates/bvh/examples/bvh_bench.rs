@@ -8,22 +8,10 @@
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_math::{Aabb, Ray, Vec3};
+use gtubes_testkit::Rng;
 use rayon::prelude::*;
 use std::time::Instant;
 
-struct Rng(u64);
-impl Rng {
-    fn f(&mut self) -> f32 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 40) as f32) / (1u64 << 24) as f32 * 2.0 - 1.0
-    }
-    fn v(&mut self) -> Vec3 {
-        Vec3::new(self.f(), self.f(), self.f())
-    }
-}
 
 /// Process CPU time (user + system) in seconds, from /proc (Linux); 0 elsewhere.
 fn cpu_seconds() -> f64 {
@@ -52,14 +40,14 @@ fn main() {
         ..d.clone()
     };
     let r = 0.002;
-    let mut rng = Rng(1);
+    let mut rng = Rng::new(1);
     let mut spheres = Vec::with_capacity(walks * steps);
     let mut boxes = Vec::with_capacity(walks * steps);
     for _ in 0..walks {
-        let mut p = rng.v();
-        let mut dir = rng.v().normalize_or(Vec3::X);
+        let mut p = rng.vec3();
+        let mut dir = rng.vec3().normalize_or(Vec3::X);
         for _ in 0..steps {
-            dir = (dir + 0.3 * rng.v()).normalize_or(Vec3::X);
+            dir = (dir + 0.3 * rng.vec3()).normalize_or(Vec3::X);
             let q = (p + 0.01 * dir).clamp(Vec3::splat(-1.0), Vec3::splat(1.0));
             boxes.push(Aabb::sphere(p, r).union(&Aabb::sphere(q, r)));
             spheres.push((q, r));

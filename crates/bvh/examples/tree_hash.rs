@@ -26,13 +26,8 @@ fn main() {
         *a.get(1).unwrap_or(&100),
         *a.get(2).unwrap_or(&2),
     );
-    let mut s = 1u64;
-    let mut f = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((s >> 40) as f32) / (1u64 << 24) as f32 * 2.0 - 1.0
-    };
+    let mut rng = gtubes_testkit::Rng::new(1);
+    let mut f = || rng.signed();
     let mut boxes = Vec::with_capacity(walks * steps);
     for _ in 0..walks {
         let mut p = Vec3::new(f(), f(), f());

@@ -239,7 +239,7 @@ impl Bvh {
         leaf: F,
     ) {
         match &self.nodes {
-            Nodes::N4(n) => traverse::closest(n, ray, t_min, t_max, leaf),
+            Nodes::N4(n) => traverse::closest4(n, ray, t_min, t_max, leaf),
             // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
             #[cfg(target_arch = "x86_64")]
             Nodes::N8(n) => unsafe { traverse::closest8(n, ray, t_min, t_max, leaf) },
@@ -260,7 +260,7 @@ impl Bvh {
         leaf: F,
     ) -> bool {
         match &self.nodes {
-            Nodes::N4(n) => traverse::any(n, ray, t_min, t_max, leaf),
+            Nodes::N4(n) => traverse::any4(n, ray, t_min, t_max, leaf),
             // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
             #[cfg(target_arch = "x86_64")]
             Nodes::N8(n) => unsafe { traverse::any8(n, ray, t_min, t_max, leaf) },

@@ -18,7 +18,7 @@
 //! allow that slack (the scene's surface sweep does).
 
 use crate::node::{is_leaf, leaf_range, Node4, EMPTY};
-use crate::simd::RayPre;
+use crate::simd::{RayPre, SlabTest};
 #[cfg(target_arch = "x86_64")]
 use crate::{node::Node8, simd::avx::RayAvx};
 use gtubes_math::Ray;
@@ -92,18 +92,24 @@ impl OrderedScratch {
     }
 }
 
-/// The shared loop: `test(node)` returns the hit mask, the entry distances and the child codes.
+/// The loop for every width (one loop, as in `traverse.rs`).
+///
+/// # Safety
+/// The CPU must support the instruction set `P` is compiled for (see [`SlabTest`]).
 #[inline(always)]
-fn run<const W: usize, T, F>(
-    scratch: &mut OrderedScratch,
+unsafe fn ordered_loop<const W: usize, P, F>(
+    nodes: &[P::Node],
+    ray: &Ray,
     t_min: f32,
     t_max: f32,
-    mut test: T,
+    scratch: &mut OrderedScratch,
     mut leaf: F,
 ) where
-    T: FnMut(u32, f32) -> (u32, [f32; W], [f32; W], [u32; W]),
+    P: SlabTest<W>,
     F: FnMut(u32, u32, f32, &mut Cull) -> bool,
 {
+    // SAFETY (all `P` calls): the caller's contract.
+    let pre = unsafe { P::new(ray, t_min) };
     let mut cull = Cull {
         t_max,
         covered: f32::NEG_INFINITY,
@@ -131,7 +137,9 @@ fn run<const W: usize, T, F>(
             }
             continue;
         }
-        let (mut mask, tn, tf, child) = test(e.code, cull.t_max);
+        let node = &nodes[e.code as usize];
+        let (mut mask, tn, tf) = unsafe { pre.hit_range(node, cull.t_max) };
+        let child = P::children(node);
         while mask != 0 {
             let i = mask.trailing_zeros() as usize;
             mask &= mask - 1;
@@ -156,13 +164,8 @@ pub(crate) fn ordered4<F: FnMut(u32, u32, f32, &mut Cull) -> bool>(
     scratch: &mut OrderedScratch,
     leaf: F,
 ) {
-    let pre = RayPre::new(ray);
-    let test = |code: u32, t_max: f32| {
-        let n = &nodes[code as usize];
-        let (mask, tn, tf) = pre.hit_range(n, t_min, t_max);
-        (mask, tn, tf, n.child)
-    };
-    run::<4, _, _>(scratch, t_min, t_max, test, leaf);
+    // SAFETY: the 4-wide test needs only the baseline target.
+    unsafe { ordered_loop::<4, RayPre, F>(nodes, ray, t_min, t_max, scratch, leaf) }
 }
 
 /// 8-wide ordered traversal with the AVX slab test; compiled for AVX2.
@@ -176,21 +179,8 @@ pub(crate) fn ordered8<F: FnMut(u32, u32, f32, &mut Cull) -> bool>(
     scratch: &mut OrderedScratch,
     leaf: F,
 ) {
-    use std::arch::x86_64::*;
-    let pre = RayAvx::new(ray);
-    let tmin = _mm256_set1_ps(t_min);
-    let test = |code: u32, t_max: f32| {
-        let n = &nodes[code as usize];
-        let (mask, lo, hi) = pre.hit_range(n, tmin, t_max);
-        let (mut tn, mut tf) = ([0f32; 8], [0f32; 8]);
-        // SAFETY: both arrays hold 8 floats; the stores are unaligned.
-        unsafe {
-            _mm256_storeu_ps(tn.as_mut_ptr(), lo);
-            _mm256_storeu_ps(tf.as_mut_ptr(), hi);
-        }
-        (mask, tn, tf, n.child)
-    };
-    run::<8, _, _>(scratch, t_min, t_max, test, leaf);
+    // SAFETY: this function runs only where AVX2 is enabled.
+    unsafe { ordered_loop::<8, RayAvx, F>(nodes, ray, t_min, t_max, scratch, leaf) }
 }
 
 #[cfg(test)]
@@ -200,11 +190,11 @@ mod tests {
     #[test]
     fn heap_pops_in_order() {
         let mut s = OrderedScratch::default();
-        let mut x = 12345u32;
+        let mut rng = gtubes_testkit::Rng::new(12345);
         let mut v = Vec::new();
         for i in 0..500 {
-            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-            let t = (x >> 8) as f32 / 65536.0;
+            // Coarse values, so that ties occur.
+            let t = rng.below(1000) as f32 / 4.0;
             v.push(t);
             s.push(Entry {
                 t_in: t,

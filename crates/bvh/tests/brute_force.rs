@@ -2,20 +2,8 @@
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_math::{Aabb, Ray, Sphere, Vec3};
+use gtubes_testkit::Rng;
 
-struct Rng(u64);
-impl Rng {
-    fn f(&mut self) -> f32 {
-        self.0 = self
-            .0
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((self.0 >> 40) as f32) / (1u64 << 24) as f32 * 2.0 - 1.0
-    }
-    fn v(&mut self) -> Vec3 {
-        Vec3::new(self.f(), self.f(), self.f())
-    }
-}
 
 /// Nearest ray-sphere hit in `(t_min, t_max)`.
 fn hit(ray: &Ray, s: &Sphere, t_min: f32, t_max: f32) -> Option<f32> {
@@ -43,7 +31,7 @@ fn brute(ray: &Ray, s: &[Sphere], t_max: f32) -> Option<(f32, usize)> {
 
 fn spheres(rng: &mut Rng, n: usize, r: f32) -> Vec<Sphere> {
     (0..n)
-        .map(|_| Sphere::new(rng.v(), r * (0.2 + rng.f().abs())))
+        .map(|_| Sphere::new(rng.vec3(), r * (0.2 + rng.signed().abs())))
         .collect()
 }
 
@@ -54,11 +42,11 @@ fn boxes(s: &[Sphere]) -> Vec<Aabb> {
 /// Random rays: from outside, from inside the cloud (inside boxes), and axis-parallel ones.
 fn ray(rng: &mut Rng, k: usize, s: &[Sphere]) -> Ray {
     let o = match k % 3 {
-        0 => rng.v() * 3.0,
+        0 => rng.vec3() * 3.0,
         1 => s[k % s.len()].center,
-        _ => rng.v(),
+        _ => rng.vec3(),
     };
-    let mut d = rng.v();
+    let mut d = rng.vec3();
     match k % 5 {
         0 => d = [Vec3::X, -Vec3::Y, Vec3::Z, -Vec3::X][k / 5 % 4],
         1 => d.x = 0.0,
@@ -96,7 +84,7 @@ fn check_against_brute(n: usize, r: f32, opts: &BuildOptions, seed: u64) {
 }
 
 fn check_width(n: usize, r: f32, opts: &BuildOptions, seed: u64) {
-    let mut rng = Rng(seed);
+    let mut rng = Rng::new(seed);
     let s = spheres(&mut rng, n, r);
     let b = boxes(&s);
     let bvh = Bvh::build(&b, opts);
@@ -166,11 +154,11 @@ fn every_ray_is_tested_against_every_box_it_crosses() {
 
 fn grazing(opts: &BuildOptions) {
     // Thin grazing boxes: `any` with a never-true closure must visit every box the ray overlaps.
-    let mut rng = Rng(9);
+    let mut rng = Rng::new(9);
     let b: Vec<Aabb> = (0..3000)
         .map(|_| {
-            let c = rng.v();
-            let e = Vec3::new(rng.f().abs() * 0.1, 0.0, rng.f().abs() * 1e-4);
+            let c = rng.vec3();
+            let e = Vec3::new(rng.signed().abs() * 0.1, 0.0, rng.signed().abs() * 1e-4);
             Aabb::new(c - e, c + e)
         })
         .collect();
@@ -227,8 +215,8 @@ fn degenerate(opts: &BuildOptions) {
     let bvh = Bvh::build(&same, &opts);
     bvh.validate(&same).unwrap();
     // Empty, NaN and mixed boxes.
-    let mut rng = Rng(4);
-    let mut mixed: Vec<Aabb> = (0..5000).map(|_| Aabb::sphere(rng.v(), 0.01)).collect();
+    let mut rng = Rng::new(4);
+    let mut mixed: Vec<Aabb> = (0..5000).map(|_| Aabb::sphere(rng.vec3(), 0.01)).collect();
     for i in (0..mixed.len()).step_by(3) {
         mixed[i] = Aabb::EMPTY;
     }
@@ -282,8 +270,8 @@ fn drop_order_and_memory() {
 }
 
 fn memory(opts: &BuildOptions) {
-    let mut rng = Rng(5);
-    let b: Vec<Aabb> = (0..10_000).map(|_| Aabb::sphere(rng.v(), 0.01)).collect();
+    let mut rng = Rng::new(5);
+    let b: Vec<Aabb> = (0..10_000).map(|_| Aabb::sphere(rng.vec3(), 0.01)).collect();
     let mut bvh = Bvh::build(&b, opts);
     let with = bvh.memory_bytes();
     let slot_boxes: Vec<Aabb> = bvh.order().iter().map(|&i| b[i as usize]).collect();
@@ -308,9 +296,9 @@ fn same_tree_for_any_thread_count() {
 }
 
 fn same_tree(opts: &BuildOptions) {
-    let mut rng = Rng(6);
+    let mut rng = Rng::new(6);
     // Large enough for parallel binning and parallel subtrees.
-    let b: Vec<Aabb> = (0..200_000).map(|_| Aabb::sphere(rng.v(), 0.003)).collect();
+    let b: Vec<Aabb> = (0..200_000).map(|_| Aabb::sphere(rng.vec3(), 0.003)).collect();
     let build = |threads| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -337,7 +325,7 @@ fn same_tree(opts: &BuildOptions) {
 #[test]
 fn ordered_visits_every_hit_in_front_to_back_order() {
     for opts in widths(&BuildOptions::default()) {
-        let mut rng = Rng(99);
+        let mut rng = Rng::new(99);
         let s = spheres(&mut rng, 3000, 0.05);
         let bvh = Bvh::build(&boxes(&s), &opts);
         let order = bvh.order().to_vec();
@@ -383,13 +371,13 @@ fn ordered_visits_every_hit_in_front_to_back_order() {
 #[test]
 fn build_fn_equals_build() {
     for opts in widths(&BuildOptions::default()) {
-        let mut rng = Rng(7);
+        let mut rng = Rng::new(7);
         let b: Vec<Aabb> = (0..100_000)
             .map(|i| {
                 if i % 97 == 0 {
                     Aabb::EMPTY
                 } else {
-                    Aabb::sphere(rng.v(), 0.003)
+                    Aabb::sphere(rng.vec3(), 0.003)
                 }
             })
             .collect();
