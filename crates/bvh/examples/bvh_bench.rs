@@ -12,7 +12,6 @@ use gtubes_testkit::Rng;
 use rayon::prelude::*;
 use std::time::Instant;
 
-
 /// Process CPU time (user + system) in seconds, from /proc (Linux); 0 elsewhere.
 fn cpu_seconds() -> f64 {
     let Ok(s) = std::fs::read_to_string("/proc/self/stat") else {

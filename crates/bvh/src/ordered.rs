@@ -92,6 +92,19 @@ impl OrderedScratch {
     }
 }
 
+/// Calls the leaf closure through a function of its own, as `traverse.rs` does and for the same
+/// reason (the compiler otherwise inlines the scene's leaf into the AVX2 loop).
+#[inline(never)]
+fn leaf_out_of_line<F: FnMut(u32, u32, f32, &mut Cull) -> bool>(
+    leaf: &mut F,
+    first: u32,
+    count: u32,
+    t_in: f32,
+    cull: &mut Cull,
+) -> bool {
+    leaf(first, count, t_in, cull)
+}
+
 /// The loop for every width (one loop, as in `traverse.rs`).
 ///
 /// # Safety
@@ -131,7 +144,7 @@ unsafe fn ordered_loop<const W: usize, P, F>(
         if is_leaf(e.code) {
             if e.code != EMPTY {
                 let (first, count) = leaf_range(e.code);
-                if !leaf(first, count, e.t_in, &mut cull) {
+                if !leaf_out_of_line(&mut leaf, first, count, e.t_in, &mut cull) {
                     break;
                 }
             }

@@ -85,7 +85,11 @@ impl RayScalar {
 
     /// Hit mask, entry and exit distances for the boxes of any width, lane by lane.
     #[inline(always)]
-    fn range<const W: usize>(&self, planes: &[[f32; W]; 6], t_max: f32) -> (u32, [f32; W], [f32; W]) {
+    fn range<const W: usize>(
+        &self,
+        planes: &[[f32; W]; 6],
+        t_max: f32,
+    ) -> (u32, [f32; W], [f32; W]) {
         let mut mask = 0;
         let mut tn = [0f32; W];
         let mut tf = [0f32; W];
@@ -403,7 +407,10 @@ mod tests {
             let (s, v) = unsafe {
                 let s = <RayScalar as SlabTest<4>>::new(&ray, 0.0);
                 let v = <RayPre as SlabTest<4>>::new(&ray, 0.0);
-                (SlabTest::<4>::hit_range(&s, &node, 10.0), v.hit_range(&node, 10.0))
+                (
+                    SlabTest::<4>::hit_range(&s, &node, 10.0),
+                    v.hit_range(&node, 10.0),
+                )
             };
             assert_eq!(s.0, v.0, "ray {ray:?}");
             for i in 0..4 {

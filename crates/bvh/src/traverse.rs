@@ -8,8 +8,9 @@
 //! ([`SlabTest`]) as an `#[inline(always)]` function, as Embree's `BVHNIntersector1<N>` is one
 //! template for every width. The entry points are thin wrappers that pick the test: `closest4`
 //! and `any4` (SSE, or the portable test off x86-64) and `closest8` and `any8` (AVX), the
-//! latter compiled with `#[target_feature(enable = "avx2")]` so that the loop, the slab test and
-//! the leaf closure are all inlined into one function built for AVX2.
+//! latter compiled with `#[target_feature(enable = "avx2")]` so that the loop and the slab test
+//! are inlined into one function built for AVX2. The leaf closure is called out of line
+//! ([`leaf_out_of_line`]), as it always was with the hand-written loops (measured, crate README).
 //!
 //! Stack bound: a node pushes at most `W - 1` children (the last becomes current), and the tree
 //! depth is at most [`MAX_DEPTH`], so `(W - 1) * MAX_DEPTH + 1` entries always suffice. Closest
@@ -50,6 +51,30 @@ const MAX_W: usize = 8;
 /// Traversal stack entries for any width up to [`MAX_W`]; see the module docs for the bound.
 const STACK: usize = (MAX_W - 1) * MAX_DEPTH as usize + 1;
 
+/// Calls the closest-hit leaf closure through a function of its own, so that the compiler does
+/// not inline the scene's leaf kernel into the AVX2 loop: once the loops were generic it did so
+/// for the primary-ray leaf (never before), which cost neuron_1m ~3% CPU (crate README).
+#[inline(never)]
+fn leaf_out_of_line<F: FnMut(u32, u32, &mut f32)>(
+    leaf: &mut F,
+    first: u32,
+    count: u32,
+    t_max: &mut f32,
+) {
+    leaf(first, count, t_max)
+}
+
+/// [`leaf_out_of_line`] for the any-hit closure.
+#[inline(never)]
+fn any_leaf_out_of_line<F: FnMut(u32, u32, f32) -> bool>(
+    leaf: &mut F,
+    first: u32,
+    count: u32,
+    t_max: f32,
+) -> bool {
+    leaf(first, count, t_max)
+}
+
 /// The closest-hit loop for every width.
 ///
 /// # Safety
@@ -75,7 +100,7 @@ unsafe fn closest_loop<const W: usize, P, F>(
         if is_leaf(cur) {
             if cur != EMPTY {
                 let (first, count) = leaf_range(cur);
-                leaf(first, count, &mut t_max);
+                leaf_out_of_line(&mut leaf, first, count, &mut t_max);
             }
         } else {
             let node = &nodes[cur as usize];
@@ -154,7 +179,7 @@ where
         if is_leaf(cur) {
             if cur != EMPTY {
                 let (first, count) = leaf_range(cur);
-                if leaf(first, count, t_max) {
+                if any_leaf_out_of_line(&mut leaf, first, count, t_max) {
                     return true;
                 }
             }
@@ -328,7 +353,10 @@ mod tests {
                     Nodes::N8(_) => unreachable!(),
                 }
             }
-            assert!(visits > 1000, "{visits} leaf visits: the rays miss the scene");
+            assert!(
+                visits > 1000,
+                "{visits} leaf visits: the rays miss the scene"
+            );
         }
     }
 }

@@ -4,7 +4,6 @@ use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_math::{Aabb, Ray, Sphere, Vec3};
 use gtubes_testkit::Rng;
 
-
 /// Nearest ray-sphere hit in `(t_min, t_max)`.
 fn hit(ray: &Ray, s: &Sphere, t_min: f32, t_max: f32) -> Option<f32> {
     let oc = ray.origin - s.center;
@@ -271,7 +270,9 @@ fn drop_order_and_memory() {
 
 fn memory(opts: &BuildOptions) {
     let mut rng = Rng::new(5);
-    let b: Vec<Aabb> = (0..10_000).map(|_| Aabb::sphere(rng.vec3(), 0.01)).collect();
+    let b: Vec<Aabb> = (0..10_000)
+        .map(|_| Aabb::sphere(rng.vec3(), 0.01))
+        .collect();
     let mut bvh = Bvh::build(&b, opts);
     let with = bvh.memory_bytes();
     let slot_boxes: Vec<Aabb> = bvh.order().iter().map(|&i| b[i as usize]).collect();
@@ -298,7 +299,9 @@ fn same_tree_for_any_thread_count() {
 fn same_tree(opts: &BuildOptions) {
     let mut rng = Rng::new(6);
     // Large enough for parallel binning and parallel subtrees.
-    let b: Vec<Aabb> = (0..200_000).map(|_| Aabb::sphere(rng.vec3(), 0.003)).collect();
+    let b: Vec<Aabb> = (0..200_000)
+        .map(|_| Aabb::sphere(rng.vec3(), 0.003))
+        .collect();
     let build = |threads| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
