@@ -11,7 +11,8 @@
 //!   bit for bit the scalar results (`wide.rs`); the scene's leaf loop uses them.
 //! * [`intersect_stump`] is the stump's lateral surface alone, for scenes that keep spheres and
 //!   stumps as separate primitives.
-//! * [`link_normal`], [`link_u`] shade a hit; [`link_bounds`] feeds the BVH builder.
+//! * [`link_normal`], [`link_u`] shade a hit; [`link_bounds`] feeds the BVH builder ([`stump_bounds`] and
+//!   [`sphere_bounds`] box the pieces for the variants that keep them apart).
 //! * [`sphere_interval`] and [`TangentCone::interval`] give solid entry/exit intervals for
 //!   transparency and CSG.
 //! * [`hull_distance`] is an independent oracle (signed distance to the convex hull of the two
@@ -48,7 +49,7 @@ mod simd;
 mod sphere;
 mod wide;
 
-pub use bounds::link_bounds;
+pub use bounds::{link_bounds, sphere_bounds, stump_bounds};
 pub use cone::{lateral_hit as intersect_stump, TangentCone};
 pub use distance::hull_distance;
 pub use link::{

@@ -1,4 +1,7 @@
-//! The combined-link leaf test (`link.rs`) for 4 or 8 links at once: one link per SIMD lane.
+//! The combined-link leaf test (`link.rs`) for 4 links at once: one link per SSE lane. The
+//! kernel is generic over the lane type ([`crate::simd::Lanes`]: SSE on x86-64, a portable
+//! 4-lane array elsewhere); an 8-lane AVX build was measured and removed (below), so leaves of
+//! 5-8 links run two 4-lane groups.
 //!
 //! # Lane layout
 //!
@@ -6,9 +9,8 @@
 //! given as two arrays, `a[i]` (the link's own sphere) and `b[i]` (its predecessor), plus two bit
 //! masks: `has_b` (lane `i` has a stump, i.e. a parent) and `valid` (lane `i` is a link at all;
 //! a leaf of 5 links is a full group and one with `valid = 0b0001`). Each array is loaded with
-//! one unaligned 16-byte load per sphere and transposed in registers (`_MM_TRANSPOSE4_PS`;
-//! for 8 lanes the same transpose inside both 128-bit halves), giving lanes
-//! `ax ay az ar | bx by bz br`. The ray is splatted. From there every line of the kernel is the
+//! one unaligned 16-byte load per sphere and transposed in registers (`_MM_TRANSPOSE4_PS`),
+//! giving the lane vectors `ax ay az ar | bx by bz br`. The ray is splatted. From there every line of the kernel is the
 //! scalar kernel's line (`sphere_roots`, `lateral_hit`, `solve_quadratic`) with the same
 //! operations in the same order, branches replaced by per-lane selects, so each lane computes
 //! exactly the scalar result, recentring and all: the far-from-origin precision is kept.
@@ -609,30 +611,7 @@ mod tests {
         assert_eq!((lane, h.t, h.surface), (2, 4.0, Surface::Sphere));
     }
 
-    /// xorshift64*: deterministic test randomness without a dependency.
-    struct Rng(u64);
-    impl Rng {
-        fn f(&mut self) -> f32 {
-            self.0 ^= self.0 >> 12;
-            self.0 ^= self.0 << 25;
-            self.0 ^= self.0 >> 27;
-            (self.0.wrapping_mul(0x2545_F491_4F6C_DD1D) >> 40) as f32 / (1u64 << 24) as f32
-        }
-        fn range(&mut self, lo: f32, hi: f32) -> f32 {
-            lo + (hi - lo) * self.f()
-        }
-        fn v(&mut self, s: f32) -> Vec3 {
-            Vec3::new(self.range(-s, s), self.range(-s, s), self.range(-s, s))
-        }
-        fn unit(&mut self) -> Vec3 {
-            loop {
-                let v = self.v(1.0);
-                if v.length() > 0.1 {
-                    return v.normalize();
-                }
-            }
-        }
-    }
+    use gtubes_testkit::Rng;
 
     /// The scalar pieces, as `Scene::pieces` computes them, bit patterns for exact comparison.
     fn scalar(org: Vec3, dir: Vec3, a: Sphere, b: Option<Sphere>) -> [Option<(u32, u32)>; 2] {
@@ -655,22 +634,22 @@ mod tests {
 
     /// A random link of one of the awkward kinds near `c`, of size about `s`.
     fn link(rng: &mut Rng, c: Vec3, s: f32) -> (Sphere, Sphere) {
-        let p0 = c + rng.v(s);
+        let p0 = c + rng.in_box(s);
         let r0 = rng.range(0.0, 0.5) * s;
         let kind = (rng.f() * 8.0) as u32;
         let (p1, r1) = match kind {
             // One sphere inside the other.
-            0 => (p0 + rng.v(0.1 * s), r0 + 0.3 * s),
+            0 => (p0 + rng.in_box(0.1 * s), r0 + 0.3 * s),
             // Zero length.
             1 => (p0, rng.range(0.0, 0.5) * s),
             // Zero radius at one or both ends.
-            2 => (p0 + rng.v(s), 0.0),
-            3 => (p0 + rng.v(s), if rng.f() < 0.5 { 0.0 } else { r0 }),
+            2 => (p0 + rng.in_box(s), 0.0),
+            3 => (p0 + rng.in_box(s), if rng.f() < 0.5 { 0.0 } else { r0 }),
             // Cylinders.
-            4 | 5 => (p0 + rng.v(2.0 * s), r0),
+            4 | 5 => (p0 + rng.in_box(2.0 * s), r0),
             // Long thin links.
-            6 => (p0 + rng.v(20.0 * s), 0.01 * s),
-            _ => (p0 + rng.v(s), rng.range(0.0, 0.5) * s),
+            6 => (p0 + rng.in_box(20.0 * s), 0.01 * s),
+            _ => (p0 + rng.in_box(s), rng.range(0.0, 0.5) * s),
         };
         let (r0, r1) = if kind == 3 && rng.f() < 0.5 {
             (0.0, r1)
@@ -682,15 +661,15 @@ mod tests {
 
     #[test]
     fn intervals_match_scalar_bit_for_bit() {
-        let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+        let mut rng = Rng::new(0x9E37_79B9_7F4A_7C15);
         let (mut stumps, mut spheres) = (0, 0);
         for round in 0..40_000 {
             // Scene near the origin, or far from it with the camera near or at the origin.
             let (c, s) = match round % 4 {
                 0 => (Vec3::ZERO, 1.0),
                 1 => (Vec3::new(1.0e5, -3.0e4, 2.0e5), 1.0),
-                2 => (rng.v(100.0), 1.0e-3),
-                _ => (rng.v(10.0), 5.0),
+                2 => (rng.in_box(100.0), 1.0e-3),
+                _ => (rng.in_box(10.0), 5.0),
             };
             let mut a = [Sphere::default(); 4];
             let mut b = [Sphere::default(); 4];
@@ -702,7 +681,7 @@ mod tests {
             let org = if round % 8 == 1 {
                 Vec3::ZERO
             } else {
-                c + rng.v(5.0 * s)
+                c + rng.in_box(5.0 * s)
             };
             // Aimed at a link point, or along a link's axis, or anywhere.
             let k = (rng.f() * 4.0) as usize;

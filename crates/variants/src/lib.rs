@@ -30,15 +30,15 @@
 // `!(g > 0.0)` rejects NaN along with non-positive values, on purpose (as in `gtubes-geom`).
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-mod bounds;
 mod combined;
 mod kinds;
 mod precomputed;
 mod raycast;
 mod separate;
 
-pub use bounds::{sphere_bounds, stump_bounds};
 pub use combined::{CombinedOnTheFly, CombinedPrecomputed, LinkRecord};
+/// The separate primitives' boxes live beside the combined link's in `gtubes-geom`.
+pub use gtubes_geom::{sphere_bounds, stump_bounds};
 pub use precomputed::ConeData;
 pub use raycast::{raycast, RaycastFrame};
 pub use separate::{Separate, SeparateOnTheFly, SeparatePrecomputed};

@@ -18,10 +18,10 @@ use gtubes_math::{Aabb, Ray, Sphere, Vec3};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 use rayon::prelude::*;
 
-use crate::bounds::{sphere_bounds, stump_bounds};
 use crate::kinds::Kinds;
 use crate::precomputed::{sphere_hit, sphere_normal, ConeData};
 use crate::{Memory, TraceHit, Tracer, VariantError};
+use gtubes_geom::{sphere_bounds, stump_bounds};
 
 /// A stump primitive's record and its two kernels.
 pub trait Stump: Copy + Send + Sync {

@@ -156,13 +156,8 @@ fn scene_closest_agrees_with_the_variants_ray_by_ray() {
         .iter()
         .map(|&v| VariantScene::build(&set, v).unwrap())
         .collect();
-    let mut rng = 12111u64;
-    let mut next = || {
-        rng = rng
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((rng >> 40) as f32 / (1u64 << 24) as f32) * 2.0 - 1.0
-    };
+    let mut rng = gtubes_testkit::Rng::new(12111);
+    let mut next = || rng.signed();
     let mut hits = 0;
     for _ in 0..4000 {
         let org = Vec3::new(6.0 * next(), 5.0 + 8.0 * next(), 6.0 * next());

@@ -1,45 +1,9 @@
-//! Shared helpers: a tiny fixed-seed RNG and generators of links and rays.
+//! Shared helpers: generators of links and rays (over the workspace's test RNG).
 
 use gtubes_geom::{hull_distance, intersect_link, link_normal_on_ray, sphere_interval, LinkHit};
 use gtubes_math::{Sphere, Vec3};
 
-/// xorshift64*: tiny, deterministic, good enough for test geometry.
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Self {
-        Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1)
-    }
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    /// Uniform in [0, 1).
-    pub fn f(&mut self) -> f32 {
-        (self.next_u64() >> 40) as f32 / (1u64 << 24) as f32
-    }
-    pub fn range(&mut self, lo: f32, hi: f32) -> f32 {
-        lo + (hi - lo) * self.f()
-    }
-    pub fn unit(&mut self) -> Vec3 {
-        loop {
-            let v = Vec3::new(
-                self.range(-1.0, 1.0),
-                self.range(-1.0, 1.0),
-                self.range(-1.0, 1.0),
-            );
-            let l = v.length_squared();
-            if l > 1e-4 && l <= 1.0 {
-                return v / l.sqrt();
-            }
-        }
-    }
-    pub fn in_box(&mut self, h: f32) -> Vec3 {
-        Vec3::new(self.range(-h, h), self.range(-h, h), self.range(-h, h))
-    }
-}
+pub use gtubes_testkit::Rng;
 
 /// What kind of link a generator produced (for per-kind coverage counts).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

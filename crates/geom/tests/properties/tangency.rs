@@ -21,14 +21,21 @@ fn tangent_circles_lie_on_cone_and_sphere() {
             let w = cone.radius_at(s_t);
             // The circle radius is r sqrt(g) / L.
             assert!((w - sph.radius * cone.cos_half_angle).abs() <= 1e-5 * s);
+            // The circle's points are rebuilt as `p0 + s axis + ...` in f32, so they carry
+            // rounding relative to their coordinates as well as to the link's size (a pointed
+            // end at |x| ~ 1.1 of a link of size 0.72 was 1.9e-6 off its apex).
+            let at = s.max(sph.center.abs().max_element());
             for _ in 0..8 {
                 let th = rng.range(0.0, std::f32::consts::TAU);
                 let p = cone.p0 + s_t * cone.axis + w * (th.cos() * perp + th.sin() * perp2);
                 let on_sphere = (p - sph.center).length() - sph.radius;
-                assert!(on_sphere.abs() <= 2e-6 * s, "sphere gap {on_sphere}");
+                assert!(
+                    on_sphere.abs() <= 2e-6 * at,
+                    "sphere gap {on_sphere} at {p}"
+                );
                 let on_cone = cone.lateral_distance(p);
-                assert!(on_cone.abs() <= 2e-6 * s, "cone gap {on_cone}");
-                assert!(hull_distance(p, a, b).abs() <= 2e-6 * s);
+                assert!(on_cone.abs() <= 2e-6 * at, "cone gap {on_cone}");
+                assert!(hull_distance(p, a, b).abs() <= 2e-6 * at);
                 if sph.radius > 1e-3 * s {
                     let n_sphere = (p - sph.center) / sph.radius;
                     let n_cone = cone.normal_at(p);
