@@ -12,13 +12,8 @@ use std::path::Path;
 use std::time::Instant;
 
 fn walk(n: usize) -> Vec<[f32; 3]> {
-    let mut x: u64 = 12111;
-    let mut rnd = || {
-        x = x
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((x >> 33) as f32) / (1u64 << 31) as f32 - 0.5
-    };
+    let mut rng = gtubes_testkit::Rng::new(12111);
+    let mut rnd = || rng.f() - 0.5;
     let mut p = [0.0f32; 3];
     (0..n)
         .map(|_| {

@@ -11,13 +11,8 @@ fn synth(n: usize) -> Vec<u8> {
     use std::fmt::Write;
     let mut s = String::with_capacity(n * 48);
     s.push_str("# id type x y z radius parent\n");
-    let mut x: u64 = 12111;
-    let mut rnd = || {
-        x = x
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((x >> 33) as f64) / (1u64 << 31) as f64 - 0.5
-    };
+    let mut rng = gtubes_testkit::Rng::new(12111);
+    let mut rnd = || rng.f64() - 0.5;
     let (mut px, mut py, mut pz) = (0.0f64, 0.0f64, 0.0f64);
     for i in 1..=n {
         let parent = if i == 1 {

@@ -240,14 +240,12 @@ mod tests {
 
     #[test]
     fn floats_match_std_on_a_sweep() {
-        // A fixed-seed LCG sweep over mantissas and exponents in the fast path's range.
-        let mut x: u64 = 12111;
+        // A fixed-seed sweep over mantissas and exponents in the fast path's range.
+        let mut rng = gtubes_testkit::Rng::new(12111);
         for _ in 0..200_000 {
-            x = x
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            let m = (x >> 11) % 10u64.pow(1 + (x % 12) as u32);
-            let e = ((x >> 5) % 30) as i32 - 15;
+            let digits = 1 + rng.below(12) as u32;
+            let m = rng.next_u64() % 10u64.pow(digits);
+            let e = rng.below(30) as i32 - 15;
             let s = if e < 0 {
                 let digits = m.to_string();
                 let k = (-e) as usize;

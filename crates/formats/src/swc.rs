@@ -357,14 +357,11 @@ mod tests {
             b"\xff",
             b"99999999999999999999",
         ];
-        let mut x: u64 = 12111;
+        let mut rng = gtubes_testkit::Rng::new(12111);
         for _ in 0..5000 {
             let mut buf = Vec::new();
-            for _ in 0..(x % 60) {
-                x = x
-                    .wrapping_mul(6364136223846793005)
-                    .wrapping_add(1442695040888963407);
-                buf.extend_from_slice(pieces[(x >> 33) as usize % pieces.len()]);
+            for _ in 0..rng.below(60) {
+                buf.extend_from_slice(pieces[rng.below(pieces.len())]);
             }
             let _ = parse_swc("fuzz.swc", &buf);
         }

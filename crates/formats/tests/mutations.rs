@@ -46,20 +46,8 @@ fn repo_root() -> PathBuf {
         .join("../..")
 }
 
-/// xorshift64*: fixed seed, so every run tries the same inputs.
-struct Rng(u64);
-
-impl Rng {
-    fn next(&mut self) -> u64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        self.0.wrapping_mul(0x2545_F491_4F6C_DD1D)
-    }
-    fn below(&mut self, n: usize) -> usize {
-        (self.next() % n.max(1) as u64) as usize
-    }
-}
+/// Fixed seed (below), so every run tries the same inputs.
+use gtubes_testkit::Rng;
 
 fn mutate(rng: &mut Rng, src: &[u8]) -> Vec<u8> {
     let mut b = src.to_vec();
@@ -88,7 +76,7 @@ fn mutate(rng: &mut Rng, src: &[u8]) -> Vec<u8> {
             2 => b.truncate(at),
             3 => {
                 let n = 1 + rng.below(16);
-                let ins: Vec<u8> = (0..n).map(|_| rng.next() as u8).collect();
+                let ins: Vec<u8> = (0..n).map(|_| rng.next_u64() as u8).collect();
                 b.splice(at..at, ins);
             }
             4 => {
@@ -112,7 +100,7 @@ fn mutate(rng: &mut Rng, src: &[u8]) -> Vec<u8> {
             }
             _ if !b.is_empty() => {
                 let i = at.min(b.len() - 1);
-                b[i] = rng.next() as u8;
+                b[i] = rng.next_u64() as u8;
             }
             _ => {}
         }
@@ -174,7 +162,7 @@ fn mutated_real_files_never_panic_or_balloon() {
         ("native", "", parse_native, 2000),
         ("native", "", parse_native_resealed, 4000),
     ];
-    let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
+    let mut rng = Rng::new(0x9E37_79B9_7F4A_7C15);
     for (sub, suffix, parse, total) in targets {
         let all = if sub == "native" {
             native_files()
