@@ -371,7 +371,7 @@ mod tests {
 
     /// A random ray: some axis-parallel (zero components of either sign), some starting on a
     /// plane of `on_plane`.
-    fn ray(rng: &mut Rng, it: usize, on_plane: f32) -> Ray {
+    fn ray(rng: &mut Rng, it: i32, on_plane: f32) -> Ray {
         let mut d = rng.vec3();
         if it % 4 == 0 {
             d.x = 0.0;
@@ -440,7 +440,7 @@ mod tests {
                 }
                 node.set_planes(i, &b.min.to_array(), &b.max.to_array(), 0);
             }
-            let ray = ray(&mut rng, it, node.planes[0][0]);
+            let ray = ray(&mut rng, it as i32, node.planes[0][0]);
             // SAFETY: AVX2 was detected above.
             let (s, v, (vm, vd)) = unsafe {
                 let s = <RayScalar as SlabTest<8>>::new(&ray, 0.0);

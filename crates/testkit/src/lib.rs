@@ -81,7 +81,7 @@ impl Rng {
     /// Uniform in `0..n` (`0` when `n` is 0), without the modulo's bias towards small values
     /// beyond `n / 2^32`.
     pub fn below(&mut self, n: usize) -> usize {
-        ((self.next_u64() >> 32) * n as u64 >> 32) as usize
+        (((self.next_u64() >> 32) * n as u64) >> 32) as usize
     }
 
     /// True with probability `p`.
