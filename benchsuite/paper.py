@@ -389,8 +389,10 @@ def report_variants(recs, out):
         x["fps_cpu"] = thr / x["cpu_s"]
     out.append("## Table 1: implementation variants\n")
     out.append("`gtubes bench SCENE --variant V` (crates/variants; every variant, the shipped one "
-               "included, through the variants' ray caster; `shipped-render` = the shipped "
-               "renderer's own loop), order rotated each round. Only the shipped "
+               "included, through the shipped renderers' tile loop, monomorphised per variant "
+               "(`Traceable`); `shipped-render` = `gtubes bench` without --variant, the same "
+               "loop over the same scene, so it reads as `combined-onthefly`), order rotated "
+               "each round. Only the shipped "
                "`combined-onthefly` has the SIMD link kernel; `combined-onthefly-scalar` is its "
                "scalar twin, the fair baseline for the other (scalar) variants.\n")
     out.append("| scene | variant | fps (CPU) | fps (wall) | vs shipped | vs shipped scalar | bytes/link | build s | BVH primitives | hits |")

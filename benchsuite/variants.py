@@ -8,9 +8,10 @@ medians of per-round ratios to the shipped variant.
 
 Needs numpy (for ../shared/peers/gen.py, unless the scenes exist) and a release build of gtubes
 (`cargo build --release`; the binary is looked up under $CARGO_TARGET_DIR, else target/). Every
-variant, the shipped one included, is timed through the variants' ray caster (`gtubes bench
---variant V`), so ratios compare primitive layouts and kernels, not frame loops; the shipped
-renderer's own loop (`gtubes bench` without --variant) runs beside them as `shipped-render`.
+variant, the shipped one included, is timed through the shipped renderers' tile loop
+(`gtubes bench --variant V`; the variants implement `gtubes_scene::Traceable`), so ratios
+compare primitive layouts and kernels, not frame loops; `gtubes bench` without --variant runs
+beside them as `shipped-render` (the same loop over the same scene as `combined-onthefly`).
 The machine is shared and noisy: CPU seconds per frame (getrusage) are reported beside wall
 time and only ratios measured in the same round are compared. Appends one JSON line per run to
 benchsuite/runs/<date>-<host>-variants.jsonl.

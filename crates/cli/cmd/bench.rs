@@ -78,7 +78,8 @@ fn bench_shipped(a: &BenchArgs, input: &job::Input) -> Result<Report> {
     })
 }
 
-/// A Table 1 variant through the variants' ray caster (depth + eye light, reused buffers).
+/// A Table 1 variant through the shipped renderers (any `--renderer`, reused buffers), the
+/// renderer monomorphised for the variant.
 fn bench_variant(a: &BenchArgs, input: &job::Input, v: gtubes_variants::Variant) -> Result<Report> {
     let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
     let scene = gtubes_variants::VariantScene::build(&input.tubes, v)?;
@@ -87,12 +88,16 @@ fn bench_variant(a: &BenchArgs, input: &job::Input, v: gtubes_variants::Variant)
     if a.camera.print_camera {
         eprintln!("{}", cam.to_args());
     }
-    let mut frame = gtubes_variants::RaycastFrame::default();
-    scene.raycast(&cam, &mut frame);
-    let hits = frame.hits();
+    let settings = gtubes_render::RenderSettings {
+        spp: 1,
+        time_limit: None,
+        ..job::shading(&a.shading, &cam, [0.0; 3])?
+    };
+    scene.check(&settings)?;
+    let mut buffers = gtubes_render::Buffers::default();
+    let hits = scene.render_into(&cam, &settings, &mut buffers).hits();
     let (frame_s, cpu_s) = time_frames(a.frames, || {
-        scene.raycast(&cam, &mut frame);
-        std::hint::black_box(&frame);
+        std::hint::black_box(scene.render_into(&cam, &settings, &mut buffers));
     });
     Ok(Report {
         mem: scene.memory(),
@@ -155,11 +160,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.mesh {
         return crate::cmd::bench_mesh::run(a, &input, threads);
     }
-    if a.variant.is_some() && a.shading.renderer != crate::flags::Renderer::Raycast {
-        anyhow::bail!(
-            "--variant times primary rays only: use it with --renderer raycast (the default)"
-        );
-    }
     let report = job::with_threads(Some(threads), || -> Result<_> {
         match a.variant {
             None => bench_shipped(a, &input),
@@ -175,11 +175,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         cpu_s,
     } = report;
     let variant = a.variant.unwrap_or_default().name();
-    let frame_loop = if a.variant.is_some() {
-        "variants"
-    } else {
-        "render"
-    };
+    // Every variant goes through the shipped renderers' loop (`Traceable`).
+    let frame_loop = "render";
     let rays = a.camera.size.0 as f64 * a.camera.size.1 as f64;
     let mrays = rays / frame_s * 1e-6;
     let mrays_cpu = rays / (cpu_s / threads as f64) * 1e-6;

@@ -1,20 +1,18 @@
 //! `gtubes bench --mesh`: the tessellated scene (the paper's Table 3 baseline) through the same
-//! BVH, ray caster and camera as the tube bench, reported the same way (medians of frames, CPU
-//! seconds beside wall time), so the two runs compare line by line.
+//! BVH, renderers (any `--renderer`: the mesh is a `Traceable` scene) and camera as the tube
+//! bench, reported the same way (medians of frames, CPU seconds beside wall time), so the two
+//! runs compare line by line.
 
 use anyhow::Result;
 use serde_json::json;
 use std::time::Instant;
 
 use crate::cmd::bench::median;
-use crate::flags::{BenchArgs, Renderer};
+use crate::flags::BenchArgs;
 use crate::{job, rusage};
 
 pub fn run(a: &BenchArgs, input: &job::Input, threads: usize) -> Result<()> {
     let q = a.mesh_quality.quality().map_err(anyhow::Error::msg)?;
-    if a.shading.renderer != Renderer::Raycast {
-        anyhow::bail!("--mesh renders with the ray caster's eye light only (--renderer raycast)");
-    }
     let tubes = &input.tubes;
     let links = tubes.stats().links;
     let r = job::with_threads(Some(threads), || -> Result<_> {
@@ -30,12 +28,26 @@ pub fn run(a: &BenchArgs, input: &job::Input, threads: usize) -> Result<()> {
         let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
         let scene = gtubes_mesh::MeshScene::build(mesh, links).map_err(anyhow::Error::msg)?;
         let build = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-        let mut frame = gtubes_render::Frame::default();
-        let hits = gtubes_mesh::render_into(&scene, &cam, [0.0; 3], &mut frame);
+        // One sample per frame into reused buffers, as the tube bench times its frames.
+        let settings = gtubes_render::RenderSettings {
+            spp: 1,
+            time_limit: None,
+            ..job::shading(&a.shading, &cam, [0.0; 3])?
+        };
+        settings.check(&scene)?;
+        let mut buffers = gtubes_render::Buffers::default();
+        let hits =
+            gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {}).hits();
         let (mut wall, mut cpu) = (Vec::new(), Vec::new());
         for _ in 0..a.frames {
             let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
-            std::hint::black_box(gtubes_mesh::render_into(&scene, &cam, [0.0; 3], &mut frame));
+            std::hint::black_box(gtubes_render::render_into(
+                &scene,
+                &cam,
+                &settings,
+                &mut buffers,
+                |_, _| {},
+            ));
             wall.push(t0.elapsed().as_secs_f64());
             cpu.push(rusage::cpu_seconds() - c0);
         }
@@ -58,7 +70,8 @@ pub fn run(a: &BenchArgs, input: &job::Input, threads: usize) -> Result<()> {
     let mrays_cpu = rays / (cpu_s / threads as f64) * 1e-6;
     if a.json {
         let v = json!({
-            "harness": "gtubes-mesh", "renderer": "raycast", "input": a.input,
+            "harness": "gtubes-mesh",
+            "renderer": format!("{:?}", a.shading.renderer).to_lowercase(), "input": a.input,
             "quality": q.name(), "sides": q.sides(), "sphere_stacks": q.sphere_stacks(),
             "caps": q.caps(), "width": w, "height": h, "threads": threads,
             "points": tubes.len(), "links": links, "stumps": stumps, "spheres": spheres,

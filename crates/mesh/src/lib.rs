@@ -4,9 +4,10 @@
 //! glyphs); the paper measures its memory against the exact primitive. This crate makes that
 //! mesh with every vertex on the exact tube surface ([`tessellate`]), writes it for Blender and
 //! ParaView ([`save`]: binary PLY or ASCII OBJ), and traces it with the same BVH
-//! (`gtubes-bvh`) and the same eye-light shading and frame layout as `gtubes-render`'s ray
-//! caster ([`MeshScene`], [`render`]), so memory and frame rate of tubes and triangles compare
-//! directly with nothing else changed.
+//! (`gtubes-bvh`) as the tubes. [`MeshScene`] implements `gtubes-scene`'s `Traceable`, so every
+//! renderer of `gtubes-render` draws it with the same camera, tile loop and shading as the tube
+//! scene (`trace.rs`), and memory and frame rate of tubes and triangles compare directly with
+//! nothing else changed.
 //!
 //! ```
 //! use gtubes_mesh::{tessellate, MeshScene, Quality};
@@ -24,15 +25,14 @@
 #![deny(missing_docs)]
 
 mod quality;
-mod render;
 mod scene;
 mod tessellate;
+mod trace;
 pub mod triangle;
 mod write;
 
 pub use quality::{Quality, MAX_SIDES};
-pub use render::{render, render_into};
-pub use scene::{MeshHit, MeshMemory, MeshScene};
+pub use scene::{MeshMemory, MeshScene};
 pub use tessellate::{tessellate, Mesh, TooLarge, DEFAULT_COLOR};
 pub use write::{save, write_obj, write_ply, MeshFormat, WriteError};
 

@@ -7,24 +7,15 @@
 //! so the memory figure is theirs, not a ray-tracing layout padded for speed.
 
 use gtubes_bvh::{BuildOptions, Bvh};
+use gtubes_geom::Surface;
 use gtubes_math::{srgb, Aabb, Ray, Vec3};
+use gtubes_scene::{Hit, SurfaceHit};
 use rayon::prelude::*;
 
 use crate::triangle::ShearedRay;
 use crate::Mesh;
-
-/// A closest hit on the mesh, with what eye-light shading needs.
-#[derive(Clone, Copy, Debug)]
-pub struct MeshHit {
-    /// Distance along the ray (in units of `ray.dir`).
-    pub t: f32,
-    /// Interpolated unit vertex normal (outward).
-    pub normal: Vec3,
-    /// Interpolated vertex colour, linear RGB.
-    pub color: [f32; 3],
-    /// Triangle slot (BVH order).
-    pub slot: u32,
-}
+#[cfg(doc)]
+use gtubes_scene::Traceable;
 
 /// Bytes a mesh scene holds, by kind.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -141,8 +132,8 @@ impl MeshScene {
         self.triangles[slot as usize].map(|i| self.positions[i as usize])
     }
 
-    /// Nearest hit with `t_min < t < t_max`.
-    pub fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<MeshHit> {
+    /// Nearest hit with `t_min < t < t_max` (also [`Traceable::closest`]).
+    pub fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
         let sr = ShearedRay::new(ray);
         let mut best: Option<(u32, f32, [f32; 3])> = None;
         self.bvh.closest(ray, t_min, t_max, |first, count, t_far| {
@@ -155,15 +146,80 @@ impl MeshScene {
             }
         });
         let (slot, t, w) = best?;
+        Some(self.hit_record(ray, slot, t, w))
+    }
+
+    /// True when some triangle lies on the ray with `t_min < t < t_max`.
+    pub fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
+        let sr = ShearedRay::new(ray);
+        self.bvh.any(ray, t_min, t_max, |first, count, t_far| {
+            (first..first + count).any(|slot| {
+                let [a, b, c] = self.corners(slot);
+                sr.intersect(a, b, c, t_min, t_far).is_some()
+            })
+        })
+    }
+
+    /// Every triangle crossing on the ray with `t_min < t < t_max`, nearest first, into
+    /// `out` (cleared first): the mesh's "surfaces" (crate docs, `trace.rs`). A crossing enters
+    /// where the interpolated outward normal faces the ray. Two crossings at the same `t` in the
+    /// same sense (to rounding) are one: a ray through an edge or a vertex meets every triangle there.
+    pub(crate) fn crossings(&self, ray: &Ray, t_min: f32, t_max: f32, out: &mut Vec<SurfaceHit>) {
+        out.clear();
+        let sr = ShearedRay::new(ray);
+        self.bvh.any(ray, t_min, t_max, |first, count, _| {
+            for slot in first..first + count {
+                let [a, b, c] = self.corners(slot);
+                if let Some((t, w)) = sr.intersect(a, b, c, t_min, t_max) {
+                    out.push(SurfaceHit {
+                        t,
+                        slot,
+                        surface: Surface::Sphere,
+                        entering: self.normal_at(slot, w).dot(ray.dir) < 0.0,
+                    });
+                }
+            }
+            false
+        });
+        out.sort_unstable_by(|a, b| a.t.total_cmp(&b.t).then(a.slot.cmp(&b.slot)));
+        // A ray through an edge or a vertex meets every triangle there, at `t` equal to
+        // rounding: one crossing (the scale is the tube scene's merge tolerance, 2⁻¹⁹).
+        let scale = ray.origin.abs().max_element();
+        out.dedup_by(|b, a| {
+            a.entering == b.entering && b.t - a.t <= (scale + b.t.abs()) * (1.0 / 524_288.0)
+        });
+    }
+
+    /// The shading record of a crossing: the same hit as [`MeshScene::closest`] at that point.
+    pub(crate) fn crossing_record(&self, ray: &Ray, s: SurfaceHit) -> Hit {
+        let [a, b, c] = self.corners(s.slot);
+        // The triangle was crossed at `s.t`: the same test over a range that holds it gives the
+        // same weights.
+        let w = ShearedRay::new(ray)
+            .intersect(a, b, c, f32::NEG_INFINITY, f32::INFINITY)
+            .map_or([1.0 / 3.0; 3], |(_, w)| w);
+        self.hit_record(ray, s.slot, s.t, w)
+    }
+
+    /// Interpolated unit vertex normal at weights `w`, the face normal where they cancel.
+    #[inline]
+    fn normal_at(&self, slot: u32, w: [f32; 3]) -> Vec3 {
         let tri = self.triangles[slot as usize];
         let n = tri
             .iter()
             .zip(w)
             .fold(Vec3::ZERO, |s, (&i, wi)| s + self.normals[i as usize] * wi);
-        let normal = n.try_normalize().unwrap_or_else(|| {
+        n.try_normalize().unwrap_or_else(|| {
             let [a, b, c] = self.corners(slot);
             (b - a).cross(c - a).normalize_or_zero()
-        });
+        })
+    }
+
+    /// The hit record of triangle `slot` at `t` with barycentric weights `w`: colour
+    /// interpolated from the vertices, opacity 1, material 0.
+    fn hit_record(&self, ray: &Ray, slot: u32, t: f32, w: [f32; 3]) -> Hit {
+        let tri = self.triangles[slot as usize];
+        let normal = self.normal_at(slot, w);
         let mut color = [0.0f32; 3];
         for (&i, wi) in tri.iter().zip(w) {
             let c = self.colors[i as usize];
@@ -171,11 +227,16 @@ impl MeshScene {
                 color[k] += srgb::srgb8_to_linear(c[k]) * wi;
             }
         }
-        Some(MeshHit {
+        Hit {
             t,
+            position: ray.at(t),
             normal,
             color,
             slot,
-        })
+            u: 0.0,
+            surface: Surface::Sphere,
+            alpha: 1.0,
+            material: 0,
+        }
     }
 }

@@ -279,7 +279,7 @@ fn mesh_depth_approaches_the_tube_depth() {
     for n in [6u32, 12, 24, 48] {
         let q = Quality::new(n, n / 2, true).unwrap();
         let scene = MeshScene::build(tessellate(&set, q).unwrap(), links).unwrap();
-        let f = gtubes_mesh::render(&scene, &cam, [0.0; 3]);
+        let f = gtubes_render::render(&scene, &cam, &Default::default());
         let (mut worst, mut missed) = (0.0f32, 0);
         for i in 0..f.depth.len() {
             let (dt, dm) = (exact.depth[i], f.depth[i]);

@@ -1,5 +1,8 @@
-//! Renderers for gtubes. They see only the scene query API (`Scene::closest`,
-//! `Scene::occluded`), never the BVH: a renderer can be changed without reading traversal code.
+//! Renderers for gtubes. They see only the scene query API, the [`Traceable`] trait of
+//! `gtubes-scene` (closest hit, occlusion, surfaces along a ray, bounds), never the BVH: a
+//! renderer can be changed without reading traversal code, and every renderer draws every scene
+//! that implements the trait (the tube scene, the triangle mesh of `gtubes-mesh`, the Table 1
+//! variants), monomorphised, with no `dyn` per ray.
 //!
 //! ```
 //! use gtubes_render::{render, Camera, RenderSettings};
@@ -22,12 +25,12 @@ pub mod sampling;
 pub use camera::{Camera, CameraError};
 pub use colormap::{Colormap, COLORMAPS};
 pub use film::{Frame, Tonemap};
-pub use gtubes_scene::SurfaceMode;
+pub use gtubes_scene::{SurfaceMode, Traceable};
 pub use light::{Light, Sky};
 pub use material::Material;
 pub use renderer::{
     default_lights, render, render_into, render_progressive, surface_counts, Buffers,
-    MaterialError, RenderSettings, RendererKind, Transparency,
+    MaterialError, RenderSettings, RendererKind, SetupError, Transparency,
 };
 
 /// Runs the README's usage example as a doctest, so it cannot rot.

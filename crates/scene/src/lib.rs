@@ -1,8 +1,9 @@
 //! A renderable scene: a [`TubeSet`] with its BVH, and the queries renderers use.
 //!
 //! This crate is the single join between the AABB-only BVH (`gtubes-bvh`) and the tube
-//! intersectors (`gtubes-geom`); renderers see only [`Scene::closest`] and [`Scene::occluded`],
-//! so they never depend on the BVH.
+//! intersectors (`gtubes-geom`); renderers see only the [`Traceable`] queries (closest hit,
+//! occlusion, surfaces along a ray, bounds), which the tube scene, the triangle mesh of
+//! `gtubes-mesh` and the Table 1 variants implement, so they never depend on the BVH.
 //!
 //! Primitives are the paper's option (d), "combined links": primitive `i` is the sphere of point
 //! `i` plus the lateral surface of the tangent cone stump to its predecessor. After the build the
@@ -23,9 +24,11 @@
 mod leaf;
 mod memory;
 mod surfaces;
+mod traceable;
 
 pub use memory::MemoryReport;
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
+pub use traceable::Traceable;
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_geom::Surface;
@@ -44,11 +47,14 @@ pub struct Hit {
     pub normal: Vec3,
     /// Colour interpolated along the link (linear RGB).
     pub color: [f32; 3],
-    /// Primitive slot (internal, BVH order): pass it back to [`Scene::point_of`].
+    /// Primitive slot (internal, BVH order): pass it back to [`Scene::point_of`]. With
+    /// `surface` it names the convex piece that was hit, which secondary rays use to skip self
+    /// hits; other [`Traceable`] scenes put their own primitive index here (a triangle slot).
     pub slot: u32,
     /// 0 at the hit primitive's own point, 1 at its predecessor.
     pub u: f32,
-    /// Which surface was hit.
+    /// Which surface was hit (scenes with one piece per slot, such as triangles, report
+    /// [`Surface::Sphere`]).
     pub surface: Surface,
     /// Opacity interpolated along the link like the colour (1 when the set has none).
     pub alpha: f32,

@@ -68,12 +68,23 @@ pub struct SurfaceHit {
     pub entering: bool,
 }
 
-/// Reusable buffers for [`Scene::surfaces`]; keep one per thread.
+/// Reusable buffers for [`Scene::surfaces`] (and any [`crate::Traceable::surfaces`]); keep one
+/// per thread.
 #[derive(Debug, Default)]
 pub struct SurfaceScratch {
     ordered: OrderedScratch,
     pending: Pending2,
     all: Vec<Pending>,
+    collected: Vec<SurfaceHit>,
+}
+
+impl SurfaceScratch {
+    /// A buffer for scenes that collect their surfaces before visiting them (the triangle
+    /// mesh sorts every crossing; a composite scene buffers its members'). The tube scene
+    /// never touches it.
+    pub fn collected(&mut self) -> &mut Vec<SurfaceHit> {
+        &mut self.collected
+    }
 }
 
 /// The pieces seen but not yet swept, sorted by decreasing entry so the next one pops off the

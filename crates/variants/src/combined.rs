@@ -98,7 +98,12 @@ impl Tracer for CombinedOnTheFly {
         });
         let (slot, t, surface) = best?;
         let normal = link_normal_on_ray(self.spheres[slot], self.parent_of(slot), surface, o, d, t);
-        Some(TraceHit { t, normal })
+        Some(TraceHit {
+            t,
+            normal,
+            slot: slot as u32,
+            surface,
+        })
     }
 
     fn memory(&self) -> Memory {
@@ -181,7 +186,12 @@ impl Tracer for CombinedPrecomputed {
             Surface::Cone => r.cone.normal((o - r.sphere.center) + t * d),
             _ => sphere_normal(r.sphere, o, d, t),
         };
-        Some(TraceHit { t, normal })
+        Some(TraceHit {
+            t,
+            normal,
+            slot: slot as u32,
+            surface,
+        })
     }
 
     fn memory(&self) -> Memory {

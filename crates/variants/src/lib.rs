@@ -12,7 +12,8 @@
 //! The shipped hot path stays in `gtubes-scene`; this crate only adds the alternatives, each with
 //! its own primitive arrays in BVH leaf order and its own `gtubes-bvh` tree, and answers
 //! closest-hit queries exactly (no approximation in any variant: all render the same surface).
-//! [`raycast`] times them all through one frame loop.
+//! Each implements `gtubes-scene`'s `Traceable` (`trace.rs`), so [`VariantScene::render_into`]
+//! times them all through the shipped renderers' one frame loop, with any renderer.
 //!
 //! ```
 //! use gtubes_math::{Ray, Vec3};
@@ -34,18 +35,18 @@ mod bounds;
 mod combined;
 mod kinds;
 mod precomputed;
-mod raycast;
 mod separate;
+mod trace;
 
 pub use bounds::{sphere_bounds, stump_bounds};
 pub use combined::{CombinedOnTheFly, CombinedPrecomputed, LinkRecord};
 pub use precomputed::ConeData;
-pub use raycast::{raycast, RaycastFrame};
 pub use separate::{Separate, SeparateOnTheFly, SeparatePrecomputed};
+pub use trace::COLOR;
 
 use gtubes_bvh::BuildOptions;
 use gtubes_math::{Aabb, Ray, Vec3};
-use gtubes_render::Camera;
+use gtubes_render::{Buffers, Camera, Frame, RenderSettings, SetupError};
 use gtubes_scene::Scene;
 use gtubes_tubes::TubeSet;
 
@@ -115,13 +116,18 @@ pub enum VariantError {
     TooLarge(String),
 }
 
-/// A closest hit: what the ray caster shades.
+/// A closest hit: what the renderers need of a variant's hit.
 #[derive(Clone, Copy, Debug)]
 pub struct TraceHit {
     /// Distance along the unit ray.
     pub t: f32,
     /// Unit outward normal.
     pub normal: Vec3,
+    /// Index of the hit primitive in its array (with `surface`, names the convex piece hit, so
+    /// secondary rays can recognise self hits).
+    pub slot: u32,
+    /// Which piece: a sphere or a stump's lateral surface.
+    pub surface: gtubes_geom::Surface,
 }
 
 /// Bytes a variant holds, counted from the arrays it allocated.
@@ -147,7 +153,7 @@ impl Memory {
     }
 }
 
-/// A closest-hit scene. Generic (monomorphised) in [`raycast`], so no `dyn` per ray.
+/// A closest-hit scene: what each variant implements; `trace.rs` turns it into `Traceable`.
 pub trait Tracer: Sync {
     /// Nearest surface hit with `t_min < t < t_max`; `ray.dir` unit length.
     fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<TraceHit>;
@@ -163,6 +169,8 @@ impl Tracer for Scene {
         Scene::closest(self, ray, t_min, t_max).map(|h| TraceHit {
             t: h.t,
             normal: h.normal,
+            slot: h.slot,
+            surface: h.surface,
         })
     }
 
@@ -181,7 +189,7 @@ impl Tracer for Scene {
     }
 }
 
-/// Any variant, built. Matched once per frame ([`VariantScene::raycast`]); per-ray calls
+/// Any variant, built. Matched once per frame ([`VariantScene::render_into`]); per-ray calls
 /// through [`VariantScene::closest`] are for tests and tools.
 pub enum VariantScene {
     /// [`Variant::CombinedOnTheFly`].
@@ -262,7 +270,7 @@ impl VariantScene {
         }
     }
 
-    /// Nearest hit (dispatches per call: use [`VariantScene::raycast`] for frames).
+    /// Nearest hit (dispatches per call: use [`VariantScene::render_into`] for frames).
     pub fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<TraceHit> {
         each!(self, t => Tracer::closest(t, ray, t_min, t_max))
     }
@@ -277,9 +285,25 @@ impl VariantScene {
         each!(self, t => Tracer::bounds(t))
     }
 
-    /// One ray-cast frame ([`raycast`]), monomorphised for the variant.
-    pub fn raycast(&self, cam: &Camera, frame: &mut RaycastFrame) {
-        each!(self, t => raycast(t, cam, frame))
+    /// [`RenderSettings::check`] for this variant (refuses transparency: `trace.rs`).
+    pub fn check(&self, settings: &RenderSettings) -> Result<(), SetupError> {
+        each!(self, t => settings.check(t))
+    }
+
+    /// One frame (or `settings.spp` accumulated ones) of any renderer into reused buffers
+    /// (`gtubes_render::render_into`), monomorphised for the variant.
+    pub fn render_into<'b>(
+        &self,
+        cam: &Camera,
+        settings: &RenderSettings,
+        buffers: &'b mut Buffers,
+    ) -> &'b Frame {
+        each!(self, t => gtubes_render::render_into(t, cam, settings, buffers, |_, _| {}))
+    }
+
+    /// [`VariantScene::render_into`] into fresh buffers.
+    pub fn render(&self, cam: &Camera, settings: &RenderSettings) -> Frame {
+        each!(self, t => gtubes_render::render(t, cam, settings))
     }
 }
 

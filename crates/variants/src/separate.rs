@@ -208,11 +208,20 @@ impl<S: Stump> Tracer for Separate<S> {
             }
         });
         let (found, t) = best?;
-        let normal = match found {
-            Found::Sphere(s) => sphere_normal(self.spheres[s], o, d, t),
-            Found::Stump(c) => self.stumps[c].normal(&self.spheres, o, d, t),
+        let (normal, slot, surface) = match found {
+            Found::Sphere(s) => (sphere_normal(self.spheres[s], o, d, t), s, Surface::Sphere),
+            Found::Stump(c) => (
+                self.stumps[c].normal(&self.spheres, o, d, t),
+                c,
+                Surface::Cone,
+            ),
         };
-        Some(TraceHit { t, normal })
+        Some(TraceHit {
+            t,
+            normal,
+            slot: slot as u32,
+            surface,
+        })
     }
 
     fn memory(&self) -> Memory {

@@ -1,4 +1,4 @@
-//! Every variant renders the shipped scene's depth buffer.
+//! Every variant renders the shipped scene's depth buffer, through the shipped renderers.
 //!
 //! All variants intersect the same surface (the union of spheres and tangent stumps), so depths
 //! agree to rounding. The on-the-fly variants run the shipped kernels' arithmetic (scalar link
@@ -16,10 +16,10 @@
 //! relative, and none 1e-3 (observed: none over 4e-6).
 
 use gtubes_math::{Sphere, Vec3};
-use gtubes_render::Camera;
+use gtubes_render::{render, Camera, RenderSettings, RendererKind};
 use gtubes_scene::Scene;
 use gtubes_tubes::TubeSet;
-use gtubes_variants::{raycast, RaycastFrame, Tracer, Variant, VariantScene};
+use gtubes_variants::{Tracer, Variant, VariantScene};
 
 /// Degenerate links: a sphere inside its parent, zero-length links with equal and unequal
 /// radii, a pointed end, a zero-radius line, a sphere touching the inside of its parent, a lone
@@ -103,10 +103,8 @@ fn check(name: &str, set: &TubeSet, size: u32, min_hits: usize) {
         assert_eq!(scene.variant(), v);
         for view in views {
             let cam = Camera::fit_view(Tracer::bounds(&shipped), view, size, size, 40.0);
-            let mut want = RaycastFrame::default();
-            raycast(&shipped, &cam, &mut want);
-            let mut got = RaycastFrame::default();
-            scene.raycast(&cam, &mut got);
+            let want = render(&shipped, &cam, &RenderSettings::default());
+            let got = scene.render(&cam, &RenderSettings::default());
             let d = compare(&want.depth, &got.depth, size as usize);
             let what = format!(
                 "{name} {v} view {view:?}: {} hits, {} flips, {} over 1e-5, max rel {:e}",
@@ -123,11 +121,17 @@ fn check(name: &str, set: &TubeSet, size: u32, min_hits: usize) {
                 }
                 _ => assert!(d.flips == 0 && d.max_rel == 0.0, "{what}"),
             }
-            // The frame loop is the same, so the shading agrees wherever the depth does.
-            assert_eq!(
-                want.hits(),
-                want.depth.iter().filter(|t| t.is_finite()).count()
-            );
+            // The renderer is the same, so the exact variants give the same normals and, where
+            // the set has no colours (the default colour is the variants' colour), the same image.
+            if matches!(
+                v,
+                Variant::CombinedOnTheFly | Variant::CombinedOnTheFlyScalar
+            ) {
+                assert!(want.normal == got.normal, "{what}");
+                if set.colors.is_empty() {
+                    assert!(want.rgb == got.rgb, "{what}");
+                }
+            }
         }
     }
 }

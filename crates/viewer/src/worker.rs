@@ -172,7 +172,7 @@ pub fn spawn_render_thread(
                 settings.time_limit = None;
                 settings.seed = acc.samples as u64;
                 let t0 = Instant::now();
-                let frame = pool.install(|| render(&req.scene, &req.camera, &settings));
+                let frame = pool.install(|| render(&*req.scene, &req.camera, &settings));
                 let seconds = t0.elapsed().as_secs_f64();
                 let rays = w as u64 * h as u64;
                 let (image, linear) = acc.add(frame, req.factor == 1);

@@ -22,7 +22,7 @@ pub mod spawn;
 pub mod transparency;
 
 use gtubes_math::{Ray, Vec3};
-use gtubes_scene::Scene;
+use gtubes_scene::Traceable;
 use rayon::prelude::*;
 use std::time::Instant;
 
@@ -100,20 +100,39 @@ impl Default for RenderSettings {
 }
 
 impl RenderSettings {
-    /// Fails when a point of `scene` names a material this list does not have. Only the path
-    /// tracer reads materials, so the other renderers accept any list.
-    pub fn check(&self, scene: &Scene) -> Result<(), MaterialError> {
+    /// Fails when a point of `scene` names a material this list does not have (only the path
+    /// tracer reads materials, so the other renderers accept any list), or when these settings
+    /// composite through surfaces that `scene` cannot list ([`Traceable::surfaces_supported`]).
+    /// Rendering without this check shades unknown ids diffuse and such a scene opaque.
+    pub fn check<S: Traceable>(&self, scene: &S) -> Result<(), SetupError> {
         let needed = scene.material_count();
         if self.renderer == RendererKind::PathTracer
             && (self.materials.len() as u64) < needed as u64
         {
-            return Err(MaterialError {
+            return Err(SetupError::Material(MaterialError {
                 id: needed - 1,
                 count: self.materials.len(),
-            });
+            }));
+        }
+        if !scene.surfaces_supported() {
+            if let Some(mode) = self.transparency.resolve(scene, self.opacity) {
+                return Err(SetupError::NoSurfaces(mode));
+            }
         }
         Ok(())
     }
+}
+
+/// Why [`RenderSettings::check`] refuses a scene.
+#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[non_exhaustive]
+pub enum SetupError {
+    /// A material id with no entry in the list.
+    #[error(transparent)]
+    Material(#[from] MaterialError),
+    /// Transparency needs the surfaces along each ray and this scene cannot list them.
+    #[error("this scene is opaque only: it cannot list surfaces along a ray for transparency ({0:?}); render it with opacity 1 and --transparency auto or off")]
+    NoSurfaces(SurfaceMode),
 }
 
 /// A point's material id with no entry in [`RenderSettings::materials`].
@@ -200,7 +219,7 @@ impl Setup {
         self.materials.get(id as usize).copied().unwrap_or_default()
     }
 
-    fn new(scene: &Scene, cam: &Camera, s: &RenderSettings) -> Setup {
+    fn new<S: Traceable>(scene: &S, cam: &Camera, s: &RenderSettings) -> Setup {
         let lights = if s.lights.is_empty() {
             default_lights(s.renderer, cam)
         } else {
@@ -212,6 +231,11 @@ impl Setup {
         } else {
             1.0
         };
+        let layered = if scene.surfaces_supported() {
+            s.transparency.resolve(scene, s.opacity)
+        } else {
+            None
+        };
         Setup {
             lights,
             background: Vec3::from(s.background),
@@ -220,9 +244,10 @@ impl Setup {
             max_depth: s.max_depth,
             ao_samples: s.ao_samples,
             ao_distance: s.ao_distance.unwrap_or(0.1 * diag),
-            layered: s.transparency.resolve(scene, s.opacity),
+            layered,
             opacity: s.opacity.clamp(0.0, 1.0),
-            camera_outside: !transparency::inside(scene, cam.ray(0, 0).origin),
+            // Read only on the layered paths; a scene without surfaces is rendered opaque.
+            camera_outside: layered.is_none() || !transparency::inside(scene, cam.ray(0, 0).origin),
         }
     }
 }
@@ -241,13 +266,13 @@ pub(crate) fn primary(cam: &Camera, x: u32, y: u32, index: u32, rng: &mut Rng) -
 
 /// Renders on the current rayon pool: one frame for the ray caster, `spp` accumulated frames
 /// (or fewer, with `time_limit`) for the others.
-pub fn render(scene: &Scene, cam: &Camera, settings: &RenderSettings) -> Frame {
+pub fn render<S: Traceable>(scene: &S, cam: &Camera, settings: &RenderSettings) -> Frame {
     render_progressive(scene, cam, settings, |_, _| {})
 }
 
 /// [`render`], calling `on_frame(done, planned)` after each accumulated frame.
-pub fn render_progressive(
-    scene: &Scene,
+pub fn render_progressive<S: Traceable>(
+    scene: &S,
     cam: &Camera,
     settings: &RenderSettings,
     on_frame: impl FnMut(u32, u32),
@@ -260,7 +285,7 @@ pub fn render_progressive(
 /// The `--surface-count` AOV: for each pixel's centre ray, the number of exterior surfaces of
 /// the union it crosses (entries plus exits; 0 for a miss), row-major from the top row. Counts
 /// every surface, with no early termination.
-pub fn surface_counts(scene: &Scene, cam: &Camera, mode: SurfaceMode) -> Vec<f32> {
+pub fn surface_counts<S: Traceable>(scene: &S, cam: &Camera, mode: SurfaceMode) -> Vec<f32> {
     let w = cam.width as usize;
     let mut out = vec![0f32; w * cam.height as usize];
     out.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
@@ -288,8 +313,8 @@ impl Buffers {
 }
 
 /// [`render_progressive`] into reused buffers; returns the finished frame.
-pub fn render_into<'b>(
-    scene: &Scene,
+pub fn render_into<'b, S: Traceable>(
+    scene: &S,
     cam: &Camera,
     settings: &RenderSettings,
     buffers: &'b mut Buffers,

@@ -45,7 +45,7 @@
 //! Each sample also records the denoiser's AOVs: first-hit normal and albedo (base colour).
 
 use gtubes_math::{Ray, Vec3};
-use gtubes_scene::{Hit, Scene};
+use gtubes_scene::{Hit, Traceable};
 
 use super::spawn::{epsilon, spawn, Spawned};
 use super::{primary, transparency, PixelSample, Setup};
@@ -56,8 +56,8 @@ use crate::Camera;
 /// Bounces before Russian roulette may end a path.
 const RR_START: u32 = 3;
 
-pub(super) fn sample(
-    scene: &Scene,
+pub(super) fn sample<S: Traceable>(
+    scene: &S,
     cam: &Camera,
     s: &Setup,
     x: u32,
@@ -212,7 +212,7 @@ pub(super) fn sample(
 
 /// From a hit reached inside the glass of material `id`, the crossing where the ray really
 /// leaves that solid, or the first surface of another material on the way.
-fn glass_exit(scene: &Scene, ray: &Ray, first: Hit, id: u16) -> Option<Hit> {
+fn glass_exit<S: Traceable>(scene: &S, ray: &Ray, first: Hit, id: u16) -> Option<Hit> {
     let mut cur = first;
     for _ in 0..64 {
         if cur.material != id {

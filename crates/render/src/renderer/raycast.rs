@@ -3,7 +3,7 @@
 //! light), which makes images directly comparable.
 
 use gtubes_math::Vec3;
-use gtubes_scene::Scene;
+use gtubes_scene::Traceable;
 
 use super::transparency::composite;
 use super::{PixelSample, Setup};
@@ -11,7 +11,13 @@ use crate::Camera;
 use gtubes_scene::SurfaceMode;
 
 #[inline]
-pub(super) fn sample(scene: &Scene, cam: &Camera, s: &Setup, x: u32, y: u32) -> PixelSample {
+pub(super) fn sample<S: Traceable>(
+    scene: &S,
+    cam: &Camera,
+    s: &Setup,
+    x: u32,
+    y: u32,
+) -> PixelSample {
     let ray = cam.ray(x, y);
     match scene.closest(&ray, 0.0, f32::INFINITY) {
         Some(h) => {
@@ -29,8 +35,8 @@ pub(super) fn sample(scene: &Scene, cam: &Camera, s: &Setup, x: u32, y: u32) -> 
 
 /// The same shading composited front to back over every exterior surface
 /// (`transparency.rs`); AOVs from the first surface that is not fully clear.
-pub(super) fn sample_layered(
-    scene: &Scene,
+pub(super) fn sample_layered<S: Traceable>(
+    scene: &S,
     cam: &Camera,
     s: &Setup,
     x: u32,

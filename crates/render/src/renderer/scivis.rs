@@ -30,7 +30,7 @@
 //! transmittance of the transparent tubes they cross instead of a yes/no visibility.
 
 use gtubes_math::Vec3;
-use gtubes_scene::{Hit, Scene};
+use gtubes_scene::{Hit, Traceable};
 use std::f32::consts::FRAC_1_PI;
 
 use super::spawn::{spawn, Spawned};
@@ -44,8 +44,8 @@ const KS: f32 = 0.1;
 /// Blinn–Phong exponent.
 const SHININESS: f32 = 24.0;
 
-pub(super) fn sample(
-    scene: &Scene,
+pub(super) fn sample<S: Traceable>(
+    scene: &S,
     cam: &Camera,
     s: &Setup,
     x: u32,
@@ -73,7 +73,7 @@ pub(super) fn sample(
 }
 
 /// Light leaving hit `h` towards `wo` (module docs): one sample per light, AO under the sky.
-fn shade(scene: &Scene, s: &Setup, h: &Hit, wo: Vec3, rng: &mut Rng) -> Vec3 {
+fn shade<S: Traceable>(scene: &S, s: &Setup, h: &Hit, wo: Vec3, rng: &mut Rng) -> Vec3 {
     let n = if h.normal.dot(wo) < 0.0 {
         -h.normal
     } else {

@@ -25,7 +25,7 @@
 //! closest hit fetched to rule out a self hit.
 
 use gtubes_math::{Ray, Vec3};
-use gtubes_scene::{Hit, Scene};
+use gtubes_scene::{Hit, Traceable};
 
 /// A ray leaving the surface of `from`.
 #[derive(Clone, Copy, Debug)]
@@ -68,7 +68,7 @@ impl Spawned {
 
     /// Closest hit before `t_max`, self hits skipped.
     #[inline]
-    pub fn closest(&self, scene: &Scene, t_max: f32) -> Option<Hit> {
+    pub fn closest<S: Traceable>(&self, scene: &S, t_max: f32) -> Option<Hit> {
         let mut t_min = 0.0;
         for _ in 0..4 {
             let h = scene.closest(&self.ray, t_min, t_max)?;
@@ -84,9 +84,9 @@ impl Spawned {
     /// (`transparency.rs`). Rays entering the tube start at the surface itself, so the piece
     /// they enter is skipped by starting the sweep at ε: it counts as already entered.
     #[inline]
-    pub fn transmittance(
+    pub fn transmittance<S: Traceable>(
         &self,
-        scene: &Scene,
+        scene: &S,
         t_max: f32,
         mode: gtubes_scene::SurfaceMode,
         opacity: f32,
@@ -115,7 +115,7 @@ impl Spawned {
 
     /// True when nothing but the surface left lies on the ray before `t_max`.
     #[inline]
-    pub fn unoccluded(&self, scene: &Scene, t_max: f32) -> bool {
+    pub fn unoccluded<S: Traceable>(&self, scene: &S, t_max: f32) -> bool {
         !scene.occluded(&self.ray, 0.0, t_max) || self.closest(scene, t_max).is_none()
     }
 }
@@ -124,6 +124,7 @@ impl Spawned {
 mod tests {
     use super::*;
     use gtubes_math::Sphere;
+    use gtubes_scene::Scene;
 
     /// Rays leaving a thin tube 10⁵ radii from the origin neither re-hit it nor skip it.
     #[test]

@@ -17,7 +17,7 @@
 //! shadow rays while it holds the primary ray's layers.
 
 use gtubes_math::{Ray, Vec3};
-use gtubes_scene::{Hit, Scene, SurfaceMode, SurfaceScratch};
+use gtubes_scene::{Hit, SurfaceMode, SurfaceScratch, Traceable};
 use std::cell::RefCell;
 
 /// Transmittance below which the sweep stops: 2⁻¹⁰, a quarter of an 8-bit step of white.
@@ -39,7 +39,7 @@ pub enum Transparency {
 
 impl Transparency {
     /// The surface mode to render with, or `None` for the opaque closest-hit path.
-    pub(crate) fn resolve(self, scene: &Scene, opacity: f32) -> Option<SurfaceMode> {
+    pub(crate) fn resolve<S: Traceable>(self, scene: &S, opacity: f32) -> Option<SurfaceMode> {
         match self {
             Transparency::Auto if scene.has_transparency() || opacity < 1.0 => {
                 Some(SurfaceMode::Sweep)
@@ -66,8 +66,8 @@ thread_local! {
 /// an opaque first entry is the only surface that shows, so both end at closest-hit cost; only
 /// rays that meet a transparent surface pay for the sweep. The CSG reference never probes.
 #[inline]
-pub(crate) fn layers(
-    scene: &Scene,
+pub(crate) fn layers<S: Traceable>(
+    scene: &S,
     ray: &Ray,
     t_min: f32,
     mode: SurfaceMode,
@@ -105,8 +105,8 @@ pub(crate) fn layers(
 /// what [`layers`] composites, `Σ T α L`, without branching the path. The probe of [`layers`]
 /// applies to rays that start outside every tube. Draws no random number at an opaque surface,
 /// so opaque scenes trace the same paths as without transparency.
-pub(crate) fn choose(
-    scene: &Scene,
+pub(crate) fn choose<S: Traceable>(
+    scene: &S,
     ray: &Ray,
     t_min: f32,
     mode: SurfaceMode,
@@ -138,8 +138,8 @@ pub(crate) fn choose(
 /// Transmittance of the segment `t_min < t < t_max` of `ray`: the product of `1 − α` over the
 /// surfaces it crosses (0 once below [`T_MIN`] in sweep mode).
 #[inline]
-pub(crate) fn transmittance(
-    scene: &Scene,
+pub(crate) fn transmittance<S: Traceable>(
+    scene: &S,
     ray: &Ray,
     t_min: f32,
     t_max: f32,
@@ -167,7 +167,7 @@ pub(crate) fn transmittance(
 }
 
 /// Exterior surfaces the ray crosses (entries plus exits), for the `--surface-count` AOV.
-pub(crate) fn count(scene: &Scene, ray: &Ray, mode: SurfaceMode) -> u32 {
+pub(crate) fn count<S: Traceable>(scene: &S, ray: &Ray, mode: SurfaceMode) -> u32 {
     PRIMARY.with_borrow_mut(|scratch| scene.surface_count(ray, 0.0, f32::INFINITY, mode, scratch))
 }
 
@@ -176,8 +176,8 @@ pub(crate) fn count(scene: &Scene, ray: &Ray, mode: SurfaceMode) -> u32 {
 /// from the first surface that is not fully clear. Shared by the ray caster and scivis, which
 /// differ only in `shade`.
 #[inline]
-pub(crate) fn composite(
-    scene: &Scene,
+pub(crate) fn composite<S: Traceable>(
+    scene: &S,
     ray: &Ray,
     mode: SurfaceMode,
     s: &super::Setup,
@@ -206,7 +206,7 @@ pub(crate) fn composite(
 }
 
 /// True when `origin` lies inside some tube: the first surface a ray from it meets is an exit.
-pub(crate) fn inside(scene: &Scene, origin: Vec3) -> bool {
+pub(crate) fn inside<S: Traceable>(scene: &S, origin: Vec3) -> bool {
     let ray = Ray::new(origin, Vec3::new(0.267, 0.535, 0.802));
     let mut inside = false;
     SHADOW.with_borrow_mut(|scratch| {

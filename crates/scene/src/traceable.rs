@@ -1,0 +1,155 @@
+//! [`Traceable`]: what a renderer asks of a scene, and nothing more.
+//!
+//! The renderers of `gtubes-render` (ray caster, scivis, path tracer, transparency compositing)
+//! are generic over this trait and monomorphised for each scene type, so the hot loop has no
+//! `dyn` and the tube scene compiles to the same code as when the renderers took [`Scene`] by
+//! type. Three kinds of scene implement it today: the tube [`Scene`] (exact union of spheres and
+//! tangent stumps), the triangle mesh of `gtubes-mesh` (the tessellation baseline) and the
+//! Table 1 variants of `gtubes-variants` (opaque measurement layouts).
+//!
+//! # The queries
+//!
+//! * [`Traceable::closest`]: the nearest hit with `t_min < t < t_max`, as a full shading record
+//!   ([`Hit`]: position, outward normal, colour, opacity, material id, and the `slot` /
+//!   `surface` pair that names the convex piece hit, which secondary rays use to recognise self
+//!   hits).
+//! * [`Traceable::occluded`]: any hit on the segment (shadow and AO rays).
+//! * [`Traceable::surfaces`]: the surfaces along a ray in depth order, handed to a visitor that
+//!   returns `false` to stop (no allocation, early termination). For the tube scene these are the
+//!   exterior surfaces of the union (the paper's §4.3 CSG semantics, `surfaces.rs`); a scene
+//!   states in its docs what its surfaces are, and one that has none to give says so with
+//!   [`Traceable::surfaces_supported`] so the renderer refuses at setup instead of drawing a
+//!   wrong image.
+//! * [`Traceable::bounds`], and the two facts renderers resolve once per frame:
+//!   [`Traceable::has_transparency`] and [`Traceable::material_count`].
+//!
+//! # Composing scenes
+//!
+//! A composite scene (tubes plus a mesh, a volume or slice planes, as the volumes issue plans)
+//! answers `closest` and `occluded` from its members directly (the nearer closest hit; any
+//! member's occlusion). Its `surfaces` merges the members' visitor streams by `t`: buffer the
+//! surfaces of all members but one into [`SurfaceScratch::collected`] (they are few before the
+//! transmittance saturates) and interleave them with the last member's stream as it is visited.
+//! `SurfaceHit::slot` then needs the member in its high bits, which `surface_record` decodes.
+
+use gtubes_math::{Aabb, Ray};
+
+use crate::{Hit, Scene, SurfaceHit, SurfaceMode, SurfaceScratch};
+
+/// A scene the renderers can trace (module docs). `Sync`: pixels are traced on rayon's pool.
+pub trait Traceable: Sync {
+    /// Box of everything (the fitted camera and the default AO distance use it).
+    fn bounds(&self) -> Aabb;
+
+    /// Nearest hit with `t_min < t < t_max`; `ray.dir` unit length.
+    fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit>;
+
+    /// True when anything lies on the ray with `t_min < t < t_max`.
+    fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool;
+
+    /// True when some surface has an opacity below 1 of its own (then
+    /// `Transparency::Auto` composites through surfaces).
+    fn has_transparency(&self) -> bool;
+
+    /// One more than the largest material id any hit reports.
+    fn material_count(&self) -> u32;
+
+    /// Whether [`Traceable::surfaces`] answers. A scene that returns `false` is opaque only:
+    /// `RenderSettings::check` refuses transparent rendering of it.
+    fn surfaces_supported(&self) -> bool;
+
+    /// Calls `visit` with each surface on the ray with `t_min < t < t_max`, nearest first, until
+    /// it returns `false`. What counts as a surface is the scene's to document (the tube scene:
+    /// the union's exterior surfaces, never an interior one). `mode` picks the method where a
+    /// scene has two (the tube scene's sweep and the paper's CSG reference); scenes with one
+    /// ignore it.
+    fn surfaces<F: FnMut(SurfaceHit) -> bool>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        mode: SurfaceMode,
+        scratch: &mut SurfaceScratch,
+        visit: F,
+    );
+
+    /// The shading record of a surface from [`Traceable::surfaces`], as a closest hit there
+    /// would give it (the normal points out of the solid, so along the ray at an exit).
+    fn surface_record(&self, ray: &Ray, s: SurfaceHit) -> Hit;
+
+    /// Number of surfaces on the ray with `t_min < t < t_max` (the `--surface-count` AOV).
+    fn surface_count(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        mode: SurfaceMode,
+        scratch: &mut SurfaceScratch,
+    ) -> u32 {
+        let mut n = 0;
+        self.surfaces(ray, t_min, t_max, mode, scratch, |_| {
+            n += 1;
+            true
+        });
+        n
+    }
+
+    /// The opacity at a surface from [`Traceable::surfaces`]: the part of
+    /// [`Traceable::surface_record`] a shadow ray needs.
+    #[inline]
+    fn surface_alpha(&self, ray: &Ray, s: SurfaceHit) -> f32 {
+        self.surface_record(ray, s).alpha
+    }
+}
+
+impl Traceable for Scene {
+    #[inline]
+    fn bounds(&self) -> Aabb {
+        Scene::bounds(self)
+    }
+
+    #[inline]
+    fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
+        Scene::closest(self, ray, t_min, t_max)
+    }
+
+    #[inline]
+    fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
+        Scene::occluded(self, ray, t_min, t_max)
+    }
+
+    fn has_transparency(&self) -> bool {
+        Scene::has_transparency(self)
+    }
+
+    fn material_count(&self) -> u32 {
+        Scene::material_count(self)
+    }
+
+    fn surfaces_supported(&self) -> bool {
+        true
+    }
+
+    #[inline]
+    fn surfaces<F: FnMut(SurfaceHit) -> bool>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        mode: SurfaceMode,
+        scratch: &mut SurfaceScratch,
+        visit: F,
+    ) {
+        Scene::surfaces(self, ray, t_min, t_max, mode, scratch, visit)
+    }
+
+    #[inline]
+    fn surface_record(&self, ray: &Ray, s: SurfaceHit) -> Hit {
+        Scene::surface_record(self, ray, s)
+    }
+
+    #[inline]
+    fn surface_alpha(&self, ray: &Ray, s: SurfaceHit) -> f32 {
+        Scene::surface_alpha(self, ray, s)
+    }
+}
