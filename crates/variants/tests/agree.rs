@@ -16,7 +16,7 @@
 //! relative, and none 1e-3 (observed: none over 4e-6).
 
 use gtubes_math::{Sphere, Vec3};
-use gtubes_render::{render, Camera, RenderSettings, RendererKind};
+use gtubes_render::{render, Camera, RenderSettings};
 use gtubes_scene::Scene;
 use gtubes_tubes::TubeSet;
 use gtubes_variants::{Tracer, Variant, VariantScene};
