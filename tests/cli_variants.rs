@@ -26,7 +26,8 @@ fn every_variant_benches_with_the_shipped_hits() {
     ] {
         let r = bench(&["--variant", v]);
         assert_eq!(r["variant"], v);
-        assert_eq!(r["frame_loop"], "variants");
+        // Every variant goes through the shipped renderers' loop (`Traceable`).
+        assert_eq!(r["frame_loop"], "render");
         // At most a grazing pixel may differ for precomputed cones (crates/variants tests).
         let h = r["hits"].as_u64().unwrap();
         assert!(h.abs_diff(hits) <= 1, "{v}: {h} vs {hits}");
@@ -60,13 +61,37 @@ fn bad_variants_are_clear_errors() {
         e.contains("unknown variant `separate`") && e.contains("combined-precomputed"),
         "{e}"
     );
+    // Opaque measurement layouts: transparency is refused at setup, not drawn wrong.
     let e = fails(&[
         "bench",
         "demo",
         "--variant",
         "separate-onthefly",
-        "--renderer",
-        "scivis",
+        "--opacity",
+        "0.5",
     ]);
-    assert!(e.contains("--variant times primary rays only"), "{e}");
+    assert!(e.contains("opaque only"), "{e}");
+}
+
+/// Every renderer runs on the variants and on the mesh (issue 11): same hits as the shipped
+/// scene for the variants, a lit image for both.
+#[test]
+fn variants_and_mesh_bench_every_renderer() {
+    for renderer in ["scivis", "pathtracer"] {
+        let shipped = bench(&["--renderer", renderer]);
+        let hits = shipped["hits"].as_u64().unwrap();
+        assert!(hits > 50, "{renderer}: {hits}");
+        let r = bench(&["--variant", "separate-precomputed", "--renderer", renderer]);
+        assert_eq!(r["renderer"], renderer);
+        let h = r["hits"].as_u64().unwrap();
+        assert!(h.abs_diff(hits) <= 1, "{renderer}: {h} vs {hits}");
+        let m = bench(&["--mesh", "--quality", "paper", "--renderer", renderer]);
+        assert_eq!(m["renderer"], renderer);
+        let h = m["hits"].as_u64().unwrap();
+        // The inscribed mesh covers a little less than the exact tubes.
+        assert!(
+            h > hits * 9 / 10 && h <= hits,
+            "{renderer} mesh: {h} vs {hits}"
+        );
+    }
 }
