@@ -128,7 +128,7 @@ fn check(name: &str, set: &TubeSet, size: u32, min_hits: usize) {
                 Variant::CombinedOnTheFly | Variant::CombinedOnTheFlyScalar
             ) {
                 assert!(want.normal == got.normal, "{what}");
-                if set.colors.is_empty() {
+                if set.colors().is_empty() {
                     assert!(want.rgb == got.rgb, "{what}");
                 }
             }

@@ -12,7 +12,7 @@ use gtubes_variants::{Variant, VariantScene, COLOR};
 /// variants' one.
 fn branch() -> gtubes_tubes::TubeSet {
     let mut set = gtubes_gen::y_branch();
-    set.colors.clear();
+    set.set_colors(Vec::new()).unwrap();
     set
 }
 
