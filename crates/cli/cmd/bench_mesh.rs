@@ -8,16 +8,18 @@ use serde_json::json;
 use std::time::Instant;
 
 use crate::cmd::bench::median;
+use gtubes_request::{Loaded, Request};
+
 use crate::flags::BenchArgs;
 use crate::{job, rusage};
 
-pub fn run(a: &BenchArgs, input: &job::Input, threads: usize) -> Result<()> {
+pub fn run(a: &BenchArgs, req: &Request, input: &Loaded, threads: usize) -> Result<()> {
     let q = a.mesh_quality.quality().map_err(anyhow::Error::msg)?;
     let tubes = &input.tubes;
     let links = tubes.stats().links;
     let r = job::with_threads(Some(threads), || -> Result<_> {
         // The tube scene's bounds, so the fitted camera is the tube bench's camera.
-        let cam = crate::camera::camera(&a.camera, tubes, gtubes_mesh::tube_bounds(tubes))?;
+        let cam = req.camera.camera(tubes, gtubes_mesh::tube_bounds(tubes))?;
         if a.camera.print_camera {
             eprintln!("{}", cam.to_args());
         }
@@ -32,7 +34,8 @@ pub fn run(a: &BenchArgs, input: &job::Input, threads: usize) -> Result<()> {
         let settings = gtubes_render::RenderSettings {
             spp: 1,
             time_limit: None,
-            ..job::shading(&a.shading, &cam, [0.0; 3])?
+            background: [0.0; 3],
+            ..req.settings(&cam)?
         };
         settings.check(&scene)?;
         let mut buffers = gtubes_render::Buffers::default();
@@ -64,14 +67,14 @@ pub fn run(a: &BenchArgs, input: &job::Input, threads: usize) -> Result<()> {
         ))
     })??;
     let (mem, tris, verts, (stumps, spheres), tess, build, hits, frame_s, cpu_s) = r;
-    let (w, h) = a.camera.size;
+    let (w, h) = req.camera.size;
     let rays = w as f64 * h as f64;
     let mrays = rays / frame_s * 1e-6;
     let mrays_cpu = rays / (cpu_s / threads as f64) * 1e-6;
     if a.json {
         let v = json!({
             "harness": "gtubes-mesh",
-            "renderer": format!("{:?}", a.shading.renderer).to_lowercase(), "input": a.input,
+            "renderer": format!("{:?}", req.render.renderer).to_lowercase(), "input": a.input,
             "quality": q.name(), "sides": q.sides(), "sphere_stacks": q.sphere_stacks(),
             "caps": q.caps(), "width": w, "height": h, "threads": threads,
             "points": tubes.len(), "links": links, "stumps": stumps, "spheres": spheres,
