@@ -42,6 +42,7 @@ fn synth(n: usize) -> Loaded {
         lines: Vec::new(),
         attributes: Vec::new(),
         radius_is_default: false,
+        header: None,
     };
     l.lines = (0..n).step_by(100).map(|i| i as u32).collect();
     l.attributes.push(Attribute {

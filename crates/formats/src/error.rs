@@ -43,7 +43,9 @@ pub enum ErrorKind {
         extension: String,
     },
     /// The extension names no format [`save`](crate::save) writes.
-    #[error("cannot write file format {extension:?}: expected .gtubes, .swc, .vtk or .tubes")]
+    #[error(
+        "cannot write file format {extension:?}: expected .gtubes, .swc, .vtk, .tubes, .trk, .tck or .trx"
+    )]
     UnknownOutputFormat {
         /// The extension as found (empty when the name has none).
         extension: String,
@@ -109,6 +111,11 @@ pub enum ErrorKind {
     /// or member sizes that cannot be true.
     #[error("{0}")]
     Archive(String),
+    /// The file is valid but holds nothing to draw: no control points, or 0 streamlines with a
+    /// point. [`load`](crate::load) refuses it so a command fails instead of drawing a black
+    /// image; the `parse_*` functions return the empty data.
+    #[error("{0}")]
+    Empty(String),
     /// The PNG encoder failed.
     #[error("PNG encoding failed: {0}")]
     Png(String),

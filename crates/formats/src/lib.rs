@@ -34,6 +34,7 @@
 
 mod bytes;
 mod error;
+mod header;
 mod image;
 mod lines;
 mod native;
@@ -50,6 +51,7 @@ mod vtk;
 mod write;
 
 pub use error::{ErrorKind, FormatError, Location};
+pub use header::{Header, TckHeader, TrkHeader, TrxHeader};
 pub use image::exr::write_exr_rgb_f32;
 pub use image::npy::{read_npy_f32, write_npy_f32};
 pub use image::png::write_png_rgb8;
@@ -57,7 +59,7 @@ pub use image::png::write_png_rgb8;
 pub use native::reseal_native;
 pub use native::{parse_native, NATIVE_MAGIC};
 pub use peer::{parse_tubes_bin, parse_tubes_txt, TUBES_MAGIC};
-pub use sniff::{load, Format};
+pub use sniff::{load, load_any, Format};
 pub use swc::parse_swc;
 pub use tck::parse_tck;
 pub use trk::parse_trk;
@@ -88,6 +90,10 @@ pub struct Loaded {
     /// the median step between consecutive points (1.0 when no step is longer than zero).
     /// Streamline formats set this; the caller may override the radius (`--radius R`).
     pub radius_is_default: bool,
+    /// The `.trk`, `.tck` or TRX header the data came with (`None` for other formats and for
+    /// data made in memory). The writers of those formats give it back, so a file converted
+    /// and converted back keeps its reference volume and affine.
+    pub header: Option<Header>,
 }
 
 /// Whether an [`Attribute`] has a value per point or per line.
@@ -113,7 +119,25 @@ pub struct Attribute {
     pub values: Vec<f32>,
 }
 
+impl Attribute {
+    /// The smallest and largest finite value over all components; `None` when there is none.
+    pub fn range(&self) -> Option<(f32, f32)> {
+        self.values
+            .iter()
+            .filter(|v| v.is_finite())
+            .fold(None, |r, &v| {
+                Some(r.map_or((v, v), |(lo, hi): (f32, f32)| (lo.min(v), hi.max(v))))
+            })
+    }
+}
+
 impl Loaded {
+    /// The smallest and largest finite value of each attribute (over all its components), in
+    /// the order of [`Loaded::attributes`]; `None` for an attribute without a finite value.
+    pub fn attribute_ranges(&self) -> Vec<Option<(f32, f32)>> {
+        self.attributes.iter().map(Attribute::range).collect()
+    }
+
     /// The attribute called `name`, if the file had one.
     pub fn attribute(&self, name: &str) -> Option<&Attribute> {
         self.attributes.iter().find(|a| a.name == name)
@@ -140,6 +164,7 @@ impl Loaded {
             lines,
             attributes: Vec::new(),
             radius_is_default: false,
+            header: None,
         }
     }
 }

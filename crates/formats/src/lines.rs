@@ -55,7 +55,7 @@ impl Lines {
             mut points,
             starts,
             attributes,
-            mut warnings,
+            warnings,
         } = self;
         if points.len() >= u32::MAX as usize {
             let msg = format!(
@@ -87,9 +87,6 @@ impl Lines {
         for p in &mut points {
             p.radius = radius;
         }
-        if points.is_empty() {
-            warnings.push(format!("{name}: no streamlines"));
-        }
         let tubes = TubeSet::new(points, &parent).map_err(|e| {
             let loc = tube_point(&e).map_or(Location::None, Location::Point);
             FormatError::new(name, loc, ErrorKind::Tube(e))
@@ -101,6 +98,7 @@ impl Lines {
             lines: starts,
             attributes,
             radius_is_default: true,
+            header: None,
         })
     }
 }

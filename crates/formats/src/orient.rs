@@ -151,6 +151,36 @@ pub(crate) fn reorient(start: &Ornt, end: &Ornt, dims: [f64; 3]) -> [[f64; 4]; 4
     m
 }
 
+/// The axis codes of an orientation (`RAS`, `LPS`, ...), the inverse of [`from_codes`].
+pub(crate) fn codes(o: &Ornt) -> String {
+    o.iter()
+        .map(|&(axis, sign)| match (axis, sign > 0.0) {
+            (0, true) => 'R',
+            (0, false) => 'L',
+            (1, true) => 'A',
+            (1, false) => 'P',
+            (_, true) => 'S',
+            (_, false) => 'I',
+        })
+        .collect()
+}
+
+/// The inverse of an affine 4×4 (last row `0 0 0 1`): `[A⁻¹ | −A⁻¹·t]`; `None` when `A` is
+/// singular.
+pub(crate) fn invert_affine(a: &[[f64; 4]; 4]) -> Option<[[f64; 4]; 4]> {
+    let m = [0, 1, 2].map(|r| [a[r][0], a[r][1], a[r][2]]);
+    let it = inverse_transpose(&m)?;
+    let mut out = [[0.0; 4]; 4];
+    for r in 0..3 {
+        for c in 0..3 {
+            out[r][c] = it[c][r];
+        }
+        out[r][3] = -(0..3).map(|k| it[k][r] * a[k][3]).sum::<f64>();
+    }
+    out[3][3] = 1.0;
+    Some(out)
+}
+
 /// Row-major 4×4 product.
 pub(crate) fn mul(a: &[[f64; 4]; 4], b: &[[f64; 4]; 4]) -> [[f64; 4]; 4] {
     let mut out = [[0.0; 4]; 4];
@@ -186,6 +216,26 @@ mod tests {
         // Voxel axis 0 runs along world S, axis 2 along world L.
         assert_eq!(of_affine(&a), from_codes(b"SAL"));
         assert_eq!(of_affine(&[[0.0; 4]; 4]), None);
+    }
+
+    #[test]
+    fn affine_inverse_and_codes() {
+        let a = [
+            [0.0, 0.0, -2.0, 5.0],
+            [0.0, 1.5, 0.0, -3.0],
+            [3.0, 0.0, 0.0, 1.0],
+            [0.0, 0.0, 0.0, 1.0],
+        ];
+        let p = mul(&invert_affine(&a).unwrap(), &a);
+        for (i, row) in p.iter().enumerate() {
+            for (j, &v) in row.iter().enumerate() {
+                let want = if i == j { 1.0 } else { 0.0 };
+                assert!((v - want).abs() < 1e-12, "{p:?}");
+            }
+        }
+        assert_eq!(codes(&of_affine(&a).unwrap()), "SAL");
+        assert_eq!(codes(&from_codes(b"lpi").unwrap()), "LPI");
+        assert!(invert_affine(&[[0.0; 4]; 4]).is_none());
     }
 
     #[test]

@@ -79,8 +79,35 @@ impl Format {
 ///
 /// Magic wins over the name, since a file that starts with one format's magic can never be
 /// valid input of another. Directories, missing files and unknown formats are errors naming
-/// the path.
+/// the path, and so is a file without a single control point ([`ErrorKind::Empty`]: "0
+/// streamlines" for the streamline formats, "no control points" for the others), which every
+/// command would otherwise draw as an empty image.
 pub fn load(path: &Path) -> Result<Loaded, FormatError> {
+    let loaded = load_any(path)?;
+    if loaded.tubes.points.is_empty() {
+        let streamlines = loaded.radius_is_default
+            || matches!(
+                Format::from_path(path),
+                Some(Format::Trk | Format::Tck | Format::Trx | Format::Vtk)
+            );
+        let msg = if streamlines {
+            "0 streamlines: the file holds no line with a point, so there is nothing to draw"
+        } else {
+            "no control points: the file holds no sample, so there is nothing to draw"
+        };
+        let name = path.display().to_string();
+        return Err(FormatError::new(
+            name,
+            Location::None,
+            ErrorKind::Empty(msg.into()),
+        ));
+    }
+    Ok(loaded)
+}
+
+/// [`load`], except that a valid file without points loads (as empty data) instead of
+/// failing.
+pub fn load_any(path: &Path) -> Result<Loaded, FormatError> {
     let name = path.display().to_string();
     let meta = std::fs::metadata(path).map_err(|e| FormatError::io(path, e))?;
     if !meta.is_file() {

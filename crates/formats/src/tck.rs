@@ -22,7 +22,7 @@
 
 use crate::bytes::{arr, Endian};
 use crate::lines::{point, Lines};
-use crate::{ErrorKind, FormatError, Loaded, Location};
+use crate::{ErrorKind, FormatError, Header, Loaded, Location, TckHeader};
 
 const MAGIC: &[u8] = b"mrtrix tracks";
 
@@ -45,6 +45,7 @@ pub fn parse_tck(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
     let mut count: Option<String> = None;
     let mut line_no = 1;
     let mut last_key: Option<String> = None;
+    let mut fields: Vec<(String, String)> = Vec::new();
     let header_end = loop {
         line_no += 1;
         let Some(line) = next_line(&mut rest) else {
@@ -97,7 +98,14 @@ pub fn parse_tck(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
             "datatype" => datatype = Some(value),
             "file" => file = Some((line_no, value)),
             "count" => count = Some(value),
-            _ => {}
+            _ if continued => match fields.last_mut() {
+                Some((_, v)) => {
+                    v.push('\n');
+                    v.push_str(&value);
+                }
+                None => fields.push((key, value)),
+            },
+            _ => fields.push((key, value)),
         }
     };
     let (endian, wide) = match datatype.as_deref() {
@@ -218,7 +226,7 @@ pub fn parse_tck(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
             "{name}: the last streamline is not closed by a NaN triple; it is kept"
         ));
     }
-    if let Some(c) = count {
+    if let Some(c) = &count {
         if c.parse::<usize>().ok() != Some(lines.starts.len()) {
             warnings.push(format!(
                 "{name}: the header says `count: {c}` but the file holds {} streamlines",
@@ -227,7 +235,13 @@ pub fn parse_tck(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
         }
     }
     lines.warnings = warnings;
-    lines.finish(name)
+    let mut loaded = lines.finish(name)?;
+    loaded.header = Some(Header::Tck(TckHeader {
+        fields,
+        datatype: datatype.unwrap_or_else(|| "Float32LE".into()),
+        count,
+    }));
+    Ok(loaded)
 }
 
 /// Splits the next line (without `\n` or `\r\n`) off the front of `rest`.

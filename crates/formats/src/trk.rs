@@ -29,7 +29,7 @@
 use crate::bytes::{arr, Endian};
 use crate::lines::{keep_rows, point, Lines};
 use crate::orient;
-use crate::{Attribute, ErrorKind, FormatError, Loaded, Location, Per};
+use crate::{Attribute, ErrorKind, FormatError, Header, Loaded, Location, Per, TrkHeader};
 
 const HEADER: usize = 1000;
 
@@ -112,7 +112,8 @@ pub fn parse_trk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
             }
         }
     }
-    if vox_to_ras[3][3] == 0.0 {
+    let vox_to_ras_recorded = vox_to_ras[3][3] != 0.0;
+    if !vox_to_ras_recorded {
         warnings.push(format!(
             "{name}: byte 440: vox_to_ras is not recorded; assuming the identity (as nibabel does)"
         ));
@@ -144,14 +145,22 @@ pub fn parse_trk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
             format!("voxel_order {shown:?} is not three distinct axis codes like LPS"),
         )
     })?;
-    let mut pre = [[0.0f64; 4]; 4];
-    for i in 0..3 {
-        pre[i][i] = 1.0 / voxel[i] as f64;
-        pre[i][3] = -0.5;
-    }
-    pre[3][3] = 1.0;
-    let m = orient::reorient(&header_ornt, &affine_ornt, dims);
-    let full = orient::mul(&vox_to_ras, &orient::mul(&m, &pre));
+    let full = voxmm_to_rasmm(dims, voxel, &vox_to_ras, &header_ornt, &affine_ornt);
+    let order_used = if order.is_empty() {
+        "LPS".to_string()
+    } else {
+        String::from_utf8_lossy(order).to_ascii_uppercase()
+    };
+    let header = TrkHeader {
+        dims: [i16_at(6), i16_at(8), i16_at(10)],
+        voxel_size: voxel,
+        voxel_order: order_used,
+        vox_to_ras: vox_to_ras.map(|row| row.map(|v| v as f32)),
+        vox_to_ras_recorded,
+        version,
+        n_count: e.i32(arr(bytes, 988)),
+        big_endian: e == Endian::Big,
+    };
     // nibabel casts the affine to float32 and applies it in float32.
     let a: [[f32; 4]; 3] = [0, 1, 2].map(|r| full[r].map(|v| v as f32));
 
@@ -262,7 +271,30 @@ pub fn parse_trk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
         });
     }
     lines.warnings = warnings;
-    lines.finish(name)
+    let mut loaded = lines.finish(name)?;
+    loaded.header = Some(Header::Trk(header));
+    Ok(loaded)
+}
+
+/// nibabel's `get_affine_trackvis_to_rasmm`: the affine from TrackVis voxmm to RAS+ mm, for a
+/// header with `dims` voxels of `voxel` mm in the order `header_ornt` and a `vox_to_ras`
+/// whose axis directions are `affine_ornt`:
+/// `vox_to_ras · reorient(header → affine) · (p / voxel_size − ½)`.
+pub(crate) fn voxmm_to_rasmm(
+    dims: [f64; 3],
+    voxel: [f32; 3],
+    vox_to_ras: &[[f64; 4]; 4],
+    header_ornt: &orient::Ornt,
+    affine_ornt: &orient::Ornt,
+) -> [[f64; 4]; 4] {
+    let mut pre = [[0.0f64; 4]; 4];
+    for i in 0..3 {
+        pre[i][i] = 1.0 / voxel[i] as f64;
+        pre[i][3] = -0.5;
+    }
+    pre[3][3] = 1.0;
+    let m = orient::reorient(header_ornt, affine_ornt, dims);
+    orient::mul(vox_to_ras, &orient::mul(&m, &pre))
 }
 
 /// Splits `total` columns into named groups from ten 20-byte name fields, as nibabel's

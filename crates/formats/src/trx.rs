@@ -22,7 +22,7 @@ use std::io::Read;
 
 use crate::bytes::{Endian, Scalar};
 use crate::lines::{keep_rows, point, Lines};
-use crate::{Attribute, ErrorKind, FormatError, Loaded, Location, Per};
+use crate::{Attribute, ErrorKind, FormatError, Header, Loaded, Location, Per, TrxHeader};
 
 /// Deflate cannot expand by more than about 1032:1; stored members not at all.
 const MAX_RATIO: u64 = 1032;
@@ -175,6 +175,7 @@ pub fn parse_trx(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
     }
 
     // Attributes.
+    let mut arrays = Vec::new();
     for (i, m) in members {
         let (per, rest, rows) = if let Some(r) = m.strip_prefix("dpv/") {
             (Per::Point, r, nv as u64)
@@ -201,6 +202,7 @@ pub fn parse_trx(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
         if per == Per::Line {
             values = keep_rows(&values, k, &kept);
         }
+        arrays.push((rest[..dot].to_string(), dtype_name(t).to_string()));
         lines.attributes.push(Attribute {
             name: rest[..dot].to_string(),
             per,
@@ -209,7 +211,47 @@ pub fn parse_trx(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
         });
     }
     lines.warnings = warnings;
-    lines.finish(name)
+    let mut loaded = lines.finish(name)?;
+    let voxel_to_rasmm = json.get("VOXEL_TO_RASMM").and_then(|v| {
+        let rows = v.as_array().filter(|r| r.len() == 4)?;
+        let mut m = [[0.0f64; 4]; 4];
+        for (r, row) in rows.iter().enumerate() {
+            let row = row.as_array().filter(|c| c.len() == 4)?;
+            for (c, x) in row.iter().enumerate() {
+                m[r][c] = x.as_f64().filter(|x| x.is_finite())?;
+            }
+        }
+        Some(m)
+    });
+    let dimensions = json.get("DIMENSIONS").and_then(|v| {
+        let d = v.as_array().filter(|d| d.len() == 3)?;
+        Some([d[0].as_u64()?, d[1].as_u64()?, d[2].as_u64()?])
+    });
+    loaded.header = Some(Header::Trx(TrxHeader {
+        voxel_to_rasmm,
+        dimensions,
+        positions: dtype_name(pt).to_string(),
+        offsets: dtype_name(ot).to_string(),
+        arrays,
+    }));
+    Ok(loaded)
+}
+
+/// The TRX name of a data type (`bool` reads as `uint8`).
+fn dtype_name(t: Scalar) -> &'static str {
+    match t {
+        Scalar::I8 => "int8",
+        Scalar::U8 => "uint8",
+        Scalar::I16 => "int16",
+        Scalar::U16 => "uint16",
+        Scalar::I32 => "int32",
+        Scalar::U32 => "uint32",
+        Scalar::I64 => "int64",
+        Scalar::U64 => "uint64",
+        Scalar::F16 => "float16",
+        Scalar::F32 => "float32",
+        Scalar::F64 => "float64",
+    }
 }
 
 fn unknown(member: &str) -> String {

@@ -1,5 +1,5 @@
 //! Writing a [`Loaded`] to a file: [`save`] picks the format by extension (`.gtubes`, `.swc`,
-//! `.vtk`, `.tubes`), checks that the data can be written, and writes through a temporary file
+//! `.vtk`, `.tubes`, and the tractography formats `.trk`, `.tck`, `.trx`), checks that the data can be written, and writes through a temporary file
 //! next to the target that is renamed over it only once complete, so a failed or interrupted
 //! write never leaves a truncated file under the target's name (nor destroys the input when
 //! converting a file onto itself).
@@ -8,6 +8,9 @@
 //! [`save_warnings`], so the caller can say so: nothing is dropped silently.
 
 mod swc;
+mod tck;
+mod trk;
+mod trx;
 mod tubes;
 mod vtk;
 
@@ -27,6 +30,9 @@ enum Out {
     Swc,
     Vtk,
     Tubes,
+    Trk,
+    Tck,
+    Trx,
 }
 
 impl Out {
@@ -37,14 +43,19 @@ impl Out {
             "swc" => Some(Out::Swc),
             "vtk" => Some(Out::Vtk),
             "tubes" => Some(Out::Tubes),
+            "trk" => Some(Out::Trk),
+            "tck" => Some(Out::Tck),
+            "trx" => Some(Out::Trx),
             _ => None,
         }
     }
 }
 
 /// Writes `data` to `path` in the format its extension names: `.gtubes` (native, keeps
-/// everything), `.swc`, `.vtk` (legacy VTK 4.2 binary polydata) or `.tubes` (the peer
-/// benchmarks' binary point list).
+/// everything), `.swc`, `.vtk` (legacy VTK 4.2 binary polydata), `.tubes` (the peer
+/// benchmarks' binary point list), or the tractography formats `.trk` (TrackVis v2; the input
+/// `.trk`'s header kept), `.tck` (MRtrix) and `.trx` (stored zip). Trees are written to the
+/// streamline formats as their unbranched sections, each repeating its branch point.
 ///
 /// The file appears complete or not at all (written to a temporary file in the same
 /// directory, then renamed). Errors name `path`: an unknown extension, data that this format
@@ -86,6 +97,9 @@ pub fn save(path: &Path, data: &Loaded) -> Result<(), FormatError> {
             Out::Swc => swc::write_swc(&mut w, data, &save_warnings(path, data))?,
             Out::Vtk => vtk::write_vtk(&mut w, data)?,
             Out::Tubes => tubes::write_tubes(&mut w, data)?,
+            Out::Trk => trk::write_trk(&mut w, data)?,
+            Out::Tck => tck::write_tck(&mut w, data)?,
+            Out::Trx => trx::write_trx(&mut w, data)?,
         }
         let file = w.into_inner().map_err(|e| e.into_error())?;
         file.sync_all()?;
@@ -118,6 +132,9 @@ pub fn save_warnings(path: &Path, data: &Loaded) -> Vec<String> {
         Out::Swc => ".swc",
         Out::Vtk => ".vtk",
         Out::Tubes => ".tubes",
+        Out::Trk => ".trk",
+        Out::Tck => ".tck",
+        Out::Trx => ".trx",
     };
     let mut w = Vec::new();
     if !data.tubes.opacity.is_empty() {
@@ -167,6 +184,10 @@ pub fn save_warnings(path: &Path, data: &Loaded) -> Vec<String> {
                     .to_string(),
             );
         }
+        return w;
+    }
+    if matches!(out, Out::Trk | Out::Tck | Out::Trx) {
+        streamline_warnings(out, ext, data, &mut w);
         return w;
     }
     if out == Out::Tubes && !data.point_type.is_empty() {
@@ -267,9 +288,107 @@ fn check(out: Out, data: &Loaded) -> Result<(), String> {
         Out::Tubes if n > i32::MAX as usize => {
             return Err(format!("{n} points: .tubes parents are i32"));
         }
+        Out::Trk => {
+            trk::rasmm_to_voxmm(&trk::header_for(data))?;
+            too_long(data, i32::MAX as usize)?;
+        }
+        Out::Tck | Out::Trx => too_long(data, u32::MAX as usize - 1)?,
         Out::Swc | Out::Tubes => {}
     }
     Ok(())
+}
+
+/// An error when the streamline file of `data` would hold more than `max` points (sections
+/// repeat their branch points, so a tree writes more points than it has).
+fn too_long(data: &Loaded, max: usize) -> Result<(), String> {
+    let n = data.tubes.points.len();
+    let written = if n > max / 2 {
+        vtk::sections(data).iter().map(|s| s.1.len()).sum()
+    } else {
+        n
+    };
+    if written > max {
+        return Err(format!("{written} points to write: more than {max}"));
+    }
+    Ok(())
+}
+
+/// What `.trk`, `.tck` and `.trx` cannot keep.
+fn streamline_warnings(out: Out, ext: &str, data: &Loaded, w: &mut Vec<String>) {
+    let sections = vtk::sections(data).len();
+    if sections != data.lines.len() {
+        w.push(format!(
+            "the {} trees are written as {sections} unbranched streamlines that repeat their \
+             branch points{}",
+            data.lines.len(),
+            if out == Out::Tck {
+                ""
+            } else {
+                " (per-line attributes repeated on each)"
+            }
+        ));
+    }
+    if !data.radius_is_default {
+        w.push(format!(
+            "radii are not kept: {ext} has none (readers give every point a default radius; \
+             --radius sets one)"
+        ));
+    }
+    if !data.point_type.is_empty() {
+        w.push(format!(
+            "the SWC types (point_type) are not kept: {ext} has no type column"
+        ));
+    }
+    if !data.tubes.colors.is_empty() && data.attribute("colors").is_none() {
+        w.push(format!(
+            "the per-point colours are not kept: {ext} has no colours"
+        ));
+    }
+    match out {
+        Out::Tck if !data.attributes.is_empty() => {
+            let names: Vec<&str> = data.attributes.iter().map(|a| a.name.as_str()).collect();
+            w.push(format!(
+                "the attributes ({}) are not kept: .tck has none (MRtrix keeps them in .tsf \
+                 files)",
+                names.join(", ")
+            ));
+        }
+        Out::Trk => {
+            let p = trk::plan(data);
+            if !p.dropped.is_empty() {
+                w.push(format!(
+                    "attributes left out of the .trk header: {}",
+                    p.dropped.join(", ")
+                ));
+            }
+            if !matches!(
+                data.header,
+                Some(crate::Header::Trk(_) | crate::Header::Trx(_))
+            ) {
+                w.push(
+                    "the .trk gets a 1 mm RAS reference volume covering the points (the input \
+                     had none)"
+                        .to_string(),
+                );
+            }
+        }
+        Out::Trx => {
+            let mut seen = std::collections::HashSet::new();
+            for a in &data.attributes {
+                let m = trx::member_name(&a.name);
+                if m != a.name {
+                    w.push(format!("attribute `{}` is written as `{m}`", a.name));
+                }
+                if !seen.insert((a.per == Per::Point, m.clone())) {
+                    w.push(format!(
+                        "attribute `{}`: a second one named `{m}` is left out",
+                        a.name
+                    ));
+                }
+            }
+        }
+        _ => {}
+    }
 }
 
 /// `DIR/.NAME.PID.tmp` next to `path`, so the final rename stays on one file system.
