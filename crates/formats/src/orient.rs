@@ -233,8 +233,8 @@ mod tests {
                 assert!((v - want).abs() < 1e-12, "{p:?}");
             }
         }
-        assert_eq!(codes(&of_affine(&a).unwrap()), "SAL");
-        assert_eq!(codes(&from_codes(b"lpi").unwrap()), "LPI");
+        assert_eq!(super::codes(&of_affine(&a).unwrap()), "SAL");
+        assert_eq!(super::codes(&from_codes(b"lpi").unwrap()), "LPI");
         assert!(invert_affine(&[[0.0; 4]; 4]).is_none());
     }
 

@@ -263,7 +263,7 @@ fn save_refuses_unknown_extensions_and_bad_data() {
     );
     assert!(
         e.to_string()
-            .ends_with("expected .gtubes, .swc, .vtk or .tubes"),
+            .ends_with("expected .gtubes, .swc, .vtk, .tubes, .trk, .tck or .trx"),
         "{e}"
     );
     let mut bad = l.clone();

@@ -7,7 +7,7 @@
 
 use std::path::{Path, PathBuf};
 
-use gtubes_formats::{load, parse_tck, parse_trk, parse_trx, parse_vtk, ErrorKind, Loaded, Per};
+use gtubes_formats::{load, load_any, parse_tck, parse_trk, parse_trx, parse_vtk, ErrorKind, Loaded, Per};
 
 fn repo_root() -> PathBuf {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -112,7 +112,13 @@ fn check_counts(dir: &Path, need_all: bool) -> usize {
             assert!(!need_all, "{} is missing", path.display());
             continue;
         }
-        let l = load(&path).unwrap_or_else(|e| panic!("{e}"));
+        if points == 0 {
+            // `load` refuses a file with nothing to draw; `load_any` gives the empty data.
+            let e = load(&path).unwrap_err();
+            assert!(matches!(e.kind, ErrorKind::Empty(_)), "{file}: {e}");
+            assert!(e.to_string().contains("0 streamlines"), "{file}: {e}");
+        }
+        let l = load_any(&path).unwrap_or_else(|e| panic!("{e}"));
         let s = l.tubes.stats();
         assert_eq!(
             (s.roots, s.points, s.links),
