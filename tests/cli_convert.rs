@@ -83,3 +83,53 @@ fn convert_errors() {
     std::fs::write(&broken, bytes).unwrap();
     assert!(fails(&["info", broken.to_str().unwrap()]).contains("broken.gtubes"));
 }
+
+/// `convert` writes .trk, .tck and TRX: counts, attributes and the .trk header come back.
+#[test]
+fn converts_to_the_tractography_formats() {
+    let d = scratch("convert_tracts");
+    let trk = data("trk/nibabel_standard.LPS.trk");
+    for out in ["s.trk", "s.tck", "s.trx"] {
+        let o = d.join(out);
+        ok(&["convert", &trk, o.to_str().unwrap()]);
+        assert_eq!(counts(o.to_str().unwrap()), counts(&trk), "{out}");
+    }
+    let info = |p: &str| -> serde_json::Value {
+        serde_json::from_str(&ok(&["info", p, "--json"])).unwrap()
+    };
+    let (a, b) = (info(&trk), info(d.join("s.trk").to_str().unwrap()));
+    for k in ["dims", "voxel_size", "voxel_order", "vox_to_ras"] {
+        assert_eq!(a["header"][k], b["header"][k], "{k}");
+    }
+    // Attributes: the TRX keeps all five, with their ranges.
+    let complex = data("trk/nibabel_complex.trk");
+    let o = d.join("c.trx");
+    ok(&["convert", &complex, o.to_str().unwrap()]);
+    let (a, b) = (info(&complex), info(o.to_str().unwrap()));
+    let key = |v: &serde_json::Value| {
+        let mut x: Vec<String> = v["attributes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| {
+                format!(
+                    "{} {} {} {} {}",
+                    a["name"], a["per"], a["components"], a["min"], a["max"]
+                )
+            })
+            .collect();
+        x.sort();
+        x
+    };
+    assert_eq!(key(&a), key(&b));
+    // A tree to .tck: a note says it is cut into unbranched streamlines.
+    let o = gtubes(&[
+        "convert",
+        &data("swc/neurom_Neuron.swc"),
+        d.join("n.tck").to_str().unwrap(),
+    ]);
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("unbranched streamlines"), "{err}");
+    assert!(err.contains("radii are not kept"), "{err}");
+}

@@ -106,3 +106,51 @@ fn bench_mesh_reports_triangles_and_bytes() {
         assert!(mesh[k].as_f64().is_some(), "{k}");
     }
 }
+
+/// A mesh file over the warning size (1 GB; lowered here with `GTUBES_WARN_BYTES` so the test
+/// writes 25 MB, not a gigabyte) is announced before tessellating, with its estimated size and
+/// counts, which match what is then written.
+#[test]
+fn tessellate_warns_about_big_files_before_writing() {
+    let d = scratch("tessellate_big");
+    let out = d.join("n.ply");
+    let args = [
+        "tessellate",
+        &data("swc/neurom_Neuron.swc"),
+        "-o",
+        out.to_str().unwrap(),
+    ]
+    .map(String::from);
+    let run = |limit: &str| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_gtubes"))
+            .args(&args)
+            .env("GTUBES_WARN_BYTES", limit)
+            .output()
+            .unwrap();
+        assert!(o.status.success());
+        String::from_utf8(o.stderr).unwrap()
+    };
+    let err = run("1000000");
+    let warning = err
+        .lines()
+        .find(|l| l.starts_with("gtubes: warning:"))
+        .unwrap_or_else(|| panic!("no warning: {err}"));
+    let (v, f) = ply_counts(&out);
+    assert!(
+        warning.contains(&format!("{f} triangles, {v} vertices")),
+        "{warning}"
+    );
+    let mb: f64 = warning
+        .split("about ")
+        .nth(1)
+        .and_then(|r| r.split(" MB").next())
+        .and_then(|x| x.parse().ok())
+        .unwrap_or_else(|| panic!("{warning}"));
+    let actual = std::fs::metadata(&out).unwrap().len() as f64 / 1e6;
+    assert!(
+        (mb - actual).abs() < 0.1,
+        "estimate {mb} MB, wrote {actual} MB"
+    );
+    // Below the limit: no warning.
+    assert!(!run("1000000000").contains("warning"));
+}

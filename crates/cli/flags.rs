@@ -23,7 +23,7 @@ pub enum Command {
     Info(InfoArgs),
     /// Measure load, BVH build and frame times of INPUT.
     Bench(BenchArgs),
-    /// Convert INPUT to OUTPUT (.gtubes, .swc, .vtk or .tubes, by extension), applying the
+    /// Convert INPUT to OUTPUT (.gtubes, .swc, .vtk, .tubes, .trk, .tck or .trx, by extension), applying the
     /// style flags (radius rules, type selection) on the way.
     Convert(ConvertArgs),
     /// Tessellate INPUT into a triangle mesh (binary PLY or ASCII OBJ, by extension) with every

@@ -7,7 +7,9 @@
 
 use std::path::{Path, PathBuf};
 
-use gtubes_formats::{load, load_any, parse_tck, parse_trk, parse_trx, parse_vtk, ErrorKind, Loaded, Per};
+use gtubes_formats::{
+    load, load_any, parse_tck, parse_trk, parse_trx, parse_vtk, ErrorKind, Loaded, Per,
+};
 
 fn repo_root() -> PathBuf {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
