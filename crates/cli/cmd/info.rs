@@ -138,7 +138,7 @@ impl Attr {
         json!({
             "name": self.name, "per": self.per, "components": self.components,
             "type": self.dtype,
-            "min": self.range.map(|r| r.0), "max": self.range.map(|r| r.1),
+            "min": self.range.map(|r| shortest(r.0)), "max": self.range.map(|r| shortest(r.1)),
         })
     }
 
@@ -206,6 +206,11 @@ fn describe(l: &gtubes_formats::Loaded) -> FileInfo {
         types: types.into_iter().collect(),
         header,
     }
+}
+
+/// `v` as the f64 with the same shortest decimal (0.8, not 0.800000011920929), for JSON.
+fn shortest(v: f32) -> f64 {
+    v.to_string().parse().unwrap_or(v as f64)
 }
 
 /// The SWC convention's name of a type (NeuroMorpho / NEURON).
