@@ -6,9 +6,10 @@
 //! streamline formats of tractography and flow visualisation: TrackVis `.trk` ([`parse_trk`]),
 //! MRtrix `.tck` ([`parse_tck`]), TRX ([`parse_trx`]) and legacy VTK polydata ([`parse_vtk`]),
 //! and gtubes' own memory-mappable `.gtubes` ([`parse_native`], `docs/native-format.md`).
-//! [`load`] picks one by magic bytes, then by extension. [`save`] writes a [`Loaded`] as
-//! `.gtubes`, SWC, VTK or `.tubes` (by extension; [`save_warnings`] says what a format cannot
-//! keep). Writers save renders: 8-bit RGB PNG ([`write_png_rgb8`]) and
+//! [`load`] picks one by magic bytes, then by extension (and refuses a file with no control
+//! point). [`save`] writes a [`Loaded`] as `.gtubes`, SWC, VTK, `.tubes`, TrackVis `.trk`,
+//! MRtrix `.tck` or TRX (by extension; [`save_warnings`] says what a format cannot keep; the
+//! [`Header`] of a streamline input is kept in [`Loaded::header`] for its writer). Writers save renders: 8-bit RGB PNG ([`write_png_rgb8`]) and
 //! NumPy `.npy` float arrays for depth and other AOVs ([`write_npy_f32`]).
 //!
 //! Every parser takes `&[u8]`, so tests and fuzzers need no files. Every failure is a
