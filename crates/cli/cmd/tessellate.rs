@@ -90,7 +90,7 @@ fn estimated_bytes(
     let s = tubes.stats();
     let stumps = (s.cylinders + s.cones) as u64;
     let spheres = if q.sphere_stacks() > 0 {
-        tubes.points.iter().filter(|p| p.radius > 0.0).count() as u64
+        tubes.points().iter().filter(|p| p.radius > 0.0).count() as u64
     } else {
         0
     };

@@ -84,7 +84,7 @@ impl Format {
 /// command would otherwise draw as an empty image.
 pub fn load(path: &Path) -> Result<Loaded, FormatError> {
     let loaded = load_any(path)?;
-    if loaded.tubes.points.is_empty() {
+    if loaded.tubes.points().is_empty() {
         let streamlines = loaded.radius_is_default
             || matches!(
                 Format::from_path(path),

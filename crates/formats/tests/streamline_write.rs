@@ -58,7 +58,7 @@ fn save_load(dir: &Path, file: &str, ext: &str, l: &Loaded) -> Loaded {
 
 fn is_chains(l: &Loaded) -> bool {
     l.tubes
-        .parent
+        .parent()
         .iter()
         .enumerate()
         .all(|(i, &p)| p == NO_PARENT || p as usize + 1 == i)
@@ -70,9 +70,9 @@ fn close(a: [f32; 3], b: [f32; 3]) -> bool {
 
 /// The links of `l` as pairs of point coordinates (bits), unordered.
 fn link_set(l: &Loaded) -> HashSet<([u32; 3], [u32; 3])> {
-    let key = |i: usize| l.tubes.points[i].center.to_array().map(f32::to_bits);
+    let key = |i: usize| l.tubes.points()[i].center.to_array().map(f32::to_bits);
     l.tubes
-        .parent
+        .parent()
         .iter()
         .enumerate()
         .filter(|(_, &p)| p != NO_PARENT)
@@ -99,8 +99,8 @@ fn every_file_round_trips_through_trk_tck_and_trx() {
             if is_chains(&l) {
                 // Streamlines map line for line.
                 assert_eq!(back.lines, l.lines, "{what}: lines");
-                assert_eq!(back.tubes.parent, l.tubes.parent, "{what}: parents");
-                for (i, (a, b)) in l.tubes.points.iter().zip(&back.tubes.points).enumerate() {
+                assert_eq!(back.tubes.parent(), l.tubes.parent(), "{what}: parents");
+                for (i, (a, b)) in l.tubes.points().iter().zip(back.tubes.points()).enumerate() {
                     let (a, b) = (a.center.to_array(), b.center.to_array());
                     if ext == "trk" {
                         assert!(close(a, b), "{what}: point {i}: {a:?} vs {b:?}");
@@ -178,7 +178,7 @@ fn trk_keeps_its_header_and_nibabel_coordinates() {
     let l = load(&data("trk/nibabel_standard.LPS.trk")).unwrap();
     let back = save_load(&dir, "lps_again", "trk", &l);
     assert!(close(
-        back.tubes.points[0].center.to_array(),
+        back.tubes.points()[0].center.to_array(),
         [-0.5, -1.5, 1.0]
     ));
 }
@@ -194,7 +194,7 @@ fn trk_from_other_formats_gets_a_volume_covering_the_points() {
         panic!()
     };
     assert_eq!((h.voxel_size, h.voxel_order.as_str()), ([1.0; 3], "RAS"));
-    for (i, p) in back.tubes.points.iter().enumerate() {
+    for (i, p) in back.tubes.points().iter().enumerate() {
         let c = p.center.to_array();
         for k in 0..3 {
             // Every point inside the volume: voxel index (RAS - translation) in [0, dims).
@@ -332,7 +332,7 @@ fn empty_inputs_are_errors_naming_the_file() {
         assert!(msg.contains(phrase), "{msg}");
         // The parser itself gives the empty data (info and the fuzzers use it).
         let l = gtubes_formats::load_any(&path).unwrap();
-        assert_eq!(l.tubes.points.len(), 0);
+        assert_eq!(l.tubes.points().len(), 0);
     }
     let dir = out_dir("empty_inputs");
     let l = load(&data("trx/derived_trxpy_dipy_tracks300.trx")).unwrap();
@@ -413,8 +413,8 @@ print(json.dumps(out))
             "{file}"
         );
         let pts = v["points"].as_array().unwrap();
-        assert_eq!(pts.len(), ours.tubes.points.len(), "{file}");
-        for (i, (p, q)) in pts.iter().zip(&ours.tubes.points).enumerate() {
+        assert_eq!(pts.len(), ours.tubes.points().len(), "{file}");
+        for (i, (p, q)) in pts.iter().zip(ours.tubes.points()).enumerate() {
             let p: Vec<f32> = p
                 .as_array()
                 .unwrap()
@@ -427,7 +427,7 @@ print(json.dumps(out))
                 "{file}: point {i}: nibabel {p:?}, gtubes {q:?}"
             );
             if is_chains(&l) {
-                let r = l.tubes.points[i].center.to_array();
+                let r = l.tubes.points()[i].center.to_array();
                 assert!(close(r, q), "{file}: point {i}: {r:?} vs {q:?}");
             }
         }

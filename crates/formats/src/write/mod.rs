@@ -304,7 +304,7 @@ fn check(out: Out, data: &Loaded) -> Result<(), String> {
 /// An error when the streamline file of `data` would hold more than `max` points (sections
 /// repeat their branch points, so a tree writes more points than it has).
 fn too_long(data: &Loaded, max: usize) -> Result<(), String> {
-    let n = data.tubes.points.len();
+    let n = data.tubes.points().len();
     let written = if n > max / 2 {
         vtk::sections(data).iter().map(|s| s.1.len()).sum()
     } else {
@@ -342,7 +342,7 @@ fn streamline_warnings(out: Out, ext: &str, data: &Loaded, w: &mut Vec<String>) 
             "the SWC types (point_type) are not kept: {ext} has no type column"
         ));
     }
-    if !data.tubes.colors.is_empty() && data.attribute("colors").is_none() {
+    if !data.tubes.colors().is_empty() && data.attribute("colors").is_none() {
         w.push(format!(
             "the per-point colours are not kept: {ext} has no colours"
         ));

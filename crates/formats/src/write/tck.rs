@@ -41,7 +41,7 @@ pub(crate) fn write_tck(w: &mut impl Write, data: &Loaded) -> io::Result<()> {
     };
     for (_, sec) in &sections {
         for &p in sec {
-            triple(&mut buf, data.tubes.points[p as usize].center.to_array());
+            triple(&mut buf, data.tubes.points()[p as usize].center.to_array());
             if buf.len() >= 1 << 16 {
                 w.write_all(&buf)?;
                 buf.clear();

@@ -132,14 +132,14 @@ pub(crate) fn header_for(data: &Loaded) -> TrkHeader {
 pub(crate) fn bounds(data: &Loaded) -> ([f32; 3], [f32; 3]) {
     let mut lo = [f32::INFINITY; 3];
     let mut hi = [f32::NEG_INFINITY; 3];
-    for p in &data.tubes.points {
+    for p in data.tubes.points() {
         let c = p.center.to_array();
         for k in 0..3 {
             lo[k] = lo[k].min(c[k]);
             hi[k] = hi[k].max(c[k]);
         }
     }
-    if data.tubes.points.is_empty() {
+    if data.tubes.points().is_empty() {
         return ([0.0; 3], [0.0; 3]);
     }
     (lo, hi)
@@ -217,7 +217,7 @@ pub(crate) fn write_trk(w: &mut impl Write, data: &Loaded) -> io::Result<()> {
             .map_err(|_| io::Error::other("a streamline has more than 2^31 points"))?;
         buf.extend_from_slice(&n.to_le_bytes());
         for &p in sec {
-            let c = data.tubes.points[p as usize]
+            let c = data.tubes.points()[p as usize]
                 .center
                 .to_array()
                 .map(f64::from);

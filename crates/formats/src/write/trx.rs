@@ -104,7 +104,7 @@ pub(crate) fn write_trx<W: Write + Seek>(w: W, data: &Loaded) -> io::Result<()> 
     let mut buf: Vec<u8> = Vec::with_capacity(1 << 16);
     for (_, sec) in &sections {
         for &p in sec {
-            for v in data.tubes.points[p as usize].center.to_array() {
+            for v in data.tubes.points()[p as usize].center.to_array() {
                 if psize == 2 {
                     buf.extend_from_slice(&f16::from_f32(v).to_le_bytes());
                 } else {
