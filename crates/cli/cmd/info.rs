@@ -5,20 +5,20 @@ use crate::flags::InfoArgs;
 use crate::job;
 
 pub fn run(a: &InfoArgs) -> Result<()> {
-    let scene_file = crate::scenefile::open(&a.input)?;
-    // A data file: what it holds besides the geometry (attributes, SWC types, header) is read
-    // from the loaded file before the style flags turn it into tubes.
-    let (input, file) = match scene_file {
-        Some(ref sc) => (
-            job::load_input(&a.input, Some(sc), &a.style, &a.explicit)?,
-            None,
-        ),
-        None => {
-            let raw = job::load_raw(&a.input)?;
-            let file = describe(&raw);
-            let tubes = crate::style::apply(raw, &a.style)?;
-            (job::Input { tubes, load_s: 0.0 }, Some(file))
-        }
+    let o = gtubes_request::Overrides {
+        style: crate::request::style(&a.style, &crate::request::given(&a.input, &a.explicit)),
+        ..Default::default()
+    };
+    let input = crate::request::open(&a.input, &o)?.load(&job::Stderr)?;
+    // A data file (not a scene file): what it holds besides the geometry (attributes, SWC
+    // types, header), from the file as loaded before styling (read a second time, quietly).
+    let file = if a.input.to_ascii_lowercase().ends_with(".toml") {
+        None
+    } else {
+        Some(describe(&gtubes_request::load_raw(
+            &a.input,
+            &gtubes_request::Quiet,
+        )?))
     };
     let s = input.tubes.stats();
     let mem = job::with_threads(a.threads, || job::build_scene(&input.tubes).memory())?;

@@ -19,8 +19,11 @@ pub fn run(a: &TessellateArgs) -> Result<()> {
         }
     }
     let format = gtubes_mesh::MeshFormat::from_path(&a.output)?;
-    let scene_file = crate::scenefile::open(&a.input)?;
-    let input = job::load_input(&a.input, scene_file.as_ref(), &a.style, &a.explicit)?;
+    let o = gtubes_request::Overrides {
+        style: crate::request::style(&a.style, &crate::request::given(&a.input, &a.explicit)),
+        ..Default::default()
+    };
+    let input = crate::request::open(&a.input, &o)?.load(&job::Stderr)?;
     let estimate = estimated_bytes(&input.tubes, quality, format);
     if estimate.bytes > warn_bytes() {
         eprintln!(
