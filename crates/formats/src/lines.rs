@@ -55,7 +55,7 @@ impl Lines {
             mut points,
             starts,
             attributes,
-            mut warnings,
+            warnings,
         } = self;
         // The one limit of gtubes-tubes, checked before anything is built from the points.
         gtubes_tubes::check_point_count(points.len() as u64).map_err(|e| {
@@ -79,9 +79,6 @@ impl Lines {
         for p in &mut points {
             p.radius = radius;
         }
-        if points.is_empty() {
-            warnings.push(format!("{name}: no streamlines"));
-        }
         let tubes = TubeSet::new(points, &parent).map_err(|e| {
             let loc = tube_point(&e).map_or(Location::None, Location::Point);
             FormatError::new(name, loc, ErrorKind::Tube(e))
@@ -93,6 +90,7 @@ impl Lines {
             lines: starts,
             attributes,
             radius_is_default: true,
+            header: None,
         })
     }
 }

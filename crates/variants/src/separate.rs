@@ -18,10 +18,10 @@ use gtubes_math::{Aabb, Ray, Sphere, Vec3};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 use rayon::prelude::*;
 
-use crate::bounds::{sphere_bounds, stump_bounds};
 use crate::kinds::Kinds;
 use crate::precomputed::{sphere_hit, sphere_normal, ConeData};
 use crate::{Memory, TraceHit, Tracer, VariantError};
+use gtubes_geom::{sphere_bounds, stump_bounds};
 
 /// A stump primitive's record and its two kernels.
 pub trait Stump: Copy + Send + Sync {
@@ -208,11 +208,20 @@ impl<S: Stump> Tracer for Separate<S> {
             }
         });
         let (found, t) = best?;
-        let normal = match found {
-            Found::Sphere(s) => sphere_normal(self.spheres[s], o, d, t),
-            Found::Stump(c) => self.stumps[c].normal(&self.spheres, o, d, t),
+        let (normal, slot, surface) = match found {
+            Found::Sphere(s) => (sphere_normal(self.spheres[s], o, d, t), s, Surface::Sphere),
+            Found::Stump(c) => (
+                self.stumps[c].normal(&self.spheres, o, d, t),
+                c,
+                Surface::Cone,
+            ),
         };
-        Some(TraceHit { t, normal })
+        Some(TraceHit {
+            t,
+            normal,
+            slot: slot as u32,
+            surface,
+        })
     }
 
     fn memory(&self) -> Memory {

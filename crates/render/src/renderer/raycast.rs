@@ -7,7 +7,7 @@
 //! box-filtered samples and `--spp 1` is the plain centre ray the peers compare against.
 
 use gtubes_math::Vec3;
-use gtubes_scene::Scene;
+use gtubes_scene::Traceable;
 
 use super::transparency::composite;
 use super::{primary, PixelSample, Setup};
@@ -16,8 +16,8 @@ use crate::Camera;
 use gtubes_scene::SurfaceMode;
 
 #[inline]
-pub(super) fn sample(
-    scene: &Scene,
+pub(super) fn sample<S: Traceable>(
+    scene: &S,
     cam: &Camera,
     s: &Setup,
     x: u32,
@@ -41,8 +41,8 @@ pub(super) fn sample(
 
 /// The same shading composited front to back over every exterior surface
 /// (`transparency.rs`); AOVs from the first surface that is not fully clear.
-pub(super) fn sample_layered(
-    scene: &Scene,
+pub(super) fn sample_layered<S: Traceable>(
+    scene: &S,
     cam: &Camera,
     s: &Setup,
     x: u32,
