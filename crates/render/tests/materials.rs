@@ -295,3 +295,26 @@ fn missing_materials_are_an_error_not_a_panic() {
     };
     assert!(three.check(&sc).is_ok());
 }
+
+/// The render-wide opacity is checked once, at setup: outside `[0, 1]` (or NaN) it is an error
+/// naming the value, so the renderers multiply it in without clamping.
+#[test]
+fn render_wide_opacity_outside_0_1_is_an_error() {
+    let sc = scene(&[ball(0.0, 1.5, [1.0; 3], 0)]);
+    let ok = path(vec![Material::Diffuse], vec![], 1);
+    for o in [0.0, 0.3, 1.0] {
+        let s = RenderSettings {
+            opacity: o,
+            ..ok.clone()
+        };
+        assert!(s.check(&sc).is_ok(), "{o}");
+    }
+    for o in [-0.1, 1.5, f32::NAN, f32::INFINITY] {
+        let s = RenderSettings {
+            opacity: o,
+            ..ok.clone()
+        };
+        let e = s.check(&sc).unwrap_err().to_string();
+        assert_eq!(e, format!("opacity {o} is not in [0, 1]"));
+    }
+}

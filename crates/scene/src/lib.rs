@@ -56,7 +56,8 @@ pub struct Hit {
     /// Which surface was hit (scenes with one piece per slot, such as triangles, report
     /// [`Surface::Sphere`]).
     pub surface: Surface,
-    /// Opacity interpolated along the link like the colour (1 when the set has none).
+    /// Opacity interpolated along the link like the colour (1 when the set has none); in
+    /// `[0, 1]`, since the tube set keeps its opacities there.
     pub alpha: f32,
     /// Material id of the hit point (the tube set's `material`, 0 when it has none); a link
     /// takes its own point's id, never its predecessor's, so a file's tubes never borrow a
@@ -154,7 +155,7 @@ impl Scene {
         } else {
             order
                 .par_iter()
-                .map(|&i| (set.opacity()[i as usize].clamp(0.0, 1.0) * 65535.0).round() as u16)
+                .map(|&i| (set.opacity()[i as usize] * 65535.0).round() as u16)
                 .collect()
         };
         let uniform_material = set.material().first().copied().unwrap_or(0);

@@ -95,7 +95,9 @@ pub trait Traceable: Sync {
     }
 
     /// The opacity at a surface from [`Traceable::surfaces`]: the part of
-    /// [`Traceable::surface_record`] a shadow ray needs.
+    /// [`Traceable::surface_record`] a shadow ray needs. Always in `[0, 1]` (so is
+    /// [`Hit::alpha`]): the renderers multiply it by the validated render-wide opacity and clamp
+    /// nothing.
     #[inline]
     fn surface_alpha(&self, ray: &Ray, s: SurfaceHit) -> f32 {
         self.surface_record(ray, s).alpha

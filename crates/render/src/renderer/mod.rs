@@ -76,7 +76,8 @@ pub struct RenderSettings {
     pub ao_distance: Option<f32>,
     /// How opacity is rendered ([`Transparency`]).
     pub transparency: Transparency,
-    /// Opacity of every tube, multiplied into the per-point opacity (1: as the data says).
+    /// Opacity of every tube in `[0, 1]`, multiplied into the per-point opacity (1: as the data
+    /// says). [`RenderSettings::check`] refuses other values.
     pub opacity: f32,
 }
 
@@ -102,8 +103,10 @@ impl Default for RenderSettings {
 impl RenderSettings {
     /// Fails when a point of `scene` names a material this list does not have (only the path
     /// tracer reads materials, so the other renderers accept any list), or when these settings
-    /// composite through surfaces that `scene` cannot list ([`Traceable::surfaces_supported`]).
-    /// Rendering without this check shades unknown ids diffuse and such a scene opaque.
+    /// composite through surfaces that `scene` cannot list ([`Traceable::surfaces_supported`]),
+    /// or when [`RenderSettings::opacity`] is not in `[0, 1]` (checked here once; the renderers
+    /// rely on it). Rendering without this check shades unknown ids diffuse and such a scene
+    /// opaque.
     pub fn check<S: Traceable>(&self, scene: &S) -> Result<(), SetupError> {
         let needed = scene.material_count();
         if self.renderer == RendererKind::PathTracer
@@ -113,6 +116,9 @@ impl RenderSettings {
                 id: needed - 1,
                 count: self.materials.len(),
             }));
+        }
+        if !(0.0..=1.0).contains(&self.opacity) {
+            return Err(SetupError::Opacity(self.opacity));
         }
         if !scene.surfaces_supported() {
             if let Some(mode) = self.transparency.resolve(scene, self.opacity) {
@@ -124,7 +130,7 @@ impl RenderSettings {
 }
 
 /// Why [`RenderSettings::check`] refuses a scene.
-#[derive(Clone, Debug, PartialEq, Eq, thiserror::Error)]
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
 #[non_exhaustive]
 pub enum SetupError {
     /// A material id with no entry in the list.
@@ -133,6 +139,9 @@ pub enum SetupError {
     /// Transparency needs the surfaces along each ray and this scene cannot list them.
     #[error("this scene is opaque only: it cannot list surfaces along a ray for transparency ({0:?}); render it with opacity 1 and --transparency auto or off")]
     NoSurfaces(SurfaceMode),
+    /// The render-wide opacity is not a number in `[0, 1]`.
+    #[error("opacity {0} is not in [0, 1]")]
+    Opacity(f32),
 }
 
 /// A point's material id with no entry in [`RenderSettings::materials`].
@@ -245,7 +254,7 @@ impl Setup {
             ao_samples: s.ao_samples,
             ao_distance: s.ao_distance.unwrap_or(0.1 * diag),
             layered,
-            opacity: s.opacity.clamp(0.0, 1.0),
+            opacity: s.opacity,
             // Read only on the layered paths; a scene without surfaces is rendered opaque.
             camera_outside: layered.is_none() || !transparency::inside(scene, cam.ray(0, 0).origin),
         }

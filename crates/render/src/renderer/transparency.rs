@@ -89,7 +89,7 @@ pub(crate) fn layers<S: Traceable>(
     PRIMARY.with_borrow_mut(|scratch| {
         scene.surfaces(ray, t_min, f32::INFINITY, mode, scratch, |s| {
             let h = scene.surface_record(ray, s);
-            let a = (h.alpha * opacity).clamp(0.0, 1.0);
+            let a = h.alpha * opacity;
             if a > 0.0 {
                 layer(&h, a, tr);
                 tr *= 1.0 - a;
@@ -124,7 +124,7 @@ pub(crate) fn choose<S: Traceable>(
     PRIMARY.with_borrow_mut(|scratch| {
         scene.surfaces(ray, t_min, f32::INFINITY, mode, scratch, |s| {
             let h = scene.surface_record(ray, s);
-            let a = (h.alpha * opacity).clamp(0.0, 1.0);
+            let a = h.alpha * opacity;
             if a >= 1.0 || (a > 0.0 && rng.f32() < a) {
                 chosen = Some(h);
                 return false;
@@ -154,7 +154,7 @@ pub(crate) fn transmittance<S: Traceable>(
     let mut tr = 1.0f32;
     SHADOW.with_borrow_mut(|scratch| {
         scene.surfaces(ray, t_min, t_max, mode, scratch, |s| {
-            let a = (scene.surface_alpha(ray, s) * opacity).clamp(0.0, 1.0);
+            let a = scene.surface_alpha(ray, s) * opacity;
             tr *= 1.0 - a;
             if stop && tr < T_MIN {
                 tr = 0.0;
