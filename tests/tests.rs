@@ -2,6 +2,7 @@
 
 mod util;
 
+mod cli_camera;
 mod cli_convert;
 mod cli_errors;
 mod cli_generate;

@@ -44,8 +44,12 @@ pub fn data(rel: &str) -> String {
         .into_owned()
 }
 
-/// The shared third-party data folder beside the repository, if present.
+/// The shared third-party data folder beside the repository (or beside the folder of its
+/// worktrees), if present.
 pub fn shared_data() -> Option<PathBuf> {
-    let d = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data");
-    d.is_dir().then_some(d)
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    ["../shared/data", "../../shared/data"]
+        .iter()
+        .map(|r| root.join(r))
+        .find(|d| d.is_dir())
 }

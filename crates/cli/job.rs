@@ -38,3 +38,19 @@ pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
         crate::progress::Stage::new(format!("building the BVH over {} links", tubes.len()));
     gtubes_scene::Scene::build(tubes)
 }
+
+/// The camera of `req` for `tubes` (fitted to their bounds, radii included: the bounds the BVH
+/// will have, computed without it), then `--min-pixel-width` applied to `tubes` for that camera,
+/// so the scene is built once, from the widened tubes.
+pub fn camera(req: &gtubes_request::Request, tubes: &mut TubeSet) -> Result<gtubes_render::Camera> {
+    let cam = req.camera.camera(tubes, gtubes_mesh::tube_bounds(tubes))?;
+    let grown = req.widen(tubes, &cam);
+    if grown > 0 {
+        eprintln!(
+            "gtubes: note: --min-pixel-width {} widened {grown} of {} points",
+            req.render.min_pixel_width,
+            tubes.len()
+        );
+    }
+    Ok(cam)
+}

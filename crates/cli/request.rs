@@ -57,6 +57,7 @@ impl From<CameraPreset> for gtubes_request::CameraPreset {
     fn from(p: CameraPreset) -> Self {
         match p {
             CameraPreset::Far => Self::Far,
+            CameraPreset::Peers => Self::Peers,
             CameraPreset::Near => Self::Near,
         }
     }
@@ -84,10 +85,11 @@ pub fn camera(a: &CameraArgs, ex: &Explicit, o: &mut Overrides) {
     o.size = given!(ex, a, size);
     o.camera_pos = given_opt!(ex, a, camera_pos);
     o.camera_target = given_opt!(ex, a, camera_target);
-    o.camera_up = given!(ex, a, camera_up);
+    o.camera_up = given_opt!(ex, a, camera_up);
     o.fovy = given!(ex, a, fovy);
-    o.view = given!(ex, a, view);
-    o.camera_preset = given!(ex, a, camera_preset, Into::into);
+    o.view = given_opt!(ex, a, view);
+    o.camera_preset = given_opt!(ex, a, camera_preset).map(Into::into);
+    o.min_pixel_width = given_opt!(ex, a, min_pixel_width);
     o.orbit = given!(ex, a, orbit);
     o.elevation = given!(ex, a, elevation);
 }
@@ -114,7 +116,7 @@ pub fn style(a: &StyleArgs, ex: &Explicit) -> StyleOverrides {
 
 /// The shading flags of `render` and `bench`.
 pub fn shading(a: &ShadingArgs, ex: &Explicit, o: &mut Overrides) {
-    o.renderer = given!(ex, a, renderer, Into::into);
+    o.renderer = given_opt!(ex, a, renderer).map(Into::into);
     o.spp = given_opt!(ex, a, spp);
     o.time_limit = given_opt!(ex, a, time_limit);
     o.seed = given!(ex, a, seed);

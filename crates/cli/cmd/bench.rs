@@ -146,6 +146,14 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
+    // bench times the paper's cameras and renderer: the peers' fit (the peer programs compare
+    // with it pixel by pixel) and the ray caster unless flags (or a scene file) say otherwise.
+    if !gtubes_request::is_scene(&a.input) {
+        o.camera_preset = o
+            .camera_preset
+            .or(Some(gtubes_request::CameraPreset::Peers));
+        o.renderer = o.renderer.or(Some(gtubes_request::Renderer::Raycast));
+    }
     if !a.mesh {
         if let Some(id) = crate::flags::MeshQualityArgs::IDS
             .iter()
@@ -155,6 +163,11 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         }
     }
     let req = crate::request::open(&a.input, &o)?;
+    if req.render.min_pixel_width > 0.0 {
+        anyhow::bail!(
+            "--min-pixel-width changes the geometry for an image: use it with render or view"
+        );
+    }
     let input = req.load(&job::Stderr)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     if a.mesh && a.variant.is_some() {

@@ -49,10 +49,10 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         anyhow::bail!("--emission-by needs --material emissive (and --renderer pathtracer)");
     }
     let req = crate::request::open(&a.input, &o)?;
-    let input = req.load(&job::Stderr)?;
+    let mut input = req.load(&job::Stderr)?;
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
+        let cam = job::camera(&req, &mut input.tubes)?;
         let scene = job::build_scene(&input.tubes);
-        let cam = req.camera.camera(&input.tubes, scene.bounds())?;
         if a.camera.print_camera {
             println!("{}", cam.to_args());
         }

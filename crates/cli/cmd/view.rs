@@ -41,10 +41,13 @@ pub fn run(a: &ViewArgs) -> Result<()> {
             InitialView::LookAt {
                 pos,
                 target,
-                up: c.up,
+                up: c.up(),
             }
         }
-        None => InitialView::Fit { from: c.view },
+        None => InitialView::Fit {
+            from: c.view,
+            up: c.up(),
+        },
     };
     let input = if styled || posed || req.scene_file.is_some() {
         let tubes = req.load(&job::Stderr)?.tubes;
@@ -79,6 +82,7 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     o.renderer = req.render.renderer.kind();
     o.view = view;
     o.radius_scale = radius_scale;
+    o.min_pixel_width = req.render.min_pixel_width;
     o.motion_factor = a.motion_factor;
     o.screenshot_dir = a.screenshot_dir.clone();
     o.script = Script {

@@ -3,8 +3,9 @@
 use clap::{Args, ValueEnum};
 
 use gtubes_request::value::{
-    parse_finite_f64, parse_light, parse_non_negative, parse_opacity_tf, parse_positive,
-    parse_positive_f64, parse_range, parse_size, parse_unit, parse_unit_rgb, parse_vec3, LightSpec,
+    parse_finite_f64, parse_light, parse_non_negative, parse_opacity_tf, parse_pixel_width,
+    parse_positive, parse_positive_f64, parse_range, parse_size, parse_unit, parse_unit_rgb,
+    parse_vec3, parse_view, LightSpec, ViewDir,
 };
 
 use super::values::{CameraPreset, MaterialArg, Renderer, TransparencyArg};
@@ -12,9 +13,10 @@ use super::values::{CameraPreset, MaterialArg, Renderer, TransparencyArg};
 /// How the image is shaded: renderer, samples, lights, material. Shared by `render` and `bench`.
 #[derive(Args, Debug, Clone)]
 pub struct ShadingArgs {
-    /// Renderer.
-    #[arg(long, value_enum, default_value_t = Renderer::Raycast)]
-    pub renderer: Renderer,
+    /// Renderer (default: raycast; `render demo` uses scivis with ambient occlusion and a key
+    /// light, so the first image shows what gtubes is for).
+    #[arg(long, value_enum)]
+    pub renderer: Option<Renderer>,
     /// Samples per pixel: one-sample frames accumulated progressively (default: 16 for scivis,
     /// 64 for the path tracer; the ray caster takes one).
     #[arg(long, value_parser = clap::value_parser!(u32).range(1..=1_000_000))]
@@ -72,19 +74,30 @@ pub struct CameraArgs {
     /// Point the camera looks at, X,Y,Z (default: the centre of the bounds).
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     pub camera_target: Option<[f64; 3]>,
-    /// Camera up vector X,Y,Z.
-    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true, default_value = "0,1,0")]
-    pub camera_up: [f64; 3],
+    /// Camera up vector X,Y,Z (default: the named --view's, else 0,1,0).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    pub camera_up: Option<[f64; 3]>,
     /// Vertical field of view in degrees.
     #[arg(long, default_value_t = 40.0)]
     pub fovy: f64,
-    /// Direction from the scene centre to the eye for the fitted view, X,Y,Z.
-    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true, default_value = "0,0,1")]
-    pub view: [f64; 3],
-    /// View preset without --camera-pos: `far` (fitted to the bounds) or `near` (close to the
-    /// centroid of the points, the densest part).
-    #[arg(long, value_enum, default_value_t = CameraPreset::Far)]
-    pub camera_preset: CameraPreset,
+    /// Direction from the scene centre to the eye for the fitted view: X,Y,Z (default 0,0,1),
+    /// or a named view of tractography's RAS+ frame with its up vector: axial (= superior,
+    /// anterior up), inferior, sagittal (= left, superior up), right, coronal (= posterior,
+    /// superior up), anterior. Axial and coronal are neurological (the subject's right on the
+    /// image's right); inferior and anterior are their radiological opposites.
+    #[arg(long, value_parser = parse_view, allow_hyphen_values = true, value_name = "X,Y,Z|NAME")]
+    pub view: Option<ViewDir>,
+    /// View preset without --camera-pos: `far` (the bounds fill the frame with a 5% margin; the
+    /// default of render and view), `peers` (the bounding sphere fills the vertical field of
+    /// view: the peer programs' camera and bench's default) or `near` (close to the centroid of
+    /// the points, the densest part).
+    #[arg(long, value_enum)]
+    pub camera_preset: Option<CameraPreset>,
+    /// Grow radii so that no tube projects narrower than W pixels (a visual aid for thin
+    /// structures such as long axons, which otherwise alias into dots; it changes the geometry,
+    /// as Embree's min-width curves do). Off (0) by default.
+    #[arg(long, value_name = "W", value_parser = parse_pixel_width)]
+    pub min_pixel_width: Option<f32>,
     /// Rotate the view about the up axis by DEG degrees (around the target).
     #[arg(long, value_name = "DEG", default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_finite_f64)]
     pub orbit: f64,

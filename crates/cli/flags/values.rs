@@ -55,9 +55,11 @@ pub enum TonemapArg {
 /// Camera presets of the paper's evaluation.
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum CameraPreset {
-    /// The fitted view: the bounding sphere just fills the field of view.
+    /// The tight fit: the bounds fill the frame with a 5% margin.
     #[default]
     Far,
+    /// The peer programs' fit: the bounding sphere just fills the vertical field of view.
+    Peers,
     /// A close view into the densest part: looking at the centroid of the points from
     /// `NEAR_FRACTION` of the fitted distance.
     Near,

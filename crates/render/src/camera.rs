@@ -89,6 +89,166 @@ impl Fit {
     }
 }
 
+/// Margin of the tight fit ([`Fit::tight`]) on each side of the frame, as a fraction of the
+/// image's width and height: the data spans at most 90% of each.
+pub const FIT_MARGIN: f64 = 0.05;
+
+/// Most entries of [`Fit::outline`].
+pub const OUTLINE_SPHERES: usize = 1 << 16;
+
+impl Fit {
+    /// The tight fit: the view from direction `view` (from the data towards the eye) whose frame
+    /// just holds `outline` (spheres: centre and radius, from [`Fit::outline`]; empty: the 8
+    /// corners of `bounds`) in width and height with [`FIT_MARGIN`] on each side, for an image of
+    /// aspect `width / height`. The target is the point on the view axis at the depth of the
+    /// bounds' centre (the orbit centre). Empty or zero-sized data get the sphere fit of
+    /// [`Fit::new`] (a unit box when empty).
+    pub fn tight(
+        bounds: Aabb,
+        outline: &[([f64; 3], f64)],
+        view: [f64; 3],
+        up: [f64; 3],
+        fovy: f64,
+        aspect: f64,
+    ) -> Pose {
+        let fit = Fit::new(bounds, fovy);
+        if bounds.is_empty() {
+            return fit.pose(view, up);
+        }
+        if !outline.is_empty() {
+            return Fit::frame_spheres(outline, fit.center, view, up, fovy, aspect, FIT_MARGIN)
+                .unwrap_or_else(|| fit.pose(view, up));
+        }
+        let (lo, hi) = (bounds.min, bounds.max);
+        let corners: [([f64; 3], f64); 8] = std::array::from_fn(|i| {
+            let pick = |bit: usize, a: f32, b: f32| (if i & bit == 0 { a } else { b }) as f64;
+            (
+                [
+                    pick(1, lo.x, hi.x),
+                    pick(2, lo.y, hi.y),
+                    pick(4, lo.z, hi.z),
+                ],
+                0.0,
+            )
+        });
+        Fit::frame_spheres(&corners, fit.center, view, up, fovy, aspect, FIT_MARGIN)
+            .unwrap_or_else(|| fit.pose(view, up))
+    }
+
+    /// What the tight fit holds in the frame for these control points: each sphere itself up
+    /// to [`OUTLINE_SPHERES`] points; beyond, the 8 corners of the box of each run of
+    /// consecutive points (tubes are coherent along their lines, so these boxes hug the data),
+    /// at most [`OUTLINE_SPHERES`] / 8 runs. O(n) once; the fit then costs O(outline).
+    pub fn outline(points: &[gtubes_math::Sphere]) -> Vec<([f64; 3], f64)> {
+        let v = |p: Vec3| [p.x as f64, p.y as f64, p.z as f64];
+        if points.len() <= OUTLINE_SPHERES {
+            return points
+                .iter()
+                .map(|p| (v(p.center), p.radius as f64))
+                .collect();
+        }
+        let run = points.len().div_ceil(OUTLINE_SPHERES / 8);
+        let mut out = Vec::with_capacity(OUTLINE_SPHERES);
+        for chunk in points.chunks(run) {
+            let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+            for p in chunk {
+                lo = lo.min(p.center - Vec3::splat(p.radius));
+                hi = hi.max(p.center + Vec3::splat(p.radius));
+            }
+            for i in 0..8 {
+                let pick = |bit: usize, a: f32, b: f32| (if i & bit == 0 { a } else { b }) as f64;
+                out.push((
+                    [
+                        pick(1, lo.x, hi.x),
+                        pick(2, lo.y, hi.y),
+                        pick(4, lo.z, hi.z),
+                    ],
+                    0.0,
+                ));
+            }
+        }
+        out
+    }
+
+    /// The closest eye looking along `-view` whose frustum, shrunk by `margin` of the frame on
+    /// each side, contains every sphere (centre, radius), centred so that the extreme spheres
+    /// touch opposite sides symmetrically; the target is on the view axis at the depth of
+    /// `center`. `None` when the spheres have no extent (the eye would sit on them).
+    ///
+    /// In the camera frame (r, u, f) a point has coordinates (x, y, z) and the eye (ex, ey, ez).
+    /// A sphere lies inside the right half-space of the frustum when its centre is at least ρ
+    /// from the plane x − ex = t (z − ez), t = tan(fovy/2)·aspect·(1 − 2·margin):
+    /// x − t·z + ρ·√(1 + t²) ≤ ex − t·ez; the left plane gives the same with −x. With A and B the
+    /// maxima of the two left sides, the closest eye is ez = −(A + B) / 2t, ex = (A − B) / 2, and
+    /// likewise for y with t = tan(fovy/2)·(1 − 2·margin); the eye takes the smaller ez (the
+    /// other axis then has room to spare, still centred). The half-spaces are convex, so tubes
+    /// between spheres inside them are inside too.
+    pub fn frame_spheres(
+        spheres: &[([f64; 3], f64)],
+        center: [f64; 3],
+        view: [f64; 3],
+        up: [f64; 3],
+        fovy: f64,
+        aspect: f64,
+        margin: f64,
+    ) -> Option<Pose> {
+        let v = scale(view, 1.0 / norm(view));
+        let up = usable_up(v, up);
+        let f = scale(v, -1.0);
+        let r = cross(f, up);
+        let r = scale(r, 1.0 / norm(r));
+        let u = cross(r, f);
+        let ty = (0.5 * fovy.to_radians()).tan() * (1.0 - 2.0 * margin);
+        let tx = ty * aspect;
+        let fits = [axis_fit(spheres, r, f, tx), axis_fit(spheres, u, f, ty)];
+        let ez = fits[0].0.min(fits[1].0);
+        let mut lateral = [fits[0].1, fits[1].1];
+        // The axis with room to spare: the half-angle (by bisection; the closest depth grows
+        // with it) at which it binds at the same depth, so it is centred too.
+        let spare = usize::from(fits[1].0 > fits[0].0);
+        let axis = [r, u][spare];
+        let (mut lo, mut hi) = (0.0, [tx, ty][spare]);
+        for _ in 0..60 {
+            let m = 0.5 * (lo + hi);
+            if axis_fit(spheres, axis, f, m).0 < ez {
+                lo = m;
+            } else {
+                hi = m;
+            }
+        }
+        lateral[spare] = axis_fit(spheres, axis, f, hi).1;
+        let (ex, ey) = (lateral[0], lateral[1]);
+        let eye = [0, 1, 2].map(|k| ex * r[k] + ey * u[k] + ez * f[k]);
+        let depth = dot(center, f) - ez;
+        let scale_ref = spheres
+            .iter()
+            .map(|(p, rho)| norm(sub(*p, center)) + rho)
+            .fold(0.0, f64::max);
+        if !(depth > 1e-9 * scale_ref) || !eye.iter().all(|e| e.is_finite()) {
+            return None;
+        }
+        Some(Pose {
+            eye,
+            target: [0, 1, 2].map(|k| eye[k] + depth * f[k]),
+            up,
+        })
+    }
+}
+
+/// For one image axis and half-angle tangent `t`: the closest eye depth along `f` and the eye's
+/// coordinate along `axis` at which every sphere is inside both planes (see
+/// [`Fit::frame_spheres`]).
+fn axis_fit(spheres: &[([f64; 3], f64)], axis: [f64; 3], f: [f64; 3], t: f64) -> (f64, f64) {
+    let st = (1.0 + t * t).sqrt();
+    let (mut a, mut b) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for &(p, rho) in spheres {
+        let (x, z) = (dot(p, axis), dot(p, f));
+        a = a.max(x - t * z + rho * st);
+        b = b.max(-x - t * z + rho * st);
+    }
+    (-(a + b) / (2.0 * t), 0.5 * (a - b))
+}
+
 /// The up vector for a view along `dir` (either sign): `up` unless it is nearly parallel to
 /// `dir`, then z, or y when `up` itself is z. The only place this choice is made.
 pub fn usable_up(dir: [f64; 3], up: [f64; 3]) -> [f64; 3] {
@@ -105,10 +265,12 @@ pub fn usable_up(dir: [f64; 3], up: [f64; 3]) -> [f64; 3] {
 }
 
 /// Pinhole camera for a fixed image size.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Camera {
     /// Eye position.
     pub eye: [f64; 3],
+    /// Point looked at (the orbit centre a printed camera names).
+    pub target: [f64; 3],
     f: [f64; 3],
     r: [f64; 3],
     up: [f64; 3],
@@ -128,6 +290,9 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
         a[2] * b[0] - a[0] * b[2],
         a[0] * b[1] - a[1] * b[0],
     ]
+}
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
@@ -171,6 +336,7 @@ impl Camera {
         let tan_half = (0.5 * fovy_deg.to_radians()).tan();
         Ok(Camera {
             eye: pos,
+            target,
             f,
             r,
             up,
@@ -227,9 +393,16 @@ impl Camera {
         [self.f, self.r, self.up]
     }
 
-    /// The camera as command-line options, for printing a view users can reproduce.
+    /// World-space size of one pixel at `depth` along the view direction:
+    /// `2 · depth · tan(fovy/2) / height`.
+    pub fn pixel_size_at(&self, depth: f64) -> f64 {
+        2.0 * depth * self.tan_half / self.height as f64
+    }
+
+    /// The camera as command-line options, for printing a view users can reproduce; the target
+    /// is the one looked at (the orbit centre), so a later `--orbit` turns about it.
     pub fn to_args(&self) -> String {
-        let t = [0, 1, 2].map(|k| self.eye[k] + self.f[k]);
+        let t = self.target;
         let fovy = 2.0 * self.tan_half.atan().to_degrees();
         format!(
             "--camera-pos {},{},{} --camera-target {},{},{} --camera-up {},{},{} --fovy {}",
@@ -291,5 +464,88 @@ mod tests {
         let radius = norm([2.0, 2.0, 2.0]);
         assert!((d - radius / 20f64.to_radians().sin()).abs() < 1e-9);
         assert!((c.eye[2] - (centre[2] + d)).abs() < 1e-9);
+    }
+
+    /// Image-plane coordinates (u, v) in [-1, 1] of `p` for camera `c`.
+    fn project(c: &Camera, p: [f64; 3]) -> (f64, f64) {
+        let [f, r, u] = c.basis();
+        let d = sub(p, c.eye);
+        let z = dot(d, f);
+        let aspect = c.width as f64 / c.height as f64;
+        (
+            dot(d, r) / (z * c.tan_half * aspect),
+            dot(d, u) / (z * c.tan_half),
+        )
+    }
+
+    #[test]
+    fn tight_fit_fills_the_frame_with_the_margin() {
+        let b = Aabb::new(Vec3::new(-1.0, -2.0, -3.0), Vec3::new(9.0, 2.0, 1.0));
+        for (view, (w, h)) in [
+            ([0.0, 0.0, 1.0], (100, 100)),
+            ([0.3, 1.0, -0.2], (160, 90)),
+            ([-1.0, 0.0, 0.0], (90, 160)),
+            ([0.0, 1.0, 0.0], (64, 48)),
+        ] {
+            let p = Fit::tight(b, &[], view, [0.0, 1.0, 0.0], 40.0, w as f64 / h as f64);
+            let c = Camera::look_at(p.eye, p.target, p.up, 40.0, w, h).unwrap();
+            let (mut lo, mut hi) = ([f64::MAX; 2], [f64::MIN; 2]);
+            for i in 0..8 {
+                let pick = |bit: usize, a: f32, z: f32| (if i & bit == 0 { a } else { z }) as f64;
+                let q = [
+                    pick(1, b.min.x, b.max.x),
+                    pick(2, b.min.y, b.max.y),
+                    pick(4, b.min.z, b.max.z),
+                ];
+                let (x, y) = project(&c, q);
+                lo = [lo[0].min(x), lo[1].min(y)];
+                hi = [hi[0].max(x), hi[1].max(y)];
+            }
+            let edge = 1.0 - 2.0 * FIT_MARGIN;
+            // Inside the margin, centred, and touching it on one axis.
+            for k in 0..2 {
+                assert!(
+                    hi[k] <= edge + 1e-9 && lo[k] >= -edge - 1e-9,
+                    "{view:?} {lo:?} {hi:?}"
+                );
+                assert!(
+                    (hi[k] + lo[k]).abs() < 1e-9,
+                    "{view:?} not centred: {lo:?} {hi:?}"
+                );
+            }
+            assert!((hi[0].max(hi[1]) - edge).abs() < 1e-9, "{view:?} {hi:?}");
+            // The target is at the depth of the bounds' centre, on the axis.
+            let fit = Fit::new(b, 40.0);
+            let d = norm(sub(p.target, p.eye));
+            let depth = dot(sub(fit.center, p.eye), c.forward());
+            assert!((d - depth).abs() < 1e-9, "{d} {depth}");
+        }
+    }
+
+    #[test]
+    fn printed_target_is_the_target() {
+        let c = Camera::look_at(
+            [1.0, 2.0, 30.0],
+            [1.0, 2.0, 3.0],
+            [0.0, 1.0, 0.0],
+            40.0,
+            8,
+            8,
+        )
+        .unwrap();
+        assert!(
+            c.to_args().contains("--camera-target 1,2,3 "),
+            "{}",
+            c.to_args()
+        );
+        let p = Fit::tight(
+            Aabb::new(Vec3::ZERO, Vec3::ZERO),
+            &[],
+            [0.0, 0.0, 1.0],
+            [0.0, 1.0, 0.0],
+            40.0,
+            1.0,
+        );
+        assert!(Camera::look_at(p.eye, p.target, p.up, 40.0, 8, 8).is_ok());
     }
 }

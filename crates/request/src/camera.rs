@@ -2,11 +2,20 @@
 //!
 //! A view is a pose (eye, target, up) plus a field of view:
 //!
-//! - `far` (default): the fitted view of `Camera::fit_view`. The eye sits at distance
-//!   `d = R / sin(fovy / 2)` from the centre of the bounds along `--view`, R the half-diagonal,
-//!   so the bounding sphere just fills the vertical field of view.
+//! - `far` (default): the tight fit of `gtubes_render::Fit::tight`: seen from `--view`, the
+//!   points' spheres (or, past 65536 points, the boxes of runs of points: `Fit::outline`) fill
+//!   the frame in width or height, with a 5% margin on each side, centred; the target is on the
+//!   view axis at the depth of the bounds' centre.
+//! - `peers`: the fit of the peer programs in `shared/peers` and of the paper's tables. The eye
+//!   sits at distance `d = R / sin(fovy / 2)` from the centre of the bounds along `--view`, R the
+//!   half-diagonal, so the bounding sphere just fills the vertical field of view (the data then
+//!   covers the middle 30-50% of the image). `gtubes bench` uses it unless told otherwise.
 //! - `near`: looks at the centroid of the control points (the mean centre, which lies where the
 //!   points are densest for a neuron's soma or a bundle's core) from `NEAR_FRACTION · d`.
+//!
+//! `--view` is a vector or a named view of the RAS+ frame (`value::NAMED_VIEWS`: `axial`,
+//! `sagittal`, `coronal` and the six sides); a named view brings its up vector, which a given
+//! `--camera-up` replaces.
 //! - `--camera-pos` replaces either with an explicit eye (target: `--camera-target` or the centre
 //!   of the bounds).
 //!
@@ -27,9 +36,11 @@ pub const NEAR_FRACTION: f64 = 0.35;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CameraPreset {
-    /// The fitted view: the bounding sphere just fills the field of view.
+    /// The tight fit: the bounds fill the frame with a 5% margin.
     #[default]
     Far,
+    /// The peers' fit: the bounding sphere just fills the vertical field of view.
+    Peers,
     /// A close view into the densest part: looking at the centroid of the points from
     /// [`NEAR_FRACTION`] of the fitted distance.
     Near,
@@ -45,12 +56,14 @@ pub struct CameraRequest {
     pub pos: Option<[f64; 3]>,
     /// Point looked at with `pos` (default: the centre of the bounds).
     pub target: Option<[f64; 3]>,
-    /// Up vector.
-    pub up: [f64; 3],
+    /// Up vector as given; `None`: the named view's, else y.
+    pub up: Option<[f64; 3]>,
     /// Vertical field of view in degrees, in (0, 180).
     pub fovy: f64,
     /// Direction from the centre towards the eye for the presets.
     pub view: [f64; 3],
+    /// The up vector of a named `view` (used when `up` is `None`).
+    pub view_up: Option<[f64; 3]>,
     /// Preset without `pos`.
     pub preset: CameraPreset,
     /// Degrees about the up axis through the target.
@@ -60,15 +73,16 @@ pub struct CameraRequest {
 }
 
 impl Default for CameraRequest {
-    /// 1024x768, the fitted far view from +z with y up, fovy 40 (the peers' camera).
+    /// 1024x768, the tight fitted view from +z with y up, fovy 40.
     fn default() -> CameraRequest {
         CameraRequest {
             size: (1024, 768),
             pos: None,
             target: None,
-            up: [0.0, 1.0, 0.0],
+            up: None,
             fovy: 40.0,
             view: [0.0, 0.0, 1.0],
+            view_up: None,
             preset: CameraPreset::Far,
             orbit: 0.0,
             elevation: 0.0,
@@ -124,8 +138,19 @@ fn bad(msg: String) -> RequestError {
 }
 
 impl CameraRequest {
+    /// The up vector in use: the given one, else the named view's, else y.
+    pub fn up(&self) -> [f64; 3] {
+        self.up.or(self.view_up).unwrap_or([0.0, 1.0, 0.0])
+    }
+
+    /// Sets the view direction (and a named view's up).
+    pub fn set_view(&mut self, v: crate::value::ViewDir) {
+        self.view = v.dir;
+        self.view_up = v.up;
+    }
+
     /// Whether resolving needs the points themselves (the near preset's centroid, an orbit or an
-    /// elevation), not only the bounds or nothing.
+    /// elevation) or a rule the viewer's own fit lacks (`peers`), not only the bounds.
     pub fn is_posed(&self) -> bool {
         self.preset != CameraPreset::Far || self.orbit != 0.0 || self.elevation != 0.0
     }
@@ -133,13 +158,14 @@ impl CameraRequest {
     /// The pose for `tubes` with `bounds` (the scene's, radii included; see the module docs).
     pub fn pose(&self, tubes: &TubeSet, bounds: Aabb) -> Result<Pose, RequestError> {
         let a = self;
+        let up = a.up();
         if !(a.fovy > 0.0 && a.fovy < 180.0) {
             return Err(bad(format!(
                 "--fovy {} is outside (0, 180) degrees",
                 a.fovy
             )));
         }
-        if dot(a.up, a.up) == 0.0 {
+        if dot(up, up) == 0.0 {
             return Err(bad("--camera-up must not be the zero vector".into()));
         }
         let fit = Fit::new(bounds, a.fovy);
@@ -147,7 +173,7 @@ impl CameraRequest {
             Some(eye) => Pose {
                 eye,
                 target: a.target.unwrap_or(fit.center),
-                up: a.up,
+                up,
             },
             None => {
                 if a.target.is_some() {
@@ -157,12 +183,18 @@ impl CameraRequest {
                     return Err(bad("--view must not be the zero vector".into()));
                 }
                 match a.preset {
-                    CameraPreset::Far => fit.pose(a.view, a.up),
+                    CameraPreset::Far => {
+                        let (w, h) = a.size;
+                        let outline = Fit::outline(&tubes.points);
+                        let aspect = w.max(1) as f64 / h.max(1) as f64;
+                        Fit::tight(bounds, &outline, a.view, up, a.fovy, aspect)
+                    }
+                    CameraPreset::Peers => fit.pose(a.view, up),
                     CameraPreset::Near => Fit::pose_at(
                         centroid(tubes).unwrap_or(fit.center),
                         NEAR_FRACTION * fit.distance,
                         a.view,
-                        a.up,
+                        up,
                     ),
                 }
             }
@@ -218,7 +250,7 @@ mod tests {
     }
 
     #[test]
-    fn far_is_fit_view() {
+    fn peers_is_fit_view_and_far_is_tighter() {
         let b = Aabb::new(
             gtubes_math::Vec3::new(-1.0, 0.0, 2.0),
             gtubes_math::Vec3::new(3.0, 1.0, 5.0),
@@ -228,11 +260,60 @@ mod tests {
             let req = CameraRequest {
                 size: (8, 6),
                 view,
+                preset: CameraPreset::Peers,
                 ..CameraRequest::default()
             };
             let ours = req.camera(&t, b).unwrap();
             let fit = Camera::fit_view(b, view, 8, 6, 40.0);
             assert_eq!((ours.eye, ours.basis()), (fit.eye, fit.basis()), "{view:?}");
+            let far = CameraRequest {
+                preset: CameraPreset::Far,
+                ..req
+            }
+            .camera(&t, b)
+            .unwrap();
+            let [f, _, _] = far.basis();
+            assert!(f
+                .iter()
+                .zip(fit.basis()[0])
+                .all(|(a, b)| (a - b).abs() < 1e-12));
+            let d = |c: &Camera| {
+                c.eye
+                    .iter()
+                    .zip(c.target)
+                    .map(|(a, b)| (a - b) * (a - b))
+                    .sum::<f64>()
+            };
+            assert!(d(&far) < d(&fit), "{view:?}: the tight fit is closer");
         }
+    }
+
+    #[test]
+    fn named_views_bring_their_up() {
+        let b = Aabb::new(
+            gtubes_math::Vec3::new(-60.0, -90.0, -40.0),
+            gtubes_math::Vec3::new(60.0, 70.0, 80.0),
+        );
+        let t = gtubes_gen::y_branch();
+        let mut req = CameraRequest::default();
+        req.set_view(crate::value::parse_view("sagittal").unwrap());
+        let c = req.camera(&t, b).unwrap();
+        let [f, r, u] = c.basis();
+        // From the left: looking along +x, superior up, anterior on the image's left.
+        assert!(
+            (f[0] - 1.0).abs() < 1e-12 && (u[2] - 1.0).abs() < 1e-12,
+            "{f:?} {u:?}"
+        );
+        assert!((r[1] + 1.0).abs() < 1e-12, "{r:?}");
+        // A given up replaces the named view's.
+        req.up = Some([0.0, 1.0, 0.0]);
+        assert!((req.camera(&t, b).unwrap().basis()[2][1] - 1.0).abs() < 1e-12);
+        // Axial: from superior, anterior up, the subject's right on the image's right.
+        req.up = None;
+        req.set_view(crate::value::parse_view("Axial").unwrap());
+        let [f, r, u] = req.camera(&t, b).unwrap().basis();
+        assert_eq!((f[2], r[0], u[1]), (-1.0, 1.0, 1.0));
+        assert!(crate::value::parse_view("sideways").is_err());
+        assert!(crate::value::parse_view("0,0,0").is_err());
     }
 }

@@ -9,6 +9,7 @@
 //!
 //! - [`Request::load`] turns the data into one validated [`TubeSet`],
 //! - [`CameraRequest::camera`] resolves the camera against the scene's bounds,
+//! - [`Request::widen`] applies `--min-pixel-width` for that camera ([`thin`]),
 //! - [`Request::settings`] gives the [`RenderSettings`] for that camera.
 //!
 //! Every value is checked where it enters (the value parsers of [`value`], the scene file's
@@ -23,7 +24,8 @@
 //! let bounds = gtubes_scene::Scene::build(&tubes).bounds();
 //! let cam = req.camera.camera(&tubes, bounds).unwrap();
 //! let settings = req.settings(&cam).unwrap();
-//! assert_eq!(settings.spp, 1);
+//! // The demo is shown with scivis (16 samples per pixel); files with the ray caster.
+//! assert_eq!(settings.spp, 16);
 //! ```
 
 pub mod camera;
@@ -31,6 +33,7 @@ mod merge;
 pub mod scenefile;
 mod settings;
 pub mod style;
+pub mod thin;
 pub mod value;
 
 use std::path::PathBuf;
@@ -430,6 +433,8 @@ pub struct RenderRequest {
     pub tonemap: ToneCurve,
     /// Background colour, linear RGB.
     pub background: [f32; 3],
+    /// Minimum projected width of every tube in pixels (0: off); see [`thin`].
+    pub min_pixel_width: f32,
 }
 
 impl Default for RenderRequest {
@@ -449,6 +454,7 @@ impl Default for RenderRequest {
             exposure: 0.0,
             tonemap: ToneCurve::Auto,
             background: [0.0; 3],
+            min_pixel_width: 0.0,
         }
     }
 }
@@ -479,10 +485,11 @@ pub struct Overrides {
     pub camera_target: Option<[f64; 3]>,
     pub camera_up: Option<[f64; 3]>,
     pub fovy: Option<f64>,
-    pub view: Option<[f64; 3]>,
+    pub view: Option<value::ViewDir>,
     pub camera_preset: Option<CameraPreset>,
     pub orbit: Option<f64>,
     pub elevation: Option<f64>,
+    pub min_pixel_width: Option<f32>,
     pub renderer: Option<Renderer>,
     pub spp: Option<u32>,
     pub time_limit: Option<f64>,
@@ -567,15 +574,28 @@ pub struct Loaded {
 }
 
 impl Request {
-    /// One data file (or [`DEMO`]) with every default.
+    /// One data file (or [`DEMO`]) with every default. The demo is what a newcomer sees
+    /// first, so it renders with scivis (ambient occlusion and the default key light) unless a
+    /// renderer is given; files render with the ray caster.
     pub fn for_input(input: &str) -> Request {
+        let mut render = RenderRequest::default();
+        if input == DEMO {
+            render.renderer = Renderer::Scivis;
+        }
         Request {
             scene_file: None,
             data: vec![DataSpec::new(input)],
             camera: CameraRequest::default(),
-            render: RenderRequest::default(),
+            render,
             notes: Vec::new(),
         }
+    }
+
+    /// Widens `tubes` for [`RenderRequest::min_pixel_width`] seen by `cam` (nothing when it is
+    /// 0); returns how many radii grew. Call it after the camera is resolved, before the scene
+    /// is built.
+    pub fn widen(&self, tubes: &mut TubeSet, cam: &gtubes_render::Camera) -> usize {
+        thin::min_pixel_width(tubes, cam, self.render.min_pixel_width)
     }
 
     /// A scene file when `input` ends in `.toml`, else [`Request::for_input`].
@@ -606,13 +626,18 @@ impl Request {
         if o.camera_target.is_some() {
             c.target = o.camera_target;
         }
-        set!(c.up, o.camera_up);
+        if o.camera_up.is_some() {
+            c.up = o.camera_up;
+        }
         set!(c.fovy, o.fovy);
-        set!(c.view, o.view);
+        if let Some(v) = o.view {
+            c.set_view(v);
+        }
         set!(c.preset, o.camera_preset);
         set!(c.orbit, o.orbit);
         set!(c.elevation, o.elevation);
         let r = &mut self.render;
+        set!(r.min_pixel_width, o.min_pixel_width);
         set!(r.renderer, o.renderer);
         if o.spp.is_some() {
             r.spp = o.spp;

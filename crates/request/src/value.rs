@@ -264,3 +264,105 @@ mod tests {
         }
     }
 }
+
+/// A `--view`: the direction from the data towards the eye, and for a named view the up
+/// vector that goes with it (used unless an up vector is given).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ViewDir {
+    /// From the target towards the eye; not zero.
+    pub dir: [f64; 3],
+    /// The named view's up vector; `None` for a vector.
+    pub up: Option<[f64; 3]>,
+}
+
+/// The named views of tractography's RAS+ frame (x right, y anterior, z superior, in mm): the
+/// side the eye is on, its up vector, and what the name means. Axial and coronal follow the
+/// neurological convention (the subject's right on the image's right, as mrview shows them by
+/// default); `inferior` and `anterior` are their radiological opposites.
+pub const NAMED_VIEWS: [(&str, [f64; 3], [f64; 3], &str); 9] = [
+    (
+        "axial",
+        [0.0, 0.0, 1.0],
+        [0.0, 1.0, 0.0],
+        "from superior, anterior up (= superior)",
+    ),
+    (
+        "superior",
+        [0.0, 0.0, 1.0],
+        [0.0, 1.0, 0.0],
+        "from above, anterior up",
+    ),
+    (
+        "inferior",
+        [0.0, 0.0, -1.0],
+        [0.0, 1.0, 0.0],
+        "from below, anterior up (radiological)",
+    ),
+    (
+        "sagittal",
+        [-1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "from the left, superior up (= left)",
+    ),
+    (
+        "left",
+        [-1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "from the left, superior up, anterior on the left",
+    ),
+    (
+        "right",
+        [1.0, 0.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "from the right, superior up, anterior on the right",
+    ),
+    (
+        "coronal",
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "from posterior, superior up (= posterior)",
+    ),
+    (
+        "posterior",
+        [0.0, -1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "from behind, superior up",
+    ),
+    (
+        "anterior",
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        "from the front, superior up (radiological)",
+    ),
+];
+
+/// `X,Y,Z` (not zero) or one of [`NAMED_VIEWS`].
+pub fn parse_view(s: &str) -> Result<ViewDir, String> {
+    let name = s.trim().to_ascii_lowercase();
+    if let Some((_, dir, up, _)) = NAMED_VIEWS.iter().find(|v| v.0 == name) {
+        return Ok(ViewDir {
+            dir: *dir,
+            up: Some(*up),
+        });
+    }
+    if !name.contains(',') && name.chars().any(|c| c.is_ascii_alphabetic()) {
+        let names: Vec<&str> = NAMED_VIEWS.iter().map(|v| v.0).collect();
+        return Err(format!(
+            "`{s}` is not a view: expected X,Y,Z or one of {}",
+            names.join(", ")
+        ));
+    }
+    let dir = parse_vec3(s)?;
+    if dir.iter().all(|&v| v == 0.0) {
+        return Err(format!("`{s}`: the view direction must not be zero"));
+    }
+    Ok(ViewDir { dir, up: None })
+}
+
+/// A minimum width in pixels for `--min-pixel-width`: a number >= 0 (0: off), at most 1000.
+pub fn parse_pixel_width(s: &str) -> Result<f32, String> {
+    match s.trim().parse::<f32>() {
+        Ok(v) if (0.0..=1000.0).contains(&v) => Ok(v),
+        _ => Err(format!("`{s}` is not a width in pixels in [0, 1000]")),
+    }
+}

@@ -100,6 +100,12 @@ struct App {
     style: Style,
     /// Style asked for but not yet built.
     pending: Option<Style>,
+    /// The colour source the scene on screen shows (`None`: the input's own colours).
+    shown_color: Option<String>,
+    /// `L`: whether tubes are widened to [`App::min_width`] pixels for the camera at rest.
+    widen: bool,
+    /// The minimum projected width in pixels `L` switches on.
+    min_width: f32,
     /// Colour sources of the input (`K` cycles through them, after the input's own colours).
     sources: Arc<Vec<String>>,
     home: Option<View>,
@@ -173,6 +179,13 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
         },
         style: Style::new(opts.radius_scale),
         pending: None,
+        shown_color: None,
+        widen: opts.min_pixel_width > 0.0,
+        min_width: if opts.min_pixel_width > 0.0 {
+            opts.min_pixel_width
+        } else {
+            1.0
+        },
         sources: Arc::new(Vec::new()),
         opts,
         gfx: None,
@@ -283,6 +296,9 @@ impl App {
         };
         let mut accumulate = false;
         let motion_frame = self.moving(now);
+        if !motion_frame {
+            self.rewiden(); // at rest: widen for this camera (a background rebuild)
+        }
         let factor = if motion_frame {
             if current.is_some() {
                 return; // the latest camera is on screen; refine once it rests
@@ -418,6 +434,9 @@ impl App {
             if self.style.radius_scale != 1.0 {
                 t += &format!(" - radius x{:.3}", self.style.radius_scale);
             }
+            if let Some((w, _)) = self.style.min_width {
+                t += &format!(" - min width {w} px");
+            }
             if self.settings.opacity < 1.0
                 || self.settings.transparency != gtubes_render::Transparency::Auto
             {
@@ -427,7 +446,10 @@ impl App {
                     transparency_name(self.settings.transparency)
                 );
             }
-            t += &format!(" - {}", style_label(&self.style));
+            t += &format!(
+                " - {}",
+                color_label(self.shown_color.as_deref(), self.style.colormap)
+            );
             let rate = self.rates[self.rate_slot()].rays_per_second;
             t += &format!(" - {:.1} fps, {:.1} Mrays/s", self.fps.fps(now), rate / 1e6);
             if let Some(sh) = self.shown {
@@ -504,6 +526,7 @@ impl App {
                 "+" | "=" => self.rescale(self.wanted().radius_scale * RADIUS_STEP),
                 "-" | "_" => self.rescale(self.wanted().radius_scale / RADIUS_STEP),
                 "k" if !ev.repeat => self.next_color_source(),
+                "l" if !ev.repeat => self.toggle_min_width(),
                 "m" if !ev.repeat => self.next_colormap(),
                 "t" if !ev.repeat => self.next_transparency(),
                 // `o` lowers, `O` (shift) raises the opacity of every tube.
@@ -567,9 +590,51 @@ impl App {
         self.changed();
     }
 
+    /// `C`: the camera as `gtubes render` flags (the target is the orbit centre), then the
+    /// style state of the scene on screen as flags.
     fn print_camera(&self) {
         if let Some(Ok(cam)) = self.view.map(|v| v.camera(self.size.0, self.size.1)) {
             println!("--size {}x{} {}", self.size.0, self.size.1, cam.to_args());
+        }
+        println!(
+            "{}",
+            style_flags(
+                self.shown_color.as_deref(),
+                &self.style,
+                &self.renderer_flag()
+            )
+        );
+    }
+
+    fn renderer_flag(&self) -> String {
+        renderer_name(self.settings.renderer)
+    }
+
+    /// `L`: minimum projected tube width on or off.
+    fn toggle_min_width(&mut self) {
+        self.widen = !self.widen;
+        if self.widen {
+            println!("min pixel width: {} px", self.min_width);
+        } else {
+            println!("min pixel width: off");
+        }
+        self.rewiden();
+    }
+
+    /// Asks for a rebuild when the widening the scene has (or will have) is not the one for
+    /// the current full-resolution camera.
+    fn rewiden(&mut self) {
+        let want = self.wanted();
+        let min_width = if self.widen {
+            let Some(Ok(cam)) = self.view.map(|v| v.camera(self.size.0, self.size.1)) else {
+                return;
+            };
+            Some((self.min_width, cam))
+        } else {
+            None
+        };
+        if want.min_width != min_width {
+            self.restyle(Style { min_width, ..want });
         }
     }
 
@@ -625,10 +690,11 @@ impl App {
     fn on_scene(
         &mut self,
         scene: Arc<Scene>,
+        outline: Arc<Vec<([f64; 3], f64)>>,
         style: Style,
         sources: Arc<Vec<String>>,
-        load: f64,
-        build: f64,
+        shown_color: Option<String>,
+        (load, build): (f64, f64),
     ) {
         let radius_scale = style.radius_scale;
         let first = self.scene.is_none();
@@ -649,7 +715,14 @@ impl App {
         );
         if first {
             let home = match self.opts.view {
-                InitialView::Fit { from } => View::fit(scene.bounds(), from, self.opts.fovy),
+                InitialView::Fit { from, up } => View::fit(
+                    scene.bounds(),
+                    &outline,
+                    from,
+                    up,
+                    self.opts.fovy,
+                    self.size.0.max(1) as f64 / self.size.1.max(1) as f64,
+                ),
                 InitialView::LookAt { pos, target, up } => {
                     View::new(pos, target, up, self.opts.fovy).expect("checked in run")
                 }
@@ -662,6 +735,7 @@ impl App {
             self.pending = None;
         }
         self.style = style;
+        self.shown_color = shown_color;
         self.sources = sources;
         self.stage = self
             .pending
@@ -707,11 +781,20 @@ impl ApplicationHandler<ToUi> for App {
             }
             ToUi::Scene {
                 scene,
+                outline,
                 style,
                 sources,
+                shown_color,
                 load_seconds,
                 build_seconds,
-            } => self.on_scene(scene, style, sources, load_seconds, build_seconds),
+            } => self.on_scene(
+                scene,
+                outline,
+                style,
+                sources,
+                shown_color,
+                (load_seconds, build_seconds),
+            ),
             ToUi::LoadFailed(e) => self.fail(event_loop, e.into()),
             ToUi::Frame(r) => self.on_frame(event_loop, r),
         }
@@ -834,17 +917,39 @@ fn next_colormap(current: &str) -> &'static str {
     maps[i % maps.len()]
 }
 
-/// Title text for the colouring: `colour file, map viridis`, `colour fa, map magma`.
-fn style_label(s: &Style) -> String {
-    match s.color_by.as_deref() {
-        None => format!("colour file, map {}", s.colormap),
-        Some(by) => format!("colour {by}, map {}", s.colormap),
-    }
+/// Title text for the colouring shown: `colour file, map viridis`, `colour fa, map magma`.
+fn color_label(shown: Option<&str>, colormap: &str) -> String {
+    format!("colour {}, map {colormap}", shown.unwrap_or("file"))
 }
 
 /// What a rebuild is for, in the title while it runs.
 fn rebuild_label(s: &Style) -> String {
-    format!("radius x{:.3}, {}", s.radius_scale, style_label(s))
+    let mut l = format!(
+        "radius x{:.3}, {}",
+        s.radius_scale,
+        color_label(s.color_by.as_deref(), s.colormap)
+    );
+    if let Some((w, _)) = s.min_width {
+        l += &format!(", min width {w} px");
+    }
+    l
+}
+
+/// The style state as `gtubes render` flags (`C`): colour source (omitted for the input's own
+/// colours), map, radius scale, minimum width and renderer.
+fn style_flags(shown: Option<&str>, s: &Style, renderer: &str) -> String {
+    let mut f = String::new();
+    if let Some(by) = shown {
+        f += &format!("--color-by {by} ");
+    }
+    f += &format!(
+        "--colormap {} --radius-scale {} --renderer {renderer}",
+        s.colormap, s.radius_scale
+    );
+    if let Some((w, _)) = s.min_width {
+        f += &format!(" --min-pixel-width {w}");
+    }
+    f
 }
 
 /// 1234567 -> "1,234,567".

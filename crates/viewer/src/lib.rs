@@ -85,21 +85,26 @@ pub const CONTROLS: &str = "\
   + / -                radius x1.25 / /1.25 (the BVH is rebuilt in the background)
   K                    next colour source: file colours, each attribute, direction, type, line
   M                    next colour map (viridis, magma, ..., greys) for scalar attributes
+  L                    minimum tube width on/off (--min-pixel-width, 1 px by default; the
+                       tubes are widened for the camera whenever it comes to rest)
   O / shift+O          opacity of every tube /1.25 / x1.25 (composited exactly, no seams)
   T                    transparency: auto -> exact -> csg (the paper's reference) -> off
   P                    screenshot (PNG, full resolution)
-  C                    print the camera as command-line options
+  C                    print the camera (target: the orbit centre) and the style as options
   Home / F             reset the view
   Esc / Ctrl+Q         quit";
 
 /// How the first view is chosen.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum InitialView {
-    /// Fitted to the scene bounds (as `gtubes render` without camera options), seen from this
-    /// direction (centre towards the eye); `[0, 0, 1]` is the default.
+    /// Fitted to the scene bounds (as `gtubes render` without camera options: the tight fit of
+    /// `gtubes_render::Fit::tight`), seen from this direction (centre towards the eye);
+    /// `[0, 0, 1]` with up y is the default.
     Fit {
         /// Direction from the scene centre towards the eye.
         from: [f64; 3],
+        /// Up vector (a named view's: z for sagittal and coronal).
+        up: [f64; 3],
     },
     /// An explicit pinhole camera (the `--camera-pos/--camera-target/--camera-up` convention).
     LookAt {
@@ -150,6 +155,9 @@ pub struct ViewerOptions {
     pub background: [f32; 3],
     /// Radius scale at start (1 = as loaded).
     pub radius_scale: f32,
+    /// Minimum projected tube width in pixels (`--min-pixel-width`; 0: off at start). `L`
+    /// toggles it (1 pixel when 0 was given); the scene is widened for the camera at rest.
+    pub min_pixel_width: f32,
     /// Reduction factor while the camera moves; `None` picks it from the measured ray rate
     /// (see [`pacing`]), `Some(1)` always renders at full resolution.
     pub motion_factor: Option<u32>,
@@ -170,7 +178,9 @@ impl ViewerOptions {
             height: 768,
             view: InitialView::Fit {
                 from: [0.0, 0.0, 1.0],
+                up: [0.0, 1.0, 0.0],
             },
+            min_pixel_width: 0.0,
             fovy: 40.0,
             renderer: RendererKind::default(),
             opacity: 1.0,

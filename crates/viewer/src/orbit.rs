@@ -52,11 +52,19 @@ impl View {
         })
     }
 
-    /// The fitted view of [`Camera::fit_view`] ([`gtubes_render::Fit`], the one fitting rule):
-    /// the bounding sphere just fills the field of view, seen from direction `from` (centre
-    /// towards the eye), with world up y (z when looking along y).
-    pub fn fit(bounds: Aabb, from: [f64; 3], fovy: f64) -> View {
-        let p = gtubes_render::Fit::new(bounds, fovy).pose(from, [0.0, 1.0, 0.0]);
+    /// The fitted view of `gtubes render` ([`gtubes_render::Fit::tight`], the one fitting rule):
+    /// `outline` (`Fit::outline` of the points) fills a frame of aspect `width / height` with a
+    /// 5% margin, seen from direction `from` (centre towards the eye), with `up` (another axis
+    /// when looking along it).
+    pub fn fit(
+        bounds: Aabb,
+        outline: &[([f64; 3], f64)],
+        from: [f64; 3],
+        up: [f64; 3],
+        fovy: f64,
+        aspect: f64,
+    ) -> View {
+        let p = gtubes_render::Fit::tight(bounds, outline, from, up, fovy, aspect);
         View {
             eye: DVec3::from(p.eye),
             target: DVec3::from(p.target),
@@ -144,9 +152,23 @@ mod tests {
     #[test]
     fn fit_matches_the_renderers_fitted_camera() {
         let b = Aabb::new(Vec3::new(-1.0, -2.0, -3.0), Vec3::new(3.0, 2.0, 1.0));
-        let v = View::fit(b, [0.0, 0.0, 1.0], 40.0);
+        let t = gtubes_gen::y_branch();
+        let outline = gtubes_render::Fit::outline(&t.points);
+        let v = View::fit(
+            b,
+            &outline,
+            [0.0, 0.0, 1.0],
+            [0.0, 1.0, 0.0],
+            40.0,
+            64.0 / 48.0,
+        );
         let a = v.camera(64, 48).unwrap();
-        let c = Camera::fit(b, 64, 48, 40.0);
+        // `gtubes render`'s default camera for the same bounds.
+        let req = gtubes_request::CameraRequest {
+            size: (64, 48),
+            ..Default::default()
+        };
+        let c = req.camera(&t, b).unwrap();
         for (x, y) in [(0, 0), (31, 20), (63, 47)] {
             let (ra, rc) = (a.ray(x, y), c.ray(x, y));
             assert_eq!(ra.origin, rc.origin);

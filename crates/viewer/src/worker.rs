@@ -71,6 +71,9 @@ pub struct Style {
     pub color_by: Option<String>,
     /// Colour map for scalar sources, one of [`gtubes_render::COLORMAPS`].
     pub colormap: &'static str,
+    /// `--min-pixel-width`: the width in pixels and the camera it is computed for
+    /// (`gtubes_request::thin`); `None`: off.
+    pub min_width: Option<(f32, Camera)>,
 }
 
 impl Style {
@@ -80,6 +83,7 @@ impl Style {
             radius_scale,
             color_by: None,
             colormap: gtubes_render::COLORMAPS[0],
+            min_width: None,
         }
     }
 }
@@ -95,6 +99,12 @@ pub enum ToUi {
         /// The style it was built with (as asked for, even when the colouring failed and the
         /// input's colours were kept).
         style: Style,
+        /// The colour source actually shown: `style.color_by` when it applied, `None` when the
+        /// input's own colours are shown.
+        shown_color: Option<String>,
+        /// What the fitted view holds in the frame (`gtubes_render::Fit::outline` of the points
+        /// as loaded), for the first scene; empty for rebuilds.
+        outline: Arc<Vec<([f64; 3], f64)>>,
         /// The colour sources the input offers (`gtubes_style::color_sources`).
         sources: Arc<Vec<String>>,
         /// Seconds spent loading (0 for a rebuild) and building.
@@ -284,25 +294,46 @@ pub fn spawn_scene_thread(
                     return;
                 }
                 let t1 = Instant::now();
+                let mut shown_color = None;
                 let scene = pool.install(|| {
                     let colors = style.color_by.as_deref().and_then(|by| {
                         gtubes_style::color_by(&loaded, by, style.colormap, None, &mut lines)
                             .map_err(|e| eprintln!("error: colour by {by}: {e:#}"))
                             .ok()
                     });
-                    if scale == 1.0 && colors.is_none() {
+                    if colors.is_some() {
+                        shown_color = style.color_by.clone();
+                    }
+                    if scale == 1.0 && colors.is_none() && style.min_width.is_none() {
                         Scene::build(&loaded.tubes)
                     } else {
                         let mut t = scaled(&loaded.tubes, scale);
                         if let Some(c) = colors {
                             t.colors = c; // one per point: color_by's contract
                         }
+                        if let Some((w, cam)) = &style.min_width {
+                            gtubes_request::thin::min_pixel_width(&mut t, cam, *w);
+                        }
                         Scene::build(&t)
                     }
                 });
+                let outline = if first && scale == 1.0 {
+                    gtubes_render::Fit::outline(&loaded.tubes.points)
+                } else if first {
+                    let p = &loaded.tubes.points;
+                    let p: Vec<_> = p
+                        .iter()
+                        .map(|s| gtubes_math::Sphere::new(s.center, s.radius * scale))
+                        .collect();
+                    gtubes_render::Fit::outline(&p)
+                } else {
+                    Vec::new()
+                };
                 let event = ToUi::Scene {
                     scene: Arc::new(scene),
+                    outline: Arc::new(outline),
                     style: style.clone(),
+                    shown_color,
                     sources: sources.clone(),
                     load_seconds: if first { load_seconds } else { 0.0 },
                     build_seconds: t1.elapsed().as_secs_f64(),

@@ -120,9 +120,13 @@ fn parse(path: &Path, text: &str) -> Result<Request, RequestError> {
     set!(c.size, toml.render.size.map(|s| s.0));
     c.pos = f.pos.map(|v| v.0);
     c.target = f.target.map(|v| v.0);
-    set!(c.up, f.up.map(|v| v.0));
+    if let Some(up) = f.up {
+        c.up = Some(up.0);
+    }
     set!(c.fovy, f.fovy.map(|v| v.0 as f64));
-    set!(c.view, f.view.map(|v| v.0));
+    if let Some(v) = f.view {
+        c.set_view(v.0);
+    }
     set!(c.preset, f.preset);
     set!(c.orbit, f.orbit.map(|v| v.0 as f64));
     set!(c.elevation, f.elevation.map(|v| v.0 as f64));
@@ -134,6 +138,7 @@ fn parse(path: &Path, text: &str) -> Result<Request, RequestError> {
     set!(r.max_depth, f.max_depth.map(|v| v.0));
     set!(r.ao_samples, f.ao_samples.map(|v| v.0));
     r.ao_distance = f.ao_distance.map(|v| v.0);
+    set!(r.min_pixel_width, f.min_pixel_width.map(|v| v.0));
     set!(r.transparency, f.transparency);
     set!(r.exposure, f.exposure.map(|v| v.0));
     set!(r.tonemap, f.tonemap);

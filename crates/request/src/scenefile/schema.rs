@@ -61,7 +61,7 @@ pub struct CameraToml {
     pub target: Option<Vec3>,
     pub up: Option<NonZeroVec3>,
     pub fovy: Option<Fovy>,
-    pub view: Option<NonZeroVec3>,
+    pub view: Option<ViewKey>,
     pub orbit: Option<Finite>,
     pub elevation: Option<Finite>,
 }
@@ -76,6 +76,7 @@ pub struct RenderToml {
     pub max_depth: Option<MaxDepth>,
     pub ao_samples: Option<AoSamples>,
     pub ao_distance: Option<Positive>,
+    pub min_pixel_width: Option<PixelWidth>,
     pub exposure: Option<Finite>,
     pub tonemap: Option<TonemapArg>,
     pub background: Option<Rgb>,
@@ -418,6 +419,45 @@ impl TryFrom<[f64; 3]> for NonZeroVec3 {
             Err("the vector must not be zero".into())
         } else {
             Ok(NonZeroVec3(v))
+        }
+    }
+}
+
+/// `min_pixel_width`: pixels in [0, 1000].
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(try_from = "f64")]
+pub struct PixelWidth(pub f32);
+
+impl TryFrom<f64> for PixelWidth {
+    type Error = String;
+    fn try_from(v: f64) -> Result<Self, String> {
+        crate::value::parse_pixel_width(&v.to_string()).map(PixelWidth)
+    }
+}
+
+/// `view`: `[X, Y, Z]` (not zero) or a named view (`"sagittal"`, ...; `value::NAMED_VIEWS`).
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(try_from = "ViewRaw")]
+pub struct ViewKey(pub crate::value::ViewDir);
+
+/// What a `view` key may hold before it is checked.
+#[derive(Deserialize)]
+#[serde(untagged)]
+pub enum ViewRaw {
+    Name(String),
+    Vector([f64; 3]),
+}
+
+impl TryFrom<ViewRaw> for ViewKey {
+    type Error = String;
+    fn try_from(v: ViewRaw) -> Result<Self, String> {
+        match v {
+            ViewRaw::Name(n) if !n.contains(',') => crate::value::parse_view(&n).map(ViewKey),
+            ViewRaw::Name(n) => Err(format!("`{n}`: write a vector as [X, Y, Z]")),
+            ViewRaw::Vector(d) => Ok(ViewKey(crate::value::ViewDir {
+                dir: NonZeroVec3::try_from(d)?.0,
+                up: None,
+            })),
         }
     }
 }
