@@ -202,10 +202,13 @@ def run_table2(r):
         scene = peer_scene(kind, n)
         for rnd in range(r.a.rounds):
             for cam in ["far", "near"]:
-                g = r.gtubes(scene, "--camera-preset", cam, camera=True)
+                # The paper's far camera is the peers' bounding-sphere fit (`--camera-preset
+                # peers`); gtubes' own `far` is the tighter fit of images.
+                preset = "peers" if cam == "far" else cam
+                g = r.gtubes(scene, "--camera-preset", preset, camera=True)
                 progs = [("embree", lambda: r.embree_run(scene, g["camera_flags"]))]
                 for ren in ["scivis", "pathtracer"]:
-                    progs.append((ren, lambda ren=ren: r.gtubes(scene, "--camera-preset", cam, "--renderer", ren)))
+                    progs.append((ren, lambda ren=ren: r.gtubes(scene, "--camera-preset", preset, "--renderer", ren)))
                 if rnd % 2:
                     progs.reverse()
                 base = dict(exp="table2", scene=kind, links=n, camera=cam, round=rnd)
@@ -332,7 +335,7 @@ def report_table2(recs, out):
         return
     thr = rs[0].get("threads", 2)
     out.append("## Table 2: renderers, frame time and Mrays/s\n")
-    out.append(f"`gtubes bench SCENE --renderer R --camera-preset far|near` (one sample per pixel per "
+    out.append(f"`gtubes bench SCENE --renderer R --camera-preset peers|near` (one sample per pixel per "
                f"frame; scivis: 1 primary + 1 shadow + 1 AO ray, the default lights), "
                f"{rs[0]['width']}×{rs[0]['height']}, {thr} threads; Embree's `embree_bench` "
                "(round linear curves, primary rays) on the camera gtubes printed, alternated in "
