@@ -44,7 +44,7 @@ pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
 /// so the scene is built once, from the widened tubes.
 pub fn camera(req: &gtubes_request::Request, tubes: &mut TubeSet) -> Result<gtubes_render::Camera> {
     let cam = req.camera.camera(tubes, gtubes_mesh::tube_bounds(tubes))?;
-    let grown = req.widen(tubes, &cam);
+    let grown = req.widen(tubes, &cam)?;
     if grown > 0 {
         eprintln!(
             "gtubes: note: --min-pixel-width {} widened {grown} of {} points",

@@ -81,7 +81,8 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
     })
 }
 
-/// A Table 1 variant through the variants' ray caster (depth + eye light, reused buffers).
+/// A Table 1 variant through the shipped renderers (any `--renderer`, reused buffers), the
+/// renderer monomorphised for the variant.
 fn bench_variant(
     a: &BenchArgs,
     req: &Request,
@@ -95,12 +96,17 @@ fn bench_variant(
     if a.camera.print_camera {
         eprintln!("{}", cam.to_args());
     }
-    let mut frame = gtubes_variants::RaycastFrame::default();
-    scene.raycast(&cam, &mut frame);
-    let hits = frame.hits();
+    let settings = gtubes_render::RenderSettings {
+        spp: 1,
+        time_limit: None,
+        background: [0.0; 3],
+        ..req.settings(&cam)?
+    };
+    scene.check(&settings)?;
+    let mut buffers = gtubes_render::Buffers::default();
+    let hits = scene.render_into(&cam, &settings, &mut buffers).hits();
     let (frame_s, cpu_s) = time_frames(a.frames, || {
-        scene.raycast(&cam, &mut frame);
-        std::hint::black_box(&frame);
+        std::hint::black_box(scene.render_into(&cam, &settings, &mut buffers));
     });
     Ok(Report {
         mem: scene.memory(),
@@ -176,11 +182,6 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     if a.mesh {
         return crate::cmd::bench_mesh::run(a, &req, &input, threads);
     }
-    if a.variant.is_some() && req.render.renderer != gtubes_request::Renderer::Raycast {
-        anyhow::bail!(
-            "--variant times primary rays only: use it with --renderer raycast (the default)"
-        );
-    }
     let report = job::with_threads(Some(threads), || -> Result<_> {
         match a.variant {
             None => bench_shipped(a, &req, &input),
@@ -196,11 +197,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         cpu_s,
     } = report;
     let variant = a.variant.unwrap_or_default().name();
-    let frame_loop = if a.variant.is_some() {
-        "variants"
-    } else {
-        "render"
-    };
+    // Every variant goes through the shipped renderers' loop (`Traceable`).
+    let frame_loop = "render";
     let (w, h) = req.camera.size;
     let rays = w as f64 * h as f64;
     let mrays = rays / frame_s * 1e-6;

@@ -16,13 +16,8 @@ use gtubes_math::{Sphere, Vec3};
 use gtubes_tubes::TubeSet;
 
 fn synth(n: usize) -> Loaded {
-    let mut x: u64 = 12111;
-    let mut rnd = || {
-        x = x
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        ((x >> 33) as f32) / (1u64 << 31) as f32 - 0.5
-    };
+    let mut rng = gtubes_testkit::Rng::new(12111);
+    let mut rnd = || rng.f() - 0.5;
     let mut p = [0.0f32; 3];
     let mut points = Vec::with_capacity(n);
     let mut parent = Vec::with_capacity(n);
@@ -93,7 +88,7 @@ fn main() {
         mb / tr
     );
     let (tl, loaded) = best(reps, || gtubes_formats::load(&path).expect("load"));
-    assert_eq!(loaded.tubes.points, l.tubes.points);
+    assert_eq!(loaded.tubes.points(), l.tubes.points());
     println!(
         "load (mmap, whole)     {:8.1} ms  {:6.0} MB/s",
         tl * 1e3,
@@ -117,14 +112,14 @@ fn main() {
     );
     let parent: Vec<i64> = l
         .tubes
-        .parent
+        .parent()
         .iter()
         .map(|&p| if p == u32::MAX { -1 } else { p as i64 })
         .collect();
     let (tv, _) = best(reps, || {
-        TubeSet::new(l.tubes.points.clone(), &parent).expect("valid")
+        TubeSet::new(l.tubes.points().to_vec(), &parent).expect("valid")
     });
-    let (tclone, _) = best(reps, || l.tubes.points.clone());
+    let (tclone, _) = best(reps, || l.tubes.points().to_vec());
     println!(
         "  TubeSet::new         {:8.1} ms  (incl. {:.1} ms to clone its input spheres)",
         tv * 1e3,

@@ -127,7 +127,7 @@ fn centroid(tubes: &TubeSet) -> Option<[f64; 3]> {
         return None;
     }
     let mut s = [0.0f64; 3];
-    for p in &tubes.points {
+    for p in tubes.points() {
         s = add(s, [p.center.x as f64, p.center.y as f64, p.center.z as f64]);
     }
     Some(scale(s, 1.0 / tubes.len() as f64))
@@ -185,7 +185,7 @@ impl CameraRequest {
                 match a.preset {
                     CameraPreset::Far => {
                         let (w, h) = a.size;
-                        let outline = Fit::outline(&tubes.points);
+                        let outline = Fit::outline(tubes.points());
                         let aspect = w.max(1) as f64 / h.max(1) as f64;
                         Fit::tight(bounds, &outline, a.view, up, a.fovy, aspect)
                     }

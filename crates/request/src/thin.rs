@@ -13,30 +13,29 @@
 //! comes to rest.
 
 use gtubes_render::Camera;
-use gtubes_tubes::TubeSet;
+use gtubes_tubes::{TubeError, TubeSet};
 
 /// Widens `tubes` so that each point's sphere is at least `width` pixels across for `cam`;
-/// returns how many radii grew. `width <= 0` changes nothing.
-pub fn min_pixel_width(tubes: &mut TubeSet, cam: &Camera, width: f32) -> usize {
+/// returns how many radii grew. `width <= 0` changes nothing. Fails only where a widened
+/// radius is not finite (a camera billions of units away).
+pub fn min_pixel_width(tubes: &mut TubeSet, cam: &Camera, width: f32) -> Result<usize, TubeError> {
     if !(width > 0.0) {
-        return 0;
+        return Ok(0);
     }
     let f = cam.forward();
     let half = 0.5 * width as f64;
     let mut grown = 0;
-    for p in &mut tubes.points {
+    tubes.map_points(|mut p| {
         let c = [p.center.x as f64, p.center.y as f64, p.center.z as f64];
         let depth = (0..3).map(|k| (c[k] - cam.eye[k]) * f[k]).sum::<f64>();
-        if depth <= 0.0 {
-            continue;
-        }
         let want = (half * cam.pixel_size_at(depth)) as f32;
-        if want > p.radius {
+        if depth > 0.0 && want > p.radius {
             p.radius = want;
             grown += 1;
         }
-    }
-    grown
+        p
+    })?;
+    Ok(grown)
 }
 
 #[cfg(test)]
@@ -55,9 +54,9 @@ mod tests {
             gtubes_math::Sphere::new(gtubes_math::Vec3::new(0.0, 1.0, 0.0), 5.0),
         ];
         let mut t = TubeSet::new(pts, &[-1, 0, 0, 0]).unwrap();
-        assert_eq!(min_pixel_width(&mut t, &cam, 0.0), 0);
-        assert_eq!(min_pixel_width(&mut t, &cam, 2.0), 2);
-        let r: Vec<f32> = t.points.iter().map(|p| p.radius).collect();
+        assert_eq!(min_pixel_width(&mut t, &cam, 0.0).unwrap(), 0);
+        assert_eq!(min_pixel_width(&mut t, &cam, 2.0).unwrap(), 2);
+        let r: Vec<f32> = t.points().iter().map(|p| p.radius).collect();
         assert!(
             (r[0] - 0.2).abs() < 1e-6 && (r[1] - 0.4).abs() < 1e-6,
             "{r:?}"

@@ -1,8 +1,9 @@
 //! A renderable scene: a [`TubeSet`] with its BVH, and the queries renderers use.
 //!
 //! This crate is the single join between the AABB-only BVH (`gtubes-bvh`) and the tube
-//! intersectors (`gtubes-geom`); renderers see only [`Scene::closest`] and [`Scene::occluded`],
-//! so they never depend on the BVH.
+//! intersectors (`gtubes-geom`); renderers see only the [`Traceable`] queries (closest hit,
+//! occlusion, surfaces along a ray, bounds), which the tube scene, the triangle mesh of
+//! `gtubes-mesh` and the Table 1 variants implement, so they never depend on the BVH.
 //!
 //! Primitives are the paper's option (d), "combined links": primitive `i` is the sphere of point
 //! `i` plus the lateral surface of the tangent cone stump to its predecessor. After the build the
@@ -23,9 +24,11 @@
 mod leaf;
 mod memory;
 mod surfaces;
+mod traceable;
 
 pub use memory::MemoryReport;
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
+pub use traceable::Traceable;
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_geom::Surface;
@@ -44,11 +47,14 @@ pub struct Hit {
     pub normal: Vec3,
     /// Colour interpolated along the link (linear RGB).
     pub color: [f32; 3],
-    /// Primitive slot (internal, BVH order): pass it back to [`Scene::point_of`].
+    /// Primitive slot (internal, BVH order): pass it back to [`Scene::point_of`]. With
+    /// `surface` it names the convex piece that was hit, which secondary rays use to skip self
+    /// hits; other [`Traceable`] scenes put their own primitive index here (a triangle slot).
     pub slot: u32,
     /// 0 at the hit primitive's own point, 1 at its predecessor.
     pub u: f32,
-    /// Which surface was hit.
+    /// Which surface was hit (scenes with one piece per slot, such as triangles, report
+    /// [`Surface::Sphere`]).
     pub surface: Surface,
     /// Opacity interpolated along the link like the colour (1 when the set has none).
     pub alpha: f32,
@@ -111,12 +117,12 @@ impl Scene {
 
     /// Computes tight primitive bounds, builds the BVH and stores the points in leaf order.
     pub fn build_with(set: &TubeSet, opts: &SceneOptions) -> Scene {
-        let n = set.points.len();
+        let n = set.points().len();
         // The link bounds go straight into the builder's references: an array of them would be
         // alive through the whole build (24 B per point at the peak).
         let mut bvh = Bvh::build_fn(
             n,
-            |i| gtubes_geom::link_bounds(set.points[i], parent_sphere(set, i)),
+            |i| gtubes_geom::link_bounds(set.points()[i], parent_sphere(set, i)),
             &opts.bvh,
         );
         let order = bvh.order();
@@ -124,47 +130,50 @@ impl Scene {
         for (slot, &i) in order.iter().enumerate() {
             slot_of[i as usize] = slot as u32;
         }
-        let spheres: Vec<Sphere> = order.par_iter().map(|&i| set.points[i as usize]).collect();
+        let spheres: Vec<Sphere> = order
+            .par_iter()
+            .map(|&i| set.points()[i as usize])
+            .collect();
         let parent: Vec<u32> = order
             .par_iter()
-            .map(|&i| match set.parent[i as usize] {
+            .map(|&i| match set.parent()[i as usize] {
                 NO_PARENT => NO_PARENT,
                 p => slot_of[p as usize],
             })
             .collect();
-        let colors = if set.colors.is_empty() {
+        let colors = if set.colors().is_empty() {
             Vec::new()
         } else {
             order
                 .par_iter()
-                .map(|&i| encode_srgb(set.colors[i as usize]))
+                .map(|&i| encode_srgb(set.colors()[i as usize]))
                 .collect()
         };
-        let alpha = if set.opacity.is_empty() {
+        let alpha = if set.opacity().is_empty() {
             Vec::new()
         } else {
             order
                 .par_iter()
-                .map(|&i| (set.opacity[i as usize].clamp(0.0, 1.0) * 65535.0).round() as u16)
+                .map(|&i| (set.opacity()[i as usize].clamp(0.0, 1.0) * 65535.0).round() as u16)
                 .collect()
         };
-        let uniform_material = set.material.first().copied().unwrap_or(0);
-        let material = if set.material.iter().all(|&m| m == uniform_material) {
+        let uniform_material = set.material().first().copied().unwrap_or(0);
+        let material = if set.material().iter().all(|&m| m == uniform_material) {
             Vec::new()
         } else {
             order
                 .par_iter()
-                .map(|&i| set.material[i as usize])
+                .map(|&i| set.material()[i as usize])
                 .collect()
         };
-        let material_count = set.material.iter().max().map_or(1, |&m| u32::from(m) + 1);
+        let material_count = set.material().iter().max().map_or(1, |&m| u32::from(m) + 1);
         let input_index = if opts.keep_input_index {
             order.to_vec()
         } else {
             Vec::new()
         };
         bvh.drop_order();
-        let links = set.parent.iter().filter(|&&p| p != NO_PARENT).count();
+        let links = set.parent().iter().filter(|&&p| p != NO_PARENT).count();
         Scene {
             spheres,
             parent,
@@ -305,9 +314,9 @@ impl Scene {
 }
 
 fn parent_sphere(set: &TubeSet, i: usize) -> Option<Sphere> {
-    match set.parent[i] {
+    match set.parent()[i] {
         NO_PARENT => None,
-        p => Some(set.points[p as usize]),
+        p => Some(set.points()[p as usize]),
     }
 }
 

@@ -18,10 +18,10 @@ use gtubes_math::{Aabb, Ray, Sphere, Vec3};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 use rayon::prelude::*;
 
-use crate::bounds::{sphere_bounds, stump_bounds};
 use crate::kinds::Kinds;
 use crate::precomputed::{sphere_hit, sphere_normal, ConeData};
 use crate::{Memory, TraceHit, Tracer, VariantError};
+use gtubes_geom::{sphere_bounds, stump_bounds};
 
 /// A stump primitive's record and its two kernels.
 pub trait Stump: Copy + Send + Sync {
@@ -115,11 +115,11 @@ pub type SeparatePrecomputed = Separate<Precomputed>;
 impl<S: Stump> Separate<S> {
     /// Boxes for every sphere and every stump, one BVH, then both arrays in leaf order.
     pub fn build(set: &TubeSet, opts: &BuildOptions) -> Result<Self, VariantError> {
-        let n = set.points.len();
-        let has_stump = |i: usize| match set.parent[i] {
+        let n = set.points().len();
+        let has_stump = |i: usize| match set.parent()[i] {
             NO_PARENT => None,
             p => {
-                let (a, b) = (set.points[i], set.points[p as usize]);
+                let (a, b) = (set.points()[i], set.points()[p as usize]);
                 if a.radius > 0.0 || b.radius > 0.0 {
                     stump_bounds(a, b)
                 } else {
@@ -137,7 +137,7 @@ impl<S: Stump> Separate<S> {
                 "{total} primitives exceed the u32 index range"
             )));
         }
-        let mut bounds: Vec<Aabb> = set.points.par_iter().map(|&s| sphere_bounds(s)).collect();
+        let mut bounds: Vec<Aabb> = set.points().par_iter().map(|&s| sphere_bounds(s)).collect();
         bounds.extend(stump_boxes.iter().map(|&(_, bb)| bb));
         let mut bvh = Bvh::try_build(&bounds, opts).map_err(VariantError::TooLarge)?;
         drop(bounds);
@@ -148,14 +148,14 @@ impl<S: Stump> Separate<S> {
         let mut spheres = Vec::with_capacity(n);
         for &k in order.iter().filter(|&&k| (k as usize) < n) {
             slot_of[k as usize] = spheres.len() as u32;
-            spheres.push(set.points[k as usize]);
+            spheres.push(set.points()[k as usize]);
         }
         let stumps: Vec<S> = order
             .par_iter()
             .filter(|&&k| k as usize >= n)
             .map(|&k| {
                 let child = stump_boxes[k as usize - n].0 as usize;
-                let parent = set.parent[child] as usize;
+                let parent = set.parent()[child] as usize;
                 S::new(&spheres, slot_of[child], slot_of[parent])
             })
             .collect();
@@ -166,7 +166,7 @@ impl<S: Stump> Separate<S> {
             stumps,
             kinds,
             bvh,
-            links: set.parent.iter().filter(|&&p| p != NO_PARENT).count(),
+            links: set.parent().iter().filter(|&&p| p != NO_PARENT).count(),
         })
     }
 
@@ -208,11 +208,20 @@ impl<S: Stump> Tracer for Separate<S> {
             }
         });
         let (found, t) = best?;
-        let normal = match found {
-            Found::Sphere(s) => sphere_normal(self.spheres[s], o, d, t),
-            Found::Stump(c) => self.stumps[c].normal(&self.spheres, o, d, t),
+        let (normal, slot, surface) = match found {
+            Found::Sphere(s) => (sphere_normal(self.spheres[s], o, d, t), s, Surface::Sphere),
+            Found::Stump(c) => (
+                self.stumps[c].normal(&self.spheres, o, d, t),
+                c,
+                Surface::Cone,
+            ),
         };
-        Some(TraceHit { t, normal })
+        Some(TraceHit {
+            t,
+            normal,
+            slot: slot as u32,
+            surface,
+        })
     }
 
     fn memory(&self) -> Memory {

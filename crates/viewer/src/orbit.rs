@@ -153,7 +153,7 @@ mod tests {
     fn fit_matches_the_renderers_fitted_camera() {
         let b = Aabb::new(Vec3::new(-1.0, -2.0, -3.0), Vec3::new(3.0, 2.0, 1.0));
         let t = gtubes_gen::y_branch();
-        let outline = gtubes_render::Fit::outline(&t.points);
+        let outline = gtubes_render::Fit::outline(t.points());
         let v = View::fit(
             b,
             &outline,
