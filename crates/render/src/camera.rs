@@ -224,7 +224,7 @@ impl Fit {
             .iter()
             .map(|(p, rho)| norm(sub(*p, center)) + rho)
             .fold(0.0, f64::max);
-        if !(depth > 1e-9 * scale_ref) || !eye.iter().all(|e| e.is_finite()) {
+        if depth.is_nan() || depth <= 1e-9 * scale_ref || !eye.iter().all(|e| e.is_finite()) {
             return None;
         }
         Some(Pose {

@@ -19,7 +19,7 @@ use gtubes_tubes::{TubeError, TubeSet};
 /// returns how many radii grew. `width <= 0` changes nothing. Fails only where a widened
 /// radius is not finite (a camera billions of units away).
 pub fn min_pixel_width(tubes: &mut TubeSet, cam: &Camera, width: f32) -> Result<usize, TubeError> {
-    if !(width > 0.0) {
+    if width.is_nan() || width <= 0.0 {
         return Ok(0);
     }
     let f = cam.forward();
