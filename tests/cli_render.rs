@@ -19,6 +19,8 @@ fn renders_the_demo_with_depth() {
         "demo",
         "-o",
         png.to_str().unwrap(),
+        "--renderer",
+        "raycast", // eye light: every hit is lit (the demo's default is scivis)
         "--size",
         "160x120",
         "--depth",

@@ -176,7 +176,11 @@ fn bad_shading_flags_get_clear_errors() {
             &["--renderer", "scivis", "--material", "glass"][..],
             "--material needs --renderer pathtracer",
         ),
-        (&["--light", "ambient:1"][..], "--light needs"),
+        // The ray caster (the demo's default is scivis) takes no lights.
+        (
+            &["--renderer", "raycast", "--light", "ambient:1"][..],
+            "--light needs",
+        ),
         (
             &["--renderer", "pathtracer", "--hdr", "x.hdr"][..],
             "--hdr must be a .exr or .npy",
