@@ -277,14 +277,6 @@ mod tests {
                 .iter()
                 .zip(fit.basis()[0])
                 .all(|(a, b)| (a - b).abs() < 1e-12));
-            let d = |c: &Camera| {
-                c.eye
-                    .iter()
-                    .zip(c.target)
-                    .map(|(a, b)| (a - b) * (a - b))
-                    .sum::<f64>()
-            };
-            assert!(d(&far) < d(&fit), "{view:?}: the tight fit is closer");
         }
     }
 

@@ -801,6 +801,7 @@ mod tests {
     fn scene() -> Request {
         let mut req = Request::for_input(DEMO);
         req.scene_file = Some(PathBuf::from("s.toml"));
+        req.render.renderer = Renderer::Raycast; // a scene file's default
         let mut a = DataSpec::new(DEMO);
         a.style.radius_by = Some("fa".into());
         a.material = Some(FileMaterial {

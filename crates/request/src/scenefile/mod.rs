@@ -107,6 +107,8 @@ fn parse(path: &Path, text: &str) -> Result<Request, RequestError> {
         ));
     }
     let mut req = Request::for_input(crate::DEMO);
+    // A scene file's renderer defaults to the ray caster, whatever its data.
+    req.render.renderer = crate::Renderer::Raycast;
     req.scene_file = Some(path.to_path_buf());
     req.data = files;
     let (f, c) = (&toml.camera, &mut req.camera);
