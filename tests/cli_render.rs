@@ -19,6 +19,8 @@ fn renders_the_demo_with_depth() {
         "demo",
         "-o",
         png.to_str().unwrap(),
+        "--renderer",
+        "raycast", // eye light: every hit is lit (the demo's default is scivis)
         "--size",
         "160x120",
         "--depth",
@@ -72,8 +74,8 @@ fn image_is_identical_for_any_thread_count() {
 /// The demo against a stored reference image, within a tolerance (it guards the camera
 /// convention, shading and geometry together; regenerate deliberately with
 /// `gtubes render demo -o tests/data/ref/demo_128x96.png --size 128x96` when they change).
-/// Renewed for issue 12: the ray caster now takes 4 anti-aliasing samples by default (the
-/// old reference is byte for byte what `--spp 1` gives).
+/// Renewed for issue 12: `render demo` now defaults to scivis (ambient occlusion, key light,
+/// 16 samples) and the fitted view fills the frame.
 #[test]
 fn demo_matches_reference_image() {
     let d = scratch("render_ref");

@@ -176,8 +176,9 @@ fn bad_shading_flags_get_clear_errors() {
             &["--renderer", "scivis", "--material", "glass"][..],
             "--material needs --renderer pathtracer",
         ),
+        // The ray caster (the demo's default is scivis) takes no lights.
         (
-            &["--light", "ambient:1"][..],
+            &["--renderer", "raycast", "--light", "ambient:1"][..],
             "--light is used by --renderer scivis or pathtracer only",
         ),
         (

@@ -104,10 +104,10 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     for p in outputs.paths(a) {
         temps.push(staged.add(p)?);
     }
-    let input = req.load(&job::Stderr)?;
+    let mut input = req.load(&job::Stderr)?;
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
+        let cam = job::camera(&req, &mut input.tubes)?;
         let scene = job::build_scene(&input.tubes);
-        let cam = req.camera.camera(&input.tubes, scene.bounds())?;
         if a.camera.print_camera {
             println!("{}", cam.to_args());
         }

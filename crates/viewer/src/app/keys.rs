@@ -7,7 +7,7 @@ use winit::event::{ElementState, KeyEvent};
 use winit::event_loop::ActiveEventLoop;
 use winit::keyboard::{Key, KeyCode, NamedKey, PhysicalKey};
 
-use super::title::rebuild_label;
+use super::title::{rebuild_label, style_flags};
 use super::App;
 use crate::worker::{self, Style};
 use crate::{renderer_name, transparency_name, RENDERERS, TRANSPARENCY};
@@ -79,6 +79,7 @@ impl App {
                 "+" | "=" => self.rescale(self.wanted().radius_scale * RADIUS_STEP),
                 "-" | "_" => self.rescale(self.wanted().radius_scale / RADIUS_STEP),
                 "k" if !ev.repeat => self.next_color_source(),
+                "l" if !ev.repeat => self.toggle_min_width(),
                 "m" if !ev.repeat => self.next_colormap(),
                 "t" if !ev.repeat => self.next_transparency(),
                 // `o` lowers, `O` (shift) raises the opacity of every tube.
@@ -142,9 +143,44 @@ impl App {
         self.changed();
     }
 
+    /// `C`: the camera as `gtubes render` flags (the target is the orbit centre), then the
+    /// style state of the scene on screen as flags.
     fn print_camera(&self) {
         if let Some(Ok(cam)) = self.view.map(|v| v.camera(self.size.0, self.size.1)) {
             println!("--size {}x{} {}", self.size.0, self.size.1, cam.to_args());
+        }
+        let renderer = renderer_name(self.settings.renderer);
+        println!(
+            "{}",
+            style_flags(self.shown_color.as_deref(), &self.style, &renderer)
+        );
+    }
+
+    /// `L`: minimum projected tube width on or off.
+    fn toggle_min_width(&mut self) {
+        self.widen = !self.widen;
+        if self.widen {
+            println!("min pixel width: {} px", self.min_width);
+        } else {
+            println!("min pixel width: off");
+        }
+        self.rewiden();
+    }
+
+    /// Asks for a rebuild when the widening the scene has (or will have) is not the one for
+    /// the current full-resolution camera.
+    pub(super) fn rewiden(&mut self) {
+        let want = self.wanted();
+        let min_width = if self.widen {
+            let Some(Ok(cam)) = self.view.map(|v| v.camera(self.size.0, self.size.1)) else {
+                return;
+            };
+            Some((self.min_width, cam))
+        } else {
+            None
+        };
+        if want.min_width != min_width {
+            self.restyle(Style { min_width, ..want });
         }
     }
 

@@ -71,6 +71,12 @@ struct App {
     style: Style,
     /// Style asked for but not yet built.
     pending: Option<Style>,
+    /// The colour source the scene on screen shows (`None`: the input's own colours).
+    shown_color: Option<String>,
+    /// `L`: whether tubes are widened to [`App::min_width`] pixels for the camera at rest.
+    widen: bool,
+    /// The minimum projected width in pixels `L` switches on.
+    min_width: f32,
     /// Colour sources of the input (`K` cycles through them, after the input's own colours).
     sources: Arc<Vec<String>>,
     home: Option<View>,
@@ -144,6 +150,13 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
         },
         style: Style::new(opts.radius_scale),
         pending: None,
+        shown_color: None,
+        widen: opts.min_pixel_width > 0.0,
+        min_width: if opts.min_pixel_width > 0.0 {
+            opts.min_pixel_width
+        } else {
+            1.0
+        },
         sources: Arc::new(Vec::new()),
         opts,
         gfx: None,
@@ -254,6 +267,9 @@ impl App {
         };
         let mut accumulate = false;
         let motion_frame = self.moving(now);
+        if !motion_frame {
+            self.rewiden(); // at rest: widen for this camera (a background rebuild)
+        }
         let factor = if motion_frame {
             if current.is_some() {
                 return; // the latest camera is on screen; refine once it rests
@@ -398,10 +414,11 @@ impl App {
     fn on_scene(
         &mut self,
         scene: Arc<Scene>,
+        outline: Arc<Vec<([f64; 3], f64)>>,
         style: Style,
         sources: Arc<Vec<String>>,
-        load: f64,
-        build: f64,
+        shown_color: Option<String>,
+        (load, build): (f64, f64),
     ) {
         let radius_scale = style.radius_scale;
         let first = self.scene.is_none();
@@ -422,7 +439,14 @@ impl App {
         );
         if first {
             let home = match self.opts.view {
-                InitialView::Fit { from } => View::fit(scene.bounds(), from, self.opts.fovy),
+                InitialView::Fit { from, up } => View::fit(
+                    scene.bounds(),
+                    &outline,
+                    from,
+                    up,
+                    self.opts.fovy,
+                    self.size.0.max(1) as f64 / self.size.1.max(1) as f64,
+                ),
                 InitialView::LookAt { pos, target, up } => {
                     View::new(pos, target, up, self.opts.fovy).expect("checked in run")
                 }
@@ -435,6 +459,7 @@ impl App {
             self.pending = None;
         }
         self.style = style;
+        self.shown_color = shown_color;
         self.sources = sources;
         self.stage = self
             .pending
@@ -480,11 +505,20 @@ impl ApplicationHandler<ToUi> for App {
             }
             ToUi::Scene {
                 scene,
+                outline,
                 style,
                 sources,
+                shown_color,
                 load_seconds,
                 build_seconds,
-            } => self.on_scene(scene, style, sources, load_seconds, build_seconds),
+            } => self.on_scene(
+                scene,
+                outline,
+                style,
+                sources,
+                shown_color,
+                (load_seconds, build_seconds),
+            ),
             ToUi::LoadFailed(e) => self.fail(event_loop, e.into()),
             ToUi::Frame(r) => self.on_frame(event_loop, r),
         }

@@ -23,6 +23,9 @@ impl App {
             if self.style.radius_scale != 1.0 {
                 t += &format!(" - radius x{:.3}", self.style.radius_scale);
             }
+            if let Some((w, _)) = self.style.min_width {
+                t += &format!(" - min width {w} px");
+            }
             if self.settings.opacity < 1.0
                 || self.settings.transparency != gtubes_render::Transparency::Auto
             {
@@ -32,7 +35,10 @@ impl App {
                     transparency_name(self.settings.transparency)
                 );
             }
-            t += &format!(" - {}", style_label(&self.style));
+            t += &format!(
+                " - {}",
+                color_label(self.shown_color.as_deref(), self.style.colormap)
+            );
             let rate = self.rates[self.rate_slot()].rays_per_second;
             t += &format!(" - {:.1} fps, {:.1} Mrays/s", self.fps.fps(now), rate / 1e6);
             if let Some(sh) = self.shown {
@@ -56,17 +62,39 @@ impl App {
     }
 }
 
-/// Title text for the colouring: `colour file, map viridis`, `colour fa, map magma`.
-fn style_label(s: &Style) -> String {
-    match s.color_by.as_deref() {
-        None => format!("colour file, map {}", s.colormap),
-        Some(by) => format!("colour {by}, map {}", s.colormap),
-    }
+/// Title text for the colouring shown: `colour file, map viridis`, `colour fa, map magma`.
+fn color_label(shown: Option<&str>, colormap: &str) -> String {
+    format!("colour {}, map {colormap}", shown.unwrap_or("file"))
 }
 
 /// What a rebuild is for, in the title while it runs.
 pub(super) fn rebuild_label(s: &Style) -> String {
-    format!("radius x{:.3}, {}", s.radius_scale, style_label(s))
+    let mut l = format!(
+        "radius x{:.3}, {}",
+        s.radius_scale,
+        color_label(s.color_by.as_deref(), s.colormap)
+    );
+    if let Some((w, _)) = s.min_width {
+        l += &format!(", min width {w} px");
+    }
+    l
+}
+
+/// The style state as `gtubes render` flags (`C`): colour source (omitted for the input's own
+/// colours), map, radius scale, minimum width and renderer.
+pub(super) fn style_flags(shown: Option<&str>, s: &Style, renderer: &str) -> String {
+    let mut f = String::new();
+    if let Some(by) = shown {
+        f += &format!("--color-by {by} ");
+    }
+    f += &format!(
+        "--colormap {} --radius-scale {} --renderer {renderer}",
+        s.colormap, s.radius_scale
+    );
+    if let Some((w, _)) = s.min_width {
+        f += &format!(" --min-pixel-width {w}");
+    }
+    f
 }
 
 /// 1234567 -> "1,234,567".
