@@ -189,7 +189,17 @@ fn options_the_renderer_ignores_are_refused_when_typed() {
     let d = scratch("out_unused");
     let o = d.join("x.png");
     let o = o.to_str().unwrap();
-    let err = fails(&["render", "demo", "-o", o, "--ao-samples", "4"]);
+    // The demo's default renderer is scivis, so name the ray caster.
+    let err = fails(&[
+        "render",
+        "demo",
+        "-o",
+        o,
+        "--renderer",
+        "raycast",
+        "--ao-samples",
+        "4",
+    ]);
     assert!(
         err.contains("--ao-samples is used by --renderer scivis only"),
         "{err}"
