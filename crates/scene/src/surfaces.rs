@@ -367,23 +367,6 @@ impl Scene {
         }
     }
 
-    /// Number of exterior surfaces on the ray with `t_min < t < t_max` (entries plus exits).
-    pub fn surface_count(
-        &self,
-        ray: &Ray,
-        t_min: f32,
-        t_max: f32,
-        mode: SurfaceMode,
-        scratch: &mut SurfaceScratch,
-    ) -> u32 {
-        let mut n = 0;
-        self.surfaces(ray, t_min, t_max, mode, scratch, |_| {
-            n += 1;
-            true
-        });
-        n
-    }
-
     /// The opacity at a surface from [`Scene::surfaces`] (1 for a set without opacities):
     /// the part of [`Scene::surface_record`] a shadow ray needs.
     #[inline]
