@@ -1,0 +1,19 @@
+//! gtubes-volume: a validated scalar volume beside the tubes.
+//!
+//! A [`Volume`] is one 3-D grid of scalars, kept in the type the file stored (an 8-bit T1 stays
+//! one byte per voxel), with the affine that maps a voxel index to world coordinates. The world
+//! frame is the one the tractography readers use: RAS+ millimetres (nibabel's convention), so a
+//! tractogram and its image line up with no user work. Voxel centres sit at integer indices:
+//! voxel `(i, j, k)` covers `[i − ½, i + ½] × …` in index space.
+//!
+//! Storage is canonical whatever the file's layout: x fastest, then y, then z, all strides
+//! positive (`index = i + nx·(j + ny·k)`). Readers that meet flipped or permuted axes (MRtrix
+//! `layout`, NIfTI is always canonical) reorder the voxels once at load.
+//!
+//! Values are `raw · slope + inter` ([`Volume::value`]); the readers turn "no scaling" (NIfTI
+//! `scl_slope` 0, MRtrix without `scaling`) into slope 1, inter 0.
+#![deny(missing_docs)]
+
+mod grid;
+
+pub use grid::{Affine, Volume, VolumeError, Voxels};
