@@ -1,4 +1,5 @@
 use anyhow::Result;
+use gtubes_request::info::{self, describe, type_name};
 use serde_json::json;
 
 use crate::flags::InfoArgs;
@@ -23,39 +24,12 @@ pub fn run(a: &InfoArgs) -> Result<()> {
     let s = input.tubes.stats();
     let mem = job::with_threads(a.threads, || job::build_scene(&input.tubes).memory())?;
     let b = s.bounds;
-    let bounds = if b.is_empty() {
-        json!(null)
-    } else {
-        json!({"min": [b.min.x, b.min.y, b.min.z], "max": [b.max.x, b.max.y, b.max.z]})
-    };
     // Per-point opacity (a scene file's `opacity`, --opacity-by): its range, or none (opaque).
-    let opacity = input
-        .tubes
-        .opacity()
-        .iter()
-        .fold(None, |r: Option<(f32, f32)>, &v| {
-            Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))))
-        });
+    let opacity = info::opacity_range(&input.tubes);
     if a.json {
-        let v = json!({
-            "input": a.input,
-            "points": s.points, "links": s.links, "roots": s.roots, "bifurcations": s.bifurcations,
-            "cylinders": s.cylinders, "cones": s.cones, "degenerate": s.degenerate,
-            "bounds": bounds, "radius_min": s.radius_min, "radius_max": s.radius_max,
-            "geometry_bytes": mem.geometry, "bvh_bytes": mem.bvh, "attribute_bytes": mem.attributes,
-            "bytes_per_link": mem.bytes_per_link(),
-            "opacity_min": opacity.map(|o| o.0), "opacity_max": opacity.map(|o| o.1),
-        });
-        let mut v = v;
+        let mut v = info::summary(&a.input, &input.tubes, &mem);
         if let Some(f) = &file {
-            v["lines"] = json!(f.lines);
-            v["attributes"] = json!(f.attributes.iter().map(Attr::json).collect::<Vec<_>>());
-            v["swc_types"] = json!(f
-                .types
-                .iter()
-                .map(|&(t, n)| json!({"type": t, "name": type_name(t), "points": n}))
-                .collect::<Vec<_>>());
-            v["header"] = f.header.clone();
+            f.add_to(&mut v);
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -111,118 +85,6 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         print_header(&f.header);
     }
     Ok(())
-}
-
-/// What a data file holds besides the geometry.
-struct FileInfo {
-    /// Streamlines or trees.
-    lines: usize,
-    attributes: Vec<Attr>,
-    /// (SWC type, points), by type.
-    types: Vec<(i32, usize)>,
-    /// The streamline header as JSON (`null` for formats without one).
-    header: serde_json::Value,
-}
-
-struct Attr {
-    name: String,
-    per: &'static str,
-    components: usize,
-    /// The type the file stored (TRX member types; `float32` for .trk and as held otherwise).
-    dtype: String,
-    range: Option<(f32, f32)>,
-}
-
-impl Attr {
-    fn json(&self) -> serde_json::Value {
-        json!({
-            "name": self.name, "per": self.per, "components": self.components,
-            "type": self.dtype,
-            "min": self.range.map(|r| shortest(r.0)), "max": self.range.map(|r| shortest(r.1)),
-        })
-    }
-
-    fn text(&self) -> String {
-        let range = self
-            .range
-            .map_or("no finite value".to_string(), |(lo, hi)| {
-                format!("{lo} .. {hi}")
-            });
-        let ty = if self.components == 1 {
-            self.dtype.clone()
-        } else {
-            format!("{} x{}", self.dtype, self.components)
-        };
-        format!("{}  ({ty}, per {})  {range}", self.name, self.per)
-    }
-}
-
-fn describe(l: &gtubes_formats::Loaded) -> FileInfo {
-    use gtubes_formats::{Header, Per};
-    let stored = |i: usize| match &l.header {
-        Some(Header::Trx(h)) => h.arrays.get(i).map(|a| a.1.clone()),
-        _ => None,
-    };
-    let attributes = l
-        .attributes
-        .iter()
-        .enumerate()
-        .map(|(i, at)| Attr {
-            name: at.name.clone(),
-            per: if at.per == Per::Point {
-                "point"
-            } else {
-                "line"
-            },
-            components: at.components,
-            dtype: stored(i).unwrap_or_else(|| "float32".into()),
-            range: at.range(),
-        })
-        .collect();
-    let mut types = std::collections::BTreeMap::new();
-    for &t in &l.point_type {
-        *types.entry(t).or_insert(0usize) += 1;
-    }
-    let header = match &l.header {
-        Some(Header::Trk(h)) => json!({
-            "format": "trk", "version": h.version, "n_count": h.n_count,
-            "byte_order": if h.big_endian { "big" } else { "little" },
-            "dims": h.dims, "voxel_size": h.voxel_size, "voxel_order": h.voxel_order,
-            "vox_to_ras": h.vox_to_ras, "vox_to_ras_recorded": h.vox_to_ras_recorded,
-        }),
-        Some(Header::Tck(h)) => json!({
-            "format": "tck", "datatype": h.datatype, "count": h.count,
-            "fields": h.fields.iter().map(|(k, v)| json!([k, v])).collect::<Vec<_>>(),
-        }),
-        Some(Header::Trx(h)) => json!({
-            "format": "trx", "dimensions": h.dimensions, "voxel_to_rasmm": h.voxel_to_rasmm,
-            "positions": h.positions, "offsets": h.offsets,
-        }),
-        _ => json!(null),
-    };
-    FileInfo {
-        lines: l.lines.len(),
-        attributes,
-        types: types.into_iter().collect(),
-        header,
-    }
-}
-
-/// `v` as the f64 with the same shortest decimal (0.8, not 0.800000011920929), for JSON.
-fn shortest(v: f32) -> f64 {
-    v.to_string().parse().unwrap_or(v as f64)
-}
-
-/// The SWC convention's name of a type (NeuroMorpho / NEURON).
-fn type_name(t: i32) -> &'static str {
-    match t {
-        0 => "undefined",
-        1 => "soma",
-        2 => "axon",
-        3 => "basal dendrite",
-        4 => "apical dendrite",
-        _ => "custom",
-    }
 }
 
 fn print_header(h: &serde_json::Value) {

@@ -29,6 +29,7 @@
 //! ```
 
 pub mod camera;
+pub mod info;
 mod merge;
 pub mod scenefile;
 mod settings;
@@ -753,12 +754,42 @@ impl Request {
 
     /// Loads, styles, transforms and merges the data files into one validated tube set.
     pub fn load(&self, report: &impl Report) -> Result<Loaded, RequestError> {
+        self.load_with(report, |_, f| load_raw(&f.input, report))
+    }
+
+    /// [`Request::load`] for data a front end already holds in memory (the Python binding's
+    /// numpy arrays): `given[k]` is data file `k` as loaded, unstyled; `DataSpec::input` only
+    /// names it in messages. The same styling, transforms and merge as files get.
+    pub fn load_given(
+        &self,
+        given: Vec<gtubes_formats::Loaded>,
+        report: &impl Report,
+    ) -> Result<Loaded, RequestError> {
+        if given.len() != self.data.len() {
+            return Err(RequestError::Invalid(format!(
+                "{} tube sets given for {} data entries",
+                given.len(),
+                self.data.len()
+            )));
+        }
+        let mut given: Vec<Option<gtubes_formats::Loaded>> = given.into_iter().map(Some).collect();
+        self.load_with(report, |k, _| {
+            Ok(given[k].take().expect("each data entry is loaded once"))
+        })
+    }
+
+    /// Loads with `raw(k, data[k])` giving each data file unstyled.
+    fn load_with(
+        &self,
+        report: &impl Report,
+        mut raw: impl FnMut(usize, &DataSpec) -> Result<gtubes_formats::Loaded, RequestError>,
+    ) -> Result<Loaded, RequestError> {
         let t0 = std::time::Instant::now();
         let tubes = match &self.data[..] {
             [one] if self.scene_file.is_none() && one.is_plain() => {
-                style::apply(load_raw(&one.input, report)?, &one.style, report)?
+                style::apply(raw(0, one)?, &one.style, report)?
             }
-            _ => merge::merge(self, report)?,
+            _ => merge::merge(self, report, raw)?,
         };
         Ok(Loaded {
             tubes,

@@ -14,7 +14,12 @@ use gtubes_tubes::TubeSet;
 use crate::{MaterialKind, Report, Request, RequestError};
 
 /// Loads, styles, transforms and merges every data file of `req`.
-pub(crate) fn merge(req: &Request, report: &impl Report) -> Result<TubeSet, RequestError> {
+/// `raw(k, data[k])` gives file `k` unstyled (read from disk, or held in memory by a front end).
+pub(crate) fn merge(
+    req: &Request,
+    report: &impl Report,
+    mut raw: impl FnMut(usize, &crate::DataSpec) -> Result<gtubes_formats::Loaded, RequestError>,
+) -> Result<TubeSet, RequestError> {
     let default_color = gtubes_scene::SceneOptions::default().default_color;
     let name = req
         .scene_file
@@ -44,7 +49,7 @@ pub(crate) fn merge(req: &Request, report: &impl Report) -> Result<TubeSet, Requ
                 what()
             )));
         }
-        let raw = crate::load_raw(&f.input, report).map_err(in_file)?;
+        let raw = raw(k, f).map_err(in_file)?;
         let mut set = crate::style::apply(raw, style, report).map_err(in_file)?;
         let tubes_error = |what: String| move |source| RequestError::Tubes { what, source };
         // The file's `opacity` multiplies its `opacity_by` rule.

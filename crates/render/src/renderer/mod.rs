@@ -26,6 +26,7 @@ pub mod transparency;
 use gtubes_math::{Ray, Vec3};
 use gtubes_scene::Traceable;
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use crate::light::{cos_of_degrees, Light, Sky};
@@ -329,6 +330,11 @@ impl Buffers {
     pub fn frame(&self) -> &Frame {
         &self.frame
     }
+
+    /// The last frame rendered into these buffers, kept without a copy.
+    pub fn into_frame(self) -> Frame {
+        self.frame
+    }
 }
 
 /// [`render_progressive`] into reused buffers; returns the finished frame.
@@ -337,8 +343,25 @@ pub fn render_into<'b, S: Traceable>(
     cam: &Camera,
     settings: &RenderSettings,
     buffers: &'b mut Buffers,
-    mut on_frame: impl FnMut(u32, u32),
+    on_frame: impl FnMut(u32, u32),
 ) -> &'b Frame {
+    let never = AtomicBool::new(false);
+    render_cancellable(scene, cam, settings, buffers, on_frame, &never)
+        .expect("a render that is never cancelled finishes")
+}
+
+/// [`render_into`] that stops soon after `cancel` becomes true (checked before each band of
+/// [`TILE`] rows, so within one band's time per worker), for front ends that interrupt a long
+/// render (the Python binding's Ctrl+C). Returns `None` when cancelled: the buffers then hold
+/// a partial frame and the last finished frame is lost.
+pub fn render_cancellable<'b, S: Traceable>(
+    scene: &S,
+    cam: &Camera,
+    settings: &RenderSettings,
+    buffers: &'b mut Buffers,
+    mut on_frame: impl FnMut(u32, u32),
+    cancel: &AtomicBool,
+) -> Option<&'b Frame> {
     let setup = Setup::new(scene, cam, settings);
     let planned = settings.spp.max(1);
     let (w, h) = (cam.width, cam.height);
@@ -351,19 +374,22 @@ pub fn render_into<'b, S: Traceable>(
     for index in 0..planned {
         match settings.renderer {
             RendererKind::Raycast => match setup.layered {
-                None => pass(cam, acc, index, |x, y| {
+                None => pass(cam, acc, index, cancel, |x, y| {
                     raycast::sample(scene, cam, &setup, x, y, index)
                 }),
-                Some(mode) => pass(cam, acc, index, |x, y| {
+                Some(mode) => pass(cam, acc, index, cancel, |x, y| {
                     raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
                 }),
             },
-            RendererKind::Scivis => pass(cam, acc, index, |x, y| {
+            RendererKind::Scivis => pass(cam, acc, index, cancel, |x, y| {
                 scivis::sample(scene, cam, &setup, x, y, index)
             }),
-            RendererKind::PathTracer => pass(cam, acc, index, |x, y| {
+            RendererKind::PathTracer => pass(cam, acc, index, cancel, |x, y| {
                 path::sample(scene, cam, &setup, x, y, index)
             }),
+        }
+        if cancel.load(Ordering::Relaxed) {
+            return None;
         }
         done += 1;
         on_frame(done, planned);
@@ -401,7 +427,7 @@ pub fn render_into<'b, S: Traceable>(
                 depth[i] = a.depth;
             }
         });
-    frame
+    Some(frame)
 }
 
 /// Per-pixel sums.
@@ -425,13 +451,17 @@ impl Default for Accum {
 }
 
 /// Adds one sample per pixel, `pixel(x, y)`, over the frame in parallel bands of blocks.
-fn pass<F>(cam: &Camera, acc: &mut [Accum], index: u32, pixel: F)
+/// Bands left when `cancel` is set are skipped.
+fn pass<F>(cam: &Camera, acc: &mut [Accum], index: u32, cancel: &AtomicBool, pixel: F)
 where
     F: Fn(u32, u32) -> PixelSample + Sync,
 {
     let w = cam.width;
     let band = (w * TILE) as usize;
     acc.par_chunks_mut(band).enumerate().for_each(|(bi, acc)| {
+        if cancel.load(Ordering::Relaxed) {
+            return;
+        }
         let y0 = bi as u32 * TILE;
         let rows = (acc.len() / w as usize) as u32;
         for x0 in (0..w).step_by(TILE as usize) {
