@@ -71,6 +71,10 @@ pub struct Scene {
     scene: Arc<gtubes_scene::Scene>,
     file: Option<FileInfo>,
     label: String,
+    /// Frame and accumulation memory kept between renders (80 MB at 1024²: allocating it per
+    /// frame costs page faults comparable to the render, as `gtubes bench` notes); a render
+    /// that finds it in use by another thread allocates its own.
+    buffers: Mutex<Buffers>,
 }
 
 /// The `Tubes` in `obj` (one, or a list or tuple of them).
@@ -121,14 +125,15 @@ fn check_memory((w, h): (u32, u32)) -> PyResult<()> {
 impl Scene {
     /// Renders one frame with the scene's defaults and `kwargs`; `spp_one` for the depth AOV
     /// (the centre ray's, the same for any number of samples).
-    fn frame(
+    fn frame<T: Send>(
         &self,
         py: Python<'_>,
         camera: &Camera,
         size: (u32, u32),
         kwargs: Option<&Bound<'_, PyDict>>,
         spp_one: bool,
-    ) -> PyResult<Frame> {
+        take: impl FnOnce(&Frame) -> T + Send,
+    ) -> PyResult<T> {
         let o = options::parse(kwargs, Accept::Render)?;
         let mut req = self.req.clone();
         req.apply(&o.render);
@@ -161,9 +166,18 @@ impl Scene {
             if let Err(e) = settings.check(scene) {
                 return Some(Err(e.to_string()));
             }
-            let mut b = Buffers::default();
-            gtubes_render::render_cancellable(scene, &cam, &settings, &mut b, |_, _| {}, cancel)?;
-            Some(Ok(b.into_frame()))
+            let mut own;
+            let mut shared = self.buffers.try_lock().ok();
+            let b: &mut Buffers = match shared.as_deref_mut() {
+                Some(b) => b,
+                None => {
+                    own = Buffers::default();
+                    &mut own
+                }
+            };
+            let f =
+                gtubes_render::render_cancellable(scene, &cam, &settings, b, |_, _| {}, cancel)?;
+            Some(Ok(take(f)))
         })?;
         out.map_err(error::value)
     }
@@ -262,6 +276,7 @@ impl Scene {
             scene: Arc::new(scene),
             file,
             label,
+            buffers: Mutex::new(Buffers::default()),
         })
     }
 
@@ -280,13 +295,14 @@ impl Scene {
         size: (u32, u32),
         settings: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let f = self.frame(py, camera, size, settings, false)?;
-        let (w, h) = (f.width as usize, f.height as usize);
-        let mut rgba = Vec::with_capacity(w * h * 4);
-        for (c, d) in f.rgb.chunks_exact(3).zip(&f.depth) {
-            rgba.extend_from_slice(c);
-            rgba.push(if d.is_finite() { 1.0 } else { 0.0 });
-        }
+        let (w, h, rgba) = self.frame(py, camera, size, settings, false, |f| {
+            let mut rgba = Vec::with_capacity(f.depth.len() * 4);
+            for (c, d) in f.rgb.chunks_exact(3).zip(&f.depth) {
+                rgba.extend_from_slice(c);
+                rgba.push(if d.is_finite() { 1.0 } else { 0.0 });
+            }
+            (f.width as usize, f.height as usize, rgba)
+        })?;
         let a = Array3::from_shape_vec((h, w, 4), rgba).map_err(|e| error::value(e.to_string()))?;
         Ok(a.into_pyarray(py))
     }
@@ -301,9 +317,10 @@ impl Scene {
         size: (u32, u32),
         settings: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
-        let f = self.frame(py, camera, size, settings, true)?;
-        let a = Array2::from_shape_vec((f.height as usize, f.width as usize), f.depth)
-            .map_err(|e| error::value(e.to_string()))?;
+        let (shape, v) = self.frame(py, camera, size, settings, true, |f| {
+            ((f.height as usize, f.width as usize), f.depth.clone())
+        })?;
+        let a = Array2::from_shape_vec(shape, v).map_err(|e| error::value(e.to_string()))?;
         Ok(a.into_pyarray(py))
     }
 
@@ -317,9 +334,10 @@ impl Scene {
         size: (u32, u32),
         settings: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let f = self.frame(py, camera, size, settings, false)?;
-        let a = Array3::from_shape_vec((f.height as usize, f.width as usize, 3), f.normal)
-            .map_err(|e| error::value(e.to_string()))?;
+        let (shape, v) = self.frame(py, camera, size, settings, false, |f| {
+            ((f.height as usize, f.width as usize, 3), f.normal.clone())
+        })?;
+        let a = Array3::from_shape_vec(shape, v).map_err(|e| error::value(e.to_string()))?;
         Ok(a.into_pyarray(py))
     }
 
@@ -332,9 +350,10 @@ impl Scene {
         size: (u32, u32),
         settings: Option<&Bound<'py, PyDict>>,
     ) -> PyResult<Bound<'py, PyArray3<f32>>> {
-        let f = self.frame(py, camera, size, settings, false)?;
-        let a = Array3::from_shape_vec((f.height as usize, f.width as usize, 3), f.albedo)
-            .map_err(|e| error::value(e.to_string()))?;
+        let (shape, v) = self.frame(py, camera, size, settings, false, |f| {
+            ((f.height as usize, f.width as usize, 3), f.albedo.clone())
+        })?;
+        let a = Array3::from_shape_vec(shape, v).map_err(|e| error::value(e.to_string()))?;
         Ok(a.into_pyarray(py))
     }
 

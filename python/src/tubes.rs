@@ -282,11 +282,7 @@ fn parents<'py>(
 type Colors = (Vec<[f32; 3]>, Option<Vec<f32>>);
 
 /// Colours: (N, 3|4) floats (linear) or uint8 (sRGB); a 4th column is opacity.
-fn colors<'py>(
-    py: Python<'py>,
-    obj: &Bound<'py, PyAny>,
-    n: usize,
-) -> PyResult<Colors> {
+fn colors<'py>(py: Python<'py>, obj: &Bound<'py, PyAny>, n: usize) -> PyResult<Colors> {
     let a = asarray(py, obj)?;
     let s = shape(&a)?;
     if s.len() != 2 || s[0] != n || !(s[1] == 3 || s[1] == 4) {
