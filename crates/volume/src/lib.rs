@@ -15,5 +15,6 @@
 #![deny(missing_docs)]
 
 mod grid;
+mod sample;
 
 pub use grid::{Affine, Volume, VolumeError, Voxels};
