@@ -135,6 +135,20 @@ pub enum ErrorKind {
     /// image; the `parse_*` functions return the empty data.
     #[error("{0}")]
     Empty(String),
+    /// A NIfTI file whose data are not a 3-D or 4-D voxel grid (CIFTI, vectors, point sets).
+    #[error("{0}")]
+    NotSpatial(String),
+    /// A gzip stream that is damaged or ends early.
+    #[error("{0}")]
+    Decompress(String),
+    /// A 4-D file asked for a volume it does not have.
+    #[error("volume {index} was asked for, but the file holds {count} volume(s) (0 to {})", .count.saturating_sub(1))]
+    VolumeIndex {
+        /// The index asked for.
+        index: usize,
+        /// Volumes in the file.
+        count: usize,
+    },
     /// The PNG encoder failed.
     #[error("PNG encoding failed: {0}")]
     Png(String),

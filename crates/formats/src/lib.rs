@@ -48,6 +48,7 @@ mod tck;
 mod text;
 mod trk;
 mod trx;
+mod volume;
 mod vtk;
 mod write;
 
@@ -67,6 +68,10 @@ pub use swc::parse_swc;
 pub use tck::parse_tck;
 pub use trk::parse_trk;
 pub use trx::parse_trx;
+pub use volume::{
+    is_volume, is_volume_file, load_volume, parse_mif, parse_nifti, parse_volume, parse_vtk_points,
+    split_volume_spec, AffineSource, LoadedVolume, VolumeFormat,
+};
 pub use vtk::parse_vtk;
 pub use write::{save, save_warnings};
 

@@ -46,16 +46,16 @@ struct Cells {
 }
 
 impl Cells {
-    fn count(&self) -> usize {
+    pub(crate) fn count(&self) -> usize {
         self.off.len().saturating_sub(1)
     }
 }
 
-struct Reader<'a> {
-    b: &'a [u8],
-    pos: usize,
-    name: &'a str,
-    binary: bool,
+pub(crate) struct Reader<'a> {
+    pub(crate) b: &'a [u8],
+    pub(crate) pos: usize,
+    pub(crate) name: &'a str,
+    pub(crate) binary: bool,
 }
 
 /// Which data section attribute keywords belong to.
@@ -69,74 +69,21 @@ enum Section {
 /// Parses a legacy VTK polydata file held in memory. `name` is used only in errors and
 /// warnings.
 pub fn parse_vtk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
-    let mut r = Reader {
-        b: bytes,
-        pos: 0,
-        name,
-        binary: false,
-    };
-    let mut warnings = Vec::new();
-    // Header: version line, title (optional), format.
-    let (at, version) = r.raw_line();
-    let v = version.trim_ascii();
-    let words: Vec<&[u8]> = v
-        .split(|c| c.is_ascii_whitespace())
-        .filter(|w| !w.is_empty())
-        .collect();
-    let is_vtk = words.len() >= 4
-        && (words[0] == b"#" && words[1].eq_ignore_ascii_case(b"vtk"))
-        && words[2].eq_ignore_ascii_case(b"DataFile")
-        && words[3].eq_ignore_ascii_case(b"Version");
-    if !is_vtk {
-        return Err(r.err_at(
-            at,
-            ErrorKind::BadMagic {
-                format: "legacy VTK (first line `# vtk DataFile Version x.y`)",
-            },
-        ));
-    }
-    let ver = words
-        .get(4)
-        .and_then(|w| std::str::from_utf8(w).ok())
-        .unwrap_or("");
-    let major: u32 = ver
-        .split('.')
-        .next()
-        .and_then(|m| m.parse().ok())
-        .unwrap_or(0);
-    if !(1..=5).contains(&major) {
-        warnings.push(format!(
-            "{name}:1: version `{ver}` is not one of 1.0 to 5.1; reading on"
-        ));
-    }
-    let (_, title) = r.raw_line();
-    let is_format = |l: &[u8]| {
-        let t = l.trim_ascii();
-        t.eq_ignore_ascii_case(b"ASCII") || t.eq_ignore_ascii_case(b"BINARY")
-    };
-    let (fat, format) = if is_format(title) {
-        warnings.push(format!("{name}:2: the title line is missing"));
-        (at, title)
-    } else {
-        r.raw_line()
-    };
-    let format = format.trim_ascii();
-    if format.eq_ignore_ascii_case(b"BINARY") {
-        r.binary = true;
-    } else if !format.eq_ignore_ascii_case(b"ASCII") {
-        let f = crate::error::show_token(format);
-        return Err(r.syntax(fat, format!("expected ASCII or BINARY, found `{f}`")));
-    }
-    let Some((dat, d)) = r.keyword_line() else {
-        return Err(r.syntax(bytes.len(), "no DATASET line".into()));
-    };
+    let (mut r, mut warnings, dat, d) = Reader::open(name, bytes)?;
     if !(kw(&d, 0, b"DATASET") && kw(&d, 1, b"POLYDATA")) {
         let shown = d
             .iter()
             .map(|t| String::from_utf8_lossy(t))
             .collect::<Vec<_>>()
             .join(" ");
-        let msg = format!("expected `DATASET POLYDATA`, found `{shown}`: only polydata is read");
+        let hint = if kw(&d, 1, b"STRUCTURED_POINTS") {
+            " (this is a volume: give it as --volume or --sample)"
+        } else {
+            ""
+        };
+        let msg = format!(
+            "expected `DATASET POLYDATA`, found `{shown}`: only polydata is read as lines{hint}"
+        );
         return Err(r.syntax(dat, msg));
     }
 
@@ -392,13 +339,86 @@ pub fn parse_vtk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
     out.finish(name)
 }
 
+impl<'a> Reader<'a> {
+    /// Reads the version, title and format lines and the `DATASET` line, which it returns
+    /// split into tokens with its start, beside the warnings so far; the position is after it.
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn open(
+        name: &'a str,
+        bytes: &'a [u8],
+    ) -> Result<(Reader<'a>, Vec<String>, usize, Vec<&'a [u8]>), FormatError> {
+        let mut r = Reader {
+            b: bytes,
+            pos: 0,
+            name,
+            binary: false,
+        };
+        let mut warnings = Vec::new();
+        // Header: version line, title (optional), format.
+        let (at, version) = r.raw_line();
+        let v = version.trim_ascii();
+        let words: Vec<&[u8]> = v
+            .split(|c| c.is_ascii_whitespace())
+            .filter(|w| !w.is_empty())
+            .collect();
+        let is_vtk = words.len() >= 4
+            && (words[0] == b"#" && words[1].eq_ignore_ascii_case(b"vtk"))
+            && words[2].eq_ignore_ascii_case(b"DataFile")
+            && words[3].eq_ignore_ascii_case(b"Version");
+        if !is_vtk {
+            return Err(r.err_at(
+                at,
+                ErrorKind::BadMagic {
+                    format: "legacy VTK (first line `# vtk DataFile Version x.y`)",
+                },
+            ));
+        }
+        let ver = words
+            .get(4)
+            .and_then(|w| std::str::from_utf8(w).ok())
+            .unwrap_or("");
+        let major: u32 = ver
+            .split('.')
+            .next()
+            .and_then(|m| m.parse().ok())
+            .unwrap_or(0);
+        if !(1..=5).contains(&major) {
+            warnings.push(format!(
+                "{name}:1: version `{ver}` is not one of 1.0 to 5.1; reading on"
+            ));
+        }
+        let (_, title) = r.raw_line();
+        let is_format = |l: &[u8]| {
+            let t = l.trim_ascii();
+            t.eq_ignore_ascii_case(b"ASCII") || t.eq_ignore_ascii_case(b"BINARY")
+        };
+        let (fat, format) = if is_format(title) {
+            warnings.push(format!("{name}:2: the title line is missing"));
+            (at, title)
+        } else {
+            r.raw_line()
+        };
+        let format = format.trim_ascii();
+        if format.eq_ignore_ascii_case(b"BINARY") {
+            r.binary = true;
+        } else if !format.eq_ignore_ascii_case(b"ASCII") {
+            let f = crate::error::show_token(format);
+            return Err(r.syntax(fat, format!("expected ASCII or BINARY, found `{f}`")));
+        }
+        let Some((dat, d)) = r.keyword_line() else {
+            return Err(r.syntax(bytes.len(), "no DATASET line".into()));
+        };
+        Ok((r, warnings, dat, d))
+    }
+}
+
 /// True when token `i` is keyword `k` (case-insensitive, as VTK compares keywords).
-fn kw(t: &[&[u8]], i: usize, k: &[u8]) -> bool {
+pub(crate) fn kw(t: &[&[u8]], i: usize, k: &[u8]) -> bool {
     t.get(i).is_some_and(|w| w.eq_ignore_ascii_case(k))
 }
 
 /// Decodes VTK's `%XX` escapes in array names (`mean%20fa` is `mean fa`).
-fn unescape(n: &[u8]) -> String {
+pub(crate) fn unescape(n: &[u8]) -> String {
     let mut out = Vec::with_capacity(n.len());
     let mut i = 0;
     while i < n.len() {
@@ -435,13 +455,13 @@ fn scalar_type(t: &[u8]) -> Option<Scalar> {
 }
 
 impl<'a> Reader<'a> {
-    fn line_of(&self, at: usize) -> usize {
+    pub(crate) fn line_of(&self, at: usize) -> usize {
         1 + memchr::memchr_iter(b'\n', &self.b[..at.min(self.b.len())]).count()
     }
 
     /// An error at byte `at`: its line in an ASCII file, its offset in a binary one (where
     /// raw data can hold newline bytes, so line numbers would mislead).
-    fn err_at(&self, at: usize, kind: ErrorKind) -> FormatError {
+    pub(crate) fn err_at(&self, at: usize, kind: ErrorKind) -> FormatError {
         let loc = if self.binary {
             Location::Offset(at as u64)
         } else {
@@ -450,7 +470,7 @@ impl<'a> Reader<'a> {
         FormatError::new(self.name, loc, kind)
     }
 
-    fn syntax(&self, at: usize, msg: String) -> FormatError {
+    pub(crate) fn syntax(&self, at: usize, msg: String) -> FormatError {
         self.err_at(at, ErrorKind::Syntax(msg))
     }
 
@@ -465,7 +485,7 @@ impl<'a> Reader<'a> {
 
     /// The next non-blank line split into tokens, and its start; the position moves past its
     /// newline, where binary data begin.
-    fn keyword_line(&mut self) -> Option<(usize, Vec<&'a [u8]>)> {
+    pub(crate) fn keyword_line(&mut self) -> Option<(usize, Vec<&'a [u8]>)> {
         while self.pos < self.b.len() && self.b[self.pos].is_ascii_whitespace() {
             self.pos += 1;
         }
@@ -490,7 +510,7 @@ impl<'a> Reader<'a> {
         }
     }
 
-    fn count(&self, t: &[&[u8]], i: usize, at: usize) -> Result<usize, FormatError> {
+    pub(crate) fn count(&self, t: &[&[u8]], i: usize, at: usize) -> Result<usize, FormatError> {
         let what = String::from_utf8_lossy(t[0]);
         let tok = t
             .get(i)
@@ -516,7 +536,7 @@ impl<'a> Reader<'a> {
 
     /// Checks that `count` values of `size` bytes (binary) or at least 2 bytes (ASCII) fit in
     /// what is left of the file, before anything is allocated for them.
-    fn room(&self, count: usize, size: usize) -> Result<(), FormatError> {
+    pub(crate) fn room(&self, count: usize, size: usize) -> Result<(), FormatError> {
         let left = (self.b.len() - self.pos.min(self.b.len())) as u64;
         let need = if self.binary {
             (count as u64).saturating_mul(size as u64)
@@ -534,7 +554,7 @@ impl<'a> Reader<'a> {
     }
 
     #[inline]
-    fn token(&mut self) -> Option<(usize, &'a [u8])> {
+    pub(crate) fn token(&mut self) -> Option<(usize, &'a [u8])> {
         let b = self.b;
         let mut i = self.pos;
         while i < b.len() && b[i] <= b' ' {

@@ -12,7 +12,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use gtubes_formats::{
     parse_native, parse_swc, parse_tck, parse_trk, parse_trx, parse_tubes_bin, parse_tubes_txt,
-    parse_vtk, reseal_native, FormatError, Loaded,
+    parse_volume, parse_vtk, reseal_native, FormatError, Loaded,
 };
 
 /// Records the largest single allocation since the last reset.
@@ -202,4 +202,68 @@ fn mutated_real_files_never_panic_or_balloon() {
         eprintln!("{sub}/*{suffix}: {ok} parsed, {err} rejected");
         assert!(ok + err >= total);
     }
+}
+
+/// The volume files (NIfTI plain and gunzipped, .mif, a VTK STRUCTURED_POINTS file written
+/// here), mutated as plain bytes; one mutant in four is gzipped again, so the bounded
+/// decompression sees damaged contents too (a damaged gzip stream itself is the unit tests').
+#[test]
+fn mutated_volume_files_never_panic_or_balloon() {
+    use std::io::{Read, Write};
+    let mut inputs: Vec<(String, Vec<u8>)> = files("nifti")
+        .into_iter()
+        .chain(files("mif"))
+        .filter(|(n, _)| n.ends_with(".nii") || n.ends_with(".nii.gz") || n.ends_with(".mif"))
+        .map(|(n, b)| {
+            if n.ends_with(".gz") {
+                let mut out = Vec::new();
+                flate2::read::GzDecoder::new(&b[..])
+                    .read_to_end(&mut out)
+                    .unwrap();
+                (n, out)
+            } else {
+                (n, b)
+            }
+        })
+        .collect();
+    let mut vtk = b"# vtk DataFile Version 3.0\nv\nBINARY\nDATASET STRUCTURED_POINTS\nDIMENSIONS 4 3 2\nORIGIN 0 0 0\nSPACING 1 2 3\nPOINT_DATA 24\nSCALARS s short 1\nLOOKUP_TABLE default\n".to_vec();
+    (0..24i16).for_each(|v| vtk.extend_from_slice(&(v * 77).to_be_bytes()));
+    inputs.push(("points.vtk".into(), vtk));
+    let ascii = "# vtk DataFile Version 3.0\nv\nASCII\nDATASET STRUCTURED_POINTS\nDIMENSIONS 3 2 2\nORIGIN 0 0 0\nSPACING 1 1 1\nPOINT_DATA 12\nSCALARS s float 1\nLOOKUP_TABLE default\n0 1 2 3 4 5 6 7 8 9 10 11\n";
+    inputs.push(("points_ascii.vtk".into(), ascii.as_bytes().to_vec()));
+    assert!(inputs.len() >= 8, "{} volume inputs", inputs.len());
+    let mut rng = Rng::new(0x005E_ED0F_F00D);
+    let total = 6000;
+    let per_file = total / inputs.len() + 1;
+    let (mut ok, mut err) = (0, 0);
+    for (name, src) in &inputs {
+        for m in 0..per_file {
+            let mut input = mutate(&mut rng, src);
+            let plain_len = input.len();
+            if m % 4 == 3 {
+                let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+                e.write_all(&input).unwrap();
+                input = e.finish().unwrap();
+            }
+            let index = [None, Some(0), Some(1), Some(3)][rng.below(4)];
+            LARGEST.store(0, Ordering::Relaxed);
+            let result = parse_volume(name, &input, index);
+            let largest = LARGEST.load(Ordering::Relaxed);
+            // Voxels are kept in their own type, so memory is a small multiple of the bytes.
+            let bound = 16 * plain_len + (1 << 20);
+            assert!(
+                largest <= bound,
+                "{name}: a {largest}-byte allocation for {plain_len} input bytes"
+            );
+            match result {
+                Ok(_) => ok += 1,
+                Err(e) => {
+                    assert!(e.to_string().starts_with(name.as_str()), "{e}");
+                    err += 1;
+                }
+            }
+        }
+    }
+    eprintln!("volumes: {ok} parsed, {err} rejected");
+    assert!(ok > 0 && err > 0);
 }
