@@ -111,6 +111,11 @@ pub fn style(a: &StyleArgs, ex: &Explicit) -> StyleOverrides {
         opacity_tf: given!(ex, a, opacity_tf),
         emission_by: given_opt!(ex, a, emission_by),
         emission_range: given_opt!(ex, a, emission_range),
+        sample: given!(ex, a, sample).map(|list| {
+            let mut list = list;
+            list.iter_mut().for_each(|s| s.outside = a.sample_outside);
+            list
+        }),
     }
 }
 

@@ -29,7 +29,7 @@ pub fn run(a: &ConvertArgs) -> Result<()> {
 /// renumbers the points.
 fn convert_one(req: &Request, a: &ConvertArgs) -> Result<gtubes_formats::Loaded> {
     let style = &req.data[0].style;
-    let mut loaded = gtubes_request::load_raw(&a.input, &job::Stderr)?;
+    let mut loaded = gtubes_request::sample::load_sampled(&a.input, style, &job::Stderr)?;
     if style.changes_anything() {
         if style.types.is_some() {
             // Type selection renumbers points, so attributes and lines no longer line up.

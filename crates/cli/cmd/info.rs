@@ -5,18 +5,23 @@ use crate::flags::InfoArgs;
 use crate::job;
 
 pub fn run(a: &InfoArgs) -> Result<()> {
+    if let Some((file, index)) = super::info_volume::volume_input(&a.input) {
+        return super::info_volume::run(a, file, index);
+    }
     let o = gtubes_request::Overrides {
         style: crate::request::style(&a.style, &crate::request::given(&a.input, &a.explicit)),
         ..Default::default()
     };
-    let input = crate::request::open(&a.input, &o)?.load(&job::Stderr)?;
+    let req = crate::request::open(&a.input, &o)?;
+    let input = req.load(&job::Stderr)?;
     // A data file (not a scene file): what it holds besides the geometry (attributes, SWC
     // types, header), from the file as loaded before styling (read a second time, quietly).
     let file = if a.input.to_ascii_lowercase().ends_with(".toml") {
         None
     } else {
-        Some(describe(&gtubes_request::load_raw(
+        Some(describe(&gtubes_request::sample::load_sampled(
             &a.input,
+            &req.data[0].style,
             &gtubes_request::Quiet,
         )?))
     };

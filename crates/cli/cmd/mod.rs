@@ -3,6 +3,7 @@ pub mod bench_mesh;
 pub mod convert;
 pub mod generate;
 pub mod info;
+pub mod info_volume;
 pub mod render;
 pub mod tessellate;
 pub mod view;

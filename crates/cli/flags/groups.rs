@@ -162,6 +162,16 @@ pub struct StyleArgs {
     /// Attribute values that emit nothing and full strength, MIN,MAX (default: the data range).
     #[arg(long, value_parser = parse_range, value_name = "MIN,MAX", allow_hyphen_values = true)]
     pub emission_range: Option<[f32; 2]>,
+    /// Sample a volume (NIfTI .nii/.nii.gz, MRtrix .mif/.mih, VTK STRUCTURED_POINTS) at every
+    /// point, trilinearly, and add it as the per-point attribute NAME (default: the file's
+    /// name) for --color-by, --radius-by, --opacity-by; INDEX picks a volume of a 4-D file.
+    /// Repeatable. Points and volume must share a frame (RAS+ mm, as .trk/.tck/TRX are read).
+    #[arg(long, value_name = "FILE[:INDEX][:NAME]", value_parser = gtubes_request::sample::SampleSpec::parse)]
+    pub sample: Vec<gtubes_request::sample::SampleSpec>,
+    /// What points outside a sampled volume's box get: nan, nearest (the value at the nearest
+    /// point of the box) or a number.
+    #[arg(long, value_name = "nan|nearest|VALUE", default_value = "nan", allow_hyphen_values = true, value_parser = gtubes_request::sample::Outside::parse)]
+    pub sample_outside: gtubes_request::sample::Outside,
 }
 
 /// Tessellation presets (`gtubes-mesh` `Quality`).

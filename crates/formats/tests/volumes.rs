@@ -21,11 +21,19 @@ fn repo_root() -> PathBuf {
         .join("../..")
 }
 
-/// `../shared/data` beside the repository, or `$GTUBES_SHARED_DATA` (for a worktree elsewhere).
+/// The shared data: `$GTUBES_SHARED_DATA`, or `shared/data` beside the repository or beside
+/// the folder of its worktrees.
 fn shared() -> PathBuf {
-    std::env::var_os("GTUBES_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| repo_root().join("../shared/data"))
+    if let Some(d) = std::env::var_os("GTUBES_SHARED_DATA") {
+        return PathBuf::from(d);
+    }
+    // Beside the repository, or beside the folder of its worktrees.
+    let beside = repo_root().join("../shared/data");
+    if beside.is_dir() {
+        beside
+    } else {
+        repo_root().join("../../shared/data")
+    }
 }
 
 /// The file in the repo's test data, else in shared/data, else `None` (skipped).

@@ -30,6 +30,7 @@
 
 pub mod camera;
 mod merge;
+pub mod sample;
 pub mod scenefile;
 mod settings;
 pub mod style;
@@ -309,6 +310,8 @@ pub struct StyleSpec {
     pub emission_by: Option<String>,
     /// Attribute values that emit nothing and full strength.
     pub emission_range: Option<[f32; 2]>,
+    /// Volumes sampled onto the points as attributes before the rules above ([`sample`]).
+    pub sample: Vec<sample::SampleSpec>,
 }
 
 impl Default for StyleSpec {
@@ -329,6 +332,7 @@ impl Default for StyleSpec {
             opacity_tf: "0:0.05,1:1".into(),
             emission_by: None,
             emission_range: None,
+            sample: Vec::new(),
         }
     }
 }
@@ -538,6 +542,7 @@ pub struct StyleOverrides {
     pub opacity_tf: Option<String>,
     pub emission_by: Option<String>,
     pub emission_range: Option<[f32; 2]>,
+    pub sample: Option<Vec<sample::SampleSpec>>,
 }
 
 impl StyleOverrides {
@@ -550,7 +555,7 @@ impl StyleOverrides {
         macro_rules! set_opt {
             ($($f:ident),*) => { $( if self.$f.is_some() { s.$f = self.$f.clone(); } )* };
         }
-        set!(radius_scale, colormap, opacity_tf);
+        set!(radius_scale, colormap, opacity_tf, sample);
         set_opt!(
             radius,
             radius_by,
@@ -755,9 +760,11 @@ impl Request {
     pub fn load(&self, report: &impl Report) -> Result<Loaded, RequestError> {
         let t0 = std::time::Instant::now();
         let tubes = match &self.data[..] {
-            [one] if self.scene_file.is_none() && one.is_plain() => {
-                style::apply(load_raw(&one.input, report)?, &one.style, report)?
-            }
+            [one] if self.scene_file.is_none() && one.is_plain() => style::apply(
+                sample::load_sampled(&one.input, &one.style, report)?,
+                &one.style,
+                report,
+            )?,
             _ => merge::merge(self, report)?,
         };
         Ok(Loaded {

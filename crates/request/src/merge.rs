@@ -44,7 +44,7 @@ pub(crate) fn merge(req: &Request, report: &impl Report) -> Result<TubeSet, Requ
                 what()
             )));
         }
-        let raw = crate::load_raw(&f.input, report).map_err(in_file)?;
+        let raw = crate::sample::load_sampled(&f.input, style, report).map_err(in_file)?;
         let mut set = crate::style::apply(raw, style, report).map_err(in_file)?;
         let tubes_error = |what: String| move |source| RequestError::Tubes { what, source };
         // The file's `opacity` multiplies its `opacity_by` rule.

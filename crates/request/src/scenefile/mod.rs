@@ -100,11 +100,11 @@ fn parse(path: &Path, text: &str) -> Result<Request, RequestError> {
             }
             p.to_string_lossy().into_owned()
         };
-        files.push(data_spec(
-            format!("data[{}] ({name})", k + 1),
-            input,
-            &entry,
-        ));
+        let mut spec = data_spec(format!("data[{}] ({name})", k + 1), input, &entry);
+        spec.style.sample =
+            crate::sample::from_scene(entry.sample.as_ref(), entry.sample_outside.as_ref(), dir)
+                .map_err(|(span, msg)| error(path, text, Some(span), &msg))?;
+        files.push(spec);
     }
     let mut req = Request::for_input(crate::DEMO);
     // A scene file's renderer defaults to the ray caster, whatever its data.
@@ -179,6 +179,8 @@ fn data_spec(label: String, input: String, e: &DataToml) -> DataSpec {
             opacity_tf: e.opacity_tf.as_ref().map_or(d.opacity_tf, |t| t.0.clone()),
             emission_by: e.emission_by.clone(),
             emission_range: e.emission_range.map(|v| v.0),
+            // Filled in by the caller, which knows the scene file's directory.
+            sample: Vec::new(),
         },
         material,
         opacity: e.opacity.map_or(1.0, |o| o.0),

@@ -50,6 +50,10 @@ pub struct DataToml {
     pub opacity_tf: Option<OpacityTf>,
     pub emission_by: Option<String>,
     pub emission_range: Option<Range>,
+    /// Volumes sampled onto the points: `"FILE[:INDEX][:NAME]"` or a list of them.
+    pub sample: Option<Spanned<crate::sample::SampleList>>,
+    /// What points outside a sampled volume get: `"nan"`, `"nearest"` or a number.
+    pub sample_outside: Option<Spanned<toml::Value>>,
 }
 
 /// `[camera]`.
