@@ -368,3 +368,91 @@ fn qform_fallback_follows_nifti1_io() {
     }
     assert!(checked >= 3, "{checked} files with a qform");
 }
+
+/// The same image as `.mif`, `.mif.gz` and `.mih` + data file: the same voxels and affine.
+#[test]
+fn mif_gz_and_mih_read_the_same_image() {
+    use std::io::Write;
+    let root = repo_root().join("tests/data/mif");
+    let mif = std::fs::read(root.join("derived_mrtrix_test_data_tcksample_fa.mif")).unwrap();
+    let a = gtubes_formats::parse_volume("fa.mif", &mif, None).unwrap();
+    // gzip of the whole file.
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    e.write_all(&mif).unwrap();
+    let gz = e.finish().unwrap();
+    let b = gtubes_formats::parse_volume("fa.mif.gz", &gz, None).unwrap();
+    assert!(b.gzip);
+    assert_eq!(b.volume.voxels(), a.volume.voxels());
+    assert_eq!(b.volume.to_world(), a.volume.to_world());
+    // Header and data apart: `file: NAME OFFSET`.
+    let text = std::str::from_utf8(&mif[..256]).unwrap();
+    let end = text.find("file:").unwrap();
+    let dir = std::env::temp_dir().join(format!("gtubes_mih_{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let header = format!("{}file: fa.dat 8\nEND\n", &text[..end]);
+    std::fs::write(dir.join("fa.mih"), header).unwrap();
+    let mut dat = vec![0u8; 8];
+    dat.extend_from_slice(&mif[256..]);
+    std::fs::write(dir.join("fa.dat"), &dat).unwrap();
+    let c = load_volume(&dir.join("fa.mih"), None).unwrap();
+    assert_eq!(c.volume.voxels(), a.volume.voxels());
+    assert_eq!(c.volume.to_world(), a.volume.to_world());
+    // A data file too short for the header: an error naming the data file.
+    std::fs::write(dir.join("fa.dat"), &dat[..100]).unwrap();
+    let e = load_volume(&dir.join("fa.mih"), None).unwrap_err();
+    assert!(
+        e.to_string().contains("fa.dat") && e.to_string().contains("truncated"),
+        "{e}"
+    );
+    // From memory the data file cannot be opened: said so.
+    let e =
+        gtubes_formats::parse_volume("fa.mih", &std::fs::read(dir.join("fa.mih")).unwrap(), None)
+            .unwrap_err();
+    assert!(e.to_string().contains("separate file `fa.dat`"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// NIfTI-2 in big-endian order (no real file has one): nibabel's NIfTI-2 example with every
+/// header field and voxel byte-swapped reads as the original does.
+#[test]
+fn nifti2_big_endian_reads_as_little_endian() {
+    use std::io::Read;
+    let raw =
+        std::fs::read(repo_root().join("tests/data/nifti/nibabel_example_nifti2.nii.gz")).unwrap();
+    let mut le = Vec::new();
+    flate2::read::GzDecoder::new(&raw[..])
+        .read_to_end(&mut le)
+        .unwrap();
+    let mut be = le.clone();
+    let mut swap = |at: usize, size: usize, count: usize| {
+        for k in 0..count {
+            be[at + k * size..at + (k + 1) * size].reverse();
+        }
+    };
+    // (offset, field size, count) of every numeric field of nifti2.h.
+    for (at, size, count) in [
+        (0, 4, 1),    // sizeof_hdr
+        (12, 2, 2),   // datatype, bitpix
+        (16, 8, 8),   // dim
+        (80, 8, 3),   // intent_p1..3
+        (104, 8, 8),  // pixdim
+        (168, 8, 1),  // vox_offset
+        (176, 8, 6),  // scl_slope .. toffset
+        (224, 8, 2),  // slice_start, slice_end
+        (344, 4, 2),  // qform_code, sform_code
+        (352, 8, 18), // quatern_b .. srow_z
+        (496, 4, 3),  // slice_code, xyzt_units, intent_code
+    ] {
+        swap(at, size, count);
+    }
+    let vo = i64::from_le_bytes(le[168..176].try_into().unwrap()) as usize;
+    let n = (le.len() - vo) / 2;
+    swap(vo, 2, n);
+    let a = gtubes_formats::parse_volume("le.nii", &le, Some(1)).unwrap();
+    let b = gtubes_formats::parse_volume("be.nii", &be, Some(1)).unwrap();
+    assert_eq!(b.format, VolumeFormat::Nifti2);
+    assert!(b.stored_type.contains("big-endian") && !a.stored_type.contains("big-endian"));
+    assert_eq!(a.volume.voxels(), b.volume.voxels());
+    assert_eq!(a.volume.to_world(), b.volume.to_world());
+    assert_eq!(a.volume.dims(), [32, 20, 12]);
+}
