@@ -12,6 +12,10 @@
 //! [`Header`] of a streamline input is kept in [`Loaded::header`] for its writer). Writers save renders: 8-bit RGB PNG ([`write_png_rgb8`]) and
 //! NumPy `.npy` float arrays for depth and other AOVs ([`write_npy_f32`]).
 //!
+//! Volumes (NIfTI-1/2, MRtrix `.mif`/`.mih`, VTK `STRUCTURED_POINTS`) are read by
+//! [`load_volume`] / [`parse_volume`] into a validated `gtubes_volume::Volume` in the same
+//! RAS+ mm frame as the streamline readers ([`LoadedVolume`] adds the header facts).
+//!
 //! Every parser takes `&[u8]`, so tests and fuzzers need no files. Every failure is a
 //! [`FormatError`] naming the file and the line, byte or point; parsers never panic on input.
 //! Oddities that do not stop a load (a parent id that no sample has) come back as warnings,
