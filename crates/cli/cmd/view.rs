@@ -31,7 +31,12 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     o.transparency = ex.has("transparency").then(|| a.transparency.into());
     let req = crate::request::open(&a.input, &o)?;
     let c = &req.camera;
-    let styled = req.data.iter().any(|d| d.style.changes_anything());
+    // Sampled volumes are attributes the viewer's own loader would not add: load through the
+    // request then.
+    let styled = req
+        .data
+        .iter()
+        .any(|d| d.style.changes_anything() || !d.style.sample.is_empty());
     let posed = c.is_posed() || a.camera.print_camera;
     let mut view = match c.pos {
         Some(pos) => {

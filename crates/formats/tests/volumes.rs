@@ -456,3 +456,46 @@ fn nifti2_big_endian_reads_as_little_endian() {
     assert_eq!(a.volume.to_world(), b.volume.to_world());
     assert_eq!(a.volume.dims(), [32, 20, 12]);
 }
+
+/// Hostile versions of real files: each a named error with the file and where.
+#[test]
+fn hostile_real_files_are_named_errors() {
+    use std::io::Read;
+    let gz = std::fs::read(repo_root().join("tests/data/nifti/dipy_small_25.nii.gz")).unwrap();
+    // A gzip stream cut short, before and inside the volume asked for.
+    let e = gtubes_formats::parse_volume("cut.nii.gz", &gz[..gz.len() / 2], Some(25)).unwrap_err();
+    assert!(matches!(e.kind, ErrorKind::Decompress(_)), "{e}");
+    assert!(e.to_string().starts_with("cut.nii.gz: byte "), "{e}");
+    // The first volume lies in the first half: it still loads.
+    assert!(gtubes_formats::parse_volume("cut.nii.gz", &gz[..gz.len() / 2], Some(0)).is_ok());
+    let mut nii = Vec::new();
+    flate2::read::GzDecoder::new(&gz[..])
+        .read_to_end(&mut nii)
+        .unwrap();
+    // Plain, cut: every volume the header claims must be there.
+    let e = gtubes_formats::parse_volume("cut.nii", &nii[..nii.len() - 1], Some(0)).unwrap_err();
+    assert!(matches!(e.kind, ErrorKind::Truncated { .. }), "{e}");
+    // A bomb: dims that claim 32767³ voxels of float64 in a 4 KiB stream.
+    let mut big = nii[..352].to_vec();
+    for (i, d) in [4i16, 32767, 32767, 32767, 1].iter().enumerate() {
+        big[40 + 2 * i..42 + 2 * i].copy_from_slice(&d.to_le_bytes());
+    }
+    big[70..72].copy_from_slice(&64i16.to_le_bytes());
+    big[72..74].copy_from_slice(&64i16.to_le_bytes());
+    let mut e = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::best());
+    std::io::Write::write_all(&mut e, &big).unwrap();
+    std::io::Write::write_all(&mut e, &vec![0u8; 1 << 20]).unwrap();
+    let bomb = e.finish().unwrap();
+    let err = gtubes_formats::parse_volume("bomb.nii.gz", &bomb, None).unwrap_err();
+    assert!(matches!(err.kind, ErrorKind::TooLarge(_)), "{err}");
+    assert!(err.to_string().contains("gzip bomb"), "{err}");
+    // datatype/bitpix mismatch, vox_offset past the end, at their byte offsets.
+    let mut bad = nii.clone();
+    bad[72..74].copy_from_slice(&16i16.to_le_bytes());
+    let e = gtubes_formats::parse_volume("bits.nii", &bad, None).unwrap_err();
+    assert_eq!(e.location, gtubes_formats::Location::Offset(72), "{e}");
+    let mut bad = nii.clone();
+    bad[108..112].copy_from_slice(&1e9f32.to_le_bytes());
+    let e = gtubes_formats::parse_volume("far.nii", &bad, None).unwrap_err();
+    assert!(matches!(e.kind, ErrorKind::Truncated { .. }), "{e}");
+}
