@@ -213,7 +213,12 @@ fn mutated_volume_files_never_panic_or_balloon() {
     let mut inputs: Vec<(String, Vec<u8>)> = files("nifti")
         .into_iter()
         .chain(files("mif"))
-        .filter(|(n, _)| n.ends_with(".nii") || n.ends_with(".nii.gz") || n.ends_with(".mif"))
+        .chain(files("vtk_volume"))
+        .filter(|(n, _)| {
+            [".nii", ".nii.gz", ".mif", ".vtk"]
+                .iter()
+                .any(|e| n.ends_with(e))
+        })
         .map(|(n, b)| {
             if n.ends_with(".gz") {
                 let mut out = Vec::new();

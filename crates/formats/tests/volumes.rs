@@ -499,3 +499,37 @@ fn hostile_real_files_are_named_errors() {
     let e = gtubes_formats::parse_volume("far.nii", &bad, None).unwrap_err();
     assert!(matches!(e.kind, ErrorKind::Truncated { .. }), "{e}");
 }
+
+/// STRUCTURED_POINTS as VTK 9.7.2's `vtkStructuredPointsWriter` writes them (ASCII and BINARY,
+/// `SPACING` before `ORIGIN`, a `FIELD` after the scalars): a 5x4x3 `short` ramp
+/// `100 i + 10 j + k − 17` at origin (−10, 2.5, 7), spacing (0.5, 2, 1.25).
+#[test]
+fn vtk_written_structured_points_read_back() {
+    for f in [
+        "vtk9_structured_points_ascii.vtk",
+        "vtk9_structured_points_binary.vtk",
+    ] {
+        let p = repo_root().join("tests/data/vtk_volume").join(f);
+        assert!(gtubes_formats::is_volume_file(&p), "{f}");
+        let l = load_volume(&p, None).unwrap();
+        assert_eq!(l.format, VolumeFormat::VtkStructuredPoints);
+        assert_eq!(l.description, "ramp value");
+        let v = &l.volume;
+        assert_eq!(v.dims(), [5, 4, 3]);
+        assert_eq!(v.voxels().type_name(), "int16");
+        for (i, j, k) in [(0, 0, 0), (4, 0, 0), (0, 3, 0), (2, 1, 2), (4, 3, 2)] {
+            assert_eq!(
+                v.value(i, j, k),
+                (100 * i + 10 * j + k) as f64 - 17.0,
+                "{f}"
+            );
+        }
+        assert_eq!(
+            v.to_world().apply([4.0, 3.0, 2.0]),
+            [-10.0 + 2.0, 2.5 + 6.0, 7.0 + 2.5]
+        );
+        // The polydata reader points at the volume path.
+        let e = load(&p).unwrap_err().to_string();
+        assert!(e.contains("this is a volume"), "{e}");
+    }
+}
