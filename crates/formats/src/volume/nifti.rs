@@ -81,6 +81,8 @@ struct Header {
     intent_code: i32,
     intent_name: String,
     descrip: String,
+    /// Spatial units (`xyzt_units & 7`): 1 metre, 2 mm, 3 micron, 0 unknown.
+    space_units: u8,
 }
 
 impl Header {
@@ -113,6 +115,7 @@ impl Header {
                 intent_code: i16_(68) as i32,
                 intent_name: text(328, 344),
                 descrip: text(148, 228),
+                space_units: b[123] & 7,
             }
         } else {
             Header {
@@ -132,6 +135,7 @@ impl Header {
                 intent_code: i32_(504),
                 intent_name: text(508, 524),
                 descrip: text(240, 320),
+                space_units: (i32_(500) & 7) as u8,
             }
         }
     }
@@ -399,8 +403,30 @@ fn affine(
     warnings: &mut Vec<String>,
     name: &str,
 ) -> (Affine, AffineSource) {
+    match h.space_units {
+        1 | 3 => {
+            warnings.push(format!(
+            "{name}: xyzt_units says the axes are in {}; the affine is used as millimetres, as \
+             nibabel and the tractography readers use it",
+            if h.space_units == 1 { "metres" } else { "microns" }
+        ))
+        }
+        _ => {}
+    }
     if h.sform_code > 0 {
-        return (Affine(h.srow), AffineSource::Sform);
+        if Affine(h.srow).inverse().is_some() {
+            return (Affine(h.srow), AffineSource::Sform);
+        }
+        warnings.push(format!(
+            "{name}: sform_code {} but the sform {:?} is singular or not finite; using the {}",
+            h.sform_code,
+            h.srow,
+            if h.qform_code > 0 {
+                "qform"
+            } else {
+                "voxel sizes"
+            }
+        ));
     }
     let zoom = |i: usize| {
         let z = h.pixdim[i];
@@ -543,6 +569,19 @@ mod tests {
             let w = l.volume.to_world().apply([0.0, 0.0, 0.0]);
             assert_eq!(w, [1.0, -0.5, 0.0]);
         }
+    }
+
+    #[test]
+    fn a_singular_sform_falls_back_to_the_qform_with_a_warning() {
+        let mut f = nifti1(Endian::Little, [3, 2, 2, 2, 1, 1, 1, 1], 2, 8, &[1; 8]);
+        f[254..256].copy_from_slice(&1i16.to_le_bytes()); // sform_code 1, srow all zero
+        f[252..254].copy_from_slice(&1i16.to_le_bytes()); // qform_code 1, identity quaternion
+        f[123] = 3; // microns
+        let l = parse_nifti("s.nii", &f, None).unwrap();
+        assert_eq!(l.affine_source, AffineSource::Qform);
+        assert_eq!(l.volume.to_world().apply([1.0, 1.0, 1.0]), [1.0, 1.0, 1.0]);
+        assert_eq!(l.warnings.len(), 2, "{:?}", l.warnings);
+        assert!(l.warnings[0].contains("microns") && l.warnings[1].contains("singular"));
     }
 
     #[test]
