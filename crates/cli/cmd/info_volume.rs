@@ -124,7 +124,7 @@ pub fn run(a: &InfoArgs, file: &str, index: Option<usize>) -> Result<()> {
 
 /// Up to 6 significant digits, no trailing zeros.
 fn g(x: f64) -> String {
-    if x == 0.0 {
+    if x.abs() < 5e-10 {
         return "0".into();
     }
     let s = format!(
