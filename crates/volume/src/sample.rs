@@ -69,30 +69,33 @@ impl Volume {
     }
 }
 
-/// The lower corner and weight along one axis, the index clamped to `[0, n − 1]`.
+/// The lower corner, the weight and the step to the upper corner (0 on the last voxel) along
+/// one axis of `n` voxels, the index clamped to `[0, n − 1]`. After the clamp the index is
+/// non-negative, so truncation is the floor (`f64::floor` is a libm call on baseline x86-64).
 #[inline]
-fn axis(x: f64, n: u32) -> (usize, usize, f64) {
-    let hi = (n - 1) as f64;
-    let x = x.clamp(0.0, hi);
-    let i0 = (x.floor() as usize).min(n as usize - 1);
-    let i1 = (i0 + 1).min(n as usize - 1);
-    (i0, i1, x - i0 as f64)
+fn axis(x: f64, n: u32) -> (usize, f64, usize) {
+    let x = x.clamp(0.0, (n - 1) as f64);
+    let i0 = (x as usize).min(n as usize - 1);
+    let step = usize::from(i0 + 1 < n as usize);
+    (i0, x - i0 as f64, step)
 }
 
 /// Trilinear interpolation of the raw values around `index` (already known to be in the box).
 #[inline]
 fn trilinear<T: Copy + Into<f64>>(data: &[T], dims: [u32; 3], index: [f64; 3]) -> f64 {
-    let (x0, x1, fx) = axis(index[0], dims[0]);
-    let (y0, y1, fy) = axis(index[1], dims[1]);
-    let (z0, z1, fz) = axis(index[2], dims[2]);
+    let (x0, fx, sx) = axis(index[0], dims[0]);
+    let (y0, fy, sy) = axis(index[1], dims[1]);
+    let (z0, fz, sz) = axis(index[2], dims[2]);
     let nx = dims[0] as usize;
     let nxy = nx * dims[1] as usize;
-    let at = |x: usize, y: usize, z: usize| -> f64 { data[x + nx * y + nxy * z].into() };
+    let (sy, sz) = (sy * nx, sz * nxy);
+    let b = x0 + nx * y0 + nxy * z0;
+    let at = |o: usize| -> f64 { data[b + o].into() };
     let lerp = |a: f64, b: f64, t: f64| a + (b - a) * t;
-    let c00 = lerp(at(x0, y0, z0), at(x1, y0, z0), fx);
-    let c10 = lerp(at(x0, y1, z0), at(x1, y1, z0), fx);
-    let c01 = lerp(at(x0, y0, z1), at(x1, y0, z1), fx);
-    let c11 = lerp(at(x0, y1, z1), at(x1, y1, z1), fx);
+    let c00 = lerp(at(0), at(sx), fx);
+    let c10 = lerp(at(sy), at(sy + sx), fx);
+    let c01 = lerp(at(sz), at(sz + sx), fx);
+    let c11 = lerp(at(sz + sy), at(sz + sy + sx), fx);
     lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
 }
 
