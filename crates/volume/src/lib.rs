@@ -12,8 +12,26 @@
 //!
 //! Values are `raw · slope + inter` ([`Volume::value`]); the readers turn "no scaling" (NIfTI
 //! `scl_slope` 0, MRtrix without `scaling`) into slope 1, inter 0.
+//!
+//! # Rendering
+//!
+//! A [`Medium`] is a volume made ready to render: a [`TransferFunction`] (colour map and
+//! piecewise-linear opacity over a value window, opacity as an extinction per world unit,
+//! `tf.rs`), the min/max grid for empty-space skipping ([`Macrocells`], `cells.rs`) and the
+//! emission–absorption march over a ray segment (`march.rs`). [`Slice`]s are planes through
+//! the volume coloured by it (`slice.rs`). The scene crate composes both with any scene.
 #![deny(missing_docs)]
 
+mod cells;
 mod grid;
+mod march;
+mod medium;
+mod slice;
+mod tf;
 
+pub use cells::{Macrocells, CELL};
 pub use grid::{Affine, Volume, VolumeError, Voxels};
+pub use march::{MarchQuery, Span};
+pub use medium::{Interp, Medium, MediumOptions};
+pub use slice::{Slice, SliceColor, SliceError, SliceOpacity, SlicePlane};
+pub use tf::{percentile_window, TfError, TransferFunction, TABLE};

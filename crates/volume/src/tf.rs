@@ -1,0 +1,242 @@
+//! The volume's transfer function: value → (linear RGB colour, extinction per world unit).
+//!
+//! A value window `[lo, hi]` (default: the 2nd–98th percentile of the volume,
+//! [`percentile_window`]) is scaled to `x ∈ [0, 1]` (clamped outside it), and `x` goes through a
+//! colour map and a piecewise-linear opacity, both given by the caller as functions of `x` (the
+//! front end passes the tubes' colour maps and `--opacity-tf` parser, so the syntax and the maps
+//! are the same; this crate depends on neither).
+//!
+//! # Opacity is an extinction
+//!
+//! The opacity `α(x) ∈ [0, 1]` the user writes is the opacity of a slab one `unit` thick (world
+//! units, mm for brain images; default 1), so the extinction coefficient is
+//! `σ(x) = −ln(1 − α(x)) / unit` per world unit, and a homogeneous slab of thickness `L`
+//! transmits `e^{−σL} = (1 − α)^{L/unit}` whatever the sampling step or the voxel size (the
+//! resolution dependence of ospray#308 cannot arise). `α = 1` is capped at `1 − 2⁻²⁰`
+//! (σ ≈ 13.9 per unit: a unit slab transmits 10⁻⁶).
+//!
+//! Both are baked into a table of [`TABLE`] entries over `x`, interpolated linearly: exact for
+//! the opacity at the table's nodes and for constant pieces, so a range where `α` is 0 on the
+//! nodes around it is exactly empty, which the empty-space skipping relies on
+//! ([`TransferFunction::max_extinction`] reads the same table).
+
+/// Entries of the baked table (nodes at `x = i / (TABLE − 1)`).
+pub const TABLE: usize = 1024;
+
+/// Largest opacity per unit: see "Opacity is an extinction".
+const ALPHA_MAX: f64 = 1.0 - 1.0 / 1_048_576.0;
+
+/// Why a transfer function cannot be built.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum TfError {
+    /// The window is empty, reversed or not finite.
+    #[error("volume value range {0}..{1} is not an increasing pair of finite numbers")]
+    Window(f64, f64),
+    /// The unit length is not a positive finite number.
+    #[error("volume opacity unit {0} is not a positive length")]
+    Unit(f64),
+    /// The opacity function gave a value outside `[0, 1]`.
+    #[error("volume opacity {0} at x = {1} is not in [0, 1]")]
+    Opacity(f32, f32),
+}
+
+/// One baked transfer function (module docs).
+#[derive(Clone, Debug, PartialEq)]
+pub struct TransferFunction {
+    lo: f64,
+    hi: f64,
+    unit: f64,
+    /// `[r, g, b, σ]` per node.
+    table: Vec<[f32; 4]>,
+    /// The user's opacity `α` per node (slices take it as a surface opacity).
+    alpha: Vec<f32>,
+}
+
+impl TransferFunction {
+    /// Bakes `color(x)` (linear RGB) and `opacity(x)` (opacity of a `unit`-thick slab) over the
+    /// value window `lo..hi`.
+    pub fn new(
+        (lo, hi): (f64, f64),
+        unit: f64,
+        color: impl Fn(f32) -> [f32; 3],
+        opacity: impl Fn(f32) -> f32,
+    ) -> Result<TransferFunction, TfError> {
+        if !(lo.is_finite() && hi.is_finite() && hi > lo) {
+            return Err(TfError::Window(lo, hi));
+        }
+        if !(unit.is_finite() && unit > 0.0) {
+            return Err(TfError::Unit(unit));
+        }
+        let mut table = Vec::with_capacity(TABLE);
+        let mut alpha = Vec::with_capacity(TABLE);
+        for i in 0..TABLE {
+            let x = i as f32 / (TABLE - 1) as f32;
+            let a = opacity(x);
+            if !(0.0..=1.0).contains(&a) {
+                return Err(TfError::Opacity(a, x));
+            }
+            let sigma = -(1.0 - (a as f64).min(ALPHA_MAX)).ln() / unit;
+            let [r, g, b] = color(x);
+            table.push([r, g, b, sigma as f32]);
+            alpha.push(a);
+        }
+        Ok(TransferFunction {
+            lo,
+            hi,
+            unit,
+            table,
+            alpha,
+        })
+    }
+
+    /// The value window.
+    pub fn window(&self) -> (f64, f64) {
+        (self.lo, self.hi)
+    }
+
+    /// The unit length of the opacities.
+    pub fn unit(&self) -> f64 {
+        self.unit
+    }
+
+    /// `x` of a value: `(v − lo) / (hi − lo)`, not clamped.
+    #[inline]
+    pub fn x_of(&self, v: f64) -> f64 {
+        (v - self.lo) / (self.hi - self.lo)
+    }
+
+    /// `[r, g, b, σ]` at `x` (clamped to `[0, 1]`; NaN gives all zeros: no colour, no extinction).
+    #[inline]
+    pub fn at_x(&self, x: f32) -> [f32; 4] {
+        if x.is_nan() {
+            return [0.0; 4];
+        }
+        let f = x.clamp(0.0, 1.0) * (TABLE - 1) as f32;
+        let i = (f as usize).min(TABLE - 2);
+        let w = f - i as f32;
+        let (a, b) = (self.table[i], self.table[i + 1]);
+        [0, 1, 2, 3].map(|c| a[c] + (b[c] - a[c]) * w)
+    }
+
+    /// `[r, g, b, σ]` of a (scaled) value.
+    #[inline]
+    pub fn at(&self, v: f64) -> [f32; 4] {
+        self.at_x(self.x_of(v) as f32)
+    }
+
+    /// The user's opacity `α` of a value (what a slice shows with `opacity=tf`); 0 for NaN.
+    pub fn alpha(&self, v: f64) -> f32 {
+        let x = self.x_of(v) as f32;
+        if x.is_nan() {
+            return 0.0;
+        }
+        let f = x.clamp(0.0, 1.0) * (TABLE - 1) as f32;
+        let i = (f as usize).min(TABLE - 2);
+        let w = f - i as f32;
+        self.alpha[i] + (self.alpha[i + 1] - self.alpha[i]) * w
+    }
+
+    /// The largest extinction [`TransferFunction::at`] gives for any value in `vlo..=vhi`
+    /// (0 means the range is exactly empty).
+    pub fn max_extinction(&self, vlo: f64, vhi: f64) -> f32 {
+        if vlo.is_nan() || vhi.is_nan() || vlo > vhi {
+            return 0.0;
+        }
+        // A value between nodes i and i + 1 interpolates them: the nodes from below `vlo` to
+        // above `vhi` bound every value in between.
+        let f = |v: f64| self.x_of(v).clamp(0.0, 1.0) * (TABLE - 1) as f64;
+        let (i0, i1) = (f(vlo).floor() as usize, (f(vhi).ceil() as usize).min(TABLE - 1));
+        self.table[i0..=i1]
+            .iter()
+            .map(|e| e[3])
+            .fold(0.0, f32::max)
+    }
+}
+
+/// The `p_lo`–`p_hi` percentile window of a volume's scaled values (fractions in `[0, 1]`; NaN
+/// voxels skipped), from a 4096-bin histogram over the value range (exact to a bin: for 8-bit
+/// data, exactly the voxel values). `None` when no voxel is finite. A window that collapses
+/// (a constant volume, a mask mostly of zeros) widens to the full range, then to `v ± 1/2`.
+pub fn percentile_window(vol: &crate::Volume, p_lo: f64, p_hi: f64) -> Option<(f64, f64)> {
+    let (lo, hi) = vol.range()?;
+    if hi <= lo {
+        return Some((lo - 0.5, hi + 0.5));
+    }
+    const BINS: usize = 4096;
+    let mut hist = vec![0u64; BINS];
+    let (slope, inter) = vol.scaling();
+    let k = (BINS - 1) as f64 / (hi - lo);
+    let voxels = vol.voxels();
+    let mut n = 0u64;
+    for i in 0..voxels.len() {
+        let v = voxels.raw(i) * slope + inter;
+        if v.is_nan() {
+            continue;
+        }
+        hist[(((v - lo) * k).round() as usize).min(BINS - 1)] += 1;
+        n += 1;
+    }
+    let value_at = |p: f64| {
+        let want = (p.clamp(0.0, 1.0) * n as f64).ceil().max(1.0) as u64;
+        let mut acc = 0;
+        for (b, &c) in hist.iter().enumerate() {
+            acc += c;
+            if acc >= want {
+                return lo + b as f64 / k;
+            }
+        }
+        hi
+    };
+    let (a, b) = (value_at(p_lo), value_at(p_hi));
+    Some(if b > a { (a, b) } else { (lo, hi) })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Affine, Volume, Voxels};
+
+    fn ramp(x: f32) -> f32 {
+        (x - 0.25).max(0.0) / 0.75 * 0.5
+    }
+
+    #[test]
+    fn extinction_is_per_unit_and_table_is_exact_at_nodes() {
+        let tf = TransferFunction::new((10.0, 20.0), 2.0, |x| [x, 0.0, 1.0 - x], ramp).unwrap();
+        // x = 1 (value 20 and above): α = 0.5 per 2 units → σ = ln 2 / 2.
+        let [r, _, b, s] = tf.at(25.0);
+        assert!((s - std::f32::consts::LN_2 / 2.0).abs() < 1e-6, "{s}");
+        assert_eq!((r, b), (1.0, 0.0));
+        // Below the ramp's foot nothing at all, and the range query agrees.
+        assert_eq!(tf.at(12.0)[3], 0.0);
+        assert_eq!(tf.max_extinction(0.0, 12.4), 0.0);
+        assert!(tf.max_extinction(0.0, 12.6) > 0.0);
+        assert_eq!(tf.max_extinction(f64::NAN, 1.0), 0.0);
+        assert_eq!(tf.at(f64::NAN), [0.0; 4]);
+        assert!((tf.alpha(20.0) - 0.5).abs() < 1e-6);
+        // Opacity 1 is capped, not infinite.
+        let opaque = TransferFunction::new((0.0, 1.0), 1.0, |_| [1.0; 3], |_| 1.0).unwrap();
+        assert!((opaque.at(0.5)[3] - 20.0 * std::f32::consts::LN_2).abs() < 1e-3);
+        assert!(TransferFunction::new((1.0, 1.0), 1.0, |_| [0.0; 3], ramp).is_err());
+        assert!(TransferFunction::new((0.0, 1.0), 0.0, |_| [0.0; 3], ramp).is_err());
+        assert!(TransferFunction::new((0.0, 1.0), 1.0, |_| [0.0; 3], |_| 1.5).is_err());
+    }
+
+    #[test]
+    fn percentiles_of_a_u8_volume() {
+        // Values 0..=99 once each: the 2nd and 98th percentiles are 1 and 97.
+        let v = Volume::new(
+            [10, 10, 1],
+            Voxels::U8((0..100).collect()),
+            Affine::IDENTITY,
+            1.0,
+            0.0,
+        )
+        .unwrap();
+        let (a, b) = percentile_window(&v, 0.02, 0.98).unwrap();
+        assert!((a - 1.0).abs() < 0.03 && (b - 97.0).abs() < 0.03, "{a} {b}");
+        // A constant volume gets a unit window around its value.
+        let c = Volume::new([2, 1, 1], Voxels::U8(vec![7, 7]), Affine::IDENTITY, 1.0, 0.0).unwrap();
+        assert_eq!(percentile_window(&c, 0.02, 0.98), Some((6.5, 7.5)));
+    }
+}
