@@ -25,10 +25,13 @@ mod leaf;
 mod memory;
 mod surfaces;
 mod traceable;
+mod with_volume;
 
 pub use memory::MemoryReport;
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
+pub use gtubes_volume::{MarchQuery, Span};
 pub use traceable::Traceable;
+pub use with_volume::{WithVolume, SLICE_SLOTS};
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_geom::Surface;

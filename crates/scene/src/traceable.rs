@@ -31,10 +31,19 @@
 //! surfaces of all members but one into [`SurfaceScratch::collected`] (they are few before the
 //! transmittance saturates) and interleave them with the last member's stream as it is visited.
 //! `SurfaceHit::slot` then needs the member in its high bits, which `surface_record` decodes.
+//!
+//! # A medium between the surfaces
+//!
+//! A scene may hold a participating medium (a volume: [`crate::WithVolume`]). It says so with
+//! [`Traceable::has_medium`], and the renderers then always take the surface sweep and ask
+//! [`Traceable::march`] for the emission and transmittance of each piece of the ray between
+//! consecutive surfaces (camera → first surface, between transparent surfaces, after the last),
+//! each cut exactly at the surface. Both have defaults meaning "no medium", so a scene without
+//! one compiles to the same code as before (the check is a constant `false`).
 
 use gtubes_math::{Aabb, Ray};
 
-use crate::{Hit, Scene, SurfaceHit, SurfaceMode, SurfaceScratch};
+use crate::{Hit, MarchQuery, Scene, Span, SurfaceHit, SurfaceMode, SurfaceScratch};
 
 /// A scene the renderers can trace (module docs). `Sync`: pixels are traced on rayon's pool.
 pub trait Traceable: Sync {
@@ -101,6 +110,19 @@ pub trait Traceable: Sync {
     #[inline]
     fn surface_alpha(&self, ray: &Ray, s: SurfaceHit) -> f32 {
         self.surface_record(ray, s).alpha
+    }
+
+    /// True when the scene holds a medium that [`Traceable::march`] integrates (module docs).
+    #[inline]
+    fn has_medium(&self) -> bool {
+        false
+    }
+
+    /// Emission and transmittance of the medium over `t0 < t < t1` of `ray` (`ray.dir` unit;
+    /// `t1` may be infinite): see `gtubes_volume::Medium::march`. The default is no medium.
+    #[inline]
+    fn march(&self, _ray: &Ray, _t0: f32, _t1: f32, _q: &MarchQuery) -> Span {
+        Span::EMPTY
     }
 }
 

@@ -128,6 +128,9 @@ impl RenderSettings {
                 return Err(SetupError::NoSurfaces(mode));
             }
         }
+        if scene.has_medium() && self.transparency.resolve(scene, self.opacity).is_none() {
+            return Err(SetupError::OpaqueMedium);
+        }
         Ok(())
     }
 }
@@ -142,6 +145,9 @@ pub enum SetupError {
     /// Transparency needs the surfaces along each ray and this scene cannot list them.
     #[error("this scene is opaque only: it cannot list surfaces along a ray for transparency ({0:?}); render it with opacity 1 and --transparency auto or off")]
     NoSurfaces(SurfaceMode),
+    /// A volume is shown but the transparency mode draws surfaces only (`Transparency::Off`).
+    #[error("a volume is composited through the surface sweep: --transparency off cannot show it (use auto, exact or csg, or hide the volume)")]
+    OpaqueMedium,
     /// The render-wide opacity is not a number in `[0, 1]`.
     #[error("opacity {0} is not in [0, 1]")]
     Opacity(f32),

@@ -42,6 +42,14 @@
 //! of the surfaces they cross. The sweep reports no interior surface, so a glass path inside a
 //! transparent tube needs no `glass_exit` bookkeeping there.
 //!
+//! **A medium** (a volume, `Traceable::has_medium`) is emission–absorption only: every path
+//! segment adds the light the volume emits along it (`β C_seg`, the same integral the ray
+//! caster composites) and multiplies the throughput by its transmittance; shadow rays carry
+//! its transmittance too. Nothing scatters in the volume (no in-scattering, no volume shadows
+//! on the volume itself), so the volume lights the tubes only through BSDF-sampled paths that
+//! cross it, and is itself unlit. The depth AOV is taken as in the ray caster
+//! (`transparency.rs`).
+//!
 //! Each sample also records the denoiser's AOVs: first-hit normal and albedo (base colour).
 
 use gtubes_math::{Ray, Vec3};
@@ -95,6 +103,21 @@ pub(super) fn sample<S: Traceable>(
                 transparency::choose(scene, &ray, t_min, mode, s.opacity, outside, &mut rng)
             }
         };
+        // A medium (emission–absorption, no scattering) between the path's origin and the
+        // surface it stops at, or the volume's end on a miss: its light is added with the
+        // throughput, which it then attenuates.
+        if scene.has_medium() {
+            let t0 = spawned.as_ref().map_or(0.0, |sp| sp.sweep_t_min());
+            let t1 = hit.map_or(f32::INFINITY, |h| h.t);
+            let q = transparency::march_query(rng.f32(), beta.max_element().min(1.0), false);
+            let m = scene.march(&ray, t0, t1, &q);
+            l += beta * Vec3::from(m.color);
+            beta *= m.transmittance;
+            if depth == 0 && m.t_depth < out.depth {
+                out.depth = m.t_depth;
+                out.albedo = Vec3::from(m.color) / (1.0 - m.transmittance).max(1e-6);
+            }
+        }
         let mis = |pdf_light: f32| {
             if specular {
                 1.0
@@ -117,7 +140,7 @@ pub(super) fn sample<S: Traceable>(
         }
         let Some(h) = hit else {
             if depth == 0 && !s.lights.iter().any(|li| li.escaped(ray.dir) != Vec3::ZERO) {
-                l += s.background;
+                l += beta * s.background;
             }
             for light in &s.lights {
                 let le = light.escaped(ray.dir);
@@ -128,7 +151,7 @@ pub(super) fn sample<S: Traceable>(
             break;
         };
         let color = Vec3::from(h.color);
-        if depth == 0 {
+        if depth == 0 && out.depth == f32::INFINITY {
             out.depth = h.t;
             out.normal = h.normal;
             out.albedo = color;

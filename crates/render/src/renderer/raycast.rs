@@ -51,7 +51,8 @@ pub(super) fn sample_layered<S: Traceable>(
     mode: SurfaceMode,
 ) -> PixelSample {
     let ray = ray(cam, s, x, y, index);
-    composite(scene, &ray, mode, s, |h| {
+    let jitter = || super::transparency::pixel_jitter(x, y, index, s.seed);
+    composite(scene, &ray, mode, s, jitter, |h| {
         Vec3::from(h.color) * (0.2 + 0.8 * h.normal.dot(ray.dir).abs())
     })
 }

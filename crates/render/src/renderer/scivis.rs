@@ -67,7 +67,8 @@ pub(super) fn sample<S: Traceable>(
     };
     // Transparent tubes: every exterior surface is shaded, with shadows and occlusion that
     // themselves pass through transparent tubes, and composited front to back.
-    composite(scene, &ray, mode, s, |h| {
+    let jitter = || super::transparency::pixel_jitter(x, y, index, s.seed);
+    composite(scene, &ray, mode, s, jitter, |h| {
         shade(scene, s, h, -ray.dir, &mut rng)
     })
 }

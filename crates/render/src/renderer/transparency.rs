@@ -12,16 +12,68 @@
 //! paper does. Shadow rays use the same traversal: their transmittance is the product of
 //! `1 − α` over the surfaces they cross.
 //!
+//! **A medium** (a volume, [`Traceable::has_medium`]) is composited between the surfaces: the
+//! piece of the ray from the camera (or the previous surface) to each surface is marched
+//! ([`Traceable::march`]) and added before that surface, `C += T C_seg`, `T *= T_seg`, and the
+//! piece after the last surface is marched to the volume's end; each piece ends exactly at its
+//! surface. A scene with a medium always takes this sweep (there is no closest-hit shortcut:
+//! the medium in front of an opaque surface still shows). Shadow and AO rays multiply their
+//! transmittance by the medium's, marched at the medium's coarser step. The sampling offset of
+//! the march is a fresh uniform number per pixel sample ([`pixel_jitter`]), so progressive
+//! frames average the sampling positions away.
+//!
+//! **Depth AOV** with a medium: the first surface, or the first march sample where the pixel's
+//! accumulated opacity passes [`DEPTH_OPACITY`], whichever is nearer (normal 0 there, albedo the
+//! mean colour of the volume up to that point).
+//!
 //! Scratch buffers live in thread-locals: the renderers run on rayon's pool, and a buffer per
 //! thread is reused for every ray it traces. There are two, because a scivis sample traces
 //! shadow rays while it holds the primary ray's layers.
 
 use gtubes_math::{Ray, Vec3};
-use gtubes_scene::{Hit, SurfaceMode, SurfaceScratch, Traceable};
+use gtubes_scene::{Hit, MarchQuery, Span, SurfaceMode, SurfaceScratch, Traceable};
 use std::cell::RefCell;
 
 /// Transmittance below which the sweep stops: 2⁻¹⁰, a quarter of an 8-bit step of white.
 pub const T_MIN: f32 = 1.0 / 1024.0;
+
+/// Accumulated opacity of a volume at which the depth AOV is taken (module docs).
+pub const DEPTH_OPACITY: f32 = 0.5;
+
+/// The march request of a primary (`coarse` false) or a shadow/AO segment.
+#[inline]
+pub(crate) fn march_query(jitter: f32, tr_in: f32, coarse: bool) -> MarchQuery {
+    MarchQuery {
+        jitter,
+        tr_in,
+        tr_floor: T_MIN,
+        depth_tr: 1.0 - DEPTH_OPACITY,
+        coarse,
+    }
+}
+
+/// The march offset of pixel sample (x, y, index): uniform in `[0, 1)`, from a generator of its
+/// own, so scenes without a medium draw the same random numbers as before.
+#[inline]
+pub(crate) fn pixel_jitter(x: u32, y: u32, index: u32, seed: u64) -> f32 {
+    crate::sampling::Rng::for_pixel(x, y, index, seed ^ 0x6A09_E667_F3BC_C909).f32()
+}
+
+/// A march offset for a secondary ray, hashed from its origin and direction (deterministic per
+/// pixel sample like everything else, uncorrelated between neighbouring rays).
+#[inline]
+fn ray_jitter(ray: &Ray) -> f32 {
+    let b = |x: f32| x.to_bits() as u64;
+    let mut h = b(ray.origin.x)
+        ^ b(ray.origin.y) << 21
+        ^ b(ray.origin.z) << 42
+        ^ b(ray.dir.x).rotate_left(13)
+        ^ b(ray.dir.y).rotate_left(37);
+    h = (h ^ (h >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    h = (h ^ (h >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    h ^= h >> 31;
+    (h >> 40) as f32 * (1.0 / 16_777_216.0)
+}
 
 /// How renderers treat opacity.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -100,6 +152,57 @@ pub(crate) fn layers<S: Traceable>(
     tr
 }
 
+/// What [`layers_medium`] hands out, front to back.
+pub(crate) enum Layer<'a> {
+    /// A surface with its opacity and the transmittance in front of it.
+    Surface(&'a Hit, f32, f32),
+    /// A marched piece of the medium and the transmittance in front of it.
+    Medium(&'a Span, f32),
+}
+
+/// [`layers`] through a medium: each marched piece between the surfaces (module docs) and each
+/// surface, front to back, as a [`Layer`]. Never probes: the medium in front of the first
+/// surface must be marched whatever that surface is.
+#[inline]
+pub(crate) fn layers_medium<S: Traceable>(
+    scene: &S,
+    ray: &Ray,
+    t_min: f32,
+    mode: SurfaceMode,
+    opacity: f32,
+    jitter: f32,
+    mut layer: impl FnMut(Layer),
+) -> f32 {
+    let stop = mode == SurfaceMode::Sweep;
+    let (mut tr, mut t_prev, mut done) = (1.0f32, t_min, false);
+    PRIMARY.with_borrow_mut(|scratch| {
+        scene.surfaces(ray, t_min, f32::INFINITY, mode, scratch, |s| {
+            let m = scene.march(ray, t_prev, s.t, &march_query(jitter, tr, false));
+            layer(Layer::Medium(&m, tr));
+            tr *= m.transmittance;
+            t_prev = s.t;
+            if stop && tr < T_MIN {
+                done = true;
+                return false;
+            }
+            let h = scene.surface_record(ray, s);
+            let a = h.alpha * opacity;
+            if a > 0.0 {
+                layer(Layer::Surface(&h, a, tr));
+                tr *= 1.0 - a;
+            }
+            done = stop && tr < T_MIN;
+            !done
+        });
+    });
+    if !done {
+        let m = scene.march(ray, t_prev, f32::INFINITY, &march_query(jitter, tr, false));
+        layer(Layer::Medium(&m, tr));
+        tr *= m.transmittance;
+    }
+    tr
+}
+
 /// Stochastic transparency for the path tracer: walks the surfaces front to back and stops at
 /// each with probability `α` (a surface of opacity 1 always stops it). The expected result is
 /// what [`layers`] composites, `Σ T α L`, without branching the path. The probe of [`layers`]
@@ -147,11 +250,19 @@ pub(crate) fn transmittance<S: Traceable>(
     opacity: f32,
 ) -> f32 {
     let stop = mode == SurfaceMode::Sweep;
+    let mut tr = 1.0f32;
+    if scene.has_medium() {
+        tr = scene
+            .march(ray, t_min, t_max, &march_query(ray_jitter(ray), 1.0, true))
+            .transmittance;
+        if stop && tr < T_MIN {
+            return 0.0;
+        }
+    }
     // Probe: a segment with no surface at all passes everything (exact, and the common case).
     if stop && !scene.occluded(ray, t_min, t_max) {
-        return 1.0;
+        return tr;
     }
-    let mut tr = 1.0f32;
     SHADOW.with_borrow_mut(|scratch| {
         scene.surfaces(ray, t_min, t_max, mode, scratch, |s| {
             let a = scene.surface_alpha(ray, s) * opacity;
@@ -175,16 +286,41 @@ pub(crate) fn count<S: Traceable>(scene: &S, ray: &Ray, mode: SurfaceMode) -> u3
 /// surfaces front to back, plus the transmittance left times the background; the AOVs come
 /// from the first surface that is not fully clear. Shared by the ray caster and scivis, which
 /// differ only in `shade`.
+///
+/// With a medium the march segments are added between the surfaces (module docs), at the
+/// sampling offset `jitter()` (called only then).
 #[inline]
 pub(crate) fn composite<S: Traceable>(
     scene: &S,
     ray: &Ray,
     mode: SurfaceMode,
     s: &super::Setup,
+    jitter: impl FnOnce() -> f32,
     mut shade: impl FnMut(&Hit) -> Vec3,
 ) -> super::PixelSample {
     let mut out = super::PixelSample::miss(s.background);
     let mut sum = Vec3::ZERO;
+    if scene.has_medium() {
+        let tr = layers_medium(scene, ray, 0.0, mode, s.opacity, jitter(), |l| match l {
+            Layer::Surface(h, a, t) => {
+                sum += shade(h) * (a * t);
+                if out.depth == f32::INFINITY {
+                    out.depth = h.t;
+                    out.normal = h.normal;
+                    out.albedo = Vec3::from(h.color);
+                }
+            }
+            Layer::Medium(m, t) => {
+                sum += Vec3::from(m.color) * t;
+                if out.depth == f32::INFINITY && m.t_depth < f32::INFINITY {
+                    out.depth = m.t_depth;
+                    out.albedo = Vec3::from(m.color) / (1.0 - m.transmittance).max(1e-6);
+                }
+            }
+        });
+        out.rgb = sum + s.background * tr;
+        return out;
+    }
     let tr = layers(
         scene,
         ray,
