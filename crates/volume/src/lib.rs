@@ -28,6 +28,7 @@ mod march;
 mod medium;
 mod slice;
 mod tf;
+mod sample;
 
 pub use cells::{Macrocells, CELL};
 pub use grid::{Affine, Volume, VolumeError, Voxels};
