@@ -172,7 +172,10 @@ fn opaque_tube_inside_a_homogeneous_volume() {
             close(px(&f, i), want, &format!("pixel {x},{y}"));
         }
     }
-    assert!(on_tube > 200 && off_tube > 1000 && deep > 100, "{on_tube} {off_tube} {deep}");
+    assert!(
+        on_tube > 200 && off_tube > 1000 && deep > 100,
+        "{on_tube} {off_tube} {deep}"
+    );
 }
 
 #[test]
@@ -225,20 +228,20 @@ fn progressive_jitter_converges_to_the_fine_integral() {
     // A ramp along z (value 6k), opacity rising with the value, a coarse step of 2.5 voxels.
     let ramp = |k: u32| (6 * k) as u8;
     let mk = |step: f32| {
-        let tf = TransferFunction::new(
-            (0.0, 240.0),
-            1.0,
-            |x| [x, 0.5, 1.0 - x],
-            |x| 0.1 * x * x,
-        )
-        .unwrap();
+        let tf = TransferFunction::new((0.0, 240.0), 1.0, |x| [x, 0.5, 1.0 - x], |x| 0.1 * x * x)
+            .unwrap();
         let opts = MediumOptions {
             step,
             ..MediumOptions::default()
         };
         let m = Medium::new(Arc::new(volume(ramp)), tf, opts);
-        WithVolume::new(tube(Vec3::splat(100.0), Vec3::splat(101.0), 0.1, 1.0), m, true, vec![])
-            .unwrap()
+        WithVolume::new(
+            tube(Vec3::splat(100.0), Vec3::splat(101.0), 0.1, 1.0),
+            m,
+            true,
+            vec![],
+        )
+        .unwrap()
     };
     let cam = camera([0.0, 0.0, 60.0], 24);
     let fine = render(&mk(0.02), &cam, &settings(1));
@@ -260,7 +263,10 @@ fn progressive_jitter_converges_to_the_fine_integral() {
     assert!(one > 2e-3, "one jittered sample is visibly off: {one}");
     // The error falls as 1/√N (a factor 8 for 64), down to the small bias of e^{−τ} averaged
     // over unbiased optical depths τ.
-    assert!(many < one / 5.0 && many < 4e-3, "64 samples: {many}, 1 sample: {one}");
+    assert!(
+        many < one / 5.0 && many < 4e-3,
+        "64 samples: {many}, 1 sample: {one}"
+    );
 }
 
 /// A slice through a volume with no march: the depth is the analytic plane depth, exactly
@@ -271,14 +277,23 @@ fn slice_depth_is_the_plane_depth() {
     let m = medium(vol.clone(), 0.0, 0.5);
     // k = 25 is the world plane z = 5.5; an oblique plane through (1, 2, 3) too.
     let planes = [
-        (SlicePlane::Index { axis: 2, index: 25.0 }, Vec3::Z, 5.5f32),
+        (
+            SlicePlane::Index {
+                axis: 2,
+                index: 25.0,
+            },
+            Vec3::Z,
+            5.5f32,
+        ),
         (
             SlicePlane::Oblique {
                 point: [1.0, 2.0, 3.0],
                 normal: [0.3, -0.2, 1.0],
             },
             Vec3::new(0.3, -0.2, 1.0).normalize(),
-            Vec3::new(0.3, -0.2, 1.0).normalize().dot(Vec3::new(1.0, 2.0, 3.0)),
+            Vec3::new(0.3, -0.2, 1.0)
+                .normalize()
+                .dot(Vec3::new(1.0, 2.0, 3.0)),
         ),
     ];
     for (plane, n, off) in planes {
@@ -298,7 +313,11 @@ fn slice_depth_is_the_plane_depth() {
                 let outside = p.abs().max_element() > 20.01;
                 if inside {
                     hit += 1;
-                    assert!((f.depth[i] - t).abs() < 2e-5 * t, "{x},{y}: {} vs {t}", f.depth[i]);
+                    assert!(
+                        (f.depth[i] - t).abs() < 2e-5 * t,
+                        "{x},{y}: {} vs {t}",
+                        f.depth[i]
+                    );
                 } else if outside {
                     miss += 1;
                     assert_eq!(f.depth[i], f32::INFINITY, "{x},{y}");
@@ -316,14 +335,22 @@ fn tube_crossing_a_slice_is_cut_on_the_intersection_curve() {
     let vol = volume(|_| 200);
     let m = medium(vol.clone(), 0.0, 0.5);
     let s = Slice::new(
-        SlicePlane::Index { axis: 2, index: 25.0 },
+        SlicePlane::Index {
+            axis: 2,
+            index: 25.0,
+        },
         SliceColor::Window,
         SliceOpacity::default(),
         &vol,
     )
     .unwrap();
     let r = 4.0f32;
-    let t = tube(Vec3::new(0.0, 0.0, -80.0), Vec3::new(0.0, 0.0, 30.0), r, 1.0);
+    let t = tube(
+        Vec3::new(0.0, 0.0, -80.0),
+        Vec3::new(0.0, 0.0, 30.0),
+        r,
+        1.0,
+    );
     let scene = WithVolume::new(t, m, false, vec![s]).unwrap();
     let cam = camera([45.0, 20.0, 40.0], 96);
     let f = render(&scene, &cam, &settings(1));
@@ -337,7 +364,11 @@ fn tube_crossing_a_slice_is_cut_on_the_intersection_curve() {
             // The cylinder x² + y² = r² (its z range −80..30 covers every ray here: both end
             // spheres lie outside the view).
             let (ox, oy, dx, dy) = (ray.origin.x, ray.origin.y, ray.dir.x, ray.dir.y);
-            let (a, b, c) = (dx * dx + dy * dy, 2.0 * (ox * dx + oy * dy), ox * ox + oy * oy - r * r);
+            let (a, b, c) = (
+                dx * dx + dy * dy,
+                2.0 * (ox * dx + oy * dy),
+                ox * ox + oy * oy - r * r,
+            );
             let disc = b * b - 4.0 * a * c;
             let tc = (disc > 0.0).then(|| (-b - disc.sqrt()) / (2.0 * a));
             let tc = tc.filter(|&t| (-79.0..29.0).contains(&ray.at(t).z));
@@ -352,7 +383,11 @@ fn tube_crossing_a_slice_is_cut_on_the_intersection_curve() {
             match want {
                 None => assert_eq!(f.depth[i], f32::INFINITY),
                 Some((t, is_tube)) => {
-                    assert!((f.depth[i] - t).abs() < 1e-3 * t, "{x},{y}: {} vs {t}", f.depth[i]);
+                    assert!(
+                        (f.depth[i] - t).abs() < 1e-3 * t,
+                        "{x},{y}: {} vs {t}",
+                        f.depth[i]
+                    );
                     // The tube is orange (green 0.3 k), the slice grey (green = red).
                     let (r_, g_) = (f.rgb[3 * i], g);
                     if is_tube {

@@ -27,9 +27,9 @@ mod surfaces;
 mod traceable;
 mod with_volume;
 
+pub use gtubes_volume::{MarchQuery, Span};
 pub use memory::MemoryReport;
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
-pub use gtubes_volume::{MarchQuery, Span};
 pub use traceable::Traceable;
 pub use with_volume::{WithVolume, SLICE_SLOTS};
 

@@ -166,10 +166,10 @@ impl<S: Traceable> Traceable for WithVolume<S> {
 
     #[inline]
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
-        self.slices
-            .iter()
-            .any(|s| s.hit(&self.medium, ray.origin, ray.dir, t_min, t_max).is_some())
-            || self.inner.occluded(ray, t_min, t_max)
+        self.slices.iter().any(|s| {
+            s.hit(&self.medium, ray.origin, ray.dir, t_min, t_max)
+                .is_some()
+        }) || self.inner.occluded(ray, t_min, t_max)
     }
 
     fn has_transparency(&self) -> bool {
@@ -238,9 +238,7 @@ impl<S: Traceable> Traceable for WithVolume<S> {
     #[inline]
     fn surface_alpha(&self, ray: &Ray, s: SurfaceHit) -> f32 {
         match Self::slice_of(s.slot) {
-            Some(i) if i < self.slices.len() => {
-                self.slices[i].shade(&self.medium, ray.at(s.t)).1
-            }
+            Some(i) if i < self.slices.len() => self.slices[i].shade(&self.medium, ray.at(s.t)).1,
             _ => self.inner.surface_alpha(ray, s),
         }
     }

@@ -135,6 +135,10 @@ mod tests {
         let m = Macrocells::build(&v);
         let flags = m.dims().iter().map(|&c| c as usize).product::<usize>();
         let extra = m.bytes() + flags;
-        assert!(extra * 50 <= v.voxel_bytes(), "{extra} of {}", v.voxel_bytes());
+        assert!(
+            extra * 50 <= v.voxel_bytes(),
+            "{extra} of {}",
+            v.voxel_bytes()
+        );
     }
 }

@@ -26,9 +26,9 @@ mod cells;
 mod grid;
 mod march;
 mod medium;
+mod sample;
 mod slice;
 mod tf;
-mod sample;
 
 pub use cells::{Macrocells, CELL};
 pub use grid::{Affine, Volume, VolumeError, Voxels};

@@ -113,7 +113,12 @@ pub(crate) fn trilinear<T: Voxel>(data: &[T], dims: [u32; 3], q: [f32; 3]) -> f3
     let (z0, z1, fz) = axis(q[2], dims[2]);
     let nx = dims[0] as usize;
     let nxy = nx * dims[1] as usize;
-    let (r00, r10, r01, r11) = (nx * y0 + nxy * z0, nx * y1 + nxy * z0, nx * y0 + nxy * z1, nx * y1 + nxy * z1);
+    let (r00, r10, r01, r11) = (
+        nx * y0 + nxy * z0,
+        nx * y1 + nxy * z0,
+        nx * y0 + nxy * z1,
+        nx * y1 + nxy * z1,
+    );
     let at = |i: usize| data[i].f();
     let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
     let c00 = lerp(at(r00 + x0), at(r00 + x1), fx);
@@ -209,8 +214,10 @@ impl Medium {
         while k < n {
             let t = a + (k as f32 + u) * dt;
             let p = [0, 1, 2].map(|i| oi[i] + di[i] * t);
-            let cell = [0, 1, 2].map(|i| ((p[i].max(0.0) * (1.0 / CELL as f32)) as u32).min(nc[i] - 1));
-            let ci = cell[0] as usize + nc[0] as usize * (cell[1] as usize + nc[1] as usize * cell[2] as usize);
+            let cell =
+                [0, 1, 2].map(|i| ((p[i].max(0.0) * (1.0 / CELL as f32)) as u32).min(nc[i] - 1));
+            let ci = cell[0] as usize
+                + nc[0] as usize * (cell[1] as usize + nc[1] as usize * cell[2] as usize);
             if self.occupied[ci] == 0 {
                 // Jump to the first sample past the cell's exit.
                 let mut t_exit = f32::INFINITY;
@@ -306,10 +313,16 @@ mod tests {
             [0.0, 1.0, 0.0, -19.5],
             [0.0, 0.0, 1.0, -19.5],
         ]);
-        let v = Volume::new([n; 3], Voxels::U8(vec![200; (n * n * n) as usize]), a, 1.0, 0.0)
-            .unwrap();
-        let tf = TransferFunction::new((0.0, 255.0), 1.0, |_| [0.2, 0.4, 0.8], move |_| alpha)
-            .unwrap();
+        let v = Volume::new(
+            [n; 3],
+            Voxels::U8(vec![200; (n * n * n) as usize]),
+            a,
+            1.0,
+            0.0,
+        )
+        .unwrap();
+        let tf =
+            TransferFunction::new((0.0, 255.0), 1.0, |_| [0.2, 0.4, 0.8], move |_| alpha).unwrap();
         let opts = MediumOptions {
             step,
             ..MediumOptions::default()
@@ -337,11 +350,17 @@ mod tests {
             let o = Vec3::new(-100.0, 0.3, -0.2);
             let s = m.march(o, Vec3::X, 0.0, f32::INFINITY, &q(0.37));
             let want = (-sigma * 40.0).exp();
-            assert!((s.transmittance as f64 / want - 1.0).abs() < 0.01, "{step}: {s:?} {want}");
+            assert!(
+                (s.transmittance as f64 / want - 1.0).abs() < 0.01,
+                "{step}: {s:?} {want}"
+            );
             let d = Vec3::new(1.0, 0.5, 0.2).normalize();
             let s = m.march(Vec3::ZERO, d, 1.0, 8.3, &q(0.9));
             let want = (-sigma * 7.3).exp();
-            assert!((s.transmittance as f64 / want - 1.0).abs() < 0.01, "{step}: {s:?} {want}");
+            assert!(
+                (s.transmittance as f64 / want - 1.0).abs() < 0.01,
+                "{step}: {s:?} {want}"
+            );
             // Emission of a homogeneous slab: (1 − T) c.
             for (ch, c) in [0.2, 0.4, 0.8].iter().enumerate() {
                 let e = (1.0 - want) * c;
@@ -363,7 +382,11 @@ mod tests {
         let v = Volume::new(dims, Voxels::U8(raw), Affine::IDENTITY, 1.0, 0.0).unwrap();
         let tf = TransferFunction::new((0.0, 255.0), 1.0, |x| [x, x, x], |x| 0.2 * x).unwrap();
         let m = Medium::new(Arc::new(v), tf, MediumOptions::default());
-        assert_eq!(m.occupied.iter().filter(|&&o| o == 1).count(), 2, "cells 4 and 5 only");
+        assert_eq!(
+            m.occupied.iter().filter(|&&o| o == 1).count(),
+            2,
+            "cells 4 and 5 only"
+        );
         // Brute force: the same quadrature with no skipping.
         let o = Vec3::new(-3.0, 3.2, 4.1);
         let d = Vec3::new(1.0, 0.02, -0.01).normalize();
@@ -390,8 +413,17 @@ mod tests {
         let m = slab(0.5, 0.5);
         let mut qq = q(0.5);
         qq.tr_floor = 1.0 / 1024.0;
-        let s = m.march(Vec3::new(-100.0, 0.0, 0.0), Vec3::X, 0.0, f32::INFINITY, &qq);
-        assert!(s.transmittance < 1.0 / 1024.0 && s.transmittance > 1.0 / 4096.0, "{s:?}");
+        let s = m.march(
+            Vec3::new(-100.0, 0.0, 0.0),
+            Vec3::X,
+            0.0,
+            f32::INFINITY,
+            &qq,
+        );
+        assert!(
+            s.transmittance < 1.0 / 1024.0 && s.transmittance > 1.0 / 4096.0,
+            "{s:?}"
+        );
         // T = 2^-x after x mm from the face at t = 80: below 1/2 after the second 0.5 mm step.
         assert!((s.t_depth - 80.75).abs() < 1e-3, "{s:?}");
     }
@@ -401,14 +433,38 @@ mod tests {
         let dims = [5u32, 4, 3];
         let raw: Vec<i16> = (0..60).map(|n| (n * 7 % 23) as i16 - 5).collect();
         let v = Volume::new(dims, Voxels::I16(raw), Affine::IDENTITY, 1.0, 0.0).unwrap();
-        let Voxels::I16(d) = v.voxels() else { unreachable!() };
+        let Voxels::I16(d) = v.voxels() else {
+            unreachable!()
+        };
         for (i, j, k) in [(0, 0, 0), (4, 3, 2), (2, 1, 1)] {
-            assert_eq!(trilinear(d, dims, [i as f32, j as f32, k as f32]), v.value(i, j, k) as f32);
-            assert_eq!(nearest(d, dims, [i as f32 + 0.4, j as f32 - 0.4, k as f32]), v.value(i, j, k) as f32);
+            assert_eq!(
+                trilinear(d, dims, [i as f32, j as f32, k as f32]),
+                v.value(i, j, k) as f32
+            );
+            assert_eq!(
+                nearest(d, dims, [i as f32 + 0.4, j as f32 - 0.4, k as f32]),
+                v.value(i, j, k) as f32
+            );
         }
         // Midway between two x neighbours: their mean; clamped past the edge centre.
         let m = trilinear(d, dims, [1.5, 2.0, 1.0]);
         assert_eq!(m, (v.value(1, 2, 1) + v.value(2, 2, 1)) as f32 / 2.0);
-        assert_eq!(trilinear(d, dims, [-0.4, 0.0, 0.0]), v.value(0, 0, 0) as f32);
+        assert_eq!(
+            trilinear(d, dims, [-0.4, 0.0, 0.0]),
+            v.value(0, 0, 0) as f32
+        );
+        // The same rule as the volume's own sampler, anywhere in the box.
+        let mut x = 0.123f64;
+        for _ in 0..500 {
+            let q = [0, 1, 2].map(|a| {
+                x = (x * 997.0 + 0.31).fract();
+                -0.5 + x * dims[a] as f64
+            });
+            let want = v.sample_trilinear(q).unwrap();
+            let got = trilinear(d, dims, q.map(|c| c as f32)) as f64;
+            assert!((got - want).abs() < 1e-4, "{q:?}: {got} vs {want}");
+            let want = v.sample_nearest(q).unwrap();
+            assert_eq!(nearest(d, dims, q.map(|c| c as f32)) as f64, want, "{q:?}");
+        }
     }
 }

@@ -167,8 +167,8 @@ impl Slice {
                 (n, mm)
             }
             SlicePlane::Oblique { point, normal } => {
-                let len = (normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2])
-                    .sqrt();
+                let len =
+                    (normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2]).sqrt();
                 if !(len > 0.0 && len.is_finite() && point.iter().all(|x| x.is_finite())) {
                     return Err(SliceError::Plane(format!("{plane:?}")));
                 }
@@ -303,25 +303,60 @@ mod tests {
         let v = m.volume().clone();
         let s = |p| Slice::new(p, SliceColor::Window, SliceOpacity::default(), &v);
         // k = 12 is the world plane z = 1 + 24 = 25.
-        let k = s(SlicePlane::Index { axis: 2, index: 12.0 }).unwrap();
+        let k = s(SlicePlane::Index {
+            axis: 2,
+            index: 12.0,
+        })
+        .unwrap();
         assert!((k.normal() - Vec3::Z).length() < 1e-6 && (k.offset() - 25.0).abs() < 1e-5);
         // i = 0.5 (fraction) is index 4.5: y = −3 + 9 = 6.
-        let i = s(SlicePlane::Fraction { axis: 0, fraction: 0.5 }).unwrap();
+        let i = s(SlicePlane::Fraction {
+            axis: 0,
+            fraction: 0.5,
+        })
+        .unwrap();
         assert!((i.normal() - Vec3::Y).length() < 1e-6 && (i.offset() - 6.0).abs() < 1e-5);
         // A ray down −z from above hits k = 12 at depth 100 − 25 when inside the box.
-        let hit = k.hit(&m, Vec3::new(-10.0, 5.0, 100.0), -Vec3::Z, 0.0, f32::INFINITY);
+        let hit = k.hit(
+            &m,
+            Vec3::new(-10.0, 5.0, 100.0),
+            -Vec3::Z,
+            0.0,
+            f32::INFINITY,
+        );
         assert!((hit.unwrap() - 75.0).abs() < 1e-4);
         // ... and not beside the box (x beyond 5 + 1 = 6: j = −0.5 is x = 6).
-        assert!(k.hit(&m, Vec3::new(6.5, 5.0, 100.0), -Vec3::Z, 0.0, f32::INFINITY).is_none());
+        assert!(k
+            .hit(&m, Vec3::new(6.5, 5.0, 100.0), -Vec3::Z, 0.0, f32::INFINITY)
+            .is_none());
         // The value there is 12: grey 12/29 in sRGB.
         let (c, a) = k.shade(&m, Vec3::new(-10.0, 5.0, 25.0));
-        assert!((c[0] - srgb_to_linear(12.0 / 29.0)).abs() < 1e-4 && a == 1.0, "{c:?}");
+        assert!(
+            (c[0] - srgb_to_linear(12.0 / 29.0)).abs() < 1e-4 && a == 1.0,
+            "{c:?}"
+        );
         let w = s(SlicePlane::World { axis: 2, mm: 30.0 }).unwrap();
         assert_eq!((w.normal(), w.offset()), (Vec3::Z, 30.0));
-        assert!(s(SlicePlane::Index { axis: 2, index: 30.0 }).is_err());
-        assert!(s(SlicePlane::Fraction { axis: 1, fraction: 1.5 }).is_err());
+        assert!(s(SlicePlane::Index {
+            axis: 2,
+            index: 30.0
+        })
+        .is_err());
+        assert!(s(SlicePlane::Fraction {
+            axis: 1,
+            fraction: 1.5
+        })
+        .is_err());
         assert!(s(SlicePlane::World { axis: 2, mm: 200.0 }).is_err());
-        assert!(s(SlicePlane::Oblique { point: [0.0; 3], normal: [0.0; 3] }).is_err());
-        assert!(s(SlicePlane::Index { axis: 3, index: 0.0 }).is_err());
+        assert!(s(SlicePlane::Oblique {
+            point: [0.0; 3],
+            normal: [0.0; 3]
+        })
+        .is_err());
+        assert!(s(SlicePlane::Index {
+            axis: 3,
+            index: 0.0
+        })
+        .is_err());
     }
 }

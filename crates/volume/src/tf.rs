@@ -145,11 +145,11 @@ impl TransferFunction {
         // A value between nodes i and i + 1 interpolates them: the nodes from below `vlo` to
         // above `vhi` bound every value in between.
         let f = |v: f64| self.x_of(v).clamp(0.0, 1.0) * (TABLE - 1) as f64;
-        let (i0, i1) = (f(vlo).floor() as usize, (f(vhi).ceil() as usize).min(TABLE - 1));
-        self.table[i0..=i1]
-            .iter()
-            .map(|e| e[3])
-            .fold(0.0, f32::max)
+        let (i0, i1) = (
+            f(vlo).floor() as usize,
+            (f(vhi).ceil() as usize).min(TABLE - 1),
+        );
+        self.table[i0..=i1].iter().map(|e| e[3]).fold(0.0, f32::max)
     }
 }
 
@@ -236,7 +236,14 @@ mod tests {
         let (a, b) = percentile_window(&v, 0.02, 0.98).unwrap();
         assert!((a - 1.0).abs() < 0.03 && (b - 97.0).abs() < 0.03, "{a} {b}");
         // A constant volume gets a unit window around its value.
-        let c = Volume::new([2, 1, 1], Voxels::U8(vec![7, 7]), Affine::IDENTITY, 1.0, 0.0).unwrap();
+        let c = Volume::new(
+            [2, 1, 1],
+            Voxels::U8(vec![7, 7]),
+            Affine::IDENTITY,
+            1.0,
+            0.0,
+        )
+        .unwrap();
         assert_eq!(percentile_window(&c, 0.02, 0.98), Some((6.5, 7.5)));
     }
 }
