@@ -16,3 +16,4 @@ mod cli_shading;
 mod cli_style;
 mod cli_transparency;
 mod cli_variants;
+mod cli_volume;

@@ -39,6 +39,20 @@ pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
     gtubes_scene::Scene::build(tubes)
 }
 
+/// `scene` with the volume and slices of `v`; the slices' material (diffuse, the id after the
+/// scene's) is added to `settings`.
+pub fn with_volume<S: gtubes_render::Traceable>(
+    scene: S,
+    v: gtubes_request::volume::LoadedVolumeScene,
+    settings: &mut gtubes_render::RenderSettings,
+) -> gtubes_scene::WithVolume<S> {
+    if !v.slices.is_empty() && settings.materials.len() == scene.material_count() as usize {
+        settings.materials.push(gtubes_render::Material::Diffuse);
+    }
+    gtubes_scene::WithVolume::new(scene, v.medium, v.show, v.slices)
+        .expect("the request checked the slice count")
+}
+
 /// Bytes of memory the system can give now: `MemAvailable` of /proc/meminfo (Linux); `None`
 /// where that is unknown.
 fn memory_available() -> Option<u64> {

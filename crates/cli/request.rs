@@ -146,6 +146,7 @@ pub fn given(input: &str, typed: &Explicit) -> Explicit {
 pub fn open(input: &str, o: &Overrides) -> Result<Request> {
     let mut req = Request::open(input)?;
     req.apply(o);
+    o.volume.apply(&mut req.volume)?;
     for n in &req.notes {
         eprintln!("gtubes: note: {n}");
     }

@@ -62,23 +62,44 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
         background: [0.0; 3],
         ..req.settings(&cam)?
     };
-    settings.check(&scene)?;
-    // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
-    // per frame would time the kernel's page faults, not the renderer.
-    let mut buffers = gtubes_render::Buffers::default();
-    let hits = gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {}).hits();
-    let (frame_s, cpu_s) = time_frames(a.frames, || {
-        let f = gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {});
-        std::hint::black_box(f);
-    });
+    let mem = gtubes_variants::Tracer::memory(&scene);
+    // With --volume: the tubes wrapped with the volume and slices (loaded before any timing).
+    let (hits, frame_s, cpu_s) = match &req.volume {
+        Some(v) => {
+            let mut settings = settings;
+            let v = v.load(&gtubes_request::Quiet)?;
+            let scene = job::with_volume(scene, v, &mut settings);
+            time_scene(a, &scene, &cam, &settings)?
+        }
+        None => time_scene(a, &scene, &cam, &settings)?,
+    };
     Ok(Report {
-        mem: gtubes_variants::Tracer::memory(&scene),
+        mem,
         build_s,
         build_cpu,
         hits,
         frame_s,
         cpu_s,
     })
+}
+
+/// Hits of a first frame, then the median wall and CPU seconds of `--frames` frames of `scene`.
+fn time_scene<S: gtubes_render::Traceable>(
+    a: &BenchArgs,
+    scene: &S,
+    cam: &gtubes_render::Camera,
+    settings: &gtubes_render::RenderSettings,
+) -> Result<(usize, f64, f64)> {
+    settings.check(scene)?;
+    // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
+    // per frame would time the kernel's page faults, not the renderer.
+    let mut buffers = gtubes_render::Buffers::default();
+    let hits = gtubes_render::render_into(scene, cam, settings, &mut buffers, |_, _| {}).hits();
+    let (frame_s, cpu_s) = time_frames(a.frames, || {
+        let f = gtubes_render::render_into(scene, cam, settings, &mut buffers, |_, _| {});
+        std::hint::black_box(f);
+    });
+    Ok((hits, frame_s, cpu_s))
 }
 
 /// A Table 1 variant through the shipped renderers (any `--renderer`, reused buffers), the
@@ -149,6 +170,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     let ex = crate::request::given(&a.input, &a.explicit);
     let mut o = Overrides::default();
+    o.volume = a.volume.overrides();
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
@@ -187,6 +209,11 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     let input = req.load(&job::Stderr)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    if req.volume.is_some() && (a.mesh || a.variant.is_some()) {
+        anyhow::bail!(
+            "--volume is benchmarked with the shipped tube scene only (no --mesh, --variant)"
+        );
+    }
     if a.mesh && a.variant.is_some() {
         anyhow::bail!("--mesh and --variant are different benchmarks: give one of them");
     }

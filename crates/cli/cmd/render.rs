@@ -68,6 +68,7 @@ impl Outputs {
 pub fn run(a: &RenderArgs) -> Result<()> {
     let ex = crate::request::given(&a.input, &a.explicit);
     let mut o = Overrides::default();
+    o.volume = a.volume.overrides();
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
@@ -105,32 +106,24 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         temps.push(staged.add(p)?);
     }
     let mut input = req.load(&job::Stderr)?;
+    let volume = match &req.volume {
+        Some(v) => Some(v.load(&job::Stderr)?),
+        None => None,
+    };
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let cam = job::camera(&req, &mut input.tubes)?;
         let scene = job::build_scene(&input.tubes);
         if a.camera.print_camera {
             println!("{}", cam.to_args());
         }
-        let settings = req.settings(&cam)?;
-        settings.check(&scene)?;
-        let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
-        let frame = gtubes_render::render_progressive(&scene, &cam, &settings, |done, all| {
-            if all > 1 {
-                stage.set_message(format!(
-                    "rendering {}x{}, frame {done}/{all}",
-                    cam.width, cam.height
-                ));
+        let mut settings = req.settings(&cam)?;
+        match volume {
+            Some(v) => {
+                let scene = job::with_volume(scene, v, &mut settings);
+                draw(a, &scene, &cam, settings)
             }
-        });
-        // Counted with the mode the image used (the sweep unless --transparency csg).
-        let counts = a.surface_count.as_ref().map(|_| {
-            let mode = match settings.transparency {
-                gtubes_render::Transparency::Csg => gtubes_render::SurfaceMode::Csg,
-                _ => gtubes_render::SurfaceMode::Sweep,
-            };
-            gtubes_render::surface_counts(&scene, &cam, mode)
-        });
-        Ok((frame, settings, counts))
+            None => draw(a, &scene, &cam, settings),
+        }
     })??;
     if settings.time_limit.is_some() {
         eprintln!(
@@ -190,4 +183,37 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     // All written: publish them together (a failure above removed every temporary file).
     staged.commit()?;
     Ok(())
+}
+
+/// Renders `scene` (the tubes, or the tubes with a volume) with the progress stage, and counts
+/// surfaces for `--surface-count`.
+fn draw<S: gtubes_render::Traceable>(
+    a: &RenderArgs,
+    scene: &S,
+    cam: &gtubes_render::Camera,
+    settings: gtubes_render::RenderSettings,
+) -> Result<(
+    gtubes_render::Frame,
+    gtubes_render::RenderSettings,
+    Option<Vec<f32>>,
+)> {
+    settings.check(scene)?;
+    let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
+    let frame = gtubes_render::render_progressive(scene, cam, &settings, |done, all| {
+        if all > 1 {
+            stage.set_message(format!(
+                "rendering {}x{}, frame {done}/{all}",
+                cam.width, cam.height
+            ));
+        }
+    });
+    // Counted with the mode the image used (the sweep unless --transparency csg).
+    let counts = a.surface_count.as_ref().map(|_| {
+        let mode = match settings.transparency {
+            gtubes_render::Transparency::Csg => gtubes_render::SurfaceMode::Csg,
+            _ => gtubes_render::SurfaceMode::Sweep,
+        };
+        gtubes_render::surface_counts(scene, cam, mode)
+    });
+    Ok((frame, settings, counts))
 }

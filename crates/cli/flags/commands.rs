@@ -3,7 +3,7 @@
 use clap::Args;
 use std::path::PathBuf;
 
-use super::groups::{CameraArgs, MeshQualityArgs, ShadingArgs, StyleArgs};
+use super::groups::{CameraArgs, MeshQualityArgs, ShadingArgs, StyleArgs, VolumeArgs};
 use super::values::{Explicit, Renderer, TonemapArg, TransparencyArg};
 use gtubes_request::value::{parse_finite, parse_unit, parse_vec3};
 
@@ -23,6 +23,8 @@ pub struct RenderArgs {
     pub style: StyleArgs,
     #[command(flatten)]
     pub shading: ShadingArgs,
+    #[command(flatten)]
+    pub volume: VolumeArgs,
     /// Exposure in stops (the PNG shows radiance x 2^EXPOSURE; .exr, .npy and --hdr stay
     /// linear).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_finite)]
@@ -183,6 +185,8 @@ pub struct BenchArgs {
     pub frames: usize,
     #[command(flatten)]
     pub shading: ShadingArgs,
+    #[command(flatten)]
+    pub volume: VolumeArgs,
     /// Implementation variant of the paper's Table 1 (crates/variants): combined-onthefly
     /// (shipped), combined-onthefly-scalar, combined-precomputed, separate-onthefly or
     /// separate-precomputed. Times primary rays (depth + eye light) through the variants' ray

@@ -219,3 +219,73 @@ impl MeshQualityArgs {
         )
     }
 }
+
+/// The volume beside the tubes and its slices (`render`, `bench`; see
+/// `crates/request/src/volume.rs` and the README's "Volumes and slices").
+#[derive(Args, Debug, Clone, Default)]
+pub struct VolumeArgs {
+    /// Volume file (.nii, .nii.gz, .mif, .mih, VTK STRUCTURED_POINTS .vtk), FILE:INDEX for one
+    /// volume of a 4-D file; drawn as an emission-absorption medium between the tubes, in the
+    /// tractograms' world frame (RAS+ mm).
+    #[arg(long, value_name = "FILE[:INDEX]")]
+    pub volume: Option<String>,
+    /// Opacity transfer function of the volume, X:A,... as --opacity-tf: X is the value scaled
+    /// from --volume-range to [0, 1], A the opacity of a slab --volume-unit thick (so the image
+    /// does not change with the step or the voxel size); `off`: no volume, slices only.
+    /// [default: 0:0,0.3:0,1:0.05]
+    #[arg(long, value_name = "X:A,...|off", value_parser = parse_volume_tf_arg)]
+    pub volume_tf: Option<String>,
+    /// Volume values at 0 and 1 of the transfer function and the slices' grey ramp, MIN,MAX
+    /// (default: the 2nd and 98th percentile).
+    #[arg(long, value_name = "MIN,MAX", value_parser = gtubes_request::volume::parse_volume_range)]
+    pub volume_range: Option<[f64; 2]>,
+    /// Colour map of the volume (the tubes' maps; NAME_r reverses). [default: greys_r]
+    #[arg(long, value_name = "NAME")]
+    pub volume_colormap: Option<String>,
+    /// Thickness (world units, mm) whose opacity --volume-tf gives. [default: 1]
+    #[arg(long, value_name = "LENGTH", value_parser = parse_positive_f64)]
+    pub volume_unit: Option<f64>,
+    /// March step as a fraction of the smallest voxel size. [default: 0.5]
+    #[arg(long, value_name = "FRACTION", value_parser = parse_positive)]
+    pub volume_step: Option<f32>,
+    /// Sample the volume at the nearest voxel instead of trilinearly.
+    #[arg(long)]
+    pub volume_nearest: bool,
+    /// Gradient shading of the volume (brightness 0.2 + 0.8 |n . d| from the field's gradient).
+    #[arg(long)]
+    pub volume_shading: bool,
+    /// A slice through the volume (repeatable): i=INDEX, j=0.5 (a fraction: with a point),
+    /// z=12.5mm (world), or plane:X,Y,Z:NX,NY,NZ; then :opacity=A|tf (default 1: hides what is
+    /// behind it) and :color=gray|tf.
+    #[arg(long = "slice", value_name = "SPEC", value_parser = gtubes_request::volume::parse_slice)]
+    pub slice: Vec<gtubes_request::volume::SliceSpec>,
+}
+
+/// `--volume-tf`: checked here, kept as typed (`off` included).
+fn parse_volume_tf_arg(s: &str) -> Result<String, String> {
+    gtubes_request::volume::parse_volume_tf(s).map(|_| s.to_string())
+}
+
+impl VolumeArgs {
+    /// The typed values as the request's overrides.
+    pub fn overrides(&self) -> gtubes_request::volume::VolumeOverrides {
+        use gtubes_request::volume::{parse_volume_tf, VolumeOverrides};
+        VolumeOverrides {
+            file: self.volume.as_deref().map(|v| {
+                let (f, i) = gtubes_formats::split_volume_spec(v);
+                (f.to_string(), i)
+            }),
+            tf: self
+                .volume_tf
+                .as_deref()
+                .map(|t| parse_volume_tf(t).expect("checked by the flag parser")),
+            range: self.volume_range,
+            colormap: self.volume_colormap.clone(),
+            unit: self.volume_unit,
+            step: self.volume_step,
+            nearest: self.volume_nearest.then_some(true),
+            shading: self.volume_shading.then_some(true),
+            slices: (!self.slice.is_empty()).then(|| self.slice.clone()),
+        }
+    }
+}

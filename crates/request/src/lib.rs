@@ -35,6 +35,7 @@ mod settings;
 pub mod style;
 pub mod thin;
 pub mod value;
+pub mod volume;
 
 use std::path::PathBuf;
 
@@ -484,6 +485,8 @@ pub struct Request {
     /// Notes made while the request was put together (values of a scene file that a typed
     /// flag made unusable and that were dropped); the front end shows them.
     pub notes: Vec<String>,
+    /// A volume beside the tubes, with its slices ([`volume`]).
+    pub volume: Option<volume::VolumeRequest>,
 }
 
 /// Values typed on a front end that replace a scene file's (each `Some` was given). A
@@ -518,6 +521,8 @@ pub struct Overrides {
     pub tonemap: Option<ToneCurve>,
     pub background: Option<[f32; 3]>,
     pub style: StyleOverrides,
+    /// Applied by [`volume::VolumeOverrides::apply`] (it can fail: a slice with no volume).
+    pub volume: volume::VolumeOverrides,
 }
 
 /// Style values typed on a front end; they replace the key of the same name in every data file.
@@ -599,6 +604,7 @@ impl Request {
             camera: CameraRequest::default(),
             render,
             notes: Vec::new(),
+            volume: None,
         }
     }
 
