@@ -39,15 +39,18 @@ pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
     gtubes_scene::Scene::build(tubes)
 }
 
-/// `scene` with the volume and slices of `v`; the slices' material (diffuse, the id after the
-/// scene's) is added to `settings`.
+/// `scene` with the volume and slices of `v`; the slices' material (emissive of strength 1, the
+/// id after the scene's: scivis and the path tracer show the slice's colour unlit, the data's
+/// grey levels whatever the lights) is added to `settings`.
 pub fn with_volume<S: gtubes_render::Traceable>(
     scene: S,
     v: gtubes_request::volume::LoadedVolumeScene,
     settings: &mut gtubes_render::RenderSettings,
 ) -> gtubes_scene::WithVolume<S> {
     if !v.slices.is_empty() && settings.materials.len() == scene.material_count() as usize {
-        settings.materials.push(gtubes_render::Material::Diffuse);
+        settings
+            .materials
+            .push(gtubes_render::Material::Emissive { strength: 1.0 });
     }
     gtubes_scene::WithVolume::new(scene, v.medium, v.show, v.slices)
         .expect("the request checked the slice count")

@@ -245,7 +245,8 @@ pub struct VolumeArgs {
     /// Thickness (world units, mm) whose opacity --volume-tf gives. [default: 1]
     #[arg(long, value_name = "LENGTH", value_parser = parse_positive_f64)]
     pub volume_unit: Option<f64>,
-    /// March step as a fraction of the smallest voxel size. [default: 0.5]
+    /// March step as a fraction of the smallest voxel size (each pixel sample jitters the
+    /// positions, progressive frames average them). [default: 1]
     #[arg(long, value_name = "FRACTION", value_parser = parse_positive)]
     pub volume_step: Option<f32>,
     /// Sample the volume at the nearest voxel instead of trilinearly.

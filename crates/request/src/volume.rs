@@ -87,7 +87,7 @@ impl VolumeRequest {
             range: None,
             colormap: DEFAULT_COLORMAP.into(),
             unit: 1.0,
-            step: 0.5,
+            step: 1.0,
             nearest: false,
             shading: false,
             slices: Vec::new(),

@@ -70,6 +70,25 @@ impl Span {
     };
 }
 
+/// `e^x` for `x ≤ 0` to 5·10⁻⁶ relative, 3·10⁻⁷ for |x| < 1 (0 below −87): `2^n · e^f` with `n` the nearest
+/// integer to `x log₂e` (put in the exponent bits) and `|f| ≤ ln2 / 2` (degree-6 Taylor
+/// polynomial). The march's one transcendental per sample, without a libm call.
+#[inline(always)]
+pub(crate) fn exp_neg(x: f32) -> f32 {
+    if !(x >= -87.0) {
+        return 0.0;
+    }
+    let y = x * std::f32::consts::LOG2_E;
+    // y ≤ 0: truncating y − ½ rounds to the nearest integer.
+    let n = (y - 0.5) as i32;
+    let f = (y - n as f32) * std::f32::consts::LN_2;
+    let p = 1.0
+        + f * (1.0
+            + f * (0.5
+                + f * (1.0 / 6.0 + f * (1.0 / 24.0 + f * (1.0 / 120.0 + f * (1.0 / 720.0))))));
+    p * f32::from_bits(((n + 127) as u32) << 23)
+}
+
 /// A stored voxel type, read as f32.
 pub(crate) trait Voxel: Copy {
     fn f(self) -> f32;
@@ -211,15 +230,17 @@ impl Medium {
         let (mut tr, mut c) = (1.0f32, Vec3::ZERO);
         let mut t_depth = f32::INFINITY;
         let mut k = 0u32;
+        // Samples below `k_cell` lie in an occupied cell already checked.
+        let mut k_cell = 0u32;
         while k < n {
             let t = a + (k as f32 + u) * dt;
             let p = [0, 1, 2].map(|i| oi[i] + di[i] * t);
-            let cell =
-                [0, 1, 2].map(|i| ((p[i].max(0.0) * (1.0 / CELL as f32)) as u32).min(nc[i] - 1));
-            let ci = cell[0] as usize
-                + nc[0] as usize * (cell[1] as usize + nc[1] as usize * cell[2] as usize);
-            if self.occupied[ci] == 0 {
-                // Jump to the first sample past the cell's exit.
+            if k >= k_cell {
+                let cell = [0, 1, 2]
+                    .map(|i| ((p[i].max(0.0) * (1.0 / CELL as f32)) as u32).min(nc[i] - 1));
+                let ci = cell[0] as usize
+                    + nc[0] as usize * (cell[1] as usize + nc[1] as usize * cell[2] as usize);
+                // The first sample past the cell's exit.
                 let mut t_exit = f32::INFINITY;
                 for i in 0..3 {
                     if di[i] > 0.0 {
@@ -229,12 +250,16 @@ impl Medium {
                     }
                 }
                 let next = ((t_exit - a) / dt - u).ceil();
-                k = if next.is_finite() && next > k as f32 {
+                let next = if next.is_finite() && next > k as f32 {
                     (next.min(n as f32)) as u32
                 } else {
                     k + 1
                 };
-                continue;
+                if self.occupied[ci] == 0 {
+                    k = next;
+                    continue;
+                }
+                k_cell = next;
             }
             k += 1;
             let raw = sample(data, dims, p);
@@ -242,7 +267,7 @@ impl Medium {
             if e[3] <= 0.0 {
                 continue;
             }
-            let tau = (-e[3] * dt).exp();
+            let tau = exp_neg(-e[3] * dt);
             if !q.coarse {
                 let mut w = tr * (1.0 - tau);
                 if shading {
@@ -406,6 +431,30 @@ mod tests {
         }
         assert!((s.transmittance - tr).abs() < 1e-5, "{s:?} vs {tr}");
         assert!(s.transmittance < 0.5);
+    }
+
+    #[test]
+    fn fast_exp_is_exp() {
+        let mut worst = 0.0f64;
+        for i in 0..=200_000 {
+            let x = -(i as f32) * 4.35e-4;
+            let want = (x as f64).exp();
+            let got = exp_neg(x) as f64;
+            worst = worst.max((got / want - 1.0).abs());
+        }
+        assert!(worst < 6e-6, "{worst}");
+        for i in 0..=10_000 {
+            let x = -(i as f32) * 1e-4;
+            assert!(
+                (exp_neg(x) as f64 / (x as f64).exp() - 1.0).abs() < 3e-7,
+                "{x}"
+            );
+        }
+        assert_eq!(exp_neg(0.0), 1.0);
+        assert_eq!(exp_neg(-100.0), 0.0);
+        assert_eq!(exp_neg(f32::NEG_INFINITY), 0.0);
+        let x = -86.9f32;
+        assert!((exp_neg(x) as f64 / (x as f64).exp() - 1.0).abs() < 6e-6);
     }
 
     #[test]

@@ -22,8 +22,8 @@ pub enum Interp {
 /// Options of a [`Medium`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MediumOptions {
-    /// Sampling step as a fraction of the smallest voxel size (default 0.5: two samples per
-    /// voxel). Must be positive.
+    /// Sampling step as a fraction of the smallest voxel size (default 1: one sample per voxel;
+    /// the jitter averages the positions over progressive frames). Must be positive.
     pub step: f32,
     /// Trilinear or nearest.
     pub interp: Interp,
@@ -38,7 +38,7 @@ pub struct MediumOptions {
 impl Default for MediumOptions {
     fn default() -> Self {
         MediumOptions {
-            step: 0.5,
+            step: 1.0,
             interp: Interp::Trilinear,
             shading: false,
             coarse: 4.0,

@@ -23,7 +23,8 @@
 //!   distance x from where a sphere of radius R touches it (tested). With N = 0 the sky is
 //!   unoccluded: `c · L_sky(n)`.
 //!
-//! Misses show the background colour.
+//! Misses show the background colour. A surface of an emissive material shows its emission
+//! (colour × strength) unlit: the slices through a volume are drawn so.
 //!
 //! With transparent tubes every exterior surface on the primary ray is shaded this way and the
 //! results are composited front to back (`transparency.rs`); shadow and AO rays then carry the
@@ -75,6 +76,11 @@ pub(super) fn sample<S: Traceable>(
 
 /// Light leaving hit `h` towards `wo` (module docs): one sample per light, AO under the sky.
 fn shade<S: Traceable>(scene: &S, s: &Setup, h: &Hit, wo: Vec3, rng: &mut Rng) -> Vec3 {
+    // Emissive surfaces show their emission, unlit (the slices through a volume are emissive:
+    // their grey levels are the data's and do not depend on the lights).
+    if let crate::Material::Emissive { strength } = s.material(h.material) {
+        return Vec3::from(h.color) * strength;
+    }
     let n = if h.normal.dot(wo) < 0.0 {
         -h.normal
     } else {

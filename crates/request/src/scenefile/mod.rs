@@ -7,6 +7,7 @@
 //! and walks back to the key and the table header it belongs to.
 
 mod schema;
+mod volume;
 
 use std::ops::Range;
 use std::path::Path;
@@ -148,6 +149,9 @@ fn parse(path: &Path, text: &str) -> Result<Request, RequestError> {
     if let Some(l) = &f.lights {
         r.lights = l.iter().map(|l| l.0.clone()).collect();
     }
+    req.volume = volume::volume_request(toml.volume.as_ref(), &toml.slice, dir, |span, m| {
+        error(path, text, span, m)
+    })?;
     Ok(req)
 }
 
@@ -310,6 +314,44 @@ mod tests {
 
     fn err(text: &str) -> String {
         parse(Path::new("s.toml"), text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn volume_and_slice_tables() {
+        let dir = std::env::temp_dir().join("gtubes_scene_volume_tables");
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("v.nii"), b"not read while parsing").unwrap();
+        let text = "data = \"demo\"\n[volume]\nfile = \"v.nii\"\nindex = 2\ntf = \"off\"\n\
+                    range = [10, 200]\nstep = 0.25\nshading = true\n\
+                    [[slice]]\nat = \"k=40\"\n[[slice]]\nat = \"j=0.5\"\nopacity = 0.4\ncolor = \"tf\"\n";
+        let req = parse(&dir.join("s.toml"), text).unwrap();
+        let v = req.volume.unwrap();
+        assert_eq!(
+            (v.index, v.tf, v.range, v.step, v.shading),
+            (Some(2), None, Some([10.0, 200.0]), 0.25, true)
+        );
+        assert_eq!(v.slices.len(), 2);
+        assert_eq!(
+            v.slices[1].opacity,
+            gtubes_volume::SliceOpacity::Constant(0.4)
+        );
+        assert_eq!(v.slices[1].color, gtubes_volume::SliceColor::Tf);
+        let e = err("data = \"demo\"\n[[slice]]\nat = \"k=4\"\n");
+        assert!(
+            e.contains("s.toml:3:6") && e.contains("needs a [volume]"),
+            "{e}"
+        );
+        let e = parse(
+            &dir.join("s.toml"),
+            "data = \"demo\"\n[volume]\nfile = \"v.nii\"\n[[slice]]\nat = \"q=4\"\n",
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains(":5:6") && e.contains("unknown axis"), "{e}");
+        let e = err("data = \"demo\"\n[volume]\nfile = \"none.nii\"\n");
+        assert!(e.contains("s.toml:3:8") && e.contains("not found"), "{e}");
+        let e = err("data = \"demo\"\n[volume]\nfile = \"v.nii\"\ntf = \"0:5\"\n");
+        assert!(e.contains("s.toml:4:6"), "{e}");
     }
 
     #[test]

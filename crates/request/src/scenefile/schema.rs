@@ -23,6 +23,11 @@ pub struct SceneToml {
     pub camera: CameraToml,
     #[serde(default)]
     pub render: RenderToml,
+    /// The volume beside the tubes (`[volume]`, see `volume.rs`).
+    pub volume: Option<super::volume::VolumeToml>,
+    /// Slices through it (`[[slice]]`).
+    #[serde(default)]
+    pub slice: Vec<super::volume::SliceToml>,
 }
 
 /// One data file and how it becomes tubes.
