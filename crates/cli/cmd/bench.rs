@@ -169,8 +169,10 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         anyhow::bail!("--frames must be at least 1");
     }
     let ex = crate::request::given(&a.input, &a.explicit);
-    let mut o = Overrides::default();
-    o.volume = a.volume.overrides();
+    let mut o = Overrides {
+        volume: a.volume.overrides(),
+        ..Overrides::default()
+    };
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);

@@ -67,8 +67,10 @@ impl Outputs {
 
 pub fn run(a: &RenderArgs) -> Result<()> {
     let ex = crate::request::given(&a.input, &a.explicit);
-    let mut o = Overrides::default();
-    o.volume = a.volume.overrides();
+    let mut o = Overrides {
+        volume: a.volume.overrides(),
+        ..Overrides::default()
+    };
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);

@@ -75,7 +75,7 @@ impl Span {
 /// polynomial). The march's one transcendental per sample, without a libm call.
 #[inline(always)]
 pub(crate) fn exp_neg(x: f32) -> f32 {
-    if !(x >= -87.0) {
+    if x.is_nan() || x < -87.0 {
         return 0.0;
     }
     let y = x * std::f32::consts::LOG2_E;
