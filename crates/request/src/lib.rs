@@ -31,11 +31,13 @@
 pub mod camera;
 pub mod info;
 mod merge;
+pub mod sample;
 pub mod scenefile;
 mod settings;
 pub mod style;
 pub mod thin;
 pub mod value;
+pub mod volume;
 
 use std::path::PathBuf;
 
@@ -310,6 +312,8 @@ pub struct StyleSpec {
     pub emission_by: Option<String>,
     /// Attribute values that emit nothing and full strength.
     pub emission_range: Option<[f32; 2]>,
+    /// Volumes sampled onto the points as attributes before the rules above ([`sample`]).
+    pub sample: Vec<sample::SampleSpec>,
 }
 
 impl Default for StyleSpec {
@@ -330,6 +334,7 @@ impl Default for StyleSpec {
             opacity_tf: "0:0.05,1:1".into(),
             emission_by: None,
             emission_range: None,
+            sample: Vec::new(),
         }
     }
 }
@@ -485,6 +490,8 @@ pub struct Request {
     /// Notes made while the request was put together (values of a scene file that a typed
     /// flag made unusable and that were dropped); the front end shows them.
     pub notes: Vec<String>,
+    /// A volume beside the tubes, with its slices ([`volume`]).
+    pub volume: Option<volume::VolumeRequest>,
 }
 
 /// Values typed on a front end that replace a scene file's (each `Some` was given). A
@@ -519,6 +526,8 @@ pub struct Overrides {
     pub tonemap: Option<ToneCurve>,
     pub background: Option<[f32; 3]>,
     pub style: StyleOverrides,
+    /// Applied by [`volume::VolumeOverrides::apply`] (it can fail: a slice with no volume).
+    pub volume: volume::VolumeOverrides,
 }
 
 /// Style values typed on a front end; they replace the key of the same name in every data file.
@@ -539,6 +548,7 @@ pub struct StyleOverrides {
     pub opacity_tf: Option<String>,
     pub emission_by: Option<String>,
     pub emission_range: Option<[f32; 2]>,
+    pub sample: Option<Vec<sample::SampleSpec>>,
 }
 
 impl StyleOverrides {
@@ -551,7 +561,7 @@ impl StyleOverrides {
         macro_rules! set_opt {
             ($($f:ident),*) => { $( if self.$f.is_some() { s.$f = self.$f.clone(); } )* };
         }
-        set!(radius_scale, colormap, opacity_tf);
+        set!(radius_scale, colormap, opacity_tf, sample);
         set_opt!(
             radius,
             radius_by,
@@ -600,6 +610,7 @@ impl Request {
             camera: CameraRequest::default(),
             render,
             notes: Vec::new(),
+            volume: None,
         }
     }
 
@@ -754,7 +765,9 @@ impl Request {
 
     /// Loads, styles, transforms and merges the data files into one validated tube set.
     pub fn load(&self, report: &impl Report) -> Result<Loaded, RequestError> {
-        self.load_with(report, |_, f| load_raw(&f.input, report))
+        self.load_with(report, |_, f| {
+            sample::load_sampled(&f.input, &f.style, report)
+        })
     }
 
     /// [`Request::load`] for data a front end already holds in memory (the Python binding's
@@ -773,8 +786,10 @@ impl Request {
             )));
         }
         let mut given: Vec<Option<gtubes_formats::Loaded>> = given.into_iter().map(Some).collect();
-        self.load_with(report, |k, _| {
-            Ok(given[k].take().expect("each data entry is loaded once"))
+        self.load_with(report, |k, f| {
+            let mut l = given[k].take().expect("each data entry is loaded once");
+            sample::add_samples(&mut l, &f.style.sample, report)?;
+            Ok(l)
         })
     }
 

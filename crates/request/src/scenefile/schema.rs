@@ -23,6 +23,11 @@ pub struct SceneToml {
     pub camera: CameraToml,
     #[serde(default)]
     pub render: RenderToml,
+    /// The volume beside the tubes (`[volume]`, see `volume.rs`).
+    pub volume: Option<super::volume::VolumeToml>,
+    /// Slices through it (`[[slice]]`).
+    #[serde(default)]
+    pub slice: Vec<super::volume::SliceToml>,
 }
 
 /// One data file and how it becomes tubes.
@@ -50,6 +55,10 @@ pub struct DataToml {
     pub opacity_tf: Option<OpacityTf>,
     pub emission_by: Option<String>,
     pub emission_range: Option<Range>,
+    /// Volumes sampled onto the points: `"FILE[:INDEX][:NAME]"` or a list of them.
+    pub sample: Option<Spanned<crate::sample::SampleList>>,
+    /// What points outside a sampled volume get: `"nan"`, `"nearest"` or a number.
+    pub sample_outside: Option<Spanned<toml::Value>>,
 }
 
 /// `[camera]`.
