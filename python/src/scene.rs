@@ -243,6 +243,7 @@ impl Scene {
                     camera: Default::default(),
                     render: RenderRequest::default(),
                     notes: Vec::new(),
+                    volume: None,
                 };
                 req.apply(&render_only);
                 let file = (list.len() == 1).then(|| gtubes_request::info::describe(&first.loaded));
@@ -254,6 +255,13 @@ impl Scene {
                 (req, Some(given), label, file)
             }
         };
+        if req.volume.is_some() {
+            // Not silently dropped: the binding renders tube scenes only (for now).
+            return Err(error::value(format!(
+                "{label}: the scene has a volume; the Python binding renders tubes only (use the \
+                 gtubes command line for volumes and slices)"
+            )));
+        }
         for n in &req.notes {
             warn(py, n)?;
         }
