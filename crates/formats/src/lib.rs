@@ -38,6 +38,7 @@ mod error;
 mod header;
 mod image;
 mod lines;
+pub mod mesh;
 mod native;
 mod number;
 mod orient;
@@ -58,6 +59,7 @@ pub use image::npy::{read_npy_f32, write_npy_f32};
 pub use image::png::write_png_rgb8;
 pub use image::staged::Staged;
 pub use image::ImageFormat;
+pub use mesh::{load_mesh, parse_mesh, MeshData, MeshFormat};
 #[doc(hidden)]
 pub use native::reseal_native;
 pub use native::{parse_native, NATIVE_MAGIC};

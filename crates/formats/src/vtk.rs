@@ -40,13 +40,13 @@ use crate::number::{parse_f32, parse_i64};
 use crate::{Attribute, ErrorKind, FormatError, Loaded, Location, Per};
 
 /// Cell arrays as offsets into a connectivity list: cell `k` is `conn[off[k]..off[k + 1]]`.
-struct Cells {
-    off: Vec<i64>,
-    conn: Vec<i64>,
+pub(crate) struct Cells {
+    pub(crate) off: Vec<i64>,
+    pub(crate) conn: Vec<i64>,
 }
 
 impl Cells {
-    fn count(&self) -> usize {
+    pub(crate) fn count(&self) -> usize {
         self.off.len().saturating_sub(1)
     }
 }
@@ -66,9 +66,59 @@ enum Section {
     Cell(usize),
 }
 
+/// What the header and section walk of a polydata file found, before lines become tubes
+/// ([`parse_vtk`]) or polygons become triangles (`mesh::vtk`).
+pub(crate) struct PolyData<'a> {
+    r: Reader<'a>,
+    pub(crate) xyz: Vec<f32>,
+    have_points: bool,
+    lines: Option<Cells>,
+    /// The `POLYGONS` cells (the mesh reader's triangles, fanned).
+    pub(crate) polygons: Option<Cells>,
+    cells_before_lines: usize,
+    other_cells: usize,
+    /// Cell sections read and not used as lines: (keyword, cell count).
+    pub(crate) skipped: Vec<(String, usize)>,
+    attributes: Vec<(Attribute, usize)>,
+    pub(crate) warnings: Vec<String>,
+}
+
 /// Parses a legacy VTK polydata file held in memory. `name` is used only in errors and
 /// warnings.
 pub fn parse_vtk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
+    let PolyData {
+        r,
+        xyz,
+        have_points,
+        lines,
+        cells_before_lines,
+        other_cells,
+        skipped,
+        attributes,
+        mut warnings,
+        ..
+    } = polydata(name, bytes)?;
+    for (kind, n) in skipped {
+        warnings.push(format!(
+            "{name}: {n} {kind} cells are not lines and are skipped"
+        ));
+    }
+    lines_to_tubes(
+        name,
+        bytes,
+        r,
+        xyz,
+        have_points,
+        lines,
+        cells_before_lines,
+        other_cells,
+        attributes,
+        warnings,
+    )
+}
+
+/// The header and the sections of a polydata file (the one tokenizer of both readers).
+pub(crate) fn polydata<'a>(name: &'a str, bytes: &'a [u8]) -> Result<PolyData<'a>, FormatError> {
     let mut r = Reader {
         b: bytes,
         pos: 0,
@@ -147,6 +197,8 @@ pub fn parse_vtk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
     let mut other_cells = 0usize;
     let mut section = Section::None;
     let mut attributes: Vec<(Attribute, usize)> = Vec::new(); // with the line of the keyword
+    let mut polygons: Option<Cells> = None;
+    let mut skipped: Vec<(String, usize)> = Vec::new();
     while let Some((at, t)) = r.keyword_line() {
         let key = t[0].to_ascii_uppercase();
         match key.as_slice() {
@@ -169,15 +221,18 @@ pub fn parse_vtk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
                     lines = Some(cells);
                 } else {
                     if cells.count() > 0 {
-                        warnings.push(format!(
-                            "{name}: {} {kind} cells are not lines and are skipped",
-                            cells.count()
-                        ));
+                        skipped.push((kind, cells.count()));
                     }
                     if key.as_slice() == b"VERTICES" {
                         cells_before_lines += cells.count();
                     } else {
                         other_cells += cells.count();
+                    }
+                    if key.as_slice() == b"POLYGONS" {
+                        if polygons.is_some() {
+                            return Err(r.syntax(at, "a second POLYGONS section".into()));
+                        }
+                        polygons = Some(cells);
                     }
                 }
             }
@@ -292,6 +347,34 @@ pub fn parse_vtk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
             }
         }
     }
+    Ok(PolyData {
+        r,
+        xyz,
+        have_points,
+        lines,
+        polygons,
+        cells_before_lines,
+        other_cells,
+        skipped,
+        attributes,
+        warnings,
+    })
+}
+
+/// Lines to chains of tube points, their attributes gathered alongside.
+#[allow(clippy::too_many_arguments)]
+fn lines_to_tubes(
+    name: &str,
+    bytes: &[u8],
+    r: Reader<'_>,
+    xyz: Vec<f32>,
+    have_points: bool,
+    lines: Option<Cells>,
+    cells_before_lines: usize,
+    other_cells: usize,
+    attributes: Vec<(Attribute, usize)>,
+    mut warnings: Vec<String>,
+) -> Result<Loaded, FormatError> {
     if !have_points && lines.as_ref().is_some_and(|c| !c.conn.is_empty()) {
         return Err(r.syntax(bytes.len(), "LINES without POINTS".into()));
     }

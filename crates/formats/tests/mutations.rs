@@ -37,7 +37,17 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static ALLOC: Counting = Counting;
 
-type Parser = fn(&str, &[u8]) -> Result<Loaded, FormatError>;
+type Parser = fn(&str, &[u8]) -> Result<(), FormatError>;
+
+/// A parser with its output dropped, so tube and mesh readers share the loop.
+macro_rules! drop_ok {
+    ($f:path) => {{
+        fn f(n: &str, b: &[u8]) -> Result<(), FormatError> {
+            $f(n, b).map(|_| ())
+        }
+        f as Parser
+    }};
+}
 
 fn repo_root() -> PathBuf {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
@@ -151,16 +161,19 @@ fn parse_native_resealed(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError
 
 #[test]
 fn mutated_real_files_never_panic_or_balloon() {
-    let targets: [(&str, &str, Parser, usize); 9] = [
-        ("swc", "swc", parse_swc, 3000),
-        ("peers", ".tubes", parse_tubes_bin, 2000),
-        ("peers", ".txt", parse_tubes_txt, 2000),
-        ("trk", "", parse_trk, 3000),
-        ("tck", "", parse_tck, 3000),
-        ("trx", "", parse_trx, 3000),
-        ("vtk", "", parse_vtk, 3000),
-        ("native", "", parse_native, 2000),
-        ("native", "", parse_native_resealed, 4000),
+    use gtubes_formats::mesh::{parse_gifti, parse_vtk_mesh};
+    let targets: [(&str, &str, Parser, usize); 11] = [
+        ("swc", "swc", drop_ok!(parse_swc), 3000),
+        ("peers", ".tubes", drop_ok!(parse_tubes_bin), 2000),
+        ("peers", ".txt", drop_ok!(parse_tubes_txt), 2000),
+        ("trk", "", drop_ok!(parse_trk), 3000),
+        ("tck", "", drop_ok!(parse_tck), 3000),
+        ("trx", "", drop_ok!(parse_trx), 3000),
+        ("vtk", "", drop_ok!(parse_vtk), 3000),
+        ("native", "", drop_ok!(parse_native), 2000),
+        ("native", "", drop_ok!(parse_native_resealed), 4000),
+        ("mesh", ".vtk", drop_ok!(parse_vtk_mesh), 2000),
+        ("mesh", ".gii", drop_ok!(parse_gifti), 2000),
     ];
     let mut rng = Rng::new(0x9E37_79B9_7F4A_7C15);
     for (sub, suffix, parse, total) in targets {
