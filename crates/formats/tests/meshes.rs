@@ -140,7 +140,10 @@ fn gifti_ascii_values_and_the_cut_out_base64_file() {
     assert_eq!(m.triangles, [[0, 1, 2]]);
     let p = m.positions[1].to_array();
     let want = [-16.705893f64, -66.054337, 21.232786];
-    assert!((0..3).all(|k| (f64::from(p[k]) - want[k]).abs() < 1e-5), "{p:?}");
+    assert!(
+        (0..3).all(|k| (f64::from(p[k]) - want[k]).abs() < 1e-5),
+        "{p:?}"
+    );
     // base64bin.gii: 10 vertices, triangles indexing vertices 1123..25604 (nibabel agrees).
     let e = load_mesh(&dir.join("nibabel_base64bin.gii")).unwrap_err();
     let s = e.to_string();

@@ -164,7 +164,7 @@ impl MeshScene {
     /// `out` (cleared first): the mesh's "surfaces" (crate docs, `trace.rs`). A crossing enters
     /// where the interpolated outward normal faces the ray. Two crossings at the same `t` in the
     /// same sense (to rounding) are one: a ray through an edge or a vertex meets every triangle there.
-    pub(crate) fn crossings(&self, ray: &Ray, t_min: f32, t_max: f32, out: &mut Vec<SurfaceHit>) {
+    pub fn crossings(&self, ray: &Ray, t_min: f32, t_max: f32, out: &mut Vec<SurfaceHit>) {
         out.clear();
         let sr = ShearedRay::new(ray);
         self.bvh.any(ray, t_min, t_max, |first, count, _| {
@@ -191,7 +191,7 @@ impl MeshScene {
     }
 
     /// The shading record of a crossing: the same hit as [`MeshScene::closest`] at that point.
-    pub(crate) fn crossing_record(&self, ray: &Ray, s: SurfaceHit) -> Hit {
+    pub fn crossing_record(&self, ray: &Ray, s: SurfaceHit) -> Hit {
         let [a, b, c] = self.corners(s.slot);
         // The triangle was crossed at `s.t`: the same test over a range that holds it gives the
         // same weights.

@@ -94,6 +94,17 @@ pub trait Traceable: Sync {
         n
     }
 
+    /// The scene secondary rays (shadow, AO, path-tracer bounces: every ray the renderers
+    /// spawn from a hit) trace. `self` unless a scene lets them see another view of itself:
+    /// the clipped world of `gtubes-world` can hand them its unclipped twin.
+    #[inline]
+    fn for_secondary_rays(&self) -> &Self
+    where
+        Self: Sized,
+    {
+        self
+    }
+
     /// The opacity at a surface from [`Traceable::surfaces`]: the part of
     /// [`Traceable::surface_record`] a shadow ray needs. Always in `[0, 1]` (so is
     /// [`Hit::alpha`]): the renderers multiply it by the validated render-wide opacity and clamp

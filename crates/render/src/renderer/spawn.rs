@@ -69,6 +69,7 @@ impl Spawned {
     /// Closest hit before `t_max`, self hits skipped.
     #[inline]
     pub fn closest<S: Traceable>(&self, scene: &S, t_max: f32) -> Option<Hit> {
+        let scene = scene.for_secondary_rays();
         let mut t_min = 0.0;
         for _ in 0..4 {
             let h = scene.closest(&self.ray, t_min, t_max)?;
@@ -92,7 +93,7 @@ impl Spawned {
         opacity: f32,
     ) -> f32 {
         super::transparency::transmittance(
-            scene,
+            scene.for_secondary_rays(),
             &self.ray,
             self.sweep_t_min(),
             t_max,
@@ -116,7 +117,8 @@ impl Spawned {
     /// True when nothing but the surface left lies on the ray before `t_max`.
     #[inline]
     pub fn unoccluded<S: Traceable>(&self, scene: &S, t_max: f32) -> bool {
-        !scene.occluded(&self.ray, 0.0, t_max) || self.closest(scene, t_max).is_none()
+        !scene.for_secondary_rays().occluded(&self.ray, 0.0, t_max)
+            || self.closest(scene, t_max).is_none()
     }
 }
 
