@@ -1,4 +1,4 @@
-//! `gtubes tessellate` and `gtubes bench --mesh`, as a user runs them.
+//! `gtubes tessellate` and `gtubes bench --tessellate`, as a user runs them.
 
 use crate::util::*;
 
@@ -80,7 +80,7 @@ fn tessellate_errors_name_the_file() {
     let e = fails(&["tessellate", "demo", "-o", "m.ply", "--sides", "2"]);
     assert!(e.contains("sides"), "{e}");
     let e = fails(&["bench", "demo", "--sides", "8"]);
-    assert!(e.contains("--sides needs --mesh"), "{e}");
+    assert!(e.contains("--sides needs --tessellate"), "{e}");
 }
 
 #[test]
@@ -89,7 +89,7 @@ fn bench_mesh_reports_triangles_and_bytes() {
     let args = ["bench", &y, "--size", "48x32", "--frames", "1", "--json"];
     let tube: serde_json::Value = serde_json::from_str(&ok(&args)).unwrap();
     let mut margs = args.to_vec();
-    margs.extend(["--mesh", "--quality", "vtk12", "--sphere-stacks", "4"]);
+    margs.extend(["--tessellate", "--quality", "vtk12", "--sphere-stacks", "4"]);
     let mesh: serde_json::Value = serde_json::from_str(&ok(&margs)).unwrap();
     assert_eq!(mesh["harness"], "gtubes-mesh");
     assert_eq!(mesh["triangles"], 8 * 48 + 7 * 24);

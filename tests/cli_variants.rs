@@ -85,7 +85,7 @@ fn variants_and_mesh_bench_every_renderer() {
         assert_eq!(r["renderer"], renderer);
         let h = r["hits"].as_u64().unwrap();
         assert!(h.abs_diff(hits) <= 1, "{renderer}: {h} vs {hits}");
-        let m = bench(&["--mesh", "--quality", "paper", "--renderer", renderer]);
+        let m = bench(&["--tessellate", "--quality", "paper", "--renderer", renderer]);
         assert_eq!(m["renderer"], renderer);
         let h = m["hits"].as_u64().unwrap();
         // The inscribed mesh covers a little less than the exact tubes.

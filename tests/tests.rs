@@ -3,6 +3,7 @@
 mod util;
 
 mod cli_camera;
+mod cli_context;
 mod cli_convert;
 mod cli_errors;
 mod cli_generate;

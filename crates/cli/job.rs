@@ -39,6 +39,48 @@ pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
     gtubes_scene::Scene::build(tubes)
 }
 
+/// What a command renders: the plain tube scene (no context: the tube-only path, unchanged), or
+/// the world of tubes, context meshes and clips.
+pub enum Built {
+    Tubes(gtubes_scene::Scene),
+    World(Box<gtubes_world::World>),
+}
+
+/// Runs `$body` with `$s` bound to the built scene, monomorphised for each kind.
+macro_rules! with_scene {
+    ($built:expr, |$s:ident| $body:expr) => {
+        match $built {
+            crate::job::Built::Tubes($s) => $body,
+            crate::job::Built::World(w) => {
+                let $s = &**w;
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_scene;
+
+/// Builds the scene for `tubes` and the loaded context meshes (the tube scene alone when the
+/// request has no context), and adds the meshes' materials to `settings`.
+pub fn build(
+    req: &gtubes_request::Request,
+    tubes: &TubeSet,
+    meshes: Vec<gtubes_world::ContextMesh>,
+    settings: &mut gtubes_render::RenderSettings,
+) -> Result<Built> {
+    let scene = build_scene(tubes);
+    if req.context.is_empty() {
+        return Ok(Built::Tubes(scene));
+    }
+    let tube_materials = gtubes_render::Traceable::material_count(&scene);
+    settings.materials = req.context.materials(
+        std::mem::take(&mut settings.materials),
+        tube_materials,
+        req.render.material,
+    );
+    Ok(Built::World(Box::new(req.context.world(scene, meshes)?)))
+}
+
 /// Bytes of memory the system can give now: `MemAvailable` of /proc/meminfo (Linux); `None`
 /// where that is unknown.
 fn memory_available() -> Option<u64> {
@@ -75,10 +117,17 @@ pub fn check_image_memory(width: u32, height: u32, extra_per_pixel: u64) -> Resu
 }
 
 /// The camera of `req` for `tubes` (fitted to their bounds, radii included: the bounds the BVH
-/// will have, computed without it), then `--min-pixel-width` applied to `tubes` for that camera,
-/// so the scene is built once, from the widened tubes.
-pub fn camera(req: &gtubes_request::Request, tubes: &mut TubeSet) -> Result<gtubes_render::Camera> {
-    let cam = req.camera.camera(tubes, gtubes_mesh::tube_bounds(tubes))?;
+/// will have, computed without it, and `extra`: the context meshes' box), then
+/// `--min-pixel-width` applied to `tubes` for that camera, so the scene is built once, from the
+/// widened tubes.
+pub fn camera(
+    req: &gtubes_request::Request,
+    tubes: &mut TubeSet,
+    extra: gtubes_math::Aabb,
+) -> Result<gtubes_render::Camera> {
+    let cam = req
+        .camera
+        .camera(tubes, gtubes_mesh::tube_bounds(tubes).union(&extra))?;
     let grown = req.widen(tubes, &cam)?;
     if grown > 0 {
         eprintln!(

@@ -6,8 +6,8 @@ use anyhow::Result;
 use gtubes_request::{Overrides, Request, StyleOverrides};
 
 use crate::flags::{
-    CameraArgs, CameraPreset, Explicit, MaterialArg, Renderer, ShadingArgs, StyleArgs, TonemapArg,
-    TransparencyArg,
+    CameraArgs, CameraPreset, ContextArgs, Explicit, MaterialArg, Renderer, ShadingArgs, StyleArgs,
+    TonemapArg, TransparencyArg,
 };
 
 impl From<Renderer> for gtubes_request::Renderer {
@@ -129,6 +129,13 @@ pub fn shading(a: &ShadingArgs, ex: &Explicit, o: &mut Overrides) {
     o.ao_distance = given_opt!(ex, a, ao_distance);
     o.opacity = given!(ex, a, opacity);
     o.transparency = given!(ex, a, transparency, Into::into);
+}
+
+/// The context flags (`--mesh`, `--clip`, `--clip-shadows`).
+pub fn context(a: &ContextArgs, ex: &Explicit, o: &mut Overrides) {
+    o.meshes = ex.has("meshes").then(|| a.meshes.clone());
+    o.clips = ex.has("clips").then(|| a.clips.clone());
+    o.clip_secondary = given_opt!(ex, a, clip_shadows);
 }
 
 /// Which flags count as given for `input`: all of them for a data file, the typed ones for a

@@ -49,36 +49,63 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
     let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
     let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
     let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-    let cam = req.camera.camera(&input.tubes, scene.bounds())?;
+    // Context meshes (`--mesh`) are loaded and built outside the timed build.
+    let meshes = req.context.load_meshes(&gtubes_request::Quiet)?;
+    let bounds = scene
+        .bounds()
+        .union(&gtubes_request::context::mesh_bounds(&meshes));
+    let cam = req.camera.camera(&input.tubes, bounds)?;
     if a.camera.print_camera {
         // stderr: stdout is the report (one JSON object with --json).
         eprintln!("{}", cam.to_args());
     }
     // One sample per pixel per frame, as the paper's frames per second count them; each
     // timed frame is sample index 0 of its own render (deterministic, same work).
-    let settings = gtubes_render::RenderSettings {
+    let mut settings = gtubes_render::RenderSettings {
         spp: 1,
         time_limit: None,
         background: [0.0; 3],
         ..req.settings(&cam)?
     };
-    settings.check(&scene)?;
-    // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
-    // per frame would time the kernel's page faults, not the renderer.
-    let mut buffers = gtubes_render::Buffers::default();
-    let hits = gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {}).hits();
-    let (frame_s, cpu_s) = time_frames(a.frames, || {
-        let f = gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {});
-        std::hint::black_box(f);
-    });
+    let mem = gtubes_variants::Tracer::memory(&scene);
+    let (hits, frame_s, cpu_s) = if req.context.is_empty() {
+        time_render(&scene, &cam, &settings, a.frames)?
+    } else {
+        settings.materials = req.context.materials(
+            std::mem::take(&mut settings.materials),
+            scene.material_count(),
+            req.render.material,
+        );
+        let world = req.context.world(scene, meshes)?;
+        time_render(&world, &cam, &settings, a.frames)?
+    };
     Ok(Report {
-        mem: gtubes_variants::Tracer::memory(&scene),
+        mem,
         build_s,
         build_cpu,
         hits,
         frame_s,
         cpu_s,
     })
+}
+
+/// Hits of one untimed frame, then the median wall and CPU seconds of `frames` frames.
+fn time_render<S: gtubes_render::Traceable>(
+    scene: &S,
+    cam: &gtubes_render::Camera,
+    settings: &gtubes_render::RenderSettings,
+    frames: usize,
+) -> Result<(usize, f64, f64)> {
+    settings.check(scene)?;
+    // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
+    // per frame would time the kernel's page faults, not the renderer.
+    let mut buffers = gtubes_render::Buffers::default();
+    let hits = gtubes_render::render_into(scene, cam, settings, &mut buffers, |_, _| {}).hits();
+    let (frame_s, cpu_s) = time_frames(frames, || {
+        let f = gtubes_render::render_into(scene, cam, settings, &mut buffers, |_, _| {});
+        std::hint::black_box(f);
+    });
+    Ok((hits, frame_s, cpu_s))
 }
 
 /// A Table 1 variant through the shipped renderers (any `--renderer`, reused buffers), the
@@ -118,7 +145,7 @@ fn bench_variant(
     })
 }
 
-/// The timing lines of the text report, shared with `bench --mesh` so both read the same.
+/// The timing lines of the text report, shared with `bench --tessellate` so both read the same.
 pub(crate) fn print_timing(
     frame_s: f64,
     cpu_s: f64,
@@ -151,6 +178,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let mut o = Overrides::default();
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
+    crate::request::context(&a.context, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
     // bench times the paper's cameras and renderer: the peers' fit (the peer programs compare
     // with it pixel by pixel) and the ray caster unless flags (or a scene file) say otherwise.
@@ -160,12 +188,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             .or(Some(gtubes_request::CameraPreset::Peers));
         o.renderer = o.renderer.or(Some(gtubes_request::Renderer::Raycast));
     }
-    if !a.mesh {
+    if !a.tessellate {
         if let Some(id) = crate::flags::MeshQualityArgs::IDS
             .iter()
             .find(|id| a.explicit.has(id))
         {
-            anyhow::bail!("--{} needs --mesh", id.replace('_', "-"));
+            anyhow::bail!("--{} needs --tessellate", id.replace('_', "-"));
         }
     }
     // Each timed frame is one sample per pixel (the paper's frames per second).
@@ -187,10 +215,15 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     let input = req.load(&job::Stderr)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
-    if a.mesh && a.variant.is_some() {
-        anyhow::bail!("--mesh and --variant are different benchmarks: give one of them");
+    if a.tessellate && a.variant.is_some() {
+        anyhow::bail!("--tessellate and --variant are different benchmarks: give one of them");
     }
-    if a.mesh {
+    if !req.context.is_empty() && (a.tessellate || a.variant.is_some()) {
+        anyhow::bail!(
+            "--mesh and --clip bench the shipped tube scene: not with --tessellate or --variant"
+        );
+    }
+    if a.tessellate {
         return crate::cmd::bench_mesh::run(a, &req, &input, threads);
     }
     let report = job::with_threads(Some(threads), || -> Result<_> {

@@ -1,4 +1,4 @@
-//! `gtubes bench --mesh`: the tessellated scene (the paper's Table 3 baseline) through the same
+//! `gtubes bench --tessellate`: the tessellated scene (the paper's Table 3 baseline) through the same
 //! BVH, renderers (any `--renderer`: the mesh is a `Traceable` scene) and camera as the tube
 //! bench, reported the same way (medians of frames, CPU seconds beside wall time), so the two
 //! runs compare line by line.

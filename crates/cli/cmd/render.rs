@@ -65,11 +65,40 @@ impl Outputs {
     }
 }
 
+/// Renders `scene` (the tube scene or the world) and counts its surfaces if asked.
+fn draw<S: gtubes_render::Traceable>(
+    scene: &S,
+    cam: &gtubes_render::Camera,
+    settings: &gtubes_render::RenderSettings,
+    a: &RenderArgs,
+) -> Result<(gtubes_render::Frame, Option<Vec<f32>>)> {
+    settings.check(scene)?;
+    let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
+    let frame = gtubes_render::render_progressive(scene, cam, settings, |done, all| {
+        if all > 1 {
+            stage.set_message(format!(
+                "rendering {}x{}, frame {done}/{all}",
+                cam.width, cam.height
+            ));
+        }
+    });
+    // Counted with the mode the image used (the sweep unless --transparency csg).
+    let counts = a.surface_count.as_ref().map(|_| {
+        let mode = match settings.transparency {
+            gtubes_render::Transparency::Csg => gtubes_render::SurfaceMode::Csg,
+            _ => gtubes_render::SurfaceMode::Sweep,
+        };
+        gtubes_render::surface_counts(scene, cam, mode)
+    });
+    Ok((frame, counts))
+}
+
 pub fn run(a: &RenderArgs) -> Result<()> {
     let ex = crate::request::given(&a.input, &a.explicit);
     let mut o = Overrides::default();
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
+    crate::request::context(&a.context, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
     o.exposure = ex.has("exposure").then_some(a.exposure);
     o.tonemap = ex.has("tonemap").then(|| a.tonemap.into());
@@ -106,30 +135,15 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     }
     let mut input = req.load(&job::Stderr)?;
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
-        let cam = job::camera(&req, &mut input.tubes)?;
-        let scene = job::build_scene(&input.tubes);
+        let meshes = req.context.load_meshes(&job::Stderr)?;
+        let extra = gtubes_request::context::mesh_bounds(&meshes);
+        let cam = job::camera(&req, &mut input.tubes, extra)?;
         if a.camera.print_camera {
             println!("{}", cam.to_args());
         }
-        let settings = req.settings(&cam)?;
-        settings.check(&scene)?;
-        let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
-        let frame = gtubes_render::render_progressive(&scene, &cam, &settings, |done, all| {
-            if all > 1 {
-                stage.set_message(format!(
-                    "rendering {}x{}, frame {done}/{all}",
-                    cam.width, cam.height
-                ));
-            }
-        });
-        // Counted with the mode the image used (the sweep unless --transparency csg).
-        let counts = a.surface_count.as_ref().map(|_| {
-            let mode = match settings.transparency {
-                gtubes_render::Transparency::Csg => gtubes_render::SurfaceMode::Csg,
-                _ => gtubes_render::SurfaceMode::Sweep,
-            };
-            gtubes_render::surface_counts(&scene, &cam, mode)
-        });
+        let mut settings = req.settings(&cam)?;
+        let built = job::build(&req, &input.tubes, meshes, &mut settings)?;
+        let (frame, counts) = job::with_scene!(&built, |scene| draw(scene, &cam, &settings, a)?);
         Ok((frame, settings, counts))
     })??;
     if settings.time_limit.is_some() {

@@ -3,7 +3,7 @@
 use clap::Args;
 use std::path::PathBuf;
 
-use super::groups::{CameraArgs, MeshQualityArgs, ShadingArgs, StyleArgs};
+use super::groups::{CameraArgs, ContextArgs, MeshQualityArgs, ShadingArgs, StyleArgs};
 use super::values::{Explicit, Renderer, TonemapArg, TransparencyArg};
 use gtubes_request::value::{parse_finite, parse_unit, parse_vec3};
 
@@ -23,6 +23,8 @@ pub struct RenderArgs {
     pub style: StyleArgs,
     #[command(flatten)]
     pub shading: ShadingArgs,
+    #[command(flatten)]
+    pub context: ContextArgs,
     /// Exposure in stops (the PNG shows radiance x 2^EXPOSURE; .exr, .npy and --hdr stay
     /// linear).
     #[arg(long, default_value_t = 0.0, allow_hyphen_values = true, value_parser = parse_finite)]
@@ -198,9 +200,11 @@ pub struct BenchArgs {
     /// Bench the tessellated scene instead (triangles in the same BVH and ray caster, the same
     /// camera): the paper's Table 3 baseline. Takes --quality, --sides, --sphere-stacks, --caps.
     #[arg(long)]
-    pub mesh: bool,
+    pub tessellate: bool,
     #[command(flatten)]
     pub mesh_quality: MeshQualityArgs,
+    #[command(flatten)]
+    pub context: ContextArgs,
     /// Flags typed on the command line (filled in by `main`).
     #[arg(skip)]
     pub explicit: Explicit,

@@ -164,6 +164,25 @@ pub struct StyleArgs {
     pub emission_range: Option<[f32; 2]>,
 }
 
+/// Context beside the tubes: meshes and clips (`gtubes_request::context` has the syntax).
+#[derive(Args, Debug, Clone, Default)]
+pub struct ContextArgs {
+    /// A triangle mesh beside the tubes (.obj, .ply, .stl, .gii, .vtk), in the same units;
+    /// repeatable. FILE[:color=#RRGGBB,opacity=A,material=KIND]. The camera fit includes it.
+    #[arg(long = "mesh", value_name = "FILE[:OPTS]", value_parser = gtubes_request::context::parse_mesh_spec)]
+    pub meshes: Vec<gtubes_request::context::MeshSpec>,
+    /// Cut the tubes and meshes; repeatable. plane:X,Y,Z:NX,NY,NZ (removes the side the normal
+    /// points to), box:X0,Y0,Z0:X1,Y1,Z1 or sphere:X,Y,Z:R (remove the inside), then options
+    /// :cap (close the cut with the tubes' exact cross-section), :invert (remove the outside),
+    /// :on=tubes|meshes|all|meshK[+meshJ] (what it cuts; default all).
+    #[arg(long = "clip", value_name = "SHAPE", value_parser = gtubes_request::context::parse_clip_spec)]
+    pub clips: Vec<gtubes_world::Clip>,
+    /// What shadow, AO and bounce rays see: the clipped scene, or the whole one (the removed
+    /// part still shadows the cut).
+    #[arg(long, value_name = "clipped|whole", value_parser = gtubes_request::context::parse_secondary)]
+    pub clip_shadows: Option<gtubes_world::SecondaryRays>,
+}
+
 /// Tessellation presets (`gtubes-mesh` `Quality`).
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum QualityArg {

@@ -29,6 +29,7 @@
 //! ```
 
 pub mod camera;
+pub mod context;
 mod merge;
 pub mod scenefile;
 mod settings;
@@ -481,6 +482,8 @@ pub struct Request {
     pub camera: CameraRequest,
     /// Renderer and image settings.
     pub render: RenderRequest,
+    /// Context meshes and clips beside the tubes ([`context`]); empty: the tube scene alone.
+    pub context: context::ContextSpec,
     /// Notes made while the request was put together (values of a scene file that a typed
     /// flag made unusable and that were dropped); the front end shows them.
     pub notes: Vec<String>,
@@ -518,6 +521,12 @@ pub struct Overrides {
     pub tonemap: Option<ToneCurve>,
     pub background: Option<[f32; 3]>,
     pub style: StyleOverrides,
+    /// `--mesh`: replaces the scene file's `[[mesh]]` tables.
+    pub meshes: Option<Vec<context::MeshSpec>>,
+    /// `--clip`: replaces the scene file's `[[clip]]` tables.
+    pub clips: Option<Vec<gtubes_world::Clip>>,
+    /// `--clip-shadows`.
+    pub clip_secondary: Option<gtubes_world::SecondaryRays>,
 }
 
 /// Style values typed on a front end; they replace the key of the same name in every data file.
@@ -598,6 +607,7 @@ impl Request {
             data: vec![DataSpec::new(input)],
             camera: CameraRequest::default(),
             render,
+            context: context::ContextSpec::default(),
             notes: Vec::new(),
         }
     }
@@ -637,6 +647,9 @@ impl Request {
                 }
             };
         }
+        set!(self.context.meshes, o.meshes);
+        set!(self.context.clips, o.clips);
+        set!(self.context.secondary, o.clip_secondary);
         let c = &mut self.camera;
         set!(c.size, o.size);
         if o.camera_pos.is_some() {

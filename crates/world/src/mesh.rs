@@ -86,6 +86,11 @@ impl ContextMesh {
         self.scene.triangles()
     }
 
+    /// Box of its triangles.
+    pub fn bounds(&self) -> gtubes_math::Aabb {
+        self.scene.bounds()
+    }
+
     /// How it is drawn.
     pub fn look(&self) -> MeshLook {
         self.look

@@ -148,6 +148,39 @@ fn parse(path: &Path, text: &str) -> Result<Request, RequestError> {
     if let Some(l) = &f.lights {
         r.lights = l.iter().map(|l| l.0.clone()).collect();
     }
+    for m in toml.mesh.iter().flatten() {
+        let p = dir.join(m.file.get_ref());
+        if !p.is_file() {
+            let msg = format!("mesh file `{}` not found", p.display());
+            return Err(error(path, text, Some(m.file.span()), &msg));
+        }
+        req.context.meshes.push(crate::context::MeshSpec {
+            path: p.to_string_lossy().into_owned(),
+            color: m.color.map(|c| c.0),
+            opacity: m.opacity.map_or(1.0, |o| o.0),
+            material: m.material,
+        });
+    }
+    for c in toml.clip.iter().flatten() {
+        let mut clip = crate::context::parse_clip_spec(c.shape.get_ref())
+            .map_err(|e| error(path, text, Some(c.shape.span()), &e))?;
+        clip.cap |= c.cap.unwrap_or(false);
+        clip.invert |= c.invert.unwrap_or(false);
+        if let Some(on) = &c.on {
+            clip.targets = crate::context::parse_targets(on.get_ref(), on.get_ref())
+                .map_err(|e| error(path, text, Some(on.span()), &e))?;
+        }
+        if let gtubes_world::Targets::Mesh(ks) = &clip.targets {
+            if let Some(k) = ks.iter().find(|&&k| k >= req.context.meshes.len()) {
+                let msg = format!(
+                    "names mesh{k}, but the file has {} [[mesh]] tables",
+                    req.context.meshes.len()
+                );
+                return Err(error(path, text, c.on.as_ref().map(|o| o.span()), &msg));
+            }
+        }
+        req.context.clips.push(clip);
+    }
     Ok(req)
 }
 

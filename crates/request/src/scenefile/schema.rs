@@ -23,6 +23,31 @@ pub struct SceneToml {
     pub camera: CameraToml,
     #[serde(default)]
     pub render: RenderToml,
+    /// `[[mesh]]`: context meshes.
+    pub mesh: Option<Vec<MeshToml>>,
+    /// `[[clip]]`: clips.
+    pub clip: Option<Vec<ClipToml>>,
+}
+
+/// One `[[mesh]]` table: a context mesh beside the tubes.
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct MeshToml {
+    /// Path relative to the scene file.
+    pub file: Spanned<String>,
+    pub color: Option<Rgb>,
+    pub opacity: Option<Unit>,
+    pub material: Option<MaterialArg>,
+}
+
+/// One `[[clip]]` table: `shape` in the `--clip` syntax (options included), `on` what it cuts.
+#[derive(Deserialize, Debug)]
+#[serde(deny_unknown_fields)]
+pub struct ClipToml {
+    pub shape: Spanned<String>,
+    pub cap: Option<bool>,
+    pub invert: Option<bool>,
+    pub on: Option<Spanned<String>>,
 }
 
 /// One data file and how it becomes tubes.
