@@ -269,3 +269,31 @@ fn neuron_in_neuropil_matches_reference_image() {
     assert!(px.iter().filter(|p| p[0] > p[2] + 40).count() > 30);
     assert!(px.iter().filter(|p| p[2] > p[0] + 10).count() > 300);
 }
+
+/// The fitted camera frames the meshes too: a quad far beside the tube shows in the albedo AOV
+/// with its colour, and so does the tube.
+#[test]
+fn the_camera_fit_includes_meshes() {
+    let d = scratch("context_fit");
+    let swc = cylinder(&d);
+    let obj = d.join("far.obj");
+    std::fs::write(&obj, "v 40 -2 0\nv 44 -2 0\nv 44 2 0\nv 40 2 0\nf 1 2 3 4\n").unwrap();
+    let (png, alb) = (d.join("fit.png"), d.join("albedo.npy"));
+    ok(&[
+        "render",
+        &swc,
+        "-o",
+        png.to_str().unwrap(),
+        "--albedo",
+        alb.to_str().unwrap(),
+        "--size",
+        "64x32",
+        "--mesh",
+        &format!("{}:color=#ff0000", obj.display()),
+    ]);
+    let (_, a) = gtubes_formats::read_npy_f32(&alb).unwrap();
+    let px: Vec<&[f32]> = a.chunks(3).collect();
+    let red = px.iter().filter(|p| p[0] > 0.99 && p[1] < 0.01).count();
+    let tube = px.iter().filter(|p| (p[1] - 0.8).abs() < 0.01).count();
+    assert!(red > 10 && tube > 10, "{red} {tube}");
+}

@@ -123,11 +123,12 @@ pub fn check_image_memory(width: u32, height: u32, extra_per_pixel: u64) -> Resu
 pub fn camera(
     req: &gtubes_request::Request,
     tubes: &mut TubeSet,
-    extra: gtubes_math::Aabb,
+    meshes: &[gtubes_world::ContextMesh],
 ) -> Result<gtubes_render::Camera> {
-    let cam = req
-        .camera
-        .camera(tubes, gtubes_mesh::tube_bounds(tubes).union(&extra))?;
+    let bounds =
+        gtubes_mesh::tube_bounds(tubes).union(&gtubes_request::context::mesh_bounds(meshes));
+    let outline = gtubes_request::context::mesh_outline(meshes);
+    let cam = req.camera.camera_with(tubes, bounds, &outline)?;
     let grown = req.widen(tubes, &cam)?;
     if grown > 0 {
         eprintln!(

@@ -54,7 +54,8 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
     let bounds = scene
         .bounds()
         .union(&gtubes_request::context::mesh_bounds(&meshes));
-    let cam = req.camera.camera(&input.tubes, bounds)?;
+    let outline = gtubes_request::context::mesh_outline(&meshes);
+    let cam = req.camera.camera_with(&input.tubes, bounds, &outline)?;
     if a.camera.print_camera {
         // stderr: stdout is the report (one JSON object with --json).
         eprintln!("{}", cam.to_args());

@@ -136,8 +136,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let mut input = req.load(&job::Stderr)?;
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let meshes = req.context.load_meshes(&job::Stderr)?;
-        let extra = gtubes_request::context::mesh_bounds(&meshes);
-        let cam = job::camera(&req, &mut input.tubes, extra)?;
+        let cam = job::camera(&req, &mut input.tubes, &meshes)?;
         if a.camera.print_camera {
             println!("{}", cam.to_args());
         }

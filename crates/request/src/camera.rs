@@ -157,6 +157,17 @@ impl CameraRequest {
 
     /// The pose for `tubes` with `bounds` (the scene's, radii included; see the module docs).
     pub fn pose(&self, tubes: &TubeSet, bounds: Aabb) -> Result<Pose, RequestError> {
+        self.pose_with(tubes, bounds, &[])
+    }
+
+    /// [`CameraRequest::pose`] with `extra` points in the tight fit's outline beside the tubes'
+    /// (the corners of context meshes' boxes: `crate::context`).
+    pub fn pose_with(
+        &self,
+        tubes: &TubeSet,
+        bounds: Aabb,
+        extra: &[([f64; 3], f64)],
+    ) -> Result<Pose, RequestError> {
         let a = self;
         let up = a.up();
         if !(a.fovy > 0.0 && a.fovy < 180.0) {
@@ -185,7 +196,8 @@ impl CameraRequest {
                 match a.preset {
                     CameraPreset::Far => {
                         let (w, h) = a.size;
-                        let outline = Fit::outline(tubes.points());
+                        let mut outline = Fit::outline(tubes.points());
+                        outline.extend_from_slice(extra);
                         let aspect = w.max(1) as f64 / h.max(1) as f64;
                         Fit::tight(bounds, &outline, a.view, up, a.fovy, aspect)
                     }
@@ -226,7 +238,17 @@ impl CameraRequest {
 
     /// The camera (see the module docs).
     pub fn camera(&self, tubes: &TubeSet, bounds: Aabb) -> Result<Camera, RequestError> {
-        let p = self.pose(tubes, bounds)?;
+        self.camera_with(tubes, bounds, &[])
+    }
+
+    /// [`CameraRequest::camera`] with `extra` outline points ([`CameraRequest::pose_with`]).
+    pub fn camera_with(
+        &self,
+        tubes: &TubeSet,
+        bounds: Aabb,
+        extra: &[([f64; 3], f64)],
+    ) -> Result<Camera, RequestError> {
+        let p = self.pose_with(tubes, bounds, extra)?;
         let (w, h) = self.size;
         Camera::look_at(p.eye, p.target, p.up, self.fovy, w, h).map_err(RequestError::Camera)
     }

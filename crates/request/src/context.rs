@@ -130,6 +130,28 @@ pub fn mesh_bounds(meshes: &[ContextMesh]) -> Aabb {
     meshes.iter().fold(Aabb::EMPTY, |b, m| b.union(&m.bounds()))
 }
 
+/// The corners of the loaded meshes' boxes, as outline points (radius 0) for the tight camera
+/// fit beside the tubes'.
+pub fn mesh_outline(meshes: &[ContextMesh]) -> Vec<([f64; 3], f64)> {
+    let mut out = Vec::with_capacity(8 * meshes.len());
+    for m in meshes {
+        let b = m.bounds();
+        for k in 0..8 {
+            let c =
+                |axis: usize, lo: f32, hi: f32| f64::from(if k >> axis & 1 == 0 { lo } else { hi });
+            out.push((
+                [
+                    c(0, b.min.x, b.max.x),
+                    c(1, b.min.y, b.max.y),
+                    c(2, b.min.z, b.max.z),
+                ],
+                0.0,
+            ));
+        }
+    }
+    out
+}
+
 /// Parses `FILE[:KEY=VALUE,...]` (module docs).
 pub fn parse_mesh_spec(s: &str) -> Result<MeshSpec, String> {
     let (path, opts) = match s.rfind(':') {
