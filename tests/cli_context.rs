@@ -277,7 +277,11 @@ fn the_camera_fit_includes_meshes() {
     let d = scratch("context_fit");
     let swc = cylinder(&d);
     let obj = d.join("far.obj");
-    std::fs::write(&obj, "v 40 -2 0\nv 44 -2 0\nv 44 2 0\nv 40 2 0\nf 1 2 3 4\n").unwrap();
+    std::fs::write(
+        &obj,
+        "v 40 -2 0\nv 44 -2 0\nv 44 2 0\nv 40 2 0\nf 1 2 3 4\n",
+    )
+    .unwrap();
     let (png, alb) = (d.join("fit.png"), d.join("albedo.npy"));
     ok(&[
         "render",

@@ -42,7 +42,7 @@ pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
 /// What a command renders: the plain tube scene (no context: the tube-only path, unchanged), or
 /// the world of tubes, context meshes and clips.
 pub enum Built {
-    Tubes(gtubes_scene::Scene),
+    Tubes(Box<gtubes_scene::Scene>),
     World(Box<gtubes_world::World>),
 }
 
@@ -50,7 +50,10 @@ pub enum Built {
 macro_rules! with_scene {
     ($built:expr, |$s:ident| $body:expr) => {
         match $built {
-            crate::job::Built::Tubes($s) => $body,
+            crate::job::Built::Tubes(t) => {
+                let $s = &**t;
+                $body
+            }
             crate::job::Built::World(w) => {
                 let $s = &**w;
                 $body
@@ -70,7 +73,7 @@ pub fn build(
 ) -> Result<Built> {
     let scene = build_scene(tubes);
     if req.context.is_empty() {
-        return Ok(Built::Tubes(scene));
+        return Ok(Built::Tubes(Box::new(scene)));
     }
     let tube_materials = gtubes_render::Traceable::material_count(&scene);
     settings.materials = req.context.materials(
