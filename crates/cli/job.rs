@@ -46,23 +46,6 @@ pub enum Built {
     World(Box<gtubes_world::World>),
 }
 
-/// Runs `$body` with `$s` bound to the built scene, monomorphised for each kind.
-macro_rules! with_scene {
-    ($built:expr, |$s:ident| $body:expr) => {
-        match $built {
-            crate::job::Built::Tubes(t) => {
-                let $s = &**t;
-                $body
-            }
-            crate::job::Built::World(w) => {
-                let $s = &**w;
-                $body
-            }
-        }
-    };
-}
-pub(crate) use with_scene;
-
 /// Builds the scene for `tubes` and the loaded context meshes (the tube scene alone when the
 /// request has no context), and adds the meshes' materials to `settings`.
 pub fn build(
@@ -82,6 +65,23 @@ pub fn build(
         req.render.material,
     );
     Ok(Built::World(Box::new(req.context.world(scene, meshes)?)))
+}
+
+/// `scene` with the volume and slices of `v`; the slices' material (emissive of strength 1, the
+/// id after the scene's: scivis and the path tracer show the slice's colour unlit, the data's
+/// grey levels whatever the lights) is added to `settings`.
+pub fn with_volume<S: gtubes_render::Traceable>(
+    scene: S,
+    v: gtubes_request::volume::LoadedVolumeScene,
+    settings: &mut gtubes_render::RenderSettings,
+) -> gtubes_scene::WithVolume<S> {
+    if !v.slices.is_empty() && settings.materials.len() == scene.material_count() as usize {
+        settings
+            .materials
+            .push(gtubes_render::Material::Emissive { strength: 1.0 });
+    }
+    gtubes_scene::WithVolume::new(scene, v.medium, v.show, v.slices)
+        .expect("the request checked the slice count")
 }
 
 /// Bytes of memory the system can give now: `MemAvailable` of /proc/meminfo (Linux); `None`

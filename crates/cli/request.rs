@@ -111,6 +111,11 @@ pub fn style(a: &StyleArgs, ex: &Explicit) -> StyleOverrides {
         opacity_tf: given!(ex, a, opacity_tf),
         emission_by: given_opt!(ex, a, emission_by),
         emission_range: given_opt!(ex, a, emission_range),
+        sample: given!(ex, a, sample).map(|list| {
+            let mut list = list;
+            list.iter_mut().for_each(|s| s.outside = a.sample_outside);
+            list
+        }),
     }
 }
 
@@ -153,6 +158,7 @@ pub fn given(input: &str, typed: &Explicit) -> Explicit {
 pub fn open(input: &str, o: &Overrides) -> Result<Request> {
     let mut req = Request::open(input)?;
     req.apply(o);
+    o.volume.apply(&mut req.volume)?;
     for n in &req.notes {
         eprintln!("gtubes: note: {n}");
     }

@@ -69,16 +69,32 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
         ..req.settings(&cam)?
     };
     let mem = gtubes_variants::Tracer::memory(&scene);
-    let (hits, frame_s, cpu_s) = if req.context.is_empty() {
-        time_render(&scene, &cam, &settings, a.frames)?
-    } else {
-        settings.materials = req.context.materials(
-            std::mem::take(&mut settings.materials),
-            scene.material_count(),
-            req.render.material,
-        );
-        let world = req.context.world(scene, meshes)?;
-        time_render(&world, &cam, &settings, a.frames)?
+    let (hits, frame_s, cpu_s) = match (&req.volume, req.context.is_empty()) {
+        (None, true) => time_scene(a, &scene, &cam, &settings)?,
+        (volume, empty) => {
+            let volume = match volume {
+                Some(v) => Some(v.load(&gtubes_request::Quiet)?),
+                None => None,
+            };
+            if empty {
+                let scene = job::with_volume(scene, volume.expect("a volume"), &mut settings);
+                time_scene(a, &scene, &cam, &settings)?
+            } else {
+                settings.materials = req.context.materials(
+                    std::mem::take(&mut settings.materials),
+                    scene.material_count(),
+                    req.render.material,
+                );
+                let world = req.context.world(scene, meshes)?;
+                match volume {
+                    Some(v) => {
+                        let scene = job::with_volume(world, v, &mut settings);
+                        time_scene(a, &scene, &cam, &settings)?
+                    }
+                    None => time_scene(a, &world, &cam, &settings)?,
+                }
+            }
+        }
     };
     Ok(Report {
         mem,
@@ -90,19 +106,19 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
     })
 }
 
-/// Hits of one untimed frame, then the median wall and CPU seconds of `frames` frames.
-fn time_render<S: gtubes_render::Traceable>(
+/// Hits of a first frame, then the median wall and CPU seconds of `--frames` frames of `scene`.
+fn time_scene<S: gtubes_render::Traceable>(
+    a: &BenchArgs,
     scene: &S,
     cam: &gtubes_render::Camera,
     settings: &gtubes_render::RenderSettings,
-    frames: usize,
 ) -> Result<(usize, f64, f64)> {
     settings.check(scene)?;
     // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
     // per frame would time the kernel's page faults, not the renderer.
     let mut buffers = gtubes_render::Buffers::default();
     let hits = gtubes_render::render_into(scene, cam, settings, &mut buffers, |_, _| {}).hits();
-    let (frame_s, cpu_s) = time_frames(frames, || {
+    let (frame_s, cpu_s) = time_frames(a.frames, || {
         let f = gtubes_render::render_into(scene, cam, settings, &mut buffers, |_, _| {});
         std::hint::black_box(f);
     });
@@ -176,7 +192,10 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         anyhow::bail!("--frames must be at least 1");
     }
     let ex = crate::request::given(&a.input, &a.explicit);
-    let mut o = Overrides::default();
+    let mut o = Overrides {
+        volume: a.volume.overrides(),
+        ..Overrides::default()
+    };
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
     crate::request::context(&a.context, &ex, &mut o);
@@ -216,6 +235,11 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     let input = req.load(&job::Stderr)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+    if req.volume.is_some() && (a.tessellate || a.variant.is_some()) {
+        anyhow::bail!(
+            "--volume is benchmarked with the shipped tube scene only (no --tessellate, --variant)"
+        );
+    }
     if a.tessellate && a.variant.is_some() {
         anyhow::bail!("--tessellate and --variant are different benchmarks: give one of them");
     }

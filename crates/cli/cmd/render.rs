@@ -65,37 +65,12 @@ impl Outputs {
     }
 }
 
-/// Renders `scene` (the tube scene or the world) and counts its surfaces if asked.
-fn draw<S: gtubes_render::Traceable>(
-    scene: &S,
-    cam: &gtubes_render::Camera,
-    settings: &gtubes_render::RenderSettings,
-    a: &RenderArgs,
-) -> Result<(gtubes_render::Frame, Option<Vec<f32>>)> {
-    settings.check(scene)?;
-    let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
-    let frame = gtubes_render::render_progressive(scene, cam, settings, |done, all| {
-        if all > 1 {
-            stage.set_message(format!(
-                "rendering {}x{}, frame {done}/{all}",
-                cam.width, cam.height
-            ));
-        }
-    });
-    // Counted with the mode the image used (the sweep unless --transparency csg).
-    let counts = a.surface_count.as_ref().map(|_| {
-        let mode = match settings.transparency {
-            gtubes_render::Transparency::Csg => gtubes_render::SurfaceMode::Csg,
-            _ => gtubes_render::SurfaceMode::Sweep,
-        };
-        gtubes_render::surface_counts(scene, cam, mode)
-    });
-    Ok((frame, counts))
-}
-
 pub fn run(a: &RenderArgs) -> Result<()> {
     let ex = crate::request::given(&a.input, &a.explicit);
-    let mut o = Overrides::default();
+    let mut o = Overrides {
+        volume: a.volume.overrides(),
+        ..Overrides::default()
+    };
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
     crate::request::context(&a.context, &ex, &mut o);
@@ -134,6 +109,10 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         temps.push(staged.add(p)?);
     }
     let mut input = req.load(&job::Stderr)?;
+    let volume = match &req.volume {
+        Some(v) => Some(v.load(&job::Stderr)?),
+        None => None,
+    };
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let meshes = req.context.load_meshes(&job::Stderr)?;
         let cam = job::camera(&req, &mut input.tubes, &meshes)?;
@@ -142,8 +121,19 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         }
         let mut settings = req.settings(&cam)?;
         let built = job::build(&req, &input.tubes, meshes, &mut settings)?;
-        let (frame, counts) = job::with_scene!(&built, |scene| draw(scene, &cam, &settings, a)?);
-        Ok((frame, settings, counts))
+        // Each combination monomorphised: the tube-only scene stays the plain `Scene`.
+        match (volume, built) {
+            (Some(v), job::Built::Tubes(t)) => {
+                let scene = job::with_volume(*t, v, &mut settings);
+                draw(a, &scene, &cam, settings)
+            }
+            (Some(v), job::Built::World(w)) => {
+                let scene = job::with_volume(*w, v, &mut settings);
+                draw(a, &scene, &cam, settings)
+            }
+            (None, job::Built::Tubes(t)) => draw(a, &*t, &cam, settings),
+            (None, job::Built::World(w)) => draw(a, &*w, &cam, settings),
+        }
     })??;
     if settings.time_limit.is_some() {
         eprintln!(
@@ -203,4 +193,37 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     // All written: publish them together (a failure above removed every temporary file).
     staged.commit()?;
     Ok(())
+}
+
+/// Renders `scene` (the tubes, or the tubes with a volume) with the progress stage, and counts
+/// surfaces for `--surface-count`.
+fn draw<S: gtubes_render::Traceable>(
+    a: &RenderArgs,
+    scene: &S,
+    cam: &gtubes_render::Camera,
+    settings: gtubes_render::RenderSettings,
+) -> Result<(
+    gtubes_render::Frame,
+    gtubes_render::RenderSettings,
+    Option<Vec<f32>>,
+)> {
+    settings.check(scene)?;
+    let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
+    let frame = gtubes_render::render_progressive(scene, cam, &settings, |done, all| {
+        if all > 1 {
+            stage.set_message(format!(
+                "rendering {}x{}, frame {done}/{all}",
+                cam.width, cam.height
+            ));
+        }
+    });
+    // Counted with the mode the image used (the sweep unless --transparency csg).
+    let counts = a.surface_count.as_ref().map(|_| {
+        let mode = match settings.transparency {
+            gtubes_render::Transparency::Csg => gtubes_render::SurfaceMode::Csg,
+            _ => gtubes_render::SurfaceMode::Sweep,
+        };
+        gtubes_render::surface_counts(scene, cam, mode)
+    });
+    Ok((frame, settings, counts))
 }

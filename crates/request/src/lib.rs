@@ -31,11 +31,13 @@
 pub mod camera;
 pub mod context;
 mod merge;
+pub mod sample;
 pub mod scenefile;
 mod settings;
 pub mod style;
 pub mod thin;
 pub mod value;
+pub mod volume;
 
 use std::path::PathBuf;
 
@@ -310,6 +312,8 @@ pub struct StyleSpec {
     pub emission_by: Option<String>,
     /// Attribute values that emit nothing and full strength.
     pub emission_range: Option<[f32; 2]>,
+    /// Volumes sampled onto the points as attributes before the rules above ([`sample`]).
+    pub sample: Vec<sample::SampleSpec>,
 }
 
 impl Default for StyleSpec {
@@ -330,6 +334,7 @@ impl Default for StyleSpec {
             opacity_tf: "0:0.05,1:1".into(),
             emission_by: None,
             emission_range: None,
+            sample: Vec::new(),
         }
     }
 }
@@ -487,6 +492,8 @@ pub struct Request {
     /// Notes made while the request was put together (values of a scene file that a typed
     /// flag made unusable and that were dropped); the front end shows them.
     pub notes: Vec<String>,
+    /// A volume beside the tubes, with its slices ([`volume`]).
+    pub volume: Option<volume::VolumeRequest>,
 }
 
 /// Values typed on a front end that replace a scene file's (each `Some` was given). A
@@ -527,6 +534,8 @@ pub struct Overrides {
     pub clips: Option<Vec<gtubes_world::Clip>>,
     /// `--clip-shadows`.
     pub clip_secondary: Option<gtubes_world::SecondaryRays>,
+    /// Applied by [`volume::VolumeOverrides::apply`] (it can fail: a slice with no volume).
+    pub volume: volume::VolumeOverrides,
 }
 
 /// Style values typed on a front end; they replace the key of the same name in every data file.
@@ -547,6 +556,7 @@ pub struct StyleOverrides {
     pub opacity_tf: Option<String>,
     pub emission_by: Option<String>,
     pub emission_range: Option<[f32; 2]>,
+    pub sample: Option<Vec<sample::SampleSpec>>,
 }
 
 impl StyleOverrides {
@@ -559,7 +569,7 @@ impl StyleOverrides {
         macro_rules! set_opt {
             ($($f:ident),*) => { $( if self.$f.is_some() { s.$f = self.$f.clone(); } )* };
         }
-        set!(radius_scale, colormap, opacity_tf);
+        set!(radius_scale, colormap, opacity_tf, sample);
         set_opt!(
             radius,
             radius_by,
@@ -609,6 +619,7 @@ impl Request {
             render,
             context: context::ContextSpec::default(),
             notes: Vec::new(),
+            volume: None,
         }
     }
 
@@ -768,9 +779,11 @@ impl Request {
     pub fn load(&self, report: &impl Report) -> Result<Loaded, RequestError> {
         let t0 = std::time::Instant::now();
         let tubes = match &self.data[..] {
-            [one] if self.scene_file.is_none() && one.is_plain() => {
-                style::apply(load_raw(&one.input, report)?, &one.style, report)?
-            }
+            [one] if self.scene_file.is_none() && one.is_plain() => style::apply(
+                sample::load_sampled(&one.input, &one.style, report)?,
+                &one.style,
+                report,
+            )?,
             _ => merge::merge(self, report)?,
         };
         Ok(Loaded {

@@ -27,6 +27,11 @@ pub struct SceneToml {
     pub mesh: Option<Vec<MeshToml>>,
     /// `[[clip]]`: clips.
     pub clip: Option<Vec<ClipToml>>,
+    /// The volume beside the tubes (`[volume]`, see `volume.rs`).
+    pub volume: Option<super::volume::VolumeToml>,
+    /// Slices through it (`[[slice]]`).
+    #[serde(default)]
+    pub slice: Vec<super::volume::SliceToml>,
 }
 
 /// One `[[mesh]]` table: a context mesh beside the tubes.
@@ -75,6 +80,10 @@ pub struct DataToml {
     pub opacity_tf: Option<OpacityTf>,
     pub emission_by: Option<String>,
     pub emission_range: Option<Range>,
+    /// Volumes sampled onto the points: `"FILE[:INDEX][:NAME]"` or a list of them.
+    pub sample: Option<Spanned<crate::sample::SampleList>>,
+    /// What points outside a sampled volume get: `"nan"`, `"nearest"` or a number.
+    pub sample_outside: Option<Spanned<toml::Value>>,
 }
 
 /// `[camera]`.
