@@ -49,29 +49,52 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
     let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
     let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
     let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-    let cam = req.camera.camera(&input.tubes, scene.bounds())?;
+    // Context meshes (`--mesh`) are loaded and built outside the timed build.
+    let meshes = req.context.load_meshes(&gtubes_request::Quiet)?;
+    let bounds = scene
+        .bounds()
+        .union(&gtubes_request::context::mesh_bounds(&meshes));
+    let outline = gtubes_request::context::mesh_outline(&meshes);
+    let cam = req.camera.camera_with(&input.tubes, bounds, &outline)?;
     if a.camera.print_camera {
         // stderr: stdout is the report (one JSON object with --json).
         eprintln!("{}", cam.to_args());
     }
     // One sample per pixel per frame, as the paper's frames per second count them; each
     // timed frame is sample index 0 of its own render (deterministic, same work).
-    let settings = gtubes_render::RenderSettings {
+    let mut settings = gtubes_render::RenderSettings {
         spp: 1,
         time_limit: None,
         background: [0.0; 3],
         ..req.settings(&cam)?
     };
     let mem = gtubes_variants::Tracer::memory(&scene);
-    // With --volume: the tubes wrapped with the volume and slices (loaded before any timing).
-    let (hits, frame_s, cpu_s) = match &req.volume {
-        Some(v) => {
-            let mut settings = settings;
-            let v = v.load(&gtubes_request::Quiet)?;
-            let scene = job::with_volume(scene, v, &mut settings);
-            time_scene(a, &scene, &cam, &settings)?
+    let (hits, frame_s, cpu_s) = match (&req.volume, req.context.is_empty()) {
+        (None, true) => time_scene(a, &scene, &cam, &settings)?,
+        (volume, empty) => {
+            let volume = match volume {
+                Some(v) => Some(v.load(&gtubes_request::Quiet)?),
+                None => None,
+            };
+            if empty {
+                let scene = job::with_volume(scene, volume.expect("a volume"), &mut settings);
+                time_scene(a, &scene, &cam, &settings)?
+            } else {
+                settings.materials = req.context.materials(
+                    std::mem::take(&mut settings.materials),
+                    scene.material_count(),
+                    req.render.material,
+                );
+                let world = req.context.world(scene, meshes)?;
+                match volume {
+                    Some(v) => {
+                        let scene = job::with_volume(world, v, &mut settings);
+                        time_scene(a, &scene, &cam, &settings)?
+                    }
+                    None => time_scene(a, &world, &cam, &settings)?,
+                }
+            }
         }
-        None => time_scene(a, &scene, &cam, &settings)?,
     };
     Ok(Report {
         mem,
@@ -139,7 +162,7 @@ fn bench_variant(
     })
 }
 
-/// The timing lines of the text report, shared with `bench --mesh` so both read the same.
+/// The timing lines of the text report, shared with `bench --tessellate` so both read the same.
 pub(crate) fn print_timing(
     frame_s: f64,
     cpu_s: f64,
@@ -175,6 +198,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     };
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
+    crate::request::context(&a.context, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
     // bench times the paper's cameras and renderer: the peers' fit (the peer programs compare
     // with it pixel by pixel) and the ray caster unless flags (or a scene file) say otherwise.
@@ -184,12 +208,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             .or(Some(gtubes_request::CameraPreset::Peers));
         o.renderer = o.renderer.or(Some(gtubes_request::Renderer::Raycast));
     }
-    if !a.mesh {
+    if !a.tessellate {
         if let Some(id) = crate::flags::MeshQualityArgs::IDS
             .iter()
             .find(|id| a.explicit.has(id))
         {
-            anyhow::bail!("--{} needs --mesh", id.replace('_', "-"));
+            anyhow::bail!("--{} needs --tessellate", id.replace('_', "-"));
         }
     }
     // Each timed frame is one sample per pixel (the paper's frames per second).
@@ -211,15 +235,20 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     let input = req.load(&job::Stderr)?;
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
-    if req.volume.is_some() && (a.mesh || a.variant.is_some()) {
+    if req.volume.is_some() && (a.tessellate || a.variant.is_some()) {
         anyhow::bail!(
-            "--volume is benchmarked with the shipped tube scene only (no --mesh, --variant)"
+            "--volume is benchmarked with the shipped tube scene only (no --tessellate, --variant)"
         );
     }
-    if a.mesh && a.variant.is_some() {
-        anyhow::bail!("--mesh and --variant are different benchmarks: give one of them");
+    if a.tessellate && a.variant.is_some() {
+        anyhow::bail!("--tessellate and --variant are different benchmarks: give one of them");
     }
-    if a.mesh {
+    if !req.context.is_empty() && (a.tessellate || a.variant.is_some()) {
+        anyhow::bail!(
+            "--mesh and --clip bench the shipped tube scene: not with --tessellate or --variant"
+        );
+    }
+    if a.tessellate {
         return crate::cmd::bench_mesh::run(a, &req, &input, threads);
     }
     let report = job::with_threads(Some(threads), || -> Result<_> {

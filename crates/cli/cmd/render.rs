@@ -73,6 +73,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     };
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
+    crate::request::context(&a.context, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
     o.exposure = ex.has("exposure").then_some(a.exposure);
     o.tonemap = ex.has("tonemap").then(|| a.tonemap.into());
@@ -113,18 +114,25 @@ pub fn run(a: &RenderArgs) -> Result<()> {
         None => None,
     };
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
-        let cam = job::camera(&req, &mut input.tubes)?;
-        let scene = job::build_scene(&input.tubes);
+        let meshes = req.context.load_meshes(&job::Stderr)?;
+        let cam = job::camera(&req, &mut input.tubes, &meshes)?;
         if a.camera.print_camera {
             println!("{}", cam.to_args());
         }
         let mut settings = req.settings(&cam)?;
-        match volume {
-            Some(v) => {
-                let scene = job::with_volume(scene, v, &mut settings);
+        let built = job::build(&req, &input.tubes, meshes, &mut settings)?;
+        // Each combination monomorphised: the tube-only scene stays the plain `Scene`.
+        match (volume, built) {
+            (Some(v), job::Built::Tubes(t)) => {
+                let scene = job::with_volume(*t, v, &mut settings);
                 draw(a, &scene, &cam, settings)
             }
-            None => draw(a, &scene, &cam, settings),
+            (Some(v), job::Built::World(w)) => {
+                let scene = job::with_volume(*w, v, &mut settings);
+                draw(a, &scene, &cam, settings)
+            }
+            (None, job::Built::Tubes(t)) => draw(a, &*t, &cam, settings),
+            (None, job::Built::World(w)) => draw(a, &*w, &cam, settings),
         }
     })??;
     if settings.time_limit.is_some() {
