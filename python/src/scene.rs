@@ -242,6 +242,7 @@ impl Scene {
                     data,
                     camera: Default::default(),
                     render: RenderRequest::default(),
+                    context: Default::default(),
                     notes: Vec::new(),
                     volume: None,
                 };
@@ -255,11 +256,16 @@ impl Scene {
                 (req, Some(given), label, file)
             }
         };
-        if req.volume.is_some() {
+        if req.volume.is_some() || !req.context.is_empty() {
             // Not silently dropped: the binding renders tube scenes only (for now).
+            let what = if req.volume.is_some() {
+                "a volume"
+            } else {
+                "context meshes or clips"
+            };
             return Err(error::value(format!(
-                "{label}: the scene has a volume; the Python binding renders tubes only (use the \
-                 gtubes command line for volumes and slices)"
+                "{label}: the scene has {what}; the Python binding renders tubes only (use the \
+                 gtubes command line for volumes, slices, meshes and clips)"
             )));
         }
         for n in &req.notes {
