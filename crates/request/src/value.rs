@@ -161,13 +161,21 @@ pub fn parse_opacity_tf(s: &str) -> Result<String, String> {
 }
 
 pub fn parse_range(s: &str) -> Result<[f32; 2], String> {
+    parse_min_max(s, |v| v.parse::<f32>().ok().filter(|x| x.is_finite()))
+}
+
+/// `MIN,MAX` with MIN < MAX, each read by `finite` (which returns `None` for anything that is
+/// not a finite number of its type): the one rule behind [`parse_range`] and the volume's
+/// f64 `--volume-range`.
+pub(crate) fn parse_min_max<T: PartialOrd + Copy>(
+    s: &str,
+    finite: impl Fn(&str) -> Option<T>,
+) -> Result<[T; 2], String> {
     let (a, b) = s
         .split_once(',')
         .ok_or_else(|| format!("expected MIN,MAX, got `{s}`"))?;
-    let p = |v: &str| match v.trim().parse::<f32>() {
-        Ok(x) if x.is_finite() => Ok(x),
-        _ => Err(format!("`{v}` is not a finite number in `{s}`")),
-    };
+    let p =
+        |v: &str| finite(v.trim()).ok_or_else(|| format!("`{v}` is not a finite number in `{s}`"));
     let (a, b) = (p(a)?, p(b)?);
     if a >= b {
         return Err(format!("`{s}`: MIN must be below MAX"));
@@ -204,6 +212,29 @@ pub fn parse_vec3(s: &str) -> Result<[f64; 3], String> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn ranges_in_f32_and_f64() {
+        assert_eq!(parse_range("0,1.5"), Ok([0.0, 1.5]));
+        assert_eq!(parse_range("2"), Err("expected MIN,MAX, got `2`".into()));
+        assert_eq!(
+            parse_range("1,1"),
+            Err("`1,1`: MIN must be below MAX".into())
+        );
+        // 1e300 is finite in f64 but not in f32.
+        assert_eq!(
+            parse_range("0,1e300"),
+            Err("`1e300` is not a finite number in `0,1e300`".into())
+        );
+        assert_eq!(
+            crate::volume::parse_volume_range("0, 1e300"),
+            Ok([0.0, 1e300])
+        );
+        assert_eq!(
+            crate::volume::parse_volume_range("nan,1"),
+            Err("`nan` is not a finite number in `nan,1`".into())
+        );
+    }
 
     #[test]
     fn sizes_and_vectors() {

@@ -165,18 +165,7 @@ pub fn parse_volume_tf(s: &str) -> Result<Option<String>, String> {
 
 /// `MIN,MAX` with MIN < MAX, both finite (`--volume-range`).
 pub fn parse_volume_range(s: &str) -> Result<[f64; 2], String> {
-    let (a, b) = s
-        .split_once(',')
-        .ok_or_else(|| format!("expected MIN,MAX, got `{s}`"))?;
-    let p = |v: &str| match v.trim().parse::<f64>() {
-        Ok(x) if x.is_finite() => Ok(x),
-        _ => Err(format!("`{v}` is not a finite number in `{s}`")),
-    };
-    let (a, b) = (p(a)?, p(b)?);
-    if a >= b {
-        return Err(format!("`{s}`: MIN must be below MAX"));
-    }
-    Ok([a, b])
+    crate::value::parse_min_max(s, |v| v.parse::<f64>().ok().filter(|x| x.is_finite()))
 }
 
 /// One `--slice` (module docs).
