@@ -589,3 +589,107 @@ fn transparency_and_opacity_keys_see_through_the_tubes() {
     );
     s.quit();
 }
+
+/// Runs `gtubes render ARGS -o OUT` and returns its PNG (and stdout: `--print-camera`).
+fn render_png(args: &[&str], out: &Path) -> ((u32, u32, Vec<u8>), String) {
+    let o = Command::new(GTUBES)
+        .arg("render")
+        .args(args)
+        .arg("-o")
+        .arg(out)
+        .output()
+        .expect("run gtubes render");
+    assert!(
+        o.status.success(),
+        "gtubes render failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (read_png(out), String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
+/// Tracts over a slice of their image: `]` moves the slice by one voxel without a rebuild,
+/// and the frame matches `gtubes render` of the moved slice (same camera, one sample per
+/// pixel); `H` lets the tracts behind the slice show through.
+#[test]
+fn slice_keys_move_the_slice_as_render_draws_it() {
+    if !require(&["Xvfb", "xdotool"]) {
+        return;
+    }
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/");
+    let trk = format!("{data}trk/nibabel_standard.trk");
+    let nii = format!("{data}nifti/nibabel_standard.nii.gz");
+    let dir = tempdir("slices");
+    let scene = |k: &str| -> Vec<String> {
+        [
+            trk.as_str(),
+            "--radius",
+            "0.2",
+            "--volume",
+            nii.as_str(),
+            "--volume-tf",
+            "off",
+            "--slice",
+            k,
+            "--size",
+            "120x90",
+            "--orbit",
+            "30",
+            "--elevation",
+            "20",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let refs = |k: &str, name: &str| {
+        let mut a = scene(k);
+        a.extend(["--spp", "1", "--print-camera"].map(String::from));
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        render_png(&a, &dir.join(name))
+    };
+    let ((_, _, at3), cam) = refs("k=3", "k3.png");
+    let ((_, _, at4), _) = refs("k=4", "k4.png");
+    let moved = changed(&at3, &at4);
+    assert!(moved > 0.01, "k = 3 and 4 differ in {:.2}%", 100.0 * moved);
+
+    let x = Xvfb::start();
+    // The viewer with the camera render fitted (--orbit and --elevation are render's).
+    let mut args: Vec<String> = scene("k=3")[..9].to_vec();
+    args.extend(["--size", "120x90"].map(String::from));
+    args.extend(cam.split_whitespace().map(String::from));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let s = Session::start(&x, &args, &dir);
+    s.wait_title("the scene size", |t| t.contains(" links"));
+    let (w, h, before) = s.screenshot();
+    assert_eq!((w, h), (120, 90));
+    let d = changed(&before, &at3);
+    assert!(d < 0.01, "the viewer differs from render at k = 3 in {:.2}%", 100.0 * d);
+
+    s.key("bracketright");
+    assert_eq!(s.expect_line("slice 0: "), "slice 0: k = 4");
+    let (_, _, after) = s.screenshot();
+    let d = changed(&after, &at4);
+    assert!(d < 0.01, "the moved slice differs from render at k = 4 in {:.2}%", 100.0 * d);
+    // The pixels that changed are the slice's: the tube pixels in front of both slices stay.
+    let only_slice = changed(&before, &after);
+    assert!(
+        (only_slice - moved).abs() < 0.01,
+        "{only_slice} vs {moved}"
+    );
+    // H: the slice shows what lies behind it (opacity 0.5): the view changes and gets no
+    // brighter where the grey slice covered black... just check it changes and back.
+    s.key("h");
+    assert_eq!(
+        s.expect_line("slice 0: "),
+        "slice 0: shows what lies behind it"
+    );
+    let (_, _, through) = s.screenshot();
+    assert!(changed(&after, &through) > 0.005, "H changed nothing");
+    s.key("h");
+    s.expect_line("slice 0: hides");
+    // Past the volume: a named message, no move, no crash.
+    s.key("shift+bracketright");
+    s.key("shift+bracketright");
+    let l = s.expect_line("slice 0: ");
+    assert!(l.contains("not moved") || l.starts_with("slice 0: k = "), "{l}");
+    s.quit();
+}

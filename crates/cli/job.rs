@@ -67,21 +67,25 @@ pub fn build(
     Ok(Built::World(Box::new(req.context.world(scene, meshes)?)))
 }
 
-/// `scene` with the volume and slices of `v`; the slices' material (emissive of strength 1, the
-/// id after the scene's: scivis and the path tracer show the slice's colour unlit, the data's
-/// grey levels whatever the lights) is added to `settings`.
+/// `scene` with the volume and slices of `v` (see `LoadedVolumeScene::around`: the slices'
+/// material is added to `settings`); secondary rays see `scene` itself.
 pub fn with_volume<S: gtubes_render::Traceable>(
     scene: S,
     v: gtubes_request::volume::LoadedVolumeScene,
     settings: &mut gtubes_render::RenderSettings,
 ) -> gtubes_scene::WithVolume<S> {
-    if !v.slices.is_empty() && settings.materials.len() == scene.material_count() as usize {
-        settings
-            .materials
-            .push(gtubes_render::Material::Emissive { strength: 1.0 });
-    }
-    gtubes_scene::WithVolume::new(scene, v.medium, v.show, v.slices)
-        .expect("the request checked the slice count")
+    v.around(scene, None, settings)
+}
+
+/// The world with the volume and slices of `v`; secondary rays see the world's own
+/// secondary view (its unclipped twin with `--clip-shadows whole`) with the volume.
+pub fn world_with_volume(
+    world: gtubes_world::World,
+    v: gtubes_request::volume::LoadedVolumeScene,
+    settings: &mut gtubes_render::RenderSettings,
+) -> gtubes_scene::WithVolume<gtubes_world::World> {
+    let twin = world.secondary_twin();
+    v.around(world, twin, settings)
 }
 
 /// Bytes of memory the system can give now: `MemAvailable` of /proc/meminfo (Linux); `None`
@@ -119,18 +123,25 @@ pub fn check_image_memory(width: u32, height: u32, extra_per_pixel: u64) -> Resu
     }
 }
 
-/// The camera of `req` for `tubes` (fitted to their bounds, radii included: the bounds the BVH
-/// will have, computed without it, and `extra`: the context meshes' box), then
+/// The camera of `req` for `tubes` (fitted to everything drawn: the tubes' bounds, radii
+/// included, the bounds the BVH will have, computed without it; the context meshes' boxes; the
+/// volume's box when it is drawn, else its slices' pieces of it), then
 /// `--min-pixel-width` applied to `tubes` for that camera, so the scene is built once, from the
 /// widened tubes.
 pub fn camera(
     req: &gtubes_request::Request,
     tubes: &mut TubeSet,
     meshes: &[gtubes_world::ContextMesh],
+    volume: Option<&gtubes_request::volume::LoadedVolumeScene>,
 ) -> Result<gtubes_render::Camera> {
-    let bounds =
+    let mut bounds =
         gtubes_mesh::tube_bounds(tubes).union(&gtubes_request::context::mesh_bounds(meshes));
-    let outline = gtubes_request::context::mesh_outline(meshes);
+    let mut outline = gtubes_request::context::mesh_outline(meshes);
+    if let Some(v) = volume {
+        let (b, o) = v.fit_extent();
+        bounds = bounds.union(&b);
+        outline.extend(o);
+    }
     let cam = req.camera.camera_with(tubes, bounds, &outline)?;
     let grown = req.widen(tubes, &cam)?;
     if grown > 0 {

@@ -88,7 +88,7 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
                 let world = req.context.world(scene, meshes)?;
                 match volume {
                     Some(v) => {
-                        let scene = job::with_volume(world, v, &mut settings);
+                        let scene = job::world_with_volume(world, v, &mut settings);
                         time_scene(a, &scene, &cam, &settings)?
                     }
                     None => time_scene(a, &world, &cam, &settings)?,

@@ -115,7 +115,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     };
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let meshes = req.context.load_meshes(&job::Stderr)?;
-        let cam = job::camera(&req, &mut input.tubes, &meshes)?;
+        let cam = job::camera(&req, &mut input.tubes, &meshes, volume.as_ref())?;
         if a.camera.print_camera {
             println!("{}", cam.to_args());
         }
@@ -128,7 +128,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
                 draw(a, &scene, &cam, settings)
             }
             (Some(v), job::Built::World(w)) => {
-                let scene = job::with_volume(*w, v, &mut settings);
+                let scene = job::world_with_volume(*w, v, &mut settings);
                 draw(a, &scene, &cam, settings)
             }
             (None, job::Built::Tubes(t)) => draw(a, &*t, &cam, settings),

@@ -1,4 +1,6 @@
-//! `gtubes view`: the interactive window of `gtubes-viewer`, from the same request as `render`.
+//! `gtubes view`: the interactive window of `gtubes-viewer`, from the same request as `render`
+//! (its meshes, clips, volume and slices included: the viewer loads them through the same
+//! library path and draws the same composed scene).
 //! Without style rules, a scene file or a camera that needs the points (`near`, `--orbit`,
 //! `--elevation`, `--print-camera`), the viewer loads the file itself on a worker thread (the
 //! window opens at once; the viewer applies `--radius-scale`); otherwise the tubes are loaded and styled here first, so the window
@@ -7,7 +9,7 @@
 
 use anyhow::Result;
 use gtubes_request::Overrides;
-use gtubes_viewer::{InitialView, Input, Script, ViewerOptions};
+use gtubes_viewer::{Context, InitialView, Input, Script, ViewerOptions};
 use std::sync::Arc;
 
 use crate::flags::ViewArgs;
@@ -15,8 +17,12 @@ use crate::job;
 
 pub fn run(a: &ViewArgs) -> Result<()> {
     let ex = crate::request::given(&a.input, &a.explicit);
-    let mut o = Overrides::default();
+    let mut o = Overrides {
+        volume: a.volume.overrides(),
+        ..Overrides::default()
+    };
     crate::request::camera(&a.camera, &ex, &mut o);
+    crate::request::context(&a.context, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
     // For one data file the viewer applies the radius scale itself (its +/- keys change it),
     // so the file stays unstyled and keeps its attributes for the colour keys. A scene file's
@@ -90,6 +96,15 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     o.min_pixel_width = req.render.min_pixel_width;
     o.motion_factor = a.motion_factor;
     o.screenshot_dir = a.screenshot_dir.clone();
+    o.context = Context {
+        spec: req.context.clone(),
+        volume: req.volume.clone(),
+        materials: req.materials().iter().map(|m| m.material()).collect(),
+        base_material: req.render.material,
+    };
+    if o.context.materials.is_empty() {
+        o.context.materials = Context::default().materials;
+    }
     o.script = Script {
         screenshot_after_frames: a
             .screenshot_after_frames

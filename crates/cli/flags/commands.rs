@@ -71,6 +71,10 @@ pub struct ViewArgs {
     pub camera: CameraArgs,
     #[command(flatten)]
     pub style: StyleArgs,
+    #[command(flatten)]
+    pub context: ContextArgs,
+    #[command(flatten)]
+    pub volume: VolumeArgs,
     /// Renderer at start (R cycles).
     #[arg(long, value_enum, default_value_t = Renderer::Raycast)]
     pub renderer: Renderer,

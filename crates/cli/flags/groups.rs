@@ -181,10 +181,11 @@ pub struct ContextArgs {
     /// repeatable. FILE[:color=#RRGGBB,opacity=A,material=KIND]. The camera fit includes it.
     #[arg(long = "mesh", value_name = "FILE[:OPTS]", value_parser = gtubes_request::context::parse_mesh_spec)]
     pub meshes: Vec<gtubes_request::context::MeshSpec>,
-    /// Cut the tubes and meshes; repeatable. plane:X,Y,Z:NX,NY,NZ (removes the side the normal
-    /// points to), box:X0,Y0,Z0:X1,Y1,Z1 or sphere:X,Y,Z:R (remove the inside), then options
-    /// :cap (close the cut with the tubes' exact cross-section), :invert (remove the outside),
-    /// :on=tubes|meshes|all|meshK[+meshJ] (what it cuts; default all).
+    /// Cut the tubes, meshes and volume; repeatable. plane:X,Y,Z:NX,NY,NZ (removes the side the
+    /// normal points to), box:X0,Y0,Z0:X1,Y1,Z1 or sphere:X,Y,Z:R (remove the inside), then
+    /// options :cap (close the cut with the tubes' exact cross-section), :invert (remove the
+    /// outside), :on=tubes|meshes|volume|all|meshK[+meshJ] (what it cuts; default all: tubes,
+    /// meshes, the volume and its slices).
     #[arg(long = "clip", value_name = "SHAPE", value_parser = gtubes_request::context::parse_clip_spec)]
     pub clips: Vec<gtubes_world::Clip>,
     /// What shadow, AO and bounce rays see: the clipped scene, or the whole one (the removed

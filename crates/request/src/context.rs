@@ -20,7 +20,8 @@
 //! Options, `:`-separated: `cap` (close the cut with the exact cross-section of the tubes;
 //! default open, showing the far inner wall), `invert` (remove the outside instead: keep only
 //! what is in the box or sphere, or behind the plane), `on=tubes|meshes|all|meshK[+meshJ...]`
-//! (what it cuts, 0-based mesh indices in `--mesh` order; default `all`).
+//! (what it cuts, 0-based mesh indices in `--mesh` order; default `all`: the tubes, the meshes,
+//! the volume and its slices; `on=volume` cuts the volume and its slices only).
 //! Example: `--clip plane:0,0,20000:0,0,1:cap:on=tubes`.
 //!
 //! `--clip-shadows clipped|whole`: secondary rays (shadows, AO, bounces) see the clipped scene
@@ -271,12 +272,13 @@ pub fn parse_clip_spec(s: &str) -> Result<Clip, String> {
     Ok(clip)
 }
 
-/// `tubes`, `meshes`, `all`, or `meshK[+meshJ...]`.
+/// `tubes`, `meshes`, `volume`, `all`, or `meshK[+meshJ...]`.
 pub fn parse_targets(t: &str, s: &str) -> Result<Targets, String> {
     Ok(match t {
         "all" => Targets::All,
         "tubes" => Targets::Tubes,
         "meshes" => Targets::Meshes,
+        "volume" => Targets::Volume,
         _ => Targets::Mesh(
             t.split('+')
                 .map(|m| {
@@ -284,7 +286,7 @@ pub fn parse_targets(t: &str, s: &str) -> Result<Targets, String> {
                         .and_then(|k| k.parse::<usize>().ok())
                         .ok_or_else(|| {
                             format!(
-                                "`{s}`: on=`{t}`: expected tubes, meshes, all or meshK[+meshJ...]"
+                                "`{s}`: on=`{t}`: expected tubes, meshes, volume, all or meshK[+meshJ...]"
                             )
                         })
                 })
@@ -344,6 +346,8 @@ mod tests {
             }
         );
         assert_eq!(b.targets, Targets::Mesh(vec![0, 2]));
+        let v = parse_clip_spec("plane:0,0,0:1,0,0:on=volume").unwrap();
+        assert_eq!(v.targets, Targets::Volume);
         assert!(parse_clip_spec("sphere:0,0,0:-1").is_err());
         assert!(parse_clip_spec("plane:0,0,0:0,0,0")
             .unwrap_err()

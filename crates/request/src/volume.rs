@@ -26,9 +26,11 @@
 use std::sync::Arc;
 
 use gtubes_volume::{
-    percentile_window, Interp, Medium, MediumOptions, Slice, SliceColor, SliceOpacity, SlicePlane,
-    TransferFunction,
+    percentile_window, Interp, Medium, MediumOptions, Slice, SliceColor, SliceError, SliceOpacity,
+    SlicePlane, TransferFunction, Volume,
 };
+
+use gtubes_math::{Aabb, Vec3};
 
 use crate::{Report, RequestError};
 
@@ -243,7 +245,8 @@ pub fn parse_slice(s: &str) -> Result<SliceSpec, String> {
 }
 
 /// What [`VolumeRequest::load`] gives: the medium and the slices, and whether the volume is
-/// marched.
+/// marched. Cheap to clone (the voxels are shared).
+#[derive(Clone, Debug)]
 pub struct LoadedVolumeScene {
     /// The volume through its transfer function.
     pub medium: Medium,
@@ -334,6 +337,144 @@ impl VolumeRequest {
     }
 }
 
+impl LoadedVolumeScene {
+    /// `scene` with this volume and its slices, as every front end draws it; the slices'
+    /// material (emissive of strength 1, the id after the scene's: scivis and the path tracer
+    /// show the slice's colour unlit, the data's grey levels whatever the lights) is added to
+    /// `settings`. `secondary`: an owned copy of the scene's secondary-ray view when it is not
+    /// the scene itself (`gtubes_world::World::secondary_twin`), so that `--clip-shadows whole`
+    /// still holds under the volume.
+    pub fn around<S: gtubes_scene::Traceable>(
+        self,
+        scene: S,
+        secondary: Option<S>,
+        settings: &mut gtubes_render::RenderSettings,
+    ) -> gtubes_scene::WithVolume<S> {
+        if !self.slices.is_empty() && settings.materials.len() == scene.material_count() as usize
+        {
+            settings
+                .materials
+                .push(gtubes_render::Material::Emissive { strength: 1.0 });
+        }
+        let w = gtubes_scene::WithVolume::new(scene, self.medium, self.show, self.slices)
+            .expect("load checked the slice count");
+        match secondary {
+            Some(s) => w.with_secondary(s),
+            None => w,
+        }
+    }
+
+    /// What the fitted camera frames of the volume: its box when the volume is drawn, the
+    /// slices' pieces of the box with slices only (the polygon where each plane crosses the
+    /// box), nothing otherwise. The box and the outline points (radius 0) the tight fit takes.
+    pub fn fit_extent(&self) -> (Aabb, Vec<([f64; 3], f64)>) {
+        let points: Vec<Vec3> = if self.show {
+            box_corners(&self.medium).to_vec()
+        } else {
+            self.slices
+                .iter()
+                .flat_map(|s| slice_outline(s, &self.medium))
+                .collect()
+        };
+        let b = points
+            .iter()
+            .fold(Aabb::EMPTY, |b, &p| b.union(&Aabb::new(p, p)));
+        let outline = points
+            .iter()
+            .map(|p| ([p.x as f64, p.y as f64, p.z as f64], 0.0))
+            .collect();
+        (b, outline)
+    }
+}
+
+/// `slice` moved along its normal by `voxels` voxels: an index plane (or a fraction, which
+/// becomes an index) by `voxels` indices, a world or oblique plane by `voxels` times the
+/// smallest voxel size. The colour and opacity rules are kept. Fails, naming the plane, when
+/// the moved plane leaves the volume.
+pub fn moved_slice(slice: &Slice, volume: &Volume, voxels: f64) -> Result<Slice, SliceError> {
+    let dims = volume.dims();
+    let vs = volume.voxel_size();
+    let step = vs[0].min(vs[1]).min(vs[2]) * voxels;
+    let plane = match slice.plane() {
+        SlicePlane::Index { axis, index } => SlicePlane::Index {
+            axis,
+            index: index + voxels,
+        },
+        SlicePlane::Fraction { axis, fraction } => SlicePlane::Index {
+            axis,
+            index: fraction * (f64::from(dims[axis.min(2)]) - 1.0) + voxels,
+        },
+        SlicePlane::World { axis, mm } => SlicePlane::World {
+            axis,
+            mm: mm + step,
+        },
+        SlicePlane::Oblique { point, normal } => {
+            let len = (normal[0] * normal[0] + normal[1] * normal[1] + normal[2] * normal[2])
+                .sqrt()
+                .max(f64::MIN_POSITIVE);
+            SlicePlane::Oblique {
+                point: [0, 1, 2].map(|k| point[k] + normal[k] / len * step),
+                normal,
+            }
+        }
+    };
+    Slice::new(plane, slice.color, slice.opacity, volume)
+}
+
+/// A short name of where a slice lies: `k = 41`, `z = 12.5 mm`, `plane through 1, 2, 3`.
+pub fn slice_label(plane: SlicePlane) -> String {
+    let ijk = |a: usize| ["i", "j", "k"].get(a).copied().unwrap_or("?");
+    let xyz = |a: usize| ["x", "y", "z"].get(a).copied().unwrap_or("?");
+    match plane {
+        SlicePlane::Index { axis, index } => format!("{} = {index}", ijk(axis)),
+        SlicePlane::Fraction { axis, fraction } => format!("{} = {fraction} of the way", ijk(axis)),
+        SlicePlane::World { axis, mm } => format!("{} = {mm} mm", xyz(axis)),
+        SlicePlane::Oblique { point: p, .. } => {
+            format!("plane through {:.3}, {:.3}, {:.3}", p[0], p[1], p[2])
+        }
+    }
+}
+
+/// The world corners of the volume's box (`[−½, n − ½]³` in index space), corner `c` at the
+/// high end of axis `a` when bit `a` of `c` is set.
+fn box_corners(m: &Medium) -> [Vec3; 8] {
+    let v = m.volume();
+    let dims = v.dims();
+    std::array::from_fn(|c| {
+        let q = [0, 1, 2].map(|a| {
+            if c >> a & 1 == 1 {
+                dims[a] as f64 - 0.5
+            } else {
+                -0.5
+            }
+        });
+        let p = v.to_world().apply(q);
+        Vec3::new(p[0] as f32, p[1] as f32, p[2] as f32)
+    })
+}
+
+/// The polygon where `slice`'s plane crosses the volume's box: the crossings of the box's 12
+/// edges (corners on the plane included), in no particular order.
+pub fn slice_outline(slice: &Slice, m: &Medium) -> Vec<Vec3> {
+    let c = box_corners(m);
+    let (n, off) = (slice.normal(), slice.offset());
+    let d = c.map(|p| n.dot(p) - off);
+    let mut out = Vec::new();
+    for a in 0..8usize {
+        if d[a] == 0.0 {
+            out.push(c[a]);
+        }
+        for axis in 0..3 {
+            let b = a | 1 << axis;
+            if b != a && (d[a] < 0.0) != (d[b] < 0.0) && d[a] != 0.0 && d[b] != 0.0 {
+                let s = d[a] / (d[a] - d[b]);
+                out.push(c[a] + (c[b] - c[a]) * s);
+            }
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -393,6 +534,104 @@ mod tests {
         assert_eq!(parse_volume_tf("off").unwrap(), None);
         assert!(parse_volume_tf("0:0,1:0.1").unwrap().is_some());
         assert!(parse_volume_tf("0:2").is_err());
+    }
+
+    /// 10 × 20 × 30 voxels of 2 mm from (1, 2, 3): the box is [0, 20] × [1, 41] × [2, 62].
+    fn loaded(show: bool, slices: &[SlicePlane]) -> LoadedVolumeScene {
+        let a = gtubes_volume::Affine([
+            [2.0, 0.0, 0.0, 1.0],
+            [0.0, 2.0, 0.0, 2.0],
+            [0.0, 0.0, 2.0, 3.0],
+        ]);
+        let v = Volume::new(
+            [10, 20, 30],
+            gtubes_volume::Voxels::U8(vec![7; 6000]),
+            a,
+            1.0,
+            0.0,
+        )
+        .unwrap();
+        let tf = TransferFunction::new((0.0, 10.0), 1.0, |_| [1.0; 3], |_| 0.1).unwrap();
+        let slices = slices
+            .iter()
+            .map(|&p| Slice::new(p, SliceColor::Window, SliceOpacity::Constant(1.0), &v).unwrap())
+            .collect();
+        LoadedVolumeScene {
+            medium: Medium::new(Arc::new(v), tf, MediumOptions::default()),
+            show,
+            slices,
+        }
+    }
+
+    #[test]
+    fn the_fit_frames_the_drawn_volume_or_its_slices() {
+        let k = SlicePlane::Index {
+            axis: 2,
+            index: 4.0,
+        };
+        let (b, o) = loaded(true, &[k]).fit_extent();
+        assert_eq!((b.min, b.max), (Vec3::new(0.0, 1.0, 2.0), Vec3::new(20.0, 41.0, 62.0)));
+        assert_eq!(o.len(), 8);
+        // Slices only: the piece of the plane z = 3 + 2·4 = 11 inside the box.
+        let (b, o) = loaded(false, &[k]).fit_extent();
+        assert_eq!((b.min, b.max), (Vec3::new(0.0, 1.0, 11.0), Vec3::new(20.0, 41.0, 11.0)));
+        assert_eq!(o.len(), 4);
+        // Two slices: the union of their pieces; an oblique one through the box centre.
+        let i = SlicePlane::Fraction {
+            axis: 0,
+            fraction: 0.0,
+        };
+        let (b, _) = loaded(false, &[k, i]).fit_extent();
+        assert_eq!((b.min, b.max), (Vec3::new(0.0, 1.0, 2.0), Vec3::new(20.0, 41.0, 62.0)));
+        let diag = SlicePlane::Oblique {
+            point: [10.0, 21.0, 32.0],
+            normal: [1.0, 1.0, 0.0],
+        };
+        let (b, o) = loaded(false, &[diag]).fit_extent();
+        for p in &o {
+            assert!((p.0[0] + p.0[1] - 31.0).abs() < 1e-4, "{p:?} off the plane");
+        }
+        assert_eq!((b.min.z, b.max.z), (2.0, 62.0));
+        // Nothing drawn: nothing to frame.
+        let (b, o) = loaded(false, &[]).fit_extent();
+        assert!(b.is_empty() && o.is_empty());
+    }
+
+    #[test]
+    fn slices_move_by_voxels_and_stop_at_the_volume() {
+        let l = loaded(false, &[SlicePlane::Index { axis: 2, index: 4.0 }]);
+        let vol = l.medium.volume();
+        let s = l.slices[0];
+        let up = moved_slice(&s, vol, 1.0).unwrap();
+        assert_eq!(up.plane(), SlicePlane::Index { axis: 2, index: 5.0 });
+        assert_eq!(up.offset(), s.offset() + 2.0);
+        let ten = moved_slice(&s, vol, -4.0).unwrap();
+        assert_eq!(slice_label(ten.plane()), "k = 0");
+        let e = moved_slice(&s, vol, -10.0).unwrap_err();
+        assert!(e.to_string().contains("outside the volume"), "{e}");
+        // A fraction becomes an index; a world plane moves by the smallest voxel size.
+        let f = Slice::new(
+            SlicePlane::Fraction { axis: 0, fraction: 1.0 },
+            SliceColor::Window,
+            SliceOpacity::Tf,
+            vol,
+        )
+        .unwrap();
+        let f = moved_slice(&f, vol, -1.0).unwrap();
+        assert_eq!(f.plane(), SlicePlane::Index { axis: 0, index: 8.0 });
+        assert_eq!(f.opacity, SliceOpacity::Tf);
+        let w = Slice::new(
+            SlicePlane::World { axis: 1, mm: 40.0 },
+            SliceColor::Window,
+            SliceOpacity::Constant(1.0),
+            vol,
+        )
+        .unwrap();
+        assert_eq!(
+            moved_slice(&w, vol, -1.0).unwrap().plane(),
+            SlicePlane::World { axis: 1, mm: 38.0 }
+        );
+        assert!(moved_slice(&w, vol, 1.0).is_err(), "y = 42 mm misses the box");
     }
 
     #[test]

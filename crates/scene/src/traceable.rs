@@ -123,6 +123,21 @@ pub trait Traceable: Sync {
         self.surface_record(ray, s).alpha
     }
 
+    /// Calls `visit(a, b)` for each piece of `(t0, t1)` that a medium or slice placed in this
+    /// scene keeps, nearest first, until it returns `false`: the clips of `gtubes-world` that
+    /// cut the volume leave a few pieces. [`crate::WithVolume`] marches only those and draws a
+    /// slice crossing only inside them. The default keeps the whole interval.
+    #[inline]
+    fn medium_intervals<F: FnMut(f32, f32) -> bool>(
+        &self,
+        _ray: &Ray,
+        t0: f32,
+        t1: f32,
+        mut visit: F,
+    ) {
+        visit(t0, t1);
+    }
+
     /// True when the scene holds a medium that [`Traceable::march`] integrates (module docs).
     #[inline]
     fn has_medium(&self) -> bool {

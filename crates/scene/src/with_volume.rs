@@ -15,6 +15,13 @@
 //! * **The volume** is a medium ([`Traceable::has_medium`], [`Traceable::march`]): the renderers
 //!   march it between consecutive surfaces. It can be hidden ([`WithVolume::set_show_volume`])
 //!   while the slices stay.
+//! * **Clips** of the inner scene that cut the volume ([`Traceable::medium_intervals`]: the
+//!   world's clips with `on=all` or `on=volume`) cut the march: only the visible pieces of each
+//!   segment are marched, their spans composited front to back; a slice crossing outside them
+//!   is not drawn (a slice is clipped like an open surface).
+//! * **Secondary rays** see the inner scene's [`Traceable::for_secondary_rays`] view (the
+//!   world's unclipped twin with `--clip-shadows whole`) with the same volume and slices, once
+//!   that view is given with [`WithVolume::with_secondary`].
 
 use gtubes_geom::Surface;
 use gtubes_math::{Aabb, Ray};
@@ -25,12 +32,16 @@ use crate::{Hit, SurfaceHit, SurfaceMode, SurfaceScratch, Traceable};
 /// Most slices one [`WithVolume`] holds.
 pub const SLICE_SLOTS: usize = 16;
 
-/// A scene with a volume and slices (module docs).
+/// A scene with a volume and slices (module docs). Cloning clones the inner scene (cheap for
+/// a world, whose members are shared) and the medium (its voxels are shared).
+#[derive(Clone)]
 pub struct WithVolume<S> {
     inner: S,
     medium: Medium,
     show_volume: bool,
     slices: Vec<Slice>,
+    /// The same volume and slices around the inner scene's secondary-ray view.
+    secondary: Option<Box<WithVolume<S>>>,
 }
 
 impl<S: Traceable> WithVolume<S> {
@@ -42,7 +53,22 @@ impl<S: Traceable> WithVolume<S> {
             medium,
             show_volume,
             slices,
+            secondary: None,
         })
+    }
+
+    /// Lets secondary rays see `inner_secondary` (an owned copy of what the inner scene's
+    /// [`Traceable::for_secondary_rays`] returns, when that is not the inner scene itself) with
+    /// the same volume and slices. Without it secondary rays see `self`.
+    pub fn with_secondary(mut self, inner_secondary: S) -> Self {
+        self.secondary = Some(Box::new(WithVolume {
+            inner: inner_secondary,
+            medium: self.medium.clone(),
+            show_volume: self.show_volume,
+            slices: self.slices.clone(),
+            secondary: None,
+        }));
+        self
     }
 
     /// The wrapped scene.
@@ -57,6 +83,9 @@ impl<S: Traceable> WithVolume<S> {
 
     /// Replaces the medium (another transfer function, step or shading).
     pub fn set_medium(&mut self, medium: Medium) {
+        if let Some(s) = &mut self.secondary {
+            s.medium = medium.clone();
+        }
         self.medium = medium;
     }
 
@@ -67,6 +96,9 @@ impl<S: Traceable> WithVolume<S> {
 
     /// Shows or hides the volume (the slices stay).
     pub fn set_show_volume(&mut self, show: bool) {
+        if let Some(s) = &mut self.secondary {
+            s.show_volume = show;
+        }
         self.show_volume = show;
     }
 
@@ -77,6 +109,9 @@ impl<S: Traceable> WithVolume<S> {
 
     /// Replaces slice `i` (moving it); false when there is no slice `i`.
     pub fn set_slice(&mut self, i: usize, s: Slice) -> bool {
+        if let Some(x) = self.secondary.as_mut().and_then(|w| w.slices.get_mut(i)) {
+            *x = s;
+        }
         match self.slices.get_mut(i) {
             Some(x) => {
                 *x = s;
@@ -84,6 +119,25 @@ impl<S: Traceable> WithVolume<S> {
             }
             None => false,
         }
+    }
+
+    /// Whether a slice crossing at `t` lies in a piece the inner scene's clips keep.
+    #[inline]
+    fn visible(&self, ray: &Ray, t: f32) -> bool {
+        let mut seen = false;
+        self.inner
+            .medium_intervals(ray, f32::NEG_INFINITY, f32::INFINITY, |a, b| {
+                seen = a < t && t < b;
+                !seen && b < t
+            });
+        seen
+    }
+
+    /// Slice `s`'s crossing in `(t_min, t_max)`, if it is drawn there.
+    #[inline]
+    fn slice_t(&self, s: &Slice, ray: &Ray, t_min: f32, t_max: f32) -> Option<f32> {
+        s.hit(&self.medium, ray.origin, ray.dir, t_min, t_max)
+            .filter(|&t| self.visible(ray, t))
     }
 
     #[inline]
@@ -122,7 +176,7 @@ impl<S: Traceable> WithVolume<S> {
     ) -> usize {
         let mut n = 0;
         for (i, s) in self.slices.iter().enumerate() {
-            if let Some(t) = s.hit(&self.medium, ray.origin, ray.dir, t_min, t_max) {
+            if let Some(t) = self.slice_t(s, ray, t_min, t_max) {
                 // Insertion into the sorted prefix (a few slices).
                 let mut j = n;
                 while j > 0 && out[j - 1].0 > t {
@@ -153,7 +207,7 @@ impl<S: Traceable> Traceable for WithVolume<S> {
         let mut t_lim = h.map_or(t_max, |h| h.t);
         let mut best = None;
         for (i, s) in self.slices.iter().enumerate() {
-            if let Some(t) = s.hit(&self.medium, ray.origin, ray.dir, t_min, t_lim) {
+            if let Some(t) = self.slice_t(s, ray, t_min, t_lim) {
                 t_lim = t;
                 best = Some(i);
             }
@@ -166,10 +220,10 @@ impl<S: Traceable> Traceable for WithVolume<S> {
 
     #[inline]
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
-        self.slices.iter().any(|s| {
-            s.hit(&self.medium, ray.origin, ray.dir, t_min, t_max)
-                .is_some()
-        }) || self.inner.occluded(ray, t_min, t_max)
+        self.slices
+            .iter()
+            .any(|s| self.slice_t(s, ray, t_min, t_max).is_some())
+            || self.inner.occluded(ray, t_min, t_max)
     }
 
     fn has_transparency(&self) -> bool {
@@ -253,6 +307,44 @@ impl<S: Traceable> Traceable for WithVolume<S> {
         if !self.show_volume {
             return Span::EMPTY;
         }
-        self.medium.march(ray.origin, ray.dir, t0, t1, q)
+        // The visible pieces, composited front to back: each piece starts with the
+        // transmittance in front of it, so the floor and the depth threshold stay exact.
+        let mut acc = Span::EMPTY;
+        let mut first = true;
+        self.inner.medium_intervals(ray, t0, t1, |a, b| {
+            let (a, b) = (a.max(t0), b.min(t1));
+            if a >= b {
+                return true;
+            }
+            let tr = q.tr_in * acc.transmittance;
+            let s = self.medium.march(ray.origin, ray.dir, a, b, &MarchQuery { tr_in: tr, ..*q });
+            if first {
+                acc = s;
+                first = false;
+            } else {
+                for k in 0..3 {
+                    acc.color[k] += acc.transmittance * s.color[k];
+                }
+                acc.transmittance *= s.transmittance;
+                acc.t_depth = acc.t_depth.min(s.t_depth);
+            }
+            tr * s.transmittance >= q.tr_floor
+        });
+        acc
+    }
+
+    #[inline]
+    fn for_secondary_rays(&self) -> &Self {
+        self.secondary.as_deref().unwrap_or(self)
+    }
+
+    fn medium_intervals<F: FnMut(f32, f32) -> bool>(
+        &self,
+        ray: &Ray,
+        t0: f32,
+        t1: f32,
+        visit: F,
+    ) {
+        self.inner.medium_intervals(ray, t0, t1, visit)
     }
 }

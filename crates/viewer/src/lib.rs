@@ -28,7 +28,7 @@ pub mod worker;
 use std::path::PathBuf;
 
 pub use orbit::View;
-pub use worker::Input;
+pub use worker::{Context, Input};
 
 use gtubes_render::{CameraError, RendererKind, Transparency};
 
@@ -167,6 +167,8 @@ pub struct ViewerOptions {
     pub screenshot_dir: PathBuf,
     /// Scripted actions (tests).
     pub script: Script,
+    /// Meshes, clips and a volume with slices beside the tubes (default none).
+    pub context: Context,
 }
 
 impl ViewerOptions {
@@ -191,6 +193,7 @@ impl ViewerOptions {
             threads: None,
             screenshot_dir: PathBuf::from("."),
             script: Script::default(),
+            context: Context::default(),
         }
     }
 }
@@ -217,6 +220,9 @@ pub enum ViewerError {
     /// The input could not be read.
     #[error(transparent)]
     Load(#[from] gtubes_formats::FormatError),
+    /// The context (meshes, clips, volume, slices) could not be loaded or joined.
+    #[error(transparent)]
+    Context(#[from] gtubes_request::RequestError),
     /// The initial camera is unusable.
     #[error("bad initial camera: {0}")]
     Camera(#[from] CameraError),

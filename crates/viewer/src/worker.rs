@@ -23,9 +23,13 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use gtubes_formats::Loaded;
-use gtubes_render::{render, Camera, Frame, RenderSettings};
-use gtubes_scene::Scene;
+use gtubes_render::{render, Camera, Frame, Material, RenderSettings};
+use gtubes_request::context::ContextSpec;
+use gtubes_request::volume::{LoadedVolumeScene, VolumeRequest};
+use gtubes_request::{MaterialSpec, RequestError};
+use gtubes_scene::{Scene, WithVolume};
 use gtubes_tubes::{TubeError, TubeSet};
+use gtubes_world::World;
 use rayon::ThreadPool;
 use winit::event_loop::EventLoopProxy;
 
@@ -57,6 +61,63 @@ impl Input {
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_else(|| p.display().to_string()),
             Input::Tubes { name, .. } => name.clone(),
+        }
+    }
+}
+
+/// What the viewer draws beside the tubes, as a request gives it (`gtubes_request`: the
+/// `--mesh`, `--clip`, `--clip-shadows`, `--volume*` and `--slice` flags and the scene-file
+/// tables), and the materials of the tubes the render settings start from.
+#[derive(Clone, Debug)]
+pub struct Context {
+    /// Meshes and clips.
+    pub spec: ContextSpec,
+    /// The volume and its slices.
+    pub volume: Option<VolumeRequest>,
+    /// The tubes' materials in id order (`RenderSettings::materials`).
+    pub materials: Vec<Material>,
+    /// The render's material, for the meshes that name none.
+    pub base_material: MaterialSpec,
+}
+
+impl Default for Context {
+    fn default() -> Context {
+        Context {
+            spec: ContextSpec::default(),
+            volume: None,
+            materials: RenderSettings::default().materials,
+            base_material: MaterialSpec::default(),
+        }
+    }
+}
+
+impl Context {
+    /// No meshes, clips or volume: the plain tube scene is drawn.
+    pub fn is_empty(&self) -> bool {
+        self.spec.is_empty() && self.volume.is_none()
+    }
+}
+
+/// The scene the renderers draw: the plain tube scene, the world of tubes, meshes and clips,
+/// or that world with a volume and slices. One `match` per frame picks the monomorphised
+/// renderer; nothing dynamic is left in the per-ray path.
+#[derive(Clone)]
+pub enum Drawn {
+    /// Tubes only.
+    Tubes(Arc<Scene>),
+    /// Tubes, meshes and clips.
+    World(Arc<World>),
+    /// The world with a volume and its slices.
+    Volume(Arc<WithVolume<World>>),
+}
+
+impl Drawn {
+    /// Renders one frame of `self`.
+    pub fn render(&self, camera: &Camera, settings: &RenderSettings) -> Frame {
+        match self {
+            Drawn::Tubes(s) => render(&**s, camera, settings),
+            Drawn::World(s) => render(&**s, camera, settings),
+            Drawn::Volume(s) => render(&**s, camera, settings),
         }
     }
 }
@@ -94,8 +155,18 @@ pub enum ToUi {
     Stage(String),
     /// A scene is ready (first build or rebuild with `style`).
     Scene {
-        /// The scene to render from now on.
+        /// The tube scene (statistics, bounds).
         scene: Arc<Scene>,
+        /// The world around it, when the request has context (meshes, clips or a volume).
+        world: Option<World>,
+        /// The loaded volume and slices, with the first scene only.
+        volume: Option<LoadedVolumeScene>,
+        /// The render materials in the world's id order (the meshes' after the tubes', then
+        /// the slices').
+        materials: Vec<Material>,
+        /// What the fitted view frames, with `outline`: the box of everything drawn (tubes,
+        /// meshes, the volume's box or its slices' pieces of it).
+        fit_bounds: gtubes_math::Aabb,
         /// The style it was built with (as asked for, even when the colouring failed and the
         /// input's colours were kept).
         style: Style,
@@ -114,6 +185,8 @@ pub enum ToUi {
     },
     /// Loading failed; the viewer closes and `run` returns the error.
     LoadFailed(gtubes_formats::FormatError),
+    /// Loading or joining the context (meshes, clips, volume) failed; as `LoadFailed`.
+    ContextFailed(RequestError),
     /// A rendered frame.
     Frame(Rendered),
 }
@@ -155,7 +228,7 @@ pub struct RenderRequest {
     /// Add this pass to the sum of the previous ones (same generation and size), or start over.
     pub accumulate: bool,
     /// The scene to render.
-    pub scene: Arc<Scene>,
+    pub scene: Drawn,
 }
 
 /// Starts the render thread; it ends when `requests` is closed.
@@ -182,7 +255,7 @@ pub fn spawn_render_thread(
                 settings.time_limit = None;
                 settings.seed = acc.samples as u64;
                 let t0 = Instant::now();
-                let frame = pool.install(|| render(&*req.scene, &req.camera, &settings));
+                let frame = pool.install(|| req.scene.render(&req.camera, &settings));
                 let seconds = t0.elapsed().as_secs_f64();
                 let rays = w as u64 * h as u64;
                 let (image, linear) = acc.add(frame, req.factor == 1);
@@ -234,11 +307,30 @@ impl Accumulator {
     }
 }
 
-/// Starts the scene thread: loads `input`, builds with `style`, then rebuilds for every style
-/// received on `rebuilds` (newest first) until it is closed.
+/// Notes and warnings of the request's loaders on stderr (the viewer is a terminal program
+/// too); stages go to the window title through the proxy.
+struct ViewReport<'a>(&'a EventLoopProxy<ToUi>);
+
+impl gtubes_request::Report for ViewReport<'_> {
+    type Stage = ();
+    fn stage(&self, message: String) {
+        let _ = self.0.send_event(ToUi::Stage(message));
+    }
+    fn note(&self, message: &str) {
+        eprintln!("note: {message}");
+    }
+    fn warning(&self, message: &str) {
+        eprintln!("warning: {message}");
+    }
+}
+
+/// Starts the scene thread: loads `input` and the `context`, builds with `style`, then
+/// rebuilds the tubes for every style received on `rebuilds` (newest first) until it is
+/// closed; the meshes, clips and volume are loaded once and kept.
 pub fn spawn_scene_thread(
     pool: Arc<ThreadPool>,
     input: Input,
+    context: Context,
     style: Style,
     rebuilds: Receiver<Style>,
     proxy: EventLoopProxy<ToUi>,
@@ -275,6 +367,33 @@ pub fn spawn_scene_thread(
                 }
             };
             let sources = Arc::new(gtubes_style::color_sources(&loaded));
+            // The context, through the request's loaders (the same as `gtubes render`).
+            let report = ViewReport(&proxy);
+            let loaded_context = pool.install(|| -> Result<_, RequestError> {
+                let meshes = context.spec.load_meshes(&report)?;
+                let volume = match &context.volume {
+                    Some(v) => Some(v.load(&report)?),
+                    None => None,
+                };
+                Ok((meshes, volume))
+            });
+            let (mut meshes, mut volume) = match loaded_context {
+                Ok(x) => x,
+                Err(e) => {
+                    let _ = proxy.send_event(ToUi::ContextFailed(e));
+                    return;
+                }
+            };
+            let mut extent = (
+                gtubes_request::context::mesh_bounds(&meshes),
+                gtubes_request::context::mesh_outline(&meshes),
+            );
+            if let Some(v) = &volume {
+                let (b, o) = v.fit_extent();
+                extent.0 = extent.0.union(&b);
+                extent.1.extend(o);
+            }
+            let mut template: Option<World> = None;
             let load_seconds = t0.elapsed().as_secs_f64();
             let mut style = style;
             let mut first = true;
@@ -325,7 +444,7 @@ pub fn spawn_scene_thread(
                         }
                     }
                 });
-                let outline = if first && scale == 1.0 {
+                let mut outline = if first && scale == 1.0 {
                     gtubes_render::Fit::outline(loaded.tubes.points())
                 } else if first {
                     let p = loaded.tubes.points();
@@ -337,8 +456,42 @@ pub fn spawn_scene_thread(
                 } else {
                     Vec::new()
                 };
+                if first {
+                    outline.extend_from_slice(&extent.1);
+                }
+                let fit_bounds = scene.bounds().union(&extent.0);
+                let tube_materials = gtubes_render::Traceable::material_count(&scene);
+                let mut materials = context.materials.clone();
+                let (scene, world) = if context.is_empty() {
+                    (Arc::new(scene), None)
+                } else {
+                    materials = context.spec.materials(
+                        materials,
+                        tube_materials,
+                        context.base_material,
+                    );
+                    let world = match &template {
+                        Some(w) => w
+                            .with_tubes(scene)
+                            .map_err(|e| RequestError::Invalid(format!("--clip/--mesh: {e}"))),
+                        None => context.spec.world(scene, std::mem::take(&mut meshes)),
+                    };
+                    let world = match world {
+                        Ok(w) => w,
+                        Err(e) => {
+                            let _ = proxy.send_event(ToUi::ContextFailed(e));
+                            return;
+                        }
+                    };
+                    template = Some(world.clone());
+                    (world.tubes_shared(), Some(world))
+                };
                 let event = ToUi::Scene {
-                    scene: Arc::new(scene),
+                    scene,
+                    world,
+                    volume: volume.take(),
+                    materials,
+                    fit_bounds,
                     outline: Arc::new(outline),
                     style: style.clone(),
                     shown_color,

@@ -54,6 +54,8 @@ pub enum Targets {
     Meshes,
     /// The meshes of these indices (0-based, in the order they were added).
     Mesh(Vec<usize>),
+    /// The volume and its slices only (`gtubes_scene::WithVolume` around the world).
+    Volume,
 }
 
 impl Targets {
@@ -64,7 +66,13 @@ impl Targets {
             Targets::Tubes => m == 0,
             Targets::Meshes => m > 0,
             Targets::Mesh(ks) => m > 0 && ks.contains(&(m - 1)),
+            Targets::Volume => false,
         }
+    }
+
+    /// Whether the volume and its slices are cut.
+    pub fn has_volume(&self) -> bool {
+        matches!(self, Targets::All | Targets::Volume)
     }
 }
 
@@ -105,6 +113,36 @@ impl Clip {
             }
         }
         Ok(())
+    }
+
+    /// A plane clip moved by `d` world units along its normal (into the removed side when
+    /// `d > 0`); `None` for a box or a sphere.
+    pub fn moved(&self, d: f32) -> Option<Clip> {
+        match self.shape {
+            ClipShape::Plane { point, normal } => Some(Clip {
+                shape: ClipShape::Plane {
+                    point: point + normal.normalize_or_zero() * d,
+                    normal,
+                },
+                ..self.clone()
+            }),
+            _ => None,
+        }
+    }
+
+    /// A plane clip with its normal reversed (it removes the other half-space); `None` for a
+    /// box or a sphere.
+    pub fn flipped(&self) -> Option<Clip> {
+        match self.shape {
+            ClipShape::Plane { point, normal } => Some(Clip {
+                shape: ClipShape::Plane {
+                    point,
+                    normal: -normal,
+                },
+                ..self.clone()
+            }),
+            _ => None,
+        }
     }
 
     /// The shape's region along the ray, `(t_in, t_out, face_in, face_out)` (faces are box
@@ -298,6 +336,8 @@ mod tests {
             },
             false,
         );
+        assert!(Targets::All.has_volume() && Targets::Volume.has_volume());
+        assert!(!Targets::Tubes.has_volume() && !Targets::Volume.has(0));
         let v = Visible::of(std::slice::from_ref(&plane), &[0], &ray, 0.0, f32::INFINITY);
         // z > 2 removed: t < 8.
         assert_eq!(v.intervals().len(), 1);

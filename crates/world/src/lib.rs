@@ -118,13 +118,17 @@ pub enum WorldError {
     TooLarge(String),
 }
 
-/// The tubes, context meshes and clips (crate docs).
+/// The tubes, context meshes and clips (crate docs). Cloning is cheap: the tube scene and the
+/// meshes are shared.
+#[derive(Clone)]
 pub struct World {
     tubes: Arc<Scene>,
     meshes: Vec<Arc<ContextMesh>>,
     clips: Arc<[Clip]>,
     /// Per member (0 tubes, k + 1 mesh k), the clips that cut it.
     cuts: Vec<Vec<u16>>,
+    /// The clips that cut a volume placed in the world (`gtubes_scene::WithVolume`).
+    volume_cuts: Vec<u16>,
     tube_materials: u32,
     /// The unclipped twin secondary rays trace with [`SecondaryRays::Whole`].
     whole: Option<Box<World>>,
@@ -147,16 +151,63 @@ impl World {
         if meshes.len() > MAX_MESHES {
             return Err(WorldError::TooManyMeshes(meshes.len()));
         }
+        for (k, m) in meshes.iter().enumerate() {
+            if m.triangles() > LOW as usize {
+                return Err(WorldError::TooLarge(format!("mesh {k}")));
+            }
+        }
+        let meshes: Vec<Arc<ContextMesh>> = meshes.into_iter().map(Arc::new).collect();
+        Self::join(Arc::new(tubes), meshes, clips, secondary)
+    }
+
+    /// The same meshes and clips around another tube scene (a rebuilt BVH: new radii or
+    /// colours); nothing but the tubes is rebuilt.
+    pub fn with_tubes(&self, tubes: Scene) -> Result<World, WorldError> {
+        Self::join(
+            Arc::new(tubes),
+            self.meshes.clone(),
+            self.clips.to_vec(),
+            self.secondary(),
+        )
+    }
+
+    /// The same tubes and meshes with other clips (a moved clip plane); no BVH is rebuilt.
+    pub fn with_clips(&self, clips: Vec<Clip>) -> Result<World, WorldError> {
+        Self::join(
+            self.tubes.clone(),
+            self.meshes.clone(),
+            clips,
+            self.secondary(),
+        )
+    }
+
+    /// What secondary rays see.
+    pub fn secondary(&self) -> SecondaryRays {
+        if self.whole.is_some() {
+            SecondaryRays::Whole
+        } else {
+            SecondaryRays::Clipped
+        }
+    }
+
+    /// An owned copy of the world secondary rays trace when that is not `self` (the unclipped
+    /// twin of [`SecondaryRays::Whole`]): what `gtubes_scene::WithVolume::with_secondary`
+    /// takes.
+    pub fn secondary_twin(&self) -> Option<World> {
+        self.whole.as_deref().cloned()
+    }
+
+    fn join(
+        tubes: Arc<Scene>,
+        meshes: Vec<Arc<ContextMesh>>,
+        clips: Vec<Clip>,
+        secondary: SecondaryRays,
+    ) -> Result<World, WorldError> {
         if clips.len() > MAX_CLIPS {
             return Err(WorldError::TooManyClips(clips.len()));
         }
         if tubes.points() > LOW as usize {
             return Err(WorldError::TooLarge("the tube scene".into()));
-        }
-        for (k, m) in meshes.iter().enumerate() {
-            if m.triangles() > LOW as usize {
-                return Err(WorldError::TooLarge(format!("mesh {k}")));
-            }
         }
         for (index, c) in clips.iter().enumerate() {
             c.check()
@@ -169,8 +220,6 @@ impl World {
             }
         }
         let tube_materials = tubes.material_count();
-        let tubes = Arc::new(tubes);
-        let meshes: Vec<Arc<ContextMesh>> = meshes.into_iter().map(Arc::new).collect();
         let members = 1 + meshes.len();
         let cuts = (0..members)
             .map(|m| {
@@ -185,15 +234,20 @@ impl World {
                 meshes: meshes.clone(),
                 clips: Arc::from(Vec::new()),
                 cuts: vec![Vec::new(); members],
+                volume_cuts: Vec::new(),
                 tube_materials,
                 whole: None,
             })
         });
+        let volume_cuts = (0..clips.len() as u16)
+            .filter(|&c| clips[c as usize].targets.has_volume())
+            .collect();
         Ok(World {
             tubes,
             meshes,
             clips: Arc::from(clips),
             cuts,
+            volume_cuts,
             tube_materials,
             whole,
         })
@@ -202,6 +256,11 @@ impl World {
     /// The tube scene.
     pub fn tubes(&self) -> &Scene {
         &self.tubes
+    }
+
+    /// The tube scene, shared.
+    pub fn tubes_shared(&self) -> Arc<Scene> {
+        self.tubes.clone()
     }
 
     /// The context meshes, in the order given.
@@ -583,5 +642,26 @@ impl Traceable for World {
 
     fn for_secondary_rays(&self) -> &Self {
         self.whole.as_deref().unwrap_or(self)
+    }
+
+    /// The pieces the clips that cut the volume (`on=all`, `on=volume`) leave (crate docs).
+    #[inline]
+    fn medium_intervals<F: FnMut(f32, f32) -> bool>(
+        &self,
+        ray: &Ray,
+        t0: f32,
+        t1: f32,
+        mut visit: F,
+    ) {
+        if self.volume_cuts.is_empty() {
+            visit(t0, t1);
+            return;
+        }
+        let v = Visible::of(&self.clips, &self.volume_cuts, ray, t0, t1);
+        for &(a, b) in v.intervals() {
+            if !visit(a.t, b.t) {
+                return;
+            }
+        }
     }
 }

@@ -397,3 +397,178 @@ fn members_merge_in_depth_order() {
     assert_eq!((cap.color, cap.alpha), (exit.color, exit.alpha));
     assert_eq!(cap.normal, Vec3::Z);
 }
+
+// The volume in the world: clips cut the march and the slices (`WithVolume` asks the world
+// for the pieces it keeps), and secondary rays see the world's unclipped twin with the volume.
+
+mod volume {
+    use super::*;
+    use gtubes_scene::WithVolume;
+    use gtubes_volume::{
+        Affine, MarchQuery, Medium, MediumOptions, Slice, SliceColor, SliceOpacity, SlicePlane,
+        TransferFunction, Volume, Voxels,
+    };
+    use std::sync::Arc;
+
+    /// 40³ voxels of 1 mm, box [−20, 20]³, opacity `alpha` per mm everywhere.
+    fn medium(alpha: f32) -> Medium {
+        let n = 40u32;
+        let a = Affine([
+            [1.0, 0.0, 0.0, -19.5],
+            [0.0, 1.0, 0.0, -19.5],
+            [0.0, 0.0, 1.0, -19.5],
+        ]);
+        let vol = Volume::new([n; 3], Voxels::U8(vec![200; (n * n * n) as usize]), a, 1.0, 0.0)
+            .unwrap();
+        let tf = TransferFunction::new((0.0, 255.0), 1.0, |_| [0.2, 0.5, 0.9], move |_| alpha)
+            .unwrap();
+        let opts = MediumOptions {
+            step: 0.25,
+            ..MediumOptions::default()
+        };
+        Medium::new(Arc::new(vol), tf, opts)
+    }
+
+    /// A tube far outside the volume (the world needs tubes).
+    fn far_tubes() -> TubeSet {
+        let pts = vec![
+            Sphere::new(Vec3::new(100.0, 100.0, 100.0), 0.5),
+            Sphere::new(Vec3::new(101.0, 100.0, 100.0), 0.5),
+        ];
+        TubeSet::new(pts, &[-1, 0]).unwrap()
+    }
+
+    fn query() -> MarchQuery {
+        MarchQuery {
+            jitter: 0.5,
+            tr_in: 1.0,
+            tr_floor: 0.0,
+            depth_tr: 0.0,
+            coarse: false,
+        }
+    }
+
+    fn half_plane(targets: Targets) -> Clip {
+        Clip {
+            targets,
+            ..plane(Vec3::ZERO, Vec3::Z, false)
+        }
+    }
+
+    /// A homogeneous volume of extinction σ, 40 mm thick along the ray, transmits e^{−40σ};
+    /// clipped by the plane z = 0 it transmits e^{−20σ} (within 1%), whether the clip names
+    /// the volume or everything; a clip of the tubes only leaves the volume whole.
+    #[test]
+    fn a_clip_halfway_through_a_homogeneous_volume_halves_its_optical_depth() {
+        let alpha = 0.05f32;
+        let sigma = -(1.0 - alpha).ln();
+        let ray = Ray::new(Vec3::new(0.3, -0.2, 100.0), -Vec3::Z);
+        let tr = |clips: Vec<Clip>| {
+            let w = world(&far_tubes(), clips);
+            let s = WithVolume::new(w, medium(alpha), true, vec![]).unwrap();
+            s.march(&ray, 0.0, f32::INFINITY, &query()).transmittance
+        };
+        let close = |got: f32, want: f32| (got / want - 1.0).abs() < 0.01;
+        let whole = tr(vec![]);
+        assert!(close(whole, (-40.0 * sigma).exp()), "{whole}");
+        for t in [Targets::All, Targets::Volume] {
+            let half = tr(vec![half_plane(t.clone())]);
+            assert!(close(half, (-20.0 * sigma).exp()), "{t:?}: {half}");
+        }
+        let tubes_only = tr(vec![half_plane(Targets::Tubes)]);
+        assert!(close(tubes_only, whole), "{tubes_only} vs {whole}");
+        // A sphere clip of radius 10 around the centre removes 20 mm of the 40 in two pieces
+        // (in front of and behind it): the pieces are composited.
+        let ball = Clip {
+            shape: ClipShape::Sphere {
+                center: Vec3::new(0.3, -0.2, 0.0),
+                radius: 10.0,
+            },
+            ..half_plane(Targets::All)
+        };
+        let two = tr(vec![ball]);
+        assert!(close(two, (-20.0 * sigma).exp()), "{two}");
+    }
+
+    /// A slice is clipped like a surface: the ray crosses the slice z = 10.5 (index k = 30) in
+    /// the removed half z > 0 and sees nothing; the slice z = −9.5 (k = 10) in the kept half
+    /// is hit at its analytic depth.
+    #[test]
+    fn slices_in_the_removed_half_are_not_drawn() {
+        let m = medium(0.05);
+        let slice = |k: f64| {
+            Slice::new(
+                SlicePlane::Index { axis: 2, index: k },
+                SliceColor::Window,
+                SliceOpacity::Constant(1.0),
+                m.volume(),
+            )
+            .unwrap()
+        };
+        let ray = Ray::new(Vec3::new(0.3, -0.2, 100.0), -Vec3::Z);
+        let mk = |k: f64| {
+            let w = world(&far_tubes(), vec![half_plane(Targets::All)]);
+            WithVolume::new(w, m.clone(), false, vec![slice(k)]).unwrap()
+        };
+        let removed = mk(30.0);
+        assert!(removed.closest(&ray, 0.0, f32::INFINITY).is_none());
+        assert!(!removed.occluded(&ray, 0.0, f32::INFINITY));
+        assert!(surfaces(&removed, &ray).is_empty());
+        let kept = mk(10.0);
+        let h = kept.closest(&ray, 0.0, f32::INFINITY).unwrap();
+        assert!((h.t - 109.5).abs() < 1e-4, "{}", h.t);
+        assert_eq!(surfaces(&kept, &ray).len(), 1);
+        // Unclipped, the slice in the upper half is there.
+        let w = world(&far_tubes(), vec![]);
+        let open = WithVolume::new(w, m.clone(), false, vec![slice(30.0)]).unwrap();
+        let h = open.closest(&ray, 0.0, f32::INFINITY).unwrap();
+        assert!((h.t - 89.5).abs() < 1e-4, "{}", h.t);
+    }
+
+    /// `--clip-shadows whole` under a volume: primary rays see the clipped world, secondary
+    /// rays (`for_secondary_rays`) the whole one, with the same volume and slices.
+    #[test]
+    fn secondary_rays_see_the_whole_world_under_a_volume() {
+        let alpha = 0.05f32;
+        let w = World::new(
+            Scene::build(&cylinder()),
+            Vec::new(),
+            vec![half_plane(Targets::All)],
+            SecondaryRays::Whole,
+        )
+        .unwrap();
+        let twin = w.secondary_twin().expect("a twin for whole secondary rays");
+        let s = WithVolume::new(w, medium(alpha), true, vec![])
+            .unwrap()
+            .with_secondary(twin);
+        // Across the removed half of the cylinder (z = 3).
+        let ray = Ray::new(Vec3::new(-10.0, 0.0, 3.0), Vec3::X);
+        assert!(!s.occluded(&ray, 0.0, 20.0));
+        assert!(s.closest(&ray, 0.0, 20.0).is_none());
+        let sec = s.for_secondary_rays();
+        assert!(sec.occluded(&ray, 0.0, 20.0));
+        assert!((sec.closest(&ray, 0.0, 20.0).unwrap().t - 9.0).abs() < 1e-4);
+        // The volume is there for both, clipped for the primary rays only.
+        let down = Ray::new(Vec3::new(5.3, -4.2, 100.0), -Vec3::Z);
+        let sigma = -(1.0 - alpha).ln();
+        let q = query();
+        let t_prim = s.march(&down, 0.0, f32::INFINITY, &q).transmittance;
+        let t_sec = sec.march(&down, 0.0, f32::INFINITY, &q).transmittance;
+        assert!((t_prim / (-20.0 * sigma).exp() - 1.0).abs() < 0.01, "{t_prim}");
+        assert!((t_sec / (-40.0 * sigma).exp() - 1.0).abs() < 0.01, "{t_sec}");
+        // Hiding the volume hides it for both.
+        let mut s = s;
+        s.set_show_volume(false);
+        assert!(!s.for_secondary_rays().has_medium());
+        // Without the twin, secondary rays see the clipped scene (what WithVolume did before).
+        let w = World::new(
+            Scene::build(&cylinder()),
+            Vec::new(),
+            vec![half_plane(Targets::All)],
+            SecondaryRays::Whole,
+        )
+        .unwrap();
+        let plain = WithVolume::new(w, medium(alpha), true, vec![]).unwrap();
+        assert!(!plain.for_secondary_rays().occluded(&ray, 0.0, 20.0));
+    }
+}

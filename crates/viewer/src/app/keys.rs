@@ -64,9 +64,22 @@ impl App {
         if ev.state != ElementState::Pressed {
             return;
         }
+        // Slice and clip moves by physical key: `[` with shift is `{` on many layouts.
+        let ten = if self.modifiers.shift_key() { 10.0 } else { 1.0 };
+        if let PhysicalKey::Code(code) = ev.physical_key {
+            match code {
+                KeyCode::BracketLeft | KeyCode::PageDown => return self.move_slice(-ten),
+                KeyCode::BracketRight | KeyCode::PageUp => return self.move_slice(ten),
+                KeyCode::Comma => return self.move_clip(-ten),
+                KeyCode::Period => return self.move_clip(ten),
+                _ => {}
+            }
+        }
         match &ev.logical_key {
             Key::Named(NamedKey::Escape) => event_loop.exit(),
             Key::Named(NamedKey::Home) => self.reset_view(),
+            Key::Named(NamedKey::PageUp) => self.move_slice(ten),
+            Key::Named(NamedKey::PageDown) => self.move_slice(-ten),
             Key::Character(c) => match c.to_lowercase().as_str() {
                 "q" if self.modifiers.control_key() => event_loop.exit(),
                 "f" => self.reset_view(),
@@ -82,6 +95,11 @@ impl App {
                 "l" if !ev.repeat => self.toggle_min_width(),
                 "m" if !ev.repeat => self.next_colormap(),
                 "t" if !ev.repeat => self.next_transparency(),
+                "v" if !ev.repeat => self.toggle_volume(),
+                "n" if !ev.repeat => self.next_slice(),
+                "h" if !ev.repeat => self.toggle_slice_hides(),
+                "g" if !ev.repeat => self.next_clip(),
+                "x" if !ev.repeat => self.flip_clip(),
                 // `o` lowers, `O` (shift) raises the opacity of every tube.
                 "o" => self.set_opacity(if c.as_str() == "O" {
                     self.settings.opacity * OPACITY_STEP
@@ -92,6 +110,177 @@ impl App {
             },
             _ => {}
         }
+    }
+
+    /// `V`: the volume on or off (the slices stay).
+    fn toggle_volume(&mut self) {
+        let Some(v) = &mut self.volume else {
+            println!("volume: none loaded (give --volume FILE)");
+            return;
+        };
+        v.show = !v.show;
+        println!("volume: {}", if v.show { "on" } else { "off" });
+        self.compose();
+    }
+
+    /// `N`: the next slice becomes the active one.
+    fn next_slice(&mut self) {
+        let Some(v) = &self.volume else {
+            println!("slice: none (give --volume FILE --slice SPEC)");
+            return;
+        };
+        if v.slices.is_empty() {
+            println!("slice: none (give --slice SPEC)");
+            return;
+        }
+        self.active_slice = (self.active_slice + 1) % v.slices.len();
+        let s = &v.slices[self.active_slice];
+        println!(
+            "slice {}: {}",
+            self.active_slice,
+            gtubes_request::volume::slice_label(s.plane())
+        );
+    }
+
+    /// `[` / `]` (PageDown / PageUp): the active slice `voxels` voxels along its normal. Only
+    /// the plane changes: no BVH is built, the accumulation restarts.
+    fn move_slice(&mut self, voxels: f64) {
+        let i = self.active_slice;
+        let Some(s) = self.volume.as_ref().and_then(|v| v.slices.get(i)) else {
+            println!("slice: none (give --volume FILE --slice SPEC)");
+            return;
+        };
+        let v = self.volume.as_ref().expect("a slice has a volume");
+        match gtubes_request::volume::moved_slice(s, v.medium.volume(), voxels) {
+            Ok(moved) => {
+                println!(
+                    "slice {i}: {}",
+                    gtubes_request::volume::slice_label(moved.plane())
+                );
+                self.volume.as_mut().expect("checked").slices[i] = moved;
+                self.compose();
+            }
+            Err(e) => println!("slice {i}: not moved: {e}"),
+        }
+    }
+
+    /// `H`: whether the active slice hides what lies behind it (opaque), or shows it through
+    /// (its given opacity, or 0.5 when it was given opaque).
+    fn toggle_slice_hides(&mut self) {
+        use gtubes_volume::SliceOpacity;
+        let i = self.active_slice;
+        let given = self
+            .slice_given
+            .get(i)
+            .copied()
+            .unwrap_or(SliceOpacity::Constant(1.0));
+        let Some(s) = self.volume.as_mut().and_then(|v| v.slices.get_mut(i)) else {
+            println!("slice: none (give --volume FILE --slice SPEC)");
+            return;
+        };
+        let see_through = if given == SliceOpacity::Constant(1.0) {
+            SliceOpacity::Constant(0.5)
+        } else {
+            given
+        };
+        s.opacity = if s.is_opaque() {
+            see_through
+        } else {
+            SliceOpacity::Constant(1.0)
+        };
+        let hides = s.is_opaque();
+        println!(
+            "slice {i}: {}",
+            if hides {
+                "hides what lies behind it"
+            } else {
+                "shows what lies behind it"
+            }
+        );
+        self.compose();
+    }
+
+    /// The plane clips' indices.
+    fn plane_clips(&self) -> Vec<usize> {
+        self.world.as_ref().map_or(Vec::new(), |w| {
+            (0..w.clips().len())
+                .filter(|&k| w.clips()[k].flipped().is_some())
+                .collect()
+        })
+    }
+
+    /// `G`: the next clip plane becomes the active one.
+    fn next_clip(&mut self) {
+        let planes = self.plane_clips();
+        if planes.is_empty() {
+            println!("clip: no clip plane (give --clip plane:X,Y,Z:NX,NY,NZ)");
+            return;
+        }
+        let next = planes
+            .iter()
+            .copied()
+            .find(|&k| k > self.active_clip)
+            .unwrap_or(planes[0]);
+        self.active_clip = next;
+        println!("clip {next}: active");
+    }
+
+    /// The active clip plane's index, if there is one.
+    fn active_plane(&mut self) -> Option<usize> {
+        let planes = self.plane_clips();
+        if planes.is_empty() {
+            println!("clip: no clip plane (give --clip plane:X,Y,Z:NX,NY,NZ)");
+            return None;
+        }
+        if !planes.contains(&self.active_clip) {
+            self.active_clip = planes[0];
+        }
+        Some(self.active_clip)
+    }
+
+    /// Replaces clip `k` of the world (no BVH is built).
+    fn set_clip(&mut self, k: usize, clip: gtubes_world::Clip, what: &str) {
+        let Some(w) = &self.world else { return };
+        let mut clips = w.clips().to_vec();
+        clips[k] = clip;
+        match w.with_clips(clips) {
+            Ok(w) => {
+                self.world = Some(w);
+                println!("clip {k}: {what}");
+                self.compose();
+            }
+            Err(e) => println!("clip {k}: not changed: {e}"),
+        }
+    }
+
+    /// `,` / `.`: the active clip plane along its normal by `steps` steps: one voxel of the
+    /// volume, or a hundredth of the scene's half-diagonal without a volume.
+    fn move_clip(&mut self, steps: f64) {
+        let Some(k) = self.active_plane() else { return };
+        let step = match &self.volume {
+            Some(v) => {
+                let s = v.medium.volume().voxel_size();
+                s[0].min(s[1]).min(s[2])
+            }
+            None => 0.01 * self.scene_radius(),
+        };
+        let w = self.world.as_ref().expect("a clip has a world");
+        let moved = w.clips()[k].moved((steps * step) as f32).expect("a plane");
+        let what = match moved.shape {
+            gtubes_world::ClipShape::Plane { point: p, .. } => {
+                format!("through {:.3}, {:.3}, {:.3}", p.x, p.y, p.z)
+            }
+            _ => String::new(),
+        };
+        self.set_clip(k, moved, &what);
+    }
+
+    /// `X`: the active clip plane removes the other side.
+    fn flip_clip(&mut self) {
+        let Some(k) = self.active_plane() else { return };
+        let w = self.world.as_ref().expect("a clip has a world");
+        let flipped = w.clips()[k].flipped().expect("a plane");
+        self.set_clip(k, flipped, "flipped");
     }
 
     fn reset_view(&mut self) {

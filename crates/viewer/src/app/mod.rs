@@ -16,7 +16,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use gtubes_render::RenderSettings;
+use gtubes_request::volume::LoadedVolumeScene;
 use gtubes_scene::Scene;
+use gtubes_world::World;
 use winit::application::ApplicationHandler;
 use winit::dpi::{PhysicalPosition, PhysicalSize};
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
@@ -32,7 +34,7 @@ use title::{rebuild_label, TITLE_INTERVAL};
 
 use crate::pacing::{self, FpsCounter, RayRate};
 use crate::present::Packed;
-use crate::worker::{self, RenderRequest, Rendered, Style, ToUi};
+use crate::worker::{self, Drawn, RenderRequest, Rendered, Style, ToUi};
 use crate::{samples_at_rest, InitialView, View, ViewerError, ViewerOptions, RENDERERS};
 
 /// Window background before the first frame (and behind the loading state): dark grey.
@@ -66,6 +68,18 @@ struct App {
     settings: RenderSettings,
     // Scene and its state.
     scene: Option<Arc<Scene>>,
+    /// The world around the tubes (meshes, clips) as the keys left it.
+    world: Option<World>,
+    /// The volume and its slices as the keys left them.
+    volume: Option<LoadedVolumeScene>,
+    /// Each slice's opacity as given (`H` toggles between it and opaque).
+    slice_given: Vec<gtubes_volume::SliceOpacity>,
+    /// The slice `[`/`]` move and `H` toggles.
+    active_slice: usize,
+    /// The clip `,`/`.` move and `X` flips.
+    active_clip: usize,
+    /// What is rendered: the tubes, or the world and volume composed from the above.
+    drawn: Option<Drawn>,
     stage: Option<(String, Instant)>,
     /// The style the scene on screen was built with.
     style: Style,
@@ -129,9 +143,11 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
     let name = opts.input.name();
     // The scene thread owns the input (no second copy of caller-given tubes).
     let input = std::mem::replace(&mut opts.input, worker::Input::Demo);
+    let context = std::mem::take(&mut opts.context);
     worker::spawn_scene_thread(
         pool,
         input,
+        context,
         Style::new(opts.radius_scale),
         rebuild_rx,
         event_loop.create_proxy(),
@@ -161,6 +177,12 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
         opts,
         gfx: None,
         scene: None,
+        world: None,
+        volume: None,
+        slice_given: Vec::new(),
+        active_slice: 0,
+        active_clip: 0,
+        drawn: None,
         stage: Some(("starting".into(), now)),
         home: None,
         view: None,
@@ -248,7 +270,7 @@ impl App {
         if self.in_flight {
             return;
         }
-        let (Some(scene), Some(view)) = (self.scene.clone(), self.view) else {
+        let (Some(scene), Some(view)) = (self.drawn.clone(), self.view) else {
             return;
         };
         let current = self.shown.filter(|s| s.generation == self.generation);
@@ -411,9 +433,32 @@ impl App {
         }
     }
 
+    /// Composes what is rendered from the tubes, the world and the volume (no BVH is built:
+    /// the world shares the tube scene and the meshes), and outdates the frames on screen.
+    pub(super) fn compose(&mut self) {
+        let Some(scene) = &self.scene else { return };
+        self.drawn = Some(match (&self.world, &self.volume) {
+            (Some(w), Some(v)) => {
+                let twin = w.secondary_twin();
+                Drawn::Volume(Arc::new(v.clone().around(w.clone(), twin, &mut self.settings)))
+            }
+            (Some(w), None) => Drawn::World(Arc::new(w.clone())),
+            (None, _) => Drawn::Tubes(scene.clone()),
+        });
+        self.generation += 1;
+        self.title_dirty = true;
+    }
+
+    #[allow(clippy::too_many_arguments)]
     fn on_scene(
         &mut self,
         scene: Arc<Scene>,
+        (world, volume, materials, fit_bounds): (
+            Option<World>,
+            Option<LoadedVolumeScene>,
+            Vec<gtubes_render::Material>,
+            gtubes_math::Aabb,
+        ),
         outline: Arc<Vec<([f64; 3], f64)>>,
         style: Style,
         sources: Arc<Vec<String>>,
@@ -440,7 +485,7 @@ impl App {
         if first {
             let home = match self.opts.view {
                 InitialView::Fit { from, up } => View::fit(
-                    scene.bounds(),
+                    fit_bounds,
                     &outline,
                     from,
                     up,
@@ -455,6 +500,20 @@ impl App {
             self.view = Some(home);
         }
         self.scene = Some(scene);
+        self.settings.materials = materials;
+        if let Some(v) = volume {
+            self.slice_given = v.slices.iter().map(|s| s.opacity).collect();
+            self.volume = Some(v);
+        }
+        if let Some(w) = world {
+            // A rebuilt tube scene keeps the clips as the keys left them.
+            let clips = self.world.as_ref().map(|o| o.clips().to_vec());
+            self.world = Some(match clips {
+                Some(c) => w.with_clips(c).unwrap_or(w),
+                None => w,
+            });
+        }
+        self.compose();
         if self.pending.as_ref() == Some(&style) {
             self.pending = None;
         }
@@ -505,6 +564,10 @@ impl ApplicationHandler<ToUi> for App {
             }
             ToUi::Scene {
                 scene,
+                world,
+                volume,
+                materials,
+                fit_bounds,
                 outline,
                 style,
                 sources,
@@ -513,6 +576,7 @@ impl ApplicationHandler<ToUi> for App {
                 build_seconds,
             } => self.on_scene(
                 scene,
+                (world, volume, materials, fit_bounds),
                 outline,
                 style,
                 sources,
@@ -520,6 +584,7 @@ impl ApplicationHandler<ToUi> for App {
                 (load_seconds, build_seconds),
             ),
             ToUi::LoadFailed(e) => self.fail(event_loop, e.into()),
+            ToUi::ContextFailed(e) => self.fail(event_loop, e.into()),
             ToUi::Frame(r) => self.on_frame(event_loop, r),
         }
     }
