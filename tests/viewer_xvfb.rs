@@ -632,29 +632,29 @@ fn slice_keys_move_the_slice_as_render_draws_it() {
             k,
             "--size",
             "120x90",
-            "--orbit",
-            "30",
-            "--elevation",
-            "20",
         ]
         .map(String::from)
         .to_vec()
     };
-    let refs = |k: &str, name: &str| {
+    let refs = |k: &str, name: &str, cam: &str| {
         let mut a = scene(k);
         a.extend(["--spp", "1", "--print-camera"].map(String::from));
+        if cam.is_empty() {
+            a.extend(["--orbit", "30", "--elevation", "20"].map(String::from));
+        }
+        a.extend(cam.split_whitespace().map(String::from));
         let a: Vec<&str> = a.iter().map(String::as_str).collect();
         render_png(&a, &dir.join(name))
     };
-    let ((_, _, at3), cam) = refs("k=3", "k3.png");
-    let ((_, _, at4), _) = refs("k=4", "k4.png");
+    // The camera fitted to the tracts and the slice at k = 3, for every image below.
+    let ((_, _, at3), cam) = refs("k=3", "k3.png", "");
+    let ((_, _, at4), _) = refs("k=4", "k4.png", &cam);
     let moved = changed(&at3, &at4);
     assert!(moved > 0.01, "k = 3 and 4 differ in {:.2}%", 100.0 * moved);
 
     let x = Xvfb::start();
     // The viewer with the camera render fitted (--orbit and --elevation are render's).
-    let mut args: Vec<String> = scene("k=3")[..9].to_vec();
-    args.extend(["--size", "120x90"].map(String::from));
+    let mut args: Vec<String> = scene("k=3");
     args.extend(cam.split_whitespace().map(String::from));
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let s = Session::start(&x, &args, &dir);
@@ -675,8 +675,7 @@ fn slice_keys_move_the_slice_as_render_draws_it() {
         (only_slice - moved).abs() < 0.01,
         "{only_slice} vs {moved}"
     );
-    // H: the slice shows what lies behind it (opacity 0.5): the view changes and gets no
-    // brighter where the grey slice covered black... just check it changes and back.
+    // H: the slice shows what lies behind it (opacity 0.5): the tracts behind it appear.
     s.key("h");
     assert_eq!(
         s.expect_line("slice 0: "),
