@@ -17,6 +17,7 @@ fn read_png(path: &std::path::Path) -> (u32, u32, Vec<u8>) {
 }
 
 /// The standard.trk tracts over the slices k = 3 and i = 2 of their mask image (scivis, the
+/// fitted view framing the tracts and both slices' pieces of the box; the
 /// volume itself not drawn).
 const SLICES: &[&str] = &[
     "trk/nibabel_standard.trk",
@@ -45,7 +46,8 @@ const SLICES: &[&str] = &[
 ];
 
 /// The EuDX tracts inside their DWI volume (first volume of the 4-D file), volume-rendered
-/// with a magma transfer function, over the slice k = 0 (ray caster).
+/// with a magma transfer function, over the slice k = 0 (ray caster; the fitted view frames
+/// the volume's box).
 const VOLUME: &[&str] = &[
     "trk/dipy_EuDX_small_25.trk",
     "--radius",
