@@ -604,7 +604,10 @@ fn render_png(args: &[&str], out: &Path) -> ((u32, u32, Vec<u8>), String) {
         "gtubes render failed: {}",
         String::from_utf8_lossy(&o.stderr)
     );
-    (read_png(out), String::from_utf8_lossy(&o.stdout).into_owned())
+    (
+        read_png(out),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+    )
 }
 
 /// Tracts over a slice of their image: `]` moves the slice by one voxel without a rebuild,
@@ -662,19 +665,24 @@ fn slice_keys_move_the_slice_as_render_draws_it() {
     let (w, h, before) = s.screenshot();
     assert_eq!((w, h), (120, 90));
     let d = changed(&before, &at3);
-    assert!(d < 0.01, "the viewer differs from render at k = 3 in {:.2}%", 100.0 * d);
+    assert!(
+        d < 0.01,
+        "the viewer differs from render at k = 3 in {:.2}%",
+        100.0 * d
+    );
 
     s.key("bracketright");
     assert_eq!(s.expect_line("slice 0: "), "slice 0: k = 4");
     let (_, _, after) = s.screenshot();
     let d = changed(&after, &at4);
-    assert!(d < 0.01, "the moved slice differs from render at k = 4 in {:.2}%", 100.0 * d);
+    assert!(
+        d < 0.01,
+        "the moved slice differs from render at k = 4 in {:.2}%",
+        100.0 * d
+    );
     // The pixels that changed are the slice's: the tube pixels in front of both slices stay.
     let only_slice = changed(&before, &after);
-    assert!(
-        (only_slice - moved).abs() < 0.01,
-        "{only_slice} vs {moved}"
-    );
+    assert!((only_slice - moved).abs() < 0.01, "{only_slice} vs {moved}");
     // H: the slice shows what lies behind it (opacity 0.5): the tracts behind it appear.
     s.key("h");
     assert_eq!(
@@ -689,6 +697,9 @@ fn slice_keys_move_the_slice_as_render_draws_it() {
     s.key("shift+bracketright");
     s.key("shift+bracketright");
     let l = s.expect_line("slice 0: ");
-    assert!(l.contains("not moved") || l.starts_with("slice 0: k = "), "{l}");
+    assert!(
+        l.contains("not moved") || l.starts_with("slice 0: k = "),
+        "{l}"
+    );
     s.quit();
 }

@@ -29,7 +29,9 @@ pub enum Command {
     /// Render an image of INPUT (a file, or `demo` for the built-in neuron).
     Render(RenderArgs),
     /// Open INPUT in an interactive window: orbit (left drag), pan (right drag), zoom (wheel),
-    /// fly (WASD/QE), R renderer, +/- radius, P screenshot, C print camera, Esc quit.
+    /// fly (WASD/QE), R renderer, +/- radius, V volume, N/[/]/H slices, G/,/./X clip plane, P
+    /// screenshot, C print camera, Esc quit (the keys are listed after the options).
+    #[command(after_help = gtubes_viewer::CONTROLS)]
     View(ViewArgs),
     /// Print counts, bounds and memory of INPUT.
     Info(InfoArgs),

@@ -350,8 +350,7 @@ impl LoadedVolumeScene {
         secondary: Option<S>,
         settings: &mut gtubes_render::RenderSettings,
     ) -> gtubes_scene::WithVolume<S> {
-        if !self.slices.is_empty() && settings.materials.len() == scene.material_count() as usize
-        {
+        if !self.slices.is_empty() && settings.materials.len() == scene.material_count() as usize {
             settings
                 .materials
                 .push(gtubes_render::Material::Emissive { strength: 1.0 });
@@ -570,11 +569,17 @@ mod tests {
             index: 4.0,
         };
         let (b, o) = loaded(true, &[k]).fit_extent();
-        assert_eq!((b.min, b.max), (Vec3::new(0.0, 1.0, 2.0), Vec3::new(20.0, 41.0, 62.0)));
+        assert_eq!(
+            (b.min, b.max),
+            (Vec3::new(0.0, 1.0, 2.0), Vec3::new(20.0, 41.0, 62.0))
+        );
         assert_eq!(o.len(), 8);
         // Slices only: the piece of the plane z = 3 + 2·4 = 11 inside the box.
         let (b, o) = loaded(false, &[k]).fit_extent();
-        assert_eq!((b.min, b.max), (Vec3::new(0.0, 1.0, 11.0), Vec3::new(20.0, 41.0, 11.0)));
+        assert_eq!(
+            (b.min, b.max),
+            (Vec3::new(0.0, 1.0, 11.0), Vec3::new(20.0, 41.0, 11.0))
+        );
         assert_eq!(o.len(), 4);
         // Two slices: the union of their pieces; an oblique one through the box centre.
         let i = SlicePlane::Fraction {
@@ -582,7 +587,10 @@ mod tests {
             fraction: 0.0,
         };
         let (b, _) = loaded(false, &[k, i]).fit_extent();
-        assert_eq!((b.min, b.max), (Vec3::new(0.0, 1.0, 2.0), Vec3::new(20.0, 41.0, 62.0)));
+        assert_eq!(
+            (b.min, b.max),
+            (Vec3::new(0.0, 1.0, 2.0), Vec3::new(20.0, 41.0, 62.0))
+        );
         let diag = SlicePlane::Oblique {
             point: [10.0, 21.0, 32.0],
             normal: [1.0, 1.0, 0.0],
@@ -599,11 +607,23 @@ mod tests {
 
     #[test]
     fn slices_move_by_voxels_and_stop_at_the_volume() {
-        let l = loaded(false, &[SlicePlane::Index { axis: 2, index: 4.0 }]);
+        let l = loaded(
+            false,
+            &[SlicePlane::Index {
+                axis: 2,
+                index: 4.0,
+            }],
+        );
         let vol = l.medium.volume();
         let s = l.slices[0];
         let up = moved_slice(&s, vol, 1.0).unwrap();
-        assert_eq!(up.plane(), SlicePlane::Index { axis: 2, index: 5.0 });
+        assert_eq!(
+            up.plane(),
+            SlicePlane::Index {
+                axis: 2,
+                index: 5.0
+            }
+        );
         assert_eq!(up.offset(), s.offset() + 2.0);
         let ten = moved_slice(&s, vol, -4.0).unwrap();
         assert_eq!(slice_label(ten.plane()), "k = 0");
@@ -611,14 +631,23 @@ mod tests {
         assert!(e.to_string().contains("outside the volume"), "{e}");
         // A fraction becomes an index; a world plane moves by the smallest voxel size.
         let f = Slice::new(
-            SlicePlane::Fraction { axis: 0, fraction: 1.0 },
+            SlicePlane::Fraction {
+                axis: 0,
+                fraction: 1.0,
+            },
             SliceColor::Window,
             SliceOpacity::Tf,
             vol,
         )
         .unwrap();
         let f = moved_slice(&f, vol, -1.0).unwrap();
-        assert_eq!(f.plane(), SlicePlane::Index { axis: 0, index: 8.0 });
+        assert_eq!(
+            f.plane(),
+            SlicePlane::Index {
+                axis: 0,
+                index: 8.0
+            }
+        );
         assert_eq!(f.opacity, SliceOpacity::Tf);
         let w = Slice::new(
             SlicePlane::World { axis: 1, mm: 40.0 },
@@ -631,7 +660,10 @@ mod tests {
             moved_slice(&w, vol, -1.0).unwrap().plane(),
             SlicePlane::World { axis: 1, mm: 38.0 }
         );
-        assert!(moved_slice(&w, vol, 1.0).is_err(), "y = 42 mm misses the box");
+        assert!(
+            moved_slice(&w, vol, 1.0).is_err(),
+            "y = 42 mm misses the box"
+        );
     }
 
     #[test]

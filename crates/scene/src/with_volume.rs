@@ -317,7 +317,9 @@ impl<S: Traceable> Traceable for WithVolume<S> {
                 return true;
             }
             let tr = q.tr_in * acc.transmittance;
-            let s = self.medium.march(ray.origin, ray.dir, a, b, &MarchQuery { tr_in: tr, ..*q });
+            let s = self
+                .medium
+                .march(ray.origin, ray.dir, a, b, &MarchQuery { tr_in: tr, ..*q });
             if first {
                 acc = s;
                 first = false;
@@ -338,13 +340,7 @@ impl<S: Traceable> Traceable for WithVolume<S> {
         self.secondary.as_deref().unwrap_or(self)
     }
 
-    fn medium_intervals<F: FnMut(f32, f32) -> bool>(
-        &self,
-        ray: &Ray,
-        t0: f32,
-        t1: f32,
-        visit: F,
-    ) {
+    fn medium_intervals<F: FnMut(f32, f32) -> bool>(&self, ray: &Ray, t0: f32, t1: f32, visit: F) {
         self.inner.medium_intervals(ray, t0, t1, visit)
     }
 }

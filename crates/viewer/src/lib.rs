@@ -91,6 +91,13 @@ pub const CONTROLS: &str = "\
   T                    transparency: auto -> exact -> csg (the paper's reference) -> off
   P                    screenshot (PNG, full resolution)
   C                    print the camera (target: the orbit centre) and the style as options
+  V                    volume on/off (--volume; the slices stay)
+  N                    next slice is the active one
+  ] / [, PgUp / PgDn   active slice one voxel along its normal (shift: ten; no BVH rebuild)
+  H                    active slice hides what lies behind it / shows it through
+  G                    next clip plane (--clip plane:...) is the active one
+  . / ,                active clip plane along its normal (shift: ten steps)
+  X                    flip the active clip plane
   Home / F             reset the view
   Esc / Ctrl+Q         quit";
 

@@ -157,16 +157,8 @@ pub enum ToUi {
     Scene {
         /// The tube scene (statistics, bounds).
         scene: Arc<Scene>,
-        /// The world around it, when the request has context (meshes, clips or a volume).
-        world: Option<World>,
-        /// The loaded volume and slices, with the first scene only.
-        volume: Option<LoadedVolumeScene>,
-        /// The render materials in the world's id order (the meshes' after the tubes', then
-        /// the slices').
-        materials: Vec<Material>,
-        /// What the fitted view frames, with `outline`: the box of everything drawn (tubes,
-        /// meshes, the volume's box or its slices' pieces of it).
-        fit_bounds: gtubes_math::Aabb,
+        /// What goes around it.
+        context: Box<Around>,
         /// The style it was built with (as asked for, even when the colouring failed and the
         /// input's colours were kept).
         style: Style,
@@ -189,6 +181,20 @@ pub enum ToUi {
     ContextFailed(RequestError),
     /// A rendered frame.
     Frame(Rendered),
+}
+
+/// What a built scene comes with beside the tubes.
+pub struct Around {
+    /// The world around the tubes, when the request has context (meshes, clips or a volume).
+    pub world: Option<World>,
+    /// The loaded volume and slices, with the first scene only.
+    pub volume: Option<LoadedVolumeScene>,
+    /// The render materials in the world's id order (the meshes' after the tubes'; the
+    /// slices' is added when the volume is composed).
+    pub materials: Vec<Material>,
+    /// What the fitted view frames, with the outline: the box of everything drawn (tubes,
+    /// meshes, the volume's box or its slices' pieces of it).
+    pub fit_bounds: gtubes_math::Aabb,
 }
 
 /// A frame rendered for one request.
@@ -465,11 +471,10 @@ pub fn spawn_scene_thread(
                 let (scene, world) = if context.is_empty() {
                     (Arc::new(scene), None)
                 } else {
-                    materials = context.spec.materials(
-                        materials,
-                        tube_materials,
-                        context.base_material,
-                    );
+                    materials =
+                        context
+                            .spec
+                            .materials(materials, tube_materials, context.base_material);
                     let world = match &template {
                         Some(w) => w
                             .with_tubes(scene)
@@ -488,10 +493,12 @@ pub fn spawn_scene_thread(
                 };
                 let event = ToUi::Scene {
                     scene,
-                    world,
-                    volume: volume.take(),
-                    materials,
-                    fit_bounds,
+                    context: Box::new(Around {
+                        world,
+                        volume: volume.take(),
+                        materials,
+                        fit_bounds,
+                    }),
                     outline: Arc::new(outline),
                     style: style.clone(),
                     shown_color,

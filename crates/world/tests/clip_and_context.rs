@@ -418,10 +418,16 @@ mod volume {
             [0.0, 1.0, 0.0, -19.5],
             [0.0, 0.0, 1.0, -19.5],
         ]);
-        let vol = Volume::new([n; 3], Voxels::U8(vec![200; (n * n * n) as usize]), a, 1.0, 0.0)
-            .unwrap();
-        let tf = TransferFunction::new((0.0, 255.0), 1.0, |_| [0.2, 0.5, 0.9], move |_| alpha)
-            .unwrap();
+        let vol = Volume::new(
+            [n; 3],
+            Voxels::U8(vec![200; (n * n * n) as usize]),
+            a,
+            1.0,
+            0.0,
+        )
+        .unwrap();
+        let tf =
+            TransferFunction::new((0.0, 255.0), 1.0, |_| [0.2, 0.5, 0.9], move |_| alpha).unwrap();
         let opts = MediumOptions {
             step: 0.25,
             ..MediumOptions::default()
@@ -554,8 +560,14 @@ mod volume {
         let q = query();
         let t_prim = s.march(&down, 0.0, f32::INFINITY, &q).transmittance;
         let t_sec = sec.march(&down, 0.0, f32::INFINITY, &q).transmittance;
-        assert!((t_prim / (-20.0 * sigma).exp() - 1.0).abs() < 0.01, "{t_prim}");
-        assert!((t_sec / (-40.0 * sigma).exp() - 1.0).abs() < 0.01, "{t_sec}");
+        assert!(
+            (t_prim / (-20.0 * sigma).exp() - 1.0).abs() < 0.01,
+            "{t_prim}"
+        );
+        assert!(
+            (t_sec / (-40.0 * sigma).exp() - 1.0).abs() < 0.01,
+            "{t_sec}"
+        );
         // Hiding the volume hides it for both.
         let mut s = s;
         s.set_show_volume(false);

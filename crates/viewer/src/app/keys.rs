@@ -65,7 +65,11 @@ impl App {
             return;
         }
         // Slice and clip moves by physical key: `[` with shift is `{` on many layouts.
-        let ten = if self.modifiers.shift_key() { 10.0 } else { 1.0 };
+        let ten = if self.modifiers.shift_key() {
+            10.0
+        } else {
+            1.0
+        };
         if let PhysicalKey::Code(code) = ev.physical_key {
             match code {
                 KeyCode::BracketLeft | KeyCode::PageDown => return self.move_slice(-ten),

@@ -440,7 +440,11 @@ impl App {
         self.drawn = Some(match (&self.world, &self.volume) {
             (Some(w), Some(v)) => {
                 let twin = w.secondary_twin();
-                Drawn::Volume(Arc::new(v.clone().around(w.clone(), twin, &mut self.settings)))
+                Drawn::Volume(Arc::new(v.clone().around(
+                    w.clone(),
+                    twin,
+                    &mut self.settings,
+                )))
             }
             (Some(w), None) => Drawn::World(Arc::new(w.clone())),
             (None, _) => Drawn::Tubes(scene.clone()),
@@ -449,22 +453,23 @@ impl App {
         self.title_dirty = true;
     }
 
-    #[allow(clippy::too_many_arguments)]
+    #[allow(clippy::too_many_arguments)] // the fields of `ToUi::Scene`, unpacked
     fn on_scene(
         &mut self,
         scene: Arc<Scene>,
-        (world, volume, materials, fit_bounds): (
-            Option<World>,
-            Option<LoadedVolumeScene>,
-            Vec<gtubes_render::Material>,
-            gtubes_math::Aabb,
-        ),
+        around: Box<worker::Around>,
         outline: Arc<Vec<([f64; 3], f64)>>,
         style: Style,
         sources: Arc<Vec<String>>,
         shown_color: Option<String>,
         (load, build): (f64, f64),
     ) {
+        let worker::Around {
+            world,
+            volume,
+            materials,
+            fit_bounds,
+        } = *around;
         let radius_scale = style.radius_scale;
         let first = self.scene.is_none();
         let m = scene.memory();
@@ -564,10 +569,7 @@ impl ApplicationHandler<ToUi> for App {
             }
             ToUi::Scene {
                 scene,
-                world,
-                volume,
-                materials,
-                fit_bounds,
+                context,
                 outline,
                 style,
                 sources,
@@ -576,7 +578,7 @@ impl ApplicationHandler<ToUi> for App {
                 build_seconds,
             } => self.on_scene(
                 scene,
-                (world, volume, materials, fit_bounds),
+                context,
                 outline,
                 style,
                 sources,
