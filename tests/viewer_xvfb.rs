@@ -703,3 +703,40 @@ fn slice_keys_move_the_slice_as_render_draws_it() {
     );
     s.quit();
 }
+
+/// Bad context input in the viewer: a named error and a failed exit, never a panic or a hang.
+#[test]
+fn view_refuses_bad_context_input() {
+    if !require(&["Xvfb"]) {
+        return;
+    }
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/");
+    let trk = format!("{data}trk/nibabel_standard.trk");
+    let nii = format!("{data}nifti/nibabel_standard.nii.gz");
+    let x = Xvfb::start();
+    let run = |args: &[&str]| {
+        let o = Command::new(GTUBES)
+            .arg("view")
+            .args(args)
+            .args(["--size", "64x48", "--exit-after-frames", "1"])
+            .env("DISPLAY", &x.display)
+            .env_remove("WAYLAND_DISPLAY")
+            .output()
+            .expect("run gtubes view");
+        assert!(!o.status.success(), "{args:?} succeeded");
+        let e = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(!e.contains("panicked"), "{e}");
+        e
+    };
+    let e = run(&[&trk, "--slice", "k=3"]);
+    assert!(e.contains("need a volume"), "{e}");
+    let e = run(&[&trk, "--volume", &nii, "--slice", "k=7"]);
+    assert!(
+        e.contains("k = 7") && e.contains("nibabel_standard.nii.gz"),
+        "{e}"
+    );
+    let e = run(&[&trk, "--mesh", "/nonexistent/brain.obj"]);
+    assert!(e.contains("/nonexistent/brain.obj"), "{e}");
+    let e = run(&[&trk, "--clip", "plane:0,0,0:0,0,0"]);
+    assert!(e.contains("non-zero normal"), "{e}");
+}

@@ -306,10 +306,14 @@ impl App {
     }
 
     fn next_transparency(&mut self) {
-        let i = TRANSPARENCY
+        let mut i = TRANSPARENCY
             .iter()
             .position(|&k| k == self.settings.transparency)
             .map_or(0, |i| (i + 1) % TRANSPARENCY.len());
+        if TRANSPARENCY[i] == gtubes_render::Transparency::Off && self.marching() {
+            println!("transparency: off is skipped: the volume is composited by the surface sweep");
+            i = (i + 1) % TRANSPARENCY.len();
+        }
         self.settings.transparency = TRANSPARENCY[i];
         self.title_dirty = true;
         println!(

@@ -449,8 +449,19 @@ impl App {
             (Some(w), None) => Drawn::World(Arc::new(w.clone())),
             (None, _) => Drawn::Tubes(scene.clone()),
         });
+        if self.marching() && self.settings.transparency == gtubes_render::Transparency::Off {
+            // The march needs the surface sweep (`gtubes render` refuses the combination).
+            println!("transparency: auto (off cannot draw the volume)");
+            self.settings.transparency = gtubes_render::Transparency::Auto;
+        }
         self.generation += 1;
         self.title_dirty = true;
+    }
+
+    /// Whether the scene on screen marches a volume.
+    pub(super) fn marching(&self) -> bool {
+        matches!(&self.drawn, Some(Drawn::Volume(_)))
+            && self.volume.as_ref().is_some_and(|v| v.show)
     }
 
     #[allow(clippy::too_many_arguments)] // the fields of `ToUi::Scene`, unpacked
