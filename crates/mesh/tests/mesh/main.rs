@@ -1,0 +1,5 @@
+//! The mesh crate's integration tests, one binary (each test binary links the crate and its
+//! dependencies again: one per crate keeps the test build short).
+
+mod mesh;
+mod renderers;
