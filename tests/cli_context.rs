@@ -1,16 +1,7 @@
 //! Tubes in context through the command line: `--mesh`, `--clip`, the scene file's `[[mesh]]`
 //! and `[[clip]]`, against a stored reference image and analytic depths.
 
-use crate::util::{data, fails, ok, scratch, shared_data};
-
-fn read_png(path: &std::path::Path) -> (u32, u32, Vec<u8>) {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut r = dec.read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size().unwrap()];
-    let info = r.next_frame(&mut buf).unwrap();
-    buf.truncate(info.buffer_size());
-    (info.width, info.height, buf)
-}
+use crate::util::{data, fails, ok, read_png, scratch, shared_data};
 
 /// A cylinder of radius 1 along x from 0 to 10.
 fn cylinder(d: &std::path::Path) -> String {

@@ -24,15 +24,6 @@ fn write(dir: &Path, name: &str, text: &str) -> PathBuf {
     p
 }
 
-fn read_png(path: &Path) -> Vec<u8> {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut r = dec.read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size().unwrap()];
-    let info = r.next_frame(&mut buf).unwrap();
-    buf.truncate(info.buffer_size());
-    buf
-}
-
 fn npy(path: &Path) -> (Vec<usize>, Vec<f32>) {
     gtubes_formats::read_npy_f32(path).unwrap()
 }
@@ -49,7 +40,7 @@ fn render_png(dir: &Path, name: &str, args: &[&str]) -> Vec<u8> {
     }
     a.extend_from_slice(&["-o", png.to_str().unwrap()]);
     ok(&a);
-    read_png(&png)
+    read_png(&png).2
 }
 
 /// The `--surface-count` AOV of `gtubes render ARGS`: shape and values.

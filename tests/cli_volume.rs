@@ -5,16 +5,7 @@
 //! Regenerate the references deliberately, when the renderers change, with the commands in
 //! [`SLICES`] and [`VOLUME`] (`-o tests/data/ref/NAME.png`).
 
-use crate::util::{data, fails, ok, scratch};
-
-fn read_png(path: &std::path::Path) -> (u32, u32, Vec<u8>) {
-    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
-    let mut r = dec.read_info().unwrap();
-    let mut buf = vec![0; r.output_buffer_size().unwrap()];
-    let info = r.next_frame(&mut buf).unwrap();
-    buf.truncate(info.buffer_size());
-    (info.width, info.height, buf)
-}
+use crate::util::{data, fails, ok, read_png, scratch};
 
 /// The standard.trk tracts over the slices k = 3 and i = 2 of their mask image (scivis, the
 /// volume itself not drawn).

@@ -53,3 +53,13 @@ pub fn shared_data() -> Option<PathBuf> {
         .map(|r| root.join(r))
         .find(|d| d.is_dir())
 }
+
+/// Width, height and the 8-bit samples of a PNG file.
+pub fn read_png(path: &Path) -> (u32, u32, Vec<u8>) {
+    let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut r = dec.read_info().unwrap();
+    let mut buf = vec![0; r.output_buffer_size().unwrap()];
+    let info = r.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    (info.width, info.height, buf)
+}
