@@ -70,7 +70,20 @@ impl Camera {
         tubes: &gtubes_tubes::TubeSet,
         bounds: Aabb,
     ) -> PyResult<Camera> {
-        let p = req.pose(tubes, bounds).map_err(error::request)?;
+        Self::resolve_with(req, tubes, bounds, &[])
+    }
+
+    /// As the CLI: fitted to the tubes' `bounds` and `extra` outline points (the context's:
+    /// meshes, the volume's box or its slices' pieces).
+    pub fn resolve_with(
+        req: &CameraRequest,
+        tubes: &gtubes_tubes::TubeSet,
+        bounds: Aabb,
+        extra: &[([f64; 3], f64)],
+    ) -> PyResult<Camera> {
+        let p = req
+            .pose_with(tubes, bounds, extra)
+            .map_err(error::request)?;
         let cam = Camera {
             pos: tup(p.eye),
             target: tup(p.target),

@@ -7,7 +7,9 @@ use std::sync::{Arc, Mutex};
 use gtubes_formats::Loaded;
 use gtubes_render::{Buffers, Frame, SurfaceMode};
 use gtubes_request::info::FileInfo;
+use gtubes_request::volume::LoadedVolumeScene;
 use gtubes_request::{DataSpec, Overrides, RenderRequest, Report, Request};
+use gtubes_scene::Traceable;
 use gtubes_tubes::TubeSet;
 use numpy::ndarray::{Array2, Array3};
 use numpy::{IntoPyArray, PyArray2, PyArray3};
@@ -62,13 +64,22 @@ impl Collect {
 /// (an attribute, ``"direction"``, ``"type"``, ``"line"``), ``colormap=``, ``color_range=``,
 /// ``color=``, ``types=``, ``opacity_by=``, ``opacity_range=``, ``opacity_tf=``,
 /// ``emission_by=``, ``emission_range=``, and ``opacity=`` of the data); render keywords
-/// (``renderer=``, ``spp=``, ...) given here are the defaults of every render.
+/// (``renderer=``, ``spp=``, ...) given here are the defaults of every render. A scene file's
+/// context (``[[mesh]]``, ``[[clip]]``, ``[volume]``, ``[[slice]]``) is loaded and drawn as
+/// ``gtubes render`` draws it (the same composition, camera fit and AOVs).
 #[pyclass(frozen, subclass, module = "gtubes._gtubes")]
 pub struct Scene {
     req: Request,
     defaults: Options,
     pub tubes: Arc<TubeSet>,
     scene: Arc<gtubes_scene::Scene>,
+    /// The meshes and clips around the tubes (a scene file's `[[mesh]]`, `[[clip]]`) or just
+    /// the tubes when there is a volume only: the CLI's composition, `None` without context.
+    world: Option<gtubes_world::World>,
+    /// The volume and slices (a scene file's `[volume]`, `[[slice]]`).
+    volume: Option<LoadedVolumeScene>,
+    /// What the fitted camera frames beside the tubes (meshes, the volume or its slices).
+    extent: (gtubes_math::Aabb, Vec<([f64; 3], f64)>),
     file: Option<FileInfo>,
     label: String,
     /// Frame and accumulation memory kept between renders (80 MB at 1024²: allocating it per
@@ -146,26 +157,21 @@ impl Scene {
         let size = camera::size(size)?;
         check_memory(size)?;
         let cam = camera.at(size)?;
-        let settings = req.settings(&cam).map_err(error::request)?;
+        let mut settings = req.settings(&cam).map_err(error::request)?;
         let widen = req.render.min_pixel_width > 0.0;
         let scene = self.scene.clone();
         let tubes = self.tubes.clone();
         let threads = o.threads.or(self.defaults.threads);
         let out = interruptible(py, threads, |cancel| {
-            let owned;
-            let scene: &gtubes_scene::Scene = if widen {
+            let widened = if widen {
                 let mut t = (*tubes).clone();
                 if let Err(e) = req.widen(&mut t, &cam) {
                     return Some(Err(error::request(e).to_string()));
                 }
-                owned = gtubes_scene::Scene::build(&t);
-                &owned
+                Some(t)
             } else {
-                &scene
+                None
             };
-            if let Err(e) = settings.check(scene) {
-                return Some(Err(e.to_string()));
-            }
             let mut own;
             let mut shared = self.buffers.try_lock().ok();
             let b: &mut Buffers = match shared.as_deref_mut() {
@@ -175,12 +181,57 @@ impl Scene {
                     &mut own
                 }
             };
-            let f =
-                gtubes_render::render_cancellable(scene, &cam, &settings, b, |_, _| {}, cancel)?;
-            Some(Ok(take(f)))
+            let Some(world) = &self.world else {
+                let owned;
+                let scene: &gtubes_scene::Scene = match &widened {
+                    Some(t) => {
+                        owned = gtubes_scene::Scene::build(t);
+                        &owned
+                    }
+                    None => &scene,
+                };
+                return draw(scene, &cam, &settings, b, cancel).map(|r| r.map(take));
+            };
+            // The CLI's composition (`gtubes render`): the world around the tubes (rebuilt
+            // around the widened ones), its meshes' materials, the volume around the world.
+            let world = match widened {
+                Some(t) => match world.with_tubes(gtubes_scene::Scene::build(&t)) {
+                    Ok(w) => w,
+                    Err(e) => return Some(Err(e.to_string())),
+                },
+                None => world.clone(),
+            };
+            settings.materials = req.context.materials(
+                std::mem::take(&mut settings.materials),
+                world.tubes().material_count(),
+                req.render.material,
+            );
+            match &self.volume {
+                None => draw(&world, &cam, &settings, b, cancel).map(|r| r.map(take)),
+                Some(v) => {
+                    let twin = world.secondary_twin();
+                    let s = v.clone().around(world, twin, &mut settings);
+                    draw(&s, &cam, &settings, b, cancel).map(|r| r.map(take))
+                }
+            }
         })?;
         out.map_err(error::value)
     }
+}
+
+/// One frame of `scene` (any of the composed scene types), its settings checked first.
+fn draw<'b, S: Traceable>(
+    scene: &S,
+    cam: &gtubes_render::Camera,
+    settings: &gtubes_render::RenderSettings,
+    b: &'b mut Buffers,
+    cancel: &std::sync::atomic::AtomicBool,
+) -> Option<Result<&'b Frame, String>> {
+    if let Err(e) = settings.check(scene) {
+        return Some(Err(e.to_string()));
+    }
+    let f = gtubes_render::render_cancellable(scene, cam, settings, b, |_, _| {}, cancel)?;
+    Some(Ok(f))
 }
 
 #[pymethods]
@@ -256,30 +307,38 @@ impl Scene {
                 (req, Some(given), label, file)
             }
         };
-        if req.volume.is_some() || !req.context.is_empty() {
-            // Not silently dropped: the binding renders tube scenes only (for now).
-            let what = if req.volume.is_some() {
-                "a volume"
-            } else {
-                "context meshes or clips"
-            };
-            return Err(error::value(format!(
-                "{label}: the scene has {what}; the Python binding renders tubes only (use the \
-                 gtubes command line for volumes, slices, meshes and clips)"
-            )));
-        }
         for n in &req.notes {
             warn(py, n)?;
         }
-        let (tubes, scene) = interruptible(py, o.threads, |_| {
-            let loaded = match given {
-                Some(g) => req.load_given(g, &report),
-                None => req.load(&report),
-            };
-            Some(loaded.map(|l| {
+        let (tubes, scene, world, volume, extent) = interruptible(py, o.threads, |_| {
+            let run = || -> Result<_, gtubes_request::RequestError> {
+                let l = match given {
+                    Some(g) => req.load_given(g, &report)?,
+                    None => req.load(&report)?,
+                };
+                // The context through the request's loaders, joined as `gtubes render` does.
+                let meshes = req.context.load_meshes(&report)?;
+                let volume = match &req.volume {
+                    Some(v) => Some(v.load(&report)?),
+                    None => None,
+                };
+                let mut extent = (
+                    gtubes_request::context::mesh_bounds(&meshes),
+                    gtubes_request::context::mesh_outline(&meshes),
+                );
+                if let Some(v) = &volume {
+                    let (b, o) = v.fit_extent();
+                    extent.0 = extent.0.union(&b);
+                    extent.1.extend(o);
+                }
                 let scene = gtubes_scene::Scene::build(&l.tubes);
-                (l.tubes, scene)
-            }))
+                if req.context.is_empty() && volume.is_none() {
+                    return Ok((l.tubes, Arc::new(scene), None, None, extent));
+                }
+                let world = req.context.world(scene, meshes)?;
+                Ok((l.tubes, world.tubes_shared(), Some(world), volume, extent))
+            };
+            Some(run())
         })?
         .map_err(error::request)?;
         report.emit(py)?;
@@ -287,7 +346,10 @@ impl Scene {
             req,
             defaults: o,
             tubes: Arc::new(tubes),
-            scene: Arc::new(scene),
+            scene,
+            world,
+            volume,
+            extent,
             file,
             label,
             buffers: Mutex::new(Buffers::default()),
@@ -395,7 +457,15 @@ impl Scene {
         let cam = camera.at(size)?;
         let scene = self.scene.clone();
         let counts = interruptible(py, self.defaults.threads, |_| {
-            Some(gtubes_render::surface_counts(&*scene, &cam, mode))
+            Some(match (&self.world, &self.volume) {
+                (None, _) => gtubes_render::surface_counts(&*scene, &cam, mode),
+                (Some(w), None) => gtubes_render::surface_counts(w, &cam, mode),
+                (Some(w), Some(v)) => {
+                    let mut settings = gtubes_render::RenderSettings::default();
+                    let s = v.clone().around(w.clone(), None, &mut settings);
+                    gtubes_render::surface_counts(&s, &cam, mode)
+                }
+            })
         })?;
         let a = Array2::from_shape_vec((size.1 as usize, size.0 as usize), counts)
             .map_err(|e| error::value(e.to_string()))?;
@@ -408,7 +478,8 @@ impl Scene {
     fn camera(&self, size: (u32, u32)) -> PyResult<Camera> {
         let mut req = self.req.camera.clone();
         req.size = camera::size(size)?;
-        Camera::resolve(&req, &self.tubes)
+        let bounds = gtubes_mesh::tube_bounds(&self.tubes).union(&self.extent.0);
+        Camera::resolve_with(&req, &self.tubes, bounds, &self.extent.1)
     }
 
     /// The description ``gtubes info --json`` prints, as a dict with the same keys.
@@ -455,6 +526,15 @@ impl Scene {
         opts.transparency = self.req.render.transparency.mode();
         opts.background = self.req.render.background;
         opts.threads = self.defaults.threads;
+        opts.context = gtubes_viewer::Context {
+            spec: self.req.context.clone(),
+            volume: self.req.volume.clone(),
+            materials: self.req.materials().iter().map(|m| m.material()).collect(),
+            base_material: self.req.render.material,
+        };
+        if opts.context.materials.is_empty() {
+            opts.context.materials = gtubes_viewer::Context::default().materials;
+        }
         if let Some(c) = camera {
             opts.view = gtubes_viewer::InitialView::LookAt {
                 pos: [c.pos.0, c.pos.1, c.pos.2],

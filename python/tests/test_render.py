@@ -182,3 +182,32 @@ def test_bad_files_name_the_file(tmp_path):
         gtubes.load(bad)
     with pytest.raises(OSError):
         gtubes.load(tmp_path / "missing.swc")
+
+
+def test_context_scene_file_equals_the_cli(cli, tmp_path, data):
+    """A scene file with a mesh, a volume's slice and a clip: the CLI's composition, camera fit
+    (tubes, mesh, slice) and AOVs, bit for bit."""
+    obj = tmp_path / "quad.obj"
+    obj.write_text("v -0.5 6 0\nv 3.5 6 0\nv 3.5 6 6\nv -0.5 6 6\nf 1 2 3\nf 1 3 4\n")
+    toml = tmp_path / "ctx.toml"
+    toml.write_text(
+        f'[[data]]\nfile = "{data / "trk" / "nibabel_standard.trk"}"\nradius = 0.2\n\n'
+        f'[[mesh]]\nfile = "{obj}"\ncolor = [0.8, 0.3, 0.2]\n\n'
+        f'[volume]\nfile = "{data / "nifti" / "nibabel_standard.nii.gz"}"\ntf = "off"\n\n'
+        '[[slice]]\nat = "k=3"\n\n'
+        '[[clip]]\nshape = "plane:0,0,11:0,0,1"\n\n'
+        '[camera]\nview = [0.3, 1, -0.2]\n\n[render]\nsize = [96, 72]\n'
+    )
+    scene = gtubes.Scene(gtubes.load(toml))
+    cam = scene.camera(SIZE)
+    outs = {k: tmp_path / f"{k}.npy" for k in ("depth", "normal", "albedo")}
+    cli("render", toml, "-o", tmp_path / "x.npy", *[a for k, p in outs.items() for a in (f"--{k}", p)])
+    depth = scene.depth(cam, SIZE)
+    assert np.array_equal(depth, np.load(outs["depth"]))
+    assert np.array_equal(scene.normal(cam, SIZE), np.load(outs["normal"]))
+    assert np.array_equal(scene.albedo(cam, SIZE), np.load(outs["albedo"]))
+    assert np.array_equal(scene.render(cam, SIZE)[..., :3], np.load(tmp_path / "x.npy"))
+    # The mesh and the slice are in the picture: the mesh's colour and the slice's grey levels.
+    alb = scene.albedo(cam, SIZE)
+    assert (np.abs(alb - [0.8, 0.3, 0.2]).max(-1) < 0.01).sum() > 20
+    assert np.isfinite(depth).mean() > 0.1
