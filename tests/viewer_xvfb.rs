@@ -656,7 +656,34 @@ fn slice_keys_move_the_slice_as_render_draws_it() {
     assert!(moved > 0.01, "k = 3 and 4 differ in {:.2}%", 100.0 * moved);
 
     let x = Xvfb::start();
-    // The viewer with the camera render fitted (--orbit and --elevation are render's).
+    // --orbit and --elevation: the viewer fits them to the tracts and the drawn volume's box
+    // once loaded, as render does (the box is larger than the tracts: another camera).
+    let shot = dir.join("posed.png");
+    let mut posed: Vec<String> = scene("k=3")[..5].to_vec();
+    posed.extend(["--size", "120x90", "--orbit", "30", "--elevation", "20"].map(String::from));
+    let mut r = posed.clone();
+    r.extend(["--spp", "1"].map(String::from));
+    let r: Vec<&str> = r.iter().map(String::as_str).collect();
+    let ((_, _, boxed), _) = render_png(&r, &dir.join("boxed.png"));
+    posed.extend(["--exit-after-frames", "1"].map(String::from));
+    let status = Command::new(GTUBES)
+        .arg("view")
+        .args(&posed)
+        .arg("--screenshot")
+        .arg(&shot)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(Stdio::null())
+        .status()
+        .expect("run gtubes view");
+    assert!(status.success());
+    let d = changed(&read_png(&shot).2, &boxed);
+    assert!(
+        d < 0.01,
+        "the posed viewer differs from render in {:.2}%",
+        100.0 * d
+    );
+    // The viewer with the camera render fitted, given explicitly.
     let mut args: Vec<String> = scene("k=3");
     args.extend(cam.split_whitespace().map(String::from));
     let args: Vec<&str> = args.iter().map(String::as_str).collect();

@@ -531,6 +531,7 @@ impl Scene {
             volume: self.req.volume.clone(),
             materials: self.req.materials().iter().map(|m| m.material()).collect(),
             base_material: self.req.render.material,
+            pose: None,
         };
         if opts.context.materials.is_empty() {
             opts.context.materials = gtubes_viewer::Context::default().materials;

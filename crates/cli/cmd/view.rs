@@ -60,9 +60,13 @@ pub fn run(a: &ViewArgs) -> Result<()> {
             up: c.up(),
         },
     };
+    // With context (meshes, a volume), a pose that needs the scene is resolved by the viewer
+    // once everything is loaded, against all of it, as `render` resolves it.
+    let context = !req.context.is_empty() || req.volume.is_some();
+    let deferred = posed && context && c.pos.is_none();
     let input = if styled || posed || req.scene_file.is_some() {
         let tubes = req.load(&job::Stderr)?.tubes;
-        if posed {
+        if posed && !deferred {
             // The scene's bounds without building its BVH: every link's box, radii included.
             let bounds = gtubes_mesh::tube_bounds(&tubes);
             let p = c.pose(&tubes, bounds)?;
@@ -101,7 +105,14 @@ pub fn run(a: &ViewArgs) -> Result<()> {
         volume: req.volume.clone(),
         materials: req.materials().iter().map(|m| m.material()).collect(),
         base_material: req.render.material,
+        pose: deferred.then(|| c.clone()),
     };
+    if deferred && a.camera.print_camera {
+        eprintln!(
+            "gtubes: note: --print-camera: with meshes or a volume the viewer fits the camera \
+             after loading them; press C in the window to print it"
+        );
+    }
     if o.context.materials.is_empty() {
         o.context.materials = Context::default().materials;
     }

@@ -78,6 +78,10 @@ pub struct Context {
     pub materials: Vec<Material>,
     /// The render's material, for the meshes that name none.
     pub base_material: MaterialSpec,
+    /// A camera request that needs the scene (a preset, `--orbit`, `--elevation`): resolved
+    /// against the tubes and everything beside them once they are loaded, as `gtubes render`
+    /// resolves it; it replaces [`crate::ViewerOptions::view`].
+    pub pose: Option<gtubes_request::CameraRequest>,
 }
 
 impl Default for Context {
@@ -87,6 +91,7 @@ impl Default for Context {
             volume: None,
             materials: RenderSettings::default().materials,
             base_material: MaterialSpec::default(),
+            pose: None,
         }
     }
 }
@@ -195,6 +200,8 @@ pub struct Around {
     /// What the fitted view frames, with the outline: the box of everything drawn (tubes,
     /// meshes, the volume's box or its slices' pieces of it).
     pub fit_bounds: gtubes_math::Aabb,
+    /// The first view resolved from [`Context::pose`], with the first scene.
+    pub home: Option<gtubes_render::Pose>,
 }
 
 /// A frame rendered for one request.
@@ -466,6 +473,16 @@ pub fn spawn_scene_thread(
                     outline.extend_from_slice(&extent.1);
                 }
                 let fit_bounds = scene.bounds().union(&extent.0);
+                let home = match (&context.pose, first) {
+                    (Some(c), true) => match c.pose_with(&loaded.tubes, fit_bounds, &extent.1) {
+                        Ok(p) => Some(p),
+                        Err(e) => {
+                            let _ = proxy.send_event(ToUi::ContextFailed(e));
+                            return;
+                        }
+                    },
+                    _ => None,
+                };
                 let tube_materials = gtubes_render::Traceable::material_count(&scene);
                 let mut materials = context.materials.clone();
                 let (scene, world) = if context.is_empty() {
@@ -498,6 +515,7 @@ pub fn spawn_scene_thread(
                         volume: volume.take(),
                         materials,
                         fit_bounds,
+                        home,
                     }),
                     outline: Arc::new(outline),
                     style: style.clone(),

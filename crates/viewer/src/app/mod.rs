@@ -480,6 +480,7 @@ impl App {
             volume,
             materials,
             fit_bounds,
+            home,
         } = *around;
         let radius_scale = style.radius_scale;
         let first = self.scene.is_none();
@@ -499,17 +500,16 @@ impl App {
             }
         );
         if first {
-            let home = match self.opts.view {
-                InitialView::Fit { from, up } => View::fit(
-                    fit_bounds,
-                    &outline,
-                    from,
-                    up,
-                    self.opts.fovy,
-                    self.size.0.max(1) as f64 / self.size.1.max(1) as f64,
-                ),
-                InitialView::LookAt { pos, target, up } => {
-                    View::new(pos, target, up, self.opts.fovy).expect("checked in run")
+            let aspect = self.size.0.max(1) as f64 / self.size.1.max(1) as f64;
+            let fovy = self.opts.fovy;
+            let fit = |from, up| View::fit(fit_bounds, &outline, from, up, fovy, aspect);
+            let home = match (home, self.opts.view) {
+                // Resolved and checked by the request; a degenerate pose falls back to the fit.
+                (Some(p), _) => View::new(p.eye, p.target, p.up, fovy)
+                    .unwrap_or_else(|_| fit([0.0, 0.0, 1.0], [0.0, 1.0, 0.0])),
+                (None, InitialView::Fit { from, up }) => fit(from, up),
+                (None, InitialView::LookAt { pos, target, up }) => {
+                    View::new(pos, target, up, fovy).expect("checked in run")
                 }
             };
             self.home = Some(home);
