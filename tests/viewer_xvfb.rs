@@ -767,3 +767,54 @@ fn view_refuses_bad_context_input() {
     let e = run(&[&trk, "--clip", "plane:0,0,0:0,0,0"]);
     assert!(e.contains("non-zero normal"), "{e}");
 }
+
+/// The clip keys: `.` (shift: ten steps) moves the active clip plane along its normal, `X`
+/// flips it; each changes the frame without a rebuild, and a flip shows the other half of the
+/// tracts.
+#[test]
+fn clip_keys_move_and_flip_the_plane() {
+    if !require(&["Xvfb", "xdotool"]) {
+        return;
+    }
+    let trk = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/trk/nibabel_standard.trk"
+    );
+    let x = Xvfb::start();
+    let dir = tempdir("clip");
+    let s = Session::start(
+        &x,
+        &[
+            trk,
+            "--radius",
+            "0.3",
+            "--size",
+            "120x90",
+            "--clip",
+            "plane:0,6,0:0,1,0",
+        ],
+        &dir,
+    );
+    s.wait_title("the scene size", |t| t.contains(" links"));
+    let (_, _, cut) = s.screenshot();
+    let lit = coverage(&cut);
+    assert!(lit > MIN_COVERAGE, "the cut view is background only");
+    s.key("shift+period");
+    let l = s.expect_line("clip 0: ");
+    assert!(l.starts_with("clip 0: through "), "{l}");
+    let (_, _, moved) = s.screenshot();
+    assert!(
+        changed(&cut, &moved) > 0.001,
+        "moving the plane changed nothing"
+    );
+    s.key("x");
+    assert_eq!(s.expect_line("clip 0: "), "clip 0: flipped");
+    let (_, _, flipped) = s.screenshot();
+    assert!(
+        changed(&moved, &flipped) > 0.5 * lit,
+        "the flipped plane shows the same half"
+    );
+    s.key("g");
+    assert_eq!(s.expect_line("clip"), "clip 0: active");
+    s.quit();
+}
