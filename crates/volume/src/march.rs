@@ -115,53 +115,82 @@ macro_rules! with_voxels {
     };
 }
 
-/// Lower corner, upper corner and weight along one axis, the index clamped to `[0, n − 1]`.
-#[inline(always)]
-fn axis(x: f32, n: u32) -> (usize, usize, f32) {
-    let x = x.clamp(0.0, (n - 1) as f32);
-    let i0 = (x as usize).min(n as usize - 1);
-    let i1 = (i0 + 1).min(n as usize - 1);
-    (i0, i1, x - i0 as f32)
+/// The per-axis constants of the samplers, computed once per [`Medium`]: the clamp bound
+/// `n − 1`, the largest lower corner `max(n − 2, 0)`, the stride of one index step (1, `nx`,
+/// `nx·ny`) and the offset of the upper corner (the stride, 0 along an axis of one voxel).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Lattice {
+    hi: [f32; 3],
+    imax: [u32; 3],
+    stride: [usize; 3],
+    up: [usize; 3],
 }
 
-/// The raw trilinear value at index `q` (clamped to the edge voxels).
+impl Lattice {
+    pub(crate) fn new(dims: [u32; 3]) -> Lattice {
+        let stride = [1, dims[0] as usize, dims[0] as usize * dims[1] as usize];
+        Lattice {
+            hi: dims.map(|n| (n - 1) as f32),
+            imax: dims.map(|n| n.saturating_sub(2)),
+            stride,
+            up: [0, 1, 2].map(|a| if dims[a] > 1 { stride[a] } else { 0 }),
+        }
+    }
+}
+
+/// The raw trilinear value at index `q`, clamped to the edge voxels: `q` is clamped to
+/// `[0, n − 1]`, the lower corner is `min(⌊q⌋, n − 2)` and the weight `q − corner ∈ [0, 1]`
+/// (at `q = n − 1` the weight 1 reads the last voxel, as a clamped upper corner would). One
+/// base index and seven constant offsets: no per-corner clamping.
 #[inline(always)]
-pub(crate) fn trilinear<T: Voxel>(data: &[T], dims: [u32; 3], q: [f32; 3]) -> f32 {
-    let (x0, x1, fx) = axis(q[0], dims[0]);
-    let (y0, y1, fy) = axis(q[1], dims[1]);
-    let (z0, z1, fz) = axis(q[2], dims[2]);
-    let nx = dims[0] as usize;
-    let nxy = nx * dims[1] as usize;
-    let (r00, r10, r01, r11) = (
-        nx * y0 + nxy * z0,
-        nx * y1 + nxy * z0,
-        nx * y0 + nxy * z1,
-        nx * y1 + nxy * z1,
-    );
-    let at = |i: usize| data[i].f();
+pub(crate) fn trilinear<T: Voxel>(data: &[T], l: &Lattice, q: [f32; 3]) -> f32 {
+    let mut base = 0usize;
+    let mut f = [0.0f32; 3];
+    for a in 0..3 {
+        // max/min, not clamp: no check that the bounds are ordered (they are, by `new`).
+        let x = q[a].max(0.0).min(l.hi[a]);
+        let i = (x as u32).min(l.imax[a]);
+        f[a] = x - i as f32;
+        base += i as usize * l.stride[a];
+    }
+    let [ux, uy, uz] = l.up;
+    let at = |o: usize| data[base + o].f();
     let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
-    let c00 = lerp(at(r00 + x0), at(r00 + x1), fx);
-    let c10 = lerp(at(r10 + x0), at(r10 + x1), fx);
-    let c01 = lerp(at(r01 + x0), at(r01 + x1), fx);
-    let c11 = lerp(at(r11 + x0), at(r11 + x1), fx);
-    lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
+    let c00 = lerp(at(0), at(ux), f[0]);
+    let c10 = lerp(at(uy), at(uy + ux), f[0]);
+    let c01 = lerp(at(uz), at(uz + ux), f[0]);
+    let c11 = lerp(at(uz + uy), at(uz + uy + ux), f[0]);
+    lerp(lerp(c00, c10, f[1]), lerp(c01, c11, f[1]), f[2])
 }
 
 /// The raw value of the voxel containing index `q` (clamped).
 #[inline(always)]
-fn nearest<T: Voxel>(data: &[T], dims: [u32; 3], q: [f32; 3]) -> f32 {
-    let i = |a: usize| ((q[a] + 0.5).floor().max(0.0) as usize).min(dims[a] as usize - 1);
-    data[i(0) + dims[0] as usize * (i(1) + dims[1] as usize * i(2))].f()
+fn nearest<T: Voxel>(data: &[T], l: &Lattice, q: [f32; 3]) -> f32 {
+    let mut n = 0usize;
+    for a in 0..3 {
+        // (q + ½) ≥ 0 truncates to ⌊q + ½⌋; the bound n − 1 is `hi`.
+        let i = ((q[a] + 0.5).max(0.0) as u32).min(l.hi[a] as u32);
+        n += i as usize * l.stride[a];
+    }
+    data[n].f()
+}
+
+/// What a march has accumulated so far.
+struct Acc {
+    tr: f32,
+    c: Vec3,
+    t_depth: f32,
+    /// The transmittance floor was reached.
+    done: bool,
 }
 
 impl Medium {
     /// The raw value at index `q` by the medium's interpolation (no box check).
     #[inline]
     pub(crate) fn raw_at(&self, q: [f32; 3]) -> f32 {
-        let dims = self.volume.dims();
         with_voxels!(self.volume.voxels(), d => match self.opts.interp {
-            Interp::Trilinear => trilinear(d, dims, q),
-            Interp::Nearest => nearest(d, dims, q),
+            Interp::Trilinear => trilinear(d, &self.lattice, q),
+            Interp::Nearest => nearest(d, &self.lattice, q),
         })
     }
 
@@ -200,13 +229,14 @@ impl Medium {
         })
     }
 
-    /// The loop, monomorphised per voxel type and interpolation.
+    /// The loop, monomorphised per voxel type and interpolation: a walk over the min/max grid's
+    /// cells along the ray (3-D DDA), and the samples of each run of occupied cells.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn run<T: Voxel>(
+    fn run<T: Voxel, F: Fn(&[T], &Lattice, [f32; 3]) -> f32 + Copy>(
         &self,
         data: &[T],
-        sample: fn(&[T], [u32; 3], [f32; 3]) -> f32,
+        sample: F,
         oi: [f32; 3],
         di: [f32; 3],
         d: Vec3,
@@ -214,7 +244,6 @@ impl Medium {
         b: f32,
         q: &MarchQuery,
     ) -> Span {
-        let dims = self.volume.dims();
         let nc = self.cells.dims();
         let step = if q.coarse {
             self.step * self.opts.coarse.max(1.0)
@@ -226,78 +255,130 @@ impl Medium {
         let dt = len / n;
         let n = n as u32;
         let u = q.jitter.clamp(0.0, 0.999_999);
-        let shading = self.opts.shading && !q.coarse;
-        let (mut tr, mut c) = (1.0f32, Vec3::ZERO);
-        let mut t_depth = f32::INFINITY;
-        let mut k = 0u32;
-        // Samples below `k_cell` lie in an occupied cell already checked.
-        let mut k_cell = 0u32;
-        while k < n {
-            let t = a + (k as f32 + u) * dt;
-            let p = [0, 1, 2].map(|i| oi[i] + di[i] * t);
-            if k >= k_cell {
-                let cell = [0, 1, 2]
-                    .map(|i| ((p[i].max(0.0) * (1.0 / CELL as f32)) as u32).min(nc[i] - 1));
-                let ci = cell[0] as usize
-                    + nc[0] as usize * (cell[1] as usize + nc[1] as usize * cell[2] as usize);
-                // The first sample past the cell's exit.
-                let mut t_exit = f32::INFINITY;
-                for i in 0..3 {
-                    if di[i] > 0.0 {
-                        t_exit = t_exit.min((((cell[i] + 1) * CELL) as f32 - oi[i]) / di[i]);
-                    } else if di[i] < 0.0 {
-                        t_exit = t_exit.min(((cell[i] * CELL) as f32 - oi[i]) / di[i]);
-                    }
-                }
-                let next = ((t_exit - a) / dt - u).ceil();
-                let next = if next.is_finite() && next > k as f32 {
-                    (next.min(n as f32)) as u32
-                } else {
-                    k + 1
-                };
-                if self.occupied[ci] == 0 {
-                    k = next;
+        let mut acc = Acc {
+            tr: 1.0,
+            c: Vec3::ZERO,
+            t_depth: f32::INFINITY,
+            done: false,
+        };
+        // Samples `k_lo..k_hi` (the caller keeps them in order, each once).
+        let samples = |k_lo: u32, k_hi: u32, acc: &mut Acc| {
+            for k in k_lo..k_hi {
+                let t = a + (k as f32 + u) * dt;
+                let p = [0, 1, 2].map(|i| oi[i] + di[i] * t);
+                let raw = sample(data, &self.lattice, p);
+                let e = self.tf.at_x(raw * self.ka + self.kb);
+                if e[3] <= 0.0 {
                     continue;
                 }
-                k_cell = next;
-            }
-            k += 1;
-            let raw = sample(data, dims, p);
-            let e = self.tf.at_x(raw * self.ka + self.kb);
-            if e[3] <= 0.0 {
-                continue;
-            }
-            let tau = exp_neg(-e[3] * dt);
-            if !q.coarse {
-                let mut w = tr * (1.0 - tau);
-                if shading {
-                    w *= self.shade(data, sample, dims, p, d);
+                let tau = exp_neg(-e[3] * dt);
+                if !q.coarse {
+                    let mut w = acc.tr * (1.0 - tau);
+                    if self.opts.shading {
+                        w *= self.shade(data, sample, p, d);
+                    }
+                    acc.c += Vec3::new(e[0], e[1], e[2]) * w;
                 }
-                c += Vec3::new(e[0], e[1], e[2]) * w;
+                acc.tr *= tau;
+                let t_front = q.tr_in * acc.tr;
+                if acc.t_depth == f32::INFINITY && t_front < q.depth_tr {
+                    acc.t_depth = t;
+                }
+                if t_front < q.tr_floor {
+                    acc.done = true;
+                    return;
+                }
             }
-            tr *= tau;
-            let t_front = q.tr_in * tr;
-            if t_depth == f32::INFINITY && t_front < q.depth_tr {
-                t_depth = t;
+        };
+        // The first sample at or after `t` (may be n).
+        let first_at = |t: f32| -> u32 {
+            let k = ((t - a) / dt - u).ceil();
+            if k >= n as f32 {
+                n
+            } else if k > 0.0 {
+                k as u32
+            } else {
+                0
             }
-            if t_front < q.tr_floor {
+        };
+        // The cell walk. Cell c along an axis holds the indices [c·CELL, (c + 1)·CELL) (the
+        // first and last cells reach the box faces); its boundaries are the planes c·CELL.
+        let p_a = [0, 1, 2].map(|i| oi[i] + di[i] * a);
+        let mut cell =
+            [0, 1, 2].map(|i| ((p_a[i].max(0.0) * (1.0 / CELL as f32)) as u32).min(nc[i] - 1));
+        let inv = di.map(|x| 1.0 / x);
+        // t where the ray leaves the current cell along each axis (+∞: never, or at the box).
+        let plane_t = |i: usize, c: u32| -> f32 {
+            if di[i] > 0.0 && c + 1 < nc[i] {
+                (((c + 1) * CELL) as f32 - oi[i]) * inv[i]
+            } else if di[i] < 0.0 && c > 0 {
+                ((c * CELL) as f32 - oi[i]) * inv[i]
+            } else {
+                f32::INFINITY
+            }
+        };
+        let mut t_next = [0, 1, 2].map(|i| plane_t(i, cell[i]));
+        // The next sample not yet taken, and where the current run of occupied cells began.
+        let mut k_done = 0u32;
+        let mut run_from: Option<f32> = None;
+        let mut t_cur = a;
+        loop {
+            let ci = cell[0] as usize
+                + nc[0] as usize * (cell[1] as usize + nc[1] as usize * cell[2] as usize);
+            let occupied = self.occupied[ci] != 0;
+            if occupied {
+                run_from.get_or_insert(t_cur);
+            } else if let Some(t_run) = run_from.take() {
+                // One sample of margin at each end: a sample within rounding of a cell boundary
+                // is taken (an empty cell's sample adds exactly nothing), never skipped.
+                let k_lo = first_at(t_run).saturating_sub(1).max(k_done);
+                let k_hi = (first_at(t_cur) + 1).min(n);
+                if k_hi > k_lo {
+                    samples(k_lo, k_hi, &mut acc);
+                    k_done = k_hi;
+                }
+                if acc.done {
+                    break;
+                }
+            }
+            let ax = if t_next[0] <= t_next[1] && t_next[0] <= t_next[2] {
+                0
+            } else if t_next[1] <= t_next[2] {
+                1
+            } else {
+                2
+            };
+            let t_exit = t_next[ax];
+            if !(t_exit < b) {
                 break;
+            }
+            cell[ax] = if di[ax] > 0.0 {
+                cell[ax] + 1
+            } else {
+                cell[ax] - 1
+            };
+            t_next[ax] = plane_t(ax, cell[ax]);
+            t_cur = t_exit;
+        }
+        if let Some(t_run) = run_from {
+            if !acc.done {
+                let k_lo = first_at(t_run).saturating_sub(1).max(k_done);
+                samples(k_lo, n, &mut acc);
             }
         }
         Span {
-            color: c.to_array(),
-            transmittance: tr,
-            t_depth,
+            color: acc.c.to_array(),
+            transmittance: acc.tr,
+            t_depth: acc.t_depth,
         }
     }
 
     /// Gradient shading factor at index `p` (see [`crate::MediumOptions::shading`]).
     #[inline(always)]
-    fn shade<T: Voxel>(
+    fn shade<T: Voxel, F: Fn(&[T], &Lattice, [f32; 3]) -> f32>(
         &self,
         data: &[T],
-        sample: fn(&[T], [u32; 3], [f32; 3]) -> f32,
-        dims: [u32; 3],
+        sample: F,
         p: [f32; 3],
         d: Vec3,
     ) -> f32 {
@@ -306,7 +387,7 @@ impl Medium {
             let (mut lo, mut hi) = (p, p);
             lo[i] -= 1.0;
             hi[i] += 1.0;
-            *g = sample(data, dims, hi) - sample(data, dims, lo);
+            *g = sample(data, &self.lattice, hi) - sample(data, &self.lattice, lo);
         }
         // ∂f/∂world_r = Σ_i ∂f/∂index_i · ∂index_i/∂world_r.
         let m = &self.to_index;
@@ -433,6 +514,125 @@ mod tests {
         assert!(s.transmittance < 0.5);
     }
 
+    /// The march's quadrature with no skipping at all: every sample of the clipped segment.
+    fn brute_force(m: &Medium, o: Vec3, d: Vec3, t0: f32, t1: f32, q: &MarchQuery) -> Span {
+        let Some((oi, di, a, b)) = m.clip(o, d, t0, t1) else {
+            return Span::EMPTY;
+        };
+        let step = if q.coarse {
+            m.step * m.opts.coarse
+        } else {
+            m.step
+        };
+        let n = ((b - a) / step).ceil().max(1.0);
+        let dt = (b - a) / n;
+        let (mut tr, mut c) = (1.0f32, [0.0f32; 3]);
+        for k in 0..n as u32 {
+            let t = a + (k as f32 + q.jitter) * dt;
+            let p = [0, 1, 2].map(|i| oi[i] + di[i] * t);
+            let e = m.tf.at_x(m.raw_at(p) * m.ka + m.kb);
+            let tau = exp_neg(-e[3] * dt);
+            for ch in 0..3 {
+                c[ch] += e[ch] * tr * (1.0 - tau);
+            }
+            tr *= tau;
+        }
+        Span {
+            color: if q.coarse { [0.0; 3] } else { c },
+            transmittance: tr,
+            t_depth: f32::INFINITY,
+        }
+    }
+
+    #[test]
+    fn cell_walk_matches_brute_force_on_random_rays() {
+        // 37 x 29 x 23 (no side a multiple of the cell), two blobs in an empty field, rotated
+        // anisotropic voxels; a TF that is exactly 0 below x = 0.3.
+        let dims = [37u32, 29, 23];
+        let mut raw = vec![0u8; (37 * 29 * 23) as usize];
+        for k in 0..23 {
+            for j in 0..29 {
+                for i in 0..37 {
+                    let blob = |c: [f32; 3], r: f32| {
+                        let d2 = (i as f32 - c[0]).powi(2)
+                            + (j as f32 - c[1]).powi(2)
+                            + (k as f32 - c[2]).powi(2);
+                        (255.0 * (1.0 - d2 / (r * r))).max(0.0)
+                    };
+                    let v = blob([9.0, 20.0, 6.0], 6.5).max(blob([28.0, 8.0, 17.0], 5.0));
+                    raw[i + 37 * (j + 29 * k)] = v as u8;
+                }
+            }
+        }
+        let (s, c) = (0.4f64.sin(), 0.4f64.cos());
+        let aff = Affine([
+            [0.9 * c, -1.1 * s, 0.0, -10.0],
+            [0.9 * s, 1.1 * c, 0.0, -12.0],
+            [0.0, 0.0, 1.3, -14.0],
+        ]);
+        let v = Arc::new(Volume::new(dims, Voxels::U8(raw), aff, 1.0, 0.0).unwrap());
+        let tf = TransferFunction::new(
+            (0.0, 255.0),
+            1.0,
+            |x| [x, 1.0 - x, 0.5],
+            |x| ((x - 0.3) * 0.4).max(0.0),
+        )
+        .unwrap();
+        for interp in [Interp::Trilinear, Interp::Nearest] {
+            let opts = MediumOptions {
+                interp,
+                step: 0.7,
+                ..MediumOptions::default()
+            };
+            let m = Medium::new(v.clone(), tf.clone(), opts);
+            let full = m.occupied.iter().filter(|&&o| o == 1).count();
+            assert!(full > 0 && full < m.occupied.len() / 2, "{full}");
+            let mut x = 0.377f64;
+            let mut rnd = || {
+                x = (x * 7919.0 + 0.1234).fract();
+                x as f32
+            };
+            let mut hits = 0;
+            for r in 0..400 {
+                let o = Vec3::new(
+                    rnd() * 80.0 - 40.0,
+                    rnd() * 80.0 - 40.0,
+                    rnd() * 80.0 - 40.0,
+                );
+                // Towards one of the blobs, or anywhere near the box.
+                let centre = match r % 3 {
+                    0 => v.world_of([9.0, 20.0, 6.0]),
+                    1 => v.world_of([28.0, 8.0, 17.0]),
+                    _ => Vec3::ZERO,
+                };
+                let target = centre + Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) * 12.0;
+                let mut d = (target - o).normalize();
+                if r % 10 == 0 {
+                    // Axis-parallel rays (one or two zero components of the index direction
+                    // would need an axis-aligned affine; these are parallel in world space).
+                    d = [Vec3::X, -Vec3::Y, Vec3::Z][r / 10 % 3];
+                }
+                let (t0, t1) = if r % 3 == 0 {
+                    (0.0, f32::INFINITY)
+                } else {
+                    let t = (target - o).length();
+                    (t * rnd(), t * (0.5 + rnd()))
+                };
+                let mut qq = q(rnd());
+                qq.coarse = r % 4 == 0;
+                let got = m.march(o, d, t0, t1, &qq);
+                let want = brute_force(&m, o, d, t0, t1, &qq);
+                assert!(
+                    (got.transmittance - want.transmittance).abs() < 1e-6
+                        && (0..3).all(|ch| (got.color[ch] - want.color[ch]).abs() < 1e-5),
+                    "{interp:?} ray {r}: {got:?} vs {want:?}"
+                );
+                hits += (want.transmittance < 0.99) as u32;
+            }
+            assert!(hits > 100, "{hits} rays through the blobs");
+        }
+    }
+
     #[test]
     fn fast_exp_is_exp() {
         let mut worst = 0.0f64;
@@ -485,23 +685,21 @@ mod tests {
         let Voxels::I16(d) = v.voxels() else {
             unreachable!()
         };
+        let l = Lattice::new(dims);
         for (i, j, k) in [(0, 0, 0), (4, 3, 2), (2, 1, 1)] {
             assert_eq!(
-                trilinear(d, dims, [i as f32, j as f32, k as f32]),
+                trilinear(d, &l, [i as f32, j as f32, k as f32]),
                 v.value(i, j, k) as f32
             );
             assert_eq!(
-                nearest(d, dims, [i as f32 + 0.4, j as f32 - 0.4, k as f32]),
+                nearest(d, &l, [i as f32 + 0.4, j as f32 - 0.4, k as f32]),
                 v.value(i, j, k) as f32
             );
         }
         // Midway between two x neighbours: their mean; clamped past the edge centre.
-        let m = trilinear(d, dims, [1.5, 2.0, 1.0]);
+        let m = trilinear(d, &l, [1.5, 2.0, 1.0]);
         assert_eq!(m, (v.value(1, 2, 1) + v.value(2, 2, 1)) as f32 / 2.0);
-        assert_eq!(
-            trilinear(d, dims, [-0.4, 0.0, 0.0]),
-            v.value(0, 0, 0) as f32
-        );
+        assert_eq!(trilinear(d, &l, [-0.4, 0.0, 0.0]), v.value(0, 0, 0) as f32);
         // The same rule as the volume's own sampler, anywhere in the box.
         let mut x = 0.123f64;
         for _ in 0..500 {
@@ -510,10 +708,78 @@ mod tests {
                 -0.5 + x * dims[a] as f64
             });
             let want = v.sample_trilinear(q).unwrap();
-            let got = trilinear(d, dims, q.map(|c| c as f32)) as f64;
+            let got = trilinear(d, &l, q.map(|c| c as f32)) as f64;
             assert!((got - want).abs() < 1e-4, "{q:?}: {got} vs {want}");
             let want = v.sample_nearest(q).unwrap();
-            assert_eq!(nearest(d, dims, q.map(|c| c as f32)) as f64, want, "{q:?}");
+            assert_eq!(nearest(d, &l, q.map(|c| c as f32)) as f64, want, "{q:?}");
+        }
+    }
+
+    /// The straightforward f32 trilinear (each corner clamped on its own), the fast one's
+    /// reference.
+    fn trilinear_clamped<T: Voxel>(data: &[T], dims: [u32; 3], q: [f32; 3]) -> f32 {
+        let axis = |x: f32, n: u32| {
+            let x = x.clamp(0.0, (n - 1) as f32);
+            let i0 = (x as usize).min(n as usize - 1);
+            (i0, (i0 + 1).min(n as usize - 1), x - i0 as f32)
+        };
+        let (x0, x1, fx) = axis(q[0], dims[0]);
+        let (y0, y1, fy) = axis(q[1], dims[1]);
+        let (z0, z1, fz) = axis(q[2], dims[2]);
+        let (nx, ny) = (dims[0] as usize, dims[1] as usize);
+        let at = |i: usize, j: usize, k: usize| data[i + nx * (j + ny * k)].f();
+        let lerp = |a: f32, b: f32, t: f32| a + (b - a) * t;
+        let c0 = |z| {
+            lerp(
+                lerp(at(x0, y0, z), at(x1, y0, z), fx),
+                lerp(at(x0, y1, z), at(x1, y1, z), fx),
+                fy,
+            )
+        };
+        lerp(c0(z0), c0(z1), fz)
+    }
+
+    #[test]
+    fn fast_trilinear_equals_the_clamped_corner_rule() {
+        let mut x = 0.61f64;
+        let mut rnd = || {
+            x = (x * 6113.0 + 0.377).fract();
+            x as f32
+        };
+        // Axes of one voxel included: their upper corner is the lower one.
+        for dims in [[6u32, 5, 4], [1, 7, 3], [9, 1, 1], [2, 2, 2]] {
+            let count = (dims[0] * dims[1] * dims[2]) as usize;
+            let bytes: Vec<u8> = (0..count).map(|i| (i * 37 % 251) as u8).collect();
+            let floats: Vec<f32> = (0..count).map(|i| (i as f32 * 0.37).sin() * 1e3).collect();
+            let l = Lattice::new(dims);
+            for _ in 0..2000 {
+                // Anywhere in the box and a little past it (the march clamps the same way).
+                let q = [0, 1, 2].map(|a| -1.0 + rnd() * (dims[a] as f32 + 1.0));
+                let (fast, slow) = (trilinear(&bytes, &l, q), trilinear_clamped(&bytes, dims, q));
+                assert!(
+                    (fast - slow).abs() <= 1e-4,
+                    "{dims:?} {q:?}: {fast} vs {slow}"
+                );
+                let (fast, slow) = (
+                    trilinear(&floats, &l, q),
+                    trilinear_clamped(&floats, dims, q),
+                );
+                assert!(
+                    (fast - slow).abs() <= 1e-3,
+                    "{dims:?} {q:?}: {fast} vs {slow}"
+                );
+            }
+            // At the voxel centres both are the voxel, exactly.
+            for n in 0..count {
+                let c = [
+                    n % dims[0] as usize,
+                    n / dims[0] as usize % dims[1] as usize,
+                    n / (dims[0] * dims[1]) as usize,
+                ];
+                let q = c.map(|v| v as f32);
+                assert_eq!(trilinear(&bytes, &l, q), bytes[n] as f32, "{dims:?} {c:?}");
+                assert_eq!(nearest(&bytes, &l, q), bytes[n] as f32);
+            }
         }
     }
 }

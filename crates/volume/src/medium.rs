@@ -64,6 +64,8 @@ pub struct Medium {
     /// `x = raw · ka + kb`: the transfer function's coordinate straight from a stored value.
     pub(crate) ka: f32,
     pub(crate) kb: f32,
+    /// The samplers' per-axis constants.
+    pub(crate) lattice: crate::march::Lattice,
 }
 
 impl Medium {
@@ -95,6 +97,7 @@ impl Medium {
         let (lo, hi) = tf.window();
         let ka = (slope / (hi - lo)) as f32;
         let kb = ((inter - lo) / (hi - lo)) as f32;
+        let lattice = crate::march::Lattice::new(volume.dims());
         Medium {
             volume,
             tf,
@@ -106,6 +109,7 @@ impl Medium {
             step,
             ka,
             kb,
+            lattice,
         }
     }
 

@@ -111,11 +111,17 @@ impl TransferFunction {
         if x.is_nan() {
             return [0.0; 4];
         }
-        let f = x.clamp(0.0, 1.0) * (TABLE - 1) as f32;
+        let f = x.max(0.0).min(1.0) * (TABLE - 1) as f32;
         let i = (f as usize).min(TABLE - 2);
         let w = f - i as f32;
         let (a, b) = (self.table[i], self.table[i + 1]);
-        [0, 1, 2, 3].map(|c| a[c] + (b[c] - a[c]) * w)
+        // Spelled out: the march's hottest line (an array `map` was not inlined).
+        [
+            a[0] + (b[0] - a[0]) * w,
+            a[1] + (b[1] - a[1]) * w,
+            a[2] + (b[2] - a[2]) * w,
+            a[3] + (b[3] - a[3]) * w,
+        ]
     }
 
     /// `[r, g, b, σ]` of a (scaled) value.
