@@ -30,6 +30,8 @@ struct Report {
     hits: usize,
     frame_s: f64,
     cpu_s: f64,
+    /// `(voxel bytes, acceleration bytes)` of the volume, when there is one.
+    volume: Option<(usize, usize)>,
 }
 
 /// Median wall and CPU seconds of `frames` calls of `frame`.
@@ -69,6 +71,7 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
         ..req.settings(&cam)?
     };
     let mem = gtubes_variants::Tracer::memory(&scene);
+    let mut volume_bytes = None;
     let (hits, frame_s, cpu_s) = match (&req.volume, req.context.is_empty()) {
         (None, true) => time_scene(a, &scene, &cam, &settings)?,
         (volume, empty) => {
@@ -76,6 +79,12 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
                 Some(v) => Some(v.load(&gtubes_request::Quiet)?),
                 None => None,
             };
+            volume_bytes = volume.as_ref().map(|v| {
+                (
+                    v.medium.volume().voxel_bytes(),
+                    v.medium.acceleration_bytes(),
+                )
+            });
             if empty {
                 let scene = job::with_volume(scene, volume.expect("a volume"), &mut settings);
                 time_scene(a, &scene, &cam, &settings)?
@@ -103,6 +112,7 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
         hits,
         frame_s,
         cpu_s,
+        volume: volume_bytes,
     })
 }
 
@@ -159,6 +169,7 @@ fn bench_variant(
         hits,
         frame_s,
         cpu_s,
+        volume: None,
     })
 }
 
@@ -264,6 +275,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         hits,
         frame_s,
         cpu_s,
+        volume,
     } = report;
     let variant = a.variant.unwrap_or_default().name();
     // Every variant goes through the shipped renderers' loop (`Traceable`).
@@ -284,6 +296,8 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             "geometry_bytes": mem.geometry, "bvh_bytes": mem.bvh,
             "variant": variant, "frame_loop": frame_loop, "bvh_primitives": mem.primitives,
             "peak_rss_bytes": rusage::peak_rss_bytes(),
+            "volume_voxel_bytes": volume.map(|v| v.0),
+            "volume_acceleration_bytes": volume.map(|v| v.1),
         });
         println!("{v}");
     } else {
@@ -309,6 +323,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             mem.bvh
         );
         println!("primitives   {}   (BVH primitives)", mem.primitives);
+        if let Some((voxels, accel)) = volume {
+            println!(
+                "volume       {voxels} bytes of voxels + {accel} bytes of min/max grid ({:.2}%)",
+                100.0 * accel as f64 / voxels as f64
+            );
+        }
         println!(
             "peak_rss_MiB {:.1}",
             rusage::peak_rss_bytes() as f64 / (1 << 20) as f64

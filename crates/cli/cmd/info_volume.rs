@@ -71,6 +71,7 @@ pub fn run(a: &InfoArgs, file: &str, index: Option<usize>) -> Result<()> {
             "min": range.map(|r| r.0),
             "max": range.map(|r| r.1),
             "voxel_bytes": v.voxel_bytes(),
+            "acceleration_bytes": gtubes_volume::Macrocells::acceleration_bytes(v.dims()),
             "centres_bbox": {"min": lo, "max": hi},
             "description": l.description,
         });
@@ -116,6 +117,12 @@ pub fn run(a: &InfoArgs, file: &str, index: Option<usize>) -> Result<()> {
         g(hi[2])
     );
     println!("voxel memory   {} bytes", v.voxel_bytes());
+    let accel = gtubes_volume::Macrocells::acceleration_bytes(v.dims());
+    println!(
+        "acceleration   {accel} bytes  (min/max grid of {c}^3 voxels: {:.2}% of the voxels)",
+        100.0 * accel as f64 / v.voxel_bytes() as f64,
+        c = gtubes_volume::CELL
+    );
     if !l.description.is_empty() {
         println!("description    {}", l.description);
     }

@@ -96,6 +96,14 @@ impl Macrocells {
     pub fn bytes(&self) -> usize {
         self.range.len() * std::mem::size_of::<[f32; 2]>()
     }
+
+    /// Bytes of acceleration a [`crate::Medium`] of a volume of `dims` holds beside its voxels:
+    /// the ranges and one occupancy flag per cell (what [`crate::Medium::acceleration_bytes`]
+    /// reports, known before the grid is built).
+    pub fn acceleration_bytes(dims: [u32; 3]) -> usize {
+        let cells: usize = dims.iter().map(|&d| d.div_ceil(CELL) as usize).product();
+        cells * (std::mem::size_of::<[f32; 2]>() + 1)
+    }
 }
 
 #[cfg(test)]
@@ -135,6 +143,7 @@ mod tests {
         let m = Macrocells::build(&v);
         let flags = m.dims().iter().map(|&c| c as usize).product::<usize>();
         let extra = m.bytes() + flags;
+        assert_eq!(extra, Macrocells::acceleration_bytes(dims));
         assert!(
             extra * 50 <= v.voxel_bytes(),
             "{extra} of {}",
