@@ -20,14 +20,19 @@
 //! exact (`T = e^{−σL}` for any step); elsewhere it is a midpoint-style quadrature whose error
 //! averages out over the jitter.
 //!
-//! Empty space is skipped through the min/max grid ([`crate::cells`]): a sample in a cell where
-//! the transfer function is 0 over the cell's range jumps to the first sample past the cell's
-//! exit (those samples would have added exactly nothing). The march stops once the transmittance
-//! in front of the segment times its own falls below the caller's floor (the renderers' `T_MIN`).
+//! Empty space is skipped through the min/max grid ([`crate::cells`]): the march walks the cells
+//! the segment crosses in order (a 3-D DDA in index space, one division per cell boundary) and
+//! takes the samples of each run of consecutive occupied cells; the samples in a cell where the
+//! transfer function is 0 over the cell's whole value range would each add exactly nothing, so
+//! skipping them does not change the result (tested against the unskipped quadrature). Each run
+//! takes one sample of margin at both ends, so a sample within rounding of a cell boundary is
+//! taken rather than lost. The march stops once the transmittance in front of the segment times
+//! its own falls below the caller's floor (the renderers' `T_MIN`).
 //!
-//! The sampler reads the stored type directly (the match on the voxel type is outside the loop)
-//! and is the same trilinear / nearest rule as `Volume::sample_trilinear` (clamped to the edge
-//! voxels inside the box), in f32.
+//! The sampler reads the stored type directly (the match on the voxel type is outside the loop,
+//! and the loop is monomorphised per type and interpolation with the sampler inlined) and is the
+//! same trilinear / nearest rule as `Volume::sample_trilinear` (clamped to the edge voxels inside
+//! the box), in f32: one base index and seven constant corner offsets (`Lattice`).
 
 use gtubes_math::Vec3;
 

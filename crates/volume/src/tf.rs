@@ -229,6 +229,60 @@ mod tests {
     }
 
     #[test]
+    fn baked_table_is_the_piecewise_linear_tf_within_a_node_step() {
+        // The default TF (0:0, 0.3:0, 1:0.05) and a steep one with kinks between nodes.
+        let pl = |pts: &'static [(f32, f32)]| {
+            move |x: f32| {
+                let k = pts
+                    .iter()
+                    .position(|p| p.0 >= x)
+                    .unwrap_or(pts.len() - 1)
+                    .max(1);
+                let ((x0, a0), (x1, a1)) = (pts[k - 1], pts[k]);
+                (a0 + (a1 - a0) * ((x - x0) / (x1 - x0)).clamp(0.0, 1.0)).clamp(0.0, 1.0)
+            }
+        };
+        for pts in [
+            &[(0.0, 0.0), (0.3, 0.0), (1.0, 0.05)][..],
+            &[
+                (0.0, 0.0),
+                (0.41234, 0.0),
+                (0.4567, 0.9),
+                (0.7001, 0.2),
+                (1.0, 0.6),
+            ][..],
+        ] {
+            let alpha = pl(pts);
+            let tf = TransferFunction::new((0.0, 1.0), 2.0, |x| [x, 0.5, 1.0 - x], alpha).unwrap();
+            let sigma = |x: f32| -(1.0 - alpha(x) as f64).ln() / 2.0;
+            let h = 1.0 / (TABLE - 1) as f64;
+            let mut x = 0.3141f64;
+            for _ in 0..20_000 {
+                x = (x * 4271.0 + 0.123).fract();
+                let got = tf.at_x(x as f32);
+                // Between two nodes the table interpolates σ at the nodes, so it lies between
+                // their values: off by at most the farther node value (exact at the nodes).
+                let i = (x / h).floor();
+                let (lo, hi) = ((i * h) as f32, ((i + 1.0) * h).min(1.0) as f32);
+                let want = sigma(x as f32);
+                let bound = (sigma(lo) - want).abs().max((sigma(hi) - want).abs()) + 1e-6;
+                assert!(bound < 0.15, "{bound}");
+                assert!(
+                    (got[3] as f64 - want).abs() <= bound,
+                    "x {x}: {} vs {want} (bound {bound})",
+                    got[3]
+                );
+                assert!(
+                    (got[0] as f64 - x).abs() < 1e-5 && (got[2] as f64 - (1.0 - x)).abs() < 1e-5
+                );
+            }
+            // Where α is 0 on an interval (and at the nodes around it), σ is exactly 0.
+            assert_eq!(tf.at_x(0.2)[3], 0.0);
+            assert_eq!(tf.max_extinction(0.0, 0.29), 0.0);
+        }
+    }
+
+    #[test]
     fn percentiles_of_a_u8_volume() {
         // Values 0..=99 once each: the 2nd and 98th percentiles are 1 and 97.
         let v = Volume::new(
