@@ -9,9 +9,10 @@ on a given world point (the tractogram's centre, so tubes and volume overlap):
 * "grey matter" 90 + 25 sin(y/9) cos(z/11) inside it;
 * "white matter" 170 + 25 sin(z/7 + y/13) inside an inner ellipsoid of radii 50 x 68 x 48 mm.
 
-About 37% of the voxels are in the head; the default transfer function (0 below x = 0.3 of the
-2nd-98th percentile window) makes the grey matter faint and the white matter denser, so a ray
-through the centre crosses ~130 mm of non-empty medium. Standard library only.
+About 18% of the voxels are in the head; under the default transfer function (0 below x = 0.3
+of the 2nd-98th percentile window, here 0..187) the grey matter is faint (opacity ~0.013 per mm)
+and the white matter denser (~0.04 per mm), and the background is skipped; a ray down the z axis
+crosses 132 mm of head. Standard library only.
 
     python3 benchsuite/make_head_volume.py OUT.nii.gz [CX CY CZ]
 

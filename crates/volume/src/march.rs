@@ -180,6 +180,42 @@ fn nearest<T: Voxel>(data: &[T], l: &Lattice, q: [f32; 3]) -> f32 {
     data[n].f()
 }
 
+/// An interpolation rule, as a type: the march is monomorphised per rule and voxel type.
+pub(crate) trait Sample<T: Voxel> {
+    fn at(data: &[T], l: &Lattice, q: [f32; 3]) -> f32;
+}
+
+/// [`trilinear`].
+pub(crate) struct Tri;
+/// [`nearest`].
+pub(crate) struct Near;
+
+impl<T: Voxel> Sample<T> for Tri {
+    #[inline(always)]
+    fn at(data: &[T], l: &Lattice, q: [f32; 3]) -> f32 {
+        trilinear(data, l, q)
+    }
+}
+
+impl<T: Voxel> Sample<T> for Near {
+    #[inline(always)]
+    fn at(data: &[T], l: &Lattice, q: [f32; 3]) -> f32 {
+        nearest(data, l, q)
+    }
+}
+
+/// The constants of one march: index-space origin and direction, world direction, clipped
+/// start, step and jitter.
+#[derive(Clone, Copy)]
+struct Seg {
+    oi: [f32; 3],
+    di: [f32; 3],
+    d: Vec3,
+    a: f32,
+    dt: f32,
+    u: f32,
+}
+
 /// What a march has accumulated so far.
 struct Acc {
     tr: f32,
@@ -229,8 +265,8 @@ impl Medium {
             return Span::EMPTY;
         };
         with_voxels!(self.volume.voxels(), data => match self.opts.interp {
-            Interp::Trilinear => self.run(data, trilinear, oi, di, d, a, b, q),
-            Interp::Nearest => self.run(data, nearest, oi, di, d, a, b, q),
+            Interp::Trilinear => self.run::<_, Tri>(data, oi, di, d, a, b, q),
+            Interp::Nearest => self.run::<_, Near>(data, oi, di, d, a, b, q),
         })
     }
 
@@ -238,10 +274,9 @@ impl Medium {
     /// cells along the ray (3-D DDA), and the samples of each run of occupied cells.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn run<T: Voxel, F: Fn(&[T], &Lattice, [f32; 3]) -> f32 + Copy>(
+    fn run<T: Voxel, S: Sample<T>>(
         &self,
         data: &[T],
-        sample: F,
         oi: [f32; 3],
         di: [f32; 3],
         d: Vec3,
@@ -266,34 +301,13 @@ impl Medium {
             t_depth: f32::INFINITY,
             done: false,
         };
-        // Samples `k_lo..k_hi` (the caller keeps them in order, each once).
-        let samples = |k_lo: u32, k_hi: u32, acc: &mut Acc| {
-            for k in k_lo..k_hi {
-                let t = a + (k as f32 + u) * dt;
-                let p = [0, 1, 2].map(|i| oi[i] + di[i] * t);
-                let raw = sample(data, &self.lattice, p);
-                let e = self.tf.at_x(raw * self.ka + self.kb);
-                if e[3] <= 0.0 {
-                    continue;
-                }
-                let tau = exp_neg(-e[3] * dt);
-                if !q.coarse {
-                    let mut w = acc.tr * (1.0 - tau);
-                    if self.opts.shading {
-                        w *= self.shade(data, sample, p, d);
-                    }
-                    acc.c += Vec3::new(e[0], e[1], e[2]) * w;
-                }
-                acc.tr *= tau;
-                let t_front = q.tr_in * acc.tr;
-                if acc.t_depth == f32::INFINITY && t_front < q.depth_tr {
-                    acc.t_depth = t;
-                }
-                if t_front < q.tr_floor {
-                    acc.done = true;
-                    return;
-                }
-            }
+        let seg = Seg {
+            oi,
+            di,
+            d,
+            a,
+            dt,
+            u,
         };
         // The first sample at or after `t` (may be n).
         let first_at = |t: f32| -> u32 {
@@ -339,7 +353,7 @@ impl Medium {
                 let k_lo = first_at(t_run).saturating_sub(1).max(k_done);
                 let k_hi = (first_at(t_cur) + 1).min(n);
                 if k_hi > k_lo {
-                    samples(k_lo, k_hi, &mut acc);
+                    self.take::<T, S>(data, &seg, q, k_lo, k_hi, &mut acc);
                     k_done = k_hi;
                 }
                 if acc.done {
@@ -368,7 +382,7 @@ impl Medium {
         if let Some(t_run) = run_from {
             if !acc.done {
                 let k_lo = first_at(t_run).saturating_sub(1).max(k_done);
-                samples(k_lo, n, &mut acc);
+                self.take::<T, S>(data, &seg, q, k_lo, n, &mut acc);
             }
         }
         Span {
@@ -378,21 +392,64 @@ impl Medium {
         }
     }
 
-    /// Gradient shading factor at index `p` (see [`crate::MediumOptions::shading`]).
+    /// Samples `k_lo..k_hi` of a march (the caller keeps them in order, each once). A method
+    /// with `inline(always)`, not a closure: a closure and the sampler behind a generic `Fn` were
+    /// left out of line in the workspace's release build (a call per sample).
     #[inline(always)]
-    fn shade<T: Voxel, F: Fn(&[T], &Lattice, [f32; 3]) -> f32>(
+    fn take<T: Voxel, S: Sample<T>>(
         &self,
         data: &[T],
-        sample: F,
-        p: [f32; 3],
-        d: Vec3,
-    ) -> f32 {
+        s: &Seg,
+        q: &MarchQuery,
+        k_lo: u32,
+        k_hi: u32,
+        acc: &mut Acc,
+    ) {
+        let Seg {
+            oi,
+            di,
+            d,
+            a,
+            dt,
+            u,
+        } = *s;
+        for k in k_lo..k_hi {
+            let t = a + (k as f32 + u) * dt;
+            let p = [0, 1, 2].map(|i| oi[i] + di[i] * t);
+            let raw = S::at(data, &self.lattice, p);
+            let e = self.tf.at_x(raw * self.ka + self.kb);
+            if e[3] <= 0.0 {
+                continue;
+            }
+            let tau = exp_neg(-e[3] * dt);
+            if !q.coarse {
+                let mut w = acc.tr * (1.0 - tau);
+                if self.opts.shading {
+                    w *= self.shade::<T, S>(data, p, d);
+                }
+                acc.c += Vec3::new(e[0], e[1], e[2]) * w;
+            }
+            acc.tr *= tau;
+            let t_front = q.tr_in * acc.tr;
+            if acc.t_depth == f32::INFINITY && t_front < q.depth_tr {
+                acc.t_depth = t;
+            }
+            if t_front < q.tr_floor {
+                acc.done = true;
+                return;
+            }
+        }
+    }
+
+    /// Gradient shading factor at index `p` (see [`crate::MediumOptions::shading`]).
+    #[inline(always)]
+    fn shade<T: Voxel, S: Sample<T>>(&self, data: &[T], p: [f32; 3], d: Vec3) -> f32 {
         let mut gi = [0.0f32; 3];
         for (i, g) in gi.iter_mut().enumerate() {
             let (mut lo, mut hi) = (p, p);
             lo[i] -= 1.0;
             hi[i] += 1.0;
-            *g = sample(data, &self.lattice, hi) - sample(data, &self.lattice, lo);
+            *g = S::at(data, &self.lattice, hi) - S::at(data, &self.lattice, lo);
         }
         // ∂f/∂world_r = Σ_i ∂f/∂index_i · ∂index_i/∂world_r.
         let m = &self.to_index;
