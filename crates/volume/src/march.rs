@@ -170,6 +170,7 @@ pub(crate) fn trilinear<T: Voxel>(data: &[T], l: &Lattice, q: [f32; 3]) -> f32 {
 
 /// The raw value of the voxel containing index `q` (clamped).
 #[inline(always)]
+#[allow(clippy::needless_range_loop)] // three arrays indexed by the axis
 fn nearest<T: Voxel>(data: &[T], l: &Lattice, q: [f32; 3]) -> f32 {
     let mut n = 0usize;
     for a in 0..3 {
@@ -368,7 +369,7 @@ impl Medium {
                 2
             };
             let t_exit = t_next[ax];
-            if !(t_exit < b) {
+            if t_exit >= b || t_exit.is_nan() {
                 break;
             }
             cell[ax] = if di[ax] > 0.0 {

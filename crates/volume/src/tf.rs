@@ -111,7 +111,7 @@ impl TransferFunction {
         if x.is_nan() {
             return [0.0; 4];
         }
-        let f = x.max(0.0).min(1.0) * (TABLE - 1) as f32;
+        let f = x.clamp(0.0, 1.0) * (TABLE - 1) as f32;
         let i = (f as usize).min(TABLE - 2);
         let w = f - i as f32;
         let (a, b) = (self.table[i], self.table[i + 1]);
