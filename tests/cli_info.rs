@@ -6,7 +6,8 @@ fn info(path: &str) -> serde_json::Value {
 
 #[test]
 fn info_json_keys_and_demo_counts() {
-    let v = info("demo");
+    let v: serde_json::Value =
+        serde_json::from_str(&ok(&["info", "demo", "--json", "--bvh"])).unwrap();
     for k in [
         "points",
         "links",
@@ -57,7 +58,7 @@ fn info_counts_real_swc() {
 
 #[test]
 fn text_info_is_readable() {
-    let out = ok(&["info", "demo"]);
+    let out = ok(&["info", "demo", "--bvh"]);
     assert!(out.contains("bifurcations") && out.contains("bytes/link"));
 }
 

@@ -11,6 +11,7 @@ mod cli_info;
 mod cli_mesh;
 mod cli_outputs;
 mod cli_peers;
+mod cli_prebuilt;
 mod cli_render;
 mod cli_sample;
 mod cli_scene;

@@ -54,7 +54,16 @@ pub fn build(
     meshes: Vec<gtubes_world::ContextMesh>,
     settings: &mut gtubes_render::RenderSettings,
 ) -> Result<Built> {
-    let scene = build_scene(tubes);
+    assemble(req, build_scene(tubes), meshes, settings)
+}
+
+/// [`build`] for a scene already built (a prebuilt `.gtscene`).
+pub fn assemble(
+    req: &gtubes_request::Request,
+    scene: gtubes_scene::Scene,
+    meshes: Vec<gtubes_world::ContextMesh>,
+    settings: &mut gtubes_render::RenderSettings,
+) -> Result<Built> {
     if req.context.is_empty() {
         return Ok(Built::Tubes(Box::new(scene)));
     }
@@ -141,4 +150,44 @@ pub fn camera(
         );
     }
     Ok(cam)
+}
+
+/// Opens `input` when it is a prebuilt scene (`.gtscene`), refusing what would change its
+/// geometry (style flags, `--min-pixel-width`): that is fixed when `gtubes build` built it.
+pub fn open_prebuilt(
+    req: &gtubes_request::Request,
+    input: &str,
+) -> Result<Option<gtubes_request::prebuilt::Prebuilt>> {
+    if !gtubes_request::prebuilt::is_prebuilt(input) {
+        return Ok(None);
+    }
+    if req.data.iter().any(|d| d.style.changes_anything()) {
+        anyhow::bail!(
+            "{input}: a prebuilt scene's geometry and colours are fixed; give the style flags \
+             (radius, colour, selection) to `gtubes build`"
+        );
+    }
+    if req.render.min_pixel_width != 0.0 {
+        anyhow::bail!(
+            "{input}: --min-pixel-width widens the tubes, which a prebuilt scene cannot; give \
+             it the input instead"
+        );
+    }
+    Ok(Some(gtubes_request::prebuilt::open(std::path::Path::new(
+        input,
+    ))?))
+}
+
+/// [`camera`] for a prebuilt scene: the pose `camera` gives for the tubes it was built from.
+pub fn camera_prebuilt(
+    req: &gtubes_request::Request,
+    p: &gtubes_request::prebuilt::Prebuilt,
+    meshes: &[gtubes_world::ContextMesh],
+) -> Result<gtubes_render::Camera> {
+    let bounds = p
+        .bounds()
+        .union(&gtubes_request::context::mesh_bounds(meshes));
+    let mut outline = p.outline.clone();
+    outline.extend(gtubes_request::context::mesh_outline(meshes));
+    Ok(req.camera.camera_from(bounds, &outline, p.centroid)?)
 }

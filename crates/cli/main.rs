@@ -36,6 +36,10 @@ fn main() {
             a.explicit = explicit;
             cmd::info::run(&a)
         }
+        flags::Command::Build(mut a) => {
+            a.explicit = explicit;
+            cmd::build::run(&a)
+        }
         flags::Command::View(mut a) => {
             a.explicit = explicit;
             cmd::view::run(&a)

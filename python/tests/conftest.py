@@ -53,7 +53,8 @@ def cli():
 @pytest.fixture(scope="session")
 def cli_info(cli):
     def info(path, *flags):
-        return json.loads(cli("info", path, "--json", *flags).stdout)
+        # --bvh: Scene.info() reports the built scene's BVH, which `info` builds on request.
+        return json.loads(cli("info", path, "--json", "--bvh", *flags).stdout)
 
     return info
 

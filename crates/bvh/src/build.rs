@@ -716,7 +716,7 @@ pub(crate) fn build(
         |a, b| (a.0.union(&b.0), a.1.union(&b.1)),
     );
     if n == 0 {
-        return (Nodes::N4(vec![Node4::UNUSED]), Vec::new(), Aabb::EMPTY);
+        return (Nodes::N4(vec![Node4::UNUSED].into()), Vec::new(), Aabb::EMPTY);
     }
     let mut bin: Vec<MaybeUninit<BNode>> = Vec::with_capacity(n - 1);
     // SAFETY: `MaybeUninit` needs no initialisation; `subtree` writes every entry it reaches and
@@ -737,9 +737,9 @@ pub(crate) fn build(
         let bin: &[BNode] =
             unsafe { std::slice::from_raw_parts(bin.as_ptr() as *const BNode, bin.len()) };
         if wide8 {
-            Nodes::N8(flatten(bin, n, &leaf_box, lo, hi))
+            Nodes::N8(flatten(bin, n, &leaf_box, lo, hi).into())
         } else {
-            Nodes::N4(flatten(bin, n, &leaf_box, lo, hi))
+            Nodes::N4(flatten(bin, n, &leaf_box, lo, hi).into())
         }
     };
     drop(bin);

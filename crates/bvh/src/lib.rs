@@ -43,7 +43,7 @@ mod simd;
 mod traverse;
 mod validate;
 
-use gtubes_math::{Aabb, Ray};
+use gtubes_math::{Aabb, Ray, Store};
 pub use node::{Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
 pub use ordered::{Cull, OrderedScratch};
 
@@ -83,9 +83,9 @@ impl Default for BuildOptions {
 #[derive(Clone, Debug)]
 pub(crate) enum Nodes {
     /// 4-wide nodes: the SSE (x86-64) or portable traversal.
-    N4(Vec<Node4>),
+    N4(Store<Node4>),
     /// 8-wide nodes: built only when the CPU has AVX2, traced only with the AVX2 traversal.
-    N8(Vec<Node8>),
+    N8(Store<Node8>),
 }
 
 /// True when this CPU runs the 8-wide AVX2 traversal.
@@ -291,6 +291,43 @@ impl Bvh {
             Nodes::N8(n) => unsafe { ordered::ordered8(n, ray, t_min, t_max, scratch, leaf) },
             #[cfg(not(target_arch = "x86_64"))]
             Nodes::N8(_) => unreachable!("8-wide nodes need x86-64 AVX2"),
+        }
+    }
+
+    /// A tree from stored 4-wide nodes (a prebuilt scene) over `n_slots` slots with `bounds`,
+    /// after the structural checks that make traversing it safe (every child index in range,
+    /// a tree no deeper than the stack bound, leaves within `n_slots`; O(nodes), the boxes
+    /// unread). The slot order is not kept.
+    pub fn from_stored4(nodes: Store<Node4>, n_slots: usize, bounds: Aabb) -> Result<Bvh, String> {
+        validate::structure(&nodes, n_slots)?;
+        Ok(Self::stored(Nodes::N4(nodes), n_slots, bounds))
+    }
+
+    /// [`Bvh::from_stored4`] for 8-wide nodes; fails on a CPU without AVX2 (the only traversal
+    /// of 8-wide nodes).
+    pub fn from_stored8(nodes: Store<Node8>, n_slots: usize, bounds: Aabb) -> Result<Bvh, String> {
+        if !has_avx2() {
+            return Err("8-wide nodes need a CPU with AVX2, and this one has none".into());
+        }
+        validate::structure(&nodes, n_slots)?;
+        Ok(Self::stored(Nodes::N8(nodes), n_slots, bounds))
+    }
+
+    fn stored(nodes: Nodes, n_slots: usize, bounds: Aabb) -> Bvh {
+        Bvh {
+            nodes,
+            order: Vec::new(),
+            n_slots,
+            bounds,
+        }
+    }
+
+    /// The node array as bytes, root first, as [`Bvh::from_stored4`] or
+    /// [`Bvh::from_stored8`] (by [`Bvh::width`]) takes it back.
+    pub fn node_bytes(&self) -> &[u8] {
+        match &self.nodes {
+            Nodes::N4(n) => n.as_bytes(),
+            Nodes::N8(n) => n.as_bytes(),
         }
     }
 

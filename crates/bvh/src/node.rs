@@ -77,6 +77,12 @@ pub struct Node8 {
 }
 
 const _: () = assert!(std::mem::size_of::<Node8>() == 224);
+
+// SAFETY: `repr(C)` arrays of `f32` and `u32` filling the size exactly (112 and 224 bytes, the
+// alignment dividing both), so no padding and no invalid bit patterns.
+unsafe impl gtubes_math::Plain for Node4 {}
+// SAFETY: as above.
+unsafe impl gtubes_math::Plain for Node8 {}
 const _: () = assert!(std::mem::align_of::<Node8>() == 32);
 
 /// What the collapse, the flatten and `validate` need of a wide node, for both widths.

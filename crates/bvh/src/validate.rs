@@ -96,3 +96,47 @@ pub(crate) fn validate<N: WideNode>(
     }
     Ok(())
 }
+
+/// The checks that make traversal of a stored tree (a prebuilt scene read from disk) safe,
+/// without the primitives' boxes: a root exists, every child index names a node, the nodes
+/// reached from the root form a tree (none reached twice, so no cycle) no deeper than
+/// [`MAX_DEPTH`] (the traversal stacks' bound), and every leaf lies within `n_slots`. A box
+/// that does not contain its children is not checked here: it loses hits, it cannot read out
+/// of bounds. O(nodes); reads only the child codes.
+pub(crate) fn structure<N: WideNode>(nodes: &[N], n_slots: usize) -> Result<(), String> {
+    if nodes.is_empty() {
+        return Err("no root node".into());
+    }
+    let mut seen = vec![false; nodes.len()];
+    let mut stack = vec![(0u32, 1u32)];
+    while let Some((ni, depth)) = stack.pop() {
+        if depth > MAX_DEPTH {
+            return Err(format!("depth {depth} exceeds the bound {MAX_DEPTH}"));
+        }
+        if std::mem::replace(&mut seen[ni as usize], true) {
+            return Err(format!("node {ni} reached twice"));
+        }
+        for (i, &code) in nodes[ni as usize].codes().iter().enumerate() {
+            if code == EMPTY {
+                continue;
+            }
+            if !is_leaf(code) {
+                if code as usize >= nodes.len() {
+                    return Err(format!(
+                        "node {ni} child {i}: index {code} out of range ({} nodes)",
+                        nodes.len()
+                    ));
+                }
+                stack.push((code, depth + 1));
+                continue;
+            }
+            let (first, count) = leaf_range(code);
+            if first as usize + count as usize > n_slots {
+                return Err(format!(
+                    "node {ni} child {i}: leaf [{first}, +{count}) out of range ({n_slots} slots)"
+                ));
+            }
+        }
+    }
+    Ok(())
+}

@@ -44,18 +44,38 @@ fn time_frames(frames: usize, mut frame: impl FnMut()) -> (f64, f64) {
     (median(&mut wall), median(&mut cpu))
 }
 
+/// What bench times: loaded tubes (built in the timing) or a prebuilt scene (mapped).
+enum Input<'a> {
+    Tubes(&'a Loaded),
+    Prebuilt(gtubes_request::prebuilt::Prebuilt),
+}
+
 /// The shipped scene through the shipped renderer (any `--renderer`).
-fn bench_shipped(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report> {
-    let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
-    let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
-    let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
+fn bench_shipped(a: &BenchArgs, req: &Request, input: Input) -> Result<Report> {
+    let (scene, build_s, build_cpu, tubes, prebuilt) = match input {
+        Input::Tubes(input) => {
+            let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+            let scene = gtubes_scene::Scene::build(&input.tubes); // no spinner inside a timing
+            let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
+            (scene, build_s, build_cpu, Some(&input.tubes), None)
+        }
+        // Mapped, not built: its load time is the whole of it.
+        Input::Prebuilt(p) => (p.scene, 0.0, 0.0, None, Some((p.outline, p.centroid))),
+    };
     // Context meshes (`--mesh`) are loaded and built outside the timed build.
     let meshes = req.context.load_meshes(&gtubes_request::Quiet)?;
     let bounds = scene
         .bounds()
         .union(&gtubes_request::context::mesh_bounds(&meshes));
-    let outline = gtubes_request::context::mesh_outline(&meshes);
-    let cam = req.camera.camera_with(&input.tubes, bounds, &outline)?;
+    let mut outline = gtubes_request::context::mesh_outline(&meshes);
+    let cam = match (tubes, prebuilt) {
+        (Some(tubes), _) => req.camera.camera_with(tubes, bounds, &outline)?,
+        (None, Some((tube_outline, centroid))) => {
+            outline.extend(tube_outline);
+            req.camera.camera_from(bounds, &outline, centroid)?
+        }
+        (None, None) => unreachable!("a scene comes from tubes or a prebuilt file"),
+    };
     if a.camera.print_camera {
         // stderr: stdout is the report (one JSON object with --json).
         eprintln!("{}", cam.to_args());
@@ -233,7 +253,29 @@ pub fn run(a: &BenchArgs) -> Result<()> {
             "--min-pixel-width changes the geometry for an image: use it with render or view"
         );
     }
-    let input = req.load(&job::Stderr)?;
+    let t0 = Instant::now();
+    let mut prebuilt = job::open_prebuilt(&req, &a.input)?;
+    let input = match prebuilt {
+        Some(_) => {
+            if a.tessellate || a.variant.is_some() {
+                anyhow::bail!(
+                    "{}: a prebuilt scene benches the shipped tube scene only (no --tessellate, \
+                     --variant)",
+                    a.input
+                );
+            }
+            // The scene holds the tubes; this tube set stays empty.
+            Loaded {
+                tubes: gtubes_request::TubeSet::default(),
+                load_s: t0.elapsed().as_secs_f64(),
+            }
+        }
+        None => req.load(&job::Stderr)?,
+    };
+    let points = match &prebuilt {
+        Some(p) => p.scene.points(),
+        None => input.tubes.len(),
+    };
     let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
     if req.volume.is_some() && (a.tessellate || a.variant.is_some()) {
         anyhow::bail!(
@@ -253,7 +295,10 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     }
     let report = job::with_threads(Some(threads), || -> Result<_> {
         match a.variant {
-            None => bench_shipped(a, &req, &input),
+            None => match prebuilt.take() {
+                Some(p) => bench_shipped(a, &req, Input::Prebuilt(p)),
+                None => bench_shipped(a, &req, Input::Tubes(&input)),
+            },
             Some(v) => bench_variant(a, &req, &input, v),
         }
     })??;
@@ -277,7 +322,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         let v = json!({
             "harness": "gtubes", "renderer": renderer,
             "fps": 1.0 / frame_s, "input": a.input, "width": w, "height": h, "threads": threads,
-            "points": input.tubes.len(), "links": mem.links,
+            "points": points, "links": mem.links,
             "load_s": input.load_s, "build_s": build_s, "build_cpu_s": build_cpu,
             "frame_s": frame_s, "cpu_s": cpu_s, "mrays_per_s": mrays, "mrays_cpu": mrays_cpu,
             "hits": hits, "bytes_per_link": mem.bytes_per_link(),
@@ -290,7 +335,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         println!(
             "input        {}  ({} points, {} links)",
             a.input,
-            input.tubes.len(),
+            points,
             mem.links
         );
         println!(

@@ -14,25 +14,31 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         ..Default::default()
     };
     let req = crate::request::open(&a.input, &o)?;
+    if gtubes_request::prebuilt::is_prebuilt(&a.input) {
+        return prebuilt(a, &req);
+    }
+    if a.verify {
+        anyhow::bail!("--verify checks a prebuilt .gtscene; {} is not one", a.input);
+    }
     let input = req.load(&job::Stderr)?;
-    // A data file (not a scene file): what it holds besides the geometry (attributes, SWC
-    // types, header), from the file as loaded before styling (read a second time, quietly).
-    let file = if a.input.to_ascii_lowercase().ends_with(".toml") {
-        None
-    } else {
-        Some(describe(&gtubes_request::sample::load_sampled(
-            &a.input,
-            &req.data[0].style,
-            &gtubes_request::Quiet,
-        )?))
-    };
+    let file = file_info(&a.input, &req)?;
     let s = input.tubes.stats();
-    let mem = job::with_threads(a.threads, || job::build_scene(&input.tubes).memory())?;
+    // The BVH is built only on request (`--bvh`): at 200M links it takes minutes.
+    let mem = if a.bvh {
+        Some(job::with_threads(a.threads, || {
+            job::build_scene(&input.tubes).memory()
+        })?)
+    } else {
+        None
+    };
     let b = s.bounds;
     // Per-point opacity (a scene file's `opacity`, --opacity-by): its range, or none (opaque).
     let opacity = info::opacity_range(&input.tubes);
     if a.json {
-        let mut v = info::summary(&a.input, &input.tubes, &mem);
+        let mut v = match &mem {
+            Some(mem) => info::summary(&a.input, &input.tubes, mem),
+            None => info::summary_unbuilt(&a.input, &input.tubes),
+        };
         if let Some(f) = &file {
             f.add_to(&mut v);
         }
@@ -69,16 +75,23 @@ pub fn run(a: &InfoArgs) -> Result<()> {
     if let Some((lo, hi)) = opacity {
         println!("opacity        {lo} .. {hi}  (per point)");
     }
-    println!("geometry       {} bytes", mem.geometry);
-    println!("bvh            {} bytes", mem.bvh);
+    let unbuilt = || {
+        gtubes_scene::Scene::memory_unbuilt(&input.tubes, &gtubes_scene::SceneOptions::default())
+    };
+    let m = mem.unwrap_or_else(unbuilt);
+    println!("geometry       {} bytes", m.geometry);
+    if mem.is_some() {
+        println!("bvh            {} bytes", m.bvh);
+    } else {
+        println!("bvh            not built (--bvh builds it to report its size)");
+    }
     println!(
         "render data    {} bytes  (colours, materials, index maps)",
-        mem.attributes
+        m.attributes
     );
-    println!(
-        "bytes/link     {:.2}  (geometry + BVH)",
-        mem.bytes_per_link()
-    );
+    if mem.is_some() {
+        println!("bytes/link     {:.2}  (geometry + BVH)", m.bytes_per_link());
+    }
     if let Some(f) = &file {
         if f.attributes.is_empty() {
             println!("attributes     none");
@@ -89,6 +102,118 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         }
         print_header(&f.header);
     }
+    Ok(())
+}
+
+/// What a data file (not a scene file) holds besides the geometry (attributes, SWC types,
+/// header), from the file as loaded before styling (read a second time, quietly).
+pub(crate) fn file_info(
+    input: &str,
+    req: &gtubes_request::Request,
+) -> Result<Option<info::FileInfo>> {
+    if gtubes_request::is_scene(input) {
+        return Ok(None);
+    }
+    Ok(Some(describe(&gtubes_request::sample::load_sampled(
+        input,
+        &req.data[0].style,
+        &gtubes_request::Quiet,
+    )?)))
+}
+
+/// `info` of a prebuilt scene: the description saved with it (no load, no build), the BVH's
+/// figures included; `--verify` checks every section's checksum first.
+fn prebuilt(a: &InfoArgs, req: &gtubes_request::Request) -> Result<()> {
+    if a.verify {
+        gtubes_scene::verify_scene_file(std::path::Path::new(&a.input))?;
+    }
+    let p = job::open_prebuilt(req, &a.input)?.expect("a prebuilt scene");
+    let v = &p.info;
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(v)?);
+        return Ok(());
+    }
+    // JSON numbers from f32 print as the f32 they were.
+    let f = |k: &str| v[k].as_f64().map_or("?".into(), |x| (x as f32).to_string());
+    let u = |k: &str| v[k].as_u64().map_or("?".into(), |x| x.to_string());
+    println!("input          {}  (prebuilt scene)", a.input);
+    println!("source         {}", v["source"].as_str().unwrap_or("?"));
+    println!("points         {}", u("points"));
+    println!(
+        "links          {}  ({} cylinders, {} cones, {} degenerate)",
+        u("links"),
+        u("cylinders"),
+        u("cones"),
+        u("degenerate")
+    );
+    println!("roots          {}  (lines or trees)", u("roots"));
+    let types: Vec<String> = v["swc_types"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|t| format!("{} {}", t["points"], t["name"].as_str().unwrap_or("")))
+        .collect();
+    if !types.is_empty() {
+        println!("swc types      {}", types.join(", "));
+    }
+    println!("bifurcations   {}", u("bifurcations"));
+    let b = p.bounds();
+    if b.is_empty() {
+        println!("bounds         empty");
+    } else {
+        println!(
+            "bounds         [{}, {}, {}] .. [{}, {}, {}]",
+            b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z
+        );
+    }
+    println!("radius         {} .. {}", f("radius_min"), f("radius_max"));
+    if v["opacity_min"].is_number() {
+        println!(
+            "opacity        {} .. {}  (per point)",
+            f("opacity_min"),
+            f("opacity_max")
+        );
+    }
+    let m = p.scene.memory();
+    println!("geometry       {} bytes", m.geometry);
+    println!(
+        "bvh            {} bytes  ({} nodes, {}-wide)",
+        m.bvh,
+        p.scene.bvh_nodes(),
+        p.scene.bvh_width()
+    );
+    println!(
+        "render data    {} bytes  (colours, materials, index maps)",
+        m.attributes
+    );
+    println!("bytes/link     {:.2}  (geometry + BVH)", m.bytes_per_link());
+    let attrs = v["attributes"].as_array().cloned().unwrap_or_default();
+    if v["attributes"].is_array() && attrs.is_empty() {
+        println!("attributes     none");
+    }
+    for (k, at) in attrs.iter().enumerate() {
+        let label = if k == 0 { "attributes" } else { "" };
+        let range = match (at["min"].as_f64(), at["max"].as_f64()) {
+            (Some(lo), Some(hi)) => format!("{} .. {}", lo as f32, hi as f32),
+            _ => "no finite value".into(),
+        };
+        let ty = at["type"].as_str().unwrap_or("?");
+        let ty = match at["components"].as_u64() {
+            Some(1) => ty.to_string(),
+            c => format!("{ty} x{}", c.unwrap_or(0)),
+        };
+        println!(
+            "{label:<14} {}  ({ty}, per {})  {range}",
+            at["name"].as_str().unwrap_or("?"),
+            at["per"].as_str().unwrap_or("?")
+        );
+    }
+    print_header(&v["header"]);
+    let bo = &v["build"];
+    println!(
+        "built with     max_leaf {}, traversal_cost {}, bins {}",
+        bo["max_leaf"], bo["traversal_cost"], bo["bins"]
+    );
     Ok(())
 }
 

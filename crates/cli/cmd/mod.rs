@@ -1,3 +1,4 @@
+pub mod build;
 pub mod bench;
 pub mod bench_mesh;
 pub mod convert;

@@ -108,19 +108,31 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     for p in outputs.paths(a) {
         temps.push(staged.add(p)?);
     }
-    let mut input = req.load(&job::Stderr)?;
+    let prebuilt = job::open_prebuilt(&req, &a.input)?;
+    let mut input = match prebuilt {
+        Some(_) => None,
+        None => Some(req.load(&job::Stderr)?),
+    };
     let volume = match &req.volume {
         Some(v) => Some(v.load(&job::Stderr)?),
         None => None,
     };
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let meshes = req.context.load_meshes(&job::Stderr)?;
-        let cam = job::camera(&req, &mut input.tubes, &meshes)?;
+        let cam = match (&prebuilt, &mut input) {
+            (Some(p), _) => job::camera_prebuilt(&req, p, &meshes)?,
+            (None, Some(input)) => job::camera(&req, &mut input.tubes, &meshes)?,
+            (None, None) => unreachable!("tubes are loaded when there is no prebuilt scene"),
+        };
         if a.camera.print_camera {
             println!("{}", cam.to_args());
         }
         let mut settings = req.settings(&cam)?;
-        let built = job::build(&req, &input.tubes, meshes, &mut settings)?;
+        let built = match (prebuilt, &input) {
+            (Some(p), _) => job::assemble(&req, p.scene, meshes, &mut settings)?,
+            (None, Some(input)) => job::build(&req, &input.tubes, meshes, &mut settings)?,
+            (None, None) => unreachable!("tubes are loaded when there is no prebuilt scene"),
+        };
         // Each combination monomorphised: the tube-only scene stays the plain `Scene`.
         match (volume, built) {
             (Some(v), job::Built::Tubes(t)) => {

@@ -29,6 +29,13 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     o.renderer = ex.has("renderer").then(|| a.renderer.into());
     o.opacity = ex.has("opacity").then_some(a.opacity);
     o.transparency = ex.has("transparency").then(|| a.transparency.into());
+    if gtubes_request::prebuilt::is_prebuilt(&a.input) {
+        anyhow::bail!(
+            "{}: gtubes view rebuilds the geometry (its +/- keys change the radius), so it reads \
+             the input the scene was built from; a prebuilt scene is for render, bench and info",
+            a.input
+        );
+    }
     let req = crate::request::open(&a.input, &o)?;
     let c = &req.camera;
     // Sampled volumes are attributes the viewer's own loader would not add: load through the

@@ -165,6 +165,29 @@ pub struct InfoArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Build the BVH to report its size (a prebuilt .gtscene has it without a build).
+    #[arg(long)]
+    pub bvh: bool,
+    /// For a .gtscene: check the checksum of every section too (reads the whole file).
+    #[arg(long)]
+    pub verify: bool,
+    /// Worker threads for the BVH build (default: all cores).
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Flags typed on the command line (filled in by `main`).
+    #[arg(skip)]
+    pub explicit: Explicit,
+}
+
+#[derive(Args, Debug, Clone)]
+pub struct BuildArgs {
+    /// Input file, scene file (.toml) or `demo`.
+    pub input: String,
+    /// The prebuilt scene to write (.gtscene).
+    #[arg(short, long)]
+    pub output: std::path::PathBuf,
+    #[command(flatten)]
+    pub style: StyleArgs,
     /// Worker threads for the BVH build (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

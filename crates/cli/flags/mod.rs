@@ -31,8 +31,11 @@ pub enum Command {
     /// Open INPUT in an interactive window: orbit (left drag), pan (right drag), zoom (wheel),
     /// fly (WASD/QE), R renderer, +/- radius, P screenshot, C print camera, Esc quit.
     View(ViewArgs),
-    /// Print counts, bounds and memory of INPUT.
+    /// Print counts, bounds and memory of INPUT (the BVH's with --bvh, or from a .gtscene).
     Info(InfoArgs),
+    /// Build the scene of INPUT (with the style flags) and write it as a prebuilt .gtscene,
+    /// which render, bench, view and info memory-map: no parse, no BVH build.
+    Build(BuildArgs),
     /// Measure load, BVH build and frame times of INPUT.
     Bench(BenchArgs),
     /// Convert INPUT to OUTPUT (.gtubes, .swc, .vtk, .tubes, .trk, .tck or .trx, by extension), applying the

@@ -7,12 +7,14 @@ mod quadratic;
 mod ray;
 mod sphere;
 pub mod srgb;
+mod store;
 
 pub use aabb::Aabb;
 pub use glam::Vec3;
 pub use quadratic::solve_quadratic;
 pub use ray::Ray;
 pub use sphere::Sphere;
+pub use store::{Plain, Store};
 
 /// Runs the README's usage example as a doctest, so it cannot rot.
 #[cfg(doctest)]

@@ -122,7 +122,7 @@ fn rotate(v: [f64; 3], k: [f64; 3], deg: f64) -> [f64; 3] {
 }
 
 /// Mean of the control points' centres, or `None` without points.
-fn centroid(tubes: &TubeSet) -> Option<[f64; 3]> {
+pub(crate) fn centroid(tubes: &TubeSet) -> Option<[f64; 3]> {
     if tubes.is_empty() {
         return None;
     }
@@ -168,6 +168,39 @@ impl CameraRequest {
         bounds: Aabb,
         extra: &[([f64; 3], f64)],
     ) -> Result<Pose, RequestError> {
+        self.pose_from(
+            bounds,
+            || {
+                let mut outline = Fit::outline(tubes.points());
+                outline.extend_from_slice(extra);
+                outline
+            },
+            || centroid(tubes),
+        )
+    }
+
+    /// The camera for a prebuilt scene (`crate::prebuilt`): the same pose as
+    /// [`CameraRequest::camera_with`] gives for the tubes, from what the scene file keeps of
+    /// them (their bounds, their outline in input order and their centroid).
+    pub fn camera_from(
+        &self,
+        bounds: Aabb,
+        outline: &[([f64; 3], f64)],
+        centroid: Option<[f64; 3]>,
+    ) -> Result<Camera, RequestError> {
+        let p = self.pose_from(bounds, || outline.to_vec(), || centroid)?;
+        let (w, h) = self.size;
+        Camera::look_at(p.eye, p.target, p.up, self.fovy, w, h).map_err(RequestError::Camera)
+    }
+
+    /// The pose from the tubes' bounds, their outline and their centroid (each computed only
+    /// when the preset needs it).
+    fn pose_from(
+        &self,
+        bounds: Aabb,
+        outline: impl FnOnce() -> Vec<([f64; 3], f64)>,
+        centroid: impl FnOnce() -> Option<[f64; 3]>,
+    ) -> Result<Pose, RequestError> {
         let a = self;
         let up = a.up();
         if !(a.fovy > 0.0 && a.fovy < 180.0) {
@@ -196,14 +229,13 @@ impl CameraRequest {
                 match a.preset {
                     CameraPreset::Far => {
                         let (w, h) = a.size;
-                        let mut outline = Fit::outline(tubes.points());
-                        outline.extend_from_slice(extra);
+                        let outline = outline();
                         let aspect = w.max(1) as f64 / h.max(1) as f64;
                         Fit::tight(bounds, &outline, a.view, up, a.fovy, aspect)
                     }
                     CameraPreset::Peers => fit.pose(a.view, up),
                     CameraPreset::Near => Fit::pose_at(
-                        centroid(tubes).unwrap_or(fit.center),
+                        centroid().unwrap_or(fit.center),
                         NEAR_FRACTION * fit.distance,
                         a.view,
                         up,

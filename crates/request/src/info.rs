@@ -34,6 +34,16 @@ pub fn summary(input: &str, tubes: &TubeSet, mem: &MemoryReport) -> Value {
     })
 }
 
+/// [`summary`] without a BVH build: the memory of the scene as
+/// `gtubes_scene::Scene::memory_unbuilt` gives it, `bvh_bytes` and `bytes_per_link` `null`.
+pub fn summary_unbuilt(input: &str, tubes: &TubeSet) -> Value {
+    let mem = gtubes_scene::Scene::memory_unbuilt(tubes, &gtubes_scene::SceneOptions::default());
+    let mut v = summary(input, tubes, &mem);
+    v["bvh_bytes"] = json!(null);
+    v["bytes_per_link"] = json!(null);
+    v
+}
+
 /// The smallest and largest per-point opacity, or `None` (no per-point opacity: opaque).
 pub fn opacity_range(tubes: &TubeSet) -> Option<(f32, f32)> {
     tubes

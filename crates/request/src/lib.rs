@@ -32,6 +32,7 @@ pub mod camera;
 pub mod context;
 pub mod info;
 mod merge;
+pub mod prebuilt;
 pub mod sample;
 pub mod scenefile;
 mod settings;

@@ -21,6 +21,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod file;
 mod leaf;
 mod memory;
 mod surfaces;
@@ -28,6 +29,9 @@ mod traceable;
 mod with_volume;
 
 pub use gtubes_volume::{MarchQuery, Span};
+pub use file::{
+    is_scene_file, verify_scene_file, SceneExtras, SceneFileError, SCENE_MAGIC, SCENE_VERSION,
+};
 pub use memory::MemoryReport;
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
 pub use traceable::Traceable;
@@ -35,7 +39,7 @@ pub use with_volume::{WithVolume, SLICE_SLOTS};
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_geom::Surface;
-use gtubes_math::{srgb, Aabb, Ray, Sphere, Vec3};
+use gtubes_math::{srgb, Aabb, Ray, Sphere, Store, Vec3};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 use rayon::prelude::*;
 
@@ -70,22 +74,22 @@ pub struct Hit {
 
 /// Tube set + BVH, in BVH order.
 pub struct Scene {
-    spheres: Vec<Sphere>,
-    parent: Vec<u32>,
+    spheres: Store<Sphere>,
+    parent: Store<u32>,
     /// sRGB-encoded colour per point (4 B instead of 12 B; decoded per hit), empty if none.
-    colors: Vec<[u8; 4]>,
+    colors: Store<[u8; 4]>,
     /// Opacity per point as unorm16 (precise enough for the 1% opacities of dense tractography,
     /// half the bytes of f32), empty when the set is opaque.
-    alpha: Vec<u16>,
+    alpha: Store<u16>,
     /// Material id per slot, kept only when the points use more than one id (2 B per point
     /// then, none otherwise).
-    material: Vec<u16>,
+    material: Store<u16>,
     /// The id of every point when `material` is empty.
     uniform_material: u16,
     /// One more than the largest material id used (what the material list must cover).
     material_count: u32,
     /// Input index of each slot, kept only on request (4 B per point).
-    input_index: Vec<u32>,
+    input_index: Store<u32>,
     bvh: Bvh,
     links: usize,
     default_color: [f32; 3],
@@ -179,14 +183,14 @@ impl Scene {
         bvh.drop_order();
         let links = set.parent().iter().filter(|&&p| p != NO_PARENT).count();
         Scene {
-            spheres,
-            parent,
-            colors,
-            alpha,
-            material,
+            spheres: spheres.into(),
+            parent: parent.into(),
+            colors: colors.into(),
+            alpha: alpha.into(),
+            material: material.into(),
             uniform_material,
             material_count,
-            input_index,
+            input_index: input_index.into(),
             bvh,
             links,
             default_color: opts.default_color,
@@ -201,6 +205,21 @@ impl Scene {
     /// Number of control points.
     pub fn points(&self) -> usize {
         self.spheres.len()
+    }
+
+    /// Slots per BVH node: 8 (AVX2) or 4.
+    pub fn bvh_width(&self) -> usize {
+        self.bvh.width()
+    }
+
+    /// Number of BVH nodes.
+    pub fn bvh_nodes(&self) -> usize {
+        self.bvh.node_count()
+    }
+
+    /// True when the big arrays are views into a mapped `.gtscene` ([`Scene::open`]).
+    pub fn is_mapped(&self) -> bool {
+        self.spheres.is_shared()
     }
 
     /// Number of links.
@@ -219,6 +238,24 @@ impl Scene {
                 + self.material.len() * std::mem::size_of::<u16>()
                 + self.input_index.len() * 4,
             links: self.links,
+        }
+    }
+
+    /// What [`Scene::memory`] reports for the scene `build_with(set, opts)` would build,
+    /// without building it: geometry and attributes exactly (the same rules), `bvh` 0 (only a
+    /// build knows its node count).
+    pub fn memory_unbuilt(set: &TubeSet, opts: &SceneOptions) -> MemoryReport {
+        let n = set.points().len();
+        let first = set.material().first().copied().unwrap_or(0);
+        let per_point = |keep: bool, bytes: usize| if keep { n * bytes } else { 0 };
+        MemoryReport {
+            geometry: n * (std::mem::size_of::<Sphere>() + std::mem::size_of::<u32>()),
+            bvh: 0,
+            attributes: per_point(!set.colors().is_empty(), 4)
+                + per_point(!set.opacity().is_empty(), 2)
+                + per_point(set.material().iter().any(|&m| m != first), 2)
+                + per_point(opts.keep_input_index, 4),
+            links: set.parent().iter().filter(|&&p| p != NO_PARENT).count(),
         }
     }
 
@@ -361,6 +398,23 @@ mod tests {
             let a = one.closest(&ray, 0.0, f32::INFINITY).unwrap();
             let b = many.closest(&ray, 0.0, f32::INFINITY).unwrap();
             assert_eq!((a.material, b.material), (3, (i % 3) as u16));
+        }
+    }
+
+    /// The estimate without a build is the built scene's memory less its BVH.
+    #[test]
+    fn memory_unbuilt_is_the_built_memory_without_the_bvh() {
+        let plain = gtubes_gen::y_branch();
+        let n = plain.len();
+        let colored = plain.clone().with_colors(vec![[0.5, 0.2, 0.1]; n]).unwrap();
+        let ids: Vec<u16> = (0..n).map(|i| (i % 2) as u16).collect();
+        let many = plain.clone().with_materials(ids).unwrap();
+        for set in [plain, colored, many] {
+            let opts = SceneOptions::default();
+            let built = Scene::build_with(&set, &opts).memory();
+            let est = Scene::memory_unbuilt(&set, &opts);
+            assert!(built.bvh > 0);
+            assert_eq!(est, MemoryReport { bvh: 0, ..built });
         }
     }
 

@@ -1,0 +1,124 @@
+//! Prebuilt scenes (`.gtscene`, `gtubes build`): the built [`Scene`] of a request's tubes
+//! saved with what the front ends need besides it: the `info --json` description of the
+//! input (so `gtubes info` answers from the file), the build options, and what the camera fit
+//! reads of the tubes (their outline in input order and their centroid), so that rendering the
+//! scene file gives the image rendering the input gives, bit for bit.
+//!
+//! The metadata is JSON in the file's metadata section: `{"format": "gtscene", "source":
+//! INPUT, "info": {...}, "build": {...}, "centroid": [x, y, z] | null}`.
+
+use std::path::Path;
+
+use gtubes_math::{Aabb, Sphere, Vec3};
+use gtubes_render::Fit;
+use gtubes_scene::{Scene, SceneExtras};
+use gtubes_tubes::TubeSet;
+use serde_json::{json, Value};
+
+use crate::info::FileInfo;
+use crate::RequestError;
+
+/// The file name extension of prebuilt scenes.
+pub const EXTENSION: &str = "gtscene";
+
+/// True when `input` names a prebuilt scene: a `.gtscene` name, or a file starting with the
+/// scene magic.
+pub fn is_prebuilt(input: &str) -> bool {
+    let p = Path::new(input);
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case(EXTENSION))
+        || gtubes_scene::is_scene_file(p)
+}
+
+/// A scene read back from a `.gtscene`.
+pub struct Prebuilt {
+    /// The scene, its arrays mapped from the file.
+    pub scene: Scene,
+    /// The `gtubes info --json` description of the input it was built from, with `input`
+    /// naming the scene file, `source` the input and the scene's memory figures.
+    pub info: Value,
+    /// The tubes' outline (`Fit::outline` of the points in input order).
+    pub outline: Vec<([f64; 3], f64)>,
+    /// The centroid of the tubes' points.
+    pub centroid: Option<[f64; 3]>,
+}
+
+/// Saves `scene`, built from `tubes` (the request's tubes for `input`), to `path`, with the
+/// info description (`file`: what the data file holds besides the geometry, if it is one).
+pub fn save(
+    path: &Path,
+    input: &str,
+    tubes: &TubeSet,
+    file: Option<&FileInfo>,
+    scene: &Scene,
+    opts: &gtubes_scene::SceneOptions,
+) -> Result<(), RequestError> {
+    let mut info = crate::info::summary(input, tubes, &scene.memory());
+    if let Some(f) = file {
+        f.add_to(&mut info);
+    }
+    let build = &opts.bvh;
+    let meta = json!({
+        "format": "gtscene",
+        "source": input,
+        "info": info,
+        "build": {
+            "max_leaf": build.max_leaf, "traversal_cost": build.traversal_cost,
+            "bins": build.bins, "width": scene.bvh_width(), "nodes": scene.bvh_nodes(),
+        },
+        "centroid": crate::camera::centroid(tubes),
+    });
+    let outline = Fit::outline(tubes.points())
+        .into_iter()
+        .map(|(c, r)| Sphere::new(Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32), r as f32))
+        .collect();
+    let extras = SceneExtras {
+        meta: serde_json::to_vec(&meta).expect("JSON of plain values"),
+        outline,
+    };
+    scene.save(path, &extras).map_err(|e| RequestError::Invalid(e.to_string()))
+}
+
+/// Opens a `.gtscene` (memory-mapped: no parse, no build; see `gtubes_scene::Scene::open`
+/// for what is checked).
+pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
+    let (scene, extras) =
+        Scene::open(path).map_err(|e| RequestError::Invalid(e.to_string()))?;
+    let bad = |m: &str| RequestError::Invalid(format!("{}: metadata: {m}", path.display()));
+    let meta: Value = serde_json::from_slice(&extras.meta).map_err(|e| bad(&e.to_string()))?;
+    if meta["format"] != json!("gtscene") || !meta["info"].is_object() {
+        return Err(bad("not the metadata gtubes writes"));
+    }
+    let mut info = meta["info"].clone();
+    info["source"] = meta["source"].clone();
+    info["input"] = json!(path.display().to_string());
+    info["build"] = meta["build"].clone();
+    let centroid = match &meta["centroid"] {
+        Value::Null => None,
+        v => Some(
+            serde_json::from_value::<[f64; 3]>(v.clone()).map_err(|e| bad(&e.to_string()))?,
+        ),
+    };
+    let outline = extras
+        .outline
+        .iter()
+        .map(|s| {
+            let c = s.center;
+            ([c.x as f64, c.y as f64, c.z as f64], s.radius as f64)
+        })
+        .collect();
+    Ok(Prebuilt {
+        scene,
+        info,
+        outline,
+        centroid,
+    })
+}
+
+impl Prebuilt {
+    /// The bounds of the scene (the tubes' bounds, radii included).
+    pub fn bounds(&self) -> Aabb {
+        self.scene.bounds()
+    }
+}

@@ -1,0 +1,135 @@
+//! `gtubes build` and prebuilt `.gtscene` scenes: rendering one gives the image rendering its
+//! input gives, bit for bit; `info` answers from it without a build; damage is refused with the
+//! file named.
+
+use crate::util::*;
+
+fn json(args: &[&str]) -> serde_json::Value {
+    serde_json::from_str(&ok(args)).unwrap()
+}
+
+/// Renders of the input and of its prebuilt scene, with the same flags: the same PNG bytes
+/// and the same depth buffer, for the ray caster and scivis, with the default (far) camera and
+/// the near one (which reads the points' centroid), with style flags shaping the geometry and
+/// colours.
+#[test]
+fn prebuilt_scene_renders_bit_for_bit_as_its_input() {
+    let d = scratch("prebuilt_render");
+    let trk = data("trk/nibabel_complex.trk");
+    let cases: [(&str, &[&str]); 2] = [
+        ("demo", &["--color-by", "type"]),
+        (&trk, &["--radius", "0.3", "--color-by", "direction"]),
+    ];
+    for (k, (input, style)) in cases.iter().enumerate() {
+        let scene = d.join(format!("s{k}.gtscene"));
+        let scene = scene.to_str().unwrap();
+        let mut build = vec!["build", input, "-o", scene];
+        build.extend_from_slice(style);
+        ok(&build);
+        for (renderer, preset) in [("raycast", "far"), ("scivis", "far"), ("raycast", "near")] {
+            let mut outs = Vec::new();
+            for (tag, src, flags) in [("in", *input, *style), ("pre", scene, &[][..])] {
+                let png = d.join(format!("{k}{renderer}{preset}{tag}.png"));
+                let npy = d.join(format!("{k}{renderer}{preset}{tag}.npy"));
+                let mut args = vec![
+                    "render",
+                    src,
+                    "-o",
+                    png.to_str().unwrap(),
+                    "--depth",
+                    npy.to_str().unwrap(),
+                    "--size",
+                    "96x72",
+                    "--renderer",
+                    renderer,
+                    "--camera-preset",
+                    preset,
+                    "--spp",
+                    "2",
+                ];
+                args.extend_from_slice(flags);
+                ok(&args);
+                outs.push((std::fs::read(&png).unwrap(), std::fs::read(&npy).unwrap()));
+            }
+            assert!(outs[0] == outs[1], "{input} {renderer} {preset}: images differ");
+        }
+    }
+}
+
+/// `info` of the prebuilt scene is `info --bvh` of its input (with the scene file, the source
+/// and the build options added); `info` of the input without `--bvh` builds nothing and has
+/// the same figures but the BVH's.
+#[test]
+fn info_answers_without_a_build() {
+    let d = scratch("prebuilt_info");
+    let input = data("swc/bluepyopt_apic.swc");
+    let scene = d.join("a.gtscene");
+    let scene = scene.to_str().unwrap();
+    ok(&["build", &input, "-o", scene, "--radius-scale", "2"]);
+    let built = json(&["info", &input, "--json", "--bvh", "--radius-scale", "2"]);
+    let unbuilt = json(&["info", &input, "--json", "--radius-scale", "2"]);
+    let mut pre = json(&["info", scene, "--json"]);
+    assert!(built["bvh_bytes"].as_u64().unwrap() > 0);
+    assert_eq!(pre["source"], serde_json::json!(input));
+    assert_eq!(pre["input"], serde_json::json!(scene));
+    assert!(pre["build"]["nodes"].as_u64().unwrap() > 0);
+    for k in ["source", "build"] {
+        pre.as_object_mut().unwrap().remove(k);
+    }
+    pre["input"] = serde_json::json!(input);
+    assert_eq!(pre, built);
+    let (b, u) = (built.as_object().unwrap(), unbuilt.as_object().unwrap());
+    assert_eq!(b.keys().collect::<Vec<_>>(), u.keys().collect::<Vec<_>>());
+    for (k, v) in b {
+        match k.as_str() {
+            "bvh_bytes" | "bytes_per_link" => assert!(u[k].is_null(), "{k}"),
+            _ => assert_eq!(&u[k], v, "{k}"),
+        }
+    }
+    // Text: the same lines, the BVH's from the scene file.
+    let text = ok(&["info", scene]);
+    assert!(text.contains("prebuilt scene") && text.contains("bytes/link"), "{text}");
+    let text = ok(&["info", &input]);
+    assert!(text.contains("not built (--bvh"), "{text}");
+    ok(&["info", scene, "--verify"]);
+}
+
+/// What a prebuilt scene cannot take (style flags, the viewer) and damaged files are refused,
+/// naming the file.
+#[test]
+fn prebuilt_scene_refusals_name_the_file() {
+    let d = scratch("prebuilt_bad");
+    let scene = d.join("a.gtscene");
+    let s = scene.to_str().unwrap();
+    ok(&["build", "demo", "-o", s]);
+    let png = d.join("x.png");
+    let png = png.to_str().unwrap();
+    let e = fails(&["render", s, "-o", png, "--radius", "2"]);
+    assert!(e.contains(s) && e.contains("gtubes build"), "{e}");
+    let e = fails(&["build", "demo", "-o", d.join("x.gtubes").to_str().unwrap()]);
+    assert!(e.contains("must be a .gtscene"), "{e}");
+    let bytes = std::fs::read(&scene).unwrap();
+    let cut = d.join("cut.gtscene");
+    std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+    let cut = cut.to_str().unwrap();
+    for args in [
+        &["render", cut, "-o", png][..],
+        &["info", cut],
+        &["bench", cut, "--frames", "1"],
+    ] {
+        let e = fails(args);
+        assert!(e.contains(cut) && e.contains("truncated"), "{args:?}: {e}");
+    }
+    let mut flipped = bytes.clone();
+    flipped[2000] ^= 1;
+    let f = d.join("flip.gtscene");
+    std::fs::write(&f, &flipped).unwrap();
+    let f = f.to_str().unwrap();
+    let e = fails(&["info", f, "--verify"]);
+    assert!(e.contains(f) && e.contains("checksum mismatch"), "{e}");
+    assert!(!png_exists(png));
+}
+
+fn png_exists(p: &str) -> bool {
+    std::path::Path::new(p).exists()
+}
