@@ -161,3 +161,54 @@ impl Scalar {
         Some(())
     }
 }
+
+/// Little-endian values of `T` (spheres, `u32`, `f32`: [`gtubes_math::Plain`] types made of
+/// 4-byte fields) copied from `b` into a new `Vec`, in parallel pieces: on a little-endian CPU
+/// the bytes are the values, so this is a memory copy at the memory's speed (the `.gtubes`
+/// arrays, which are used in place where a map is, and copied here once). `b.len()` must be a
+/// multiple of `size_of::<T>()`.
+pub(crate) fn copy_le<T: gtubes_math::Plain>(b: &[u8]) -> Vec<T> {
+    use rayon::prelude::*;
+    let size = std::mem::size_of::<T>();
+    debug_assert!(size % 4 == 0 && b.len() % size == 0);
+    let n = b.len() / size;
+    let mut out: Vec<T> = Vec::with_capacity(n);
+    // SAFETY: `out` has room for `n` values; each piece writes whole values of its own
+    // disjoint range, every byte of `out[..n]` is written before `set_len`, and `T: Plain` has
+    // no invalid bit patterns. The spare capacity is viewed as bytes only to write it.
+    unsafe {
+        let dst = std::slice::from_raw_parts_mut(out.as_mut_ptr() as *mut u8, n * size);
+        const PIECE: usize = 1 << 22;
+        dst.par_chunks_mut(PIECE)
+            .zip(b.par_chunks(PIECE))
+            .for_each(|(d, s)| {
+                d.copy_from_slice(s);
+                #[cfg(target_endian = "big")]
+                for w in d.chunks_exact_mut(4) {
+                    w.reverse();
+                }
+            });
+        out.set_len(n);
+    }
+    out
+}
+
+/// CRC-32 of `b`, in parallel pieces combined (`crc32fast`'s `combine`) for big arrays.
+pub(crate) fn crc32(b: &[u8]) -> u32 {
+    use rayon::prelude::*;
+    const PIECE: usize = 1 << 24;
+    if b.len() <= PIECE {
+        return crc32fast::hash(b);
+    }
+    b.par_chunks(PIECE)
+        .map(|c| {
+            let mut h = crc32fast::Hasher::new();
+            h.update(c);
+            h
+        })
+        .reduce_with(|mut a, h| {
+            a.combine(&h);
+            a
+        })
+        .map_or(0, |h| h.finalize())
+}

@@ -20,6 +20,20 @@ type Result<T> = std::result::Result<T, RequestError>;
 /// Applies the style rules; notes about defaults go to `report`.
 pub fn apply(loaded: Loaded, s: &StyleSpec, report: &impl Report) -> Result<TubeSet> {
     let n = loaded.tubes.len();
+    // No rule and no radius array: the loader's tube set (validated there) is the result, as
+    // the rules below would rebuild it (the same points, predecessors, colours and opacities;
+    // loaders set no material ids), without copying and validating it a second time (at 30M
+    // points that was a third of the load).
+    if !s.changes_anything() && radius_attribute(&loaded).is_none() {
+        debug_assert!(loaded.tubes.material().is_empty());
+        if loaded.radius_is_default && n > 0 {
+            report.note(&format!(
+                "the input has no radii; using {} (set --radius R or --radius-by ATTR)",
+                loaded.tubes.points()[0].radius
+            ));
+        }
+        return Ok(loaded.tubes);
+    }
     let mut lines = None;
     let mut points = loaded.tubes.points().to_vec();
 

@@ -1,4 +1,5 @@
 use gtubes_math::Sphere;
+use rayon::prelude::*;
 
 use crate::{check_point_count, NO_PARENT};
 
@@ -126,12 +127,16 @@ pub(crate) fn check_sphere(point: usize, s: &Sphere) -> Result<(), TubeError> {
     check_radius(point, s.radius)
 }
 
+/// In parallel; the error is the one a serial loop gives (the first bad point).
 fn check_points(points: &[Sphere]) -> Result<(), TubeError> {
     check_point_count(points.len() as u64)?;
-    for (i, s) in points.iter().enumerate() {
-        check_sphere(i, s)?;
+    match points
+        .par_iter()
+        .position_first(|s| check_sphere(0, s).is_err())
+    {
+        Some(i) => check_sphere(i, &points[i]),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 pub(crate) fn validate(points: &[Sphere], parent: &[i64]) -> Result<Vec<u32>, TubeError> {
@@ -171,8 +176,8 @@ pub(crate) fn validate_indices(points: &[Sphere], parent: &[u32]) -> Result<(), 
     }
     check_points(points)?;
     if let Some(i) = parent
-        .iter()
-        .position(|&p| p != NO_PARENT && p as usize >= n)
+        .par_iter()
+        .position_first(|&p| p != NO_PARENT && p as usize >= n)
     {
         return Err(TubeError::ParentOutOfRange {
             point: i,
@@ -191,7 +196,7 @@ fn find_cycle(parent: &[u32]) -> Option<usize> {
     // generator's output), following predecessors always decreases the index, so there is no
     // cycle; one streaming pass, no state array.
     if parent
-        .iter()
+        .par_iter()
         .enumerate()
         .all(|(i, &p)| p == NO_PARENT || (p as usize) < i)
     {

@@ -18,14 +18,14 @@
 //! Allocation is bounded by the file: every array this reader copies lies inside it, and the
 //! outputs are at most 28 bytes per 16-byte input sphere.
 
-use gtubes_math::{Sphere, Vec3};
-use gtubes_tubes::{TubeSet, NO_PARENT};
+use gtubes_math::Sphere;
+use gtubes_tubes::TubeSet;
 
 use super::{
     align_up, ent, hdr, Dtype, ALIGN, COLORS, ENTRY_LEN, FLAG_RADIUS_IS_DEFAULT, HEADER_LEN, LINES,
     LINE_ATTR, MAJOR, NAME_LEN, NATIVE_MAGIC, PARENT, POINT_ATTR, POINT_TYPE, SPHERES,
 };
-use crate::bytes::arr;
+use crate::bytes::{arr, copy_le};
 use crate::error::tube_point;
 use crate::{Attribute, ErrorKind, FormatError, Loaded, Location, Per};
 
@@ -222,7 +222,7 @@ pub fn parse_native(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
     }
     let data = |e: &Entry| -> Result<&[u8], FormatError> {
         let d = &bytes[e.offset as usize..(e.offset + e.len) as usize];
-        let computed = crc32fast::hash(d);
+        let computed = crate::bytes::crc32(d);
         if computed != e.crc {
             let kind = ErrorKind::Checksum {
                 what: format!(
@@ -240,26 +240,15 @@ pub fn parse_native(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
     };
 
     // 5. Bulk conversion and validation.
-    let spheres: Vec<Sphere> = data(spheres)?
-        .chunks_exact(16)
-        .map(|c| {
-            let f = |k: usize| f32::from_le_bytes(arr(c, k));
-            Sphere::new(Vec3::new(f(0), f(4), f(8)), f(12))
-        })
-        .collect();
-    let parent: Vec<i64> = data(parent)?
-        .chunks_exact(4)
-        .map(|c| match u32::from_le_bytes(arr(c, 0)) {
-            NO_PARENT => -1,
-            p => p as i64,
-        })
-        .collect();
+    // The arrays are the values (little-endian `f32` x 4, `u32` with 0xFFFFFFFF for no
+    // predecessor): copied in parallel, validated in parallel (`TubeSet::from_indices`).
+    let spheres: Vec<Sphere> = copy_le(data(spheres)?);
+    let parent: Vec<u32> = copy_le(data(parent)?);
     let tube_err = |e| {
         let loc = tube_point(&e).map_or(Location::None, Location::Point);
         FormatError::new(name, loc, ErrorKind::Tube(e))
     };
-    let mut tubes = TubeSet::new(spheres, &parent).map_err(tube_err)?;
-    drop(parent);
+    let mut tubes = TubeSet::from_indices(spheres, parent).map_err(tube_err)?;
     if let Some(e) = colors {
         let d = data(e)?;
         let c: Vec<[f32; 3]> = if e.dtype == Dtype::U8 {
