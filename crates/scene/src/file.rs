@@ -613,6 +613,10 @@ mod tests {
 
     /// A scene with colours, opacities and several materials, so every section has data.
     fn scene() -> (Scene, SceneExtras) {
+        scene_wide(true)
+    }
+
+    fn scene_wide(wide8: bool) -> (Scene, SceneExtras) {
         let set = gtubes_gen::demo_neuron(3);
         let n = set.len();
         let set = set
@@ -622,10 +626,11 @@ mod tests {
             .unwrap()
             .with_materials((0..n).map(|i| (i % 3) as u16).collect())
             .unwrap();
-        let opts = crate::SceneOptions {
+        let mut opts = crate::SceneOptions {
             keep_input_index: true,
             ..crate::SceneOptions::default()
         };
+        opts.bvh.wide8 = wide8;
         let extras = SceneExtras {
             meta: b"{\"a\": 1}".to_vec(),
             outline: set.points()[..5].to_vec(),
@@ -671,19 +676,24 @@ mod tests {
     #[test]
     fn saved_scene_opens_mapped_and_traces_bit_for_bit() {
         let d = dir("round");
-        let (s, extras) = scene();
-        let p = d.join("s.gtscene");
-        s.save(&p, &extras).unwrap();
-        assert!(is_scene_file(&p));
-        let (m, back) = Scene::open(&p).unwrap();
-        assert!(m.is_mapped() && !s.is_mapped());
-        assert_eq!(back, extras);
-        assert_eq!(m.memory(), s.memory());
-        assert_eq!((m.points(), m.links()), (s.points(), s.links()));
-        assert_eq!((m.bounds().min, m.bounds().max), (s.bounds().min, s.bounds().max));
-        assert_eq!((m.material_count(), m.has_transparency()), (3, true));
-        assert_eq!(trace(&m), trace(&s));
-        verify_scene_file(&p).unwrap();
+        // 8-wide nodes (where the CPU has AVX2) and 4-wide ones.
+        for wide8 in [true, false] {
+            let (s, extras) = scene_wide(wide8);
+            let p = d.join(format!("s{wide8}.gtscene"));
+            s.save(&p, &extras).unwrap();
+            assert!(is_scene_file(&p));
+            let (m, back) = Scene::open(&p).unwrap();
+            assert!(m.is_mapped() && !s.is_mapped());
+            assert_eq!(m.bvh_width(), s.bvh_width());
+            assert_eq!(back, extras);
+            assert_eq!(m.memory(), s.memory());
+            assert_eq!((m.points(), m.links()), (s.points(), s.links()));
+            assert_eq!((m.bounds().min, m.bounds().max), (s.bounds().min, s.bounds().max));
+            assert_eq!((m.material_count(), m.has_transparency()), (3, true));
+            assert_eq!(trace(&m), trace(&s));
+            verify_scene_file(&p).unwrap();
+        }
+        assert!(!is_scene_file(&d));
         // An empty scene too.
         let empty = Scene::build(&gtubes_tubes::TubeSet::default());
         let q = d.join("empty.gtscene");

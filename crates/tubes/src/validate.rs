@@ -130,13 +130,29 @@ pub(crate) fn check_sphere(point: usize, s: &Sphere) -> Result<(), TubeError> {
 /// In parallel; the error is the one a serial loop gives (the first bad point).
 fn check_points(points: &[Sphere]) -> Result<(), TubeError> {
     check_point_count(points.len() as u64)?;
-    match points
-        .par_iter()
-        .position_first(|s| check_sphere(0, s).is_err())
-    {
+    match first_in_pieces(points, |_, s| check_sphere(0, s).is_err()) {
         Some(i) => check_sphere(i, &points[i]),
         None => Ok(()),
     }
+}
+
+/// Points per piece of the parallel scans: large enough that the per-piece bookkeeping of the
+/// pool is nothing beside the work, small enough to spread over the cores.
+const PIECE: usize = 1 << 16;
+
+/// The first index `i` with `bad(i, &v[i])`, scanning pieces in parallel (each piece a plain
+/// loop the compiler vectorises; rayon's per-item `position_first` cost more than the check).
+fn first_in_pieces<T: Sync>(v: &[T], bad: impl Fn(usize, &T) -> bool + Sync) -> Option<usize> {
+    v.par_chunks(PIECE)
+        .enumerate()
+        .filter_map(|(k, c)| {
+            let base = k * PIECE;
+            c.iter()
+                .enumerate()
+                .position(|(j, x)| bad(base + j, x))
+                .map(|j| base + j)
+        })
+        .min()
 }
 
 pub(crate) fn validate(points: &[Sphere], parent: &[i64]) -> Result<Vec<u32>, TubeError> {
@@ -175,10 +191,7 @@ pub(crate) fn validate_indices(points: &[Sphere], parent: &[u32]) -> Result<(), 
         });
     }
     check_points(points)?;
-    if let Some(i) = parent
-        .par_iter()
-        .position_first(|&p| p != NO_PARENT && p as usize >= n)
-    {
+    if let Some(i) = first_in_pieces(parent, |_, &p| p != NO_PARENT && p as usize >= n) {
         return Err(TubeError::ParentOutOfRange {
             point: i,
             parent: i64::from(parent[i]),
@@ -195,11 +208,7 @@ fn find_cycle(parent: &[u32]) -> Option<usize> {
     // Fast path: when every predecessor precedes its point (as in every writer's and
     // generator's output), following predecessors always decreases the index, so there is no
     // cycle; one streaming pass, no state array.
-    if parent
-        .par_iter()
-        .enumerate()
-        .all(|(i, &p)| p == NO_PARENT || (p as usize) < i)
-    {
+    if first_in_pieces(parent, |i, &p| p != NO_PARENT && (p as usize) >= i).is_none() {
         return None;
     }
     const NEW: u8 = 0;
