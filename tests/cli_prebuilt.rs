@@ -51,7 +51,10 @@ fn prebuilt_scene_renders_bit_for_bit_as_its_input() {
                 ok(&args);
                 outs.push((std::fs::read(&png).unwrap(), std::fs::read(&npy).unwrap()));
             }
-            assert!(outs[0] == outs[1], "{input} {renderer} {preset}: images differ");
+            assert!(
+                outs[0] == outs[1],
+                "{input} {renderer} {preset}: images differ"
+            );
         }
     }
 }
@@ -88,7 +91,10 @@ fn info_answers_without_a_build() {
     }
     // Text: the same lines, the BVH's from the scene file.
     let text = ok(&["info", scene]);
-    assert!(text.contains("prebuilt scene") && text.contains("bytes/link"), "{text}");
+    assert!(
+        text.contains("prebuilt scene") && text.contains("bytes/link"),
+        "{text}"
+    );
     let text = ok(&["info", &input]);
     assert!(text.contains("not built (--bvh"), "{text}");
     ok(&["info", scene, "--verify"]);

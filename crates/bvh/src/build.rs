@@ -716,7 +716,11 @@ pub(crate) fn build(
         |a, b| (a.0.union(&b.0), a.1.union(&b.1)),
     );
     if n == 0 {
-        return (Nodes::N4(vec![Node4::UNUSED].into()), Vec::new(), Aabb::EMPTY);
+        return (
+            Nodes::N4(vec![Node4::UNUSED].into()),
+            Vec::new(),
+            Aabb::EMPTY,
+        );
     }
     let mut bin: Vec<MaybeUninit<BNode>> = Vec::with_capacity(n - 1);
     // SAFETY: `MaybeUninit` needs no initialisation; `subtree` writes every entry it reaches and

@@ -334,9 +334,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     } else {
         println!(
             "input        {}  ({} points, {} links)",
-            a.input,
-            points,
-            mem.links
+            a.input, points, mem.links
         );
         println!(
             "image        {w}x{h}, {threads} threads, {} frames",

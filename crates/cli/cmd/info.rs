@@ -18,7 +18,10 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         return prebuilt(a, &req);
     }
     if a.verify {
-        anyhow::bail!("--verify checks a prebuilt .gtscene; {} is not one", a.input);
+        anyhow::bail!(
+            "--verify checks a prebuilt .gtscene; {} is not one",
+            a.input
+        );
     }
     let input = req.load(&job::Stderr)?;
     let file = file_info(&a.input, &req)?;

@@ -1,6 +1,6 @@
-pub mod build;
 pub mod bench;
 pub mod bench_mesh;
+pub mod build;
 pub mod convert;
 pub mod generate;
 pub mod info;

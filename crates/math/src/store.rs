@@ -35,7 +35,10 @@ enum Keep<T> {
     /// A boxed slice made from a `Vec`; rebuilt and freed on drop.
     Owned,
     /// Bytes owned by something else (a file mapping), shared by every `Store` viewing it.
-    Shared(#[allow(dead_code)] Arc<dyn Send + Sync>, std::marker::PhantomData<T>),
+    Shared(
+        #[allow(dead_code)] Arc<dyn Send + Sync>,
+        std::marker::PhantomData<T>,
+    ),
 }
 
 /// An immutable array of `T`: owned, or a typed view into shared bytes (a memory map) that
@@ -98,7 +101,10 @@ impl<T: Plain> Store<T> {
     pub fn as_bytes(&self) -> &[u8] {
         // SAFETY: `T: Plain` has no padding, so every byte of the slice is initialised.
         unsafe {
-            std::slice::from_raw_parts(self.ptr.as_ptr() as *const u8, std::mem::size_of_val(&**self))
+            std::slice::from_raw_parts(
+                self.ptr.as_ptr() as *const u8,
+                std::mem::size_of_val(&**self),
+            )
         }
     }
 }
@@ -189,7 +195,11 @@ mod tests {
         // SAFETY: as above.
         let e = unsafe { Store::<u32>::view(owner.clone(), &bytes[..16], 3) }.unwrap_err();
         assert!(e.contains("16 bytes for 3 values"), "{e}");
-        let start = if (bytes.as_ptr() as usize) % 4 == 0 { 1 } else { 0 };
+        let start = if (bytes.as_ptr() as usize) % 4 == 0 {
+            1
+        } else {
+            0
+        };
         // SAFETY: as above.
         let e = unsafe { Store::<u32>::view(owner, &bytes[start..start + 8], 2) }.unwrap_err();
         assert!(e.contains("aligned"), "{e}");

@@ -77,14 +77,15 @@ pub fn save(
         meta: serde_json::to_vec(&meta).expect("JSON of plain values"),
         outline,
     };
-    scene.save(path, &extras).map_err(|e| RequestError::Invalid(e.to_string()))
+    scene
+        .save(path, &extras)
+        .map_err(|e| RequestError::Invalid(e.to_string()))
 }
 
 /// Opens a `.gtscene` (memory-mapped: no parse, no build; see `gtubes_scene::Scene::open`
 /// for what is checked).
 pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
-    let (scene, extras) =
-        Scene::open(path).map_err(|e| RequestError::Invalid(e.to_string()))?;
+    let (scene, extras) = Scene::open(path).map_err(|e| RequestError::Invalid(e.to_string()))?;
     let bad = |m: &str| RequestError::Invalid(format!("{}: metadata: {m}", path.display()));
     let meta: Value = serde_json::from_slice(&extras.meta).map_err(|e| bad(&e.to_string()))?;
     if meta["format"] != json!("gtscene") || !meta["info"].is_object() {
@@ -96,9 +97,7 @@ pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
     info["build"] = meta["build"].clone();
     let centroid = match &meta["centroid"] {
         Value::Null => None,
-        v => Some(
-            serde_json::from_value::<[f64; 3]>(v.clone()).map_err(|e| bad(&e.to_string()))?,
-        ),
+        v => Some(serde_json::from_value::<[f64; 3]>(v.clone()).map_err(|e| bad(&e.to_string()))?),
     };
     let outline = extras
         .outline

@@ -183,17 +183,45 @@ impl Scene {
     /// it, renamed over `path` once complete, so a failure never leaves a half-written file.
     pub fn save(&self, path: &Path, extras: &SceneExtras) -> Result<(), SceneFileError> {
         #[cfg(target_endian = "big")]
-        return Err(err(path, "writing .gtscene files needs a little-endian CPU"));
+        return Err(err(
+            path,
+            "writing .gtscene files needs a little-endian CPU",
+        ));
         let (node_elem, nodes) = match self.bvh.width() {
             8 => (T_NODE8, self.bvh.node_count()),
             _ => (T_NODE4, self.bvh.node_count()),
         };
         let data: [(Kind, u32, u64, &[u8]); 9] = [
-            (Kind::Spheres, T_SPHERE, self.spheres.len() as u64, self.spheres.as_bytes()),
-            (Kind::Parent, T_U32, self.parent.len() as u64, self.parent.as_bytes()),
-            (Kind::Colors, T_RGBA8, self.colors.len() as u64, self.colors.as_bytes()),
-            (Kind::Alpha, T_U16, self.alpha.len() as u64, self.alpha.as_bytes()),
-            (Kind::Material, T_U16, self.material.len() as u64, self.material.as_bytes()),
+            (
+                Kind::Spheres,
+                T_SPHERE,
+                self.spheres.len() as u64,
+                self.spheres.as_bytes(),
+            ),
+            (
+                Kind::Parent,
+                T_U32,
+                self.parent.len() as u64,
+                self.parent.as_bytes(),
+            ),
+            (
+                Kind::Colors,
+                T_RGBA8,
+                self.colors.len() as u64,
+                self.colors.as_bytes(),
+            ),
+            (
+                Kind::Alpha,
+                T_U16,
+                self.alpha.len() as u64,
+                self.alpha.as_bytes(),
+            ),
+            (
+                Kind::Material,
+                T_U16,
+                self.material.len() as u64,
+                self.material.as_bytes(),
+            ),
             (
                 Kind::InputIndex,
                 T_U32,
@@ -223,7 +251,9 @@ impl Scene {
             });
             offset = align_up(offset + d.3.len());
         }
-        let file_len = sections.last().map_or(offset, |s| (s.offset + s.length) as usize);
+        let file_len = sections
+            .last()
+            .map_or(offset, |s| (s.offset + s.length) as usize);
         let b = self.bounds();
         let mut h = Vec::with_capacity(header_len());
         h.extend_from_slice(SCENE_MAGIC);
@@ -427,13 +457,16 @@ fn temp_path(path: &Path) -> PathBuf {
 
 fn map(path: &Path) -> Result<Arc<memmap2::Mmap>, SceneFileError> {
     #[cfg(target_endian = "big")]
-    return Err(err(path, "reading .gtscene files needs a little-endian CPU"));
+    return Err(err(
+        path,
+        "reading .gtscene files needs a little-endian CPU",
+    ));
     let file = std::fs::File::open(path).map_err(|e| err(path, format!("cannot open: {e}")))?;
     // SAFETY: read-only; the hazard of a map (another process truncating or rewriting the
     // file while it is mapped: SIGBUS or torn values) is the one the `.gtubes` reader
     // accepts (gtubes-formats `native/map.rs`): gtubes never writes a file in place.
-    let map = unsafe { memmap2::Mmap::map(&file) }
-        .map_err(|e| err(path, format!("cannot map: {e}")))?;
+    let map =
+        unsafe { memmap2::Mmap::map(&file) }.map_err(|e| err(path, format!("cannot map: {e}")))?;
     Ok(Arc::new(map))
 }
 
@@ -461,7 +494,10 @@ impl Table {
             return Err(err(path, "not a .gtscene file (wrong magic at byte 0)"));
         }
         if len < 16 {
-            return Err(err(path, format!("truncated: {len} bytes, shorter than the header")));
+            return Err(err(
+                path,
+                format!("truncated: {len} bytes, shorter than the header"),
+            ));
         }
         let version = get_u32(b, 8);
         if version != SCENE_VERSION {
@@ -669,7 +705,10 @@ mod tests {
                 out.last().unwrap().is_some()
             );
         }
-        assert!(out.iter().filter(|h| h.is_some()).count() > 50, "the rays miss");
+        assert!(
+            out.iter().filter(|h| h.is_some()).count() > 50,
+            "the rays miss"
+        );
         out
     }
 
@@ -688,7 +727,10 @@ mod tests {
             assert_eq!(back, extras);
             assert_eq!(m.memory(), s.memory());
             assert_eq!((m.points(), m.links()), (s.points(), s.links()));
-            assert_eq!((m.bounds().min, m.bounds().max), (s.bounds().min, s.bounds().max));
+            assert_eq!(
+                (m.bounds().min, m.bounds().max),
+                (s.bounds().min, s.bounds().max)
+            );
             assert_eq!((m.material_count(), m.has_transparency()), (3, true));
             assert_eq!(trace(&m), trace(&s));
             verify_scene_file(&p).unwrap();
@@ -718,7 +760,10 @@ mod tests {
         let expect = |name: &str, b: &[u8], want: &str| {
             let p = d.join(name);
             std::fs::write(&p, b).unwrap();
-            let e = Scene::open(&p).err().unwrap_or_else(|| panic!("{name} opened")).to_string();
+            let e = Scene::open(&p)
+                .err()
+                .unwrap_or_else(|| panic!("{name} opened"))
+                .to_string();
             assert!(e.starts_with(&p.display().to_string()), "{e}");
             assert!(e.contains(want), "{name}: {e}");
         };
@@ -744,7 +789,15 @@ mod tests {
         b[8..12].copy_from_slice(&2u32.to_le_bytes());
         expect("version", &b, "version 2; this gtubes reads version 1");
         // A flipped bit anywhere in the header, the section table included.
-        for at in [20, 40, 60, 80, FIXED + 3, FIXED + ENTRY * 6 + 20, header_len() - 5] {
+        for at in [
+            20,
+            40,
+            60,
+            80,
+            FIXED + 3,
+            FIXED + ENTRY * 6 + 20,
+            header_len() - 5,
+        ] {
             let mut b = bytes.clone();
             b[at] ^= 0x10;
             expect(&format!("flip{at}"), &b, "header checksum mismatch");
@@ -788,12 +841,20 @@ mod tests {
             expect(name, &b, want);
         };
         let parent = sec(Kind::Parent).offset as usize;
-        put("parent", parent + 8, s.points() as u32 + 5, "predecessor index");
+        put(
+            "parent",
+            parent + 8,
+            s.points() as u32 + 5,
+            "predecessor index",
+        );
         let node_size = elem_size(nodes.elem);
         let w = s.bvh_width();
         let child0 = nodes.offset as usize + 24 * w; // the root's child codes
         let codes: Vec<u32> = (0..w).map(|i| get_u32(&bytes, child0 + 4 * i)).collect();
-        let inner = codes.iter().position(|&c| c & (1 << 31) == 0).expect("an inner child");
+        let inner = codes
+            .iter()
+            .position(|&c| c & (1 << 31) == 0)
+            .expect("an inner child");
         put("child", child0 + 4 * inner, 1 << 30, "out of range");
         put("cycle", child0 + 4 * inner, 0, "reached twice");
         // A leaf past the slots: somewhere in the tree a leaf code, rewritten to start at the end.
@@ -814,7 +875,10 @@ mod tests {
         assert!(Scene::open(&p).is_ok());
         // ... but the full check finds it.
         let e = verify_scene_file(&p).unwrap_err().to_string();
-        assert!(e.contains("spheres section") && e.contains("checksum mismatch"), "{e}");
+        assert!(
+            e.contains("spheres section") && e.contains("checksum mismatch"),
+            "{e}"
+        );
         let _ = std::fs::remove_dir_all(&d);
     }
 }

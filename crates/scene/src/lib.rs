@@ -28,10 +28,10 @@ mod surfaces;
 mod traceable;
 mod with_volume;
 
-pub use gtubes_volume::{MarchQuery, Span};
 pub use file::{
     is_scene_file, verify_scene_file, SceneExtras, SceneFileError, SCENE_MAGIC, SCENE_VERSION,
 };
+pub use gtubes_volume::{MarchQuery, Span};
 pub use memory::MemoryReport;
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
 pub use traceable::Traceable;
