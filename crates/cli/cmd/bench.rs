@@ -47,7 +47,7 @@ fn time_frames(frames: usize, mut frame: impl FnMut()) -> (f64, f64) {
 /// What bench times: loaded tubes (built in the timing) or a prebuilt scene (mapped).
 enum Input<'a> {
     Tubes(&'a Loaded),
-    Prebuilt(gtubes_request::prebuilt::Prebuilt),
+    Prebuilt(Box<gtubes_request::prebuilt::Prebuilt>),
 }
 
 /// The shipped scene through the shipped renderer (any `--renderer`).
@@ -60,7 +60,10 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: Input) -> Result<Report> {
             (scene, build_s, build_cpu, Some(&input.tubes), None)
         }
         // Mapped, not built: its load time is the whole of it.
-        Input::Prebuilt(p) => (p.scene, 0.0, 0.0, None, Some((p.outline, p.centroid))),
+        Input::Prebuilt(p) => {
+            let p = *p;
+            (p.scene, 0.0, 0.0, None, Some((p.outline, p.centroid)))
+        }
     };
     // Context meshes (`--mesh`) are loaded and built outside the timed build.
     let meshes = req.context.load_meshes(&gtubes_request::Quiet)?;
@@ -296,7 +299,7 @@ pub fn run(a: &BenchArgs) -> Result<()> {
     let report = job::with_threads(Some(threads), || -> Result<_> {
         match a.variant {
             None => match prebuilt.take() {
-                Some(p) => bench_shipped(a, &req, Input::Prebuilt(p)),
+                Some(p) => bench_shipped(a, &req, Input::Prebuilt(Box::new(p))),
                 None => bench_shipped(a, &req, Input::Tubes(&input)),
             },
             Some(v) => bench_variant(a, &req, &input, v),

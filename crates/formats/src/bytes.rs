@@ -170,7 +170,7 @@ impl Scalar {
 pub(crate) fn copy_le<T: gtubes_math::Plain>(b: &[u8]) -> Vec<T> {
     use rayon::prelude::*;
     let size = std::mem::size_of::<T>();
-    debug_assert!(size % 4 == 0 && b.len() % size == 0);
+    debug_assert!(size.is_multiple_of(4) && b.len().is_multiple_of(size));
     let n = b.len() / size;
     let mut out: Vec<T> = Vec::with_capacity(n);
     // SAFETY: `out` has room for `n` values; each piece writes whole values of its own

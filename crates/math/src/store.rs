@@ -74,7 +74,7 @@ impl<T: Plain> Store<T> {
                 bytes.len()
             ));
         }
-        if (bytes.as_ptr() as usize) % std::mem::align_of::<T>() != 0 {
+        if !(bytes.as_ptr() as usize).is_multiple_of(std::mem::align_of::<T>()) {
             return Err(format!(
                 "data not aligned to {} bytes",
                 std::mem::align_of::<T>()
@@ -195,7 +195,7 @@ mod tests {
         // SAFETY: as above.
         let e = unsafe { Store::<u32>::view(owner.clone(), &bytes[..16], 3) }.unwrap_err();
         assert!(e.contains("16 bytes for 3 values"), "{e}");
-        let start = if (bytes.as_ptr() as usize) % 4 == 0 {
+        let start = if (bytes.as_ptr() as usize).is_multiple_of(4) {
             1
         } else {
             0

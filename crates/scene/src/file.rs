@@ -591,7 +591,7 @@ impl Table {
                     s.offset.saturating_add(s.length)
                 ));
             }
-            if s.offset as usize % ALIGN != 0 {
+            if !(s.offset as usize).is_multiple_of(ALIGN) {
                 return bad(format!(
                     "the {name} section at byte {} is not {ALIGN}-byte aligned",
                     s.offset

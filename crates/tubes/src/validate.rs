@@ -208,7 +208,8 @@ fn find_cycle(parent: &[u32]) -> Option<usize> {
     // Fast path: when every predecessor precedes its point (as in every writer's and
     // generator's output), following predecessors always decreases the index, so there is no
     // cycle; one streaming pass, no state array.
-    if first_in_pieces(parent, |i, &p| p != NO_PARENT && (p as usize) >= i).is_none() {
+    let sorted = first_in_pieces(parent, |i, &p| p != NO_PARENT && (p as usize) >= i).is_none();
+    if sorted {
         return None;
     }
     const NEW: u8 = 0;
