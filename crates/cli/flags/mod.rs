@@ -33,8 +33,11 @@ pub enum Command {
     /// screenshot, C print camera, Esc quit (the keys are listed after the options).
     #[command(after_help = gtubes_viewer::CONTROLS)]
     View(ViewArgs),
-    /// Print counts, bounds and memory of INPUT.
+    /// Print counts, bounds and memory of INPUT (the BVH's with --bvh, or from a .gtscene).
     Info(InfoArgs),
+    /// Build the scene of INPUT (with the style flags) and write it as a prebuilt .gtscene,
+    /// which render, bench, view and info memory-map: no parse, no BVH build.
+    Build(BuildArgs),
     /// Measure load, BVH build and frame times of INPUT.
     Bench(BenchArgs),
     /// Convert INPUT to OUTPUT (.gtubes, .swc, .vtk, .tubes, .trk, .tck or .trx, by extension), applying the
