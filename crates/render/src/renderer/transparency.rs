@@ -161,8 +161,14 @@ pub(crate) enum Layer<'a> {
 }
 
 /// [`layers`] through a medium: each marched piece between the surfaces (module docs) and each
-/// surface, front to back, as a [`Layer`]. Never probes: the medium in front of the first
-/// surface must be marched whatever that surface is.
+/// surface, front to back, as a [`Layer`].
+///
+/// `outside`: the ray starts outside every tube. Then, as in [`layers`], a closest-hit probe
+/// comes first: with no surface at all the whole ray is one marched piece, and an opaque first
+/// surface (tube or slice) is the only one that shows, behind the piece marched up to it; only
+/// rays whose first surface is transparent pay for the ordered sweep. The medium in front of
+/// the first surface is marched whatever that surface is.
+#[allow(clippy::too_many_arguments)]
 #[inline]
 pub(crate) fn layers_medium<S: Traceable>(
     scene: &S,
@@ -170,10 +176,28 @@ pub(crate) fn layers_medium<S: Traceable>(
     t_min: f32,
     mode: SurfaceMode,
     opacity: f32,
+    outside: bool,
     jitter: f32,
     mut layer: impl FnMut(Layer),
 ) -> f32 {
     let stop = mode == SurfaceMode::Sweep;
+    if stop && outside {
+        let first = scene.closest(ray, t_min, f32::INFINITY);
+        let opaque = first.filter(|h| h.alpha * opacity >= 1.0);
+        if first.is_none() || opaque.is_some() {
+            let t_end = opaque.map_or(f32::INFINITY, |h| h.t);
+            let m = scene.march(ray, t_min, t_end, &march_query(jitter, 1.0, false));
+            layer(Layer::Medium(&m, 1.0));
+            let tr = m.transmittance;
+            return match opaque {
+                Some(h) if tr >= T_MIN => {
+                    layer(Layer::Surface(&h, 1.0, tr));
+                    0.0
+                }
+                _ => tr,
+            };
+        }
+    }
     let (mut tr, mut t_prev, mut done) = (1.0f32, t_min, false);
     PRIMARY.with_borrow_mut(|scratch| {
         scene.surfaces(ray, t_min, f32::INFINITY, mode, scratch, |s| {
@@ -301,23 +325,33 @@ pub(crate) fn composite<S: Traceable>(
     let mut out = super::PixelSample::miss(s.background);
     let mut sum = Vec3::ZERO;
     if scene.has_medium() {
-        let tr = layers_medium(scene, ray, 0.0, mode, s.opacity, jitter(), |l| match l {
-            Layer::Surface(h, a, t) => {
-                sum += shade(h) * (a * t);
-                if out.depth == f32::INFINITY {
-                    out.depth = h.t;
-                    out.normal = h.normal;
-                    out.albedo = Vec3::from(h.color);
+        let outside = s.camera_outside;
+        let tr = layers_medium(
+            scene,
+            ray,
+            0.0,
+            mode,
+            s.opacity,
+            outside,
+            jitter(),
+            |l| match l {
+                Layer::Surface(h, a, t) => {
+                    sum += shade(h) * (a * t);
+                    if out.depth == f32::INFINITY {
+                        out.depth = h.t;
+                        out.normal = h.normal;
+                        out.albedo = Vec3::from(h.color);
+                    }
                 }
-            }
-            Layer::Medium(m, t) => {
-                sum += Vec3::from(m.color) * t;
-                if out.depth == f32::INFINITY && m.t_depth < f32::INFINITY {
-                    out.depth = m.t_depth;
-                    out.albedo = Vec3::from(m.color) / (1.0 - m.transmittance).max(1e-6);
+                Layer::Medium(m, t) => {
+                    sum += Vec3::from(m.color) * t;
+                    if out.depth == f32::INFINITY && m.t_depth < f32::INFINITY {
+                        out.depth = m.t_depth;
+                        out.albedo = Vec3::from(m.color) / (1.0 - m.transmittance).max(1e-6);
+                    }
                 }
-            }
-        });
+            },
+        );
         out.rgb = sum + s.background * tr;
         return out;
     }
