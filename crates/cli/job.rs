@@ -13,9 +13,15 @@ impl gtubes_request::Report for Stderr {
         crate::progress::Stage::new(message)
     }
     fn note(&self, message: &str) {
+        if crate::dist::quiet() {
+            return;
+        }
         eprintln!("gtubes: note: {message}");
     }
     fn warning(&self, message: &str) {
+        if crate::dist::quiet() {
+            return;
+        }
         eprintln!("gtubes: warning: {message}");
     }
 }
@@ -133,7 +139,7 @@ pub fn camera(
     let outline = gtubes_request::context::mesh_outline(meshes);
     let cam = req.camera.camera_with(tubes, bounds, &outline)?;
     let grown = req.widen(tubes, &cam)?;
-    if grown > 0 {
+    if grown > 0 && !crate::dist::quiet() {
         eprintln!(
             "gtubes: note: --min-pixel-width {} widened {grown} of {} points",
             req.render.min_pixel_width,

@@ -3,6 +3,7 @@
 //! library crates and prints.
 
 mod cmd;
+mod dist;
 mod flags;
 mod job;
 mod progress;
@@ -56,7 +57,10 @@ fn main() {
         flags::Command::Assemble(a) => cmd::generate::assemble(&a),
     };
     if let Err(e) = result {
-        eprintln!("gtubes: error: {e:#}");
+        // Under MPI rank 0 alone prints (every rank learnt of a failure on any).
+        if !dist::quiet() {
+            eprintln!("gtubes: error: {e:#}");
+        }
         std::process::exit(1);
     }
 }

@@ -159,7 +159,7 @@ pub fn open(input: &str, o: &Overrides) -> Result<Request> {
     let mut req = Request::open(input)?;
     req.apply(o);
     o.volume.apply(&mut req.volume)?;
-    for n in &req.notes {
+    for n in req.notes.iter().filter(|_| !crate::dist::quiet()) {
         eprintln!("gtubes: note: {n}");
     }
     Ok(req)

@@ -188,6 +188,13 @@ pub(crate) fn print_timing(
 }
 
 pub fn run(a: &BenchArgs) -> Result<()> {
+    // Under MPI every rank runs all of this; rank 0 alone prints the report (crate::dist).
+    let dist = crate::dist::Dist::start(a.mpi_mode)?;
+    let r = run_on(a, dist.as_ref());
+    crate::dist::Dist::finish(dist.as_ref(), r)
+}
+
+fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     if a.frames == 0 {
         anyhow::bail!("--frames must be at least 1");
     }
@@ -247,6 +254,12 @@ pub fn run(a: &BenchArgs) -> Result<()> {
         anyhow::bail!(
             "--mesh and --clip bench the shipped tube scene: not with --tessellate or --variant"
         );
+    }
+    if let Some(d) = dist {
+        if a.tessellate || a.variant.is_some() {
+            anyhow::bail!("under MPI, bench times the shipped tube scene: no --tessellate or --variant");
+        }
+        return d.bench(a, &req, &input, threads);
     }
     if a.tessellate {
         return crate::cmd::bench_mesh::run(a, &req, &input, threads);

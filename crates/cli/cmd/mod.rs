@@ -1,4 +1,6 @@
 pub mod bench;
+#[cfg(feature = "mpi")]
+pub mod bench_mpi;
 pub mod bench_mesh;
 pub mod convert;
 pub mod generate;

@@ -66,6 +66,14 @@ impl Outputs {
 }
 
 pub fn run(a: &RenderArgs) -> Result<()> {
+    // Under MPI every rank runs all of this; rank 0 alone writes (crate::dist).
+    let dist = crate::dist::Dist::start(a.mpi_mode)?;
+    let r = run_on(a, dist.as_ref());
+    crate::dist::Dist::finish(dist.as_ref(), r)
+}
+
+fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
+    let root = dist.is_none_or(|d| d.is_root());
     let ex = crate::request::given(&a.input, &a.explicit);
     let mut o = Overrides {
         volume: a.volume.overrides(),
@@ -105,7 +113,7 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     // Every output checked (directory, name, duplicates) and staged before any work.
     let mut staged = Staged::new();
     let mut temps = Vec::new();
-    for p in outputs.paths(a) {
+    for p in outputs.paths(a).filter(|_| root) {
         temps.push(staged.add(p)?);
     }
     let mut input = req.load(&job::Stderr)?;
@@ -116,25 +124,39 @@ pub fn run(a: &RenderArgs) -> Result<()> {
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let meshes = req.context.load_meshes(&job::Stderr)?;
         let cam = job::camera(&req, &mut input.tubes, &meshes)?;
-        if a.camera.print_camera {
+        if a.camera.print_camera && root {
             println!("{}", cam.to_args());
         }
         let mut settings = req.settings(&cam)?;
+        if let Some(d) = dist.filter(|d| d.is_data()) {
+            let extras: Vec<&str> = [
+                (volume.is_some(), "--volume"),
+                (a.surface_count.is_some(), "--surface-count"),
+            ]
+            .into_iter()
+            .filter_map(|(given, flag)| given.then_some(flag))
+            .collect();
+            let frame = d.draw_data(&req, &input.tubes, &cam, &settings, &extras)?;
+            return Ok((frame, settings, None));
+        }
         let built = job::build(&req, &input.tubes, meshes, &mut settings)?;
         // Each combination monomorphised: the tube-only scene stays the plain `Scene`.
         match (volume, built) {
             (Some(v), job::Built::Tubes(t)) => {
                 let scene = job::with_volume(*t, v, &mut settings);
-                draw(a, &scene, &cam, settings)
+                draw(a, &scene, &cam, settings, dist)
             }
             (Some(v), job::Built::World(w)) => {
                 let scene = job::with_volume(*w, v, &mut settings);
-                draw(a, &scene, &cam, settings)
+                draw(a, &scene, &cam, settings, dist)
             }
-            (None, job::Built::Tubes(t)) => draw(a, &*t, &cam, settings),
-            (None, job::Built::World(w)) => draw(a, &*w, &cam, settings),
+            (None, job::Built::Tubes(t)) => draw(a, &*t, &cam, settings, dist),
+            (None, job::Built::World(w)) => draw(a, &*w, &cam, settings, dist),
         }
     })??;
+    if !root {
+        return Ok(());
+    }
     if settings.time_limit.is_some() {
         eprintln!(
             "gtubes: {} of {} frames (samples per pixel) within the time limit",
@@ -202,6 +224,7 @@ fn draw<S: gtubes_render::Traceable>(
     scene: &S,
     cam: &gtubes_render::Camera,
     settings: gtubes_render::RenderSettings,
+    dist: Option<&crate::dist::Dist>,
 ) -> Result<(
     gtubes_render::Frame,
     gtubes_render::RenderSettings,
@@ -209,16 +232,20 @@ fn draw<S: gtubes_render::Traceable>(
 )> {
     settings.check(scene)?;
     let stage = crate::progress::Stage::new(format!("rendering {}x{}", cam.width, cam.height));
-    let frame = gtubes_render::render_progressive(scene, cam, &settings, |done, all| {
-        if all > 1 {
-            stage.set_message(format!(
-                "rendering {}x{}, frame {done}/{all}",
-                cam.width, cam.height
-            ));
-        }
-    });
+    let frame = match dist {
+        Some(d) => d.draw_image(scene, cam, &settings)?,
+        None => gtubes_render::render_progressive(scene, cam, &settings, |done, all| {
+            if all > 1 {
+                stage.set_message(format!(
+                    "rendering {}x{}, frame {done}/{all}",
+                    cam.width, cam.height
+                ));
+            }
+        }),
+    };
+    let root = dist.is_none_or(|d| d.is_root());
     // Counted with the mode the image used (the sweep unless --transparency csg).
-    let counts = a.surface_count.as_ref().map(|_| {
+    let counts = a.surface_count.as_ref().filter(|_| root).map(|_| {
         let mode = match settings.transparency {
             gtubes_render::Transparency::Csg => gtubes_render::SurfaceMode::Csg,
             _ => gtubes_render::SurfaceMode::Sweep,

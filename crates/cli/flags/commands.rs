@@ -4,7 +4,7 @@ use clap::Args;
 use std::path::PathBuf;
 
 use super::groups::{CameraArgs, ContextArgs, MeshQualityArgs, ShadingArgs, StyleArgs, VolumeArgs};
-use super::values::{Explicit, Renderer, TonemapArg, TransparencyArg};
+use super::values::{Explicit, MpiModeArg, Renderer, TonemapArg, TransparencyArg};
 use gtubes_request::value::{parse_finite, parse_unit, parse_vec3};
 
 #[derive(Args, Debug, Clone)]
@@ -55,6 +55,13 @@ pub struct RenderArgs {
     /// and the background does not.
     #[arg(long, value_parser = parse_vec3, default_value = "0,0,0")]
     pub background: [f64; 3],
+    /// Under MPI (a gtubes built with the feature `mpi`, started by `mpirun` or `srun`): how the
+    /// ranks share the frame. image (the default): each rank loads the scene and renders a
+    /// share of the bands, any renderer; data: each rank keeps the links of its brick of space
+    /// and ray-casts them, the hits composited by depth (opaque ray casting only). Rank 0
+    /// writes every output.
+    #[arg(long, value_enum)]
+    pub mpi_mode: Option<MpiModeArg>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -195,6 +202,13 @@ pub struct BenchArgs {
     /// caster; without it, the shipped scene through the shipped renderer.
     #[arg(long, value_parser = parse_variant)]
     pub variant: Option<gtubes_variants::Variant>,
+    /// Under MPI (a gtubes built with the feature `mpi`, started by `mpirun` or `srun`): how the
+    /// ranks share the frame. image (the default): each rank loads the scene and renders a
+    /// share of the bands, any renderer; data: each rank keeps the links of its brick of space
+    /// and ray-casts them, the hits composited by depth (opaque ray casting only). Rank 0
+    /// writes every output.
+    #[arg(long, value_enum)]
+    pub mpi_mode: Option<MpiModeArg>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

@@ -18,6 +18,15 @@ pub enum TransparencyArg {
     Off,
 }
 
+/// How an MPI job shares a frame (builds with the feature `mpi`, under `mpirun` or `srun`).
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MpiModeArg {
+    /// Every rank loads the whole scene and renders a share of the bands; any renderer.
+    Image,
+    /// Every rank keeps the links of its brick of space (plus ghosts); opaque ray casting.
+    Data,
+}
+
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Renderer {
     /// Primary rays, eye-light shading.

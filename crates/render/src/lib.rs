@@ -29,7 +29,7 @@ pub use gtubes_scene::{SurfaceMode, Traceable};
 pub use light::{Light, Sky};
 pub use material::Material;
 pub use renderer::{
-    default_lights, render, render_cancellable, render_into, render_progressive, surface_counts,
+    default_lights, render, render_bands, render_cancellable, render_into, render_progressive, surface_counts,
     Buffers, MaterialError, RenderSettings, RendererKind, SetupError, Transparency,
 };
 

@@ -121,26 +121,70 @@ impl Scene {
 
     /// Computes tight primitive bounds, builds the BVH and stores the points in leaf order.
     pub fn build_with(set: &TubeSet, opts: &SceneOptions) -> Scene {
+        Self::build_from(set, None, opts)
+    }
+
+    /// The scene of the primitives `prims` of `set` only (point indices, each the sphere of the
+    /// point plus its link to the predecessor, as in the whole scene): a brick of a
+    /// data-parallel render. The predecessors of `prims` that are not in it themselves are
+    /// stored for their spheres (a link's cone needs its predecessor's sphere) but are no
+    /// primitives: a ray meets exactly the surfaces of `prims`, with the same hit records (t,
+    /// normal, colour, material) as in the scene of the whole set.
+    ///
+    /// # Panics
+    /// When an index of `prims` is out of range or repeated.
+    pub fn build_subset(set: &TubeSet, prims: &[u32], opts: &SceneOptions) -> Scene {
+        Self::build_from(set, Some(prims), opts)
+    }
+
+    fn build_from(set: &TubeSet, prims: Option<&[u32]>, opts: &SceneOptions) -> Scene {
         let n = set.points().len();
+        let m = prims.map_or(n, <[u32]>::len);
+        let input = |j: usize| prims.map_or(j, |p| p[j] as usize);
         // The link bounds go straight into the builder's references: an array of them would be
         // alive through the whole build (24 B per point at the peak).
         let mut bvh = Bvh::build_fn(
-            n,
-            |i| gtubes_geom::link_bounds(set.points()[i], parent_sphere(set, i)),
+            m,
+            |j| {
+                let i = input(j);
+                gtubes_geom::link_bounds(set.points()[i], parent_sphere(set, i))
+            },
             &opts.bvh,
         );
-        let order = bvh.order();
-        let mut slot_of = vec![0u32; n];
+        // Slot -> input point: the primitives in leaf order, then (a subset only) the
+        // predecessors stored for their spheres.
+        let order: std::borrow::Cow<[u32]> = match prims {
+            None => std::borrow::Cow::Borrowed(bvh.order()),
+            Some(p) => std::borrow::Cow::Owned(bvh.order().iter().map(|&j| p[j as usize]).collect()),
+        };
+        let mut slot_of = vec![u32::MAX; n];
         for (slot, &i) in order.iter().enumerate() {
+            assert_eq!(slot_of[i as usize], u32::MAX, "point {i} given twice");
             slot_of[i as usize] = slot as u32;
         }
+        let order = match order {
+            std::borrow::Cow::Owned(mut o) => {
+                for j in 0..m {
+                    let p = set.parent()[o[j] as usize];
+                    if p != NO_PARENT && slot_of[p as usize] == u32::MAX {
+                        slot_of[p as usize] = o.len() as u32;
+                        o.push(p);
+                    }
+                }
+                std::borrow::Cow::Owned(o)
+            }
+            borrowed => borrowed,
+        };
         let spheres: Vec<Sphere> = order
             .par_iter()
             .map(|&i| set.points()[i as usize])
             .collect();
         let parent: Vec<u32> = order
             .par_iter()
-            .map(|&i| match set.parent()[i as usize] {
+            .enumerate()
+            .map(|(slot, &i)| match set.parent()[i as usize] {
+                // Stored predecessors are no primitives: no link of their own.
+                _ if slot >= m => NO_PARENT,
                 NO_PARENT => NO_PARENT,
                 p => slot_of[p as usize],
             })
@@ -176,8 +220,15 @@ impl Scene {
         } else {
             Vec::new()
         };
+        let links = match prims {
+            None => set.parent().iter().filter(|&&p| p != NO_PARENT).count(),
+            Some(p) => p
+                .iter()
+                .filter(|&&i| set.parent()[i as usize] != NO_PARENT)
+                .count(),
+        };
+        drop(order);
         bvh.drop_order();
-        let links = set.parent().iter().filter(|&&p| p != NO_PARENT).count();
         Scene {
             spheres,
             parent,

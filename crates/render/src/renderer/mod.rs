@@ -337,6 +337,12 @@ impl Buffers {
         &self.frame
     }
 
+    /// The last frame rendered into these buffers, to be completed in place (the bands of
+    /// [`render_bands`] that other processes rendered).
+    pub fn frame_mut(&mut self) -> &mut Frame {
+        &mut self.frame
+    }
+
     /// The last frame rendered into these buffers, kept without a copy.
     pub fn into_frame(self) -> Frame {
         self.frame
@@ -365,8 +371,37 @@ pub fn render_cancellable<'b, S: Traceable>(
     cam: &Camera,
     settings: &RenderSettings,
     buffers: &'b mut Buffers,
+    on_frame: impl FnMut(u32, u32),
+    cancel: &AtomicBool,
+) -> Option<&'b Frame> {
+    render_filtered(scene, cam, settings, buffers, on_frame, cancel, &|_| true)
+}
+
+/// [`render_into`] of the bands of [`TILE`] rows whose index `band` (rows `TILE * band ..`)
+/// passes `keep`: the others are not traced and hold stale values in the returned frame. Every
+/// pixel is a function of its position, the sample index and the seed only, so the bands of
+/// several such renders (an image-parallel render over processes) put together are the full
+/// render bit for bit. Refuses nothing: a `time_limit` makes each render stop on its own clock.
+pub fn render_bands<'b, S: Traceable>(
+    scene: &S,
+    cam: &Camera,
+    settings: &RenderSettings,
+    buffers: &'b mut Buffers,
+    keep: &(dyn Fn(u32) -> bool + Sync),
+) -> &'b Frame {
+    let never = AtomicBool::new(false);
+    render_filtered(scene, cam, settings, buffers, |_, _| {}, &never, keep)
+        .expect("a render that is never cancelled finishes")
+}
+
+fn render_filtered<'b, S: Traceable>(
+    scene: &S,
+    cam: &Camera,
+    settings: &RenderSettings,
+    buffers: &'b mut Buffers,
     mut on_frame: impl FnMut(u32, u32),
     cancel: &AtomicBool,
+    keep: &(dyn Fn(u32) -> bool + Sync),
 ) -> Option<&'b Frame> {
     let setup = Setup::new(scene, cam, settings);
     let planned = settings.spp.max(1);
@@ -380,17 +415,17 @@ pub fn render_cancellable<'b, S: Traceable>(
     for index in 0..planned {
         match settings.renderer {
             RendererKind::Raycast => match setup.layered {
-                None => pass(cam, acc, index, cancel, |x, y| {
+                None => pass(cam, acc, index, cancel, keep, |x, y| {
                     raycast::sample(scene, cam, &setup, x, y, index)
                 }),
-                Some(mode) => pass(cam, acc, index, cancel, |x, y| {
+                Some(mode) => pass(cam, acc, index, cancel, keep, |x, y| {
                     raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
                 }),
             },
-            RendererKind::Scivis => pass(cam, acc, index, cancel, |x, y| {
+            RendererKind::Scivis => pass(cam, acc, index, cancel, keep, |x, y| {
                 scivis::sample(scene, cam, &setup, x, y, index)
             }),
-            RendererKind::PathTracer => pass(cam, acc, index, cancel, |x, y| {
+            RendererKind::PathTracer => pass(cam, acc, index, cancel, keep, |x, y| {
                 path::sample(scene, cam, &setup, x, y, index)
             }),
         }
@@ -458,14 +493,20 @@ impl Default for Accum {
 
 /// Adds one sample per pixel, `pixel(x, y)`, over the frame in parallel bands of blocks.
 /// Bands left when `cancel` is set are skipped.
-fn pass<F>(cam: &Camera, acc: &mut [Accum], index: u32, cancel: &AtomicBool, pixel: F)
-where
+fn pass<F>(
+    cam: &Camera,
+    acc: &mut [Accum],
+    index: u32,
+    cancel: &AtomicBool,
+    keep: &(dyn Fn(u32) -> bool + Sync),
+    pixel: F,
+) where
     F: Fn(u32, u32) -> PixelSample + Sync,
 {
     let w = cam.width;
     let band = (w * TILE) as usize;
     acc.par_chunks_mut(band).enumerate().for_each(|(bi, acc)| {
-        if cancel.load(Ordering::Relaxed) {
+        if cancel.load(Ordering::Relaxed) || !keep(bi as u32) {
             return;
         }
         let y0 = bi as u32 * TILE;

@@ -1,0 +1,114 @@
+#!/usr/bin/env python3
+"""Strong scaling of gtubes under MPI on loopback ranks of this machine: the same scene, camera
+and image on 1, 2 and 3 ranks, image-parallel and data-parallel, through `gtubes bench` as an
+MPI job (`mpirun -n P gtubes bench ... --mpi-mode image|data --json`).
+
+    python3 benchsuite/mpi.py [--links 1000000] [--ranks 1,2,3] [--rounds 3] [--size 1024]
+                              [--threads 1] [--modes image,data]
+
+Needs a release build with the feature `mpi` (`cargo build --release --features mpi`; the binary
+is looked up under $CARGO_TARGET_DIR, else target/), `mpirun` (Open MPI), and numpy for
+../shared/peers/gen.py unless the scene exists. Per run it reports the frame time at rank 0
+(barrier to whole image), CPU seconds per frame summed over the ranks and per rank, each rank's
+own render time, the compositing time (the gather and, at rank 0, the merge), the bytes sent per
+frame, and per rank the links kept, the scene's bytes (geometry + BVH + attributes) and the peak
+RSS. The compositing time and the bytes do not depend on how many cores the ranks share; the
+frame times on a 2-core machine do (ranks beyond the cores are oversubscribed, and the machine
+is shared): there, read CPU seconds, not wall time. Modes and rank counts alternate within each
+round; medians over rounds. Appends one JSON line per run to
+benchsuite/runs/<date>-<host>-mpi.jsonl.
+"""
+import argparse
+import datetime
+import json
+import os
+import socket
+import statistics
+import subprocess
+import sys
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+PEERS = os.path.join(ROOT, "..", "shared", "peers")
+ENV = dict(os.environ, OMPI_ALLOW_RUN_AS_ROOT="1", OMPI_ALLOW_RUN_AS_ROOT_CONFIRM="1",
+           OMPI_MCA_mpi_yield_when_idle="1")
+
+
+def scene(links):
+    if links == 1_000_000 and os.path.exists("/tmp/scenes/neuron_1m.tubes"):
+        return "/tmp/scenes/neuron_1m.tubes"
+    path = f"/tmp/gtubes-scenes/neuron_{links}.tubes"
+    if not os.path.exists(path):
+        os.makedirs(os.path.dirname(path), exist_ok=True)
+        subprocess.run([sys.executable, os.path.join(PEERS, "gen.py"), "neuron", "--links",
+                        str(links), "-o", path], check=True)
+    return path
+
+
+def run(exe, path, ranks, mode, a):
+    cmd = ["mpirun", "-n", str(ranks), "--oversubscribe", "--bind-to", "none", exe, "bench", path,
+           "--size", f"{a.size}x{a.size}", "--frames", str(a.frames), "--threads",
+           str(a.threads), "--mpi-mode", mode, "--json"]
+    out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=ENV).stdout
+    return json.loads(out.strip().splitlines()[-1])
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--links", type=int, default=1_000_000)
+    p.add_argument("--ranks", default="1,2,3")
+    p.add_argument("--modes", default="image,data")
+    p.add_argument("--rounds", type=int, default=3)
+    p.add_argument("--frames", type=int, default=5)
+    p.add_argument("--size", type=int, default=1024)
+    p.add_argument("--threads", type=int, default=1, help="worker threads per rank")
+    a = p.parse_args()
+    target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
+    exe = os.path.join(target, "release", "gtubes")
+    path = scene(a.links)
+    ranks = [int(r) for r in a.ranks.split(",")]
+    modes = a.modes.split(",")
+    runs = {}
+    for _ in range(a.rounds):
+        for n in ranks:
+            for m in modes:
+                runs.setdefault((m, n), []).append(run(exe, path, n, m, a))
+    stamp = datetime.datetime.now(datetime.timezone.utc)
+    log = os.path.join(ROOT, "benchsuite", "runs",
+                       f"{stamp:%Y-%m-%d}-{socket.gethostname()}-mpi.jsonl")
+    os.makedirs(os.path.dirname(log), exist_ok=True)
+    med = statistics.median
+    mib = 1 / (1 << 20)
+    print(f"{path}: {a.size}x{a.size}, {a.threads} thread(s) per rank, {a.rounds} rounds x "
+          f"{a.frames} frames, medians")
+    print(f"{'mode':5} {'P':>2} {'frame_s':>8} {'cpu_s':>8} {'render_s/rank':>24} "
+          f"{'composite_s':>11} {'MB_sent':>8} {'links/rank':>24} {'scene_MiB/rank':>20} "
+          f"{'rss_MiB/rank':>20}")
+    with open(log, "a") as f:
+        for (m, n), rs in runs.items():
+            per = lambda k: [med(r[k][i] for r in rs) for i in range(n)]
+            row = {
+                "mode": m, "ranks": n, "input": path, "size": a.size, "threads": a.threads,
+                "frame_s": med(r["frame_s"] for r in rs), "cpu_s": med(r["cpu_s"] for r in rs),
+                "composite_s": med(r["composite_s"] for r in rs),
+                "bytes_sent_per_frame": med(r["bytes_sent_per_frame"] for r in rs),
+                "render_s_per_rank": per("render_s_per_rank"),
+                "cpu_s_per_rank": per("cpu_s_per_rank"),
+                "links_per_rank": per("links_per_rank"),
+                "scene_bytes_per_rank": per("scene_bytes_per_rank"),
+                "peak_rss_bytes_per_rank": per("peak_rss_bytes_per_rank"),
+                "links": rs[0]["links"], "hits": rs[0]["hits"], "time": stamp.isoformat(),
+                "host": socket.gethostname(), "mpi_library": rs[0]["mpi_library"].split(",")[0],
+            }
+            f.write(json.dumps(row) + "\n")
+            fmt = lambda v, s=1.0, d=3: " ".join(f"{x * s:.{d}f}" for x in v)
+            print(f"{m:5} {n:>2} {row['frame_s']:8.4f} {row['cpu_s']:8.4f} "
+                  f"{fmt(row['render_s_per_rank']):>24} {row['composite_s']:11.4f} "
+                  f"{row['bytes_sent_per_frame'] / 1e6:8.2f} "
+                  f"{fmt(row['links_per_rank'], 1, 0):>24} "
+                  f"{fmt(row['scene_bytes_per_rank'], mib, 1):>20} "
+                  f"{fmt(row['peak_rss_bytes_per_rank'], mib, 1):>20}")
+    print(f"appended to {log}")
+
+
+if __name__ == "__main__":
+    main()

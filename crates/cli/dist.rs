@@ -1,0 +1,284 @@
+//! `render` and `bench` as MPI jobs (`mpirun -n P gtubes render ...`, `srun gtubes ...`), in a
+//! gtubes built with the feature `mpi`; the work itself is `gtubes-mpi`'s. A process that an
+//! MPI launcher did not start (and that got no `--mpi-mode`) runs as always, without MPI.
+//!
+//! Errors: a rank that fails before the frame (a file it cannot read, a bad flag value) must
+//! not leave the others waiting in a collective. Every rank passes one checkpoint, the
+//! [`Cluster::agree`](gtubes_mpi::Cluster::agree) just before rendering, exactly once: with
+//! `Ok` when it got there, with its error when it failed earlier ([`Dist::finish`]). All ranks
+//! then fail alike, rank 0 prints the lowest failed rank's message once, and every rank exits
+//! with status 1.
+
+use anyhow::Result;
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::flags::MpiModeArg;
+
+static QUIET: AtomicBool = AtomicBool::new(false);
+
+/// True on the MPI ranks other than 0: they print no notes and no errors (rank 0 does, once).
+pub fn quiet() -> bool {
+    QUIET.load(Ordering::Relaxed)
+}
+
+/// The job size an MPI launcher gave this process (Open MPI, MPICH/Hydra or Slurm's PMI, PMIx),
+/// `None` when none started it.
+fn launched() -> Option<usize> {
+    ["OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_SIZE"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok()?.parse().ok())
+        .or_else(|| std::env::var_os("PMIX_RANK").map(|_| 1))
+}
+
+#[cfg(not(feature = "mpi"))]
+pub use without::Dist;
+#[cfg(feature = "mpi")]
+pub use with::Dist;
+
+#[cfg(not(feature = "mpi"))]
+mod without {
+    use super::*;
+
+    /// No MPI in this build: there is never one.
+    pub enum Dist {}
+
+    impl Dist {
+        /// `None`, or an error where MPI was asked for.
+        pub fn start(mode: Option<MpiModeArg>) -> Result<Option<Dist>> {
+            if mode.is_some() {
+                anyhow::bail!(
+                    "--mpi-mode needs a gtubes built with MPI: cargo build --release --features \
+                     mpi (see the README's section MPI)"
+                );
+            }
+            if let Some(n @ 2..) = launched() {
+                anyhow::bail!(
+                    "this gtubes was built without MPI, so the {n} processes of this MPI job \
+                     would each render the whole image and write the same files: build it with \
+                     --features mpi (see the README's section MPI)"
+                );
+            }
+            Ok(None)
+        }
+
+        pub fn finish(_: Option<&Dist>, r: Result<()>) -> Result<()> {
+            r
+        }
+
+        pub fn is_root(&self) -> bool {
+            match *self {}
+        }
+
+        pub fn is_data(&self) -> bool {
+            match *self {}
+        }
+
+        pub fn draw_image<S: gtubes_render::Traceable>(
+            &self,
+            _: &S,
+            _: &gtubes_render::Camera,
+            _: &gtubes_render::RenderSettings,
+        ) -> Result<gtubes_render::Frame> {
+            match *self {}
+        }
+
+        pub fn draw_data(
+            &self,
+            _: &gtubes_request::Request,
+            _: &gtubes_tubes::TubeSet,
+            _: &gtubes_render::Camera,
+            _: &gtubes_render::RenderSettings,
+            _: &[&str],
+        ) -> Result<gtubes_render::Frame> {
+            match *self {}
+        }
+
+        pub fn bench(
+            &self,
+            _: &crate::flags::BenchArgs,
+            _: &gtubes_request::Request,
+            _: &gtubes_request::Loaded,
+            _: usize,
+        ) -> Result<()> {
+            match *self {}
+        }
+    }
+}
+
+#[cfg(feature = "mpi")]
+mod with {
+    use super::*;
+    use gtubes_render::{Buffers, Camera, Frame, RenderSettings, Traceable};
+
+    /// This process's place in the MPI job and the mode it renders in.
+    pub struct Dist {
+        cluster: gtubes_mpi::Cluster,
+        mode: MpiModeArg,
+        /// Set once this rank has been through the checkpoint.
+        passed: AtomicBool,
+    }
+
+    impl Dist {
+        /// Starts MPI when a launcher started this process or `--mpi-mode` was given (a
+        /// single process is then a job of one rank).
+        pub fn start(mode: Option<MpiModeArg>) -> Result<Option<Dist>> {
+            if mode.is_none() && launched().is_none() {
+                return Ok(None);
+            }
+            let cluster = gtubes_mpi::Cluster::start()?;
+            QUIET.store(cluster.rank() != 0, Ordering::Relaxed);
+            Ok(Some(Dist {
+                cluster,
+                mode: mode.unwrap_or(MpiModeArg::Image),
+                passed: AtomicBool::new(false),
+            }))
+        }
+
+        /// `r`, after telling the other ranks of a failure that came before the checkpoint.
+        pub fn finish(d: Option<&Dist>, r: Result<()>) -> Result<()> {
+            if let (Some(d), Err(e)) = (d, &r) {
+                if !d.passed.swap(true, Ordering::Relaxed) {
+                    // Every rank fails now; the message printed is the lowest failed rank's.
+                    let _ = d.cluster.agree(Err(format!("{e:#}")));
+                }
+            }
+            r
+        }
+
+        /// Passes the checkpoint: `Ok` when every rank got here, else the failed rank's error.
+        pub fn checkpoint(&self) -> Result<()> {
+            self.passed.store(true, Ordering::Relaxed);
+            self.cluster.agree(Ok(())).map_err(|f| {
+                if self.cluster.size() > 1 {
+                    anyhow::anyhow!("rank {} of {}: {}", f.rank, self.cluster.size(), f.message)
+                } else {
+                    anyhow::anyhow!("{}", f.message)
+                }
+            })
+        }
+
+        pub fn is_root(&self) -> bool {
+            self.cluster.is_root()
+        }
+
+        pub fn is_data(&self) -> bool {
+            self.mode == MpiModeArg::Data
+        }
+
+        pub fn cluster(&self) -> &gtubes_mpi::Cluster {
+            &self.cluster
+        }
+
+        /// Image-parallel render of `scene` (the whole scene): the frame at rank 0, an empty
+        /// one elsewhere.
+        pub fn draw_image<S: Traceable>(
+            &self,
+            scene: &S,
+            cam: &Camera,
+            settings: &RenderSettings,
+        ) -> Result<Frame> {
+            refuse_time_limit(settings)?;
+            self.checkpoint()?;
+            let mut buffers = Buffers::default();
+            let (frame, _) =
+                gtubes_mpi::render_image(&self.cluster, scene, cam, settings, &mut buffers)?;
+            let root = frame.is_some();
+            Ok(if root {
+                buffers.into_frame()
+            } else {
+                Frame::default()
+            })
+        }
+
+        /// Data-parallel render of `tubes` (loaded whole; this rank keeps its brick): the
+        /// frame at rank 0, an empty one elsewhere. `extras`: the flags given that data mode
+        /// cannot honour (refused).
+        pub fn draw_data(
+            &self,
+            req: &gtubes_request::Request,
+            tubes: &gtubes_tubes::TubeSet,
+            cam: &Camera,
+            settings: &RenderSettings,
+            extras: &[&str],
+        ) -> Result<Frame> {
+            if let Some(flag) = extras.first() {
+                anyhow::bail!("--mpi-mode data renders tubes alone: not with {flag}");
+            }
+            if !req.context.is_empty() {
+                anyhow::bail!("--mpi-mode data renders tubes alone: no context meshes or clips");
+            }
+            let brick = Brick::new(&self.cluster, tubes, settings)?;
+            let scene = brick.clipped();
+            settings.check(&scene)?;
+            self.checkpoint()?;
+            let mut buffers = Buffers::default();
+            let (frame, _) =
+                gtubes_mpi::render_data(&self.cluster, &scene, cam, settings, &mut buffers)?;
+            let root = frame.is_some();
+            Ok(if root {
+                buffers.into_frame()
+            } else {
+                Frame::default()
+            })
+        }
+
+        pub fn bench(
+            &self,
+            a: &crate::flags::BenchArgs,
+            req: &gtubes_request::Request,
+            input: &gtubes_request::Loaded,
+            threads: usize,
+        ) -> Result<()> {
+            crate::cmd::bench_mpi::run(self, a, req, input, threads)
+        }
+    }
+
+    /// `--time-limit` would stop each rank on its own clock (different samples per band).
+    pub fn refuse_time_limit(settings: &RenderSettings) -> Result<()> {
+        if settings.time_limit.is_some() {
+            anyhow::bail!(
+                "--time-limit stops each MPI rank on its own clock, so the bands would hold \
+                 different numbers of samples: give --spp alone under MPI"
+            );
+        }
+        Ok(())
+    }
+
+    /// This rank's part of a data-parallel scene: the primitives of its brick plus the ghosts.
+    pub struct Brick {
+        pub scene: gtubes_scene::Scene,
+        pub brick: gtubes_math::Aabb,
+        pub bounds: gtubes_math::Aabb,
+        pub materials: u32,
+    }
+
+    impl Brick {
+        /// Splits `tubes` into one brick per rank and builds this rank's, after checking that
+        /// `settings` render exactly in data mode.
+        pub fn new(
+            cluster: &gtubes_mpi::Cluster,
+            tubes: &gtubes_tubes::TubeSet,
+            settings: &RenderSettings,
+        ) -> Result<Brick> {
+            gtubes_mpi::data_mode_support(settings, tubes).map_err(anyhow::Error::msg)?;
+            let bricks = gtubes_mpi::Bricks::split(tubes, cluster.size());
+            let prims = bricks.ghosts(tubes, cluster.rank());
+            let scene = gtubes_scene::Scene::build_subset(tubes, &prims, &Default::default());
+            let materials = tubes
+                .material()
+                .iter()
+                .max()
+                .map_or(1, |&m| u32::from(m) + 1);
+            Ok(Brick {
+                scene,
+                brick: bricks.brick(cluster.rank()),
+                bounds: bricks.scene_bounds(),
+                materials,
+            })
+        }
+
+        pub fn clipped(&self) -> gtubes_mpi::Clipped<'_, gtubes_scene::Scene> {
+            gtubes_mpi::Clipped::new(&self.scene, self.brick, self.bounds, self.materials)
+        }
+    }
+}

@@ -1,0 +1,59 @@
+//! gtubes over MPI, for clusters (`mpirun -n P gtubes render ...`, Slurm's `srun`).
+//!
+//! * [`Cluster`]: MPI owned by one communication thread. With Open MPI a communicator is a
+//!   pointer that Rust may not share across threads (rsmpi's handles are `!Send`), and MPI
+//!   collectives may not run concurrently on one communicator anyway, so every call of the
+//!   render threads goes to that thread over a channel and waits for its answer (the design of
+//!   OSPRay's messaging layer).
+//! * Image-parallel ([`render_image`]): every rank holds the whole scene and renders the bands
+//!   of [`TILE`](gtubes_render::renderer::TILE) rows with `band % P == rank` (static round
+//!   robin); rank 0 gathers them. Every pixel depends on its position, sample index and seed
+//!   only, so the image is the single-process image bit for bit, any renderer, transparency
+//!   included.
+//! * Data-parallel ([`Bricks`], [`Clipped`], [`render_data`]): the links are split into P
+//!   convex, disjoint boxes by k-d splits balanced by link count; a rank keeps the links whose
+//!   box meets its brick (ghost copies across faces) and counts only the hits whose `t` lies in
+//!   its brick's interval along the ray. The bricks partition every ray, so the nearest of the
+//!   ranks' nearest hits is the single-process hit: opaque ray casting composited by depth
+//!   at rank 0 is exact. Secondary rays (scivis shadows and AO, path tracing) and transparency
+//!   would need geometry of other bricks, and are refused ([`data_mode_support`]).
+//!
+//! Without the feature `mpi` the crate holds the partition and the compositing alone (no MPI
+//! library needed, so the default build tests them); the feature adds the [`Cluster`] and the
+//! collective renders.
+//!
+//! This crate neither prints nor parses flags: the command line (`gtubes`, feature `mpi`)
+//! does that.
+#![deny(missing_docs)]
+
+mod bands;
+mod bricks;
+mod clipped;
+#[cfg(feature = "mpi")]
+mod cluster;
+mod error;
+mod fragments;
+
+#[cfg(feature = "mpi")]
+pub use bands::render_image;
+pub use bands::{owns_band, pack_bands, unpack_bands};
+pub use bricks::{link_box, Bricks};
+pub use clipped::Clipped;
+#[cfg(feature = "mpi")]
+pub use cluster::{Cluster, Failure};
+pub use error::MpiError;
+#[cfg(feature = "mpi")]
+pub use fragments::render_data;
+pub use fragments::{data_mode_support, merge_fragments, pack_fragments};
+
+/// What one distributed frame cost this rank.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FrameStats {
+    /// Seconds of this rank's own rendering.
+    pub render_s: f64,
+    /// Seconds of compositing: the gather to rank 0 (waiting for the slowest rank included)
+    /// and, at rank 0, putting the pieces into the image.
+    pub composite_s: f64,
+    /// Bytes this rank sent (its bands or fragments; rank 0 sends none).
+    pub bytes_sent: u64,
+}
