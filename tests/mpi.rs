@@ -71,9 +71,22 @@ fn render(ranks: usize, dir: &Path, args: &[&str]) -> Output {
         Command::new(GTUBES)
     } else {
         let mut c = Command::new("mpirun");
-        c.args(["-n", &ranks.to_string(), "--oversubscribe", "--bind-to", "none"]);
+        c.args([
+            "-n",
+            &ranks.to_string(),
+            "--oversubscribe",
+            "--bind-to",
+            "none",
+        ]);
         // The TCP path over loopback, as across a cluster's nodes (not shared memory).
-        c.args(["--mca", "btl", "tcp,self", "--mca", "btl_tcp_if_include", "lo"]);
+        c.args([
+            "--mca",
+            "btl",
+            "tcp,self",
+            "--mca",
+            "btl_tcp_if_include",
+            "lo",
+        ]);
         c.arg(GTUBES);
         c
     };
@@ -171,7 +184,15 @@ fn image_mode_scivis_and_pathtracer_equal_one_process() {
     same_as_one_process("scivis", "image", &[3], &args);
     let args = [
         SIZE,
-        &["demo", "--renderer", "pathtracer", "--spp", "2", "--seed", "11"],
+        &[
+            "demo",
+            "--renderer",
+            "pathtracer",
+            "--spp",
+            "2",
+            "--seed",
+            "11",
+        ],
     ]
     .concat();
     same_as_one_process("pathtracer", "image", &[2], &args);
@@ -192,11 +213,19 @@ fn data_mode_opaque_raycast_equals_one_process() {
         return;
     }
     // The fitted view, and a near one whose rays start inside the bricks' box.
-    let args = [SIZE, &["demo", "--renderer", "raycast"]].concat();
+    let args = [SIZE, &["demo", "--renderer", "raycast", "--spp", "1"]].concat();
     same_as_one_process("data", "data", &[1, 2, 3], &args);
     let args = [
         SIZE,
-        &["demo", "--renderer", "raycast", "--camera-preset", "near"],
+        &[
+            "demo",
+            "--renderer",
+            "raycast",
+            "--spp",
+            "1",
+            "--camera-preset",
+            "near",
+        ],
     ]
     .concat();
     same_as_one_process("data-near", "data", &[3], &args);
@@ -214,7 +243,11 @@ fn fails_once(ranks: usize, args: &[&str], message: &str) {
         "{args:?}: the error must be printed once:\n{err}"
     );
     assert!(err.contains(message), "{args:?}: {err}");
-    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0, "{args:?} wrote files");
+    assert_eq!(
+        std::fs::read_dir(&dir).unwrap().count(),
+        0,
+        "{args:?} wrote files"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -236,7 +269,15 @@ fn failures_end_every_rank_with_one_message() {
     // Data mode refuses what it would render wrong.
     fails_once(
         2,
-        &["demo", "--renderer", "scivis", "--mpi-mode", "data", "-o", "x.png"],
+        &[
+            "demo",
+            "--renderer",
+            "scivis",
+            "--mpi-mode",
+            "data",
+            "-o",
+            "x.png",
+        ],
         "ray caster only",
     );
 }

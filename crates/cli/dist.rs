@@ -5,9 +5,9 @@
 //! Errors: a rank that fails before the frame (a file it cannot read, a bad flag value) must
 //! not leave the others waiting in a collective. Every rank passes one checkpoint, the
 //! [`Cluster::agree`](gtubes_mpi::Cluster::agree) just before rendering, exactly once: with
-//! `Ok` when it got there, with its error when it failed earlier ([`Dist::finish`]). All ranks
-//! then fail alike, rank 0 prints the lowest failed rank's message once, and every rank exits
-//! with status 1.
+//! `Ok` when it got there, with its error when it failed earlier; and one more at the end
+//! ([`Dist::finish`]). All ranks then fail alike, rank 0 prints the lowest failed rank's
+//! message once, and every rank exits with status 1.
 
 use anyhow::Result;
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -15,6 +15,20 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use crate::flags::MpiModeArg;
 
 static QUIET: AtomicBool = AtomicBool::new(false);
+
+/// The error of an MPI run once rank 0 has printed it ([`Dist::finish`]): `main` exits with
+/// status 1 and prints nothing more.
+#[derive(Debug)]
+#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+pub struct Reported;
+
+impl std::fmt::Display for Reported {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("reported by rank 0")
+    }
+}
+
+impl std::error::Error for Reported {}
 
 /// True on the MPI ranks other than 0: they print no notes and no errors (rank 0 does, once).
 pub fn quiet() -> bool {
@@ -30,10 +44,10 @@ fn launched() -> Option<usize> {
         .or_else(|| std::env::var_os("PMIX_RANK").map(|_| 1))
 }
 
+#[cfg(feature = "mpi")]
+pub use with::{Brick, Dist};
 #[cfg(not(feature = "mpi"))]
 pub use without::Dist;
-#[cfg(feature = "mpi")]
-pub use with::Dist;
 
 #[cfg(not(feature = "mpi"))]
 mod without {
@@ -134,26 +148,42 @@ mod with {
             }))
         }
 
-        /// `r`, after telling the other ranks of a failure that came before the checkpoint.
+        /// Ends the job's run on this rank with `r`. Every rank calls it once: it passes the
+        /// checkpoint with `r`'s error if this rank failed before it, then the ranks learn
+        /// whether any failed (rank 0 may fail alone, writing the outputs). If one did, rank
+        /// 0 prints the lowest failed rank's message, the ranks wait for that (a rank that
+        /// exits non-zero makes `mpirun` kill the others), and every rank returns
+        /// [`Reported`].
         pub fn finish(d: Option<&Dist>, r: Result<()>) -> Result<()> {
-            if let (Some(d), Err(e)) = (d, &r) {
-                if !d.passed.swap(true, Ordering::Relaxed) {
-                    // Every rank fails now; the message printed is the lowest failed rank's.
-                    let _ = d.cluster.agree(Err(format!("{e:#}")));
+            let Some(d) = d else { return r };
+            let status = r.as_ref().map(|_| ()).map_err(|e| format!("{e:#}"));
+            if !d.passed.swap(true, Ordering::Relaxed) {
+                let _ = d.cluster.agree(status.clone());
+            }
+            match d.cluster.agree(status) {
+                Ok(()) => Ok(()),
+                Err(f) => {
+                    if d.is_root() {
+                        let size = d.cluster.size();
+                        if f.rank == 0 || size == 1 {
+                            eprintln!("gtubes: error: {}", f.message);
+                        } else {
+                            eprintln!("gtubes: error: rank {} of {size}: {}", f.rank, f.message);
+                        }
+                    }
+                    d.cluster.barrier();
+                    Err(anyhow::Error::new(Reported))
                 }
             }
-            r
         }
 
-        /// Passes the checkpoint: `Ok` when every rank got here, else the failed rank's error.
+        /// Passes the checkpoint: `Ok` when every rank got here, else the failed rank's error
+        /// (printed by [`Dist::finish`], as "rank K of P: ...").
         pub fn checkpoint(&self) -> Result<()> {
             self.passed.store(true, Ordering::Relaxed);
             self.cluster.agree(Ok(())).map_err(|f| {
-                if self.cluster.size() > 1 {
-                    anyhow::anyhow!("rank {} of {}: {}", f.rank, self.cluster.size(), f.message)
-                } else {
-                    anyhow::anyhow!("{}", f.message)
-                }
+                let size = self.cluster.size();
+                anyhow::anyhow!("rank {} of {size}: {}", f.rank, f.message)
             })
         }
 

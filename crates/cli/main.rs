@@ -57,8 +57,8 @@ fn main() {
         flags::Command::Assemble(a) => cmd::generate::assemble(&a),
     };
     if let Err(e) = result {
-        // Under MPI rank 0 alone prints (every rank learnt of a failure on any).
-        if !dist::quiet() {
+        // Under MPI rank 0 alone prints, and has (every rank learnt of a failure on any).
+        if !dist::quiet() && !e.is::<dist::Reported>() {
             eprintln!("gtubes: error: {e:#}");
         }
         std::process::exit(1);

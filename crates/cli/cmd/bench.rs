@@ -257,7 +257,9 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     }
     if let Some(d) = dist {
         if a.tessellate || a.variant.is_some() {
-            anyhow::bail!("under MPI, bench times the shipped tube scene: no --tessellate or --variant");
+            anyhow::bail!(
+                "under MPI, bench times the shipped tube scene: no --tessellate or --variant"
+            );
         }
         return d.bench(a, &req, &input, threads);
     }

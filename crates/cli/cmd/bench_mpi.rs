@@ -28,13 +28,7 @@ const FIELDS: [&str; 9] = [
     "build_s",
 ];
 
-pub fn run(
-    d: &Dist,
-    a: &BenchArgs,
-    req: &Request,
-    input: &Loaded,
-    threads: usize,
-) -> Result<()> {
+pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usize) -> Result<()> {
     if req.volume.is_some() || !req.context.is_empty() {
         anyhow::bail!("under MPI, bench times the tube scene alone: no --volume, --mesh or --clip");
     }
@@ -53,14 +47,23 @@ pub fn run(
         if d.is_data() {
             // The settings need the camera, the camera the scene's bounds: the bricks know both.
             let bricks = gtubes_mpi::Bricks::split(tubes, d.cluster().size());
-            let cam = req.camera.camera_with(tubes, bricks.scene_bounds(), &outline)?;
+            let cam = req
+                .camera
+                .camera_with(tubes, bricks.scene_bounds(), &outline)?;
             let settings = settings_for(&cam)?;
             let brick = crate::dist::Brick::new(d.cluster(), tubes, &settings)?;
             let build_s = t0.elapsed().as_secs_f64();
             let scene = brick.clipped();
             let mem = brick.scene.memory();
             let bytes = (mem.geometry + mem.bvh + mem.attributes) as f64;
-            time(d, a, &scene, &cam, &settings, [mem.links as f64, bytes, build_s])
+            time(
+                d,
+                a,
+                &scene,
+                &cam,
+                &settings,
+                [mem.links as f64, bytes, build_s],
+            )
         } else {
             let scene = gtubes_scene::Scene::build(tubes);
             let build_s = t0.elapsed().as_secs_f64();
@@ -68,7 +71,14 @@ pub fn run(
             let settings = settings_for(&cam)?;
             let mem = scene.memory();
             let bytes = (mem.geometry + mem.bvh + mem.attributes) as f64;
-            time(d, a, &scene, &cam, &settings, [mem.links as f64, bytes, build_s])
+            time(
+                d,
+                a,
+                &scene,
+                &cam,
+                &settings,
+                [mem.links as f64, bytes, build_s],
+            )
         }
     })??;
     if !d.is_root() {
@@ -108,24 +118,44 @@ pub fn run(
                 .collect::<Vec<_>>()
                 .join(" ")
         };
-        println!("input        {}  ({} points, {links} links)", a.input, input.tubes.len());
+        println!(
+            "input        {}  ({} points, {links} links)",
+            a.input,
+            input.tubes.len()
+        );
         println!(
             "mpi          {} ranks, {mode}-parallel, {threads} threads per rank ({})",
             ranks.len(),
             d.cluster().library().lines().next().unwrap_or("")
         );
-        println!("image        {w}x{h}, {} frames, {renderer}, {hits} hits", a.frames);
+        println!(
+            "image        {w}x{h}, {} frames, {renderer}, {hits} hits",
+            a.frames
+        );
         println!(
             "frame_s      {:.5}   (median wall at rank 0, barrier to whole image)",
             root[0]
         );
-        println!("cpu_s        {:.5}   (median CPU s per frame, summed over ranks)", sum(1));
+        println!(
+            "cpu_s        {:.5}   (median CPU s per frame, summed over ranks)",
+            sum(1)
+        );
         println!("cpu_s/rank   {}", list(1, 1.0, 5));
         println!("render_s     {}   (per rank, own part)", list(2, 1.0, 5));
-        println!("composite_s  {}   (per rank: gather, and at rank 0 the merge)", list(3, 1.0, 5));
-        println!("bytes_sent   {:.0} per frame   (per rank: {})", sum(4), list(4, 1.0, 0));
+        println!(
+            "composite_s  {}   (per rank: gather, and at rank 0 the merge)",
+            list(3, 1.0, 5)
+        );
+        println!(
+            "bytes_sent   {:.0} per frame   (per rank: {})",
+            sum(4),
+            list(4, 1.0, 0)
+        );
         println!("links/rank   {}   ({links} links in all)", list(5, 1.0, 0));
-        println!("scene_MiB    {}   (geometry + BVH + attributes, per rank)", list(6, 1.0 / f64::from(1 << 20), 1));
+        println!(
+            "scene_MiB    {}   (geometry + BVH + attributes, per rank)",
+            list(6, 1.0 / f64::from(1 << 20), 1)
+        );
         println!("peak_rss_MiB {}", list(7, 1.0 / f64::from(1 << 20), 1));
     }
     Ok(())
@@ -145,7 +175,7 @@ fn time<S: Traceable>(
     d.checkpoint()?;
     let c = d.cluster();
     let mut buffers = Buffers::default();
-    let mut frame = |buffers: &mut Buffers| -> Result<(usize, gtubes_mpi::FrameStats)> {
+    let frame = |buffers: &mut Buffers| -> Result<(usize, gtubes_mpi::FrameStats)> {
         let (f, stats) = if d.is_data() {
             gtubes_mpi::render_data(c, scene, cam, settings, buffers)?
         } else {
@@ -166,7 +196,12 @@ fn time<S: Traceable>(
     let mut mine: Vec<f64> = (0..5)
         .map(|k| median(&mut rows.iter().map(|r| r[k]).collect::<Vec<_>>()))
         .collect();
-    mine.extend([extra[0], extra[1], rusage::peak_rss_bytes() as f64, extra[2]]);
+    mine.extend([
+        extra[0],
+        extra[1],
+        rusage::peak_rss_bytes() as f64,
+        extra[2],
+    ]);
     debug_assert_eq!(mine.len(), FIELDS.len());
     Ok((c.all_gather_f64(&mine)?, hits))
 }

@@ -1,7 +1,7 @@
 pub mod bench;
+pub mod bench_mesh;
 #[cfg(feature = "mpi")]
 pub mod bench_mpi;
-pub mod bench_mesh;
 pub mod convert;
 pub mod generate;
 pub mod info;

@@ -8,9 +8,9 @@ use gtubes_render::{Buffers, Camera, RenderSettings, Traceable};
 #[cfg(feature = "mpi")]
 use std::time::Instant;
 
+use crate::MpiError;
 #[cfg(feature = "mpi")]
 use crate::{Cluster, FrameStats};
-use crate::MpiError;
 
 /// Floats per pixel on the wire: rgb, depth, normal, albedo.
 const FLOATS: usize = 10;
@@ -51,7 +51,12 @@ pub fn pack_bands(frame: &Frame, rank: usize, size: usize) -> Vec<u8> {
 }
 
 /// Puts `rank`'s packed bands into `frame`.
-pub fn unpack_bands(frame: &mut Frame, rank: usize, size: usize, bytes: &[u8]) -> Result<(), MpiError> {
+pub fn unpack_bands(
+    frame: &mut Frame,
+    rank: usize,
+    size: usize,
+    bytes: &[u8],
+) -> Result<(), MpiError> {
     let (w, h) = (frame.width, frame.height);
     let pixels: usize = (0..bands(h))
         .filter(|&b| owns_band(b, rank, size))

@@ -145,7 +145,11 @@ mod tests {
                     let lo = a.min.max(b.min);
                     let hi = a.max.min(b.max);
                     let overlap = (hi - lo).max(Vec3::ZERO);
-                    assert_eq!(overlap.x * overlap.y * overlap.z, 0.0, "{parts}: {j} and {k}");
+                    assert_eq!(
+                        overlap.x * overlap.y * overlap.z,
+                        0.0,
+                        "{parts}: {j} and {k}"
+                    );
                 }
             }
             assert!((total - volume(&union)).abs() <= 1e-3 * volume(&union));

@@ -129,7 +129,9 @@ mod tests {
             let r = b.extent().length();
             let (mut hits, mut ties) = (0, 0);
             for i in 0..4000u32 {
-                let f = |k: u32| ((i.wrapping_mul(2654435761).wrapping_add(k * 97)) % 1000) as f32 / 1000.0;
+                let f = |k: u32| {
+                    ((i.wrapping_mul(2654435761).wrapping_add(k * 97)) % 1000) as f32 / 1000.0
+                };
                 let origin = if i % 2 == 0 {
                     c + Vec3::new(f(1) - 0.5, f(2) - 0.5, 1.0).normalize() * r
                 } else {
@@ -161,7 +163,11 @@ mod tests {
                             ties += 1;
                         }
                     }
-                    (w, g) => panic!("ray {i}: whole {:?}, bricks {:?}", w.map(|h| h.t), g.map(|h| h.t)),
+                    (w, g) => panic!(
+                        "ray {i}: whole {:?}, bricks {:?}",
+                        w.map(|h| h.t),
+                        g.map(|h| h.t)
+                    ),
                 }
             }
             assert!(hits > 2000, "{hits} hits");

@@ -232,7 +232,9 @@ fn all_gather(world: &SimpleCommunicator, bytes: &[u8]) -> Result<Vec<Vec<u8>>, 
     world.all_gather_into(&(bytes.len() as u64), &mut lengths[..]);
     let (counts, displs) = layout(&lengths)?;
     let mut buf = vec![0u8; counts.iter().map(|&c| c as usize).sum()];
-    {
+    // Nothing to move (every rank knows): no call, whose empty buffers would share one
+    // dangling address, which MPI refuses as send buffer = receive buffer.
+    if !buf.is_empty() {
         let mut part = PartitionMut::new(&mut buf[..], counts.clone(), &displs[..]);
         world.all_gather_varcount_into(bytes, &mut part);
     }
@@ -245,6 +247,10 @@ fn gather(world: &SimpleCommunicator, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>
     world.all_gather_into(&(bytes.len() as u64), &mut lengths[..]);
     let (counts, displs) = layout(&lengths)?;
     let root = world.process_at_rank(0);
+    if lengths.iter().all(|&l| l == 0) {
+        // As in `all_gather`: nothing to move, so no call.
+        return Ok((world.rank() == 0).then(|| vec![Vec::new(); lengths.len()]));
+    }
     if world.rank() == 0 {
         let mut buf = vec![0u8; counts.iter().map(|&c| c as usize).sum()];
         {

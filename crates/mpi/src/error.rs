@@ -28,4 +28,3 @@ pub enum MpiError {
         bytes: usize,
     },
 }
-

@@ -2,16 +2,16 @@
 //! pixels it hit go to rank 0 as fragments (pixel index, depth, colour, normal, albedo: sparse,
 //! as IceT's active pixels), and rank 0 keeps the nearest per pixel (sort-last, opaque).
 
-use gtubes_render::{Frame, RenderSettings, RendererKind, Transparency};
 #[cfg(feature = "mpi")]
 use gtubes_render::{Buffers, Camera, Traceable};
+use gtubes_render::{Frame, RenderSettings, RendererKind, Transparency};
 use gtubes_tubes::TubeSet;
 #[cfg(feature = "mpi")]
 use std::time::Instant;
 
+use crate::MpiError;
 #[cfg(feature = "mpi")]
 use crate::{Cluster, FrameStats};
-use crate::MpiError;
 
 /// Words per fragment: pixel index, depth, rgb, normal, albedo.
 const WORDS: usize = 11;
@@ -182,7 +182,10 @@ mod tests {
         assert!(merge_fragments(&mut a, 2, &[0; 7]).is_err());
         let far = [[9u8, 0, 0, 0], 1f32.to_le_bytes()].concat();
         let bad: Vec<u8> = far.iter().copied().chain([0; 36]).collect();
-        assert!(matches!(merge_fragments(&mut a, 2, &bad), Err(MpiError::Garbled { rank: 2, .. })));
+        assert!(matches!(
+            merge_fragments(&mut a, 2, &bad),
+            Err(MpiError::Garbled { rank: 2, .. })
+        ));
     }
 
     /// The support check refuses what data mode would render wrong, with the reason.
@@ -195,17 +198,23 @@ mod tests {
             renderer: RendererKind::Scivis,
             ..RenderSettings::default()
         };
-        assert!(data_mode_support(&scivis, &set).unwrap_err().contains("shadow"));
+        assert!(data_mode_support(&scivis, &set)
+            .unwrap_err()
+            .contains("shadow"));
         let spp = RenderSettings {
             spp: 4,
             ..RenderSettings::default()
         };
-        assert!(data_mode_support(&spp, &set).unwrap_err().contains("--spp 1"));
+        assert!(data_mode_support(&spp, &set)
+            .unwrap_err()
+            .contains("--spp 1"));
         let faint = RenderSettings {
             opacity: 0.5,
             ..RenderSettings::default()
         };
-        assert!(data_mode_support(&faint, &set).unwrap_err().contains("transparent"));
+        assert!(data_mode_support(&faint, &set)
+            .unwrap_err()
+            .contains("transparent"));
         let n = set.len();
         let glassy = set.clone().with_opacity(vec![0.3; n]).unwrap();
         assert!(data_mode_support(&ok, &glassy).is_err());

@@ -155,7 +155,9 @@ impl Scene {
         // predecessors stored for their spheres.
         let order: std::borrow::Cow<[u32]> = match prims {
             None => std::borrow::Cow::Borrowed(bvh.order()),
-            Some(p) => std::borrow::Cow::Owned(bvh.order().iter().map(|&j| p[j as usize]).collect()),
+            Some(p) => {
+                std::borrow::Cow::Owned(bvh.order().iter().map(|&j| p[j as usize]).collect())
+            }
         };
         let mut slot_of = vec![u32::MAX; n];
         for (slot, &i) in order.iter().enumerate() {
