@@ -96,7 +96,7 @@ pub fn merge_fragments(frame: &mut Frame, rank: usize, bytes: &[u8]) -> Result<(
         rank,
         bytes: bytes.len(),
     };
-    if bytes.len() % (WORDS * 4) != 0 {
+    if !bytes.len().is_multiple_of(WORDS * 4) {
         return Err(garbled());
     }
     let n = frame.depth.len();
