@@ -8,6 +8,7 @@
 use crate::util::{data, fails, ok, read_png, scratch};
 
 /// The standard.trk tracts over the slices k = 3 and i = 2 of their mask image (scivis, the
+/// fitted view framing the tracts and both slices' pieces of the box; the
 /// volume itself not drawn).
 const SLICES: &[&str] = &[
     "trk/nibabel_standard.trk",
@@ -36,7 +37,8 @@ const SLICES: &[&str] = &[
 ];
 
 /// The EuDX tracts inside their DWI volume (first volume of the 4-D file), volume-rendered
-/// with a magma transfer function, over the slice k = 0 (ray caster).
+/// with a magma transfer function, over the slice k = 0 (ray caster; the fitted view frames
+/// the volume's box).
 const VOLUME: &[&str] = &[
     "trk/dipy_EuDX_small_25.trk",
     "--radius",

@@ -589,3 +589,232 @@ fn transparency_and_opacity_keys_see_through_the_tubes() {
     );
     s.quit();
 }
+
+/// Runs `gtubes render ARGS -o OUT` and returns its PNG (and stdout: `--print-camera`).
+fn render_png(args: &[&str], out: &Path) -> ((u32, u32, Vec<u8>), String) {
+    let o = Command::new(GTUBES)
+        .arg("render")
+        .args(args)
+        .arg("-o")
+        .arg(out)
+        .output()
+        .expect("run gtubes render");
+    assert!(
+        o.status.success(),
+        "gtubes render failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    (
+        read_png(out),
+        String::from_utf8_lossy(&o.stdout).into_owned(),
+    )
+}
+
+/// Tracts over a slice of their image: `]` moves the slice by one voxel without a rebuild,
+/// and the frame matches `gtubes render` of the moved slice (same camera, one sample per
+/// pixel); `H` lets the tracts behind the slice show through.
+#[test]
+fn slice_keys_move_the_slice_as_render_draws_it() {
+    if !require(&["Xvfb", "xdotool"]) {
+        return;
+    }
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/");
+    let trk = format!("{data}trk/nibabel_standard.trk");
+    let nii = format!("{data}nifti/nibabel_standard.nii.gz");
+    let dir = tempdir("slices");
+    let scene = |k: &str| -> Vec<String> {
+        [
+            trk.as_str(),
+            "--radius",
+            "0.2",
+            "--volume",
+            nii.as_str(),
+            "--volume-tf",
+            "off",
+            "--slice",
+            k,
+            "--size",
+            "120x90",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let refs = |k: &str, name: &str, cam: &str| {
+        let mut a = scene(k);
+        a.extend(["--spp", "1", "--print-camera"].map(String::from));
+        if cam.is_empty() {
+            a.extend(["--orbit", "30", "--elevation", "20"].map(String::from));
+        }
+        a.extend(cam.split_whitespace().map(String::from));
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        render_png(&a, &dir.join(name))
+    };
+    // The camera fitted to the tracts and the slice at k = 3, for every image below.
+    let ((_, _, at3), cam) = refs("k=3", "k3.png", "");
+    let ((_, _, at4), _) = refs("k=4", "k4.png", &cam);
+    let moved = changed(&at3, &at4);
+    assert!(moved > 0.01, "k = 3 and 4 differ in {:.2}%", 100.0 * moved);
+
+    let x = Xvfb::start();
+    // --orbit and --elevation: the viewer fits them to the tracts and the drawn volume's box
+    // once loaded, as render does (the box is larger than the tracts: another camera).
+    let shot = dir.join("posed.png");
+    let mut posed: Vec<String> = scene("k=3")[..5].to_vec();
+    posed.extend(["--size", "120x90", "--orbit", "30", "--elevation", "20"].map(String::from));
+    let mut r = posed.clone();
+    r.extend(["--spp", "1"].map(String::from));
+    let r: Vec<&str> = r.iter().map(String::as_str).collect();
+    let ((_, _, boxed), _) = render_png(&r, &dir.join("boxed.png"));
+    posed.extend(["--exit-after-frames", "1"].map(String::from));
+    let status = Command::new(GTUBES)
+        .arg("view")
+        .args(&posed)
+        .arg("--screenshot")
+        .arg(&shot)
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .stdout(Stdio::null())
+        .status()
+        .expect("run gtubes view");
+    assert!(status.success());
+    let d = changed(&read_png(&shot).2, &boxed);
+    assert!(
+        d < 0.01,
+        "the posed viewer differs from render in {:.2}%",
+        100.0 * d
+    );
+    // The viewer with the camera render fitted, given explicitly.
+    let mut args: Vec<String> = scene("k=3");
+    args.extend(cam.split_whitespace().map(String::from));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let s = Session::start(&x, &args, &dir);
+    s.wait_title("the scene size", |t| t.contains(" links"));
+    let (w, h, before) = s.screenshot();
+    assert_eq!((w, h), (120, 90));
+    let d = changed(&before, &at3);
+    assert!(
+        d < 0.01,
+        "the viewer differs from render at k = 3 in {:.2}%",
+        100.0 * d
+    );
+
+    s.key("bracketright");
+    assert_eq!(s.expect_line("slice 0: "), "slice 0: k = 4");
+    let (_, _, after) = s.screenshot();
+    let d = changed(&after, &at4);
+    assert!(
+        d < 0.01,
+        "the moved slice differs from render at k = 4 in {:.2}%",
+        100.0 * d
+    );
+    // The pixels that changed are the slice's: the tube pixels in front of both slices stay.
+    let only_slice = changed(&before, &after);
+    assert!((only_slice - moved).abs() < 0.01, "{only_slice} vs {moved}");
+    // H: the slice shows what lies behind it (opacity 0.5): the tracts behind it appear.
+    s.key("h");
+    assert_eq!(
+        s.expect_line("slice 0: "),
+        "slice 0: shows what lies behind it"
+    );
+    let (_, _, through) = s.screenshot();
+    assert!(changed(&after, &through) > 0.005, "H changed nothing");
+    s.key("h");
+    s.expect_line("slice 0: hides");
+    // Past the volume: a named message, no move, no crash.
+    s.key("shift+bracketright");
+    s.key("shift+bracketright");
+    let l = s.expect_line("slice 0: ");
+    assert!(
+        l.contains("not moved") || l.starts_with("slice 0: k = "),
+        "{l}"
+    );
+    s.quit();
+}
+
+/// Bad context input in the viewer: a named error and a failed exit, never a panic or a hang.
+#[test]
+fn view_refuses_bad_context_input() {
+    if !require(&["Xvfb"]) {
+        return;
+    }
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/");
+    let trk = format!("{data}trk/nibabel_standard.trk");
+    let nii = format!("{data}nifti/nibabel_standard.nii.gz");
+    let x = Xvfb::start();
+    let run = |args: &[&str]| {
+        let o = Command::new(GTUBES)
+            .arg("view")
+            .args(args)
+            .args(["--size", "64x48", "--exit-after-frames", "1"])
+            .env("DISPLAY", &x.display)
+            .env_remove("WAYLAND_DISPLAY")
+            .output()
+            .expect("run gtubes view");
+        assert!(!o.status.success(), "{args:?} succeeded");
+        let e = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(!e.contains("panicked"), "{e}");
+        e
+    };
+    let e = run(&[&trk, "--slice", "k=3"]);
+    assert!(e.contains("need a volume"), "{e}");
+    let e = run(&[&trk, "--volume", &nii, "--slice", "k=7"]);
+    assert!(
+        e.contains("k = 7") && e.contains("nibabel_standard.nii.gz"),
+        "{e}"
+    );
+    let e = run(&[&trk, "--mesh", "/nonexistent/brain.obj"]);
+    assert!(e.contains("/nonexistent/brain.obj"), "{e}");
+    let e = run(&[&trk, "--clip", "plane:0,0,0:0,0,0"]);
+    assert!(e.contains("non-zero normal"), "{e}");
+}
+
+/// The clip keys: `.` (shift: ten steps) moves the active clip plane along its normal, `X`
+/// flips it; each changes the frame without a rebuild, and a flip shows the other half of the
+/// tracts.
+#[test]
+fn clip_keys_move_and_flip_the_plane() {
+    if !require(&["Xvfb", "xdotool"]) {
+        return;
+    }
+    let trk = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/data/trk/nibabel_standard.trk"
+    );
+    let x = Xvfb::start();
+    let dir = tempdir("clip");
+    let s = Session::start(
+        &x,
+        &[
+            trk,
+            "--radius",
+            "0.3",
+            "--size",
+            "120x90",
+            "--clip",
+            "plane:0,6,0:0,1,0",
+        ],
+        &dir,
+    );
+    s.wait_title("the scene size", |t| t.contains(" links"));
+    let (_, _, cut) = s.screenshot();
+    let lit = coverage(&cut);
+    assert!(lit > MIN_COVERAGE, "the cut view is background only");
+    s.key("shift+period");
+    let l = s.expect_line("clip 0: ");
+    assert!(l.starts_with("clip 0: through "), "{l}");
+    let (_, _, moved) = s.screenshot();
+    assert!(
+        changed(&cut, &moved) > 0.001,
+        "moving the plane changed nothing"
+    );
+    s.key("x");
+    assert_eq!(s.expect_line("clip 0: "), "clip 0: flipped");
+    let (_, _, flipped) = s.screenshot();
+    assert!(
+        changed(&moved, &flipped) > 0.5 * lit,
+        "the flipped plane shows the same half"
+    );
+    s.key("g");
+    assert_eq!(s.expect_line("clip"), "clip 0: active");
+    s.quit();
+}

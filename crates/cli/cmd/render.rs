@@ -123,7 +123,7 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     };
     let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
         let meshes = req.context.load_meshes(&job::Stderr)?;
-        let cam = job::camera(&req, &mut input.tubes, &meshes)?;
+        let cam = job::camera(&req, &mut input.tubes, &meshes, volume.as_ref())?;
         if a.camera.print_camera && root {
             println!("{}", cam.to_args());
         }
@@ -147,7 +147,7 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
                 draw(a, &scene, &cam, settings, dist)
             }
             (Some(v), job::Built::World(w)) => {
-                let scene = job::with_volume(*w, v, &mut settings);
+                let scene = job::world_with_volume(*w, v, &mut settings);
                 draw(a, &scene, &cam, settings, dist)
             }
             (None, job::Built::Tubes(t)) => draw(a, &*t, &cam, settings, dist),

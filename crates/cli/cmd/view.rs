@@ -1,4 +1,6 @@
-//! `gtubes view`: the interactive window of `gtubes-viewer`, from the same request as `render`.
+//! `gtubes view`: the interactive window of `gtubes-viewer`, from the same request as `render`
+//! (its meshes, clips, volume and slices included: the viewer loads them through the same
+//! library path and draws the same composed scene).
 //! Without style rules, a scene file or a camera that needs the points (`near`, `--orbit`,
 //! `--elevation`, `--print-camera`), the viewer loads the file itself on a worker thread (the
 //! window opens at once; the viewer applies `--radius-scale`); otherwise the tubes are loaded and styled here first, so the window
@@ -7,7 +9,7 @@
 
 use anyhow::Result;
 use gtubes_request::Overrides;
-use gtubes_viewer::{InitialView, Input, Script, ViewerOptions};
+use gtubes_viewer::{Context, InitialView, Input, Script, ViewerOptions};
 use std::sync::Arc;
 
 use crate::flags::ViewArgs;
@@ -15,8 +17,12 @@ use crate::job;
 
 pub fn run(a: &ViewArgs) -> Result<()> {
     let ex = crate::request::given(&a.input, &a.explicit);
-    let mut o = Overrides::default();
+    let mut o = Overrides {
+        volume: a.volume.overrides(),
+        ..Overrides::default()
+    };
     crate::request::camera(&a.camera, &ex, &mut o);
+    crate::request::context(&a.context, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
     // For one data file the viewer applies the radius scale itself (its +/- keys change it),
     // so the file stays unstyled and keeps its attributes for the colour keys. A scene file's
@@ -54,9 +60,13 @@ pub fn run(a: &ViewArgs) -> Result<()> {
             up: c.up(),
         },
     };
+    // With context (meshes, a volume), a pose that needs the scene is resolved by the viewer
+    // once everything is loaded, against all of it, as `render` resolves it.
+    let context = !req.context.is_empty() || req.volume.is_some();
+    let deferred = posed && context && c.pos.is_none();
     let input = if styled || posed || req.scene_file.is_some() {
         let tubes = req.load(&job::Stderr)?.tubes;
-        if posed {
+        if posed && !deferred {
             // The scene's bounds without building its BVH: every link's box, radii included.
             let bounds = gtubes_mesh::tube_bounds(&tubes);
             let p = c.pose(&tubes, bounds)?;
@@ -90,6 +100,22 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     o.min_pixel_width = req.render.min_pixel_width;
     o.motion_factor = a.motion_factor;
     o.screenshot_dir = a.screenshot_dir.clone();
+    o.context = Context {
+        spec: req.context.clone(),
+        volume: req.volume.clone(),
+        materials: req.materials().iter().map(|m| m.material()).collect(),
+        base_material: req.render.material,
+        pose: deferred.then(|| c.clone()),
+    };
+    if deferred && a.camera.print_camera {
+        eprintln!(
+            "gtubes: note: --print-camera: with meshes or a volume the viewer fits the camera \
+             after loading them; press C in the window to print it"
+        );
+    }
+    if o.context.materials.is_empty() {
+        o.context.materials = Context::default().materials;
+    }
     o.script = Script {
         screenshot_after_frames: a
             .screenshot_after_frames

@@ -28,7 +28,7 @@ pub mod worker;
 use std::path::PathBuf;
 
 pub use orbit::View;
-pub use worker::Input;
+pub use worker::{Context, Input};
 
 use gtubes_render::{CameraError, RendererKind, Transparency};
 
@@ -91,6 +91,13 @@ pub const CONTROLS: &str = "\
   T                    transparency: auto -> exact -> csg (the paper's reference) -> off
   P                    screenshot (PNG, full resolution)
   C                    print the camera (target: the orbit centre) and the style as options
+  V                    volume on/off (--volume; the slices stay)
+  N                    next slice is the active one
+  ] / [, PgUp / PgDn   active slice one voxel along its normal (shift: ten; no BVH rebuild)
+  H                    active slice hides what lies behind it / shows it through
+  G                    next clip plane (--clip plane:...) is the active one
+  . / ,                active clip plane along its normal (shift: ten steps)
+  X                    flip the active clip plane
   Home / F             reset the view
   Esc / Ctrl+Q         quit";
 
@@ -167,6 +174,8 @@ pub struct ViewerOptions {
     pub screenshot_dir: PathBuf,
     /// Scripted actions (tests).
     pub script: Script,
+    /// Meshes, clips and a volume with slices beside the tubes (default none).
+    pub context: Context,
 }
 
 impl ViewerOptions {
@@ -191,6 +200,7 @@ impl ViewerOptions {
             threads: None,
             screenshot_dir: PathBuf::from("."),
             script: Script::default(),
+            context: Context::default(),
         }
     }
 }
@@ -217,6 +227,9 @@ pub enum ViewerError {
     /// The input could not be read.
     #[error(transparent)]
     Load(#[from] gtubes_formats::FormatError),
+    /// The context (meshes, clips, volume, slices) could not be loaded or joined.
+    #[error(transparent)]
+    Context(#[from] gtubes_request::RequestError),
     /// The initial camera is unusable.
     #[error("bad initial camera: {0}")]
     Camera(#[from] CameraError),

@@ -16,7 +16,9 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use gtubes_render::RenderSettings;
+use gtubes_request::volume::LoadedVolumeScene;
 use gtubes_scene::Scene;
+use gtubes_world::World;
 use winit::application::ApplicationHandler;
 use winit::dpi::{PhysicalPosition, PhysicalSize};
 use winit::event::{ElementState, MouseButton, MouseScrollDelta, WindowEvent};
@@ -32,7 +34,7 @@ use title::{rebuild_label, TITLE_INTERVAL};
 
 use crate::pacing::{self, FpsCounter, RayRate};
 use crate::present::Packed;
-use crate::worker::{self, RenderRequest, Rendered, Style, ToUi};
+use crate::worker::{self, Drawn, RenderRequest, Rendered, Style, ToUi};
 use crate::{samples_at_rest, InitialView, View, ViewerError, ViewerOptions, RENDERERS};
 
 /// Window background before the first frame (and behind the loading state): dark grey.
@@ -66,6 +68,18 @@ struct App {
     settings: RenderSettings,
     // Scene and its state.
     scene: Option<Arc<Scene>>,
+    /// The world around the tubes (meshes, clips) as the keys left it.
+    world: Option<World>,
+    /// The volume and its slices as the keys left them.
+    volume: Option<LoadedVolumeScene>,
+    /// Each slice's opacity as given (`H` toggles between it and opaque).
+    slice_given: Vec<gtubes_volume::SliceOpacity>,
+    /// The slice `[`/`]` move and `H` toggles.
+    active_slice: usize,
+    /// The clip `,`/`.` move and `X` flips.
+    active_clip: usize,
+    /// What is rendered: the tubes, or the world and volume composed from the above.
+    drawn: Option<Drawn>,
     stage: Option<(String, Instant)>,
     /// The style the scene on screen was built with.
     style: Style,
@@ -129,9 +143,11 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
     let name = opts.input.name();
     // The scene thread owns the input (no second copy of caller-given tubes).
     let input = std::mem::replace(&mut opts.input, worker::Input::Demo);
+    let context = std::mem::take(&mut opts.context);
     worker::spawn_scene_thread(
         pool,
         input,
+        context,
         Style::new(opts.radius_scale),
         rebuild_rx,
         event_loop.create_proxy(),
@@ -161,6 +177,12 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
         opts,
         gfx: None,
         scene: None,
+        world: None,
+        volume: None,
+        slice_given: Vec::new(),
+        active_slice: 0,
+        active_clip: 0,
+        drawn: None,
         stage: Some(("starting".into(), now)),
         home: None,
         view: None,
@@ -248,7 +270,7 @@ impl App {
         if self.in_flight {
             return;
         }
-        let (Some(scene), Some(view)) = (self.scene.clone(), self.view) else {
+        let (Some(scene), Some(view)) = (self.drawn.clone(), self.view) else {
             return;
         };
         let current = self.shown.filter(|s| s.generation == self.generation);
@@ -411,15 +433,55 @@ impl App {
         }
     }
 
+    /// Composes what is rendered from the tubes, the world and the volume (no BVH is built:
+    /// the world shares the tube scene and the meshes), and outdates the frames on screen.
+    pub(super) fn compose(&mut self) {
+        let Some(scene) = &self.scene else { return };
+        self.drawn = Some(match (&self.world, &self.volume) {
+            (Some(w), Some(v)) => {
+                let twin = w.secondary_twin();
+                Drawn::Volume(Arc::new(v.clone().around(
+                    w.clone(),
+                    twin,
+                    &mut self.settings,
+                )))
+            }
+            (Some(w), None) => Drawn::World(Arc::new(w.clone())),
+            (None, _) => Drawn::Tubes(scene.clone()),
+        });
+        if self.marching() && self.settings.transparency == gtubes_render::Transparency::Off {
+            // The march needs the surface sweep (`gtubes render` refuses the combination).
+            println!("transparency: auto (off cannot draw the volume)");
+            self.settings.transparency = gtubes_render::Transparency::Auto;
+        }
+        self.generation += 1;
+        self.title_dirty = true;
+    }
+
+    /// Whether the scene on screen marches a volume.
+    pub(super) fn marching(&self) -> bool {
+        matches!(&self.drawn, Some(Drawn::Volume(_)))
+            && self.volume.as_ref().is_some_and(|v| v.show)
+    }
+
+    #[allow(clippy::too_many_arguments)] // the fields of `ToUi::Scene`, unpacked
     fn on_scene(
         &mut self,
         scene: Arc<Scene>,
+        around: Box<worker::Around>,
         outline: Arc<Vec<([f64; 3], f64)>>,
         style: Style,
         sources: Arc<Vec<String>>,
         shown_color: Option<String>,
         (load, build): (f64, f64),
     ) {
+        let worker::Around {
+            world,
+            volume,
+            materials,
+            fit_bounds,
+            home,
+        } = *around;
         let radius_scale = style.radius_scale;
         let first = self.scene.is_none();
         let m = scene.memory();
@@ -438,23 +500,36 @@ impl App {
             }
         );
         if first {
-            let home = match self.opts.view {
-                InitialView::Fit { from, up } => View::fit(
-                    scene.bounds(),
-                    &outline,
-                    from,
-                    up,
-                    self.opts.fovy,
-                    self.size.0.max(1) as f64 / self.size.1.max(1) as f64,
-                ),
-                InitialView::LookAt { pos, target, up } => {
-                    View::new(pos, target, up, self.opts.fovy).expect("checked in run")
+            let aspect = self.size.0.max(1) as f64 / self.size.1.max(1) as f64;
+            let fovy = self.opts.fovy;
+            let fit = |from, up| View::fit(fit_bounds, &outline, from, up, fovy, aspect);
+            let home = match (home, self.opts.view) {
+                // Resolved and checked by the request; a degenerate pose falls back to the fit.
+                (Some(p), _) => View::new(p.eye, p.target, p.up, fovy)
+                    .unwrap_or_else(|_| fit([0.0, 0.0, 1.0], [0.0, 1.0, 0.0])),
+                (None, InitialView::Fit { from, up }) => fit(from, up),
+                (None, InitialView::LookAt { pos, target, up }) => {
+                    View::new(pos, target, up, fovy).expect("checked in run")
                 }
             };
             self.home = Some(home);
             self.view = Some(home);
         }
         self.scene = Some(scene);
+        self.settings.materials = materials;
+        if let Some(v) = volume {
+            self.slice_given = v.slices.iter().map(|s| s.opacity).collect();
+            self.volume = Some(v);
+        }
+        if let Some(w) = world {
+            // A rebuilt tube scene keeps the clips as the keys left them.
+            let clips = self.world.as_ref().map(|o| o.clips().to_vec());
+            self.world = Some(match clips {
+                Some(c) => w.with_clips(c).unwrap_or(w),
+                None => w,
+            });
+        }
+        self.compose();
         if self.pending.as_ref() == Some(&style) {
             self.pending = None;
         }
@@ -505,6 +580,7 @@ impl ApplicationHandler<ToUi> for App {
             }
             ToUi::Scene {
                 scene,
+                context,
                 outline,
                 style,
                 sources,
@@ -513,6 +589,7 @@ impl ApplicationHandler<ToUi> for App {
                 build_seconds,
             } => self.on_scene(
                 scene,
+                context,
                 outline,
                 style,
                 sources,
@@ -520,6 +597,7 @@ impl ApplicationHandler<ToUi> for App {
                 (load_seconds, build_seconds),
             ),
             ToUi::LoadFailed(e) => self.fail(event_loop, e.into()),
+            ToUi::ContextFailed(e) => self.fail(event_loop, e.into()),
             ToUi::Frame(r) => self.on_frame(event_loop, r),
         }
     }
