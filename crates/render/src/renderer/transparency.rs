@@ -16,11 +16,12 @@
 //! piece of the ray from the camera (or the previous surface) to each surface is marched
 //! ([`Traceable::march`]) and added before that surface, `C += T C_seg`, `T *= T_seg`, and the
 //! piece after the last surface is marched to the volume's end; each piece ends exactly at its
-//! surface. A scene with a medium always takes this sweep (there is no closest-hit shortcut:
-//! the medium in front of an opaque surface still shows). Shadow and AO rays multiply their
-//! transmittance by the medium's, marched at the medium's coarser step. The sampling offset of
-//! the march is a fresh uniform number per pixel sample ([`pixel_jitter`]), so progressive
-//! frames average the sampling positions away.
+//! surface. A scene with a medium always takes this path, even when every tube is opaque (the
+//! medium in front of an opaque surface still shows); a closest-hit probe spares the ordered
+//! sweep on rays with no surface or an opaque first one ([`layers_medium`]). Shadow and AO
+//! rays multiply their transmittance by the medium's, marched at the medium's coarser step.
+//! The sampling offset of the march is a fresh uniform number per pixel sample
+//! ([`pixel_jitter`]), so progressive frames average the sampling positions away.
 //!
 //! **Depth AOV** with a medium: the first surface, or the first march sample where the pixel's
 //! accumulated opacity passes [`DEPTH_OPACITY`], whichever is nearer (normal 0 there, albedo the
@@ -325,14 +326,13 @@ pub(crate) fn composite<S: Traceable>(
     let mut out = super::PixelSample::miss(s.background);
     let mut sum = Vec3::ZERO;
     if scene.has_medium() {
-        let outside = s.camera_outside;
         let tr = layers_medium(
             scene,
             ray,
             0.0,
             mode,
             s.opacity,
-            outside,
+            s.camera_outside,
             jitter(),
             |l| match l {
                 Layer::Surface(h, a, t) => {
