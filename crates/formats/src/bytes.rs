@@ -192,23 +192,3 @@ pub(crate) fn copy_le<T: gtubes_math::Plain>(b: &[u8]) -> Vec<T> {
     }
     out
 }
-
-/// CRC-32 of `b`, in parallel pieces combined (`crc32fast`'s `combine`) for big arrays.
-pub(crate) fn crc32(b: &[u8]) -> u32 {
-    use rayon::prelude::*;
-    const PIECE: usize = 1 << 24;
-    if b.len() <= PIECE {
-        return crc32fast::hash(b);
-    }
-    b.par_chunks(PIECE)
-        .map(|c| {
-            let mut h = crc32fast::Hasher::new();
-            h.update(c);
-            h
-        })
-        .reduce_with(|mut a, h| {
-            a.combine(&h);
-            a
-        })
-        .map_or(0, |h| h.finalize())
-}

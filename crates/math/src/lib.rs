@@ -14,7 +14,7 @@ pub use glam::Vec3;
 pub use quadratic::solve_quadratic;
 pub use ray::Ray;
 pub use sphere::Sphere;
-pub use store::{Plain, Store};
+pub use store::{crc32, Plain, Store};
 
 /// Runs the README's usage example as a doctest, so it cannot rot.
 #[cfg(doctest)]

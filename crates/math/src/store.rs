@@ -167,6 +167,28 @@ impl<T: Plain + std::fmt::Debug> std::fmt::Debug for Store<T> {
     }
 }
 
+/// CRC-32 (IEEE, as zlib's) of `b`: one pass for up to 16 MiB, above that in parallel pieces
+/// combined with `crc32fast`'s `combine` (the same value). The checksum of the stored arrays
+/// of `.gtubes` and `.gtscene` files.
+pub fn crc32(b: &[u8]) -> u32 {
+    use rayon::prelude::*;
+    const PIECE: usize = 1 << 24;
+    if b.len() <= PIECE {
+        return crc32fast::hash(b);
+    }
+    b.par_chunks(PIECE)
+        .map(|c| {
+            let mut h = crc32fast::Hasher::new();
+            h.update(c);
+            h
+        })
+        .reduce_with(|mut a, h| {
+            a.combine(&h);
+            a
+        })
+        .map_or(0, |h| h.finalize())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -237,7 +237,7 @@ impl Scene {
                 bytes_of(&extras.outline),
             ),
         ];
-        let crcs: Vec<u32> = data.par_iter().map(|d| crc(d.3)).collect();
+        let crcs: Vec<u32> = data.par_iter().map(|d| gtubes_math::crc32(d.3)).collect();
         let mut offset = align_up(header_len());
         let mut sections = Vec::new();
         for (d, &c) in data.iter().zip(&crcs) {
@@ -288,7 +288,7 @@ impl Scene {
             put_u32(&mut h, s.crc);
             put_u32(&mut h, 0);
         }
-        let hc = crc(&h);
+        let hc = gtubes_math::crc32(&h);
         put_u32(&mut h, hc);
         let tmp = temp_path(path);
         let write = || -> std::io::Result<()> {
@@ -413,7 +413,7 @@ pub fn verify_scene_file(path: &Path) -> Result<(), SceneFileError> {
     let bad: Vec<&Section> = t
         .sections
         .par_iter()
-        .filter(|s| crc(&map[s.range()]) != s.crc)
+        .filter(|s| gtubes_math::crc32(&map[s.range()]) != s.crc)
         .collect();
     if let Some(s) = bad.first() {
         return Err(err(
@@ -428,25 +428,6 @@ pub fn verify_scene_file(path: &Path) -> Result<(), SceneFileError> {
     }
     drop(map);
     Scene::open(path).map(|_| ())
-}
-
-fn crc(b: &[u8]) -> u32 {
-    // In parallel pieces for big sections, combined (crc32fast's `combine`).
-    const PIECE: usize = 1 << 24;
-    if b.len() <= PIECE {
-        return crc32fast::hash(b);
-    }
-    b.par_chunks(PIECE)
-        .map(|c| {
-            let mut h = crc32fast::Hasher::new();
-            h.update(c);
-            h
-        })
-        .reduce_with(|mut a, b| {
-            a.combine(&b);
-            a
-        })
-        .map_or(0, |h| h.finalize())
 }
 
 fn temp_path(path: &Path) -> PathBuf {
@@ -528,7 +509,7 @@ impl Table {
             ));
         }
         let stored = get_u32(b, hl - 4);
-        if crc(&b[..hl - 4]) != stored {
+        if gtubes_math::crc32(&b[..hl - 4]) != stored {
             return Err(err(path, "header checksum mismatch: the header is corrupt"));
         }
         let file_len = get_u64(b, 24);
@@ -807,7 +788,7 @@ mod tests {
             let mut b = bytes.clone();
             b[at..at + v.len()].copy_from_slice(v);
             let hl = header_len();
-            let c = crc(&b[..hl - 4]);
+            let c = gtubes_math::crc32(&b[..hl - 4]);
             b[hl - 4..hl].copy_from_slice(&c.to_le_bytes());
             expect(name, &b, want);
         };

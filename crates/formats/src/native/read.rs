@@ -222,7 +222,7 @@ pub fn parse_native(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
     }
     let data = |e: &Entry| -> Result<&[u8], FormatError> {
         let d = &bytes[e.offset as usize..(e.offset + e.len) as usize];
-        let computed = crate::bytes::crc32(d);
+        let computed = gtubes_math::crc32(d);
         if computed != e.crc {
             let kind = ErrorKind::Checksum {
                 what: format!(
