@@ -149,14 +149,8 @@ pub fn camera(
     meshes: &[gtubes_world::ContextMesh],
     volume: Option<&gtubes_request::volume::LoadedVolumeScene>,
 ) -> Result<gtubes_render::Camera> {
-    let mut bounds =
-        gtubes_mesh::tube_bounds(tubes).union(&gtubes_request::context::mesh_bounds(meshes));
-    let mut outline = gtubes_request::context::mesh_outline(meshes);
-    if let Some(v) = volume {
-        let (b, o) = v.fit_extent();
-        bounds = bounds.union(&b);
-        outline.extend(o);
-    }
+    let (context, outline) = gtubes_request::context::fit_extent(meshes, volume);
+    let bounds = gtubes_mesh::tube_bounds(tubes).union(&context);
     let cam = req.camera.camera_with(tubes, bounds, &outline)?;
     let grown = req.widen(tubes, &cam)?;
     if grown > 0 && !crate::dist::quiet() {
@@ -202,15 +196,9 @@ pub fn camera_prebuilt(
     meshes: &[gtubes_world::ContextMesh],
     volume: Option<&gtubes_request::volume::LoadedVolumeScene>,
 ) -> Result<gtubes_render::Camera> {
-    let mut bounds = p
-        .bounds()
-        .union(&gtubes_request::context::mesh_bounds(meshes));
+    let (context, extra) = gtubes_request::context::fit_extent(meshes, volume);
+    let bounds = p.bounds().union(&context);
     let mut outline = p.outline.clone();
-    outline.extend(gtubes_request::context::mesh_outline(meshes));
-    if let Some(v) = volume {
-        let (b, o) = v.fit_extent();
-        bounds = bounds.union(&b);
-        outline.extend(o);
-    }
+    outline.extend(extra);
     Ok(req.camera.camera_from(bounds, &outline, p.centroid)?)
 }

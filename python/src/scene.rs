@@ -322,15 +322,7 @@ impl Scene {
                     Some(v) => Some(v.load(&report)?),
                     None => None,
                 };
-                let mut extent = (
-                    gtubes_request::context::mesh_bounds(&meshes),
-                    gtubes_request::context::mesh_outline(&meshes),
-                );
-                if let Some(v) = &volume {
-                    let (b, o) = v.fit_extent();
-                    extent.0 = extent.0.union(&b);
-                    extent.1.extend(o);
-                }
+                let extent = gtubes_request::context::fit_extent(&meshes, volume.as_ref());
                 let scene = gtubes_scene::Scene::build(&l.tubes);
                 if req.context.is_empty() && volume.is_none() {
                     return Ok((l.tubes, Arc::new(scene), None, None, extent));

@@ -126,6 +126,23 @@ impl ContextSpec {
     }
 }
 
+/// What the camera fit frames beside the tubes: the loaded meshes' box and corners, joined
+/// with the volume's box when it is drawn, else its slices' pieces of it
+/// ([`crate::volume::LoadedVolumeScene::fit_extent`]). Every front end fits with this.
+pub fn fit_extent(
+    meshes: &[ContextMesh],
+    volume: Option<&crate::volume::LoadedVolumeScene>,
+) -> (Aabb, Vec<([f64; 3], f64)>) {
+    let mut bounds = mesh_bounds(meshes);
+    let mut outline = mesh_outline(meshes);
+    if let Some(v) = volume {
+        let (b, o) = v.fit_extent();
+        bounds = bounds.union(&b);
+        outline.extend(o);
+    }
+    (bounds, outline)
+}
+
 /// The box of the loaded meshes (empty without any): the camera fit adds it to the tubes'.
 pub fn mesh_bounds(meshes: &[ContextMesh]) -> Aabb {
     meshes.iter().fold(Aabb::EMPTY, |b, m| b.union(&m.bounds()))

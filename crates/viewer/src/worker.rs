@@ -397,15 +397,7 @@ pub fn spawn_scene_thread(
                     return;
                 }
             };
-            let mut extent = (
-                gtubes_request::context::mesh_bounds(&meshes),
-                gtubes_request::context::mesh_outline(&meshes),
-            );
-            if let Some(v) = &volume {
-                let (b, o) = v.fit_extent();
-                extent.0 = extent.0.union(&b);
-                extent.1.extend(o);
-            }
+            let extent = gtubes_request::context::fit_extent(&meshes, volume.as_ref());
             let mut template: Option<World> = None;
             let load_seconds = t0.elapsed().as_secs_f64();
             let mut style = style;
