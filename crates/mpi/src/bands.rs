@@ -112,24 +112,9 @@ pub fn render_image<'b, S: Traceable>(
     } else {
         pack_bands(frame, rank, size)
     };
-    let bytes_sent = mine.len() as u64;
-    let gathered = cluster.gather(mine)?;
-    let frame = match gathered {
-        Some(pieces) => {
-            let frame = buffers.frame_mut();
-            for (r, bytes) in pieces.iter().enumerate().skip(1) {
-                unpack_bands(frame, r, size, bytes)?;
-            }
-            Some(&*frame)
-        }
-        None => None,
-    };
-    let stats = FrameStats {
-        render_s,
-        composite_s: t1.elapsed().as_secs_f64(),
-        bytes_sent,
-    };
-    Ok((frame, stats))
+    crate::gather_frame(cluster, buffers, mine, render_s, t1, |frame, r, bytes| {
+        unpack_bands(frame, r, size, bytes)
+    })
 }
 
 #[cfg(test)]

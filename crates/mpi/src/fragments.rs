@@ -141,23 +141,7 @@ pub fn render_data<'b, S: Traceable>(
     } else {
         pack_fragments(frame)
     };
-    let bytes_sent = mine.len() as u64;
-    let frame = match cluster.gather(mine)? {
-        Some(pieces) => {
-            let frame = buffers.frame_mut();
-            for (r, bytes) in pieces.iter().enumerate().skip(1) {
-                merge_fragments(frame, r, bytes)?;
-            }
-            Some(&*frame)
-        }
-        None => None,
-    };
-    let stats = FrameStats {
-        render_s,
-        composite_s: t1.elapsed().as_secs_f64(),
-        bytes_sent,
-    };
-    Ok((frame, stats))
+    crate::gather_frame(cluster, buffers, mine, render_s, t1, merge_fragments)
 }
 
 #[cfg(test)]

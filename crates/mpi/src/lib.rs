@@ -57,3 +57,36 @@ pub struct FrameStats {
     /// Bytes this rank sent (its bands or fragments; rank 0 sends none).
     pub bytes_sent: u64,
 }
+
+/// The second half of a distributed frame, shared by both modes: gathers every rank's packed
+/// piece (`mine`; empty on rank 0) at rank 0, which puts pieces 1.. into its own frame in
+/// `buffers` with `merge(frame, rank, bytes)`, and counts the time since `t_render` (the
+/// rank's own render) and `t_composite` (this gather) into the [`FrameStats`]. `Some(frame)`
+/// on rank 0, `None` elsewhere. Collective.
+#[cfg(feature = "mpi")]
+fn gather_frame<'b>(
+    cluster: &Cluster,
+    buffers: &'b mut gtubes_render::Buffers,
+    mine: Vec<u8>,
+    render_s: f64,
+    t_composite: std::time::Instant,
+    mut merge: impl FnMut(&mut gtubes_render::Frame, usize, &[u8]) -> Result<(), MpiError>,
+) -> Result<(Option<&'b gtubes_render::Frame>, FrameStats), MpiError> {
+    let bytes_sent = mine.len() as u64;
+    let frame = match cluster.gather(mine)? {
+        Some(pieces) => {
+            let frame = buffers.frame_mut();
+            for (r, bytes) in pieces.iter().enumerate().skip(1) {
+                merge(frame, r, bytes)?;
+            }
+            Some(&*frame)
+        }
+        None => None,
+    };
+    let stats = FrameStats {
+        render_s,
+        composite_s: t_composite.elapsed().as_secs_f64(),
+        bytes_sent,
+    };
+    Ok((frame, stats))
+}
