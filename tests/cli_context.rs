@@ -1,7 +1,7 @@
 //! Tubes in context through the command line: `--mesh`, `--clip`, the scene file's `[[mesh]]`
 //! and `[[clip]]`, against a stored reference image and analytic depths.
 
-use crate::util::{data, fails, ok, read_png, scratch, shared_data};
+use crate::util::{against_reference, data, fails, ok, read_png, scratch, shared_data};
 
 /// A cylinder of radius 1 along x from 0 to 10.
 fn cylinder(d: &std::path::Path) -> String {
@@ -243,14 +243,7 @@ fn neuron_in_neuropil_matches_reference_image() {
         "--color",
         "0.9,0.4,0.1",
     ]);
-    let (_, _, got) = read_png(&out);
-    let (w, h, want) = read_png(std::path::Path::new(&data("ref/context_lh_96x72.png")));
-    assert_eq!((w, h), (96, 72));
-    let differing = got
-        .iter()
-        .zip(&want)
-        .filter(|(a, b)| a.abs_diff(**b) > 2)
-        .count();
+    let (got, differing) = against_reference(&out, "context_lh_96x72", (96, 72));
     assert!(
         differing <= got.len() / 500,
         "{differing} channel values differ by more than 2"

@@ -79,14 +79,7 @@ fn demo_matches_reference_image() {
         "--size",
         "128x96",
     ]);
-    let (_, _, got) = read_png(&out);
-    let (w, h, want) = read_png(std::path::Path::new(&data("ref/demo_128x96.png")));
-    assert_eq!((w, h), (128, 96));
-    let differing = got
-        .iter()
-        .zip(&want)
-        .filter(|(a, b)| a.abs_diff(**b) > 2)
-        .count();
+    let (got, differing) = against_reference(&out, "demo_128x96", (128, 96));
     assert!(
         differing <= got.len() / 500,
         "{differing} channel values differ by more than 2"

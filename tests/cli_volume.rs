@@ -5,7 +5,7 @@
 //! Regenerate the references deliberately, when the renderers change, with the commands in
 //! [`SLICES`] and [`VOLUME`] (`-o tests/data/ref/NAME.png`).
 
-use crate::util::{data, fails, ok, read_png, scratch};
+use crate::util::{against_reference, data, fails, ok, scratch};
 
 /// The standard.trk tracts over the slices k = 3 and i = 2 of their mask image (scivis, the
 /// fitted view framing the tracts and both slices' pieces of the box; the
@@ -75,14 +75,7 @@ fn matches_reference(args: &[&str], name: &str) {
     full.extend(["-o".into(), out.to_str().unwrap().into()]);
     let refs: Vec<&str> = full.iter().map(String::as_str).collect();
     ok(&refs);
-    let (_, _, got) = read_png(&out);
-    let (w, h, want) = read_png(std::path::Path::new(&data(&format!("ref/{name}.png"))));
-    assert_eq!((w, h), (96, 72));
-    let differing = got
-        .iter()
-        .zip(&want)
-        .filter(|(a, b)| a.abs_diff(**b) > 2)
-        .count();
+    let (got, differing) = against_reference(&out, name, (96, 72));
     assert!(
         differing <= got.len() / 200,
         "{name}: {differing} channel values differ by more than 2"

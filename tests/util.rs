@@ -63,3 +63,17 @@ pub fn read_png(path: &Path) -> (u32, u32, Vec<u8>) {
     buf.truncate(info.buffer_size());
     (info.width, info.height, buf)
 }
+
+/// The 8-bit samples of the PNG at `out` and how many of them differ by more than 2 from the
+/// stored reference `tests/data/ref/NAME.png`, which must be `size`.
+pub fn against_reference(out: &Path, name: &str, size: (u32, u32)) -> (Vec<u8>, usize) {
+    let (_, _, got) = read_png(out);
+    let (w, h, want) = read_png(Path::new(&data(&format!("ref/{name}.png"))));
+    assert_eq!((w, h), size);
+    let differing = got
+        .iter()
+        .zip(&want)
+        .filter(|(a, b)| a.abs_diff(**b) > 2)
+        .count();
+    (got, differing)
+}
