@@ -114,7 +114,7 @@ impl Pending2 {
 
 /// A piece's solid interval; the heap pops the smallest entry first.
 #[derive(Clone, Copy, Debug)]
-struct Pending {
+pub(crate) struct Pending {
     t_in: f32,
     t_out: f32,
     /// `slot << 1 | 1` for the stump, `slot << 1` for the sphere.
@@ -328,42 +328,12 @@ impl Scene {
         count: u32,
         mut out: G,
     ) {
-        let (o, d) = (ray.origin, ray.dir);
         let mut pad = [Sphere::default(); 4];
         for k in (0..count).step_by(4) {
             let g = first + k;
             let n = (count - k).min(4);
             let (a, b, has_b, valid) = crate::leaf::gather(self, g, n, &mut pad);
-            let r = link_intervals4(o, d, a, &b, has_b, valid);
-            let mut any = r.sphere_ok | r.stump_ok;
-            while any != 0 {
-                let i = any.trailing_zeros() as usize;
-                any &= any - 1;
-                let slot = g + i as u32;
-                let ar = a[i].radius;
-                if r.sphere_ok >> i & 1 != 0 {
-                    let (t_in, t_out) = (r.sphere_in[i], r.sphere_out[i]);
-                    if t_out > t_min && t_in < t_max && t_out > t_in {
-                        out(Pending {
-                            t_in,
-                            t_out,
-                            id: slot << 1,
-                            tol: ar * TOL_R,
-                        });
-                    }
-                }
-                if r.stump_ok >> i & 1 != 0 {
-                    let (t_in, t_out) = (r.stump_in[i], r.stump_out[i]);
-                    if t_out > t_min && t_in < t_max && t_out > t_in {
-                        out(Pending {
-                            t_in,
-                            t_out,
-                            id: slot << 1 | 1,
-                            tol: ar.max(b[i].radius) * TOL_R,
-                        });
-                    }
-                }
-            }
+            lane_pieces(ray, t_min, t_max, g, a, &b, has_b, valid, &mut out);
         }
     }
 
@@ -384,5 +354,87 @@ impl Scene {
     /// that point (the normal points out of the union, so along the ray at an exit).
     pub fn surface_record(&self, ray: &Ray, s: SurfaceHit) -> crate::Hit {
         self.hit_record(ray, s.slot, s.t, s.surface)
+    }
+}
+
+/// The solid intervals of the four gathered lanes `a`/`b` (slots `g..g + 4`, masks as the
+/// wide kernels take them) that overlap `t_min..t_max`, in lane order, sphere before stump:
+/// what [`Scene::surfaces`] sweeps, shared with the compact layout, whose lanes are decoded.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(crate) fn lane_pieces<G: FnMut(Pending)>(
+    ray: &Ray,
+    t_min: f32,
+    t_max: f32,
+    g: u32,
+    a: &[Sphere; 4],
+    b: &[Sphere; 4],
+    has_b: u32,
+    valid: u32,
+    out: &mut G,
+) {
+    let r = link_intervals4(ray.origin, ray.dir, a, b, has_b, valid);
+    let mut any = r.sphere_ok | r.stump_ok;
+    while any != 0 {
+        let i = any.trailing_zeros() as usize;
+        any &= any - 1;
+        let slot = g + i as u32;
+        let ar = a[i].radius;
+        if r.sphere_ok >> i & 1 != 0 {
+            let (t_in, t_out) = (r.sphere_in[i], r.sphere_out[i]);
+            if t_out > t_min && t_in < t_max && t_out > t_in {
+                out(Pending {
+                    t_in,
+                    t_out,
+                    id: slot << 1,
+                    tol: ar * TOL_R,
+                });
+            }
+        }
+        if r.stump_ok >> i & 1 != 0 {
+            let (t_in, t_out) = (r.stump_in[i], r.stump_out[i]);
+            if t_out > t_min && t_in < t_max && t_out > t_in {
+                out(Pending {
+                    t_in,
+                    t_out,
+                    id: slot << 1 | 1,
+                    tol: ar.max(b[i].radius) * TOL_R,
+                });
+            }
+        }
+    }
+}
+
+/// The paper's collect-sort-sweep ([`SurfaceMode::Csg`]) over the pieces `collect` pushes
+/// into `scratch`'s buffer: the surfaces of a scene that has no ordered traversal (the
+/// compact layout), the same surfaces [`Scene::surfaces`] gives in either mode.
+pub(crate) fn sweep_collected<F: FnMut(SurfaceHit) -> bool>(
+    ray: &Ray,
+    t_min: f32,
+    t_max: f32,
+    scratch: &mut SurfaceScratch,
+    collect: impl FnOnce(&mut Vec<Pending>),
+    visit: F,
+) {
+    let mut sw = Sweep {
+        t_min,
+        t_max,
+        ray_scale: ray.origin.abs().max_element(),
+        open: None,
+        visit,
+        stopped: false,
+    };
+    let all = &mut scratch.all;
+    all.clear();
+    collect(all);
+    all.sort_unstable_by(|a, b| b.cmp(a));
+    for &p in all.iter() {
+        sw.take(p);
+        if sw.stopped {
+            return;
+        }
+    }
+    if let Some((end, id, _)) = sw.open {
+        sw.close(end, id);
     }
 }

@@ -1,0 +1,636 @@
+//! The compact exact layout (issue #16): a tube scene in about 14 bytes per link, geometry and
+//! BVH together, traced by the unchanged `f32` tube kernels.
+//!
+//! # Design
+//!
+//! * **The grid.** Every sphere is snapped once to a global grid whose step is a power of two:
+//!   the ulp of the largest `|coordinate| + radius` of the set ([`points::grid_step`]). Every
+//!   multiple of the step up to that magnitude is an `f32`, so a coordinate stored as an
+//!   integer number of steps from an origin on the grid decodes exactly. The snap moves each
+//!   coordinate and radius by at most half a step (half an ulp of the largest coordinate);
+//!   [`CompactScene::snap`] reports the step and the largest move, `gtubes info` and `bench
+//!   --json` print them, and the `f32` layout ([`crate::Scene`]) stays for the exact input.
+//! * **Points** ([`points`]): blocks of 32 consecutive slots share an origin on the grid;
+//!   each slot holds three 16-bit offsets and a 16-bit radius in steps (8 B), the block header
+//!   32 B (1 B per point). A block whose points lie more than 65535 steps apart keeps its
+//!   snapped spheres in `f32` instead (counted; rare in practice).
+//! * **Predecessors**: 2 bits per slot in the block header: none, the previous slot (a run of
+//!   one polyline; slots inside each leaf are sorted by input index so runs stay runs), or
+//!   explicit in an exception table (4 B each; a run that starts in another leaf).
+//! * **Nodes** ([`qnode`]): 8-wide, 80 B (Ylitie et al. 2017): 8-bit child planes on a
+//!   per-axis power-of-two grid relative to the node's origin, chosen by evaluating the decode
+//!   expression and stepping outward, so every decoded box contains the exact `f32` box of
+//!   the tree it came from: conservative by construction at any scale and offset. Children are
+//!   addressed from two bases (breadth-first node order; each node's leaves take consecutive
+//!   slots), so slots and nodes are plain `u32` (no 2^28 limit).
+//! * **The kernel**: a leaf's spheres and their predecessors are decoded into `f32` [`Sphere`]s
+//!   on the stack and handed to the same `gtubes-geom` kernels as the `f32` scene: hits are
+//!   bit-identical to those of `Scene::build` of the snapped set ([`CompactScene::snapped`]).
+//!   Surfaces for transparency use the paper's collect-sort-sweep on the same pieces (no
+//!   ordered traversal of quantized nodes yet): the same surfaces, without the early stop.
+//! * **The build** converts a built `f32` [`Scene`] of the snapped set (its tree topology and
+//!   exact boxes, its leaf-ordered spheres) node by node ([`CompactScene::from_scene`]), so it
+//!   applies equally to trees built bucket by bucket.
+//!
+//! Not kept in this layout: the input-index map (`keep_input_index`: picking answers no input
+//! point) and the 2^28 limit of the `f32` tree that the conversion starts from still applies.
+
+mod points;
+mod qnode;
+mod traverse;
+
+use gtubes_geom::{intersect_links4, occludes_links4, Surface};
+use gtubes_math::{Aabb, Ray, Sphere};
+use gtubes_tubes::{TubeSet, NO_PARENT};
+
+use crate::surfaces::{lane_pieces, sweep_collected};
+use crate::{
+    decode_srgb, Hit, MemoryReport, Scene, SceneOptions, SurfaceHit, SurfaceMode, SurfaceScratch,
+    Traceable,
+};
+use points::PointStore;
+use qnode::QNode;
+
+pub use points::BLOCK as POINT_BLOCK;
+
+/// What the grid snap changed (module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SnapReport {
+    /// The grid step: a power of two, `ulp · 2^k` for the smallest `k` that lets nearly every
+    /// block of points use 16-bit offsets ([`CompactScene::from_scene`]).
+    pub step: f32,
+    /// The ulp of the largest `|coordinate| + radius` (the finest grid exact in `f32`).
+    pub ulp: f32,
+    /// Largest change of any coordinate or radius (at most `step / 2`).
+    pub max_displacement: f32,
+}
+
+/// Counts of the encoding, for reports and tuning.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct CompactStats {
+    /// Quantized nodes.
+    pub nodes: usize,
+    /// Blocks of [`POINT_BLOCK`] slots.
+    pub blocks: usize,
+    /// Blocks stored in `f32` (points too far apart for 16-bit offsets).
+    pub wide_blocks: usize,
+    /// Predecessors stored explicitly (runs that start in another leaf).
+    pub explicit_predecessors: usize,
+}
+
+/// Why a compact scene could not be made.
+#[derive(Debug, thiserror::Error)]
+#[error("compact layout: {0}")]
+pub struct CompactError(String);
+
+/// A tube scene in the compact exact layout (module docs).
+pub struct CompactScene {
+    nodes: Vec<QNode>,
+    points: PointStore,
+    colors: Vec<[u8; 4]>,
+    alpha: Vec<u16>,
+    material: Vec<u16>,
+    uniform_material: u16,
+    material_count: u32,
+    links: usize,
+    default_color: [f32; 3],
+    bounds: Aabb,
+    snap: SnapReport,
+    avx2: bool,
+}
+
+impl CompactScene {
+    /// Builds with default options.
+    pub fn build(set: &TubeSet) -> Result<CompactScene, CompactError> {
+        Self::build_with(set, &SceneOptions::default())
+    }
+
+    /// Builds the `f32` scene of `set` (keeping the input index for the leaf sort) and
+    /// converts it. `opts.keep_input_index` is ignored (the layout keeps no input index).
+    pub fn build_with(set: &TubeSet, opts: &SceneOptions) -> Result<CompactScene, CompactError> {
+        let opts = SceneOptions {
+            keep_input_index: true,
+            ..opts.clone()
+        };
+        let scene = Scene::build_with(set, &opts);
+        Self::from_scene(&scene)
+    }
+
+    /// `set` with every sphere on the grid of `step` ([`SnapReport::step`]): the set whose
+    /// `Scene::build` gives the same hits as the compact scene.
+    pub fn snap_set(set: &TubeSet, step: f32) -> TubeSet {
+        let mut out = set.clone();
+        out.map_points(|s| points::snap_sphere(s, step))
+            .expect("a snapped sphere stays finite with a radius >= 0");
+        out
+    }
+
+    /// Converts a built `f32` scene: its tree's topology is kept, its leaves are sorted by
+    /// input index when the scene kept it (so polylines stay runs of slots), the spheres are
+    /// snapped to the grid ([`points::choose_step`]) and the boxes refitted exactly around
+    /// the snapped links before they are quantized.
+    pub fn from_scene(scene: &Scene) -> Result<CompactScene, CompactError> {
+        let n = scene.spheres.len();
+        let f32_nodes = F32Nodes::of(scene);
+        let node_count = f32_nodes.len();
+        // Breadth-first: the children of each node, internal ones as new node indices and
+        // leaves as ranges of new slots (each node's leaves consecutive).
+        let mut kids: Vec<[Kid; 8]> = Vec::with_capacity(node_count);
+        let mut queue: Vec<(u32, u32)> = Vec::with_capacity(node_count); // (f32 node, depth)
+        let mut old_of_new: Vec<u32> = Vec::with_capacity(n);
+        if n > 0 {
+            queue.push((0, 1));
+        }
+        let input = |s: u32| scene.input_index.get(s as usize).copied().unwrap_or(s);
+        let mut head = 0;
+        while head < queue.len() {
+            let (old, depth) = queue[head];
+            head += 1;
+            if depth as usize > traverse::MAX_DEPTH {
+                return Err(CompactError(format!(
+                    "the tree is deeper than {} levels",
+                    traverse::MAX_DEPTH
+                )));
+            }
+            let mut row = [Kid::Empty; 8];
+            let mut leaves: Vec<(u32, u32)> = Vec::new();
+            let mut k = 0;
+            for (code, _) in f32_nodes.children(old as usize) {
+                if code == u32::MAX {
+                    continue;
+                }
+                if code & (1 << 31) == 0 {
+                    row[k] = Kid::Node(queue.len() as u32);
+                    queue.push((code, depth + 1));
+                    k += 1;
+                } else {
+                    leaves.push((code & ((1 << 28) - 1), ((code >> 28) & 7) + 1));
+                }
+            }
+            // Leaves in order of their first input point, each sorted by input index: a
+            // polyline cut into consecutive leaves of one node stays one run of slots.
+            let mut sorted: Vec<Vec<u32>> = leaves
+                .iter()
+                .map(|&(first, count)| {
+                    let mut v: Vec<u32> = (first..first + count).collect();
+                    v.sort_by_key(|&s| input(s));
+                    v
+                })
+                .collect();
+            sorted.sort_by_key(|v| input(v[0]));
+            for v in sorted {
+                row[k] = Kid::Leaf(old_of_new.len() as u32, v.len() as u32);
+                old_of_new.extend(v);
+                k += 1;
+            }
+            kids.push(row);
+        }
+        let leaf_slots = old_of_new.len();
+        // Stored predecessors of a subset scene are in no leaf: they go last.
+        let mut new_of_old = vec![u32::MAX; n];
+        for (new, &old) in old_of_new.iter().enumerate() {
+            new_of_old[old as usize] = new as u32;
+        }
+        for (old, new) in new_of_old.iter_mut().enumerate() {
+            if *new == u32::MAX {
+                *new = old_of_new.len() as u32;
+                old_of_new.push(old as u32);
+            }
+        }
+        let raw: Vec<Sphere> = old_of_new
+            .iter()
+            .map(|&o| scene.spheres[o as usize])
+            .collect();
+        let parent: Vec<u32> = old_of_new
+            .iter()
+            .map(|&o| match scene.parent[o as usize] {
+                NO_PARENT => NO_PARENT,
+                p => new_of_old[p as usize],
+            })
+            .collect();
+        drop(new_of_old);
+        let (step, ulp) = points::choose_step(&raw);
+        let spheres: Vec<Sphere> = raw.iter().map(|&s| points::snap_sphere(s, step)).collect();
+        let mut max_displacement = 0.0f32;
+        for (a, b) in raw.iter().zip(&spheres) {
+            let d = (a.center - b.center).abs().max_element();
+            max_displacement = max_displacement.max(d).max((a.radius - b.radius).abs());
+        }
+        drop(raw);
+        // Exact boxes of the snapped links, refitted bottom-up (children after parents in
+        // breadth-first order), then quantized outward.
+        let link_box = |slot: usize| {
+            let p = parent[slot];
+            let b = (p != NO_PARENT).then(|| spheres[p as usize]);
+            gtubes_geom::link_bounds(spheres[slot], b)
+        };
+        debug_assert!(leaf_slots <= spheres.len());
+        let mut node_box = vec![Aabb::EMPTY; kids.len()];
+        let mut nodes = vec![QNode::default(); kids.len()];
+        for i in (0..kids.len()).rev() {
+            let mut q = QNode::default();
+            let mut boxes: [Option<Aabb>; 8] = [None; 8];
+            let mut first_node = None;
+            let mut first_slot = None;
+            for (k, kid) in kids[i].iter().enumerate() {
+                let b = match *kid {
+                    Kid::Empty => continue,
+                    Kid::Node(c) => {
+                        q.internal |= 1 << k;
+                        first_node.get_or_insert(c);
+                        node_box[c as usize]
+                    }
+                    Kid::Leaf(first, count) => {
+                        q.counts |= count << (4 * k);
+                        first_slot.get_or_insert(first);
+                        (first..first + count)
+                            .map(|s| link_box(s as usize))
+                            .fold(Aabb::EMPTY, |a, b| a.union(&b))
+                    }
+                };
+                node_box[i] = node_box[i].union(&b);
+                boxes[k] = b.min.cmple(b.max).all().then_some(b);
+            }
+            q.child_base = first_node.unwrap_or(0);
+            q.leaf_base = first_slot.unwrap_or(0);
+            if !q.set_boxes(&boxes) {
+                return Err(CompactError(format!(
+                    "node {i}: its boxes are not finite or too large for 8-bit planes"
+                )));
+            }
+            nodes[i] = q;
+        }
+        let bounds = node_box.first().copied().unwrap_or(Aabb::EMPTY);
+        drop(node_box);
+        let mut points = PointStore::encode(&spheres, &parent, step);
+        points.shrink();
+        drop((spheres, parent));
+        let permute = |v: &[u16]| -> Vec<u16> {
+            if v.is_empty() {
+                Vec::new()
+            } else {
+                old_of_new.iter().map(|&o| v[o as usize]).collect()
+            }
+        };
+        let colors: Vec<[u8; 4]> = if scene.colors.is_empty() {
+            Vec::new()
+        } else {
+            old_of_new
+                .iter()
+                .map(|&o| scene.colors[o as usize])
+                .collect()
+        };
+        Ok(CompactScene {
+            nodes,
+            points,
+            colors,
+            alpha: permute(&scene.alpha),
+            material: permute(&scene.material),
+            uniform_material: scene.uniform_material,
+            material_count: scene.material_count,
+            links: scene.links,
+            default_color: scene.default_color,
+            bounds,
+            snap: SnapReport {
+                step,
+                ulp,
+                max_displacement,
+            },
+            avx2: qnode::has_avx2(),
+        })
+    }
+
+    /// What the grid snap changed.
+    pub fn snap(&self) -> SnapReport {
+        self.snap
+    }
+
+    /// Counts of the encoding.
+    pub fn stats(&self) -> CompactStats {
+        CompactStats {
+            nodes: self.nodes.len(),
+            blocks: self.points.blocks(),
+            wide_blocks: self.points.wide_blocks(),
+            explicit_predecessors: self.points.exceptions(),
+        }
+    }
+
+    /// Box of everything (the `f32` tree's bounds of the snapped set).
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// Number of control points.
+    pub fn points(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Number of links.
+    pub fn links(&self) -> usize {
+        self.links
+    }
+
+    /// Bytes held, by kind (the same kinds as [`Scene::memory`]: points and predecessors are
+    /// geometry, nodes the BVH, colours and materials attributes).
+    pub fn memory(&self) -> MemoryReport {
+        MemoryReport {
+            geometry: self.points.bytes(),
+            bvh: self.nodes.len() * std::mem::size_of::<QNode>(),
+            attributes: self.colors.len() * 4 + self.alpha.len() * 2 + self.material.len() * 2,
+            links: self.links,
+        }
+    }
+
+    /// True when some point has an opacity below 1 of its own.
+    pub fn has_transparency(&self) -> bool {
+        self.alpha.iter().any(|&a| a < u16::MAX)
+    }
+
+    /// One more than the largest material id of any point.
+    pub fn material_count(&self) -> u32 {
+        self.material_count
+    }
+
+    /// Lanes `first..first + count` (`count <= 4`) decoded as the wide kernels take them.
+    #[inline(always)]
+    fn gather(&self, first: u32, count: u32) -> ([Sphere; 4], [Sphere; 4], u32, u32) {
+        let mut a = [Sphere::default(); 4];
+        let mut b = [Sphere::default(); 4];
+        let mut has_b = 0;
+        for i in 0..count as usize {
+            let slot = first + i as u32;
+            a[i] = self.points.sphere(slot);
+            match self.points.parent(slot) {
+                NO_PARENT => b[i] = a[i],
+                p => {
+                    // The previous lane is the common predecessor: no second decode.
+                    b[i] = if i > 0 && p + 1 == slot {
+                        a[i - 1]
+                    } else {
+                        self.points.sphere(p)
+                    };
+                    has_b |= 1 << i;
+                }
+            }
+        }
+        (a, b, has_b, (1u32 << count) - 1)
+    }
+
+    /// Nearest surface hit with `t_min < t < t_max`.
+    pub fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
+        let mut best: Option<(u32, f32, Surface)> = None;
+        let (o, d) = (ray.origin, ray.dir);
+        traverse::closest(
+            &self.nodes,
+            self.avx2,
+            ray,
+            t_min,
+            t_max,
+            |first, count, t_far| {
+                for k in (0..count).step_by(4) {
+                    let g = first + k;
+                    let (a, b, has_b, valid) = self.gather(g, (count - k).min(4));
+                    if let Some((lane, h)) =
+                        intersect_links4(o, d, &a, &b, has_b, valid, t_min, *t_far)
+                    {
+                        *t_far = h.t;
+                        best = Some((g + lane as u32, h.t, h.surface));
+                    }
+                }
+            },
+        );
+        let (slot, t, surface) = best?;
+        Some(self.hit_record(ray, slot, t, surface))
+    }
+
+    /// True when anything lies on the ray with `t_min < t < t_max`.
+    pub fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
+        let (o, d) = (ray.origin, ray.dir);
+        traverse::any(
+            &self.nodes,
+            self.avx2,
+            ray,
+            t_min,
+            t_max,
+            |first, count, t_far| {
+                (0..count).step_by(4).any(|k| {
+                    let (a, b, has_b, valid) = self.gather(first + k, (count - k).min(4));
+                    occludes_links4(o, d, &a, &b, has_b, valid, t_min, t_far)
+                })
+            },
+        )
+    }
+
+    /// The exterior surfaces of the union on the ray, nearest first (as [`Scene::surfaces`];
+    /// both modes give the collect-sort-sweep here).
+    pub fn surfaces<F: FnMut(SurfaceHit) -> bool>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        scratch: &mut SurfaceScratch,
+        visit: F,
+    ) {
+        sweep_collected(
+            ray,
+            t_min,
+            t_max,
+            scratch,
+            |all| {
+                traverse::any(
+                    &self.nodes,
+                    self.avx2,
+                    ray,
+                    t_min,
+                    t_max,
+                    |first, count, _| {
+                        for k in (0..count).step_by(4) {
+                            let g = first + k;
+                            let (a, b, has_b, valid) = self.gather(g, (count - k).min(4));
+                            lane_pieces(ray, t_min, t_max, g, &a, &b, has_b, valid, &mut |p| {
+                                all.push(p)
+                            });
+                        }
+                        false
+                    },
+                );
+            },
+            visit,
+        )
+    }
+
+    fn parent_sphere(&self, slot: u32) -> Option<Sphere> {
+        match self.points.parent(slot) {
+            NO_PARENT => None,
+            p => Some(self.points.sphere(p)),
+        }
+    }
+
+    /// The shading record, as `Scene`'s (same normal, `u`, colour, opacity and material).
+    fn hit_record(&self, ray: &Ray, slot: u32, t: f32, surface: Surface) -> Hit {
+        let a = self.points.sphere(slot);
+        let b = self.parent_sphere(slot);
+        let position = ray.at(t);
+        let normal = gtubes_geom::link_normal_on_ray(a, b, surface, ray.origin, ray.dir, t);
+        let u = gtubes_geom::link_u(a, b, position);
+        let parent = self.points.parent(slot);
+        let color = if self.colors.is_empty() {
+            self.default_color
+        } else {
+            let ca = decode_srgb(self.colors[slot as usize]);
+            match parent {
+                NO_PARENT => ca,
+                p => {
+                    let cb = decode_srgb(self.colors[p as usize]);
+                    [0, 1, 2].map(|k| ca[k] + (cb[k] - ca[k]) * u)
+                }
+            }
+        };
+        Hit {
+            t,
+            position,
+            normal,
+            color,
+            slot,
+            u,
+            surface,
+            alpha: self.alpha_at(slot, parent, u),
+            material: match self.material.get(slot as usize) {
+                Some(&m) => m,
+                None => self.uniform_material,
+            },
+        }
+    }
+
+    #[inline]
+    fn alpha_at(&self, slot: u32, parent: u32, u: f32) -> f32 {
+        if self.alpha.is_empty() {
+            return 1.0;
+        }
+        let unorm = |v: u16| f32::from(v) * (1.0 / 65535.0);
+        let a = unorm(self.alpha[slot as usize]);
+        match parent {
+            NO_PARENT => a,
+            p => a + (unorm(self.alpha[p as usize]) - a) * u,
+        }
+    }
+
+    /// Bytes allocated by the arrays [`CompactScene::memory`] counts (tests compare them).
+    #[cfg(test)]
+    fn allocated(&self) -> (usize, usize) {
+        (
+            self.points.capacity_bytes(),
+            self.nodes.capacity() * std::mem::size_of::<QNode>(),
+        )
+    }
+}
+
+impl Traceable for CompactScene {
+    #[inline]
+    fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    #[inline]
+    fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
+        CompactScene::closest(self, ray, t_min, t_max)
+    }
+
+    #[inline]
+    fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
+        CompactScene::occluded(self, ray, t_min, t_max)
+    }
+
+    fn has_transparency(&self) -> bool {
+        CompactScene::has_transparency(self)
+    }
+
+    fn material_count(&self) -> u32 {
+        self.material_count
+    }
+
+    fn surfaces_supported(&self) -> bool {
+        true
+    }
+
+    #[inline]
+    fn surfaces<F: FnMut(SurfaceHit) -> bool>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        _mode: SurfaceMode,
+        scratch: &mut SurfaceScratch,
+        visit: F,
+    ) {
+        CompactScene::surfaces(self, ray, t_min, t_max, scratch, visit)
+    }
+
+    fn surface_record(&self, ray: &Ray, s: SurfaceHit) -> Hit {
+        self.hit_record(ray, s.slot, s.t, s.surface)
+    }
+
+    #[inline]
+    fn surface_alpha(&self, ray: &Ray, s: SurfaceHit) -> f32 {
+        if self.alpha.is_empty() {
+            return 1.0;
+        }
+        let a = self.points.sphere(s.slot);
+        let b = self.parent_sphere(s.slot);
+        let u = gtubes_geom::link_u(a, b, ray.at(s.t));
+        self.alpha_at(s.slot, self.points.parent(s.slot), u)
+    }
+}
+
+/// A child of a node being converted: new node index, or the leaf's first new slot and count.
+#[derive(Clone, Copy, Debug)]
+enum Kid {
+    Empty,
+    Node(u32),
+    Leaf(u32, u32),
+}
+
+/// The `f32` tree's nodes of either width, read as (child code, child box) lists.
+enum F32Nodes<'a> {
+    N4(&'a [gtubes_bvh::Node4]),
+    N8(&'a [gtubes_bvh::Node8]),
+}
+
+impl<'a> F32Nodes<'a> {
+    fn of(scene: &'a Scene) -> F32Nodes<'a> {
+        match scene.bvh.width() {
+            8 => F32Nodes::N8(scene.bvh.nodes8()),
+            _ => F32Nodes::N4(scene.bvh.nodes()),
+        }
+    }
+
+    fn len(&self) -> usize {
+        match self {
+            F32Nodes::N4(n) => n.len(),
+            F32Nodes::N8(n) => n.len(),
+        }
+    }
+
+    fn children(&self, i: usize) -> impl Iterator<Item = (u32, Aabb)> + '_ {
+        let (w, codes): (usize, &[u32]) = match self {
+            F32Nodes::N4(n) => (4, &n[i].child),
+            F32Nodes::N8(n) => (8, &n[i].child),
+        };
+        (0..w).map(move |k| {
+            let b = match self {
+                F32Nodes::N4(n) => n[i].child_box(k),
+                F32Nodes::N8(n) => {
+                    let p = &n[i].planes;
+                    Aabb::new(
+                        gtubes_math::Vec3::new(p[0][k], p[2][k], p[4][k]),
+                        gtubes_math::Vec3::new(p[1][k], p[3][k], p[5][k]),
+                    )
+                }
+            };
+            (codes[k], b)
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,343 @@
+//! The spheres on the global grid and the predecessors, 8 bytes per point plus 1 byte of block
+//! header (module docs of `compact`).
+//!
+//! Slots are grouped in blocks of [`BLOCK`] consecutive slots. A block holds an origin on the
+//! grid, and each slot three 16-bit offsets and a 16-bit radius in grid steps: centre
+//! `origin + q · step`, radius `r · step`. `q · step` is exact (a 16-bit integer times a power
+//! of two), and the sum is a multiple of `step` no larger than the largest coordinate, so it is
+//! an `f32` and the addition is exact too: the decoded sphere is the snapped sphere, bit for bit.
+//! A block whose offsets or radii do not fit in 16 bits (points farther apart than 65535 steps)
+//! keeps its snapped spheres in `f32` in a side table instead ("wide" blocks; counted in the
+//! bytes, and rare: [`PointStore::wide_blocks`]).
+//!
+//! Predecessors: 2 bits per slot in the block header, `ROOT` (none), `PREV` (slot − 1, the common
+//! case inside a run of one polyline) or `EXPLICIT` (the slot is stored in the exception table;
+//! the header gives the index of the block's first exception, the rank within the block is a
+//! popcount of the codes below).
+
+use gtubes_math::{Sphere, Vec3};
+use gtubes_tubes::NO_PARENT;
+
+/// Slots per block.
+pub const BLOCK: usize = 32;
+
+const ROOT: u64 = 0;
+const PREV: u64 = 1;
+const EXPLICIT: u64 = 2;
+
+/// The header of [`BLOCK`] slots: 32 bytes.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+pub(crate) struct Block {
+    /// Grid origin of the block's offsets (a multiple of the step).
+    origin: [f32; 3],
+    /// Index in the exception table of the block's first `EXPLICIT` slot.
+    exc_base: u32,
+    /// 2 bits per slot: `ROOT`, `PREV` or `EXPLICIT`.
+    codes: u64,
+    /// Index of the block in the wide table, or `u32::MAX` when its offsets fit in 16 bits.
+    wide: u32,
+    _pad: u32,
+}
+
+const _: () = assert!(std::mem::size_of::<Block>() == 32);
+
+/// The points of a compact scene, in slot order.
+pub(crate) struct PointStore {
+    step: f32,
+    blocks: Vec<Block>,
+    q: Vec<[u16; 4]>,
+    wide: Vec<Sphere>,
+    exceptions: Vec<u32>,
+}
+
+/// The largest `|coordinate| + radius` of a set of spheres.
+pub(crate) fn largest(points: &[Sphere]) -> f32 {
+    points
+        .iter()
+        .map(|s| s.center.abs().max_element() + s.radius)
+        .fold(0.0f32, f32::max)
+}
+
+/// Blocks in which more than one in [`WIDE_SHARE`] may be wide.
+const WIDE_SHARE: usize = 256;
+
+/// The grid step of `points` (in slot order) and the ulp it starts from: `ulp · 2^k` for the
+/// smallest `k` (at most 16) with which at most one block in [`WIDE_SHARE`] needs `f32`
+/// spheres, where `ulp` is the ulp of the largest `|coordinate| + radius`. With `k = 0` every
+/// snapped value is the input rounded to the nearest `f32` of the largest binade; a larger
+/// `k` is what 16-bit offsets cost where neighbouring points lie more than 65535 ulps apart
+/// (the peers' scenes: links of 0.01 in `[-1, 1]³`, where 65535 ulps are 0.0078).
+pub(crate) fn choose_step(points: &[Sphere]) -> (f32, f32) {
+    let ulp = step_for(largest(points));
+    // Per block: the largest extent of its centres and its largest radius, in ulps.
+    let spans: Vec<f64> = points
+        .chunks(BLOCK)
+        .map(|c| {
+            let mut lo = [f64::INFINITY; 3];
+            let mut hi = [f64::NEG_INFINITY; 3];
+            let mut r = 0f64;
+            for s in c {
+                for a in 0..3 {
+                    lo[a] = lo[a].min(f64::from(s.center[a]));
+                    hi[a] = hi[a].max(f64::from(s.center[a]));
+                }
+                r = r.max(f64::from(s.radius));
+            }
+            (0..3).map(|a| hi[a] - lo[a]).fold(r, f64::max) / f64::from(ulp)
+        })
+        .collect();
+    let allowed = spans.len() / WIDE_SHARE;
+    for k in 0..16 {
+        let scale = f64::from(1u32 << k);
+        // Snapping widens a span by at most one step.
+        let wide = spans.iter().filter(|&&s| s / scale + 1.0 > 65535.0).count();
+        if wide <= allowed {
+            return (ulp * scale as f32, ulp);
+        }
+    }
+    (ulp * 65536.0, ulp)
+}
+
+/// The grid step for a largest magnitude `m`: the ulp of `m` as a power of two (1 for `m = 0`).
+pub(crate) fn step_for(m: f32) -> f32 {
+    if m == 0.0 || !m.is_finite() {
+        return 1.0;
+    }
+    // The exponent of m, minus the 23 fraction bits; at least the smallest normal.
+    let e = ((m.to_bits() >> 23) & 0xff) as i32 - 127;
+    f32::from_bits(((e - 23).max(-126) + 127) as u32 * (1 << 23))
+}
+
+/// `v` rounded to the nearest multiple of `step` (exact in `f32` for `|v|` up to the largest
+/// magnitude the step was chosen for).
+#[inline]
+pub(crate) fn snap(v: f32, step: f32) -> f32 {
+    ((f64::from(v) / f64::from(step)).round() * f64::from(step)) as f32
+}
+
+/// A sphere snapped to the grid (centre and radius).
+pub(crate) fn snap_sphere(s: Sphere, step: f32) -> Sphere {
+    Sphere::new(
+        Vec3::new(
+            snap(s.center.x, step),
+            snap(s.center.y, step),
+            snap(s.center.z, step),
+        ),
+        snap(s.radius, step),
+    )
+}
+
+impl PointStore {
+    /// Encodes snapped `spheres` (multiples of `step`) with predecessor slots `parent`
+    /// ([`NO_PARENT`] for none), both in slot order.
+    pub(crate) fn encode(spheres: &[Sphere], parent: &[u32], step: f32) -> PointStore {
+        assert_eq!(spheres.len(), parent.len());
+        let n = spheres.len();
+        let mut blocks = Vec::with_capacity(n.div_ceil(BLOCK));
+        let mut q = vec![[0u16; 4]; n];
+        let mut wide = Vec::new();
+        let mut exceptions = Vec::new();
+        let inv = 1.0 / f64::from(step);
+        for (b, chunk) in spheres.chunks(BLOCK).enumerate() {
+            let first = b * BLOCK;
+            let mut lo = [f32::INFINITY; 3];
+            for s in chunk {
+                for (a, l) in lo.iter_mut().enumerate() {
+                    *l = l.min(s.center[a]);
+                }
+            }
+            // Offsets in steps, exact integers (every value is a multiple of the step).
+            let steps = |v: f32, o: f32| (f64::from(v) - f64::from(o)) * inv;
+            let fits = chunk.iter().all(|s| {
+                (0..3).all(|a| steps(s.center[a], lo[a]) <= 65535.0)
+                    && f64::from(s.radius) * inv <= 65535.0
+            });
+            let mut codes = 0u64;
+            let exc_base = exceptions.len() as u32;
+            for (i, s) in chunk.iter().enumerate() {
+                let slot = first + i;
+                let code = match parent[slot] {
+                    NO_PARENT => ROOT,
+                    p if p as usize + 1 == slot => PREV,
+                    p => {
+                        exceptions.push(p);
+                        EXPLICIT
+                    }
+                };
+                codes |= code << (2 * i);
+                if fits {
+                    q[slot] = [
+                        steps(s.center.x, lo[0]) as u16,
+                        steps(s.center.y, lo[1]) as u16,
+                        steps(s.center.z, lo[2]) as u16,
+                        (f64::from(s.radius) * inv) as u16,
+                    ];
+                }
+            }
+            let wide_index = if fits {
+                u32::MAX
+            } else {
+                let index = (wide.len() / BLOCK) as u32;
+                wide.extend_from_slice(chunk);
+                // A short last block is padded to a whole block.
+                wide.resize(wide.len().next_multiple_of(BLOCK), Sphere::default());
+                index
+            };
+            blocks.push(Block {
+                origin: lo,
+                exc_base,
+                codes,
+                wide: wide_index,
+                _pad: 0,
+            });
+        }
+        let store = PointStore {
+            step,
+            blocks,
+            q,
+            wide,
+            exceptions,
+        };
+        debug_assert!((0..n).all(|i| store.sphere(i as u32) == spheres[i]));
+        store
+    }
+
+    /// The sphere of `slot`, exactly as it was encoded.
+    #[inline(always)]
+    pub(crate) fn sphere(&self, slot: u32) -> Sphere {
+        let slot = slot as usize;
+        let b = &self.blocks[slot / BLOCK];
+        if b.wide != u32::MAX {
+            return self.wide[b.wide as usize * BLOCK + slot % BLOCK];
+        }
+        let q = self.q[slot];
+        let s = self.step;
+        Sphere {
+            center: Vec3::new(
+                b.origin[0] + f32::from(q[0]) * s,
+                b.origin[1] + f32::from(q[1]) * s,
+                b.origin[2] + f32::from(q[2]) * s,
+            ),
+            radius: f32::from(q[3]) * s,
+        }
+    }
+
+    /// The predecessor slot of `slot`, or [`NO_PARENT`].
+    #[inline(always)]
+    pub(crate) fn parent(&self, slot: u32) -> u32 {
+        let i = slot as usize % BLOCK;
+        let b = &self.blocks[slot as usize / BLOCK];
+        match (b.codes >> (2 * i)) & 3 {
+            ROOT => NO_PARENT,
+            PREV => slot - 1,
+            _ => {
+                // EXPLICIT codes are 0b10: count the high bits of the codes below lane i.
+                let below = b.codes & ((1u64 << (2 * i)) - 1);
+                let rank = (below & 0xAAAA_AAAA_AAAA_AAAA).count_ones();
+                self.exceptions[(b.exc_base + rank) as usize]
+            }
+        }
+    }
+
+    /// Number of slots.
+    pub(crate) fn len(&self) -> usize {
+        self.q.len()
+    }
+
+    /// Blocks whose spheres are kept in `f32`.
+    pub(crate) fn wide_blocks(&self) -> usize {
+        self.wide.len() / BLOCK
+    }
+
+    /// Number of blocks.
+    pub(crate) fn blocks(&self) -> usize {
+        self.blocks.len()
+    }
+
+    /// Predecessors stored explicitly.
+    pub(crate) fn exceptions(&self) -> usize {
+        self.exceptions.len()
+    }
+
+    /// Bytes held (every array at its length).
+    pub(crate) fn bytes(&self) -> usize {
+        self.blocks.len() * std::mem::size_of::<Block>()
+            + self.q.len() * 8
+            + self.wide.len() * std::mem::size_of::<Sphere>()
+            + self.exceptions.len() * 4
+    }
+
+    /// Bytes allocated (capacities), which [`PointStore::bytes`] must equal after a build.
+    #[cfg(test)]
+    pub(crate) fn capacity_bytes(&self) -> usize {
+        self.blocks.capacity() * std::mem::size_of::<Block>()
+            + self.q.capacity() * 8
+            + self.wide.capacity() * std::mem::size_of::<Sphere>()
+            + self.exceptions.capacity() * 4
+    }
+
+    /// Frees spare capacity so the bytes reported are the bytes allocated.
+    pub(crate) fn shrink(&mut self) {
+        self.blocks.shrink_to_fit();
+        self.wide.shrink_to_fit();
+        self.exceptions.shrink_to_fit();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gtubes_testkit::Rng;
+
+    #[test]
+    fn step_is_the_ulp_of_the_largest_magnitude() {
+        assert_eq!(step_for(1.0), f32::EPSILON);
+        assert_eq!(step_for(1.5), f32::EPSILON);
+        assert_eq!(step_for(2.0), 2.0 * f32::EPSILON);
+        assert_eq!(step_for(1e4), 1e4f32.next_up() - 1e4);
+        assert_eq!(step_for(0.0), 1.0);
+        // Snapping moves a value by at most half a step and lands on the grid exactly.
+        let s = step_for(1e4);
+        for v in [1e4f32, -9999.123, 0.001, 5000.5] {
+            let p = snap(v, s);
+            assert!((p - v).abs() <= 0.5 * s);
+            assert_eq!(f64::from(p) / f64::from(s), (f64::from(p) / f64::from(s)).round());
+        }
+    }
+
+    /// Spheres and predecessors come back exactly: dense blocks, wide blocks (points far
+    /// apart), a short last block, roots, runs and explicit predecessors.
+    #[test]
+    fn points_and_predecessors_round_trip() {
+        let mut rng = Rng::new(3);
+        let n = 5 * BLOCK + 7;
+        let step = step_for(1000.0);
+        let spheres: Vec<Sphere> = (0..n)
+            .map(|i| {
+                // Blocks 1 and 5 spread over the whole range (wide); the others are local.
+                let spread = if i / BLOCK == 1 || i / BLOCK == 5 {
+                    900.0
+                } else {
+                    0.01
+                };
+                let c = Vec3::splat(10.0 * (i / BLOCK) as f32) + rng.vec3() * spread;
+                snap_sphere(Sphere::new(c, 0.001 * (i % 5) as f32), step)
+            })
+            .collect();
+        let parent: Vec<u32> = (0..n)
+            .map(|i| match i % 7 {
+                0 => NO_PARENT,
+                3 => ((i * 13) % n) as u32,
+                _ => i as u32 - 1,
+            })
+            .collect();
+        let p = PointStore::encode(&spheres, &parent, step);
+        assert_eq!(p.wide_blocks(), 2);
+        assert_eq!(p.exceptions(), parent.iter().enumerate().filter(|&(i, &q)| q != NO_PARENT && q as usize + 1 != i).count());
+        for i in 0..n {
+            assert_eq!(p.sphere(i as u32), spheres[i], "slot {i}");
+            assert_eq!(p.parent(i as u32), parent[i], "slot {i}");
+        }
+    }
+}

@@ -1,0 +1,298 @@
+//! The compact layout against the `f32` scene of the snapped set and against brute force.
+
+use super::*;
+use gtubes_geom::intersect_link;
+use gtubes_math::Vec3;
+use gtubes_testkit::Rng;
+
+/// A random tube set: `polylines` polylines of `len` points in a unit cube around `center`,
+/// scaled by `scale`, some branching off earlier points.
+fn random_set(seed: u64, polylines: usize, len: usize, center: Vec3, scale: f32) -> TubeSet {
+    let mut rng = Rng::new(seed);
+    let mut pts = Vec::new();
+    let mut parents: Vec<i64> = Vec::new();
+    for _ in 0..polylines {
+        let mut p = rng.vec3();
+        for k in 0..len {
+            let branch = k == 0 && !pts.is_empty() && rng.chance(0.3);
+            parents.push(match (k, branch) {
+                (0, true) => rng.below(pts.len()) as i64,
+                (0, false) => -1,
+                _ => pts.len() as i64 - 1,
+            });
+            p += rng.vec3() * 0.05;
+            let r = rng.range(0.002, 0.02);
+            pts.push(Sphere::new(center + p * scale, r * scale));
+        }
+    }
+    TubeSet::new(pts, &parents).unwrap()
+}
+
+/// Rays from `eye` through a `n`×`n` grid over the bounds' box seen from there.
+fn rays(bounds: Aabb, eye: Vec3, n: usize) -> Vec<Ray> {
+    let c = bounds.center();
+    let e = bounds.extent().max_element();
+    let fwd = (c - eye).normalize();
+    let right = fwd.cross(Vec3::Y).normalize();
+    let up = right.cross(fwd);
+    let half = 0.6 * e / (c - eye).length();
+    let mut out = Vec::new();
+    for i in 0..n {
+        for j in 0..n {
+            let u = (i as f32 + 0.5) / n as f32 * 2.0 - 1.0;
+            let v = (j as f32 + 0.5) / n as f32 * 2.0 - 1.0;
+            let d = (fwd + right * (u * half) + up * (v * half)).normalize();
+            out.push(Ray::new(eye, d));
+        }
+    }
+    out
+}
+
+fn test_sets() -> Vec<(&'static str, TubeSet)> {
+    vec![
+        ("demo", gtubes_gen::demo_neuron(1)),
+        ("y-branch", gtubes_gen::y_branch()),
+        ("random", random_set(7, 60, 40, Vec3::ZERO, 1.0)),
+    ]
+}
+
+/// Far (whole scene in view) and near (inside the box) eyes.
+fn eyes(b: Aabb) -> [Vec3; 2] {
+    let c = b.center();
+    let e = b.extent().max_element();
+    [c + Vec3::new(0.3, 0.4, 2.5) * e, c + Vec3::new(0.05, 0.02, 0.3) * e]
+}
+
+/// The key test: the compact scene gives the closest hits (depth, surface, normal) of the
+/// `f32` scene of the snapped set, bit for bit, and the same occlusion answers.
+#[test]
+fn compact_equals_f32_of_the_snapped_set() {
+    for (name, set) in test_sets() {
+        let compact = CompactScene::build(&set).unwrap();
+        let snap = compact.snap();
+        let snapped = CompactScene::snap_set(&set, snap.step);
+        assert!(snap.max_displacement <= 0.5 * snap.step, "{name}");
+        assert!(snap.step >= snap.ulp, "{name}");
+        let f32s = Scene::build(&snapped);
+        assert_eq!(compact.links(), f32s.links());
+        for eye in eyes(f32s.bounds()) {
+            let mut hits = 0;
+            for ray in rays(f32s.bounds(), eye, 64) {
+                let a = compact.closest(&ray, 0.0, f32::INFINITY);
+                let b = f32s.closest(&ray, 0.0, f32::INFINITY);
+                match (a, b) {
+                    (Some(a), Some(b)) => {
+                        hits += 1;
+                        assert_eq!(a.t.to_bits(), b.t.to_bits(), "{name} {ray:?}");
+                        assert_eq!(a.surface, b.surface, "{name} {ray:?}");
+                        assert_eq!(a.normal, b.normal, "{name} {ray:?}");
+                    }
+                    (None, None) => {}
+                    (a, b) => panic!("{name} {ray:?}: compact {a:?}, f32 {b:?}"),
+                }
+                for t_max in [0.5 * a.map_or(1.0, |h| h.t), f32::INFINITY] {
+                    assert_eq!(
+                        compact.occluded(&ray, 0.0, t_max),
+                        f32s.occluded(&ray, 0.0, t_max),
+                        "{name} {ray:?} {t_max}"
+                    );
+                }
+            }
+            assert!(hits > 50, "{name}: only {hits} hits");
+        }
+    }
+}
+
+/// Against the unsnapped input, depths differ by no more than the snap can move a surface
+/// (each sphere moves by at most half a step per coordinate and in radius).
+#[test]
+fn compact_is_within_the_snap_of_the_input() {
+    let set = random_set(11, 40, 30, Vec3::splat(3.0), 2.0);
+    let compact = CompactScene::build(&set).unwrap();
+    let exact = Scene::build(&set);
+    let snap = compact.snap();
+    // Three coordinates and the radius, each half a step; slack for grazing rays is not
+    // needed on rays that hit both squarely, so those are compared.
+    let tol = 32.0 * snap.step;
+    let mut compared = 0;
+    for ray in rays(exact.bounds(), Vec3::new(3.0, 3.5, 12.0), 64) {
+        if let (Some(a), Some(b)) = (
+            compact.closest(&ray, 0.0, f32::INFINITY),
+            exact.closest(&ray, 0.0, f32::INFINITY),
+        ) {
+            if a.normal.dot(ray.dir) < -0.3 {
+                compared += 1;
+                assert!(
+                    (a.t - b.t).abs() <= tol + 4.0 * f32::EPSILON * b.t,
+                    "{ray:?}: {} vs {}",
+                    a.t,
+                    b.t
+                );
+            }
+        }
+    }
+    assert!(compared > 200);
+}
+
+/// Quantized boxes lose no hit: random rays at scenes far from the origin and at small scale
+/// find exactly the nearest hit a brute-force loop over every link finds.
+#[test]
+fn quantized_boxes_lose_no_hit_far_and_small() {
+    for (seed, center, scale) in [
+        (1, Vec3::new(1e4, -1e4, 1e4), 50.0),
+        (2, Vec3::new(0.3, 0.2, -0.1), 1e-3),
+        (3, Vec3::new(-2e4, 3e4, 5e3), 1e-1),
+    ] {
+        let set = random_set(seed, 30, 25, center, scale);
+        let compact = CompactScene::build(&set).unwrap();
+        let snapped = CompactScene::snap_set(&set, compact.snap().step);
+        let pts = snapped.points();
+        let parent = snapped.parent();
+        let mut rng = Rng::new(seed + 100);
+        let b = compact.bounds();
+        let mut hits = 0;
+        for it in 0..4000 {
+            // Rays from outside towards random points of the box, some grazing its planes.
+            let target = b.min + (b.max - b.min) * (rng.vec3() * 0.5 + Vec3::splat(0.5));
+            let mut dir = rng.unit();
+            if it % 5 == 0 {
+                dir.x = 0.0;
+                dir = dir.normalize();
+            }
+            let origin = target - dir * (2.0 * b.extent().max_element());
+            let ray = Ray::new(origin, dir);
+            let mut brute = f32::INFINITY;
+            for i in 0..pts.len() {
+                let pb = match parent[i] {
+                    NO_PARENT => None,
+                    p => Some(pts[p as usize]),
+                };
+                if let Some(h) = intersect_link(ray.origin, ray.dir, pts[i], pb, 0.0, brute) {
+                    brute = h.t;
+                }
+            }
+            let got = compact.closest(&ray, 0.0, f32::INFINITY).map(|h| h.t);
+            match got {
+                Some(t) => {
+                    hits += 1;
+                    assert_eq!(t.to_bits(), brute.to_bits(), "seed {seed} {ray:?}");
+                }
+                None => assert!(brute.is_infinite(), "seed {seed} {ray:?}: lost {brute}"),
+            }
+            assert_eq!(
+                compact.occluded(&ray, 0.0, f32::INFINITY),
+                brute.is_finite(),
+                "seed {seed} {ray:?}"
+            );
+        }
+        assert!(hits > 200, "seed {seed}: {hits} hits");
+    }
+}
+
+/// Transparency sees the same exterior surfaces as the `f32` scene of the snapped set.
+#[test]
+fn surfaces_equal_the_f32_scene() {
+    for (name, set) in test_sets() {
+        let compact = CompactScene::build(&set).unwrap();
+        let f32s = Scene::build(&CompactScene::snap_set(&set, compact.snap().step));
+        let mut scratch = SurfaceScratch::default();
+        let mut total = 0;
+        for ray in rays(f32s.bounds(), eyes(f32s.bounds())[0], 32) {
+            for mode in [SurfaceMode::Sweep, SurfaceMode::Csg] {
+                let mut a = Vec::new();
+                Traceable::surfaces(
+                    &compact,
+                    &ray,
+                    0.0,
+                    f32::INFINITY,
+                    mode,
+                    &mut scratch,
+                    |s| {
+                        a.push((s.t, s.entering));
+                        true
+                    },
+                );
+                let mut b = Vec::new();
+                f32s.surfaces(&ray, 0.0, f32::INFINITY, mode, &mut scratch, |s| {
+                    b.push((s.t, s.entering));
+                    true
+                });
+                assert_eq!(a, b, "{name} {ray:?} {mode:?}");
+                total += a.len();
+            }
+        }
+        assert!(total > 100, "{name}: {total} surfaces");
+    }
+}
+
+/// Colours, opacities and materials follow their points through the re-layout: the hit
+/// records equal the `f32` scene's.
+#[test]
+fn attributes_follow_the_points() {
+    let set = random_set(5, 20, 20, Vec3::ZERO, 1.0);
+    let n = set.len();
+    let set = set
+        .with_colors((0..n).map(|i| [(i % 7) as f32 / 7.0, 0.5, 0.2]).collect())
+        .unwrap()
+        .with_opacity((0..n).map(|i| (i % 5) as f32 / 4.0).collect())
+        .unwrap()
+        .with_materials((0..n).map(|i| (i % 3) as u16).collect())
+        .unwrap();
+    let compact = CompactScene::build(&set).unwrap();
+    let f32s = Scene::build(&CompactScene::snap_set(&set, compact.snap().step));
+    assert!(compact.has_transparency());
+    assert_eq!(compact.material_count(), 3);
+    assert_eq!(compact.memory().attributes, f32s.memory().attributes);
+    let mut hits = 0;
+    for ray in rays(f32s.bounds(), eyes(f32s.bounds())[0], 48) {
+        if let (Some(a), Some(b)) = (
+            compact.closest(&ray, 0.0, f32::INFINITY),
+            f32s.closest(&ray, 0.0, f32::INFINITY),
+        ) {
+            hits += 1;
+            assert_eq!(
+                (a.color, a.alpha, a.material, a.u),
+                (b.color, b.alpha, b.material, b.u)
+            );
+        }
+    }
+    assert!(hits > 30, "{hits} hits");
+}
+
+/// `memory()` counts exactly the bytes the arrays hold, and the layout is compact.
+#[test]
+fn memory_is_the_allocated_bytes() {
+    let set = random_set(9, 200, 50, Vec3::ZERO, 1.0);
+    let compact = CompactScene::build(&set).unwrap();
+    let m = compact.memory();
+    let (points, nodes) = compact.allocated();
+    assert_eq!(m.geometry, points);
+    assert_eq!(m.bvh, nodes);
+    let f32m = Scene::build(&set).memory();
+    assert_eq!(m.links, f32m.links);
+    assert!(
+        m.bytes_per_link() < 0.6 * f32m.bytes_per_link(),
+        "{} vs {}",
+        m.bytes_per_link(),
+        f32m.bytes_per_link()
+    );
+}
+
+/// A scene of one point (no link) and one of no point at all.
+#[test]
+fn tiny_scenes() {
+    let one = TubeSet::new(vec![Sphere::new(Vec3::new(1.0, 2.0, 3.0), 0.5)], &[-1]).unwrap();
+    let c = CompactScene::build(&one).unwrap();
+    let hit = c
+        .closest(
+            &Ray::new(Vec3::new(1.0, 2.0, 10.0), -Vec3::Z),
+            0.0,
+            f32::INFINITY,
+        )
+        .unwrap();
+    assert_eq!(hit.t, 6.5);
+    let none = CompactScene::build(&TubeSet::default()).unwrap();
+    assert!(none
+        .closest(&Ray::new(Vec3::ZERO, Vec3::Z), 0.0, f32::INFINITY)
+        .is_none());
+}
