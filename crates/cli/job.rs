@@ -50,6 +50,8 @@ pub fn build_scene(tubes: &TubeSet) -> gtubes_scene::Scene {
 pub enum Built {
     Tubes(Box<gtubes_scene::Scene>),
     World(Box<gtubes_world::World>),
+    /// The plain tube scene in the compact layout (`--layout`).
+    Compact(Box<gtubes_scene::CompactScene>),
 }
 
 /// Builds the scene for `tubes` and the loaded context meshes (the tube scene alone when the
@@ -60,6 +62,24 @@ pub fn build(
     meshes: Vec<gtubes_world::ContextMesh>,
     settings: &mut gtubes_render::RenderSettings,
 ) -> Result<Built> {
+    if req
+        .layout
+        .is_compact(tubes, gtubes_request::layout::physical_memory())
+    {
+        if !req.context.is_empty() || req.volume.is_some() {
+            anyhow::bail!(
+                "the compact layout renders the plain tube scene: not with --mesh, --clip or \
+                 --volume (use --layout f32)"
+            );
+        }
+        let _stage = crate::progress::Stage::new(format!(
+            "building the compact scene over {} links",
+            tubes.len()
+        ));
+        return Ok(Built::Compact(Box::new(gtubes_scene::CompactScene::build(
+            tubes,
+        )?)));
+    }
     assemble(req, build_scene(tubes), meshes, settings)
 }
 

@@ -296,6 +296,7 @@ impl Scene {
                     context: Default::default(),
                     notes: Vec::new(),
                     volume: None,
+                    layout: Default::default(),
                 };
                 req.apply(&render_only);
                 let file = (list.len() == 1).then(|| gtubes_request::info::describe(&first.loaded));

@@ -32,6 +32,10 @@ struct Report {
     cpu_s: f64,
     /// `(voxel bytes, acceleration bytes)` of the volume, when there is one.
     volume: Option<(usize, usize)>,
+    /// Colours, opacities and material ids (not in bytes per link).
+    attributes: usize,
+    /// The compact layout's snap and counts, when the scene was built compact.
+    compact: Option<(gtubes_scene::SnapReport, gtubes_scene::CompactStats)>,
 }
 
 /// Median wall and CPU seconds of `frames` calls of `frame`.
@@ -50,6 +54,49 @@ fn time_frames(frames: usize, mut frame: impl FnMut()) -> (f64, f64) {
 enum Input<'a> {
     Tubes(&'a Loaded),
     Prebuilt(Box<gtubes_request::prebuilt::Prebuilt>),
+}
+
+/// The compact layout (`--layout compact`, or `auto` on a big input) through the shipped
+/// renderer: the plain tube scene only.
+fn bench_compact(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report> {
+    if req.volume.is_some() || !req.context.is_empty() {
+        anyhow::bail!(
+            "--layout compact benches the plain tube scene: not with --volume, --mesh or --clip"
+        );
+    }
+    let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+    let scene = gtubes_scene::CompactScene::build(&input.tubes)?;
+    let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
+    let cam = req
+        .camera
+        .camera_with(&input.tubes, gtubes_render::Traceable::bounds(&scene), &[])?;
+    if a.camera.print_camera {
+        eprintln!("{}", cam.to_args());
+    }
+    let settings = gtubes_render::RenderSettings {
+        spp: 1,
+        time_limit: None,
+        background: [0.0; 3],
+        ..req.settings(&cam)?
+    };
+    let m = scene.memory();
+    let (hits, frame_s, cpu_s) = time_scene(a, &scene, &cam, &settings)?;
+    Ok(Report {
+        mem: gtubes_variants::Memory {
+            geometry: m.geometry,
+            bvh: m.bvh,
+            links: m.links,
+            primitives: scene.points(),
+        },
+        build_s,
+        build_cpu,
+        hits,
+        frame_s,
+        cpu_s,
+        volume: None,
+        attributes: m.attributes,
+        compact: Some((scene.snap(), scene.stats())),
+    })
 }
 
 /// The shipped scene through the shipped renderer (any `--renderer`).
@@ -94,6 +141,7 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: Input) -> Result<Report> {
         ..req.settings(&cam)?
     };
     let mem = gtubes_variants::Tracer::memory(&scene);
+    let attributes = scene.memory().attributes;
     let mut volume_bytes = None;
     let (hits, frame_s, cpu_s) = match (&req.volume, req.context.is_empty()) {
         (None, true) => time_scene(a, &scene, &cam, &settings)?,
@@ -136,6 +184,8 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: Input) -> Result<Report> {
         frame_s,
         cpu_s,
         volume: volume_bytes,
+        attributes,
+        compact: None,
     })
 }
 
@@ -193,6 +243,8 @@ fn bench_variant(
         frame_s,
         cpu_s,
         volume: None,
+        attributes: 0,
+        compact: None,
     })
 }
 
@@ -235,6 +287,7 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     let ex = crate::request::given(&a.input, &a.explicit);
     let mut o = Overrides {
         volume: a.volume.overrides(),
+        layout: a.layout,
         ..Overrides::default()
     };
     crate::request::camera(&a.camera, &ex, &mut o);
@@ -332,7 +385,20 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     let report = job::with_threads(Some(threads), || -> Result<_> {
         match a.variant {
             None => match prebuilt.take() {
+                Some(_) if req.layout == gtubes_request::layout::Layout::Compact => {
+                    anyhow::bail!(
+                        "{}: a prebuilt scene is in the f32 layout; bench the tube file for \
+                         --layout compact",
+                        a.input
+                    )
+                }
                 Some(p) => bench_shipped(a, &req, Input::Prebuilt(Box::new(p))),
+                None if req
+                    .layout
+                    .is_compact(&input.tubes, gtubes_request::layout::physical_memory()) =>
+                {
+                    bench_compact(a, &req, &input)
+                }
                 None => bench_shipped(a, &req, Input::Tubes(&input)),
             },
             Some(v) => bench_variant(a, &req, &input, v),
@@ -346,7 +412,12 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
         frame_s,
         cpu_s,
         volume,
+        attributes,
+        compact,
     } = report;
+    let layout = if compact.is_some() { "compact" } else { "f32" };
+    let snap = compact.map(|(s, _)| s);
+    let stats = compact.map(|(_, c)| c);
     let variant = a.variant.unwrap_or_default().name();
     // Every variant goes through the shipped renderers' loop (`Traceable`).
     let frame_loop = "render";
@@ -368,6 +439,12 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             "peak_rss_bytes": rusage::peak_rss_bytes(),
             "volume_voxel_bytes": volume.map(|v| v.0),
             "volume_acceleration_bytes": volume.map(|v| v.1),
+            "layout": layout, "attribute_bytes": attributes,
+            "snap_step": snap.map(|s| s.step), "snap_ulp": snap.map(|s| s.ulp),
+            "snap_max_displacement": snap.map(|s| s.max_displacement),
+            "compact_nodes": stats.map(|c| c.nodes),
+            "compact_wide_blocks": stats.map(|c| c.wide_blocks),
+            "compact_explicit_predecessors": stats.map(|c| c.explicit_predecessors),
         });
         println!("{v}");
     } else {
@@ -391,6 +468,20 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             mem.bvh
         );
         println!("primitives   {}   (BVH primitives)", mem.primitives);
+        println!("layout       {layout}   (attributes {attributes} bytes, apart)");
+        if let (Some(s), Some(c)) = (snap, stats) {
+            println!(
+                "snap         step {:e} ({} ulps), largest move {:e}; {} nodes, {} of {} \
+                 blocks in f32, {} explicit predecessors",
+                s.step,
+                s.step / s.ulp,
+                s.max_displacement,
+                c.nodes,
+                c.wide_blocks,
+                c.blocks,
+                c.explicit_predecessors
+            );
+        }
         if let Some((voxels, accel)) = volume {
             println!(
                 "volume       {voxels} bytes of voxels + {accel} bytes of min/max grid ({:.2}%)",

@@ -27,10 +27,28 @@ pub fn run(a: &InfoArgs) -> Result<()> {
     let file = file_info(&a.input, &req)?;
     let s = input.tubes.stats();
     // The BVH is built only on request (`--bvh`): at 200M links it takes minutes.
+    let layout = a.layout.unwrap_or_default();
+    if a.layout.is_some() && !a.bvh {
+        anyhow::bail!("--layout needs --bvh: info reports a layout's size by building it");
+    }
+    let mut snap = None;
     let mem = if a.bvh {
-        Some(job::with_threads(a.threads, || {
-            job::build_scene(&input.tubes).memory()
-        })?)
+        Some(job::with_threads(a.threads, || -> Result<_> {
+            let _stage = crate::progress::Stage::new(format!(
+                "building the {} scene over {} links",
+                layout.name(),
+                input.tubes.len()
+            ));
+            Ok(
+                match gtubes_request::layout::TubeScene::build(&input.tubes, layout)? {
+                    gtubes_request::layout::TubeScene::F32(s) => s.memory(),
+                    gtubes_request::layout::TubeScene::Compact(s) => {
+                        snap = Some((s.snap(), s.stats()));
+                        s.memory()
+                    }
+                },
+            )
+        })??)
     } else {
         None
     };
@@ -44,6 +62,16 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         };
         if let Some(f) = &file {
             f.add_to(&mut v);
+        }
+        if a.bvh {
+            v["layout"] = json!(if snap.is_some() { "compact" } else { "f32" });
+        }
+        if let Some((s, c)) = snap {
+            v["snap_step"] = json!(s.step);
+            v["snap_ulp"] = json!(s.ulp);
+            v["snap_max_displacement"] = json!(s.max_displacement);
+            v["compact_wide_blocks"] = json!(c.wide_blocks);
+            v["compact_explicit_predecessors"] = json!(c.explicit_predecessors);
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -94,6 +122,19 @@ pub fn run(a: &InfoArgs) -> Result<()> {
     );
     if mem.is_some() {
         println!("bytes/link     {:.2}  (geometry + BVH)", m.bytes_per_link());
+    }
+    if let Some((s, c)) = snap {
+        println!(
+            "layout         compact: points snapped to a grid of step {:e} ({} ulps of the \
+             largest coordinate), largest move {:e}; {} of {} point blocks in f32, {} explicit \
+             predecessors",
+            s.step,
+            s.step / s.ulp,
+            s.max_displacement,
+            c.wide_blocks,
+            c.blocks,
+            c.explicit_predecessors
+        );
     }
     if let Some(f) = &file {
         if f.attributes.is_empty() {

@@ -77,6 +77,7 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     let ex = crate::request::given(&a.input, &a.explicit);
     let mut o = Overrides {
         volume: a.volume.overrides(),
+        layout: a.layout,
         ..Overrides::default()
     };
     crate::request::camera(&a.camera, &ex, &mut o);
@@ -171,6 +172,10 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             }
             (None, job::Built::Tubes(t)) => draw(a, &*t, &cam, settings, dist),
             (None, job::Built::World(w)) => draw(a, &*w, &cam, settings, dist),
+            (None, job::Built::Compact(c)) => draw(a, &*c, &cam, settings, dist),
+            (Some(_), job::Built::Compact(_)) => {
+                unreachable!("job::build refuses a volume with the compact layout")
+            }
         }
     })??;
     if !root {

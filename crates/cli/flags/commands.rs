@@ -65,6 +65,11 @@ pub struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Memory layout of the tube scene: f32 (the exact input, ~34 B per link), compact (~14 B
+    /// per link, points snapped to a power-of-two grid; the step is reported) or auto (compact
+    /// when f32 would exceed 70% of physical memory).
+    #[arg(long, value_parser = parse_layout)]
+    pub layout: Option<gtubes_request::layout::Layout>,
     /// Flags typed on the command line (filled in by `main`).
     #[arg(skip)]
     pub explicit: Explicit,
@@ -185,6 +190,11 @@ pub struct InfoArgs {
     /// Worker threads for the BVH build (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Memory layout of the tube scene: f32 (the exact input, ~34 B per link), compact (~14 B
+    /// per link, points snapped to a power-of-two grid; the step is reported) or auto (compact
+    /// when f32 would exceed 70% of physical memory).
+    #[arg(long, value_parser = parse_layout)]
+    pub layout: Option<gtubes_request::layout::Layout>,
     /// Flags typed on the command line (filled in by `main`).
     #[arg(skip)]
     pub explicit: Explicit,
@@ -239,6 +249,11 @@ pub struct BenchArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Memory layout of the tube scene: f32 (the exact input, ~34 B per link), compact (~14 B
+    /// per link, points snapped to a power-of-two grid; the step is reported) or auto (compact
+    /// when f32 would exceed 70% of physical memory).
+    #[arg(long, value_parser = parse_layout)]
+    pub layout: Option<gtubes_request::layout::Layout>,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -318,4 +333,8 @@ pub struct AssembleArgs {
     /// Output file (.gtubes, .swc, .vtk, .tubes).
     #[arg(short, long)]
     pub output: PathBuf,
+}
+
+fn parse_layout(s: &str) -> Result<gtubes_request::layout::Layout, String> {
+    s.parse()
 }

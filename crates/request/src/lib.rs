@@ -31,6 +31,7 @@
 pub mod camera;
 pub mod context;
 pub mod info;
+pub mod layout;
 mod merge;
 pub mod prebuilt;
 pub mod sample;
@@ -496,6 +497,8 @@ pub struct Request {
     pub notes: Vec<String>,
     /// A volume beside the tubes, with its slices ([`volume`]).
     pub volume: Option<volume::VolumeRequest>,
+    /// Memory layout of the tube scene ([`layout`]).
+    pub layout: layout::Layout,
 }
 
 /// Values typed on a front end that replace a scene file's (each `Some` was given). A
@@ -538,6 +541,7 @@ pub struct Overrides {
     pub clip_secondary: Option<gtubes_world::SecondaryRays>,
     /// Applied by [`volume::VolumeOverrides::apply`] (it can fail: a slice with no volume).
     pub volume: volume::VolumeOverrides,
+    pub layout: Option<layout::Layout>,
 }
 
 /// Style values typed on a front end; they replace the key of the same name in every data file.
@@ -622,6 +626,7 @@ impl Request {
             context: context::ContextSpec::default(),
             notes: Vec::new(),
             volume: None,
+            layout: layout::Layout::default(),
         }
     }
 
@@ -660,6 +665,7 @@ impl Request {
                 }
             };
         }
+        set!(self.layout, o.layout);
         set!(self.context.meshes, o.meshes);
         set!(self.context.clips, o.clips);
         set!(self.context.secondary, o.clip_secondary);
