@@ -67,9 +67,9 @@ fn bench_compact(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report>
     let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
     let scene = gtubes_scene::CompactScene::build(&input.tubes)?;
     let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-    let cam = req
-        .camera
-        .camera_with(&input.tubes, gtubes_render::Traceable::bounds(&scene), &[])?;
+    let cam =
+        req.camera
+            .camera_with(&input.tubes, gtubes_render::Traceable::bounds(&scene), &[])?;
     if a.camera.print_camera {
         eprintln!("{}", cam.to_args());
     }

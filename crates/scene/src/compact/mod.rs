@@ -3,37 +3,50 @@
 //!
 //! # Design
 //!
-//! * **The grid.** Every sphere is snapped once to a global grid whose step is a power of two:
-//!   the ulp of the largest `|coordinate| + radius` of the set ([`points::grid_step`]). Every
-//!   multiple of the step up to that magnitude is an `f32`, so a coordinate stored as an
-//!   integer number of steps from an origin on the grid decodes exactly. The snap moves each
-//!   coordinate and radius by at most half a step (half an ulp of the largest coordinate);
-//!   [`CompactScene::snap`] reports the step and the largest move, `gtubes info` and `bench
-//!   --json` print them, and the `f32` layout ([`crate::Scene`]) stays for the exact input.
-//! * **Points** ([`points`]): blocks of 32 consecutive slots share an origin on the grid;
-//!   each slot holds three 16-bit offsets and a 16-bit radius in steps (8 B), the block header
-//!   32 B (1 B per point). A block whose points lie more than 65535 steps apart keeps its
-//!   snapped spheres in `f32` instead (counted; rare in practice).
+//! * **The grid.** Every sphere is snapped once to a global grid whose step is a power of two,
+//!   `ulp · 2^k`, where `ulp` is the ulp of the largest `|coordinate| + radius` of the set: every
+//!   multiple of the step up to that magnitude is an `f32`, so a coordinate stored as an integer
+//!   number of steps from an origin on the grid decodes exactly. `k` is the smallest that lets
+//!   all but one block in 256 use 16-bit offsets ([`points::choose_step`]). On the peers' scenes
+//!   `k = 0` (half an ulp, the wish) is impossible with 16-bit offsets: their links are
+//!   0.01 long in `[-1, 1]³` (stream-var) or `[-8, 8]³` (neuron), where 65535 ulps are 0.0078
+//!   or 0.031, so one link alone spans more than 16 bits; they get `k = 7` (128 ulps: a largest
+//!   move of 7.6e-6 and 3.1e-5, 0.4% and 0.5% of their thinnest radii). The snap moves each
+//!   coordinate and radius by at most half a step; [`CompactScene::snap`] reports the step,
+//!   `k` and the largest move, `gtubes info --bvh --layout compact` and `bench --json` print
+//!   them, and the `f32` layout ([`crate::Scene`]) stays for the exact input.
+//! * **Points** ([`points`]): blocks of 32 consecutive slots share an origin on the grid; each
+//!   slot holds three 16-bit offsets and a 16-bit radius in steps (8 B), the block header 32 B
+//!   (1 B per point). A block whose points lie more than 65535 steps apart keeps its snapped
+//!   spheres in `f32` instead (16 of 31566 blocks on stream-var 1M, 48 of 31257 on neuron 1M).
 //! * **Predecessors**: 2 bits per slot in the block header: none, the previous slot (a run of
-//!   one polyline; slots inside each leaf are sorted by input index so runs stay runs), or
-//!   explicit in an exception table (4 B each; a run that starts in another leaf).
+//!   one polyline: each node's leaves are ordered by their first input point and each leaf's
+//!   slots by input index, so a polyline cut into consecutive leaves stays one run), or
+//!   explicit in an exception table (4 B each: 0.23 per link on neuron 1M, 0.49 on stream-var
+//!   1M, whose leaves mix many parallel lines).
 //! * **Nodes** ([`qnode`]): 8-wide, 80 B (Ylitie et al. 2017): 8-bit child planes on a
 //!   per-axis power-of-two grid relative to the node's origin, chosen by evaluating the decode
-//!   expression and stepping outward, so every decoded box contains the exact `f32` box of
-//!   the tree it came from: conservative by construction at any scale and offset. Children are
+//!   expression and stepping outward, so every decoded box contains the exact box of the
+//!   snapped links below it: conservative by construction at any scale and offset. Children are
 //!   addressed from two bases (breadth-first node order; each node's leaves take consecutive
-//!   slots), so slots and nodes are plain `u32` (no 2^28 limit).
+//!   slots), so slots and nodes are plain `u32`. The top of the tree is quantized like the
+//!   rest (an `f32` top was not tried).
 //! * **The kernel**: a leaf's spheres and their predecessors are decoded into `f32` [`Sphere`]s
-//!   on the stack and handed to the same `gtubes-geom` kernels as the `f32` scene: hits are
-//!   bit-identical to those of `Scene::build` of the snapped set ([`CompactScene::snapped`]).
-//!   Surfaces for transparency use the paper's collect-sort-sweep on the same pieces (no
-//!   ordered traversal of quantized nodes yet): the same surfaces, without the early stop.
-//! * **The build** converts a built `f32` [`Scene`] of the snapped set (its tree topology and
-//!   exact boxes, its leaf-ordered spheres) node by node ([`CompactScene::from_scene`]), so it
-//!   applies equally to trees built bucket by bucket.
+//!   on the stack (four SSE2 operations per sphere) and handed to the same `gtubes-geom`
+//!   kernels as the `f32` scene: hits are bit-identical to those of `Scene::build` of the
+//!   snapped set ([`CompactScene::snap_set`]). Surfaces for transparency use the paper's
+//!   collect-sort-sweep on the same pieces (no ordered traversal of quantized nodes yet): the
+//!   same surfaces, without the sweep's early stop.
+//! * **The build** converts a built `f32` [`Scene`] ([`CompactScene::from_scene`]): its tree's
+//!   topology is kept, the spheres are snapped and the boxes refitted around the snapped links
+//!   bottom-up, so the conversion applies equally to a tree built bucket by bucket.
+//!
+//! Measured on the peers' 1M-link scenes (docs/benchmarks.md): 14.9 B per link on neuron, 15.2
+//! on stream-var (f32: 33.9 and 31.9).
 //!
 //! Not kept in this layout: the input-index map (`keep_input_index`: picking answers no input
-//! point) and the 2^28 limit of the `f32` tree that the conversion starts from still applies.
+//! point). The `f32` tree the conversion starts from still has its 2^28-primitive limit, and the
+//! build peaks at the `f32` scene plus the compact one.
 
 mod points;
 mod qnode;
@@ -356,23 +369,7 @@ impl CompactScene {
     fn gather(&self, first: u32, count: u32) -> ([Sphere; 4], [Sphere; 4], u32, u32) {
         let mut a = [Sphere::default(); 4];
         let mut b = [Sphere::default(); 4];
-        let mut has_b = 0;
-        for i in 0..count as usize {
-            let slot = first + i as u32;
-            a[i] = self.points.sphere(slot);
-            match self.points.parent(slot) {
-                NO_PARENT => b[i] = a[i],
-                p => {
-                    // The previous lane is the common predecessor: no second decode.
-                    b[i] = if i > 0 && p + 1 == slot {
-                        a[i - 1]
-                    } else {
-                        self.points.sphere(p)
-                    };
-                    has_b |= 1 << i;
-                }
-            }
-        }
+        let has_b = self.points.lanes(first, count, &mut a, &mut b);
         (a, b, has_b, (1u32 << count) - 1)
     }
 

@@ -223,6 +223,67 @@ impl PointStore {
         }
     }
 
+    /// Slots `first..first + count` (`count <= 4`) decoded into `a` and their predecessors
+    /// into `b` (a root's own sphere, its bit clear), as the wide kernels take them; returns
+    /// the `has_b` mask. The common case, lanes inside one block of 16-bit offsets, reads
+    /// the block header once and decodes each sphere with four SSE2 operations (the same
+    /// `origin + q · step` as [`PointStore::sphere`], so the same bits).
+    #[inline(always)]
+    pub(crate) fn lanes(
+        &self,
+        first: u32,
+        count: u32,
+        a: &mut [Sphere; 4],
+        b: &mut [Sphere; 4],
+    ) -> u32 {
+        let f = first as usize;
+        let n = count as usize;
+        let lane0 = f % BLOCK;
+        let blk = &self.blocks[f / BLOCK];
+        let mut has_b = 0;
+        if blk.wide != u32::MAX || lane0 + n > BLOCK {
+            for i in 0..n {
+                let slot = first + i as u32;
+                a[i] = self.sphere(slot);
+                match self.parent(slot) {
+                    NO_PARENT => b[i] = a[i],
+                    p => {
+                        b[i] = if i > 0 && p + 1 == slot {
+                            a[i - 1]
+                        } else {
+                            self.sphere(p)
+                        };
+                        has_b |= 1 << i;
+                    }
+                }
+            }
+            return has_b;
+        }
+        let q = &self.q[f..f + n];
+        decode4(q, blk.origin, self.step, a);
+        for i in 0..n {
+            let lane = lane0 + i;
+            match (blk.codes >> (2 * lane)) & 3 {
+                ROOT => b[i] = a[i],
+                PREV => {
+                    b[i] = if i > 0 {
+                        a[i - 1]
+                    } else {
+                        self.sphere(first - 1)
+                    };
+                    has_b |= 1 << i;
+                }
+                _ => {
+                    let below = blk.codes & ((1u64 << (2 * lane)) - 1);
+                    let rank = (below & 0xAAAA_AAAA_AAAA_AAAA).count_ones();
+                    b[i] = self.sphere(self.exceptions[(blk.exc_base + rank) as usize]);
+                    has_b |= 1 << i;
+                }
+            }
+        }
+        has_b
+    }
+
     /// The predecessor slot of `slot`, or [`NO_PARENT`].
     #[inline(always)]
     pub(crate) fn parent(&self, slot: u32) -> u32 {
@@ -285,6 +346,39 @@ impl PointStore {
     }
 }
 
+/// `origin + q · step` for up to four slots of one block (radius `0 + r · step`).
+#[inline(always)]
+fn decode4(q: &[[u16; 4]], origin: [f32; 3], step: f32, out: &mut [Sphere; 4]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of the x86-64 baseline; each load reads one `[u16; 4]` (8
+        // bytes) and each store writes one `Sphere` (16 bytes, `repr(C)`: x, y, z, radius).
+        unsafe {
+            let o = _mm_setr_ps(origin[0], origin[1], origin[2], 0.0);
+            let s = _mm_set1_ps(step);
+            let zero = _mm_setzero_si128();
+            for (qi, dst) in q.iter().zip(out.iter_mut()) {
+                let v = _mm_loadl_epi64(qi.as_ptr() as *const __m128i);
+                let f = _mm_cvtepi32_ps(_mm_unpacklo_epi16(v, zero));
+                let d = _mm_add_ps(_mm_mul_ps(f, s), o);
+                _mm_storeu_ps(dst as *mut Sphere as *mut f32, d);
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    for (qi, dst) in q.iter().zip(out.iter_mut()) {
+        *dst = Sphere {
+            center: Vec3::new(
+                origin[0] + f32::from(qi[0]) * step,
+                origin[1] + f32::from(qi[1]) * step,
+                origin[2] + f32::from(qi[2]) * step,
+            ),
+            radius: f32::from(qi[3]) * step,
+        };
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -302,7 +396,10 @@ mod tests {
         for v in [1e4f32, -9999.123, 0.001, 5000.5] {
             let p = snap(v, s);
             assert!((p - v).abs() <= 0.5 * s);
-            assert_eq!(f64::from(p) / f64::from(s), (f64::from(p) / f64::from(s)).round());
+            assert_eq!(
+                f64::from(p) / f64::from(s),
+                (f64::from(p) / f64::from(s)).round()
+            );
         }
     }
 
@@ -334,10 +431,35 @@ mod tests {
             .collect();
         let p = PointStore::encode(&spheres, &parent, step);
         assert_eq!(p.wide_blocks(), 2);
-        assert_eq!(p.exceptions(), parent.iter().enumerate().filter(|&(i, &q)| q != NO_PARENT && q as usize + 1 != i).count());
+        assert_eq!(
+            p.exceptions(),
+            parent
+                .iter()
+                .enumerate()
+                .filter(|&(i, &q)| q != NO_PARENT && q as usize + 1 != i)
+                .count()
+        );
         for i in 0..n {
             assert_eq!(p.sphere(i as u32), spheres[i], "slot {i}");
             assert_eq!(p.parent(i as u32), parent[i], "slot {i}");
+        }
+        // The four-lane decode gives the same spheres and predecessors, at every offset.
+        for first in 0..n {
+            let count = (n - first).min(1 + first % 4);
+            let (mut a, mut b) = ([Sphere::default(); 4], [Sphere::default(); 4]);
+            let has_b = p.lanes(first as u32, count as u32, &mut a, &mut b);
+            for i in 0..count {
+                let slot = first + i;
+                assert_eq!(a[i], spheres[slot], "slot {slot}");
+                let root = parent[slot] == NO_PARENT;
+                assert_eq!(has_b >> i & 1, u32::from(!root));
+                let want = if root {
+                    spheres[slot]
+                } else {
+                    spheres[parent[slot] as usize]
+                };
+                assert_eq!(b[i], want, "slot {slot}");
+            }
         }
     }
 }

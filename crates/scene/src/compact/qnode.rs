@@ -225,52 +225,59 @@ impl RayQ {
 
     /// The AVX2 test (hit mask of live children, entry distances).
     ///
+    /// Not a `#[target_feature]` function but always inlined, into the traversal loops
+    /// compiled for AVX2: as a function of its own LLVM would not inline it (measured: a
+    /// third of the frame in the call).
+    ///
     /// # Safety
     /// The CPU must have AVX2.
     #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
+    #[inline(always)]
     pub(crate) unsafe fn hit_avx2(&self, n: &QNode, t_max: f32) -> (u32, [f32; 8]) {
         use std::arch::x86_64::*;
-        // A macro, not a closure: the body must be compiled with this function's AVX2.
-        macro_rules! plane {
-            ($a:expr, $p:expr) => {{
-                // SAFETY: each plane row is 8 bytes; the 64-bit load reads exactly it.
-                let q = unsafe { _mm_loadl_epi64(n.planes[$p].as_ptr() as *const __m128i) };
-                let qf = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(q));
-                let v = _mm256_add_ps(
-                    _mm256_set1_ps(n.origin[$a]),
-                    _mm256_mul_ps(qf, _mm256_set1_ps(scale(n.exp[$a]))),
-                );
-                _mm256_mul_ps(
-                    _mm256_sub_ps(v, _mm256_set1_ps(self.org[$a])),
-                    _mm256_set1_ps(self.inv[$a]),
-                )
-            }};
+        // SAFETY (every intrinsic): the caller's contract.
+        unsafe {
+            // A macro, not a closure: the body must be compiled with this function's AVX2.
+            macro_rules! plane {
+                ($a:expr, $p:expr) => {{
+                    // SAFETY: each plane row is 8 bytes; the 64-bit load reads exactly it.
+                    let q = _mm_loadl_epi64(n.planes[$p].as_ptr() as *const __m128i);
+                    let qf = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(q));
+                    let v = _mm256_add_ps(
+                        _mm256_set1_ps(n.origin[$a]),
+                        _mm256_mul_ps(qf, _mm256_set1_ps(scale(n.exp[$a]))),
+                    );
+                    _mm256_mul_ps(
+                        _mm256_sub_ps(v, _mm256_set1_ps(self.org[$a])),
+                        _mm256_set1_ps(self.inv[$a]),
+                    )
+                }};
+            }
+            let tx0 = plane!(0, self.near[0]);
+            let ty0 = plane!(1, self.near[1]);
+            let tz0 = plane!(2, self.near[2]);
+            let tx1 = plane!(0, self.far[0]);
+            let ty1 = plane!(1, self.far[1]);
+            let tz1 = plane!(2, self.far[2]);
+            // NaN-dropping order as in the f32 test: the accumulator is the second operand.
+            let lo = _mm256_max_ps(
+                tx0,
+                _mm256_max_ps(ty0, _mm256_max_ps(tz0, _mm256_set1_ps(self.t_min))),
+            );
+            let hi = _mm256_min_ps(
+                tx1,
+                _mm256_min_ps(ty1, _mm256_min_ps(tz1, _mm256_set1_ps(f32::INFINITY))),
+            );
+            let hi = _mm256_min_ps(
+                _mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)),
+                _mm256_set1_ps(t_max),
+            );
+            let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
+            let mut tn = [0f32; 8];
+            // SAFETY: `tn` holds 8 floats; the store is unaligned.
+            _mm256_storeu_ps(tn.as_mut_ptr(), lo);
+            (mask & u32::from(n.live), tn)
         }
-        let tx0 = plane!(0, self.near[0]);
-        let ty0 = plane!(1, self.near[1]);
-        let tz0 = plane!(2, self.near[2]);
-        let tx1 = plane!(0, self.far[0]);
-        let ty1 = plane!(1, self.far[1]);
-        let tz1 = plane!(2, self.far[2]);
-        // NaN-dropping order as in the f32 test: the accumulator is the second operand.
-        let lo = _mm256_max_ps(
-            tx0,
-            _mm256_max_ps(ty0, _mm256_max_ps(tz0, _mm256_set1_ps(self.t_min))),
-        );
-        let hi = _mm256_min_ps(
-            tx1,
-            _mm256_min_ps(ty1, _mm256_min_ps(tz1, _mm256_set1_ps(f32::INFINITY))),
-        );
-        let hi = _mm256_min_ps(
-            _mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)),
-            _mm256_set1_ps(t_max),
-        );
-        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
-        let mut tn = [0f32; 8];
-        // SAFETY: `tn` holds 8 floats; the store is unaligned.
-        unsafe { _mm256_storeu_ps(tn.as_mut_ptr(), lo) };
-        (mask & u32::from(n.live), tn)
     }
 }
 

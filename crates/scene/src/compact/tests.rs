@@ -60,7 +60,10 @@ fn test_sets() -> Vec<(&'static str, TubeSet)> {
 fn eyes(b: Aabb) -> [Vec3; 2] {
     let c = b.center();
     let e = b.extent().max_element();
-    [c + Vec3::new(0.3, 0.4, 2.5) * e, c + Vec3::new(0.05, 0.02, 0.3) * e]
+    [
+        c + Vec3::new(0.3, 0.4, 2.5) * e,
+        c + Vec3::new(0.05, 0.02, 0.3) * e,
+    ]
 }
 
 /// The key test: the compact scene gives the closest hits (depth, surface, normal) of the
