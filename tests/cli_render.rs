@@ -133,3 +133,50 @@ fn renders_real_swc() {
     ]);
     assert!(read_png(&png).2.iter().any(|&v| v > 0));
 }
+
+/// `--layout compact` renders the demo in the compact layout: the depth of every pixel within
+/// the snap of the f32 render's (hit pixels the same but for silhouettes), and a prebuilt
+/// (f32) scene is refused with it.
+#[test]
+fn compact_layout_renders_within_the_snap() {
+    let d = scratch("render_compact");
+    let mut depths = Vec::new();
+    for layout in ["f32", "compact"] {
+        let png = d.join(format!("{layout}.png"));
+        let npy = d.join(format!("{layout}.npy"));
+        ok(&[
+            "render",
+            "demo",
+            "-o",
+            png.to_str().unwrap(),
+            "--renderer",
+            "raycast",
+            "--size",
+            "120x90",
+            "--spp",
+            "1",
+            "--layout",
+            layout,
+            "--depth",
+            npy.to_str().unwrap(),
+        ]);
+        depths.push(gtubes_formats::read_npy_f32(&npy).unwrap().1);
+    }
+    let (a, b) = (&depths[0], &depths[1]);
+    let hits = a.iter().filter(|v| v.is_finite()).count();
+    let differ = a
+        .iter()
+        .zip(b)
+        .filter(|(x, y)| x.is_finite() != y.is_finite())
+        .count();
+    assert!(hits > 500 && differ * 100 <= hits, "{differ} of {hits} hit pixels differ");
+    for (x, y) in a.iter().zip(b) {
+        if x.is_finite() && y.is_finite() {
+            assert!((x - y).abs() <= 1e-3 * x.abs(), "depth {x} vs {y}");
+        }
+    }
+    let info = ok(&["info", "demo", "--bvh", "--layout", "compact"]);
+    assert!(info.contains("layout         compact: points snapped"), "{info}");
+    let err = fails(&["info", "demo", "--layout", "compact"]);
+    assert!(err.contains("--layout needs --bvh"), "{err}");
+}

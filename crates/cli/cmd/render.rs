@@ -118,6 +118,12 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
         temps.push(staged.add(p)?);
     }
     let prebuilt = job::open_prebuilt(&req, &a.input)?;
+    if prebuilt.is_some() && req.layout == gtubes_request::layout::Layout::Compact {
+        anyhow::bail!(
+            "{}: a prebuilt scene is in the f32 layout; render the tube file for --layout compact",
+            a.input
+        );
+    }
     let mut input = match prebuilt {
         Some(_) => None,
         None => Some(req.load(&job::Stderr)?),
