@@ -169,14 +169,20 @@ fn compact_layout_renders_within_the_snap() {
         .zip(b)
         .filter(|(x, y)| x.is_finite() != y.is_finite())
         .count();
-    assert!(hits > 500 && differ * 100 <= hits, "{differ} of {hits} hit pixels differ");
+    assert!(
+        hits > 500 && differ * 100 <= hits,
+        "{differ} of {hits} hit pixels differ"
+    );
     for (x, y) in a.iter().zip(b) {
         if x.is_finite() && y.is_finite() {
             assert!((x - y).abs() <= 1e-3 * x.abs(), "depth {x} vs {y}");
         }
     }
     let info = ok(&["info", "demo", "--bvh", "--layout", "compact"]);
-    assert!(info.contains("layout         compact: points snapped"), "{info}");
+    assert!(
+        info.contains("layout         compact: points snapped"),
+        "{info}"
+    );
     let err = fails(&["info", "demo", "--layout", "compact"]);
     assert!(err.contains("--layout needs --bvh"), "{err}");
 }

@@ -210,9 +210,9 @@ impl RayQ {
         let mut tn = [0f32; 8];
         for (k, t) in tn.iter_mut().enumerate() {
             let (mut lo, mut hi) = (self.t_min, f32::INFINITY);
-            for a in 0..3 {
-                let near = decode(n.origin[a], n.planes[self.near[a]][k], s[a]);
-                let far = decode(n.origin[a], n.planes[self.far[a]][k], s[a]);
+            for (a, &sa) in s.iter().enumerate() {
+                let near = decode(n.origin[a], n.planes[self.near[a]][k], sa);
+                let far = decode(n.origin[a], n.planes[self.far[a]][k], sa);
                 lo = lo.max((near - self.org[a]) * self.inv[a]);
                 hi = hi.min((far - self.org[a]) * self.inv[a]);
             }
