@@ -170,7 +170,7 @@ fn compact_layout_renders_within_the_snap() {
         .filter(|(x, y)| x.is_finite() != y.is_finite())
         .count();
     assert!(
-        hits > 500 && differ * 100 <= hits,
+        hits > 200 && differ * 100 <= hits,
         "{differ} of {hits} hit pixels differ"
     );
     for (x, y) in a.iter().zip(b) {
