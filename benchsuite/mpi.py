@@ -1,17 +1,19 @@
 #!/usr/bin/env python3
 """Strong scaling of gtubes under MPI on loopback ranks of this machine: the same scene, camera
-and image on 1, 2 and 3 ranks, image-parallel and data-parallel, through `gtubes bench` as an
-MPI job (`mpirun -n P gtubes bench ... --mpi-mode image|data --json`).
+and image on 1, 2 and 3 ranks, image-parallel and data-parallel (composited by direct send or
+by a gather at rank 0), opaque and transparent, through `gtubes bench` as an MPI job
+(`mpirun -n P gtubes bench ... --mpi-mode image|data --mpi-composite direct|gather --json`).
 
     python3 benchsuite/mpi.py [--links 1000000] [--ranks 1,2,3] [--rounds 3] [--size 1024]
-                              [--threads 1] [--modes image,data]
+                              [--threads 1] [--modes image,data,data-gather] [--opacities 1,0.3]
 
 Needs a release build with the feature `mpi` (`cargo build --release --features mpi`; the binary
 is looked up under $CARGO_TARGET_DIR, else target/), `mpirun` (Open MPI), and numpy for
 ../shared/peers/gen.py unless the scene exists. Per run it reports the frame time at rank 0
 (barrier to whole image), CPU seconds per frame summed over the ranks and per rank, each rank's
-own render time, the compositing time (the gather and, at rank 0, the merge), the bytes sent per
-frame, and per rank the links kept, the scene's bytes (geometry + BVH + attributes) and the peak
+own render time, the compositing time at rank 0 (image: the gather of the bands; data: the
+exchange of fragments, the blend and the gather of finished pixels), the bytes sent per frame
+(all ranks), and per rank the links kept, the scene's bytes (geometry + BVH + attributes) and the peak
 RSS. The compositing time and the bytes do not depend on how many cores the ranks share; the
 frame times on a 2-core machine do (ranks beyond the cores are oversubscribed, and the machine
 is shared): there, read CPU seconds, not wall time. Modes and rank counts alternate within each
@@ -44,10 +46,12 @@ def scene(links):
     return path
 
 
-def run(exe, path, ranks, mode, a):
+def run(exe, path, ranks, mode, opacity, a):
+    mpi_mode, _, composite = mode.partition("-")
     cmd = ["mpirun", "-n", str(ranks), "--oversubscribe", "--bind-to", "none", exe, "bench", path,
            "--size", f"{a.size}x{a.size}", "--frames", str(a.frames), "--threads",
-           str(a.threads), "--mpi-mode", mode, "--json"]
+           str(a.threads), "--mpi-mode", mpi_mode, "--mpi-composite", composite or "direct",
+           "--opacity", str(opacity), "--json"]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=ENV).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -56,7 +60,9 @@ def main():
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--links", type=int, default=1_000_000)
     p.add_argument("--ranks", default="1,2,3")
-    p.add_argument("--modes", default="image,data")
+    p.add_argument("--modes", default="image,data,data-gather",
+                   help="image, data (direct send), data-gather")
+    p.add_argument("--opacities", default="1,0.3", help="--opacity of each run")
     p.add_argument("--rounds", type=int, default=3)
     p.add_argument("--frames", type=int, default=5)
     p.add_argument("--size", type=int, default=1024)
@@ -67,11 +73,13 @@ def main():
     path = scene(a.links)
     ranks = [int(r) for r in a.ranks.split(",")]
     modes = a.modes.split(",")
+    opacities = [float(o) for o in a.opacities.split(",")]
     runs = {}
     for _ in range(a.rounds):
-        for n in ranks:
-            for m in modes:
-                runs.setdefault((m, n), []).append(run(exe, path, n, m, a))
+        for o in opacities:
+            for n in ranks:
+                for m in modes:
+                    runs.setdefault((o, m, n), []).append(run(exe, path, n, m, o, a))
     stamp = datetime.datetime.now(datetime.timezone.utc)
     log = os.path.join(ROOT, "benchsuite", "runs",
                        f"{stamp:%Y-%m-%d}-{socket.gethostname()}-mpi.jsonl")
@@ -80,14 +88,14 @@ def main():
     mib = 1 / (1 << 20)
     print(f"{path}: {a.size}x{a.size}, {a.threads} thread(s) per rank, {a.rounds} rounds x "
           f"{a.frames} frames, medians")
-    print(f"{'mode':5} {'P':>2} {'frame_s':>8} {'cpu_s':>8} {'render_s/rank':>24} "
+    print(f"{'opac':4} {'mode':11} {'P':>2} {'frame_s':>8} {'cpu_s':>8} {'render_s/rank':>24} "
           f"{'composite_s':>11} {'MB_sent':>8} {'links/rank':>24} {'scene_MiB/rank':>20} "
           f"{'rss_MiB/rank':>20}")
     with open(log, "a") as f:
-        for (m, n), rs in runs.items():
+        for (o, m, n), rs in runs.items():
             per = lambda k: [med(r[k][i] for r in rs) for i in range(n)]
             row = {
-                "mode": m, "ranks": n, "input": path, "size": a.size, "threads": a.threads,
+                "mode": m, "opacity": o, "ranks": n, "input": path, "size": a.size, "threads": a.threads,
                 "frame_s": med(r["frame_s"] for r in rs), "cpu_s": med(r["cpu_s"] for r in rs),
                 "composite_s": med(r["composite_s"] for r in rs),
                 "bytes_sent_per_frame": med(r["bytes_sent_per_frame"] for r in rs),
@@ -101,7 +109,7 @@ def main():
             }
             f.write(json.dumps(row) + "\n")
             fmt = lambda v, s=1.0, d=3: " ".join(f"{x * s:.{d}f}" for x in v)
-            print(f"{m:5} {n:>2} {row['frame_s']:8.4f} {row['cpu_s']:8.4f} "
+            print(f"{o:4.2f} {m:11} {n:>2} {row['frame_s']:8.4f} {row['cpu_s']:8.4f} "
                   f"{fmt(row['render_s_per_rank']):>24} {row['composite_s']:11.4f} "
                   f"{row['bytes_sent_per_frame'] / 1e6:8.2f} "
                   f"{fmt(row['links_per_rank'], 1, 0):>24} "

@@ -2,7 +2,9 @@
 //! and `-n 3 --oversubscribe` of the `gtubes` built with the feature `mpi` must write the same
 //! files, byte for byte, as the same binary run without MPI, in both modes (image: ray caster,
 //! scivis, path tracer with a fixed seed and spp, transparent tubes; data: opaque ray casting
-//! with every AOV), rank 0 alone writes, and a failure on any rank ends the whole job with the
+//! with every AOV, both compositors, opaque scivis with its shadows and AO), data mode's transparent images agree with one process
+//! within 1/255 per channel (views whose tubes cross brick faces, rays that start inside the
+//! bricks), rank 0 alone writes, and a failure on any rank ends the whole job with the
 //! message printed once and status 1, never a hang.
 //!
 //! Built only with `--features mpi` (`cargo test --features mpi --test mpi`). Needs `mpirun`
@@ -229,6 +231,143 @@ fn data_mode_opaque_raycast_equals_one_process() {
     ]
     .concat();
     same_as_one_process("data-near", "data", &[3], &args);
+    // The gather to rank 0 composites the same fragments in the same order.
+    let args = [
+        SIZE,
+        &[
+            "demo",
+            "--renderer",
+            "raycast",
+            "--spp",
+            "1",
+            "--orbit",
+            "50",
+            "--mpi-composite",
+            "gather",
+        ],
+    ]
+    .concat();
+    same_as_one_process("data-gather", "data", &[2], &args);
+}
+
+#[test]
+fn data_mode_opaque_scivis_equals_one_process() {
+    if !have_mpirun() {
+        return;
+    }
+    // Shadows of the default key light and AO rays cross brick faces: the ghosts reach along
+    // the light's direction and the AO distance, and secondary rays trace them unclipped.
+    let args = [SIZE, &["demo", "--renderer", "scivis", "--spp", "1"]].concat();
+    same_as_one_process("data-scivis", "data", &[2, 3], &args);
+}
+
+/// The 8-bit samples of a PNG.
+fn read_png(path: &Path) -> Vec<u8> {
+    let decoder = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(path).unwrap()));
+    let mut reader = decoder.read_info().unwrap();
+    let mut buf = vec![0; reader.output_buffer_size().unwrap()];
+    let info = reader.next_frame(&mut buf).unwrap();
+    buf.truncate(info.buffer_size());
+    buf
+}
+
+/// Data mode through transparent tubes: for each rank count of `runs` (ranks, extra flags),
+/// the PNG is within 1/255 per channel of the single-process one, and the depth (the first
+/// surface) is the same in all but a few pixels. Returns the PNGs, in `runs`' order.
+fn transparent_close_to_one_process(
+    name: &str,
+    args: &[&str],
+    runs: &[(usize, &[&str])],
+) -> Vec<Vec<u8>> {
+    let dir = scratch(name);
+    let outs = ["-o", "image.png", "--depth", "depth.npy"];
+    let reference = dir.join("reference");
+    std::fs::create_dir_all(&reference).unwrap();
+    let all = [args, &outs[..]].concat();
+    ok(&render(0, &reference, &all), "the single-process render");
+    let want = read_png(&reference.join("image.png"));
+    let want_depth = std::fs::read(reference.join("depth.npy")).unwrap();
+    let mut pngs = Vec::new();
+    for (i, &(n, extra)) in runs.iter().enumerate() {
+        let d = dir.join(format!("run{i}"));
+        std::fs::create_dir_all(&d).unwrap();
+        let all = [&all[..], &["--mpi-mode", "data"], extra].concat();
+        ok(&render(n, &d, &all), &format!("{name} on {n} ranks"));
+        let got = read_png(&d.join("image.png"));
+        assert_eq!(got.len(), want.len());
+        let worst = got.iter().zip(&want).map(|(a, b)| a.abs_diff(*b)).max();
+        let lit = want.iter().filter(|&&v| v > 8).count();
+        assert!(
+            lit * 10 > want.len(),
+            "{name}: a nearly black reference proves little"
+        );
+        assert!(
+            worst <= Some(1),
+            "{name}, {n} ranks {extra:?}: a channel differs by {worst:?}/255"
+        );
+        let depth = std::fs::read(d.join("depth.npy")).unwrap();
+        assert_eq!(depth.len(), want_depth.len());
+        let off = depth
+            .chunks(4)
+            .zip(want_depth.chunks(4))
+            .filter(|(a, b)| a != b)
+            .count();
+        assert!(
+            off * 1000 <= depth.len() / 4,
+            "{name}, {n} ranks: {off} depths differ"
+        );
+        pngs.push(got);
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    pngs
+}
+
+#[test]
+fn data_mode_transparent_within_one_step_of_one_process() {
+    if !have_mpirun() {
+        return;
+    }
+    let base = [
+        SIZE,
+        &[
+            "demo",
+            "--renderer",
+            "raycast",
+            "--spp",
+            "1",
+            "--background",
+            "0.2,0.3,0.4",
+        ],
+    ]
+    .concat();
+    // The fitted view at opacity 0.3, on 2 and 3 ranks by direct send and on 3 by the gather,
+    // which blends the same fragments in the same order: the same file.
+    let args = [&base[..], &["--opacity", "0.3"]].concat();
+    let pngs = transparent_close_to_one_process(
+        "transparent-fit",
+        &args,
+        &[(2, &[]), (3, &[]), (3, &["--mpi-composite", "gather"])],
+    );
+    assert!(pngs[1] == pngs[2], "direct send and gather differ");
+    // A near view (rays that start inside the bricks, tubes crossing their faces), and an
+    // orbited, raised one through the paper's CSG traversal.
+    let args = [&base[..], &["--opacity", "0.3", "--camera-preset", "near"]].concat();
+    transparent_close_to_one_process("transparent-near", &args, &[(3, &[])]);
+    let args = [
+        &base[..],
+        &[
+            "--opacity",
+            "0.5",
+            "--orbit",
+            "70",
+            "--elevation",
+            "35",
+            "--transparency",
+            "csg",
+        ],
+    ]
+    .concat();
+    transparent_close_to_one_process("transparent-orbit", &args, &[(2, &[])]);
 }
 
 /// A failed job: status 1, the message once (rank 0's), nothing written, no hang.
@@ -272,12 +411,12 @@ fn failures_end_every_rank_with_one_message() {
         &[
             "demo",
             "--renderer",
-            "scivis",
+            "pathtracer",
             "--mpi-mode",
             "data",
             "-o",
             "x.png",
         ],
-        "ray caster only",
+        "ray caster and scivis only",
     );
 }

@@ -12,7 +12,7 @@
 use anyhow::Result;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::flags::MpiModeArg;
+use crate::flags::{MpiCompositeArg, MpiModeArg};
 
 static QUIET: AtomicBool = AtomicBool::new(false);
 
@@ -58,7 +58,7 @@ mod without {
 
     impl Dist {
         /// `None`, or an error where MPI was asked for.
-        pub fn start(mode: Option<MpiModeArg>) -> Result<Option<Dist>> {
+        pub fn start(mode: Option<MpiModeArg>, _: MpiCompositeArg) -> Result<Option<Dist>> {
             if mode.is_some() {
                 anyhow::bail!(
                     "--mpi-mode needs a gtubes built with MPI: cargo build --release --features \
@@ -128,6 +128,7 @@ mod with {
     pub struct Dist {
         cluster: gtubes_mpi::Cluster,
         mode: MpiModeArg,
+        compositing: gtubes_mpi::Compositing,
         /// Set once this rank has been through the checkpoint.
         passed: AtomicBool,
     }
@@ -135,7 +136,7 @@ mod with {
     impl Dist {
         /// Starts MPI when a launcher started this process or `--mpi-mode` was given (a
         /// single process is then a job of one rank).
-        pub fn start(mode: Option<MpiModeArg>) -> Result<Option<Dist>> {
+        pub fn start(mode: Option<MpiModeArg>, composite: MpiCompositeArg) -> Result<Option<Dist>> {
             if mode.is_none() && launched().is_none() {
                 return Ok(None);
             }
@@ -144,6 +145,10 @@ mod with {
             Ok(Some(Dist {
                 cluster,
                 mode: mode.unwrap_or(MpiModeArg::Image),
+                compositing: match composite {
+                    MpiCompositeArg::Direct => gtubes_mpi::Compositing::DirectSend,
+                    MpiCompositeArg::Gather => gtubes_mpi::Compositing::Gather,
+                },
                 passed: AtomicBool::new(false),
             }))
         }
@@ -199,6 +204,11 @@ mod with {
             &self.cluster
         }
 
+        /// How data mode composites (`--mpi-composite`).
+        pub fn compositing(&self) -> gtubes_mpi::Compositing {
+            self.compositing
+        }
+
         /// Image-parallel render of `scene` (the whole scene): the frame at rank 0, an empty
         /// one elsewhere.
         pub fn draw_image<S: Traceable>(
@@ -237,13 +247,19 @@ mod with {
             if !req.context.is_empty() {
                 anyhow::bail!("--mpi-mode data renders tubes alone: no context meshes or clips");
             }
-            let brick = Brick::new(&self.cluster, tubes, settings)?;
+            let brick = Brick::new(&self.cluster, tubes, settings, cam)?;
             let scene = brick.clipped();
             settings.check(&scene)?;
             self.checkpoint()?;
             let mut buffers = Buffers::default();
-            let (frame, _) =
-                gtubes_mpi::render_data(&self.cluster, &scene, cam, settings, &mut buffers)?;
+            let (frame, _) = gtubes_mpi::render_data(
+                &self.cluster,
+                &scene,
+                cam,
+                settings,
+                self.compositing,
+                &mut buffers,
+            )?;
             let root = frame.is_some();
             Ok(if root {
                 buffers.into_frame()
@@ -280,19 +296,25 @@ mod with {
         pub brick: gtubes_math::Aabb,
         pub bounds: gtubes_math::Aabb,
         pub materials: u32,
+        pub transparent: bool,
+        /// Secondary rays trace the ghosts unclipped (scivis).
+        pub secondary: bool,
     }
 
     impl Brick {
         /// Splits `tubes` into one brick per rank and builds this rank's, after checking that
-        /// `settings` render exactly in data mode.
+        /// data mode renders `settings`: the links of the brick, the ghosts across its faces
+        /// and those that the secondary rays of `settings` seen by `cam` can meet.
         pub fn new(
             cluster: &gtubes_mpi::Cluster,
             tubes: &gtubes_tubes::TubeSet,
             settings: &RenderSettings,
+            cam: &Camera,
         ) -> Result<Brick> {
             gtubes_mpi::data_mode_support(settings, tubes).map_err(anyhow::Error::msg)?;
             let bricks = gtubes_mpi::Bricks::split(tubes, cluster.size());
-            let prims = bricks.ghosts(tubes, cluster.rank());
+            let reach = gtubes_mpi::secondary_reach(settings, cam, bricks.scene_bounds());
+            let prims = bricks.ghosts_reaching(tubes, cluster.rank(), &reach);
             let scene = gtubes_scene::Scene::build_subset(tubes, &prims, &Default::default());
             let materials = tubes
                 .material()
@@ -304,11 +326,24 @@ mod with {
                 brick: bricks.brick(cluster.rank()),
                 bounds: bricks.scene_bounds(),
                 materials,
+                transparent: gtubes_mpi::set_is_transparent(tubes),
+                secondary: !reach.is_empty(),
             })
         }
 
         pub fn clipped(&self) -> gtubes_mpi::Clipped<'_, gtubes_scene::Scene> {
-            gtubes_mpi::Clipped::new(&self.scene, self.brick, self.bounds, self.materials)
+            let c = gtubes_mpi::Clipped::new(
+                &self.scene,
+                self.brick,
+                self.bounds,
+                self.materials,
+                self.transparent,
+            );
+            if self.secondary {
+                c.with_unclipped_secondary_rays()
+            } else {
+                c
+            }
         }
     }
 }

@@ -223,7 +223,7 @@ pub(crate) fn print_timing(
 
 pub fn run(a: &BenchArgs) -> Result<()> {
     // Under MPI every rank runs all of this; rank 0 alone prints the report (crate::dist).
-    let dist = crate::dist::Dist::start(a.mpi_mode)?;
+    let dist = crate::dist::Dist::start(a.mpi_mode, a.mpi_composite)?;
     let r = run_on(a, dist.as_ref());
     crate::dist::Dist::finish(dist.as_ref(), r)
 }

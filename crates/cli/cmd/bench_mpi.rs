@@ -51,7 +51,7 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
                 .camera
                 .camera_with(tubes, bricks.scene_bounds(), &outline)?;
             let settings = settings_for(&cam)?;
-            let brick = crate::dist::Brick::new(d.cluster(), tubes, &settings)?;
+            let brick = crate::dist::Brick::new(d.cluster(), tubes, &settings, &cam)?;
             let build_s = t0.elapsed().as_secs_f64();
             let scene = brick.clipped();
             let mem = brick.scene.memory();
@@ -88,6 +88,11 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
     let sum = |k: usize| -> f64 { col(k).iter().sum() };
     let (w, h) = req.camera.size;
     let mode = if d.is_data() { "data" } else { "image" };
+    let composite = match (d.is_data(), d.compositing()) {
+        (false, _) => "bands",
+        (true, gtubes_mpi::Compositing::Gather) => "gather",
+        (true, gtubes_mpi::Compositing::DirectSend) => "direct",
+    };
     let renderer = format!("{:?}", req.render.renderer).to_lowercase();
     let links = input
         .tubes
@@ -98,7 +103,8 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
     let root = &ranks[0];
     if a.json {
         let v = json!({
-            "harness": "gtubes-mpi", "mpi_mode": mode, "ranks": ranks.len(),
+            "harness": "gtubes-mpi", "mpi_mode": mode, "mpi_composite": composite,
+            "ranks": ranks.len(),
             "mpi_library": d.cluster().library(), "renderer": renderer, "input": a.input,
             "width": w, "height": h, "threads_per_rank": threads, "frames": a.frames,
             "points": input.tubes.len(), "links": links, "load_s": input.load_s, "hits": hits,
@@ -124,7 +130,7 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
             input.tubes.len()
         );
         println!(
-            "mpi          {} ranks, {mode}-parallel, {threads} threads per rank ({})",
+            "mpi          {} ranks, {mode}-parallel ({composite}), {threads} threads per rank ({})",
             ranks.len(),
             d.cluster().library().lines().next().unwrap_or("")
         );
@@ -143,7 +149,7 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
         println!("cpu_s/rank   {}", list(1, 1.0, 5));
         println!("render_s     {}   (per rank, own part)", list(2, 1.0, 5));
         println!(
-            "composite_s  {}   (per rank: gather, and at rank 0 the merge)",
+            "composite_s  {}   (per rank: exchange, blend, gather to rank 0)",
             list(3, 1.0, 5)
         );
         println!(
@@ -177,7 +183,7 @@ fn time<S: Traceable>(
     let mut buffers = Buffers::default();
     let frame = |buffers: &mut Buffers| -> Result<(usize, gtubes_mpi::FrameStats)> {
         let (f, stats) = if d.is_data() {
-            gtubes_mpi::render_data(c, scene, cam, settings, buffers)?
+            gtubes_mpi::render_data(c, scene, cam, settings, d.compositing(), buffers)?
         } else {
             gtubes_mpi::render_image(c, scene, cam, settings, buffers)?
         };

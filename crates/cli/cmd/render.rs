@@ -67,7 +67,7 @@ impl Outputs {
 
 pub fn run(a: &RenderArgs) -> Result<()> {
     // Under MPI every rank runs all of this; rank 0 alone writes (crate::dist).
-    let dist = crate::dist::Dist::start(a.mpi_mode)?;
+    let dist = crate::dist::Dist::start(a.mpi_mode, a.mpi_composite)?;
     let r = run_on(a, dist.as_ref());
     crate::dist::Dist::finish(dist.as_ref(), r)
 }

@@ -4,7 +4,7 @@ use clap::Args;
 use std::path::PathBuf;
 
 use super::groups::{CameraArgs, ContextArgs, MeshQualityArgs, ShadingArgs, StyleArgs, VolumeArgs};
-use super::values::{Explicit, MpiModeArg, Renderer, TonemapArg, TransparencyArg};
+use super::values::{Explicit, MpiCompositeArg, MpiModeArg, Renderer, TonemapArg, TransparencyArg};
 use gtubes_request::value::{parse_finite, parse_unit, parse_vec3};
 
 #[derive(Args, Debug, Clone)]
@@ -58,10 +58,15 @@ pub struct RenderArgs {
     /// Under MPI (a gtubes built with the feature `mpi`, started by `mpirun` or `srun`): how the
     /// ranks share the frame. image (the default): each rank loads the scene and renders a
     /// share of the bands, any renderer; data: each rank keeps the links of its brick of space
-    /// and ray-casts them, the hits composited by depth (opaque ray casting only). Rank 0
-    /// writes every output.
+    /// and ray-casts them (opaque or transparent), the fragments composited in depth order
+    /// (ray caster, --spp 1). Rank 0 writes every output.
     #[arg(long, value_enum)]
     pub mpi_mode: Option<MpiModeArg>,
+    /// With --mpi-mode data: how the fragments are composited. direct (the default): each
+    /// band of pixels is blended by its owner rank, then sent to rank 0; gather: rank 0 gets
+    /// every fragment and blends the whole image.
+    #[arg(long, value_enum, default_value = "direct")]
+    pub mpi_composite: MpiCompositeArg,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -232,10 +237,15 @@ pub struct BenchArgs {
     /// Under MPI (a gtubes built with the feature `mpi`, started by `mpirun` or `srun`): how the
     /// ranks share the frame. image (the default): each rank loads the scene and renders a
     /// share of the bands, any renderer; data: each rank keeps the links of its brick of space
-    /// and ray-casts them, the hits composited by depth (opaque ray casting only). Rank 0
-    /// writes every output.
+    /// and ray-casts them (opaque or transparent), the fragments composited in depth order
+    /// (ray caster, --spp 1). Rank 0 writes every output.
     #[arg(long, value_enum)]
     pub mpi_mode: Option<MpiModeArg>,
+    /// With --mpi-mode data: how the fragments are composited. direct (the default): each
+    /// band of pixels is blended by its owner rank, then sent to rank 0; gather: rank 0 gets
+    /// every fragment and blends the whole image.
+    #[arg(long, value_enum, default_value = "direct")]
+    pub mpi_composite: MpiCompositeArg,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,

@@ -23,8 +23,19 @@ pub enum TransparencyArg {
 pub enum MpiModeArg {
     /// Every rank loads the whole scene and renders a share of the bands; any renderer.
     Image,
-    /// Every rank keeps the links of its brick of space (plus ghosts); opaque ray casting.
+    /// Every rank keeps the links of its brick of space (plus ghosts); ray casting, opaque or
+    /// transparent, composited sort-last.
     Data,
+}
+
+/// How a data-parallel MPI job composites the ranks' fragments.
+#[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum MpiCompositeArg {
+    /// Direct send: each rank sends the fragments of each band of pixels to the band's owner,
+    /// the owners blend them and send the finished pixels to rank 0.
+    Direct,
+    /// Every rank sends all its fragments to rank 0, which blends the whole image.
+    Gather,
 }
 
 #[derive(ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]

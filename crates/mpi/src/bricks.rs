@@ -5,6 +5,9 @@
 use gtubes_math::{Aabb, Sphere, Vec3};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 
+use crate::reach::{meets, widen};
+use crate::Reach;
+
 /// The box of primitive `i` of `set` (the sphere of point `i` plus its link to the
 /// predecessor), as the scene's BVH bounds it.
 pub fn link_box(set: &TubeSet, i: usize) -> Aabb {
@@ -72,13 +75,27 @@ impl Bricks {
     /// The primitives of `set` whose box meets brick `k` widened by a hair (so a hit computed
     /// in f32 on a face belongs to both sides), ascending.
     pub fn ghosts(&self, set: &TubeSet, k: usize) -> Vec<u32> {
+        self.ghosts_reaching(set, k, &[])
+    }
+
+    /// [`Bricks::ghosts`] plus every primitive that a secondary ray leaving a point of brick
+    /// `k` can meet, for rays bounded by `reach` (empty: none): with them the brick's scene
+    /// answers those rays as the whole scene does. Conservative (a few more than needed).
+    pub fn ghosts_reaching(&self, set: &TubeSet, k: usize, reach: &[Reach]) -> Vec<u32> {
         let b = self.boxes[k];
-        let hair = 1e-5 * self.bounds.extent().length() + 1e-6;
-        let (lo, hi) = (b.min - Vec3::splat(hair), b.max + Vec3::splat(hair));
+        let diag = self.bounds.extent().length();
+        let hair = 1e-5 * diag + 1e-6;
+        let near = widen(b, hair);
+        // Spawned rays start a little off the surface (and a hit lies a few ulps outside the
+        // brick's interval): a generous pad.
+        let wide = widen(
+            b,
+            1e-3 * diag + 1e-5 * b.max.abs().max(b.min.abs()).max_element(),
+        );
         (0..set.len())
             .filter(|&i| {
                 let l = link_box(set, i);
-                l.min.cmple(hi).all() && lo.cmple(l.max).all()
+                meets(&l, &near) || reach.iter().any(|r| r.reaches(&wide, &l))
             })
             .map(|i| i as u32)
             .collect()
@@ -171,6 +188,69 @@ mod tests {
                 assert!(k.len() >= fair * 9 / 10, "{parts}: {} < {fair}", k.len());
             }
             assert!(sum >= set.len());
+        }
+    }
+
+    /// The ghosts for secondary rays hold every primitive such a ray can meet: brute force
+    /// over rays from points of the brick (AO rays of a length, shadow rays along a direction
+    /// and in a cone, towards a point light), against the whole set.
+    #[test]
+    fn ghosts_reaching_hold_what_secondary_rays_meet() {
+        let set = gtubes_gen::demo_neuron(5);
+        let parts = 4;
+        let bricks = Bricks::split(&set, parts);
+        let b = bricks.scene_bounds();
+        let diag = b.extent().length();
+        let axis = Vec3::new(0.3, 0.8, -0.5).normalize();
+        let light = b.center() + Vec3::new(0.2, 0.9, 0.1) * diag;
+        let reaches = [
+            Reach::Within(0.1 * diag),
+            Reach::Towards { axis, cos_max: 1.0 },
+            Reach::Towards {
+                axis,
+                cos_max: 0.99,
+            },
+            Reach::Spanning(Aabb::new(light, light)),
+        ];
+        let whole = gtubes_scene::Scene::build(&set);
+        for (ri, reach) in reaches.iter().enumerate() {
+            let mut grew = 0;
+            for k in 0..parts {
+                let plain = bricks.ghosts(&set, k);
+                let kept = bricks.ghosts_reaching(&set, k, std::slice::from_ref(reach));
+                assert!(plain.iter().all(|i| kept.binary_search(i).is_ok()));
+                grew += kept.len() - plain.len();
+                let sub = gtubes_scene::Scene::build_subset(&set, &kept, &Default::default());
+                let bk = bricks.brick(k);
+                for i in 0..400u32 {
+                    let f = |j: u32| {
+                        ((i.wrapping_mul(2654435761).wrapping_add(j * 131)) % 1000) as f32 / 1000.0
+                    };
+                    let o = bk.min + (bk.max - bk.min) * Vec3::new(f(1), f(2), f(3));
+                    let (dir, len) = match *reach {
+                        Reach::Within(d) => {
+                            let w = Vec3::new(f(4) - 0.5, f(5) - 0.5, f(6) - 0.5);
+                            (w.normalize(), d)
+                        }
+                        Reach::Towards { axis, cos_max } => {
+                            let jitter = Vec3::new(f(4) - 0.5, f(5) - 0.5, f(6) - 0.5);
+                            let w = (axis + jitter * 2.0 * (1.0 - cos_max).sqrt()).normalize();
+                            if w.dot(axis) < cos_max {
+                                continue;
+                            }
+                            (w, f32::INFINITY)
+                        }
+                        Reach::Spanning(_) => ((light - o).normalize(), (light - o).length()),
+                    };
+                    let ray = gtubes_math::Ray::new(o, dir);
+                    assert_eq!(
+                        whole.occluded(&ray, 0.0, len),
+                        sub.occluded(&ray, 0.0, len),
+                        "reach {ri}, brick {k}, ray {i}"
+                    );
+                }
+            }
+            assert!(grew > 0, "reach {ri} added no ghost");
         }
     }
 }

@@ -2,7 +2,7 @@
 //! render threads' requests from a channel, one at a time, until the [`Cluster`] is dropped;
 //! then it finalises MPI.
 
-use mpi::datatype::PartitionMut;
+use mpi::datatype::{Partition, PartitionMut};
 use mpi::topology::SimpleCommunicator;
 use mpi::traits::*;
 use mpi::Count;
@@ -26,6 +26,7 @@ pub struct Failure {
 enum Cmd {
     AllGather(Vec<u8>, Sender<Result<Vec<Vec<u8>>, MpiError>>),
     Gather(Vec<u8>, Sender<Result<Option<Vec<Vec<u8>>>, MpiError>>),
+    AllToAll(Vec<Vec<u8>>, Sender<Result<Vec<Vec<u8>>, MpiError>>),
     Barrier(Sender<()>),
 }
 
@@ -120,6 +121,13 @@ impl Cluster {
         self.ask(|tx| Cmd::Gather(bytes, tx))
     }
 
+    /// Personalised exchange: `parts[r]` goes to rank `r` (one part per rank); returns what
+    /// each rank sent this one, in rank order.
+    pub fn all_to_all(&self, parts: Vec<Vec<u8>>) -> Result<Vec<Vec<u8>>, MpiError> {
+        assert_eq!(parts.len(), self.size, "one part per rank");
+        self.ask(|tx| Cmd::AllToAll(parts, tx))
+    }
+
     /// Waits until every rank got here.
     pub fn barrier(&self) {
         self.ask(Cmd::Barrier)
@@ -188,6 +196,9 @@ fn serve(world: &SimpleCommunicator, rx: Receiver<Cmd>) {
             }
             Cmd::Gather(bytes, tx) => {
                 let _ = tx.send(gather(world, &bytes));
+            }
+            Cmd::AllToAll(parts, tx) => {
+                let _ = tx.send(all_to_all(world, &parts));
             }
             Cmd::Barrier(tx) => {
                 world.barrier();
@@ -262,4 +273,37 @@ fn gather(world: &SimpleCommunicator, bytes: &[u8]) -> Result<Option<Vec<Vec<u8>
         root.gather_varcount_into(bytes);
         Ok(None)
     }
+}
+
+fn all_to_all(world: &SimpleCommunicator, parts: &[Vec<u8>]) -> Result<Vec<Vec<u8>>, MpiError> {
+    // Every rank learns the whole matrix of lengths (P² numbers), so a rank's send or receive
+    // total that is too large fails on every rank alike.
+    let p = world.size() as usize;
+    let mine: Vec<u64> = parts.iter().map(|b| b.len() as u64).collect();
+    let mut matrix = vec![0u64; p * p];
+    world.all_gather_into(&mine[..], &mut matrix[..]);
+    if matrix.iter().all(|&l| l == 0) {
+        return Ok(vec![Vec::new(); p]);
+    }
+    for r in 0..p {
+        layout(&matrix[r * p..(r + 1) * p])?;
+        let column: Vec<u64> = (0..p).map(|s| matrix[s * p + r]).collect();
+        layout(&column)?;
+    }
+    let me = world.rank() as usize;
+    let (send_counts, send_displs) = layout(&matrix[me * p..(me + 1) * p])?;
+    let column: Vec<u64> = (0..p).map(|s| matrix[s * p + me]).collect();
+    let (recv_counts, recv_displs) = layout(&column)?;
+    let send: Vec<u8> = parts.concat();
+    let total: usize = recv_counts.iter().map(|&c| c as usize).sum();
+    // At least one byte allocated, so the receive buffer never shares the empty send
+    // buffer's dangling address (MPI refuses send buffer = receive buffer).
+    let mut buf = Vec::with_capacity(total.max(1));
+    buf.resize(total, 0u8);
+    {
+        let out = Partition::new(&send[..], send_counts, &send_displs[..]);
+        let mut part = PartitionMut::new(&mut buf[..], recv_counts.clone(), &recv_displs[..]);
+        world.all_to_all_varcount_into(&out, &mut part);
+    }
+    Ok(split(buf, &recv_counts))
 }

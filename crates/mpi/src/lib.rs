@@ -12,11 +12,20 @@
 //!   included.
 //! * Data-parallel ([`Bricks`], [`Clipped`], [`render_data`]): the links are split into P
 //!   convex, disjoint boxes by k-d splits balanced by link count; a rank keeps the links whose
-//!   box meets its brick (ghost copies across faces) and counts only the hits whose `t` lies in
-//!   its brick's interval along the ray. The bricks partition every ray, so the nearest of the
-//!   ranks' nearest hits is the single-process hit: opaque ray casting composited by depth
-//!   at rank 0 is exact. Secondary rays (scivis shadows and AO, path tracing) and transparency
-//!   would need geometry of other bricks, and are refused ([`data_mode_support`]).
+//!   box meets its brick (ghost copies across faces) and sees only the part of each ray inside
+//!   its brick: the nearest hit there (opaque), or the union's exterior surfaces with `t` in
+//!   the brick's interval `[t0, t1)` (transparent; the faces are no surfaces). Each rank
+//!   renders on a black background; its covered pixels are fragments (premultiplied colour,
+//!   alpha, depth of the first surface, normal, albedo) that are blended "over" in depth order,
+//!   which is the bricks' order along the ray, then over the background once. Opaque ray
+//!   casting is exact (bit for bit); transparent ray casting agrees within `T_MIN` of white
+//!   per channel (module `fragments`: each rank stops at its own transmittance floor, the
+//!   blend at the pixel's). The fragments are composited by direct send ([`Compositing`]:
+//!   each rank sends each band of pixels' fragments to the band's owner, which blends them
+//!   and sends the finished pixels to rank 0) or by a gather at rank 0. Secondary rays (scivis
+//!   shadows and AO, path tracing) would need geometry of other bricks, and are refused
+//!   ([`data_mode_support`]); so are several samples per pixel. Every rank reads the whole
+//!   input and builds its brick from it (reading only a brick's part of a file is not done).
 //!
 //! Without the feature `mpi` the crate holds the partition and the compositing alone (no MPI
 //! library needed, so the default build tests them); the feature adds the [`Cluster`] and the
@@ -33,6 +42,7 @@ mod clipped;
 mod cluster;
 mod error;
 mod fragments;
+mod reach;
 
 #[cfg(feature = "mpi")]
 pub use bands::render_image;
@@ -44,7 +54,11 @@ pub use cluster::{Cluster, Failure};
 pub use error::MpiError;
 #[cfg(feature = "mpi")]
 pub use fragments::render_data;
-pub use fragments::{data_mode_support, merge_fragments, pack_fragments};
+pub use fragments::{
+    blend_fragments, clear_frame, data_mode_support, pack_fragments, pixel_owner, place_fragments,
+    set_is_transparent, Compositing, FRAGMENT_BYTES,
+};
+pub use reach::{secondary_reach, Reach};
 
 /// What one distributed frame cost this rank.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]

@@ -27,6 +27,12 @@ pub struct Frame {
     pub normal: Vec<f32>,
     /// Mean base colour (albedo) of the first hit, 3 floats per pixel, 0 on a miss.
     pub albedo: Vec<f32>,
+    /// Coverage: 1 − the transmittance left behind the pixel's surfaces (1 on an opaque hit, 0
+    /// on a miss, between through transparent tubes), the mean over samples. The colour is
+    /// composited over the background with it: `rgb = C + (1 − alpha) · background`, so a
+    /// render on a black background is the premultiplied colour `C` (what data-parallel
+    /// compositing blends).
+    pub alpha: Vec<f32>,
     /// Frames (samples per pixel) accumulated.
     pub samples: u32,
 }
@@ -64,6 +70,7 @@ impl Frame {
             depth: vec![f32::INFINITY; n],
             normal: vec![0.0; 3 * n],
             albedo: vec![0.0; 3 * n],
+            alpha: vec![0.0; n],
             samples: 0,
         }
     }

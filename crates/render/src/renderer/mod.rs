@@ -202,6 +202,8 @@ pub(crate) struct PixelSample {
     pub depth: f32,
     pub normal: Vec3,
     pub albedo: Vec3,
+    /// Coverage, 1 − the transmittance left behind the surfaces ([`Frame::alpha`]).
+    pub alpha: f32,
 }
 
 impl PixelSample {
@@ -211,6 +213,7 @@ impl PixelSample {
             depth: f32::INFINITY,
             normal: Vec3::ZERO,
             albedo: Vec3::ZERO,
+            alpha: 0.0,
         }
     }
 }
@@ -325,10 +328,10 @@ pub struct Buffers {
 
 impl Buffers {
     /// Bytes a render of `width` × `height` allocates (the accumulation buffer and the
-    /// [`Frame`]'s colour, depth, normal and albedo), so a front end can refuse a size that does
+    /// [`Frame`]'s colour, depth, normal, albedo and alpha), so a front end can refuse a size that does
     /// not fit in memory before allocating. Saturates instead of overflowing.
     pub fn bytes_for(width: u32, height: u32) -> u64 {
-        let per_pixel = std::mem::size_of::<Accum>() as u64 + 10 * 4;
+        let per_pixel = std::mem::size_of::<Accum>() as u64 + 11 * 4;
         (width as u64 * height as u64).saturating_mul(per_pixel)
     }
 
@@ -454,14 +457,16 @@ fn render_filtered<'b, S: Traceable>(
         .zip(frame.normal.par_chunks_mut(3 * CHUNK))
         .zip(frame.albedo.par_chunks_mut(3 * CHUNK))
         .zip(frame.depth.par_chunks_mut(CHUNK))
+        .zip(frame.alpha.par_chunks_mut(CHUNK))
         .zip(acc.par_chunks(CHUNK))
-        .for_each(|((((rgb, nrm), alb), depth), acc)| {
+        .for_each(|(((((rgb, nrm), alb), depth), alpha), acc)| {
             for (i, a) in acc.iter().enumerate() {
-                let (c, nn, al) = if done == 1 {
-                    (a.rgb, a.normal, a.albedo)
+                let (c, nn, al, cover) = if done == 1 {
+                    (a.rgb, a.normal, a.albedo, a.alpha)
                 } else {
-                    (a.rgb * k, a.normal * k, a.albedo * k)
+                    (a.rgb * k, a.normal * k, a.albedo * k, a.alpha * k)
                 };
+                alpha[i] = cover;
                 rgb[3 * i..3 * i + 3].copy_from_slice(&c.to_array());
                 nrm[3 * i..3 * i + 3].copy_from_slice(&nn.to_array());
                 alb[3 * i..3 * i + 3].copy_from_slice(&al.to_array());
@@ -478,6 +483,7 @@ struct Accum {
     normal: Vec3,
     albedo: Vec3,
     depth: f32,
+    alpha: f32,
 }
 
 impl Default for Accum {
@@ -487,6 +493,7 @@ impl Default for Accum {
             normal: Vec3::ZERO,
             albedo: Vec3::ZERO,
             depth: f32::INFINITY,
+            alpha: 0.0,
         }
     }
 }
@@ -522,11 +529,13 @@ fn pass<F>(
                             normal: s.normal,
                             albedo: s.albedo,
                             depth: s.depth,
+                            alpha: s.alpha,
                         };
                     } else {
                         a.rgb += s.rgb;
                         a.normal += s.normal;
                         a.albedo += s.albedo;
+                        a.alpha += s.alpha;
                     }
                 }
             }

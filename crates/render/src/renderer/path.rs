@@ -155,6 +155,7 @@ pub(super) fn sample<S: Traceable>(
             out.depth = h.t;
             out.normal = h.normal;
             out.albedo = color;
+            out.alpha = 1.0;
         }
         let material = s.material(h.material);
         if let Material::Emissive { strength } = material {

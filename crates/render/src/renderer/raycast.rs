@@ -33,6 +33,7 @@ pub(super) fn sample<S: Traceable>(
                 depth: h.t,
                 normal: h.normal,
                 albedo: Vec3::from(h.color),
+                alpha: 1.0,
             }
         }
         None => PixelSample::miss(s.background),

@@ -64,6 +64,7 @@ pub(super) fn sample<S: Traceable>(
             depth: h.t,
             normal: h.normal,
             albedo: Vec3::from(h.color),
+            alpha: 1.0,
         };
     };
     // Transparent tubes: every exterior surface is shaded, with shadows and occlusion that

@@ -353,6 +353,7 @@ pub(crate) fn composite<S: Traceable>(
             },
         );
         out.rgb = sum + s.background * tr;
+        out.alpha = 1.0 - tr;
         return out;
     }
     let tr = layers(
@@ -372,6 +373,7 @@ pub(crate) fn composite<S: Traceable>(
         },
     );
     out.rgb = sum + s.background * tr;
+    out.alpha = 1.0 - tr;
     out
 }
 
