@@ -254,7 +254,8 @@ mod tests {
         let whole = gtubes_scene::Scene::build(&set);
         let b = whole.bounds();
         let mut scratch = SurfaceScratch::default();
-        let mut list = |s: &dyn Fn(&mut SurfaceScratch, &mut dyn FnMut(SurfaceHit))| {
+        type Visit<'v> = &'v mut dyn FnMut(SurfaceHit);
+        let mut list = |s: &dyn Fn(&mut SurfaceScratch, Visit)| {
             let mut v = Vec::new();
             s(&mut scratch, &mut |h| v.push((h.t, h.entering)));
             v

@@ -286,11 +286,10 @@ pub fn place_fragments(
             return Err(garbled());
         }
         let tr = 1.0 - f.alpha;
-        for k in 0..3 {
-            frame.rgb[3 * p + k] = f.rgb[k] + background[k] * tr;
-            frame.normal[3 * p + k] = f.normal[k];
-            frame.albedo[3 * p + k] = f.albedo[k];
-        }
+        let rgb = [0, 1, 2].map(|k| f.rgb[k] + background[k] * tr);
+        frame.rgb[3 * p..3 * p + 3].copy_from_slice(&rgb);
+        frame.normal[3 * p..3 * p + 3].copy_from_slice(&f.normal);
+        frame.albedo[3 * p..3 * p + 3].copy_from_slice(&f.albedo);
         frame.depth[p] = f.depth;
         frame.alpha[p] = f.alpha;
     }
@@ -443,8 +442,8 @@ mod tests {
         place_fragments(&mut out, 0, &blended, bg).unwrap();
         // C = 0.4 + 0.5 · 0.2 = 0.5, T = 0.25.
         let want = [0.5 + 0.25, 0.5, 0.5];
-        for k in 0..3 {
-            assert!((out.rgb[k] - want[k]).abs() < 1e-6, "{:?}", out.rgb);
+        for (got, want) in out.rgb.iter().zip(want) {
+            assert!((got - want).abs() < 1e-6, "{:?}", out.rgb);
         }
         assert_eq!(out.depth[0], 1.0);
         assert!((out.alpha[0] - 0.75).abs() < 1e-6);
@@ -465,7 +464,7 @@ mod tests {
         let mk = |seed: usize| {
             let mut f = Frame::new(w, h);
             for p in 0..n {
-                if (p * 7 + seed) % 3 != 0 {
+                if !(p * 7 + seed).is_multiple_of(3) {
                     f.depth[p] = ((p * 13 + seed * 5) % 11) as f32 + 1.0;
                     f.alpha[p] = 0.3;
                     f.rgb[3 * p] = 0.1 * seed as f32;

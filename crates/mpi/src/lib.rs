@@ -22,10 +22,13 @@
 //!   per channel (module `fragments`: each rank stops at its own transmittance floor, the
 //!   blend at the pixel's). The fragments are composited by direct send ([`Compositing`]:
 //!   each rank sends each band of pixels' fragments to the band's owner, which blends them
-//!   and sends the finished pixels to rank 0) or by a gather at rank 0. Secondary rays (scivis
-//!   shadows and AO, path tracing) would need geometry of other bricks, and are refused
-//!   ([`data_mode_support`]); so are several samples per pixel. Every rank reads the whole
-//!   input and builds its brick from it (reading only a brick's part of a file is not done).
+//!   and sends the finished pixels to rank 0) or by a gather at rank 0. Opaque scivis is exact
+//!   too: a rank's ghosts also hold every link its shadow and AO rays can meet
+//!   ([`secondary_reach`], [`Bricks::ghosts_reaching`]) and those rays trace them unclipped
+//!   ([`Clipped::with_unclipped_secondary_rays`]). Refused ([`data_mode_support`]): the path
+//!   tracer, scivis through transparent tubes, several samples per pixel. Every rank reads the
+//!   whole input and builds its brick from it (reading only a brick's part of a file is not
+//!   done).
 //!
 //! Without the feature `mpi` the crate holds the partition and the compositing alone (no MPI
 //! library needed, so the default build tests them); the feature adds the [`Cluster`] and the
