@@ -33,7 +33,6 @@ impl Macrocells {
         let d = vol.dims();
         let n = d.map(|x| x.div_ceil(CELL));
         let (slope, inter) = vol.scaling();
-        let voxels = vol.voxels();
         let mut range = Vec::with_capacity(n.iter().map(|&x| x as usize).product());
         let span = |c: u32, axis: usize| {
             let lo = c * CELL;
@@ -45,19 +44,9 @@ impl Macrocells {
                 let (y0, y1) = span(cy, 1);
                 for cx in 0..n[0] {
                     let (x0, x1) = span(cx, 0);
-                    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
-                    for z in z0..=z1 {
-                        for y in y0..=y1 {
-                            let row = vol.linear(0, y, z);
-                            for x in x0..=x1 {
-                                let v = voxels.raw(row + x as usize);
-                                if !v.is_nan() {
-                                    lo = lo.min(v);
-                                    hi = hi.max(v);
-                                }
-                            }
-                        }
-                    }
+                    let (lo, hi) = with_voxels!(vol.voxels(), v => {
+                        cell_range(v, vol, [x0, x1], [y0, y1], [z0, z1])
+                    });
                     if lo > hi {
                         range.push([f32::INFINITY, f32::NEG_INFINITY]);
                         continue;
@@ -104,6 +93,35 @@ impl Macrocells {
         let cells: usize = dims.iter().map(|&d| d.div_ceil(CELL) as usize).product();
         cells * (std::mem::size_of::<[f32; 2]>() + 1)
     }
+}
+
+/// Smallest and largest raw value over the voxels `x0..=x1 × y0..=y1 × z0..=z1`, NaNs skipped
+/// (`lo > hi` when all are NaN); monomorphised per voxel type.
+#[inline]
+fn cell_range<T: Copy + Into<f64>>(
+    data: &[T],
+    vol: &Volume,
+    [x0, x1]: [u32; 2],
+    [y0, y1]: [u32; 2],
+    [z0, z1]: [u32; 2],
+) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for z in z0..=z1 {
+        for y in y0..=y1 {
+            let row = vol.linear(0, y, z);
+            for &x in &data[row + x0 as usize..=row + x1 as usize] {
+                let v: f64 = x.into();
+                // A NaN compares false both ways and changes neither bound.
+                if v < lo {
+                    lo = v;
+                }
+                if v > hi {
+                    hi = v;
+                }
+            }
+        }
+    }
+    (lo, hi)
 }
 
 #[cfg(test)]

@@ -83,6 +83,23 @@ impl Voxels {
     }
 }
 
+/// Runs `$body` with `$d` bound to the typed voxel slice of `$v` (a [`Voxels`]): the match on
+/// the type stays outside the loops in `$body`, which are monomorphised per type.
+macro_rules! with_voxels {
+    ($v:expr, $d:ident => $body:expr) => {
+        match $v {
+            $crate::Voxels::U8($d) => $body,
+            $crate::Voxels::I8($d) => $body,
+            $crate::Voxels::U16($d) => $body,
+            $crate::Voxels::I16($d) => $body,
+            $crate::Voxels::U32($d) => $body,
+            $crate::Voxels::I32($d) => $body,
+            $crate::Voxels::F32($d) => $body,
+            $crate::Voxels::F64($d) => $body,
+        }
+    };
+}
+
 /// An affine map `x ↦ M·x + t`, as three rows `[m0, m1, m2, t]` (f64: NIfTI's sform is f32 but
 /// NIfTI-2 and MRtrix carry f64, and the inverse must not lose what the file said).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -305,22 +322,29 @@ impl Volume {
     /// Smallest and largest scaled value; NaN voxels (float data) are skipped, `None` when every
     /// voxel is NaN.
     pub fn range(&self) -> Option<(f64, f64)> {
-        let mut lo = f64::INFINITY;
-        let mut hi = f64::NEG_INFINITY;
-        for n in 0..self.voxels.len() {
-            let v = self.voxels.raw(n);
-            if v.is_nan() {
-                continue;
-            }
-            lo = lo.min(v);
-            hi = hi.max(v);
-        }
+        let (lo, hi) = with_voxels!(&self.voxels, d => raw_range(d));
         if lo > hi {
             return None;
         }
         let (a, b) = (lo * self.slope + self.inter, hi * self.slope + self.inter);
         Some((a.min(b), a.max(b)))
     }
+}
+
+/// Smallest and largest raw value of `data`, NaNs skipped (`lo > hi` when all are NaN).
+fn raw_range<T: Copy + Into<f64>>(data: &[T]) -> (f64, f64) {
+    let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+    for &x in data {
+        let v: f64 = x.into();
+        // A NaN compares false both ways and changes neither bound.
+        if v < lo {
+            lo = v;
+        }
+        if v > hi {
+            hi = v;
+        }
+    }
+    (lo, hi)
 }
 
 #[cfg(test)]

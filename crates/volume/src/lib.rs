@@ -22,8 +22,9 @@
 //! the volume coloured by it (`slice.rs`). The scene crate composes both with any scene.
 #![deny(missing_docs)]
 
-mod cells;
+#[macro_use]
 mod grid;
+mod cells;
 mod march;
 mod medium;
 mod sample;

@@ -38,7 +38,6 @@ use gtubes_math::Vec3;
 
 use crate::cells::CELL;
 use crate::medium::{Interp, Medium};
-use crate::Voxels;
 
 /// What a renderer asks of one march.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -103,22 +102,6 @@ macro_rules! voxel {
     ($($t:ty),*) => { $(impl Voxel for $t { #[inline(always)] fn f(self) -> f32 { self as f32 } })* };
 }
 voxel!(u8, i8, u16, i16, u32, i32, f32, f64);
-
-/// Runs `$body` with `$d` bound to the typed voxel slice.
-macro_rules! with_voxels {
-    ($v:expr, $d:ident => $body:expr) => {
-        match $v {
-            Voxels::U8($d) => $body,
-            Voxels::I8($d) => $body,
-            Voxels::U16($d) => $body,
-            Voxels::I16($d) => $body,
-            Voxels::U32($d) => $body,
-            Voxels::I32($d) => $body,
-            Voxels::F32($d) => $body,
-            Voxels::F64($d) => $body,
-        }
-    };
-}
 
 /// The per-axis constants of the samplers, computed once per [`Medium`]: the clamp bound
 /// `n − 1`, the largest lower corner `max(n − 2, 0)`, the stride of one index step (1, `nx`,
@@ -471,7 +454,7 @@ impl Medium {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::{Affine, MediumOptions, TransferFunction, Volume};
+    use crate::{Affine, MediumOptions, TransferFunction, Volume, Voxels};
     use std::sync::Arc;
 
     /// A constant 40³ u8 volume of 1 mm voxels, centred at the origin, σ per mm from `alpha`.

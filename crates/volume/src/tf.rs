@@ -163,24 +163,63 @@ impl TransferFunction {
 /// voxels skipped), from a 4096-bin histogram over the value range (exact to a bin: for 8-bit
 /// data, exactly the voxel values). `None` when no voxel is finite. A window that collapses
 /// (a constant volume, a mask mostly of zeros) widens to the full range, then to `v ± 1/2`.
+///
+/// 8- and 16-bit data are counted per raw value first (256 or 65 536 counters, one pass with
+/// no arithmetic), and each raw value's count goes to its bin once; the other types are binned
+/// voxel by voxel, the loop monomorphised per type. Both give the same bins.
 pub fn percentile_window(vol: &crate::Volume, p_lo: f64, p_hi: f64) -> Option<(f64, f64)> {
-    let (lo, hi) = vol.range()?;
+    let (slope, inter) = vol.scaling();
+    let exact = match vol.voxels() {
+        crate::Voxels::U8(d) => Some(raw_counts(d, 256, 0, |x| x as usize)),
+        crate::Voxels::I8(d) => Some(raw_counts(d, 256, -128, |x| (x as i32 + 128) as usize)),
+        crate::Voxels::U16(d) => Some(raw_counts(d, 65_536, 0, |x| x as usize)),
+        crate::Voxels::I16(d) => Some(raw_counts(d, 65_536, -32_768, |x| {
+            (x as i32 + 32_768) as usize
+        })),
+        _ => None,
+    };
+    let (lo, hi) = match &exact {
+        // The same bounds as `Volume::range`: the smallest and largest raw value present.
+        Some((counts, offset)) => {
+            let first = counts.iter().position(|&c| c > 0)?;
+            let last = counts.iter().rposition(|&c| c > 0)?;
+            let (a, b) = (
+                (first as i64 + offset) as f64 * slope + inter,
+                (last as i64 + offset) as f64 * slope + inter,
+            );
+            (a.min(b), a.max(b))
+        }
+        None => vol.range()?,
+    };
     if hi <= lo {
         return Some((lo - 0.5, hi + 0.5));
     }
     const BINS: usize = 4096;
     let mut hist = vec![0u64; BINS];
-    let (slope, inter) = vol.scaling();
     let k = (BINS - 1) as f64 / (hi - lo);
-    let voxels = vol.voxels();
+    let bin = |v: f64| (((v - lo) * k).round() as usize).min(BINS - 1);
     let mut n = 0u64;
-    for i in 0..voxels.len() {
-        let v = voxels.raw(i) * slope + inter;
-        if v.is_nan() {
-            continue;
+    match &exact {
+        Some((counts, offset)) => {
+            for (r, &c) in counts.iter().enumerate() {
+                let v = (r as i64 + offset) as f64 * slope + inter;
+                if c == 0 || v.is_nan() {
+                    continue;
+                }
+                hist[bin(v)] += c;
+                n += c;
+            }
         }
-        hist[(((v - lo) * k).round() as usize).min(BINS - 1)] += 1;
-        n += 1;
+        None => with_voxels!(vol.voxels(), d => {
+            for &x in d.iter() {
+                let v = Into::<f64>::into(x) * slope + inter;
+                if v.is_nan() {
+                    continue;
+                }
+                hist[bin(v)] += 1;
+                n += 1;
+            }
+        }),
     }
     let value_at = |p: f64| {
         let want = (p.clamp(0.0, 1.0) * n as f64).ceil().max(1.0) as u64;
@@ -195,6 +234,21 @@ pub fn percentile_window(vol: &crate::Volume, p_lo: f64, p_hi: f64) -> Option<(f
     };
     let (a, b) = (value_at(p_lo), value_at(p_hi));
     Some(if b > a { (a, b) } else { (lo, hi) })
+}
+
+/// Counts of each raw value of `data` (`slot(x)` in `0..len`, raw value `slot + offset`), and
+/// the offset.
+fn raw_counts<T: Copy>(
+    data: &[T],
+    len: usize,
+    offset: i64,
+    slot: impl Fn(T) -> usize,
+) -> (Vec<u64>, i64) {
+    let mut counts = vec![0u64; len];
+    for &x in data {
+        counts[slot(x)] += 1;
+    }
+    (counts, offset)
 }
 
 #[cfg(test)]
@@ -305,5 +359,96 @@ mod tests {
         )
         .unwrap();
         assert_eq!(percentile_window(&c, 0.02, 0.98), Some((6.5, 7.5)));
+    }
+
+    /// The window the sort gives: the values of ranks `⌈p n⌉` of the sorted finite values.
+    fn sorted_window(values: &[f64], p_lo: f64, p_hi: f64) -> (f64, f64) {
+        let mut v: Vec<f64> = values.iter().copied().filter(|x| !x.is_nan()).collect();
+        v.sort_by(f64::total_cmp);
+        let at = |p: f64| v[((p * v.len() as f64).ceil() as usize).clamp(1, v.len()) - 1];
+        (at(p_lo), at(p_hi))
+    }
+
+    #[test]
+    fn histogram_percentiles_equal_the_sorted_ones_on_random_data() {
+        let mut x = 0.8123f64;
+        let mut rnd = || {
+            x = (x * 7717.0 + 0.2719).fract();
+            x
+        };
+        let dims = [13u32, 11, 7];
+        let n = 13 * 11 * 7;
+        for round in 0..6 {
+            // Skewed values (most near the low end, as in a head image), a random scaling.
+            let raw: Vec<f64> = (0..n).map(|_| rnd().powi(3)).collect();
+            let (slope, inter) = if round % 2 == 0 {
+                (1.0, 0.0)
+            } else {
+                (-0.5 - rnd(), 100.0 * rnd())
+            };
+            let (p_lo, p_hi) = (0.02 + 0.1 * rnd(), 0.9 + 0.09 * rnd());
+            let vols = [
+                Voxels::U8(raw.iter().map(|&r| (r * 255.0) as u8).collect()),
+                Voxels::I8(raw.iter().map(|&r| (r * 255.0 - 128.0) as i8).collect()),
+                Voxels::U16(raw.iter().map(|&r| (r * 65535.0) as u16).collect()),
+                Voxels::I16(
+                    raw.iter()
+                        .map(|&r| (r * 60000.0 - 30000.0) as i16)
+                        .collect(),
+                ),
+                Voxels::I32(raw.iter().map(|&r| (r * 1e6) as i32 - 7).collect()),
+                Voxels::F32(raw.iter().map(|&r| r as f32).collect()),
+                Voxels::F64(raw.clone()),
+            ];
+            for voxels in vols {
+                let v = Volume::new(dims, voxels, Affine::IDENTITY, slope, inter).unwrap();
+                let values: Vec<f64> = (0..n).map(|i| v.voxels().raw(i) * slope + inter).collect();
+                let (lo, hi) = v.range().unwrap();
+                let half_bin = 0.5 * (hi - lo) / 4095.0;
+                let (a, b) = percentile_window(&v, p_lo, p_hi).unwrap();
+                let (sa, sb) = sorted_window(&values, p_lo, p_hi);
+                let name = v.voxels().type_name();
+                assert!(
+                    (a - sa).abs() <= half_bin * (1.0 + 1e-9)
+                        && (b - sb).abs() <= half_bin * (1.0 + 1e-9),
+                    "{name} round {round}: ({a}, {b}) vs sorted ({sa}, {sb}), half bin {half_bin}"
+                );
+                // The same raw values as floats take the per-voxel path: the same bins.
+                let floats = Volume::new(
+                    dims,
+                    Voxels::F64((0..n).map(|i| v.voxels().raw(i)).collect()),
+                    Affine::IDENTITY,
+                    slope,
+                    inter,
+                )
+                .unwrap();
+                assert_eq!(
+                    percentile_window(&floats, p_lo, p_hi),
+                    Some((a, b)),
+                    "{name}"
+                );
+            }
+        }
+        // NaN voxels are skipped; all NaN gives no window.
+        let mut raw: Vec<f32> = (0..100).map(|i| i as f32).collect();
+        raw[3] = f32::NAN;
+        raw[50] = f32::NAN;
+        let v = Volume::new([10, 10, 1], Voxels::F32(raw), Affine::IDENTITY, 1.0, 0.0).unwrap();
+        let values: Vec<f64> = (0..100).map(|i| v.voxels().raw(i)).collect();
+        let (a, b) = percentile_window(&v, 0.1, 0.9).unwrap();
+        let (sa, sb) = sorted_window(&values, 0.1, 0.9);
+        assert!(
+            (a - sa).abs() < 0.02 && (b - sb).abs() < 0.02,
+            "{a} {b} vs {sa} {sb}"
+        );
+        let nan = Volume::new(
+            [2, 1, 1],
+            Voxels::F32(vec![f32::NAN; 2]),
+            Affine::IDENTITY,
+            1.0,
+            0.0,
+        )
+        .unwrap();
+        assert_eq!(percentile_window(&nan, 0.02, 0.98), None);
     }
 }
