@@ -19,7 +19,8 @@
 //! surface. A scene with a medium always takes this path, even when every tube is opaque (the
 //! medium in front of an opaque surface still shows); a closest-hit probe spares the ordered
 //! sweep on rays with no surface or an opaque first one ([`layers_medium`]). Shadow and AO
-//! rays multiply their transmittance by the medium's, marched at the medium's coarser step.
+//! rays multiply their transmittance by the medium's, marched at the medium's coarser step
+//! after the surfaces (not at all when an opaque surface blocks them: [`transmittance`]).
 //! The sampling offset of the march is a fresh uniform number per pixel sample
 //! ([`pixel_jitter`]), so progressive frames average the sampling positions away.
 //!
@@ -264,7 +265,13 @@ pub(crate) fn choose<S: Traceable>(
 }
 
 /// Transmittance of the segment `t_min < t < t_max` of `ray`: the product of `1 − α` over the
-/// surfaces it crosses (0 once below [`T_MIN`] in sweep mode).
+/// surfaces it crosses and of the medium's transmittance (0 once below [`T_MIN`] in sweep mode).
+///
+/// The surfaces come first: an opaque one makes the product 0 whatever the medium does, so
+/// a shadow or AO ray that an opaque tube blocks marches nothing; through transparent ones the
+/// march starts with their transmittance in front of it and stops at the floor as soon as the
+/// product would. Either order gives the same product (the march's early stop only ever cuts a
+/// product that ends below [`T_MIN`], which is 0 here).
 #[inline]
 pub(crate) fn transmittance<S: Traceable>(
     scene: &S,
@@ -276,29 +283,32 @@ pub(crate) fn transmittance<S: Traceable>(
 ) -> f32 {
     let stop = mode == SurfaceMode::Sweep;
     let mut tr = 1.0f32;
+    // Probe: a segment with no surface at all passes everything (exact, and the common case).
+    if !stop || scene.occluded(ray, t_min, t_max) {
+        SHADOW.with_borrow_mut(|scratch| {
+            scene.surfaces(ray, t_min, t_max, mode, scratch, |s| {
+                let a = scene.surface_alpha(ray, s) * opacity;
+                tr *= 1.0 - a;
+                if stop && tr < T_MIN {
+                    tr = 0.0;
+                    return false;
+                }
+                true
+            });
+        });
+        if tr == 0.0 {
+            return 0.0;
+        }
+    }
     if scene.has_medium() {
-        tr = scene
-            .march(ray, t_min, t_max, &march_query(ray_jitter(ray), 1.0, true))
-            .transmittance;
+        // In CSG mode nothing is cut at the floor: the march sees only its own transmittance.
+        let tr_in = if stop { tr } else { 1.0 };
+        let q = march_query(ray_jitter(ray), tr_in, true);
+        tr *= scene.march(ray, t_min, t_max, &q).transmittance;
         if stop && tr < T_MIN {
             return 0.0;
         }
     }
-    // Probe: a segment with no surface at all passes everything (exact, and the common case).
-    if stop && !scene.occluded(ray, t_min, t_max) {
-        return tr;
-    }
-    SHADOW.with_borrow_mut(|scratch| {
-        scene.surfaces(ray, t_min, t_max, mode, scratch, |s| {
-            let a = scene.surface_alpha(ray, s) * opacity;
-            tr *= 1.0 - a;
-            if stop && tr < T_MIN {
-                tr = 0.0;
-                return false;
-            }
-            true
-        });
-    });
     tr
 }
 
