@@ -25,6 +25,8 @@
 #[macro_use]
 mod grid;
 mod cells;
+#[cfg(target_arch = "x86_64")]
+mod lanes;
 mod march;
 mod medium;
 mod sample;

@@ -93,7 +93,14 @@ pub(crate) fn exp_neg(x: f32) -> f32 {
     p * f32::from_bits(((n + 127) as u32) << 23)
 }
 
+/// A stored voxel type, read as f32 (and, on x86-64, by the eight-lane gathers of `lanes.rs`).
+#[cfg(target_arch = "x86_64")]
+pub(crate) trait Voxel: Copy + crate::lanes::Gather {
+    fn f(self) -> f32;
+}
+
 /// A stored voxel type, read as f32.
+#[cfg(not(target_arch = "x86_64"))]
 pub(crate) trait Voxel: Copy {
     fn f(self) -> f32;
 }
@@ -108,10 +115,10 @@ voxel!(u8, i8, u16, i16, u32, i32, f32, f64);
 /// `nx·ny`) and the offset of the upper corner (the stride, 0 along an axis of one voxel).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub(crate) struct Lattice {
-    hi: [f32; 3],
-    imax: [u32; 3],
-    stride: [usize; 3],
-    up: [usize; 3],
+    pub(crate) hi: [f32; 3],
+    pub(crate) imax: [u32; 3],
+    pub(crate) stride: [usize; 3],
+    pub(crate) up: [usize; 3],
 }
 
 impl Lattice {
@@ -188,6 +195,17 @@ impl<T: Voxel> Sample<T> for Near {
     }
 }
 
+/// A sampling rule the march can run: on x86-64 also for eight lanes at once (`lanes.rs`).
+#[cfg(target_arch = "x86_64")]
+pub(crate) trait Rule<T: Voxel>: crate::lanes::LaneSample<T> {}
+#[cfg(target_arch = "x86_64")]
+impl<T: Voxel, S: crate::lanes::LaneSample<T>> Rule<T> for S {}
+/// A sampling rule the march can run.
+#[cfg(not(target_arch = "x86_64"))]
+pub(crate) trait Rule<T: Voxel>: Sample<T> {}
+#[cfg(not(target_arch = "x86_64"))]
+impl<T: Voxel, S: Sample<T>> Rule<T> for S {}
+
 /// The constants of one march: index-space origin and direction, world direction, clipped
 /// start, step and jitter.
 #[derive(Clone, Copy)]
@@ -258,7 +276,7 @@ impl Medium {
     /// cells along the ray (3-D DDA), and the samples of each run of occupied cells.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    fn run<T: Voxel, S: Sample<T>>(
+    fn run<T: Voxel, S: Rule<T>>(
         &self,
         data: &[T],
         oi: [f32; 3],
@@ -376,11 +394,13 @@ impl Medium {
         }
     }
 
-    /// Samples `k_lo..k_hi` of a march (the caller keeps them in order, each once). A method
-    /// with `inline(always)`, not a closure: a closure and the sampler behind a generic `Fn` were
-    /// left out of line in the workspace's release build (a call per sample).
+    /// Samples `k_lo..k_hi` of a march (the caller keeps them in order, each once): in blocks
+    /// of eight (`lanes.rs`) where the CPU has AVX2, one by one otherwise; the same result to
+    /// the bit. A method with `inline(always)`, not a closure: a closure and the sampler behind
+    /// a generic `Fn` were left out of line in the workspace's release build (a call per
+    /// sample).
     #[inline(always)]
-    fn take<T: Voxel, S: Sample<T>>(
+    fn take<T: Voxel, S: Rule<T>>(
         &self,
         data: &[T],
         s: &Seg,
@@ -389,13 +409,15 @@ impl Medium {
         k_hi: u32,
         acc: &mut Acc,
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.lanes {
+            // SAFETY: `lanes` is set only where the CPU has AVX2 and the voxels fit the gathers'
+            // 32-bit indices (`Medium::with_cells`).
+            unsafe { self.take_lanes::<T, S>(data, s, q, k_lo, k_hi, acc) };
+            return;
+        }
         let Seg {
-            oi,
-            di,
-            d,
-            a,
-            dt,
-            u,
+            oi, di, a, dt, u, ..
         } = *s;
         for k in k_lo..k_hi {
             let t = a + (k as f32 + u) * dt;
@@ -406,23 +428,95 @@ impl Medium {
                 continue;
             }
             let tau = exp_neg(-e[3] * dt);
-            if !q.coarse {
-                let mut w = acc.tr * (1.0 - tau);
-                if self.opts.shading {
-                    w *= self.shade::<T, S>(data, p, d);
-                }
-                acc.c += Vec3::new(e[0], e[1], e[2]) * w;
-            }
-            acc.tr *= tau;
-            let t_front = q.tr_in * acc.tr;
-            if acc.t_depth == f32::INFINITY && t_front < q.depth_tr {
-                acc.t_depth = t;
-            }
-            if t_front < q.tr_floor {
+            if self.composite::<T, S>(data, s, q, t, || [e[0], e[1], e[2]], tau, acc) {
                 acc.done = true;
                 return;
             }
         }
+    }
+
+    /// [`Medium::take`] eight samples at a time: `lanes::block` gives each sample's `σ`,
+    /// `e^{−σΔ}` and colour node, and the samples are composited in order as in the scalar loop.
+    ///
+    /// # Safety
+    /// The CPU has AVX2, and `data.len()` is in `4..=i32::MAX`.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn take_lanes<T: Voxel, S: Rule<T>>(
+        &self,
+        data: &[T],
+        s: &Seg,
+        q: &MarchQuery,
+        k_lo: u32,
+        k_hi: u32,
+        acc: &mut Acc,
+    ) {
+        use crate::lanes::{block, Consts, Gather};
+        let limit = data.len() - 1 - <T as Gather>::OVERREAD;
+        let c = Consts::new(
+            &self.lattice,
+            limit,
+            s.oi,
+            s.di,
+            s.a,
+            s.u,
+            s.dt,
+            self.ka,
+            self.kb,
+        );
+        let table = self.tf.table();
+        let mut k = k_lo;
+        while k < k_hi {
+            let b = block::<T, S>(data, &self.lattice, table, &c, k);
+            let n = (k_hi - k).min(8) as usize;
+            for l in 0..n {
+                if b.sigma[l] <= 0.0 {
+                    continue;
+                }
+                let (node, w) = (b.node[l] as usize, b.w[l]);
+                let rgb = || {
+                    let e = self.tf.node_lerp(node, w);
+                    [e[0], e[1], e[2]]
+                };
+                if self.composite::<T, S>(data, s, q, b.t[l], rgb, b.tau[l], acc) {
+                    acc.done = true;
+                    return;
+                }
+            }
+            k += 8;
+        }
+    }
+
+    /// Composites one sample at `t` of extinction `σ > 0` (its step transmits `tau`, its
+    /// colour is `rgb()`): `C += T (1 − τ) c`, `T *= τ`, the depth threshold; true once the
+    /// transmittance in front falls below the floor.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn composite<T: Voxel, S: Sample<T>>(
+        &self,
+        data: &[T],
+        s: &Seg,
+        q: &MarchQuery,
+        t: f32,
+        rgb: impl FnOnce() -> [f32; 3],
+        tau: f32,
+        acc: &mut Acc,
+    ) -> bool {
+        if !q.coarse {
+            let mut w = acc.tr * (1.0 - tau);
+            if self.opts.shading {
+                let p = [0, 1, 2].map(|i| s.oi[i] + s.di[i] * t);
+                w *= self.shade::<T, S>(data, p, s.d);
+            }
+            let [r, g, b] = rgb();
+            acc.c += Vec3::new(r, g, b) * w;
+        }
+        acc.tr *= tau;
+        let t_front = q.tr_in * acc.tr;
+        if acc.t_depth == f32::INFINITY && t_front < q.depth_tr {
+            acc.t_depth = t;
+        }
+        t_front < q.tr_floor
     }
 
     /// Gradient shading factor at index `p` (see [`crate::MediumOptions::shading`]).
@@ -677,6 +771,174 @@ mod tests {
             }
             assert!(hits > 100, "{hits} rays through the blobs");
         }
+    }
+
+    /// A smooth random field over `dims` in `[0, 1)`: a few random plane waves.
+    fn field(dims: [u32; 3], seed: f64) -> Vec<f64> {
+        let mut x = seed;
+        let mut rnd = || {
+            x = (x * 5521.0 + 0.4321).fract();
+            x
+        };
+        let waves: Vec<[f64; 4]> = (0..4)
+            .map(|_| [rnd() - 0.5, rnd() - 0.5, rnd() - 0.5, rnd() * 6.0])
+            .collect();
+        let mut out = Vec::new();
+        for k in 0..dims[2] {
+            for j in 0..dims[1] {
+                for i in 0..dims[0] {
+                    let s: f64 = waves
+                        .iter()
+                        .map(|w| (w[0] * i as f64 + w[1] * j as f64 + w[2] * k as f64 + w[3]).sin())
+                        .sum();
+                    out.push((s / 8.0 + 0.5).clamp(0.0, 0.999));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn eight_lane_march_equals_the_scalar_march_bit_for_bit() {
+        #[cfg(target_arch = "x86_64")]
+        let expect_lanes = is_x86_feature_detected!("avx2");
+        #[cfg(not(target_arch = "x86_64"))]
+        let expect_lanes = false;
+        let mut x = 0.2718f64;
+        let mut rnd = move || {
+            x = (x * 6007.0 + 0.1618).fract();
+            x as f32
+        };
+        let (mut blocks_checked, mut stops) = (0, 0);
+        // An axis of one voxel (no +x corner), and sides that are not multiples of 8.
+        for dims in [[23u32, 17, 11], [1, 9, 7], [12, 1, 5]] {
+            let f = field(dims, 0.37 + dims[0] as f64 * 0.01);
+            let count = f.len();
+            let mut typed = vec![
+                (
+                    Voxels::U8(f.iter().map(|&v| (v * 256.0) as u8).collect()),
+                    0.0,
+                    255.0,
+                ),
+                (
+                    Voxels::I8(f.iter().map(|&v| (v * 256.0 - 128.0) as i8).collect()),
+                    -128.0,
+                    127.0,
+                ),
+                (
+                    Voxels::U16(f.iter().map(|&v| (v * 65536.0) as u16).collect()),
+                    0.0,
+                    65535.0,
+                ),
+                (
+                    Voxels::I16(f.iter().map(|&v| (v * 65536.0 - 32768.0) as i16).collect()),
+                    -32768.0,
+                    32767.0,
+                ),
+                (
+                    Voxels::U32(f.iter().map(|&v| (v * 4.0e9) as u32).collect()),
+                    0.0,
+                    4.0e9,
+                ),
+                (
+                    Voxels::I32(f.iter().map(|&v| (v * 4.0e9 - 2.0e9) as i32).collect()),
+                    -2.0e9,
+                    2.0e9,
+                ),
+                (
+                    Voxels::F32(f.iter().map(|&v| v as f32 * 3.0 - 1.0).collect()),
+                    -1.0,
+                    2.0,
+                ),
+                (
+                    Voxels::F64(f.iter().map(|&v| v * 3.0 - 1.0).collect()),
+                    -1.0,
+                    2.0,
+                ),
+            ];
+            // A NaN voxel in the float volumes: the samples that touch it add nothing.
+            for (v, _, _) in &mut typed {
+                match v {
+                    Voxels::F32(d) => d[count / 2] = f32::NAN,
+                    Voxels::F64(d) => d[count / 3] = f64::NAN,
+                    _ => {}
+                }
+            }
+            let aff = Affine([
+                [0.8, 0.3, 0.0, -9.0],
+                [-0.2, 1.1, 0.1, -8.0],
+                [0.0, 0.2, 1.4, -7.0],
+            ]);
+            for (voxels, lo, hi) in typed {
+                let name = voxels.type_name();
+                let v = Arc::new(Volume::new(dims, voxels, aff, 1.0, 0.0).unwrap());
+                let tf = TransferFunction::new(
+                    (lo, hi),
+                    1.0,
+                    |x| [x, 1.0 - x, 0.5 * x],
+                    |x| ((x - 0.3) * 1.5).clamp(0.0, 1.0),
+                )
+                .unwrap();
+                for interp in [Interp::Trilinear, Interp::Nearest] {
+                    for shading in [false, true] {
+                        let opts = MediumOptions {
+                            interp,
+                            shading,
+                            step: 0.45,
+                            ..MediumOptions::default()
+                        };
+                        let lanes = Medium::new(v.clone(), tf.clone(), opts);
+                        assert_eq!(lanes.lanes, expect_lanes, "{name}");
+                        let mut scalar = lanes.clone();
+                        scalar.lanes = false;
+                        let mut hits = 0;
+                        for r in 0..120 {
+                            let o = Vec3::new(
+                                rnd() * 60.0 - 30.0,
+                                rnd() * 60.0 - 30.0,
+                                rnd() * 60.0 - 30.0,
+                            );
+                            // Towards the far corner of the voxels (the end of the array, where
+                            // the gathers hand over to the scalar sampler) or anywhere in the box.
+                            let far = v.world_of(dims.map(|n| n as f64 - 1.0));
+                            let aim = if r % 3 == 0 {
+                                far
+                            } else {
+                                v.world_of(dims.map(|n| n as f64 * rnd() as f64))
+                            };
+                            let d = (aim + Vec3::new(rnd() - 0.5, rnd() - 0.5, rnd() - 0.5) - o)
+                                .normalize();
+                            let qq = MarchQuery {
+                                jitter: rnd(),
+                                tr_in: 0.2 + rnd(),
+                                tr_floor: if r % 2 == 0 {
+                                    1.0 / 1024.0
+                                } else {
+                                    0.3 * rnd()
+                                },
+                                depth_tr: 0.5,
+                                coarse: r % 4 == 0,
+                            };
+                            let (t0, t1) = if r % 5 == 0 {
+                                (3.0 + 20.0 * rnd(), 20.0 + 30.0 * rnd())
+                            } else {
+                                (0.0, f32::INFINITY)
+                            };
+                            let got = lanes.march(o, d, t0, t1, &qq);
+                            let want = scalar.march(o, d, t0, t1, &qq);
+                            assert_eq!(got, want, "{name} {interp:?} shading {shading} ray {r}");
+                            hits += (want.transmittance < 0.95) as u32;
+                            stops += (want.transmittance * qq.tr_in < qq.tr_floor) as u32;
+                            blocks_checked += 1;
+                        }
+                        assert!(hits > 30, "{name} {interp:?}: {hits} hits");
+                    }
+                }
+            }
+        }
+        assert_eq!(blocks_checked, 3 * 8 * 2 * 2 * 120);
+        // Rays that reach the floor inside a block stop at the same sample.
+        assert!(stops > 100, "{stops} early stops");
     }
 
     #[test]

@@ -66,6 +66,9 @@ pub struct Medium {
     pub(crate) kb: f32,
     /// The samplers' per-axis constants.
     pub(crate) lattice: crate::march::Lattice,
+    /// The march takes eight samples at a time (`lanes.rs`): the CPU has AVX2 and the voxel
+    /// indices fit the gathers' 32 bits.
+    pub(crate) lanes: bool,
 }
 
 impl Medium {
@@ -98,6 +101,7 @@ impl Medium {
         let ka = (slope / (hi - lo)) as f32;
         let kb = ((inter - lo) / (hi - lo)) as f32;
         let lattice = crate::march::Lattice::new(volume.dims());
+        let lanes = lanes_usable(volume.voxels().len());
         Medium {
             volume,
             tf,
@@ -110,6 +114,7 @@ impl Medium {
             ka,
             kb,
             lattice,
+            lanes,
         }
     }
 
@@ -170,5 +175,19 @@ impl Medium {
             b = b.grow(self.volume.world_of(q));
         }
         b
+    }
+}
+
+/// True when the eight-lane march runs here: an x86-64 CPU with AVX2 (detected at run time) and
+/// between 4 and 2³¹ − 1 voxels.
+fn lanes_usable(voxels: usize) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        (4..=i32::MAX as usize).contains(&voxels) && is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = voxels;
+        false
     }
 }

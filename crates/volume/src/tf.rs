@@ -113,7 +113,12 @@ impl TransferFunction {
         }
         let f = x.clamp(0.0, 1.0) * (TABLE - 1) as f32;
         let i = (f as usize).min(TABLE - 2);
-        let w = f - i as f32;
+        self.node_lerp(i, f - i as f32)
+    }
+
+    /// Nodes `i` and `i + 1` of the table interpolated at weight `w` (`i ≤ TABLE − 2`).
+    #[inline(always)]
+    pub(crate) fn node_lerp(&self, i: usize, w: f32) -> [f32; 4] {
         let (a, b) = (self.table[i], self.table[i + 1]);
         // Spelled out: the march's hottest line (an array `map` was not inlined).
         [
@@ -122,6 +127,12 @@ impl TransferFunction {
             a[2] + (b[2] - a[2]) * w,
             a[3] + (b[3] - a[3]) * w,
         ]
+    }
+
+    /// The baked table, [`TABLE`] entries `[r, g, b, σ]`.
+    #[inline]
+    pub(crate) fn table(&self) -> &[[f32; 4]] {
+        &self.table
     }
 
     /// `[r, g, b, σ]` of a (scaled) value.
