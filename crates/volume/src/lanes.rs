@@ -303,9 +303,9 @@ impl<T: Voxel + Gather> LaneSample<T> for crate::march::Near {
     unsafe fn at8(data: &[T], l: &Lattice, c: &Consts, q: [__m256; 3]) -> __m256 {
         let (zero, half) = (_mm256_setzero_ps(), _mm256_set1_ps(0.5));
         let mut n = _mm256_setzero_si256();
-        for a in 0..3 {
+        for (a, &qa) in q.iter().enumerate() {
             // As `nearest`: ⌊max(q + ½, 0)⌋ capped at n − 1 (`hi` holds n − 1 exactly).
-            let x = _mm256_max_ps(_mm256_add_ps(q[a], half), zero);
+            let x = _mm256_max_ps(_mm256_add_ps(qa, half), zero);
             let i = _mm256_min_epi32(_mm256_cvttps_epi32(x), _mm256_cvttps_epi32(c.hi[a]));
             n = _mm256_add_epi32(n, _mm256_mullo_epi32(i, c.stride[a]));
         }

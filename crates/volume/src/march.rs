@@ -32,7 +32,10 @@
 //! The sampler reads the stored type directly (the match on the voxel type is outside the loop,
 //! and the loop is monomorphised per type and interpolation with the sampler inlined) and is the
 //! same trilinear / nearest rule as `Volume::sample_trilinear` (clamped to the edge voxels inside
-//! the box), in f32: one base index and seven constant corner offsets (`Lattice`).
+//! the box), in f32: one base index and seven constant corner offsets (`Lattice`). Where the
+//! CPU has AVX2 (detected at run time) the samples of each run are taken eight at a time
+//! (`lanes.rs`: gathered corners, the transfer function's extinction and `e^{−σΔ}` in one
+//! register each) and composited in order; the result is the scalar loop's to the bit.
 
 use gtubes_math::Vec3;
 
