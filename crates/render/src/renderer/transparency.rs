@@ -397,3 +397,70 @@ pub(crate) fn inside<S: Traceable>(scene: &S, origin: Vec3) -> bool {
     });
     inside
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gtubes_math::Sphere;
+    use gtubes_scene::{Scene, WithVolume};
+    use gtubes_tubes::TubeSet;
+    use gtubes_volume::{Affine, Medium, MediumOptions, TransferFunction, Volume, Voxels};
+    use std::sync::Arc;
+
+    /// 40³ voxels of 1 mm (box [−20, 20]³), opacity `alpha` per mm everywhere, around a
+    /// tube of radius 2 along y through the origin with opacity `tube_alpha`.
+    fn scene(alpha: f32, tube_alpha: f32) -> WithVolume<Scene> {
+        let n = 40u32;
+        let a = Affine([
+            [1.0, 0.0, 0.0, -19.5],
+            [0.0, 1.0, 0.0, -19.5],
+            [0.0, 0.0, 1.0, -19.5],
+        ]);
+        let v = Volume::new([n; 3], Voxels::U8(vec![200; 64_000]), a, 1.0, 0.0).unwrap();
+        let tf = TransferFunction::new((0.0, 255.0), 1.0, |_| [0.5; 3], move |_| alpha).unwrap();
+        let m = Medium::new(Arc::new(v), tf, MediumOptions::default());
+        let (p, q) = (Vec3::new(0.0, -30.0, 0.0), Vec3::new(0.0, 30.0, 0.0));
+        let set = TubeSet::new(vec![Sphere::new(p, 2.0), Sphere::new(q, 2.0)], &[-1, 0])
+            .unwrap()
+            .with_opacity(vec![tube_alpha; 2])
+            .unwrap();
+        WithVolume::new(Scene::build(&set), m, true, Vec::new()).unwrap()
+    }
+
+    #[test]
+    fn shadow_transmittance_is_the_product_of_surfaces_and_medium() {
+        // Along x through the tube (its two walls) and 40 mm of medium; beside it, medium only.
+        let through = Ray::new(Vec3::new(-30.0, 0.0, 0.5), Vec3::X);
+        let beside = Ray::new(Vec3::new(-30.0, 0.0, 5.0), Vec3::X);
+        let medium_tr = |alpha: f32| (1.0 - alpha as f64).powi(40);
+        for mode in [SurfaceMode::Sweep, SurfaceMode::Csg] {
+            for (tube_alpha, alpha) in [(0.3f32, 0.02f32), (0.6, 0.01), (1.0, 0.02), (0.3, 0.0)] {
+                let s = scene(alpha, tube_alpha);
+                let walls = ((1.0 - tube_alpha) as f64).powi(2);
+                let got = transmittance(&s, &through, 0.0, 60.0, mode, 1.0) as f64;
+                let want = walls * medium_tr(alpha);
+                assert!(
+                    (got - want).abs() <= 1e-3 * want + 1e-7,
+                    "{mode:?} tube {tube_alpha} medium {alpha}: {got} vs {want}"
+                );
+                let got = transmittance(&s, &beside, 0.0, 60.0, mode, 1.0) as f64;
+                let want = medium_tr(alpha);
+                assert!(
+                    (got - want).abs() <= 1e-3 * want,
+                    "{mode:?} beside: {got} vs {want}"
+                );
+                // A segment that ends before the medium sees neither.
+                assert_eq!(transmittance(&s, &through, 0.0, 5.0, mode, 1.0), 1.0);
+            }
+            // Each factor above the floor, their product below it: 0 in sweep mode only.
+            let s = scene(0.07, 0.9);
+            let want = 0.01 * medium_tr(0.07);
+            assert!(want < T_MIN as f64 && medium_tr(0.07) > T_MIN as f64);
+            let got = transmittance(&s, &through, 0.0, 60.0, mode, 1.0) as f64;
+            match mode {
+                SurfaceMode::Sweep => assert_eq!(got, 0.0),
+                _ => assert!((got - want).abs() <= 1e-3 * want, "{got} vs {want}"),
+            }
+        }
+    }
+}
