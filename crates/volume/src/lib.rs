@@ -22,8 +22,11 @@
 //! the volume coloured by it (`slice.rs`). The scene crate composes both with any scene.
 #![deny(missing_docs)]
 
-mod cells;
+#[macro_use]
 mod grid;
+mod cells;
+#[cfg(target_arch = "x86_64")]
+mod lanes;
 mod march;
 mod medium;
 mod sample;
