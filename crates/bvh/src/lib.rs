@@ -37,6 +37,7 @@
 
 mod build;
 mod collapse;
+mod join;
 mod node;
 mod ordered;
 mod simd;
@@ -44,6 +45,7 @@ mod traverse;
 mod validate;
 
 use gtubes_math::{Aabb, Ray, Store};
+pub use join::TopTree;
 pub use node::{Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
 pub use ordered::{Cull, OrderedScratch};
 

@@ -21,7 +21,7 @@ pub const MAX_LEAF: u32 = 8;
 /// Code of an unused child slot.
 pub(crate) const EMPTY: u32 = u32::MAX;
 
-const LEAF_BIT: u32 = 1 << 31;
+pub(crate) const LEAF_BIT: u32 = 1 << 31;
 const FIRST_MASK: u32 = (1 << 28) - 1;
 
 /// Plane index of `min_x` in [`Node4::planes`]; `max_x` is `+1`, then y, then z.

@@ -36,7 +36,7 @@ pub const SCENE_MAGIC: &[u8; 8] = b"GTSCENE\0";
 pub const SCENE_VERSION: u32 = 1;
 
 /// Section starts are multiples of this.
-const ALIGN: usize = 64;
+pub(crate) const ALIGN: usize = 64;
 /// Bytes of the fixed header before the section table.
 const FIXED: usize = 112;
 /// Bytes of one section-table entry.
@@ -52,7 +52,7 @@ pub struct SceneFileError {
     pub problem: String,
 }
 
-fn err(path: &Path, problem: impl Into<String>) -> SceneFileError {
+pub(crate) fn err(path: &Path, problem: impl Into<String>) -> SceneFileError {
     SceneFileError {
         path: path.to_path_buf(),
         problem: problem.into(),
@@ -72,7 +72,7 @@ pub struct SceneExtras {
 
 /// The sections, in file order. Every file has all of them (empty ones with count 0).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum Kind {
+pub(crate) enum Kind {
     Spheres = 1,
     Parent = 2,
     Colors = 3,
@@ -84,7 +84,7 @@ enum Kind {
     Outline = 9,
 }
 
-const KINDS: [Kind; 9] = [
+pub(crate) const KINDS: [Kind; 9] = [
     Kind::Spheres,
     Kind::Parent,
     Kind::Colors,
@@ -113,15 +113,15 @@ impl Kind {
 }
 
 /// Element type codes of the section table.
-const T_U8: u32 = 1;
-const T_U16: u32 = 2;
-const T_U32: u32 = 3;
-const T_RGBA8: u32 = 4;
-const T_SPHERE: u32 = 5;
-const T_NODE4: u32 = 6;
-const T_NODE8: u32 = 7;
+pub(crate) const T_U8: u32 = 1;
+pub(crate) const T_U16: u32 = 2;
+pub(crate) const T_U32: u32 = 3;
+pub(crate) const T_RGBA8: u32 = 4;
+pub(crate) const T_SPHERE: u32 = 5;
+pub(crate) const T_NODE4: u32 = 6;
+pub(crate) const T_NODE8: u32 = 7;
 
-fn elem_size(t: u32) -> usize {
+pub(crate) fn elem_size(t: u32) -> usize {
     match t {
         T_U8 => 1,
         T_U16 => 2,
@@ -136,13 +136,13 @@ fn elem_size(t: u32) -> usize {
 
 /// One entry of the section table.
 #[derive(Clone, Copy, Debug)]
-struct Section {
-    kind: u32,
-    elem: u32,
-    offset: u64,
-    length: u64,
-    count: u64,
-    crc: u32,
+pub(crate) struct Section {
+    pub(crate) kind: u32,
+    pub(crate) elem: u32,
+    pub(crate) offset: u64,
+    pub(crate) length: u64,
+    pub(crate) count: u64,
+    pub(crate) crc: u32,
 }
 
 fn put_u32(b: &mut Vec<u8>, v: u32) {
@@ -164,18 +164,73 @@ fn get_f32(b: &[u8], at: usize) -> f32 {
     f32::from_le_bytes(b[at..at + 4].try_into().expect("4 bytes"))
 }
 
-fn header_len() -> usize {
+pub(crate) fn header_len() -> usize {
     FIXED + ENTRY * KINDS.len() + 4
 }
 
-fn align_up(v: usize) -> usize {
+pub(crate) fn align_up(v: usize) -> usize {
     v.div_ceil(ALIGN) * ALIGN
 }
 
 /// The view of a slice of plain values as bytes.
-fn bytes_of<T: Plain>(v: &[T]) -> &[u8] {
+pub(crate) fn bytes_of<T: Plain>(v: &[T]) -> &[u8] {
     // SAFETY: `T: Plain` has no padding, so every byte is initialised.
     unsafe { std::slice::from_raw_parts(v.as_ptr() as *const u8, std::mem::size_of_val(v)) }
+}
+
+/// The scalars of the fixed header.
+pub(crate) struct HeaderFields {
+    pub(crate) file_len: u64,
+    pub(crate) points: u64,
+    pub(crate) links: u64,
+    pub(crate) slots: u64,
+    pub(crate) width: u32,
+    pub(crate) uniform_material: u16,
+    pub(crate) material_count: u32,
+    pub(crate) bounds: Aabb,
+    pub(crate) default_color: [f32; 3],
+}
+
+/// The header bytes (fixed part, section table in [`KINDS`] order, CRC-32 of both).
+pub(crate) fn encode_header(f: &HeaderFields, sections: &[Section]) -> Vec<u8> {
+    debug_assert_eq!(sections.len(), KINDS.len());
+    let b = f.bounds;
+    let mut h = Vec::with_capacity(header_len());
+    h.extend_from_slice(SCENE_MAGIC);
+    put_u32(&mut h, SCENE_VERSION);
+    put_u32(&mut h, header_len() as u32);
+    put_u32(&mut h, KINDS.len() as u32);
+    put_u32(&mut h, 0);
+    put_u64(&mut h, f.file_len);
+    put_u64(&mut h, f.points);
+    put_u64(&mut h, f.links);
+    put_u64(&mut h, f.slots);
+    put_u32(&mut h, f.width);
+    put_u32(&mut h, u32::from(f.uniform_material));
+    put_u32(&mut h, f.material_count);
+    put_u32(&mut h, 0);
+    for v in [b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z] {
+        put_f32(&mut h, v);
+    }
+    for v in f.default_color {
+        put_f32(&mut h, v);
+    }
+    put_u32(&mut h, 0);
+    debug_assert_eq!(h.len(), FIXED);
+    for s in sections {
+        put_u32(&mut h, s.kind);
+        put_u32(&mut h, s.elem);
+        put_u32(&mut h, elem_size(s.elem) as u32);
+        put_u32(&mut h, 0);
+        put_u64(&mut h, s.offset);
+        put_u64(&mut h, s.length);
+        put_u64(&mut h, s.count);
+        put_u32(&mut h, s.crc);
+        put_u32(&mut h, 0);
+    }
+    let hc = gtubes_math::crc32(&h);
+    put_u32(&mut h, hc);
+    h
 }
 
 impl Scene {
@@ -254,42 +309,20 @@ impl Scene {
         let file_len = sections
             .last()
             .map_or(offset, |s| (s.offset + s.length) as usize);
-        let b = self.bounds();
-        let mut h = Vec::with_capacity(header_len());
-        h.extend_from_slice(SCENE_MAGIC);
-        put_u32(&mut h, SCENE_VERSION);
-        put_u32(&mut h, header_len() as u32);
-        put_u32(&mut h, KINDS.len() as u32);
-        put_u32(&mut h, 0);
-        put_u64(&mut h, file_len as u64);
-        put_u64(&mut h, self.spheres.len() as u64);
-        put_u64(&mut h, self.links as u64);
-        put_u64(&mut h, self.bvh.len() as u64);
-        put_u32(&mut h, self.bvh.width() as u32);
-        put_u32(&mut h, u32::from(self.uniform_material));
-        put_u32(&mut h, self.material_count);
-        put_u32(&mut h, 0);
-        for v in [b.min.x, b.min.y, b.min.z, b.max.x, b.max.y, b.max.z] {
-            put_f32(&mut h, v);
-        }
-        for v in self.default_color {
-            put_f32(&mut h, v);
-        }
-        put_u32(&mut h, 0);
-        debug_assert_eq!(h.len(), FIXED);
-        for s in &sections {
-            put_u32(&mut h, s.kind);
-            put_u32(&mut h, s.elem);
-            put_u32(&mut h, elem_size(s.elem) as u32);
-            put_u32(&mut h, 0);
-            put_u64(&mut h, s.offset);
-            put_u64(&mut h, s.length);
-            put_u64(&mut h, s.count);
-            put_u32(&mut h, s.crc);
-            put_u32(&mut h, 0);
-        }
-        let hc = gtubes_math::crc32(&h);
-        put_u32(&mut h, hc);
+        let h = encode_header(
+            &HeaderFields {
+                file_len: file_len as u64,
+                points: self.spheres.len() as u64,
+                links: self.links as u64,
+                slots: self.bvh.len() as u64,
+                width: self.bvh.width() as u32,
+                uniform_material: self.uniform_material,
+                material_count: self.material_count,
+                bounds: self.bounds(),
+                default_color: self.default_color,
+            },
+            &sections,
+        );
         let tmp = temp_path(path);
         let write = || -> std::io::Result<()> {
             let mut f = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
@@ -430,7 +463,7 @@ pub fn verify_scene_file(path: &Path) -> Result<(), SceneFileError> {
     Scene::open(path).map(|_| ())
 }
 
-fn temp_path(path: &Path) -> PathBuf {
+pub(crate) fn temp_path(path: &Path) -> PathBuf {
     let mut name = path.file_name().unwrap_or_default().to_os_string();
     name.push(format!(".tmp{}", std::process::id()));
     path.with_file_name(name)

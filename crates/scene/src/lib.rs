@@ -21,6 +21,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod bucketed;
 mod file;
 mod leaf;
 mod memory;
@@ -28,6 +29,7 @@ mod surfaces;
 mod traceable;
 mod with_volume;
 
+pub use bucketed::{BucketedBuild, BuildStage, LinkInput};
 pub use file::{
     is_scene_file, verify_scene_file, SceneExtras, SceneFileError, SCENE_MAGIC, SCENE_VERSION,
 };
