@@ -4,8 +4,17 @@
 use anyhow::Result;
 use std::time::Instant;
 
+use gtubes_scene::BuildStage;
+use gtubes_tubes::NO_PARENT;
+
 use crate::flags::BuildArgs;
 use crate::{job, rusage};
+
+/// Inputs of more links than this are built in buckets unless `--in-memory` says otherwise:
+/// the in-memory build's ~90 B per link would pass 1 GiB over the finished scene's ~34.
+const AUTO_BUCKETED: usize = 8 << 20;
+/// Links per bucket by default: one bucket's build then needs ~400 MB.
+const BUCKET_LINKS: usize = 4 << 20;
 
 pub fn run(a: &BuildArgs) -> Result<()> {
     let ext = a.output.extension().and_then(|e| e.to_str());
@@ -29,7 +38,58 @@ pub fn run(a: &BuildArgs) -> Result<()> {
     }
     let input = req.load(&job::Stderr)?;
     let file = super::info::file_info(&a.input, &req)?;
+    let links = input
+        .tubes
+        .parent()
+        .iter()
+        .filter(|&&p| p != NO_PARENT)
+        .count();
+    let bucket_links = match (a.bucket_links, a.in_memory) {
+        (Some(b), _) => Some(b as usize),
+        (None, false) if links > AUTO_BUCKETED => Some(BUCKET_LINKS),
+        _ => None,
+    };
+    let opts = gtubes_scene::SceneOptions::default();
     let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+    if let Some(bucket) = bucket_links {
+        let bar = crate::progress::Bar::new("scanning", 1);
+        let progress = |stage: BuildStage, done: u64, total: u64| {
+            let msg = match stage {
+                BuildStage::Scan => "scanning the links",
+                BuildStage::Build => "building the buckets",
+                BuildStage::Link => "linking predecessors",
+            };
+            bar.set(msg, done, total);
+        };
+        let built = job::with_threads(a.threads, || {
+            gtubes_request::prebuilt::build_bucketed(
+                &a.output,
+                &a.input,
+                &input.tubes,
+                file.as_ref(),
+                &opts,
+                bucket,
+                &progress,
+            )
+        })??;
+        drop(bar);
+        let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
+        let size = std::fs::metadata(&a.output).map_or(0, |m| m.len());
+        eprintln!(
+            "gtubes: wrote {} ({} points, {} links, {:.1} MB, {:.2} B/link geometry + BVH, {} \
+             buckets of at most {} links): load {:.2} s, build and write {build_s:.2} s (cpu \
+             {build_cpu:.2} s)",
+            a.output.display(),
+            built.points,
+            built.memory.links,
+            size as f64 / 1e6,
+            built.memory.bytes_per_link(),
+            built.buckets,
+            built.largest_bucket,
+            input.load_s,
+        );
+        return Ok(());
+    }
     let scene = job::with_threads(a.threads, || job::build_scene(&input.tubes))?;
     let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
     let t1 = Instant::now();
@@ -39,7 +99,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
         &input.tubes,
         file.as_ref(),
         &scene,
-        &gtubes_scene::SceneOptions::default(),
+        &opts,
     )?;
     let size = std::fs::metadata(&a.output).map_or(0, |m| m.len());
     let mem = scene.memory();

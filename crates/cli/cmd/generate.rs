@@ -127,10 +127,79 @@ pub fn assemble(a: &AssembleArgs) -> Result<()> {
         Some(s) => bail!("--box {s}: must be a positive size"),
         None => gtubes_gen::density_box(loaded.iter().map(|l| &l.tubes), a.count, a.density),
     };
+    let native = a
+        .output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gtubes"));
+    if native {
+        return assemble_to_file(a, &bases, side, t0);
+    }
     let out = gtubes_gen::assemble_typed(&bases, a.count, side, a.seed)?;
     let loaded = Loaded {
         point_type: out.point_type,
         ..Loaded::from_tubes(out.tubes)
     };
     save(&a.output, &loaded, t0)
+}
+
+/// Points per piece of a streamed assembly (~64 MB of arrays).
+const PIECE_POINTS: usize = 2 << 20;
+
+/// `assemble` to `.gtubes`: streamed piece by piece into the file (`gtubes_formats::NativeStream`),
+/// so memory is one piece whatever `--count` is; the file is that `save` would write.
+fn assemble_to_file(
+    a: &AssembleArgs,
+    bases: &[gtubes_gen::Base],
+    side: f32,
+    t0: Instant,
+) -> Result<()> {
+    use gtubes_formats::{NativeStream, StreamLayout, StreamPiece};
+    let out: std::cell::RefCell<Option<NativeStream>> = Default::default();
+    let bar = crate::progress::Bar::new("assembling", 1);
+    let (mut done, total) = (0u64, std::cell::Cell::new(1u64));
+    let plan = gtubes_gen::assemble_stream::<anyhow::Error>(
+        bases,
+        a.count,
+        side,
+        a.seed,
+        PIECE_POINTS,
+        |p| {
+            *out.borrow_mut() = Some(NativeStream::create(
+                &a.output,
+                StreamLayout {
+                    points: p.points,
+                    lines: p.roots,
+                    colors: p.colors,
+                    point_type: p.point_type,
+                },
+            )?);
+            total.set(p.points.max(1));
+            bar.set("assembling", 0, total.get());
+            Ok(())
+        },
+        |p| {
+            let mut s = out.borrow_mut();
+            s.as_mut().expect("started").push(&StreamPiece {
+                spheres: p.points,
+                parent: p.parent,
+                colors: p.colors,
+                point_type: p.point_type,
+                roots: p.roots,
+            })?;
+            done += p.points.len() as u64;
+            bar.set("assembling", done, total.get());
+            Ok(())
+        },
+    )?;
+    out.take().expect("started").finish()?;
+    drop(bar);
+    eprintln!(
+        "gtubes: wrote {} ({} points, {} links, {} lines) in {:.2} s",
+        a.output.display(),
+        plan.points,
+        plan.points - plan.roots,
+        plan.roots,
+        t0.elapsed().as_secs_f64()
+    );
+    Ok(())
 }

@@ -202,6 +202,14 @@ pub struct BuildArgs {
     /// Worker threads for the BVH build (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Build in buckets of at most N links, one at a time, writing each into the file
+    /// (bounded memory: the input, 4 B per point and one bucket's build). Default: buckets of
+    /// 4M links for inputs above 8M links, the in-memory build below.
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "in_memory")]
+    pub bucket_links: Option<u64>,
+    /// Build in memory whatever the size (~90 B per link at the peak).
+    #[arg(long)]
+    pub in_memory: bool,
     /// Flags typed on the command line (filled in by `main`).
     #[arg(skip)]
     pub explicit: Explicit,

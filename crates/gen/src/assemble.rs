@@ -106,6 +106,157 @@ pub fn assemble_typed(
     box_size: f32,
     seed: u64,
 ) -> Result<Assembly, GenError> {
+    let (copies, total) = placements(bases, count, box_size, seed)?;
+    let n = check_points(total)?;
+    let (with_colors, with_types) = attributes(bases);
+    // One exact allocation per array, split into per-copy slices, filled in parallel.
+    let mut points = vec![Sphere::default(); n];
+    let mut parent = vec![0u32; n];
+    let mut colors = vec![[0f32; 3]; if with_colors { n } else { 0 }];
+    let mut types = vec![0i32; if with_types { n } else { 0 }];
+    fill(
+        bases,
+        &copies,
+        0,
+        &mut points,
+        &mut parent,
+        &mut colors,
+        &mut types,
+    );
+    Ok(Assembly {
+        tubes: tubes_valid_by_construction(points, parent, colors),
+        point_type: types,
+        copies,
+    })
+}
+
+/// One piece of a streamed assembly ([`assemble_stream`]): the points of consecutive copies,
+/// predecessors and roots as indices into the whole assembly.
+#[derive(Debug)]
+pub struct AssemblyPiece<'a> {
+    /// Spheres.
+    pub points: &'a [Sphere],
+    /// Predecessors (assembly-wide indices) or [`NO_PARENT`].
+    pub parent: &'a [u32],
+    /// Colours, when every base has them, else empty.
+    pub colors: &'a [[f32; 3]],
+    /// SWC types, when every base has them, else empty.
+    pub point_type: &'a [i32],
+    /// Assembly-wide indices of the roots among these points.
+    pub roots: &'a [u32],
+}
+
+/// What [`assemble_stream`] will produce, known before the first piece.
+#[derive(Clone, Debug)]
+pub struct StreamPlan {
+    /// Points in all.
+    pub points: u64,
+    /// Roots (lines) in all.
+    pub roots: u64,
+    /// Whether the pieces carry colours and types.
+    pub colors: bool,
+    /// Whether the pieces carry SWC types.
+    pub point_type: bool,
+    /// One entry per copy, in point order.
+    pub copies: Vec<Placement>,
+}
+
+/// [`assemble_typed`] without holding the assembly: `start` learns the totals, then `piece` is
+/// given the copies in order, about `piece_points` points at a time (whole copies), each piece
+/// filled in parallel; memory is one piece. The points are those [`assemble_typed`] makes, in
+/// the same order. An error from either callback stops the assembly and is returned.
+pub fn assemble_stream<E: From<GenError>>(
+    bases: &[Base],
+    count: usize,
+    box_size: f32,
+    seed: u64,
+    piece_points: usize,
+    start: impl FnOnce(&StreamPlan) -> Result<(), E>,
+    mut piece: impl FnMut(&AssemblyPiece<'_>) -> Result<(), E>,
+) -> Result<StreamPlan, E> {
+    let (copies, total) = placements(bases, count, box_size, seed)?;
+    check_points(total)?;
+    let (with_colors, with_types) = attributes(bases);
+    let base_roots: Vec<Vec<u32>> = bases
+        .iter()
+        .map(|b| {
+            (0..b.tubes.len() as u32)
+                .filter(|&i| b.tubes.parent()[i as usize] == NO_PARENT)
+                .collect()
+        })
+        .collect();
+    let roots = copies
+        .iter()
+        .map(|c| base_roots[c.base as usize].len() as u64)
+        .sum();
+    let plan = StreamPlan {
+        points: total,
+        roots,
+        colors: with_colors,
+        point_type: with_types,
+        copies,
+    };
+    start(&plan)?;
+    let copies = &plan.copies;
+    let (mut points, mut parent, mut colors, mut types, mut rts) =
+        (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut c0 = 0;
+    while c0 < copies.len() {
+        let (mut c1, mut m) = (c0, 0usize);
+        while c1 < copies.len() && (c1 == c0 || m < piece_points) {
+            m += bases[copies[c1].base as usize].tubes.len();
+            c1 += 1;
+        }
+        let first = copies[c0].first_point;
+        points.resize(m, Sphere::default());
+        parent.resize(m, 0);
+        colors.resize(if with_colors { m } else { 0 }, [0.0; 3]);
+        types.resize(if with_types { m } else { 0 }, 0);
+        fill(
+            bases,
+            &copies[c0..c1],
+            first,
+            &mut points,
+            &mut parent,
+            &mut colors,
+            &mut types,
+        );
+        rts.clear();
+        for c in &copies[c0..c1] {
+            rts.extend(
+                base_roots[c.base as usize]
+                    .iter()
+                    .map(|&r| r + c.first_point),
+            );
+        }
+        piece(&AssemblyPiece {
+            points: &points,
+            parent: &parent,
+            colors: &colors,
+            point_type: &types,
+            roots: &rts,
+        })?;
+        c0 = c1;
+    }
+    Ok(plan)
+}
+
+/// Whether the assembly carries colours and types (every base has them).
+fn attributes(bases: &[Base]) -> (bool, bool) {
+    (
+        bases.iter().all(|b| !b.tubes.colors().is_empty()),
+        bases.iter().all(|b| !b.point_type.is_empty()),
+    )
+}
+
+/// The checked parameters' placements (O(count), serial; per-copy streams keep them
+/// independent of threads) and the total point count.
+fn placements(
+    bases: &[Base],
+    count: usize,
+    box_size: f32,
+    seed: u64,
+) -> Result<(Vec<Placement>, u64), GenError> {
     if bases.is_empty() {
         return Err(GenError::NoBases);
     }
@@ -128,7 +279,6 @@ pub fn assemble_typed(
     // Refuse early when even the smallest bases overflow, before any O(count) work.
     let min_len = bases.iter().map(|b| b.tubes.len()).min().unwrap_or(0) as u64;
     check_points((count as u64).saturating_mul(min_len))?;
-    // Placements: O(count), serial; per-copy streams keep it independent of threads.
     let anchors: Vec<Vec3> = bases.iter().map(|b| anchor(b.tubes)).collect();
     let mut total = 0u64;
     let copies: Vec<Placement> = (0..count as u64)
@@ -152,19 +302,26 @@ pub fn assemble_typed(
             }
         })
         .collect();
-    let n = check_points(total)?;
-    let with_colors = bases.iter().all(|b| !b.tubes.colors().is_empty());
-    let with_types = bases.iter().all(|b| !b.point_type.is_empty());
-    // One exact allocation per array, split into per-copy slices, filled in parallel.
-    let mut points = vec![Sphere::default(); n];
-    let mut parent = vec![0u32; n];
-    let mut colors = vec![[0f32; 3]; if with_colors { n } else { 0 }];
-    let mut types = vec![0i32; if with_types { n } else { 0 }];
-    let mut work = Vec::with_capacity(count);
+    Ok((copies, total))
+}
+
+/// Writes `copies` (consecutive, the first at assembly point `first`) into the arrays, which
+/// hold exactly their points (colours and types empty when not carried), in parallel.
+fn fill(
+    bases: &[Base],
+    copies: &[Placement],
+    first: u32,
+    points: &mut [Sphere],
+    parent: &mut [u32],
+    colors: &mut [[f32; 3]],
+    types: &mut [i32],
+) {
+    let (with_colors, with_types) = (!colors.is_empty(), !types.is_empty());
+    let mut work = Vec::with_capacity(copies.len());
     {
-        let (mut p, mut q) = (points.as_mut_slice(), parent.as_mut_slice());
-        let (mut c, mut t) = (colors.as_mut_slice(), types.as_mut_slice());
-        for copy in &copies {
+        let (mut p, mut q, mut c, mut t) = (points, parent, colors, types);
+        for copy in copies {
+            debug_assert!(copy.first_point >= first);
             let len = bases[copy.base as usize].tubes.len();
             let (p0, p1) = std::mem::take(&mut p).split_at_mut(len);
             let (q0, q1) = std::mem::take(&mut q).split_at_mut(len);
@@ -194,11 +351,6 @@ pub fn assemble_typed(
         });
         ty.copy_from_slice(if ty.is_empty() { &[] } else { base.point_type });
     });
-    Ok(Assembly {
-        tubes: tubes_valid_by_construction(points, parent, colors),
-        point_type: types,
-        copies,
-    })
 }
 
 /// Box side that keeps the density of `count` copies constant (module notes):

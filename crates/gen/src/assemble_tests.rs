@@ -187,3 +187,70 @@ fn errors() {
     ));
     assert!(assemble(&[b], 0, 1.0, 1).unwrap().is_empty());
 }
+
+/// The streamed assembly, in pieces of any size, is the held one point for point, with the
+/// roots in order and totals known before the first piece.
+#[test]
+fn streamed_pieces_concatenate_to_the_assembly() {
+    let owned = bases();
+    let bases = as_bases(&owned);
+    let whole = assemble_typed(&bases, 25, 1500.0, 9).unwrap();
+    let roots: Vec<u32> = (0..whole.tubes.len() as u32)
+        .filter(|&i| whole.tubes.parent()[i as usize] == NO_PARENT)
+        .collect();
+    for piece_points in [1, 1000, 1 << 20] {
+        let (mut pts, mut par, mut col, mut ty, mut rts) =
+            (Vec::new(), Vec::new(), Vec::new(), Vec::new(), Vec::new());
+        let mut pieces = 0;
+        let mut planned = None;
+        let plan = assemble_stream::<GenError>(
+            &bases,
+            25,
+            1500.0,
+            9,
+            piece_points,
+            |p| {
+                planned = Some((p.points, p.roots));
+                Ok(())
+            },
+            |p| {
+                pieces += 1;
+                assert_eq!(p.parent.len(), p.points.len());
+                pts.extend_from_slice(p.points);
+                par.extend_from_slice(p.parent);
+                col.extend_from_slice(p.colors);
+                ty.extend_from_slice(p.point_type);
+                rts.extend_from_slice(p.roots);
+                Ok(())
+            },
+        )
+        .unwrap();
+        assert_eq!(
+            planned,
+            Some((whole.tubes.len() as u64, roots.len() as u64))
+        );
+        assert_eq!(plan.copies, whole.copies);
+        assert_eq!(pts, whole.tubes.points());
+        assert_eq!(par, whole.tubes.parent());
+        assert_eq!(col, whole.tubes.colors());
+        assert_eq!(ty, whole.point_type);
+        assert_eq!(rts, roots);
+        match piece_points {
+            1 => assert_eq!(pieces, 25, "one copy a piece"),
+            1000 => assert!((2..=25).contains(&pieces), "{pieces} pieces"),
+            _ => assert_eq!(pieces, 1, "all in one piece"),
+        }
+    }
+    // A failing sink stops the stream with its error.
+    let e = assemble_stream::<GenError>(
+        &bases,
+        5,
+        10.0,
+        1,
+        1,
+        |_| Ok(()),
+        |_| Err(GenError::NoBases),
+    )
+    .unwrap_err();
+    assert!(matches!(e, GenError::NoBases));
+}

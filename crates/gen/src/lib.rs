@@ -29,7 +29,10 @@ mod neuron;
 mod rng;
 mod shapes;
 
-pub use assemble::{assemble, assemble_typed, density_box, Assembly, Base, Placement};
+pub use assemble::{
+    assemble, assemble_stream, assemble_typed, density_box, Assembly, AssemblyPiece, Base,
+    Placement, StreamPlan,
+};
 pub use bundle::{dti_bundle, BundleParams};
 pub use error::GenError;
 pub use flow::{flow_lines, flow_lines_in, Field, FlowParams, RadiusRule};

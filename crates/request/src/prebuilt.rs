@@ -54,32 +54,95 @@ pub fn save(
     scene: &Scene,
     opts: &gtubes_scene::SceneOptions,
 ) -> Result<(), RequestError> {
-    let mut info = crate::info::summary(input, tubes, &scene.memory());
+    let extras = extras(
+        input,
+        tubes,
+        file,
+        &scene.memory(),
+        opts,
+        scene.bvh_width(),
+        scene.bvh_nodes(),
+        None,
+    );
+    scene
+        .save(path, &extras)
+        .map_err(|e| RequestError::Invalid(e.to_string()))
+}
+
+/// [`save`] with the bounded-memory build (`gtubes_scene::Scene::build_bucketed`): the scene
+/// of `tubes` built bucket by bucket, at most `bucket_links` links a bucket, straight into
+/// `path`; `progress` hears of each step. The metadata is that of [`save`] plus the bucket
+/// count.
+#[allow(clippy::too_many_arguments)]
+pub fn build_bucketed(
+    path: &Path,
+    input: &str,
+    tubes: &TubeSet,
+    file: Option<&FileInfo>,
+    opts: &gtubes_scene::SceneOptions,
+    bucket_links: usize,
+    progress: &(dyn Fn(gtubes_scene::BuildStage, u64, u64) + Sync),
+) -> Result<gtubes_scene::BucketedBuild, RequestError> {
+    Scene::build_bucketed(
+        &tubes.into(),
+        opts,
+        bucket_links,
+        path,
+        |b| {
+            extras(
+                input,
+                tubes,
+                file,
+                &b.memory,
+                opts,
+                b.width,
+                b.nodes,
+                Some(b.buckets),
+            )
+        },
+        progress,
+    )
+    .map_err(|e| RequestError::Invalid(e.to_string()))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn extras(
+    input: &str,
+    tubes: &TubeSet,
+    file: Option<&FileInfo>,
+    memory: &gtubes_scene::MemoryReport,
+    opts: &gtubes_scene::SceneOptions,
+    width: usize,
+    nodes: usize,
+    buckets: Option<usize>,
+) -> SceneExtras {
+    let mut info = crate::info::summary(input, tubes, memory);
     if let Some(f) = file {
         f.add_to(&mut info);
     }
     let build = &opts.bvh;
+    let mut build = json!({
+        "max_leaf": build.max_leaf, "traversal_cost": build.traversal_cost,
+        "bins": build.bins, "width": width, "nodes": nodes,
+    });
+    if let Some(b) = buckets {
+        build["buckets"] = json!(b);
+    }
     let meta = json!({
         "format": "gtscene",
         "source": input,
         "info": info,
-        "build": {
-            "max_leaf": build.max_leaf, "traversal_cost": build.traversal_cost,
-            "bins": build.bins, "width": scene.bvh_width(), "nodes": scene.bvh_nodes(),
-        },
+        "build": build,
         "centroid": crate::camera::centroid(tubes),
     });
     let outline = Fit::outline(tubes.points())
         .into_iter()
         .map(|(c, r)| Sphere::new(Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32), r as f32))
         .collect();
-    let extras = SceneExtras {
+    SceneExtras {
         meta: serde_json::to_vec(&meta).expect("JSON of plain values"),
         outline,
-    };
-    scene
-        .save(path, &extras)
-        .map_err(|e| RequestError::Invalid(e.to_string()))
+    }
 }
 
 /// Opens a `.gtscene` (memory-mapped: no parse, no build; see `gtubes_scene::Scene::open`

@@ -50,7 +50,7 @@ use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
 
 use gtubes_bvh::{Bvh, TopTree, MAX_PRIMITIVES};
-use gtubes_math::{Aabb, Sphere, Vec3};
+use gtubes_math::{Aabb, Sphere};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 use rayon::prelude::*;
 
@@ -688,6 +688,7 @@ fn build(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use gtubes_math::Vec3;
 
     #[test]
     fn spread_interleaves() {

@@ -24,9 +24,11 @@
 
 pub(crate) mod map;
 pub(crate) mod read;
+pub(crate) mod stream;
 pub(crate) mod write;
 
 pub use read::{parse_native, reseal_native};
+pub use stream::{NativeStream, StreamLayout, StreamPiece};
 
 /// The first 8 bytes of a `.gtubes` file: a high byte (catches 7-bit transfers), the name,
 /// and a newline (catches newline conversion), as PNG's signature does.

@@ -395,7 +395,7 @@ fn streamline_warnings(out: Out, ext: &str, data: &Loaded, w: &mut Vec<String>) 
 }
 
 /// `DIR/.NAME.PID.tmp` next to `path`, so the final rename stays on one file system.
-fn temp_path(path: &Path) -> PathBuf {
+pub(crate) fn temp_path(path: &Path) -> PathBuf {
     let file = path
         .file_name()
         .map_or("out".into(), |f| f.to_string_lossy());

@@ -1,0 +1,106 @@
+#!/usr/bin/env python3
+"""The stress test of issue #16: a neuron assembly of N links generated, built and rendered.
+
+    python3 benchsuite/billion.py [--links 1e9] [--dir /tmp/billion] [--frames 3] [--keep]
+
+1. `gtubes assemble BASE --count C -o DIR/assembly.gtubes` (streamed to the file; C copies of the
+   base neuron, C = links / base links, rounded up);
+2. `gtubes build DIR/assembly.gtubes -o DIR/assembly.gtscene` (bucketed above 8M links;
+   `--bucket-links` forces it);
+3. `gtubes bench DIR/assembly.gtscene` at 2400x600 and 1024x1024 with the ray caster and scivis.
+
+Each step runs under `/usr/bin/time -v` for its wall time, CPU seconds and peak RSS. Prints one
+JSON object (also appended to benchsuite/runs/billion-<date>.jsonl) and a Markdown row:
+links, disk size of both files, assemble and build wall / CPU / peak RSS, load time, and per
+frame CPU seconds and Mrays per CPU second. The files are deleted at the end unless --keep
+(they are 20 B and ~34 B per link: 1e9 links is ~54 GB; the f32 scene of a billion links does
+not fit this machine's 24 GiB, the compact layout is for that).
+"""
+import argparse, json, math, os, re, subprocess, sys, time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+GT = os.environ.get("GTUBES", os.path.join(os.environ.get("CARGO_TARGET_DIR", ROOT + "/target"), "release/gtubes"))
+BASE = "/work/shared/data/swc/snudda_fs_DR-rat-Mar-13-08-1-536-R-cor-rep.swc"
+
+
+def timed(cmd):
+    """Runs cmd under /usr/bin/time -v: (stdout, wall s, cpu s, peak RSS bytes)."""
+    t0 = time.time()
+    p = subprocess.run(["/usr/bin/time", "-v"] + cmd, capture_output=True, text=True)
+    wall = time.time() - t0
+    if p.returncode != 0:
+        sys.exit(f"failed ({p.returncode}): {' '.join(cmd)}\n{p.stderr[-3000:]}")
+    f = lambda key: float(re.search(re.escape(key) + r":\s*([\d.]+)", p.stderr).group(1))
+    cpu = f("User time (seconds)") + f("System time (seconds)")
+    rss = int(f("Maximum resident set size (kbytes)")) * 1024
+    return p.stdout, wall, cpu, rss
+
+
+def base_links(base):
+    out = subprocess.run([GT, "info", base, "--json"], capture_output=True, text=True, check=True).stdout
+    return json.loads(out)["links"]
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--links", type=float, default=1e9, help="links to generate (default 1e9)")
+    ap.add_argument("--base", default=BASE, help="base neuron (SWC)")
+    ap.add_argument("--dir", default="/tmp/billion")
+    ap.add_argument("--frames", type=int, default=3)
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--bucket-links", type=int, help="force the bucketed build with this bucket size")
+    ap.add_argument("--keep", action="store_true", help="keep the generated files")
+    a = ap.parse_args()
+    os.makedirs(a.dir, exist_ok=True)
+    tubes, scene = os.path.join(a.dir, "assembly.gtubes"), os.path.join(a.dir, "assembly.gtscene")
+    per = base_links(a.base)
+    count = max(1, math.ceil(a.links / per))
+    r = {"links_asked": a.links, "base": os.path.basename(a.base), "base_links": per, "copies": count}
+    try:
+        _, r["assemble_s"], r["assemble_cpu_s"], r["assemble_rss"] = timed(
+            [GT, "assemble", a.base, "--count", str(count), "--seed", "1", "-o", tubes])
+        r["gtubes_bytes"] = os.path.getsize(tubes)
+        build = [GT, "build", tubes, "-o", scene, "--threads", str(a.threads)]
+        if a.bucket_links:
+            build += ["--bucket-links", str(a.bucket_links)]
+        _, r["build_s"], r["build_cpu_s"], r["build_rss"] = timed(build)
+        r["gtscene_bytes"] = os.path.getsize(scene)
+        os.remove(tubes)  # disk: the bench reads the scene only
+        for size in ["2400x600", "1024x1024"]:
+            for renderer in ["raycast", "scivis"]:
+                out, wall, cpu, rss = timed([GT, "bench", scene, "--size", size, "--renderer", renderer,
+                                             "--spp", "1", "--frames", str(a.frames),
+                                             "--threads", str(a.threads), "--json"])
+                v = json.loads([l for l in out.splitlines() if l.startswith("{")][-1])
+                key = f"{renderer}_{size}"
+                r[key] = {"cpu_s_per_frame": v["cpu_s"], "frame_s": v["frame_s"],
+                          "mrays_per_cpu_s": v["mrays_cpu"], "load_s": v["load_s"],
+                          "peak_rss": rss, "hits": v["hits"]}
+                r.setdefault("links", v["links"])
+                r.setdefault("bytes_per_link", v["bytes_per_link"])
+                r["load_s"] = min(r.get("load_s", 1e9), v["load_s"])
+                print(f"{key}: {v['cpu_s']:.3f} CPU s/frame, {v['mrays_cpu']:.2f} Mrays/CPU s", file=sys.stderr)
+    finally:
+        if not a.keep:
+            for f in (tubes, scene):
+                if os.path.exists(f):
+                    os.remove(f)
+    os.makedirs(os.path.join(ROOT, "benchsuite", "runs"), exist_ok=True)
+    with open(os.path.join(ROOT, "benchsuite", "runs", time.strftime("billion-%Y-%m-%d.jsonl")), "a") as log:
+        log.write(json.dumps(r) + "\n")
+    print(json.dumps(r, indent=1))
+    gb = lambda b: f"{b / 1e9:.2f} GB"
+    cell = lambda k: f"{r[k]['cpu_s_per_frame']:.2f} s / {r[k]['mrays_per_cpu_s']:.2f}"
+    print("\n| links | .gtubes | .gtscene | assemble wall / CPU / RSS | build wall / CPU / RSS | "
+          "load | raycast 2400×600 | scivis 2400×600 | raycast 1024² | scivis 1024² |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    print(f"| {r['links']:,} | {gb(r['gtubes_bytes'])} | {gb(r['gtscene_bytes'])} | "
+          f"{r['assemble_s']:.0f} s / {r['assemble_cpu_s']:.0f} s / {gb(r['assemble_rss'])} | "
+          f"{r['build_s']:.0f} s / {r['build_cpu_s']:.0f} s / {gb(r['build_rss'])} | {r['load_s']:.2f} s | "
+          f"{cell('raycast_2400x600')} | {cell('scivis_2400x600')} | {cell('raycast_1024x1024')} | "
+          f"{cell('scivis_1024x1024')} |")
+    print("(frame cells: CPU s per frame / Mrays per CPU s)")
+
+
+if __name__ == "__main__":
+    main()

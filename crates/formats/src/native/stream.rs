@@ -1,0 +1,382 @@
+//! Writing `.gtubes` piece by piece ([`NativeStream`]): for data too large to hold (a
+//! billion-link assembly). The counts are given up front, so the layout (every array's offset)
+//! is fixed before the first byte; each [`NativeStream::push`] appends the next points to
+//! every array at its own cursor with positional writes, each array's CRC-32 runs along, and
+//! [`NativeStream::finish`] writes the header and TOC (with the CRCs) last, syncs, and renames
+//! the temporary file over the target. Dropped unfinished (an error, a panic), it removes the
+//! temporary file: the target is never half-written. The file is byte for byte what
+//! [`crate::save`] writes for the same data.
+
+use std::fs::File;
+use std::os::unix::fs::FileExt;
+use std::path::{Path, PathBuf};
+
+use gtubes_math::Sphere;
+
+use super::write::{put32, put64};
+use super::{
+    align_up, ent, hdr, Dtype, COLORS, ENTRY_LEN, HEADER_LEN, LINES, MAJOR, MINOR, NATIVE_MAGIC,
+    PARENT, POINT_TYPE, SPHERES,
+};
+use crate::{ErrorKind, FormatError, Location};
+
+/// What a streamed `.gtubes` holds: its counts and which optional arrays.
+#[derive(Clone, Copy, Debug)]
+pub struct StreamLayout {
+    /// Points in all.
+    pub points: u64,
+    /// Lines (roots) in all.
+    pub lines: u64,
+    /// A `colors` array (f32 × 3 per point).
+    pub colors: bool,
+    /// A `point_type` array (i32 per point).
+    pub point_type: bool,
+}
+
+struct Array {
+    name: &'static str,
+    dtype: Dtype,
+    components: u32,
+    count: u64,
+    per_line: bool,
+    offset: u64,
+    at: u64,
+    crc: crc32fast::Hasher,
+}
+
+impl Array {
+    fn len(&self) -> u64 {
+        self.count * self.components as u64 * self.dtype.size()
+    }
+}
+
+/// A `.gtubes` being written in pieces (module docs).
+pub struct NativeStream {
+    path: PathBuf,
+    tmp: PathBuf,
+    file: File,
+    arrays: Vec<Array>,
+    layout: StreamLayout,
+    buf: Vec<u8>,
+    done: bool,
+}
+
+/// The points of one [`NativeStream::push`]: the next points of the file, predecessors and
+/// roots as indices into the whole file.
+#[derive(Clone, Copy, Debug)]
+pub struct StreamPiece<'a> {
+    /// Spheres.
+    pub spheres: &'a [Sphere],
+    /// Predecessor of each point (file-wide index) or `u32::MAX`.
+    pub parent: &'a [u32],
+    /// One colour per point when the layout has colours, else empty.
+    pub colors: &'a [[f32; 3]],
+    /// One SWC type per point when the layout has types, else empty.
+    pub point_type: &'a [i32],
+    /// The file-wide indices of the roots among these points, in order.
+    pub roots: &'a [u32],
+}
+
+impl NativeStream {
+    /// Starts `path` (written as a temporary file beside it until [`NativeStream::finish`]).
+    pub fn create(path: &Path, layout: StreamLayout) -> Result<NativeStream, FormatError> {
+        let (p, l) = (layout.points, layout.lines);
+        let mut arrays = vec![
+            (SPHERES, Dtype::F32, 4, p, false),
+            (PARENT, Dtype::U32, 1, p, false),
+            (LINES, Dtype::U32, 1, l, true),
+        ];
+        if layout.point_type {
+            arrays.push((POINT_TYPE, Dtype::I32, 1, p, false));
+        }
+        if layout.colors {
+            arrays.push((COLORS, Dtype::F32, 3, p, false));
+        }
+        let mut at = align_up(HEADER_LEN as u64 + (arrays.len() * ENTRY_LEN) as u64);
+        let arrays = arrays
+            .into_iter()
+            .map(|(name, dtype, components, count, per_line)| {
+                let a = Array {
+                    name,
+                    dtype,
+                    components,
+                    count,
+                    per_line,
+                    offset: at,
+                    at,
+                    crc: crc32fast::Hasher::new(),
+                };
+                at = align_up(at + a.len());
+                a
+            })
+            .collect();
+        let tmp = crate::write::temp_path(path);
+        let file = File::create(&tmp).map_err(|e| FormatError::io(path, e))?;
+        Ok(NativeStream {
+            path: path.to_path_buf(),
+            tmp,
+            file,
+            arrays,
+            layout,
+            buf: Vec::new(),
+            done: false,
+        })
+    }
+
+    fn fail(&self, msg: String) -> FormatError {
+        FormatError::new(
+            self.path.display().to_string(),
+            Location::None,
+            ErrorKind::CannotWrite(msg),
+        )
+    }
+
+    /// Appends the next points (see [`StreamPiece`]); fails when they pass the layout's counts.
+    pub fn push(&mut self, piece: &StreamPiece<'_>) -> Result<(), FormatError> {
+        let m = piece.spheres.len();
+        let want = |len: usize, on: bool| len == if on { m } else { 0 };
+        if piece.parent.len() != m
+            || !want(piece.colors.len(), self.layout.colors)
+            || !want(piece.point_type.len(), self.layout.point_type)
+        {
+            return Err(self.fail(format!(
+                "a piece of {m} points with {} predecessors, {} colours, {} types",
+                piece.parent.len(),
+                piece.colors.len(),
+                piece.point_type.len()
+            )));
+        }
+        for k in 0..self.arrays.len() {
+            let mut buf = std::mem::take(&mut self.buf);
+            buf.clear();
+            let name = self.arrays[k].name;
+            let words = |b: &mut Vec<u8>, vs: &[f32]| {
+                for v in vs {
+                    b.extend_from_slice(&v.to_le_bytes());
+                }
+            };
+            match name {
+                SPHERES => {
+                    for s in piece.spheres {
+                        words(&mut buf, &[s.center.x, s.center.y, s.center.z, s.radius]);
+                    }
+                }
+                PARENT => piece
+                    .parent
+                    .iter()
+                    .for_each(|v| buf.extend_from_slice(&v.to_le_bytes())),
+                LINES => piece
+                    .roots
+                    .iter()
+                    .for_each(|v| buf.extend_from_slice(&v.to_le_bytes())),
+                POINT_TYPE => piece
+                    .point_type
+                    .iter()
+                    .for_each(|v| buf.extend_from_slice(&v.to_le_bytes())),
+                _ => piece.colors.iter().for_each(|c| words(&mut buf, c)),
+            }
+            let a = &self.arrays[k];
+            if a.at + buf.len() as u64 > a.offset + a.len() {
+                let what = if a.per_line { "lines" } else { "points" };
+                let n = if a.per_line { a.count } else { a.count };
+                self.buf = buf;
+                return Err(self.fail(format!("more {what} than the {n} announced")));
+            }
+            let r = self.file.write_all_at(&buf, a.at);
+            if let Err(e) = r {
+                self.buf = buf;
+                return Err(FormatError::io(&self.path, e));
+            }
+            let a = &mut self.arrays[k];
+            a.crc.update(&buf);
+            a.at += buf.len() as u64;
+            self.buf = buf;
+        }
+        Ok(())
+    }
+
+    /// Writes the header and TOC, syncs and renames the file over the target; fails (and
+    /// removes the temporary file) when fewer points or lines came than announced.
+    pub fn finish(mut self) -> Result<(), FormatError> {
+        if let Some(a) = self.arrays.iter().find(|a| a.at != a.offset + a.len()) {
+            let (what, per) = if a.per_line {
+                ("lines", a.components as u64 * 4)
+            } else {
+                ("points", a.components as u64 * a.dtype.size())
+            };
+            return Err(self.fail(format!(
+                "{} {what} written of the {} announced",
+                (a.at - a.offset) / per,
+                a.count
+            )));
+        }
+        let mut toc = vec![0u8; self.arrays.len() * ENTRY_LEN];
+        for (a, e) in self.arrays.iter().zip(toc.chunks_exact_mut(ENTRY_LEN)) {
+            e[..a.name.len()].copy_from_slice(a.name.as_bytes());
+            e[ent::DTYPE..ent::DTYPE + 4].copy_from_slice(&a.dtype.code());
+            put32(e, ent::COMPONENTS, a.components);
+            put64(e, ent::COUNT, a.count);
+            put64(e, ent::OFFSET, a.offset);
+            put64(e, ent::BYTE_LENGTH, a.len());
+            put32(e, ent::PER, u32::from(a.per_line));
+            put32(e, ent::CRC, a.crc.clone().finalize());
+        }
+        let file_size = self.arrays.last().map_or(0, |a| a.offset + a.len());
+        let mut header = [0u8; HEADER_LEN];
+        header[..8].copy_from_slice(NATIVE_MAGIC);
+        header[hdr::MAJOR..hdr::MAJOR + 2].copy_from_slice(&MAJOR.to_le_bytes());
+        header[hdr::MINOR..hdr::MINOR + 2].copy_from_slice(&MINOR.to_le_bytes());
+        put64(&mut header, hdr::FILE_SIZE, file_size);
+        put64(&mut header, hdr::POINTS, self.layout.points);
+        put64(&mut header, hdr::LINES, self.layout.lines);
+        put64(&mut header, hdr::TOC_OFFSET, HEADER_LEN as u64);
+        put32(&mut header, hdr::TOC_COUNT, self.arrays.len() as u32);
+        put32(&mut header, hdr::TOC_ENTRY_SIZE, ENTRY_LEN as u32);
+        let mut h = crc32fast::Hasher::new();
+        h.update(&header[..hdr::CRC]);
+        h.update(&toc);
+        put32(&mut header, hdr::CRC, h.finalize());
+        let io = |s: &Self, e| FormatError::io(&s.path, e);
+        self.file
+            .write_all_at(&header, 0)
+            .map_err(|e| io(&self, e))?;
+        self.file
+            .write_all_at(&toc, HEADER_LEN as u64)
+            .map_err(|e| io(&self, e))?;
+        // Zero padding between arrays is the file's holes; the length covers the last array.
+        self.file.set_len(file_size).map_err(|e| io(&self, e))?;
+        self.file.sync_all().map_err(|e| io(&self, e))?;
+        std::fs::rename(&self.tmp, &self.path).map_err(|e| io(&self, e))?;
+        self.done = true;
+        Ok(())
+    }
+}
+
+impl Drop for NativeStream {
+    fn drop(&mut self) {
+        if !self.done {
+            let _ = std::fs::remove_file(&self.tmp);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::Loaded;
+
+    /// A set streamed in uneven pieces is the file `save` writes, byte for byte; too few or too
+    /// many points give errors naming the file and leave nothing behind.
+    #[test]
+    fn streamed_file_is_the_saved_file() {
+        let d = std::env::temp_dir().join(format!("gtubes-stream-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        let set = gtubes_gen_free_set();
+        let n = set.points().len();
+        let types: Vec<i32> = (0..n as i32).map(|i| i % 5).collect();
+        let loaded = Loaded {
+            point_type: types.clone(),
+            ..Loaded::from_tubes(set.clone())
+        };
+        let a = d.join("a.gtubes");
+        crate::save(&a, &loaded).unwrap();
+        let roots: Vec<u32> = (0..n as u32)
+            .filter(|&i| set.parent()[i as usize] == u32::MAX)
+            .collect();
+        let layout = StreamLayout {
+            points: n as u64,
+            lines: roots.len() as u64,
+            colors: true,
+            point_type: true,
+        };
+        let b = d.join("b.gtubes");
+        let mut s = NativeStream::create(&b, layout).unwrap();
+        let mut at = 0;
+        for len in [1, 7, 100, n] {
+            let end = (at + len).min(n);
+            let r: Vec<u32> = roots
+                .iter()
+                .copied()
+                .filter(|&i| (at as u32..end as u32).contains(&i))
+                .collect();
+            s.push(&StreamPiece {
+                spheres: &set.points()[at..end],
+                parent: &set.parent()[at..end],
+                colors: &set.colors()[at..end],
+                point_type: &types[at..end],
+                roots: &r,
+            })
+            .unwrap();
+            at = end;
+        }
+        s.finish().unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        // Too few points: refused at finish, nothing left.
+        let c = d.join("c.gtubes");
+        let mut s = NativeStream::create(&c, layout).unwrap();
+        s.push(&StreamPiece {
+            spheres: &set.points()[..3],
+            parent: &set.parent()[..3],
+            colors: &set.colors()[..3],
+            point_type: &types[..3],
+            roots: &roots[..1],
+        })
+        .unwrap();
+        let e = s.finish().unwrap_err().to_string();
+        assert!(
+            e.contains("c.gtubes") && e.contains("3 points written of the"),
+            "{e}"
+        );
+        // Too many: refused at the push.
+        let mut s = NativeStream::create(
+            &c,
+            StreamLayout {
+                points: 2,
+                ..layout
+            },
+        )
+        .unwrap();
+        let e = s
+            .push(&StreamPiece {
+                spheres: &set.points()[..3],
+                parent: &set.parent()[..3],
+                colors: &set.colors()[..3],
+                point_type: &types[..3],
+                roots: &roots[..1],
+            })
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("more points than the 2 announced"), "{e}");
+        drop(s);
+        let names: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name())
+            .collect();
+        assert_eq!(names.len(), 2, "{names:?}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// A few branching lines with colours (the formats crate has no generator dependency).
+    fn gtubes_gen_free_set() -> gtubes_tubes::TubeSet {
+        let pts: Vec<Sphere> = (0..300)
+            .map(|i| {
+                let t = i as f32 * 0.1;
+                Sphere::new(
+                    gtubes_math::Vec3::new(t.cos() * 5.0, t, t.sin()),
+                    0.2 + (i % 3) as f32 * 0.05,
+                )
+            })
+            .collect();
+        let parents: Vec<i64> = (0..300)
+            .map(|i| if i % 50 == 0 { -1 } else { i - 1 })
+            .collect();
+        let colors = (0..300)
+            .map(|i| [(i % 7) as f32 / 7.0, 0.5, 0.25])
+            .collect();
+        gtubes_tubes::TubeSet::new(pts, &parents)
+            .unwrap()
+            .with_colors(colors)
+            .unwrap()
+    }
+}
