@@ -139,3 +139,97 @@ fn prebuilt_scene_refusals_name_the_file() {
 fn png_exists(p: &str) -> bool {
     std::path::Path::new(p).exists()
 }
+
+/// `build --bucket-links 64` (dozens of buckets, the bounded-memory build) and the in-memory
+/// build render the same depth buffers bit for bit and the same images (within ties of equal
+/// depth, where two links meet), from a streamed `assemble -o .gtubes`; a truncated input and
+/// an unwritable output directory give errors naming the file and leave no output.
+#[test]
+fn bucketed_build_renders_as_the_in_memory_build() {
+    let d = scratch("prebuilt_bucketed");
+    let swc = data("swc/morphio_nrn_ordering.swc");
+    let tubes = d.join("a.gtubes");
+    let t = tubes.to_str().unwrap();
+    ok(&["assemble", &swc, "--count", "3", "--seed", "4", "-o", t]);
+    let info = json(&["info", t, "--json"]);
+    let base = json(&["info", &swc, "--json"]);
+    assert_eq!(info["links"], base["links"].as_u64().unwrap() * 3);
+    let mem = d.join("mem.gtscene");
+    let bk = d.join("bk.gtscene");
+    ok(&["build", t, "-o", mem.to_str().unwrap(), "--in-memory"]);
+    ok(&[
+        "build",
+        t,
+        "-o",
+        bk.to_str().unwrap(),
+        "--bucket-links",
+        "64",
+    ]);
+    let bi = json(&["info", bk.to_str().unwrap(), "--json"]);
+    assert!(bi["build"]["buckets"].as_u64().unwrap() > 10, "{bi}");
+    ok(&["info", bk.to_str().unwrap(), "--verify"]);
+    for renderer in ["raycast", "scivis"] {
+        let mut outs = Vec::new();
+        for s in [&mem, &bk] {
+            let png = d.join(format!("{renderer}.png"));
+            let npy = d.join(format!("{renderer}.npy"));
+            ok(&[
+                "render",
+                s.to_str().unwrap(),
+                "-o",
+                png.to_str().unwrap(),
+                "--depth",
+                npy.to_str().unwrap(),
+                "--size",
+                "120x90",
+                "--renderer",
+                renderer,
+                "--spp",
+                "1",
+            ]);
+            outs.push((read_png(&png).2, std::fs::read(&npy).unwrap()));
+        }
+        assert!(outs[0].1 == outs[1].1, "{renderer}: depth differs");
+        let off = outs[0]
+            .0
+            .iter()
+            .zip(&outs[1].0)
+            .filter(|(a, b)| a.abs_diff(**b) > 2)
+            .count();
+        assert!(off <= 30, "{renderer}: {off} channels differ");
+    }
+    // Damage: a cut input, an output in a missing directory.
+    let bytes = std::fs::read(&tubes).unwrap();
+    let cut = d.join("cut.gtubes");
+    std::fs::write(&cut, &bytes[..bytes.len() - 100]).unwrap();
+    let out = d.join("cut.gtscene");
+    let e = fails(&[
+        "build",
+        cut.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--bucket-links",
+        "64",
+    ]);
+    assert!(e.contains(cut.to_str().unwrap()), "{e}");
+    assert!(!out.exists());
+    let nowhere = d.join("missing").join("x.gtscene");
+    let e = fails(&[
+        "build",
+        t,
+        "-o",
+        nowhere.to_str().unwrap(),
+        "--bucket-links",
+        "64",
+    ]);
+    assert!(
+        e.contains(nowhere.to_str().unwrap()) && e.contains("cannot write"),
+        "{e}"
+    );
+    let names: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.contains("tmp"))
+        .collect();
+    assert!(names.is_empty(), "left behind: {names:?}");
+}
