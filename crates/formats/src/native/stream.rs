@@ -178,7 +178,7 @@ impl NativeStream {
             let a = &self.arrays[k];
             if a.at + buf.len() as u64 > a.offset + a.len() {
                 let what = if a.per_line { "lines" } else { "points" };
-                let n = if a.per_line { a.count } else { a.count };
+                let n = a.count;
                 self.buf = buf;
                 return Err(self.fail(format!("more {what} than the {n} announced")));
             }
