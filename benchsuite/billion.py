@@ -60,16 +60,20 @@ def main():
         _, r["assemble_s"], r["assemble_cpu_s"], r["assemble_rss"] = timed(
             [GT, "assemble", a.base, "--count", str(count), "--seed", "1", "-o", tubes])
         r["gtubes_bytes"] = os.path.getsize(tubes)
+        print(f"assemble: {r['assemble_s']:.1f} s, {r['assemble_cpu_s']:.1f} CPU s, "
+              f"peak RSS {r['assemble_rss'] / 1e9:.2f} GB", file=sys.stderr, flush=True)
         build = [GT, "build", tubes, "-o", scene, "--threads", str(a.threads)]
         if a.bucket_links:
             build += ["--bucket-links", str(a.bucket_links)]
         _, r["build_s"], r["build_cpu_s"], r["build_rss"] = timed(build)
         r["gtscene_bytes"] = os.path.getsize(scene)
+        print(f"build: {r['build_s']:.1f} s, {r['build_cpu_s']:.1f} CPU s, "
+              f"peak RSS {r['build_rss'] / 1e9:.2f} GB", file=sys.stderr, flush=True)
         os.remove(tubes)  # disk: the bench reads the scene only
         for size in ["2400x600", "1024x1024"]:
             for renderer in ["raycast", "scivis"]:
                 out, wall, cpu, rss = timed([GT, "bench", scene, "--size", size, "--renderer", renderer,
-                                             "--spp", "1", "--frames", str(a.frames),
+                                             "--frames", str(a.frames),
                                              "--threads", str(a.threads), "--json"])
                 v = json.loads([l for l in out.splitlines() if l.startswith("{")][-1])
                 key = f"{renderer}_{size}"
@@ -79,7 +83,8 @@ def main():
                 r.setdefault("links", v["links"])
                 r.setdefault("bytes_per_link", v["bytes_per_link"])
                 r["load_s"] = min(r.get("load_s", 1e9), v["load_s"])
-                print(f"{key}: {v['cpu_s']:.3f} CPU s/frame, {v['mrays_cpu']:.2f} Mrays/CPU s", file=sys.stderr)
+                print(f"{key}: {v['cpu_s']:.3f} CPU s/frame, {v['mrays_cpu']:.2f} Mrays/CPU s, "
+                      f"load {v['load_s']:.2f} s", file=sys.stderr, flush=True)
     finally:
         if not a.keep:
             for f in (tubes, scene):
