@@ -21,6 +21,7 @@
 //! ```
 #![deny(missing_docs)]
 
+mod bucketed;
 mod compact;
 mod file;
 mod leaf;
@@ -29,6 +30,7 @@ mod surfaces;
 mod traceable;
 mod with_volume;
 
+pub use bucketed::{BucketedBuild, BuildStage, LinkInput};
 pub use compact::{CompactError, CompactScene, CompactStats, SnapReport, POINT_BLOCK};
 pub use file::{
     is_scene_file, verify_scene_file, SceneExtras, SceneFileError, SCENE_MAGIC, SCENE_VERSION,
