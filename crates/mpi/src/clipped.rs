@@ -174,6 +174,21 @@ mod tests {
     use crate::Bricks;
     use gtubes_math::Vec3;
 
+    /// Ray `i` of a fixed pseudo-random set: even ones from a sphere around the scene box `b`,
+    /// odd ones from inside it, each aimed at (near) a control point so that most rays hit (the
+    /// neuron is thin).
+    fn test_ray(set: &gtubes_tubes::TubeSet, b: Aabb, i: u32) -> Ray {
+        let f = |k: u32| ((i.wrapping_mul(2654435761).wrapping_add(k * 97)) % 1000) as f32 / 1000.0;
+        let origin = if i.is_multiple_of(2) {
+            b.center() + Vec3::new(f(1) - 0.5, f(2) - 0.5, 1.0).normalize() * b.extent().length()
+        } else {
+            b.min + (b.max - b.min) * Vec3::new(f(4), f(5), f(6))
+        };
+        let k = (i as usize * 7919) % set.len();
+        let target = set.points()[k].center + (b.max - b.min) * 1e-3 * f(7);
+        Ray::new(origin, target - origin)
+    }
+
     /// Over bricks that partition space, the nearest of the clipped scenes' hits is the whole
     /// scene's hit (its distance bit for bit, and its record except at exact ties between two
     /// pieces), for rays from outside and from inside the bricks.
@@ -194,22 +209,9 @@ mod tests {
             let clipped: Vec<_> = (0..parts)
                 .map(|k| Clipped::new(&scenes[k], bricks.brick(k), b, 1, false))
                 .collect();
-            let c = b.center();
-            let r = b.extent().length();
             let (mut hits, mut ties) = (0, 0);
             for i in 0..4000u32 {
-                let f = |k: u32| {
-                    ((i.wrapping_mul(2654435761).wrapping_add(k * 97)) % 1000) as f32 / 1000.0
-                };
-                let origin = if i % 2 == 0 {
-                    c + Vec3::new(f(1) - 0.5, f(2) - 0.5, 1.0).normalize() * r
-                } else {
-                    b.min + (b.max - b.min) * Vec3::new(f(4), f(5), f(6))
-                };
-                // At a control point, so that most rays hit (the neuron is thin).
-                let k = (i as usize * 7919) % set.len();
-                let target = set.points()[k].center + (b.max - b.min) * 1e-3 * f(7);
-                let ray = Ray::new(origin, target - origin);
+                let ray = test_ray(&set, b, i);
                 let want = whole.closest(&ray, 0.0, f32::INFINITY);
                 let mut got: Option<Hit> = None;
                 for s in &clipped {
@@ -271,22 +273,10 @@ mod tests {
             let clipped: Vec<_> = (0..parts)
                 .map(|k| Clipped::new(&scenes[k], bricks.brick(k), b, 1, false))
                 .collect();
-            let c = b.center();
-            let r = b.extent().length();
             let (mut surfaces, mut crossing, mut off) = (0, 0, 0);
             let rays = 3000u32;
             for i in 0..rays {
-                let f = |k: u32| {
-                    ((i.wrapping_mul(2654435761).wrapping_add(k * 97)) % 1000) as f32 / 1000.0
-                };
-                let origin = if i % 2 == 0 {
-                    c + Vec3::new(f(1) - 0.5, f(2) - 0.5, 1.0).normalize() * r
-                } else {
-                    b.min + (b.max - b.min) * Vec3::new(f(4), f(5), f(6))
-                };
-                let k = (i as usize * 7919) % set.len();
-                let target = set.points()[k].center + (b.max - b.min) * 1e-3 * f(7);
-                let ray = Ray::new(origin, target - origin);
+                let ray = test_ray(&set, b, i);
                 let mode = if i % 3 == 0 {
                     SurfaceMode::Csg
                 } else {
