@@ -77,7 +77,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
         let size = std::fs::metadata(&a.output).map_or(0, |m| m.len());
         eprintln!(
             "gtubes: wrote {} ({} points, {} links, {:.1} MB, {:.2} B/link geometry + BVH, {} \
-             buckets of at most {} links): load {:.2} s, build and write {build_s:.2} s (cpu \
+             bucket{} of at most {} links): load {:.2} s, build and write {build_s:.2} s (cpu \
              {build_cpu:.2} s)",
             a.output.display(),
             built.points,
@@ -85,6 +85,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
             size as f64 / 1e6,
             built.memory.bytes_per_link(),
             built.buckets,
+            if built.buckets == 1 { "" } else { "s" },
             built.largest_bucket,
             input.load_s,
         );
