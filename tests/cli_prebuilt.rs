@@ -85,7 +85,7 @@ fn info_answers_without_a_build() {
     assert_eq!(b.keys().collect::<Vec<_>>(), u.keys().collect::<Vec<_>>());
     for (k, v) in b {
         match k.as_str() {
-            "bvh_bytes" | "bytes_per_link" => assert!(u[k].is_null(), "{k}"),
+            "bvh_bytes" | "bytes_per_link" | "layout" => assert!(u[k].is_null(), "{k}"),
             _ => assert_eq!(&u[k], v, "{k}"),
         }
     }

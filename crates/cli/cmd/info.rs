@@ -63,9 +63,12 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         if let Some(f) = &file {
             f.add_to(&mut v);
         }
-        if a.bvh {
-            v["layout"] = json!(if snap.is_some() { "compact" } else { "f32" });
-        }
+        // The layout of the scene the BVH figures describe: none without a build.
+        v["layout"] = match (a.bvh, snap.is_some()) {
+            (false, _) => serde_json::Value::Null,
+            (true, false) => json!("f32"),
+            (true, true) => json!("compact"),
+        };
         if let Some((s, c)) = snap {
             v["snap_step"] = json!(s.step);
             v["snap_ulp"] = json!(s.ulp);
@@ -174,7 +177,10 @@ fn prebuilt(a: &InfoArgs, req: &gtubes_request::Request) -> Result<()> {
     let p = job::open_prebuilt(req, &a.input)?.expect("a prebuilt scene");
     let v = &p.info;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(v)?);
+        // Prebuilt scenes are in the f32 layout (the compact one is not written to files yet).
+        let mut v = v.clone();
+        v["layout"] = json!("f32");
+        println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
     }
     // JSON numbers from f32 print as the f32 they were.
