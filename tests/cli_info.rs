@@ -36,6 +36,7 @@ fn info_json_keys_and_demo_counts() {
     );
     let bpl = v["bytes_per_link"].as_f64().unwrap();
     assert!(bpl > 20.0 && bpl <= 40.0, "bytes per link {bpl}");
+    assert_eq!(v["layout"], "f32");
 }
 
 /// Counts of real files against the reference counts in shared/data/README.md

@@ -63,13 +63,10 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         if let Some(f) = &file {
             f.add_to(&mut v);
         }
-        // The layout of the scene the BVH figures describe: none without a build.
-        v["layout"] = match (a.bvh, snap.is_some()) {
-            (false, _) => serde_json::Value::Null,
-            (true, false) => json!("f32"),
-            (true, true) => json!("compact"),
-        };
+        // `layout` names the scene the BVH figures describe: f32 from the summary, null
+        // without a build.
         if let Some((s, c)) = snap {
+            v["layout"] = json!("compact");
             v["snap_step"] = json!(s.step);
             v["snap_ulp"] = json!(s.ulp);
             v["snap_max_displacement"] = json!(s.max_displacement);

@@ -13,7 +13,8 @@ use serde_json::{json, Value};
 
 /// The keys of `gtubes info --json` that describe the tube set: `input`, the counts, `bounds`
 /// (`null` when empty), the radius range, the memory of the built scene (`mem`) and the
-/// per-point opacity range (`null` when opaque).
+/// per-point opacity range (`null` when opaque), and `layout`: `"f32"`, the layout `mem` is of
+/// (`gtubes info --bvh --layout compact` overwrites it; [`summary_unbuilt`] sets `null`).
 pub fn summary(input: &str, tubes: &TubeSet, mem: &MemoryReport) -> Value {
     let s = tubes.stats();
     let b = s.bounds;
@@ -31,6 +32,8 @@ pub fn summary(input: &str, tubes: &TubeSet, mem: &MemoryReport) -> Value {
         "geometry_bytes": mem.geometry, "bvh_bytes": mem.bvh, "attribute_bytes": mem.attributes,
         "bytes_per_link": mem.bytes_per_link(),
         "opacity_min": opacity.map(|o| o.0), "opacity_max": opacity.map(|o| o.1),
+        // The layout `mem` describes: this is the f32 scene's; the compact one overwrites it.
+        "layout": "f32",
     })
 }
 
@@ -41,6 +44,7 @@ pub fn summary_unbuilt(input: &str, tubes: &TubeSet) -> Value {
     let mut v = summary(input, tubes, &mem);
     v["bvh_bytes"] = json!(null);
     v["bytes_per_link"] = json!(null);
+    v["layout"] = json!(null);
     v
 }
 
