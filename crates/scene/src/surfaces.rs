@@ -234,6 +234,22 @@ impl Scene {
         scratch: &mut SurfaceScratch,
         visit: F,
     ) {
+        if mode == SurfaceMode::Csg {
+            // The paper's collect-sort-sweep over every piece the ray meets.
+            return sweep_collected(
+                ray,
+                t_min,
+                t_max,
+                scratch,
+                |all| {
+                    self.bvh.any(ray, t_min, t_max, |first, count, _| {
+                        self.pieces(ray, t_min, t_max, first, count, |p| all.push(p));
+                        false
+                    });
+                },
+                visit,
+            );
+        }
         let mut sw = Sweep {
             t_min,
             t_max,
@@ -242,69 +258,50 @@ impl Scene {
             visit,
             stopped: false,
         };
-        match mode {
-            SurfaceMode::Sweep => {
-                let SurfaceScratch {
-                    ordered, pending, ..
-                } = scratch;
-                pending.clear();
-                self.bvh.ordered(
-                    ray,
-                    t_min,
-                    t_max,
-                    ordered,
-                    |first, count, frontier, cull| {
-                        // Everything that begins before this leaf's box is known: settle it.
-                        let slack = sw.tol(frontier, 0.0);
-                        while let Some(&p) = pending.peek() {
-                            if p.t_in + slack >= frontier {
-                                break;
-                            }
-                            pending.pop();
-                            sw.take(p);
-                            if sw.stopped {
-                                return false;
-                            }
-                        }
-                        let next_in = pending.peek().map_or(f32::INFINITY, |p| p.t_in);
-                        sw.settle(frontier, next_in.min(frontier));
-                        if sw.stopped {
-                            return false;
-                        }
-                        // Inside a run of overlapping pieces that reaches `end`, a box the ray
-                        // leaves before `end` holds nothing that could end the run or show a
-                        // surface: skip such boxes, and such pieces.
-                        let end = sw.open.map_or(f32::NEG_INFINITY, |o| o.0);
-                        cull.covered = cull.covered.max(end);
-                        self.pieces(ray, t_min, t_max, first, count, |p| {
-                            if p.t_out > end {
-                                pending.push(p)
-                            }
-                        });
-                        true
-                    },
-                );
-                while !sw.stopped {
-                    match pending.pop() {
-                        Some(p) => sw.take(p),
-                        None => break,
-                    }
-                }
-            }
-            SurfaceMode::Csg => {
-                let all = &mut scratch.all;
-                all.clear();
-                self.bvh.any(ray, t_min, t_max, |first, count, _| {
-                    self.pieces(ray, t_min, t_max, first, count, |p| all.push(p));
-                    false
-                });
-                all.sort_unstable_by(|a, b| b.cmp(a));
-                for &p in all.iter() {
-                    sw.take(p);
-                    if sw.stopped {
+        let SurfaceScratch {
+            ordered, pending, ..
+        } = scratch;
+        pending.clear();
+        self.bvh.ordered(
+            ray,
+            t_min,
+            t_max,
+            ordered,
+            |first, count, frontier, cull| {
+                // Everything that begins before this leaf's box is known: settle it.
+                let slack = sw.tol(frontier, 0.0);
+                while let Some(&p) = pending.peek() {
+                    if p.t_in + slack >= frontier {
                         break;
                     }
+                    pending.pop();
+                    sw.take(p);
+                    if sw.stopped {
+                        return false;
+                    }
                 }
+                let next_in = pending.peek().map_or(f32::INFINITY, |p| p.t_in);
+                sw.settle(frontier, next_in.min(frontier));
+                if sw.stopped {
+                    return false;
+                }
+                // Inside a run of overlapping pieces that reaches `end`, a box the ray
+                // leaves before `end` holds nothing that could end the run or show a
+                // surface: skip such boxes, and such pieces.
+                let end = sw.open.map_or(f32::NEG_INFINITY, |o| o.0);
+                cull.covered = cull.covered.max(end);
+                self.pieces(ray, t_min, t_max, first, count, |p| {
+                    if p.t_out > end {
+                        pending.push(p)
+                    }
+                });
+                true
+            },
+        );
+        while !sw.stopped {
+            match pending.pop() {
+                Some(p) => sw.take(p),
+                None => break,
             }
         }
         if !sw.stopped {
@@ -406,8 +403,8 @@ pub(crate) fn lane_pieces<G: FnMut(Pending)>(
 }
 
 /// The paper's collect-sort-sweep ([`SurfaceMode::Csg`]) over the pieces `collect` pushes
-/// into `scratch`'s buffer: the surfaces of a scene that has no ordered traversal (the
-/// compact layout), the same surfaces [`Scene::surfaces`] gives in either mode.
+/// into `scratch`'s buffer: [`Scene::surfaces`] in [`SurfaceMode::Csg`], and the surfaces of
+/// a scene that has no ordered traversal (the compact layout) in either mode.
 pub(crate) fn sweep_collected<F: FnMut(SurfaceHit) -> bool>(
     ray: &Ray,
     t_min: f32,
