@@ -40,6 +40,8 @@ mod collapse;
 mod join;
 mod node;
 mod ordered;
+#[cfg(target_arch = "x86_64")]
+mod packet;
 mod simd;
 mod traverse;
 mod validate;
@@ -48,6 +50,9 @@ use gtubes_math::{Aabb, Ray, Store};
 pub use join::TopTree;
 pub use node::{Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
 pub use ordered::{Cull, OrderedScratch};
+
+/// Rays per packet of [`Bvh::closest_packet`] (a 4 × 2 block of primary rays).
+pub const PACKET: usize = 8;
 
 /// Build parameters. The defaults are the measured choice for thin-tube scenes (crate README).
 #[derive(Clone, Debug)]
@@ -247,6 +252,42 @@ impl Bvh {
             Nodes::N8(n) => unsafe { traverse::closest8(n, ray, t_min, t_max, leaf) },
             #[cfg(not(target_arch = "x86_64"))]
             Nodes::N8(_) => unreachable!("8-wide nodes need x86-64 AVX2"),
+        }
+    }
+
+    /// [`Bvh::closest`] for the rays `lanes` of `rays` (bit `i` for `rays[i]`) at once, each with
+    /// its own `t_max[i]`: `leaf(lanes, first, count, t_max)` tests slots `first..first + count`
+    /// for every ray in its `lanes` and lowers their `t_max`, and must leave the other lanes
+    /// alone. Each ray sees every leaf the single-ray traversal would show it that can hold a
+    /// hit nearer than its current `t_max`, so the nearest hits are the single-ray ones; the order
+    /// of the leaves differs (`packet.rs`). 8-wide trees trace the rays together, SIMD over the
+    /// rays (coherent rays, such as a block of primary rays, share their node visits); 4-wide
+    /// trees trace them one by one.
+    #[inline]
+    pub fn closest_packet<F: FnMut(u32, u32, u32, &mut [f32; PACKET])>(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_min: f32,
+        t_max: &mut [f32; PACKET],
+        mut leaf: F,
+    ) {
+        match &self.nodes {
+            // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
+            #[cfg(target_arch = "x86_64")]
+            Nodes::N8(n) => unsafe { packet::closest_packet8(n, rays, lanes, t_min, t_max, leaf) },
+            _ => {
+                for (i, ray) in rays.iter().enumerate() {
+                    if lanes >> i & 1 == 1 {
+                        let t0 = t_max[i];
+                        self.closest(ray, t_min, t0, |first, count, t| {
+                            t_max[i] = *t;
+                            leaf(1 << i, first, count, t_max);
+                            *t = t_max[i];
+                        });
+                    }
+                }
+            }
         }
     }
 

@@ -49,7 +49,7 @@ use std::mem::MaybeUninit;
 const MAX_W: usize = 8;
 
 /// Traversal stack entries for any width up to [`MAX_W`]; see the module docs for the bound.
-const STACK: usize = (MAX_W - 1) * MAX_DEPTH as usize + 1;
+pub(crate) const STACK: usize = (MAX_W - 1) * MAX_DEPTH as usize + 1;
 
 /// Calls the closest-hit leaf closure through a function of its own, so that the compiler does
 /// not inline the scene's leaf kernel into the AVX2 loop: once the loops were generic it did so
@@ -75,18 +75,22 @@ fn any_leaf_out_of_line<F: FnMut(u32, u32, f32) -> bool>(
     leaf(first, count, t_max)
 }
 
-/// The closest-hit loop for every width.
+/// The closest-hit loop for every width, from the node or leaf code `start` (0: the root; the
+/// packet traversal hands single rays a subtree) with the ray's current `t_max`; returns the
+/// final `t_max`.
 ///
 /// # Safety
 /// The CPU must support the instruction set `P` is compiled for (see [`SlabTest`]).
 #[inline(always)]
-unsafe fn closest_loop<const W: usize, P, F>(
+pub(crate) unsafe fn closest_loop<const W: usize, P, F>(
     nodes: &[P::Node],
+    start: u32,
     ray: &Ray,
     t_min: f32,
     mut t_max: f32,
     mut leaf: F,
-) where
+) -> f32
+where
     P: SlabTest<W>,
     F: FnMut(u32, u32, &mut f32),
 {
@@ -95,7 +99,7 @@ unsafe fn closest_loop<const W: usize, P, F>(
     let pre = unsafe { P::new(ray, t_min) };
     let mut stack = [MaybeUninit::<(u32, f32)>::uninit(); STACK];
     let mut sp = 0usize;
-    let mut cur = 0u32;
+    let mut cur = start;
     loop {
         if is_leaf(cur) {
             if cur != EMPTY {
@@ -140,7 +144,7 @@ unsafe fn closest_loop<const W: usize, P, F>(
         // Pop the nearest pending entry that can still hold a closer hit.
         loop {
             if sp == 0 {
-                return;
+                return t_max;
             }
             sp -= 1;
             // SAFETY: entries below `sp` were all written by the pushes above.
@@ -217,7 +221,7 @@ pub(crate) fn closest4<F: FnMut(u32, u32, &mut f32)>(
     leaf: F,
 ) {
     // SAFETY: the 4-wide test needs only the baseline target.
-    unsafe { closest_loop::<4, RayPre, F>(nodes, ray, t_min, t_max, leaf) }
+    unsafe { closest_loop::<4, RayPre, F>(nodes, 0, ray, t_min, t_max, leaf) };
 }
 
 /// Any hit over 4-wide nodes: SSE on x86-64, the portable test elsewhere.
@@ -244,7 +248,7 @@ pub(crate) fn closest8<F: FnMut(u32, u32, &mut f32)>(
     leaf: F,
 ) {
     // SAFETY: this function runs only where AVX2 is enabled.
-    unsafe { closest_loop::<8, RayAvx, F>(nodes, ray, t_min, t_max, leaf) }
+    unsafe { closest_loop::<8, RayAvx, F>(nodes, 0, ray, t_min, t_max, leaf) };
 }
 
 /// Any hit over 8-wide nodes with the AVX test; compiled for AVX2.
@@ -299,7 +303,7 @@ mod tests {
             }
         };
         // SAFETY: called only with tests the CPU supports (checked by the callers).
-        unsafe { closest_loop::<W, P, _>(nodes, ray, 0.0, f32::INFINITY, leaf) };
+        unsafe { closest_loop::<W, P, _>(nodes, 0, ray, 0.0, f32::INFINITY, leaf) };
         trace
     }
 

@@ -367,6 +367,35 @@ impl Camera {
         self.ray_at(x as f64 + 0.5, y as f64 + 0.5)
     }
 
+    /// [`Camera::ray`] of the pixels `(xs[i], ys[i])` at once: the same rays bit for bit (the
+    /// same `f64` operations lane by lane, which IEEE arithmetic rounds alike at any vector
+    /// width), written over arrays so that the compiler runs the square roots and divisions of
+    /// several pixels per instruction.
+    #[inline]
+    pub fn rays<const N: usize>(&self, xs: &[u32; N], ys: &[u32; N]) -> [Ray; N] {
+        let (sx, sy) = (2.0 / self.width as f64, 2.0 / self.height as f64);
+        let aspect = self.width as f64 / self.height as f64;
+        let ku: [f64; N] =
+            std::array::from_fn(|i| ((xs[i] as f64 + 0.5) * sx - 1.0) * self.tan_half * aspect);
+        let kv: [f64; N] =
+            std::array::from_fn(|i| (1.0 - (ys[i] as f64 + 0.5) * sy) * self.tan_half);
+        let d: [[f64; N]; 3] = std::array::from_fn(|k| {
+            std::array::from_fn(|i| self.f[k] + ku[i] * self.r[k] + kv[i] * self.up[k])
+        });
+        let il: [f64; N] = std::array::from_fn(|i| {
+            1.0 / (d[0][i] * d[0][i] + d[1][i] * d[1][i] + d[2][i] * d[2][i]).sqrt()
+        });
+        let origin = Vec3::new(self.eye[0] as f32, self.eye[1] as f32, self.eye[2] as f32);
+        std::array::from_fn(|i| Ray {
+            origin,
+            dir: Vec3::new(
+                (d[0][i] * il[i]) as f32,
+                (d[1][i] * il[i]) as f32,
+                (d[2][i] * il[i]) as f32,
+            ),
+        })
+    }
+
     /// Primary ray through film position (px, py) in pixel units: (0, 0) is the top-left corner
     /// of the image, (x + 0.5, y + 0.5) the centre of pixel (x, y).
     #[inline]

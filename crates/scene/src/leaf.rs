@@ -14,6 +14,7 @@
 //!
 //! `Scene::closest` builds the hit record (normal, `u`, colour) once, for the winner only.
 
+use gtubes_bvh::PACKET;
 use gtubes_geom::{intersect_link, intersect_links4, occludes_links4, Surface};
 use gtubes_math::{Ray, Sphere};
 use gtubes_tubes::NO_PARENT;
@@ -72,6 +73,49 @@ pub(crate) fn closest(s: &Scene, ray: &Ray, t_min: f32, t_max: f32) -> Option<(u
             }
         }
     });
+    best
+}
+
+/// [`closest`] for the rays `lanes` of a packet, through the packet traversal: each leaf is
+/// gathered once and tested for every active ray with the same kernel calls, in the same order
+/// (group of 4, then the second group bounded by the first's hit), as the single-ray leaf.
+#[inline]
+pub(crate) fn closest_packet(
+    s: &Scene,
+    rays: &[Ray; PACKET],
+    lanes: u32,
+    t_min: f32,
+    t_max: f32,
+) -> [Option<(u32, f32, Surface)>; PACKET] {
+    let mut best = [None; PACKET];
+    let mut tm = [t_max; PACKET];
+    s.bvh
+        .closest_packet(rays, lanes, t_min, &mut tm, |lanes, first, count, t_far| {
+            let (mut pad0, mut pad1) = ([Sphere::default(); 4], [Sphere::default(); 4]);
+            let g0 = gather(s, first, count.min(4), &mut pad0);
+            let g1 = (count > 4).then(|| gather(s, first + 4, count - 4, &mut pad1));
+            let mut m = lanes;
+            while m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let (o, d) = (rays[i].origin, rays[i].dir);
+                let (a, b, has_b, valid) = &g0;
+                if let Some((lane, h)) =
+                    intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[i])
+                {
+                    t_far[i] = h.t;
+                    best[i] = Some((first + lane as u32, h.t, h.surface));
+                }
+                if let Some((a, b, has_b, valid)) = &g1 {
+                    if let Some((lane, h)) =
+                        intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[i])
+                    {
+                        t_far[i] = h.t;
+                        best[i] = Some((first + 4 + lane as u32, h.t, h.surface));
+                    }
+                }
+            }
+        });
     best
 }
 

@@ -38,6 +38,7 @@ pub use file::{
 pub use gtubes_volume::{MarchQuery, Span};
 pub use memory::MemoryReport;
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
+pub use gtubes_bvh::PACKET;
 pub use traceable::Traceable;
 pub use with_volume::{WithVolume, SLICE_SLOTS};
 
@@ -336,6 +337,24 @@ impl Scene {
     pub fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
         let (slot, t, surface) = leaf::closest(self, ray, t_min, t_max)?;
         Some(self.hit_record(ray, slot, t, surface))
+    }
+
+    /// [`Scene::closest`] of the rays `lanes` of `rays` (bit `i` for `rays[i]`; the other
+    /// entries of `out` are set to `None`), traced together through the BVH's packet traversal:
+    /// the same hits (the same `t`; two pieces hit at exactly the same `t` may come in the other
+    /// order), for about the cost of fewer rays when they are coherent (a block of primary rays).
+    pub fn closest_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [Option<Hit>; PACKET],
+    ) {
+        let best = leaf::closest_packet(self, rays, lanes, t_min, t_max);
+        for ((o, b), ray) in out.iter_mut().zip(best).zip(rays) {
+            *o = b.map(|(slot, t, surface)| self.hit_record(ray, slot, t, surface));
+        }
     }
 
     /// Work a closest-hit query does: (leaves visited, link tests, hit or not). For benchmarks

@@ -43,7 +43,7 @@
 
 use gtubes_math::{Aabb, Ray};
 
-use crate::{Hit, MarchQuery, Scene, Span, SurfaceHit, SurfaceMode, SurfaceScratch};
+use crate::{Hit, MarchQuery, Scene, Span, SurfaceHit, SurfaceMode, SurfaceScratch, PACKET};
 
 /// A scene the renderers can trace (module docs). `Sync`: pixels are traced on rayon's pool.
 pub trait Traceable: Sync {
@@ -52,6 +52,27 @@ pub trait Traceable: Sync {
 
     /// Nearest hit with `t_min < t < t_max`; `ray.dir` unit length.
     fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit>;
+
+    /// [`Traceable::closest`] of the rays `lanes` of `rays` (bit `i` for `rays[i]`), into
+    /// `out[i]`; the other entries become `None`. The tube scene traces them as one packet
+    /// (coherent primary rays share their node visits); the default asks one ray at a time.
+    #[inline]
+    fn closest_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [Option<Hit>; PACKET],
+    ) {
+        for (i, (o, ray)) in out.iter_mut().zip(rays).enumerate() {
+            *o = if lanes >> i & 1 == 1 {
+                self.closest(ray, t_min, t_max)
+            } else {
+                None
+            };
+        }
+    }
 
     /// True when anything lies on the ray with `t_min < t < t_max`.
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool;
@@ -161,6 +182,18 @@ impl Traceable for Scene {
     #[inline]
     fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
         Scene::closest(self, ray, t_min, t_max)
+    }
+
+    #[inline]
+    fn closest_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [Option<Hit>; PACKET],
+    ) {
+        Scene::closest_packet(self, rays, lanes, t_min, t_max, out)
     }
 
     #[inline]

@@ -33,7 +33,7 @@ use crate::light::{cos_of_degrees, Light, Sky};
 use crate::material::Material;
 use crate::sampling::Rng;
 use crate::{Camera, Frame};
-use gtubes_scene::SurfaceMode;
+use gtubes_scene::{SurfaceMode, PACKET};
 pub use transparency::Transparency;
 
 /// Side of a square block of pixels traced together.
@@ -418,8 +418,8 @@ fn render_filtered<'b, S: Traceable>(
     for index in 0..planned {
         match settings.renderer {
             RendererKind::Raycast => match setup.layered {
-                None => pass(cam, acc, index, cancel, keep, |x, y| {
-                    raycast::sample(scene, cam, &setup, x, y, index)
+                None => pass_packets(cam, acc, index, cancel, keep, |px, lanes, out| {
+                    raycast::sample_packet(scene, cam, &setup, px, lanes, index, out)
                 }),
                 Some(mode) => pass(cam, acc, index, cancel, keep, |x, y| {
                     raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
@@ -496,6 +496,66 @@ impl Default for Accum {
             alpha: 0.0,
         }
     }
+}
+
+/// [`pass`] for renderers that trace a packet of pixels at once: each TILE × TILE block is
+/// traced as 4 × 2 packets, `packet(pixels, lanes, out)` filling `out[i]` for the pixels of
+/// `lanes` (bit `i` for `pixels[i]`; pixels past the image edge are left out).
+fn pass_packets<F>(
+    cam: &Camera,
+    acc: &mut [Accum],
+    index: u32,
+    cancel: &AtomicBool,
+    keep: &(dyn Fn(u32) -> bool + Sync),
+    packet: F,
+) where
+    F: Fn(&[(u32, u32); PACKET], u32, &mut [PixelSample; PACKET]) + Sync,
+{
+    const PW: u32 = 4;
+    const PH: u32 = PACKET as u32 / PW;
+    let w = cam.width;
+    let band = (w * TILE) as usize;
+    acc.par_chunks_mut(band).enumerate().for_each(|(bi, acc)| {
+        if cancel.load(Ordering::Relaxed) || !keep(bi as u32) {
+            return;
+        }
+        let y0 = bi as u32 * TILE;
+        let rows = (acc.len() / w as usize) as u32;
+        let mut out = [PixelSample::miss(Vec3::ZERO); PACKET];
+        for x0 in (0..w).step_by(TILE as usize) {
+            for dy in (0..rows).step_by(PH as usize) {
+                for px in (x0..(x0 + TILE).min(w)).step_by(PW as usize) {
+                    let pixels: [(u32, u32); PACKET] =
+                        std::array::from_fn(|i| (px + i as u32 % PW, dy + i as u32 / PW));
+                    let lanes = (0..PACKET)
+                        .filter(|&i| pixels[i].0 < w && pixels[i].1 < rows)
+                        .fold(0u32, |m, i| m | 1 << i);
+                    let pixels = pixels.map(|(x, y)| (x, y0 + y));
+                    packet(&pixels, lanes, &mut out);
+                    for (i, (&(x, y), s)) in pixels.iter().zip(&out).enumerate() {
+                        if lanes >> i & 1 == 0 {
+                            continue;
+                        }
+                        let a = &mut acc[((y - y0) * w + x) as usize];
+                        if index == 0 {
+                            *a = Accum {
+                                rgb: s.rgb,
+                                normal: s.normal,
+                                albedo: s.albedo,
+                                depth: s.depth,
+                                alpha: s.alpha,
+                            };
+                        } else {
+                            a.rgb += s.rgb;
+                            a.normal += s.normal;
+                            a.albedo += s.albedo;
+                            a.alpha += s.alpha;
+                        }
+                    }
+                }
+            }
+        }
+    });
 }
 
 /// Adds one sample per pixel, `pixel(x, y)`, over the frame in parallel bands of blocks.

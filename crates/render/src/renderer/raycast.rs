@@ -13,19 +13,39 @@ use super::transparency::composite;
 use super::{primary, PixelSample, Setup};
 use crate::sampling::Rng;
 use crate::Camera;
-use gtubes_scene::SurfaceMode;
+use gtubes_scene::{SurfaceMode, PACKET};
 
+/// The eye-light samples of the pixels `lanes` of a packet (bit `i` for `pixels[i]`), traced
+/// together ([`Traceable::closest_packet`]): the same rays, hits and shading as one at a time.
 #[inline]
-pub(super) fn sample<S: Traceable>(
+pub(super) fn sample_packet<S: Traceable>(
     scene: &S,
     cam: &Camera,
     s: &Setup,
-    x: u32,
-    y: u32,
+    pixels: &[(u32, u32); PACKET],
+    lanes: u32,
     index: u32,
-) -> PixelSample {
-    let ray = ray(cam, s, x, y, index);
-    match scene.closest(&ray, 0.0, f32::INFINITY) {
+    out: &mut [PixelSample; PACKET],
+) {
+    let first = pixels[lanes.trailing_zeros() as usize % PACKET];
+    // Lanes outside the packet get a copy of a pixel in it (never traced).
+    let px: [(u32, u32); PACKET] =
+        std::array::from_fn(|i| if lanes >> i & 1 == 1 { pixels[i] } else { first });
+    let rays: [gtubes_math::Ray; PACKET] = if index == 0 {
+        cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
+    } else {
+        px.map(|(x, y)| ray(cam, s, x, y, index))
+    };
+    let mut hits = [None; PACKET];
+    scene.closest_packet(&rays, lanes, 0.0, f32::INFINITY, &mut hits);
+    for ((o, h), r) in out.iter_mut().zip(hits).zip(&rays) {
+        *o = shade(h, r, s);
+    }
+}
+
+#[inline]
+fn shade(hit: Option<gtubes_scene::Hit>, ray: &gtubes_math::Ray, s: &Setup) -> PixelSample {
+    match hit {
         Some(h) => {
             let k = 0.2 + 0.8 * h.normal.dot(ray.dir).abs();
             PixelSample {

@@ -142,6 +142,52 @@ fn bvh_equals_linear_scan() {
     assert!(hits > 300, "too few hits to test anything: {hits}");
 }
 
+/// Packets of eight coherent rays (a pinhole's 4 × 2 block, pixel pitch varied) and a few
+/// incoherent ones find exactly the linear scan's nearest hits, and the single-ray query's hit
+/// records wherever both name the same piece.
+#[test]
+fn packets_equal_linear_scan() {
+    use gtubes_scene::PACKET;
+    let set = demo_neuron(11);
+    let scene = Scene::build(&set);
+    let mut rng = Pcg32::new(21);
+    let targets = random_rays(&set, 400, 13);
+    let (mut hits, mut same_piece) = (0, 0);
+    for (k, aim) in targets.iter().enumerate() {
+        let pitch = [1e-4, 1e-3, 2e-2, 0.3][k % 4];
+        let (right, up) = (
+            aim.dir.cross(Vec3::Y).normalize_or(Vec3::X),
+            aim.dir.cross(Vec3::X).normalize_or(Vec3::Z),
+        );
+        let rays: [Ray; PACKET] = std::array::from_fn(|i| {
+            let (x, y) = ((i % 4) as f32 - 1.5, (i / 4) as f32 - 0.5);
+            let jitter = if k % 9 == 0 { rng.f32() } else { 0.0 };
+            Ray::new(aim.origin, aim.dir + pitch * ((x + jitter) * right + y * up))
+        });
+        let lanes = if k % 5 == 0 { 0b1011_0110 } else { 0xff };
+        let mut got = [None; PACKET];
+        scene.closest_packet(&rays, lanes, 0.0, f32::INFINITY, &mut got);
+        for (i, ray) in rays.iter().enumerate() {
+            if lanes >> i & 1 == 0 {
+                assert!(got[i].is_none());
+                continue;
+            }
+            let want = scan(&set, ray);
+            assert_eq!(got[i].map(|h| h.t), want, "packet {k} ray {i}: {ray:?}");
+            let one = scene.closest(ray, 0.0, f32::INFINITY);
+            if let (Some(p), Some(o)) = (got[i], one) {
+                hits += 1;
+                if (p.slot, p.surface) == (o.slot, o.surface) {
+                    same_piece += 1;
+                    assert_eq!((p.normal, p.position, p.u), (o.normal, o.position, o.u));
+                }
+            }
+        }
+    }
+    assert!(hits > 500, "too few hits to test anything: {hits}");
+    assert!(same_piece * 100 >= hits * 99, "{same_piece} of {hits} on the same piece");
+}
+
 #[test]
 fn scene_matches_distance_function_oracle() {
     let set = branching_polyline(120, 3);

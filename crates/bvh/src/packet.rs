@@ -1,0 +1,526 @@
+//! Closest hit for a packet of [`PACKET`] coherent rays (a 4 × 2 block of primary rays) through
+//! the 8-wide tree together, SIMD over the rays.
+//!
+//! The rays of a packet are split by the signs of their directions (one class per octant; a
+//! block of primary rays is almost always one class), so that every ray of a class enters each
+//! slab through the same plane. A class then walks the tree as one: at a node, each used child
+//! box is tested against all eight rays in one AVX pass (the child's six planes broadcast, the
+//! rays' origins and inverse directions in lanes), which is exactly the single-ray slab test of
+//! `simd.rs` (same operations in the same order, the same robust far scaling and NaN-dropping
+//! order), done lane by lane. So a ray is active in a child exactly when the single-ray traversal
+//! would enter that child at the same `t_max`. A child is entered with the lanes that hit it (and
+//! were active in the parent); children are visited nearest first by the smallest entry distance
+//! of their lanes, and the others wait on a stack with their per-lane entry distances, which are
+//! compared with the lanes' shrinking `t_max` when they are popped (the single-ray cull, per
+//! lane). A leaf is handed to the caller with its active lanes, and the caller runs the exact
+//! primitive test for each of them, lowering each lane's `t_max`.
+//!
+//! Before the per-ray tests, a node is tested once against the class's frustum, in one AVX
+//! pass over its eight children like a single ray (Boulos et al. 2006's interval test): when the
+//! rays share their origin, the entry of each ray into a slab lies between the entries computed
+//! with the smallest and the largest inverse direction of the class on that axis (a product with
+//! a fixed `plane - origin` is monotone in the inverse direction, and so is its rounding), so a
+//! box whose interval entry exceeds its interval exit is missed by every ray of the class and
+//! needs no per-ray test. The interval entry is also the sort key. Classes whose rays do not
+//! share an origin, or have a zero direction component, skip this test.
+//!
+//! When a subtree is entered with at most [`SINGLE`] active rays, those rays finish it one by
+//! one with the single-ray loop (`traverse.rs`), which costs less than eight-lane tests for one
+//! or two rays (Embree's "hybrid" packet traversal does the same).
+//!
+//! Why this gives the single-ray answer: every box on the path from the root to the primitive a
+//! ray hits first contains that hit point, so the ray's slab test at any `t_max` not below the
+//! hit passes for all of them (the test is conservative), whatever order the leaves come in, and
+//! the leaf test keeps the nearest hit (`t < t_max`, strictly). Depths are therefore identical.
+//! Only the choice between two primitives hit at exactly the same `t` may differ, as it would
+//! with another child order.
+
+use crate::node::{is_leaf, leaf_range, plane, Node8, EMPTY};
+use crate::simd::{avx::RayAvx, FAR_SCALE};
+use crate::traverse::{closest_loop, STACK};
+use crate::PACKET;
+use gtubes_math::Ray;
+use std::arch::x86_64::*;
+use std::mem::MaybeUninit;
+
+/// Subtrees entered with this many active rays or fewer are finished ray by ray.
+const SINGLE: u32 = 2;
+
+/// A pending child: the active lanes' entry distances, its code, the lanes, and the smallest
+/// entry (the sort key).
+#[derive(Clone, Copy)]
+#[repr(C, align(32))]
+struct Entry {
+    tn: __m256,
+    code: u32,
+    lanes: u32,
+    key: f32,
+}
+
+/// Per-class constants: the rays' origins and inverse directions in lanes, the class's near and
+/// far plane of each axis, `t_min` broadcast.
+struct Pre {
+    org: [__m256; 3],
+    inv: [__m256; 3],
+    near: [usize; 3],
+    far: [usize; 3],
+    t_min: __m256,
+    /// The frustum of the class (module docs), when its rays share their origin and no
+    /// direction component is zero: the origin and the smallest and largest inverse direction
+    /// of each axis over the class, broadcast (the lanes are the eight children there).
+    frustum: Option<Frustum>,
+}
+
+struct Frustum {
+    org: [__m256; 3],
+    inv_lo: [__m256; 3],
+    inv_hi: [__m256; 3],
+}
+
+/// Calls the leaf closure out of line, as the single-ray loop does (`traverse.rs`).
+#[inline(never)]
+fn leaf_packet<F: FnMut(u32, u32, u32, &mut [f32; PACKET])>(
+    leaf: &mut F,
+    lanes: u32,
+    first: u32,
+    count: u32,
+    t_max: &mut [f32; PACKET],
+) {
+    leaf(lanes, first, count, t_max)
+}
+
+/// The smallest of eight floats.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hmin(v: __m256) -> f32 {
+    let m = _mm_min_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
+    let m = _mm_min_ps(m, _mm_movehl_ps(m, m));
+    let m = _mm_min_ss(m, _mm_shuffle_ps::<1>(m, m));
+    _mm_cvtss_f32(m)
+}
+
+/// All-ones in the lanes of `bits`.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn lane_mask(bits: u32) -> __m256 {
+    let one = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
+    let b = _mm256_and_si256(_mm256_set1_epi32(bits as i32), one);
+    _mm256_castsi256_ps(_mm256_cmpeq_epi32(b, one))
+}
+
+impl Frustum {
+    /// Children that some ray of the class may hit (a superset of the union of the lanes'
+    /// hits), and the smallest entry any of them can have per child (the sort key), in one pass
+    /// over the eight children. `t_max` is the largest `t_max` of the class.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn children(&self, pre: &Pre, n: &Node8, t_max: f32) -> (u32, __m256) {
+        let p = n.planes.as_ptr() as *const f32;
+        // SAFETY: `Node8` is 32-aligned with 32-byte plane rows, plane indices below 6.
+        let ld = |k: usize| unsafe { _mm256_load_ps(p.add(8 * k)) };
+        // Per axis: the near distance is monotone in the inverse direction for a fixed
+        // `plane - o`, and so is its rounding, so the lanes' rounded entries lie between those
+        // of the two extreme inverse directions (likewise the exits).
+        let near = |a: usize| {
+            let d = _mm256_sub_ps(ld(pre.near[a]), self.org[a]);
+            _mm256_min_ps(
+                _mm256_mul_ps(d, self.inv_lo[a]),
+                _mm256_mul_ps(d, self.inv_hi[a]),
+            )
+        };
+        let far = |a: usize| {
+            let d = _mm256_sub_ps(ld(pre.far[a]), self.org[a]);
+            _mm256_max_ps(
+                _mm256_mul_ps(d, self.inv_lo[a]),
+                _mm256_mul_ps(d, self.inv_hi[a]),
+            )
+        };
+        let lo = _mm256_max_ps(near(0), _mm256_max_ps(near(1), _mm256_max_ps(near(2), pre.t_min)));
+        let hi = _mm256_min_ps(far(0), _mm256_min_ps(far(1), far(2)));
+        let hi = _mm256_min_ps(
+            _mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)),
+            _mm256_set1_ps(t_max),
+        );
+        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
+        (mask, lo)
+    }
+}
+
+/// The largest of eight floats.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn hmax(v: __m256) -> f32 {
+    let m = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
+    let m = _mm_max_ps(m, _mm_movehl_ps(m, m));
+    let m = _mm_max_ss(m, _mm_shuffle_ps::<1>(m, m));
+    _mm_cvtss_f32(m)
+}
+
+impl Pre {
+    /// The slab test of child `j` against every lane, as `RayAvx::hit_m256` does it for one ray
+    /// and eight children: lanes whose ray hits the box within its `t_max`, and their entries.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn child(&self, n: &Node8, j: usize, t_max: __m256) -> (u32, __m256) {
+        let p = &n.planes;
+        let b = |k: usize| _mm256_set1_ps(p[k][j]);
+        let tx0 = _mm256_mul_ps(_mm256_sub_ps(b(self.near[0]), self.org[0]), self.inv[0]);
+        let ty0 = _mm256_mul_ps(_mm256_sub_ps(b(self.near[1]), self.org[1]), self.inv[1]);
+        let tz0 = _mm256_mul_ps(_mm256_sub_ps(b(self.near[2]), self.org[2]), self.inv[2]);
+        let tx1 = _mm256_mul_ps(_mm256_sub_ps(b(self.far[0]), self.org[0]), self.inv[0]);
+        let ty1 = _mm256_mul_ps(_mm256_sub_ps(b(self.far[1]), self.org[1]), self.inv[1]);
+        let tz1 = _mm256_mul_ps(_mm256_sub_ps(b(self.far[2]), self.org[2]), self.inv[2]);
+        // NaN-dropping order: the accumulator is always the second operand.
+        let lo = _mm256_max_ps(tx0, _mm256_max_ps(ty0, _mm256_max_ps(tz0, self.t_min)));
+        let hi = _mm256_min_ps(
+            tx1,
+            _mm256_min_ps(ty1, _mm256_min_ps(tz1, _mm256_set1_ps(f32::INFINITY))),
+        );
+        let hi = _mm256_min_ps(_mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)), t_max);
+        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
+        (mask, lo)
+    }
+}
+
+/// Closest hit of the rays `lanes` of `rays` (bit `i` for `rays[i]`) with
+/// `t_min < t < t_max[i]`: `leaf(lanes, first, count, t_max)` tests slots `first..first + count`
+/// for each ray of `lanes` and lowers its `t_max`; other lanes of `t_max` must be left alone.
+///
+/// # Safety
+/// The CPU must have AVX2 (this is compiled for it).
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn closest_packet8<F>(
+    nodes: &[Node8],
+    rays: &[Ray; PACKET],
+    lanes: u32,
+    t_min: f32,
+    t_max: &mut [f32; PACKET],
+    mut leaf: F,
+) where
+    F: FnMut(u32, u32, u32, &mut [f32; PACKET]),
+{
+    let lanes = lanes & ((1 << PACKET) - 1);
+    // Sign bits of the inverse directions, as `RayScalar::new` reads them (`1 / -0 = -inf`).
+    let inv = [0, 1, 2].map(|a| {
+        let d: [f32; PACKET] = std::array::from_fn(|i| rays[i].dir[a]);
+        // SAFETY: `d` holds PACKET = 8 floats.
+        _mm256_div_ps(_mm256_set1_ps(1.0), unsafe { _mm256_loadu_ps(d.as_ptr()) })
+    });
+    let sign = inv.map(|v| _mm256_movemask_ps(v) as u32);
+    let octant = |i: u32| (0..3).fold(0, |o, a| o | (sign[a] >> i & 1) << a);
+    let org = [0, 1, 2].map(|a| {
+        let o: [f32; PACKET] = std::array::from_fn(|i| rays[i].origin[a]);
+        // SAFETY: as above.
+        unsafe { _mm256_loadu_ps(o.as_ptr()) }
+    });
+    let mut rest = lanes;
+    while rest != 0 {
+        let oct = octant(rest.trailing_zeros());
+        let class = (0..PACKET as u32)
+            .filter(|&i| rest >> i & 1 == 1 && octant(i) == oct)
+            .fold(0, |m, i| m | 1 << i);
+        rest &= !class;
+        let neg = |a: usize| oct >> a & 1 == 1;
+        let pre = Pre {
+            org,
+            inv,
+            near: [0, 1, 2].map(|a| plane(a, neg(a))),
+            far: [0, 1, 2].map(|a| plane(a, !neg(a))),
+            t_min: _mm256_set1_ps(t_min),
+            frustum: frustum(rays, class),
+        };
+        // SAFETY: AVX2, the caller's contract.
+        unsafe { class_loop(nodes, rays, &pre, class, t_min, t_max, &mut leaf) };
+    }
+}
+
+/// The class's frustum (see [`Pre::frustum`]), or `None`.
+#[target_feature(enable = "avx2")]
+fn frustum(rays: &[Ray; PACKET], class: u32) -> Option<Frustum> {
+    let first = rays[class.trailing_zeros() as usize].origin;
+    let mut lo = [f32::INFINITY; 3];
+    let mut hi = [f32::NEG_INFINITY; 3];
+    for (i, r) in rays.iter().enumerate() {
+        if class >> i & 1 == 0 {
+            continue;
+        }
+        if r.origin != first {
+            return None;
+        }
+        let inv = r.dir.recip().to_array();
+        for a in 0..3 {
+            if !inv[a].is_finite() {
+                return None;
+            }
+            lo[a] = lo[a].min(inv[a]);
+            hi[a] = hi[a].max(inv[a]);
+        }
+    }
+    let b = |v: [f32; 3]| v.map(|x| _mm256_set1_ps(x));
+    Some(Frustum {
+        org: b(first.to_array()),
+        inv_lo: b(lo),
+        inv_hi: b(hi),
+    })
+}
+
+/// Finishes the subtree `code` for each ray of `lanes` on its own.
+///
+/// # Safety
+/// AVX2.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn singles<F>(
+    nodes: &[Node8],
+    code: u32,
+    rays: &[Ray; PACKET],
+    lanes: u32,
+    t_min: f32,
+    t_max: &mut [f32; PACKET],
+    leaf: &mut F,
+) where
+    F: FnMut(u32, u32, u32, &mut [f32; PACKET]),
+{
+    let mut m = lanes;
+    while m != 0 {
+        let i = m.trailing_zeros() as usize;
+        m &= m - 1;
+        let t0 = t_max[i];
+        let t = {
+            let tm = &mut *t_max;
+            let one = |first: u32, count: u32, t: &mut f32| {
+                tm[i] = *t;
+                leaf_packet(leaf, 1 << i, first, count, tm);
+                *t = tm[i];
+            };
+            // SAFETY: AVX2.
+            unsafe { closest_loop::<8, RayAvx, _>(nodes, code, &rays[i], t_min, t0, one) }
+        };
+        t_max[i] = t;
+    }
+}
+
+/// The walk of one sign class (module docs).
+///
+/// # Safety
+/// AVX2.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn class_loop<F>(
+    nodes: &[Node8],
+    rays: &[Ray; PACKET],
+    pre: &Pre,
+    class: u32,
+    t_min: f32,
+    t_max: &mut [f32; PACKET],
+    leaf: &mut F,
+) where
+    F: FnMut(u32, u32, u32, &mut [f32; PACKET]),
+{
+    if class.count_ones() <= SINGLE {
+        // SAFETY: AVX2.
+        unsafe { singles(nodes, 0, rays, class, t_min, t_max, leaf) };
+        return;
+    }
+    // SAFETY: `t_max` holds PACKET = 8 floats (here and below).
+    let mut tfar = unsafe { _mm256_loadu_ps(t_max.as_ptr()) };
+    let mut stack = [MaybeUninit::<Entry>::uninit(); STACK];
+    let mut sp = 0usize;
+    let (mut cur, mut act) = (0u32, class);
+    loop {
+        if is_leaf(cur) {
+            if cur != EMPTY {
+                let (first, count) = leaf_range(cur);
+                // SAFETY: as above.
+                unsafe { _mm256_storeu_ps(t_max.as_mut_ptr(), tfar) };
+                leaf_packet(leaf, act, first, count, t_max);
+                tfar = unsafe { _mm256_loadu_ps(t_max.as_ptr()) };
+            }
+        } else if act.count_ones() <= SINGLE {
+            unsafe { _mm256_storeu_ps(t_max.as_mut_ptr(), tfar) };
+            // SAFETY: AVX2.
+            unsafe { singles(nodes, cur, rays, act, t_min, t_max, leaf) };
+            tfar = unsafe { _mm256_loadu_ps(t_max.as_ptr()) };
+        } else {
+            let node = &nodes[cur as usize];
+            let base = sp;
+            let inf = _mm256_set1_ps(f32::INFINITY);
+            // Children some ray may hit, and their frustum entries (the sort keys).
+            let (mut cand, keys) = match &pre.frustum {
+                Some(f) => {
+                    let t = hmax(_mm256_blendv_ps(
+                        _mm256_set1_ps(f32::NEG_INFINITY),
+                        tfar,
+                        lane_mask(act),
+                    ));
+                    let (m, lo) = f.children(pre, node, t);
+                    let mut k = [0f32; 8];
+                    // SAFETY: `k` holds 8 floats.
+                    unsafe { _mm256_storeu_ps(k.as_mut_ptr(), lo) };
+                    (m, Some(k))
+                }
+                None => (0xff, None),
+            };
+            while cand != 0 {
+                let j = cand.trailing_zeros() as usize;
+                cand &= cand - 1;
+                let code = node.child[j];
+                if code == EMPTY {
+                    continue;
+                }
+                let (m, lo) = pre.child(node, j, tfar);
+                let m = m & act;
+                if m == 0 {
+                    continue;
+                }
+                let key = match &keys {
+                    Some(k) => k[j],
+                    None => hmin(_mm256_blendv_ps(inf, lo, lane_mask(m))),
+                };
+                let e = Entry {
+                    tn: lo,
+                    code,
+                    lanes: m,
+                    key,
+                };
+                // Insertion sort onto the stack, farthest lowest (as the single-ray loop).
+                let mut k = sp;
+                // SAFETY: entries in `base..sp` were written in this loop.
+                while k > base && unsafe { stack[k - 1].assume_init_ref().key } < key {
+                    stack[k] = stack[k - 1];
+                    k -= 1;
+                }
+                stack[k] = MaybeUninit::new(e);
+                sp += 1;
+            }
+            if sp > base {
+                sp -= 1;
+                // SAFETY: written just above.
+                let e = unsafe { stack[sp].assume_init() };
+                cur = e.code;
+                act = e.lanes;
+                continue;
+            }
+        }
+        // Pop the nearest pending entry with a lane that can still find a closer hit.
+        loop {
+            if sp == 0 {
+                // SAFETY: as above.
+                unsafe { _mm256_storeu_ps(t_max.as_mut_ptr(), tfar) };
+                return;
+            }
+            sp -= 1;
+            // SAFETY: entries below `sp` were all written by the pushes above.
+            let e = unsafe { stack[sp].assume_init() };
+            let m = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(e.tn, tfar)) as u32 & e.lanes;
+            if m != 0 {
+                cur = e.code;
+                act = m;
+                break;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::{BuildOptions, Bvh, PACKET};
+    use gtubes_math::{Aabb, Ray, Vec3};
+    use gtubes_testkit::Rng;
+
+    /// Nearest (slot, t) of a ray over the slot-ordered boxes, through the single-ray loop.
+    fn single(bvh: &Bvh, slot: &[Aabb], ray: &Ray) -> Option<(u32, f32)> {
+        let mut best = None;
+        bvh.closest(ray, 0.0, f32::INFINITY, |first, count, t_max| {
+            for s in first..first + count {
+                if let Some((t, _)) = slot[s as usize].intersect(ray, *t_max) {
+                    *t_max = t;
+                    best = Some((s, t));
+                }
+            }
+        });
+        best
+    }
+
+    /// Every ray of a packet gets the single-ray nearest hit, with shared and separate origins,
+    /// tight and wide spreads, mixed direction signs, zero direction components and partial
+    /// packets, for 8-wide trees (the packet traversal) and 4-wide ones (one ray at a time);
+    /// lanes outside the packet are never shown a leaf.
+    #[test]
+    fn packets_find_the_single_ray_hits() {
+        let mut rng = Rng::new(5);
+        let prims: Vec<Aabb> = (0..4000)
+            .map(|_| {
+                let p = rng.vec3();
+                let q = p + 0.05 * rng.vec3();
+                Aabb::new(p.min(q), p.max(q))
+            })
+            .collect();
+        for wide8 in [true, false] {
+            let opts = BuildOptions {
+                wide8,
+                ..BuildOptions::default()
+            };
+            let bvh = Bvh::build(&prims, &opts);
+            let slot: Vec<Aabb> = bvh.order().iter().map(|&i| prims[i as usize]).collect();
+            let (mut hits, mut leaf_calls) = (0, 0);
+            for it in 0..600 {
+                let eye = rng.vec3() * 3.0;
+                let view = (rng.vec3() * 0.3 - eye).normalize();
+                let spread = [0.002, 0.03, 0.4][it % 3];
+                let rays: [Ray; PACKET] = std::array::from_fn(|i| {
+                    let mut d = view + spread * rng.vec3();
+                    if it % 7 == 0 && i % 2 == 0 {
+                        d.x = 0.0;
+                    }
+                    if it % 11 == 0 && i == 3 {
+                        d.y = -0.0;
+                    }
+                    let o = if it % 5 == 0 {
+                        eye + 0.01 * rng.vec3()
+                    } else {
+                        eye
+                    };
+                    Ray::new(o, d.normalize_or(Vec3::Z))
+                });
+                let lanes = if it % 4 == 0 {
+                    rng.below(256) as u32
+                } else {
+                    0xff
+                };
+                let mut t_max = [f32::INFINITY; PACKET];
+                let mut best = [None; PACKET];
+                bvh.closest_packet(&rays, lanes, 0.0, &mut t_max, |m, first, count, t| {
+                    leaf_calls += 1;
+                    assert_eq!(m & !lanes, 0, "a lane outside the packet");
+                    for (i, ray) in rays.iter().enumerate() {
+                        if m >> i & 1 == 0 {
+                            continue;
+                        }
+                        for s in first..first + count {
+                            if let Some((th, _)) = slot[s as usize].intersect(ray, t[i]) {
+                                t[i] = th;
+                                best[i] = Some((s, th));
+                            }
+                        }
+                    }
+                });
+                for (i, ray) in rays.iter().enumerate() {
+                    if lanes >> i & 1 == 0 {
+                        assert_eq!((best[i], t_max[i]), (None, f32::INFINITY));
+                        continue;
+                    }
+                    let want = single(&bvh, &slot, ray);
+                    assert_eq!(
+                        best[i].map(|b| b.1),
+                        want.map(|b| b.1),
+                        "packet {it} ray {i}"
+                    );
+                    assert_eq!(t_max[i], want.map_or(f32::INFINITY, |b| b.1));
+                    hits += want.is_some() as u32;
+                }
+            }
+            assert!(hits > 1000 && leaf_calls > 1000, "{hits} hits: rays miss");
+        }
+    }
+}
