@@ -30,7 +30,10 @@ import subprocess
 import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PEERS = os.path.join(ROOT, "..", "shared", "peers")
+# The main checkout sits beside shared/; a worktree one level deeper.
+PEERS = next((p for p in (os.path.join(ROOT, "..", "shared", "peers"),
+                          os.path.join(ROOT, "..", "..", "shared", "peers"))
+              if os.path.isdir(p)), os.path.join(ROOT, "..", "shared", "peers"))
 
 
 def sh(cmd, **kw):

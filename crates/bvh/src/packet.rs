@@ -5,7 +5,8 @@
 //! block of primary rays is almost always one class), so that every ray of a class enters each
 //! slab through the same plane. A class then walks the tree as one: at a node, each used child
 //! box is tested against all eight rays in one AVX pass (the child's six planes broadcast, the
-//! rays' origins and inverse directions in lanes), which is exactly the single-ray slab test of
+//! rays' origins and inverse directions in lanes; below, only leaf boxes get this test when the
+//! frustum test is available), which is exactly the single-ray slab test of
 //! `simd.rs` (same operations in the same order, the same robust far scaling and NaN-dropping
 //! order), done lane by lane. So a ray is active in a child exactly when the single-ray traversal
 //! would enter that child at the same `t_max`. A child is entered with the lanes that hit it (and
@@ -21,12 +22,19 @@
 //! with the smallest and the largest inverse direction of the class on that axis (a product with
 //! a fixed `plane - origin` is monotone in the inverse direction, and so is its rounding), so a
 //! box whose interval entry exceeds its interval exit is missed by every ray of the class and
-//! needs no per-ray test. The interval entry is also the sort key. Classes whose rays do not
-//! share an origin, or have a zero direction component, skip this test.
+//! needs no per-ray test. The interval entry is also the sort key. An inner child that passes it
+//! is entered with all the parent's active rays, with the interval entry standing for each
+//! lane's entry (a lower bound of it, so the pop cull stays safe); only leaf children get the
+//! per-ray test, whose lanes go to the primitive test. Measured on the 1M-link scenes (1024²,
+//! 2 threads, CPU s per frame, docs/benchmarks.md): without the frustum test 0.27–0.29 / 0.83–0.87
+//! (neuron fitted / near) against 0.21–0.23 / 0.55–0.68 with it; per-ray tests at every
+//! inner node as well cost 0.02–0.06 s more on the near views, the same on the fitted ones.
+//! Classes whose rays do not share an origin, or have a zero direction component, skip the
+//! frustum and test every child per ray.
 //!
-//! When a subtree is entered with at most [`SINGLE`] active rays, those rays finish it one by
-//! one with the single-ray loop (`traverse.rs`), which costs less than eight-lane tests for one
-//! or two rays (Embree's "hybrid" packet traversal does the same).
+//! When a subtree is entered with at most [`SINGLE`] active ray, it finishes it with the
+//! single-ray loop (`traverse.rs`), as Embree's "hybrid" packet traversal does (thresholds 2–4
+//! were measured no faster, 4 slower on the near view).
 //!
 //! Why this gives the single-ray answer: every box on the path from the root to the primitive a
 //! ray hits first contains that hit point, so the ray's slab test at any `t_max` not below the
@@ -44,7 +52,7 @@ use std::arch::x86_64::*;
 use std::mem::MaybeUninit;
 
 /// Subtrees entered with this many active rays or fewer are finished ray by ray.
-const SINGLE: u32 = 2;
+const SINGLE: u32 = 1;
 
 /// A pending child: the active lanes' entry distances, its code, the lanes, and the smallest
 /// entry (the sort key).
@@ -135,7 +143,10 @@ impl Frustum {
                 _mm256_mul_ps(d, self.inv_hi[a]),
             )
         };
-        let lo = _mm256_max_ps(near(0), _mm256_max_ps(near(1), _mm256_max_ps(near(2), pre.t_min)));
+        let lo = _mm256_max_ps(
+            near(0),
+            _mm256_max_ps(near(1), _mm256_max_ps(near(2), pre.t_min)),
+        );
         let hi = _mm256_min_ps(far(0), _mm256_min_ps(far(1), far(2)));
         let hi = _mm256_min_ps(
             _mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)),
@@ -227,7 +238,7 @@ pub(crate) unsafe fn closest_packet8<F>(
             near: [0, 1, 2].map(|a| plane(a, neg(a))),
             far: [0, 1, 2].map(|a| plane(a, !neg(a))),
             t_min: _mm256_set1_ps(t_min),
-            frustum: frustum(rays, class),
+            frustum: frustum(&org, &inv, class),
         };
         // SAFETY: AVX2, the caller's contract.
         unsafe { class_loop(nodes, rays, &pre, class, t_min, t_max, &mut leaf) };
@@ -236,29 +247,33 @@ pub(crate) unsafe fn closest_packet8<F>(
 
 /// The class's frustum (see [`Pre::frustum`]), or `None`.
 #[target_feature(enable = "avx2")]
-fn frustum(rays: &[Ray; PACKET], class: u32) -> Option<Frustum> {
-    let first = rays[class.trailing_zeros() as usize].origin;
-    let mut lo = [f32::INFINITY; 3];
-    let mut hi = [f32::NEG_INFINITY; 3];
-    for (i, r) in rays.iter().enumerate() {
-        if class >> i & 1 == 0 {
-            continue;
-        }
-        if r.origin != first {
+fn frustum(org: &[__m256; 3], inv: &[__m256; 3], class: u32) -> Option<Frustum> {
+    let m = lane_mask(class);
+    let first = class.trailing_zeros() as usize;
+    let (mut o, mut lo, mut hi) = ([0f32; 3], [0f32; 3], [0f32; 3]);
+    let abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    let inf = _mm256_set1_ps(f32::INFINITY);
+    for a in 0..3 {
+        let mut v = [0f32; 8];
+        // SAFETY: `v` holds 8 floats.
+        unsafe { _mm256_storeu_ps(v.as_mut_ptr(), org[a]) };
+        o[a] = v[first];
+        let same = _mm256_cmp_ps::<_CMP_EQ_OQ>(org[a], _mm256_set1_ps(o[a]));
+        let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_and_ps(inv[a], abs), inf);
+        let ok = _mm256_and_ps(same, finite);
+        if _mm256_movemask_ps(_mm256_and_ps(ok, m)) as u32 != class {
             return None;
         }
-        let inv = r.dir.recip().to_array();
-        for a in 0..3 {
-            if !inv[a].is_finite() {
-                return None;
-            }
-            lo[a] = lo[a].min(inv[a]);
-            hi[a] = hi[a].max(inv[a]);
-        }
+        lo[a] = hmin(_mm256_blendv_ps(inf, inv[a], m));
+        hi[a] = hmax(_mm256_blendv_ps(
+            _mm256_set1_ps(f32::NEG_INFINITY),
+            inv[a],
+            m,
+        ));
     }
     let b = |v: [f32; 3]| v.map(|x| _mm256_set1_ps(x));
     Some(Frustum {
-        org: b(first.to_array()),
+        org: b(o),
         inv_lo: b(lo),
         inv_hi: b(hi),
     })
@@ -368,7 +383,12 @@ unsafe fn class_loop<F>(
                 if code == EMPTY {
                     continue;
                 }
-                let (m, lo) = pre.child(node, j, tfar);
+                // An inner child that passes the frustum is entered with all the active rays
+                // and its frustum entry for each; leaves get the per-ray test.
+                let (m, lo) = match &keys {
+                    Some(k) if !is_leaf(code) => (act, _mm256_set1_ps(k[j])),
+                    _ => pre.child(node, j, tfar),
+                };
                 let m = m & act;
                 if m == 0 {
                     continue;

@@ -35,10 +35,10 @@ pub use compact::{CompactError, CompactScene, CompactStats, SnapReport, POINT_BL
 pub use file::{
     is_scene_file, verify_scene_file, SceneExtras, SceneFileError, SCENE_MAGIC, SCENE_VERSION,
 };
+pub use gtubes_bvh::PACKET;
 pub use gtubes_volume::{MarchQuery, Span};
 pub use memory::MemoryReport;
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
-pub use gtubes_bvh::PACKET;
 pub use traceable::Traceable;
 pub use with_volume::{WithVolume, SLICE_SLOTS};
 

@@ -29,8 +29,13 @@ pub(super) fn sample_packet<S: Traceable>(
 ) {
     let first = pixels[lanes.trailing_zeros() as usize % PACKET];
     // Lanes outside the packet get a copy of a pixel in it (never traced).
-    let px: [(u32, u32); PACKET] =
-        std::array::from_fn(|i| if lanes >> i & 1 == 1 { pixels[i] } else { first });
+    let px: [(u32, u32); PACKET] = std::array::from_fn(|i| {
+        if lanes >> i & 1 == 1 {
+            pixels[i]
+        } else {
+            first
+        }
+    });
     let rays: [gtubes_math::Ray; PACKET] = if index == 0 {
         cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
     } else {

@@ -162,7 +162,10 @@ fn packets_equal_linear_scan() {
         let rays: [Ray; PACKET] = std::array::from_fn(|i| {
             let (x, y) = ((i % 4) as f32 - 1.5, (i / 4) as f32 - 0.5);
             let jitter = if k % 9 == 0 { rng.f32() } else { 0.0 };
-            Ray::new(aim.origin, aim.dir + pitch * ((x + jitter) * right + y * up))
+            Ray::new(
+                aim.origin,
+                aim.dir + pitch * ((x + jitter) * right + y * up),
+            )
         });
         let lanes = if k % 5 == 0 { 0b1011_0110 } else { 0xff };
         let mut got = [None; PACKET];
@@ -185,7 +188,10 @@ fn packets_equal_linear_scan() {
         }
     }
     assert!(hits > 500, "too few hits to test anything: {hits}");
-    assert!(same_piece * 100 >= hits * 99, "{same_piece} of {hits} on the same piece");
+    assert!(
+        same_piece * 100 >= hits * 99,
+        "{same_piece} of {hits} on the same piece"
+    );
 }
 
 #[test]
