@@ -334,6 +334,23 @@ impl Scene {
         }
     }
 
+    /// The transmittance of `t_min < t < t_max` through the union's exterior surfaces, each of
+    /// opacity `surface_alpha · opacity`, as the ordered sweep would composite it, and 0 once
+    /// below `floor`: without an ordered traversal ([`transmittance_collected`]).
+    pub fn transmittance(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        opacity: f32,
+        floor: f32,
+        scratch: &mut SurfaceScratch,
+    ) -> f32 {
+        transmittance_collected(self, ray, t_min, t_max, floor, scratch, |s| {
+            self.surface_alpha(ray, s) * opacity
+        })
+    }
+
     /// The opacity at a surface from [`Scene::surfaces`] (1 for a set without opacities):
     /// the part of [`Scene::surface_record`] a shadow ray needs.
     #[inline]
@@ -426,6 +443,203 @@ pub(crate) fn sweep_collected<F: FnMut(SurfaceHit) -> bool>(
     collect(all);
     all.sort_unstable_by(|a, b| b.cmp(a));
     for &p in all.iter() {
+        sw.take(p);
+        if sw.stopped {
+            return;
+        }
+    }
+    if let Some((end, id, _)) = sw.open {
+        sw.close(end, id);
+    }
+}
+
+impl PieceSource for Scene {
+    #[inline]
+    fn front_to_back<F: FnMut(u32, u32, &mut f32)>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        leaf: F,
+    ) {
+        self.bvh.closest(ray, t_min, t_max, leaf)
+    }
+
+    #[inline]
+    fn leaf_pieces(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        first: u32,
+        count: u32,
+        out: &mut Vec<Pending>,
+    ) {
+        self.pieces(ray, t_min, t_max, first, count, |p| out.push(p));
+    }
+
+    #[inline]
+    fn radius_bound(&self) -> f32 {
+        let b = self.bounds();
+        (b.max - b.min).max_element().max(0.0)
+    }
+}
+
+/// What the any-order transmittance ([`transmittance_collected`]) needs of a scene: a
+/// closest-hit-order traversal whose culling bound the leaf may lower, and the pieces of a
+/// leaf. The tube scene and the compact layout implement it over their own trees.
+pub(crate) trait PieceSource {
+    /// Front-to-back traversal of `t_min..t_max` as [`gtubes_bvh::Bvh::closest`]:
+    /// `leaf(first, count, &mut cut)` may lower `cut` to cull every box entered beyond it.
+    fn front_to_back<F: FnMut(u32, u32, &mut f32)>(&self, ray: &Ray, t_min: f32, t_max: f32, leaf: F);
+
+    /// Pushes the solid intervals of slots `first..first + count` that overlap
+    /// `t_min..t_max` (as [`lane_pieces`] gives them) onto `out`.
+    fn leaf_pieces(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        first: u32,
+        count: u32,
+        out: &mut Vec<Pending>,
+    );
+
+    /// The largest radius any piece can have (a bound: the merge tolerance's radius part).
+    fn radius_bound(&self) -> f32;
+}
+
+/// The transmittance of `t_min < t < t_max`: the product of `1 − alpha(s)` over the exterior
+/// surfaces of the union there, exactly as the ordered sweep composites them, and 0 once it is
+/// below `floor` (`floor` 0: the whole product).
+///
+/// # No ordered traversal
+///
+/// A shadow or AO ray needs only the product, and the surfaces of `(a, b)` are known exactly
+/// once every piece overlapping a slightly larger window is: the running maximum of the exits
+/// that decides every merge (`Sweep::take`) then sees every piece that can matter. So the
+/// pieces are collected in the closest-hit traversal's order (front to back by box, a stack,
+/// no heap), and as soon as those collected so far would take the product below `floor` at a
+/// surface `t_s`, the traversal's bound is lowered to `t_s + m` (`m` a few merge tolerances
+/// plus the slab test's rounding): boxes beyond are culled, so the ray pays for the pieces in
+/// front of the cut only. Then one sort and one sweep over what was collected give the
+/// surfaces before `cut − m`, exact. Pieces found after the cut was set can only merge
+/// surfaces away (two crossing tubes) and so raise the product: then the sweep ends above the
+/// floor at `cut − m` and a next window starts there, its pieces collected from `m` before it
+/// (a piece ending before that cannot change a surface after it) and its surfaces counted from
+/// it. A segment with no piece at all costs one traversal and no sort.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn transmittance_collected<S: PieceSource>(
+    scene: &S,
+    ray: &Ray,
+    t_min: f32,
+    t_max: f32,
+    floor: f32,
+    scratch: &mut SurfaceScratch,
+    mut alpha: impl FnMut(SurfaceHit) -> f32,
+) -> f32 {
+    let ray_scale = ray.origin.abs().max_element();
+    let r_tol = scene.radius_bound() * TOL_R;
+    // Margin: eight merge tolerances at `t` (the slab test's rounding is far below one).
+    let margin = |t: f32| 8.0 * ((ray_scale + t.abs()) * TOL_T + r_tol);
+    let all = &mut scratch.all;
+    let mut tr = 1.0f32;
+    // Surfaces are counted from `lo`; pieces are collected from `start` (`lo − m` after the
+    // first window).
+    let (mut lo, mut start) = (t_min, t_min);
+    loop {
+        all.clear();
+        let mut cut = t_max;
+        let mut next_check = 2usize;
+        let tr_in = tr;
+        scene.front_to_back(ray, start, t_max, |first, count, bound| {
+            scene.leaf_pieces(ray, start, *bound, first, count, all);
+            if all.len() < next_check {
+                return;
+            }
+            next_check = all.len() + (all.len() / 2).max(2);
+            // Where would the pieces seen so far take the product below the floor?
+            all.sort_unstable_by(|a, b| b.cmp(a));
+            let mut p = tr_in;
+            let mut below = f32::INFINITY;
+            sweep_sorted(ray_scale, start, t_max, all, |s| {
+                if s.t < lo {
+                    return true;
+                }
+                p *= 1.0 - alpha(s);
+                if p < floor {
+                    below = s.t;
+                    return false;
+                }
+                true
+            });
+            if below < f32::INFINITY {
+                // Two margins past it, so that the surface itself is before `cut − m`.
+                let c = (below + 2.0 * margin(below)).max(lo + 3.0 * margin(lo));
+                if c < *bound {
+                    *bound = c;
+                    cut = c;
+                }
+            }
+        });
+        // `cut` is the smallest bound the traversal ran to: everything overlapping
+        // `start..cut` was collected, so every surface before `certain` is final.
+        let certain = if cut < t_max {
+            cut - margin(cut)
+        } else {
+            f32::INFINITY
+        };
+        if all.is_empty() {
+            if certain == f32::INFINITY {
+                return tr;
+            }
+        } else {
+            all.sort_unstable_by(|a, b| b.cmp(a));
+            let mut zero = false;
+            sweep_sorted(ray_scale, start, t_max, all, |s| {
+                if s.t < lo {
+                    return true;
+                }
+                if s.t >= certain {
+                    return false;
+                }
+                tr *= 1.0 - alpha(s);
+                if tr < floor {
+                    zero = true;
+                    return false;
+                }
+                true
+            });
+            if zero {
+                return 0.0;
+            }
+            if certain == f32::INFINITY {
+                return tr;
+            }
+        }
+        lo = certain;
+        start = certain - margin(certain);
+    }
+}
+
+/// The sweep over intervals already sorted by [`sweep_collected`]'s order.
+#[inline]
+fn sweep_sorted<F: FnMut(SurfaceHit) -> bool>(
+    ray_scale: f32,
+    t_min: f32,
+    t_max: f32,
+    sorted: &[Pending],
+    visit: F,
+) {
+    let mut sw = Sweep {
+        t_min,
+        t_max,
+        ray_scale,
+        open: None,
+        visit,
+        stopped: false,
+    };
+    for &p in sorted {
         sw.take(p);
         if sw.stopped {
             return;

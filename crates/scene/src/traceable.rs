@@ -123,6 +123,38 @@ pub trait Traceable: Sync {
         self.surface_record(ray, s).alpha
     }
 
+    /// The transmittance of the segment `t_min < t < t_max` through the surfaces of
+    /// [`Traceable::surfaces`] in [`SurfaceMode::Sweep`]: the product of
+    /// `1 − surface_alpha · opacity` over them, or 0 once that is below `floor` (what a shadow or
+    /// AO ray through transparent tubes needs; `floor` 0 gives the whole product). The default
+    /// walks the surfaces front to back after an any-hit probe; a scene may answer in any order
+    /// as long as the product is the same (the tube scene and the compact layout collect their
+    /// pieces without an ordered traversal: `surfaces.rs`).
+    #[inline]
+    fn transmittance(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        opacity: f32,
+        floor: f32,
+        scratch: &mut SurfaceScratch,
+    ) -> f32 {
+        if !self.occluded(ray, t_min, t_max) {
+            return 1.0;
+        }
+        let mut tr = 1.0f32;
+        self.surfaces(ray, t_min, t_max, SurfaceMode::Sweep, scratch, |s| {
+            tr *= 1.0 - self.surface_alpha(ray, s) * opacity;
+            if tr < floor {
+                tr = 0.0;
+                return false;
+            }
+            true
+        });
+        tr
+    }
+
     /// Calls `visit(a, b)` for each piece of `(t0, t1)` that a medium or slice placed in this
     /// scene keeps, nearest first, until it returns `false`: the clips of `gtubes-world` that
     /// cut the volume leave a few pieces. [`crate::WithVolume`] marches only those and draws a
@@ -201,5 +233,18 @@ impl Traceable for Scene {
     #[inline]
     fn surface_alpha(&self, ray: &Ray, s: SurfaceHit) -> f32 {
         Scene::surface_alpha(self, ray, s)
+    }
+
+    #[inline]
+    fn transmittance(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        opacity: f32,
+        floor: f32,
+        scratch: &mut SurfaceScratch,
+    ) -> f32 {
+        Scene::transmittance(self, ray, t_min, t_max, opacity, floor, scratch)
     }
 }

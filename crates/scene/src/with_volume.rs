@@ -297,6 +297,36 @@ impl<S: Traceable> Traceable for WithVolume<S> {
         }
     }
 
+    /// The inner scene's transmittance times the slices' `1 − α` (a product needs no order;
+    /// below `floor` anywhere means below it in the end, as the factors are at most 1).
+    fn transmittance(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        opacity: f32,
+        floor: f32,
+        scratch: &mut SurfaceScratch,
+    ) -> f32 {
+        let mut tr = self
+            .inner
+            .transmittance(ray, t_min, t_max, opacity, floor, scratch);
+        if tr == 0.0 || self.slices.is_empty() {
+            return tr;
+        }
+        let mut hits = [(0.0f32, 0u32); SLICE_SLOTS];
+        let n = self.crossings(ray, t_min, t_max, &mut hits);
+        for &(t, i) in &hits[..n] {
+            let a = self.slices[i as usize].shade(&self.medium, ray.at(t)).1;
+            tr *= 1.0 - a * opacity;
+        }
+        if tr < floor {
+            0.0
+        } else {
+            tr
+        }
+    }
+
     #[inline]
     fn has_medium(&self) -> bool {
         self.show_volume

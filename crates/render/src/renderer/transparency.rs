@@ -283,22 +283,21 @@ pub(crate) fn transmittance<S: Traceable>(
 ) -> f32 {
     let stop = mode == SurfaceMode::Sweep;
     let mut tr = 1.0f32;
-    // Probe: a segment with no surface at all passes everything (exact, and the common case).
-    if !stop || scene.occluded(ray, t_min, t_max) {
+    if stop {
+        // Only the product is needed, in any order (`Traceable::transmittance`).
+        tr = SHADOW.with_borrow_mut(|scratch| {
+            scene.transmittance(ray, t_min, t_max, opacity, T_MIN, scratch)
+        });
+    } else {
         SHADOW.with_borrow_mut(|scratch| {
             scene.surfaces(ray, t_min, t_max, mode, scratch, |s| {
-                let a = scene.surface_alpha(ray, s) * opacity;
-                tr *= 1.0 - a;
-                if stop && tr < T_MIN {
-                    tr = 0.0;
-                    return false;
-                }
+                tr *= 1.0 - scene.surface_alpha(ray, s) * opacity;
                 true
             });
         });
-        if tr == 0.0 {
-            return 0.0;
-        }
+    }
+    if tr == 0.0 {
+        return 0.0;
     }
     if scene.has_medium() {
         // In CSG mode nothing is cut at the floor: the march sees only its own transmittance.

@@ -56,7 +56,7 @@ use gtubes_geom::{intersect_links4, occludes_links4, Surface};
 use gtubes_math::{Aabb, Ray, Sphere};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 
-use crate::surfaces::{lane_pieces, sweep_collected};
+use crate::surfaces::{lane_pieces, sweep_collected, transmittance_collected, Pending, PieceSource};
 use crate::{
     decode_srgb, Hit, MemoryReport, Scene, SceneOptions, SurfaceHit, SurfaceMode, SurfaceScratch,
     Traceable,
@@ -576,6 +576,58 @@ impl Traceable for CompactScene {
         let b = self.parent_sphere(s.slot);
         let u = gtubes_geom::link_u(a, b, ray.at(s.t));
         self.alpha_at(s.slot, self.points.parent(s.slot), u)
+    }
+
+    #[inline]
+    fn transmittance(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        opacity: f32,
+        floor: f32,
+        scratch: &mut SurfaceScratch,
+    ) -> f32 {
+        transmittance_collected(self, ray, t_min, t_max, floor, scratch, |s| {
+            self.surface_alpha(ray, s) * opacity
+        })
+    }
+}
+
+impl PieceSource for CompactScene {
+    #[inline]
+    fn front_to_back<F: FnMut(u32, u32, &mut f32)>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        leaf: F,
+    ) {
+        traverse::closest(&self.nodes, self.avx2, ray, t_min, t_max, leaf)
+    }
+
+    #[inline]
+    fn leaf_pieces(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        first: u32,
+        count: u32,
+        out: &mut Vec<Pending>,
+    ) {
+        for k in (0..count).step_by(4) {
+            let g = first + k;
+            let (a, b, has_b, valid) = self.gather(g, (count - k).min(4));
+            lane_pieces(ray, t_min, t_max, g, &a, &b, has_b, valid, &mut |p| {
+                out.push(p)
+            });
+        }
+    }
+
+    #[inline]
+    fn radius_bound(&self) -> f32 {
+        (self.bounds.max - self.bounds.min).max_element().max(0.0)
     }
 }
 
