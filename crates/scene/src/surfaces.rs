@@ -76,6 +76,9 @@ pub struct SurfaceScratch {
     pending: Pending2,
     all: Vec<Pending>,
     collected: Vec<SurfaceHit>,
+    /// Surfaces the last windowed sweep handed out (`surfaces_windowed`): the next ray's
+    /// first window is sized by it, neighbouring rays being alike.
+    last_visited: u32,
 }
 
 impl SurfaceScratch {
@@ -250,6 +253,19 @@ impl Scene {
                 visit,
             );
         }
+        surfaces_windowed(self, ray, t_min, t_max, scratch, visit)
+    }
+
+    /// The ordered-traversal sweep (kept while measuring).
+    #[allow(dead_code)]
+    fn surfaces_ordered<F: FnMut(SurfaceHit) -> bool>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        scratch: &mut SurfaceScratch,
+        visit: F,
+    ) {
         let mut sw = Sweep {
             t_min,
             t_max,
@@ -620,6 +636,90 @@ pub(crate) fn transmittance_collected<S: PieceSource>(
         lo = certain;
         start = certain - margin(certain);
     }
+}
+
+/// The exterior surfaces of `t_min < t < t_max` front to back, as [`Scene::surfaces`] in
+/// [`SurfaceMode::Sweep`] gives them, from windows of collected pieces as in
+/// [`transmittance_collected`]: each window's traversal is cut once the pieces seen so far hold
+/// `budget` surfaces past its start (the first window's budget is what the last ray on this
+/// scratch used, the next ones double it), and its surfaces before the cut are final.
+pub(crate) fn surfaces_windowed<S: PieceSource, F: FnMut(SurfaceHit) -> bool>(
+    scene: &S,
+    ray: &Ray,
+    t_min: f32,
+    t_max: f32,
+    scratch: &mut SurfaceScratch,
+    mut visit: F,
+) {
+    let ray_scale = ray.origin.abs().max_element();
+    let r_tol = scene.radius_bound() * TOL_R;
+    let margin = |t: f32| 8.0 * ((ray_scale + t.abs()) * TOL_T + r_tol);
+    let mut budget = (scratch.last_visited + 2).max(4);
+    let all = &mut scratch.all;
+    let (mut lo, mut start) = (t_min, t_min);
+    let mut visited = 0u32;
+    loop {
+        all.clear();
+        let mut cut = t_max;
+        let mut next_check = (budget as usize / 2).max(2);
+        scene.front_to_back(ray, start, t_max, |first, count, bound| {
+            scene.leaf_pieces(ray, start, *bound, first, count, all);
+            if all.len() < next_check {
+                return;
+            }
+            next_check = all.len() + (all.len() / 2).max(2);
+            all.sort_unstable_by(|a, b| b.cmp(a));
+            let (mut n, mut at) = (0u32, f32::INFINITY);
+            sweep_sorted(ray_scale, start, t_max, all, |s| {
+                if s.t < lo {
+                    return true;
+                }
+                n += 1;
+                if n >= budget {
+                    at = s.t;
+                    return false;
+                }
+                true
+            });
+            if at < f32::INFINITY {
+                let c = (at + 2.0 * margin(at)).max(lo + 3.0 * margin(lo));
+                if c < *bound {
+                    *bound = c;
+                    cut = c;
+                }
+            }
+        });
+        let certain = if cut < t_max {
+            cut - margin(cut)
+        } else {
+            f32::INFINITY
+        };
+        let mut stopped = false;
+        if !all.is_empty() {
+            all.sort_unstable_by(|a, b| b.cmp(a));
+            sweep_sorted(ray_scale, start, t_max, all, |s| {
+                if s.t < lo {
+                    return true;
+                }
+                if s.t >= certain {
+                    return false;
+                }
+                visited += 1;
+                if !visit(s) {
+                    stopped = true;
+                    return false;
+                }
+                true
+            });
+        }
+        if stopped || certain == f32::INFINITY {
+            break;
+        }
+        lo = certain;
+        start = certain - margin(certain);
+        budget = budget.saturating_mul(2);
+    }
+    scratch.last_visited = visited;
 }
 
 /// The sweep over intervals already sorted by [`sweep_collected`]'s order.

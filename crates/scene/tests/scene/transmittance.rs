@@ -166,3 +166,4 @@ fn any_order_transmittance_through_real_tractograms() {
         assert!(partial > 50 && zero > 20, "{file}: {partial} {zero}");
     }
 }
+
