@@ -13,12 +13,21 @@
 //! * [`SurfaceMode::Csg`] is the paper's method, kept as the reference: collect the interval of
 //!   every piece whose box the ray crosses, sort, sweep. Correct, but every piece along the
 //!   whole ray is intersected before the first surface can be shaded.
-//! * [`SurfaceMode::Sweep`] (the default) gives the same surfaces incrementally, and stops as
-//!   soon as the caller has seen enough (the accumulated opacity saturates). Leaves come from the
-//!   BVH in order of box entry ([`gtubes_bvh::Bvh::ordered`]); the entry of the next leaf is a
-//!   frontier before which every interval is already known, so every boundary before the
-//!   frontier is final and is handed out at once. An opaque scene costs about one closest-hit
-//!   query: its first entry is final as soon as the frontier passes it.
+//! * [`SurfaceMode::Sweep`] (the default) gives the same surfaces window by window, and stops
+//!   as soon as the caller has seen enough (the accumulated opacity saturates). The surfaces of
+//!   a window `(a, b)` are final once every piece overlapping `(a − m, b + m)` is known (`m` a
+//!   few merge tolerances): every merge decision there is made by the running maximum of the
+//!   exits of pieces that overlap it. So each window's pieces come from the closest-hit
+//!   traversal (front to back by box, a stack), which is cut once the pieces seen hold a budget
+//!   of surfaces (what the last ray its caller stopped used, on the same scratch; doubled for
+//!   each further window); boxes beyond the cut are culled, and one sort and sweep hand out the window's
+//!   surfaces. An opaque scene costs about one closest-hit query per window.
+//!   ([`surfaces_windowed`]; a heap-ordered traversal that finalised surfaces against the next
+//!   leaf's box entry was the method before, and lost: see `docs/benchmarks.md`.)
+//!
+//! A shadow or AO ray needs only the product of `1 − α` over its segment's surfaces, in any
+//! order: [`Scene::transmittance`] ([`transmittance_collected`]) cuts its window where the
+//! pieces seen so far would take the product below the floor.
 //!
 //! Both sweep the same intervals in the same order of entry, so they give the same surfaces
 //! (only ties between intervals with equal entry may pick a different owner for it).
@@ -29,8 +38,8 @@
 //! same point (the stump's cap is the sphere's cross-section there) and rounding may open a gap
 //! of a few ulps between them, which would be two false surfaces. Intervals closer than
 //! `tol = 2⁻¹⁹ (‖o‖∞ + |t|) + 2⁻¹⁷ r` (`r` the piece's radius, the scale its roots are exact
-//! to) are merged; a real gap that thin is invisible anyway. The frontier from the slab test can
-//! overshoot the true box entry by as much, so boundaries are finalised only `tol` before it.
+//! to) are merged; a real gap that thin is invisible anyway. The slab test's box entries can be
+//! off by far less, and the windows of the default sweep overlap by eight tolerances.
 //!
 //! A ray that only touches a piece (a zero-length interval: a tangent ray, the tip of a cone
 //! ending in radius 0) crosses no surface there, as for the closest-hit kernels.
@@ -38,7 +47,6 @@
 //! A ray that starts inside `U` (`t_min` inside an interval) reports no entry there: its first
 //! surface is the exit. Intervals are not clipped to `t_max`; an exit beyond it is not reported.
 
-use gtubes_bvh::OrderedScratch;
 use gtubes_geom::{link_intervals4, Surface};
 use gtubes_math::{Ray, Sphere};
 use std::cmp::Ordering;
@@ -72,13 +80,12 @@ pub struct SurfaceHit {
 /// per thread.
 #[derive(Debug, Default)]
 pub struct SurfaceScratch {
-    ordered: OrderedScratch,
-    pending: Pending2,
     all: Vec<Pending>,
     collected: Vec<SurfaceHit>,
-    /// Surfaces the last windowed sweep handed out (`surfaces_windowed`): the next ray's
-    /// first window is sized by it, neighbouring rays being alike.
-    last_visited: u32,
+    /// Surfaces the last windowed sweep that its caller stopped had handed out
+    /// (`surfaces_windowed`): the next ray's first window is sized by it, neighbouring rays
+    /// being alike (0: none stopped yet).
+    stopped_at: u32,
 }
 
 impl SurfaceScratch {
@@ -90,32 +97,7 @@ impl SurfaceScratch {
     }
 }
 
-/// The pieces seen but not yet swept, sorted by decreasing entry so the next one pops off the
-/// end. A handful at a time (those of the last few leaves), so a sorted vector beats a heap.
-#[derive(Debug, Default)]
-struct Pending2(Vec<Pending>);
-
-impl Pending2 {
-    #[inline(always)]
-    fn clear(&mut self) {
-        self.0.clear();
-    }
-    #[inline(always)]
-    fn push(&mut self, p: Pending) {
-        let i = self.0.partition_point(|x| x.cmp(&p) != Ordering::Greater);
-        self.0.insert(i, p);
-    }
-    #[inline(always)]
-    fn peek(&self) -> Option<&Pending> {
-        self.0.last()
-    }
-    #[inline(always)]
-    fn pop(&mut self) -> Option<Pending> {
-        self.0.pop()
-    }
-}
-
-/// A piece's solid interval; the heap pops the smallest entry first.
+/// A piece's solid interval; the sweep takes them by increasing entry.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Pending {
     t_in: f32,
@@ -138,8 +120,8 @@ impl PartialOrd for Pending {
     }
 }
 impl Ord for Pending {
-    /// Reversed: "greater" means "earlier", so a descending sort puts the next piece last; the
-    /// id breaks ties so both modes agree.
+    /// Reversed: "greater" means "earlier" (the sweeps sort descending by it); the id breaks
+    /// ties so both modes agree.
     fn cmp(&self, o: &Self) -> Ordering {
         o.t_in.total_cmp(&self.t_in).then(o.id.cmp(&self.id))
     }
@@ -211,17 +193,6 @@ impl<F: FnMut(SurfaceHit) -> bool> Sweep<F> {
             self.emit(end, id, false);
         }
     }
-
-    /// Closes the open interval if nothing still unknown can begin before its end.
-    #[inline]
-    fn settle(&mut self, frontier: f32, next_in: f32) {
-        if let Some((end, id, tol)) = self.open {
-            let tol = self.tol(end, tol);
-            if end + tol < next_in && end + 2.0 * tol < frontier {
-                self.close(end, id);
-            }
-        }
-    }
 }
 
 impl Scene {
@@ -254,77 +225,6 @@ impl Scene {
             );
         }
         surfaces_windowed(self, ray, t_min, t_max, scratch, visit)
-    }
-
-    /// The ordered-traversal sweep (kept while measuring).
-    #[allow(dead_code)]
-    fn surfaces_ordered<F: FnMut(SurfaceHit) -> bool>(
-        &self,
-        ray: &Ray,
-        t_min: f32,
-        t_max: f32,
-        scratch: &mut SurfaceScratch,
-        visit: F,
-    ) {
-        let mut sw = Sweep {
-            t_min,
-            t_max,
-            ray_scale: ray.origin.abs().max_element(),
-            open: None,
-            visit,
-            stopped: false,
-        };
-        let SurfaceScratch {
-            ordered, pending, ..
-        } = scratch;
-        pending.clear();
-        self.bvh.ordered(
-            ray,
-            t_min,
-            t_max,
-            ordered,
-            |first, count, frontier, cull| {
-                // Everything that begins before this leaf's box is known: settle it.
-                let slack = sw.tol(frontier, 0.0);
-                while let Some(&p) = pending.peek() {
-                    if p.t_in + slack >= frontier {
-                        break;
-                    }
-                    pending.pop();
-                    sw.take(p);
-                    if sw.stopped {
-                        return false;
-                    }
-                }
-                let next_in = pending.peek().map_or(f32::INFINITY, |p| p.t_in);
-                sw.settle(frontier, next_in.min(frontier));
-                if sw.stopped {
-                    return false;
-                }
-                // Inside a run of overlapping pieces that reaches `end`, a box the ray
-                // leaves before `end` holds nothing that could end the run or show a
-                // surface: skip such boxes, and such pieces.
-                let end = sw.open.map_or(f32::NEG_INFINITY, |o| o.0);
-                cull.covered = cull.covered.max(end);
-                self.pieces(ray, t_min, t_max, first, count, |p| {
-                    if p.t_out > end {
-                        pending.push(p)
-                    }
-                });
-                true
-            },
-        );
-        while !sw.stopped {
-            match pending.pop() {
-                Some(p) => sw.take(p),
-                None => break,
-            }
-        }
-        if !sw.stopped {
-            if let Some((end, id, _)) = sw.open {
-                sw.close(end, id);
-            }
-        }
     }
 
     /// The solid intervals of primitives `first..first + count` that overlap `t_min..t_max`,
@@ -507,7 +407,13 @@ impl PieceSource for Scene {
 pub(crate) trait PieceSource {
     /// Front-to-back traversal of `t_min..t_max` as [`gtubes_bvh::Bvh::closest`]:
     /// `leaf(first, count, &mut cut)` may lower `cut` to cull every box entered beyond it.
-    fn front_to_back<F: FnMut(u32, u32, &mut f32)>(&self, ray: &Ray, t_min: f32, t_max: f32, leaf: F);
+    fn front_to_back<F: FnMut(u32, u32, &mut f32)>(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        leaf: F,
+    );
 
     /// Pushes the solid intervals of slots `first..first + count` that overlap
     /// `t_min..t_max` (as [`lane_pieces`] gives them) onto `out`.
@@ -641,8 +547,9 @@ pub(crate) fn transmittance_collected<S: PieceSource>(
 /// The exterior surfaces of `t_min < t < t_max` front to back, as [`Scene::surfaces`] in
 /// [`SurfaceMode::Sweep`] gives them, from windows of collected pieces as in
 /// [`transmittance_collected`]: each window's traversal is cut once the pieces seen so far hold
-/// `budget` surfaces past its start (the first window's budget is what the last ray on this
-/// scratch used, the next ones double it), and its surfaces before the cut are final.
+/// `budget` surfaces past its start (the first window's budget is what the last ray its caller
+/// stopped on this scratch used, or 24; the next ones double it), and its surfaces before the
+/// cut are final.
 pub(crate) fn surfaces_windowed<S: PieceSource, F: FnMut(SurfaceHit) -> bool>(
     scene: &S,
     ray: &Ray,
@@ -654,10 +561,15 @@ pub(crate) fn surfaces_windowed<S: PieceSource, F: FnMut(SurfaceHit) -> bool>(
     let ray_scale = ray.origin.abs().max_element();
     let r_tol = scene.radius_bound() * TOL_R;
     let margin = |t: f32| 8.0 * ((ray_scale + t.abs()) * TOL_T + r_tol);
-    let mut budget = (scratch.last_visited + 2).max(4);
+    // Enough for the last ray that saturated, or a generous default: a ray with fewer surfaces
+    // than the budget is then one window, as the CSG collection is.
+    let mut budget = match scratch.stopped_at {
+        0 => 24,
+        n => n + 2,
+    };
     let all = &mut scratch.all;
     let (mut lo, mut start) = (t_min, t_min);
-    let mut visited = 0u32;
+    let (mut visited, mut stopped_any) = (0u32, false);
     loop {
         all.clear();
         let mut cut = t_max;
@@ -713,13 +625,16 @@ pub(crate) fn surfaces_windowed<S: PieceSource, F: FnMut(SurfaceHit) -> bool>(
             });
         }
         if stopped || certain == f32::INFINITY {
+            stopped_any = stopped;
             break;
         }
         lo = certain;
         start = certain - margin(certain);
         budget = budget.saturating_mul(2);
     }
-    scratch.last_visited = visited;
+    if stopped_any {
+        scratch.stopped_at = visited;
+    }
 }
 
 /// The sweep over intervals already sorted by [`sweep_collected`]'s order.

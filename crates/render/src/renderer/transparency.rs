@@ -9,8 +9,9 @@
 //!
 //! The default sweep stops once `T` falls below [`T_MIN`] (what remains could change an 8-bit
 //! pixel by at most a quarter of a step); the paper's CSG mode composites every surface, as the
-//! paper does. Shadow rays use the same traversal: their transmittance is the product of
-//! `1 − α` over the surfaces they cross.
+//! paper does. Shadow and AO rays need only the product of `1 − α` over the surfaces they
+//! cross, in any order: in sweep mode [`Traceable::transmittance`] gives it (the tube scene
+//! without an ordered traversal), in CSG mode the surfaces are walked as for a primary ray.
 //!
 //! **A medium** (a volume, [`Traceable::has_medium`]) is composited between the surfaces: the
 //! piece of the ray from the camera (or the previous surface) to each surface is marched

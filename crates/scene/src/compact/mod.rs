@@ -56,7 +56,9 @@ use gtubes_geom::{intersect_links4, occludes_links4, Surface};
 use gtubes_math::{Aabb, Ray, Sphere};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 
-use crate::surfaces::{lane_pieces, sweep_collected, transmittance_collected, Pending, PieceSource};
+use crate::surfaces::{
+    lane_pieces, sweep_collected, transmittance_collected, Pending, PieceSource,
+};
 use crate::{
     decode_srgb, Hit, MemoryReport, Scene, SceneOptions, SurfaceHit, SurfaceMode, SurfaceScratch,
     Traceable,

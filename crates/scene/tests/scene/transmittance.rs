@@ -73,7 +73,11 @@ fn compare<S: Traceable>(name: &str, s: &S, rays: usize, seed: u64) -> (usize, u
             2 => rad * 0.3 * rng.f32(),
             _ => rad * 3.0 * rng.f32(),
         };
-        let t0 = if k % 5 == 4 { rad * 0.1 * rng.f32() } else { 0.0 };
+        let t0 = if k % 5 == 4 {
+            rad * 0.1 * rng.f32()
+        } else {
+            0.0
+        };
         for &opacity in &[0.1f32, 0.3, 0.5, 1.0] {
             for &floor in &[FLOOR, 0.0] {
                 let want = ordered(s, &ray, t0, t1, opacity, floor);
@@ -166,4 +170,3 @@ fn any_order_transmittance_through_real_tractograms() {
         assert!(partial > 50 && zero > 20, "{file}: {partial} {zero}");
     }
 }
-
