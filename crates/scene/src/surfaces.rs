@@ -251,7 +251,7 @@ impl Scene {
     }
 
     /// The transmittance of `t_min < t < t_max` through the union's exterior surfaces, each of
-    /// opacity `surface_alpha · opacity`, as the ordered sweep would composite it, and 0 once
+    /// opacity `surface_alpha · opacity`, as compositing them front to back gives it, and 0 once
     /// below `floor`: without an ordered traversal ([`transmittance_collected`]).
     pub fn transmittance(
         &self,
@@ -432,7 +432,7 @@ pub(crate) trait PieceSource {
 }
 
 /// The transmittance of `t_min < t < t_max`: the product of `1 − alpha(s)` over the exterior
-/// surfaces of the union there, exactly as the ordered sweep composites them, and 0 once it is
+/// surfaces of the union there, exactly as compositing them front to back gives it, and 0 once it is
 /// below `floor` (`floor` 0: the whole product).
 ///
 /// # No ordered traversal
@@ -569,8 +569,8 @@ pub(crate) fn surfaces_windowed<S: PieceSource, F: FnMut(SurfaceHit) -> bool>(
     };
     let all = &mut scratch.all;
     let (mut lo, mut start) = (t_min, t_min);
-    let (mut visited, mut stopped_any) = (0u32, false);
-    loop {
+    let mut visited = 0u32;
+    let stopped_any = loop {
         all.clear();
         let mut cut = t_max;
         let mut next_check = (budget as usize / 2).max(2);
@@ -625,13 +625,12 @@ pub(crate) fn surfaces_windowed<S: PieceSource, F: FnMut(SurfaceHit) -> bool>(
             });
         }
         if stopped || certain == f32::INFINITY {
-            stopped_any = stopped;
-            break;
+            break stopped;
         }
         lo = certain;
         start = certain - margin(certain);
         budget = budget.saturating_mul(2);
-    }
+    };
     if stopped_any {
         scratch.stopped_at = visited;
     }

@@ -1,6 +1,6 @@
 //! The any-order transmittance of shadow and AO rays (`Scene::transmittance`, the compact
-//! layout's, `WithVolume`'s) against the product over the ordered sweep's surfaces, which the
-//! brute-force tests of `surfaces.rs` check: random rays and segments through random neurons
+//! layout's) against the product over the surfaces `Traceable::surfaces` hands out front to
+//! back, which the brute-force tests of `surfaces.rs` check: random rays and segments through random neurons
 //! (bifurcations, per-point opacity), crossing lines, and two real tractograms at the radius of
 //! the benchmarks' dense bundles, from outside the tubes and from inside them.
 
@@ -13,7 +13,7 @@ use std::path::Path;
 /// The floor of the renderers' sweep (`gtubes_render::T_MIN`, 2⁻¹⁰).
 const FLOOR: f32 = 1.0 / 1024.0;
 
-/// `Π (1 − α·opacity)` over the ordered sweep's surfaces of `(t0, t1)`, 0 once below `floor`.
+/// `Π (1 − α·opacity)` over the front-to-back surfaces of `(t0, t1)`, 0 once below `floor`.
 fn ordered<S: Traceable>(s: &S, ray: &Ray, t0: f32, t1: f32, opacity: f32, floor: f32) -> f32 {
     let mut scratch = SurfaceScratch::default();
     let mut tr = 1.0f32;
