@@ -46,7 +46,7 @@ mod validate;
 
 use gtubes_math::{Aabb, Ray, Store};
 pub use join::TopTree;
-pub use node::{Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
+pub use node::{decode_child, Child, Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
 pub use ordered::{Cull, OrderedScratch};
 
 /// Build parameters. The defaults are the measured choice for thin-tube scenes (crate README).

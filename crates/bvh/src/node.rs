@@ -156,6 +156,35 @@ pub(crate) fn is_leaf(code: u32) -> bool {
     code & LEAF_BIT != 0
 }
 
+/// What a child code names (the module docs), for readers of a stored tree.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Child {
+    /// An unused slot.
+    Empty,
+    /// The internal node of this index.
+    Inner(u32),
+    /// A leaf: `count` (1..=8) slots from `first`.
+    Leaf {
+        /// First slot.
+        first: u32,
+        /// Number of slots.
+        count: u32,
+    },
+}
+
+/// Decodes a child code.
+#[inline]
+pub fn decode_child(code: u32) -> Child {
+    if code == EMPTY {
+        Child::Empty
+    } else if is_leaf(code) {
+        let (first, count) = leaf_range(code);
+        Child::Leaf { first, count }
+    } else {
+        Child::Inner(code)
+    }
+}
+
 /// `(first, count)` of a leaf code.
 #[inline(always)]
 pub(crate) fn leaf_range(code: u32) -> (u32, u32) {

@@ -50,7 +50,7 @@ mod reach;
 #[cfg(feature = "mpi")]
 pub use bands::render_image;
 pub use bands::{owns_band, pack_bands, unpack_bands};
-pub use bricks::{link_box, Bricks};
+pub use bricks::{link_box, Bricks, Keep};
 pub use clipped::Clipped;
 #[cfg(feature = "mpi")]
 pub use cluster::{Cluster, Failure};

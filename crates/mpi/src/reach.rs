@@ -85,6 +85,24 @@ impl Reach {
     }
 }
 
+impl Reach {
+    /// True when [`Reach::reaches`] may hold for a box inside `b` (conservative; the cone
+    /// test bounds a box by a ball, which is not monotone in the box, so the ball of `b` is
+    /// doubled here: it then holds the ball of every box inside `b`).
+    pub(crate) fn may_reach_inside(&self, brick: &Aabb, b: &Aabb) -> bool {
+        match *self {
+            Reach::Towards { axis, cos_max } if cos_max < 1.0 => {
+                let m = Aabb::new(b.min - brick.max, b.max - brick.min);
+                if m.min.cmple(Vec3::ZERO).all() && Vec3::ZERO.cmple(m.max).all() {
+                    return true;
+                }
+                sphere_meets_cone(m.center(), m.extent().length(), axis, cos_max)
+            }
+            _ => self.reaches(brick, b),
+        }
+    }
+}
+
 pub(crate) fn widen(b: Aabb, by: f32) -> Aabb {
     Aabb::new(b.min - Vec3::splat(by), b.max + Vec3::splat(by))
 }

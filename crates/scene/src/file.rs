@@ -4,7 +4,7 @@
 //! Little-endian; a fixed header with the scene's scalars, a section table (kind, element
 //! type and size, offset, length, count, CRC-32 of the bytes) and a CRC-32 of the header;
 //! every section starts on a 64-byte boundary, so the mapped arrays are aligned for their
-//! types (the map itself is page-aligned) and are used in place through [`Store`] views.
+//! types (the map itself is page-aligned) and are used in place through `gtubes_math::Store` views.
 //!
 //! What is checked when:
 //! - [`Scene::open`]: the magic, the version, the header's CRC, the file length the header
@@ -17,16 +17,18 @@
 //!   codes of the nodes; the spheres, colours and node boxes are not read (pages come in as
 //!   rays touch them).
 //! - [`verify`]: all of that plus the CRC-32 of every section (reads the whole file).
+//! - [`SceneFile::part`] (`part.rs`): the checks of the header, then those of [`Scene::open`]
+//!   for the nodes, leaves and predecessors a part reads, and no pass over the rest.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use gtubes_bvh::{Bvh, Node4, Node8};
-use gtubes_math::{Aabb, Plain, Sphere, Store, Vec3};
-use gtubes_tubes::NO_PARENT;
+use gtubes_bvh::{Node4, Node8};
+use gtubes_math::{Aabb, Plain, Sphere, Vec3};
 use rayon::prelude::*;
 
+use crate::part::SceneFile;
 use crate::Scene;
 
 /// The first 8 bytes of a `.gtscene` file.
@@ -97,7 +99,7 @@ pub(crate) const KINDS: [Kind; 9] = [
 ];
 
 impl Kind {
-    fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Kind::Spheres => "spheres",
             Kind::Parent => "predecessors",
@@ -344,88 +346,9 @@ impl Scene {
 
     /// Memory-maps a `.gtscene` written by [`Scene::save`]: no parse, no BVH build; the
     /// checks of the module docs run, the data pages are read as rays need them. Returns the
-    /// scene and the extras saved with it.
+    /// scene and the extras saved with it. ([`SceneFile`] reads a part of the file only.)
     pub fn open(path: &Path) -> Result<(Scene, SceneExtras), SceneFileError> {
-        let map = map(path)?;
-        let owner: Arc<dyn Send + Sync> = map.clone();
-        let bytes: &[u8] = &map;
-        let t = Table::read(path, bytes)?;
-        let sec = |k: Kind| &bytes[t.sections[k as usize - 1].range()];
-        // SAFETY (every view): the bytes lie in `map`, a read-only mapping that `owner` keeps
-        // alive; gtubes never rewrites a file in place (`save` renames a new file over it).
-        let view = |k: Kind| {
-            let s = &t.sections[k as usize - 1];
-            (s.count as usize, sec(k))
-        };
-        macro_rules! store {
-            ($k:expr) => {{
-                let (n, b) = view($k);
-                unsafe { Store::view(owner.clone(), b, n) }
-                    .map_err(|e| err(path, format!("{} section: {e}", $k.name())))?
-            }};
-        }
-        let spheres: Store<Sphere> = store!(Kind::Spheres);
-        let parent: Store<u32> = store!(Kind::Parent);
-        let colors: Store<[u8; 4]> = store!(Kind::Colors);
-        let alpha: Store<u16> = store!(Kind::Alpha);
-        let material: Store<u16> = store!(Kind::Material);
-        let input_index: Store<u32> = store!(Kind::InputIndex);
-        let n = spheres.len();
-        let links = parent
-            .par_chunks(1 << 16)
-            .map(|c| {
-                let mut links = 0usize;
-                for &p in c {
-                    if p != NO_PARENT {
-                        if p as usize >= n {
-                            return Err(p);
-                        }
-                        links += 1;
-                    }
-                }
-                Ok(links)
-            })
-            .try_reduce(|| 0, |a, b| Ok(a + b))
-            .map_err(|p| {
-                err(
-                    path,
-                    format!("predecessor index {p} out of range ({n} points): the file is corrupt"),
-                )
-            })?;
-        if links != t.links {
-            return Err(err(
-                path,
-                format!(
-                    "the header records {} links, the predecessors give {links}: the file is corrupt",
-                    t.links
-                ),
-            ));
-        }
-        let bvh = if t.width == 8 {
-            Bvh::from_stored8(store!(Kind::Nodes), n, t.bounds)
-        } else {
-            Bvh::from_stored4(store!(Kind::Nodes), n, t.bounds)
-        }
-        .map_err(|e| err(path, format!("BVH: {e}")))?;
-        let outline: Store<Sphere> = store!(Kind::Outline);
-        let extras = SceneExtras {
-            meta: sec(Kind::Meta).to_vec(),
-            outline: outline.to_vec(),
-        };
-        let scene = Scene {
-            spheres,
-            parent,
-            colors,
-            alpha,
-            material,
-            uniform_material: t.uniform_material,
-            material_count: t.material_count,
-            input_index,
-            bvh,
-            links,
-            default_color: t.default_color,
-        };
-        Ok((scene, extras))
+        SceneFile::open(path)?.into_scene()
     }
 }
 
@@ -469,7 +392,7 @@ pub(crate) fn temp_path(path: &Path) -> PathBuf {
     path.with_file_name(name)
 }
 
-fn map(path: &Path) -> Result<Arc<memmap2::Mmap>, SceneFileError> {
+pub(crate) fn map(path: &Path) -> Result<Arc<memmap2::Mmap>, SceneFileError> {
     #[cfg(target_endian = "big")]
     return Err(err(
         path,
@@ -485,24 +408,25 @@ fn map(path: &Path) -> Result<Arc<memmap2::Mmap>, SceneFileError> {
 }
 
 /// The parsed, checked header.
-struct Table {
-    sections: Vec<Section>,
-    links: usize,
-    width: u32,
-    uniform_material: u16,
-    material_count: u32,
-    bounds: Aabb,
-    default_color: [f32; 3],
+pub(crate) struct Table {
+    pub(crate) sections: Vec<Section>,
+    pub(crate) points: usize,
+    pub(crate) links: usize,
+    pub(crate) width: u32,
+    pub(crate) uniform_material: u16,
+    pub(crate) material_count: u32,
+    pub(crate) bounds: Aabb,
+    pub(crate) default_color: [f32; 3],
 }
 
 impl Section {
-    fn range(&self) -> std::ops::Range<usize> {
+    pub(crate) fn range(&self) -> std::ops::Range<usize> {
         self.offset as usize..(self.offset + self.length) as usize
     }
 }
 
 impl Table {
-    fn read(path: &Path, b: &[u8]) -> Result<Table, SceneFileError> {
+    pub(crate) fn read(path: &Path, b: &[u8]) -> Result<Table, SceneFileError> {
         let len = b.len();
         if len < 8 || &b[..8] != SCENE_MAGIC {
             return Err(err(path, "not a .gtscene file (wrong magic at byte 0)"));
@@ -639,6 +563,7 @@ impl Table {
         }
         Ok(Table {
             sections,
+            points: points as usize,
             links: links as usize,
             width,
             uniform_material: uniform_material as u16,

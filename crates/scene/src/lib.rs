@@ -26,6 +26,7 @@ mod compact;
 mod file;
 mod leaf;
 mod memory;
+mod part;
 mod surfaces;
 mod traceable;
 mod with_volume;
@@ -37,6 +38,7 @@ pub use file::{
 };
 pub use gtubes_volume::{MarchQuery, Span};
 pub use memory::MemoryReport;
+pub use part::{SceneFile, ScenePart, TopNode};
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
 pub use traceable::Traceable;
 pub use with_volume::{WithVolume, SLICE_SLOTS};
