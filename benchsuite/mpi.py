@@ -6,6 +6,12 @@ by a gather at rank 0), opaque and transparent, through `gtubes bench` as an MPI
 
     python3 benchsuite/mpi.py [--links 1000000] [--ranks 1,2,3] [--rounds 3] [--size 1024]
                               [--threads 1] [--modes image,data,data-gather] [--opacities 1,0.3]
+                              [--scene PATH]
+
+`--scene` takes a tube file or a prebuilt `.gtscene` (`gtubes build X.tubes -o X.gtscene`)
+instead of the generated neuron; with a `.gtscene` each data-mode rank reads only its part of
+the file, and the memory table compares each rank's peak RSS and the file's pages it read
+with 1/P of the one-rank run (image mode needs the tube file).
 
 Needs a release build with the feature `mpi` (`cargo build --release --features mpi`; the binary
 is looked up under $CARGO_TARGET_DIR, else target/), `mpirun` (Open MPI), and numpy for
@@ -67,14 +73,16 @@ def main():
     p.add_argument("--frames", type=int, default=5)
     p.add_argument("--size", type=int, default=1024)
     p.add_argument("--threads", type=int, default=1, help="worker threads per rank")
+    p.add_argument("--scene", help="a tube file or .gtscene to render instead of the neuron")
     a = p.parse_args()
     target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
     exe = os.path.join(target, "release", "gtubes")
-    path = scene(a.links)
+    path = a.scene or scene(a.links)
     ranks = [int(r) for r in a.ranks.split(",")]
     modes = a.modes.split(",")
     opacities = [float(o) for o in a.opacities.split(",")]
     runs = {}
+    rows = {}
     for _ in range(a.rounds):
         for o in opacities:
             for n in ranks:
@@ -104,6 +112,9 @@ def main():
                 "links_per_rank": per("links_per_rank"),
                 "scene_bytes_per_rank": per("scene_bytes_per_rank"),
                 "peak_rss_bytes_per_rank": per("peak_rss_bytes_per_rank"),
+                "touched_bytes_per_rank": (per("touched_bytes_per_rank")
+                                           if "touched_bytes_per_rank" in rs[0] else None),
+                "file_bytes": rs[0].get("file_bytes"),
                 "links": rs[0]["links"], "hits": rs[0]["hits"], "time": stamp.isoformat(),
                 "host": socket.gethostname(), "mpi_library": rs[0]["mpi_library"].split(",")[0],
             }
@@ -115,7 +126,34 @@ def main():
                   f"{fmt(row['links_per_rank'], 1, 0):>24} "
                   f"{fmt(row['scene_bytes_per_rank'], mib, 1):>20} "
                   f"{fmt(row['peak_rss_bytes_per_rank'], mib, 1):>20}")
+            rows[(o, m, n)] = row
+    memory_table(rows, mib)
     print(f"appended to {log}")
+
+
+def memory_table(rows, mib):
+    """Data mode: each rank's peak RSS (and, from a .gtscene, the file's pages it read) against
+    1/P of the one-rank run's."""
+    one = {(o, m): r for (o, m, n), r in rows.items() if n == 1 and m.startswith("data")}
+    if not one:
+        return
+    print("memory per rank in data mode against 1/P of one rank's (peak RSS; pages of the file "
+          "read)")
+    print(f"{'opac':4} {'mode':11} {'P':>2} {'rss_MiB/rank':>22} {'rss/(rss1/P)':>18} "
+          f"{'read_MiB/rank':>22} {'read/file':>16}")
+    for (o, m, n), r in sorted(rows.items()):
+        base = one.get((o, m))
+        if base is None or not m.startswith("data"):
+            continue
+        rss1 = base["peak_rss_bytes_per_rank"][0]
+        rss = r["peak_rss_bytes_per_rank"]
+        ratio = " ".join(f"{x / (rss1 / n):.2f}" for x in rss)
+        touched = r.get("touched_bytes_per_rank") or []
+        fb = r.get("file_bytes") or 0
+        read = " ".join(f"{x * mib:.1f}" for x in touched) or "-"
+        frac = " ".join(f"{x / fb:.2f}" for x in touched) if fb else "-"
+        print(f"{o:4.2f} {m:11} {n:>2} {' '.join(f'{x * mib:.1f}' for x in rss):>22} "
+              f"{ratio:>18} {read:>22} {frac:>16}")
 
 
 if __name__ == "__main__":

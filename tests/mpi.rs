@@ -420,3 +420,106 @@ fn failures_end_every_rank_with_one_message() {
         "ray caster and scivis only",
     );
 }
+
+/// `gtubes build ARGS` (no MPI), which must succeed.
+fn build(dir: &Path, args: &[&str]) {
+    let out = run({
+        let mut c = Command::new(GTUBES);
+        c.current_dir(dir).arg("build").args(args);
+        c
+    });
+    ok(&out, "gtubes build");
+}
+
+/// Data mode from a `.gtscene`, each rank reading its part of the file through the file's
+/// BVH: the same files as one process rendering the scene file (opaque ray casting with
+/// every AOV and opaque scivis bit for bit, transparent within 1/255), at 1, 2 and 3 ranks.
+#[test]
+fn data_mode_from_a_scene_file_equals_one_process() {
+    if !have_mpirun() {
+        return;
+    }
+    let dir = scratch("scene-file");
+    let scene = dir.join("demo.gtscene");
+    build(&dir, &["demo", "-o", scene.to_str().unwrap()]);
+    let s = scene.to_str().unwrap();
+    let args = [SIZE, &[s, "--renderer", "raycast", "--spp", "1"]].concat();
+    same_as_one_process("file-raycast", "data", &[1, 2, 3], &args);
+    let args = [
+        SIZE,
+        &[
+            s,
+            "--renderer",
+            "raycast",
+            "--spp",
+            "1",
+            "--camera-preset",
+            "near",
+        ],
+    ]
+    .concat();
+    same_as_one_process("file-near", "data", &[3], &args);
+    let args = [SIZE, &[s, "--renderer", "scivis", "--spp", "1"]].concat();
+    same_as_one_process("file-scivis", "data", &[2, 3], &args);
+    let args = [
+        SIZE,
+        &[
+            s,
+            "--renderer",
+            "raycast",
+            "--spp",
+            "1",
+            "--background",
+            "0.2,0.3,0.4",
+            "--opacity",
+            "0.3",
+        ],
+    ]
+    .concat();
+    transparent_close_to_one_process("file-transparent", &args, &[(1, &[]), (2, &[]), (3, &[])]);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A truncated `.gtscene`, and one whose predecessor array is damaged where one rank's part
+/// reads it, end every rank of a data-mode job with the problem printed once, no hang.
+#[test]
+fn damaged_scene_files_end_a_data_mode_job_with_one_message() {
+    if !have_mpirun() {
+        return;
+    }
+    let dir = scratch("scene-file-bad");
+    let scene = dir.join("demo.gtscene");
+    build(&dir, &["demo", "-o", scene.to_str().unwrap()]);
+    let bytes = std::fs::read(&scene).unwrap();
+    let cut = dir.join("cut.gtscene");
+    std::fs::write(&cut, &bytes[..bytes.len() - 100]).unwrap();
+    let run_data = |p: &Path, want: &str| {
+        fails_once(
+            3,
+            &[
+                p.to_str().unwrap(),
+                "--mpi-mode",
+                "data",
+                "--size",
+                "32x32",
+                "-o",
+                "x.png",
+            ],
+            want,
+        )
+    };
+    run_data(&cut, "truncated");
+    // The predecessor section's offset: its section-table entry (the second, after the
+    // 112-byte fixed header, 48 bytes each) holds it at byte 16.
+    let entry = 112 + 48;
+    let at = u64::from_le_bytes(bytes[entry + 16..entry + 24].try_into().unwrap()) as usize;
+    let mut bad = bytes.clone();
+    bad[at + 4 * 9..at + 4 * 10].copy_from_slice(&0xffff_fff0u32.to_le_bytes());
+    let broken = dir.join("broken.gtscene");
+    std::fs::write(&broken, &bad).unwrap();
+    run_data(
+        &broken,
+        "predecessor index 4294967280 of slot 9 out of range",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

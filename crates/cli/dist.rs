@@ -107,6 +107,17 @@ mod without {
             match *self {}
         }
 
+        pub fn draw_data_file(
+            &self,
+            _: &gtubes_request::Request,
+            _: &gtubes_request::prebuilt::PrebuiltFile,
+            _: &gtubes_render::Camera,
+            _: &gtubes_render::RenderSettings,
+            _: &[&str],
+        ) -> Result<gtubes_render::Frame> {
+            match *self {}
+        }
+
         pub fn bench(
             &self,
             _: &crate::flags::BenchArgs,
@@ -268,6 +279,65 @@ mod with {
             })
         }
 
+        /// Data-parallel render of a `.gtscene` that this rank reads its part of
+        /// ([`Brick::from_file`]): the frame at rank 0, an empty one elsewhere.
+        pub fn draw_data_file(
+            &self,
+            req: &gtubes_request::Request,
+            file: &gtubes_request::prebuilt::PrebuiltFile,
+            cam: &Camera,
+            settings: &RenderSettings,
+            extras: &[&str],
+        ) -> Result<Frame> {
+            if let Some(flag) = extras.first() {
+                anyhow::bail!("--mpi-mode data renders tubes alone: not with {flag}");
+            }
+            if !req.context.is_empty() {
+                anyhow::bail!("--mpi-mode data renders tubes alone: no context meshes or clips");
+            }
+            let brick = Brick::from_file(&self.cluster, &file.file, settings, cam)?;
+            let brick = self.checkpoint_brick(brick, settings)?;
+            let scene = brick.clipped();
+            settings.check(&scene)?;
+            let mut buffers = Buffers::default();
+            let (frame, _) = gtubes_mpi::render_data(
+                &self.cluster,
+                &scene,
+                cam,
+                settings,
+                self.compositing,
+                &mut buffers,
+            )?;
+            let root = frame.is_some();
+            Ok(if root {
+                buffers.into_frame()
+            } else {
+                Frame::default()
+            })
+        }
+
+        /// The checkpoint for a brick read from a scene file: the ranks learn whether any
+        /// kept point is transparent (the whole scene's flag), then whether data mode renders
+        /// it (every rank alike, so all fail together).
+        pub fn checkpoint_brick(
+            &self,
+            mut brick: Brick,
+            settings: &RenderSettings,
+        ) -> Result<Brick> {
+            self.passed.store(true, Ordering::Relaxed);
+            let all = self
+                .cluster
+                .agree_with(Ok(()), vec![u8::from(brick.transparent)])
+                .map_err(|f| {
+                    let size = self.cluster.size();
+                    anyhow::anyhow!("rank {} of {size}: {}", f.rank, f.message)
+                })?;
+            brick.transparent = all.iter().any(|b| b.first() == Some(&1));
+            gtubes_mpi::data_mode_support_for(settings, brick.transparent)
+                .map_err(anyhow::Error::msg)?;
+            Ok(brick)
+        }
+
         pub fn bench(
             &self,
             a: &crate::flags::BenchArgs,
@@ -299,6 +369,8 @@ mod with {
         pub transparent: bool,
         /// Secondary rays trace the ghosts unclipped (scivis).
         pub secondary: bool,
+        /// Bytes of the scene file's pages this rank read (0: built from a tube set).
+        pub touched_bytes: u64,
     }
 
     impl Brick {
@@ -328,6 +400,36 @@ mod with {
                 materials,
                 transparent: gtubes_mpi::set_is_transparent(tubes),
                 secondary: !reach.is_empty(),
+                touched_bytes: 0,
+            })
+        }
+
+        /// This rank's brick of a `.gtscene`, read from the file alone: the bricks from the
+        /// top of its BVH (every rank the same), then the links its brick and ghosts keep
+        /// through a walk of the BVH (`gtubes_scene::SceneFile::part`). `transparent` is this
+        /// rank's points' flag until [`Dist::checkpoint_brick`] makes it the scene's.
+        pub fn from_file(
+            cluster: &gtubes_mpi::Cluster,
+            file: &gtubes_scene::SceneFile,
+            settings: &RenderSettings,
+            cam: &Camera,
+        ) -> Result<Brick> {
+            // What does not depend on the opacities is refused before the read.
+            gtubes_mpi::data_mode_support_for(settings, false).map_err(anyhow::Error::msg)?;
+            let parts = cluster.size();
+            let top = file.top(gtubes_mpi::Bricks::top_size(file.points(), parts))?;
+            let bricks = gtubes_mpi::Bricks::split_weighted(&top, file.bounds(), parts);
+            let reach = gtubes_mpi::secondary_reach(settings, cam, bricks.scene_bounds());
+            let keep = bricks.keep(cluster.rank(), &reach);
+            let part = file.part(|b| keep.node(b), |l| keep.link(l), &Default::default())?;
+            Ok(Brick {
+                scene: part.scene,
+                brick: bricks.brick(cluster.rank()),
+                bounds: bricks.scene_bounds(),
+                materials: file.material_count(),
+                transparent: part.transparent,
+                secondary: !reach.is_empty(),
+                touched_bytes: part.touched_bytes,
             })
         }
 

@@ -192,6 +192,27 @@ pub fn open_prebuilt(
     if !gtubes_request::prebuilt::is_prebuilt(input) {
         return Ok(None);
     }
+    check_prebuilt(req, input)?;
+    Ok(Some(gtubes_request::prebuilt::open(std::path::Path::new(
+        input,
+    ))?))
+}
+
+/// [`open_prebuilt`] for reading a part of the scene (data-parallel MPI): the header and
+/// metadata only.
+#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+pub fn open_prebuilt_file(
+    req: &gtubes_request::Request,
+    input: &str,
+) -> Result<gtubes_request::prebuilt::PrebuiltFile> {
+    check_prebuilt(req, input)?;
+    Ok(gtubes_request::prebuilt::open_file(std::path::Path::new(
+        input,
+    ))?)
+}
+
+/// What a prebuilt scene cannot honour.
+fn check_prebuilt(req: &gtubes_request::Request, input: &str) -> Result<()> {
     if req.data.iter().any(|d| d.style.changes_anything()) {
         anyhow::bail!(
             "{input}: a prebuilt scene's geometry and colours are fixed; give the style flags \
@@ -204,9 +225,18 @@ pub fn open_prebuilt(
              it the input instead"
         );
     }
-    Ok(Some(gtubes_request::prebuilt::open(std::path::Path::new(
-        input,
-    ))?))
+    Ok(())
+}
+
+/// [`camera_prebuilt`] for a scene file read in parts (no context: data mode refuses it).
+#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+pub fn camera_prebuilt_file(
+    req: &gtubes_request::Request,
+    p: &gtubes_request::prebuilt::PrebuiltFile,
+) -> Result<gtubes_render::Camera> {
+    Ok(req
+        .camera
+        .camera_from(p.file.bounds(), &p.outline, p.centroid)?)
 }
 
 /// [`camera`] for a prebuilt scene: the pose `camera` gives for the tubes it was built from.

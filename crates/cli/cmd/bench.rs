@@ -327,6 +327,18 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             "--min-pixel-width changes the geometry for an image: use it with render or view"
         );
     }
+    #[cfg(feature = "mpi")]
+    if let Some(d) = dist.filter(|d| d.is_data()) {
+        if gtubes_request::prebuilt::is_prebuilt(&a.input) {
+            if a.tessellate || a.variant.is_some() {
+                anyhow::bail!(
+                    "under MPI, bench times the shipped tube scene: no --tessellate or --variant"
+                );
+            }
+            let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+            return crate::cmd::bench_mpi::run_file(d, a, &req, threads);
+        }
+    }
     let t0 = Instant::now();
     let mut prebuilt = job::open_prebuilt(&req, &a.input)?;
     let input = match prebuilt {
@@ -367,8 +379,9 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     if let Some(d) = dist {
         if prebuilt.is_some() {
             anyhow::bail!(
-                "{}: under MPI, bench builds each rank's scene from the tube file: give the \
-                 input the .gtscene was built from (gtubes render takes a .gtscene in image mode)",
+                "{}: under MPI, bench in image mode builds each rank's scene from the tube file: \
+                 give the input the .gtscene was built from, or --mpi-mode data (each rank \
+                 reads its part of the .gtscene)",
                 a.input
             );
         }

@@ -16,7 +16,7 @@ use crate::flags::BenchArgs;
 use crate::rusage;
 
 /// Per-rank medians, in the order they travel.
-const FIELDS: [&str; 9] = [
+const FIELDS: [&str; 10] = [
     "frame_s",
     "cpu_s",
     "render_s",
@@ -26,6 +26,7 @@ const FIELDS: [&str; 9] = [
     "scene_bytes",
     "peak_rss_bytes",
     "build_s",
+    "touched_bytes",
 ];
 
 pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usize) -> Result<()> {
@@ -56,13 +57,15 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
             let scene = brick.clipped();
             let mem = brick.scene.memory();
             let bytes = (mem.geometry + mem.bvh + mem.attributes) as f64;
+            settings.check(&scene)?;
+            d.checkpoint()?;
             time(
                 d,
                 a,
                 &scene,
                 &cam,
                 &settings,
-                [mem.links as f64, bytes, build_s],
+                [mem.links as f64, bytes, build_s, 0.0],
             )
         } else {
             let scene = gtubes_scene::Scene::build(tubes);
@@ -71,16 +74,95 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
             let settings = settings_for(&cam)?;
             let mem = scene.memory();
             let bytes = (mem.geometry + mem.bvh + mem.attributes) as f64;
+            settings.check(&scene)?;
+            d.checkpoint()?;
             time(
                 d,
                 a,
                 &scene,
                 &cam,
                 &settings,
-                [mem.links as f64, bytes, build_s],
+                [mem.links as f64, bytes, build_s, 0.0],
             )
         }
     })??;
+    let links = input
+        .tubes
+        .parent()
+        .iter()
+        .filter(|&&p| p != gtubes_tubes::NO_PARENT)
+        .count();
+    let whole = Whole {
+        points: input.tubes.len(),
+        links,
+        load_s: input.load_s,
+        file_bytes: None,
+    };
+    report(d, a, req, threads, &ranks, hits, &whole)
+}
+
+/// The whole scene, as rank 0 reports it.
+struct Whole {
+    points: usize,
+    links: usize,
+    load_s: f64,
+    /// The scene file's size, for a `.gtscene` read in parts.
+    file_bytes: Option<u64>,
+}
+
+/// Data mode from a `.gtscene`: each rank reads its part of the file
+/// ([`crate::dist::Brick::from_file`]), never the whole, and drops the map before timing.
+pub fn run_file(d: &Dist, a: &BenchArgs, req: &Request, threads: usize) -> Result<()> {
+    if req.volume.is_some() || !req.context.is_empty() {
+        anyhow::bail!("under MPI, bench times the tube scene alone: no --volume, --mesh or --clip");
+    }
+    let t0 = Instant::now();
+    let file = crate::job::open_prebuilt_file(req, &a.input)?;
+    let load_s = t0.elapsed().as_secs_f64();
+    let whole = Whole {
+        points: file.file.points(),
+        links: file.file.links(),
+        load_s,
+        file_bytes: Some(file.file.file_bytes()),
+    };
+    let (ranks, hits) = crate::job::with_threads(Some(threads), || -> Result<_> {
+        let cam = crate::job::camera_prebuilt_file(req, &file)?;
+        let settings = RenderSettings {
+            spp: 1,
+            time_limit: None,
+            background: [0.0; 3],
+            ..req.settings(&cam)?
+        };
+        let brick = crate::dist::Brick::from_file(d.cluster(), &file.file, &settings, &cam)?;
+        drop(file);
+        let build_s = t0.elapsed().as_secs_f64();
+        let brick = d.checkpoint_brick(brick, &settings)?;
+        let scene = brick.clipped();
+        settings.check(&scene)?;
+        let mem = brick.scene.memory();
+        let bytes = (mem.geometry + mem.bvh + mem.attributes) as f64;
+        time(
+            d,
+            a,
+            &scene,
+            &cam,
+            &settings,
+            [mem.links as f64, bytes, build_s, brick.touched_bytes as f64],
+        )
+    })??;
+    report(d, a, req, threads, &ranks, hits, &whole)
+}
+
+/// Rank 0 prints the job's figures (`--json`: one line).
+fn report(
+    d: &Dist,
+    a: &BenchArgs,
+    req: &Request,
+    threads: usize,
+    ranks: &[Vec<f64>],
+    hits: usize,
+    whole: &Whole,
+) -> Result<()> {
     if !d.is_root() {
         return Ok(());
     }
@@ -94,12 +176,7 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
         (true, gtubes_mpi::Compositing::DirectSend) => "direct",
     };
     let renderer = format!("{:?}", req.render.renderer).to_lowercase();
-    let links = input
-        .tubes
-        .parent()
-        .iter()
-        .filter(|&&p| p != gtubes_tubes::NO_PARENT)
-        .count();
+    let links = whole.links;
     let root = &ranks[0];
     if a.json {
         let v = json!({
@@ -107,7 +184,8 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
             "ranks": ranks.len(),
             "mpi_library": d.cluster().library(), "renderer": renderer, "input": a.input,
             "width": w, "height": h, "threads_per_rank": threads, "frames": a.frames,
-            "points": input.tubes.len(), "links": links, "load_s": input.load_s, "hits": hits,
+            "points": whole.points, "links": links, "load_s": whole.load_s, "hits": hits,
+            "file_bytes": whole.file_bytes, "touched_bytes_per_rank": col(9),
             "frame_s": root[0], "cpu_s": sum(1), "composite_s": root[3],
             "bytes_sent_per_frame": sum(4),
             "frame_s_per_rank": col(0), "cpu_s_per_rank": col(1), "render_s_per_rank": col(2),
@@ -126,8 +204,7 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
         };
         println!(
             "input        {}  ({} points, {links} links)",
-            a.input,
-            input.tubes.len()
+            a.input, whole.points
         );
         println!(
             "mpi          {} ranks, {mode}-parallel ({composite}), {threads} threads per rank ({})",
@@ -163,22 +240,28 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
             list(6, 1.0 / f64::from(1 << 20), 1)
         );
         println!("peak_rss_MiB {}", list(7, 1.0 / f64::from(1 << 20), 1));
+        if let Some(f) = whole.file_bytes {
+            println!(
+                "touched_MiB  {}   (pages of the {:.1} MiB scene file read, per rank)",
+                list(9, 1.0 / f64::from(1 << 20), 1),
+                f as f64 / f64::from(1 << 20)
+            );
+        }
     }
     Ok(())
 }
 
 /// Checkpoint, one untimed frame, then `--frames` timed frames; every rank's medians (the
-/// [`FIELDS`]; `extra` = links, scene bytes, build seconds) on rank 0, and the hits there.
+/// [`FIELDS`]; `extra` = links, scene bytes, build seconds, touched bytes) on rank 0, and the
+/// hits there. The caller has passed the checkpoint.
 fn time<S: Traceable>(
     d: &Dist,
     a: &BenchArgs,
     scene: &S,
     cam: &Camera,
     settings: &RenderSettings,
-    extra: [f64; 3],
+    extra: [f64; 4],
 ) -> Result<(Vec<Vec<f64>>, usize)> {
-    settings.check(scene)?;
-    d.checkpoint()?;
     let c = d.cluster();
     let mut buffers = Buffers::default();
     let frame = |buffers: &mut Buffers| -> Result<(usize, gtubes_mpi::FrameStats)> {
@@ -207,6 +290,7 @@ fn time<S: Traceable>(
         extra[1],
         rusage::peak_rss_bytes() as f64,
         extra[2],
+        extra[3],
     ]);
     debug_assert_eq!(mine.len(), FIELDS.len());
     Ok((c.all_gather_f64(&mine)?, hits))

@@ -117,73 +117,95 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     for p in outputs.paths(a).filter(|_| root) {
         temps.push(staged.add(p)?);
     }
-    let prebuilt = job::open_prebuilt(&req, &a.input)?;
-    if prebuilt.is_some() && req.layout == gtubes_request::layout::Layout::Compact {
-        anyhow::bail!(
+    let data = dist.is_some_and(|d| d.is_data());
+    let (frame, settings, counts) = if data && gtubes_request::prebuilt::is_prebuilt(&a.input) {
+        // Data-parallel from a scene file: each rank reads its part of it, never the whole.
+        let d = dist.expect("data mode runs under MPI");
+        let file = job::open_prebuilt_file(&req, &a.input)?;
+        let extras: Vec<&str> = [
+            (req.volume.is_some(), "--volume"),
+            (a.surface_count.is_some(), "--surface-count"),
+        ]
+        .into_iter()
+        .filter_map(|(given, flag)| given.then_some(flag))
+        .collect();
+        let (frame, settings) = job::with_threads(a.threads, || -> Result<_> {
+            let cam = job::camera_prebuilt_file(&req, &file)?;
+            if a.camera.print_camera && root {
+                println!("{}", cam.to_args());
+            }
+            let settings = req.settings(&cam)?;
+            let frame = d.draw_data_file(&req, &file, &cam, &settings, &extras)?;
+            Ok((frame, settings))
+        })??;
+        (frame, settings, None)
+    } else {
+        let prebuilt = job::open_prebuilt(&req, &a.input)?;
+        if prebuilt.is_some() && req.layout == gtubes_request::layout::Layout::Compact {
+            anyhow::bail!(
             "{}: a prebuilt scene is in the f32 layout; render the tube file for --layout compact",
             a.input
         );
-    }
-    let mut input = match prebuilt {
-        Some(_) => None,
-        None => Some(req.load(&job::Stderr)?),
-    };
-    let volume = match &req.volume {
-        Some(v) => Some(v.load(&job::Stderr)?),
-        None => None,
-    };
-    let (frame, settings, counts) = job::with_threads(a.threads, || -> Result<_> {
-        let meshes = req.context.load_meshes(&job::Stderr)?;
-        let cam = match (&prebuilt, &mut input) {
-            (Some(p), _) => job::camera_prebuilt(&req, p, &meshes, volume.as_ref())?,
-            (None, Some(input)) => job::camera(&req, &mut input.tubes, &meshes, volume.as_ref())?,
-            (None, None) => unreachable!("tubes are loaded when there is no prebuilt scene"),
-        };
-        if a.camera.print_camera && root {
-            println!("{}", cam.to_args());
         }
-        let mut settings = req.settings(&cam)?;
-        if let Some(d) = dist.filter(|d| d.is_data()) {
-            let Some(input) = &input else {
-                anyhow::bail!(
-                    "{}: --mpi-mode data splits the tubes into bricks and needs the tube file; \
-                     a prebuilt .gtscene renders with --mpi-mode image",
-                    a.input
-                );
+        let mut input = match prebuilt {
+            Some(_) => None,
+            None => Some(req.load(&job::Stderr)?),
+        };
+        let volume = match &req.volume {
+            Some(v) => Some(v.load(&job::Stderr)?),
+            None => None,
+        };
+        job::with_threads(a.threads, || -> Result<_> {
+            let meshes = req.context.load_meshes(&job::Stderr)?;
+            let cam = match (&prebuilt, &mut input) {
+                (Some(p), _) => job::camera_prebuilt(&req, p, &meshes, volume.as_ref())?,
+                (None, Some(input)) => {
+                    job::camera(&req, &mut input.tubes, &meshes, volume.as_ref())?
+                }
+                (None, None) => unreachable!("tubes are loaded when there is no prebuilt scene"),
             };
-            let extras: Vec<&str> = [
-                (volume.is_some(), "--volume"),
-                (a.surface_count.is_some(), "--surface-count"),
-            ]
-            .into_iter()
-            .filter_map(|(given, flag)| given.then_some(flag))
-            .collect();
-            let frame = d.draw_data(&req, &input.tubes, &cam, &settings, &extras)?;
-            return Ok((frame, settings, None));
-        }
-        let built = match (prebuilt, &input) {
-            (Some(p), _) => job::assemble(&req, p.scene, meshes, &mut settings)?,
-            (None, Some(input)) => job::build(&req, &input.tubes, meshes, &mut settings)?,
-            (None, None) => unreachable!("tubes are loaded when there is no prebuilt scene"),
-        };
-        // Each combination monomorphised: the tube-only scene stays the plain `Scene`.
-        match (volume, built) {
-            (Some(v), job::Built::Tubes(t)) => {
-                let scene = job::with_volume(*t, v, &mut settings);
-                draw(a, &scene, &cam, settings, dist)
+            if a.camera.print_camera && root {
+                println!("{}", cam.to_args());
             }
-            (Some(v), job::Built::World(w)) => {
-                let scene = job::world_with_volume(*w, v, &mut settings);
-                draw(a, &scene, &cam, settings, dist)
+            let mut settings = req.settings(&cam)?;
+            if let Some(d) = dist.filter(|d| d.is_data()) {
+                let Some(input) = &input else {
+                    unreachable!("data mode reads a prebuilt scene in parts, above");
+                };
+                let extras: Vec<&str> = [
+                    (volume.is_some(), "--volume"),
+                    (a.surface_count.is_some(), "--surface-count"),
+                ]
+                .into_iter()
+                .filter_map(|(given, flag)| given.then_some(flag))
+                .collect();
+                let frame = d.draw_data(&req, &input.tubes, &cam, &settings, &extras)?;
+                return Ok((frame, settings, None));
             }
-            (None, job::Built::Tubes(t)) => draw(a, &*t, &cam, settings, dist),
-            (None, job::Built::World(w)) => draw(a, &*w, &cam, settings, dist),
-            (None, job::Built::Compact(c)) => draw(a, &*c, &cam, settings, dist),
-            (Some(_), job::Built::Compact(_)) => {
-                unreachable!("job::build refuses a volume with the compact layout")
+            let built = match (prebuilt, &input) {
+                (Some(p), _) => job::assemble(&req, p.scene, meshes, &mut settings)?,
+                (None, Some(input)) => job::build(&req, &input.tubes, meshes, &mut settings)?,
+                (None, None) => unreachable!("tubes are loaded when there is no prebuilt scene"),
+            };
+            // Each combination monomorphised: the tube-only scene stays the plain `Scene`.
+            match (volume, built) {
+                (Some(v), job::Built::Tubes(t)) => {
+                    let scene = job::with_volume(*t, v, &mut settings);
+                    draw(a, &scene, &cam, settings, dist)
+                }
+                (Some(v), job::Built::World(w)) => {
+                    let scene = job::world_with_volume(*w, v, &mut settings);
+                    draw(a, &scene, &cam, settings, dist)
+                }
+                (None, job::Built::Tubes(t)) => draw(a, &*t, &cam, settings, dist),
+                (None, job::Built::World(w)) => draw(a, &*w, &cam, settings, dist),
+                (None, job::Built::Compact(c)) => draw(a, &*c, &cam, settings, dist),
+                (Some(_), job::Built::Compact(_)) => {
+                    unreachable!("job::build refuses a volume with the compact layout")
+                }
             }
-        }
-    })??;
+        })??
+    };
     if !root {
         return Ok(());
     }

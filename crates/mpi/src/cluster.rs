@@ -152,8 +152,19 @@ impl Cluster {
     /// per checkpoint, success or failure, so that a rank that failed never leaves the others
     /// waiting in a collective.
     pub fn agree(&self, status: Result<(), String>) -> Result<(), Failure> {
+        self.agree_with(status, Vec::new()).map(|_| ())
+    }
+
+    /// [`Cluster::agree`] that also hands every rank each rank's `payload` (in rank order)
+    /// when all succeeded: what the ranks must learn of each other before the frame (one
+    /// collective, so still exactly one per checkpoint).
+    pub fn agree_with(
+        &self,
+        status: Result<(), String>,
+        payload: Vec<u8>,
+    ) -> Result<Vec<Vec<u8>>, Failure> {
         let mine = match &status {
-            Ok(()) => vec![0u8],
+            Ok(()) => std::iter::once(0u8).chain(payload).collect(),
             Err(m) => std::iter::once(1u8).chain(m.bytes()).collect(),
         };
         let all = match self.all_gather(mine) {
@@ -167,7 +178,7 @@ impl Cluster {
             }
         };
         match all.iter().position(|b| b.first() != Some(&0)) {
-            None => Ok(()),
+            None => Ok(all.into_iter().map(|mut b| b.split_off(1)).collect()),
             Some(rank) => Err(Failure {
                 rank,
                 message: String::from_utf8_lossy(all[rank].get(1..).unwrap_or_default())

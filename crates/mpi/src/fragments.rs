@@ -68,6 +68,12 @@ pub enum Compositing {
 /// * more than one sample per pixel, or a time limit: a pixel's samples go through different
 ///   points of it, each would have to be composited on its own.
 pub fn data_mode_support(settings: &RenderSettings, set: &TubeSet) -> Result<(), String> {
+    data_mode_support_for(settings, set_is_transparent(set))
+}
+
+/// [`data_mode_support`] for a scene whose points have an opacity below 1 when
+/// `transparent` (a scene file read in parts: the ranks' flags or-ed together).
+pub fn data_mode_support_for(settings: &RenderSettings, transparent: bool) -> Result<(), String> {
     let mode = "--mpi-mode data";
     if settings.renderer == RendererKind::PathTracer {
         return Err(format!(
@@ -83,7 +89,7 @@ pub fn data_mode_support(settings: &RenderSettings, set: &TubeSet) -> Result<(),
     }
     match settings.renderer {
         RendererKind::Raycast | RendererKind::PathTracer => Ok(()),
-        RendererKind::Scivis if renders_transparent(settings, set) => Err(format!(
+        RendererKind::Scivis if renders_transparent(settings, transparent) => Err(format!(
             "{mode} renders scivis opaque only: through transparent tubes each surface's \
              shadow and AO samples depend on the surfaces in front of it, in other bricks (use \
              --mpi-mode image, --renderer raycast, or --transparency off)"
@@ -92,11 +98,12 @@ pub fn data_mode_support(settings: &RenderSettings, set: &TubeSet) -> Result<(),
     }
 }
 
-/// True when `settings` composite `set` through its surfaces (`Transparency::resolve`).
-fn renders_transparent(settings: &RenderSettings, set: &TubeSet) -> bool {
+/// True when `settings` composite a scene through its surfaces (`Transparency::resolve`);
+/// `transparent`: some point of it has an opacity below 1.
+fn renders_transparent(settings: &RenderSettings, transparent: bool) -> bool {
     match settings.transparency {
         Transparency::Off => false,
-        Transparency::Auto => set_is_transparent(set) || settings.opacity < 1.0,
+        Transparency::Auto => transparent || settings.opacity < 1.0,
         Transparency::Exact | Transparency::Csg => true,
     }
 }

@@ -26,9 +26,11 @@
 //!   too: a rank's ghosts also hold every link its shadow and AO rays can meet
 //!   ([`secondary_reach`], [`Bricks::ghosts_reaching`]) and those rays trace them unclipped
 //!   ([`Clipped::with_unclipped_secondary_rays`]). Refused ([`data_mode_support`]): the path
-//!   tracer, scivis through transparent tubes, several samples per pixel. Every rank reads the
-//!   whole input and builds its brick from it (reading only a brick's part of a file is not
-//!   done).
+//!   tracer, scivis through transparent tubes, several samples per pixel. From a tube set, every
+//!   rank holds the whole set and builds its brick from it ([`Bricks::split`]); from a
+//!   `.gtscene`, a rank reads only its part of the file ([`Bricks::split_weighted`] over the
+//!   top of the file's BVH, then [`Keep`] as the walk's tests for
+//!   `gtubes_scene::SceneFile::part`), so its memory falls as 1/P plus the ghosts.
 //!
 //! Without the feature `mpi` the crate holds the partition and the compositing alone (no MPI
 //! library needed, so the default build tests them); the feature adds the [`Cluster`] and the
@@ -58,8 +60,8 @@ pub use error::MpiError;
 #[cfg(feature = "mpi")]
 pub use fragments::render_data;
 pub use fragments::{
-    blend_fragments, clear_frame, data_mode_support, pack_fragments, pixel_owner, place_fragments,
-    set_is_transparent, Compositing, FRAGMENT_BYTES,
+    blend_fragments, clear_frame, data_mode_support, data_mode_support_for, pack_fragments,
+    pixel_owner, place_fragments, set_is_transparent, Compositing, FRAGMENT_BYTES,
 };
 pub use reach::{secondary_reach, Reach};
 

@@ -11,7 +11,7 @@ use std::path::Path;
 
 use gtubes_math::{Aabb, Sphere, Vec3};
 use gtubes_render::Fit;
-use gtubes_scene::{Scene, SceneExtras};
+use gtubes_scene::{Scene, SceneExtras, SceneFile};
 use gtubes_tubes::TubeSet;
 use serde_json::{json, Value};
 
@@ -145,10 +145,40 @@ fn extras(
     }
 }
 
+/// A `.gtscene` opened with its header and metadata read, its arrays not yet touched: a
+/// data-parallel rank reads its part of it (`gtubes_scene::SceneFile::part`).
+pub struct PrebuiltFile {
+    /// The mapped file.
+    pub file: SceneFile,
+    /// As [`Prebuilt::info`].
+    pub info: Value,
+    /// As [`Prebuilt::outline`].
+    pub outline: Vec<([f64; 3], f64)>,
+    /// As [`Prebuilt::centroid`].
+    pub centroid: Option<[f64; 3]>,
+}
+
 /// Opens a `.gtscene` (memory-mapped: no parse, no build; see `gtubes_scene::Scene::open`
 /// for what is checked).
 pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
-    let (scene, extras) = Scene::open(path).map_err(|e| RequestError::Invalid(e.to_string()))?;
+    let f = open_file(path)?;
+    let (scene, _) = f
+        .file
+        .into_scene()
+        .map_err(|e| RequestError::Invalid(e.to_string()))?;
+    Ok(Prebuilt {
+        scene,
+        info: f.info,
+        outline: f.outline,
+        centroid: f.centroid,
+    })
+}
+
+/// Opens a `.gtscene` for reading a part of it: the header, the section table and the
+/// metadata are read and checked, nothing else.
+pub fn open_file(path: &Path) -> Result<PrebuiltFile, RequestError> {
+    let file = SceneFile::open(path).map_err(|e| RequestError::Invalid(e.to_string()))?;
+    let extras = file.extras().clone();
     let bad = |m: &str| RequestError::Invalid(format!("{}: metadata: {m}", path.display()));
     let meta: Value = serde_json::from_slice(&extras.meta).map_err(|e| bad(&e.to_string()))?;
     if meta["format"] != json!("gtscene") || !meta["info"].is_object() {
@@ -170,8 +200,8 @@ pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
             ([c.x as f64, c.y as f64, c.z as f64], s.radius as f64)
         })
         .collect();
-    Ok(Prebuilt {
-        scene,
+    Ok(PrebuiltFile {
+        file,
         info,
         outline,
         centroid,

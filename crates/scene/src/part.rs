@@ -629,3 +629,101 @@ impl SceneFile {
         })
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use gtubes_math::Ray;
+
+    /// The part that keeps everything is the whole scene (same links, the same hit records
+    /// as the mapped scene), the top subtrees count every point once, and damage where a
+    /// part reads (a child index out of range, a cycle) is an error naming the file.
+    #[test]
+    fn whole_part_traces_as_the_mapped_scene_and_damage_is_refused() {
+        let set = gtubes_gen::demo_neuron(4);
+        let n = set.len();
+        let set = set
+            .with_colors((0..n).map(|i| [(i % 5) as f32 / 5.0, 0.4, 0.7]).collect())
+            .unwrap()
+            .with_opacity((0..n).map(|i| 0.4 + (i % 4) as f32 / 8.0).collect())
+            .unwrap();
+        let d = std::env::temp_dir().join(format!("gtscene-part-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let p = d.join("s.gtscene");
+        let mut opts = SceneOptions::default();
+        opts.bvh.wide8 = false;
+        Scene::build_with(&set, &opts)
+            .save(&p, &SceneExtras::default())
+            .unwrap();
+        let f = SceneFile::open(&p).unwrap();
+        let top = f.top(n as u64 / 50).unwrap();
+        assert_eq!(top.iter().map(|t| t.count).sum::<u64>(), n as u64);
+        assert!(top.len() > 10 && top.iter().all(|t| t.count <= n as u64 / 50 || t.count <= 8));
+        let part = f
+            .part(|_| true, |_| true, &SceneOptions::default())
+            .unwrap();
+        assert_eq!(part.slots.len(), n);
+        assert!(part.transparent);
+        let (whole, _) = Scene::open(&p).unwrap();
+        assert_eq!(part.scene.links(), whole.links());
+        let b = whole.bounds();
+        let (c, e) = (b.center(), b.extent().length());
+        let mut hits = 0;
+        for i in 0..300 {
+            let a = i as f32 * 0.37;
+            let dir = Vec3::new(a.cos(), (i as f32 * 0.23).sin(), a.sin()).normalize();
+            let ray = Ray::new(
+                c - dir * e + Vec3::new(0.0, (i % 15) as f32 - 7.0, 0.0) * (e * 0.01),
+                dir,
+            );
+            let want = whole.closest(&ray, 0.0, f32::INFINITY);
+            let got = part.scene.closest(&ray, 0.0, f32::INFINITY);
+            assert_eq!(want.is_some(), got.is_some(), "ray {i}");
+            if let (Some(w), Some(g)) = (want, got) {
+                hits += 1;
+                assert_eq!(w.t.to_bits(), g.t.to_bits(), "ray {i}");
+                assert_eq!(
+                    w.color.map(f32::to_bits),
+                    g.color.map(f32::to_bits),
+                    "ray {i}"
+                );
+                assert_eq!(w.alpha.to_bits(), g.alpha.to_bits(), "ray {i}");
+            }
+        }
+        assert!(hits > 40, "{hits} hits");
+        // Damage: the root's first inner child pointing out of range, then at the root.
+        let bytes = std::fs::read(&p).unwrap();
+        let t = Table::read(&p, &bytes).unwrap();
+        let nodes_at = t.sections[Kind::Nodes as usize - 1].offset as usize;
+        let codes = nodes_at + 24 * 4;
+        let inner = (0..4)
+            .map(|i| codes + 4 * i)
+            .find(|&at| {
+                let c = u32::from_le_bytes(bytes[at..at + 4].try_into().unwrap());
+                c & (1 << 31) == 0
+            })
+            .expect("an inner child of the root");
+        for (v, want) in [(1u32 << 30, "out of range"), (0, "reached twice")] {
+            let mut b = bytes.clone();
+            b[inner..inner + 4].copy_from_slice(&v.to_le_bytes());
+            let q = d.join("bad.gtscene");
+            std::fs::write(&q, &b).unwrap();
+            let f = SceneFile::open(&q).unwrap();
+            // The walk names the damage; the top's descents may meet a cycle as depth.
+            for (e, want) in [
+                (
+                    f.part(|_| true, |_| true, &SceneOptions::default()).err(),
+                    want,
+                ),
+                (f.top(1).err(), "the file is corrupt"),
+            ] {
+                let e = e.expect("damage found").to_string();
+                assert!(
+                    e.starts_with(&q.display().to_string()) && e.contains(want),
+                    "{e}"
+                );
+            }
+        }
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
