@@ -52,8 +52,8 @@ impl Bricks {
     /// centres, each at the median weighted by the counts; `bounds`: the whole scene's.
     /// Deterministic: every rank computes the same bricks from the same file. Balance: a
     /// split puts at most one subtree's count off its share, so with subtrees of at most
-    /// `n / (32 P)` primitives ([`Bricks::top_size`]) a brick's count of subtree
-    /// primitives is within `ceil(log2 P) n / (32 P)` of `n / P`; the links kept (centres
+    /// `n / (256 P)` primitives ([`Bricks::top_size`]) a brick's count of subtree
+    /// primitives is within `ceil(log2 P) n / (256 P)` of `n / P`; the links kept (centres
     /// and ghosts) differ from that by the links of the subtrees that straddle a plane.
     pub fn split_weighted(top: &[gtubes_scene::TopNode], bounds: Aabb, parts: usize) -> Bricks {
         let parts = parts.max(1);
@@ -66,9 +66,10 @@ impl Bricks {
     }
 
     /// The largest subtree [`Bricks::split_weighted`] should get for `points` primitives and
-    /// `parts` bricks: `n / (32 P)`.
+    /// `parts` bricks: `n / (256 P)` (a few thousand subtrees at most: two paths down each
+    /// are read, a few nodes per subtree).
     pub fn top_size(points: usize, parts: usize) -> u64 {
-        (points as u64 / (32 * parts.max(1) as u64)).max(1)
+        (points as u64 / (256 * parts.max(1) as u64)).max(1)
     }
 
     /// The tests that choose brick `k`'s primitives (its own and the ghosts of
@@ -419,7 +420,8 @@ mod tests {
             for parts in [1, 2, 3, 5] {
                 let top = f.top(Bricks::top_size(n, parts)).unwrap();
                 assert_eq!(top.iter().map(|t| t.count).sum::<u64>(), n as u64);
-                assert!(top.len() < n / 4, "{} subtrees", top.len());
+                let most = Bricks::top_size(n, parts);
+                assert!(top.iter().all(|t| t.count <= most || t.count <= 8));
                 let bricks = Bricks::split_weighted(&top, f.bounds(), parts);
                 assert_eq!(bricks.len(), parts);
                 for (ri, reach) in reaches.iter().enumerate() {

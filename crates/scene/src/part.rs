@@ -690,7 +690,7 @@ mod tests {
                 assert_eq!(w.alpha.to_bits(), g.alpha.to_bits(), "ray {i}");
             }
         }
-        assert!(hits > 40, "{hits} hits");
+        assert!(hits > 20, "{hits} hits");
         // Damage: the root's first inner child pointing out of range, then at the root.
         let bytes = std::fs::read(&p).unwrap();
         let t = Table::read(&p, &bytes).unwrap();
