@@ -426,7 +426,7 @@ mod tests {
                 assert_eq!(bricks.len(), parts);
                 for (ri, reach) in reaches.iter().enumerate() {
                     let mut home = vec![0usize; parts];
-                    for k in 0..parts {
+                    for (k, home) in home.iter_mut().enumerate() {
                         let keep = bricks.keep(k, reach);
                         let part = f
                             .part(|b| keep.node(b), |l| keep.link(l), &Default::default())
@@ -447,7 +447,7 @@ mod tests {
                                 .count()
                         });
                         let b = bricks.brick(k);
-                        home[k] = (0..n)
+                        *home = (0..n)
                             .filter(|&i| {
                                 let c = link_box(&set, i).center();
                                 b.min.cmple(c).all() && c.cmplt(b.max).all()
