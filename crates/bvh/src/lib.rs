@@ -48,7 +48,7 @@ mod validate;
 
 use gtubes_math::{Aabb, Ray, Store};
 pub use join::TopTree;
-pub use node::{Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
+pub use node::{decode_child, Child, Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
 pub use ordered::{Cull, OrderedScratch};
 
 /// Rays per packet of [`Bvh::closest_packet`] (a 4 × 2 block of primary rays).
