@@ -26,6 +26,8 @@ unsafe impl Plain for u32 {}
 unsafe impl Plain for f32 {}
 // SAFETY: as above.
 unsafe impl Plain for [u8; 4] {}
+// SAFETY: as above.
+unsafe impl Plain for [u16; 4] {}
 // SAFETY: `Sphere` is `repr(C)`: a `Vec3` (three `f32`, `repr(C)` in glam) and an `f32`,
 // 16 bytes (asserted in `sphere.rs`), no padding.
 unsafe impl Plain for crate::Sphere {}

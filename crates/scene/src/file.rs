@@ -32,15 +32,20 @@ use crate::Scene;
 /// The first 8 bytes of a `.gtscene` file.
 pub const SCENE_MAGIC: &[u8; 8] = b"GTSCENE\0";
 
-/// The layout version this build reads and writes.
+/// The layout version of scenes in the `f32` layout ([`Scene::save`]).
 pub const SCENE_VERSION: u32 = 1;
+
+/// The layout version of scenes in the compact layout (`CompactScene::save`): the same
+/// header, section table and checks, other sections (docs/scene-format.md). A reader of
+/// version 1 only refuses these files by their version.
+pub const COMPACT_VERSION: u32 = 2;
 
 /// Section starts are multiples of this.
 pub(crate) const ALIGN: usize = 64;
 /// Bytes of the fixed header before the section table.
 const FIXED: usize = 112;
 /// Bytes of one section-table entry.
-const ENTRY: usize = 48;
+pub(crate) const ENTRY: usize = 48;
 
 /// A `.gtscene` that cannot be read or written: the file and the problem.
 #[derive(Debug, thiserror::Error)]
@@ -97,7 +102,7 @@ pub(crate) const KINDS: [Kind; 9] = [
 ];
 
 impl Kind {
-    fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Kind::Spheres => "spheres",
             Kind::Parent => "predecessors",
@@ -120,6 +125,9 @@ pub(crate) const T_RGBA8: u32 = 4;
 pub(crate) const T_SPHERE: u32 = 5;
 pub(crate) const T_NODE4: u32 = 6;
 pub(crate) const T_NODE8: u32 = 7;
+pub(crate) const T_QNODE: u32 = 8;
+pub(crate) const T_BLOCK: u32 = 9;
+pub(crate) const T_Q16: u32 = 10;
 
 pub(crate) fn elem_size(t: u32) -> usize {
     match t {
@@ -130,6 +138,9 @@ pub(crate) fn elem_size(t: u32) -> usize {
         T_SPHERE => 16,
         T_NODE4 => std::mem::size_of::<Node4>(),
         T_NODE8 => std::mem::size_of::<Node8>(),
+        T_QNODE => 80,
+        T_BLOCK => 32,
+        T_Q16 => 8,
         _ => 0,
     }
 }
@@ -145,22 +156,22 @@ pub(crate) struct Section {
     pub(crate) crc: u32,
 }
 
-fn put_u32(b: &mut Vec<u8>, v: u32) {
+pub(crate) fn put_u32(b: &mut Vec<u8>, v: u32) {
     b.extend_from_slice(&v.to_le_bytes());
 }
-fn put_u64(b: &mut Vec<u8>, v: u64) {
+pub(crate) fn put_u64(b: &mut Vec<u8>, v: u64) {
     b.extend_from_slice(&v.to_le_bytes());
 }
-fn put_f32(b: &mut Vec<u8>, v: f32) {
+pub(crate) fn put_f32(b: &mut Vec<u8>, v: f32) {
     b.extend_from_slice(&v.to_le_bytes());
 }
-fn get_u32(b: &[u8], at: usize) -> u32 {
+pub(crate) fn get_u32(b: &[u8], at: usize) -> u32 {
     u32::from_le_bytes(b[at..at + 4].try_into().expect("4 bytes"))
 }
-fn get_u64(b: &[u8], at: usize) -> u64 {
+pub(crate) fn get_u64(b: &[u8], at: usize) -> u64 {
     u64::from_le_bytes(b[at..at + 8].try_into().expect("8 bytes"))
 }
-fn get_f32(b: &[u8], at: usize) -> f32 {
+pub(crate) fn get_f32(b: &[u8], at: usize) -> f32 {
     f32::from_le_bytes(b[at..at + 4].try_into().expect("4 bytes"))
 }
 
@@ -323,23 +334,8 @@ impl Scene {
             },
             &sections,
         );
-        let tmp = temp_path(path);
-        let write = || -> std::io::Result<()> {
-            let mut f = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
-            f.write_all(&h)?;
-            let mut at = h.len();
-            for (s, d) in sections.iter().zip(&data) {
-                f.write_all(&[0u8; ALIGN][..s.offset as usize - at])?;
-                f.write_all(d.3)?;
-                at = (s.offset + s.length) as usize;
-            }
-            f.into_inner().map_err(|e| e.into_error())?.sync_all()?;
-            std::fs::rename(&tmp, path)
-        };
-        write().map_err(|e| {
-            let _ = std::fs::remove_file(&tmp);
-            err(path, format!("cannot write: {e}"))
-        })
+        let bytes: Vec<&[u8]> = data.iter().map(|d| d.3).collect();
+        write_file(path, &h, &sections, &bytes)
     }
 
     /// Memory-maps a `.gtscene` written by [`Scene::save`]: no parse, no BVH build; the
@@ -439,8 +435,12 @@ pub fn is_scene_file(path: &Path) -> bool {
         && &head == SCENE_MAGIC
 }
 
-/// The checks of [`Scene::open`] plus the CRC-32 of every section: reads the whole file.
+/// The checks of [`Scene::open`] (or `CompactScene::open` for a compact file) plus the CRC-32
+/// of every section: reads the whole file.
 pub fn verify_scene_file(path: &Path) -> Result<(), SceneFileError> {
+    if scene_file_version(path)? == COMPACT_VERSION {
+        return crate::compact::verify(path);
+    }
     let map = map(path)?;
     let t = Table::read(path, &map)?;
     let bad: Vec<&Section> = t
@@ -501,57 +501,191 @@ impl Section {
     }
 }
 
+/// The version of the `.gtscene` in `b` (its magic checked): [`SCENE_VERSION`] for the
+/// `f32` layout, [`COMPACT_VERSION`] for the compact one.
+pub(crate) fn version_of(path: &Path, b: &[u8]) -> Result<u32, SceneFileError> {
+    if b.len() < 8 || &b[..8] != SCENE_MAGIC {
+        return Err(err(path, "not a .gtscene file (wrong magic at byte 0)"));
+    }
+    if b.len() < 16 {
+        return Err(err(
+            path,
+            format!("truncated: {} bytes, shorter than the header", b.len()),
+        ));
+    }
+    let version = get_u32(b, 8);
+    if version != SCENE_VERSION && version != COMPACT_VERSION {
+        return Err(err(
+            path,
+            format!(
+                ".gtscene version {version}; this gtubes reads versions {SCENE_VERSION} (f32 \
+                 layout) and {COMPACT_VERSION} (compact layout) (build the scene again with \
+                 `gtubes build`)"
+            ),
+        ));
+    }
+    Ok(version)
+}
+
+/// The version of the `.gtscene` at `path` (reads its first 16 bytes).
+pub fn scene_file_version(path: &Path) -> Result<u32, SceneFileError> {
+    use std::io::Read;
+    let mut head = Vec::with_capacity(16);
+    std::fs::File::open(path)
+        .and_then(|f| f.take(16).read_to_end(&mut head))
+        .map_err(|e| err(path, format!("cannot open: {e}")))?;
+    version_of(path, &head)
+}
+
+/// The checks every layout's header shares: magic, `version`, the header length `hl` and the
+/// section count `kinds`, the header CRC, the recorded file length.
+pub(crate) fn check_prelude(
+    path: &Path,
+    b: &[u8],
+    version: u32,
+    hl: usize,
+    kinds: usize,
+) -> Result<(), SceneFileError> {
+    let len = b.len();
+    let v = version_of(path, b)?;
+    if v != version {
+        let layout = |v: u32| if v == SCENE_VERSION { "f32" } else { "compact" };
+        return Err(err(
+            path,
+            format!(
+                "a scene in the {} layout (version {v}), read as one in the {} layout \
+                 (version {version})",
+                layout(v),
+                layout(version)
+            ),
+        ));
+    }
+    if get_u32(b, 12) as usize != hl || get_u32(b, 16) as usize != kinds {
+        return Err(err(
+            path,
+            format!(
+                "header length {} or section count {} wrong at byte 12 (expected {hl} and \
+                 {kinds})",
+                get_u32(b, 12),
+                get_u32(b, 16),
+            ),
+        ));
+    }
+    if len < hl {
+        return Err(err(
+            path,
+            format!("truncated: {len} bytes, shorter than the {hl}-byte header"),
+        ));
+    }
+    let stored = get_u32(b, hl - 4);
+    if gtubes_math::crc32(&b[..hl - 4]) != stored {
+        return Err(err(path, "header checksum mismatch: the header is corrupt"));
+    }
+    let file_len = get_u64(b, 24);
+    if file_len != len as u64 {
+        return Err(err(
+            path,
+            format!("truncated or extended: {len} bytes, the header records {file_len}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Reads and checks the section table entry `i` at byte `at` of a `len`-byte file with an
+/// `hl`-byte header: its kind, an element type of `want`, inside the file, aligned, its length
+/// that of its count.
+pub(crate) fn read_section(
+    path: &Path,
+    b: &[u8],
+    (i, at, hl): (usize, usize, usize),
+    (kind, name, want): (u32, &str, &[u32]),
+) -> Result<Section, SceneFileError> {
+    let len = b.len();
+    let s = Section {
+        kind: get_u32(b, at),
+        elem: get_u32(b, at + 4),
+        offset: get_u64(b, at + 16),
+        length: get_u64(b, at + 24),
+        count: get_u64(b, at + 32),
+        crc: get_u32(b, at + 40),
+    };
+    let bad = |m: String| Err(err(path, m));
+    if s.kind != kind || !want.contains(&s.elem) {
+        return bad(format!(
+            "section table entry {i} (byte {at}): kind {} element {}, expected the {name} \
+             section",
+            s.kind, s.elem
+        ));
+    }
+    let end = s.offset.checked_add(s.length);
+    if end.is_none_or(|e| e > len as u64) || (s.offset as usize) < hl {
+        return bad(format!(
+            "truncated: the {name} section at bytes {}..{} lies past the end of the file \
+             ({len} bytes)",
+            s.offset,
+            s.offset.saturating_add(s.length)
+        ));
+    }
+    if !(s.offset as usize).is_multiple_of(ALIGN) {
+        return bad(format!(
+            "the {name} section at byte {} is not {ALIGN}-byte aligned",
+            s.offset
+        ));
+    }
+    if s.count.checked_mul(elem_size(s.elem) as u64) != Some(s.length) {
+        return bad(format!(
+            "the {name} section holds {} bytes for {} elements of {} bytes",
+            s.length,
+            s.count,
+            elem_size(s.elem)
+        ));
+    }
+    Ok(s)
+}
+
+/// Writes `header` and the sections' `data` at their offsets to a temporary file beside
+/// `path`, synced and renamed over it; on failure the temporary file is removed.
+pub(crate) fn write_file(
+    path: &Path,
+    header: &[u8],
+    sections: &[Section],
+    data: &[&[u8]],
+) -> Result<(), SceneFileError> {
+    let tmp = temp_path(path);
+    let write = || -> std::io::Result<()> {
+        let mut f = std::io::BufWriter::with_capacity(1 << 20, std::fs::File::create(&tmp)?);
+        f.write_all(header)?;
+        let mut at = header.len();
+        for (s, d) in sections.iter().zip(data) {
+            f.write_all(&[0u8; ALIGN][..s.offset as usize - at])?;
+            f.write_all(d)?;
+            at = (s.offset + s.length) as usize;
+        }
+        f.into_inner().map_err(|e| e.into_error())?.sync_all()?;
+        std::fs::rename(&tmp, path)
+    };
+    write().map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        err(path, format!("cannot write: {e}"))
+    })
+}
+
+/// Memory-maps `path` read-only (the hazard is the one documented at [`map`]).
+pub(crate) fn map_file(path: &Path) -> Result<Arc<memmap2::Mmap>, SceneFileError> {
+    map(path)
+}
+
+impl Section {
+    /// The section's bytes in `b`.
+    pub(crate) fn bytes<'b>(&self, b: &'b [u8]) -> &'b [u8] {
+        &b[self.range()]
+    }
+}
+
 impl Table {
     fn read(path: &Path, b: &[u8]) -> Result<Table, SceneFileError> {
-        let len = b.len();
-        if len < 8 || &b[..8] != SCENE_MAGIC {
-            return Err(err(path, "not a .gtscene file (wrong magic at byte 0)"));
-        }
-        if len < 16 {
-            return Err(err(
-                path,
-                format!("truncated: {len} bytes, shorter than the header"),
-            ));
-        }
-        let version = get_u32(b, 8);
-        if version != SCENE_VERSION {
-            return Err(err(
-                path,
-                format!(
-                    ".gtscene version {version}; this gtubes reads version {SCENE_VERSION} \
-                     (build the scene again with `gtubes build`)"
-                ),
-            ));
-        }
-        let hl = get_u32(b, 12) as usize;
-        if hl != header_len() || get_u32(b, 16) as usize != KINDS.len() {
-            return Err(err(
-                path,
-                format!(
-                    "header length {hl} or section count {} wrong at byte 12 (expected {} and {})",
-                    get_u32(b, 16),
-                    header_len(),
-                    KINDS.len()
-                ),
-            ));
-        }
-        if len < hl {
-            return Err(err(
-                path,
-                format!("truncated: {len} bytes, shorter than the {hl}-byte header"),
-            ));
-        }
-        let stored = get_u32(b, hl - 4);
-        if gtubes_math::crc32(&b[..hl - 4]) != stored {
-            return Err(err(path, "header checksum mismatch: the header is corrupt"));
-        }
-        let file_len = get_u64(b, 24);
-        if file_len != len as u64 {
-            return Err(err(
-                path,
-                format!("truncated or extended: {len} bytes, the header records {file_len}"),
-            ));
-        }
+        check_prelude(path, b, SCENE_VERSION, header_len(), KINDS.len())?;
+        let hl = header_len();
         let points = get_u64(b, 32);
         let links = get_u64(b, 40);
         let slots = get_u64(b, 48);
@@ -571,14 +705,6 @@ impl Table {
         let mut sections = Vec::new();
         for (i, &k) in KINDS.iter().enumerate() {
             let at = FIXED + ENTRY * i;
-            let s = Section {
-                kind: get_u32(b, at),
-                elem: get_u32(b, at + 4),
-                offset: get_u64(b, at + 16),
-                length: get_u64(b, at + 24),
-                count: get_u64(b, at + 32),
-                crc: get_u32(b, at + 40),
-            };
             let name = k.name();
             let want: &[u32] = match k {
                 Kind::Spheres | Kind::Outline => &[T_SPHERE],
@@ -589,36 +715,7 @@ impl Table {
                 Kind::Nodes => &[T_NODE4],
                 Kind::Meta => &[T_U8],
             };
-            if s.kind != k as u32 || !want.contains(&s.elem) {
-                return bad(format!(
-                    "section table entry {i} (byte {at}): kind {} element {}, expected the \
-                     {name} section",
-                    s.kind, s.elem
-                ));
-            }
-            let end = s.offset.checked_add(s.length);
-            if end.is_none_or(|e| e > len as u64) || (s.offset as usize) < hl {
-                return bad(format!(
-                    "truncated: the {name} section at bytes {}..{} lies past the end of the \
-                     file ({len} bytes)",
-                    s.offset,
-                    s.offset.saturating_add(s.length)
-                ));
-            }
-            if !(s.offset as usize).is_multiple_of(ALIGN) {
-                return bad(format!(
-                    "the {name} section at byte {} is not {ALIGN}-byte aligned",
-                    s.offset
-                ));
-            }
-            if s.count.checked_mul(elem_size(s.elem) as u64) != Some(s.length) {
-                return bad(format!(
-                    "the {name} section holds {} bytes for {} elements of {} bytes",
-                    s.length,
-                    s.count,
-                    elem_size(s.elem)
-                ));
-            }
+            let s = read_section(path, b, (i, at, hl), (k as u32, name, want))?;
             let per_point = matches!(
                 k,
                 Kind::Colors | Kind::Alpha | Kind::Material | Kind::InputIndex
@@ -800,8 +897,15 @@ mod tests {
         b[0] = b'X';
         expect("magic", &b, "wrong magic");
         let mut b = bytes.clone();
+        b[8..12].copy_from_slice(&3u32.to_le_bytes());
+        expect("version", &b, "version 3; this gtubes reads versions 1");
+        let mut b = bytes.clone();
         b[8..12].copy_from_slice(&2u32.to_le_bytes());
-        expect("version", &b, "version 2; this gtubes reads version 1");
+        expect(
+            "layout",
+            &b,
+            "compact layout (version 2), read as one in the f32 layout",
+        );
         // A flipped bit anywhere in the header, the section table included.
         for at in [
             20,

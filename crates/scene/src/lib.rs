@@ -33,7 +33,8 @@ mod with_volume;
 pub use bucketed::{BucketedBuild, BuildStage, LinkInput};
 pub use compact::{CompactError, CompactScene, CompactStats, SnapReport, POINT_BLOCK};
 pub use file::{
-    is_scene_file, verify_scene_file, SceneExtras, SceneFileError, SCENE_MAGIC, SCENE_VERSION,
+    is_scene_file, scene_file_version, verify_scene_file, SceneExtras, SceneFileError,
+    COMPACT_VERSION, SCENE_MAGIC, SCENE_VERSION,
 };
 pub use gtubes_volume::{MarchQuery, Span};
 pub use memory::MemoryReport;

@@ -48,12 +48,13 @@
 //! point). The `f32` tree the conversion starts from still has its 2^28-primitive limit, and the
 //! build peaks at the `f32` scene plus the compact one.
 
+mod file;
 mod points;
 mod qnode;
 mod traverse;
 
 use gtubes_geom::{intersect_links4, occludes_links4, Surface};
-use gtubes_math::{Aabb, Ray, Sphere};
+use gtubes_math::{Aabb, Ray, Sphere, Store};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 
 use crate::surfaces::{lane_pieces, sweep_collected};
@@ -98,11 +99,11 @@ pub struct CompactError(String);
 
 /// A tube scene in the compact exact layout (module docs).
 pub struct CompactScene {
-    nodes: Vec<QNode>,
+    nodes: Store<QNode>,
     points: PointStore,
-    colors: Vec<[u8; 4]>,
-    alpha: Vec<u16>,
-    material: Vec<u16>,
+    colors: Store<[u8; 4]>,
+    alpha: Store<u16>,
+    material: Store<u16>,
     uniform_material: u16,
     material_count: u32,
     links: usize,
@@ -145,59 +146,12 @@ impl CompactScene {
     pub fn from_scene(scene: &Scene) -> Result<CompactScene, CompactError> {
         let n = scene.spheres.len();
         let f32_nodes = F32Nodes::of(scene);
-        let node_count = f32_nodes.len();
-        // Breadth-first: the children of each node, internal ones as new node indices and
-        // leaves as ranges of new slots (each node's leaves consecutive).
-        let mut kids: Vec<[Kid; 8]> = Vec::with_capacity(node_count);
-        let mut queue: Vec<(u32, u32)> = Vec::with_capacity(node_count); // (f32 node, depth)
-        let mut old_of_new: Vec<u32> = Vec::with_capacity(n);
-        if n > 0 {
-            queue.push((0, 1));
-        }
         let input = |s: u32| scene.input_index.get(s as usize).copied().unwrap_or(s);
-        let mut head = 0;
-        while head < queue.len() {
-            let (old, depth) = queue[head];
-            head += 1;
-            if depth as usize > traverse::MAX_DEPTH {
-                return Err(CompactError(format!(
-                    "the tree is deeper than {} levels",
-                    traverse::MAX_DEPTH
-                )));
-            }
-            let mut row = [Kid::Empty; 8];
-            let mut leaves: Vec<(u32, u32)> = Vec::new();
-            let mut k = 0;
-            for (code, _) in f32_nodes.children(old as usize) {
-                if code == u32::MAX {
-                    continue;
-                }
-                if code & (1 << 31) == 0 {
-                    row[k] = Kid::Node(queue.len() as u32);
-                    queue.push((code, depth + 1));
-                    k += 1;
-                } else {
-                    leaves.push((code & ((1 << 28) - 1), ((code >> 28) & 7) + 1));
-                }
-            }
-            // Leaves in order of their first input point, each sorted by input index: a
-            // polyline cut into consecutive leaves of one node stays one run of slots.
-            let mut sorted: Vec<Vec<u32>> = leaves
-                .iter()
-                .map(|&(first, count)| {
-                    let mut v: Vec<u32> = (first..first + count).collect();
-                    v.sort_by_key(|&s| input(s));
-                    v
-                })
-                .collect();
-            sorted.sort_by_key(|v| input(v[0]));
-            for v in sorted {
-                row[k] = Kid::Leaf(old_of_new.len() as u32, v.len() as u32);
-                old_of_new.extend(v);
-                k += 1;
-            }
-            kids.push(row);
-        }
+        let Topology {
+            kids,
+            mut old_of_new,
+            ..
+        } = Topology::of(&f32_nodes, n > 0, input)?;
         let leaf_slots = old_of_new.len();
         // Stored predecessors of a subset scene are in no leaf: they go last.
         let mut new_of_old = vec![u32::MAX; n];
@@ -226,57 +180,18 @@ impl CompactScene {
         let spheres: Vec<Sphere> = raw.iter().map(|&s| points::snap_sphere(s, step)).collect();
         let mut max_displacement = 0.0f32;
         for (a, b) in raw.iter().zip(&spheres) {
-            let d = (a.center - b.center).abs().max_element();
-            max_displacement = max_displacement.max(d).max((a.radius - b.radius).abs());
+            max_displacement = max_displacement.max(displacement(*a, *b));
         }
         drop(raw);
-        // Exact boxes of the snapped links, refitted bottom-up (children after parents in
-        // breadth-first order), then quantized outward.
+        // Exact boxes of the snapped links, refitted bottom-up, then quantized outward.
         let link_box = |slot: usize| {
             let p = parent[slot];
             let b = (p != NO_PARENT).then(|| spheres[p as usize]);
             gtubes_geom::link_bounds(spheres[slot], b)
         };
         debug_assert!(leaf_slots <= spheres.len());
-        let mut node_box = vec![Aabb::EMPTY; kids.len()];
-        let mut nodes = vec![QNode::default(); kids.len()];
-        for i in (0..kids.len()).rev() {
-            let mut q = QNode::default();
-            let mut boxes: [Option<Aabb>; 8] = [None; 8];
-            let mut first_node = None;
-            let mut first_slot = None;
-            for (k, kid) in kids[i].iter().enumerate() {
-                let b = match *kid {
-                    Kid::Empty => continue,
-                    Kid::Node(c) => {
-                        q.internal |= 1 << k;
-                        first_node.get_or_insert(c);
-                        node_box[c as usize]
-                    }
-                    Kid::Leaf(first, count) => {
-                        q.counts |= count << (4 * k);
-                        first_slot.get_or_insert(first);
-                        (first..first + count)
-                            .map(|s| link_box(s as usize))
-                            .fold(Aabb::EMPTY, |a, b| a.union(&b))
-                    }
-                };
-                node_box[i] = node_box[i].union(&b);
-                boxes[k] = b.min.cmple(b.max).all().then_some(b);
-            }
-            q.child_base = first_node.unwrap_or(0);
-            q.leaf_base = first_slot.unwrap_or(0);
-            if !q.set_boxes(&boxes) {
-                return Err(CompactError(format!(
-                    "node {i}: its boxes are not finite or too large for 8-bit planes"
-                )));
-            }
-            nodes[i] = q;
-        }
-        let bounds = node_box.first().copied().unwrap_or(Aabb::EMPTY);
-        drop(node_box);
-        let mut points = PointStore::encode(&spheres, &parent, step);
-        points.shrink();
+        let (nodes, bounds) = quantize(&kids, link_box)?;
+        let points = PointStore::encode(&spheres, &parent, step);
         drop((spheres, parent));
         let permute = |v: &[u16]| -> Vec<u16> {
             if v.is_empty() {
@@ -294,11 +209,11 @@ impl CompactScene {
                 .collect()
         };
         Ok(CompactScene {
-            nodes,
+            nodes: nodes.into(),
             points,
-            colors,
-            alpha: permute(&scene.alpha),
-            material: permute(&scene.material),
+            colors: colors.into(),
+            alpha: permute(&scene.alpha).into(),
+            material: permute(&scene.material).into(),
             uniform_material: scene.uniform_material,
             material_count: scene.material_count,
             links: scene.links,
@@ -515,10 +430,7 @@ impl CompactScene {
     /// Bytes allocated by the arrays [`CompactScene::memory`] counts (tests compare them).
     #[cfg(test)]
     fn allocated(&self) -> (usize, usize) {
-        (
-            self.points.capacity_bytes(),
-            self.nodes.capacity() * std::mem::size_of::<QNode>(),
-        )
+        (self.points.capacity_bytes(), self.nodes.as_bytes().len())
     }
 }
 
@@ -579,26 +491,156 @@ impl Traceable for CompactScene {
     }
 }
 
+/// The largest change of a coordinate or the radius between `a` and its snapped `b`.
+pub(crate) fn displacement(a: Sphere, b: Sphere) -> f32 {
+    (a.center - b.center)
+        .abs()
+        .max_element()
+        .max((a.radius - b.radius).abs())
+}
+
+/// An `f32` tree's topology in the compact order: breadth-first nodes, each node's internal
+/// children consecutive and its leaves taking consecutive slots, in order of their first input
+/// point and each sorted by input index (so a polyline cut into consecutive leaves of one node
+/// stays one run of slots).
+pub(crate) struct Topology {
+    /// Children of each new node.
+    pub(crate) kids: Vec<[Kid; 8]>,
+    /// The old slot of each new leaf slot.
+    pub(crate) old_of_new: Vec<u32>,
+    /// Depth in nodes (1 for a root alone; 0 for no tree).
+    pub(crate) depth: usize,
+}
+
+impl Topology {
+    /// Converts `nodes` (`any`: the tree has a root); `input` maps an old slot to its input
+    /// point.
+    pub(crate) fn of(
+        nodes: &F32Nodes<'_>,
+        any: bool,
+        input: impl Fn(u32) -> u32,
+    ) -> Result<Topology, CompactError> {
+        let node_count = nodes.len();
+        let mut kids: Vec<[Kid; 8]> = Vec::with_capacity(node_count);
+        let mut queue: Vec<(u32, u32)> = Vec::with_capacity(node_count); // (f32 node, depth)
+        let mut old_of_new: Vec<u32> = Vec::new();
+        if any {
+            queue.push((0, 1));
+        }
+        let mut head = 0;
+        let mut deepest = 0;
+        while head < queue.len() {
+            let (old, depth) = queue[head];
+            head += 1;
+            deepest = deepest.max(depth as usize);
+            if depth as usize > traverse::MAX_DEPTH {
+                return Err(CompactError(format!(
+                    "the tree is deeper than {} levels",
+                    traverse::MAX_DEPTH
+                )));
+            }
+            let mut row = [Kid::Empty; 8];
+            let mut leaves: Vec<(u32, u32)> = Vec::new();
+            let mut k = 0;
+            for &code in nodes.codes(old as usize) {
+                if code == u32::MAX {
+                    continue;
+                }
+                if code & (1 << 31) == 0 {
+                    row[k] = Kid::Node(queue.len() as u32);
+                    queue.push((code, depth + 1));
+                    k += 1;
+                } else {
+                    leaves.push((code & ((1 << 28) - 1), ((code >> 28) & 7) + 1));
+                }
+            }
+            let mut sorted: Vec<Vec<u32>> = leaves
+                .iter()
+                .map(|&(first, count)| {
+                    let mut v: Vec<u32> = (first..first + count).collect();
+                    v.sort_by_key(|&s| input(s));
+                    v
+                })
+                .collect();
+            sorted.sort_by_key(|v| input(v[0]));
+            for v in sorted {
+                row[k] = Kid::Leaf(old_of_new.len() as u32, v.len() as u32);
+                old_of_new.extend(v);
+                k += 1;
+            }
+            kids.push(row);
+        }
+        Ok(Topology {
+            kids,
+            old_of_new,
+            depth: deepest,
+        })
+    }
+}
+
+/// The quantized nodes of `kids` around the exact boxes of their links (`link_box` of a new
+/// slot), refitted bottom-up (children after parents in breadth-first order), and the root's
+/// exact box.
+pub(crate) fn quantize(
+    kids: &[[Kid; 8]],
+    link_box: impl Fn(usize) -> Aabb,
+) -> Result<(Vec<QNode>, Aabb), CompactError> {
+    let mut node_box = vec![Aabb::EMPTY; kids.len()];
+    let mut nodes = vec![QNode::default(); kids.len()];
+    for i in (0..kids.len()).rev() {
+        let mut q = QNode::default();
+        let mut boxes: [Option<Aabb>; 8] = [None; 8];
+        let mut first_node = None;
+        let mut first_slot = None;
+        for (k, kid) in kids[i].iter().enumerate() {
+            let b = match *kid {
+                Kid::Empty => continue,
+                Kid::Node(c) => {
+                    q.internal |= 1 << k;
+                    first_node.get_or_insert(c);
+                    node_box[c as usize]
+                }
+                Kid::Leaf(first, count) => {
+                    q.counts |= count << (4 * k);
+                    first_slot.get_or_insert(first);
+                    (first..first + count)
+                        .map(|s| link_box(s as usize))
+                        .fold(Aabb::EMPTY, |a, b| a.union(&b))
+                }
+            };
+            node_box[i] = node_box[i].union(&b);
+            boxes[k] = b.min.cmple(b.max).all().then_some(b);
+        }
+        q.child_base = first_node.unwrap_or(0);
+        q.leaf_base = first_slot.unwrap_or(0);
+        if !q.set_boxes(&boxes) {
+            return Err(CompactError(format!(
+                "node {i}: its boxes are not finite or too large for 8-bit planes"
+            )));
+        }
+        nodes[i] = q;
+    }
+    let bounds = node_box.first().copied().unwrap_or(Aabb::EMPTY);
+    Ok((nodes, bounds))
+}
+
 /// A child of a node being converted: new node index, or the leaf's first new slot and count.
 #[derive(Clone, Copy, Debug)]
-enum Kid {
+pub(crate) enum Kid {
     Empty,
     Node(u32),
     Leaf(u32, u32),
 }
 
 /// The `f32` tree's nodes of either width, read as (child code, child box) lists.
-enum F32Nodes<'a> {
+pub(crate) enum F32Nodes<'a> {
     N4(&'a [gtubes_bvh::Node4]),
     N8(&'a [gtubes_bvh::Node8]),
 }
 
 impl<'a> F32Nodes<'a> {
     fn of(scene: &'a Scene) -> F32Nodes<'a> {
-        match scene.bvh.width() {
-            8 => F32Nodes::N8(scene.bvh.nodes8()),
-            _ => F32Nodes::N4(scene.bvh.nodes()),
-        }
+        F32Nodes::of_bvh(&scene.bvh)
     }
 
     fn len(&self) -> usize {
@@ -608,26 +650,24 @@ impl<'a> F32Nodes<'a> {
         }
     }
 
-    fn children(&self, i: usize) -> impl Iterator<Item = (u32, Aabb)> + '_ {
-        let (w, codes): (usize, &[u32]) = match self {
-            F32Nodes::N4(n) => (4, &n[i].child),
-            F32Nodes::N8(n) => (8, &n[i].child),
-        };
-        (0..w).map(move |k| {
-            let b = match self {
-                F32Nodes::N4(n) => n[i].child_box(k),
-                F32Nodes::N8(n) => {
-                    let p = &n[i].planes;
-                    Aabb::new(
-                        gtubes_math::Vec3::new(p[0][k], p[2][k], p[4][k]),
-                        gtubes_math::Vec3::new(p[1][k], p[3][k], p[5][k]),
-                    )
-                }
-            };
-            (codes[k], b)
-        })
+    /// The child codes of node `i`.
+    fn codes(&self, i: usize) -> &[u32] {
+        match self {
+            F32Nodes::N4(n) => &n[i].child,
+            F32Nodes::N8(n) => &n[i].child,
+        }
+    }
+
+    /// The nodes of a [`Bvh`](gtubes_bvh::Bvh) of either width.
+    pub(crate) fn of_bvh(bvh: &'a gtubes_bvh::Bvh) -> F32Nodes<'a> {
+        match bvh.width() {
+            8 => F32Nodes::N8(bvh.nodes8()),
+            _ => F32Nodes::N4(bvh.nodes()),
+        }
     }
 }
+
+pub(crate) use file::verify;
 
 #[cfg(test)]
 mod tests;

@@ -15,7 +15,7 @@
 //! the header gives the index of the block's first exception, the rank within the block is a
 //! popcount of the codes below).
 
-use gtubes_math::{Sphere, Vec3};
+use gtubes_math::{Plain, Sphere, Store, Vec3};
 use gtubes_tubes::NO_PARENT;
 
 /// Slots per block.
@@ -42,13 +42,17 @@ pub(crate) struct Block {
 
 const _: () = assert!(std::mem::size_of::<Block>() == 32);
 
+// SAFETY: `repr(C)`, 32 bytes of `f32`, `u32` and `u64` fields in that order without padding
+// (asserted above), no invalid bit patterns.
+unsafe impl Plain for Block {}
+
 /// The points of a compact scene, in slot order.
 pub(crate) struct PointStore {
     step: f32,
-    blocks: Vec<Block>,
-    q: Vec<[u16; 4]>,
-    wide: Vec<Sphere>,
-    exceptions: Vec<u32>,
+    blocks: Store<Block>,
+    q: Store<[u16; 4]>,
+    wide: Store<Sphere>,
+    exceptions: Store<u32>,
 }
 
 /// The largest `|coordinate| + radius` of a set of spheres.
@@ -70,33 +74,48 @@ const WIDE_SHARE: usize = 256;
 /// (the peers' scenes: links of 0.01 in `[-1, 1]³`, where 65535 ulps are 0.0078).
 pub(crate) fn choose_step(points: &[Sphere]) -> (f32, f32) {
     let ulp = step_for(largest(points));
-    // Per block: the largest extent of its centres and its largest radius, in ulps.
-    let spans: Vec<f64> = points
-        .chunks(BLOCK)
-        .map(|c| {
-            let mut lo = [f64::INFINITY; 3];
-            let mut hi = [f64::NEG_INFINITY; 3];
-            let mut r = 0f64;
-            for s in c {
-                for a in 0..3 {
-                    lo[a] = lo[a].min(f64::from(s.center[a]));
-                    hi[a] = hi[a].max(f64::from(s.center[a]));
-                }
-                r = r.max(f64::from(s.radius));
-            }
-            (0..3).map(|a| hi[a] - lo[a]).fold(r, f64::max) / f64::from(ulp)
-        })
-        .collect();
-    let allowed = spans.len() / WIDE_SHARE;
+    let mut needs = [0usize; 17];
+    for c in points.chunks(BLOCK) {
+        needs[needed_k(block_span(c, ulp))] += 1;
+    }
+    (step_from_needs(&needs, ulp), ulp)
+}
+
+/// The largest extent of a block's centres and its largest radius, in ulps.
+pub(crate) fn block_span(c: &[Sphere], ulp: f32) -> f64 {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    let mut r = 0f64;
+    for s in c {
+        for a in 0..3 {
+            lo[a] = lo[a].min(f64::from(s.center[a]));
+            hi[a] = hi[a].max(f64::from(s.center[a]));
+        }
+        r = r.max(f64::from(s.radius));
+    }
+    (0..3).map(|a| hi[a] - lo[a]).fold(r, f64::max) / f64::from(ulp)
+}
+
+/// The smallest `k < 16` whose step `ulp · 2^k` gives a block of `span` ulps 16-bit offsets
+/// (snapping widens a span by at most one step), or 16 when none does.
+pub(crate) fn needed_k(span: f64) -> usize {
+    (0..16)
+        .find(|&k| span / f64::from(1u32 << k) + 1.0 <= 65535.0)
+        .unwrap_or(16)
+}
+
+/// The step of [`choose_step`] from the histogram of the blocks' [`needed_k`]: `ulp · 2^k` for
+/// the smallest `k` with at most one block in [`WIDE_SHARE`] needing more.
+pub(crate) fn step_from_needs(needs: &[usize; 17], ulp: f32) -> f32 {
+    let blocks: usize = needs.iter().sum();
+    let allowed = blocks / WIDE_SHARE;
     for k in 0..16 {
-        let scale = f64::from(1u32 << k);
-        // Snapping widens a span by at most one step.
-        let wide = spans.iter().filter(|&&s| s / scale + 1.0 > 65535.0).count();
+        let wide: usize = needs[k + 1..].iter().sum();
         if wide <= allowed {
-            return (ulp * scale as f32, ulp);
+            return ulp * (1u32 << k) as f32;
         }
     }
-    (ulp * 65536.0, ulp)
+    ulp * 65536.0
 }
 
 /// The grid step for a largest magnitude `m`: the ulp of `m` as a power of two (1 for `m = 0`).
@@ -138,69 +157,137 @@ impl PointStore {
         let mut q = vec![[0u16; 4]; n];
         let mut wide = Vec::new();
         let mut exceptions = Vec::new();
-        let inv = 1.0 / f64::from(step);
         for (b, chunk) in spheres.chunks(BLOCK).enumerate() {
             let first = b * BLOCK;
-            let mut lo = [f32::INFINITY; 3];
-            for s in chunk {
-                for (a, l) in lo.iter_mut().enumerate() {
-                    *l = l.min(s.center[a]);
-                }
-            }
-            // Offsets in steps, exact integers (every value is a multiple of the step).
-            let steps = |v: f32, o: f32| (f64::from(v) - f64::from(o)) * inv;
-            let fits = chunk.iter().all(|s| {
-                (0..3).all(|a| steps(s.center[a], lo[a]) <= 65535.0)
-                    && f64::from(s.radius) * inv <= 65535.0
-            });
-            let mut codes = 0u64;
-            let exc_base = exceptions.len() as u32;
-            for (i, s) in chunk.iter().enumerate() {
-                let slot = first + i;
-                let code = match parent[slot] {
-                    NO_PARENT => ROOT,
-                    p if p as usize + 1 == slot => PREV,
-                    p => {
-                        exceptions.push(p);
-                        EXPLICIT
-                    }
-                };
-                codes |= code << (2 * i);
-                if fits {
-                    q[slot] = [
-                        steps(s.center.x, lo[0]) as u16,
-                        steps(s.center.y, lo[1]) as u16,
-                        steps(s.center.z, lo[2]) as u16,
-                        (f64::from(s.radius) * inv) as u16,
-                    ];
-                }
-            }
-            let wide_index = if fits {
-                u32::MAX
-            } else {
-                let index = (wide.len() / BLOCK) as u32;
-                wide.extend_from_slice(chunk);
-                // A short last block is padded to a whole block.
-                wide.resize(wide.len().next_multiple_of(BLOCK), Sphere::default());
-                index
-            };
-            blocks.push(Block {
-                origin: lo,
-                exc_base,
+            let codes =
+                parent[first..first + chunk.len()]
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &p)| match p {
+                        NO_PARENT => None,
+                        p if p as usize + 1 == first + i => Some(None),
+                        p => Some(Some(p)),
+                    });
+            blocks.push(encode_block(
+                chunk,
                 codes,
-                wide: wide_index,
-                _pad: 0,
-            });
+                step,
+                &mut q[first..first + chunk.len()],
+                &mut wide,
+                &mut exceptions,
+            ));
         }
         let store = PointStore {
+            step,
+            blocks: blocks.into(),
+            q: q.into(),
+            wide: wide.into(),
+            exceptions: exceptions.into(),
+        };
+        debug_assert!((0..n).all(|i| store.sphere(i as u32) == spheres[i]));
+        store
+    }
+
+    /// The store of arrays read back (from a file): [`PointStore::validate`] must pass
+    /// before any query.
+    pub(crate) fn from_parts(
+        step: f32,
+        blocks: Store<Block>,
+        q: Store<[u16; 4]>,
+        wide: Store<Sphere>,
+        exceptions: Store<u32>,
+    ) -> PointStore {
+        PointStore {
             step,
             blocks,
             q,
             wide,
             exceptions,
-        };
-        debug_assert!((0..n).all(|i| store.sphere(i as u32) == spheres[i]));
-        store
+        }
+    }
+
+    /// The arrays as bytes, in the file's order: blocks, offsets, wide spheres, exceptions.
+    pub(crate) fn parts(&self) -> [(&[u8], usize); 4] {
+        [
+            (self.blocks.as_bytes(), self.blocks.len()),
+            (self.q.as_bytes(), self.q.len()),
+            (self.wide.as_bytes(), self.wide.len()),
+            (self.exceptions.as_bytes(), self.exceptions.len()),
+        ]
+    }
+
+    /// The grid step.
+    pub(crate) fn step(&self) -> f32 {
+        self.step
+    }
+
+    /// Checks what the queries index with: one block per [`BLOCK`] slots, every wide block
+    /// inside the wide table, every block's exceptions inside the exception table and each
+    /// exception a slot, no `PREV` at slot 0 and no unknown code. Returns the number of
+    /// links (slots with a predecessor). Reads the block headers and the exception table.
+    pub(crate) fn validate(&self) -> Result<usize, String> {
+        let n = self.q.len();
+        if self.blocks.len() != n.div_ceil(BLOCK) {
+            return Err(format!(
+                "{} point blocks for {n} points (expected {})",
+                self.blocks.len(),
+                n.div_ceil(BLOCK)
+            ));
+        }
+        if !self.wide.len().is_multiple_of(BLOCK) {
+            return Err(format!(
+                "{} wide spheres, not whole blocks of {BLOCK}",
+                self.wide.len()
+            ));
+        }
+        if !(self.step.is_finite() && self.step > 0.0) {
+            return Err(format!("grid step {} is not a positive number", self.step));
+        }
+        let wide_blocks = self.wide.len() / BLOCK;
+        let mut links = 0usize;
+        for (b, blk) in self.blocks.iter().enumerate() {
+            let lanes = (n - b * BLOCK).min(BLOCK);
+            if blk.wide != u32::MAX && blk.wide as usize >= wide_blocks {
+                return Err(format!(
+                    "point block {b}: wide block {} out of range ({wide_blocks} wide blocks)",
+                    blk.wide
+                ));
+            }
+            let mut explicit = 0u64;
+            for i in 0..lanes {
+                match (blk.codes >> (2 * i)) & 3 {
+                    ROOT => {}
+                    PREV if b == 0 && i == 0 => {
+                        return Err("slot 0 has the previous slot as predecessor".into())
+                    }
+                    PREV => links += 1,
+                    EXPLICIT => {
+                        explicit += 1;
+                        links += 1;
+                    }
+                    c => return Err(format!("point block {b}, slot {i}: predecessor code {c}")),
+                }
+            }
+            if u64::from(blk.exc_base) + explicit > self.exceptions.len() as u64 {
+                return Err(format!(
+                    "point block {b}: exceptions {}..{} out of range ({} stored)",
+                    blk.exc_base,
+                    u64::from(blk.exc_base) + explicit,
+                    self.exceptions.len()
+                ));
+            }
+        }
+        if let Some((i, &p)) = self
+            .exceptions
+            .iter()
+            .enumerate()
+            .find(|&(_, &p)| p as usize >= n)
+        {
+            return Err(format!(
+                "explicit predecessor {i}: slot {p} out of range ({n} points)"
+            ));
+        }
+        Ok(links)
     }
 
     /// The sphere of `slot`, exactly as it was encoded.
@@ -329,20 +416,76 @@ impl PointStore {
             + self.exceptions.len() * 4
     }
 
-    /// Bytes allocated (capacities), which [`PointStore::bytes`] must equal after a build.
+    /// Bytes of the arrays as allocated (a `Store` holds exactly its values).
     #[cfg(test)]
     pub(crate) fn capacity_bytes(&self) -> usize {
-        self.blocks.capacity() * std::mem::size_of::<Block>()
-            + self.q.capacity() * 8
-            + self.wide.capacity() * std::mem::size_of::<Sphere>()
-            + self.exceptions.capacity() * 4
+        self.parts().iter().map(|p| p.0.len()).sum()
     }
+}
 
-    /// Frees spare capacity so the bytes reported are the bytes allocated.
-    pub(crate) fn shrink(&mut self) {
-        self.blocks.shrink_to_fit();
-        self.wide.shrink_to_fit();
-        self.exceptions.shrink_to_fit();
+/// Encodes one block of snapped `chunk` (multiples of `step`): `codes` yields per slot `None`
+/// (a root), `Some(None)` (the previous slot) or `Some(Some(p))` (slot `p`, stored in
+/// `exceptions`); the offsets go to `q` (one per slot), a block too wide for them to `wide`.
+pub(crate) fn encode_block(
+    chunk: &[Sphere],
+    codes: impl Iterator<Item = Option<Option<u32>>>,
+    step: f32,
+    q: &mut [[u16; 4]],
+    wide: &mut Vec<Sphere>,
+    exceptions: &mut Vec<u32>,
+) -> Block {
+    let inv = 1.0 / f64::from(step);
+    let mut lo = [f32::INFINITY; 3];
+    for s in chunk {
+        for (a, l) in lo.iter_mut().enumerate() {
+            *l = l.min(s.center[a]);
+        }
+    }
+    // Offsets in steps, exact integers (every value is a multiple of the step).
+    let steps = |v: f32, o: f32| (f64::from(v) - f64::from(o)) * inv;
+    let fits = chunk.iter().all(|s| {
+        (0..3).all(|a| steps(s.center[a], lo[a]) <= 65535.0) && f64::from(s.radius) * inv <= 65535.0
+    });
+    let mut bits = 0u64;
+    let exc_base = exceptions.len() as u32;
+    for (i, code) in codes.enumerate().take(chunk.len()) {
+        let c = match code {
+            None => ROOT,
+            Some(None) => PREV,
+            Some(Some(p)) => {
+                exceptions.push(p);
+                EXPLICIT
+            }
+        };
+        bits |= c << (2 * i);
+    }
+    for (s, qs) in chunk.iter().zip(q.iter_mut()) {
+        *qs = if fits {
+            [
+                steps(s.center.x, lo[0]) as u16,
+                steps(s.center.y, lo[1]) as u16,
+                steps(s.center.z, lo[2]) as u16,
+                (f64::from(s.radius) * inv) as u16,
+            ]
+        } else {
+            [0; 4]
+        };
+    }
+    let wide_index = if fits {
+        u32::MAX
+    } else {
+        let index = (wide.len() / BLOCK) as u32;
+        wide.extend_from_slice(chunk);
+        // A short last block is padded to a whole block.
+        wide.resize(wide.len().next_multiple_of(BLOCK), Sphere::default());
+        index
+    };
+    Block {
+        origin: lo,
+        exc_base,
+        codes: bits,
+        wide: wide_index,
+        _pad: 0,
     }
 }
 

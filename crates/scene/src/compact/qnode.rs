@@ -46,6 +46,81 @@ pub(crate) struct QNode {
 
 const _: () = assert!(std::mem::size_of::<QNode>() == 80);
 
+// SAFETY: `repr(C)`, fields of `f32`, `u8` arrays and `u32` laid out without padding (12 + 3
+// + 1 + 48 + 12 + 1 + 3 = 80 bytes, asserted above), no invalid bit patterns.
+unsafe impl gtubes_math::Plain for QNode {}
+
+struct Child64 {
+    index: u64,
+    count: u32,
+}
+
+/// Checks what traversal indexes with, for nodes read from a file: every live internal child
+/// names a later node (so no cycle) reached from no other parent, the depth stays within the
+/// traversal stack's bound, and every live leaf holds 1 to 15 slots inside `slots`. Reads
+/// every node's children once.
+pub(crate) fn validate_tree(nodes: &[QNode], slots: usize, max_depth: usize) -> Result<(), String> {
+    if nodes.is_empty() {
+        return Ok(());
+    }
+    // The depth of each node reached (0: not reached yet); node 0 is the root.
+    let mut depth = vec![0u8; nodes.len()];
+    depth[0] = 1;
+    for (i, n) in nodes.iter().enumerate() {
+        let d = depth[i];
+        if d == 0 {
+            continue; // unreachable: never traversed
+        }
+        for k in 0..8 {
+            if n.live >> k & 1 == 0 {
+                continue;
+            }
+            // `child` in 64 bits: a damaged base must not overflow.
+            let below = (1u32 << k) - 1;
+            let c = if n.internal >> k & 1 == 1 {
+                let rank = (u32::from(n.internal) & below).count_ones();
+                (u64::from(n.child_base) + u64::from(rank), 0u32)
+            } else {
+                let before: u32 = (0..k).map(|j| (n.counts >> (4 * j)) & 15).sum();
+                (
+                    u64::from(n.leaf_base) + u64::from(before),
+                    (n.counts >> (4 * k)) & 15,
+                )
+            };
+            let c = Child64 {
+                index: c.0,
+                count: c.1,
+            };
+            if n.internal >> k & 1 == 1 {
+                let j = c.index.min(usize::MAX as u64) as usize;
+                if j <= i || j >= nodes.len() {
+                    return Err(format!(
+                        "node {i}: child {k} is node {j}, out of range ({} nodes, children \
+                         after their parent)",
+                        nodes.len()
+                    ));
+                }
+                if depth[j] != 0 {
+                    return Err(format!("node {i}: node {j} reached twice"));
+                }
+                if d as usize + 1 > max_depth {
+                    return Err(format!("node {j} is deeper than {max_depth} levels"));
+                }
+                depth[j] = d + 1;
+            } else if c.count == 0 {
+                return Err(format!("node {i}: leaf child {k} holds no slots"));
+            } else if c.index + u64::from(c.count) > slots as u64 {
+                return Err(format!(
+                    "node {i}: leaf child {k} at slots {}..{} out of range ({slots} points)",
+                    c.index,
+                    c.index + u64::from(c.count)
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// One child as traversal handles it: a node, or a leaf's slot range.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub(crate) struct Child {

@@ -299,3 +299,228 @@ fn tiny_scenes() {
         .closest(&Ray::new(Vec3::ZERO, Vec3::Z), 0.0, f32::INFINITY)
         .is_none());
 }
+
+fn file_dir(name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("gtscene-c-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The demo neuron with colours, opacities and materials: every section has data.
+fn attributed_set() -> TubeSet {
+    let set = gtubes_gen::demo_neuron(3);
+    let n = set.len();
+    set.with_colors((0..n).map(|i| [(i % 7) as f32 / 7.0, 0.5, 0.2]).collect())
+        .unwrap()
+        .with_opacity((0..n).map(|i| 0.5 + (i % 3) as f32 / 6.0).collect())
+        .unwrap()
+        .with_materials((0..n).map(|i| (i % 3) as u16).collect())
+        .unwrap()
+}
+
+/// Every field of the closest hit of rays from both eyes, as bits (`None`: a miss), and the
+/// occlusion answers: the depth buffer and shading inputs of a frame.
+pub(super) fn trace_bits(s: &CompactScene, b: Aabb) -> Vec<Option<[u32; 11]>> {
+    let mut out = Vec::new();
+    for eye in eyes(b) {
+        for ray in rays(b, eye, 40) {
+            let h = s.closest(&ray, 0.0, f32::INFINITY);
+            assert_eq!(s.occluded(&ray, 0.0, f32::INFINITY), h.is_some());
+            out.push(h.map(|h| {
+                [
+                    h.t.to_bits(),
+                    h.normal.x.to_bits(),
+                    h.normal.y.to_bits(),
+                    h.normal.z.to_bits(),
+                    h.color[0].to_bits(),
+                    h.color[1].to_bits(),
+                    h.color[2].to_bits(),
+                    h.slot,
+                    h.u.to_bits(),
+                    h.alpha.to_bits(),
+                    u32::from(h.material),
+                ]
+            }));
+        }
+    }
+    assert!(out.iter().filter(|h| h.is_some()).count() > 100);
+    out
+}
+
+/// A saved compact scene maps back (no build) and traces bit for bit like the in-memory one:
+/// the same depth buffer, hits and shading inputs; its extras, figures and checksums hold.
+#[test]
+fn compact_file_round_trips_bit_for_bit() {
+    let d = file_dir("round");
+    let set = attributed_set();
+    let c = CompactScene::build(&set).unwrap();
+    let extras = crate::SceneExtras {
+        meta: b"{\"x\": 2}".to_vec(),
+        outline: set.points()[..4].to_vec(),
+    };
+    let p = d.join("c.gtscene");
+    c.save(&p, &extras).unwrap();
+    assert!(crate::is_scene_file(&p));
+    assert_eq!(
+        crate::scene_file_version(&p).unwrap(),
+        crate::COMPACT_VERSION
+    );
+    let (m, back) = CompactScene::open(&p).unwrap();
+    assert!(m.is_mapped() && !c.is_mapped());
+    assert_eq!(back, extras);
+    assert_eq!(m.memory(), c.memory());
+    assert_eq!(m.snap(), c.snap());
+    assert_eq!(m.stats(), c.stats());
+    assert_eq!((m.points(), m.links()), (c.points(), c.links()));
+    assert_eq!(
+        (m.bounds().min, m.bounds().max),
+        (c.bounds().min, c.bounds().max)
+    );
+    assert_eq!((m.material_count(), m.has_transparency()), (3, true));
+    assert_eq!(trace_bits(&m, c.bounds()), trace_bits(&c, c.bounds()));
+    crate::verify_scene_file(&p).unwrap();
+    // The f32 reader refuses it by its layout, naming both.
+    let e = Scene::open(&p).err().unwrap().to_string();
+    assert!(e.contains("compact layout (version 2)"), "{e}");
+    // An empty scene too.
+    let q = d.join("empty.gtscene");
+    let empty = CompactScene::build(&TubeSet::default()).unwrap();
+    empty.save(&q, &crate::SceneExtras::default()).unwrap();
+    let (e, _) = CompactScene::open(&q).unwrap();
+    assert_eq!((e.points(), e.links()), (0, 0));
+    assert!(e
+        .closest(&Ray::new(Vec3::ZERO, Vec3::X), 0.0, f32::INFINITY)
+        .is_none());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// Each way a compact file can be damaged (truncated, extended, another version, a flipped
+/// header bit, and section data that would send a query out of bounds or round a cycle) gives
+/// an error naming the file and the problem, never a crash; a flipped data byte the open does
+/// not read is found by the full check.
+#[test]
+fn damaged_compact_files_are_refused_with_the_problem_named() {
+    let d = file_dir("bad");
+    let set = attributed_set();
+    let c = CompactScene::build(&set).unwrap();
+    assert!(c.stats().explicit_predecessors > 0);
+    let good = d.join("good.gtscene");
+    c.save(&good, &crate::SceneExtras::default()).unwrap();
+    let bytes = std::fs::read(&good).unwrap();
+    let t = file::read_table(&good, &bytes).unwrap();
+    let sec = |i: usize| t.sections[i].offset as usize;
+    let expect = |name: &str, b: &[u8], want: &str| {
+        let p = d.join(name);
+        std::fs::write(&p, b).unwrap();
+        let e = CompactScene::open(&p)
+            .err()
+            .unwrap_or_else(|| panic!("{name} opened"))
+            .to_string();
+        assert!(e.starts_with(&p.display().to_string()), "{e}");
+        assert!(e.contains(want), "{name}: {e}");
+    };
+    let hl = file::header_len();
+    for (cut, want) in [
+        (5, "wrong magic"),
+        (14, "truncated"),
+        (200, "truncated"),
+        (hl + 3, "truncated"),
+        (sec(file::OFFSETS) + 40, "truncated"),
+        (bytes.len() - 1, "truncated"),
+    ] {
+        expect(&format!("cut{cut}"), &bytes[..cut], want);
+    }
+    let mut longer = bytes.clone();
+    longer.extend_from_slice(&[0; 64]);
+    expect("longer", &longer, "extended");
+    let mut b = bytes.clone();
+    b[8..12].copy_from_slice(&3u32.to_le_bytes());
+    expect("version", &b, "version 3; this gtubes reads versions 1");
+    let mut b = bytes.clone();
+    b[8..12].copy_from_slice(&1u32.to_le_bytes());
+    expect(
+        "f32",
+        &b,
+        "f32 layout (version 1), read as one in the compact layout",
+    );
+    for at in [24, 44, 100, 113, 130, hl - 5] {
+        let mut b = bytes.clone();
+        b[at] ^= 0x08;
+        expect(&format!("flip{at}"), &b, "header checksum mismatch");
+    }
+    // Section data the open checks (the header intact).
+    let put = |name: &str, at: usize, v: &[u8], want: &str| {
+        let mut b = bytes.clone();
+        b[at..at + v.len()].copy_from_slice(v);
+        expect(name, &b, want);
+    };
+    let root = sec(file::NODES);
+    let (child_base, leaf_base) = (root + 68, root + 72);
+    assert!(c.nodes[0].internal != 0, "the root has internal children");
+    put(
+        "child",
+        child_base,
+        &(1u32 << 30).to_le_bytes(),
+        "out of range",
+    );
+    put(
+        "cycle",
+        child_base,
+        &0u32.to_le_bytes(),
+        "children after their parent",
+    );
+    put("wrap", child_base, &u32::MAX.to_le_bytes(), "out of range");
+    let leafy = (0..c.nodes.len())
+        .find(|&i| c.nodes[i].counts != 0)
+        .expect("a node with leaves");
+    let lb = sec(file::NODES) + 80 * leafy + 72;
+    put("leaf", lb, &(c.points() as u32).to_le_bytes(), "leaf child");
+    put(
+        "leafwrap",
+        lb,
+        &(u32::MAX - 2).to_le_bytes(),
+        "out of range",
+    );
+    let _ = leaf_base;
+    let counts = sec(file::NODES) + 80 * leafy + 64;
+    let live = sec(file::NODES) + 80 * leafy + 76;
+    let mut b = bytes.clone();
+    b[counts..counts + 4].copy_from_slice(&0u32.to_le_bytes());
+    b[live] = 0xff;
+    expect("empty-leaf", &b, "holds no slots");
+    let blk = sec(file::BLOCKS);
+    put("wide", blk + 24, &7u32.to_le_bytes(), "wide block");
+    put(
+        "exc-base",
+        blk + 12,
+        &(u32::MAX - 1).to_le_bytes(),
+        "exceptions",
+    );
+    put("code3", blk + 16, &3u64.to_le_bytes(), "predecessor code 3");
+    put(
+        "prev0",
+        blk + 16,
+        &1u64.to_le_bytes(),
+        "slot 0 has the previous slot",
+    );
+    let exc = sec(file::EXCEPTIONS);
+    put(
+        "exception",
+        exc,
+        &(c.points() as u32 + 9).to_le_bytes(),
+        "explicit predecessor 0",
+    );
+    // A flipped byte in the offsets is a value, not checked on open; the full check finds it.
+    let mut b = bytes.clone();
+    b[sec(file::OFFSETS) + 17] ^= 0x40;
+    let p = d.join("offsets.gtscene");
+    std::fs::write(&p, &b).unwrap();
+    assert!(CompactScene::open(&p).is_ok());
+    let e = crate::verify_scene_file(&p).unwrap_err().to_string();
+    assert!(
+        e.contains("point offsets section") && e.contains("checksum mismatch"),
+        "{e}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
