@@ -33,6 +33,11 @@ impl TopTree {
         }
     }
 
+    /// The tree itself (one bucket per leaf; `order` maps its slots to buckets).
+    pub fn bvh(&self) -> &Bvh {
+        &self.bvh
+    }
+
     /// Nodes of the top tree, the first entries of the joined array.
     pub fn node_count(&self) -> usize {
         self.bvh.node_count()

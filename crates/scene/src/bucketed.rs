@@ -119,6 +119,9 @@ pub struct BucketedBuild {
     pub points: usize,
     /// Box of everything.
     pub bounds: Aabb,
+    /// The snap and the encoding's counts of a compact build (`CompactScene::build_bucketed`);
+    /// `None` for the `f32` one.
+    pub compact: Option<(crate::SnapReport, crate::CompactStats)>,
 }
 
 /// Bits of the Morton code per axis, and the bins of the histogram.
@@ -141,13 +144,13 @@ fn spread(v: u32) -> u32 {
 }
 
 /// The input, checked and with the scan's figures.
-struct Scanned {
+pub(crate) struct Scanned {
     centroids: Aabb,
-    links: usize,
+    pub(crate) links: usize,
     /// The first point's material id, the id of all points when `uniform`.
-    first_material: u16,
-    uniform: bool,
-    material_count: u32,
+    pub(crate) first_material: u16,
+    pub(crate) uniform: bool,
+    pub(crate) material_count: u32,
 }
 
 impl LinkInput<'_> {
@@ -158,12 +161,12 @@ impl LinkInput<'_> {
         }
     }
 
-    fn link_box(&self, i: usize) -> Aabb {
+    pub(crate) fn link_box(&self, i: usize) -> Aabb {
         gtubes_geom::link_bounds(self.points[i], self.parent_sphere(i))
     }
 
     /// Step 1.
-    fn scan(&self) -> Result<Scanned, String> {
+    fn scan(&self, max_points: usize) -> Result<Scanned, String> {
         let n = self.points.len();
         for (name, len) in [
             ("predecessors", self.parent.len()),
@@ -178,8 +181,8 @@ impl LinkInput<'_> {
         if n == 0 {
             return Err("no points to build".into());
         }
-        if n > MAX_PRIMITIVES {
-            return Err(format!("{n} points exceed the limit of {MAX_PRIMITIVES}"));
+        if n > max_points {
+            return Err(format!("{n} points exceed the limit of {max_points}"));
         }
         let (centroids, links) = (0..n.div_ceil(CHUNK))
             .into_par_iter()
@@ -240,10 +243,10 @@ impl LinkInput<'_> {
 
 /// The output file under construction: a temporary file beside the target and the spill,
 /// both removed unless [`Out::finish`] renames the first over the target.
-struct Out {
+pub(crate) struct Out {
     path: PathBuf,
     tmp: PathBuf,
-    file: File,
+    pub(crate) file: File,
     spill_path: PathBuf,
     spill: File,
     done: bool,
@@ -287,11 +290,11 @@ impl Out {
         })
     }
 
-    fn io(&self, e: std::io::Error) -> SceneFileError {
+    pub(crate) fn io(&self, e: std::io::Error) -> SceneFileError {
         err(&self.path, format!("cannot write: {e}"))
     }
 
-    fn write_at(&mut self, bytes: &[u8], at: u64) -> Result<(), SceneFileError> {
+    pub(crate) fn write_at(&mut self, bytes: &[u8], at: u64) -> Result<(), SceneFileError> {
         self.written += bytes.len() as u64;
         if self.fail_after.is_some_and(|f| self.written > f) {
             return Err(self.io(std::io::Error::from_raw_os_error(28)));
@@ -299,13 +302,13 @@ impl Out {
         self.file.write_all_at(bytes, at).map_err(|e| self.io(e))
     }
 
-    fn spill_write(&self, v: &[u32], at: usize) -> Result<(), SceneFileError> {
+    pub(crate) fn spill_write(&self, v: &[u32], at: usize) -> Result<(), SceneFileError> {
         self.spill
             .write_all_at(bytes_of(v), at as u64 * 4)
             .map_err(|e| self.io(e))
     }
 
-    fn spill_read(&self, at: usize, len: usize) -> Result<Vec<u32>, SceneFileError> {
+    pub(crate) fn spill_read(&self, at: usize, len: usize) -> Result<Vec<u32>, SceneFileError> {
         let mut v = vec![0u32; len];
         // SAFETY: `u32` has no invalid bit patterns; the slice covers `v` exactly.
         let b = unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr() as *mut u8, len * 4) };
@@ -321,7 +324,7 @@ impl Out {
         Ok(v)
     }
 
-    fn finish(mut self) -> Result<(), SceneFileError> {
+    pub(crate) fn finish(mut self) -> Result<(), SceneFileError> {
         self.file.sync_all().map_err(|e| self.io(e))?;
         std::fs::rename(&self.tmp, &self.path).map_err(|e| self.io(e))?;
         self.done = true;
@@ -339,14 +342,14 @@ impl Drop for Out {
 }
 
 /// A section being written in slot order, with its running CRC.
-struct Running {
-    offset: u64,
-    at: u64,
-    crc: crc32fast::Hasher,
+pub(crate) struct Running {
+    pub(crate) offset: u64,
+    pub(crate) at: u64,
+    pub(crate) crc: crc32fast::Hasher,
 }
 
 impl Running {
-    fn new(offset: usize) -> Running {
+    pub(crate) fn new(offset: usize) -> Running {
         Running {
             offset: offset as u64,
             at: offset as u64,
@@ -354,7 +357,7 @@ impl Running {
         }
     }
 
-    fn put(&mut self, out: &mut Out, bytes: &[u8]) -> Result<(), SceneFileError> {
+    pub(crate) fn put(&mut self, out: &mut Out, bytes: &[u8]) -> Result<(), SceneFileError> {
         self.crc.update(bytes);
         out.write_at(bytes, self.at)?;
         self.at += bytes.len() as u64;
@@ -402,73 +405,44 @@ fn build(
     let n = input.points.len();
     let total = n as u64;
     let bad = |m: String| err(path, m);
-    progress(BuildStage::Scan, 0, 3 * total);
-    let scan = input.scan().map_err(bad)?;
-
-    // 2. Histogram of Morton bins, with the box of each bin's links.
-    let c = scan.centroids;
-    let mut count = vec![0u32; BINS];
-    let mut bin_box = vec![Aabb::EMPTY; BINS];
-    let mut bins = Vec::new();
-    for start in (0..n).step_by(CHUNK) {
-        let end = (start + CHUNK).min(n);
-        (start..end)
-            .into_par_iter()
-            .map(|i| (input.bin(i, &c) as u32, input.link_box(i)))
-            .collect_into_vec(&mut bins);
-        for &(b, bx) in &bins {
-            count[b as usize] += 1;
-            bin_box[b as usize] = bin_box[b as usize].union(&bx);
-        }
-        progress(BuildStage::Scan, total + end as u64, 3 * total);
-    }
-    drop(bins);
-    let limit = bucket_links.max(n.div_ceil(MAX_BUCKETS)).max(1);
-    let mut bucket_of_bin = vec![0u32; BINS];
-    let (mut sizes, mut boxes) = (vec![0usize], vec![Aabb::EMPTY]);
-    for b in 0..BINS {
-        let k = count[b] as usize;
-        if k == 0 {
-            continue;
-        }
-        let last = sizes.len() - 1;
-        if sizes[last] > 0 && sizes[last] + k > limit {
-            sizes.push(0);
-            boxes.push(Aabb::EMPTY);
-        }
-        let last = sizes.len() - 1;
-        sizes[last] += k;
-        boxes[last] = boxes[last].union(&bin_box[b]);
-        bucket_of_bin[b] = last as u32;
-    }
-    drop((count, bin_box));
-    let k = sizes.len();
-    let mut first = Vec::with_capacity(k + 1);
-    first.push(0usize);
-    for s in &sizes {
-        first.push(first.last().unwrap() + s);
-    }
-
-    // 3. The top tree over the buckets.
-    let top = TopTree::build(&boxes, &opts.bvh);
-    let width = top.width();
-    let (node_elem, node_size) = if width == 8 {
-        (T_NODE8, elem_size(T_NODE8))
-    } else {
-        (T_NODE4, elem_size(T_NODE4))
+    let layout = |top: &TopTree, scan: &Scanned| {
+        let width = top.width();
+        let (node_elem, node_size) = if width == 8 {
+            (T_NODE8, elem_size(T_NODE8))
+        } else {
+            (T_NODE4, elem_size(T_NODE4))
+        };
+        // The layout: sections of known length first, the nodes (whose count the builds
+        // give) after them, the metadata and outline after the nodes.
+        let has = |len: usize| if len > 0 { n } else { 0 };
+        let counts = [
+            n,
+            n,
+            has(input.colors.len()),
+            has(input.opacity.len()),
+            if scan.uniform { 0 } else { n },
+            if opts.keep_input_index { n } else { 0 },
+        ];
+        (width, node_elem, node_size, counts)
     };
-
-    // The layout: sections of known length first, the nodes (whose count the builds give)
-    // after them, the metadata and outline after the nodes.
-    let has = |len: usize| if len > 0 { n } else { 0 };
-    let counts = [
-        n,
-        n,
-        has(input.colors.len()),
-        has(input.opacity.len()),
-        if scan.uniform { 0 } else { n },
-        if opts.keep_input_index { n } else { 0 },
-    ];
+    let Plan {
+        scan,
+        k,
+        sizes,
+        first,
+        boxes,
+        top,
+        mut out,
+    } = plan(
+        input,
+        opts,
+        bucket_links,
+        path,
+        fail_after,
+        progress,
+        MAX_PRIMITIVES,
+    )?;
+    let (width, node_elem, node_size, counts) = layout(&top, &scan);
     let elems = [T_SPHERE, T_U32, T_RGBA8, T_U16, T_U16, T_U32];
     let mut offsets = Vec::new();
     let mut at = align_up(header_len());
@@ -477,37 +451,6 @@ fn build(
         at = align_up(at + c * elem_size(e));
     }
     let nodes_off = at;
-    let mut out = Out::create(path, fail_after)?;
-
-    // 4. Sort the input indices into their buckets' stretches of the spill.
-    {
-        let cap = (SORT_BUFFERS / 4 / k).clamp(16, 1 << 14);
-        let mut buf: Vec<Vec<u32>> = (0..k).map(|_| Vec::new()).collect();
-        let mut next = first.clone();
-        let mut ids = Vec::new();
-        for start in (0..n).step_by(CHUNK) {
-            let end = (start + CHUNK).min(n);
-            (start..end)
-                .into_par_iter()
-                .map(|i| bucket_of_bin[input.bin(i, &c)])
-                .collect_into_vec(&mut ids);
-            for (i, &b) in (start..end).zip(&ids) {
-                let b = b as usize;
-                buf[b].push(i as u32);
-                if buf[b].len() >= cap {
-                    out.spill_write(&buf[b], next[b])?;
-                    next[b] += buf[b].len();
-                    buf[b].clear();
-                }
-            }
-            progress(BuildStage::Scan, 2 * total + end as u64, 3 * total);
-        }
-        for (b, v) in buf.iter().enumerate() {
-            out.spill_write(v, next[b])?;
-            debug_assert_eq!(next[b] + v.len(), first[b + 1]);
-        }
-    }
-    drop(bucket_of_bin);
 
     // 5. Build the buckets.
     let mut slot_of = vec![u32::MAX; n];
@@ -615,6 +558,7 @@ fn build(
         memory,
         points: n,
         bounds,
+        compact: None,
     };
     let extras = extras(&built);
     let meta_off = align_up(nodes_off + node_count * node_size);
@@ -683,6 +627,123 @@ fn build(
     out.file.set_len(file_len as u64).map_err(|e| out.io(e))?;
     out.finish()?;
     Ok(built)
+}
+
+/// What steps 1 to 4 leave for the builds: the scan, the buckets (sizes, first slots, boxes),
+/// the top tree over them and the output with the spill sorted by bucket.
+pub(crate) struct Plan {
+    pub(crate) scan: Scanned,
+    pub(crate) k: usize,
+    pub(crate) sizes: Vec<usize>,
+    pub(crate) first: Vec<usize>,
+    pub(crate) boxes: Vec<Aabb>,
+    pub(crate) top: TopTree,
+    pub(crate) out: Out,
+}
+
+/// Steps 1 to 4 (module docs), for inputs of at most `max_points` points.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn plan(
+    input: &LinkInput<'_>,
+    opts: &SceneOptions,
+    bucket_links: usize,
+    path: &Path,
+    fail_after: Option<u64>,
+    progress: &(dyn Fn(BuildStage, u64, u64) + Sync),
+    max_points: usize,
+) -> Result<Plan, SceneFileError> {
+    let n = input.points.len();
+    let total = n as u64;
+    let bad = |m: String| err(path, m);
+    progress(BuildStage::Scan, 0, 3 * total);
+    let scan = input.scan(max_points).map_err(bad)?;
+    // 2. Histogram of Morton bins, with the box of each bin's links.
+    let c = scan.centroids;
+    let mut count = vec![0u32; BINS];
+    let mut bin_box = vec![Aabb::EMPTY; BINS];
+    let mut bins = Vec::new();
+    for start in (0..n).step_by(CHUNK) {
+        let end = (start + CHUNK).min(n);
+        (start..end)
+            .into_par_iter()
+            .map(|i| (input.bin(i, &c) as u32, input.link_box(i)))
+            .collect_into_vec(&mut bins);
+        for &(b, bx) in &bins {
+            count[b as usize] += 1;
+            bin_box[b as usize] = bin_box[b as usize].union(&bx);
+        }
+        progress(BuildStage::Scan, total + end as u64, 3 * total);
+    }
+    drop(bins);
+    let limit = bucket_links.max(n.div_ceil(MAX_BUCKETS)).max(1);
+    let mut bucket_of_bin = vec![0u32; BINS];
+    let (mut sizes, mut boxes) = (vec![0usize], vec![Aabb::EMPTY]);
+    for b in 0..BINS {
+        let k = count[b] as usize;
+        if k == 0 {
+            continue;
+        }
+        let last = sizes.len() - 1;
+        if sizes[last] > 0 && sizes[last] + k > limit {
+            sizes.push(0);
+            boxes.push(Aabb::EMPTY);
+        }
+        let last = sizes.len() - 1;
+        sizes[last] += k;
+        boxes[last] = boxes[last].union(&bin_box[b]);
+        bucket_of_bin[b] = last as u32;
+    }
+    drop((count, bin_box));
+    let k = sizes.len();
+    let mut first = Vec::with_capacity(k + 1);
+    first.push(0usize);
+    for s in &sizes {
+        first.push(first.last().unwrap() + s);
+    }
+
+    // 3. The top tree over the buckets.
+    let top = TopTree::build(&boxes, &opts.bvh);
+    let out = Out::create(path, fail_after)?;
+
+    // 4. Sort the input indices into their buckets' stretches of the spill.
+    {
+        let cap = (SORT_BUFFERS / 4 / k).clamp(16, 1 << 14);
+        let mut buf: Vec<Vec<u32>> = (0..k).map(|_| Vec::new()).collect();
+        let mut next = first.clone();
+        let mut ids = Vec::new();
+        for start in (0..n).step_by(CHUNK) {
+            let end = (start + CHUNK).min(n);
+            (start..end)
+                .into_par_iter()
+                .map(|i| bucket_of_bin[input.bin(i, &c)])
+                .collect_into_vec(&mut ids);
+            for (i, &b) in (start..end).zip(&ids) {
+                let b = b as usize;
+                buf[b].push(i as u32);
+                if buf[b].len() >= cap {
+                    out.spill_write(&buf[b], next[b])?;
+                    next[b] += buf[b].len();
+                    buf[b].clear();
+                }
+            }
+            progress(BuildStage::Scan, 2 * total + end as u64, 3 * total);
+        }
+        for (b, v) in buf.iter().enumerate() {
+            out.spill_write(v, next[b])?;
+            debug_assert_eq!(next[b] + v.len(), first[b + 1]);
+        }
+    }
+    drop(bucket_of_bin);
+
+    Ok(Plan {
+        scan,
+        k,
+        sizes,
+        first,
+        boxes,
+        top,
+        out,
+    })
 }
 
 #[cfg(test)]
@@ -904,7 +965,7 @@ mod tests {
             .collect();
         let set = TubeSet::new(pts, &vec![-1; 100]).unwrap();
         let input = LinkInput::from(&set);
-        let s = input.scan().unwrap();
+        let s = input.scan(MAX_PRIMITIVES).unwrap();
         assert_eq!(
             (s.links, s.centroids.min.z, s.centroids.max.z),
             (0, 0.0, 0.0)

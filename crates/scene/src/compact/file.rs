@@ -1,5 +1,6 @@
 //! The compact layout's `.gtscene` (version [`COMPACT_VERSION`]): the quantized nodes, the point
-//! blocks, offsets, wide spheres and exception table, the attributes, memory-mapped back with
+//! blocks and offsets, the attributes, the wide spheres and the exception table (last: the
+//! bucketed build knows their lengths only at its end), memory-mapped back with
 //! no parse and no build (docs/scene-format.md has the layout).
 //!
 //! The header and section table are those of the `f32` file (`crate::file`: magic, version,
@@ -37,22 +38,22 @@ pub(crate) const SECTIONS: [(u32, &str, u32); 10] = [
     (10, "quantized nodes", T_QNODE),
     (11, "point blocks", T_BLOCK),
     (12, "point offsets", T_Q16),
-    (13, "wide spheres", T_SPHERE),
-    (14, "explicit predecessors", T_U32),
     (3, "colours", T_RGBA8),
     (4, "opacities", T_U16),
     (5, "material ids", T_U16),
+    (13, "wide spheres", T_SPHERE),
+    (14, "explicit predecessors", T_U32),
     (8, "metadata", T_U8),
     (9, "outline", T_SPHERE),
 ];
 pub(crate) const NODES: usize = 0;
 pub(crate) const BLOCKS: usize = 1;
 pub(crate) const OFFSETS: usize = 2;
-pub(crate) const WIDE: usize = 3;
-pub(crate) const EXCEPTIONS: usize = 4;
-pub(crate) const COLORS: usize = 5;
-pub(crate) const ALPHA: usize = 6;
-pub(crate) const MATERIAL: usize = 7;
+pub(crate) const COLORS: usize = 3;
+pub(crate) const ALPHA: usize = 4;
+pub(crate) const MATERIAL: usize = 5;
+pub(crate) const WIDE: usize = 6;
+pub(crate) const EXCEPTIONS: usize = 7;
 pub(crate) const META: usize = 8;
 pub(crate) const OUTLINE: usize = 9;
 
@@ -215,11 +216,11 @@ impl CompactScene {
             (self.nodes.as_bytes(), self.nodes.len()),
             blocks,
             offsets,
-            wide,
-            exceptions,
             (self.colors.as_bytes(), self.colors.len()),
             (self.alpha.as_bytes(), self.alpha.len()),
             (self.material.as_bytes(), self.material.len()),
+            wide,
+            exceptions,
             (&extras.meta, extras.meta.len()),
             (bytes_of(&extras.outline), extras.outline.len()),
         ];

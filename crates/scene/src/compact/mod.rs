@@ -48,6 +48,7 @@
 //! point). The `f32` tree the conversion starts from still has its 2^28-primitive limit, and the
 //! build peaks at the `f32` scene plus the compact one.
 
+mod bucketed;
 mod file;
 mod points;
 mod qnode;

@@ -216,11 +216,6 @@ impl PointStore {
         ]
     }
 
-    /// The grid step.
-    pub(crate) fn step(&self) -> f32 {
-        self.step
-    }
-
     /// Checks what the queries index with: one block per [`BLOCK`] slots, every wide block
     /// inside the wide table, every block's exceptions inside the exception table and each
     /// exception a slot, no `PREV` at slot 0 and no unknown code. Returns the number of

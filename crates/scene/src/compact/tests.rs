@@ -524,3 +524,100 @@ fn damaged_compact_files_are_refused_with_the_problem_named() {
     );
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The bucketed compact build (buckets of 64 links: dozens of buckets, predecessors in other
+/// buckets) gives the in-memory compact build's depth buffer and occlusion, bit for bit where
+/// both chose the same grid (every set here), the same hit's colour, opacity and material
+/// unless two surfaces meet at exactly that depth; the file verifies and its figures agree.
+#[test]
+fn bucketed_compact_build_equals_the_in_memory_one() {
+    let d = file_dir("bucketed");
+    let sets = [
+        ("attributed", attributed_set()),
+        ("branching", gtubes_gen::branching_polyline(3000, 7)),
+        ("random", random_set(7, 60, 40, Vec3::splat(100.0), 3.0)),
+    ];
+    for (name, set) in &sets {
+        let mem = CompactScene::build(set).unwrap();
+        let p = d.join(format!("{name}.gtscene"));
+        let extras = crate::SceneExtras {
+            meta: b"{}".to_vec(),
+            outline: set.points()[..2].to_vec(),
+        };
+        let built = CompactScene::build_bucketed(
+            &set.into(),
+            &SceneOptions::default(),
+            64,
+            &p,
+            |_| extras.clone(),
+            &|_, _, _| {},
+        )
+        .unwrap();
+        assert!(built.buckets > 20, "{name}: {} buckets", built.buckets);
+        crate::verify_scene_file(&p).unwrap();
+        let (bk, back) = CompactScene::open(&p).unwrap();
+        assert_eq!(back, extras);
+        assert_eq!(built.compact, Some((bk.snap(), bk.stats())));
+        assert_eq!(built.memory, bk.memory());
+        assert_eq!(bk.snap().step, mem.snap().step, "{name}: another grid");
+        assert_eq!(bk.snap().max_displacement, mem.snap().max_displacement);
+        assert_eq!((bk.points(), bk.links()), (mem.points(), mem.links()));
+        assert_eq!(
+            (bk.bounds().min, bk.bounds().max),
+            (mem.bounds().min, mem.bounds().max)
+        );
+        assert_eq!(bk.material_count(), mem.material_count());
+        let b = mem.bounds();
+        let (mut hits, mut shaded) = (0, 0);
+        for eye in eyes(b) {
+            for ray in rays(b, eye, 48) {
+                let x = mem.closest(&ray, 0.0, f32::INFINITY);
+                let y = bk.closest(&ray, 0.0, f32::INFINITY);
+                assert_eq!(x.map(|h| h.t.to_bits()), y.map(|h| h.t.to_bits()), "{name}");
+                assert_eq!(
+                    mem.occluded(&ray, 0.0, f32::INFINITY),
+                    bk.occluded(&ray, 0.0, f32::INFINITY)
+                );
+                if let (Some(x), Some(y)) = (x, y) {
+                    hits += 1;
+                    if x.surface == y.surface && x.u == y.u {
+                        shaded += 1;
+                        assert_eq!(
+                            (x.color, x.alpha, x.material, x.normal),
+                            (y.color, y.alpha, y.material, y.normal),
+                            "{name}"
+                        );
+                    }
+                }
+            }
+        }
+        assert!(
+            hits > 150 && shaded > hits / 2,
+            "{name}: {hits} hits, {shaded} shaded"
+        );
+    }
+    // A full disk mid-write and a bad input leave no file behind.
+    let set = &sets[0].1;
+    let p = d.join("fail.gtscene");
+    for fail in [0, 5000] {
+        let e = bucketed::build(
+            &set.into(),
+            &SceneOptions::default(),
+            64,
+            &p,
+            |_| crate::SceneExtras::default(),
+            &|_, _, _| {},
+            Some(fail),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("No space left"), "{e}");
+    }
+    let names: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|f| f.starts_with("fail"))
+        .collect();
+    assert!(names.is_empty(), "{names:?}");
+    let _ = std::fs::remove_dir_all(&d);
+}
