@@ -136,6 +136,20 @@ fn prebuilt_scene_refusals_name_the_file() {
     assert!(!png_exists(png));
 }
 
+/// The values of a little-endian `f32` `.npy` (version 1 or 2 header).
+fn npy_f32(b: &[u8]) -> Vec<f32> {
+    let (len, at) = if b[6] == 1 {
+        (u16::from_le_bytes([b[8], b[9]]) as usize, 10)
+    } else {
+        (u32::from_le_bytes([b[8], b[9], b[10], b[11]]) as usize, 12)
+    };
+    assert!(String::from_utf8_lossy(&b[at..at + len]).contains("<f4"));
+    b[at + len..]
+        .chunks_exact(4)
+        .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+        .collect()
+}
+
 fn png_exists(p: &str) -> bool {
     std::path::Path::new(p).exists()
 }
@@ -232,4 +246,121 @@ fn bucketed_build_renders_as_the_in_memory_build() {
         .filter(|n| n.contains("tmp"))
         .collect();
     assert!(names.is_empty(), "left behind: {names:?}");
+}
+
+/// `build --layout compact` writes a compact scene that renders bit for bit as `render INPUT
+/// --layout compact` (the same PNG and depth buffer); built in buckets (`--bucket-links 64`)
+/// it renders the same depth buffer where it chose the same grid, else one within the grids'
+/// snap (the grid step is chosen from the blocks of 32 slots, and the buckets order the slots
+/// otherwise: here, a scene of fewer than 256 blocks, the bucketed one is finer); `info --json`
+/// reports the layout, the snap and the bytes
+/// per link from the file; a compact scene refuses `--layout f32` and damage, naming the file.
+#[test]
+fn compact_prebuilt_scene_renders_as_the_compact_input() {
+    let d = scratch("prebuilt_compact");
+    let swc = data("swc/morphio_nrn_ordering.swc");
+    let tubes = d.join("a.gtubes");
+    let t = tubes.to_str().unwrap();
+    ok(&["assemble", &swc, "--count", "3", "--seed", "4", "-o", t]);
+    let mem = d.join("mem.gtscene");
+    let bk = d.join("bk.gtscene");
+    let (m, b) = (mem.to_str().unwrap(), bk.to_str().unwrap());
+    ok(&["build", t, "-o", m, "--layout", "compact", "--in-memory"]);
+    ok(&[
+        "build",
+        t,
+        "-o",
+        b,
+        "--layout",
+        "compact",
+        "--bucket-links",
+        "64",
+    ]);
+    let built = json(&["info", t, "--json", "--bvh", "--layout", "compact"]);
+    let mut steps = Vec::new();
+    for s in [m, b] {
+        let pre = json(&["info", s, "--json"]);
+        assert_eq!(pre["layout"], serde_json::json!("compact"), "{pre}");
+        let step = pre["snap_step"].as_f64().unwrap();
+        assert!(pre["snap_max_displacement"].as_f64().unwrap() <= 0.5 * step);
+        steps.push(step);
+        let bpl = pre["bytes_per_link"].as_f64().unwrap();
+        assert!(bpl > 8.0 && bpl < 20.0, "{bpl}");
+        ok(&["info", s, "--verify"]);
+        let text = ok(&["info", s]);
+        assert!(text.contains("layout         compact"), "{text}");
+    }
+    let mi = json(&["info", m, "--json"]);
+    for k in ["bytes_per_link", "snap_step", "snap_max_displacement"] {
+        assert_eq!(mi[k], built[k], "{k}");
+    }
+    let mut depths = Vec::new();
+    for renderer in ["raycast", "scivis"] {
+        let mut outs = Vec::new();
+        for (tag, src, flags) in [
+            ("in", t, &["--layout", "compact"][..]),
+            ("mem", m, &[][..]),
+            ("bk", b, &[][..]),
+        ] {
+            let png = d.join(format!("{renderer}{tag}.png"));
+            let npy = d.join(format!("{renderer}{tag}.npy"));
+            let mut args = vec![
+                "render",
+                src,
+                "-o",
+                png.to_str().unwrap(),
+                "--depth",
+                npy.to_str().unwrap(),
+                "--size",
+                "120x90",
+                "--renderer",
+                renderer,
+                "--spp",
+                "1",
+            ];
+            args.extend_from_slice(flags);
+            ok(&args);
+            outs.push((std::fs::read(&png).unwrap(), std::fs::read(&npy).unwrap()));
+        }
+        assert!(outs[0] == outs[1], "{renderer}: the compact file differs");
+        if steps[0] == steps[1] {
+            assert!(outs[0].1 == outs[2].1, "{renderer}: bucketed depth differs");
+        } else {
+            let (x, y) = (npy_f32(&outs[0].1), npy_f32(&outs[2].1));
+            let tol = 8.0 * steps[0].max(steps[1]) as f32;
+            let (mut both, mut one) = (0, 0);
+            for (a, b) in x.iter().zip(&y) {
+                match (a.is_finite(), b.is_finite()) {
+                    (true, true) => {
+                        both += 1;
+                        assert!((a - b).abs() <= tol, "{renderer}: {a} vs {b}");
+                    }
+                    (false, false) => {}
+                    _ => one += 1,
+                }
+            }
+            assert!(both > 20 && one * 10 <= both, "{renderer}: {both} {one}");
+        }
+        depths.push(outs.remove(0).1);
+    }
+    let bench = ok(&["bench", m, "--frames", "1", "--json", "--size", "64x48"]);
+    let bench: serde_json::Value = serde_json::from_str(&bench).unwrap();
+    assert_eq!(bench["layout"], serde_json::json!("compact"), "{bench}");
+    let png = d.join("x.png");
+    let png = png.to_str().unwrap();
+    let e = fails(&["render", m, "-o", png, "--layout", "f32"]);
+    assert!(e.contains(m) && e.contains("compact layout"), "{e}");
+    let bytes = std::fs::read(&mem).unwrap();
+    let cut = d.join("cut.gtscene");
+    std::fs::write(&cut, &bytes[..bytes.len() - 7]).unwrap();
+    let cut = cut.to_str().unwrap();
+    for args in [
+        &["render", cut, "-o", png][..],
+        &["info", cut],
+        &["bench", cut],
+    ] {
+        let e = fails(args);
+        assert!(e.contains(cut) && e.contains("truncated"), "{args:?}: {e}");
+    }
+    assert!(!png_exists(png));
 }

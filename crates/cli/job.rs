@@ -184,10 +184,12 @@ pub fn camera(
 }
 
 /// Opens `input` when it is a prebuilt scene (`.gtscene`), refusing what would change its
-/// geometry (style flags, `--min-pixel-width`): that is fixed when `gtubes build` built it.
+/// geometry (style flags, `--min-pixel-width`) or its layout (`--layout` other than the one
+/// it was built in; `auto` takes it as it is): that is fixed when `gtubes build` built it.
 pub fn open_prebuilt(
     req: &gtubes_request::Request,
     input: &str,
+    layout: Option<gtubes_request::layout::Layout>,
 ) -> Result<Option<gtubes_request::prebuilt::Prebuilt>> {
     if !gtubes_request::prebuilt::is_prebuilt(input) {
         return Ok(None);
@@ -204,9 +206,40 @@ pub fn open_prebuilt(
              it the input instead"
         );
     }
-    Ok(Some(gtubes_request::prebuilt::open(std::path::Path::new(
-        input,
-    ))?))
+    let p = gtubes_request::prebuilt::open(std::path::Path::new(input))?;
+    let built = p.scene.layout();
+    if let Some(l) = layout.filter(|&l| l != gtubes_request::layout::Layout::Auto && l != built) {
+        anyhow::bail!(
+            "{input}: a prebuilt scene in the {} layout, not {}: build it again with `gtubes \
+             build --layout {}`",
+            built.name(),
+            l.name(),
+            l.name()
+        );
+    }
+    Ok(Some(p))
+}
+
+/// [`assemble`] for a prebuilt scene of either layout (the compact one renders the plain tube
+/// scene only, as [`build`] has it).
+pub fn assemble_prebuilt(
+    req: &gtubes_request::Request,
+    scene: gtubes_request::layout::TubeScene,
+    meshes: Vec<gtubes_world::ContextMesh>,
+    settings: &mut gtubes_render::RenderSettings,
+) -> Result<Built> {
+    match scene {
+        gtubes_request::layout::TubeScene::F32(s) => assemble(req, s, meshes, settings),
+        gtubes_request::layout::TubeScene::Compact(c) => {
+            if !req.context.is_empty() || req.volume.is_some() {
+                anyhow::bail!(
+                    "a compact prebuilt scene renders the plain tube scene: not with --mesh, \
+                     --clip or --volume (build it with --layout f32)"
+                );
+            }
+            Ok(Built::Compact(Box::new(c)))
+        }
+    }
 }
 
 /// [`camera`] for a prebuilt scene: the pose `camera` gives for the tubes it was built from.

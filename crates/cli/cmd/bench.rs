@@ -56,20 +56,34 @@ enum Input<'a> {
     Prebuilt(Box<gtubes_request::prebuilt::Prebuilt>),
 }
 
-/// The compact layout (`--layout compact`, or `auto` on a big input) through the shipped
-/// renderer: the plain tube scene only.
-fn bench_compact(a: &BenchArgs, req: &Request, input: &Loaded) -> Result<Report> {
+/// The compact layout (`--layout compact`, or `auto` on a big input, or a compact prebuilt
+/// scene) through the shipped renderer: the plain tube scene only.
+fn bench_compact(a: &BenchArgs, req: &Request, input: Input) -> Result<Report> {
     if req.volume.is_some() || !req.context.is_empty() {
         anyhow::bail!(
-            "--layout compact benches the plain tube scene: not with --volume, --mesh or --clip"
+            "the compact layout benches the plain tube scene: not with --volume, --mesh or --clip"
         );
     }
-    let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
-    let scene = gtubes_scene::CompactScene::build(&input.tubes)?;
-    let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-    let cam =
-        req.camera
-            .camera_with(&input.tubes, gtubes_render::Traceable::bounds(&scene), &[])?;
+    let (scene, build_s, build_cpu, cam) = match input {
+        Input::Tubes(input) => {
+            let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+            let scene = gtubes_scene::CompactScene::build(&input.tubes)?;
+            let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
+            let bounds = gtubes_render::Traceable::bounds(&scene);
+            let cam = req.camera.camera_with(&input.tubes, bounds, &[])?;
+            (scene, build_s, build_cpu, cam)
+        }
+        // Mapped, not built: its load time is the whole of it.
+        Input::Prebuilt(p) => {
+            let p = *p;
+            let gtubes_request::layout::TubeScene::Compact(scene) = p.scene else {
+                unreachable!("bench_compact is given compact scenes")
+            };
+            let bounds = scene.bounds();
+            let cam = req.camera.camera_from(bounds, &p.outline, p.centroid)?;
+            (scene, 0.0, 0.0, cam)
+        }
+    };
     if a.camera.print_camera {
         eprintln!("{}", cam.to_args());
     }
@@ -111,7 +125,10 @@ fn bench_shipped(a: &BenchArgs, req: &Request, input: Input) -> Result<Report> {
         // Mapped, not built: its load time is the whole of it.
         Input::Prebuilt(p) => {
             let p = *p;
-            (p.scene, 0.0, 0.0, None, Some((p.outline, p.centroid)))
+            let gtubes_request::layout::TubeScene::F32(scene) = p.scene else {
+                unreachable!("bench_shipped is given f32 scenes")
+            };
+            (scene, 0.0, 0.0, None, Some((p.outline, p.centroid)))
         }
     };
     // Context meshes (`--mesh`) are loaded and built outside the timed build.
@@ -328,7 +345,7 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
         );
     }
     let t0 = Instant::now();
-    let mut prebuilt = job::open_prebuilt(&req, &a.input)?;
+    let mut prebuilt = job::open_prebuilt(&req, &a.input, a.layout)?;
     let input = match prebuilt {
         Some(_) => {
             if a.tessellate || a.variant.is_some() {
@@ -385,19 +402,15 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     let report = job::with_threads(Some(threads), || -> Result<_> {
         match a.variant {
             None => match prebuilt.take() {
-                Some(_) if req.layout == gtubes_request::layout::Layout::Compact => {
-                    anyhow::bail!(
-                        "{}: a prebuilt scene is in the f32 layout; bench the tube file for \
-                         --layout compact",
-                        a.input
-                    )
+                Some(p) if matches!(p.scene, gtubes_request::layout::TubeScene::Compact(_)) => {
+                    bench_compact(a, &req, Input::Prebuilt(Box::new(p)))
                 }
                 Some(p) => bench_shipped(a, &req, Input::Prebuilt(Box::new(p))),
                 None if req
                     .layout
                     .is_compact(&input.tubes, gtubes_request::layout::physical_memory()) =>
                 {
-                    bench_compact(a, &req, &input)
+                    bench_compact(a, &req, Input::Tubes(&input))
                 }
                 None => bench_shipped(a, &req, Input::Tubes(&input)),
             },

@@ -50,6 +50,11 @@ pub fn run(a: &BuildArgs) -> Result<()> {
         _ => None,
     };
     let opts = gtubes_scene::SceneOptions::default();
+    let compact = a
+        .layout
+        .unwrap_or_default()
+        .is_compact(&input.tubes, gtubes_request::layout::physical_memory());
+    let layout = if compact { "compact" } else { "f32" };
     let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
     if let Some(bucket) = bucket_links {
         let bar = crate::progress::Bar::new("scanning", 1);
@@ -57,6 +62,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
             let msg = match stage {
                 BuildStage::Scan => "scanning the links",
                 BuildStage::Build => "building the buckets",
+                BuildStage::Link if compact => "encoding the buckets",
                 BuildStage::Link => "linking predecessors",
             };
             bar.set(msg, done, total);
@@ -69,6 +75,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
                 file.as_ref(),
                 &opts,
                 bucket,
+                compact,
                 &progress,
             )
         })??;
@@ -76,9 +83,9 @@ pub fn run(a: &BuildArgs) -> Result<()> {
         let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
         let size = std::fs::metadata(&a.output).map_or(0, |m| m.len());
         eprintln!(
-            "gtubes: wrote {} ({} points, {} links, {:.1} MB, {:.2} B/link geometry + BVH, {} \
-             bucket{} of at most {} links): load {:.2} s, build and write {build_s:.2} s (cpu \
-             {build_cpu:.2} s)",
+            "gtubes: wrote {} ({layout}, {} points, {} links, {:.1} MB, {:.2} B/link geometry + \
+             BVH, {} bucket{} of at most {} links{}): load {:.2} s, build and write \
+             {build_s:.2} s (cpu {build_cpu:.2} s)",
             a.output.display(),
             built.points,
             built.memory.links,
@@ -87,11 +94,25 @@ pub fn run(a: &BuildArgs) -> Result<()> {
             built.buckets,
             if built.buckets == 1 { "" } else { "s" },
             built.largest_bucket,
+            built.compact.map_or(String::new(), |(s, _)| snap_note(s)),
             input.load_s,
         );
         return Ok(());
     }
-    let scene = job::with_threads(a.threads, || job::build_scene(&input.tubes))?;
+    let scene = job::with_threads(a.threads, || -> Result<_> {
+        Ok(if compact {
+            let _stage = crate::progress::Stage::new(format!(
+                "building the compact scene over {} links",
+                input.tubes.len()
+            ));
+            gtubes_request::layout::TubeScene::Compact(gtubes_scene::CompactScene::build_with(
+                &input.tubes,
+                &opts,
+            )?)
+        } else {
+            gtubes_request::layout::TubeScene::F32(job::build_scene(&input.tubes))
+        })
+    })??;
     let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
     let t1 = Instant::now();
     gtubes_request::prebuilt::save(
@@ -104,16 +125,28 @@ pub fn run(a: &BuildArgs) -> Result<()> {
     )?;
     let size = std::fs::metadata(&a.output).map_or(0, |m| m.len());
     let mem = scene.memory();
+    let snap = match &scene {
+        gtubes_request::layout::TubeScene::Compact(c) => snap_note(c.snap()),
+        _ => String::new(),
+    };
     eprintln!(
-        "gtubes: wrote {} ({} points, {} links, {:.1} MB, {:.2} B/link geometry + BVH): load \
-         {:.2} s, build {build_s:.2} s (cpu {build_cpu:.2} s), write {:.2} s",
+        "gtubes: wrote {} ({layout}, {} points, {} links, {:.1} MB, {:.2} B/link geometry + \
+         BVH{snap}): load {:.2} s, build {build_s:.2} s (cpu {build_cpu:.2} s), write {:.2} s",
         a.output.display(),
         scene.points(),
-        scene.links(),
+        mem.links,
         size as f64 / 1e6,
         mem.bytes_per_link(),
         input.load_s,
         t1.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// The snap of a compact scene, for the summary line.
+fn snap_note(s: gtubes_scene::SnapReport) -> String {
+    format!(
+        ", snapped to a grid of step {:e}, largest move {:e}",
+        s.step, s.max_displacement
+    )
 }

@@ -171,13 +171,11 @@ fn prebuilt(a: &InfoArgs, req: &gtubes_request::Request) -> Result<()> {
     if a.verify {
         gtubes_scene::verify_scene_file(std::path::Path::new(&a.input))?;
     }
-    let p = job::open_prebuilt(req, &a.input)?.expect("a prebuilt scene");
+    let p = job::open_prebuilt(req, &a.input, a.layout)?.expect("a prebuilt scene");
     let v = &p.info;
     if a.json {
-        // Prebuilt scenes are in the f32 layout (the compact one is not written to files yet).
-        let mut v = v.clone();
-        v["layout"] = json!("f32");
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        // `prebuilt::open` set the layout and its figures from the scene.
+        println!("{}", serde_json::to_string_pretty(v)?);
         return Ok(());
     }
     // JSON numbers from f32 print as the f32 they were.
@@ -223,12 +221,32 @@ fn prebuilt(a: &InfoArgs, req: &gtubes_request::Request) -> Result<()> {
     }
     let m = p.scene.memory();
     println!("geometry       {} bytes", m.geometry);
-    println!(
-        "bvh            {} bytes  ({} nodes, {}-wide)",
-        m.bvh,
-        p.scene.bvh_nodes(),
-        p.scene.bvh_width()
-    );
+    match &p.scene {
+        gtubes_request::layout::TubeScene::F32(s) => println!(
+            "bvh            {} bytes  ({} nodes, {}-wide)",
+            m.bvh,
+            s.bvh_nodes(),
+            s.bvh_width()
+        ),
+        gtubes_request::layout::TubeScene::Compact(c) => {
+            let (s, st) = (c.snap(), c.stats());
+            println!(
+                "bvh            {} bytes  ({} quantized 8-wide nodes)",
+                m.bvh, st.nodes
+            );
+            println!(
+                "layout         compact: points snapped to a grid of step {:e} ({} ulps of the \
+                 largest coordinate), largest move {:e}; {} of {} point blocks in f32, {} \
+                 explicit predecessors",
+                s.step,
+                s.step / s.ulp,
+                s.max_displacement,
+                st.wide_blocks,
+                st.blocks,
+                st.explicit_predecessors
+            );
+        }
+    }
     println!(
         "render data    {} bytes  (colours, materials, index maps)",
         m.attributes

@@ -117,13 +117,7 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     for p in outputs.paths(a).filter(|_| root) {
         temps.push(staged.add(p)?);
     }
-    let prebuilt = job::open_prebuilt(&req, &a.input)?;
-    if prebuilt.is_some() && req.layout == gtubes_request::layout::Layout::Compact {
-        anyhow::bail!(
-            "{}: a prebuilt scene is in the f32 layout; render the tube file for --layout compact",
-            a.input
-        );
-    }
+    let prebuilt = job::open_prebuilt(&req, &a.input, a.layout)?;
     let mut input = match prebuilt {
         Some(_) => None,
         None => Some(req.load(&job::Stderr)?),
@@ -162,7 +156,7 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             return Ok((frame, settings, None));
         }
         let built = match (prebuilt, &input) {
-            (Some(p), _) => job::assemble(&req, p.scene, meshes, &mut settings)?,
+            (Some(p), _) => job::assemble_prebuilt(&req, p.scene, meshes, &mut settings)?,
             (None, Some(input)) => job::build(&req, &input.tubes, meshes, &mut settings)?,
             (None, None) => unreachable!("tubes are loaded when there is no prebuilt scene"),
         };

@@ -225,6 +225,11 @@ pub struct BuildArgs {
     /// Build in memory whatever the size (~90 B per link at the peak).
     #[arg(long)]
     pub in_memory: bool,
+    /// Memory layout of the scene written: f32 (the exact input, ~34 B per link) or compact
+    /// (~15 B per link, points snapped to a power-of-two grid; the step is reported). auto
+    /// picks compact when f32 would exceed 70% of physical memory.
+    #[arg(long, value_parser = parse_layout)]
+    pub layout: Option<gtubes_request::layout::Layout>,
     /// Flags typed on the command line (filled in by `main`).
     #[arg(skip)]
     pub explicit: Explicit,

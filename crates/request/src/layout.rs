@@ -99,6 +99,22 @@ impl TubeScene {
         }
     }
 
+    /// Box of everything.
+    pub fn bounds(&self) -> gtubes_math::Aabb {
+        match self {
+            TubeScene::F32(s) => s.bounds(),
+            TubeScene::Compact(s) => s.bounds(),
+        }
+    }
+
+    /// Number of control points.
+    pub fn points(&self) -> usize {
+        match self {
+            TubeScene::F32(s) => s.points(),
+            TubeScene::Compact(s) => s.points(),
+        }
+    }
+
     /// The layout built.
     pub fn layout(&self) -> Layout {
         match self {

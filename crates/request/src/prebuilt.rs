@@ -11,11 +11,12 @@ use std::path::Path;
 
 use gtubes_math::{Aabb, Sphere, Vec3};
 use gtubes_render::Fit;
-use gtubes_scene::{Scene, SceneExtras};
+use gtubes_scene::{CompactScene, Scene, SceneExtras};
 use gtubes_tubes::TubeSet;
 use serde_json::{json, Value};
 
 use crate::info::FileInfo;
+use crate::layout::TubeScene;
 use crate::RequestError;
 
 /// The file name extension of prebuilt scenes.
@@ -33,8 +34,8 @@ pub fn is_prebuilt(input: &str) -> bool {
 
 /// A scene read back from a `.gtscene`.
 pub struct Prebuilt {
-    /// The scene, its arrays mapped from the file.
-    pub scene: Scene,
+    /// The scene, its arrays mapped from the file, in the layout it was built in.
+    pub scene: TubeScene,
     /// The `gtubes info --json` description of the input it was built from, with `input`
     /// naming the scene file, `source` the input and the scene's memory figures.
     pub info: Value,
@@ -45,34 +46,51 @@ pub struct Prebuilt {
 }
 
 /// Saves `scene`, built from `tubes` (the request's tubes for `input`), to `path`, with the
-/// info description (`file`: what the data file holds besides the geometry, if it is one).
+/// info description (`file`: what the data file holds besides the geometry, if it is one), in
+/// the scene's layout.
 pub fn save(
     path: &Path,
     input: &str,
     tubes: &TubeSet,
     file: Option<&FileInfo>,
-    scene: &Scene,
+    scene: &TubeScene,
     opts: &gtubes_scene::SceneOptions,
 ) -> Result<(), RequestError> {
-    let extras = extras(
-        input,
-        tubes,
-        file,
-        &scene.memory(),
-        opts,
-        scene.bvh_width(),
-        scene.bvh_nodes(),
-        None,
-    );
-    scene
-        .save(path, &extras)
-        .map_err(|e| RequestError::Invalid(e.to_string()))
+    let r = match scene {
+        TubeScene::F32(scene) => {
+            let extras = extras(
+                input,
+                tubes,
+                file,
+                &scene.memory(),
+                opts,
+                scene.bvh_width(),
+                scene.bvh_nodes(),
+                None,
+            );
+            scene.save(path, &extras)
+        }
+        TubeScene::Compact(scene) => {
+            let extras = extras(
+                input,
+                tubes,
+                file,
+                &scene.memory(),
+                opts,
+                8,
+                scene.stats().nodes,
+                None,
+            );
+            scene.save(path, &extras)
+        }
+    };
+    r.map_err(|e| RequestError::Invalid(e.to_string()))
 }
 
-/// [`save`] with the bounded-memory build (`gtubes_scene::Scene::build_bucketed`): the scene
-/// of `tubes` built bucket by bucket, at most `bucket_links` links a bucket, straight into
-/// `path`; `progress` hears of each step. The metadata is that of [`save`] plus the bucket
-/// count.
+/// [`save`] with the bounded-memory build (`gtubes_scene::Scene::build_bucketed`, or
+/// `CompactScene::build_bucketed` when `compact`): the scene of `tubes` built bucket by bucket,
+/// at most `bucket_links` links a bucket, straight into `path`; `progress` hears of each step.
+/// The metadata is that of [`save`] plus the bucket count.
 #[allow(clippy::too_many_arguments)]
 pub fn build_bucketed(
     path: &Path,
@@ -81,27 +99,27 @@ pub fn build_bucketed(
     file: Option<&FileInfo>,
     opts: &gtubes_scene::SceneOptions,
     bucket_links: usize,
+    compact: bool,
     progress: &(dyn Fn(gtubes_scene::BuildStage, u64, u64) + Sync),
 ) -> Result<gtubes_scene::BucketedBuild, RequestError> {
-    Scene::build_bucketed(
-        &tubes.into(),
-        opts,
-        bucket_links,
-        path,
-        |b| {
-            extras(
-                input,
-                tubes,
-                file,
-                &b.memory,
-                opts,
-                b.width,
-                b.nodes,
-                Some(b.buckets),
-            )
-        },
-        progress,
-    )
+    let ex = |b: &gtubes_scene::BucketedBuild| {
+        extras(
+            input,
+            tubes,
+            file,
+            &b.memory,
+            opts,
+            b.width,
+            b.nodes,
+            Some(b.buckets),
+        )
+    };
+    let links = tubes.into();
+    if compact {
+        CompactScene::build_bucketed(&links, opts, bucket_links, path, ex, progress)
+    } else {
+        Scene::build_bucketed(&links, opts, bucket_links, path, ex, progress)
+    }
     .map_err(|e| RequestError::Invalid(e.to_string()))
 }
 
@@ -148,7 +166,15 @@ fn extras(
 /// Opens a `.gtscene` (memory-mapped: no parse, no build; see `gtubes_scene::Scene::open`
 /// for what is checked).
 pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
-    let (scene, extras) = Scene::open(path).map_err(|e| RequestError::Invalid(e.to_string()))?;
+    let invalid = |e: gtubes_scene::SceneFileError| RequestError::Invalid(e.to_string());
+    let version = gtubes_scene::scene_file_version(path).map_err(invalid)?;
+    let (scene, extras) = if version == gtubes_scene::COMPACT_VERSION {
+        let (s, e) = CompactScene::open(path).map_err(invalid)?;
+        (TubeScene::Compact(s), e)
+    } else {
+        let (s, e) = Scene::open(path).map_err(invalid)?;
+        (TubeScene::F32(s), e)
+    };
     let bad = |m: &str| RequestError::Invalid(format!("{}: metadata: {m}", path.display()));
     let meta: Value = serde_json::from_slice(&extras.meta).map_err(|e| bad(&e.to_string()))?;
     if meta["format"] != json!("gtscene") || !meta["info"].is_object() {
@@ -158,6 +184,21 @@ pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
     info["source"] = meta["source"].clone();
     info["input"] = json!(path.display().to_string());
     info["build"] = meta["build"].clone();
+    // The layout and its figures from the scene itself, not the metadata.
+    let m = scene.memory();
+    info["layout"] = json!(scene.layout().name());
+    info["geometry_bytes"] = json!(m.geometry);
+    info["bvh_bytes"] = json!(m.bvh);
+    info["attribute_bytes"] = json!(m.attributes);
+    info["bytes_per_link"] = json!(m.bytes_per_link());
+    if let TubeScene::Compact(c) = &scene {
+        let (s, st) = (c.snap(), c.stats());
+        info["snap_step"] = json!(s.step);
+        info["snap_ulp"] = json!(s.ulp);
+        info["snap_max_displacement"] = json!(s.max_displacement);
+        info["compact_wide_blocks"] = json!(st.wide_blocks);
+        info["compact_explicit_predecessors"] = json!(st.explicit_predecessors);
+    }
     let centroid = match &meta["centroid"] {
         Value::Null => None,
         v => Some(serde_json::from_value::<[f64; 3]>(v.clone()).map_err(|e| bad(&e.to_string()))?),
