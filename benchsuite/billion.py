@@ -1,20 +1,23 @@
 #!/usr/bin/env python3
 """The stress test of issue #16: a neuron assembly of N links generated, built and rendered.
 
-    python3 benchsuite/billion.py [--links 1e9] [--dir /tmp/billion] [--frames 3] [--keep]
+    python3 benchsuite/billion.py [--links 1e9] [--layout compact|f32] [--dir /tmp/billion]
+                                  [--frames 3] [--keep]
 
 1. `gtubes assemble BASE --count C -o DIR/assembly.gtubes` (streamed to the file; C copies of the
    base neuron, C = links / base links, rounded up);
-2. `gtubes build DIR/assembly.gtubes -o DIR/assembly.gtscene` (bucketed above 8M links;
-   `--bucket-links` forces it);
+2. `gtubes build DIR/assembly.gtubes -o DIR/assembly.gtscene --layout compact` (the compact
+   exact layout, ~15 B per link, by default; `--layout f32` for the exact input; bucketed above
+   8M links, `--bucket-links` forces it);
 3. `gtubes bench DIR/assembly.gtscene` at 2400x600 and 1024x1024 with the ray caster and scivis.
 
 Each step runs under `/usr/bin/time -v` for its wall time, CPU seconds and peak RSS. Prints one
 JSON object (also appended to benchsuite/runs/billion-<date>.jsonl) and a Markdown row:
 links, disk size of both files, assemble and build wall / CPU / peak RSS, load time, and per
-frame CPU seconds and Mrays per CPU second. The files are deleted at the end unless --keep
-(they are 20 B and ~34 B per link: 1e9 links is ~54 GB; the f32 scene of a billion links does
-not fit this machine's 24 GiB, the compact layout is for that).
+frame CPU seconds and Mrays per CPU second, the layout's bytes per link and grid step. The
+.gtubes is deleted once built, the scene at the end unless --keep (20 B per link, and ~15 B
+(compact) or ~34 B (f32) per link: the f32 scene of a billion links does not fit this
+machine's 24 GiB, the compact layout is for that).
 """
 import argparse, json, math, os, re, subprocess, sys, time
 
@@ -49,20 +52,23 @@ def main():
     ap.add_argument("--frames", type=int, default=3)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--bucket-links", type=int, help="force the bucketed build with this bucket size")
+    ap.add_argument("--layout", default="compact", choices=["compact", "f32"],
+                    help="layout of the scene built (default compact)")
     ap.add_argument("--keep", action="store_true", help="keep the generated files")
     a = ap.parse_args()
     os.makedirs(a.dir, exist_ok=True)
     tubes, scene = os.path.join(a.dir, "assembly.gtubes"), os.path.join(a.dir, "assembly.gtscene")
     per = base_links(a.base)
     count = max(1, math.ceil(a.links / per))
-    r = {"links_asked": a.links, "base": os.path.basename(a.base), "base_links": per, "copies": count}
+    r = {"links_asked": a.links, "base": os.path.basename(a.base), "base_links": per, "copies": count,
+         "layout": a.layout}
     try:
         _, r["assemble_s"], r["assemble_cpu_s"], r["assemble_rss"] = timed(
             [GT, "assemble", a.base, "--count", str(count), "--seed", "1", "-o", tubes])
         r["gtubes_bytes"] = os.path.getsize(tubes)
         print(f"assemble: {r['assemble_s']:.1f} s, {r['assemble_cpu_s']:.1f} CPU s, "
               f"peak RSS {r['assemble_rss'] / 1e9:.2f} GB", file=sys.stderr, flush=True)
-        build = [GT, "build", tubes, "-o", scene, "--threads", str(a.threads)]
+        build = [GT, "build", tubes, "-o", scene, "--threads", str(a.threads), "--layout", a.layout]
         if a.bucket_links:
             build += ["--bucket-links", str(a.bucket_links)]
         _, r["build_s"], r["build_cpu_s"], r["build_rss"] = timed(build)
@@ -82,6 +88,8 @@ def main():
                           "peak_rss": rss, "hits": v["hits"]}
                 r.setdefault("links", v["links"])
                 r.setdefault("bytes_per_link", v["bytes_per_link"])
+                r.setdefault("snap_step", v.get("snap_step"))
+                r.setdefault("snap_max_displacement", v.get("snap_max_displacement"))
                 r["load_s"] = min(r.get("load_s", 1e9), v["load_s"])
                 print(f"{key}: {v['cpu_s']:.3f} CPU s/frame, {v['mrays_cpu']:.2f} Mrays/CPU s, "
                       f"load {v['load_s']:.2f} s", file=sys.stderr, flush=True)
@@ -96,10 +104,12 @@ def main():
     print(json.dumps(r, indent=1))
     gb = lambda b: f"{b / 1e9:.2f} GB"
     cell = lambda k: f"{r[k]['cpu_s_per_frame']:.2f} s / {r[k]['mrays_per_cpu_s']:.2f}"
-    print("\n| links | .gtubes | .gtscene | assemble wall / CPU / RSS | build wall / CPU / RSS | "
-          "load | raycast 2400×600 | scivis 2400×600 | raycast 1024² | scivis 1024² |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
-    print(f"| {r['links']:,} | {gb(r['gtubes_bytes'])} | {gb(r['gtscene_bytes'])} | "
+    print("\n| links | layout | B/link | .gtubes | .gtscene | assemble wall / CPU / RSS | "
+          "build wall / CPU / RSS | load | raycast 2400×600 | scivis 2400×600 | raycast 1024² | "
+          "scivis 1024² |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
+    print(f"| {r['links']:,} | {a.layout} | {r['bytes_per_link']:.2f} | {gb(r['gtubes_bytes'])} | "
+          f"{gb(r['gtscene_bytes'])} | "
           f"{r['assemble_s']:.0f} s / {r['assemble_cpu_s']:.0f} s / {gb(r['assemble_rss'])} | "
           f"{r['build_s']:.0f} s / {r['build_cpu_s']:.0f} s / {gb(r['build_rss'])} | {r['load_s']:.2f} s | "
           f"{cell('raycast_2400x600')} | {cell('scivis_2400x600')} | {cell('raycast_1024x1024')} | "

@@ -45,8 +45,11 @@
 //! on stream-var (f32: 33.9 and 31.9).
 //!
 //! Not kept in this layout: the input-index map (`keep_input_index`: picking answers no input
-//! point). The `f32` tree the conversion starts from still has its 2^28-primitive limit, and the
-//! build peaks at the `f32` scene plus the compact one.
+//! point). [`CompactScene::save`] / [`CompactScene::open`] write and map it as a `.gtscene` of
+//! version 2 (`file.rs`); [`CompactScene::build_bucketed`] builds that file bucket by bucket
+//! without the `f32` scene or the compact one in memory (`bucketed.rs`), for up to 2^32 − 2
+//! points. The in-memory [`CompactScene::build`] converts a whole `f32` scene (2^28 points at
+//! most) and peaks at it plus the compact one.
 
 mod bucketed;
 mod file;

@@ -239,30 +239,31 @@ impl PointStore {
             return Err(format!("grid step {} is not a positive number", self.step));
         }
         let wide_blocks = self.wide.len() / BLOCK;
-        let mut links = 0usize;
-        for (b, blk) in self.blocks.iter().enumerate() {
+        if n > 0 && self.blocks[0].codes & 3 == PREV {
+            return Err("slot 0 has the previous slot as predecessor".into());
+        }
+        // Per block, in parallel: the codes of its lanes by bit tricks (low and high bit of
+        // each 2-bit code), the wide index and the exception range.
+        const LO: u64 = 0x5555_5555_5555_5555;
+        let check = |b: usize, blk: &Block| -> Result<usize, String> {
             let lanes = (n - b * BLOCK).min(BLOCK);
+            let mask = if lanes == BLOCK {
+                u64::MAX
+            } else {
+                (1u64 << (2 * lanes)) - 1
+            };
+            let (lo, hi) = (blk.codes & mask & LO, (blk.codes & mask) >> 1 & LO);
+            if lo & hi != 0 {
+                let i = (lo & hi).trailing_zeros() / 2;
+                return Err(format!("point block {b}, slot {i}: predecessor code 3"));
+            }
             if blk.wide != u32::MAX && blk.wide as usize >= wide_blocks {
                 return Err(format!(
                     "point block {b}: wide block {} out of range ({wide_blocks} wide blocks)",
                     blk.wide
                 ));
             }
-            let mut explicit = 0u64;
-            for i in 0..lanes {
-                match (blk.codes >> (2 * i)) & 3 {
-                    ROOT => {}
-                    PREV if b == 0 && i == 0 => {
-                        return Err("slot 0 has the previous slot as predecessor".into())
-                    }
-                    PREV => links += 1,
-                    EXPLICIT => {
-                        explicit += 1;
-                        links += 1;
-                    }
-                    c => return Err(format!("point block {b}, slot {i}: predecessor code {c}")),
-                }
-            }
+            let explicit = u64::from(hi.count_ones());
             if u64::from(blk.exc_base) + explicit > self.exceptions.len() as u64 {
                 return Err(format!(
                     "point block {b}: exceptions {}..{} out of range ({} stored)",
@@ -271,15 +272,27 @@ impl PointStore {
                     self.exceptions.len()
                 ));
             }
-        }
-        if let Some((i, &p)) = self
-            .exceptions
-            .iter()
+            Ok((lo | hi).count_ones() as usize)
+        };
+        use rayon::prelude::*;
+        let links = self
+            .blocks
+            .par_chunks(4096)
             .enumerate()
-            .find(|&(_, &p)| p as usize >= n)
+            .map(|(c, chunk)| {
+                chunk.iter().enumerate().try_fold(0usize, |acc, (j, blk)| {
+                    Ok::<usize, String>(acc + check(c * 4096 + j, blk)?)
+                })
+            })
+            .try_reduce(|| 0, |a, b| Ok(a + b))?;
+        if let Some(i) = self
+            .exceptions
+            .par_iter()
+            .position_first(|&p| p as usize >= n)
         {
             return Err(format!(
-                "explicit predecessor {i}: slot {p} out of range ({n} points)"
+                "explicit predecessor {i}: slot {} out of range ({n} points)",
+                self.exceptions[i]
             ));
         }
         Ok(links)
