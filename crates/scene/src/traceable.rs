@@ -43,7 +43,7 @@
 
 use gtubes_math::{Aabb, Ray};
 
-use crate::{Hit, MarchQuery, Scene, Span, SurfaceHit, SurfaceMode, SurfaceScratch};
+use crate::{Hit, MarchQuery, Scene, Span, SurfaceHit, SurfaceMode, SurfaceScratch, PACKET};
 
 /// A scene the renderers can trace (module docs). `Sync`: pixels are traced on rayon's pool.
 pub trait Traceable: Sync {
@@ -52,6 +52,27 @@ pub trait Traceable: Sync {
 
     /// Nearest hit with `t_min < t < t_max`; `ray.dir` unit length.
     fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit>;
+
+    /// [`Traceable::closest`] of the rays `lanes` of `rays` (bit `i` for `rays[i]`), into
+    /// `out[i]`; the other entries become `None`. The tube scene traces them as one packet
+    /// (coherent primary rays share their node visits); the default asks one ray at a time.
+    #[inline]
+    fn closest_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [Option<Hit>; PACKET],
+    ) {
+        for (i, (o, ray)) in out.iter_mut().zip(rays).enumerate() {
+            *o = if lanes >> i & 1 == 1 {
+                self.closest(ray, t_min, t_max)
+            } else {
+                None
+            };
+        }
+    }
 
     /// True when anything lies on the ray with `t_min < t < t_max`.
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool;
@@ -123,6 +144,38 @@ pub trait Traceable: Sync {
         self.surface_record(ray, s).alpha
     }
 
+    /// The transmittance of the segment `t_min < t < t_max` through the surfaces of
+    /// [`Traceable::surfaces`] in [`SurfaceMode::Sweep`]: the product of
+    /// `1 − surface_alpha · opacity` over them, or 0 once that is below `floor` (what a shadow or
+    /// AO ray through transparent tubes needs; `floor` 0 gives the whole product). The default
+    /// walks the surfaces front to back after an any-hit probe; a scene may answer in any order
+    /// as long as the product is the same (the tube scene and the compact layout collect their
+    /// pieces without an ordered traversal: `surfaces.rs`).
+    #[inline]
+    fn transmittance(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        opacity: f32,
+        floor: f32,
+        scratch: &mut SurfaceScratch,
+    ) -> f32 {
+        if !self.occluded(ray, t_min, t_max) {
+            return 1.0;
+        }
+        let mut tr = 1.0f32;
+        self.surfaces(ray, t_min, t_max, SurfaceMode::Sweep, scratch, |s| {
+            tr *= 1.0 - self.surface_alpha(ray, s) * opacity;
+            if tr < floor {
+                tr = 0.0;
+                return false;
+            }
+            true
+        });
+        tr
+    }
+
     /// Calls `visit(a, b)` for each piece of `(t0, t1)` that a medium or slice placed in this
     /// scene keeps, nearest first, until it returns `false`: the clips of `gtubes-world` that
     /// cut the volume leave a few pieces. [`crate::WithVolume`] marches only those and draws a
@@ -164,6 +217,18 @@ impl Traceable for Scene {
     }
 
     #[inline]
+    fn closest_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [Option<Hit>; PACKET],
+    ) {
+        Scene::closest_packet(self, rays, lanes, t_min, t_max, out)
+    }
+
+    #[inline]
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         Scene::occluded(self, ray, t_min, t_max)
     }
@@ -201,5 +266,18 @@ impl Traceable for Scene {
     #[inline]
     fn surface_alpha(&self, ray: &Ray, s: SurfaceHit) -> f32 {
         Scene::surface_alpha(self, ray, s)
+    }
+
+    #[inline]
+    fn transmittance(
+        &self,
+        ray: &Ray,
+        t_min: f32,
+        t_max: f32,
+        opacity: f32,
+        floor: f32,
+        scratch: &mut SurfaceScratch,
+    ) -> f32 {
+        Scene::transmittance(self, ray, t_min, t_max, opacity, floor, scratch)
     }
 }

@@ -9,8 +9,9 @@
 //!
 //! The default sweep stops once `T` falls below [`T_MIN`] (what remains could change an 8-bit
 //! pixel by at most a quarter of a step); the paper's CSG mode composites every surface, as the
-//! paper does. Shadow rays use the same traversal: their transmittance is the product of
-//! `1 − α` over the surfaces they cross.
+//! paper does. Shadow and AO rays need only the product of `1 − α` over the surfaces they
+//! cross, in any order: in sweep mode [`Traceable::transmittance`] gives it (the tube scene
+//! without an ordered traversal), in CSG mode the surfaces are walked as for a primary ray.
 //!
 //! **A medium** (a volume, [`Traceable::has_medium`]) is composited between the surfaces: the
 //! piece of the ray from the camera (or the previous surface) to each surface is marched
@@ -283,22 +284,21 @@ pub(crate) fn transmittance<S: Traceable>(
 ) -> f32 {
     let stop = mode == SurfaceMode::Sweep;
     let mut tr = 1.0f32;
-    // Probe: a segment with no surface at all passes everything (exact, and the common case).
-    if !stop || scene.occluded(ray, t_min, t_max) {
+    if stop {
+        // Only the product is needed, in any order (`Traceable::transmittance`).
+        tr = SHADOW.with_borrow_mut(|scratch| {
+            scene.transmittance(ray, t_min, t_max, opacity, T_MIN, scratch)
+        });
+    } else {
         SHADOW.with_borrow_mut(|scratch| {
             scene.surfaces(ray, t_min, t_max, mode, scratch, |s| {
-                let a = scene.surface_alpha(ray, s) * opacity;
-                tr *= 1.0 - a;
-                if stop && tr < T_MIN {
-                    tr = 0.0;
-                    return false;
-                }
+                tr *= 1.0 - scene.surface_alpha(ray, s) * opacity;
                 true
             });
         });
-        if tr == 0.0 {
-            return 0.0;
-        }
+    }
+    if tr == 0.0 {
+        return 0.0;
     }
     if scene.has_medium() {
         // In CSG mode nothing is cut at the floor: the march sees only its own transmittance.
