@@ -140,13 +140,7 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
         })??;
         (frame, settings, None)
     } else {
-        let prebuilt = job::open_prebuilt(&req, &a.input)?;
-        if prebuilt.is_some() && req.layout == gtubes_request::layout::Layout::Compact {
-            anyhow::bail!(
-            "{}: a prebuilt scene is in the f32 layout; render the tube file for --layout compact",
-            a.input
-        );
-        }
+        let prebuilt = job::open_prebuilt(&req, &a.input, a.layout)?;
         let mut input = match prebuilt {
             Some(_) => None,
             None => Some(req.load(&job::Stderr)?),
@@ -183,7 +177,7 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
                 return Ok((frame, settings, None));
             }
             let built = match (prebuilt, &input) {
-                (Some(p), _) => job::assemble(&req, p.scene, meshes, &mut settings)?,
+                (Some(p), _) => job::assemble_prebuilt(&req, p.scene, meshes, &mut settings)?,
                 (None, Some(input)) => job::build(&req, &input.tubes, meshes, &mut settings)?,
                 (None, None) => unreachable!("tubes are loaded when there is no prebuilt scene"),
             };

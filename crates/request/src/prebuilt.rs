@@ -11,11 +11,12 @@ use std::path::Path;
 
 use gtubes_math::{Aabb, Sphere, Vec3};
 use gtubes_render::Fit;
-use gtubes_scene::{Scene, SceneExtras, SceneFile};
+use gtubes_scene::{CompactScene, Scene, SceneExtras, SceneFile};
 use gtubes_tubes::TubeSet;
 use serde_json::{json, Value};
 
 use crate::info::FileInfo;
+use crate::layout::TubeScene;
 use crate::RequestError;
 
 /// The file name extension of prebuilt scenes.
@@ -33,8 +34,8 @@ pub fn is_prebuilt(input: &str) -> bool {
 
 /// A scene read back from a `.gtscene`.
 pub struct Prebuilt {
-    /// The scene, its arrays mapped from the file.
-    pub scene: Scene,
+    /// The scene, its arrays mapped from the file, in the layout it was built in.
+    pub scene: TubeScene,
     /// The `gtubes info --json` description of the input it was built from, with `input`
     /// naming the scene file, `source` the input and the scene's memory figures.
     pub info: Value,
@@ -45,34 +46,51 @@ pub struct Prebuilt {
 }
 
 /// Saves `scene`, built from `tubes` (the request's tubes for `input`), to `path`, with the
-/// info description (`file`: what the data file holds besides the geometry, if it is one).
+/// info description (`file`: what the data file holds besides the geometry, if it is one), in
+/// the scene's layout.
 pub fn save(
     path: &Path,
     input: &str,
     tubes: &TubeSet,
     file: Option<&FileInfo>,
-    scene: &Scene,
+    scene: &TubeScene,
     opts: &gtubes_scene::SceneOptions,
 ) -> Result<(), RequestError> {
-    let extras = extras(
-        input,
-        tubes,
-        file,
-        &scene.memory(),
-        opts,
-        scene.bvh_width(),
-        scene.bvh_nodes(),
-        None,
-    );
-    scene
-        .save(path, &extras)
-        .map_err(|e| RequestError::Invalid(e.to_string()))
+    let r = match scene {
+        TubeScene::F32(scene) => {
+            let extras = extras(
+                input,
+                tubes,
+                file,
+                &scene.memory(),
+                opts,
+                scene.bvh_width(),
+                scene.bvh_nodes(),
+                None,
+            );
+            scene.save(path, &extras)
+        }
+        TubeScene::Compact(scene) => {
+            let extras = extras(
+                input,
+                tubes,
+                file,
+                &scene.memory(),
+                opts,
+                8,
+                scene.stats().nodes,
+                None,
+            );
+            scene.save(path, &extras)
+        }
+    };
+    r.map_err(|e| RequestError::Invalid(e.to_string()))
 }
 
-/// [`save`] with the bounded-memory build (`gtubes_scene::Scene::build_bucketed`): the scene
-/// of `tubes` built bucket by bucket, at most `bucket_links` links a bucket, straight into
-/// `path`; `progress` hears of each step. The metadata is that of [`save`] plus the bucket
-/// count.
+/// [`save`] with the bounded-memory build (`gtubes_scene::Scene::build_bucketed`, or
+/// `CompactScene::build_bucketed` when `compact`): the scene of `tubes` built bucket by bucket,
+/// at most `bucket_links` links a bucket, straight into `path`; `progress` hears of each step.
+/// The metadata is that of [`save`] plus the bucket count.
 #[allow(clippy::too_many_arguments)]
 pub fn build_bucketed(
     path: &Path,
@@ -81,27 +99,27 @@ pub fn build_bucketed(
     file: Option<&FileInfo>,
     opts: &gtubes_scene::SceneOptions,
     bucket_links: usize,
+    compact: bool,
     progress: &(dyn Fn(gtubes_scene::BuildStage, u64, u64) + Sync),
 ) -> Result<gtubes_scene::BucketedBuild, RequestError> {
-    Scene::build_bucketed(
-        &tubes.into(),
-        opts,
-        bucket_links,
-        path,
-        |b| {
-            extras(
-                input,
-                tubes,
-                file,
-                &b.memory,
-                opts,
-                b.width,
-                b.nodes,
-                Some(b.buckets),
-            )
-        },
-        progress,
-    )
+    let ex = |b: &gtubes_scene::BucketedBuild| {
+        extras(
+            input,
+            tubes,
+            file,
+            &b.memory,
+            opts,
+            b.width,
+            b.nodes,
+            Some(b.buckets),
+        )
+    };
+    let links = tubes.into();
+    if compact {
+        CompactScene::build_bucketed(&links, opts, bucket_links, path, ex, progress)
+    } else {
+        Scene::build_bucketed(&links, opts, bucket_links, path, ex, progress)
+    }
     .map_err(|e| RequestError::Invalid(e.to_string()))
 }
 
@@ -158,27 +176,74 @@ pub struct PrebuiltFile {
     pub centroid: Option<[f64; 3]>,
 }
 
-/// Opens a `.gtscene` (memory-mapped: no parse, no build; see `gtubes_scene::Scene::open`
-/// for what is checked).
+/// Opens a `.gtscene` of either layout (memory-mapped: no parse, no build; see
+/// `gtubes_scene::Scene::open` and `gtubes_scene::CompactScene::open` for what is checked).
 pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
-    let f = open_file(path)?;
-    let (scene, _) = f
-        .file
-        .into_scene()
-        .map_err(|e| RequestError::Invalid(e.to_string()))?;
+    let invalid = |e: gtubes_scene::SceneFileError| RequestError::Invalid(e.to_string());
+    let version = gtubes_scene::scene_file_version(path).map_err(invalid)?;
+    let (scene, mut meta) = if version == gtubes_scene::COMPACT_VERSION {
+        let (s, e) = CompactScene::open(path).map_err(invalid)?;
+        (TubeScene::Compact(s), read_meta(path, &e)?)
+    } else {
+        let f = SceneFile::open(path).map_err(invalid)?;
+        let meta = read_meta(path, f.extras())?;
+        let (s, _) = f.into_scene().map_err(invalid)?;
+        (TubeScene::F32(s), meta)
+    };
+    // The layout and its figures from the scene itself, not the metadata.
+    let info = &mut meta.info;
+    let m = scene.memory();
+    info["layout"] = json!(scene.layout().name());
+    info["geometry_bytes"] = json!(m.geometry);
+    info["bvh_bytes"] = json!(m.bvh);
+    info["attribute_bytes"] = json!(m.attributes);
+    info["bytes_per_link"] = json!(m.bytes_per_link());
+    if let TubeScene::Compact(c) = &scene {
+        let (s, st) = (c.snap(), c.stats());
+        info["snap_step"] = json!(s.step);
+        info["snap_ulp"] = json!(s.ulp);
+        info["snap_max_displacement"] = json!(s.max_displacement);
+        info["compact_wide_blocks"] = json!(st.wide_blocks);
+        info["compact_explicit_predecessors"] = json!(st.explicit_predecessors);
+    }
     Ok(Prebuilt {
         scene,
-        info: f.info,
-        outline: f.outline,
-        centroid: f.centroid,
+        info: meta.info,
+        outline: meta.outline,
+        centroid: meta.centroid,
     })
 }
 
-/// Opens a `.gtscene` for reading a part of it: the header, the section table and the
-/// metadata are read and checked, nothing else.
+/// Opens an f32 `.gtscene` for reading a part of it: the header, the section table and the
+/// metadata are read and checked, nothing else. A compact scene cannot be read in parts yet.
 pub fn open_file(path: &Path) -> Result<PrebuiltFile, RequestError> {
-    let file = SceneFile::open(path).map_err(|e| RequestError::Invalid(e.to_string()))?;
-    let extras = file.extras().clone();
+    let invalid = |e: gtubes_scene::SceneFileError| RequestError::Invalid(e.to_string());
+    if gtubes_scene::scene_file_version(path).map_err(invalid)? == gtubes_scene::COMPACT_VERSION {
+        return Err(RequestError::Invalid(format!(
+            "{}: a compact scene cannot be read in parts (--mpi-mode data); build it with \
+             `gtubes build --layout f32`, or render it with --mpi-mode image",
+            path.display()
+        )));
+    }
+    let file = SceneFile::open(path).map_err(invalid)?;
+    let meta = read_meta(path, file.extras())?;
+    Ok(PrebuiltFile {
+        file,
+        info: meta.info,
+        outline: meta.outline,
+        centroid: meta.centroid,
+    })
+}
+
+/// What the metadata section of a `.gtscene` holds for a caller.
+struct Meta {
+    info: Value,
+    outline: Vec<([f64; 3], f64)>,
+    centroid: Option<[f64; 3]>,
+}
+
+/// The metadata gtubes writes beside a scene, read back and checked.
+fn read_meta(path: &Path, extras: &SceneExtras) -> Result<Meta, RequestError> {
     let bad = |m: &str| RequestError::Invalid(format!("{}: metadata: {m}", path.display()));
     let meta: Value = serde_json::from_slice(&extras.meta).map_err(|e| bad(&e.to_string()))?;
     if meta["format"] != json!("gtscene") || !meta["info"].is_object() {
@@ -200,8 +265,7 @@ pub fn open_file(path: &Path) -> Result<PrebuiltFile, RequestError> {
             ([c.x as f64, c.y as f64, c.z as f64], s.radius as f64)
         })
         .collect();
-    Ok(PrebuiltFile {
-        file,
+    Ok(Meta {
         info,
         outline,
         centroid,
