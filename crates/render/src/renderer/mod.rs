@@ -486,6 +486,28 @@ struct Accum {
     alpha: f32,
 }
 
+impl Accum {
+    /// Adds sample `index` of the pixel: the first one replaces what was there (depth too),
+    /// later ones add their colour, normal, albedo and alpha (the depth stays the first's).
+    #[inline]
+    fn add(&mut self, s: &PixelSample, index: u32) {
+        if index == 0 {
+            *self = Accum {
+                rgb: s.rgb,
+                normal: s.normal,
+                albedo: s.albedo,
+                depth: s.depth,
+                alpha: s.alpha,
+            };
+        } else {
+            self.rgb += s.rgb;
+            self.normal += s.normal;
+            self.albedo += s.albedo;
+            self.alpha += s.alpha;
+        }
+    }
+}
+
 impl Default for Accum {
     fn default() -> Self {
         Accum {
@@ -536,21 +558,7 @@ fn pass_packets<F>(
                         if lanes >> i & 1 == 0 {
                             continue;
                         }
-                        let a = &mut acc[((y - y0) * w + x) as usize];
-                        if index == 0 {
-                            *a = Accum {
-                                rgb: s.rgb,
-                                normal: s.normal,
-                                albedo: s.albedo,
-                                depth: s.depth,
-                                alpha: s.alpha,
-                            };
-                        } else {
-                            a.rgb += s.rgb;
-                            a.normal += s.normal;
-                            a.albedo += s.albedo;
-                            a.alpha += s.alpha;
-                        }
+                        acc[((y - y0) * w + x) as usize].add(s, index);
                     }
                 }
             }
@@ -582,21 +590,7 @@ fn pass<F>(
             for dy in 0..rows {
                 for x in x0..(x0 + TILE).min(w) {
                     let s = pixel(x, y0 + dy);
-                    let a = &mut acc[(dy * w + x) as usize];
-                    if index == 0 {
-                        *a = Accum {
-                            rgb: s.rgb,
-                            normal: s.normal,
-                            albedo: s.albedo,
-                            depth: s.depth,
-                            alpha: s.alpha,
-                        };
-                    } else {
-                        a.rgb += s.rgb;
-                        a.normal += s.normal;
-                        a.albedo += s.albedo;
-                        a.alpha += s.alpha;
-                    }
+                    acc[(dy * w + x) as usize].add(&s, index);
                 }
             }
         }
