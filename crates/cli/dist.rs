@@ -252,31 +252,12 @@ mod with {
             settings: &RenderSettings,
             extras: &[&str],
         ) -> Result<Frame> {
-            if let Some(flag) = extras.first() {
-                anyhow::bail!("--mpi-mode data renders tubes alone: not with {flag}");
-            }
-            if !req.context.is_empty() {
-                anyhow::bail!("--mpi-mode data renders tubes alone: no context meshes or clips");
-            }
+            refuse_data_extras(req, extras)?;
             let brick = Brick::new(&self.cluster, tubes, settings, cam)?;
             let scene = brick.clipped();
             settings.check(&scene)?;
             self.checkpoint()?;
-            let mut buffers = Buffers::default();
-            let (frame, _) = gtubes_mpi::render_data(
-                &self.cluster,
-                &scene,
-                cam,
-                settings,
-                self.compositing,
-                &mut buffers,
-            )?;
-            let root = frame.is_some();
-            Ok(if root {
-                buffers.into_frame()
-            } else {
-                Frame::default()
-            })
+            self.render_brick(&scene, cam, settings)
         }
 
         /// Data-parallel render of a `.gtscene` that this rank reads its part of
@@ -289,27 +270,32 @@ mod with {
             settings: &RenderSettings,
             extras: &[&str],
         ) -> Result<Frame> {
-            if let Some(flag) = extras.first() {
-                anyhow::bail!("--mpi-mode data renders tubes alone: not with {flag}");
-            }
-            if !req.context.is_empty() {
-                anyhow::bail!("--mpi-mode data renders tubes alone: no context meshes or clips");
-            }
+            refuse_data_extras(req, extras)?;
             let brick = Brick::from_file(&self.cluster, &file.file, settings, cam)?;
             let brick = self.checkpoint_brick(brick, settings)?;
             let scene = brick.clipped();
             settings.check(&scene)?;
+            self.render_brick(&scene, cam, settings)
+        }
+
+        /// The data-parallel frame of this rank's clipped brick, composited: the frame at
+        /// rank 0, an empty one elsewhere.
+        fn render_brick(
+            &self,
+            scene: &gtubes_mpi::Clipped<'_, gtubes_scene::Scene>,
+            cam: &Camera,
+            settings: &RenderSettings,
+        ) -> Result<Frame> {
             let mut buffers = Buffers::default();
             let (frame, _) = gtubes_mpi::render_data(
                 &self.cluster,
-                &scene,
+                scene,
                 cam,
                 settings,
                 self.compositing,
                 &mut buffers,
             )?;
-            let root = frame.is_some();
-            Ok(if root {
+            Ok(if frame.is_some() {
                 buffers.into_frame()
             } else {
                 Frame::default()
@@ -350,6 +336,18 @@ mod with {
     }
 
     /// `--time-limit` would stop each rank on its own clock (different samples per band).
+    /// What data mode cannot render: the flags in `extras` (given for another mode's
+    /// features), context meshes and clips.
+    fn refuse_data_extras(req: &gtubes_request::Request, extras: &[&str]) -> Result<()> {
+        if let Some(flag) = extras.first() {
+            anyhow::bail!("--mpi-mode data renders tubes alone: not with {flag}");
+        }
+        if !req.context.is_empty() {
+            anyhow::bail!("--mpi-mode data renders tubes alone: no context meshes or clips");
+        }
+        Ok(())
+    }
+
     pub fn refuse_time_limit(settings: &RenderSettings) -> Result<()> {
         if settings.time_limit.is_some() {
             anyhow::bail!(
