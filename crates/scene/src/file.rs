@@ -230,6 +230,12 @@ pub(crate) fn encode_header(f: &HeaderFields, sections: &[Section]) -> Vec<u8> {
     }
     put_u32(&mut h, 0);
     debug_assert_eq!(h.len(), FIXED);
+    finish_header(h, sections)
+}
+
+/// Appends the section table (an [`ENTRY`]-byte entry per section) and the CRC-32 of all
+/// header bytes to the fixed part `h`: the end of every layout's header.
+pub(crate) fn finish_header(mut h: Vec<u8>, sections: &[Section]) -> Vec<u8> {
     for s in sections {
         put_u32(&mut h, s.kind);
         put_u32(&mut h, s.elem);

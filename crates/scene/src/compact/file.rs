@@ -104,20 +104,7 @@ pub(crate) fn encode_header(f: &Header, sections: &[Section]) -> Vec<u8> {
     put_f32(&mut h, f.snap.max_displacement);
     put_u32(&mut h, 0);
     debug_assert_eq!(h.len(), FIXED);
-    for s in sections {
-        put_u32(&mut h, s.kind);
-        put_u32(&mut h, s.elem);
-        put_u32(&mut h, crate::file::elem_size(s.elem) as u32);
-        put_u32(&mut h, 0);
-        put_u64(&mut h, s.offset);
-        put_u64(&mut h, s.length);
-        put_u64(&mut h, s.count);
-        put_u32(&mut h, s.crc);
-        put_u32(&mut h, 0);
-    }
-    let hc = gtubes_math::crc32(&h);
-    put_u32(&mut h, hc);
-    h
+    crate::file::finish_header(h, sections)
 }
 
 /// The sections at their offsets for data of these lengths and counts, in [`SECTIONS`] order,
