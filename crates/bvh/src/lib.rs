@@ -39,7 +39,6 @@ mod build;
 mod collapse;
 mod join;
 mod node;
-mod ordered;
 #[cfg(target_arch = "x86_64")]
 mod packet;
 mod simd;
@@ -49,7 +48,6 @@ mod validate;
 use gtubes_math::{Aabb, Ray, Store};
 pub use join::TopTree;
 pub use node::{decode_child, Child, Node4, Node8, MAX_LEAF, MAX_PRIMITIVES};
-pub use ordered::{Cull, OrderedScratch};
 
 /// Rays per packet of [`Bvh::closest_packet`] (a 4 × 2 block of primary rays).
 pub const PACKET: usize = 8;
@@ -307,31 +305,6 @@ impl Bvh {
             // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
             #[cfg(target_arch = "x86_64")]
             Nodes::N8(n) => unsafe { traverse::any8(n, ray, t_min, t_max, leaf) },
-            #[cfg(not(target_arch = "x86_64"))]
-            Nodes::N8(_) => unreachable!("8-wide nodes need x86-64 AVX2"),
-        }
-    }
-
-    /// Ordered traversal for transparency: leaves come in increasing order of the distance at
-    /// which the ray enters their box, and `leaf(first, count, t_entry, &mut t_max)` learns that
-    /// distance, a lower bound (up to rounding) for every primitive it has not been shown yet
-    /// (`ordered.rs`). Returning `false` stops; lowering [`Cull::t_max`] culls farther boxes,
-    /// raising [`Cull::covered`] skips boxes the ray leaves before it. `scratch` is reused
-    /// between rays so the heap does not allocate once warm.
-    #[inline]
-    pub fn ordered<F: FnMut(u32, u32, f32, &mut Cull) -> bool>(
-        &self,
-        ray: &Ray,
-        t_min: f32,
-        t_max: f32,
-        scratch: &mut OrderedScratch,
-        leaf: F,
-    ) {
-        match &self.nodes {
-            Nodes::N4(n) => ordered::ordered4(n, ray, t_min, t_max, scratch, leaf),
-            // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
-            #[cfg(target_arch = "x86_64")]
-            Nodes::N8(n) => unsafe { ordered::ordered8(n, ray, t_min, t_max, scratch, leaf) },
             #[cfg(not(target_arch = "x86_64"))]
             Nodes::N8(_) => unreachable!("8-wide nodes need x86-64 AVX2"),
         }

@@ -27,8 +27,8 @@ pub(crate) const FAR_SCALE: f32 =
     1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// One ray's slab test against every child box of a `W`-wide node, in one instruction set: the
-/// part of traversal that differs between widths. The loops in `traverse.rs` and `ordered.rs`
-/// are written once over this trait and monomorphised per width, as Embree's
+/// part of traversal that differs between widths. The loops in `traverse.rs` (and the leaf
+/// tests of `packet.rs`) are written once over this trait and monomorphised per width, as Embree's
 /// `BVHNIntersector1<N>` is one template for every `N`.
 ///
 /// # Safety

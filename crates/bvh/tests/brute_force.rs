@@ -323,52 +323,6 @@ fn same_tree(opts: &BuildOptions) {
     }
 }
 
-/// Ordered traversal shows every sphere the ray hits, leaves in nondecreasing entry order, and
-/// never a sphere whose entry (clipped to `t_min`) is before the frontier it was shown with.
-#[test]
-fn ordered_visits_every_hit_in_front_to_back_order() {
-    for opts in widths(&BuildOptions::default()) {
-        let mut rng = Rng::new(99);
-        let s = spheres(&mut rng, 3000, 0.05);
-        let bvh = Bvh::build(&boxes(&s), &opts);
-        let order = bvh.order().to_vec();
-        let mut scratch = gtubes_bvh::OrderedScratch::default();
-        for k in 0..2000 {
-            let r = ray(&mut rng, k, &s);
-            let mut want: Vec<usize> = (0..s.len())
-                .filter(|&i| hit(&r, &s[i], 0.0, f32::INFINITY).is_some())
-                .collect();
-            let mut got = Vec::new();
-            let mut last = f32::NEG_INFINITY;
-            bvh.ordered(
-                &r,
-                0.0,
-                f32::INFINITY,
-                &mut scratch,
-                |first, count, t, _| {
-                    assert!(t >= last, "entries out of order: {t} after {last}");
-                    last = t;
-                    for slot in first..first + count {
-                        let i = order[slot as usize] as usize;
-                        if let Some(t_hit) = hit(&r, &s[i], 0.0, f32::INFINITY) {
-                            // The first root past t_min lies inside the box, so after its entry.
-                            assert!(
-                                t_hit >= t * (1.0 - 1e-5) - 1e-6,
-                                "{t_hit} before frontier {t}"
-                            );
-                            got.push(i);
-                        }
-                    }
-                    true
-                },
-            );
-            got.sort();
-            want.sort();
-            assert_eq!(got, want, "ray {k}");
-        }
-    }
-}
-
 /// `Bvh::build_fn` (boxes computed on demand, the scene's path) gives the tree `Bvh::build`
 /// gives for the array of the same boxes, empty ones included.
 #[test]
