@@ -69,6 +69,12 @@ fn run(mut cmd: Command) -> Output {
 
 /// `gtubes render ARGS` in `dir`: without MPI when `ranks` is 0, else as an MPI job.
 fn render(ranks: usize, dir: &Path, args: &[&str]) -> Output {
+    job(ranks, dir, "render", args)
+}
+
+/// `gtubes COMMAND ARGS --threads 1` in `dir`: without MPI when `ranks` is 0, else as an MPI
+/// job of `ranks` ranks.
+fn job(ranks: usize, dir: &Path, command: &str, args: &[&str]) -> Output {
     let mut cmd = if ranks == 0 {
         Command::new(GTUBES)
     } else {
@@ -93,7 +99,7 @@ fn render(ranks: usize, dir: &Path, args: &[&str]) -> Output {
         c
     };
     cmd.current_dir(dir)
-        .arg("render")
+        .arg(command)
         .args(args)
         .args(["--threads", "1"])
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
@@ -477,6 +483,55 @@ fn data_mode_from_a_scene_file_equals_one_process() {
     ]
     .concat();
     transparent_close_to_one_process("file-transparent", &args, &[(1, &[]), (2, &[]), (3, &[])]);
+    // The compact layout: each rank decodes its part into an f32 scene (one rank maps it).
+    let compact = dir.join("compact.gtscene");
+    build(
+        &dir,
+        &["demo", "-o", compact.to_str().unwrap(), "--layout", "compact"],
+    );
+    let c = compact.to_str().unwrap();
+    let args = [SIZE, &[c, "--renderer", "raycast", "--spp", "1"]].concat();
+    same_as_one_process("compact-raycast", "data", &[1, 2, 3], &args);
+    let args = [SIZE, &[c, "--renderer", "scivis", "--spp", "1"]].concat();
+    same_as_one_process("compact-scivis", "data", &[3], &args);
+    let args = [
+        SIZE,
+        &[
+            c,
+            "--renderer",
+            "raycast",
+            "--spp",
+            "1",
+            "--background",
+            "0.2,0.3,0.4",
+            "--opacity",
+            "0.3",
+        ],
+    ]
+    .concat();
+    transparent_close_to_one_process("compact-transparent", &args, &[(2, &[])]);
+    // bench of both files: image mode maps the file on every rank, data mode reads parts;
+    // the composited frames have the same hits, and no rank reads more than the file.
+    for f in [s, c] {
+        let bench = |mode: &str| -> serde_json::Value {
+            let args = [f, "--size", "64x64", "--frames", "1", "--json", "--mpi-mode", mode];
+            let out = job(2, &dir, "bench", &args);
+            ok(&out, &format!("bench {f} --mpi-mode {mode}"));
+            let text = String::from_utf8_lossy(&out.stdout);
+            serde_json::from_str(text.lines().last().unwrap_or("")).expect("bench --json")
+        };
+        let (image, data) = (bench("image"), bench("data"));
+        assert_eq!(image["mpi_mode"], "image");
+        let hits = image["hits"].as_u64().unwrap();
+        assert!(hits > 20, "{f}: {hits} hits");
+        assert_eq!(data["hits"].as_u64(), Some(hits), "{f}");
+        // Counted in whole 4 KiB pages of the file.
+        let file = data["file_bytes"].as_u64().unwrap().next_multiple_of(4096);
+        for t in data["touched_bytes_per_rank"].as_array().unwrap() {
+            let t = t.as_f64().unwrap();
+            assert!(t > 0.0 && t <= file as f64, "{f}: {t} of {file} bytes");
+        }
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
 

@@ -45,7 +45,7 @@ fn launched() -> Option<usize> {
 }
 
 #[cfg(feature = "mpi")]
-pub use with::{Brick, Dist};
+pub use with::{Brick, Dist, FileBrick};
 #[cfg(not(feature = "mpi"))]
 pub use without::Dist;
 
@@ -110,7 +110,7 @@ mod without {
         pub fn draw_data_file(
             &self,
             _: &gtubes_request::Request,
-            _: &gtubes_request::prebuilt::PrebuiltFile,
+            _: gtubes_request::prebuilt::PrebuiltFile,
             _: &gtubes_render::Camera,
             _: &gtubes_render::RenderSettings,
             _: &[&str],
@@ -123,6 +123,17 @@ mod without {
             _: &crate::flags::BenchArgs,
             _: &gtubes_request::Request,
             _: &gtubes_request::Loaded,
+            _: usize,
+        ) -> Result<()> {
+            match *self {}
+        }
+
+        pub fn bench_prebuilt(
+            &self,
+            _: &crate::flags::BenchArgs,
+            _: &gtubes_request::Request,
+            _: gtubes_request::prebuilt::Prebuilt,
+            _: f64,
             _: usize,
         ) -> Result<()> {
             match *self {}
@@ -260,18 +271,29 @@ mod with {
             self.render_brick(&scene, cam, settings)
         }
 
-        /// Data-parallel render of a `.gtscene` that this rank reads its part of
-        /// ([`Brick::from_file`]): the frame at rank 0, an empty one elsewhere.
+        /// Data-parallel render of a `.gtscene` (either layout) that this rank reads its part
+        /// of ([`Brick::from_file`]): the frame at rank 0, an empty one elsewhere.
         pub fn draw_data_file(
             &self,
             req: &gtubes_request::Request,
-            file: &gtubes_request::prebuilt::PrebuiltFile,
+            file: gtubes_request::prebuilt::PrebuiltFile,
             cam: &Camera,
             settings: &RenderSettings,
             extras: &[&str],
         ) -> Result<Frame> {
             refuse_data_extras(req, extras)?;
-            let brick = Brick::from_file(&self.cluster, &file.file, settings, cam)?;
+            match Brick::from_file(&self.cluster, file.file, settings, cam)? {
+                FileBrick::Part(b) => self.render_file_brick(b, cam, settings),
+                FileBrick::Compact(b) => self.render_file_brick(b, cam, settings),
+            }
+        }
+
+        fn render_file_brick<S: Traceable>(
+            &self,
+            brick: Brick<S>,
+            cam: &Camera,
+            settings: &RenderSettings,
+        ) -> Result<Frame> {
             let brick = self.checkpoint_brick(brick, settings)?;
             let scene = brick.clipped();
             settings.check(&scene)?;
@@ -280,9 +302,9 @@ mod with {
 
         /// The data-parallel frame of this rank's clipped brick, composited: the frame at
         /// rank 0, an empty one elsewhere.
-        fn render_brick(
+        fn render_brick<S: Traceable>(
             &self,
-            scene: &gtubes_mpi::Clipped<'_, gtubes_scene::Scene>,
+            scene: &gtubes_mpi::Clipped<'_, S>,
             cam: &Camera,
             settings: &RenderSettings,
         ) -> Result<Frame> {
@@ -305,11 +327,11 @@ mod with {
         /// The checkpoint for a brick read from a scene file: the ranks learn whether any
         /// kept point is transparent (the whole scene's flag), then whether data mode renders
         /// it (every rank alike, so all fail together).
-        pub fn checkpoint_brick(
+        pub fn checkpoint_brick<S>(
             &self,
-            mut brick: Brick,
+            mut brick: Brick<S>,
             settings: &RenderSettings,
-        ) -> Result<Brick> {
+        ) -> Result<Brick<S>> {
             self.passed.store(true, Ordering::Relaxed);
             let all = self
                 .cluster
@@ -332,6 +354,18 @@ mod with {
             threads: usize,
         ) -> Result<()> {
             crate::cmd::bench_mpi::run(self, a, req, input, threads)
+        }
+
+        /// Image-mode bench of a mapped `.gtscene` (every rank maps the whole file).
+        pub fn bench_prebuilt(
+            &self,
+            a: &crate::flags::BenchArgs,
+            req: &gtubes_request::Request,
+            p: gtubes_request::prebuilt::Prebuilt,
+            load_s: f64,
+            threads: usize,
+        ) -> Result<()> {
+            crate::cmd::bench_mpi::run_prebuilt(self, a, req, p, load_s, threads)
         }
     }
 
@@ -358,9 +392,10 @@ mod with {
         Ok(())
     }
 
-    /// This rank's part of a data-parallel scene: the primitives of its brick plus the ghosts.
-    pub struct Brick {
-        pub scene: gtubes_scene::Scene,
+    /// This rank's part of a data-parallel scene: the primitives of its brick plus the ghosts
+    /// (or, at one rank, the whole scene).
+    pub struct Brick<S = gtubes_scene::Scene> {
+        pub scene: S,
         pub brick: gtubes_math::Aabb,
         pub bounds: gtubes_math::Aabb,
         pub materials: u32,
@@ -369,6 +404,16 @@ mod with {
         pub secondary: bool,
         /// Bytes of the scene file's pages this rank read (0: built from a tube set).
         pub touched_bytes: u64,
+        /// What the scene holds.
+        pub memory: gtubes_scene::MemoryReport,
+    }
+
+    /// A brick read from a scene file: its part copied into an `f32` scene, or, in a job of
+    /// one rank, the whole compact scene as mapped (an `f32` file's whole scene is a
+    /// [`FileBrick::Part`] too, mapped as well).
+    pub enum FileBrick {
+        Part(Brick),
+        Compact(Brick<gtubes_scene::CompactScene>),
     }
 
     impl Brick {
@@ -382,6 +427,14 @@ mod with {
             cam: &Camera,
         ) -> Result<Brick> {
             gtubes_mpi::data_mode_support(settings, tubes).map_err(anyhow::Error::msg)?;
+            if cluster.is_root() && cluster.size() > 1 {
+                eprintln!(
+                    "gtubes: note: --mpi-mode data from a tube file: every rank read the whole \
+                     input and keeps its brick; for ranks that read only their part of the \
+                     file, build a .gtscene once (gtubes build INPUT -o X.gtscene) and render \
+                     that"
+                );
+            }
             let bricks = gtubes_mpi::Bricks::split(tubes, cluster.size());
             let reach = gtubes_mpi::secondary_reach(settings, cam, bricks.scene_bounds());
             let prims = bricks.ghosts_reaching(tubes, cluster.rank(), &reach);
@@ -392,6 +445,7 @@ mod with {
                 .max()
                 .map_or(1, |&m| u32::from(m) + 1);
             Ok(Brick {
+                memory: scene.memory(),
                 scene,
                 brick: bricks.brick(cluster.rank()),
                 bounds: bricks.scene_bounds(),
@@ -402,36 +456,77 @@ mod with {
             })
         }
 
-        /// This rank's brick of a `.gtscene`, read from the file alone: the bricks from the
-        /// top of its BVH (every rank the same), then the links its brick and ghosts keep
-        /// through a walk of the BVH (`gtubes_scene::SceneFile::part`). `transparent` is this
-        /// rank's points' flag until [`Dist::checkpoint_brick`] makes it the scene's.
+        /// This rank's brick of a `.gtscene` of either layout, read from the file alone: the
+        /// bricks from the top of its tree (every rank the same), then the links its brick
+        /// and ghosts keep through a walk of the tree (`gtubes_scene::PartFile::part`). A job
+        /// of one rank keeps everything: it maps the whole scene as one process does, no copy.
+        /// `transparent` is this rank's points' flag until [`Dist::checkpoint_brick`] makes
+        /// it the scene's.
         pub fn from_file(
             cluster: &gtubes_mpi::Cluster,
-            file: &gtubes_scene::SceneFile,
+            file: gtubes_scene::PartFile,
             settings: &RenderSettings,
             cam: &Camera,
-        ) -> Result<Brick> {
+        ) -> Result<FileBrick> {
+            use gtubes_scene::PartFile;
             // What does not depend on the opacities is refused before the read.
             gtubes_mpi::data_mode_support_for(settings, false).map_err(anyhow::Error::msg)?;
             let parts = cluster.size();
             let top = file.top(gtubes_mpi::Bricks::top_size(file.points(), parts))?;
             let bricks = gtubes_mpi::Bricks::split_weighted(&top, file.bounds(), parts);
             let reach = gtubes_mpi::secondary_reach(settings, cam, bricks.scene_bounds());
-            let keep = bricks.keep(cluster.rank(), &reach);
-            let part = file.part(|b| keep.node(b), |l| keep.link(l), &Default::default())?;
-            Ok(Brick {
-                scene: part.scene,
+            let materials = file.material_count();
+            let brick = |memory, touched_bytes, transparent| Brick {
+                scene: (),
                 brick: bricks.brick(cluster.rank()),
                 bounds: bricks.scene_bounds(),
-                materials: file.material_count(),
-                transparent: part.transparent,
+                materials,
+                transparent,
                 secondary: !reach.is_empty(),
-                touched_bytes: part.touched_bytes,
-            })
+                touched_bytes,
+                memory,
+            };
+            if parts == 1 {
+                // One rank keeps everything: map the file as one process does (no copy).
+                return Ok(match file {
+                    PartFile::F32(f) => {
+                        let scene = f.whole()?;
+                        let b = brick(scene.memory(), f.whole_checked_bytes(), false);
+                        FileBrick::Part(b.with(scene.has_transparency(), scene))
+                    }
+                    PartFile::Compact(f) => {
+                        let touched = f.checked_bytes();
+                        let (scene, _) = f.into_scene();
+                        let b = brick(scene.memory(), touched, false);
+                        FileBrick::Compact(b.with(scene.has_transparency(), scene))
+                    }
+                });
+            }
+            let keep = bricks.keep(cluster.rank(), &reach);
+            let part = file.part(|b| keep.node(b), |l| keep.link(l), &Default::default())?;
+            let b = brick(part.scene.memory(), part.touched_bytes, part.transparent);
+            Ok(FileBrick::Part(b.with(part.transparent, part.scene)))
         }
+    }
 
-        pub fn clipped(&self) -> gtubes_mpi::Clipped<'_, gtubes_scene::Scene> {
+    impl Brick<()> {
+        /// This brick holding `scene`, whose points' transparency flag is `transparent`.
+        fn with<S>(self, transparent: bool, scene: S) -> Brick<S> {
+            Brick {
+                scene,
+                brick: self.brick,
+                bounds: self.bounds,
+                materials: self.materials,
+                transparent,
+                secondary: self.secondary,
+                touched_bytes: self.touched_bytes,
+                memory: self.memory,
+            }
+        }
+    }
+
+    impl<S: Traceable> Brick<S> {
+        pub fn clipped(&self) -> gtubes_mpi::Clipped<'_, S> {
             let c = gtubes_mpi::Clipped::new(
                 &self.scene,
                 self.brick,

@@ -394,18 +394,14 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
         );
     }
     if let Some(d) = dist {
-        if prebuilt.is_some() {
-            anyhow::bail!(
-                "{}: under MPI, bench in image mode builds each rank's scene from the tube file: \
-                 give the input the .gtscene was built from, or --mpi-mode data (each rank \
-                 reads its part of the .gtscene)",
-                a.input
-            );
-        }
         if a.tessellate || a.variant.is_some() {
             anyhow::bail!(
                 "under MPI, bench times the shipped tube scene: no --tessellate or --variant"
             );
+        }
+        if let Some(p) = prebuilt.take() {
+            // Image mode: every rank maps the whole file, as one process does.
+            return d.bench_prebuilt(a, &req, p, input.load_s, threads);
         }
         return d.bench(a, &req, &input, threads);
     }

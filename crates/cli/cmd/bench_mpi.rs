@@ -11,7 +11,7 @@ use gtubes_render::{Buffers, Camera, RenderSettings, Traceable};
 use gtubes_request::{Loaded, Request};
 
 use crate::cmd::bench::median;
-use crate::dist::Dist;
+use crate::dist::{Dist, FileBrick};
 use crate::flags::BenchArgs;
 use crate::rusage;
 
@@ -101,6 +101,62 @@ pub fn run(d: &Dist, a: &BenchArgs, req: &Request, input: &Loaded, threads: usiz
     report(d, a, req, threads, &ranks, hits, &whole)
 }
 
+/// Image mode from a `.gtscene` of either layout: every rank maps the whole file (as one
+/// process does; `load_s` is this rank's open) and renders its bands.
+pub fn run_prebuilt(
+    d: &Dist,
+    a: &BenchArgs,
+    req: &Request,
+    p: gtubes_request::prebuilt::Prebuilt,
+    load_s: f64,
+    threads: usize,
+) -> Result<()> {
+    use gtubes_request::layout::TubeScene;
+    if req.volume.is_some() || !req.context.is_empty() {
+        anyhow::bail!("under MPI, bench times the tube scene alone: no --volume, --mesh or --clip");
+    }
+    debug_assert!(!d.is_data(), "data mode reads its part of the file (run_file)");
+    let (ranks, hits) = crate::job::with_threads(Some(threads), || -> Result<_> {
+        let cam = crate::job::camera_prebuilt(req, &p, &[], None)?;
+        let settings = RenderSettings {
+            spp: 1,
+            time_limit: None,
+            background: [0.0; 3],
+            ..req.settings(&cam)?
+        };
+        let mem = p.scene.memory();
+        let extra = [
+            mem.links as f64,
+            (mem.geometry + mem.bvh + mem.attributes) as f64,
+            load_s,
+            0.0,
+        ];
+        match &p.scene {
+            TubeScene::F32(s) => {
+                settings.check(s)?;
+                d.checkpoint()?;
+                time(d, a, s, &cam, &settings, extra)
+            }
+            TubeScene::Compact(s) => {
+                settings.check(s)?;
+                d.checkpoint()?;
+                time(d, a, s, &cam, &settings, extra)
+            }
+        }
+    })??;
+    let (points, links) = match &p.scene {
+        TubeScene::F32(s) => (s.points(), s.links()),
+        TubeScene::Compact(s) => (s.points(), s.links()),
+    };
+    let whole = Whole {
+        points,
+        links,
+        load_s,
+        file_bytes: None,
+    };
+    report(d, a, req, threads, &ranks, hits, &whole)
+}
+
 /// The whole scene, as rank 0 reports it.
 struct Whole {
     points: usize,
@@ -133,24 +189,39 @@ pub fn run_file(d: &Dist, a: &BenchArgs, req: &Request, threads: usize) -> Resul
             background: [0.0; 3],
             ..req.settings(&cam)?
         };
-        let brick = crate::dist::Brick::from_file(d.cluster(), &file.file, &settings, &cam)?;
-        drop(file);
+        // The file moves into the brick: a part drops the map, one rank keeps it mapped.
+        let brick = crate::dist::Brick::from_file(d.cluster(), file.file, &settings, &cam)?;
         let build_s = t0.elapsed().as_secs_f64();
-        let brick = d.checkpoint_brick(brick, &settings)?;
-        let scene = brick.clipped();
-        settings.check(&scene)?;
-        let mem = brick.scene.memory();
-        let bytes = (mem.geometry + mem.bvh + mem.attributes) as f64;
-        time(
-            d,
-            a,
-            &scene,
-            &cam,
-            &settings,
-            [mem.links as f64, bytes, build_s, brick.touched_bytes as f64],
-        )
+        match brick {
+            FileBrick::Part(b) => time_brick(d, a, b, &cam, &settings, build_s),
+            FileBrick::Compact(b) => time_brick(d, a, b, &cam, &settings, build_s),
+        }
     })??;
     report(d, a, req, threads, &ranks, hits, &whole)
+}
+
+/// [`time`] for a brick read from a scene file, after its checkpoint.
+fn time_brick<S: Traceable>(
+    d: &Dist,
+    a: &BenchArgs,
+    brick: crate::dist::Brick<S>,
+    cam: &Camera,
+    settings: &RenderSettings,
+    build_s: f64,
+) -> Result<(Vec<Vec<f64>>, usize)> {
+    let brick = d.checkpoint_brick(brick, settings)?;
+    let scene = brick.clipped();
+    settings.check(&scene)?;
+    let mem = &brick.memory;
+    let bytes = (mem.geometry + mem.bvh + mem.attributes) as f64;
+    time(
+        d,
+        a,
+        &scene,
+        cam,
+        settings,
+        [mem.links as f64, bytes, build_s, brick.touched_bytes as f64],
+    )
 }
 
 /// Rank 0 prints the job's figures (`--json`: one line).

@@ -135,7 +135,7 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
                 println!("{}", cam.to_args());
             }
             let settings = req.settings(&cam)?;
-            let frame = d.draw_data_file(&req, &file, &cam, &settings, &extras)?;
+            let frame = d.draw_data_file(&req, file, &cam, &settings, &extras)?;
             Ok((frame, settings))
         })??;
         (frame, settings, None)

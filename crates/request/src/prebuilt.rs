@@ -11,7 +11,7 @@ use std::path::Path;
 
 use gtubes_math::{Aabb, Sphere, Vec3};
 use gtubes_render::Fit;
-use gtubes_scene::{CompactScene, Scene, SceneExtras, SceneFile};
+use gtubes_scene::{CompactScene, PartFile, Scene, SceneExtras, SceneFile};
 use gtubes_tubes::TubeSet;
 use serde_json::{json, Value};
 
@@ -166,8 +166,8 @@ fn extras(
 /// A `.gtscene` opened with its header and metadata read, its arrays not yet touched: a
 /// data-parallel rank reads its part of it (`gtubes_scene::SceneFile::part`).
 pub struct PrebuiltFile {
-    /// The mapped file.
-    pub file: SceneFile,
+    /// The mapped file, in its layout.
+    pub file: PartFile,
     /// As [`Prebuilt::info`].
     pub info: Value,
     /// As [`Prebuilt::outline`].
@@ -214,18 +214,12 @@ pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
     })
 }
 
-/// Opens an f32 `.gtscene` for reading a part of it: the header, the section table and the
-/// metadata are read and checked, nothing else. A compact scene cannot be read in parts yet.
+/// Opens a `.gtscene` of either layout for reading a part of it: the header, the section
+/// table and the metadata are read and checked (and, for the compact layout, the tree and
+/// the point blocks: `gtubes_scene::CompactFile`), nothing else.
 pub fn open_file(path: &Path) -> Result<PrebuiltFile, RequestError> {
     let invalid = |e: gtubes_scene::SceneFileError| RequestError::Invalid(e.to_string());
-    if gtubes_scene::scene_file_version(path).map_err(invalid)? == gtubes_scene::COMPACT_VERSION {
-        return Err(RequestError::Invalid(format!(
-            "{}: a compact scene cannot be read in parts (--mpi-mode data); build it with \
-             `gtubes build --layout f32`, or render it with --mpi-mode image",
-            path.display()
-        )));
-    }
-    let file = SceneFile::open(path).map_err(invalid)?;
+    let file = PartFile::open(path).map_err(invalid)?;
     let meta = read_meta(path, file.extras())?;
     Ok(PrebuiltFile {
         file,

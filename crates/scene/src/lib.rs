@@ -32,7 +32,7 @@ mod traceable;
 mod with_volume;
 
 pub use bucketed::{BucketedBuild, BuildStage, LinkInput};
-pub use compact::{CompactError, CompactScene, CompactStats, SnapReport, POINT_BLOCK};
+pub use compact::{CompactError, CompactFile, CompactScene, CompactStats, SnapReport, POINT_BLOCK};
 pub use file::{
     is_scene_file, scene_file_version, verify_scene_file, SceneExtras, SceneFileError,
     COMPACT_VERSION, SCENE_MAGIC, SCENE_VERSION,
@@ -40,7 +40,7 @@ pub use file::{
 pub use gtubes_bvh::PACKET;
 pub use gtubes_volume::{MarchQuery, Span};
 pub use memory::MemoryReport;
-pub use part::{SceneFile, ScenePart, TopNode};
+pub use part::{PartFile, SceneFile, ScenePart, TopNode};
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
 pub use traceable::Traceable;
 pub use with_volume::{WithVolume, SLICE_SLOTS};

@@ -127,17 +127,17 @@ impl Nodes {
 }
 
 /// The 4 KiB pages of a map that a part read.
-struct Pages(Vec<u64>);
+pub(crate) struct Pages(Vec<u64>);
 
 impl Pages {
     const PAGE: usize = 4096;
 
-    fn new(len: usize) -> Pages {
+    pub(crate) fn new(len: usize) -> Pages {
         Pages(vec![0; len.div_ceil(Self::PAGE).div_ceil(64)])
     }
 
     /// Marks bytes `at..at + len` of the map.
-    fn touch(&mut self, at: usize, len: usize) {
+    pub(crate) fn touch(&mut self, at: usize, len: usize) {
         for p in at / Self::PAGE..=(at + len.max(1) - 1) / Self::PAGE {
             if let Some(w) = self.0.get_mut(p / 64) {
                 *w |= 1 << (p % 64);
@@ -145,7 +145,7 @@ impl Pages {
         }
     }
 
-    fn bytes(&self) -> u64 {
+    pub(crate) fn bytes(&self) -> u64 {
         self.0
             .iter()
             .map(|w| u64::from(w.count_ones()))
@@ -247,6 +247,22 @@ impl SceneFile {
     /// The whole scene: the checks of [`Scene::open`] (predecessors, BVH structure), then
     /// the arrays used in place. Returns the scene and its extras.
     pub fn into_scene(self) -> Result<(Scene, SceneExtras), SceneFileError> {
+        let scene = self.whole()?;
+        Ok((scene, self.extras))
+    }
+
+    /// Bytes of the sections that [`SceneFile::whole`]'s checks read through (predecessors
+    /// and BVH nodes); the rest of a mapped scene is paged in as rays touch it.
+    pub fn whole_checked_bytes(&self) -> u64 {
+        [Kind::Parent, Kind::Nodes]
+            .iter()
+            .map(|&k| self.t.sections[k as usize - 1].length)
+            .sum()
+    }
+
+    /// [`SceneFile::into_scene`]'s scene, the map shared (the file stays mapped while the
+    /// scene lives): what a data-parallel job of one rank renders, as one process does.
+    pub fn whole(&self) -> Result<Scene, SceneFileError> {
         use rayon::prelude::*;
         let path = self.path.as_path();
         let spheres: Store<Sphere> = self.store(Kind::Spheres)?;
@@ -306,7 +322,7 @@ impl SceneFile {
             links,
             default_color: t.default_color,
         };
-        Ok((scene, self.extras))
+        Ok(scene)
     }
 
     /// The `[lo, hi)` slot range of the subtree of inner node `ni`, by descending its first
@@ -627,6 +643,97 @@ impl SceneFile {
             touched_bytes: pages.bytes(),
             nodes: visited,
         })
+    }
+}
+
+/// A `.gtscene` of either layout opened for reading a part of it: the `f32` layout
+/// ([`SceneFile`]) or the compact one ([`crate::CompactFile`]).
+pub enum PartFile {
+    /// Version 1, the `f32` layout.
+    F32(SceneFile),
+    /// Version 2, the compact layout.
+    Compact(crate::CompactFile),
+}
+
+impl PartFile {
+    /// Opens `path` in the layout its header names.
+    pub fn open(path: &Path) -> Result<PartFile, SceneFileError> {
+        Ok(
+            if crate::scene_file_version(path)? == crate::COMPACT_VERSION {
+                PartFile::Compact(crate::CompactFile::open(path)?)
+            } else {
+                PartFile::F32(SceneFile::open(path)?)
+            },
+        )
+    }
+
+    /// The extras saved with the scene.
+    pub fn extras(&self) -> &SceneExtras {
+        match self {
+            PartFile::F32(f) => f.extras(),
+            PartFile::Compact(f) => f.extras(),
+        }
+    }
+
+    /// The bounds of the whole scene.
+    pub fn bounds(&self) -> Aabb {
+        match self {
+            PartFile::F32(f) => f.bounds(),
+            PartFile::Compact(f) => f.scene().bounds(),
+        }
+    }
+
+    /// Points of the whole scene.
+    pub fn points(&self) -> usize {
+        match self {
+            PartFile::F32(f) => f.points(),
+            PartFile::Compact(f) => f.scene().points(),
+        }
+    }
+
+    /// Links of the whole scene.
+    pub fn links(&self) -> usize {
+        match self {
+            PartFile::F32(f) => f.links(),
+            PartFile::Compact(f) => f.scene().links(),
+        }
+    }
+
+    /// One more than the largest material id of the whole scene.
+    pub fn material_count(&self) -> u32 {
+        match self {
+            PartFile::F32(f) => f.material_count(),
+            PartFile::Compact(f) => f.scene().material_count(),
+        }
+    }
+
+    /// The file's length in bytes.
+    pub fn file_bytes(&self) -> u64 {
+        match self {
+            PartFile::F32(f) => f.file_bytes(),
+            PartFile::Compact(f) => f.file_bytes(),
+        }
+    }
+
+    /// [`SceneFile::top`] or [`crate::CompactFile::top`].
+    pub fn top(&self, max_count: u64) -> Result<Vec<TopNode>, SceneFileError> {
+        match self {
+            PartFile::F32(f) => f.top(max_count),
+            PartFile::Compact(f) => Ok(f.top(max_count)),
+        }
+    }
+
+    /// [`SceneFile::part`] or [`crate::CompactFile::part`].
+    pub fn part(
+        &self,
+        node: impl Fn(&Aabb) -> bool,
+        link: impl Fn(&Aabb) -> bool,
+        opts: &SceneOptions,
+    ) -> Result<ScenePart, SceneFileError> {
+        match self {
+            PartFile::F32(f) => f.part(node, link, opts),
+            PartFile::Compact(f) => f.part(node, link, opts),
+        }
     }
 }
 

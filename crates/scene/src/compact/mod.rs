@@ -53,6 +53,7 @@
 
 mod bucketed;
 mod file;
+mod part;
 mod points;
 mod qnode;
 mod traverse;
@@ -71,6 +72,7 @@ use crate::{
 use points::PointStore;
 use qnode::QNode;
 
+pub use part::CompactFile;
 pub use points::BLOCK as POINT_BLOCK;
 
 /// What the grid snap changed (module docs).

@@ -379,6 +379,26 @@ impl PointStore {
         has_b
     }
 
+    /// The bytes that [`PointStore::sphere`] and [`PointStore::parent`] read for `slot`, as
+    /// `(array, byte offset in it, length)` with array 0 the blocks, 1 the offsets, 2 the
+    /// wide spheres and 3 the exceptions: what a part read touches ([`super::part`]).
+    pub(crate) fn footprint(&self, slot: u32, mut f: impl FnMut(usize, usize, usize)) {
+        let slot = slot as usize;
+        let b = &self.blocks[slot / BLOCK];
+        f(0, (slot / BLOCK) * std::mem::size_of::<Block>(), 32);
+        if b.wide != u32::MAX {
+            f(2, (b.wide as usize * BLOCK + slot % BLOCK) * 16, 16);
+        } else {
+            f(1, slot * 8, 8);
+        }
+        let i = slot % BLOCK;
+        if (b.codes >> (2 * i)) & 3 == EXPLICIT {
+            let below = b.codes & ((1u64 << (2 * i)) - 1);
+            let rank = (below & 0xAAAA_AAAA_AAAA_AAAA).count_ones();
+            f(3, (b.exc_base + rank) as usize * 4, 4);
+        }
+    }
+
     /// The predecessor slot of `slot`, or [`NO_PARENT`].
     #[inline(always)]
     pub(crate) fn parent(&self, slot: u32) -> u32 {

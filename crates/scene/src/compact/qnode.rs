@@ -165,7 +165,6 @@ impl QNode {
     }
 
     /// Child `k`'s decoded box (conservative).
-    #[cfg(test)]
     pub(crate) fn child_box(&self, k: usize) -> Aabb {
         let mut lo = [0f32; 3];
         let mut hi = [0f32; 3];

@@ -621,3 +621,82 @@ fn bucketed_compact_build_equals_the_in_memory_one() {
     assert!(names.is_empty(), "{names:?}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// A compact file read in parts (`CompactFile`): the top subtrees count every point once, the
+/// part that keeps everything traces as the mapped compact scene (every hit field, bit for
+/// bit, but the slot), and a part keeps exactly the links whose box meets a test box (brute
+/// force over the decoded links).
+#[test]
+fn compact_parts_trace_as_the_mapped_scene_and_keep_the_brute_force_links() {
+    let d = file_dir("part");
+    let set = attributed_set();
+    let c = CompactScene::build(&set).unwrap();
+    let p = d.join("c.gtscene");
+    c.save(&p, &crate::SceneExtras::default()).unwrap();
+    let f = CompactFile::open(&p).unwrap();
+    let n = f.scene().points();
+    let top = f.top(n as u64 / 40);
+    assert_eq!(top.iter().map(|t| t.count).sum::<u64>(), n as u64);
+    assert!(top.len() > 10 && top.iter().all(|t| t.count <= n as u64 / 40 || t.count <= 15));
+    let whole = f
+        .part(|_| true, |_| true, &SceneOptions::default())
+        .unwrap();
+    assert_eq!(whole.slots.len(), n);
+    assert!(whole.transparent);
+    assert_eq!(whole.scene.links(), c.links());
+    let b = c.bounds();
+    let mut hits = 0;
+    for eye in eyes(b) {
+        for ray in rays(b, eye, 40) {
+            let want = f.scene().closest(&ray, 0.0, f32::INFINITY);
+            let got = whole.scene.closest(&ray, 0.0, f32::INFINITY);
+            assert_eq!(want.is_some(), got.is_some());
+            if let (Some(w), Some(g)) = (want, got) {
+                hits += 1;
+                let bits = |h: &Hit| {
+                    [
+                        h.t.to_bits(),
+                        h.normal.x.to_bits(),
+                        h.normal.y.to_bits(),
+                        h.normal.z.to_bits(),
+                        h.color[0].to_bits(),
+                        h.color[1].to_bits(),
+                        h.color[2].to_bits(),
+                        h.u.to_bits(),
+                        h.alpha.to_bits(),
+                        u32::from(h.material),
+                    ]
+                };
+                assert_eq!(bits(&w), bits(&g));
+            }
+        }
+    }
+    assert!(hits > 100, "{hits} hits");
+    // A box around a corner of the scene: the kept links are those whose box meets it.
+    let e = b.extent();
+    let corner = Aabb::new(b.min, b.min + e * 0.45);
+    let meets = |x: &Aabb| {
+        x.min.x <= corner.max.x
+            && x.min.y <= corner.max.y
+            && x.min.z <= corner.max.z
+            && x.max.x >= corner.min.x
+            && x.max.y >= corner.min.y
+            && x.max.z >= corner.min.z
+    };
+    let part = f
+        .part(meets, meets, &SceneOptions::default())
+        .unwrap();
+    let pts = &f.scene().points;
+    let brute: Vec<u32> = (0..n as u32)
+        .filter(|&s| {
+            let ps = (pts.parent(s) != NO_PARENT).then(|| pts.sphere(pts.parent(s)));
+            meets(&gtubes_geom::link_bounds(pts.sphere(s), ps))
+        })
+        .collect();
+    assert!(!brute.is_empty() && brute.len() < n / 2, "{} of {n}", brute.len());
+    assert_eq!(part.slots, brute);
+    assert!(part.touched_bytes > 0 && part.touched_bytes <= whole.touched_bytes);
+    // Whole 4 KiB pages of the file.
+    assert!(whole.touched_bytes <= f.file_bytes().next_multiple_of(4096));
+    let _ = std::fs::remove_dir_all(&d);
+}
