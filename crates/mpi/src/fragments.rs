@@ -90,8 +90,9 @@ pub fn data_mode_support_for(settings: &RenderSettings, transparent: bool) -> Re
     match settings.renderer {
         RendererKind::Raycast | RendererKind::PathTracer => Ok(()),
         RendererKind::Scivis if renders_transparent(settings, transparent) => Err(format!(
-            "{mode} renders scivis opaque only: through transparent tubes each surface's \
-             shadow and AO samples depend on the surfaces in front of it, in other bricks (use \
+            "{mode} renders scivis opaque only: through transparent tubes a pixel's surfaces \
+             are shaded front to back from one random sequence, so a surface's shadow and AO \
+             samples depend on how many surfaces lie in front of it, in other bricks (use \
              --mpi-mode image, --renderer raycast, or --transparency off)"
         )),
         RendererKind::Scivis => Ok(()),
