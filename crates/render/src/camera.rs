@@ -367,18 +367,23 @@ impl Camera {
         self.ray_at(x as f64 + 0.5, y as f64 + 0.5)
     }
 
-    /// [`Camera::ray`] of the pixels `(xs[i], ys[i])` at once: the same rays bit for bit (the
-    /// same `f64` operations lane by lane, which IEEE arithmetic rounds alike at any vector
-    /// width), written over arrays so that the compiler runs the square roots and divisions of
-    /// several pixels per instruction.
+    /// [`Camera::ray`] of the pixels `(xs[i], ys[i])` at once: the same rays bit for bit
+    /// ([`Camera::rays_at`] of the pixels' centres).
     #[inline]
     pub fn rays<const N: usize>(&self, xs: &[u32; N], ys: &[u32; N]) -> [Ray; N] {
+        self.rays_at(&xs.map(|x| x as f64 + 0.5), &ys.map(|y| y as f64 + 0.5))
+    }
+
+    /// [`Camera::ray_at`] of the film positions `(px[i], py[i])` at once: the same rays bit
+    /// for bit (the same `f64` operations lane by lane, which IEEE arithmetic rounds alike at
+    /// any vector width), written over arrays so that the compiler runs the square roots and
+    /// divisions of several rays per instruction.
+    #[inline]
+    pub fn rays_at<const N: usize>(&self, px: &[f64; N], py: &[f64; N]) -> [Ray; N] {
         let (sx, sy) = (2.0 / self.width as f64, 2.0 / self.height as f64);
         let aspect = self.width as f64 / self.height as f64;
-        let ku: [f64; N] =
-            std::array::from_fn(|i| ((xs[i] as f64 + 0.5) * sx - 1.0) * self.tan_half * aspect);
-        let kv: [f64; N] =
-            std::array::from_fn(|i| (1.0 - (ys[i] as f64 + 0.5) * sy) * self.tan_half);
+        let ku: [f64; N] = std::array::from_fn(|i| (px[i] * sx - 1.0) * self.tan_half * aspect);
+        let kv: [f64; N] = std::array::from_fn(|i| (1.0 - py[i] * sy) * self.tan_half);
         let d: [[f64; N]; 3] = std::array::from_fn(|k| {
             std::array::from_fn(|i| self.f[k] + ku[i] * self.r[k] + kv[i] * self.up[k])
         });
@@ -463,6 +468,47 @@ mod tests {
         let r = c.ray(1, 1);
         assert!((r.dir - Vec3::new(0.5, -0.5, -1.0).normalize()).length() < 1e-6);
         assert!((c.ray(0, 0).dir.length() - 1.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn rays_at_are_ray_at_bit_for_bit() {
+        // An oblique camera, a non-square film and positions all over it, off the centres.
+        let c = Camera::look_at(
+            [3.1, -2.7, 9.3],
+            [0.4, 0.2, -0.7],
+            [0.1, 1.0, 0.3],
+            37.0,
+            97,
+            61,
+        )
+        .unwrap();
+        let mut u = 0.123_f64;
+        for _ in 0..64 {
+            let px: [f64; 8] = std::array::from_fn(|_| {
+                u = (u * 7919.0 + 0.3719).fract();
+                u * 97.0
+            });
+            let py: [f64; 8] = std::array::from_fn(|i| (px[i] * 1.618).fract() * 61.0);
+            for (i, r) in c.rays_at(&px, &py).iter().enumerate() {
+                let one = c.ray_at(px[i], py[i]);
+                assert_eq!(
+                    r.origin.to_array().map(f32::to_bits),
+                    one.origin.to_array().map(f32::to_bits)
+                );
+                assert_eq!(
+                    r.dir.to_array().map(f32::to_bits),
+                    one.dir.to_array().map(f32::to_bits)
+                );
+            }
+            let xs = px.map(|x| x as u32);
+            let ys = py.map(|y| y as u32);
+            for (i, r) in c.rays(&xs, &ys).iter().enumerate() {
+                assert_eq!(
+                    r.dir.to_array().map(f32::to_bits),
+                    c.ray(xs[i], ys[i]).dir.to_array().map(f32::to_bits)
+                );
+            }
+        }
     }
 
     #[test]

@@ -39,6 +39,10 @@ pub use transparency::Transparency;
 /// Side of a square block of pixels traced together.
 pub const TILE: u32 = 8;
 
+/// Samples per pixel the opaque ray caster traces in one pass over the frame, block by block
+/// (anti-aliasing, `spp > 1`): a block's nodes and links are fetched once for all of them.
+const SAMPLES_PER_PASS: u32 = 8;
+
 /// Which renderer to run. An enum, not a trait object: it is matched once per frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum RendererKind {
@@ -415,12 +419,26 @@ fn render_filtered<'b, S: Traceable>(
     let acc = &mut buffers.acc;
     let start = Instant::now();
     let mut done = 0;
-    for index in 0..planned {
+    while done < planned {
+        let index = done;
+        // The ray caster's samples go [`SAMPLES_PER_PASS`] to a pass (a block's samples while
+        // it is in cache); one per pass under a time limit, which is checked between passes.
+        let group = match (settings.renderer, setup.layered, settings.time_limit) {
+            (RendererKind::Raycast, None, None) => SAMPLES_PER_PASS.min(planned - done),
+            _ => 1,
+        };
         match settings.renderer {
             RendererKind::Raycast => match setup.layered {
-                None => pass_packets(cam, acc, index, cancel, keep, |px, lanes, out| {
-                    raycast::sample_packet(scene, cam, &setup, px, lanes, index, out)
-                }),
+                None => pass_packets(
+                    cam,
+                    acc,
+                    index..index + group,
+                    cancel,
+                    keep,
+                    |px, lanes, i, out| {
+                        raycast::sample_packet(scene, cam, &setup, px, lanes, i, out)
+                    },
+                ),
                 Some(mode) => pass(cam, acc, index, cancel, keep, |x, y| {
                     raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
                 }),
@@ -435,7 +453,7 @@ fn render_filtered<'b, S: Traceable>(
         if cancel.load(Ordering::Relaxed) {
             return None;
         }
-        done += 1;
+        done += group;
         on_frame(done, planned);
         if settings
             .time_limit
@@ -521,17 +539,20 @@ impl Default for Accum {
 }
 
 /// [`pass`] for renderers that trace a packet of pixels at once: each TILE × TILE block is
-/// traced as 4 × 2 packets, `packet(pixels, lanes, out)` filling `out[i]` for the pixels of
-/// `lanes` (bit `i` for `pixels[i]`; pixels past the image edge are left out).
+/// traced as 4 × 2 packets, `packet(pixels, lanes, index, out)` filling `out[i]` for the
+/// pixels of `lanes` (bit `i` for `pixels[i]`; pixels past the image edge are left out) at
+/// sample `index`. Every sample of `samples` is traced block by block (a block's samples one
+/// after another while its nodes and links are in cache), each pixel's in increasing order,
+/// so the sums are those of one pass per sample.
 fn pass_packets<F>(
     cam: &Camera,
     acc: &mut [Accum],
-    index: u32,
+    samples: std::ops::Range<u32>,
     cancel: &AtomicBool,
     keep: &(dyn Fn(u32) -> bool + Sync),
     packet: F,
 ) where
-    F: Fn(&[(u32, u32); PACKET], u32, &mut [PixelSample; PACKET]) + Sync,
+    F: Fn(&[(u32, u32); PACKET], u32, u32, &mut [PixelSample; PACKET]) + Sync,
 {
     const PW: u32 = 4;
     const PH: u32 = PACKET as u32 / PW;
@@ -545,20 +566,22 @@ fn pass_packets<F>(
         let rows = (acc.len() / w as usize) as u32;
         let mut out = [PixelSample::miss(Vec3::ZERO); PACKET];
         for x0 in (0..w).step_by(TILE as usize) {
-            for dy in (0..rows).step_by(PH as usize) {
-                for px in (x0..(x0 + TILE).min(w)).step_by(PW as usize) {
-                    let pixels: [(u32, u32); PACKET] =
-                        std::array::from_fn(|i| (px + i as u32 % PW, dy + i as u32 / PW));
-                    let lanes = (0..PACKET)
-                        .filter(|&i| pixels[i].0 < w && pixels[i].1 < rows)
-                        .fold(0u32, |m, i| m | 1 << i);
-                    let pixels = pixels.map(|(x, y)| (x, y0 + y));
-                    packet(&pixels, lanes, &mut out);
-                    for (i, (&(x, y), s)) in pixels.iter().zip(&out).enumerate() {
-                        if lanes >> i & 1 == 0 {
-                            continue;
+            for index in samples.clone() {
+                for dy in (0..rows).step_by(PH as usize) {
+                    for px in (x0..(x0 + TILE).min(w)).step_by(PW as usize) {
+                        let pixels: [(u32, u32); PACKET] =
+                            std::array::from_fn(|i| (px + i as u32 % PW, dy + i as u32 / PW));
+                        let lanes = (0..PACKET)
+                            .filter(|&i| pixels[i].0 < w && pixels[i].1 < rows)
+                            .fold(0u32, |m, i| m | 1 << i);
+                        let pixels = pixels.map(|(x, y)| (x, y0 + y));
+                        packet(&pixels, lanes, index, &mut out);
+                        for (i, (&(x, y), s)) in pixels.iter().zip(&out).enumerate() {
+                            if lanes >> i & 1 == 0 {
+                                continue;
+                            }
+                            acc[((y - y0) * w + x) as usize].add(s, index);
                         }
-                        acc[((y - y0) * w + x) as usize].add(s, index);
                     }
                 }
             }

@@ -39,7 +39,13 @@ pub(super) fn sample_packet<S: Traceable>(
     let rays: [gtubes_math::Ray; PACKET] = if index == 0 {
         cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
     } else {
-        px.map(|(x, y)| ray(cam, s, x, y, index))
+        // [`primary`]'s jittered rays, the film positions drawn per pixel and the rays made
+        // together.
+        let jitter = px.map(|(x, y)| Rng::for_pixel(x, y, index, s.seed).f2());
+        cam.rays_at(
+            &std::array::from_fn(|i| px[i].0 as f64 + jitter[i][0] as f64),
+            &std::array::from_fn(|i| px[i].1 as f64 + jitter[i][1] as f64),
+        )
     };
     let mut hits = [None; PACKET];
     scene.closest_packet(&rays, lanes, 0.0, f32::INFINITY, &mut hits);

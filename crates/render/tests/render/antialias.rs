@@ -163,3 +163,47 @@ fn same_seed_same_image_on_any_thread_count_and_seeds_differ() {
     assert_eq!(a, on(3, 5));
     assert_ne!(a, on(2, 6));
 }
+
+/// The ray caster traces up to 8 samples per pass, block by block; under a time limit it
+/// traces one per pass (the limit is checked between passes). Both sum every pixel's samples
+/// in the same order: the same image bit for bit, whatever the count (1, 3, 8, 11: groups
+/// short and long).
+#[test]
+fn samples_grouped_in_a_pass_equal_one_pass_per_sample() {
+    let scene = scene();
+    let cam = camera(1);
+    for spp in [1, 3, 8, 11] {
+        let grouped = render(&scene, &cam, &raycast(spp, 7));
+        let one_by_one = render(
+            &scene,
+            &cam,
+            &RenderSettings {
+                time_limit: Some(1e9),
+                ..raycast(spp, 7)
+            },
+        );
+        assert_eq!(grouped.samples, spp);
+        assert_eq!(one_by_one.samples, spp);
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(
+            bits(&grouped.rgb),
+            bits(&one_by_one.rgb),
+            "spp {spp}: colour"
+        );
+        assert_eq!(
+            bits(&grouped.depth),
+            bits(&one_by_one.depth),
+            "spp {spp}: depth"
+        );
+        assert_eq!(
+            bits(&grouped.normal),
+            bits(&one_by_one.normal),
+            "spp {spp}: normal"
+        );
+        assert_eq!(
+            bits(&grouped.alpha),
+            bits(&one_by_one.alpha),
+            "spp {spp}: alpha"
+        );
+    }
+}
