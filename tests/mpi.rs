@@ -487,7 +487,13 @@ fn data_mode_from_a_scene_file_equals_one_process() {
     let compact = dir.join("compact.gtscene");
     build(
         &dir,
-        &["demo", "-o", compact.to_str().unwrap(), "--layout", "compact"],
+        &[
+            "demo",
+            "-o",
+            compact.to_str().unwrap(),
+            "--layout",
+            "compact",
+        ],
     );
     let c = compact.to_str().unwrap();
     let args = [SIZE, &[c, "--renderer", "raycast", "--spp", "1"]].concat();
@@ -514,7 +520,16 @@ fn data_mode_from_a_scene_file_equals_one_process() {
     // the composited frames have the same hits, and no rank reads more than the file.
     for f in [s, c] {
         let bench = |mode: &str| -> serde_json::Value {
-            let args = [f, "--size", "64x64", "--frames", "1", "--json", "--mpi-mode", mode];
+            let args = [
+                f,
+                "--size",
+                "64x64",
+                "--frames",
+                "1",
+                "--json",
+                "--mpi-mode",
+                mode,
+            ];
             let out = job(2, &dir, "bench", &args);
             ok(&out, &format!("bench {f} --mpi-mode {mode}"));
             let text = String::from_utf8_lossy(&out.stdout);

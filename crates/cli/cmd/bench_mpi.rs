@@ -115,7 +115,10 @@ pub fn run_prebuilt(
     if req.volume.is_some() || !req.context.is_empty() {
         anyhow::bail!("under MPI, bench times the tube scene alone: no --volume, --mesh or --clip");
     }
-    debug_assert!(!d.is_data(), "data mode reads its part of the file (run_file)");
+    debug_assert!(
+        !d.is_data(),
+        "data mode reads its part of the file (run_file)"
+    );
     let (ranks, hits) = crate::job::with_threads(Some(threads), || -> Result<_> {
         let cam = crate::job::camera_prebuilt(req, &p, &[], None)?;
         let settings = RenderSettings {

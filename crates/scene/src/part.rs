@@ -652,7 +652,7 @@ pub enum PartFile {
     /// Version 1, the `f32` layout.
     F32(SceneFile),
     /// Version 2, the compact layout.
-    Compact(crate::CompactFile),
+    Compact(Box<crate::CompactFile>),
 }
 
 impl PartFile {
@@ -660,7 +660,7 @@ impl PartFile {
     pub fn open(path: &Path) -> Result<PartFile, SceneFileError> {
         Ok(
             if crate::scene_file_version(path)? == crate::COMPACT_VERSION {
-                PartFile::Compact(crate::CompactFile::open(path)?)
+                PartFile::Compact(Box::new(crate::CompactFile::open(path)?))
             } else {
                 PartFile::F32(SceneFile::open(path)?)
             },

@@ -637,7 +637,12 @@ fn compact_parts_trace_as_the_mapped_scene_and_keep_the_brute_force_links() {
     let n = f.scene().points();
     let top = f.top(n as u64 / 40);
     assert_eq!(top.iter().map(|t| t.count).sum::<u64>(), n as u64);
-    assert!(top.len() > 10 && top.iter().all(|t| t.count <= n as u64 / 40 || t.count <= 15));
+    assert!(
+        top.len() > 10
+            && top
+                .iter()
+                .all(|t| t.count <= n as u64 / 40 || t.count <= 15)
+    );
     let whole = f
         .part(|_| true, |_| true, &SceneOptions::default())
         .unwrap();
@@ -683,9 +688,7 @@ fn compact_parts_trace_as_the_mapped_scene_and_keep_the_brute_force_links() {
             && x.max.y >= corner.min.y
             && x.max.z >= corner.min.z
     };
-    let part = f
-        .part(meets, meets, &SceneOptions::default())
-        .unwrap();
+    let part = f.part(meets, meets, &SceneOptions::default()).unwrap();
     let pts = &f.scene().points;
     let brute: Vec<u32> = (0..n as u32)
         .filter(|&s| {
@@ -693,7 +696,11 @@ fn compact_parts_trace_as_the_mapped_scene_and_keep_the_brute_force_links() {
             meets(&gtubes_geom::link_bounds(pts.sphere(s), ps))
         })
         .collect();
-    assert!(!brute.is_empty() && brute.len() < n / 2, "{} of {n}", brute.len());
+    assert!(
+        !brute.is_empty() && brute.len() < n / 2,
+        "{} of {n}",
+        brute.len()
+    );
     assert_eq!(part.slots, brute);
     assert!(part.touched_bytes > 0 && part.touched_bytes <= whole.touched_bytes);
     // Whole 4 KiB pages of the file.
