@@ -4,8 +4,8 @@
 //!
 //! Design. [`CompactFile::open`] is [`CompactScene::open`]: the file is mapped, and the checks
 //! that make every query safe run (the tree's structure and the point blocks: 80 B per node
-//! and 1 B per point, the file's index; not the offsets, wide spheres or attributes, which
-//! hold about 13 of its 14 bytes per link). The tree is the brick index, as in the `f32`
+//! and 1 B per point, the file's index, about 6 of its 15 bytes per link; not the offsets,
+//! wide spheres or attributes). The tree is the brick index, as in the `f32`
 //! file: a node's decoded box holds the exact boxes of the snapped links below it.
 //! * [`CompactFile::top`]: the top of the tree as disjoint subtrees with their exact point
 //!   counts (one bottom-up pass over the nodes, which the checks have read already).
