@@ -23,7 +23,7 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use gtubes_formats::Loaded;
-use gtubes_render::{render, Camera, Frame, Material, RenderSettings};
+use gtubes_render::{render_into, Buffers, Camera, Frame, Material, RenderSettings};
 use gtubes_request::context::ContextSpec;
 use gtubes_request::volume::{LoadedVolumeScene, VolumeRequest};
 use gtubes_request::{MaterialSpec, RequestError};
@@ -117,12 +117,20 @@ pub enum Drawn {
 }
 
 impl Drawn {
-    /// Renders one frame of `self`.
-    pub fn render(&self, camera: &Camera, settings: &RenderSettings) -> Frame {
+    /// Renders one frame of `self` into `buffers`, which the render thread keeps from frame to
+    /// frame: a 1024×768 frame's accumulation and AOV buffers are ~70 MB, and taking them
+    /// fresh each frame cost a page fault per 4 KiB of them.
+    pub fn render_into<'b>(
+        &self,
+        camera: &Camera,
+        settings: &RenderSettings,
+        buffers: &'b mut Buffers,
+    ) -> &'b Frame {
+        let none = |_, _| {};
         match self {
-            Drawn::Tubes(s) => render(&**s, camera, settings),
-            Drawn::World(s) => render(&**s, camera, settings),
-            Drawn::Volume(s) => render(&**s, camera, settings),
+            Drawn::Tubes(s) => render_into(&**s, camera, settings, buffers, none),
+            Drawn::World(s) => render_into(&**s, camera, settings, buffers, none),
+            Drawn::Volume(s) => render_into(&**s, camera, settings, buffers, none),
         }
     }
 }
@@ -254,21 +262,22 @@ pub fn spawn_render_thread(
         .name("gtubes-view render".into())
         .spawn(move || {
             let mut acc = Accumulator::default();
+            let mut buffers = Buffers::default();
             for req in requests {
                 let (w, h) = (req.camera.width, req.camera.height);
                 let key = (req.generation, w, h);
                 if !(req.accumulate && acc.key == key) {
-                    acc = Accumulator {
-                        key,
-                        ..Accumulator::default()
-                    };
+                    // Started over in place: the sum's memory is kept.
+                    acc.key = key;
+                    acc.samples = 0;
                 }
                 let mut settings = req.settings.clone();
                 settings.spp = 1;
                 settings.time_limit = None;
                 settings.seed = acc.samples as u64;
                 let t0 = Instant::now();
-                let frame = pool.install(|| req.scene.render(&req.camera, &settings));
+                let frame =
+                    pool.install(|| req.scene.render_into(&req.camera, &settings, &mut buffers));
                 let seconds = t0.elapsed().as_secs_f64();
                 let rays = w as u64 * h as u64;
                 let (image, linear) = acc.add(frame, req.factor == 1);
@@ -290,32 +299,30 @@ pub fn spawn_render_thread(
         .map(|_| ())
 }
 
-/// Running sum of the passes of one view.
+/// Running sum of the passes of one view: their linear RGB, in memory kept between views.
 #[derive(Default)]
 struct Accumulator {
     key: (u64, u32, u32),
     samples: u32,
-    sum: Option<Frame>,
+    sum: Vec<f32>,
 }
 
 impl Accumulator {
     /// Adds a pass; returns the packed mean and, if `keep`, the linear mean RGB.
-    fn add(&mut self, frame: Frame, keep: bool) -> (Packed, Option<Vec<f32>>) {
+    fn add(&mut self, frame: &Frame, keep: bool) -> (Packed, Option<Vec<f32>>) {
+        if self.samples == 0 {
+            self.sum.clear();
+            self.sum.extend_from_slice(&frame.rgb);
+        } else {
+            self.sum
+                .iter_mut()
+                .zip(&frame.rgb)
+                .for_each(|(s, v)| *s += v);
+        }
         self.samples += 1;
-        let sum = match self.sum.take() {
-            None => frame,
-            Some(mut sum) => {
-                sum.rgb
-                    .iter_mut()
-                    .zip(&frame.rgb)
-                    .for_each(|(s, v)| *s += v);
-                sum
-            }
-        };
         let k = 1.0 / self.samples as f32;
-        let image = Packed::from_linear(sum.width, sum.height, &sum.rgb, k);
-        let mean = keep.then(|| sum.rgb.iter().map(|v| v * k).collect());
-        self.sum = Some(sum);
+        let image = Packed::from_linear(frame.width, frame.height, &self.sum, k);
+        let mean = keep.then(|| self.sum.iter().map(|v| v * k).collect());
         (image, mean)
     }
 }
@@ -566,13 +573,19 @@ mod tests {
         let mut acc = Accumulator::default();
         let mut f = Frame::new(1, 1);
         f.rgb = vec![1.0, 0.0, 0.0];
-        let (img, mean) = acc.add(f.clone(), true);
+        let (img, mean) = acc.add(&f, true);
         assert_eq!(img.pixels[0], 0x00FF0000);
         assert_eq!(mean.unwrap(), vec![1.0, 0.0, 0.0]);
         f.rgb = vec![0.0, 0.0, 0.0];
-        let (_, mean) = acc.add(f, true);
+        let (_, mean) = acc.add(&f, true);
         assert_eq!(acc.samples, 2);
         assert_eq!(mean.unwrap(), vec![0.5, 0.0, 0.0]);
+        // Started over in place (a new view): the kept sum is replaced, not added to.
+        acc.samples = 0;
+        f.rgb = vec![0.0, 0.25, 1.0];
+        let (img, mean) = acc.add(&f, true);
+        assert_eq!(mean.unwrap(), vec![0.0, 0.25, 1.0]);
+        assert_eq!(img.pixels[0] & 0xFF, 0xFF);
     }
 
     #[test]
