@@ -6,7 +6,17 @@
 
 use gtubes_bvh::{BuildOptions, Bvh};
 use gtubes_math::{Aabb, Vec3};
+use std::hash::Hasher;
 use std::time::Instant;
+
+/// `fmt::Write` into a hasher: hashes `Debug` output without building the string.
+struct HashWrite(std::collections::hash_map::DefaultHasher);
+impl std::fmt::Write for HashWrite {
+    fn write_str(&mut self, s: &str) -> std::fmt::Result {
+        self.0.write(s.as_bytes());
+        Ok(())
+    }
+}
 
 /// Process CPU time (user + system) in seconds, from /proc (Linux); 0 elsewhere.
 fn cpu_seconds() -> f64 {
@@ -53,18 +63,26 @@ fn main() {
         .expect("thread pool");
     let (mut wall, mut cpu) = (Vec::new(), Vec::new());
     let mut nodes = 0;
-    for _ in 0..builds {
+    let mut hash = 0u64;
+    for b in 0..builds {
         let (t0, c0) = (Instant::now(), cpu_seconds());
         let bvh = pool.install(|| Bvh::build(&boxes, &opts));
         wall.push(t0.elapsed().as_secs_f64());
         cpu.push(cpu_seconds() - c0);
         nodes = bvh.node_count();
+        if b == 0 {
+            // Hash of the whole tree (nodes, order, bounds), to check that a builder change
+            // gives the same tree on real boxes.
+            let mut h = HashWrite(std::collections::hash_map::DefaultHasher::new());
+            std::fmt::write(&mut h, format_args!("{bvh:?}")).expect("hash");
+            hash = h.0.finish();
+        }
         drop(bvh);
     }
     wall.sort_by(f64::total_cmp);
     cpu.sort_by(f64::total_cmp);
     println!(
-        "{} boxes, {opts:?}: build wall median {:.4} s (min {:.4}), CPU median {:.3} s, {:.2} B/prim",
+        "{} boxes, {opts:?}: build wall median {:.4} s (min {:.4}), CPU median {:.3} s, {:.2} B/prim, tree hash {hash:016x}",
         boxes.len(),
         wall[builds / 2],
         wall[0],

@@ -23,6 +23,7 @@
 //! ~0.03 CPU-s more per 1M-link build (0.38 -> 0.41 build_cpu_s in the product).
 
 use crate::node::{leaf_code, WideNode};
+use glam::Vec4;
 use rayon::prelude::*;
 
 /// One binary node as the collapse needs it: its box, and how its range splits.
@@ -85,47 +86,89 @@ pub(crate) fn combine(
     l: &Costs,
     r: &Costs,
 ) -> (Costs, Choice) {
-    debug_assert!((2..=MAX_W).contains(&w));
-    // dist_k and its argmin, k = 2..=w (index k - 2).
-    let mut dist = [f32::INFINITY; MAX_W - 1];
-    let mut arg = [0u32; MAX_W - 1];
-    for k in 2..=w {
-        for i in 1..k {
-            let c = l[i - 1] + r[k - i - 1];
-            if c < dist[k - 2] {
-                dist[k - 2] = c;
-                arg[k - 2] = i as u32;
-            }
-        }
+    debug_assert!(w == 4 || w == 8);
+    if w == 8 {
+        combine_w::<8>(area, n, max_leaf, ct, l, r)
+    } else {
+        combine_w::<4>(area, n, max_leaf, ct, l, r)
     }
+}
+
+/// [`combine`] for width `W`: the width is a constant, so the loops unroll, and the running
+/// minimum over `k` is selects rather than branches (the same comparisons as a branching loop).
+#[inline(always)]
+fn combine_w<const W: usize>(
+    area: f32,
+    n: usize,
+    max_leaf: usize,
+    ct: f32,
+    l: &Costs,
+    r: &Costs,
+) -> (Costs, Choice) {
+    let (dist, arg) = min_plus(l, r, W);
     let leaf = if n <= max_leaf {
         area * n as f32
     } else {
         f32::INFINITY
     };
-    let node = ct * area + dist[w - 2];
+    let node = ct * area + dist[W - 2];
     // Ties go to the leaf (one node fewer) and to fewer slots.
-    let mut bits = 0u32;
+    let is_leaf = leaf <= node;
+    let mut bits = is_leaf as u32;
+    let mut cur = if is_leaf { leaf } else { node };
     let mut d = [0f32; MAX_W];
-    if leaf <= node {
-        d[0] = leaf;
-        bits |= 1;
-    } else {
-        d[0] = node;
+    d[0] = cur;
+    for k in 2..=W {
+        let take = dist[k - 2] < cur;
+        cur = if take { dist[k - 2] } else { cur };
+        d[k - 1] = cur;
+        bits |= (arg[k - 2] & (take as u32).wrapping_neg()) << (1 + 3 * (k - 2));
     }
-    for k in 2..=w {
-        if dist[k - 2] < d[k - 2] {
-            d[k - 1] = dist[k - 2];
-            bits |= arg[k - 2] << (1 + 3 * (k - 2));
-        } else {
-            d[k - 1] = d[k - 2];
-        }
+    for e in d.iter_mut().skip(W) {
+        *e = cur;
     }
-    for k in w..MAX_W {
-        d[k] = d[w - 1];
-    }
-    bits |= arg[w - 2] << 22;
+    bits |= arg[W - 2] << 22;
     (d, Choice(bits))
+}
+
+/// `dist_k = min_{1 <= i < k} l[i - 1] + r[k - i - 1]` and its least argmin `i`, for
+/// `k = 2..=w` at index `k - 2` (entries past `w - 2` are meaningless).
+///
+/// Eight lanes at once, one per `k` (two `Vec4`s): for each `i` in ascending order, lane `k - 2`
+/// takes `l[i - 1] + r[k - i - 1]` from a copy of `r` padded with infinities in front (a lane
+/// with `i >= k` adds an infinity, which is never below the running minimum), and keeps it when
+/// strictly below. These are the scalar loop's additions and comparisons in its order, so the
+/// results are bit for bit the scalar loop's (tested), without its 28 unpredictable branches
+/// per binary node (`combine` was ~10% of the 1M-link scene build).
+#[inline(always)]
+fn min_plus(l: &Costs, r: &Costs, w: usize) -> ([f32; MAX_W], [u32; MAX_W]) {
+    let mut rp = [f32::INFINITY; 2 * MAX_W];
+    rp[MAX_W..].copy_from_slice(r);
+    let (mut d0, mut d1) = (Vec4::INFINITY, Vec4::INFINITY);
+    let (mut a0, mut a1) = (Vec4::ZERO, Vec4::ZERO);
+    for i in 1..w {
+        // Lane j (k = j + 2) needs r[j + 1 - i] = rp[MAX_W + 1 - i + j].
+        let s = MAX_W + 1 - i;
+        let li = Vec4::splat(l[i - 1]);
+        let c0 = li + Vec4::from_slice(&rp[s..s + 4]);
+        let c1 = li + Vec4::from_slice(&rp[s + 4..s + 8]);
+        let (m0, m1) = (c0.cmplt(d0), c1.cmplt(d1));
+        let fi = Vec4::splat(i as f32);
+        d0 = Vec4::select(m0, c0, d0);
+        d1 = Vec4::select(m1, c1, d1);
+        a0 = Vec4::select(m0, fi, a0);
+        a1 = Vec4::select(m1, fi, a1);
+    }
+    let mut dist = [0f32; MAX_W];
+    dist[..4].copy_from_slice(&d0.to_array());
+    dist[4..].copy_from_slice(&d1.to_array());
+    let (a0, a1) = (a0.to_array(), a1.to_array());
+    let mut arg = [0u32; MAX_W];
+    for j in 0..4 {
+        arg[j] = a0[j] as u32;
+        arg[j + 4] = a1[j] as u32;
+    }
+    (dist, arg)
 }
 
 /// A binary subtree: where its inner node lives (meaningless when `len == 1`) and which
@@ -350,4 +393,71 @@ pub(crate) fn flatten<N: WideNode>(
         debug_assert_eq!(p.len, p.buf.len());
     });
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The scalar loop `min_plus` replaces.
+    fn min_plus_scalar(l: &Costs, r: &Costs, w: usize) -> ([f32; MAX_W], [u32; MAX_W]) {
+        let mut dist = [f32::INFINITY; MAX_W];
+        let mut arg = [0u32; MAX_W];
+        for k in 2..=w {
+            for i in 1..k {
+                let c = l[i - 1] + r[k - i - 1];
+                if c < dist[k - 2] {
+                    dist[k - 2] = c;
+                    arg[k - 2] = i as u32;
+                }
+            }
+        }
+        (dist, arg)
+    }
+
+    #[test]
+    fn min_plus_equals_the_scalar_loop() {
+        // Nonincreasing tables as the build makes them, with ties (saturated tails, repeated
+        // values), infinities and NaN.
+        let mut seed = 0x9e37_79b9_7f4a_7c15u64;
+        let mut next = || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let table = |next: &mut dyn FnMut() -> u64| {
+            let mut t = [0f32; MAX_W];
+            let mut v = (next() % 64) as f32 * 0.25;
+            for e in t.iter_mut() {
+                if next() % 3 != 0 {
+                    v -= (next() % 4) as f32 * 0.25;
+                    v = v.max(0.0);
+                }
+                *e = v;
+            }
+            match next() % 16 {
+                0 => t[0] = f32::INFINITY,
+                1 => t[(next() % 8) as usize] = f32::NAN,
+                _ => {}
+            }
+            t
+        };
+        for _ in 0..20_000 {
+            let (l, r) = (table(&mut next), table(&mut next));
+            for w in [4, 8] {
+                let (d, a) = min_plus(&l, &r, w);
+                let (ds, as_) = min_plus_scalar(&l, &r, w);
+                for j in 0..w - 1 {
+                    assert_eq!(
+                        d[j].to_bits(),
+                        ds[j].to_bits(),
+                        "{l:?} {r:?} w {w} k {}",
+                        j + 2
+                    );
+                    assert_eq!(a[j], as_[j], "{l:?} {r:?} w {w} k {}", j + 2);
+                }
+            }
+        }
+    }
 }

@@ -50,6 +50,7 @@ use gtubes_geom::Surface;
 use gtubes_math::{srgb, Aabb, Ray, Sphere, Store, Vec3};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 use rayon::prelude::*;
+use std::sync::atomic::{AtomicU32, Ordering::Relaxed};
 
 /// A closest hit, with everything shading needs.
 #[derive(Clone, Copy, Debug)]
@@ -171,17 +172,23 @@ impl Scene {
                 std::borrow::Cow::Owned(bvh.order().iter().map(|&j| p[j as usize]).collect())
             }
         };
-        let mut slot_of = vec![u32::MAX; n];
-        for (slot, &i) in order.iter().enumerate() {
-            assert_eq!(slot_of[i as usize], u32::MAX, "point {i} given twice");
-            slot_of[i as usize] = slot as u32;
-        }
+        // Input point -> slot, scattered in parallel: the serial scatter (one random write per
+        // point) was the scene build's one single-core pass. Relaxed loads and stores are plain
+        // ones; the swap (an `xchg`) also catches a point given twice.
+        let slot_of: Vec<AtomicU32> = (0..n)
+            .into_par_iter()
+            .map(|_| AtomicU32::new(u32::MAX))
+            .collect();
+        order.par_iter().enumerate().for_each(|(slot, &i)| {
+            let old = slot_of[i as usize].swap(slot as u32, Relaxed);
+            assert_eq!(old, u32::MAX, "point {i} given twice");
+        });
         let order = match order {
             std::borrow::Cow::Owned(mut o) => {
                 for j in 0..m {
                     let p = set.parent()[o[j] as usize];
-                    if p != NO_PARENT && slot_of[p as usize] == u32::MAX {
-                        slot_of[p as usize] = o.len() as u32;
+                    if p != NO_PARENT && slot_of[p as usize].load(Relaxed) == u32::MAX {
+                        slot_of[p as usize].store(o.len() as u32, Relaxed);
                         o.push(p);
                     }
                 }
@@ -200,7 +207,7 @@ impl Scene {
                 // Stored predecessors are no primitives: no link of their own.
                 _ if slot >= m => NO_PARENT,
                 NO_PARENT => NO_PARENT,
-                p => slot_of[p as usize],
+                p => slot_of[p as usize].load(Relaxed),
             })
             .collect();
         let colors = if set.colors().is_empty() {
