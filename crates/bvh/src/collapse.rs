@@ -430,7 +430,7 @@ mod tests {
             let mut t = [0f32; MAX_W];
             let mut v = (next() % 64) as f32 * 0.25;
             for e in t.iter_mut() {
-                if next() % 3 != 0 {
+                if !next().is_multiple_of(3) {
                     v -= (next() % 4) as f32 * 0.25;
                     v = v.max(0.0);
                 }
