@@ -36,6 +36,35 @@ pub fn run(a: &BuildArgs) -> Result<()> {
             a.input
         );
     }
+    // A `.gtubes` input built in buckets is used in place: mapped, checked as the loader
+    // checks it, never copied (peak memory the build's, not the input's 20 B per point).
+    let t_map = Instant::now();
+    let may_bucket = a.bucket_links.is_some() || !a.in_memory;
+    if let Some(m) = may_bucket
+        .then(|| req.open_mapped(&job::Stderr))
+        .transpose()?
+        .flatten()
+    {
+        let links = m.points() - m.lines();
+        if let Some(bucket) = bucket_size(a, links) {
+            let compact = a.layout.unwrap_or_default().is_compact_for(
+                &gtubes_request::prebuilt::mapped_unbuilt(&m),
+                gtubes_request::layout::physical_memory(),
+            );
+            let load_s = t_map.elapsed().as_secs_f64();
+            return bucketed(a, compact, "mapped and checked", load_s, |progress| {
+                gtubes_request::prebuilt::build_mapped(
+                    &a.output,
+                    &a.input,
+                    &m,
+                    &opts_default(),
+                    bucket,
+                    compact,
+                    progress,
+                )
+            });
+        }
+    }
     let input = req.load(&job::Stderr)?;
     let file = super::info::file_info(&a.input, &req)?;
     let links = input
@@ -44,30 +73,13 @@ pub fn run(a: &BuildArgs) -> Result<()> {
         .iter()
         .filter(|&&p| p != NO_PARENT)
         .count();
-    let bucket_links = match (a.bucket_links, a.in_memory) {
-        (Some(b), _) => Some(b as usize),
-        (None, false) if links > AUTO_BUCKETED => Some(BUCKET_LINKS),
-        _ => None,
-    };
-    let opts = gtubes_scene::SceneOptions::default();
+    let opts = opts_default();
     let compact = a
         .layout
         .unwrap_or_default()
         .is_compact(&input.tubes, gtubes_request::layout::physical_memory());
-    let layout = if compact { "compact" } else { "f32" };
-    let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
-    if let Some(bucket) = bucket_links {
-        let bar = crate::progress::Bar::new("scanning", 1);
-        let progress = |stage: BuildStage, done: u64, total: u64| {
-            let msg = match stage {
-                BuildStage::Scan => "scanning the links",
-                BuildStage::Build => "building the buckets",
-                BuildStage::Link if compact => "encoding the buckets",
-                BuildStage::Link => "linking predecessors",
-            };
-            bar.set(msg, done, total);
-        };
-        let built = job::with_threads(a.threads, || {
+    if let Some(bucket) = bucket_size(a, links) {
+        return bucketed(a, compact, "load", input.load_s, |progress| {
             gtubes_request::prebuilt::build_bucketed(
                 &a.output,
                 &a.input,
@@ -76,29 +88,12 @@ pub fn run(a: &BuildArgs) -> Result<()> {
                 &opts,
                 bucket,
                 compact,
-                &progress,
+                progress,
             )
-        })??;
-        drop(bar);
-        let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
-        let size = std::fs::metadata(&a.output).map_or(0, |m| m.len());
-        eprintln!(
-            "gtubes: wrote {} ({layout}, {} points, {} links, {:.1} MB, {:.2} B/link geometry + \
-             BVH, {} bucket{} of at most {} links{}): load {:.2} s, build and write \
-             {build_s:.2} s (cpu {build_cpu:.2} s)",
-            a.output.display(),
-            built.points,
-            built.memory.links,
-            size as f64 / 1e6,
-            built.memory.bytes_per_link(),
-            built.buckets,
-            if built.buckets == 1 { "" } else { "s" },
-            built.largest_bucket,
-            built.compact.map_or(String::new(), |(s, _)| snap_note(s)),
-            input.load_s,
-        );
-        return Ok(());
+        });
     }
+    let layout = if compact { "compact" } else { "f32" };
+    let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
     let scene = job::with_threads(a.threads, || -> Result<_> {
         Ok(if compact {
             let _stage = crate::progress::Stage::new(format!(
@@ -139,6 +134,66 @@ pub fn run(a: &BuildArgs) -> Result<()> {
         mem.bytes_per_link(),
         input.load_s,
         t1.elapsed().as_secs_f64()
+    );
+    Ok(())
+}
+
+/// The build options of `gtubes build`.
+fn opts_default() -> gtubes_scene::SceneOptions {
+    gtubes_scene::SceneOptions::default()
+}
+
+/// The bucket size when the build of `links` links goes in buckets: `--bucket-links`, else
+/// [`BUCKET_LINKS`] above [`AUTO_BUCKETED`] links unless `--in-memory`.
+fn bucket_size(a: &BuildArgs, links: usize) -> Option<usize> {
+    match (a.bucket_links, a.in_memory) {
+        (Some(b), _) => Some(b as usize),
+        (None, false) if links > AUTO_BUCKETED => Some(BUCKET_LINKS),
+        _ => None,
+    }
+}
+
+/// The bucketed build by `build` (told of progress), with a bar and the summary line;
+/// `read` says how the input was read, in `read_s` seconds.
+fn bucketed(
+    a: &BuildArgs,
+    compact: bool,
+    read: &str,
+    read_s: f64,
+    build: impl FnOnce(
+            &(dyn Fn(BuildStage, u64, u64) + Sync),
+        ) -> Result<gtubes_scene::BucketedBuild, gtubes_request::RequestError>
+        + Send,
+) -> Result<()> {
+    let layout = if compact { "compact" } else { "f32" };
+    let (c0, t0) = (rusage::cpu_seconds(), Instant::now());
+    let bar = crate::progress::Bar::new("scanning", 1);
+    let progress = |stage: BuildStage, done: u64, total: u64| {
+        let msg = match stage {
+            BuildStage::Scan => "scanning the links",
+            BuildStage::Build => "building the buckets",
+            BuildStage::Link if compact => "encoding the buckets",
+            BuildStage::Link => "linking predecessors",
+        };
+        bar.set(msg, done, total);
+    };
+    let built = job::with_threads(a.threads, || build(&progress))??;
+    drop(bar);
+    let (build_s, build_cpu) = (t0.elapsed().as_secs_f64(), rusage::cpu_seconds() - c0);
+    let size = std::fs::metadata(&a.output).map_or(0, |m| m.len());
+    eprintln!(
+        "gtubes: wrote {} ({layout}, {} points, {} links, {:.1} MB, {:.2} B/link geometry + \
+         BVH, {} bucket{} of at most {} links{}): {read} {read_s:.2} s, build and write \
+         {build_s:.2} s (cpu {build_cpu:.2} s)",
+        a.output.display(),
+        built.points,
+        built.memory.links,
+        size as f64 / 1e6,
+        built.memory.bytes_per_link(),
+        built.buckets,
+        if built.buckets == 1 { "" } else { "s" },
+        built.largest_bucket,
+        built.compact.map_or(String::new(), |(s, _)| snap_note(s)),
     );
     Ok(())
 }

@@ -68,6 +68,7 @@ pub use mesh::{load_mesh, parse_mesh, MeshData, MeshFormat};
 #[doc(hidden)]
 pub use native::reseal_native;
 pub use native::{parse_native, NATIVE_MAGIC};
+pub use native::{MappedAttribute, MappedColors, MappedNative};
 pub use native::{NativeStream, StreamLayout, StreamPiece};
 pub use peer::{parse_tubes_bin, parse_tubes_txt, TUBES_MAGIC};
 pub use sniff::{load, load_any, Format};

@@ -140,6 +140,15 @@ impl Fit {
     /// consecutive points (tubes are coherent along their lines, so these boxes hug the data),
     /// at most [`OUTLINE_SPHERES`] / 8 runs. O(n) once; the fit then costs O(outline).
     pub fn outline(points: &[gtubes_math::Sphere]) -> Vec<([f64; 3], f64)> {
+        Fit::outline_with(points, || {})
+    }
+
+    /// [`Fit::outline`], calling `consumed` after each run of 2^24 points or so read (a
+    /// memory-mapped input drops the pages read from the process there).
+    pub fn outline_with(
+        points: &[gtubes_math::Sphere],
+        mut consumed: impl FnMut(),
+    ) -> Vec<([f64; 3], f64)> {
         let v = |p: Vec3| [p.x as f64, p.y as f64, p.z as f64];
         if points.len() <= OUTLINE_SPHERES {
             return points
@@ -149,7 +158,11 @@ impl Fit {
         }
         let run = points.len().div_ceil(OUTLINE_SPHERES / 8);
         let mut out = Vec::with_capacity(OUTLINE_SPHERES);
-        for chunk in points.chunks(run) {
+        let every = ((1 << 24) / run).max(1);
+        for (k, chunk) in points.chunks(run).enumerate() {
+            if k % every == every - 1 {
+                consumed();
+            }
             let (mut lo, mut hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
             for p in chunk {
                 lo = lo.min(p.center - Vec3::splat(p.radius));
@@ -167,6 +180,7 @@ impl Fit {
                 ));
             }
         }
+        consumed();
         out
     }
 

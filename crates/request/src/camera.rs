@@ -123,14 +123,26 @@ fn rotate(v: [f64; 3], k: [f64; 3], deg: f64) -> [f64; 3] {
 
 /// Mean of the control points' centres, or `None` without points.
 pub(crate) fn centroid(tubes: &TubeSet) -> Option<[f64; 3]> {
-    if tubes.is_empty() {
+    centroid_of(tubes.points(), || {})
+}
+
+/// [`centroid`] of borrowed points (the same sum in the same order), calling `consumed` after
+/// each run of `gtubes_tubes::STATS_RUN` points.
+pub(crate) fn centroid_of(
+    points: &[gtubes_math::Sphere],
+    mut consumed: impl FnMut(),
+) -> Option<[f64; 3]> {
+    if points.is_empty() {
         return None;
     }
     let mut s = [0.0f64; 3];
-    for p in tubes.points() {
-        s = add(s, [p.center.x as f64, p.center.y as f64, p.center.z as f64]);
+    for run in points.chunks(gtubes_tubes::STATS_RUN) {
+        for p in run {
+            s = add(s, [p.center.x as f64, p.center.y as f64, p.center.z as f64]);
+        }
+        consumed();
     }
-    Some(scale(s, 1.0 / tubes.len() as f64))
+    Some(scale(s, 1.0 / points.len() as f64))
 }
 
 fn bad(msg: String) -> RequestError {

@@ -16,14 +16,22 @@ use serde_json::{json, Value};
 /// per-point opacity range (`null` when opaque), and `layout`: `"f32"`, the layout `mem` is of
 /// (`gtubes info --bvh --layout compact` overwrites it; [`summary_unbuilt`] sets `null`).
 pub fn summary(input: &str, tubes: &TubeSet, mem: &MemoryReport) -> Value {
-    let s = tubes.stats();
+    summary_of(input, &tubes.stats(), opacity_range(tubes), mem)
+}
+
+/// [`summary`] from the tubes' figures and opacity range.
+pub fn summary_of(
+    input: &str,
+    s: &gtubes_tubes::TubeStats,
+    opacity: Option<(f32, f32)>,
+    mem: &MemoryReport,
+) -> Value {
     let b = s.bounds;
     let bounds = if b.is_empty() {
         json!(null)
     } else {
         json!({"min": [b.min.x, b.min.y, b.min.z], "max": [b.max.x, b.max.y, b.max.z]})
     };
-    let opacity = opacity_range(tubes);
     json!({
         "input": input,
         "points": s.points, "links": s.links, "roots": s.roots, "bifurcations": s.bifurcations,
@@ -127,6 +135,44 @@ impl FileInfo {
             .map(|&(t, n)| json!({"type": t, "name": type_name(t), "points": n}))
             .collect::<Vec<_>>());
         v["header"] = self.header.clone();
+    }
+}
+
+/// [`describe`] of a `.gtubes` file used in place: what [`describe`] of the file as loaded
+/// gives, from the mapped arrays (each pass releasing the pages it has read).
+pub fn describe_mapped(m: &gtubes_formats::MappedNative) -> FileInfo {
+    let attributes = m
+        .attributes()
+        .iter()
+        .map(|a| {
+            let mut range: Option<(f32, f32)> = None;
+            for run in a.values.chunks(gtubes_tubes::STATS_RUN) {
+                for &v in run.iter().filter(|v| v.is_finite()) {
+                    range = Some(range.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
+                }
+                m.release();
+            }
+            AttrInfo {
+                name: a.name.to_string(),
+                per: if a.per == Per::Point { "point" } else { "line" },
+                components: a.components,
+                dtype: "float32".into(),
+                range,
+            }
+        })
+        .collect();
+    let mut types = std::collections::BTreeMap::new();
+    for run in m.point_type().chunks(gtubes_tubes::STATS_RUN) {
+        for &t in run {
+            *types.entry(t).or_insert(0usize) += 1;
+        }
+        m.release();
+    }
+    FileInfo {
+        lines: m.lines(),
+        attributes,
+        types: types.into_iter().collect(),
+        header: json!(null),
     }
 }
 

@@ -47,11 +47,19 @@ impl Layout {
     /// Whether `set` is built compact: `auto` compares the `f32` scene's estimated bytes
     /// with `AUTO_SHARE` of `physical` bytes (unknown: `f32`).
     pub fn is_compact(self, set: &TubeSet, physical: Option<u64>) -> bool {
+        self.is_compact_for(
+            &Scene::memory_unbuilt(set, &SceneOptions::default()),
+            physical,
+        )
+    }
+
+    /// [`Layout::is_compact`] from the unbuilt `f32` scene's memory `m`
+    /// (`Scene::memory_unbuilt`, or `crate::prebuilt::mapped_unbuilt` for a mapped file).
+    pub fn is_compact_for(self, m: &gtubes_scene::MemoryReport, physical: Option<u64>) -> bool {
         match self {
             Layout::F32 => false,
             Layout::Compact => true,
             Layout::Auto => {
-                let m = Scene::memory_unbuilt(set, &SceneOptions::default());
                 let bytes = m.geometry + m.attributes + m.links * F32_BVH_PER_LINK;
                 physical.is_some_and(|p| bytes as f64 > AUTO_SHARE * p as f64)
             }

@@ -783,6 +783,56 @@ impl Request {
         }
     }
 
+    /// The one data file of this request mapped and checked in place
+    /// (`gtubes_formats::MappedNative`), when loading it would give its arrays unchanged: one
+    /// `.gtubes` file, no scene file, no transform, material or opacity, no style rule and no
+    /// sample, and no radius array taking the place of default radii. `Ok(None)` otherwise
+    /// (and for a file that cannot be mapped): the caller then loads. The loader's warnings
+    /// and notes go to `report`; a damaged file is the loader's error.
+    pub fn open_mapped(
+        &self,
+        report: &impl Report,
+    ) -> Result<Option<gtubes_formats::MappedNative>, RequestError> {
+        let one = match &self.data[..] {
+            [one] if self.scene_file.is_none() && one.is_plain() => one,
+            _ => return Ok(None),
+        };
+        if one.style.changes_anything() || !one.style.sample.is_empty() || one.input == DEMO {
+            return Ok(None);
+        }
+        let path = std::path::Path::new(&one.input);
+        let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
+        let stage = report.stage(format!(
+            "checking {} ({:.1} MB, mapped)",
+            one.input,
+            size as f64 / 1e6
+        ));
+        let Some(m) = gtubes_formats::MappedNative::open(path)? else {
+            return Ok(None);
+        };
+        drop(stage);
+        // `style::apply` takes a per-point `*radius*` array as the radii of a file without.
+        let radius_array = m.radius_is_default()
+            && m.attributes().iter().any(|a| {
+                a.per == gtubes_formats::Per::Point
+                    && a.components == 1
+                    && a.name.to_ascii_lowercase().contains("radius")
+            });
+        if radius_array {
+            return Ok(None);
+        }
+        for w in m.warnings() {
+            report.warning(w);
+        }
+        if m.radius_is_default() && m.points() > 0 {
+            report.note(&format!(
+                "the input has no radii; using {} (set --radius R or --radius-by ATTR)",
+                m.spheres()[0].radius
+            ));
+        }
+        Ok(Some(m))
+    }
+
     /// Loads, styles, transforms and merges the data files into one validated tube set.
     pub fn load(&self, report: &impl Report) -> Result<Loaded, RequestError> {
         self.load_with(report, |_, f| {

@@ -9,9 +9,10 @@
 
 use std::path::Path;
 
+use gtubes_formats::{MappedColors, MappedNative};
 use gtubes_math::{Aabb, Sphere, Vec3};
 use gtubes_render::Fit;
-use gtubes_scene::{CompactScene, Scene, SceneExtras, SceneFile};
+use gtubes_scene::{CompactScene, LinkColors, LinkInput, Scene, SceneExtras, SceneFile};
 use gtubes_tubes::TubeSet;
 use serde_json::{json, Value};
 
@@ -123,6 +124,46 @@ pub fn build_bucketed(
     .map_err(|e| RequestError::Invalid(e.to_string()))
 }
 
+/// What the metadata describes of the tubes a scene is built from: their figures, opacity
+/// range, centroid and outline, from a [`TubeSet`] or a mapped file.
+struct Described {
+    stats: gtubes_tubes::TubeStats,
+    opacity: Option<(f32, f32)>,
+    centroid: Option<[f64; 3]>,
+    outline: Vec<Sphere>,
+}
+
+impl Described {
+    fn of(tubes: &TubeSet) -> Described {
+        Described::of_arrays(
+            tubes.points(),
+            tubes.parent(),
+            crate::info::opacity_range(tubes),
+            &|| {},
+        )
+    }
+
+    /// Each pass calls `consumed` after each run of points it has read.
+    fn of_arrays(
+        points: &[Sphere],
+        parent: &[u32],
+        opacity: Option<(f32, f32)>,
+        consumed: &dyn Fn(),
+    ) -> Described {
+        Described {
+            stats: gtubes_tubes::TubeStats::of(points, parent, consumed),
+            opacity,
+            centroid: crate::camera::centroid_of(points, consumed),
+            outline: Fit::outline_with(points, consumed)
+                .into_iter()
+                .map(|(c, r)| {
+                    Sphere::new(Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32), r as f32)
+                })
+                .collect(),
+        }
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 fn extras(
     input: &str,
@@ -134,7 +175,22 @@ fn extras(
     nodes: usize,
     buckets: Option<usize>,
 ) -> SceneExtras {
-    let mut info = crate::info::summary(input, tubes, memory);
+    let d = Described::of(tubes);
+    extras_of(input, &d, file, memory, opts, width, nodes, buckets)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn extras_of(
+    input: &str,
+    d: &Described,
+    file: Option<&FileInfo>,
+    memory: &gtubes_scene::MemoryReport,
+    opts: &gtubes_scene::SceneOptions,
+    width: usize,
+    nodes: usize,
+    buckets: Option<usize>,
+) -> SceneExtras {
+    let mut info = crate::info::summary_of(input, &d.stats, d.opacity, memory);
     if let Some(f) = file {
         f.add_to(&mut info);
     }
@@ -151,16 +207,77 @@ fn extras(
         "source": input,
         "info": info,
         "build": build,
-        "centroid": crate::camera::centroid(tubes),
+        "centroid": d.centroid,
     });
-    let outline = Fit::outline(tubes.points())
-        .into_iter()
-        .map(|(c, r)| Sphere::new(Vec3::new(c[0] as f32, c[1] as f32, c[2] as f32), r as f32))
-        .collect();
     SceneExtras {
         meta: serde_json::to_vec(&meta).expect("JSON of plain values"),
-        outline,
+        outline: d.outline.clone(),
     }
+}
+
+/// The memory of the `f32` scene of a mapped file before the build, as
+/// `gtubes_scene::Scene::memory_unbuilt` gives it for the file as loaded (a `.gtubes` has no
+/// opacities or material ids): what `--layout auto` decides by.
+pub fn mapped_unbuilt(m: &MappedNative) -> gtubes_scene::MemoryReport {
+    let n = m.points();
+    gtubes_scene::MemoryReport {
+        geometry: n * (std::mem::size_of::<Sphere>() + 4),
+        bvh: 0,
+        attributes: if m.colors().is_empty() { 0 } else { n * 4 },
+        links: n - m.lines(),
+    }
+}
+
+/// [`build_bucketed`] of a `.gtubes` file used in place ([`MappedNative`], opened by
+/// `crate::Request::open_mapped`): the same file, bit for bit, as [`build_bucketed`] of the
+/// request's tubes loaded from it, without the 20 B per point the loaded arrays take. The
+/// passes over the map drop the pages they have read from the process as they go
+/// ([`MappedNative::release`]), so the resident set holds the build's working memory and what
+/// it reads at the moment, not the file.
+pub fn build_mapped(
+    path: &Path,
+    input: &str,
+    m: &MappedNative,
+    opts: &gtubes_scene::SceneOptions,
+    bucket_links: usize,
+    compact: bool,
+    progress: &(dyn Fn(gtubes_scene::BuildStage, u64, u64) + Sync),
+) -> Result<gtubes_scene::BucketedBuild, RequestError> {
+    let release = || m.release();
+    let file = crate::info::describe_mapped(m);
+    let d = Described::of_arrays(m.spheres(), m.parent(), None, &release);
+    let ex = |b: &gtubes_scene::BucketedBuild| {
+        extras_of(
+            input,
+            &d,
+            Some(&file),
+            &b.memory,
+            opts,
+            b.width,
+            b.nodes,
+            Some(b.buckets),
+        )
+    };
+    let colors = match m.colors() {
+        MappedColors::None => LinkColors::Linear(&[]),
+        MappedColors::Linear(c) => LinkColors::Linear(c),
+        MappedColors::Bytes(c) => LinkColors::Bytes(c),
+    };
+    let links = LinkInput {
+        points: m.spheres(),
+        parent: m.parent(),
+        colors,
+        opacity: &[],
+        material: &[],
+        release: Some(&release),
+    };
+    let r = if compact {
+        CompactScene::build_bucketed(&links, opts, bucket_links, path, ex, progress)
+    } else {
+        Scene::build_bucketed(&links, opts, bucket_links, path, ex, progress)
+    };
+    m.release();
+    r.map_err(|e| RequestError::Invalid(e.to_string()))
 }
 
 /// A `.gtscene` opened with its header and metadata read, its arrays not yet touched: a
@@ -276,5 +393,72 @@ impl Prebuilt {
     /// The bounds of the scene (the tubes' bounds, radii included).
     pub fn bounds(&self) -> Aabb {
         self.scene.bounds()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The mapped build (`build_mapped`, the `.gtubes` used in place) writes the file the
+    /// loaded build writes (`build_bucketed` of the loaded tubes, with the loaded file's
+    /// description), byte for byte, in both layouts, on test scenes with colours, attributes
+    /// and SWC types, and with predecessors that come after their points (the cycle walk).
+    #[test]
+    fn mapped_build_writes_the_loaded_build_bit_for_bit() {
+        let d = std::env::temp_dir().join(format!("gtubes-mapped-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let trk = gtubes_formats::load(&root.join("tests/data/trk/nibabel_complex.trk")).unwrap();
+        let (neuron, types) = gtubes_gen::demo_neuron_typed(3);
+        let n = neuron.len();
+        let colored = neuron
+            .clone()
+            .with_colors((0..n).map(|i| [(i % 7) as f32 / 7.0, 0.5, 0.2]).collect())
+            .unwrap();
+        let mut typed = gtubes_formats::Loaded::from_tubes(colored);
+        typed.point_type = types;
+        // A chain whose predecessors follow their points.
+        let m = 500;
+        let pts = (0..m)
+            .map(|i| Sphere::new(Vec3::new(i as f32, (i % 5) as f32, 0.0), 0.3))
+            .collect();
+        let parent: Vec<i64> = (0..m as i64)
+            .map(|i| if i + 1 < m as i64 { i + 1 } else { -1 })
+            .collect();
+        let backwards = gtubes_formats::Loaded::from_tubes(TubeSet::new(pts, &parent).unwrap());
+        let opts = gtubes_scene::SceneOptions::default();
+        let none = |_: gtubes_scene::BuildStage, _: u64, _: u64| {};
+        for (k, l) in [trk, typed, backwards].into_iter().enumerate() {
+            let src = d.join(format!("s{k}.gtubes"));
+            gtubes_formats::save(&src, &l).unwrap();
+            let input = src.to_str().unwrap();
+            let loaded = gtubes_formats::load(&src).unwrap();
+            let file = crate::info::describe(&loaded);
+            let req = crate::Request::for_input(input);
+            let mapped = req.open_mapped(&crate::Quiet).unwrap().expect("mapped");
+            for compact in [false, true] {
+                let (a, b) = (d.join("a.gtscene"), d.join("b.gtscene"));
+                let ba = build_bucketed(
+                    &a,
+                    input,
+                    &loaded.tubes,
+                    Some(&file),
+                    &opts,
+                    64,
+                    compact,
+                    &none,
+                )
+                .unwrap();
+                let bb = build_mapped(&b, input, &mapped, &opts, 64, compact, &none).unwrap();
+                assert!(k == 2 || ba.buckets > 5, "{} buckets", ba.buckets);
+                assert_eq!(ba.buckets, bb.buckets);
+                let (fa, fb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+                assert!(fa == fb, "scene {k} compact {compact}: the files differ");
+                let p = open(&b).unwrap();
+                assert_eq!(p.info["points"], json!(loaded.tubes.len()));
+            }
+        }
+        let _ = std::fs::remove_dir_all(&d);
     }
 }

@@ -61,20 +61,71 @@ use crate::file::{
 };
 use crate::{encode_srgb, MemoryReport, Scene, SceneOptions};
 
+/// The per-point colours of a [`LinkInput`], as its source holds them.
+#[derive(Clone, Copy, Debug)]
+pub enum LinkColors<'a> {
+    /// Linear RGB per point, or empty.
+    Linear(&'a [[f32; 3]]),
+    /// `u8` RGBA per point (a `.gtubes` file's `|u1 x 4` colours, mapped): each channel over
+    /// 255, alpha ignored, as the loader converts them.
+    Bytes(&'a [[u8; 4]]),
+}
+
+impl LinkColors<'_> {
+    /// Colours given: 0 or one per point.
+    pub fn len(&self) -> usize {
+        match self {
+            LinkColors::Linear(c) => c.len(),
+            LinkColors::Bytes(c) => c.len(),
+        }
+    }
+
+    /// True when there are none.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The sRGB8 encoding of colour `i`.
+    fn srgb(&self, i: usize) -> [u8; 4] {
+        match self {
+            LinkColors::Linear(c) => encode_srgb(c[i]),
+            LinkColors::Bytes(c) => {
+                let f = |v: u8| v as f32 / 255.0;
+                encode_srgb([f(c[i][0]), f(c[i][1]), f(c[i][2])])
+            }
+        }
+    }
+}
+
 /// The arrays of a tube set, borrowed: a [`TubeSet`]'s or those of a mapped file.
 /// `colors`, `opacity` and `material` are empty or one entry per point.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy)]
 pub struct LinkInput<'a> {
     /// Sphere of each point.
     pub points: &'a [Sphere],
     /// Predecessor of each point or [`NO_PARENT`].
     pub parent: &'a [u32],
-    /// Linear RGB per point, or empty.
-    pub colors: &'a [[f32; 3]],
+    /// Colour per point, or empty.
+    pub colors: LinkColors<'a>,
     /// Opacity in `[0, 1]` per point, or empty.
     pub opacity: &'a [f32],
     /// Material id per point, or empty.
     pub material: &'a [u16],
+    /// Called whenever the build has consumed a stretch of the input (after each piece of a
+    /// pass over it and after each bucket): a memory-mapped input drops the pages read so far
+    /// from the process there (`gtubes_formats::MappedNative::release`), so the resident set
+    /// holds only what the build reads now. `None` for arrays in memory.
+    pub release: Option<&'a (dyn Fn() + Sync)>,
+}
+
+impl std::fmt::Debug for LinkInput<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("LinkInput")
+            .field("points", &self.points.len())
+            .field("colors", &self.colors.len())
+            .field("release", &self.release.is_some())
+            .finish()
+    }
 }
 
 impl<'a> From<&'a TubeSet> for LinkInput<'a> {
@@ -82,9 +133,10 @@ impl<'a> From<&'a TubeSet> for LinkInput<'a> {
         LinkInput {
             points: t.points(),
             parent: t.parent(),
-            colors: t.colors(),
+            colors: LinkColors::Linear(t.colors()),
             opacity: t.opacity(),
             material: t.material(),
+            release: None,
         }
     }
 }
@@ -129,6 +181,8 @@ const GRID_BITS: u32 = 7;
 const BINS: usize = 1 << (3 * GRID_BITS);
 /// Links per parallel chunk of the passes over the input.
 const CHUNK: usize = 1 << 20;
+/// Chunks of the scan between two [`LinkInput::consumed`] calls.
+const RELEASE_CHUNKS: usize = 16;
 /// Most buckets: the bucket size is raised above `n / MAX_BUCKETS` links.
 const MAX_BUCKETS: usize = 1 << 14;
 /// Bytes of all the sort pass's buffers together.
@@ -154,6 +208,18 @@ pub(crate) struct Scanned {
 }
 
 impl LinkInput<'_> {
+    /// Tells the source that the build has consumed what it read so far ([`LinkInput::release`]).
+    pub(crate) fn consumed(&self) {
+        if let Some(r) = self.release {
+            r();
+        }
+    }
+
+    /// The sRGB8 colour of point `i` (colours given).
+    pub(crate) fn srgb(&self, i: usize) -> [u8; 4] {
+        self.colors.srgb(i)
+    }
+
     fn parent_sphere(&self, i: usize) -> Option<Sphere> {
         match self.parent[i] {
             NO_PARENT => None,
@@ -184,26 +250,32 @@ impl LinkInput<'_> {
         if n > max_points {
             return Err(format!("{n} points exceed the limit of {max_points}"));
         }
-        let (centroids, links) = (0..n.div_ceil(CHUNK))
-            .into_par_iter()
-            .map(|c| {
-                let (mut b, mut links) = (Aabb::EMPTY, 0usize);
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let p = self.parent[i];
-                    if p != NO_PARENT {
-                        if p as usize >= n {
-                            return Err(format!(
-                                "point {i}: predecessor {p} out of range ({n} points)"
-                            ));
+        let (mut centroids, mut links) = (Aabb::EMPTY, 0);
+        let chunks = n.div_ceil(CHUNK);
+        for group in (0..chunks).step_by(RELEASE_CHUNKS) {
+            let (b, l) = (group..(group + RELEASE_CHUNKS).min(chunks))
+                .into_par_iter()
+                .map(|c| {
+                    let (mut b, mut links) = (Aabb::EMPTY, 0usize);
+                    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                        let p = self.parent[i];
+                        if p != NO_PARENT {
+                            if p as usize >= n {
+                                return Err(format!(
+                                    "point {i}: predecessor {p} out of range ({n} points)"
+                                ));
+                            }
+                            links += 1;
                         }
-                        links += 1;
+                        let c = self.link_box(i).center();
+                        b = b.union(&Aabb::new(c, c));
                     }
-                    let c = self.link_box(i).center();
-                    b = b.union(&Aabb::new(c, c));
-                }
-                Ok((b, links))
-            })
-            .try_reduce(|| (Aabb::EMPTY, 0), |a, b| Ok((a.0.union(&b.0), a.1 + b.1)))?;
+                    Ok((b, links))
+                })
+                .try_reduce(|| (Aabb::EMPTY, 0), |a, b| Ok((a.0.union(&b.0), a.1 + b.1)))?;
+            self.consumed();
+            (centroids, links) = (centroids.union(&b), links + l);
+        }
         let uniform_material = self.material.first().copied().unwrap_or(0);
         let uniform = self.material.par_iter().all(|&m| m == uniform_material);
         let material_count = self
@@ -476,10 +548,7 @@ fn build(
         spheres.put(&mut out, bytes_of(&sp))?;
         drop(sp);
         if counts[2] > 0 {
-            let v: Vec<[u8; 4]> = leaf
-                .par_iter()
-                .map(|&i| encode_srgb(input.colors[i as usize]))
-                .collect();
+            let v: Vec<[u8; 4]> = leaf.par_iter().map(|&i| input.srgb(i as usize)).collect();
             colors.put(&mut out, bytes_of(&v))?;
         }
         if counts[3] > 0 {
@@ -506,6 +575,7 @@ fn build(
         bucket_root.push(node_base as u32);
         node_base += bvh.node_count();
         deepest = deepest.max(bvh.depth());
+        input.consumed();
         progress(BuildStage::Build, first[b + 1] as u64, total);
     }
     if top.depth() + deepest > Bvh::max_depth() {
@@ -531,6 +601,7 @@ fn build(
             })
             .collect();
         parent.put(&mut out, bytes_of(&p))?;
+        input.consumed();
         progress(BuildStage::Link, end as u64, total);
     }
     drop(slot_of);
@@ -672,6 +743,7 @@ pub(crate) fn plan(
             count[b as usize] += 1;
             bin_box[b as usize] = bin_box[b as usize].union(&bx);
         }
+        input.consumed();
         progress(BuildStage::Scan, total + end as u64, 3 * total);
     }
     drop(bins);
@@ -717,6 +789,7 @@ pub(crate) fn plan(
                 .into_par_iter()
                 .map(|i| bucket_of_bin[input.bin(i, &c)])
                 .collect_into_vec(&mut ids);
+            input.consumed();
             for (i, &b) in (start..end).zip(&ids) {
                 let b = b as usize;
                 buf[b].push(i as u32);

@@ -31,7 +31,7 @@ mod surfaces;
 mod traceable;
 mod with_volume;
 
-pub use bucketed::{BucketedBuild, BuildStage, LinkInput};
+pub use bucketed::{BucketedBuild, BuildStage, LinkColors, LinkInput};
 pub use compact::{CompactError, CompactScene, CompactStats, SnapReport, POINT_BLOCK};
 pub use file::{
     is_scene_file, scene_file_version, verify_scene_file, SceneExtras, SceneFileError,

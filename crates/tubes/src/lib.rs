@@ -21,8 +21,10 @@ mod stats;
 mod tests;
 mod validate;
 
-pub use stats::{LinkKind, TubeStats};
-pub use validate::TubeError;
+pub use stats::{LinkKind, TubeStats, STATS_RUN};
+pub use validate::{
+    check_acyclic, check_predecessors, check_spheres, predecessors_precede, TubeError,
+};
 
 use gtubes_math::Sphere;
 

@@ -54,29 +54,50 @@ pub struct TubeStats {
     pub radius_max: f32,
 }
 
+impl TubeStats {
+    /// The figures of the arrays of a valid set (predecessors in range), borrowed: those of a
+    /// memory-mapped file: [`TubeSet::stats`] of the set they make. `consumed` is called after
+    /// each run of [`STATS_RUN`] points (a mapped file then drops the pages it has read from
+    /// the process). Memory: 1 byte per point.
+    pub fn of(points: &[Sphere], parent: &[u32], consumed: impl FnMut()) -> TubeStats {
+        compute_arrays(points, parent, consumed)
+    }
+}
+
+/// Points per run of [`TubeStats::of`].
+pub const STATS_RUN: usize = 1 << 24;
+
 pub(crate) fn compute(set: &TubeSet) -> TubeStats {
-    let n = set.points.len();
+    compute_arrays(&set.points, &set.parent, || {})
+}
+
+fn compute_arrays(points: &[Sphere], parent: &[u32], mut consumed: impl FnMut()) -> TubeStats {
+    let n = points.len();
     let mut children = vec![0u8; n];
     let (mut cyl, mut cone, mut deg, mut roots) = (0, 0, 0, 0);
     let mut bounds = Aabb::EMPTY;
     let (mut rmin, mut rmax) = (f32::INFINITY, f32::NEG_INFINITY);
-    for (i, s) in set.points.iter().enumerate() {
+    for (i, s) in points.iter().enumerate() {
+        if i > 0 && i % STATS_RUN == 0 {
+            consumed();
+        }
         bounds = bounds.union(&Aabb::sphere(s.center, s.radius));
         rmin = rmin.min(s.radius);
         rmax = rmax.max(s.radius);
-        let p = set.parent[i];
+        let p = parent[i];
         if p == NO_PARENT {
             roots += 1;
             continue;
         }
         let c = &mut children[p as usize];
         *c = c.saturating_add(1);
-        match LinkKind::of(s, &set.points[p as usize]) {
+        match LinkKind::of(s, &points[p as usize]) {
             LinkKind::Cylinder => cyl += 1,
             LinkKind::Cone => cone += 1,
             LinkKind::Degenerate => deg += 1,
         }
     }
+    consumed();
     if n == 0 {
         (rmin, rmax) = (0.0, 0.0);
     }

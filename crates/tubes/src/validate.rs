@@ -130,10 +130,44 @@ pub(crate) fn check_sphere(point: usize, s: &Sphere) -> Result<(), TubeError> {
 /// In parallel; the error is the one a serial loop gives (the first bad point).
 fn check_points(points: &[Sphere]) -> Result<(), TubeError> {
     check_point_count(points.len() as u64)?;
+    check_spheres(points, 0)
+}
+
+/// Checks a run of spheres that starts at point `first` of a set: finite centres, finite radii
+/// `>= 0`. The error names the first bad point (`first` + its place in the run), as
+/// [`crate::TubeSet::new`] would. With [`check_predecessors`] and [`check_acyclic`] this is the
+/// validation of [`crate::TubeSet::from_indices`] for arrays a caller borrows (a memory-mapped
+/// file) and checks in pieces, so it never needs them all resident at once.
+pub fn check_spheres(points: &[Sphere], first: usize) -> Result<(), TubeError> {
     match first_in_pieces(points, |_, s| check_sphere(0, s).is_err()) {
-        Some(i) => check_sphere(i, &points[i]),
+        Some(i) => check_sphere(first + i, &points[i]),
         None => Ok(()),
     }
+}
+
+/// Checks a run of predecessors that starts at point `first` of a set of `points` points: each
+/// [`NO_PARENT`] or below `points`. The error names the first point out of range.
+pub fn check_predecessors(parent: &[u32], first: usize, points: usize) -> Result<(), TubeError> {
+    match first_in_pieces(parent, |_, &p| p != NO_PARENT && p as usize >= points) {
+        Some(i) => Err(TubeError::ParentOutOfRange {
+            point: first + i,
+            parent: i64::from(parent[i]),
+            points,
+        }),
+        None => Ok(()),
+    }
+}
+
+/// True when every predecessor of a run that starts at point `first` comes before its point
+/// (as in every writer's and generator's output): a set whose runs all pass has no cycle.
+pub fn predecessors_precede(parent: &[u32], first: usize) -> bool {
+    first_in_pieces(parent, |i, &p| p != NO_PARENT && (p as usize) >= first + i).is_none()
+}
+
+/// Checks that the predecessors (all in range) form no cycle: one byte of state per point,
+/// each chain walked once.
+pub fn check_acyclic(parent: &[u32]) -> Result<(), TubeError> {
+    find_cycle(parent).map_or(Ok(()), |point| Err(TubeError::Cycle { point }))
 }
 
 /// Points per piece of the parallel scans: large enough that the per-piece bookkeeping of the
@@ -191,14 +225,8 @@ pub(crate) fn validate_indices(points: &[Sphere], parent: &[u32]) -> Result<(), 
         });
     }
     check_points(points)?;
-    if let Some(i) = first_in_pieces(parent, |_, &p| p != NO_PARENT && p as usize >= n) {
-        return Err(TubeError::ParentOutOfRange {
-            point: i,
-            parent: i64::from(parent[i]),
-            points: n,
-        });
-    }
-    find_cycle(parent).map_or(Ok(()), |point| Err(TubeError::Cycle { point }))
+    check_predecessors(parent, 0, n)?;
+    check_acyclic(parent)
 }
 
 /// Returns a point on a cycle, if any. Each point has one predecessor, so the graph is a
@@ -208,8 +236,7 @@ fn find_cycle(parent: &[u32]) -> Option<usize> {
     // Fast path: when every predecessor precedes its point (as in every writer's and
     // generator's output), following predecessors always decreases the index, so there is no
     // cycle; one streaming pass, no state array.
-    let sorted = first_in_pieces(parent, |i, &p| p != NO_PARENT && (p as usize) >= i).is_none();
-    if sorted {
+    if predecessors_precede(parent, 0) {
         return None;
     }
     const NEW: u8 = 0;

@@ -23,10 +23,12 @@
 //! above disk and page-cache speed (measured in the crate README).
 
 pub(crate) mod map;
+pub(crate) mod mapped;
 pub(crate) mod read;
 pub(crate) mod stream;
 pub(crate) mod write;
 
+pub use mapped::{MappedAttribute, MappedColors, MappedNative};
 pub use read::{parse_native, reseal_native};
 pub use stream::{NativeStream, StreamLayout, StreamPiece};
 

@@ -30,16 +30,16 @@ use crate::error::tube_point;
 use crate::{Attribute, ErrorKind, FormatError, Loaded, Location, Per};
 
 /// One validated TOC entry: its array lies inside the file.
-struct Entry {
-    name: String,
+pub(crate) struct Entry {
+    pub(crate) name: String,
     /// Byte offset of the entry in the file (for error locations).
-    at: u64,
-    dtype: Dtype,
-    components: u64,
-    offset: u64,
-    len: u64,
-    per: Per,
-    crc: u32,
+    pub(crate) at: u64,
+    pub(crate) dtype: Dtype,
+    pub(crate) components: u64,
+    pub(crate) offset: u64,
+    pub(crate) len: u64,
+    pub(crate) per: Per,
+    pub(crate) crc: u32,
 }
 
 fn u16_at(b: &[u8], at: usize) -> u16 {
@@ -52,8 +52,143 @@ fn u64_at(b: &[u8], at: usize) -> u64 {
     u64::from_le_bytes(arr(b, at))
 }
 
+/// The checked structure of a `.gtubes` file (steps 1 to 3 and the header's checksum): its
+/// entries, which of them are the arrays this reader knows, the warnings about the others.
+pub(crate) struct Layout {
+    pub(crate) entries: Vec<Entry>,
+    pub(crate) spheres: usize,
+    pub(crate) parent: usize,
+    pub(crate) point_type: Option<usize>,
+    pub(crate) line_array: Option<usize>,
+    pub(crate) colors: Option<usize>,
+    pub(crate) warnings: Vec<String>,
+    /// The header's line count.
+    pub(crate) lines: u64,
+    pub(crate) flags: u32,
+}
+
+impl Layout {
+    /// The attribute entries, in TOC order, with their names and what they are per.
+    pub(crate) fn attributes(&self) -> impl Iterator<Item = (&Entry, &str, Per)> {
+        self.entries
+            .iter()
+            .filter_map(|e| attribute_name(&e.name).map(|(a, per)| (e, a, per)))
+    }
+}
+
+/// The bytes of array `e`, its CRC-32 checked.
+pub(crate) fn checked<'b>(name: &str, bytes: &'b [u8], e: &Entry) -> Result<&'b [u8], FormatError> {
+    let d = &bytes[e.offset as usize..(e.offset + e.len) as usize];
+    let computed = gtubes_math::crc32(d);
+    if computed != e.crc {
+        return Err(crc_error(name, e, computed));
+    }
+    Ok(d)
+}
+
+/// The error of array `e` whose bytes have CRC-32 `computed`.
+pub(crate) fn crc_error(name: &str, e: &Entry, computed: u32) -> FormatError {
+    let kind = ErrorKind::Checksum {
+        what: format!(
+            "array `{}` (bytes {}..{})",
+            e.name,
+            e.offset,
+            e.offset + e.len
+        ),
+        stored: e.crc,
+        computed,
+    };
+    FormatError::new(name, Location::Offset(e.offset), kind)
+}
+
+/// The error of a header whose line count is not the number of roots.
+pub(crate) fn lines_error(name: &str, lines: u64, roots: usize) -> FormatError {
+    let msg = format!("the header gives {lines} lines but the points have {roots} roots");
+    FormatError::new(
+        name,
+        Location::Offset(hdr::LINES as u64),
+        ErrorKind::BadHeader(msg),
+    )
+}
+
+/// The error of a `lines` array that is not the list of roots.
+pub(crate) fn line_array_error(name: &str, e: &Entry) -> FormatError {
+    let msg = "array `lines` is not the list of roots (points whose parent is 0xFFFFFFFF) in \
+               increasing order"
+        .to_string();
+    FormatError::new(name, Location::Offset(e.offset), ErrorKind::BadHeader(msg))
+}
+
 /// Parses a `.gtubes` file held in memory (or memory-mapped). `name` is used only in errors.
 pub fn parse_native(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
+    let l = layout(name, bytes)?;
+    let data = |e: &Entry| checked(name, bytes, e);
+    let e = &l.entries;
+
+    // 5. Bulk conversion and validation.
+    // The arrays are the values (little-endian `f32` x 4, `u32` with 0xFFFFFFFF for no
+    // predecessor): copied in parallel, validated in parallel (`TubeSet::from_indices`).
+    let spheres: Vec<Sphere> = copy_le(data(&e[l.spheres])?);
+    let parent: Vec<u32> = copy_le(data(&e[l.parent])?);
+    let tube_err = |e| {
+        let loc = tube_point(&e).map_or(Location::None, Location::Point);
+        FormatError::new(name, loc, ErrorKind::Tube(e))
+    };
+    let mut tubes = TubeSet::from_indices(spheres, parent).map_err(tube_err)?;
+    if let Some(k) = l.colors {
+        let (c, d) = (&e[k], data(&e[k])?);
+        let c: Vec<[f32; 3]> = if c.dtype == Dtype::U8 {
+            let f = |v: u8| v as f32 / 255.0;
+            d.chunks_exact(4)
+                .map(|c| [f(c[0]), f(c[1]), f(c[2])])
+                .collect()
+        } else {
+            let f = |c: &[u8], k: usize| f32::from_le_bytes(arr(c, k));
+            d.chunks_exact(12)
+                .map(|c| [f(c, 0), f(c, 4), f(c, 8)])
+                .collect()
+        };
+        tubes = tubes.with_colors(c).map_err(tube_err)?;
+    }
+    let point_type = match l.point_type {
+        Some(k) => data(&e[k])?
+            .chunks_exact(4)
+            .map(|c| i32::from_le_bytes(arr(c, 0)))
+            .collect(),
+        None => Vec::new(),
+    };
+    let mut loaded = Loaded::plain(tubes, point_type, l.warnings.clone());
+    loaded.radius_is_default = l.flags & FLAG_RADIUS_IS_DEFAULT != 0;
+    if loaded.lines.len() as u64 != l.lines {
+        return Err(lines_error(name, l.lines, loaded.lines.len()));
+    }
+    if let Some(k) = l.line_array {
+        let d = data(&e[k])?;
+        let same = d
+            .chunks_exact(4)
+            .zip(&loaded.lines)
+            .all(|(c, &r)| u32::from_le_bytes(arr(c, 0)) == r);
+        if !same {
+            return Err(line_array_error(name, &e[k]));
+        }
+    }
+    for (e, attr, per) in l.attributes() {
+        let values = data(e)?
+            .chunks_exact(4)
+            .map(|c| f32::from_le_bytes(arr(c, 0)))
+            .collect();
+        loaded.attributes.push(Attribute {
+            name: attr.to_string(),
+            per,
+            components: e.components as usize,
+            values,
+        });
+    }
+    Ok(loaded)
+}
+
+/// Steps 1 to 3 of the module docs and the header's checksum.
+pub(crate) fn layout(name: &str, bytes: &[u8]) -> Result<Layout, FormatError> {
     let at = |o: usize| Location::Offset(o as u64);
     let bad = |loc: u64, msg: String| {
         FormatError::new(name, Location::Offset(loc), ErrorKind::BadHeader(msg))
@@ -151,7 +286,7 @@ pub fn parse_native(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
             return Err(bad(w[1].at, msg));
         }
     }
-    let find = |n: &str| entries.iter().find(|e| e.name == n);
+    let find = |n: &str| entries.iter().position(|e| e.name == n);
     let shape = |e: &Entry, dtypes: &[Dtype], components: &[u64], per: Per| {
         let ok = dtypes.contains(&e.dtype) && components.contains(&e.components);
         if ok && e.per == per {
@@ -176,20 +311,20 @@ pub fn parse_native(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
     let need =
         |n: &str| find(n).ok_or_else(|| bad(hdr::TOC_COUNT as u64, format!("no `{n}` array")));
     let spheres = need(SPHERES)?;
-    shape(spheres, &[Dtype::F32], &[4], Per::Point)?;
+    shape(&entries[spheres], &[Dtype::F32], &[4], Per::Point)?;
     let parent = need(PARENT)?;
-    shape(parent, &[Dtype::U32], &[1], Per::Point)?;
+    shape(&entries[parent], &[Dtype::U32], &[1], Per::Point)?;
     let point_type = find(POINT_TYPE);
-    if let Some(e) = point_type {
-        shape(e, &[Dtype::I32], &[1], Per::Point)?;
+    if let Some(k) = point_type {
+        shape(&entries[k], &[Dtype::I32], &[1], Per::Point)?;
     }
     let line_array = find(LINES);
-    if let Some(e) = line_array {
-        shape(e, &[Dtype::U32], &[1], Per::Line)?;
+    if let Some(k) = line_array {
+        shape(&entries[k], &[Dtype::U32], &[1], Per::Line)?;
     }
     let colors = find(COLORS);
-    if let Some(e) = colors {
-        shape(e, &[Dtype::F32, Dtype::U8], &[3, 4], Per::Point)?;
+    if let Some(k) = colors {
+        shape(&entries[k], &[Dtype::F32, Dtype::U8], &[3, 4], Per::Point)?;
     }
     let mut warnings = Vec::new();
     for e in &entries {
@@ -220,95 +355,17 @@ pub fn parse_native(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
         };
         return Err(FormatError::new(name, at(hdr::CRC), kind));
     }
-    let data = |e: &Entry| -> Result<&[u8], FormatError> {
-        let d = &bytes[e.offset as usize..(e.offset + e.len) as usize];
-        let computed = gtubes_math::crc32(d);
-        if computed != e.crc {
-            let kind = ErrorKind::Checksum {
-                what: format!(
-                    "array `{}` (bytes {}..{})",
-                    e.name,
-                    e.offset,
-                    e.offset + e.len
-                ),
-                stored: e.crc,
-                computed,
-            };
-            return Err(FormatError::new(name, Location::Offset(e.offset), kind));
-        }
-        Ok(d)
-    };
-
-    // 5. Bulk conversion and validation.
-    // The arrays are the values (little-endian `f32` x 4, `u32` with 0xFFFFFFFF for no
-    // predecessor): copied in parallel, validated in parallel (`TubeSet::from_indices`).
-    let spheres: Vec<Sphere> = copy_le(data(spheres)?);
-    let parent: Vec<u32> = copy_le(data(parent)?);
-    let tube_err = |e| {
-        let loc = tube_point(&e).map_or(Location::None, Location::Point);
-        FormatError::new(name, loc, ErrorKind::Tube(e))
-    };
-    let mut tubes = TubeSet::from_indices(spheres, parent).map_err(tube_err)?;
-    if let Some(e) = colors {
-        let d = data(e)?;
-        let c: Vec<[f32; 3]> = if e.dtype == Dtype::U8 {
-            let f = |v: u8| v as f32 / 255.0;
-            d.chunks_exact(4)
-                .map(|c| [f(c[0]), f(c[1]), f(c[2])])
-                .collect()
-        } else {
-            let f = |c: &[u8], k: usize| f32::from_le_bytes(arr(c, k));
-            d.chunks_exact(12)
-                .map(|c| [f(c, 0), f(c, 4), f(c, 8)])
-                .collect()
-        };
-        tubes = tubes.with_colors(c).map_err(tube_err)?;
-    }
-    let point_type = match point_type {
-        Some(e) => data(e)?
-            .chunks_exact(4)
-            .map(|c| i32::from_le_bytes(arr(c, 0)))
-            .collect(),
-        None => Vec::new(),
-    };
-    let flags = u32_at(bytes, hdr::FLAGS);
-    let mut loaded = Loaded::plain(tubes, point_type, warnings);
-    loaded.radius_is_default = flags & FLAG_RADIUS_IS_DEFAULT != 0;
-    if loaded.lines.len() as u64 != lines {
-        let msg = format!(
-            "the header gives {lines} lines but the points have {} roots",
-            loaded.lines.len()
-        );
-        return Err(bad(hdr::LINES as u64, msg));
-    }
-    if let Some(e) = line_array {
-        let d = data(e)?;
-        let same = d
-            .chunks_exact(4)
-            .zip(&loaded.lines)
-            .all(|(c, &r)| u32::from_le_bytes(arr(c, 0)) == r);
-        if !same {
-            let msg = "array `lines` is not the list of roots (points whose parent is \
-                       0xFFFFFFFF) in increasing order"
-                .to_string();
-            return Err(bad(e.offset, msg));
-        }
-    }
-    for e in &entries {
-        if let Some((attr, _)) = attribute_name(&e.name) {
-            let values = data(e)?
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(arr(c, 0)))
-                .collect();
-            loaded.attributes.push(Attribute {
-                name: attr.to_string(),
-                per: e.per,
-                components: e.components as usize,
-                values,
-            });
-        }
-    }
-    Ok(loaded)
+    Ok(Layout {
+        entries,
+        spheres,
+        parent,
+        point_type,
+        line_array,
+        colors,
+        warnings,
+        lines,
+        flags: u32_at(bytes, hdr::FLAGS),
+    })
 }
 
 /// The attribute name and what it is per, for `point/NAME` and `line/NAME`.

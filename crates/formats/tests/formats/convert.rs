@@ -475,3 +475,164 @@ fn load_dispatches_gtubes_by_magic_and_extension() {
         "{e}"
     );
 }
+
+/// A `.gtubes` file used in place (`MappedNative`, what `gtubes build` reads a billion links
+/// with) gives the loader's arrays, borrowed from the map, and every damage the loader refuses
+/// (truncation, a bad checksum, a broken header or TOC field, NaN, a negative radius, a
+/// predecessor out of range, a cycle, a NaN colour, a wrong `lines` array) is the same error,
+/// word for word, with the same byte offset or point.
+#[test]
+fn mapped_native_files_check_as_the_loader_does() {
+    use gtubes_formats::{MappedColors, MappedNative};
+    let dir = out_dir("mapped_native");
+    let good = sample("mapped_native_files_check_as_the_loader_does");
+    let colored = {
+        let l = load(&repo_root().join("tests/data/trk/nibabel_complex.trk")).unwrap();
+        let n = l.tubes.len();
+        let c = (0..n).map(|i| [i as f32 / n as f32, 0.5, 0.25]).collect();
+        let l = Loaded {
+            tubes: l.tubes.clone().with_colors(c).unwrap(),
+            ..l
+        };
+        let p = dir.join("colored.gtubes");
+        save(&p, &l).unwrap();
+        std::fs::read(p).unwrap()
+    };
+    let path = dir.join("m.gtubes");
+    for bytes in [&good, &colored] {
+        std::fs::write(&path, bytes).unwrap();
+        let l = load(&path).unwrap();
+        let m = MappedNative::open(&path).unwrap().expect("a .gtubes maps");
+        assert_eq!(m.spheres(), l.tubes.points());
+        assert_eq!(m.parent(), l.tubes.parent());
+        assert_eq!(m.point_type(), &l.point_type[..]);
+        assert_eq!(m.lines(), l.lines.len());
+        assert_eq!(m.radius_is_default(), l.radius_is_default);
+        assert_eq!(m.warnings(), &l.warnings[..]);
+        let c = m.colors();
+        assert_eq!(c.len(), l.tubes.colors().len());
+        assert!((0..c.len()).all(|i| c.get(i) == l.tubes.colors()[i]));
+        assert!(bytes == &good || matches!(c, MappedColors::Linear(_)));
+        let attrs = m.attributes();
+        assert_eq!(attrs.len(), l.attributes.len());
+        assert!(!attrs.is_empty());
+        for (a, b) in attrs.iter().zip(&l.attributes) {
+            assert_eq!(
+                (a.name, a.per, a.components),
+                (&b.name[..], b.per, b.components)
+            );
+            assert_eq!(a.values, &b.values[..]);
+        }
+    }
+    let plain = dir.join("plain.swc");
+    std::fs::write(&plain, "1 1 0 0 0 1 -1\n").unwrap();
+    assert!(MappedNative::open(&plain).unwrap().is_none());
+
+    let off = |b: &[u8], e: usize| {
+        u64::from_le_bytes(b[64 + 128 * e + 96..][..8].try_into().unwrap()) as usize
+    };
+    let (sph, par) = (off(&good, 0), off(&good, 1));
+    let n = u64::from_le_bytes(good[24..32].try_into().unwrap()) as u32;
+    let mut damaged: Vec<(Vec<u8>, bool, &str)> = Vec::new();
+    let mut case = |base: &[u8], f: &dyn Fn(&mut Vec<u8>), reseal: bool, want: &'static str| {
+        let mut b = base.to_vec();
+        f(&mut b);
+        damaged.push((b, reseal, want));
+    };
+    case(&good, &|b| b.truncate(b.len() - 100), false, "truncated");
+    case(&good, &|b| b.truncate(40), false, "truncated");
+    case(&good, &|b| b[sph + 5] ^= 0x10, false, "array `spheres`");
+    case(&good, &|b| b[par + 4] ^= 0x01, false, "array `parent`");
+    case(
+        &good,
+        &|b| b[64 + 120] ^= 1,
+        false,
+        "header and table of contents",
+    );
+    case(
+        &good,
+        &|b| {
+            let l = b.len();
+            b[l - 1] ^= 0x40
+        },
+        false,
+        "damaged",
+    );
+    case(
+        &good,
+        &|b| put(b, sph + 3 * 16 + 4, &f32::NAN.to_le_bytes()),
+        true,
+        "position is NaN",
+    );
+    case(
+        &good,
+        &|b| put(b, sph + 2 * 16 + 12, &(-1.0f32).to_le_bytes()),
+        true,
+        "negative radius",
+    );
+    case(
+        &good,
+        &|b| put(b, par + 4 * 7, &(n + 5).to_le_bytes()),
+        true,
+        "out of range",
+    );
+    case(&good, &|b| put(b, par, &0u32.to_le_bytes()), true, "cycle");
+    case(
+        &good,
+        &|b| {
+            put(b, par + 4, &2u32.to_le_bytes());
+            put(b, par + 8, &1u32.to_le_bytes())
+        },
+        true,
+        "cycle",
+    );
+    case(
+        &good,
+        &|b| put(b, 64 + 96, &1u64.to_le_bytes()),
+        true,
+        "not a multiple of 64",
+    );
+    case(
+        &good,
+        &|b| put(b, 32, &7u64.to_le_bytes()),
+        true,
+        "header gives 7 lines",
+    );
+    let find = |b: &[u8], name: &[u8]| {
+        (0..u32::from_le_bytes(b[48..52].try_into().unwrap()) as usize)
+            .find(|&e| b[64 + 128 * e..].starts_with(name))
+            .map(|e| off(b, e))
+            .expect("the array")
+    };
+    let lines = find(&good, b"lines\0");
+    case(
+        &good,
+        &|b| put(b, lines, &1u32.to_le_bytes()),
+        true,
+        "array `lines` is not the list of roots",
+    );
+    let col = find(&colored, b"colors\0");
+    case(
+        &colored,
+        &|b| put(b, col + 12 * 5 + 4, &f32::INFINITY.to_le_bytes()),
+        true,
+        "colour is NaN or infinite",
+    );
+    for (k, (mut b, reseal, msg)) in damaged.into_iter().enumerate() {
+        if reseal {
+            reseal_native(&mut b);
+        }
+        std::fs::write(&path, &b).unwrap();
+        let want = load(&path).expect_err("damaged file loaded").to_string();
+        let got = match MappedNative::open(&path) {
+            Err(e) => e.to_string(),
+            Ok(m) => panic!(
+                "case {k}: mapped open accepted it ({} points)",
+                m.unwrap().points()
+            ),
+        };
+        assert_eq!(got, want, "case {k}");
+        assert!(want.contains(msg), "case {k}: want {msg:?}: {want}");
+        assert!(want.starts_with(&path.display().to_string()), "{want}");
+    }
+}

@@ -44,7 +44,7 @@ use super::{
 };
 use crate::bucketed::{plan, BucketedBuild, BuildStage, LinkInput, Plan, Running};
 use crate::file::{bytes_of, err, SceneExtras, SceneFileError};
-use crate::{encode_srgb, MemoryReport, SceneOptions};
+use crate::{MemoryReport, SceneOptions};
 
 impl CompactScene {
     /// Builds the compact scene of `input` bucket by bucket (at most `bucket_links` links a
@@ -66,6 +66,9 @@ impl CompactScene {
         build(input, opts, bucket_links, path, extras, progress, None)
     }
 }
+
+/// Points of the pass for the grid's ulp between two [`LinkInput::consumed`] calls.
+const RELEASE_POINTS: usize = 1 << 24;
 
 /// A node of the top region: a node of the top tree, or a bucket's root.
 #[derive(Clone, Copy)]
@@ -111,9 +114,16 @@ pub(crate) fn build(
     )?;
     let largest = input
         .points
-        .par_iter()
-        .map(|s| s.center.abs().max_element() + s.radius)
-        .reduce(|| 0.0, f32::max);
+        .chunks(RELEASE_POINTS)
+        .map(|c| {
+            let m = c
+                .par_iter()
+                .map(|s| s.center.abs().max_element() + s.radius)
+                .reduce(|| 0.0, f32::max);
+            input.consumed();
+            m
+        })
+        .fold(0.0, f32::max);
     let ulp = points::step_for(largest);
 
     // 2. The buckets' trees, their topology kept, their slot order in the spill.
@@ -160,6 +170,7 @@ pub(crate) fn build(
         }
         deepest = deepest.max(topo.depth);
         kids.push(topo.kids);
+        input.consumed();
         progress(BuildStage::Build, first[b + 1] as u64, total);
     }
     if !carry.is_empty() {
@@ -344,10 +355,7 @@ pub(crate) fn build(
         blocks_out.clear();
         q_out.clear();
         if counts[cfile::COLORS] > 0 {
-            let v: Vec<[u8; 4]> = leaf
-                .par_iter()
-                .map(|&i| encode_srgb(input.colors[i as usize]))
-                .collect();
+            let v: Vec<[u8; 4]> = leaf.par_iter().map(|&i| input.srgb(i as usize)).collect();
             colors.put(&mut out, bytes_of(&v))?;
         }
         if counts[cfile::ALPHA] > 0 {
@@ -364,6 +372,7 @@ pub(crate) fn build(
                 .collect();
             material.put(&mut out, bytes_of(&v))?;
         }
+        input.consumed();
         progress(BuildStage::Link, first[b + 1] as u64, total);
     }
     if !pend.is_empty() {
