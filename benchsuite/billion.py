@@ -11,8 +11,8 @@
    8M links, `--bucket-links` forces it);
 3. `gtubes bench DIR/assembly.gtscene` at 2400x600 and 1024x1024 with the ray caster and scivis.
 
-A disk-space check comes first (the .gtubes, the scene and the build's spill: ~41 B per link
-compact, ~60 B f32; at 1e9 compact ~41 GB). Each step's wall time, CPU seconds and peak RSS
+A disk-space check comes first (the .gtubes, the scene and the build's spill: ~42 B per link
+compact, ~62 B f32; at 1e9 compact ~44 GB with the margin). Each step's wall time, CPU seconds and peak RSS
 come from the kernel (wait4), its peak anonymous and file-backed RSS from /proc/PID/status
 sampled every 50 ms (the build maps its .gtubes input: the pages it has read are file-backed,
 reclaimable, and dropped from the process as the build goes). `--no-bench` stops after the
@@ -71,11 +71,11 @@ def timed(cmd):
 
 
 def disk_needed(links, layout):
-    """Bytes the run needs on its disk at its peak (the build): the .gtubes (20 B per point,
-    points ~ links), the scene (compact ~15 B per link, f32 ~34) and the spill (4 B per point),
-    with 5% to spare."""
-    scene = 15 if layout == "compact" else 34
-    return int(links * (20 + scene + 4) * 1.05)
+    """Bytes the run needs on its disk at its peak (the build): the .gtubes (24 B per point:
+    spheres, parents and SWC types; points ~ links), the scene (compact ~14.1 B per link, f32
+    ~34) and the spill (4 B per point), with 5% to spare: ~44 GB for 1e9 links compact."""
+    scene = 14.1 if layout == "compact" else 34
+    return int(links * (24 + scene + 4) * 1.05)
 
 
 def base_links(base):

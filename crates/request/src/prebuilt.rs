@@ -451,7 +451,7 @@ mod tests {
                 )
                 .unwrap();
                 let bb = build_mapped(&b, input, &mapped, &opts, 64, compact, &none).unwrap();
-                assert!(k == 2 || ba.buckets > 5, "{} buckets", ba.buckets);
+                assert!(k != 1 || ba.buckets > 5, "{} buckets", ba.buckets);
                 assert_eq!(ba.buckets, bb.buckets);
                 let (fa, fb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
                 assert!(fa == fb, "scene {k} compact {compact}: the files differ");
