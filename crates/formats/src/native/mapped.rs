@@ -96,7 +96,9 @@ pub struct MappedNative {
 /// pattern a value) with no padding; `None` when misaligned or not a whole number of `T`.
 fn cast<T>(bytes: &[u8]) -> Option<&[T]> {
     let size = std::mem::size_of::<T>();
-    if bytes.len() % size != 0 || (bytes.as_ptr() as usize) % std::mem::align_of::<T>() != 0 {
+    if !bytes.len().is_multiple_of(size)
+        || !(bytes.as_ptr() as usize).is_multiple_of(std::mem::align_of::<T>())
+    {
         return None;
     }
     // SAFETY: aligned, in bounds, and every bit pattern of the bytes is a valid `T` (only
@@ -196,7 +198,7 @@ impl MappedNative {
         for (k, piece) in all.chunks(per).enumerate() {
             let r = f(k * per, piece);
             let start = e.offset as usize + k * per * size;
-            self.release_range(start, start + piece.len() * size);
+            self.release_range(start, start + std::mem::size_of_val(piece));
             r?;
         }
         Ok(())
