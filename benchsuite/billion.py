@@ -24,6 +24,18 @@ frame CPU seconds and Mrays per CPU second, the layout's bytes per link and grid
 (compact) or ~34 B (f32) per link: the f32 scene of a billion links does not fit this
 machine's 24 GiB, the compact layout is for that).
 """
+# Expected at 1e9 links (compact), extrapolated linearly from the 1e8 run (docs/scene-format.md,
+# "The bucketed build": assemble 14 s / 98 MB; build 148 CPU s, 1.63 GB peak RSS, 1.33 GB
+# anonymous, on this 2-core machine shared with three builds):
+#   disk      ~42 GB at the build's peak (.gtubes 24 GB, scene 14.1 GB, spill 4 GB);
+#   assemble  ~140 s, under 100 MB RSS (streamed);
+#   build     ~1500 CPU s (~13 min of 2 free cores) plus the reads of the input: about ten
+#             passes over the 24 GB .gtubes (checks, description, scan, histogram, sort, the
+#             buckets' gathers, the encode) that no longer fit the page cache beside the
+#             build, so at the disk's speed (~4 min at 1 GB/s, ~20 min at 200 MB/s);
+#   memory    anonymous ~9 GB (4 B per point for the slots, ~4 B per link of topologies, one
+#             bucket's build), file-backed at most one piece or bucket of the input;
+#   bench     the 14 GB compact scene mapped, read lazily.
 import argparse, json, math, os, shutil, subprocess, sys, tempfile, time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
