@@ -16,7 +16,7 @@
 
 use gtubes_bvh::PACKET;
 use gtubes_geom::{intersect_link, intersect_links4, occludes_links4, Surface};
-use gtubes_math::{Ray, Sphere};
+use gtubes_math::{Ray, Sphere, Vec3};
 use gtubes_tubes::NO_PARENT;
 
 use crate::Scene;
@@ -129,6 +129,129 @@ pub(crate) fn occluded(s: &Scene, ray: &Ray, t_min: f32, t_max: f32) -> bool {
             occludes_links4(o, d, a, &b, has_b, valid, t_min, t_far)
         })
     })
+}
+
+/// [`occluded`] for a ray leaving the piece `(slot, surface)` outward, hits on that piece not
+/// counted: the lane of the link `slot` is masked out of its group and the link's other
+/// surfaces are tested on their own ([`other_piece_hit`]).
+#[inline]
+pub(crate) fn occluded_leaving(
+    s: &Scene,
+    ray: &Ray,
+    t_max: f32,
+    slot: u32,
+    surface: Surface,
+) -> bool {
+    let (o, d) = (ray.origin, ray.dir);
+    s.bvh.any(ray, 0.0, t_max, |first, count, t_far| {
+        let mut pad = [Sphere::default(); 4];
+        (0..count).step_by(4).any(|k| {
+            let g = first + k;
+            let n = (count - k).min(4);
+            let group = gather(s, g, n, &mut pad);
+            group_occludes_leaving(o, d, group, g, n, slot, surface, t_far)
+        })
+    })
+}
+
+/// [`occluded_leaving`] for the rays `lanes` of a packet (bit `i` for `rays[i]`, with its own
+/// `t_max[i]` and piece `from[i]`), through the packet traversal: a ray that finds an occluder
+/// has its `t_max` set to −∞, which ends its part of the walk. Returns the occluded lanes.
+#[inline]
+pub(crate) fn occluded_leaving_packet(
+    s: &Scene,
+    rays: &[Ray; PACKET],
+    lanes: u32,
+    t_max: &[f32; PACKET],
+    from: &[(u32, Surface); PACKET],
+) -> u32 {
+    let mut hit = 0u32;
+    let mut tm = *t_max;
+    s.bvh
+        .closest_packet(rays, lanes, 0.0, &mut tm, |lanes, first, count, t_far| {
+            let (mut pad0, mut pad1) = ([Sphere::default(); 4], [Sphere::default(); 4]);
+            let n0 = count.min(4);
+            let g0 = gather(s, first, n0, &mut pad0);
+            let g1 = (count > 4).then(|| gather(s, first + 4, count - 4, &mut pad1));
+            let mut m = lanes;
+            while m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let (o, d) = (rays[i].origin, rays[i].dir);
+                let (slot, surface) = from[i];
+                let found = group_occludes_leaving(o, d, g0, first, n0, slot, surface, t_far[i])
+                    || g1.is_some_and(|g| {
+                        group_occludes_leaving(
+                            o,
+                            d,
+                            g,
+                            first + 4,
+                            count - 4,
+                            slot,
+                            surface,
+                            t_far[i],
+                        )
+                    });
+                if found {
+                    t_far[i] = f32::NEG_INFINITY;
+                    hit |= 1 << i;
+                }
+            }
+        });
+    hit
+}
+
+/// Whether a gathered group of `n` links from slot `g` occludes the ray before `t_far`, hits on
+/// the piece `(slot, surface)` not counted.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn group_occludes_leaving(
+    o: Vec3,
+    d: Vec3,
+    (a, b, has_b, valid): (&[Sphere; 4], [Sphere; 4], u32, u32),
+    g: u32,
+    n: u32,
+    slot: u32,
+    surface: Surface,
+    t_far: f32,
+) -> bool {
+    let mut valid = valid;
+    let own = slot.wrapping_sub(g);
+    if own < n {
+        valid &= !(1 << own);
+        if other_piece_hit(o, d, a, &b, has_b, own, surface, t_far) {
+            return true;
+        }
+    }
+    valid != 0 && occludes_links4(o, d, a, &b, has_b, valid, 0.0, t_far)
+}
+
+/// True when the link of lane `lane` of a gathered group (`a`, `b`, `has_b` as the wide
+/// kernels take them) has a hit with `0 < t < t_far` on a surface other than `surface`, found
+/// as the closest-hit walk finds it: nearest hits in turn, those on `surface` stepped over (a
+/// line meets a sphere or a stump's lateral surface at most twice).
+#[inline]
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn other_piece_hit(
+    o: Vec3,
+    d: Vec3,
+    a: &[Sphere; 4],
+    b: &[Sphere; 4],
+    has_b: u32,
+    lane: u32,
+    surface: Surface,
+    t_far: f32,
+) -> bool {
+    let (a, b) = (a[lane as usize], (has_b >> lane & 1 == 1).then(|| b[lane as usize]));
+    let mut t0 = 0.0;
+    for _ in 0..4 {
+        match intersect_link(o, d, a, b, t0, t_far) {
+            None => return false,
+            Some(h) if h.surface == surface => t0 = h.t,
+            Some(_) => return true,
+        }
+    }
+    false
 }
 
 /// Leaves and link tests of a closest-hit query, with the scalar kernel (counts, not speed).

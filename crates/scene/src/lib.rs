@@ -38,15 +38,16 @@ pub use file::{
     COMPACT_VERSION, SCENE_MAGIC, SCENE_VERSION,
 };
 pub use gtubes_bvh::PACKET;
+/// The piece of a link a [`Hit`] names (with its slot): re-exported for [`Traceable`]'s users.
+pub use gtubes_geom::Surface;
 pub use gtubes_volume::{MarchQuery, Span};
 pub use memory::MemoryReport;
 pub use part::{SceneFile, ScenePart, TopNode};
 pub use surfaces::{SurfaceHit, SurfaceMode, SurfaceScratch};
-pub use traceable::Traceable;
+pub use traceable::{occluded_leaving_by_closest, Traceable};
 pub use with_volume::{WithVolume, SLICE_SLOTS};
 
 use gtubes_bvh::{BuildOptions, Bvh};
-use gtubes_geom::Surface;
 use gtubes_math::{srgb, Aabb, Ray, Sphere, Store, Vec3};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 use rayon::prelude::*;
@@ -369,6 +370,25 @@ impl Scene {
     /// True when anything lies on the ray with `t_min < t < t_max` (shadow rays).
     pub fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         leaf::occluded(self, ray, t_min, t_max)
+    }
+
+    /// True when a piece other than `(slot, surface)`, which the ray leaves outward, lies on
+    /// it with `0 < t < t_max`: [`Traceable::occluded_leaving`], one any-hit traversal.
+    pub fn occluded_leaving(&self, ray: &Ray, t_max: f32, slot: u32, surface: Surface) -> bool {
+        leaf::occluded_leaving(self, ray, t_max, slot, surface)
+    }
+
+    /// [`Scene::occluded_leaving`] of the rays `lanes` of `rays` (bit `i` for `rays[i]`, with
+    /// `t_max[i]` and the piece `from[i]` it leaves), traced together through the BVH's packet
+    /// traversal: the same answers; returns the occluded lanes.
+    pub fn occluded_leaving_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_max: &[f32; PACKET],
+        from: &[(u32, Surface); PACKET],
+    ) -> u32 {
+        leaf::occluded_leaving_packet(self, rays, lanes, t_max, from)
     }
 
     /// Surface attributes are gathered once, for the winning hit only.

@@ -13,7 +13,11 @@
 //!   ([`Hit`]: position, outward normal, colour, opacity, material id, and the `slot` /
 //!   `surface` pair that names the convex piece hit, which secondary rays use to recognise self
 //!   hits).
-//! * [`Traceable::occluded`]: any hit on the segment (shadow and AO rays).
+//! * [`Traceable::occluded`]: any hit on the segment.
+//! * [`Traceable::occluded_leaving`]: any hit on the segment but on the piece the ray leaves
+//!   (opaque shadow and AO rays): the answer of [`occluded_leaving_by_closest`], the
+//!   any-hit probe followed by closest hits that skip the piece, with no closest-hit
+//!   bookkeeping where a scene overrides it.
 //! * [`Traceable::surfaces`]: the surfaces along a ray in depth order, handed to a visitor that
 //!   returns `false` to stop (no allocation, early termination). For the tube scene these are the
 //!   exterior surfaces of the union (the paper's §4.3 CSG semantics, `surfaces.rs`); a scene
@@ -41,6 +45,7 @@
 //! each cut exactly at the surface. Both have defaults meaning "no medium", so a scene without
 //! one compiles to the same code as before (the check is a constant `false`).
 
+use gtubes_geom::Surface;
 use gtubes_math::{Aabb, Ray};
 
 use crate::{Hit, MarchQuery, Scene, Span, SurfaceHit, SurfaceMode, SurfaceScratch, PACKET};
@@ -76,6 +81,38 @@ pub trait Traceable: Sync {
 
     /// True when anything lies on the ray with `t_min < t < t_max`.
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool;
+
+    /// True when something other than the convex piece `(slot, surface)` (a [`Hit`]'s pair)
+    /// lies on the ray with `0 < t < t_max`, for a ray that leaves that piece outward (so it
+    /// meets the piece again only by rounding: such hits are not occluders). The shadow and AO
+    /// query of opaque scenes. The default is [`occluded_leaving_by_closest`]; a scene that
+    /// overrides it stops at the first other piece found in leaf order and must give the same
+    /// answer, except where a hit on another piece lies at exactly the `t` of a hit on the
+    /// piece left (the closest-hit walk may step over it).
+    #[inline]
+    fn occluded_leaving(&self, ray: &Ray, t_max: f32, slot: u32, surface: Surface) -> bool {
+        occluded_leaving_by_closest(self, ray, t_max, slot, surface)
+    }
+
+    /// [`Traceable::occluded_leaving`] of the rays `lanes` of `rays` (bit `i` for `rays[i]`,
+    /// with `t_max[i]` and the piece `from[i]` it leaves); returns the occluded lanes. The tube
+    /// scene traces them as one packet; the default asks one ray at a time.
+    #[inline]
+    fn occluded_leaving_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_max: &[f32; PACKET],
+        from: &[(u32, Surface); PACKET],
+    ) -> u32 {
+        let mut hit = 0;
+        for (i, ray) in rays.iter().enumerate() {
+            if lanes >> i & 1 == 1 && self.occluded_leaving(ray, t_max[i], from[i].0, from[i].1) {
+                hit |= 1 << i;
+            }
+        }
+        hit
+    }
 
     /// True when some surface has an opacity below 1 of its own (then
     /// `Transparency::Auto` composites through surfaces).
@@ -205,6 +242,31 @@ pub trait Traceable: Sync {
     }
 }
 
+/// [`Traceable::occluded_leaving`] from [`Traceable::occluded`] and [`Traceable::closest`]:
+/// the any-hit probe, then, when it reports something, closest hits with the piece
+/// `(slot, surface)` skipped (a convex piece meets a line at most twice, so four steps are
+/// plenty). The reference the overrides are tested against.
+pub fn occluded_leaving_by_closest<S: Traceable + ?Sized>(
+    scene: &S,
+    ray: &Ray,
+    t_max: f32,
+    slot: u32,
+    surface: Surface,
+) -> bool {
+    if !scene.occluded(ray, 0.0, t_max) {
+        return false;
+    }
+    let mut t_min = 0.0;
+    for _ in 0..4 {
+        match scene.closest(ray, t_min, t_max) {
+            None => return false,
+            Some(h) if h.slot == slot && h.surface == surface => t_min = h.t,
+            Some(_) => return true,
+        }
+    }
+    false
+}
+
 impl Traceable for Scene {
     #[inline]
     fn bounds(&self) -> Aabb {
@@ -231,6 +293,22 @@ impl Traceable for Scene {
     #[inline]
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         Scene::occluded(self, ray, t_min, t_max)
+    }
+
+    #[inline]
+    fn occluded_leaving(&self, ray: &Ray, t_max: f32, slot: u32, surface: Surface) -> bool {
+        Scene::occluded_leaving(self, ray, t_max, slot, surface)
+    }
+
+    #[inline]
+    fn occluded_leaving_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_max: &[f32; PACKET],
+        from: &[(u32, Surface); PACKET],
+    ) -> u32 {
+        Scene::occluded_leaving_packet(self, rays, lanes, t_max, from)
     }
 
     fn has_transparency(&self) -> bool {

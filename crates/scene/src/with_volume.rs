@@ -226,6 +226,15 @@ impl<S: Traceable> Traceable for WithVolume<S> {
             || self.inner.occluded(ray, t_min, t_max)
     }
 
+    /// A slice left outward is a plane: the ray never meets it again, so the other slices and
+    /// the inner scene's query (its own pieces, a slice's slot matching none) answer.
+    #[inline]
+    fn occluded_leaving(&self, ray: &Ray, t_max: f32, slot: u32, surface: Surface) -> bool {
+        self.slices.iter().enumerate().any(|(i, s)| {
+            u32::MAX - i as u32 != slot && self.slice_t(s, ray, 0.0, t_max).is_some()
+        }) || self.inner.occluded_leaving(ray, t_max, slot, surface)
+    }
+
     fn has_transparency(&self) -> bool {
         self.inner.has_transparency()
             || self.show_volume

@@ -425,9 +425,14 @@ fn render_filtered<'b, S: Traceable>(
                     raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
                 }),
             },
-            RendererKind::Scivis => pass(cam, acc, index, cancel, keep, |x, y| {
-                scivis::sample(scene, cam, &setup, x, y, index)
-            }),
+            RendererKind::Scivis => match setup.layered {
+                None => pass_packets(cam, acc, index, cancel, keep, |px, lanes, out| {
+                    scivis::sample_packet(scene, cam, &setup, px, lanes, index, out)
+                }),
+                Some(_) => pass(cam, acc, index, cancel, keep, |x, y| {
+                    scivis::sample(scene, cam, &setup, x, y, index)
+                }),
+            },
             RendererKind::PathTracer => pass(cam, acc, index, cancel, keep, |x, y| {
                 path::sample(scene, cam, &setup, x, y, index)
             }),

@@ -21,8 +21,9 @@
 //!    primitives whose radius-scaled error exceeds the position-scaled offset (a huge sphere used
 //!    as a ground plane).
 //!
-//! Shadow and AO rays first ask the cheap any-hit query; only when it reports an occluder is the
-//! closest hit fetched to rule out a self hit.
+//! Shadow and AO rays leaving outward ask one any-hit query that skips the piece they leave
+//! ([`Traceable::occluded_leaving`]); those entering ask the any-hit query and, only when it
+//! reports an occluder, the closest hit to rule out a self hit.
 
 use gtubes_math::{Ray, Vec3};
 use gtubes_scene::{Hit, Traceable};
@@ -114,11 +115,25 @@ impl Spawned {
         }
     }
 
-    /// True when nothing but the surface left lies on the ray before `t_max`.
+    /// The piece `(slot, surface)` the ray leaves, when it leaves it outward: then its
+    /// visibility is [`Traceable::occluded_leaving`] of that piece (what
+    /// [`Spawned::unoccluded`] asks), which packets of such rays may ask together.
+    #[inline]
+    pub fn leaving(&self) -> Option<(u32, gtubes_scene::Surface)> {
+        self.outward.then_some((self.from.slot, self.from.surface))
+    }
+
+    /// True when nothing but the surface left lies on the ray before `t_max`. A ray leaving
+    /// outward asks [`Traceable::occluded_leaving`] (one any-hit query that skips the piece it
+    /// left); one entering asks the any-hit probe and, when it reports something, the closest
+    /// hits with self hits skipped.
     #[inline]
     pub fn unoccluded<S: Traceable>(&self, scene: &S, t_max: f32) -> bool {
-        !scene.for_secondary_rays().occluded(&self.ray, 0.0, t_max)
-            || self.closest(scene, t_max).is_none()
+        let sec = scene.for_secondary_rays();
+        if self.outward {
+            return !sec.occluded_leaving(&self.ray, t_max, self.from.slot, self.from.surface);
+        }
+        !sec.occluded(&self.ray, 0.0, t_max) || self.closest(scene, t_max).is_none()
     }
 }
 

@@ -321,6 +321,35 @@ impl CompactScene {
         Some(self.hit_record(ray, slot, t, surface))
     }
 
+    /// [`Traceable::occluded_leaving`]: one any-hit traversal, the link `slot`'s lane masked
+    /// out of its group and its other surfaces tested alone (as [`Scene::occluded_leaving`]).
+    pub fn occluded_leaving(&self, ray: &Ray, t_max: f32, slot: u32, surface: Surface) -> bool {
+        let (o, d) = (ray.origin, ray.dir);
+        traverse::any(
+            &self.nodes,
+            self.avx2,
+            ray,
+            0.0,
+            t_max,
+            |first, count, t_far| {
+                (0..count).step_by(4).any(|k| {
+                    let g = first + k;
+                    let n = (count - k).min(4);
+                    let (a, b, has_b, mut valid) = self.gather(g, n);
+                    let own = slot.wrapping_sub(g);
+                    if own < n {
+                        valid &= !(1 << own);
+                        if crate::leaf::other_piece_hit(o, d, &a, &b, has_b, own, surface, t_far)
+                        {
+                            return true;
+                        }
+                    }
+                    valid != 0 && occludes_links4(o, d, &a, &b, has_b, valid, 0.0, t_far)
+                })
+            },
+        )
+    }
+
     /// True when anything lies on the ray with `t_min < t < t_max`.
     pub fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         let (o, d) = (ray.origin, ray.dir);
@@ -454,6 +483,11 @@ impl Traceable for CompactScene {
     #[inline]
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         CompactScene::occluded(self, ray, t_min, t_max)
+    }
+
+    #[inline]
+    fn occluded_leaving(&self, ray: &Ray, t_max: f32, slot: u32, surface: Surface) -> bool {
+        CompactScene::occluded_leaving(self, ray, t_max, slot, surface)
     }
 
     fn has_transparency(&self) -> bool {

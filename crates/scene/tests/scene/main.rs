@@ -2,5 +2,6 @@
 //! dependencies again: one per crate keeps the test build short).
 
 mod brute_force;
+mod occlusion;
 mod surfaces;
 mod transmittance;
