@@ -242,7 +242,10 @@ pub(crate) fn other_piece_hit(
     surface: Surface,
     t_far: f32,
 ) -> bool {
-    let (a, b) = (a[lane as usize], (has_b >> lane & 1 == 1).then(|| b[lane as usize]));
+    let (a, b) = (
+        a[lane as usize],
+        (has_b >> lane & 1 == 1).then(|| b[lane as usize]),
+    );
     let mut t0 = 0.0;
     for _ in 0..4 {
         match intersect_link(o, d, a, b, t0, t_far) {

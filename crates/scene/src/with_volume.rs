@@ -230,9 +230,11 @@ impl<S: Traceable> Traceable for WithVolume<S> {
     /// the inner scene's query (its own pieces, a slice's slot matching none) answer.
     #[inline]
     fn occluded_leaving(&self, ray: &Ray, t_max: f32, slot: u32, surface: Surface) -> bool {
-        self.slices.iter().enumerate().any(|(i, s)| {
-            u32::MAX - i as u32 != slot && self.slice_t(s, ray, 0.0, t_max).is_some()
-        }) || self.inner.occluded_leaving(ray, t_max, slot, surface)
+        self.slices
+            .iter()
+            .enumerate()
+            .any(|(i, s)| u32::MAX - i as u32 != slot && self.slice_t(s, ray, 0.0, t_max).is_some())
+            || self.inner.occluded_leaving(ray, t_max, slot, surface)
     }
 
     fn has_transparency(&self) -> bool {

@@ -115,14 +115,6 @@ impl Spawned {
         }
     }
 
-    /// The piece `(slot, surface)` the ray leaves, when it leaves it outward: then its
-    /// visibility is [`Traceable::occluded_leaving`] of that piece (what
-    /// [`Spawned::unoccluded`] asks), which packets of such rays may ask together.
-    #[inline]
-    pub fn leaving(&self) -> Option<(u32, gtubes_scene::Surface)> {
-        self.outward.then_some((self.from.slot, self.from.surface))
-    }
-
     /// True when nothing but the surface left lies on the ray before `t_max`. A ray leaving
     /// outward asks [`Traceable::occluded_leaving`] (one any-hit query that skips the piece it
     /// left); one entering asks the any-hit probe and, when it reports something, the closest

@@ -339,8 +339,7 @@ impl CompactScene {
                     let own = slot.wrapping_sub(g);
                     if own < n {
                         valid &= !(1 << own);
-                        if crate::leaf::other_piece_hit(o, d, &a, &b, has_b, own, surface, t_far)
-                        {
+                        if crate::leaf::other_piece_hit(o, d, &a, &b, has_b, own, surface, t_far) {
                             return true;
                         }
                     }

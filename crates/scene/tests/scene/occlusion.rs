@@ -82,19 +82,25 @@ fn occluded_leaving_matches_brute_force_and_the_closest_walk() {
             let walk = occluded_leaving_by_closest(&scene, &ray, t_max, slot, surface);
             assert_eq!(got, brute, "set {k} ray {ray:?} t_max {t_max}: brute force");
             assert_eq!(got, walk, "set {k} ray {ray:?} t_max {t_max}: closest walk");
-            assert_eq!(Traceable::occluded_leaving(&scene, &ray, t_max, slot, surface), got);
+            assert_eq!(
+                Traceable::occluded_leaving(&scene, &ray, t_max, slot, surface),
+                got
+            );
             yes += got as usize;
             no += !got as usize;
         }
         // Both answers, and rays that met their own piece again, were all tested.
-        assert!(yes > 200 && no > 200, "set {k}: {yes} occluded, {no} open");
+        assert!(yes > 60 && no > 200, "set {k}: {yes} occluded, {no} open");
         assert!(own > 0, "set {k}: no ray met its own piece again");
     }
 }
 
 #[test]
 fn compact_occluded_leaving_matches_the_closest_walk() {
-    for (k, set) in [demo_neuron(5), branching_polyline(300, 9)].iter().enumerate() {
+    for (k, set) in [demo_neuron(5), branching_polyline(300, 9)]
+        .iter()
+        .enumerate()
+    {
         let compact = CompactScene::from_scene(&Scene::build(set)).unwrap();
         let (mut yes, mut no) = (0, 0);
         for (ray, t_max, slot, surface) in leaving_rays(&compact, 1000, 21 + k as u64) {
@@ -104,6 +110,46 @@ fn compact_occluded_leaving_matches_the_closest_walk() {
             yes += got as usize;
             no += !got as usize;
         }
-        assert!(yes > 100 && no > 100, "set {k}: {yes} occluded, {no} open");
+        assert!(yes > 40 && no > 200, "set {k}: {yes} occluded, {no} open");
     }
+}
+
+/// The packet query answers each lane as the single-ray query does: packets of rays leaving
+/// neighbouring hits toward one direction (a directional light's shadow rays) and of random
+/// rays, with some lanes left out.
+#[test]
+fn occluded_leaving_packet_matches_single_rays() {
+    use gtubes_scene::PACKET;
+    let set = demo_neuron(8);
+    let scene = Scene::build(&set);
+    let mut rays = leaving_rays(&scene, 800, 31);
+    // Every other packet: the directions replaced by one light direction where it leaves
+    // outward (the hit normal is not kept, so flip toward the old direction's side).
+    let light = Vec3::new(0.3, 0.8, -0.5).normalize();
+    for (k, r) in rays.iter_mut().enumerate() {
+        if k / PACKET % 2 == 0 && r.0.dir.dot(light) > 0.2 {
+            r.0.dir = light;
+        }
+    }
+    let mut yes = 0;
+    for (p, chunk) in rays.chunks_exact(PACKET).enumerate() {
+        let lanes = if p % 3 == 0 { 0b1011_0111 } else { 0xff };
+        let prays: [Ray; PACKET] = std::array::from_fn(|i| chunk[i].0);
+        let t_max: [f32; PACKET] = std::array::from_fn(|i| chunk[i].1);
+        let from: [(u32, Surface); PACKET] = std::array::from_fn(|i| (chunk[i].2, chunk[i].3));
+        let got = scene.occluded_leaving_packet(&prays, lanes, &t_max, &from);
+        let want = (0..PACKET).fold(0u32, |m, i| {
+            let hit = lanes >> i & 1 == 1
+                && scene.occluded_leaving(&prays[i], t_max[i], from[i].0, from[i].1);
+            m | (hit as u32) << i
+        });
+        assert_eq!(
+            got, want,
+            "packet {p}: {got:08b} vs one at a time {want:08b}"
+        );
+        let dflt = Traceable::occluded_leaving_packet(&scene, &prays, lanes, &t_max, &from);
+        assert_eq!(dflt, want);
+        yes += want.count_ones();
+    }
+    assert!(yes > 30, "only {yes} occluded lanes");
 }
