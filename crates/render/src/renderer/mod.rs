@@ -444,9 +444,16 @@ fn render_filtered<'b, S: Traceable>(
                 }),
             },
             RendererKind::Scivis => match setup.layered {
-                None => pass_packets(cam, acc, index, cancel, keep, |px, lanes, out| {
-                    scivis::sample_packet(scene, cam, &setup, px, lanes, index, out)
-                }),
+                None => pass_packets(
+                    cam,
+                    acc,
+                    index..index + group,
+                    cancel,
+                    keep,
+                    |px, lanes, i, out| {
+                        scivis::sample_packet(scene, cam, &setup, px, lanes, i, out)
+                    },
+                ),
                 Some(_) => pass(cam, acc, index, cancel, keep, |x, y| {
                     scivis::sample(scene, cam, &setup, x, y, index)
                 }),
