@@ -127,7 +127,7 @@ fn occluded_leaving_packet_matches_single_rays() {
     // outward (the hit normal is not kept, so flip toward the old direction's side).
     let light = Vec3::new(0.3, 0.8, -0.5).normalize();
     for (k, r) in rays.iter_mut().enumerate() {
-        if k / PACKET % 2 == 0 && r.0.dir.dot(light) > 0.2 {
+        if (k / PACKET).is_multiple_of(2) && r.0.dir.dot(light) > 0.2 {
             r.0.dir = light;
         }
     }
