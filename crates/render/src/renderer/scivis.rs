@@ -30,8 +30,8 @@
 //! results are composited front to back (`transparency.rs`); shadow and AO rays then carry the
 //! transmittance of the transparent tubes they cross instead of a yes/no visibility.
 
-use gtubes_math::Vec3;
-use gtubes_scene::{Hit, Traceable};
+use gtubes_math::{Ray, Vec3};
+use gtubes_scene::{Hit, Traceable, PACKET};
 use std::f32::consts::FRAC_1_PI;
 
 use super::spawn::{spawn, Spawned};
@@ -73,6 +73,56 @@ pub(super) fn sample<S: Traceable>(
     composite(scene, &ray, mode, s, jitter, |h| {
         shade(scene, s, h, -ray.dir, &mut rng)
     })
+}
+
+/// The samples of the pixels `lanes` of a packet (bit `i` for `pixels[i]`) of an opaque scene:
+/// the primary rays traced together ([`Traceable::closest_packet`]), then each hit shaded as
+/// [`sample`] shades it, with the pixel's own generator in the same state, so the same image
+/// (up to the choice between two pieces hit at exactly the same `t`). The shadow and AO rays
+/// stay one at a time: traced as packets of the block's `k`-th rays
+/// ([`Traceable::occluded_leaving_packet`]) they cost more, not less (docs/benchmarks.md:
+/// their origins differ, so the packet walk has no frustum test, and AO directions scatter).
+pub(super) fn sample_packet<S: Traceable>(
+    scene: &S,
+    cam: &Camera,
+    s: &Setup,
+    pixels: &[(u32, u32); PACKET],
+    lanes: u32,
+    index: u32,
+    out: &mut [PixelSample; PACKET],
+) {
+    let first = pixels[lanes.trailing_zeros() as usize % PACKET];
+    // Lanes outside the packet get a copy of a pixel in it (never traced).
+    let px: [(u32, u32); PACKET] = std::array::from_fn(|i| {
+        if lanes >> i & 1 == 1 {
+            pixels[i]
+        } else {
+            first
+        }
+    });
+    let mut rngs = px.map(|(x, y)| Rng::for_pixel(x, y, index, s.seed));
+    let rays: [Ray; PACKET] = if index == 0 {
+        cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
+    } else {
+        std::array::from_fn(|i| primary(cam, px[i].0, px[i].1, index, &mut rngs[i]))
+    };
+    let mut hits = [None; PACKET];
+    scene.closest_packet(&rays, lanes, 0.0, f32::INFINITY, &mut hits);
+    for (i, o) in out.iter_mut().enumerate() {
+        if lanes >> i & 1 == 0 {
+            continue;
+        }
+        *o = match &hits[i] {
+            None => PixelSample::miss(s.background),
+            Some(h) => PixelSample {
+                rgb: shade(scene, s, h, -rays[i].dir, &mut rngs[i]),
+                depth: h.t,
+                normal: h.normal,
+                albedo: Vec3::from(h.color),
+                alpha: 1.0,
+            },
+        };
+    }
 }
 
 /// Light leaving hit `h` towards `wo` (module docs): one sample per light, AO under the sky.
