@@ -290,6 +290,36 @@ pub(crate) fn primary(cam: &Camera, x: u32, y: u32, index: u32, rng: &mut Rng) -
     }
 }
 
+/// The pixels of a packet's lanes, each lane outside `lanes` given a copy of a pixel in it
+/// (traced along but never used).
+#[inline]
+pub(crate) fn packet_pixels(pixels: &[(u32, u32); PACKET], lanes: u32) -> [(u32, u32); PACKET] {
+    let first = pixels[lanes.trailing_zeros() as usize % PACKET];
+    std::array::from_fn(|i| {
+        if lanes >> i & 1 == 1 {
+            pixels[i]
+        } else {
+            first
+        }
+    })
+}
+
+/// [`primary`] of a packet's pixels `px` at sample `index > 0`: the film positions drawn from
+/// each pixel's generator, the rays made together ([`Camera::rays_at`], the same rays bit for
+/// bit).
+#[inline]
+pub(crate) fn jittered_packet(
+    cam: &Camera,
+    px: &[(u32, u32); PACKET],
+    rngs: &mut [Rng; PACKET],
+) -> [Ray; PACKET] {
+    let jitter: [[f32; 2]; PACKET] = std::array::from_fn(|i| rngs[i].f2());
+    cam.rays_at(
+        &std::array::from_fn(|i| px[i].0 as f64 + jitter[i][0] as f64),
+        &std::array::from_fn(|i| px[i].1 as f64 + jitter[i][1] as f64),
+    )
+}
+
 /// Renders on the current rayon pool: `spp` accumulated frames (or fewer, with `time_limit`).
 pub fn render<S: Traceable>(scene: &S, cam: &Camera, settings: &RenderSettings) -> Frame {
     render_progressive(scene, cam, settings, |_, _| {})

@@ -10,7 +10,7 @@ use gtubes_math::Vec3;
 use gtubes_scene::Traceable;
 
 use super::transparency::composite;
-use super::{primary, PixelSample, Setup};
+use super::{jittered_packet, packet_pixels, primary, PixelSample, Setup};
 use crate::sampling::Rng;
 use crate::Camera;
 use gtubes_scene::{SurfaceMode, PACKET};
@@ -27,24 +27,14 @@ pub(super) fn sample_packet<S: Traceable>(
     index: u32,
     out: &mut [PixelSample; PACKET],
 ) {
-    let first = pixels[lanes.trailing_zeros() as usize % PACKET];
-    // Lanes outside the packet get a copy of a pixel in it (never traced).
-    let px: [(u32, u32); PACKET] = std::array::from_fn(|i| {
-        if lanes >> i & 1 == 1 {
-            pixels[i]
-        } else {
-            first
-        }
-    });
+    let px = packet_pixels(pixels, lanes);
     let rays: [gtubes_math::Ray; PACKET] = if index == 0 {
         cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
     } else {
-        // [`primary`]'s jittered rays, the film positions drawn per pixel and the rays made
-        // together.
-        let jitter = px.map(|(x, y)| Rng::for_pixel(x, y, index, s.seed).f2());
-        cam.rays_at(
-            &std::array::from_fn(|i| px[i].0 as f64 + jitter[i][0] as f64),
-            &std::array::from_fn(|i| px[i].1 as f64 + jitter[i][1] as f64),
+        jittered_packet(
+            cam,
+            &px,
+            &mut px.map(|(x, y)| Rng::for_pixel(x, y, index, s.seed)),
         )
     };
     let mut hits = [None; PACKET];

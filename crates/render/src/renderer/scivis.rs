@@ -36,7 +36,7 @@ use std::f32::consts::FRAC_1_PI;
 
 use super::spawn::{spawn, Spawned};
 use super::transparency::composite;
-use super::{primary, PixelSample, Setup};
+use super::{jittered_packet, packet_pixels, primary, PixelSample, Setup};
 use crate::sampling::{cosine_hemisphere, Frame, Rng};
 use crate::Camera;
 
@@ -91,20 +91,12 @@ pub(super) fn sample_packet<S: Traceable>(
     index: u32,
     out: &mut [PixelSample; PACKET],
 ) {
-    let first = pixels[lanes.trailing_zeros() as usize % PACKET];
-    // Lanes outside the packet get a copy of a pixel in it (never traced).
-    let px: [(u32, u32); PACKET] = std::array::from_fn(|i| {
-        if lanes >> i & 1 == 1 {
-            pixels[i]
-        } else {
-            first
-        }
-    });
+    let px = packet_pixels(pixels, lanes);
     let mut rngs = px.map(|(x, y)| Rng::for_pixel(x, y, index, s.seed));
     let rays: [Ray; PACKET] = if index == 0 {
         cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
     } else {
-        std::array::from_fn(|i| primary(cam, px[i].0, px[i].1, index, &mut rngs[i]))
+        jittered_packet(cam, &px, &mut rngs)
     };
     let mut hits = [None; PACKET];
     scene.closest_packet(&rays, lanes, 0.0, f32::INFINITY, &mut hits);
