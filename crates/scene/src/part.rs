@@ -557,24 +557,9 @@ impl SceneFile {
             |j| gtubes_geom::link_bounds(sphere_of(j), pred_sphere(j).map(|p| spheres[p as usize])),
             &opts.bvh,
         );
-        // Local slot -> file slot: the kept links in leaf order, then the predecessors.
-        let file_slot: Vec<u32> = bvh
-            .order()
-            .iter()
-            .map(|&j| kept[j as usize])
-            .chain(preds.iter().copied())
-            .collect();
-        let mut local_of_kept = vec![0u32; m];
-        for (slot, &j) in bvh.order().iter().enumerate() {
-            local_of_kept[j as usize] = slot as u32;
-        }
-        bvh.drop_order();
-        let local = |fs: u32| -> u32 {
-            match kept.binary_search(&fs) {
-                Ok(j) => local_of_kept[j],
-                Err(_) => (m + preds.binary_search(&fs).expect("a stored predecessor")) as u32,
-            }
-        };
+        let slots = LocalSlots::new(&mut bvh, &kept, &preds);
+        let file_slot = &slots.file_slot;
+        let local = |fs: u32| slots.local(fs);
         let total = file_slot.len();
         for &p in &preds {
             pages.touch(sp_at + 16 * p as usize, 16);
@@ -600,7 +585,7 @@ impl SceneFile {
             let size = (s.length / s.count) as usize;
             let b = self.bytes(k);
             let mut out = Vec::with_capacity(total * size);
-            for &fs in &file_slot {
+            for &fs in file_slot {
                 let at = fs as usize * size;
                 pages.touch(s.offset as usize + at, size);
                 out.extend_from_slice(&b[at..at + size]);
@@ -733,6 +718,51 @@ impl PartFile {
         match self {
             PartFile::F32(f) => f.part(node, link, opts),
             PartFile::Compact(f) => f.part(node, link, opts),
+        }
+    }
+}
+
+/// The slots of a part's local scene (both layouts' `part`): the kept links (sorted file slots)
+/// in the leaf order of the BVH built over them, then the predecessors (sorted file slots) the
+/// part stores for their spheres alone.
+pub(crate) struct LocalSlots<'a> {
+    kept: &'a [u32],
+    preds: &'a [u32],
+    local_of_kept: Vec<u32>,
+    /// Local slot → file slot.
+    pub file_slot: Vec<u32>,
+}
+
+impl<'a> LocalSlots<'a> {
+    /// The slots of the leaf order of `bvh`, built over `kept` (the order is dropped after).
+    pub(crate) fn new(bvh: &mut Bvh, kept: &'a [u32], preds: &'a [u32]) -> Self {
+        let file_slot: Vec<u32> = bvh
+            .order()
+            .iter()
+            .map(|&j| kept[j as usize])
+            .chain(preds.iter().copied())
+            .collect();
+        let mut local_of_kept = vec![0u32; kept.len()];
+        for (slot, &j) in bvh.order().iter().enumerate() {
+            local_of_kept[j as usize] = slot as u32;
+        }
+        bvh.drop_order();
+        LocalSlots {
+            kept,
+            preds,
+            local_of_kept,
+            file_slot,
+        }
+    }
+
+    /// The local slot of file slot `fs`, a kept link's or a stored predecessor's.
+    pub(crate) fn local(&self, fs: u32) -> u32 {
+        match self.kept.binary_search(&fs) {
+            Ok(j) => self.local_of_kept[j],
+            Err(_) => {
+                let p = self.preds.binary_search(&fs).expect("a stored predecessor");
+                (self.kept.len() + p) as u32
+            }
         }
     }
 }

@@ -27,7 +27,7 @@ use gtubes_tubes::NO_PARENT;
 use super::file::{self, ALPHA, BLOCKS, COLORS, EXCEPTIONS, MATERIAL, NODES, OFFSETS, WIDE};
 use super::CompactScene;
 use crate::file::{err, SceneExtras, SceneFileError, Section};
-use crate::part::Pages;
+use crate::part::{LocalSlots, Pages};
 use crate::{Scene, SceneOptions, ScenePart, TopNode};
 
 /// A compact `.gtscene` mapped and checked as [`CompactScene::open`] checks it: the whole
@@ -216,23 +216,9 @@ impl CompactFile {
             |j| gtubes_geom::link_bounds(pts.sphere(kept[j]), parent_sphere(kept[j])),
             &opts.bvh,
         );
-        let file_slot: Vec<u32> = bvh
-            .order()
-            .iter()
-            .map(|&j| kept[j as usize])
-            .chain(preds.iter().copied())
-            .collect();
-        let mut local_of_kept = vec![0u32; m];
-        for (slot, &j) in bvh.order().iter().enumerate() {
-            local_of_kept[j as usize] = slot as u32;
-        }
-        bvh.drop_order();
-        let local = |fs: u32| -> u32 {
-            match kept.binary_search(&fs) {
-                Ok(j) => local_of_kept[j],
-                Err(_) => (m + preds.binary_search(&fs).expect("a stored predecessor")) as u32,
-            }
-        };
+        let slots = LocalSlots::new(&mut bvh, &kept, &preds);
+        let file_slot = &slots.file_slot;
+        let local = |fs: u32| slots.local(fs);
         let spheres: Vec<Sphere> = file_slot.iter().map(|&s| pts.sphere(s)).collect();
         let mut links = 0;
         let parent: Vec<u32> = file_slot
@@ -249,7 +235,7 @@ impl CompactFile {
         // The attributes of the stored slots (empty where the file stores none).
         let mut copy = |i: usize, size: usize| {
             if self.sections[i].count > 0 {
-                for &fs in &file_slot {
+                for &fs in file_slot {
                     pages.touch(at(i) + fs as usize * size, size);
                 }
             }
