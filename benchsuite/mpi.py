@@ -1,18 +1,24 @@
 #!/usr/bin/env python3
-"""Strong scaling of gtubes under MPI on loopback ranks of this machine: the same scene, camera
-and image on 1, 2 and 3 ranks, image-parallel and data-parallel (composited by direct send or
+"""Strong (and, with --weak, weak) scaling of gtubes under MPI on loopback ranks of this
+machine: the same scene, camera and image on 1, 2 and 3 ranks, image-parallel and data-parallel (composited by direct send or
 by a gather at rank 0), opaque and transparent, through `gtubes bench` as an MPI job
 (`mpirun -n P gtubes bench ... --mpi-mode image|data --mpi-composite direct|gather --json`).
 
     python3 benchsuite/mpi.py [--links 1000000] [--ranks 1,2,3] [--rounds 3] [--size 1024]
                               [--threads 1] [--modes image,data,data-gather] [--opacities 1,0.3]
-                              [--scene PATH]
+                              [--scene PATH] [--weak LINKS [--gtscene]] [--renderer R]
 
 `--scene` takes a tube file or a prebuilt `.gtscene` of either layout (`gtubes build X.tubes
 -o X.gtscene [--layout compact]`) instead of the generated neuron; with a `.gtscene` each
 data-mode rank reads only its part of the file (a one-rank job maps it whole), each image-mode
 rank maps the whole file, and the memory table compares each rank's peak RSS and the file's
 pages it read with 1/P of the one-rank run.
+
+`--weak LINKS`: weak scaling instead, the neuron of `gen.py` with LINKS * P / max(P) links at P
+ranks (so the largest run has LINKS), generated once under /tmp/gtubes-scenes; with
+`--gtscene` each is built once into a `.gtscene` (f32 layout) and rendered from that, so a
+data-mode rank reads only its part. The work per rank stays the same; ideally so do the frame
+time and each rank's memory.
 
 Needs a release build with the feature `mpi` (`cargo build --release --features mpi`; the binary
 is looked up under $CARGO_TARGET_DIR, else target/), `mpirun` (Open MPI), and numpy for
@@ -53,12 +59,20 @@ def scene(links):
     return path
 
 
+def prebuilt(exe, tubes):
+    """`tubes` built once into a .gtscene beside it (f32 layout)."""
+    path = tubes.rsplit(".", 1)[0] + ".gtscene"
+    if not os.path.exists(path):
+        subprocess.run([exe, "build", tubes, "-o", path], check=True)
+    return path
+
+
 def run(exe, path, ranks, mode, opacity, a):
     mpi_mode, _, composite = mode.partition("-")
     cmd = ["mpirun", "-n", str(ranks), "--oversubscribe", "--bind-to", "none", exe, "bench", path,
            "--size", f"{a.size}x{a.size}", "--frames", str(a.frames), "--threads",
            str(a.threads), "--mpi-mode", mpi_mode, "--mpi-composite", composite or "direct",
-           "--opacity", str(opacity), "--json"]
+           "--opacity", str(opacity), "--renderer", a.renderer, "--json"]
     out = subprocess.run(cmd, check=True, capture_output=True, text=True, env=ENV).stdout
     return json.loads(out.strip().splitlines()[-1])
 
@@ -75,11 +89,22 @@ def main():
     p.add_argument("--size", type=int, default=1024)
     p.add_argument("--threads", type=int, default=1, help="worker threads per rank")
     p.add_argument("--scene", help="a tube file or .gtscene to render instead of the neuron")
+    p.add_argument("--weak", type=int, metavar="LINKS",
+                   help="weak scaling: LINKS * P / max(P) links at P ranks")
+    p.add_argument("--gtscene", action="store_true",
+                   help="with --weak: render each neuron from a .gtscene built once")
+    p.add_argument("--renderer", default="raycast", help="--renderer of each run")
     a = p.parse_args()
     target = os.environ.get("CARGO_TARGET_DIR", os.path.join(ROOT, "target"))
     exe = os.path.join(target, "release", "gtubes")
-    path = a.scene or scene(a.links)
     ranks = [int(r) for r in a.ranks.split(",")]
+    if a.weak:
+        paths = {n: scene(round(a.weak * n / max(ranks))) for n in ranks}
+        if a.gtscene:
+            paths = {n: prebuilt(exe, t) for n, t in paths.items()}
+    else:
+        paths = {n: a.scene or scene(a.links) for n in ranks}
+    path = paths[max(ranks)]
     modes = a.modes.split(",")
     opacities = [float(o) for o in a.opacities.split(",")]
     runs = {}
@@ -88,15 +113,16 @@ def main():
         for o in opacities:
             for n in ranks:
                 for m in modes:
-                    runs.setdefault((o, m, n), []).append(run(exe, path, n, m, o, a))
+                    runs.setdefault((o, m, n), []).append(run(exe, paths[n], n, m, o, a))
     stamp = datetime.datetime.now(datetime.timezone.utc)
     log = os.path.join(ROOT, "benchsuite", "runs",
                        f"{stamp:%Y-%m-%d}-{socket.gethostname()}-mpi.jsonl")
     os.makedirs(os.path.dirname(log), exist_ok=True)
     med = statistics.median
     mib = 1 / (1 << 20)
-    print(f"{path}: {a.size}x{a.size}, {a.threads} thread(s) per rank, {a.rounds} rounds x "
-          f"{a.frames} frames, medians")
+    scaling = f"weak, {a.weak} links at P = {max(ranks)}" if a.weak else "strong"
+    print(f"{path}: {scaling}, {a.renderer}, {a.size}x{a.size}, {a.threads} thread(s) per rank, "
+          f"{a.rounds} rounds x {a.frames} frames, medians")
     print(f"{'opac':4} {'mode':11} {'P':>2} {'frame_s':>8} {'cpu_s':>8} {'render_s/rank':>24} "
           f"{'composite_s':>11} {'MB_sent':>8} {'links/rank':>24} {'scene_MiB/rank':>20} "
           f"{'rss_MiB/rank':>20}")
@@ -104,7 +130,9 @@ def main():
         for (o, m, n), rs in runs.items():
             per = lambda k: [med(r[k][i] for r in rs) for i in range(n)]
             row = {
-                "mode": m, "opacity": o, "ranks": n, "input": path, "size": a.size, "threads": a.threads,
+                "mode": m, "opacity": o, "ranks": n, "input": paths[n], "size": a.size,
+                "threads": a.threads, "renderer": a.renderer,
+                "scaling": "weak" if a.weak else "strong",
                 "frame_s": med(r["frame_s"] for r in rs), "cpu_s": med(r["cpu_s"] for r in rs),
                 "composite_s": med(r["composite_s"] for r in rs),
                 "bytes_sent_per_frame": med(r["bytes_sent_per_frame"] for r in rs),
@@ -128,7 +156,8 @@ def main():
                   f"{fmt(row['scene_bytes_per_rank'], mib, 1):>20} "
                   f"{fmt(row['peak_rss_bytes_per_rank'], mib, 1):>20}")
             rows[(o, m, n)] = row
-    memory_table(rows, mib)
+    if not a.weak:
+        memory_table(rows, mib)
     print(f"appended to {log}")
 
 

@@ -2,9 +2,10 @@
 //! and `-n 3 --oversubscribe` of the `gtubes` built with the feature `mpi` must write the same
 //! files, byte for byte, as the same binary run without MPI, in both modes (image: ray caster,
 //! scivis, path tracer with a fixed seed and spp, transparent tubes; data: opaque ray casting
-//! with every AOV, both compositors, opaque scivis with its shadows and AO), data mode's transparent images agree with one process
-//! within 1/255 per channel (views whose tubes cross brick faces, rays that start inside the
-//! bricks), rank 0 alone writes, and a failure on any rank ends the whole job with the
+//! with every AOV, both compositors, opaque scivis with its shadows and AO), data mode's
+//! transparent images (ray caster and scivis, whose shadow and AO rays cross brick faces
+//! through transparent tubes) agree with one process within 1/255 per channel (views whose
+//! tubes cross brick faces, rays that start inside the bricks), rank 0 alone writes, and a failure on any rank ends the whole job with the
 //! message printed once and status 1, never a hang.
 //!
 //! Built only with `--features mpi` (`cargo test --features mpi --test mpi`). Needs `mpirun`
@@ -376,6 +377,39 @@ fn data_mode_transparent_within_one_step_of_one_process() {
     transparent_close_to_one_process("transparent-orbit", &args, &[(2, &[])]);
 }
 
+#[test]
+fn data_mode_transparent_scivis_within_one_step_of_one_process() {
+    if !have_mpirun() {
+        return;
+    }
+    // Scivis through tubes of opacity 0.3: a pixel's surfaces lie in several bricks, and the
+    // key light's shadow rays and the AO rays (2 per surface) leave a brick through transparent
+    // tubes in others. Each transparent surface draws its own samples (seeded by the pixel
+    // sample and its distance), so each rank shades its surfaces as one process does; the
+    // ghosts hold every link the secondary rays cross. The fitted view on 2 and 3 ranks, a
+    // near one (rays starting inside the bricks) on 3.
+    let base = [
+        SIZE,
+        &[
+            "demo",
+            "--renderer",
+            "scivis",
+            "--spp",
+            "1",
+            "--ao-samples",
+            "2",
+            "--opacity",
+            "0.3",
+            "--background",
+            "0.2,0.3,0.4",
+        ],
+    ]
+    .concat();
+    transparent_close_to_one_process("scivis-transparent-fit", &base, &[(2, &[]), (3, &[])]);
+    let args = [&base[..], &["--camera-preset", "near"]].concat();
+    transparent_close_to_one_process("scivis-transparent-near", &args, &[(3, &[])]);
+}
+
 /// A failed job: status 1, the message once (rank 0's), nothing written, no hang.
 fn fails_once(ranks: usize, args: &[&str], message: &str) {
     let dir = scratch(&format!("fail-{ranks}-{}", message.len()));
@@ -483,6 +517,23 @@ fn data_mode_from_a_scene_file_equals_one_process() {
     ]
     .concat();
     transparent_close_to_one_process("file-transparent", &args, &[(1, &[]), (2, &[]), (3, &[])]);
+    // Transparent scivis, each rank's ghosts read from the file with the secondary rays' reach.
+    let args = [
+        SIZE,
+        &[
+            s,
+            "--renderer",
+            "scivis",
+            "--spp",
+            "1",
+            "--background",
+            "0.2,0.3,0.4",
+            "--opacity",
+            "0.3",
+        ],
+    ]
+    .concat();
+    transparent_close_to_one_process("file-scivis-transparent", &args, &[(3, &[])]);
     // The compact layout: each rank decodes its part into an f32 scene (one rank maps it).
     let compact = dir.join("compact.gtscene");
     build(

@@ -294,7 +294,7 @@ mod with {
             cam: &Camera,
             settings: &RenderSettings,
         ) -> Result<Frame> {
-            let brick = self.checkpoint_brick(brick, settings)?;
+            let brick = self.checkpoint_brick(brick)?;
             let scene = brick.clipped();
             settings.check(&scene)?;
             self.render_brick(&scene, cam, settings)
@@ -325,13 +325,9 @@ mod with {
         }
 
         /// The checkpoint for a brick read from a scene file: the ranks learn whether any
-        /// kept point is transparent (the whole scene's flag), then whether data mode renders
-        /// it (every rank alike, so all fail together).
-        pub fn checkpoint_brick<S>(
-            &self,
-            mut brick: Brick<S>,
-            settings: &RenderSettings,
-        ) -> Result<Brick<S>> {
+        /// kept point is transparent (the whole scene's flag; every rank alike, so all fail
+        /// together).
+        pub fn checkpoint_brick<S>(&self, mut brick: Brick<S>) -> Result<Brick<S>> {
             self.passed.store(true, Ordering::Relaxed);
             let all = self
                 .cluster
@@ -341,8 +337,6 @@ mod with {
                     anyhow::anyhow!("rank {} of {size}: {}", f.rank, f.message)
                 })?;
             brick.transparent = all.iter().any(|b| b.first() == Some(&1));
-            gtubes_mpi::data_mode_support_for(settings, brick.transparent)
-                .map_err(anyhow::Error::msg)?;
             Ok(brick)
         }
 
@@ -426,7 +420,7 @@ mod with {
             settings: &RenderSettings,
             cam: &Camera,
         ) -> Result<Brick> {
-            gtubes_mpi::data_mode_support(settings, tubes).map_err(anyhow::Error::msg)?;
+            gtubes_mpi::data_mode_support(settings).map_err(anyhow::Error::msg)?;
             if cluster.is_root() && cluster.size() > 1 {
                 eprintln!(
                     "gtubes: note: --mpi-mode data from a tube file: every rank read the whole \
@@ -469,8 +463,7 @@ mod with {
             cam: &Camera,
         ) -> Result<FileBrick> {
             use gtubes_scene::PartFile;
-            // What does not depend on the opacities is refused before the read.
-            gtubes_mpi::data_mode_support_for(settings, false).map_err(anyhow::Error::msg)?;
+            gtubes_mpi::data_mode_support(settings).map_err(anyhow::Error::msg)?;
             let parts = cluster.size();
             let top = file.top(gtubes_mpi::Bricks::top_size(file.points(), parts))?;
             let bricks = gtubes_mpi::Bricks::split_weighted(&top, file.bounds(), parts);

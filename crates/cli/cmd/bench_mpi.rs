@@ -212,7 +212,7 @@ fn time_brick<S: Traceable>(
     settings: &RenderSettings,
     build_s: f64,
 ) -> Result<(Vec<Vec<f64>>, usize)> {
-    let brick = d.checkpoint_brick(brick, settings)?;
+    let brick = d.checkpoint_brick(brick)?;
     let scene = brick.clipped();
     settings.check(&scene)?;
     let mem = &brick.memory;

@@ -58,8 +58,8 @@ pub struct RenderArgs {
     /// Under MPI (a gtubes built with the feature `mpi`, started by `mpirun` or `srun`): how the
     /// ranks share the frame. image (the default): each rank loads the scene and renders a
     /// share of the bands, any renderer; data: each rank keeps the links of its brick of space
-    /// and renders them, the fragments composited in depth order (the ray caster, opaque or
-    /// transparent, and opaque scivis; --spp 1). Rank 0 writes every output.
+    /// and renders them, the fragments composited in depth order (the ray caster and scivis,
+    /// opaque or transparent; --spp 1). Rank 0 writes every output.
     #[arg(long, value_enum)]
     pub mpi_mode: Option<MpiModeArg>,
     /// With --mpi-mode data: how the fragments are composited. direct (the default): each
@@ -260,8 +260,8 @@ pub struct BenchArgs {
     /// Under MPI (a gtubes built with the feature `mpi`, started by `mpirun` or `srun`): how the
     /// ranks share the frame. image (the default): each rank loads the scene and renders a
     /// share of the bands, any renderer; data: each rank keeps the links of its brick of space
-    /// and renders them, the fragments composited in depth order (the ray caster, opaque or
-    /// transparent, and opaque scivis; --spp 1). Rank 0 writes every output.
+    /// and renders them, the fragments composited in depth order (the ray caster and scivis,
+    /// opaque or transparent; --spp 1). Rank 0 writes every output.
     #[arg(long, value_enum)]
     pub mpi_mode: Option<MpiModeArg>,
     /// With --mpi-mode data: how the fragments are composited. direct (the default): each

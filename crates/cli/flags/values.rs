@@ -23,8 +23,8 @@ pub enum TransparencyArg {
 pub enum MpiModeArg {
     /// Every rank loads the whole scene and renders a share of the bands; any renderer.
     Image,
-    /// Every rank keeps the links of its brick of space (plus ghosts); ray casting (opaque or
-    /// transparent) and opaque scivis, composited sort-last.
+    /// Every rank keeps the links of its brick of space (plus ghosts); the ray caster and
+    /// scivis, opaque or transparent, composited sort-last.
     Data,
 }
 

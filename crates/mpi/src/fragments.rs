@@ -31,7 +31,7 @@ use gtubes_render::renderer::transparency::T_MIN;
 use gtubes_render::renderer::TILE;
 #[cfg(feature = "mpi")]
 use gtubes_render::{Buffers, Camera, Traceable};
-use gtubes_render::{Frame, RenderSettings, RendererKind, Transparency};
+use gtubes_render::{Frame, RenderSettings, RendererKind};
 use gtubes_tubes::TubeSet;
 #[cfg(feature = "mpi")]
 use std::time::Instant;
@@ -55,25 +55,19 @@ pub enum Compositing {
     DirectSend,
 }
 
-/// `Ok` when `settings` render `set` in data-parallel mode (exactly when opaque, within the
-/// bound of the module docs when transparent), else why not. Accepted: the ray caster, opaque
-/// or transparent (`--opacity`, per-point opacity, `--transparency exact|csg`), and scivis
-/// opaque, whose shadow and AO rays trace the rank's ghosts unclipped: the ghosts then hold
-/// every link those rays can meet ([`secondary_reach`](crate::secondary_reach)). Refused, with
-/// the reason:
-/// * scivis through transparent tubes: each surface's shadow and AO samples come from the
-///   pixel's one generator in front-to-back order, so a rank cannot draw the numbers of the
-///   surfaces behind another brick's (the noise would differ from one process's);
+/// `Ok` when data-parallel mode renders `settings` (exactly when opaque, within the bound of
+/// the module docs when transparent), else why not. Accepted: the ray caster and
+/// scivis, opaque or transparent (`--opacity`, per-point opacity, `--transparency
+/// exact|csg`). Scivis's shadow and AO rays trace the rank's ghosts unclipped: the ghosts then
+/// hold every link those rays can meet ([`secondary_reach`](crate::secondary_reach)), which is
+/// also every link whose union's surfaces a transparent shadow or AO ray crosses; each
+/// transparent surface draws its samples from a generator seeded by the pixel sample and its
+/// distance (`gtubes_render`'s scivis), so a rank shades the surfaces of its brick as one
+/// process does. Refused, with the reason:
 /// * the path tracer: its bounces go anywhere, so every rank would need every link;
 /// * more than one sample per pixel, or a time limit: a pixel's samples go through different
 ///   points of it, each would have to be composited on its own.
-pub fn data_mode_support(settings: &RenderSettings, set: &TubeSet) -> Result<(), String> {
-    data_mode_support_for(settings, set_is_transparent(set))
-}
-
-/// [`data_mode_support`] for a scene whose points have an opacity below 1 when
-/// `transparent` (a scene file read in parts: the ranks' flags or-ed together).
-pub fn data_mode_support_for(settings: &RenderSettings, transparent: bool) -> Result<(), String> {
+pub fn data_mode_support(settings: &RenderSettings) -> Result<(), String> {
     let mode = "--mpi-mode data";
     if settings.renderer == RendererKind::PathTracer {
         return Err(format!(
@@ -87,26 +81,7 @@ pub fn data_mode_support_for(settings: &RenderSettings, transparent: bool) -> Re
              --mpi-mode image)"
         ));
     }
-    match settings.renderer {
-        RendererKind::Raycast | RendererKind::PathTracer => Ok(()),
-        RendererKind::Scivis if renders_transparent(settings, transparent) => Err(format!(
-            "{mode} renders scivis opaque only: through transparent tubes a pixel's surfaces \
-             are shaded front to back from one random sequence, so a surface's shadow and AO \
-             samples depend on how many surfaces lie in front of it, in other bricks (use \
-             --mpi-mode image, --renderer raycast, or --transparency off)"
-        )),
-        RendererKind::Scivis => Ok(()),
-    }
-}
-
-/// True when `settings` composite a scene through its surfaces (`Transparency::resolve`);
-/// `transparent`: some point of it has an opacity below 1.
-fn renders_transparent(settings: &RenderSettings, transparent: bool) -> bool {
-    match settings.transparency {
-        Transparency::Off => false,
-        Transparency::Auto => transparent || settings.opacity < 1.0,
-        Transparency::Exact | Transparency::Csg => true,
-    }
+    Ok(())
 }
 
 /// True when `set` has a point of opacity below 1 (as the scene stores it, in 16 bits).
@@ -526,52 +501,150 @@ mod tests {
         assert!(place_fragments(&mut a, 2, &[0; 7], [0.0; 3]).is_err());
     }
 
-    /// The support check refuses what data mode cannot render, with the reason.
+    /// Data mode's pipeline without MPI: every brick rendered in turn through its clipped
+    /// view on black, its fragments packed, all blended and placed over the background.
+    /// `reach`: the ghosts hold what the secondary rays of `settings` meet (as the ranks'), or
+    /// only the links that meet the brick. Returns the frame and how many pixels had
+    /// fragments from more than one brick.
+    fn bricks_frame(
+        set: &TubeSet,
+        parts: usize,
+        cam: &gtubes_render::Camera,
+        settings: &RenderSettings,
+        reach: bool,
+    ) -> (Frame, usize) {
+        use crate::{secondary_reach, Bricks, Clipped};
+        let bricks = Bricks::split(set, parts);
+        let bounds = bricks.scene_bounds();
+        let rays = secondary_reach(settings, cam, bounds);
+        let black = RenderSettings {
+            background: [0.0; 3],
+            ..settings.clone()
+        };
+        let mut covered = vec![0u8; (cam.width * cam.height) as usize];
+        let pieces: Vec<Vec<u8>> = (0..parts)
+            .map(|k| {
+                let prims = bricks.ghosts_reaching(set, k, if reach { &rays } else { &[] });
+                let scene = gtubes_scene::Scene::build_subset(set, &prims, &Default::default());
+                let materials = scene.material_count();
+                let clipped = Clipped::new(&scene, bricks.brick(k), bounds, materials, false)
+                    .with_unclipped_secondary_rays();
+                let f = gtubes_render::render(&clipped, cam, &black);
+                for (c, &a) in covered.iter_mut().zip(&f.alpha) {
+                    *c += u8::from(a > 0.0);
+                }
+                pack_fragments(&f, 1, |_| 0).pop().expect("one part")
+            })
+            .collect();
+        let refs: Vec<&[u8]> = pieces.iter().map(|b| &b[..]).collect();
+        let blended = blend_fragments(&refs, covered.len(), |_| true).unwrap();
+        let mut out = Frame::new(cam.width, cam.height);
+        clear_frame(&mut out, settings.background);
+        place_fragments(&mut out, 0, &blended, settings.background).unwrap();
+        (out, covered.iter().filter(|&&c| c > 1).count())
+    }
+
+    /// Scivis through transparent tubes in data mode: the composited bricks are within one
+    /// 8-bit step per channel of one process (each transparent surface draws its own samples,
+    /// so a brick shades its surfaces as one process does; the ghosts hold the links that the
+    /// shadow and AO rays cross), at 2 and 3 bricks, for a fitted and a near view (rays that
+    /// start inside the bricks), the sweep and the CSG. Pixels see surfaces of several bricks,
+    /// and without the ghosts of the secondary rays' reach the image differs: shadow and AO
+    /// rays do cross brick faces through the transparent tubes.
+    #[test]
+    fn transparent_scivis_bricks_composite_to_one_process() {
+        use gtubes_render::{Camera, Transparency};
+        let set = gtubes_gen::demo_neuron(2);
+        let whole = gtubes_scene::Scene::build(&set);
+        let fit = Camera::fit(whole.bounds(), 96, 72, 40.0);
+        let c = whole.bounds().center();
+        let eye = c + whole.bounds().extent() * gtubes_math::Vec3::new(0.15, 0.1, 0.3);
+        let f64s = |v: gtubes_math::Vec3| [v.x as f64, v.y as f64, v.z as f64];
+        let near = Camera::look_at(
+            f64s(eye),
+            f64s(c),
+            [0.0, 1.0, 0.0],
+            60.0,
+            96,
+            72,
+        )
+        .unwrap();
+        let base = RenderSettings {
+            renderer: RendererKind::Scivis,
+            opacity: 0.3,
+            ao_samples: 2,
+            spp: 1,
+            background: [0.2, 0.3, 0.4],
+            ..RenderSettings::default()
+        };
+        let csg = RenderSettings {
+            transparency: Transparency::Csg,
+            opacity: 0.5,
+            ..base.clone()
+        };
+        for (name, cam, settings, parts) in [
+            ("fit", &fit, &base, &[2, 3][..]),
+            ("near", &near, &base, &[3][..]),
+            ("csg", &fit, &csg, &[2][..]),
+        ] {
+            let want = gtubes_render::render(&whole, cam, settings);
+            let want8 = want.to_srgb8();
+            assert!(want.hits() * 5 > want.depth.len(), "{name}: few hits");
+            for &parts in parts {
+                let (got, shared) = bricks_frame(&set, parts, cam, settings, true);
+                let worst = got
+                    .to_srgb8()
+                    .iter()
+                    .zip(&want8)
+                    .map(|(a, b)| a.abs_diff(*b))
+                    .max();
+                eprintln!("{name}, {parts} bricks: worst {worst:?}, {shared} shared pixels");
+                assert!(worst <= Some(1), "{name}, {parts} bricks: {worst:?}/255 off");
+                assert!(shared * 20 > want.hits(), "{name}: {shared} pixels span bricks");
+                if name == "fit" {
+                    let (short, _) = bricks_frame(&set, parts, cam, settings, false);
+                    let off = short
+                        .to_srgb8()
+                        .iter()
+                        .zip(&want8)
+                        .filter(|(a, b)| a.abs_diff(**b) > 1)
+                        .count();
+                    assert!(off > 20, "{parts} bricks without the reach: {off} values off");
+                }
+            }
+        }
+    }
+
+    /// The support check refuses what data mode cannot render, with the reason, and accepts
+    /// scivis through transparent tubes.
     #[test]
     fn refuses_what_it_cannot_render() {
-        let set = gtubes_gen::demo_neuron(1);
         let ok = RenderSettings::default();
-        assert_eq!(data_mode_support(&ok, &set), Ok(()));
+        assert_eq!(data_mode_support(&ok), Ok(()));
         let scivis = RenderSettings {
             renderer: RendererKind::Scivis,
             ..RenderSettings::default()
         };
-        assert_eq!(data_mode_support(&scivis, &set), Ok(()));
+        assert_eq!(data_mode_support(&scivis), Ok(()));
         let glassy_scivis = RenderSettings {
             opacity: 0.5,
             ..scivis.clone()
         };
-        assert!(data_mode_support(&glassy_scivis, &set)
-            .unwrap_err()
-            .contains("scivis opaque only"));
+        assert_eq!(data_mode_support(&glassy_scivis), Ok(()));
         let path = RenderSettings {
             renderer: RendererKind::PathTracer,
             ..RenderSettings::default()
         };
-        assert!(data_mode_support(&path, &set)
-            .unwrap_err()
-            .contains("bounces"));
+        assert!(data_mode_support(&path).unwrap_err().contains("bounces"));
         let spp = RenderSettings {
             spp: 4,
-            ..RenderSettings::default()
+            ..scivis
         };
-        assert!(data_mode_support(&spp, &set)
-            .unwrap_err()
-            .contains("--spp 1"));
-        let faint = RenderSettings {
-            opacity: 0.5,
-            ..RenderSettings::default()
-        };
-        assert_eq!(data_mode_support(&faint, &set), Ok(()));
+        assert!(data_mode_support(&spp).unwrap_err().contains("--spp 1"));
+        let set = gtubes_gen::demo_neuron(1);
         assert!(!set_is_transparent(&set));
         let n = set.len();
         let glassy = set.clone().with_opacity(vec![0.3; n]).unwrap();
         assert!(set_is_transparent(&glassy));
-        assert!(data_mode_support(&scivis, &glassy).is_err());
-        let off = RenderSettings {
-            transparency: Transparency::Off,
-            ..scivis
-        };
-        assert_eq!(data_mode_support(&off, &glassy), Ok(()));
     }
 }

@@ -25,8 +25,12 @@
 //!   and sends the finished pixels to rank 0) or by a gather at rank 0. Opaque scivis is exact
 //!   too: a rank's ghosts also hold every link its shadow and AO rays can meet
 //!   ([`secondary_reach`], [`Bricks::ghosts_reaching`]) and those rays trace them unclipped
-//!   ([`Clipped::with_unclipped_secondary_rays`]). Refused ([`data_mode_support`]): the path
-//!   tracer, scivis through transparent tubes, several samples per pixel. From a tube set, every
+//!   ([`Clipped::with_unclipped_secondary_rays`]). Transparent scivis agrees within the
+//!   transparent bound: the ghosts hold every link a shadow or AO ray's transmittance needs
+//!   (the union's surfaces along it come from the links that meet it), and each transparent
+//!   surface draws its samples from a generator seeded by the pixel sample and its distance
+//!   along the ray, the same on every rank. Refused ([`data_mode_support`]): the path
+//!   tracer, several samples per pixel. From a tube set, every
 //!   rank holds the whole set and builds its brick from it ([`Bricks::split`]); from a
 //!   `.gtscene`, a rank reads only its part of the file ([`Bricks::split_weighted`] over the
 //!   top of the file's BVH, then [`Keep`] as the walk's tests for
@@ -60,7 +64,7 @@ pub use error::MpiError;
 #[cfg(feature = "mpi")]
 pub use fragments::render_data;
 pub use fragments::{
-    blend_fragments, clear_frame, data_mode_support, data_mode_support_for, pack_fragments,
+    blend_fragments, clear_frame, data_mode_support, pack_fragments,
     pixel_owner, place_fragments, set_is_transparent, Compositing, FRAGMENT_BYTES,
 };
 pub use reach::{secondary_reach, Reach};

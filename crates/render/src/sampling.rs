@@ -4,7 +4,10 @@
 //!
 //! Every (pixel, sample index, seed) triple gets its own generator, seeded by hashing the
 //! triple, so a pixel's samples never depend on which thread traced which tile or in which order:
-//! the image for a given `--seed` is bit-identical for any thread count.
+//! the image for a given `--seed` is bit-identical for any thread count. Scivis through
+//! transparent tubes shades each transparent surface from a generator of its own
+//! ([`Rng::for_surface`]: the triple and the surface's distance along the ray), so a surface's
+//! shadow and AO samples do not depend on how many surfaces lie in front of it.
 //!
 //! The generator is PCG32 (O'Neill 2014: a 64-bit LCG whose output is permuted by an xorshift
 //! and a data-dependent rotation). The seed hash is the SplitMix64 finaliser applied in a chain,
@@ -55,6 +58,19 @@ impl Rng {
         let h = splitmix64(seed);
         let h = splitmix64(h ^ (((y as u64) << 32) | x as u64));
         let h = splitmix64(h ^ sample as u64);
+        Rng::new(h, splitmix64(h ^ 0x5851_F42D_4C95_7F2D))
+    }
+
+    /// The generator of the surface at distance `t` along the primary ray of sample `sample`
+    /// of pixel (x, y) under `seed`: seeded by the triple and the bits of `t`, so a surface's
+    /// numbers do not depend on the surfaces in front of it (scivis through transparent tubes;
+    /// a data-parallel rank sees only the surfaces in its brick, at the same `t` bit for bit).
+    /// A stream apart from [`Rng::for_pixel`]'s.
+    #[inline]
+    pub fn for_surface(x: u32, y: u32, sample: u32, seed: u64, t: f32) -> Rng {
+        let h = splitmix64(seed ^ 0xD1B5_4A32_D192_ED03);
+        let h = splitmix64(h ^ (((y as u64) << 32) | x as u64));
+        let h = splitmix64(h ^ ((sample as u64) << 32 | t.to_bits() as u64));
         Rng::new(h, splitmix64(h ^ 0x5851_F42D_4C95_7F2D))
     }
 

@@ -28,7 +28,13 @@
 //!
 //! With transparent tubes every exterior surface on the primary ray is shaded this way and the
 //! results are composited front to back (`transparency.rs`); shadow and AO rays then carry the
-//! transmittance of the transparent tubes they cross instead of a yes/no visibility.
+//! transmittance of the transparent tubes they cross instead of a yes/no visibility. Each
+//! transparent surface draws its light and AO samples from a generator of its own, seeded by
+//! the pixel sample and the bits of its distance `t` ([`Rng::for_surface`]), not from the
+//! pixel's generator in front-to-back order: its samples then depend only on what every
+//! data-parallel rank knows alike (the pixel, the sample, the surface), never on how many
+//! surfaces lie in front of it, in other bricks, and no rank needs another's counts. An opaque
+//! surface (which ends the pixel) draws from the pixel's generator as on the opaque path.
 
 use gtubes_math::{Ray, Vec3};
 use gtubes_scene::{Hit, Traceable, PACKET};
@@ -70,8 +76,18 @@ pub(super) fn sample<S: Traceable>(
     // Transparent tubes: every exterior surface is shaded, with shadows and occlusion that
     // themselves pass through transparent tubes, and composited front to back.
     let jitter = || super::transparency::pixel_jitter(x, y, index, s.seed);
+    // A transparent surface draws from its own generator, seeded by the pixel sample and its
+    // distance `t`, so its samples are the same whatever lies in front of it (a data-parallel
+    // rank sees only the surfaces in its brick). An opaque one (at most one shows: it ends the
+    // pixel) draws from the pixel's generator in the state the primary ray left it, as on the
+    // opaque path, so opaque tubes through this path give the opaque image bit for bit.
     composite(scene, &ray, mode, s, jitter, |h| {
-        shade(scene, s, h, -ray.dir, &mut rng)
+        if h.alpha * s.opacity >= 1.0 {
+            shade(scene, s, h, -ray.dir, &mut rng.clone())
+        } else {
+            let mut own = Rng::for_surface(x, y, index, s.seed, h.t);
+            shade(scene, s, h, -ray.dir, &mut own)
+        }
     })
 }
 
