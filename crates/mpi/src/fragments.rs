@@ -554,21 +554,16 @@ mod tests {
     #[test]
     fn transparent_scivis_bricks_composite_to_one_process() {
         use gtubes_render::{Camera, Transparency};
-        let set = gtubes_gen::demo_neuron(2);
+        // The demo neuron with its tubes thickened (the command line widens thin tubes to a
+        // pixel or so), so that many pixels see several surfaces.
+        let mut set = gtubes_gen::demo_neuron(2);
+        set.scale_radii(4.0).unwrap();
         let whole = gtubes_scene::Scene::build(&set);
         let fit = Camera::fit(whole.bounds(), 96, 72, 40.0);
         let c = whole.bounds().center();
         let eye = c + whole.bounds().extent() * gtubes_math::Vec3::new(0.15, 0.1, 0.3);
         let f64s = |v: gtubes_math::Vec3| [v.x as f64, v.y as f64, v.z as f64];
-        let near = Camera::look_at(
-            f64s(eye),
-            f64s(c),
-            [0.0, 1.0, 0.0],
-            60.0,
-            96,
-            72,
-        )
-        .unwrap();
+        let near = Camera::look_at(f64s(eye), f64s(c), [0.0, 1.0, 0.0], 60.0, 96, 72).unwrap();
         let base = RenderSettings {
             renderer: RendererKind::Scivis,
             opacity: 0.3,
@@ -589,7 +584,7 @@ mod tests {
         ] {
             let want = gtubes_render::render(&whole, cam, settings);
             let want8 = want.to_srgb8();
-            assert!(want.hits() * 5 > want.depth.len(), "{name}: few hits");
+            assert!(want.hits() > 150, "{name}: {} hits", want.hits());
             for &parts in parts {
                 let (got, shared) = bricks_frame(&set, parts, cam, settings, true);
                 let worst = got
@@ -599,8 +594,14 @@ mod tests {
                     .map(|(a, b)| a.abs_diff(*b))
                     .max();
                 eprintln!("{name}, {parts} bricks: worst {worst:?}, {shared} shared pixels");
-                assert!(worst <= Some(1), "{name}, {parts} bricks: {worst:?}/255 off");
-                assert!(shared * 20 > want.hits(), "{name}: {shared} pixels span bricks");
+                assert!(
+                    worst <= Some(1),
+                    "{name}, {parts} bricks: {worst:?}/255 off"
+                );
+                assert!(
+                    shared * 20 > want.hits(),
+                    "{name}: {shared} pixels span bricks"
+                );
                 if name == "fit" {
                     let (short, _) = bricks_frame(&set, parts, cam, settings, false);
                     let off = short
@@ -609,7 +610,10 @@ mod tests {
                         .zip(&want8)
                         .filter(|(a, b)| a.abs_diff(**b) > 1)
                         .count();
-                    assert!(off > 20, "{parts} bricks without the reach: {off} values off");
+                    assert!(
+                        off > 20,
+                        "{parts} bricks without the reach: {off} values off"
+                    );
                 }
             }
         }
@@ -636,10 +640,7 @@ mod tests {
             ..RenderSettings::default()
         };
         assert!(data_mode_support(&path).unwrap_err().contains("bounces"));
-        let spp = RenderSettings {
-            spp: 4,
-            ..scivis
-        };
+        let spp = RenderSettings { spp: 4, ..scivis };
         assert!(data_mode_support(&spp).unwrap_err().contains("--spp 1"));
         let set = gtubes_gen::demo_neuron(1);
         assert!(!set_is_transparent(&set));

@@ -64,8 +64,8 @@ pub use error::MpiError;
 #[cfg(feature = "mpi")]
 pub use fragments::render_data;
 pub use fragments::{
-    blend_fragments, clear_frame, data_mode_support, pack_fragments,
-    pixel_owner, place_fragments, set_is_transparent, Compositing, FRAGMENT_BYTES,
+    blend_fragments, clear_frame, data_mode_support, pack_fragments, pixel_owner, place_fragments,
+    set_is_transparent, Compositing, FRAGMENT_BYTES,
 };
 pub use reach::{secondary_reach, Reach};
 
