@@ -1,6 +1,7 @@
 """Scene and renders against the CLI: depth bit for bit, colour, info(), settings, interrupts."""
 
 import _thread
+import signal
 import threading
 import time
 
@@ -145,12 +146,21 @@ def test_gil_is_released_and_ctrl_c_interrupts():
     th.join()
     assert len(ticks) > 5, "the GIL was held during the render"
     # Ctrl+C (simulated: the SIGINT flag Python's handler sets) stops a long render early.
-    timer = threading.Timer(0.3, _thread.interrupt_main)
-    timer.start()
-    t0 = time.perf_counter()
-    with pytest.raises(KeyboardInterrupt):
-        scene.render(cam, (400, 300), renderer="scivis", spp=1000)
-    took = time.perf_counter() - t0
+    # A process started in the background by a shell without job control inherits SIGINT
+    # ignored, Python then installs no handler and `interrupt_main` does nothing: install
+    # Python's own handler for this test, as an interactive session has it.
+    saved = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        timer = threading.Timer(0.3, _thread.interrupt_main)
+        timer.start()
+        t0 = time.perf_counter()
+        with pytest.raises(KeyboardInterrupt):
+            scene.render(cam, (400, 300), renderer="scivis", spp=1000)
+        took = time.perf_counter() - t0
+        timer.join()
+    finally:
+        signal.signal(signal.SIGINT, saved)
     assert took < 0.3 + max(2.0, 2 * one), f"the interrupt took {took:.2f} s"
     # The scene still renders afterwards.
     assert scene.depth(cam, (40, 30)).shape == (30, 40)
