@@ -36,7 +36,7 @@ machine's 24 GiB, the compact layout is for that).
 #   memory    anonymous ~9 GB (4 B per point for the slots, ~4 B per link of topologies, one
 #             bucket's build), file-backed at most one piece or bucket of the input;
 #   bench     the 14 GB compact scene mapped, read lazily.
-import argparse, json, math, os, shutil, subprocess, sys, tempfile, time
+import argparse, json, math, os, platform, shutil, subprocess, sys, tempfile, time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 GT = os.environ.get("GTUBES", os.path.join(os.environ.get("CARGO_TARGET_DIR", ROOT + "/target"), "release/gtubes"))
@@ -95,6 +95,20 @@ def base_links(base):
     return json.loads(out)["links"]
 
 
+def machine():
+    """The machine, for the row (benchsuite/paper.py labels Fig. 10's large points with it)."""
+    model = platform.processor()
+    try:
+        for line in open("/proc/cpuinfo"):
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+        mem = next(int(l.split()[1]) for l in open("/proc/meminfo") if l.startswith("MemTotal:"))
+    except (OSError, StopIteration, ValueError):
+        mem = 0
+    return f"{model}, {os.cpu_count()} cores, {mem / 2**20:.0f} GiB"
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--links", type=float, default=1e9, help="links to generate (default 1e9)")
@@ -118,7 +132,7 @@ def main():
     per = base_links(a.base)
     count = max(1, math.ceil(a.links / per))
     r = {"links_asked": a.links, "base": os.path.basename(a.base), "base_links": per, "copies": count,
-         "layout": a.layout}
+         "layout": a.layout, "machine": machine()}
     try:
         _, r["assemble_s"], r["assemble_cpu_s"], r["assemble_rss"], r["assemble_anon"], _ = timed(
             [GT, "assemble", a.base, "--count", str(count), "--seed", "1", "-o", tubes])

@@ -23,7 +23,9 @@ Experiments (functions below, one per table or figure):
   variants      Table 1: the implementation variants of crates/variants (`--variant`)
   mesh          Table 3: exact tubes vs their tessellation (`--mesh`): vtk12 at 1M links,
                 the paper's quality at 100k links (at most)
-  scaling       Fig. 10: build s, bytes/link, Mrays/s from 10K to 50M links, gtubes and Embree
+  scaling       Fig. 10: build s, bytes/link, Mrays/s from 10K to 50M links, gtubes and Embree;
+                its 1e8 and 1e9 points are read from benchsuite/runs/billion-*.jsonl (the rows of
+                `benchsuite/billion.py`, both layouts where present), never re-run here
   transparency  Fig. 11: opaque scenes with --transparency off / exact / csg, ratio to off
   layers        Fig. 12: frame time against transparent layers per pixel (up to 6000), alpha 0.5
 
@@ -446,10 +448,53 @@ def report_mesh(recs, out):
     out.append("")
 
 
-def report_scaling(recs, out, img):
+BILLION_MACHINE = "not logged in the row (docs/scene-format.md: this 2-core, 24 GiB AMD EPYC)"
+
+
+def billion_rows(runs=os.path.join(ROOT, "benchsuite", "runs")):
+    """The rows of benchsuite/billion.py (billion-DATE.jsonl) that have frames, with their date
+    (from the file name), layout (rows before `--layout` are f32) and machine."""
+    rows = []
+    for name in sorted(os.listdir(runs)):
+        m = re.fullmatch(r"billion-(\d{4}-\d{2}-\d{2})\.jsonl", name)
+        if not m:
+            continue
+        for line in open(os.path.join(runs, name)):
+            x = json.loads(line)
+            if "raycast_1024x1024" not in x:
+                continue
+            rows.append({**x, "date": m.group(1), "layout": x.get("layout", "f32"),
+                         "machine": x.get("machine") or BILLION_MACHINE})
+    return sorted(rows, key=lambda x: (x["links"], x["layout"], x["date"]))
+
+
+def report_billion(rows, out):
+    """Fig. 10's large points: the billion.py rows as they were measured."""
+    out.append("From 1e8 links up the points are `benchsuite/billion.py` runs, read from "
+               "`benchsuite/runs/billion-*.jsonl` and not re-run: another scene (`gtubes assemble` "
+               "of copies of the 110,809-link snudda neuron on a grid), built with the "
+               "bounded-memory build into a `.gtscene` and rendered memory-mapped, ray caster at "
+               "1024² with the fitted camera; CPU seconds per frame are over 2 threads. Embree "
+               "was not run (it needs 57–76 B per link: 6–8 GB at 1e8, 57–76 GB at 1e9).\n")
+    out.append("| links | layout | date | build s (wall) | build CPU s | build peak RSS MB | bytes/link "
+               "| .gtscene GB | load s | cpu s / frame | Mrays_cpu | peak RSS MB | hits | machine |")
+    out.append("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    for x in rows:
+        v = x["raycast_1024x1024"]
+        out.append(f"| {x['links']:,} | {x['layout']} | {x['date']} | {f(x.get('build_s'), '.0f')} "
+                   f"| {f(x.get('build_cpu_s'), '.0f')} | {f(x['build_rss'] / 1e6, ',.0f')} "
+                   f"| {f(x['bytes_per_link'], '.1f')} | {f(x['gtscene_bytes'] / 1e9, '.2f')} "
+                   f"| {f(v['load_s'], '.2f')} | {f(v['cpu_s_per_frame'], '.4f')} "
+                   f"| {f(v['mrays_per_cpu_s'], '.2f')} | {f(v['peak_rss'] / 1e6, ',.0f')} "
+                   f"| {v['hits']:,} | {x['machine']} |")
+    out.append("")
+
+
+def report_scaling(recs, out, img, billion=None):
     rs = [x for x in recs if x["exp"] == "scaling"]
     if not rs:
         return
+    billion = billion_rows() if billion is None else billion
     out.append("## Fig. 10: scaling with the number of links\n")
     out.append("`gen.py neuron --links N` forests (the forest's box grows with N), fitted camera, "
                "gtubes and Embree alternated on the same file and camera.\n")
@@ -478,6 +523,8 @@ def report_scaling(recs, out, img):
     out.extend(notes)
     if notes:
         out.append("")
+    if billion:
+        report_billion(billion, out)
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -489,7 +536,16 @@ def report_scaling(recs, out, img):
         for i, (k, lab) in enumerate([(1, "build s (wall)"), (2, "bytes / link"), (3, "Mrays_cpu")]):
             ax[i].plot(n, [p[k] for p in pts], "o-", label="gtubes" if prog == "gtubes" else "Embree 3")
             ax[i].set_xscale("log"); ax[i].set_xlabel("links"); ax[i].set_title(lab)
-    ax[0].set_yscale("log"); ax[2].set_yscale("log"); ax[0].legend()
+    for layout, mark in [("f32", "s"), ("compact", "D")]:
+        pts = [x for x in billion if x["layout"] == layout]
+        if not pts:
+            continue
+        n = [x["links"] for x in pts]
+        vals = [[x["build_s"] for x in pts], [x["bytes_per_link"] for x in pts],
+                [x["raycast_1024x1024"]["mrays_per_cpu_s"] for x in pts]]
+        for i, v in enumerate(vals):
+            ax[i].plot(n, v, mark, label=f"gtubes {layout}, billion.py (assembled neurons)")
+    ax[0].set_yscale("log"); ax[2].set_yscale("log"); ax[0].legend(fontsize=7, loc="lower right")
     fig.tight_layout()
     fig.savefig(os.path.join(img, "paper-fig10-scaling.png"), dpi=110)
     plt.close(fig)
