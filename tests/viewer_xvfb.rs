@@ -818,3 +818,116 @@ fn clip_keys_move_and_flip_the_plane() {
     assert_eq!(s.expect_line("clip"), "clip 0: active");
     s.quit();
 }
+
+/// A prebuilt scene (`gtubes build`, both layouts) is mapped by the viewer, not rebuilt: its
+/// frames are `gtubes render`'s of the same scene and camera (the fitted one and an explicit
+/// one), the keys that would rebuild (radius, colour, minimum width) say in the title that a
+/// prebuilt scene cannot change them, and a radius flag is refused with a named error.
+#[test]
+fn prebuilt_scenes_are_mapped_and_drawn_as_render_draws_them() {
+    if !require(&["Xvfb", "xdotool"]) {
+        return;
+    }
+    let data = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/");
+    let trk = format!("{data}trk/nibabel_standard.trk");
+    let dir = tempdir("prebuilt");
+    let x = Xvfb::start();
+    for layout in ["f32", "compact"] {
+        let scene = dir.join(format!("{layout}.gtscene"));
+        let o = Command::new(GTUBES)
+            .args(["build", &trk, "--radius", "0.2", "--layout", layout, "-o"])
+            .arg(&scene)
+            .output()
+            .expect("run gtubes build");
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s = scene.to_str().unwrap();
+        let size = ["--size", "120x90"];
+        let ((_, _, fitted), _) = render_png(
+            &[s, size[0], size[1], "--spp", "1"],
+            &dir.join(format!("{layout}-fit.png")),
+        );
+        assert!(
+            coverage(&fitted) > MIN_COVERAGE,
+            "{layout}: render shows nothing"
+        );
+        // The fitted view, scripted: the first full-resolution frame.
+        let shot = dir.join(format!("{layout}-view.png"));
+        let o = Command::new(GTUBES)
+            .args(["view", s, size[0], size[1], "--exit-after-frames", "1"])
+            .arg("--screenshot")
+            .arg(&shot)
+            .env("DISPLAY", &x.display)
+            .env_remove("WAYLAND_DISPLAY")
+            .stdout(Stdio::null())
+            .output()
+            .expect("run gtubes view");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{layout}: {err}");
+        assert!(err.contains("prebuilt, mapped in"), "{layout}: {err}");
+        let d = changed(&read_png(&shot).2, &fitted);
+        assert!(
+            d < 0.01,
+            "{layout}: the viewer's fitted view differs from render in {:.2}%",
+            100.0 * d
+        );
+        // Another camera, given explicitly, in a session: P's screenshot is render's frame.
+        let mut other: Vec<String> = vec![s.into(), "--orbit".into(), "40".into()];
+        other.extend(size.map(String::from));
+        let a: Vec<&str> = other.iter().map(String::as_str).collect();
+        let ((_, _, turned_ref), turned_cam) = render_png(
+            &[&a[..], &["--spp", "1", "--print-camera"]].concat(),
+            &dir.join(format!("{layout}-turned.png")),
+        );
+        assert!(
+            changed(&turned_ref, &fitted) > 0.01,
+            "{layout}: the orbit changed nothing"
+        );
+        let mut args = vec![s.to_string(), size[0].into(), size[1].into()];
+        args.extend(turned_cam.split_whitespace().map(String::from));
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let v = Session::start(&x, &args, &dir);
+        v.wait_title("the scene size", |t| t.contains(" links"));
+        let (w, h, turned) = v.screenshot();
+        assert_eq!((w, h), (120, 90));
+        let d = changed(&turned, &turned_ref);
+        assert!(
+            d < 0.01,
+            "{layout}: the viewer differs from render in {:.2}%",
+            100.0 * d
+        );
+        for (key, what) in [
+            ("plus", "radius"),
+            ("k", "colour source"),
+            ("m", "colour map"),
+            ("l", "min pixel width"),
+        ] {
+            v.key(key);
+            let t = v.wait_title(what, |t| {
+                t.contains(&format!("{what}: fixed in a prebuilt scene"))
+            });
+            assert!(!t.contains("rebuilding"), "{layout}: {t}");
+        }
+        // Nothing was rebuilt: the frame is the same.
+        let (_, _, after) = v.screenshot();
+        assert_eq!(
+            changed(&after, &turned),
+            0.0,
+            "{layout}: the keys changed the frame"
+        );
+        v.quit();
+    }
+    // Style flags need a rebuild: refused before any window opens.
+    let o = Command::new(GTUBES)
+        .arg("view")
+        .arg(dir.join("f32.gtscene"))
+        .args(["--radius-scale", "2", "--exit-after-frames", "1"])
+        .env("DISPLAY", &x.display)
+        .env_remove("WAYLAND_DISPLAY")
+        .output()
+        .expect("run gtubes view");
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !o.status.success() && e.contains("f32.gtscene") && e.contains("prebuilt"),
+        "{e}"
+    );
+}

@@ -245,7 +245,7 @@ pub fn open_prebuilt_file(
 }
 
 /// What a prebuilt scene cannot honour.
-fn check_prebuilt(req: &gtubes_request::Request, input: &str) -> Result<()> {
+pub fn check_prebuilt(req: &gtubes_request::Request, input: &str) -> Result<()> {
     if req.data.iter().any(|d| d.style.changes_anything()) {
         anyhow::bail!(
             "{input}: a prebuilt scene's geometry and colours are fixed; give the style flags \

@@ -5,7 +5,9 @@
 //! `--elevation`, `--print-camera`), the viewer loads the file itself on a worker thread (the
 //! window opens at once; the viewer applies `--radius-scale`); otherwise the tubes are loaded and styled here first, so the window
 //! shows exactly what `render` would. The camera is fitted to the tubes' bounds, computed from
-//! the points: the viewer builds the one BVH.
+//! the points: the viewer builds the one BVH. A prebuilt scene (`.gtscene`, either layout) is
+//! memory-mapped by the viewer (no parse, no build): its radii and colours are fixed, so the
+//! style flags are refused and the keys that would rebuild say so in the window.
 
 use anyhow::Result;
 use gtubes_request::Overrides;
@@ -27,7 +29,10 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     // For one data file the viewer applies the radius scale itself (its +/- keys change it),
     // so the file stays unstyled and keeps its attributes for the colour keys. A scene file's
     // typed scale replaces its files' own, as in `render`.
-    let radius_scale = if gtubes_request::is_scene(&a.input) {
+    // A prebuilt scene's geometry is fixed: its radius scale stays in the request and is
+    // refused there with the other style flags.
+    let prebuilt = gtubes_request::prebuilt::is_prebuilt(&a.input);
+    let radius_scale = if gtubes_request::is_scene(&a.input) || prebuilt {
         1.0
     } else {
         o.style.radius_scale.take().unwrap_or(1.0)
@@ -35,15 +40,11 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     o.renderer = ex.has("renderer").then(|| a.renderer.into());
     o.opacity = ex.has("opacity").then_some(a.opacity);
     o.transparency = ex.has("transparency").then(|| a.transparency.into());
-    if gtubes_request::prebuilt::is_prebuilt(&a.input) {
-        anyhow::bail!(
-            "{}: gtubes view rebuilds the geometry (its +/- keys change the radius), so it reads \
-             the input the scene was built from; a prebuilt scene is for render, bench and info",
-            a.input
-        );
-    }
     let req = crate::request::open(&a.input, &o)?;
     let c = &req.camera;
+    if prebuilt {
+        job::check_prebuilt(&req, &a.input)?;
+    }
     // Sampled volumes are attributes the viewer's own loader would not add: load through the
     // request then.
     let styled = req
@@ -70,8 +71,12 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     // With context (meshes, a volume), a pose that needs the scene is resolved by the viewer
     // once everything is loaded, against all of it, as `render` resolves it.
     let context = !req.context.is_empty() || req.volume.is_some();
-    let deferred = posed && context && c.pos.is_none();
-    let input = if styled || posed || req.scene_file.is_some() {
+    // A prebuilt scene is mapped by the viewer, so every pose is resolved there (from the
+    // outline and centroid the file keeps, as `render` does).
+    let deferred = posed && (context || prebuilt) && c.pos.is_none();
+    let input = if prebuilt {
+        Input::Prebuilt(a.input.clone().into())
+    } else if styled || posed || req.scene_file.is_some() {
         let tubes = req.load(&job::Stderr)?.tubes;
         if posed && !deferred {
             // The scene's bounds without building its BVH: every link's box, radii included.
@@ -116,8 +121,8 @@ pub fn run(a: &ViewArgs) -> Result<()> {
     };
     if deferred && a.camera.print_camera {
         eprintln!(
-            "gtubes: note: --print-camera: with meshes or a volume the viewer fits the camera \
-             after loading them; press C in the window to print it"
+            "gtubes: note: --print-camera: with meshes, a volume or a prebuilt scene the viewer \
+             fits the camera after loading them; press C in the window to print it"
         );
     }
     if o.context.materials.is_empty() {

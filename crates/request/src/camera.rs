@@ -205,6 +205,17 @@ impl CameraRequest {
         Camera::look_at(p.eye, p.target, p.up, self.fovy, w, h).map_err(RequestError::Camera)
     }
 
+    /// The pose [`CameraRequest::camera_from`] looks from: for a scene known by its bounds, its
+    /// outline and its centroid (a prebuilt scene's, context included), not its tubes.
+    pub fn pose_of(
+        &self,
+        bounds: Aabb,
+        outline: &[([f64; 3], f64)],
+        centroid: Option<[f64; 3]>,
+    ) -> Result<Pose, RequestError> {
+        self.pose_from(bounds, || outline.to_vec(), || centroid)
+    }
+
     /// The pose from the tubes' bounds, their outline and their centroid (each computed only
     /// when the preset needs it).
     fn pose_from(

@@ -254,11 +254,20 @@ pub fn run(opts: ViewerOptions) -> Result<(), ViewerError> {
             opts.width, opts.height
         )));
     }
-    if let Input::Path(p) = &opts.input {
+    if let Input::Path(p) | Input::Prebuilt(p) = &opts.input {
         use gtubes_formats::{ErrorKind, FormatError, Location};
         std::fs::metadata(p).map_err(|e| {
             FormatError::new(p.display().to_string(), Location::None, ErrorKind::Io(e))
         })?;
+    }
+    if let Input::Prebuilt(p) = &opts.input {
+        if opts.radius_scale != 1.0 || opts.min_pixel_width != 0.0 {
+            return Err(ViewerError::Options(format!(
+                "{}: a prebuilt scene's radii are fixed: no radius scale or minimum pixel width \
+                 (give them to `gtubes build`)",
+                p.display()
+            )));
+        }
     }
     if let InitialView::LookAt { pos, target, up } = opts.view {
         View::new(pos, target, up, opts.fovy)?;

@@ -6,6 +6,8 @@
 //!   to change colours in place, so a recolouring is a rebuild too). It keeps the loaded file
 //!   (its attributes) and recolours from it with `gtubes-style`, the rules of `gtubes render
 //!   --color-by`. Requests that pile up during a build are coalesced: only the newest is built.
+//!   A prebuilt scene ([`Input::Prebuilt`], `.gtscene`) is mapped, not built: its geometry
+//!   and colours are fixed, so it is sent once and the keys that would rebuild say so.
 //! - The **render thread** renders one [`RenderRequest`] at a time and packs the frame for the
 //!   window. The UI keeps at most one request in flight, so there is never a queue of outdated
 //!   cameras: when a frame comes back the UI submits the camera it has *now*. For the sampling
@@ -17,7 +19,7 @@
 //! Both run their parallel work on one rayon pool owned by the viewer; results go back to the
 //! event loop as [`ToUi`] user events through an [`EventLoopProxy`], which wakes it up.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::mpsc::{Receiver, Sender};
 use std::sync::Arc;
 use std::time::Instant;
@@ -25,9 +27,10 @@ use std::time::Instant;
 use gtubes_formats::Loaded;
 use gtubes_render::{render_into, Buffers, Camera, Frame, Material, RenderSettings};
 use gtubes_request::context::ContextSpec;
+use gtubes_request::layout::TubeScene;
 use gtubes_request::volume::{LoadedVolumeScene, VolumeRequest};
 use gtubes_request::{MaterialSpec, RequestError};
-use gtubes_scene::{Scene, WithVolume};
+use gtubes_scene::{CompactScene, MemoryReport, Scene, WithVolume};
 use gtubes_tubes::{TubeError, TubeSet};
 use gtubes_world::World;
 use rayon::ThreadPool;
@@ -42,6 +45,9 @@ pub enum Input {
     Demo,
     /// A file in any format `gtubes_formats::load` reads.
     Path(PathBuf),
+    /// A prebuilt scene (`.gtscene` of either layout, `gtubes build`), memory-mapped: no parse,
+    /// no build. Its radii and colours are those it was built with.
+    Prebuilt(PathBuf),
     /// Tubes the caller already loaded and styled (radius, colour, selection flags).
     Tubes {
         /// The geometry.
@@ -56,7 +62,7 @@ impl Input {
     pub fn name(&self) -> String {
         match self {
             Input::Demo => "demo".into(),
-            Input::Path(p) => p
+            Input::Path(p) | Input::Prebuilt(p) => p
                 .file_name()
                 .map(|n| n.to_string_lossy().into_owned())
                 .unwrap_or_else(|| p.display().to_string()),
@@ -103,13 +109,67 @@ impl Context {
     }
 }
 
-/// The scene the renderers draw: the plain tube scene, the world of tubes, meshes and clips,
-/// or that world with a volume and slices. One `match` per frame picks the monomorphised
+/// The tube scene on screen, in the layout it was built or mapped in (a prebuilt scene may be
+/// compact; the viewer's own builds are `f32`).
+#[derive(Clone)]
+pub enum Tubes {
+    /// The exact input in `f32` ([`Scene`]).
+    F32(Arc<Scene>),
+    /// The compact layout ([`CompactScene`], from a prebuilt scene only).
+    Compact(Arc<CompactScene>),
+}
+
+impl Tubes {
+    /// Box of everything, radii included.
+    pub fn bounds(&self) -> gtubes_math::Aabb {
+        match self {
+            Tubes::F32(s) => s.bounds(),
+            Tubes::Compact(s) => s.bounds(),
+        }
+    }
+
+    /// Control points.
+    pub fn points(&self) -> usize {
+        match self {
+            Tubes::F32(s) => s.points(),
+            Tubes::Compact(s) => s.points(),
+        }
+    }
+
+    /// Links (points with a predecessor).
+    pub fn links(&self) -> usize {
+        match self {
+            Tubes::F32(s) => s.links(),
+            Tubes::Compact(s) => s.links(),
+        }
+    }
+
+    /// Bytes held, by kind.
+    pub fn memory(&self) -> MemoryReport {
+        match self {
+            Tubes::F32(s) => s.memory(),
+            Tubes::Compact(s) => s.memory(),
+        }
+    }
+
+    /// What the renderers draw of the tubes alone.
+    pub fn drawn(&self) -> Drawn {
+        match self {
+            Tubes::F32(s) => Drawn::Tubes(s.clone()),
+            Tubes::Compact(s) => Drawn::Compact(s.clone()),
+        }
+    }
+}
+
+/// The scene the renderers draw: the plain tube scene (either layout), the world of tubes,
+/// meshes and clips, or that world with a volume and slices. One `match` per frame picks the monomorphised
 /// renderer; nothing dynamic is left in the per-ray path.
 #[derive(Clone)]
 pub enum Drawn {
     /// Tubes only.
     Tubes(Arc<Scene>),
+    /// Tubes only, in the compact layout (a prebuilt scene).
+    Compact(Arc<CompactScene>),
     /// Tubes, meshes and clips.
     World(Arc<World>),
     /// The world with a volume and its slices.
@@ -129,6 +189,7 @@ impl Drawn {
         let none = |_, _| {};
         match self {
             Drawn::Tubes(s) => render_into(&**s, camera, settings, buffers, none),
+            Drawn::Compact(s) => render_into(&**s, camera, settings, buffers, none),
             Drawn::World(s) => render_into(&**s, camera, settings, buffers, none),
             Drawn::Volume(s) => render_into(&**s, camera, settings, buffers, none),
         }
@@ -169,7 +230,7 @@ pub enum ToUi {
     /// A scene is ready (first build or rebuild with `style`).
     Scene {
         /// The tube scene (statistics, bounds).
-        scene: Arc<Scene>,
+        scene: Tubes,
         /// What goes around it.
         context: Box<Around>,
         /// The style it was built with (as asked for, even when the colouring failed and the
@@ -185,8 +246,8 @@ pub enum ToUi {
         sources: Arc<Vec<String>>,
         /// Seconds spent loading (0 for a rebuild) and building.
         load_seconds: f64,
-        /// Seconds spent building the BVH.
-        build_seconds: f64,
+        /// Seconds spent building the BVH (`None`: a prebuilt scene, mapped, not built).
+        build_seconds: Option<f64>,
     },
     /// Loading failed; the viewer closes and `run` returns the error.
     LoadFailed(gtubes_formats::FormatError),
@@ -359,6 +420,9 @@ pub fn spawn_scene_thread(
         .name("gtubes-view scene".into())
         .spawn(move || {
             let t0 = Instant::now();
+            if let Input::Prebuilt(path) = &input {
+                return serve_prebuilt(&pool, path, &context, style, &proxy);
+            }
             let loaded: Loaded = match input {
                 Input::Demo => {
                     let _ = proxy.send_event(ToUi::Stage("generating demo".into()));
@@ -385,19 +449,11 @@ pub fn spawn_scene_thread(
                 Input::Tubes { tubes, .. } => {
                     Loaded::from_tubes(Arc::try_unwrap(tubes).unwrap_or_else(|t| (*t).clone()))
                 }
+                Input::Prebuilt(_) => unreachable!("served above"),
             };
             let sources = Arc::new(gtubes_style::color_sources(&loaded));
             // The context, through the request's loaders (the same as `gtubes render`).
-            let report = ViewReport(&proxy);
-            let loaded_context = pool.install(|| -> Result<_, RequestError> {
-                let meshes = context.spec.load_meshes(&report)?;
-                let volume = match &context.volume {
-                    Some(v) => Some(v.load(&report)?),
-                    None => None,
-                };
-                Ok((meshes, volume))
-            });
-            let (mut meshes, mut volume) = match loaded_context {
+            let (mut meshes, mut volume) = match load_context(&pool, &context, &proxy) {
                 Ok(x) => x,
                 Err(e) => {
                     let _ = proxy.send_event(ToUi::ContextFailed(e));
@@ -485,7 +541,7 @@ pub fn spawn_scene_thread(
                 let tube_materials = gtubes_render::Traceable::material_count(&scene);
                 let mut materials = context.materials.clone();
                 let (scene, world) = if context.is_empty() {
-                    (Arc::new(scene), None)
+                    (Tubes::F32(Arc::new(scene)), None)
                 } else {
                     materials =
                         context
@@ -505,7 +561,7 @@ pub fn spawn_scene_thread(
                         }
                     };
                     template = Some(world.clone());
-                    (world.tubes_shared(), Some(world))
+                    (Tubes::F32(world.tubes_shared()), Some(world))
                 };
                 let event = ToUi::Scene {
                     scene,
@@ -521,7 +577,7 @@ pub fn spawn_scene_thread(
                     shown_color,
                     sources: sources.clone(),
                     load_seconds: if first { load_seconds } else { 0.0 },
-                    build_seconds: t1.elapsed().as_secs_f64(),
+                    build_seconds: Some(t1.elapsed().as_secs_f64()),
                 };
                 first = false;
                 if proxy.send_event(event).is_err() {
@@ -538,6 +594,99 @@ pub fn spawn_scene_thread(
             }
         })
         .map(|_| ())
+}
+
+/// The meshes and the volume of `context`, through the request's loaders (the same as
+/// `gtubes render`).
+fn load_context(
+    pool: &ThreadPool,
+    context: &Context,
+    proxy: &EventLoopProxy<ToUi>,
+) -> Result<(Vec<gtubes_world::ContextMesh>, Option<LoadedVolumeScene>), RequestError> {
+    let report = ViewReport(proxy);
+    pool.install(|| {
+        let meshes = context.spec.load_meshes(&report)?;
+        let volume = match &context.volume {
+            Some(v) => Some(v.load(&report)?),
+            None => None,
+        };
+        Ok((meshes, volume))
+    })
+}
+
+/// The scene thread for a prebuilt scene: maps `path` (`gtubes_request::prebuilt::open`: the
+/// header, checksums and tree are checked, the arrays are paged in as rays reach them), loads
+/// the context, and sends the one scene. The camera fit reads the outline and centroid the file
+/// keeps, as `gtubes render` of the scene file does. Nothing is rebuilt afterwards: the keys
+/// that would rebuild refuse in the window (see the app's `fixed`).
+fn serve_prebuilt(
+    pool: &ThreadPool,
+    path: &Path,
+    context: &Context,
+    style: Style,
+    proxy: &EventLoopProxy<ToUi>,
+) {
+    let t0 = Instant::now();
+    let failed = |e: RequestError| {
+        let _ = proxy.send_event(ToUi::ContextFailed(e));
+    };
+    let _ = proxy.send_event(ToUi::Stage("mapping the prebuilt scene".into()));
+    let p = match pool.install(|| gtubes_request::prebuilt::open(path)) {
+        Ok(p) => p,
+        Err(e) => return failed(e),
+    };
+    let (meshes, volume) = match load_context(pool, context, proxy) {
+        Ok(x) => x,
+        Err(e) => return failed(e),
+    };
+    let (extent, extra) = gtubes_request::context::fit_extent(&meshes, volume.as_ref());
+    let fit_bounds = p.bounds().union(&extent);
+    let mut outline = p.outline;
+    outline.extend_from_slice(&extra);
+    let home = match &context.pose {
+        Some(c) => match c.pose_of(fit_bounds, &outline, p.centroid) {
+            Ok(pose) => Some(pose),
+            Err(e) => return failed(e),
+        },
+        None => None,
+    };
+    let mut materials = context.materials.clone();
+    let (scene, world) = match p.scene {
+        TubeScene::Compact(c) if context.is_empty() => (Tubes::Compact(Arc::new(c)), None),
+        TubeScene::Compact(_) => {
+            return failed(RequestError::Invalid(format!(
+                "{}: a compact prebuilt scene is drawn as the plain tube scene: not with                  --mesh, --clip or --volume (build it with --layout f32)",
+                path.display()
+            )))
+        }
+        TubeScene::F32(s) if context.is_empty() => (Tubes::F32(Arc::new(s)), None),
+        TubeScene::F32(s) => {
+            let tube_materials = gtubes_render::Traceable::material_count(&s);
+            materials = context
+                .spec
+                .materials(materials, tube_materials, context.base_material);
+            match context.spec.world(s, meshes) {
+                Ok(w) => (Tubes::F32(w.tubes_shared()), Some(w)),
+                Err(e) => return failed(e),
+            }
+        }
+    };
+    let _ = proxy.send_event(ToUi::Scene {
+        scene,
+        context: Box::new(Around {
+            world,
+            volume,
+            materials,
+            fit_bounds,
+            home,
+        }),
+        outline: Arc::new(outline),
+        style,
+        shown_color: None,
+        sources: Arc::new(Vec::new()),
+        load_seconds: t0.elapsed().as_secs_f64(),
+        build_seconds: None,
+    });
 }
 
 /// A copy of `tubes` with every radius multiplied by `scale` (checked: see
@@ -592,5 +741,6 @@ mod tests {
     fn input_names() {
         assert_eq!(Input::Demo.name(), "demo");
         assert_eq!(Input::Path("/a/b/c.swc".into()).name(), "c.swc");
+        assert_eq!(Input::Prebuilt("/a/b/c.gtscene".into()).name(), "c.gtscene");
     }
 }

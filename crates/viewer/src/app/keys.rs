@@ -355,6 +355,9 @@ impl App {
 
     /// `L`: minimum projected tube width on or off.
     fn toggle_min_width(&mut self) {
+        if self.refuse_fixed("min pixel width") {
+            return;
+        }
         self.widen = !self.widen;
         if self.widen {
             println!("min pixel width: {} px", self.min_width);
@@ -387,6 +390,9 @@ impl App {
     }
 
     fn rescale(&mut self, scale: f32) {
+        if self.refuse_fixed("radius") {
+            return;
+        }
         let radius_scale = scale.clamp(1e-3, 1e3);
         self.restyle(Style {
             radius_scale,
@@ -396,6 +402,9 @@ impl App {
 
     /// `K`: the input's own colours, then each source of [`Self::sources`], then round again.
     fn next_color_source(&mut self) {
+        if self.refuse_fixed("colour source") {
+            return;
+        }
         let want = self.wanted();
         let next = next_source(&self.sources, want.color_by.as_deref());
         println!("colour: {}", next.as_deref().unwrap_or("file"));
@@ -407,15 +416,34 @@ impl App {
 
     /// `M`: the next map of [`gtubes_render::COLORMAPS`] (used by scalar attributes).
     fn next_colormap(&mut self) {
+        if self.refuse_fixed("colour map") {
+            return;
+        }
         let want = self.wanted();
         let colormap = next_colormap(want.colormap);
         println!("colour map: {colormap}");
         self.restyle(Style { colormap, ..want });
     }
 
+    /// For a prebuilt scene, whose radii, colours and widths are fixed: says that `what`
+    /// cannot change (stderr and the title) and returns true.
+    fn refuse_fixed(&mut self, what: &str) -> bool {
+        if !self.fixed {
+            return false;
+        }
+        let n = format!("{what}: fixed in a prebuilt scene");
+        eprintln!(
+            "{}: {n} (give it to `gtubes build`, or view the input instead)",
+            self.name
+        );
+        self.notice = Some((n, Instant::now()));
+        self.title_dirty = true;
+        true
+    }
+
     /// Asks the scene thread for a rebuild with `style` (coalesced there with later ones).
     pub(super) fn restyle(&mut self, style: Style) {
-        if self.scene.is_none() && self.pending.is_none() {
+        if self.fixed || (self.scene.is_none() && self.pending.is_none()) {
             return; // the first build is still running
         }
         if style == self.wanted() {

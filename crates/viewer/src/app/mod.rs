@@ -17,7 +17,6 @@ use std::time::{Duration, Instant};
 
 use gtubes_render::RenderSettings;
 use gtubes_request::volume::LoadedVolumeScene;
-use gtubes_scene::Scene;
 use gtubes_world::World;
 use winit::application::ApplicationHandler;
 use winit::dpi::{PhysicalPosition, PhysicalSize};
@@ -34,7 +33,7 @@ use title::{rebuild_label, TITLE_INTERVAL};
 
 use crate::pacing::{self, FpsCounter, RayRate};
 use crate::present::Packed;
-use crate::worker::{self, Drawn, RenderRequest, Rendered, Style, ToUi};
+use crate::worker::{self, Drawn, RenderRequest, Rendered, Style, ToUi, Tubes};
 use crate::{samples_at_rest, InitialView, View, ViewerError, ViewerOptions, RENDERERS};
 
 /// Window background before the first frame (and behind the loading state): dark grey.
@@ -67,7 +66,14 @@ struct App {
     size: (u32, u32),
     settings: RenderSettings,
     // Scene and its state.
-    scene: Option<Arc<Scene>>,
+    scene: Option<Tubes>,
+    /// A prebuilt scene is shown: its radii, colours and widths are fixed (the keys that
+    /// would rebuild say so).
+    fixed: bool,
+    /// A message for the title (a key that cannot act), and since when it shows.
+    notice: Option<(String, Instant)>,
+    /// When `run` started (the time to the first frame is measured from it).
+    started: Instant,
     /// The world around the tubes (meshes, clips) as the keys left it.
     world: Option<World>,
     /// The volume and its slices as the keys left them.
@@ -103,6 +109,8 @@ struct App {
     /// Linear RGB of the image when it is full resolution (exact screenshots).
     linear: Option<Vec<f32>>,
     frames_shown: u64,
+    /// A full-resolution frame was shown.
+    full_shown: bool,
     fps: FpsCounter,
     /// Ray rate per entry of [`RENDERERS`]: their costs differ by orders of magnitude.
     rates: Vec<RayRate>,
@@ -126,6 +134,7 @@ struct App {
 
 /// Sets up the threads and runs the event loop until the window closes.
 pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
+    let started = Instant::now();
     let event_loop = EventLoop::<ToUi>::with_user_event().build()?;
     let mut pool = rayon::ThreadPoolBuilder::new().thread_name(|i| format!("gtubes-view {i}"));
     if let Some(n) = opts.threads {
@@ -141,6 +150,7 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
     worker::spawn_render_thread(pool.clone(), render_rx, event_loop.create_proxy())
         .map_err(threads)?;
     let name = opts.input.name();
+    let fixed = matches!(opts.input, worker::Input::Prebuilt(_));
     // The scene thread owns the input (no second copy of caller-given tubes).
     let input = std::mem::replace(&mut opts.input, worker::Input::Demo);
     let context = std::mem::take(&mut opts.context);
@@ -177,6 +187,9 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
         opts,
         gfx: None,
         scene: None,
+        fixed,
+        notice: None,
+        started,
         world: None,
         volume: None,
         slice_given: Vec::new(),
@@ -192,6 +205,7 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
         image: None,
         linear: None,
         frames_shown: 0,
+        full_shown: false,
         fps: FpsCounter::default(),
         rates: vec![RayRate::default(); RENDERERS.len() + 1],
         last_title: now,
@@ -345,7 +359,22 @@ impl App {
         self.image = Some(r.image);
         self.linear = r.linear;
         self.frames_shown += 1;
-        self.fps.tick(Instant::now());
+        let now = Instant::now();
+        if self.frames_shown == 1 || (r.factor == 1 && !self.full_shown) {
+            // Time to the first frame (a reduced one) and to the first full-resolution one.
+            eprintln!(
+                "{}: first {}frame {:.3} s after start",
+                self.name,
+                if r.factor == 1 {
+                    "full-resolution "
+                } else {
+                    ""
+                },
+                now.duration_since(self.started).as_secs_f64()
+            );
+            self.full_shown |= r.factor == 1;
+        }
+        self.fps.tick(now);
         self.title_dirty = true;
         if let Some(g) = &self.gfx {
             g.window.request_redraw();
@@ -447,7 +476,7 @@ impl App {
                 )))
             }
             (Some(w), None) => Drawn::World(Arc::new(w.clone())),
-            (None, _) => Drawn::Tubes(scene.clone()),
+            (None, _) => scene.drawn(),
         });
         if self.marching() && self.settings.transparency == gtubes_render::Transparency::Off {
             // The march needs the surface sweep (`gtubes render` refuses the combination).
@@ -467,13 +496,13 @@ impl App {
     #[allow(clippy::too_many_arguments)] // the fields of `ToUi::Scene`, unpacked
     fn on_scene(
         &mut self,
-        scene: Arc<Scene>,
+        scene: Tubes,
         around: Box<worker::Around>,
         outline: Arc<Vec<([f64; 3], f64)>>,
         style: Style,
         sources: Arc<Vec<String>>,
         shown_color: Option<String>,
-        (load, build): (f64, f64),
+        (load, build): (f64, Option<f64>),
     ) {
         let worker::Around {
             world,
@@ -485,14 +514,16 @@ impl App {
         let radius_scale = style.radius_scale;
         let first = self.scene.is_none();
         let m = scene.memory();
+        let timing = match build {
+            Some(b) => format!("load {load:.2} s, build {b:.2} s"),
+            None => format!("prebuilt, mapped in {load:.3} s"),
+        };
         eprintln!(
-            "{}: {} points, {} links, {:.1} MB; load {:.2} s, build {:.2} s{}",
+            "{}: {} points, {} links, {:.1} MB; {timing}{}",
             self.name,
             scene.points(),
             scene.links(),
             (m.geometry + m.bvh + m.attributes) as f64 / 1e6,
-            load,
-            build,
             if radius_scale != 1.0 {
                 format!(" (radius x{radius_scale:.3})")
             } else {

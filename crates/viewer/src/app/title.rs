@@ -9,6 +9,8 @@ use crate::{renderer_name, transparency_name};
 
 /// Title refresh interval while loading, building or rendering.
 pub(super) const TITLE_INTERVAL: Duration = Duration::from_millis(250);
+/// How long a notice (a key that cannot act) stays in the title.
+const NOTICE_SECONDS: Duration = Duration::from_secs(5);
 impl App {
     pub(super) fn update_title(&mut self, now: Instant) {
         let Some(g) = &self.gfx else { return };
@@ -48,6 +50,11 @@ impl App {
                 if sh.samples > 1 {
                     t += &format!(" - {} spp", sh.samples);
                 }
+            }
+        }
+        if let Some((n, since)) = &self.notice {
+            if now.duration_since(*since) < NOTICE_SECONDS {
+                t += &format!(" - {n}");
             }
         }
         if let Some((stage, since)) = &self.stage {
