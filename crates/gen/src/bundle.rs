@@ -74,7 +74,7 @@ impl Default for BundleParams {
 }
 
 impl BundleParams {
-    fn check(&self) -> Result<usize, GenError> {
+    pub(crate) fn check(&self) -> Result<usize, GenError> {
         if self.points_per_line < 2 {
             return Err(parameter(
                 "points_per_line",
@@ -131,7 +131,7 @@ pub fn dti_bundle(p: &BundleParams) -> Result<Generated, GenError> {
 }
 
 /// Writes fibre `l` into its slot.
-fn fibre(p: &BundleParams, l: u64, pts: &mut [Sphere], fa: &mut [f32]) {
+pub(crate) fn fibre(p: &BundleParams, l: u64, pts: &mut [Sphere], fa: &mut [f32]) {
     let mut rng = Pcg32::stream(p.seed, l);
     // Cross-section offset, uniform in the unit disk.
     let rho = rng.f32().sqrt();

@@ -135,7 +135,7 @@ impl FlowParams {
         self
     }
 
-    fn check(&self) -> Result<usize, GenError> {
+    pub(crate) fn check(&self) -> Result<usize, GenError> {
         if self.steps == 0 {
             return Err(parameter("steps", self.steps, "must be >= 1"));
         }
@@ -227,7 +227,7 @@ pub fn flow_lines_in<F: VelocityField>(
 }
 
 /// Traces line `l` into its slot; returns the number of points written (>= 1).
-fn trace<F: VelocityField>(
+pub(crate) fn trace<F: VelocityField>(
     field: &F,
     p: &FlowParams,
     l: u64,
@@ -284,7 +284,7 @@ pub(crate) fn rk4_step<F: VelocityField>(
 
 /// Maps each point's speed linearly from the output's speed range onto `[min, max]`.
 fn radius_by_speed(points: &mut [Sphere], speed: &[f32], min: f32, max: f32) {
-    let (lo, hi) = speed
+    let range = speed
         .par_iter()
         .fold(
             || (f32::INFINITY, f32::NEG_INFINITY),
@@ -294,6 +294,18 @@ fn radius_by_speed(points: &mut [Sphere], speed: &[f32], min: f32, max: f32) {
             || (f32::INFINITY, f32::NEG_INFINITY),
             |(a, b), (c, d)| (a.min(c), b.max(d)),
         );
+    apply_speed_radius(points, speed, min, max, range);
+}
+
+/// The radii of `points` from their `speed` mapped linearly from the speed range `(lo, hi)`
+/// (of every point of the set) onto `[min, max]`.
+pub(crate) fn apply_speed_radius(
+    points: &mut [Sphere],
+    speed: &[f32],
+    min: f32,
+    max: f32,
+    (lo, hi): (f32, f32),
+) {
     let scale = if hi > lo {
         (max - min) / (hi - lo)
     } else {

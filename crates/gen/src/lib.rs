@@ -5,6 +5,8 @@
 //! - [`flow_lines`]: RK4 streamlines and pathlines through Crawfis's tornado, the ABC flow and
 //!   the double gyre, radius by speed ([`flow`], formulas in [`field`]).
 //! - [`dti_bundle`]: a dense fanning fibre bundle with an `fa` attribute (transparency scenes).
+//! - [`flow_lines_stream`], [`dti_bundle_stream`]: the same lines piece by piece, for output
+//!   too large to hold (`gtubes generate -o X.gtubes`).
 //! - [`assemble`]: randomly placed and rotated copies of base neurons (the evaluation's
 //!   neuron-assembly tool), with [`density_box`] to keep density constant as the count grows.
 //!
@@ -28,6 +30,7 @@ mod lines;
 mod neuron;
 mod rng;
 mod shapes;
+mod stream;
 
 pub use assemble::{
     assemble, assemble_stream, assemble_typed, density_box, Assembly, AssemblyPiece, Base,
@@ -40,6 +43,7 @@ pub use lines::Generated;
 pub use neuron::{demo_neuron, demo_neuron_typed, neuron, NeuronParams, NEURITE_TYPES};
 pub use rng::Pcg32;
 pub use shapes::{branching_polyline, y_branch};
+pub use stream::{dti_bundle_stream, flow_lines_stream, GenPiece, GenPlan};
 
 /// Runs the README's usage example as a doctest, so it cannot rot.
 #[cfg(doctest)]

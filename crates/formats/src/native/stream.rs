@@ -15,13 +15,13 @@ use gtubes_math::Sphere;
 
 use super::write::{put32, put64};
 use super::{
-    align_up, ent, hdr, Dtype, COLORS, ENTRY_LEN, HEADER_LEN, LINES, MAJOR, MINOR, NATIVE_MAGIC,
-    PARENT, POINT_TYPE, SPHERES,
+    align_up, ent, hdr, Dtype, COLORS, ENTRY_LEN, HEADER_LEN, LINES, MAJOR, MINOR, NAME_LEN,
+    NATIVE_MAGIC, PARENT, POINT_ATTR, POINT_TYPE, SPHERES,
 };
 use crate::{ErrorKind, FormatError, Location};
 
 /// What a streamed `.gtubes` holds: its counts and which optional arrays.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Debug, Default)]
 pub struct StreamLayout {
     /// Points in all.
     pub points: u64,
@@ -31,10 +31,15 @@ pub struct StreamLayout {
     pub colors: bool,
     /// A `point_type` array (i32 per point).
     pub point_type: bool,
+    /// Scalar per-point attributes (one f32 per point each), by name, in the order
+    /// `crate::save` writes them (the order of `Loaded::attributes`).
+    pub point_attributes: Vec<String>,
 }
 
 struct Array {
-    name: &'static str,
+    name: String,
+    /// What the array holds: `Some(i)` the `i`-th point attribute, else by its name.
+    attribute: Option<usize>,
     dtype: Dtype,
     components: u32,
     count: u64,
@@ -75,6 +80,8 @@ pub struct StreamPiece<'a> {
     pub point_type: &'a [i32],
     /// The file-wide indices of the roots among these points, in order.
     pub roots: &'a [u32],
+    /// One slice per [`StreamLayout::point_attributes`], one value per point each.
+    pub attributes: &'a [&'a [f32]],
 }
 
 impl NativeStream {
@@ -92,12 +99,32 @@ impl NativeStream {
         if layout.colors {
             arrays.push((COLORS, Dtype::F32, 3, p, false));
         }
+        type Planned = (String, Option<usize>, Dtype, u32, u64, bool);
+        let mut arrays: Vec<Planned> = arrays
+            .into_iter()
+            .map(|(n, d, c, k, l)| (n.to_string(), None, d, c, k, l))
+            .collect();
+        for (i, a) in layout.point_attributes.iter().enumerate() {
+            let name = format!("{POINT_ATTR}{a}");
+            if name.len() > NAME_LEN || a.is_empty() {
+                return Err(FormatError::new(
+                    path.display().to_string(),
+                    Location::None,
+                    ErrorKind::CannotWrite(format!(
+                        "attribute name `{a}`: empty or longer than {} bytes",
+                        NAME_LEN - POINT_ATTR.len()
+                    )),
+                ));
+            }
+            arrays.push((name, Some(i), Dtype::F32, 1, p, false));
+        }
         let mut at = align_up(HEADER_LEN as u64 + (arrays.len() * ENTRY_LEN) as u64);
         let arrays = arrays
             .into_iter()
-            .map(|(name, dtype, components, count, per_line)| {
+            .map(|(name, attribute, dtype, components, count, per_line)| {
                 let a = Array {
                     name,
+                    attribute,
                     dtype,
                     components,
                     count,
@@ -138,24 +165,31 @@ impl NativeStream {
         if piece.parent.len() != m
             || !want(piece.colors.len(), self.layout.colors)
             || !want(piece.point_type.len(), self.layout.point_type)
+            || piece.attributes.len() != self.layout.point_attributes.len()
+            || piece.attributes.iter().any(|a| a.len() != m)
         {
             return Err(self.fail(format!(
-                "a piece of {m} points with {} predecessors, {} colours, {} types",
+                "a piece of {m} points with {} predecessors, {} colours, {} types, attributes \
+                 of {:?} values",
                 piece.parent.len(),
                 piece.colors.len(),
-                piece.point_type.len()
+                piece.point_type.len(),
+                piece.attributes.iter().map(|a| a.len()).collect::<Vec<_>>()
             )));
         }
         for k in 0..self.arrays.len() {
             let mut buf = std::mem::take(&mut self.buf);
             buf.clear();
-            let name = self.arrays[k].name;
+            let (name, attribute) = (self.arrays[k].name.as_str(), self.arrays[k].attribute);
             let words = |b: &mut Vec<u8>, vs: &[f32]| {
                 for v in vs {
                     b.extend_from_slice(&v.to_le_bytes());
                 }
             };
             match name {
+                _ if attribute.is_some() => {
+                    words(&mut buf, piece.attributes[attribute.expect("checked")]);
+                }
                 SPHERES => {
                     for s in piece.spheres {
                         words(&mut buf, &[s.center.x, s.center.y, s.center.z, s.radius]);
@@ -265,7 +299,7 @@ mod tests {
     use super::*;
     use crate::Loaded;
 
-    /// A set streamed in uneven pieces is the file `save` writes, byte for byte; too few or too
+    /// A set (with a point attribute) streamed in uneven pieces is the file `save` writes, byte for byte; too few or too
     /// many points give errors naming the file and leave nothing behind.
     #[test]
     fn streamed_file_is_the_saved_file() {
@@ -275,8 +309,15 @@ mod tests {
         let set = gtubes_gen_free_set();
         let n = set.points().len();
         let types: Vec<i32> = (0..n as i32).map(|i| i % 5).collect();
+        let w: Vec<f32> = (0..n).map(|i| i as f32 * 0.25).collect();
         let loaded = Loaded {
             point_type: types.clone(),
+            attributes: vec![crate::Attribute {
+                name: "w".into(),
+                per: crate::Per::Point,
+                components: 1,
+                values: w.clone(),
+            }],
             ..Loaded::from_tubes(set.clone())
         };
         let a = d.join("a.gtubes");
@@ -289,9 +330,10 @@ mod tests {
             lines: roots.len() as u64,
             colors: true,
             point_type: true,
+            point_attributes: vec!["w".into()],
         };
         let b = d.join("b.gtubes");
-        let mut s = NativeStream::create(&b, layout).unwrap();
+        let mut s = NativeStream::create(&b, layout.clone()).unwrap();
         let mut at = 0;
         for len in [1, 7, 100, n] {
             let end = (at + len).min(n);
@@ -306,6 +348,7 @@ mod tests {
                 colors: &set.colors()[at..end],
                 point_type: &types[at..end],
                 roots: &r,
+                attributes: &[&w[at..end]],
             })
             .unwrap();
             at = end;
@@ -314,13 +357,14 @@ mod tests {
         assert_eq!(std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
         // Too few points: refused at finish, nothing left.
         let c = d.join("c.gtubes");
-        let mut s = NativeStream::create(&c, layout).unwrap();
+        let mut s = NativeStream::create(&c, layout.clone()).unwrap();
         s.push(&StreamPiece {
             spheres: &set.points()[..3],
             parent: &set.parent()[..3],
             colors: &set.colors()[..3],
             point_type: &types[..3],
             roots: &roots[..1],
+            attributes: &[&w[..3]],
         })
         .unwrap();
         let e = s.finish().unwrap_err().to_string();
@@ -333,7 +377,7 @@ mod tests {
             &c,
             StreamLayout {
                 points: 2,
-                ..layout
+                ..layout.clone()
             },
         )
         .unwrap();
@@ -344,6 +388,7 @@ mod tests {
                 colors: &set.colors()[..3],
                 point_type: &types[..3],
                 roots: &roots[..1],
+                attributes: &[&w[..3]],
             })
             .unwrap_err()
             .to_string();
