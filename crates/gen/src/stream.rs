@@ -238,21 +238,22 @@ mod tests {
     use crate::Generated;
 
     /// The pieces of a stream, concatenated.
+    #[derive(Default)]
+    struct Collected {
+        points: Vec<Sphere>,
+        parent: Vec<u32>,
+        roots: Vec<u32>,
+        attributes: Vec<Vec<f32>>,
+        pieces: usize,
+    }
+
+    type Start<'a> = &'a mut dyn FnMut(&GenPlan) -> Result<(), GenError>;
+    type Piece<'a> = &'a mut dyn FnMut(&GenPiece<'_>) -> Result<(), GenError>;
+
     fn collect(
-        run: impl FnOnce(
-            &mut dyn FnMut(&GenPlan) -> Result<(), GenError>,
-            &mut dyn FnMut(&GenPiece<'_>) -> Result<(), GenError>,
-        ) -> Result<GenPlan, GenError>,
-    ) -> (
-        GenPlan,
-        Vec<Sphere>,
-        Vec<u32>,
-        Vec<u32>,
-        Vec<Vec<f32>>,
-        usize,
-    ) {
-        let (mut pts, mut parent, mut roots, mut attrs) = (vec![], vec![], vec![], vec![]);
-        let mut pieces = 0;
+        run: impl FnOnce(Start<'_>, Piece<'_>) -> Result<GenPlan, GenError>,
+    ) -> (GenPlan, Collected) {
+        let mut c = Collected::default();
         let mut started = None;
         let plan = run(
             &mut |p| {
@@ -260,46 +261,34 @@ mod tests {
                 Ok(())
             },
             &mut |p| {
-                pts.extend_from_slice(p.points);
-                parent.extend_from_slice(p.parent);
-                roots.extend_from_slice(p.roots);
-                attrs.resize(p.attributes.len(), Vec::new());
-                for (a, v) in attrs.iter_mut().zip(p.attributes) {
+                c.points.extend_from_slice(p.points);
+                c.parent.extend_from_slice(p.parent);
+                c.roots.extend_from_slice(p.roots);
+                c.attributes.resize(p.attributes.len(), Vec::new());
+                for (a, v) in c.attributes.iter_mut().zip(p.attributes) {
                     a.extend_from_slice(v);
                 }
-                pieces += 1;
+                c.pieces += 1;
                 Ok(())
             },
         )
         .unwrap();
         assert_eq!(started.as_ref(), Some(&plan));
-        (plan, pts, parent, roots, attrs, pieces)
+        (plan, c)
     }
 
-    fn same(
-        g: &Generated,
-        (plan, pts, parent, roots, attrs, pieces): (
-            GenPlan,
-            Vec<Sphere>,
-            Vec<u32>,
-            Vec<u32>,
-            Vec<Vec<f32>>,
-            usize,
-        ),
-    ) {
-        assert!(pieces > 3, "{pieces} pieces");
+    fn same(g: &Generated, (plan, c): (GenPlan, Collected)) {
+        assert!(c.pieces > 3, "{} pieces", c.pieces);
         assert_eq!(plan.points as usize, g.tubes.len());
         assert_eq!(plan.lines as usize, g.lines.len());
-        assert_eq!(pts, g.tubes.points());
-        assert_eq!(parent, g.tubes.parent());
-        assert_eq!(roots, g.lines);
+        assert_eq!(c.points, g.tubes.points());
+        assert_eq!(c.parent, g.tubes.parent());
+        assert_eq!(c.roots, g.lines);
         let names: Vec<_> = g.attributes.iter().map(|(n, _)| n.clone()).collect();
         assert_eq!(plan.attributes, names);
-        for ((_, v), a) in g.attributes.iter().zip(&attrs) {
-            assert_eq!(
-                v.iter().map(|x| x.to_bits()).collect::<Vec<_>>(),
-                a.iter().map(|x| x.to_bits()).collect::<Vec<_>>()
-            );
+        let bits = |v: &[f32]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for ((_, v), a) in g.attributes.iter().zip(&c.attributes) {
+            assert_eq!(bits(v), bits(a));
         }
     }
 

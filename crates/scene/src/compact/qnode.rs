@@ -146,7 +146,7 @@ fn validate_tree_from(
             }
             check_children(nodes, i, slots, |j| {
                 if depth[j] != 0 {
-                    return Err(format!("node {} reached twice", j));
+                    return Err(format!("node {j} reached twice"));
                 }
                 if d as usize + 1 > max_depth {
                     return Err(deeper(j));
