@@ -58,133 +58,65 @@ struct Child64 {
 /// Checks what traversal indexes with, for nodes read from a file: every live internal child
 /// names a later node (so no cycle) reached from no other parent, the depth stays within the
 /// traversal stack's bound, and every live leaf holds 1 to 15 slots inside `slots`. Reads
-/// every reached node's children once; in parallel for large trees ([`PARALLEL_NODES`]).
+/// every node's children once.
 pub(crate) fn validate_tree(nodes: &[QNode], slots: usize, max_depth: usize) -> Result<(), String> {
-    validate_tree_from(nodes, slots, max_depth, PARALLEL_NODES)
-}
-
-/// Trees of at least this many nodes are checked level by level in parallel (a 10M-link
-/// compact scene has ~0.2M nodes; below this the serial pass takes well under a millisecond).
-const PARALLEL_NODES: usize = 1 << 15;
-
-/// The checks of node `i`'s live children: leaves inside `slots`, internal children after
-/// `i` and inside `nodes`, each of which then goes to `internal`.
-fn check_children(
-    nodes: &[QNode],
-    i: usize,
-    slots: usize,
-    mut internal: impl FnMut(usize) -> Result<(), String>,
-) -> Result<(), String> {
-    let n = &nodes[i];
-    for k in 0..8 {
-        if n.live >> k & 1 == 0 {
-            continue;
-        }
-        // `child` in 64 bits: a damaged base must not overflow.
-        let below = (1u32 << k) - 1;
-        let c = if n.internal >> k & 1 == 1 {
-            let rank = (u32::from(n.internal) & below).count_ones();
-            (u64::from(n.child_base) + u64::from(rank), 0u32)
-        } else {
-            let before: u32 = (0..k).map(|j| (n.counts >> (4 * j)) & 15).sum();
-            (
-                u64::from(n.leaf_base) + u64::from(before),
-                (n.counts >> (4 * k)) & 15,
-            )
-        };
-        let c = Child64 {
-            index: c.0,
-            count: c.1,
-        };
-        if n.internal >> k & 1 == 1 {
-            let j = c.index.min(usize::MAX as u64) as usize;
-            if j <= i || j >= nodes.len() {
-                return Err(format!(
-                    "node {i}: child {k} is node {j}, out of range ({} nodes, children after \
-                     their parent)",
-                    nodes.len()
-                ));
-            }
-            internal(j)?;
-        } else if c.count == 0 {
-            return Err(format!("node {i}: leaf child {k} holds no slots"));
-        } else if c.index + u64::from(c.count) > slots as u64 {
-            return Err(format!(
-                "node {i}: leaf child {k} at slots {}..{} out of range ({slots} points)",
-                c.index,
-                c.index + u64::from(c.count)
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// [`validate_tree`], level by level in parallel from `parallel` nodes up (a node marked
-/// reached with an atomic swap, so one reached from two parents is found whichever thread
-/// comes second), else one pass in node order. The same checks either way; where a file has
-/// several faults, another may be named.
-fn validate_tree_from(
-    nodes: &[QNode],
-    slots: usize,
-    max_depth: usize,
-    parallel: usize,
-) -> Result<(), String> {
-    use rayon::prelude::*;
-    use std::sync::atomic::{AtomicBool, Ordering};
     if nodes.is_empty() {
         return Ok(());
     }
-    let deeper = |j: usize| format!("node {j} is deeper than {max_depth} levels");
-    if nodes.len() < parallel {
-        // The depth of each node reached (0: not reached yet); node 0 is the root.
-        let mut depth = vec![0u8; nodes.len()];
-        depth[0] = 1;
-        for i in 0..nodes.len() {
-            let d = depth[i];
-            if d == 0 {
-                continue; // unreachable: never traversed
+    // The depth of each node reached (0: not reached yet); node 0 is the root.
+    let mut depth = vec![0u8; nodes.len()];
+    depth[0] = 1;
+    for (i, n) in nodes.iter().enumerate() {
+        let d = depth[i];
+        if d == 0 {
+            continue; // unreachable: never traversed
+        }
+        for k in 0..8 {
+            if n.live >> k & 1 == 0 {
+                continue;
             }
-            check_children(nodes, i, slots, |j| {
+            // `child` in 64 bits: a damaged base must not overflow.
+            let below = (1u32 << k) - 1;
+            let c = if n.internal >> k & 1 == 1 {
+                let rank = (u32::from(n.internal) & below).count_ones();
+                (u64::from(n.child_base) + u64::from(rank), 0u32)
+            } else {
+                let before: u32 = (0..k).map(|j| (n.counts >> (4 * j)) & 15).sum();
+                (
+                    u64::from(n.leaf_base) + u64::from(before),
+                    (n.counts >> (4 * k)) & 15,
+                )
+            };
+            let c = Child64 {
+                index: c.0,
+                count: c.1,
+            };
+            if n.internal >> k & 1 == 1 {
+                let j = c.index.min(usize::MAX as u64) as usize;
+                if j <= i || j >= nodes.len() {
+                    return Err(format!(
+                        "node {i}: child {k} is node {j}, out of range ({} nodes, children \
+                         after their parent)",
+                        nodes.len()
+                    ));
+                }
                 if depth[j] != 0 {
-                    return Err(format!("node {j} reached twice"));
+                    return Err(format!("node {i}: node {j} reached twice"));
                 }
                 if d as usize + 1 > max_depth {
-                    return Err(deeper(j));
+                    return Err(format!("node {j} is deeper than {max_depth} levels"));
                 }
                 depth[j] = d + 1;
-                Ok(())
-            })?;
+            } else if c.count == 0 {
+                return Err(format!("node {i}: leaf child {k} holds no slots"));
+            } else if c.index + u64::from(c.count) > slots as u64 {
+                return Err(format!(
+                    "node {i}: leaf child {k} at slots {}..{} out of range ({slots} points)",
+                    c.index,
+                    c.index + u64::from(c.count)
+                ));
+            }
         }
-        return Ok(());
-    }
-    let seen: Vec<AtomicBool> = (0..nodes.len())
-        .into_par_iter()
-        .map(|i| AtomicBool::new(i == 0))
-        .collect();
-    let mut level = vec![0usize];
-    let mut d = 1usize;
-    while !level.is_empty() {
-        let next: Vec<Vec<usize>> = level
-            .par_chunks(256)
-            .map(|chunk| {
-                let mut out = Vec::new();
-                for &i in chunk {
-                    check_children(nodes, i, slots, |j| {
-                        if seen[j].swap(true, Ordering::Relaxed) {
-                            return Err(format!("node {j} reached twice"));
-                        }
-                        if d + 1 > max_depth {
-                            return Err(deeper(j));
-                        }
-                        out.push(j);
-                        Ok(())
-                    })?;
-                }
-                Ok(out)
-            })
-            .collect::<Result<_, String>>()?;
-        level = next.concat();
-        d += 1;
     }
     Ok(())
 }
@@ -449,44 +381,6 @@ mod tests {
                 Aabb::new(a.min(b), a.max(b))
             })
         })
-    }
-
-    /// The parallel tree check (forced on a small tree) agrees with the serial pass on a
-    /// built tree and on it damaged each way the check catches: a child before its parent, a
-    /// node reached from two parents, a leaf past the slots, a tree deeper than the bound.
-    #[test]
-    fn parallel_tree_check_agrees_with_the_serial_pass() {
-        let set = gtubes_gen::branching_polyline(20_000, 3);
-        let scene = crate::CompactScene::build(&set).unwrap();
-        let nodes: Vec<QNode> = scene.nodes.to_vec();
-        let n = set.len();
-        assert!(nodes.len() > 100, "{} nodes", nodes.len());
-        let check = |v: &[QNode], slots: usize, depth: usize| {
-            let a = validate_tree_from(v, slots, depth, usize::MAX);
-            let b = validate_tree_from(v, slots, depth, 0);
-            assert_eq!(a.is_ok(), b.is_ok(), "{a:?} vs {b:?}");
-            b
-        };
-        assert_eq!(check(&nodes, n, 64), Ok(()));
-        // Two nodes with internal children: the second's are pointed at the first's.
-        let inner: Vec<usize> = (0..nodes.len())
-            .filter(|&i| nodes[i].internal & nodes[i].live != 0)
-            .collect();
-        let mut bad = nodes.clone();
-        bad[inner[0]].child_base = 0;
-        assert!(check(&bad, n, 64).unwrap_err().contains("out of range"));
-        // Two such nodes `a < b` with `a`'s children after `b` (so `b` may point at them).
-        let (a, b) = inner
-            .windows(2)
-            .map(|w| (w[0], w[1]))
-            .find(|&(a, b)| nodes[a].child_base as usize > b)
-            .expect("two internal nodes of one level");
-        let mut bad = nodes.clone();
-        bad[b].child_base = nodes[a].child_base;
-        assert!(check(&bad, n, 64).unwrap_err().contains("reached twice"));
-        let e = check(&nodes, n - 1, 64).unwrap_err();
-        assert!(e.contains("out of range") && e.contains("points"), "{e}");
-        assert!(check(&nodes, n, 2).unwrap_err().contains("deeper than 2"));
     }
 
     /// Every decoded box contains its exact box, at any scale and offset, and the child
