@@ -467,6 +467,7 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             "compact_nodes": stats.map(|c| c.nodes),
             "compact_wide_blocks": stats.map(|c| c.wide_blocks),
             "compact_explicit_predecessors": stats.map(|c| c.explicit_predecessors),
+            "compact_near_predecessors": stats.map(|c| c.near_predecessors),
         });
         println!("{v}");
     } else {

@@ -72,6 +72,7 @@ pub fn run(a: &InfoArgs) -> Result<()> {
             v["snap_max_displacement"] = json!(s.max_displacement);
             v["compact_wide_blocks"] = json!(c.wide_blocks);
             v["compact_explicit_predecessors"] = json!(c.explicit_predecessors);
+            v["compact_near_predecessors"] = json!(c.near_predecessors);
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());

@@ -40,7 +40,7 @@ pub const SCENE_VERSION: u32 = 1;
 /// The layout version of scenes in the compact layout (`CompactScene::save`): the same
 /// header, section table and checks, other sections (docs/scene-format.md). A reader of
 /// version 1 only refuses these files by their version.
-pub const COMPACT_VERSION: u32 = 2;
+pub const COMPACT_VERSION: u32 = 3;
 
 /// Section starts are multiples of this.
 pub(crate) const ALIGN: usize = 64;
@@ -828,14 +828,14 @@ mod tests {
         b[0] = b'X';
         expect("magic", &b, "wrong magic");
         let mut b = bytes.clone();
-        b[8..12].copy_from_slice(&3u32.to_le_bytes());
-        expect("version", &b, "version 3; this gtubes reads versions 1");
+        b[8..12].copy_from_slice(&4u32.to_le_bytes());
+        expect("version", &b, "version 4; this gtubes reads versions 1");
         let mut b = bytes.clone();
-        b[8..12].copy_from_slice(&2u32.to_le_bytes());
+        b[8..12].copy_from_slice(&3u32.to_le_bytes());
         expect(
             "layout",
             &b,
-            "compact layout (version 2), read as one in the f32 layout",
+            "compact layout (version 3), read as one in the f32 layout",
         );
         // A flipped bit anywhere in the header, the section table included.
         for at in [

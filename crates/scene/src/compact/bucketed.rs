@@ -36,7 +36,9 @@ use gtubes_tubes::NO_PARENT;
 use rayon::prelude::*;
 
 use super::file::{self as cfile, Header};
-use super::points::{self, block_span, encode_block, needed_k, snap_sphere, Block, BLOCK};
+use super::points::{
+    self, block_span, encode_block, needed_k, snap_sphere, Block, Predecessors, BLOCK,
+};
 use super::qnode::QNode;
 use super::traverse::MAX_DEPTH;
 use super::{
@@ -254,7 +256,7 @@ pub(crate) fn build(
         has(input.opacity.len()),
         if scan.uniform { 0 } else { n },
     ];
-    let mut sizes10 = [(0usize, 0usize); 10];
+    let mut sizes10 = [(0usize, 0usize); cfile::SECTIONS.len()];
     for (i, &c) in counts.iter().enumerate() {
         sizes10[i] = (c * crate::file::elem_size(cfile::SECTIONS[i].2), c);
     }
@@ -272,6 +274,7 @@ pub(crate) fn build(
     ]
     .map(|i| Running::new(off(i)));
     let (mut wide, mut exceptions) = (Vec::<Sphere>::new(), Vec::<u32>::new());
+    let mut near = Vec::<u16>::new();
     let mut roots: Vec<(QNode, Aabb)> = Vec::with_capacity(k);
     let mut max_displacement = 0f32;
     let mut pend: Vec<(Sphere, Option<Option<u32>>)> = Vec::with_capacity(BLOCK);
@@ -281,7 +284,7 @@ pub(crate) fn build(
                  blocks_out: &mut Vec<Block>,
                  q_out: &mut Vec<[u16; 4]>,
                  wide: &mut Vec<Sphere>,
-                 exceptions: &mut Vec<u32>| {
+                 pred: &mut Predecessors<'_>| {
         let sp: Vec<Sphere> = pend.iter().map(|p| p.0).collect();
         let at = q_out.len();
         q_out.resize(at + sp.len(), [0; 4]);
@@ -291,9 +294,15 @@ pub(crate) fn build(
             step,
             &mut q_out[at..],
             wide,
-            exceptions,
+            pred,
         ));
+        pred.first += sp.len();
         pend.clear();
+    };
+    let mut pred = Predecessors {
+        first: 0,
+        explicit: &mut exceptions,
+        near: &mut near,
     };
     for b in 0..k {
         let (s0, m) = (first[b], sizes[b]);
@@ -345,7 +354,7 @@ pub(crate) fn build(
                     &mut blocks_out,
                     &mut q_out,
                     &mut wide,
-                    &mut exceptions,
+                    &mut pred,
                 );
             }
         }
@@ -381,7 +390,7 @@ pub(crate) fn build(
             &mut blocks_out,
             &mut q_out,
             &mut wide,
-            &mut exceptions,
+            &mut pred,
         );
         blocks_run.put(&mut out, bytes_of(&blocks_out))?;
         q_run.put(&mut out, bytes_of(&q_out))?;
@@ -430,6 +439,7 @@ pub(crate) fn build(
         blocks,
         wide_blocks: wide.len() / BLOCK,
         explicit_predecessors: exceptions.len(),
+        near_predecessors: near.len(),
     };
     let snap = SnapReport {
         step,
@@ -440,7 +450,8 @@ pub(crate) fn build(
         geometry: blocks * std::mem::size_of::<Block>()
             + n * 8
             + wide.len() * 16
-            + exceptions.len() * 4,
+            + exceptions.len() * 4
+            + near.len() * 2,
         bvh: node_count * 80,
         attributes: counts[3] * 4 + counts[4] * 2 + counts[5] * 2,
         links: scan.links,
@@ -460,12 +471,14 @@ pub(crate) fn build(
     let outline = bytes_of(&extras.outline);
     sizes10[cfile::WIDE] = (wide.len() * 16, wide.len());
     sizes10[cfile::EXCEPTIONS] = (exceptions.len() * 4, exceptions.len());
+    sizes10[cfile::NEAR] = (near.len() * 2, near.len());
     sizes10[cfile::META] = (extras.meta.len(), extras.meta.len());
     sizes10[cfile::OUTLINE] = (outline.len(), extras.outline.len());
     let (mut sections, file_len) = cfile::lay_out(&sizes10);
-    let tail: [(usize, &[u8]); 4] = [
+    let tail: [(usize, &[u8]); 5] = [
         (cfile::WIDE, bytes_of(&wide)),
         (cfile::EXCEPTIONS, bytes_of(&exceptions)),
+        (cfile::NEAR, bytes_of(&near)),
         (cfile::META, &extras.meta),
         (cfile::OUTLINE, outline),
     ];

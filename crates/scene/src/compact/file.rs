@@ -1,5 +1,5 @@
 //! The compact layout's `.gtscene` (version [`COMPACT_VERSION`]): the quantized nodes, the point
-//! blocks and offsets, the attributes, the wide spheres and the exception table (last: the
+//! blocks and offsets, the attributes, the wide spheres, the exception and near tables (last: the
 //! bucketed build knows their lengths only at its end), memory-mapped back with
 //! no parse and no build (docs/scene-format.md has the layout).
 //!
@@ -34,7 +34,7 @@ use crate::file::{
 const FIXED: usize = 128;
 
 /// The sections, in file order: (kind, name, element type).
-pub(crate) const SECTIONS: [(u32, &str, u32); 10] = [
+pub(crate) const SECTIONS: [(u32, &str, u32); 11] = [
     (10, "quantized nodes", T_QNODE),
     (11, "point blocks", T_BLOCK),
     (12, "point offsets", T_Q16),
@@ -43,6 +43,7 @@ pub(crate) const SECTIONS: [(u32, &str, u32); 10] = [
     (5, "material ids", T_U16),
     (13, "wide spheres", T_SPHERE),
     (14, "explicit predecessors", T_U32),
+    (15, "near predecessors", T_U16),
     (8, "metadata", T_U8),
     (9, "outline", T_SPHERE),
 ];
@@ -54,8 +55,9 @@ pub(crate) const ALPHA: usize = 4;
 pub(crate) const MATERIAL: usize = 5;
 pub(crate) const WIDE: usize = 6;
 pub(crate) const EXCEPTIONS: usize = 7;
-pub(crate) const META: usize = 8;
-pub(crate) const OUTLINE: usize = 9;
+pub(crate) const NEAR: usize = 8;
+pub(crate) const META: usize = 9;
+pub(crate) const OUTLINE: usize = 10;
 
 /// Bytes of the header: fixed part, section table, CRC.
 pub(crate) fn header_len() -> usize {
@@ -109,9 +111,9 @@ pub(crate) fn encode_header(f: &Header, sections: &[Section]) -> Vec<u8> {
 
 /// The sections at their offsets for data of these lengths and counts, in [`SECTIONS`] order,
 /// the first after the header; returns them and the file length.
-pub(crate) fn lay_out(sizes: &[(usize, usize); 10]) -> (Vec<Section>, usize) {
+pub(crate) fn lay_out(sizes: &[(usize, usize); SECTIONS.len()]) -> (Vec<Section>, usize) {
     let mut offset = align_up(header_len());
-    let mut out = Vec::with_capacity(10);
+    let mut out = Vec::with_capacity(SECTIONS.len());
     for (&(kind, _, elem), &(len, count)) in SECTIONS.iter().zip(sizes) {
         out.push(Section {
             kind,
@@ -198,8 +200,8 @@ impl CompactScene {
             path,
             "writing .gtscene files needs a little-endian CPU",
         ));
-        let [blocks, offsets, wide, exceptions] = self.points.parts();
-        let data: [(&[u8], usize); 10] = [
+        let [blocks, offsets, wide, exceptions, near] = self.points.parts();
+        let data: [(&[u8], usize); SECTIONS.len()] = [
             (self.nodes.as_bytes(), self.nodes.len()),
             blocks,
             offsets,
@@ -208,6 +210,7 @@ impl CompactScene {
             (self.material.as_bytes(), self.material.len()),
             wide,
             exceptions,
+            near,
             (&extras.meta, extras.meta.len()),
             (bytes_of(&extras.outline), extras.outline.len()),
         ];
@@ -266,12 +269,13 @@ impl CompactScene {
         let q: Store<[u16; 4]> = get!(OFFSETS);
         let wide: Store<Sphere> = get!(WIDE);
         let exceptions: Store<u32> = get!(EXCEPTIONS);
+        let near: Store<u16> = get!(NEAR);
         let colors: Store<[u8; 4]> = get!(COLORS);
         let alpha: Store<u16> = get!(ALPHA);
         let material: Store<u16> = get!(MATERIAL);
         let outline: Store<Sphere> = get!(OUTLINE);
         let h = t.header;
-        let points = PointStore::from_parts(h.snap.step, blocks, q, wide, exceptions);
+        let points = PointStore::from_parts(h.snap.step, blocks, q, wide, exceptions, near);
         let corrupt = |m: String| err(path, format!("{m}: the file is corrupt"));
         let links = points.validate().map_err(corrupt)?;
         if links as u64 != h.links {

@@ -21,9 +21,12 @@
 //!   spheres in `f32` instead (16 of 31566 blocks on stream-var 1M, 48 of 31257 on neuron 1M).
 //! * **Predecessors**: 2 bits per slot in the block header: none, the previous slot (a run of
 //!   one polyline: each node's leaves are ordered by their first input point and each leaf's
-//!   slots by input index, so a polyline cut into consecutive leaves stays one run), or
-//!   explicit in an exception table (4 B each: 0.23 per link on neuron 1M, 0.49 on stream-var
-//!   1M, whose leaves mix many parallel lines).
+//!   slots by input index, so a polyline cut into consecutive leaves stays one run), near (a
+//!   16-bit signed slot difference in the near table: the tree is spatial, so a run that
+//!   starts in another leaf nearly always finds its predecessor within 32767 slots), or
+//!   explicit in an exception table (4 B each). Stream-var's leaves mix many parallel lines:
+//!   0.49 predecessors per link are not the previous slot at 1M, 0.98 at 50M, where the 4-byte
+//!   table alone was 3.9 B per link (docs/benchmarks.md has the split between the tables).
 //! * **Nodes** ([`qnode`]): 8-wide, 80 B (Ylitie et al. 2017): 8-bit child planes on a
 //!   per-axis power-of-two grid relative to the node's origin, chosen by evaluating the decode
 //!   expression and stepping outward, so every decoded box contains the exact box of the
@@ -31,6 +34,10 @@
 //!   addressed from two bases (breadth-first node order; each node's leaves take consecutive
 //!   slots), so slots and nodes are plain `u32`. The top of the tree is quantized like the
 //!   rest (an `f32` top was not tried).
+//! * **Packets** (`packet.rs`): primary rays come as packets of 8 ([`CompactScene::closest_packet`])
+//!   and walk the tree together as in the `f32` scene (frustum test per node, per-ray tests at
+//!   leaves): a node's planes and a leaf's spheres are decoded once per packet instead of once
+//!   per ray, which is what closed most of the gap to the `f32` layout (docs/benchmarks.md).
 //! * **The kernel**: a leaf's spheres and their predecessors are decoded into `f32` [`Sphere`]s
 //!   on the stack (four SSE2 operations per sphere) and handed to the same `gtubes-geom`
 //!   kernels as the `f32` scene: hits are bit-identical to those of `Scene::build` of the
@@ -46,13 +53,15 @@
 //!
 //! Not kept in this layout: the input-index map (`keep_input_index`: picking answers no input
 //! point). [`CompactScene::save`] / [`CompactScene::open`] write and map it as a `.gtscene` of
-//! version 2 (`file.rs`); [`CompactScene::build_bucketed`] builds that file bucket by bucket
+//! version 3 (`file.rs`); [`CompactScene::build_bucketed`] builds that file bucket by bucket
 //! without the `f32` scene or the compact one in memory (`bucketed.rs`), for up to 2^32 − 2
 //! points. The in-memory [`CompactScene::build`] converts a whole `f32` scene (2^28 points at
 //! most) and peaks at it plus the compact one.
 
 mod bucketed;
 mod file;
+#[cfg(target_arch = "x86_64")]
+mod packet;
 mod part;
 mod points;
 mod qnode;
@@ -67,7 +76,7 @@ use crate::surfaces::{
 };
 use crate::{
     decode_srgb, Hit, MemoryReport, Scene, SceneOptions, SurfaceHit, SurfaceMode, SurfaceScratch,
-    Traceable,
+    Traceable, PACKET,
 };
 use points::PointStore;
 use qnode::QNode;
@@ -96,8 +105,12 @@ pub struct CompactStats {
     pub blocks: usize,
     /// Blocks stored in `f32` (points too far apart for 16-bit offsets).
     pub wide_blocks: usize,
-    /// Predecessors stored explicitly (runs that start in another leaf).
+    /// Predecessors stored explicitly, 4 bytes each (runs that start in another leaf, more
+    /// than 32767 slots away).
     pub explicit_predecessors: usize,
+    /// Predecessors stored as 16-bit slot differences (runs that start in another leaf
+    /// nearby in slot order).
+    pub near_predecessors: usize,
 }
 
 /// Why a compact scene could not be made.
@@ -248,6 +261,7 @@ impl CompactScene {
             blocks: self.points.blocks(),
             wide_blocks: self.points.wide_blocks(),
             explicit_predecessors: self.points.exceptions(),
+            near_predecessors: self.points.near(),
         }
     }
 
@@ -321,6 +335,62 @@ impl CompactScene {
         );
         let (slot, t, surface) = best?;
         Some(self.hit_record(ray, slot, t, surface))
+    }
+
+    /// [`CompactScene::closest`] of the rays `lanes` of `rays` (bit `i` for `rays[i]`; the
+    /// other entries of `out` become `None`), traced together through the packet walk
+    /// (`packet.rs`) where the CPU has AVX2: each node's planes and each leaf's spheres are
+    /// decoded once for all the active rays, and every ray gets its single-ray hit (the same
+    /// `t`; two pieces hit at exactly the same `t` may come in the other order).
+    pub fn closest_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [Option<Hit>; PACKET],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            let mut best: [Option<(u32, f32, Surface)>; PACKET] = [None; PACKET];
+            let mut tm = [t_max; PACKET];
+            let leaf = |lanes: u32, first: u32, count: u32, t_far: &mut [f32; PACKET]| {
+                // The leaf's groups of four, decoded once (a leaf holds at most 15 slots).
+                let groups: [Option<([Sphere; 4], [Sphere; 4], u32, u32)>; 4] =
+                    std::array::from_fn(|k| {
+                        let k = 4 * k as u32;
+                        (k < count).then(|| self.gather(first + k, (count - k).min(4)))
+                    });
+                let mut m = lanes;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let (o, d) = (rays[i].origin, rays[i].dir);
+                    for (k, g) in groups.iter().enumerate() {
+                        let Some((a, b, has_b, valid)) = g else { break };
+                        if let Some((lane, h)) =
+                            intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[i])
+                        {
+                            t_far[i] = h.t;
+                            best[i] = Some((first + 4 * k as u32 + lane as u32, h.t, h.surface));
+                        }
+                    }
+                }
+            };
+            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            unsafe { packet::closest_packet(&self.nodes, rays, lanes, t_min, &mut tm, leaf) };
+            for ((o, b), ray) in out.iter_mut().zip(best).zip(rays) {
+                *o = b.map(|(slot, t, surface)| self.hit_record(ray, slot, t, surface));
+            }
+            return;
+        }
+        for (i, (o, ray)) in out.iter_mut().zip(rays).enumerate() {
+            *o = if lanes >> i & 1 == 1 {
+                self.closest(ray, t_min, t_max)
+            } else {
+                None
+            };
+        }
     }
 
     /// [`Traceable::occluded_leaving`]: one any-hit traversal, the link `slot`'s lane masked
@@ -479,6 +549,18 @@ impl Traceable for CompactScene {
     #[inline]
     fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
         CompactScene::closest(self, ray, t_min, t_max)
+    }
+
+    #[inline]
+    fn closest_packet(
+        &self,
+        rays: &[Ray; PACKET],
+        lanes: u32,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [Option<Hit>; PACKET],
+    ) {
+        CompactScene::closest_packet(self, rays, lanes, t_min, t_max, out)
     }
 
     #[inline]

@@ -1,4 +1,4 @@
-//! A compact `.gtscene` (version 2) read in parts: what a rank of a data-parallel render
+//! A compact `.gtscene` (version 3) read in parts: what a rank of a data-parallel render
 //! needs of it (its brick's links and their ghosts), as [`crate::SceneFile`] does for the
 //! `f32` layout.
 //!
@@ -24,7 +24,9 @@ use gtubes_bvh::Bvh;
 use gtubes_math::{Aabb, Sphere};
 use gtubes_tubes::NO_PARENT;
 
-use super::file::{self, ALPHA, BLOCKS, COLORS, EXCEPTIONS, MATERIAL, NODES, OFFSETS, WIDE};
+use super::file::{
+    self, ALPHA, BLOCKS, COLORS, EXCEPTIONS, MATERIAL, NEAR, NODES, OFFSETS, WIDE,
+};
 use super::CompactScene;
 use crate::file::{err, SceneExtras, SceneFileError, Section};
 use crate::part::{LocalSlots, Pages};
@@ -159,7 +161,7 @@ impl CompactFile {
         let pts = &sc.points;
         let mut pages = Pages::new(self.file_len as usize);
         let at = |i: usize| self.sections[i].offset as usize;
-        let arrays = [at(BLOCKS), at(OFFSETS), at(WIDE), at(EXCEPTIONS)];
+        let arrays = [at(BLOCKS), at(OFFSETS), at(WIDE), at(EXCEPTIONS), at(NEAR)];
         let touch_point = |pages: &mut Pages, s: u32| {
             pts.footprint(s, |a, off, len| pages.touch(arrays[a] + off, len));
         };

@@ -11,9 +11,13 @@
 //! bytes, and rare: [`PointStore::wide_blocks`]).
 //!
 //! Predecessors: 2 bits per slot in the block header, `ROOT` (none), `PREV` (slot − 1, the common
-//! case inside a run of one polyline) or `EXPLICIT` (the slot is stored in the exception table;
-//! the header gives the index of the block's first exception, the rank within the block is a
-//! popcount of the codes below).
+//! case inside a run of one polyline), `NEAR` (a slot within ±32767 of this one: the signed
+//! 16-bit difference is stored in the near table) or `EXPLICIT` (the slot is stored in the
+//! exception table, 4 bytes). The header gives the index of the block's first near and first
+//! explicit entry; the rank within the block is a popcount of the codes below. `NEAR` is what
+//! dense scenes need: where parallel lines share leaves, a leaf rarely holds two consecutive
+//! links of one line, but the predecessor lies in a leaf nearby in slot order (the tree is
+//! spatial): on stream-var 50M ...
 
 use gtubes_math::{Plain, Sphere, Store, Vec3};
 use gtubes_tubes::NO_PARENT;
@@ -24,6 +28,33 @@ pub const BLOCK: usize = 32;
 const ROOT: u64 = 0;
 const PREV: u64 = 1;
 const EXPLICIT: u64 = 2;
+const NEAR: u64 = 3;
+
+/// The low bit of every 2-bit code.
+const LO: u64 = 0x5555_5555_5555_5555;
+
+/// Rank of lane `i`'s code among the `EXPLICIT` (`near` false) or `NEAR` codes below it.
+#[inline(always)]
+fn rank(codes: u64, i: usize, near: bool) -> u32 {
+    let below = codes & ((1u64 << (2 * i)) - 1);
+    let (lo, hi) = (below & LO, below >> 1 & LO);
+    if near {
+        (lo & hi).count_ones()
+    } else {
+        (!lo & hi).count_ones()
+    }
+}
+
+/// The predecessor slot of a `NEAR` code: `slot + delta`.
+#[inline(always)]
+fn near_slot(slot: u32, delta: i16) -> u32 {
+    slot.wrapping_add(delta as i32 as u32)
+}
+
+/// The near table's difference for predecessor `p` of `slot`, when it fits in 16 bits.
+pub(crate) fn near_delta(slot: usize, p: u32) -> Option<i16> {
+    i16::try_from(i64::from(p) - slot as i64).ok()
+}
 
 /// The header of [`BLOCK`] slots: 32 bytes.
 #[derive(Clone, Copy, Debug, Default)]
@@ -33,11 +64,12 @@ pub(crate) struct Block {
     origin: [f32; 3],
     /// Index in the exception table of the block's first `EXPLICIT` slot.
     exc_base: u32,
-    /// 2 bits per slot: `ROOT`, `PREV` or `EXPLICIT`.
+    /// 2 bits per slot: `ROOT`, `PREV`, `EXPLICIT` or `NEAR`.
     codes: u64,
     /// Index of the block in the wide table, or `u32::MAX` when its offsets fit in 16 bits.
     wide: u32,
-    _pad: u32,
+    /// Index in the near table of the block's first `NEAR` slot.
+    near_base: u32,
 }
 
 const _: () = assert!(std::mem::size_of::<Block>() == 32);
@@ -53,6 +85,7 @@ pub(crate) struct PointStore {
     q: Store<[u16; 4]>,
     wide: Store<Sphere>,
     exceptions: Store<u32>,
+    near: Store<u16>,
 }
 
 /// The largest `|coordinate| + radius` of a set of spheres.
@@ -157,6 +190,7 @@ impl PointStore {
         let mut q = vec![[0u16; 4]; n];
         let mut wide = Vec::new();
         let mut exceptions = Vec::new();
+        let mut near = Vec::new();
         for (b, chunk) in spheres.chunks(BLOCK).enumerate() {
             let first = b * BLOCK;
             let codes =
@@ -174,7 +208,11 @@ impl PointStore {
                 step,
                 &mut q[first..first + chunk.len()],
                 &mut wide,
-                &mut exceptions,
+                &mut Predecessors {
+                    first,
+                    explicit: &mut exceptions,
+                    near: &mut near,
+                },
             ));
         }
         let store = PointStore {
@@ -183,6 +221,7 @@ impl PointStore {
             q: q.into(),
             wide: wide.into(),
             exceptions: exceptions.into(),
+            near: near.into(),
         };
         debug_assert!((0..n).all(|i| store.sphere(i as u32) == spheres[i]));
         store
@@ -196,6 +235,7 @@ impl PointStore {
         q: Store<[u16; 4]>,
         wide: Store<Sphere>,
         exceptions: Store<u32>,
+        near: Store<u16>,
     ) -> PointStore {
         PointStore {
             step,
@@ -203,23 +243,27 @@ impl PointStore {
             q,
             wide,
             exceptions,
+            near,
         }
     }
 
-    /// The arrays as bytes, in the file's order: blocks, offsets, wide spheres, exceptions.
-    pub(crate) fn parts(&self) -> [(&[u8], usize); 4] {
+    /// The arrays as bytes, in the file's order: blocks, offsets, wide spheres, exceptions,
+    /// near differences.
+    pub(crate) fn parts(&self) -> [(&[u8], usize); 5] {
         [
             (self.blocks.as_bytes(), self.blocks.len()),
             (self.q.as_bytes(), self.q.len()),
             (self.wide.as_bytes(), self.wide.len()),
             (self.exceptions.as_bytes(), self.exceptions.len()),
+            (self.near.as_bytes(), self.near.len()),
         ]
     }
 
     /// Checks what the queries index with: one block per [`BLOCK`] slots, every wide block
-    /// inside the wide table, every block's exceptions inside the exception table and each
-    /// exception a slot, no `PREV` at slot 0 and no unknown code. Returns the number of
-    /// links (slots with a predecessor). Reads the block headers and the exception table.
+    /// inside the wide table, every block's exceptions and near differences inside their
+    /// tables, each exception a slot and each near difference landing on a slot, no `PREV` at
+    /// slot 0. Returns the number of links (slots with a predecessor). Reads the block headers,
+    /// the exception table and the near table.
     pub(crate) fn validate(&self) -> Result<usize, String> {
         let n = self.q.len();
         if self.blocks.len() != n.div_ceil(BLOCK) {
@@ -243,8 +287,7 @@ impl PointStore {
             return Err("slot 0 has the previous slot as predecessor".into());
         }
         // Per block, in parallel: the codes of its lanes by bit tricks (low and high bit of
-        // each 2-bit code), the wide index and the exception range.
-        const LO: u64 = 0x5555_5555_5555_5555;
+        // each 2-bit code), the wide index, the exception and near ranges, the near slots.
         let check = |b: usize, blk: &Block| -> Result<usize, String> {
             let lanes = (n - b * BLOCK).min(BLOCK);
             let mask = if lanes == BLOCK {
@@ -253,17 +296,13 @@ impl PointStore {
                 (1u64 << (2 * lanes)) - 1
             };
             let (lo, hi) = (blk.codes & mask & LO, (blk.codes & mask) >> 1 & LO);
-            if lo & hi != 0 {
-                let i = (lo & hi).trailing_zeros() / 2;
-                return Err(format!("point block {b}, slot {i}: predecessor code 3"));
-            }
             if blk.wide != u32::MAX && blk.wide as usize >= wide_blocks {
                 return Err(format!(
                     "point block {b}: wide block {} out of range ({wide_blocks} wide blocks)",
                     blk.wide
                 ));
             }
-            let explicit = u64::from(hi.count_ones());
+            let explicit = u64::from((!lo & hi).count_ones());
             if u64::from(blk.exc_base) + explicit > self.exceptions.len() as u64 {
                 return Err(format!(
                     "point block {b}: exceptions {}..{} out of range ({} stored)",
@@ -271,6 +310,29 @@ impl PointStore {
                     u64::from(blk.exc_base) + explicit,
                     self.exceptions.len()
                 ));
+            }
+            let near = u64::from((lo & hi).count_ones());
+            if u64::from(blk.near_base) + near > self.near.len() as u64 {
+                return Err(format!(
+                    "point block {b}: near predecessors {}..{} out of range ({} stored)",
+                    blk.near_base,
+                    u64::from(blk.near_base) + near,
+                    self.near.len()
+                ));
+            }
+            let mut m = lo & hi;
+            let mut k = blk.near_base as usize;
+            while m != 0 {
+                let i = m.trailing_zeros() as usize / 2;
+                m &= m - 1;
+                let p = (b * BLOCK + i) as i64 + i64::from(self.near[k] as i16);
+                k += 1;
+                if p < 0 || p >= n as i64 {
+                    return Err(format!(
+                        "point block {b}, slot {i}: near predecessor {p} out of range ({n} \
+                         points)"
+                    ));
+                }
             }
             Ok((lo | hi).count_ones() as usize)
         };
@@ -368,10 +430,15 @@ impl PointStore {
                     };
                     has_b |= 1 << i;
                 }
+                EXPLICIT => {
+                    let r = rank(blk.codes, lane, false);
+                    b[i] = self.sphere(self.exceptions[(blk.exc_base + r) as usize]);
+                    has_b |= 1 << i;
+                }
                 _ => {
-                    let below = blk.codes & ((1u64 << (2 * lane)) - 1);
-                    let rank = (below & 0xAAAA_AAAA_AAAA_AAAA).count_ones();
-                    b[i] = self.sphere(self.exceptions[(blk.exc_base + rank) as usize]);
+                    let r = rank(blk.codes, lane, true);
+                    let d = self.near[(blk.near_base + r) as usize] as i16;
+                    b[i] = self.sphere(near_slot(first + i as u32, d));
                     has_b |= 1 << i;
                 }
             }
@@ -381,7 +448,8 @@ impl PointStore {
 
     /// The bytes that [`PointStore::sphere`] and [`PointStore::parent`] read for `slot`, as
     /// `(array, byte offset in it, length)` with array 0 the blocks, 1 the offsets, 2 the
-    /// wide spheres and 3 the exceptions: what a part read touches ([`super::part`]).
+    /// wide spheres, 3 the exceptions and 4 the near differences: what a part read touches
+    /// ([`super::part`]).
     pub(crate) fn footprint(&self, slot: u32, mut f: impl FnMut(usize, usize, usize)) {
         let slot = slot as usize;
         let b = &self.blocks[slot / BLOCK];
@@ -392,10 +460,10 @@ impl PointStore {
             f(1, slot * 8, 8);
         }
         let i = slot % BLOCK;
-        if (b.codes >> (2 * i)) & 3 == EXPLICIT {
-            let below = b.codes & ((1u64 << (2 * i)) - 1);
-            let rank = (below & 0xAAAA_AAAA_AAAA_AAAA).count_ones();
-            f(3, (b.exc_base + rank) as usize * 4, 4);
+        match (b.codes >> (2 * i)) & 3 {
+            EXPLICIT => f(3, (b.exc_base + rank(b.codes, i, false)) as usize * 4, 4),
+            NEAR => f(4, (b.near_base + rank(b.codes, i, true)) as usize * 2, 2),
+            _ => {}
         }
     }
 
@@ -407,12 +475,8 @@ impl PointStore {
         match (b.codes >> (2 * i)) & 3 {
             ROOT => NO_PARENT,
             PREV => slot - 1,
-            _ => {
-                // EXPLICIT codes are 0b10: count the high bits of the codes below lane i.
-                let below = b.codes & ((1u64 << (2 * i)) - 1);
-                let rank = (below & 0xAAAA_AAAA_AAAA_AAAA).count_ones();
-                self.exceptions[(b.exc_base + rank) as usize]
-            }
+            EXPLICIT => self.exceptions[(b.exc_base + rank(b.codes, i, false)) as usize],
+            _ => near_slot(slot, self.near[(b.near_base + rank(b.codes, i, true)) as usize] as i16),
         }
     }
 
@@ -431,9 +495,14 @@ impl PointStore {
         self.blocks.len()
     }
 
-    /// Predecessors stored explicitly.
+    /// Predecessors stored explicitly (4 bytes each).
     pub(crate) fn exceptions(&self) -> usize {
         self.exceptions.len()
+    }
+
+    /// Predecessors stored as 16-bit differences.
+    pub(crate) fn near(&self) -> usize {
+        self.near.len()
     }
 
     /// Bytes held (every array at its length).
@@ -442,6 +511,7 @@ impl PointStore {
             + self.q.len() * 8
             + self.wide.len() * std::mem::size_of::<Sphere>()
             + self.exceptions.len() * 4
+            + self.near.len() * 2
     }
 
     /// Bytes of the arrays as allocated (a `Store` holds exactly its values).
@@ -451,16 +521,27 @@ impl PointStore {
     }
 }
 
+/// Where [`encode_block`] puts the predecessors that are not the previous slot.
+pub(crate) struct Predecessors<'a> {
+    /// The block's first slot.
+    pub(crate) first: usize,
+    /// The exception table (4-byte slots).
+    pub(crate) explicit: &'a mut Vec<u32>,
+    /// The near table (16-bit differences, two's complement).
+    pub(crate) near: &'a mut Vec<u16>,
+}
+
 /// Encodes one block of snapped `chunk` (multiples of `step`): `codes` yields per slot `None`
-/// (a root), `Some(None)` (the previous slot) or `Some(Some(p))` (slot `p`, stored in
-/// `exceptions`); the offsets go to `q` (one per slot), a block too wide for them to `wide`.
+/// (a root), `Some(None)` (the previous slot) or `Some(Some(p))` (slot `p`: a near difference
+/// when it fits in 16 bits, else an exception); the offsets go to `q` (one per slot), a block
+/// too wide for them to `wide`.
 pub(crate) fn encode_block(
     chunk: &[Sphere],
     codes: impl Iterator<Item = Option<Option<u32>>>,
     step: f32,
     q: &mut [[u16; 4]],
     wide: &mut Vec<Sphere>,
-    exceptions: &mut Vec<u32>,
+    pred: &mut Predecessors<'_>,
 ) -> Block {
     let inv = 1.0 / f64::from(step);
     let mut lo = [f32::INFINITY; 3];
@@ -475,15 +556,22 @@ pub(crate) fn encode_block(
         (0..3).all(|a| steps(s.center[a], lo[a]) <= 65535.0) && f64::from(s.radius) * inv <= 65535.0
     });
     let mut bits = 0u64;
-    let exc_base = exceptions.len() as u32;
+    let exc_base = pred.explicit.len() as u32;
+    let near_base = pred.near.len() as u32;
     for (i, code) in codes.enumerate().take(chunk.len()) {
         let c = match code {
             None => ROOT,
             Some(None) => PREV,
-            Some(Some(p)) => {
-                exceptions.push(p);
-                EXPLICIT
-            }
+            Some(Some(p)) => match near_delta(pred.first + i, p) {
+                Some(d) => {
+                    pred.near.push(d as u16);
+                    NEAR
+                }
+                None => {
+                    pred.explicit.push(p);
+                    EXPLICIT
+                }
+            },
         };
         bits |= c << (2 * i);
     }
@@ -513,7 +601,7 @@ pub(crate) fn encode_block(
         exc_base,
         codes: bits,
         wide: wide_index,
-        _pad: 0,
+        near_base,
     }
 }
 
@@ -602,8 +690,9 @@ mod tests {
             .collect();
         let p = PointStore::encode(&spheres, &parent, step);
         assert_eq!(p.wide_blocks(), 2);
+        assert_eq!(p.exceptions(), 0, "every predecessor is within 32767 slots");
         assert_eq!(
-            p.exceptions(),
+            p.near(),
             parent
                 .iter()
                 .enumerate()
@@ -632,5 +721,76 @@ mod tests {
                 assert_eq!(b[i], want, "slot {slot}");
             }
         }
+    }
+
+    /// Predecessors farther than 16 bits reach go to the exception table, the others to the
+    /// near table (both limits, ±32767 and ±32768, on either side), and all come back through
+    /// `parent`, `lanes` and the checks; a damaged exception or near entry is refused.
+    #[test]
+    fn near_and_far_predecessors() {
+        let n = 3 * 32768 + 5;
+        let step = step_for(1.0);
+        let spheres: Vec<Sphere> = (0..n)
+            .map(|i| snap_sphere(Sphere::new(Vec3::splat((i % 100) as f32 * 1e-4), 1e-4), step))
+            .collect();
+        let parent: Vec<u32> = (0..n)
+            .map(|i| match i % 6 {
+                0 => NO_PARENT,
+                1 => i as u32 - 1,
+                2 => (i + 40_000) as u32 % n as u32,
+                3 if i >= 32767 => (i - 32767) as u32,
+                3 => i as u32 + 32767,
+                4 if i >= 32768 => (i - 32768) as u32,
+                _ => ((i + 32768) % n) as u32,
+            })
+            .collect();
+        let p = PointStore::encode(&spheres, &parent, step);
+        let far = (0..n)
+            .filter(|&i| {
+                parent[i] != NO_PARENT && parent[i] as usize + 1 != i
+                    && near_delta(i, parent[i]).is_none()
+            })
+            .count();
+        assert!(far > n / 4 && p.near() > n / 10, "{far} far, {} near", p.near());
+        assert_eq!(p.exceptions(), far);
+        assert_eq!(p.validate().unwrap(), parent.iter().filter(|&&q| q != NO_PARENT).count());
+        for i in 0..n {
+            assert_eq!(p.parent(i as u32), parent[i], "slot {i}");
+        }
+        for first in (0..n).step_by(3) {
+            let count = (n - first).min(4);
+            let (mut a, mut b) = ([Sphere::default(); 4], [Sphere::default(); 4]);
+            let has_b = p.lanes(first as u32, count as u32, &mut a, &mut b);
+            for i in 0..count {
+                let slot = first + i;
+                let root = parent[slot] == NO_PARENT;
+                assert_eq!(has_b >> i & 1, u32::from(!root));
+                if !root {
+                    assert_eq!(b[i], spheres[parent[slot] as usize], "slot {slot}");
+                }
+            }
+        }
+        let damaged = |exc: Vec<u32>, near: Vec<u16>| {
+            PointStore::from_parts(
+                step,
+                p.blocks.clone(),
+                p.q.clone(),
+                p.wide.clone(),
+                exc.into(),
+                near.into(),
+            )
+            .validate()
+            .unwrap_err()
+        };
+        let mut exc = p.exceptions.to_vec();
+        exc[7] = n as u32;
+        assert!(damaged(exc, p.near.to_vec()).contains("explicit predecessor 7"));
+        let mut near = p.near.to_vec();
+        // The first near entry is slot 3's (+32767): sent below slot 0.
+        assert_eq!(near[0], 32767);
+        near[0] = i16::MIN as u16;
+        assert!(damaged(p.exceptions.to_vec(), near).contains("slot 3: near predecessor -32765"));
+        let short = p.near[..p.near.len() - 1].to_vec();
+        assert!(damaged(p.exceptions.to_vec(), short).contains("near predecessors"));
     }
 }

@@ -19,7 +19,7 @@ use gtubes_math::{Aabb, Ray};
 
 /// `1 + 2 gamma(3)`: the far distance scaling that makes the `f32` slab test conservative (the
 /// same constant as `gtubes-bvh`'s `simd.rs`; Ize 2013).
-const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+pub(crate) const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// A quantized 8-wide node: 80 bytes.
 #[derive(Clone, Copy, Debug, Default)]
@@ -352,6 +352,42 @@ impl RayQ {
             _mm256_storeu_ps(tn.as_mut_ptr(), lo);
             (mask & u32::from(n.live), tn)
         }
+    }
+}
+
+/// A node's 48 planes decoded to `f32`, `[min_x, max_x, min_y, max_y, min_z, max_z]` rows of
+/// the eight children (the packet walk's view of a node, `packet.rs`).
+#[derive(Clone, Copy)]
+#[repr(C, align(32))]
+pub(crate) struct Planes(pub(crate) [[f32; 8]; 6]);
+
+impl QNode {
+    /// The planes decoded with the expression of the single-ray tests (`origin + q · 2^e`, a
+    /// product then an addition), so the same conservative boxes: one 8-byte load, one
+    /// widening, one conversion, a multiply and an add per row of eight children.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    pub(crate) unsafe fn planes_avx2(&self) -> Planes {
+        use std::arch::x86_64::*;
+        let mut out = Planes([[0.0; 8]; 6]);
+        for (p, row) in out.0.iter_mut().enumerate() {
+            let a = p / 2;
+            // SAFETY: the caller's contract; each plane row is 8 bytes and the 64-bit load
+            // reads exactly it; `row` holds 8 floats, 32-byte aligned.
+            unsafe {
+                let q = _mm_loadl_epi64(self.planes[p].as_ptr() as *const __m128i);
+                let qf = _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(q));
+                let v = _mm256_add_ps(
+                    _mm256_set1_ps(self.origin[a]),
+                    _mm256_mul_ps(qf, _mm256_set1_ps(scale(self.exp[a]))),
+                );
+                _mm256_store_ps(row.as_mut_ptr(), v);
+            }
+        }
+        out
     }
 }
 

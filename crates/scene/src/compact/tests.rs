@@ -106,6 +106,52 @@ fn compact_equals_f32_of_the_snapped_set() {
     }
 }
 
+/// Packets of eight rays (4 × 2 blocks of primary rays, sharing an eye or each from its own
+/// origin, full and partial) get the closest hit of each ray traced alone: the same depth,
+/// surface and normal bits; lanes outside the packet stay `None`.
+#[test]
+fn packets_equal_single_rays() {
+    let mut checked = 0;
+    for (name, set) in test_sets() {
+        let compact = CompactScene::build(&set).unwrap();
+        let b = compact.bounds();
+        for (e, eye) in eyes(b).into_iter().enumerate() {
+            let n = 48;
+            let grid = rays(b, eye, n);
+            for (p, (i, j)) in (0..n / 4)
+                .flat_map(|i| (0..n / 2).map(move |j| (4 * i, 2 * j)))
+                .enumerate()
+            {
+                let mut packet: [Ray; PACKET] =
+                    std::array::from_fn(|k| grid[(i + k % 4) * n + j + k / 4]);
+                if (p + e) % 5 == 0 {
+                    // Separate origins: the walk without the frustum test.
+                    for (k, r) in packet.iter_mut().enumerate() {
+                        r.origin += Vec3::new(1e-3, -2e-3, 5e-4) * k as f32;
+                    }
+                }
+                let lanes = if p % 3 == 0 { 0b1011_0110 } else { 0xff };
+                let mut got = [None; PACKET];
+                compact.closest_packet(&packet, lanes, 0.0, f32::INFINITY, &mut got);
+                for (k, ray) in packet.iter().enumerate() {
+                    if lanes >> k & 1 == 0 {
+                        assert!(got[k].is_none());
+                        continue;
+                    }
+                    let want = compact.closest(ray, 0.0, f32::INFINITY);
+                    let key = |h: &Option<Hit>| {
+                        h.as_ref()
+                            .map(|h| (h.t.to_bits(), h.surface, h.normal.to_array().map(f32::to_bits)))
+                    };
+                    assert_eq!(key(&got[k]), key(&want), "{name} {ray:?}");
+                    checked += usize::from(want.is_some());
+                }
+            }
+        }
+    }
+    assert!(checked > 1000, "only {checked} hits");
+}
+
 /// Against the unsnapped input, depths differ by no more than the snap can move a surface
 /// (each sphere moves by at most half a step per coordinate and in radius).
 #[test]
@@ -382,7 +428,7 @@ fn compact_file_round_trips_bit_for_bit() {
     crate::verify_scene_file(&p).unwrap();
     // The f32 reader refuses it by its layout, naming both.
     let e = Scene::open(&p).err().unwrap().to_string();
-    assert!(e.contains("compact layout (version 2)"), "{e}");
+    assert!(e.contains("compact layout (version 3)"), "{e}");
     // An empty scene too.
     let q = d.join("empty.gtscene");
     let empty = CompactScene::build(&TubeSet::default()).unwrap();
@@ -404,7 +450,7 @@ fn damaged_compact_files_are_refused_with_the_problem_named() {
     let d = file_dir("bad");
     let set = attributed_set();
     let c = CompactScene::build(&set).unwrap();
-    assert!(c.stats().explicit_predecessors > 0);
+    assert!(c.stats().near_predecessors > 0);
     let good = d.join("good.gtscene");
     c.save(&good, &crate::SceneExtras::default()).unwrap();
     let bytes = std::fs::read(&good).unwrap();
@@ -435,8 +481,17 @@ fn damaged_compact_files_are_refused_with_the_problem_named() {
     longer.extend_from_slice(&[0; 64]);
     expect("longer", &longer, "extended");
     let mut b = bytes.clone();
-    b[8..12].copy_from_slice(&3u32.to_le_bytes());
-    expect("version", &b, "version 3; this gtubes reads versions 1");
+    b[8..12].copy_from_slice(&4u32.to_le_bytes());
+    expect("version", &b, "version 4; this gtubes reads versions 1");
+    // Version 2 (before the near predecessors): refused, to be built again.
+    let mut b = bytes.clone();
+    b[8..12].copy_from_slice(&2u32.to_le_bytes());
+    expect(
+        "version2",
+        &b,
+        "version 2; this gtubes reads versions 1 (f32 layout) and 3 (compact layout) (build \
+         the scene again",
+    );
     let mut b = bytes.clone();
     b[8..12].copy_from_slice(&1u32.to_le_bytes());
     expect(
@@ -497,19 +552,22 @@ fn damaged_compact_files_are_refused_with_the_problem_named() {
         &(u32::MAX - 1).to_le_bytes(),
         "exceptions",
     );
-    put("code3", blk + 16, &3u64.to_le_bytes(), "predecessor code 3");
+    let mut b = bytes.clone();
+    b[blk + 16..blk + 24].copy_from_slice(&u64::MAX.to_le_bytes());
+    b[blk + 28..blk + 32].copy_from_slice(&(u32::MAX - 1).to_le_bytes());
+    expect("near-base", &b, "near predecessors");
     put(
         "prev0",
         blk + 16,
         &1u64.to_le_bytes(),
         "slot 0 has the previous slot",
     );
-    let exc = sec(file::EXCEPTIONS);
+    // The first near difference sent below slot 0 (this small scene's slots are < 32768).
     put(
-        "exception",
-        exc,
-        &(c.points() as u32 + 9).to_le_bytes(),
-        "explicit predecessor 0",
+        "near",
+        sec(file::NEAR),
+        &i16::MIN.to_le_bytes(),
+        "near predecessor -",
     );
     // A flipped byte in the offsets is a value, not checked on open; the full check finds it.
     let mut b = bytes.clone();

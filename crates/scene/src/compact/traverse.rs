@@ -15,9 +15,9 @@ use super::qnode::{Child, QNode, RayQ};
 pub(crate) const MAX_DEPTH: usize = 128;
 
 /// A node pushes at most 7 children; see `gtubes-bvh`'s `traverse.rs` for the bound.
-const STACK: usize = 7 * MAX_DEPTH + 1;
+pub(crate) const STACK: usize = 7 * MAX_DEPTH + 1;
 
-const ROOT: Child = Child { index: 0, count: 0 };
+pub(crate) const ROOT: Child = Child { index: 0, count: 0 };
 
 #[inline(never)]
 fn leaf_out_of_line<F: FnMut(u32, u32, &mut f32)>(leaf: &mut F, c: Child, t_max: &mut f32) {
@@ -39,21 +39,23 @@ fn test<const AVX: bool>(pre: &RayQ, n: &QNode, t_max: f32) -> (u32, [f32; 8]) {
     pre.hit_scalar(n, t_max)
 }
 
+/// The closest-hit walk of the subtree `start` (a node or a leaf); returns the final `t_max`.
 #[inline(always)]
-fn closest_loop<const AVX: bool, F: FnMut(u32, u32, &mut f32)>(
+pub(crate) fn closest_loop<const AVX: bool, F: FnMut(u32, u32, &mut f32)>(
     nodes: &[QNode],
+    start: Child,
     ray: &Ray,
     t_min: f32,
     mut t_max: f32,
     mut leaf: F,
-) {
+) -> f32 {
     if nodes.is_empty() {
-        return;
+        return t_max;
     }
     let pre = RayQ::new(ray, t_min);
     let mut stack = [MaybeUninit::<(Child, f32)>::uninit(); STACK];
     let mut sp = 0usize;
-    let mut cur = ROOT;
+    let mut cur = start;
     loop {
         if cur.count > 0 {
             leaf_out_of_line(&mut leaf, cur, &mut t_max);
@@ -89,7 +91,7 @@ fn closest_loop<const AVX: bool, F: FnMut(u32, u32, &mut f32)>(
         }
         loop {
             if sp == 0 {
-                return;
+                return t_max;
             }
             sp -= 1;
             // SAFETY: entries below `sp` were all written by the pushes above.
@@ -154,7 +156,7 @@ unsafe fn closest_avx2<F: FnMut(u32, u32, &mut f32)>(
     t_max: f32,
     leaf: F,
 ) {
-    closest_loop::<true, F>(nodes, ray, t_min, t_max, leaf)
+    closest_loop::<true, F>(nodes, ROOT, ray, t_min, t_max, leaf);
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -185,7 +187,7 @@ pub(crate) fn closest<F: FnMut(u32, u32, &mut f32)>(
         return unsafe { closest_avx2(nodes, ray, t_min, t_max, leaf) };
     }
     let _ = avx2;
-    closest_loop::<false, F>(nodes, ray, t_min, t_max, leaf)
+    closest_loop::<false, F>(nodes, ROOT, ray, t_min, t_max, leaf);
 }
 
 /// Any-hit traversal: stops when `leaf(first, count, t_max)` returns true, as
