@@ -349,13 +349,7 @@ pub(crate) fn build(
             };
             pend.push((snapped[l].0, code));
             if pend.len() == BLOCK {
-                flush(
-                    &mut pend,
-                    &mut blocks_out,
-                    &mut q_out,
-                    &mut wide,
-                    &mut pred,
-                );
+                flush(&mut pend, &mut blocks_out, &mut q_out, &mut wide, &mut pred);
             }
         }
         drop(snapped);
@@ -385,13 +379,7 @@ pub(crate) fn build(
         progress(BuildStage::Link, first[b + 1] as u64, total);
     }
     if !pend.is_empty() {
-        flush(
-            &mut pend,
-            &mut blocks_out,
-            &mut q_out,
-            &mut wide,
-            &mut pred,
-        );
+        flush(&mut pend, &mut blocks_out, &mut q_out, &mut wide, &mut pred);
         blocks_run.put(&mut out, bytes_of(&blocks_out))?;
         q_run.put(&mut out, bytes_of(&q_out))?;
     }

@@ -259,7 +259,15 @@ fn singles<F>(
         let tm = &mut *t_max;
         let one = |first: u32, count: u32, t: &mut f32| {
             tm[i] = *t;
-            leaf_packet(leaf, 1 << i, Child { index: first, count }, tm);
+            leaf_packet(
+                leaf,
+                1 << i,
+                Child {
+                    index: first,
+                    count,
+                },
+                tm,
+            );
             *t = tm[i];
         };
         let t = closest_loop::<true, _>(nodes, start, &rays[i], t_min, t0, one);

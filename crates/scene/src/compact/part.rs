@@ -24,9 +24,7 @@ use gtubes_bvh::Bvh;
 use gtubes_math::{Aabb, Sphere};
 use gtubes_tubes::NO_PARENT;
 
-use super::file::{
-    self, ALPHA, BLOCKS, COLORS, EXCEPTIONS, MATERIAL, NEAR, NODES, OFFSETS, WIDE,
-};
+use super::file::{self, ALPHA, BLOCKS, COLORS, EXCEPTIONS, MATERIAL, NEAR, NODES, OFFSETS, WIDE};
 use super::CompactScene;
 use crate::file::{err, SceneExtras, SceneFileError, Section};
 use crate::part::{LocalSlots, Pages};

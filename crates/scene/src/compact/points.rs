@@ -476,7 +476,10 @@ impl PointStore {
             ROOT => NO_PARENT,
             PREV => slot - 1,
             EXPLICIT => self.exceptions[(b.exc_base + rank(b.codes, i, false)) as usize],
-            _ => near_slot(slot, self.near[(b.near_base + rank(b.codes, i, true)) as usize] as i16),
+            _ => near_slot(
+                slot,
+                self.near[(b.near_base + rank(b.codes, i, true)) as usize] as i16,
+            ),
         }
     }
 
@@ -731,7 +734,12 @@ mod tests {
         let n = 3 * 32768 + 5;
         let step = step_for(1.0);
         let spheres: Vec<Sphere> = (0..n)
-            .map(|i| snap_sphere(Sphere::new(Vec3::splat((i % 100) as f32 * 1e-4), 1e-4), step))
+            .map(|i| {
+                snap_sphere(
+                    Sphere::new(Vec3::splat((i % 100) as f32 * 1e-4), 1e-4),
+                    step,
+                )
+            })
             .collect();
         let parent: Vec<u32> = (0..n)
             .map(|i| match i % 6 {
@@ -747,13 +755,21 @@ mod tests {
         let p = PointStore::encode(&spheres, &parent, step);
         let far = (0..n)
             .filter(|&i| {
-                parent[i] != NO_PARENT && parent[i] as usize + 1 != i
+                parent[i] != NO_PARENT
+                    && parent[i] as usize + 1 != i
                     && near_delta(i, parent[i]).is_none()
             })
             .count();
-        assert!(far > n / 4 && p.near() > n / 10, "{far} far, {} near", p.near());
+        assert!(
+            far > n / 4 && p.near() > n / 10,
+            "{far} far, {} near",
+            p.near()
+        );
         assert_eq!(p.exceptions(), far);
-        assert_eq!(p.validate().unwrap(), parent.iter().filter(|&&q| q != NO_PARENT).count());
+        assert_eq!(
+            p.validate().unwrap(),
+            parent.iter().filter(|&&q| q != NO_PARENT).count()
+        );
         for i in 0..n {
             assert_eq!(p.parent(i as u32), parent[i], "slot {i}");
         }

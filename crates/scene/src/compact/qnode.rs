@@ -19,7 +19,8 @@ use gtubes_math::{Aabb, Ray};
 
 /// `1 + 2 gamma(3)`: the far distance scaling that makes the `f32` slab test conservative (the
 /// same constant as `gtubes-bvh`'s `simd.rs`; Ize 2013).
-pub(crate) const FAR_SCALE: f32 = 1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
+pub(crate) const FAR_SCALE: f32 =
+    1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
 /// A quantized 8-wide node: 80 bytes.
 #[derive(Clone, Copy, Debug, Default)]

@@ -140,8 +140,13 @@ fn packets_equal_single_rays() {
                     }
                     let want = compact.closest(ray, 0.0, f32::INFINITY);
                     let key = |h: &Option<Hit>| {
-                        h.as_ref()
-                            .map(|h| (h.t.to_bits(), h.surface, h.normal.to_array().map(f32::to_bits)))
+                        h.as_ref().map(|h| {
+                            (
+                                h.t.to_bits(),
+                                h.surface,
+                                h.normal.to_array().map(f32::to_bits),
+                            )
+                        })
                     };
                     assert_eq!(key(&got[k]), key(&want), "{name} {ray:?}");
                     checked += usize::from(want.is_some());
