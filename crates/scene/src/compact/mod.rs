@@ -84,6 +84,9 @@ use qnode::QNode;
 pub use part::CompactFile;
 pub use points::BLOCK as POINT_BLOCK;
 
+/// Four lanes as the wide kernels take them: own spheres, predecessors, `has_b`, `valid`.
+type Group = ([Sphere; 4], [Sphere; 4], u32, u32);
+
 /// What the grid snap changed (module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SnapReport {
@@ -303,7 +306,7 @@ impl CompactScene {
 
     /// Lanes `first..first + count` (`count <= 4`) decoded as the wide kernels take them.
     #[inline(always)]
-    fn gather(&self, first: u32, count: u32) -> ([Sphere; 4], [Sphere; 4], u32, u32) {
+    fn gather(&self, first: u32, count: u32) -> Group {
         let mut a = [Sphere::default(); 4];
         let mut b = [Sphere::default(); 4];
         let has_b = self.points.lanes(first, count, &mut a, &mut b);
@@ -356,11 +359,10 @@ impl CompactScene {
             let mut tm = [t_max; PACKET];
             let leaf = |lanes: u32, first: u32, count: u32, t_far: &mut [f32; PACKET]| {
                 // The leaf's groups of four, decoded once (a leaf holds at most 15 slots).
-                let groups: [Option<([Sphere; 4], [Sphere; 4], u32, u32)>; 4] =
-                    std::array::from_fn(|k| {
-                        let k = 4 * k as u32;
-                        (k < count).then(|| self.gather(first + k, (count - k).min(4)))
-                    });
+                let groups: [Option<Group>; 4] = std::array::from_fn(|k| {
+                    let k = 4 * k as u32;
+                    (k < count).then(|| self.gather(first + k, (count - k).min(4)))
+                });
                 let mut m = lanes;
                 while m != 0 {
                     let i = m.trailing_zeros() as usize;

@@ -770,19 +770,18 @@ mod tests {
             p.validate().unwrap(),
             parent.iter().filter(|&&q| q != NO_PARENT).count()
         );
-        for i in 0..n {
-            assert_eq!(p.parent(i as u32), parent[i], "slot {i}");
+        for (i, &want) in parent.iter().enumerate() {
+            assert_eq!(p.parent(i as u32), want, "slot {i}");
         }
         for first in (0..n).step_by(3) {
             let count = (n - first).min(4);
             let (mut a, mut b) = ([Sphere::default(); 4], [Sphere::default(); 4]);
             let has_b = p.lanes(first as u32, count as u32, &mut a, &mut b);
-            for i in 0..count {
-                let slot = first + i;
-                let root = parent[slot] == NO_PARENT;
+            for (i, (bi, &ps)) in b.iter().zip(&parent[first..first + count]).enumerate() {
+                let root = ps == NO_PARENT;
                 assert_eq!(has_b >> i & 1, u32::from(!root));
                 if !root {
-                    assert_eq!(b[i], spheres[parent[slot] as usize], "slot {slot}");
+                    assert_eq!(*bi, spheres[ps as usize], "slot {}", first + i);
                 }
             }
         }
