@@ -17,7 +17,7 @@
 //! explicit entry; the rank within the block is a popcount of the codes below. `NEAR` is what
 //! dense scenes need: where parallel lines share leaves, a leaf rarely holds two consecutive
 //! links of one line, but the predecessor lies in a leaf nearby in slot order (the tree is
-//! spatial): on stream-var 50M ...
+//! spatial): on stream-var 50M, 43.4M of the 49.2M such predecessors are near (docs/benchmarks.md).
 
 use gtubes_math::{Plain, Sphere, Store, Vec3};
 use gtubes_tubes::NO_PARENT;
