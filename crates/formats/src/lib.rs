@@ -67,6 +67,7 @@ pub use image::ImageFormat;
 pub use mesh::{load_mesh, parse_mesh, MeshData, MeshFormat};
 #[doc(hidden)]
 pub use native::reseal_native;
+pub use native::{outline_runs, NativeIndex, NativePart, OUTLINE_SPHERES};
 pub use native::{parse_native, NATIVE_MAGIC};
 pub use native::{MappedAttribute, MappedColors, MappedNative};
 pub use native::{NativeStream, StreamLayout, StreamPiece};

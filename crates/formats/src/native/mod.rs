@@ -22,13 +22,17 @@
 //! so Python checks it with `zlib.crc32`, and `crc32fast` computes it at several GB/s, well
 //! above disk and page-cache speed (measured in the crate README).
 
+pub(crate) mod index;
 pub(crate) mod map;
 pub(crate) mod mapped;
+pub(crate) mod partial;
 pub(crate) mod read;
 pub(crate) mod stream;
 pub(crate) mod write;
 
+pub use index::{outline_runs, OUTLINE_SPHERES};
 pub use mapped::{MappedAttribute, MappedColors, MappedNative};
+pub use partial::{NativeIndex, NativePart};
 pub use read::{parse_native, reseal_native};
 pub use stream::{NativeStream, StreamLayout, StreamPiece};
 
@@ -38,8 +42,11 @@ pub const NATIVE_MAGIC: &[u8; 8] = b"\x89GTUBES\n";
 
 /// The major version this crate writes and reads; a file with another major is refused.
 pub(crate) const MAJOR: u16 = 1;
-/// The minor version this crate writes; readers accept any minor of their major.
+/// The minor version this crate writes for a file without a brick index; readers accept any
+/// minor of their major.
 pub(crate) const MINOR: u16 = 0;
+/// The minor version of a file with a brick index (`index/chunks`, [`index`]).
+pub(crate) const MINOR_INDEXED: u16 = 1;
 
 pub(crate) const HEADER_LEN: usize = 64;
 pub(crate) const ENTRY_LEN: usize = 128;

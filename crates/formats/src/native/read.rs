@@ -21,6 +21,7 @@
 use gtubes_math::Sphere;
 use gtubes_tubes::TubeSet;
 
+use super::index::INDEX;
 use super::{
     align_up, ent, hdr, Dtype, ALIGN, COLORS, ENTRY_LEN, FLAG_RADIUS_IS_DEFAULT, HEADER_LEN, LINES,
     LINE_ATTR, MAJOR, NAME_LEN, NATIVE_MAGIC, PARENT, POINT_ATTR, POINT_TYPE, SPHERES,
@@ -61,6 +62,8 @@ pub(crate) struct Layout {
     pub(crate) point_type: Option<usize>,
     pub(crate) line_array: Option<usize>,
     pub(crate) colors: Option<usize>,
+    /// The brick index `index/chunks` (format 1.1).
+    pub(crate) index: Option<usize>,
     pub(crate) warnings: Vec<String>,
     /// The header's line count.
     pub(crate) lines: u64,
@@ -326,6 +329,11 @@ pub(crate) fn layout(name: &str, bytes: &[u8]) -> Result<Layout, FormatError> {
     if let Some(k) = colors {
         shape(&entries[k], &[Dtype::F32, Dtype::U8], &[3, 4], Per::Point)?;
     }
+    // The brick index (1.1): a whole reader does not use it (nor checks its CRC).
+    let index = find(INDEX);
+    if let Some(k) = index {
+        shape(&entries[k], &[Dtype::U8], &[1], Per::Point)?;
+    }
     let mut warnings = Vec::new();
     for e in &entries {
         if let Some((attr, per)) = attribute_name(&e.name) {
@@ -333,7 +341,7 @@ pub(crate) fn layout(name: &str, bytes: &[u8]) -> Result<Layout, FormatError> {
                 return Err(bad(e.at, format!("attribute name `{}` is empty", e.name)));
             }
             shape(e, &[Dtype::F32], &[e.components], per)?;
-        } else if ![SPHERES, PARENT, POINT_TYPE, LINES, COLORS].contains(&e.name.as_str()) {
+        } else if ![SPHERES, PARENT, POINT_TYPE, LINES, COLORS, INDEX].contains(&e.name.as_str()) {
             warnings.push(format!(
                 "{name}: byte {}: array `{}` is unknown to this reader (format {MAJOR}.{minor}); \
                  ignored",
@@ -362,6 +370,7 @@ pub(crate) fn layout(name: &str, bytes: &[u8]) -> Result<Layout, FormatError> {
         point_type,
         line_array,
         colors,
+        index,
         warnings,
         lines,
         flags: u32_at(bytes, hdr::FLAGS),

@@ -13,10 +13,11 @@ use std::path::{Path, PathBuf};
 
 use gtubes_math::Sphere;
 
+use super::index::{Covered, IndexBuilder, INDEX};
 use super::write::{put32, put64};
 use super::{
-    align_up, ent, hdr, Dtype, COLORS, ENTRY_LEN, HEADER_LEN, LINES, MAJOR, MINOR, NATIVE_MAGIC,
-    PARENT, POINT_TYPE, SPHERES,
+    align_up, ent, hdr, Dtype, COLORS, ENTRY_LEN, HEADER_LEN, LINES, MAJOR, MINOR, MINOR_INDEXED,
+    NATIVE_MAGIC, PARENT, POINT_TYPE, SPHERES,
 };
 use crate::{ErrorKind, FormatError, Location};
 
@@ -59,6 +60,12 @@ pub struct NativeStream {
     layout: StreamLayout,
     buf: Vec<u8>,
     done: bool,
+    /// The brick index being made (none for small files), and the points whose predecessor
+    /// comes in a later piece (their links' boxes wait for [`NativeStream::finish`]).
+    index: Option<IndexBuilder>,
+    pending: Vec<(u64, u32)>,
+    /// Points pushed so far.
+    pushed: u64,
 }
 
 /// The points of one [`NativeStream::push`]: the next points of the file, predecessors and
@@ -92,6 +99,19 @@ impl NativeStream {
         if layout.colors {
             arrays.push((COLORS, Dtype::F32, 3, p, false));
         }
+        let covered: Vec<Covered> = arrays
+            .iter()
+            .enumerate()
+            .filter(|a| !a.1 .4)
+            .map(|(k, a)| Covered {
+                toc: k as u32,
+                bytes_per_point: a.2 as u64 * a.1.size(),
+            })
+            .collect();
+        let index = IndexBuilder::new(p, covered);
+        if index.is_some() {
+            arrays.push((INDEX, Dtype::U8, 1, p, false));
+        }
         let mut at = align_up(HEADER_LEN as u64 + (arrays.len() * ENTRY_LEN) as u64);
         let arrays = arrays
             .into_iter()
@@ -111,7 +131,14 @@ impl NativeStream {
             })
             .collect();
         let tmp = crate::write::temp_path(path);
-        let file = File::create(&tmp).map_err(|e| FormatError::io(path, e))?;
+        // Read as well: the index reads back spheres of earlier pieces.
+        let file = std::fs::OpenOptions::new()
+            .read(true)
+            .write(true)
+            .create(true)
+            .truncate(true)
+            .open(&tmp)
+            .map_err(|e| FormatError::io(path, e))?;
         Ok(NativeStream {
             path: path.to_path_buf(),
             tmp,
@@ -120,6 +147,9 @@ impl NativeStream {
             layout,
             buf: Vec::new(),
             done: false,
+            index,
+            pending: Vec::new(),
+            pushed: 0,
         })
     }
 
@@ -146,7 +176,44 @@ impl NativeStream {
                 piece.point_type.len()
             )));
         }
+        if self.pushed + m as u64 > self.layout.points {
+            let n = self.layout.points;
+            return Err(self.fail(format!("more points than the {n} announced")));
+        }
+        // The chunk boxes: a predecessor in this piece or an earlier one (read back from the
+        // file), or a later one (the link waits for `finish`).
+        if let Some(mut ix) = self.index.take() {
+            let (first, spheres_at) = (self.pushed, self.arrays[0].offset);
+            let mut pending = std::mem::take(&mut self.pending);
+            let mut failed = None;
+            ix.points(first, piece.spheres, piece.parent, |i, p| {
+                let p = p as u64;
+                if p >= first && p < first + m as u64 {
+                    Some(piece.spheres[(p - first) as usize])
+                } else if p < first {
+                    match read_sphere(&self.file, spheres_at, p) {
+                        Ok(s) => Some(s),
+                        Err(e) => {
+                            failed = Some(e);
+                            None
+                        }
+                    }
+                } else {
+                    pending.push((i, p as u32));
+                    None
+                }
+            });
+            self.index = Some(ix);
+            self.pending = pending;
+            if let Some(e) = failed {
+                return Err(FormatError::io(&self.path, e));
+            }
+        }
+        self.pushed += m as u64;
         for k in 0..self.arrays.len() {
+            if self.arrays[k].name == INDEX {
+                continue;
+            }
             let mut buf = std::mem::take(&mut self.buf);
             buf.clear();
             let name = self.arrays[k].name;
@@ -187,6 +254,12 @@ impl NativeStream {
                 self.buf = buf;
                 return Err(FormatError::io(&self.path, e));
             }
+            if let Some(ix) = &mut self.index {
+                if !self.arrays[k].per_line {
+                    let c = self.arrays[..k].iter().filter(|a| !a.per_line).count();
+                    ix.bytes(c, &buf);
+                }
+            }
             let a = &mut self.arrays[k];
             a.crc.update(&buf);
             a.at += buf.len() as u64;
@@ -198,7 +271,11 @@ impl NativeStream {
     /// Writes the header and TOC, syncs and renames the file over the target; fails (and
     /// removes the temporary file) when fewer points or lines came than announced.
     pub fn finish(mut self) -> Result<(), FormatError> {
-        if let Some(a) = self.arrays.iter().find(|a| a.at != a.offset + a.len()) {
+        if let Some(a) = self
+            .arrays
+            .iter()
+            .find(|a| a.name != INDEX && a.at != a.offset + a.len())
+        {
             let (what, per) = if a.per_line {
                 ("lines", a.components as u64 * 4)
             } else {
@@ -210,6 +287,28 @@ impl NativeStream {
                 a.count
             )));
         }
+        if let Some(mut ix) = self.index.take() {
+            let spheres_at = self.arrays[0].offset;
+            for &(i, p) in &std::mem::take(&mut self.pending) {
+                let r = read_sphere(&self.file, spheres_at, i as u64)
+                    .and_then(|s| Ok((s, read_sphere(&self.file, spheres_at, p as u64)?)));
+                let (s, q) = r.map_err(|e| FormatError::io(&self.path, e))?;
+                ix.link(i, s, Some(q));
+            }
+            let bytes = ix.finish(self.layout.points);
+            let a = self.arrays.last_mut().expect("the index is the last array");
+            a.crc.update(&bytes);
+            a.at = a.offset + bytes.len() as u64;
+            let at = a.offset;
+            self.file
+                .write_all_at(&bytes, at)
+                .map_err(|e| FormatError::io(&self.path, e))?;
+        }
+        let minor = if self.arrays.iter().any(|a| a.name == INDEX) {
+            MINOR_INDEXED
+        } else {
+            MINOR
+        };
         let mut toc = vec![0u8; self.arrays.len() * ENTRY_LEN];
         for (a, e) in self.arrays.iter().zip(toc.chunks_exact_mut(ENTRY_LEN)) {
             e[..a.name.len()].copy_from_slice(a.name.as_bytes());
@@ -225,7 +324,7 @@ impl NativeStream {
         let mut header = [0u8; HEADER_LEN];
         header[..8].copy_from_slice(NATIVE_MAGIC);
         header[hdr::MAJOR..hdr::MAJOR + 2].copy_from_slice(&MAJOR.to_le_bytes());
-        header[hdr::MINOR..hdr::MINOR + 2].copy_from_slice(&MINOR.to_le_bytes());
+        header[hdr::MINOR..hdr::MINOR + 2].copy_from_slice(&minor.to_le_bytes());
         put64(&mut header, hdr::FILE_SIZE, file_size);
         put64(&mut header, hdr::POINTS, self.layout.points);
         put64(&mut header, hdr::LINES, self.layout.lines);
@@ -250,6 +349,14 @@ impl NativeStream {
         self.done = true;
         Ok(())
     }
+}
+
+/// Sphere `p` of the spheres array at byte `at`, read back from the file being written.
+fn read_sphere(file: &File, at: u64, p: u64) -> std::io::Result<Sphere> {
+    let mut b = [0u8; 16];
+    file.read_exact_at(&mut b, at + 16 * p)?;
+    let f = |k: usize| f32::from_le_bytes([b[k], b[k + 1], b[k + 2], b[k + 3]]);
+    Ok(Sphere::new(gtubes_math::Vec3::new(f(0), f(4), f(8)), f(12)))
 }
 
 impl Drop for NativeStream {
@@ -354,6 +461,65 @@ mod tests {
             .map(|e| e.unwrap().file_name())
             .collect();
         assert_eq!(names.len(), 2, "{names:?}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// With thousands of points the file has a brick index (format 1.1), made along the
+    /// pieces (predecessors in earlier pieces read back from the file, one in a later piece
+    /// waiting for `finish`): still byte for byte the file `save` writes.
+    #[test]
+    fn streamed_indexed_file_is_the_saved_file() {
+        let d = std::env::temp_dir().join(format!("gtubes-stream-ix-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        let n = 5000usize;
+        let pts: Vec<Sphere> = (0..n)
+            .map(|i| {
+                let t = i as f32 * 0.01;
+                Sphere::new(gtubes_math::Vec3::new(t.cos() * 5.0, t, t.sin()), 0.1)
+            })
+            .collect();
+        // Lines of 500; point 1000 (a piece's first) hangs from point 999's line start, and
+        // point 1200 from point 4100 (a later piece).
+        let mut parents: Vec<i64> = (0..n as i64)
+            .map(|i| if i % 500 == 0 { -1 } else { i - 1 })
+            .collect();
+        parents[1000] = 0;
+        parents[1201] = 4100;
+        parents[1200] = -1;
+        let set = gtubes_tubes::TubeSet::new(pts, &parents).unwrap();
+        let a = d.join("a.gtubes");
+        crate::save(&a, &Loaded::from_tubes(set.clone())).unwrap();
+        let roots: Vec<u32> = (0..n as u32)
+            .filter(|&i| set.parent()[i as usize] == u32::MAX)
+            .collect();
+        let layout = StreamLayout {
+            points: n as u64,
+            lines: roots.len() as u64,
+            colors: false,
+            point_type: false,
+        };
+        let b = d.join("b.gtubes");
+        let mut s = NativeStream::create(&b, layout).unwrap();
+        for (lo, hi) in [(0, 1000), (1000, 1300), (1300, n)] {
+            let r: Vec<u32> = roots
+                .iter()
+                .copied()
+                .filter(|&i| (lo as u32..hi as u32).contains(&i))
+                .collect();
+            s.push(&StreamPiece {
+                spheres: &set.points()[lo..hi],
+                parent: &set.parent()[lo..hi],
+                colors: &[],
+                point_type: &[],
+                roots: &r,
+            })
+            .unwrap();
+        }
+        s.finish().unwrap();
+        let (x, y) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+        assert_eq!(u16::from_le_bytes([x[10], x[11]]), MINOR_INDEXED);
+        assert!(x == y, "the streamed file differs from the saved one");
         let _ = std::fs::remove_dir_all(&d);
     }
 

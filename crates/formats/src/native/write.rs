@@ -7,9 +7,11 @@ use std::io::{self, Write};
 use gtubes_math::Sphere;
 use gtubes_tubes::NO_PARENT;
 
+use super::index::{Covered, IndexBuilder, INDEX};
 use super::{
     align_up, ent, hdr, Dtype, COLORS, ENTRY_LEN, FLAG_RADIUS_IS_DEFAULT, HEADER_LEN, LINES,
-    LINE_ATTR, MAJOR, MINOR, NAME_LEN, NATIVE_MAGIC, PARENT, POINT_ATTR, POINT_TYPE, SPHERES,
+    LINE_ATTR, MAJOR, MINOR, MINOR_INDEXED, NAME_LEN, NATIVE_MAGIC, PARENT, POINT_ATTR, POINT_TYPE,
+    SPHERES,
 };
 use crate::{Loaded, Per};
 
@@ -20,6 +22,7 @@ enum Source<'a> {
     I32(&'a [i32]),
     F32(&'a [f32]),
     Rgb(&'a [[f32; 3]]),
+    Bytes(Vec<u8>),
 }
 
 /// Elements encoded per chunk (at most 16 bytes each: 64 KiB buffers).
@@ -56,6 +59,7 @@ impl Source<'_> {
             Source::I32(s) => each(s, f, |v, b| b.extend_from_slice(&v.to_le_bytes())),
             Source::F32(s) => each(s, f, |v, b| b.extend_from_slice(&v.to_le_bytes())),
             Source::Rgb(s) => each(s, f, |c, b| words(b, c)),
+            Source::Bytes(s) => s.chunks(16 * CHUNK).try_for_each(|c| f(c)),
         }
     }
 }
@@ -148,19 +152,73 @@ pub(crate) fn write_native(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
         });
     }
 
+    // The brick index (1.1): chunk boxes from the spheres, chunk CRCs from each per-point
+    // array's bytes in the checksum pass below; last in the TOC and the file.
+    let covered: Vec<Covered> = arrays
+        .iter()
+        .enumerate()
+        .filter(|(_, a)| a.per == Per::Point)
+        .map(|(k, a)| Covered {
+            toc: k as u32,
+            bytes_per_point: a.components as u64 * a.dtype.size(),
+        })
+        .collect();
+    let mut index = IndexBuilder::new(points, covered);
+    if let Some(ix) = &mut index {
+        let s = t.points();
+        ix.points(0, s, t.parent(), |_, p| Some(s[p as usize]));
+    }
+    let covering: Vec<Option<usize>> = {
+        let mut k = 0;
+        arrays
+            .iter()
+            .map(|a| {
+                (a.per == Per::Point).then(|| {
+                    k += 1;
+                    k - 1
+                })
+            })
+            .collect()
+    };
+
     // Layout and checksums.
     let toc_offset = HEADER_LEN as u64;
-    let mut at = align_up(toc_offset + (arrays.len() * ENTRY_LEN) as u64);
-    let mut toc = vec![0u8; arrays.len() * ENTRY_LEN];
-    let mut offsets = Vec::with_capacity(arrays.len());
+    let count = arrays.len() + usize::from(index.is_some());
+    let mut at = align_up(toc_offset + (count * ENTRY_LEN) as u64);
+    let mut toc = vec![0u8; count * ENTRY_LEN];
+    let mut offsets = Vec::with_capacity(count);
     let mut file_size = at;
-    for (a, e) in arrays.iter().zip(toc.chunks_exact_mut(ENTRY_LEN)) {
-        let len = a.count * a.components as u64 * a.dtype.size();
+    let mut crcs = Vec::with_capacity(count);
+    for (k, a) in arrays.iter().enumerate() {
         let mut h = crc32fast::Hasher::new();
         a.src.emit(&mut |b| {
             h.update(b);
+            if let (Some(ix), Some(c)) = (&mut index, covering[k]) {
+                ix.bytes(c, b);
+            }
             Ok(())
         })?;
+        crcs.push(h.finalize());
+    }
+    if let Some(ix) = index {
+        let bytes = ix.finish(points);
+        crcs.push(crc32fast::hash(&bytes));
+        arrays.push(Array {
+            name: INDEX.into(),
+            dtype: Dtype::U8,
+            components: 1,
+            count: points,
+            per: Per::Point,
+            src: Source::Bytes(bytes),
+        });
+    }
+    let minor = if arrays.iter().any(|a| a.name == INDEX) {
+        MINOR_INDEXED
+    } else {
+        MINOR
+    };
+    for ((a, e), crc) in arrays.iter().zip(toc.chunks_exact_mut(ENTRY_LEN)).zip(crcs) {
+        let len = a.count * a.components as u64 * a.dtype.size();
         e[..a.name.len()].copy_from_slice(a.name.as_bytes());
         e[ent::DTYPE..ent::DTYPE + 4].copy_from_slice(&a.dtype.code());
         put32(e, ent::COMPONENTS, a.components);
@@ -168,7 +226,7 @@ pub(crate) fn write_native(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
         put64(e, ent::OFFSET, at);
         put64(e, ent::BYTE_LENGTH, len);
         put32(e, ent::PER, if a.per == Per::Point { 0 } else { 1 });
-        put32(e, ent::CRC, h.finalize());
+        put32(e, ent::CRC, crc);
         offsets.push(at);
         file_size = at + len;
         at = align_up(file_size);
@@ -176,7 +234,7 @@ pub(crate) fn write_native(w: &mut dyn Write, data: &Loaded) -> io::Result<()> {
     let mut header = [0u8; HEADER_LEN];
     header[..8].copy_from_slice(NATIVE_MAGIC);
     header[hdr::MAJOR..hdr::MAJOR + 2].copy_from_slice(&MAJOR.to_le_bytes());
-    header[hdr::MINOR..hdr::MINOR + 2].copy_from_slice(&MINOR.to_le_bytes());
+    header[hdr::MINOR..hdr::MINOR + 2].copy_from_slice(&minor.to_le_bytes());
     let flags = if data.radius_is_default {
         FLAG_RADIUS_IS_DEFAULT
     } else {

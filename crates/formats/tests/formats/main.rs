@@ -5,6 +5,7 @@
 mod convert;
 mod errors;
 mod images;
+mod index;
 mod meshes;
 mod real_files;
 mod streamline_write;
