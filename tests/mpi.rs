@@ -550,6 +550,157 @@ fn data_mode_from_a_scene_file_equals_one_process() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `gtubes COMMAND ARGS` (no MPI), which must succeed.
+fn plain(dir: &Path, command: &str, args: &[&str]) {
+    let out = run({
+        let mut c = Command::new(GTUBES);
+        c.current_dir(dir).arg(command).args(args);
+        c
+    });
+    ok(&out, &format!("gtubes {command}"));
+}
+
+/// Data mode from a `.gtubes` with a brick index (`gtubes convert` writes format 1.1), each
+/// rank reading only the chunks its brick needs: the same files as one process rendering the
+/// file (opaque ray casting with every AOV and opaque scivis bit for bit, transparent within
+/// 1/255) at 1, 2 and 3 ranks, with no note about reading the whole input; the file bytes a
+/// rank reads fall with the rank count.
+#[test]
+fn data_mode_from_an_indexed_gtubes_equals_one_process() {
+    if !have_mpirun() {
+        return;
+    }
+    let dir = scratch("indexed-gtubes");
+    let file = dir.join("demo.gtubes");
+    plain(&dir, "convert", &["demo", file.to_str().unwrap()]);
+    let bytes = std::fs::read(&file).unwrap();
+    assert_eq!(u16::from_le_bytes([bytes[10], bytes[11]]), 1, "format 1.1");
+    let f = file.to_str().unwrap();
+    let args = [SIZE, &[f, "--renderer", "raycast", "--spp", "1"]].concat();
+    same_as_one_process("ix-raycast", "data", &[1, 2, 3], &args);
+    let near = [&args[..], &["--camera-preset", "near"]].concat();
+    same_as_one_process("ix-near", "data", &[3], &near);
+    let args = [SIZE, &[f, "--renderer", "scivis", "--spp", "1"]].concat();
+    same_as_one_process("ix-scivis", "data", &[2, 3], &args);
+    let args = [
+        SIZE,
+        &[
+            f,
+            "--renderer",
+            "raycast",
+            "--spp",
+            "1",
+            "--background",
+            "0.2,0.3,0.4",
+            "--opacity",
+            "0.3",
+        ],
+    ]
+    .concat();
+    transparent_close_to_one_process("ix-transparent", &args, &[(2, &[]), (3, &[])]);
+    // No rank read the whole input (the note of the fallback is not printed).
+    let out = render(
+        3,
+        &dir,
+        &[f, "--mpi-mode", "data", "--spp", "1", "--size", "32x32", "-o", "x.png"],
+    );
+    ok(&out, "render at 3 ranks");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("read the whole"), "{err}");
+    // bench: the same hits as image mode; the most bytes a rank reads fall with P.
+    let bench = |ranks: usize, mode: &str| -> serde_json::Value {
+        let args = [f, "--size", "64x64", "--frames", "1", "--json", "--mpi-mode", mode];
+        let out = job(ranks, &dir, "bench", &args);
+        ok(&out, &format!("bench {f} --mpi-mode {mode} at {ranks}"));
+        let text = String::from_utf8_lossy(&out.stdout);
+        serde_json::from_str(text.lines().last().unwrap_or("")).expect("bench --json")
+    };
+    let hits = bench(2, "image")["hits"].as_u64().unwrap();
+    assert!(hits > 20, "{hits} hits");
+    let mut most = Vec::new();
+    for p in [1, 2, 3] {
+        let data = bench(p, "data");
+        assert_eq!(data["hits"].as_u64(), Some(hits), "{p} ranks");
+        let file_bytes = data["file_bytes"].as_u64().unwrap().next_multiple_of(4096);
+        let touched: Vec<f64> = data["touched_bytes_per_rank"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t.as_f64().unwrap())
+            .collect();
+        assert_eq!(touched.len(), p);
+        assert!(touched.iter().all(|&t| t > 0.0 && t <= file_bytes as f64), "{touched:?}");
+        most.push(touched.iter().cloned().fold(0.0, f64::max));
+    }
+    assert!(most[1] < most[0] && most[2] < most[1], "bytes read per rank: {most:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// A `.gtubes` whose `spheres` are damaged in one chunk (the array CRCs resealed, so only the
+/// brick index's chunk CRC knows): a data-mode job ends on every rank with the error naming
+/// the array and chunk printed once.
+#[test]
+fn damaged_indexed_gtubes_ends_a_data_mode_job_with_one_message() {
+    if !have_mpirun() {
+        return;
+    }
+    let dir = scratch("indexed-gtubes-bad");
+    let file = dir.join("demo.gtubes");
+    plain(&dir, "convert", &["demo", file.to_str().unwrap()]);
+    let mut b = std::fs::read(&file).unwrap();
+    // The spheres: the first TOC entry (at byte 64), its offset at byte 96 of the entry.
+    let at = u64::from_le_bytes(b[64 + 96..64 + 104].try_into().unwrap()) as usize;
+    // Every 64th sphere of the first 1024 (the first chunks of 256).
+    for k in 0..16 {
+        b[at + 16 * 64 * k + 2] ^= 0x10;
+    }
+    // Reseal the whole-array CRCs (entry CRC at byte 116) and the header's.
+    let count = u32::from_le_bytes(b[48..52].try_into().unwrap()) as usize;
+    for i in 0..count {
+        let e = 64 + 128 * i;
+        let off = u64::from_le_bytes(b[e + 96..e + 104].try_into().unwrap()) as usize;
+        let len = u64::from_le_bytes(b[e + 104..e + 112].try_into().unwrap()) as usize;
+        let crc = crc32fast_hash(&b[off..off + len]);
+        b[e + 116..e + 120].copy_from_slice(&crc.to_le_bytes());
+    }
+    let mut head = b[..56].to_vec();
+    head.extend_from_slice(&b[64..64 + 128 * count]);
+    let crc = crc32fast_hash(&head);
+    b[56..60].copy_from_slice(&crc.to_le_bytes());
+    let bad = dir.join("bad.gtubes");
+    std::fs::write(&bad, &b).unwrap();
+    fails_once(
+        3,
+        &[
+            bad.to_str().unwrap(),
+            "--mpi-mode",
+            "data",
+            "--renderer",
+            "raycast",
+            "--spp",
+            "1",
+            "--size",
+            "32x32",
+            "-o",
+            "x.png",
+        ],
+        "of the brick index (points ",
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// zlib's CRC-32, bit by bit (the test binary has no CRC dependency).
+fn crc32fast_hash(data: &[u8]) -> u32 {
+    let mut c = !0u32;
+    for &b in data {
+        c ^= b as u32;
+        for _ in 0..8 {
+            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+        }
+    }
+    !c
+}
+
 /// A truncated `.gtscene`, and one whose predecessor array is damaged where one rank's part
 /// reads it, end every rank of a data-mode job with the problem printed once, no hang.
 #[test]

@@ -118,6 +118,17 @@ mod without {
             match *self {}
         }
 
+        pub fn draw_data_index(
+            &self,
+            _: &gtubes_request::Request,
+            _: &gtubes_formats::NativeIndex,
+            _: &gtubes_render::Camera,
+            _: &gtubes_render::RenderSettings,
+            _: &[&str],
+        ) -> Result<gtubes_render::Frame> {
+            match *self {}
+        }
+
         pub fn bench(
             &self,
             _: &crate::flags::BenchArgs,
@@ -288,6 +299,21 @@ mod with {
             }
         }
 
+        /// Data-parallel render of a `.gtubes` file with a brick index that this rank reads
+        /// its part of ([`Brick::from_index`]): the frame at rank 0, an empty one elsewhere.
+        pub fn draw_data_index(
+            &self,
+            req: &gtubes_request::Request,
+            ix: &gtubes_formats::NativeIndex,
+            cam: &Camera,
+            settings: &RenderSettings,
+            extras: &[&str],
+        ) -> Result<Frame> {
+            refuse_data_extras(req, extras)?;
+            let brick = Brick::from_index(&self.cluster, ix, settings, cam)?;
+            self.render_file_brick(brick, cam, settings)
+        }
+
         fn render_file_brick<S: Traceable>(
             &self,
             brick: Brick<S>,
@@ -429,10 +455,14 @@ mod with {
             gtubes_mpi::data_mode_support(settings, tubes).map_err(anyhow::Error::msg)?;
             if cluster.is_root() && cluster.size() > 1 {
                 eprintln!(
-                    "gtubes: note: --mpi-mode data from a tube file: every rank read the whole \
-                     input and keeps its brick; for ranks that read only their part of the \
-                     file, build a .gtscene once (gtubes build INPUT -o X.gtscene) and render \
-                     that"
+                    "gtubes: note: --mpi-mode data from a tube file without a brick index (not \
+                     a .gtubes of 1.1, or one of under 1024 points), or with flags that change \
+                     the tubes from the whole set (style rules such as --color-by or \
+                     --radius-by, --sample, selections, --min-pixel-width, a scene file's \
+                     transforms): every rank read the whole input and keeps its brick; for \
+                     ranks that read only their part, convert it (gtubes convert INPUT \
+                     X.gtubes writes the index) or build a .gtscene once (gtubes build INPUT -o \
+                     X.gtscene), and render that"
                 );
             }
             let bricks = gtubes_mpi::Bricks::split(tubes, cluster.size());
@@ -506,6 +536,52 @@ mod with {
             let part = file.part(|b| keep.node(b), |l| keep.link(l), &Default::default())?;
             let b = brick(part.scene.memory(), part.touched_bytes, part.transparent);
             Ok(FileBrick::Part(b.with(part.transparent, part.scene)))
+        }
+    }
+
+    impl Brick {
+        /// This rank's brick of a `.gtubes` file read through its brick index: the bricks by
+        /// k-d splits of the chunks' box centres weighted by their point counts (every rank
+        /// the same, from the index alone), then the chunks whose box this rank's widened
+        /// brick and ghosts need, read and checked, of which the links they keep
+        /// ([`gtubes_mpi::Keep::link`], the test [`Brick::new`] applies to the whole set)
+        /// become a tube set of its own (the kept points, then their predecessors).
+        pub fn from_index(
+            cluster: &gtubes_mpi::Cluster,
+            ix: &gtubes_formats::NativeIndex,
+            settings: &RenderSettings,
+            cam: &Camera,
+        ) -> Result<Brick> {
+            // A `.gtubes` has no opacities: transparency is the settings' alone.
+            gtubes_mpi::data_mode_support_for(settings, false).map_err(anyhow::Error::msg)?;
+            let top: Vec<gtubes_scene::TopNode> = ix
+                .chunks()
+                .map(|(bounds, count)| gtubes_scene::TopNode { bounds, count })
+                .collect();
+            let bricks = gtubes_mpi::Bricks::split_weighted(&top, ix.bounds(), cluster.size());
+            let reach = gtubes_mpi::secondary_reach(settings, cam, bricks.scene_bounds());
+            let keep = bricks.keep(cluster.rank(), &reach);
+            let part = ix.part(|b| keep.node(b), |l| keep.link(l))?;
+            let tube_err = |e: gtubes_tubes::TubeError| {
+                anyhow::anyhow!("{}: the part read by this rank: {e}", ix.name())
+            };
+            let mut tubes =
+                gtubes_tubes::TubeSet::from_indices(part.spheres, part.parent).map_err(tube_err)?;
+            if !part.colors.is_empty() {
+                tubes = tubes.with_colors(part.colors).map_err(tube_err)?;
+            }
+            let prims: Vec<u32> = (0..part.kept as u32).collect();
+            let scene = gtubes_scene::Scene::build_subset(&tubes, &prims, &Default::default());
+            Ok(Brick {
+                memory: scene.memory(),
+                scene,
+                brick: bricks.brick(cluster.rank()),
+                bounds: bricks.scene_bounds(),
+                materials: 1,
+                transparent: false,
+                secondary: !reach.is_empty(),
+                touched_bytes: part.touched_bytes,
+            })
         }
     }
 

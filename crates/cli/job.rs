@@ -244,6 +244,41 @@ pub fn open_prebuilt_file(
     ))?)
 }
 
+/// The brick index of `input` for a data-parallel rank that reads only its part of it
+/// (`gtubes_formats::NativeIndex`): when the request renders the one `.gtubes` file as it lies
+/// ([`gtubes_request::Request::plain_input`]: no style rule, sample or transform, and no
+/// `--min-pixel-width`, which need the whole set) and the file has an index. `Ok(None)`
+/// otherwise: the rank then loads the whole input (the note in `dist::Brick::new` says why).
+/// A damaged header, TOC or index is an error.
+#[cfg_attr(not(feature = "mpi"), allow(dead_code))]
+pub fn open_native_index(
+    req: &gtubes_request::Request,
+) -> Result<Option<gtubes_formats::NativeIndex>> {
+    use gtubes_request::Report;
+    let Some(path) = req.plain_input() else {
+        return Ok(None);
+    };
+    if req.render.min_pixel_width != 0.0 {
+        return Ok(None);
+    }
+    let Some(ix) = gtubes_formats::NativeIndex::open(path)? else {
+        return Ok(None);
+    };
+    // `style::apply` takes a per-point `*radius*` array as the radii of a file without.
+    let radius_array = ix.radius_is_default()
+        && ix
+            .point_attributes()
+            .iter()
+            .any(|(n, c)| *c == 1 && n.to_ascii_lowercase().contains("radius"));
+    if radius_array {
+        return Ok(None);
+    }
+    for w in ix.warnings() {
+        Stderr.warning(w);
+    }
+    Ok(Some(ix))
+}
+
 /// What a prebuilt scene cannot honour.
 fn check_prebuilt(req: &gtubes_request::Request, input: &str) -> Result<()> {
     if req.data.iter().any(|d| d.style.changes_anything()) {

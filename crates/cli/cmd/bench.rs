@@ -355,6 +355,12 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
             return crate::cmd::bench_mpi::run_file(d, a, &req, threads);
         }
+        if !a.tessellate && a.variant.is_none() {
+            if let Some(ix) = job::open_native_index(&req)? {
+                let threads = a.threads.unwrap_or_else(rayon::current_num_threads);
+                return crate::cmd::bench_mpi::run_index(d, a, &req, &ix, threads);
+            }
+        }
     }
     let t0 = Instant::now();
     let mut prebuilt = job::open_prebuilt(&req, &a.input, a.layout)?;

@@ -203,6 +203,40 @@ pub fn run_file(d: &Dist, a: &BenchArgs, req: &Request, threads: usize) -> Resul
     report(d, a, req, threads, &ranks, hits, &whole)
 }
 
+/// Data mode from a `.gtubes` with a brick index: each rank reads its chunks
+/// ([`crate::dist::Brick::from_index`]), never the whole file.
+pub fn run_index(
+    d: &Dist,
+    a: &BenchArgs,
+    req: &Request,
+    ix: &gtubes_formats::NativeIndex,
+    threads: usize,
+) -> Result<()> {
+    if req.volume.is_some() || !req.context.is_empty() {
+        anyhow::bail!("under MPI, bench times the tube scene alone: no --volume, --mesh or --clip");
+    }
+    let t0 = Instant::now();
+    let whole = Whole {
+        points: ix.points(),
+        links: ix.points() - ix.lines(),
+        load_s: 0.0,
+        file_bytes: Some(ix.file_bytes()),
+    };
+    let (ranks, hits) = crate::job::with_threads(Some(threads), || -> Result<_> {
+        let cam = req.camera.camera_from_index(ix)?;
+        let settings = RenderSettings {
+            spp: 1,
+            time_limit: None,
+            background: [0.0; 3],
+            ..req.settings(&cam)?
+        };
+        let brick = crate::dist::Brick::from_index(d.cluster(), ix, &settings, &cam)?;
+        let build_s = t0.elapsed().as_secs_f64();
+        time_brick(d, a, brick, &cam, &settings, build_s)
+    })??;
+    report(d, a, req, threads, &ranks, hits, &whole)
+}
+
 /// [`time`] for a brick read from a scene file, after its checkpoint.
 fn time_brick<S: Traceable>(
     d: &Dist,

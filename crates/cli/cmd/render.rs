@@ -139,6 +139,29 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             Ok((frame, settings))
         })??;
         (frame, settings, None)
+    } else if let Some(ix) = match data {
+        true => job::open_native_index(&req)?,
+        false => None,
+    } {
+        // Data-parallel from a `.gtubes` with a brick index: each rank reads its chunks.
+        let d = dist.expect("data mode runs under MPI");
+        let extras: Vec<&str> = [
+            (req.volume.is_some(), "--volume"),
+            (a.surface_count.is_some(), "--surface-count"),
+        ]
+        .into_iter()
+        .filter_map(|(given, flag)| given.then_some(flag))
+        .collect();
+        let (frame, settings) = job::with_threads(a.threads, || -> Result<_> {
+            let cam = req.camera.camera_from_index(&ix)?;
+            if a.camera.print_camera && root {
+                println!("{}", cam.to_args());
+            }
+            let settings = req.settings(&cam)?;
+            let frame = d.draw_data_index(&req, &ix, &cam, &settings, &extras)?;
+            Ok((frame, settings))
+        })??;
+        (frame, settings, None)
     } else {
         let prebuilt = job::open_prebuilt(&req, &a.input, a.layout)?;
         let mut input = match prebuilt {

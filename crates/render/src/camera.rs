@@ -168,20 +168,27 @@ impl Fit {
                 lo = lo.min(p.center - Vec3::splat(p.radius));
                 hi = hi.max(p.center + Vec3::splat(p.radius));
             }
-            for i in 0..8 {
-                let pick = |bit: usize, a: f32, b: f32| (if i & bit == 0 { a } else { b }) as f64;
-                out.push((
-                    [
-                        pick(1, lo.x, hi.x),
-                        pick(2, lo.y, hi.y),
-                        pick(4, lo.z, hi.z),
-                    ],
-                    0.0,
-                ));
-            }
+            out.extend(Fit::run_corners(lo, hi));
         }
         consumed();
         out
+    }
+
+    /// The outline entries of one run of [`Fit::outline`] whose spheres' box is `lo..hi`: its
+    /// 8 corners (radius 0). A `.gtubes` brick index stores the runs' boxes, so a rank that
+    /// reads a part rebuilds the whole set's outline from them.
+    pub fn run_corners(lo: Vec3, hi: Vec3) -> [([f64; 3], f64); 8] {
+        std::array::from_fn(|i| {
+            let pick = |bit: usize, a: f32, b: f32| (if i & bit == 0 { a } else { b }) as f64;
+            (
+                [
+                    pick(1, lo.x, hi.x),
+                    pick(2, lo.y, hi.y),
+                    pick(4, lo.z, hi.z),
+                ],
+                0.0,
+            )
+        })
     }
 
     /// The closest eye looking along `-view` whose frustum, shrunk by `margin` of the frame on

@@ -191,6 +191,39 @@ impl CameraRequest {
         )
     }
 
+    /// The camera for a `.gtubes` file read in parts through its brick index (data-parallel
+    /// MPI): the pose [`CameraRequest::camera_with`] gives for the whole tube set, from the
+    /// index alone: the chunk boxes' union (the links' bounds), the outline from the stored
+    /// run boxes (or, for a file of at most `OUTLINE_SPHERES` points, its spheres, read whole)
+    /// and the stored centroid.
+    pub fn camera_from_index(
+        &self,
+        ix: &gtubes_formats::NativeIndex,
+    ) -> Result<Camera, RequestError> {
+        let mut failed = None;
+        let p = self.pose_from(
+            ix.bounds(),
+            || match ix.outline_spheres() {
+                Ok(Some(s)) => Fit::outline(s),
+                Ok(None) => ix
+                    .outline_boxes()
+                    .iter()
+                    .flat_map(|&(lo, hi)| Fit::run_corners(lo, hi))
+                    .collect(),
+                Err(e) => {
+                    failed = Some(e);
+                    Vec::new()
+                }
+            },
+            || ix.centroid(),
+        )?;
+        if let Some(e) = failed {
+            return Err(e.into());
+        }
+        let (w, h) = self.size;
+        Camera::look_at(p.eye, p.target, p.up, self.fovy, w, h).map_err(RequestError::Camera)
+    }
+
     /// The camera for a prebuilt scene (`crate::prebuilt`): the same pose as
     /// [`CameraRequest::camera_with`] gives for the tubes, from what the scene file keeps of
     /// them (their bounds, their outline in input order and their centroid).
@@ -300,6 +333,56 @@ impl CameraRequest {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The camera from a `.gtubes` brick index (chunk boxes, stored outline runs or the
+    /// spheres, stored centroid) is the camera of the whole tube set, bit for bit, for every
+    /// preset, below and above `OUTLINE_SPHERES` points; the index's outline rule is
+    /// `Fit::outline`'s.
+    #[test]
+    fn camera_from_a_brick_index_is_the_whole_sets() {
+        assert_eq!(
+            gtubes_formats::OUTLINE_SPHERES as usize,
+            gtubes_render::OUTLINE_SPHERES
+        );
+        let dir = std::env::temp_dir().join(format!("gtubes-cam-ix-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        for n in [5_000usize, 70_001] {
+            let pts: Vec<gtubes_math::Sphere> = (0..n)
+                .map(|i| {
+                    let t = i as f32 * 7e-4;
+                    gtubes_math::Sphere::new(
+                        gtubes_math::Vec3::new(t.cos() * 3.0, (3.0 * t).sin(), t * 0.2),
+                        0.01 + (i % 5) as f32 * 1e-3,
+                    )
+                })
+                .collect();
+            let parent: Vec<i64> = (0..n as i64)
+                .map(|i| if i % 1000 == 0 { -1 } else { i - 1 })
+                .collect();
+            let set = TubeSet::new(pts, &parent).unwrap();
+            let path = dir.join(format!("c{n}.gtubes"));
+            gtubes_formats::save(&path, &gtubes_formats::Loaded::from_tubes(set.clone())).unwrap();
+            let ix = gtubes_formats::NativeIndex::open(&path).unwrap().unwrap();
+            // The chunk boxes' union is the links' bounds (checked in the formats tests).
+            let bounds = ix.bounds();
+            for preset in [CameraPreset::Far, CameraPreset::Peers, CameraPreset::Near] {
+                let req = CameraRequest {
+                    size: (64, 48),
+                    preset,
+                    orbit: 30.0,
+                    ..CameraRequest::default()
+                };
+                let whole = req.camera(&set, bounds).unwrap();
+                let part = req.camera_from_index(&ix).unwrap();
+                assert_eq!(
+                    format!("{whole:?}"),
+                    format!("{part:?}"),
+                    "{n} points, {preset:?}"
+                );
+            }
+        }
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn rotation_about_up() {

@@ -793,14 +793,10 @@ impl Request {
         &self,
         report: &impl Report,
     ) -> Result<Option<gtubes_formats::MappedNative>, RequestError> {
-        let one = match &self.data[..] {
-            [one] if self.scene_file.is_none() && one.is_plain() => one,
-            _ => return Ok(None),
-        };
-        if one.style.changes_anything() || !one.style.sample.is_empty() || one.input == DEMO {
+        let Some(path) = self.plain_input() else {
             return Ok(None);
-        }
-        let path = std::path::Path::new(&one.input);
+        };
+        let one = &self.data[0];
         let size = std::fs::metadata(path).map(|m| m.len()).unwrap_or(0);
         let stage = report.stage(format!(
             "checking {} ({:.1} MB, mapped)",
@@ -831,6 +827,21 @@ impl Request {
             ));
         }
         Ok(Some(m))
+    }
+
+    /// The one data file of this request when loading it gives its arrays unchanged (one file,
+    /// no scene file, no transform, material or per-file opacity, no style rule, no sample,
+    /// not the demo): what [`Request::open_mapped`] maps and what a data-parallel rank may
+    /// read in parts (`gtubes_formats::NativeIndex`). `None` otherwise.
+    pub fn plain_input(&self) -> Option<&std::path::Path> {
+        let one = match &self.data[..] {
+            [one] if self.scene_file.is_none() && one.is_plain() => one,
+            _ => return None,
+        };
+        if one.style.changes_anything() || !one.style.sample.is_empty() || one.input == DEMO {
+            return None;
+        }
+        Some(std::path::Path::new(&one.input))
     }
 
     /// Loads, styles, transforms and merges the data files into one validated tube set.

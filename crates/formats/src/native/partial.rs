@@ -48,6 +48,8 @@ pub struct NativeIndex {
     outline: Vec<(Vec3, Vec3)>,
     /// The byte ranges of the file the open read (header, TOC, index table).
     opened: Vec<(u64, u64)>,
+    /// Set once [`NativeIndex::outline_spheres`] has read the spheres whole.
+    spheres_read: std::sync::atomic::AtomicBool,
 }
 
 /// What [`NativeIndex::part`] read: a tube set of its own, the kept points first (ascending
@@ -251,6 +253,7 @@ impl NativeIndex {
             centroid,
             outline,
             opened,
+            spheres_read: std::sync::atomic::AtomicBool::new(false),
         }))
     }
 
@@ -302,6 +305,35 @@ impl NativeIndex {
     /// The boxes of the camera's outline runs (empty: not stored, the outline is the spheres).
     pub fn outline_boxes(&self) -> &[(Vec3, Vec3)] {
         &self.outline
+    }
+
+    /// The spheres of a file of at most [`super::OUTLINE_SPHERES`] points, whose camera
+    /// outline is the spheres themselves (not stored beside the index): read whole (at most
+    /// 1 MiB), their array CRC and values checked. `Ok(None)` for larger files (their outline
+    /// is [`NativeIndex::outline_boxes`]).
+    pub fn outline_spheres(&self) -> Result<Option<&[Sphere]>, FormatError> {
+        if self.points() as u64 > super::OUTLINE_SPHERES {
+            return Ok(None);
+        }
+        let e = self.entry(self.layout.spheres);
+        let bytes = super::read::checked(&self.name, &self.map, e)?;
+        let s = cast::<Sphere>(bytes);
+        gtubes_tubes::check_spheres(s, 0).map_err(|e| {
+            let loc = tube_point(&e).map_or(Location::None, Location::Point);
+            FormatError::new(&self.name, loc, ErrorKind::Tube(e))
+        })?;
+        self.spheres_read
+            .store(true, std::sync::atomic::Ordering::Relaxed);
+        Ok(Some(s))
+    }
+
+    /// Per-point attribute names with their components (for the request's radius rule).
+    pub fn point_attributes(&self) -> Vec<(&str, usize)> {
+        self.layout
+            .attributes()
+            .filter(|a| a.2 == Per::Point)
+            .map(|(e, name, _)| (name, e.components as usize))
+            .collect()
     }
 
     /// True when the file has per-point colours.
@@ -428,6 +460,10 @@ impl NativeIndex {
         let mut pages = Pages::new(self.map.len() as u64);
         for &(a, len) in &self.opened {
             pages.touch(a, len);
+        }
+        if self.spheres_read.load(std::sync::atomic::Ordering::Relaxed) {
+            let e = self.entry(l.spheres);
+            pages.touch(e.offset, e.len);
         }
         let picked: Vec<usize> = (0..self.boxes.len())
             .filter(|&c| chunk(&self.boxes[c]))
