@@ -602,16 +602,39 @@ fn data_mode_from_an_indexed_gtubes_equals_one_process() {
     let out = render(
         3,
         &dir,
-        &[f, "--mpi-mode", "data", "--spp", "1", "--size", "32x32", "-o", "x.png"],
+        &[
+            f,
+            "--mpi-mode",
+            "data",
+            "--spp",
+            "1",
+            "--size",
+            "32x32",
+            "-o",
+            "x.png",
+        ],
     );
     ok(&out, "render at 3 ranks");
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("read the whole"), "{err}");
-    // bench: the same hits as image mode; the most bytes a rank reads fall with P.
+    // bench of an assembly of 16 copies (written by `assemble`'s streaming writer, with its
+    // index): the same hits as image mode; the most bytes a rank reads fall with P.
+    let asm = dir.join("asm.gtubes");
+    let a = asm.to_str().unwrap();
+    plain(&dir, "assemble", &[f, "--count", "16", "-o", a]);
     let bench = |ranks: usize, mode: &str| -> serde_json::Value {
-        let args = [f, "--size", "64x64", "--frames", "1", "--json", "--mpi-mode", mode];
+        let args = [
+            a,
+            "--size",
+            "64x64",
+            "--frames",
+            "1",
+            "--json",
+            "--mpi-mode",
+            mode,
+        ];
         let out = job(ranks, &dir, "bench", &args);
-        ok(&out, &format!("bench {f} --mpi-mode {mode} at {ranks}"));
+        ok(&out, &format!("bench {a} --mpi-mode {mode} at {ranks}"));
         let text = String::from_utf8_lossy(&out.stdout);
         serde_json::from_str(text.lines().last().unwrap_or("")).expect("bench --json")
     };
@@ -629,10 +652,16 @@ fn data_mode_from_an_indexed_gtubes_equals_one_process() {
             .map(|t| t.as_f64().unwrap())
             .collect();
         assert_eq!(touched.len(), p);
-        assert!(touched.iter().all(|&t| t > 0.0 && t <= file_bytes as f64), "{touched:?}");
+        assert!(
+            touched.iter().all(|&t| t > 0.0 && t <= file_bytes as f64),
+            "{touched:?}"
+        );
         most.push(touched.iter().cloned().fold(0.0, f64::max));
     }
-    assert!(most[1] < most[0] && most[2] < most[1], "bytes read per rank: {most:?}");
+    assert!(
+        most[1] < most[0] && most[2] < most[1],
+        "bytes read per rank: {most:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -695,7 +724,11 @@ fn crc32fast_hash(data: &[u8]) -> u32 {
     for &b in data {
         c ^= b as u32;
         for _ in 0..8 {
-            c = if c & 1 != 0 { (c >> 1) ^ 0xEDB8_8320 } else { c >> 1 };
+            c = if c & 1 != 0 {
+                (c >> 1) ^ 0xEDB8_8320
+            } else {
+                c >> 1
+            };
         }
     }
     !c

@@ -22,7 +22,7 @@ pub mod material;
 pub mod renderer;
 pub mod sampling;
 
-pub use camera::{usable_up, Camera, CameraError, Fit, Pose};
+pub use camera::{usable_up, Camera, CameraError, Fit, Pose, OUTLINE_SPHERES};
 pub use colormap::{Colormap, COLORMAPS};
 pub use film::{Frame, Tonemap};
 pub use gtubes_scene::{SurfaceMode, Traceable};

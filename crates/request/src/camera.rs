@@ -346,7 +346,9 @@ mod tests {
         );
         let dir = std::env::temp_dir().join(format!("gtubes-cam-ix-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
-        for n in [5_000usize, 70_001] {
+        // Below OUTLINE_SPHERES (outline: the spheres), above but with runs that do not fit
+        // the index (the spheres, read whole), and with the runs stored.
+        for (n, runs) in [(5_000usize, false), (70_001, false), (250_001, true)] {
             let pts: Vec<gtubes_math::Sphere> = (0..n)
                 .map(|i| {
                     let t = i as f32 * 7e-4;
@@ -363,6 +365,7 @@ mod tests {
             let path = dir.join(format!("c{n}.gtubes"));
             gtubes_formats::save(&path, &gtubes_formats::Loaded::from_tubes(set.clone())).unwrap();
             let ix = gtubes_formats::NativeIndex::open(&path).unwrap().unwrap();
+            assert_eq!(!ix.outline_boxes().is_empty(), runs, "{n} points");
             // The chunk boxes' union is the links' bounds (checked in the formats tests).
             let bounds = ix.bounds();
             for preset in [CameraPreset::Far, CameraPreset::Peers, CameraPreset::Near] {

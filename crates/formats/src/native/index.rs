@@ -87,11 +87,17 @@ impl Shape {
     /// The shape for `n` points and `covered` arrays (the K rule: the smallest power of two
     /// from 256 whose table fits the N bytes), or `None`: no index below [`MIN_POINTS`]
     /// points or when none fits.
+    /// With the outline runs when they fit (beyond ~200k points they always do), else
+    /// without (a reader then takes the outline from the spheres, a few MB at most).
     pub(crate) fn for_points(n: u64, covered: u64) -> Option<Shape> {
         if n < MIN_POINTS {
             return None;
         }
         let (run, runs) = outline_runs(n);
+        Shape::fitting(n, covered, run, runs).or_else(|| Shape::fitting(n, covered, 0, 0))
+    }
+
+    fn fitting(n: u64, covered: u64, run: u64, runs: u64) -> Option<Shape> {
         let mut k = MIN_CHUNK;
         while k <= n {
             let s = Shape {

@@ -307,12 +307,13 @@ impl NativeIndex {
         &self.outline
     }
 
-    /// The spheres of a file of at most [`super::OUTLINE_SPHERES`] points, whose camera
-    /// outline is the spheres themselves (not stored beside the index): read whole (at most
-    /// 1 MiB), their array CRC and values checked. `Ok(None)` for larger files (their outline
-    /// is [`NativeIndex::outline_boxes`]).
+    /// The spheres, read whole (their array CRC and values checked), when the index stores
+    /// no outline runs: a file of at most [`super::OUTLINE_SPHERES`] points, whose camera
+    /// outline is its spheres (at most 1 MiB), or one of up to ~200k points whose runs did
+    /// not fit the index (a few MB). `Ok(None)` when the runs are stored
+    /// ([`NativeIndex::outline_boxes`]).
     pub fn outline_spheres(&self) -> Result<Option<&[Sphere]>, FormatError> {
-        if self.points() as u64 > super::OUTLINE_SPHERES {
+        if !self.outline.is_empty() {
             return Ok(None);
         }
         let e = self.entry(self.layout.spheres);
