@@ -10,9 +10,10 @@ by a gather at rank 0), opaque and transparent, through `gtubes bench` as an MPI
 
 `--scene` takes a tube file or a prebuilt `.gtscene` of either layout (`gtubes build X.tubes
 -o X.gtscene [--layout compact]`) instead of the generated neuron; with a `.gtscene` each
-data-mode rank reads only its part of the file (a one-rank job maps it whole), each image-mode
-rank maps the whole file, and the memory table compares each rank's peak RSS and the file's
-pages it read with 1/P of the one-rank run.
+data-mode rank reads only its part of the file (a one-rank job maps it whole), and so it does
+with a `.gtubes` that has a brick index (format 1.1: `gtubes convert X.tubes X.gtubes` writes
+it); each image-mode rank maps or loads the whole file, and the memory table compares each
+rank's peak RSS and the file's pages it read with 1/P of the one-rank run.
 
 Needs a release build with the feature `mpi` (`cargo build --release --features mpi`; the binary
 is looked up under $CARGO_TARGET_DIR, else target/), `mpirun` (Open MPI), and numpy for

@@ -290,7 +290,7 @@ impl NativeStream {
         if let Some(mut ix) = self.index.take() {
             let spheres_at = self.arrays[0].offset;
             for &(i, p) in &std::mem::take(&mut self.pending) {
-                let r = read_sphere(&self.file, spheres_at, i as u64)
+                let r = read_sphere(&self.file, spheres_at, i)
                     .and_then(|s| Ok((s, read_sphere(&self.file, spheres_at, p as u64)?)));
                 let (s, q) = r.map_err(|e| FormatError::io(&self.path, e))?;
                 ix.link(i, s, Some(q));

@@ -59,7 +59,7 @@ impl Source<'_> {
             Source::I32(s) => each(s, f, |v, b| b.extend_from_slice(&v.to_le_bytes())),
             Source::F32(s) => each(s, f, |v, b| b.extend_from_slice(&v.to_le_bytes())),
             Source::Rgb(s) => each(s, f, |c, b| words(b, c)),
-            Source::Bytes(s) => s.chunks(16 * CHUNK).try_for_each(|c| f(c)),
+            Source::Bytes(s) => s.chunks(16 * CHUNK).try_for_each(f),
         }
     }
 }
