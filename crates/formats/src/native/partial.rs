@@ -536,6 +536,20 @@ impl NativeIndex {
         } else {
             Vec::new()
         };
+        // The part is copied: drop the file's pages from this process (the page cache keeps
+        // them), so the scene build that follows does not hold them too.
+        #[cfg(unix)]
+        {
+            // SAFETY: a read-only shared map of a file: MADV_DONTNEED drops its page table
+            // entries and a later access reads the same bytes again; nothing written is lost.
+            let _ = unsafe {
+                self.map.unchecked_advise_range(
+                    memmap2::UncheckedAdvice::DontNeed,
+                    0,
+                    self.map.len(),
+                )
+            };
+        }
         Ok(NativePart {
             spheres: out_spheres,
             parent: out_parent,
