@@ -545,8 +545,7 @@ mod with {
             settings: &RenderSettings,
             cam: &Camera,
         ) -> Result<Brick> {
-            // A `.gtubes` has no opacities: transparency is the settings' alone.
-            gtubes_mpi::data_mode_support_for(settings, false).map_err(anyhow::Error::msg)?;
+            gtubes_mpi::data_mode_support(settings).map_err(anyhow::Error::msg)?;
             let top: Vec<gtubes_scene::TopNode> = ix
                 .chunks()
                 .map(|(bounds, count)| gtubes_scene::TopNode { bounds, count })
