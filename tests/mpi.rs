@@ -255,6 +255,34 @@ fn data_mode_opaque_raycast_equals_one_process() {
     ]
     .concat();
     same_as_one_process("data-gather", "data", &[2], &args);
+    // Without a typed --spp data mode renders one sample (the ray caster's default is 4) and
+    // says so once: the single-process image of --spp 1.
+    let dir = scratch("data-default-spp");
+    let one = [
+        SIZE,
+        &[
+            "demo",
+            "--renderer",
+            "raycast",
+            "--spp",
+            "1",
+            "-o",
+            "one.npy",
+        ],
+    ]
+    .concat();
+    ok(&render(0, &dir, &one), "the single-process render");
+    let two = [SIZE, &["demo", "--renderer", "raycast", "-o", "two.npy"]].concat();
+    let out = render(2, &dir, &[&two[..], &["--mpi-mode", "data"]].concat());
+    ok(&out, "data mode without --spp");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("one sample per pixel").count(), 1, "{err}");
+    let read = |f: &str| std::fs::read(dir.join(f)).unwrap();
+    assert!(
+        read("one.npy") == read("two.npy"),
+        "data mode without --spp"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

@@ -82,6 +82,16 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     };
     crate::request::camera(&a.camera, &ex, &mut o);
     crate::request::shading(&a.shading, &ex, &mut o);
+    // Data mode composites one sample per pixel: without a typed --spp it renders one (the
+    // renderers' defaults take several), and says so once; a typed --spp above 1 is refused.
+    if dist.is_some_and(|d| d.is_data()) && o.spp.is_none() && a.shading.time_limit.is_none() {
+        o.spp = Some(1);
+        if root {
+            eprintln!(
+                "gtubes: note: --mpi-mode data composites one sample per pixel, so this renders                  --spp 1 (no anti-aliasing; --mpi-mode image renders the default samples)"
+            );
+        }
+    }
     crate::request::context(&a.context, &ex, &mut o);
     o.style = crate::request::style(&a.style, &ex);
     o.exposure = ex.has("exposure").then_some(a.exposure);
