@@ -88,7 +88,8 @@ fn run_on(a: &RenderArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
         o.spp = Some(1);
         if root {
             eprintln!(
-                "gtubes: note: --mpi-mode data composites one sample per pixel, so this renders                  --spp 1 (no anti-aliasing; --mpi-mode image renders the default samples)"
+                "gtubes: note: --mpi-mode data composites one sample per pixel, so this renders \
+                 --spp 1 (no anti-aliasing; --mpi-mode image renders the default samples)"
             );
         }
     }
