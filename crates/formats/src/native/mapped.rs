@@ -94,7 +94,7 @@ pub struct MappedNative {
 
 /// `bytes` as a slice of `T`, which must be a type of plain `f32`/`u32`/`u8` fields (every bit
 /// pattern a value) with no padding; `None` when misaligned or not a whole number of `T`.
-fn cast<T>(bytes: &[u8]) -> Option<&[T]> {
+pub(super) fn cast<T>(bytes: &[u8]) -> Option<&[T]> {
     let size = std::mem::size_of::<T>();
     if !bytes.len().is_multiple_of(size)
         || !(bytes.as_ptr() as usize).is_multiple_of(std::mem::align_of::<T>())
@@ -107,24 +107,32 @@ fn cast<T>(bytes: &[u8]) -> Option<&[T]> {
     Some(unsafe { std::slice::from_raw_parts(bytes.as_ptr() as *const T, bytes.len() / size) })
 }
 
+/// `path`'s name and its map when it is a `.gtubes` file (by its magic) on a little-endian CPU
+/// and the file system can map it; `Ok(None)` otherwise (the caller then reads it as a file).
+pub(super) fn map_native(path: &Path) -> Result<Option<(String, memmap2::Mmap)>, FormatError> {
+    if cfg!(target_endian = "big") {
+        return Ok(None);
+    }
+    let mut file = File::open(path).map_err(|e| FormatError::io(path, e))?;
+    let mut head = [0u8; 8];
+    if file.read_exact(&mut head).is_err() || &head != NATIVE_MAGIC {
+        return Ok(None);
+    }
+    // SAFETY: read-only; the hazard of another process truncating or rewriting the file while
+    // it is mapped (a SIGBUS or torn values) is the one `load` accepts (`map.rs`): gtubes never
+    // writes a file in place.
+    let Ok(map) = (unsafe { memmap2::MmapOptions::new().map(&file) }) else {
+        return Ok(None);
+    };
+    Ok(Some((path.display().to_string(), map)))
+}
+
 impl MappedNative {
     /// Maps `path` and checks it as [`crate::load`] would (the module docs say how), with the
     /// same errors; `Ok(None)` when it is not a `.gtubes` file (by its magic), when the CPU is
     /// big-endian or the file system cannot map it: the caller then loads it.
     pub fn open(path: &Path) -> Result<Option<MappedNative>, FormatError> {
-        if cfg!(target_endian = "big") {
-            return Ok(None);
-        }
-        let name = path.display().to_string();
-        let mut file = File::open(path).map_err(|e| FormatError::io(path, e))?;
-        let mut head = [0u8; 8];
-        if file.read_exact(&mut head).is_err() || &head != NATIVE_MAGIC {
-            return Ok(None);
-        }
-        // SAFETY: read-only; the hazard of another process truncating or rewriting the file
-        // while it is mapped (a SIGBUS or torn values) is the one `load` accepts (`map.rs`):
-        // gtubes never writes a file in place.
-        let Ok(map) = (unsafe { memmap2::MmapOptions::new().map(&file) }) else {
+        let Some((name, map)) = map_native(path)? else {
             return Ok(None);
         };
         let layout = layout(&name, &map)?;

@@ -17,8 +17,6 @@
 //! not use (`point_type`, attributes, whose chunk CRCs it does not read). None of those changes
 //! a pixel of its brick; a whole reader (`gtubes info`, `load`) checks them all.
 
-use std::fs::File;
-use std::io::Read;
 use std::path::Path;
 
 use gtubes_math::{Aabb, Sphere, Vec3};
@@ -28,7 +26,7 @@ use super::index::{
     outline_runs, Shape, FIXED, INDEX, INDEX_MAGIC, MIN_CHUNK, STAT_CENTROID, STAT_OUTLINE,
 };
 use super::read::{layout, Entry, Layout};
-use super::{Dtype, NATIVE_MAGIC};
+use super::Dtype;
 use crate::error::tube_point;
 use crate::{ErrorKind, FormatError, Location, Per};
 
@@ -87,14 +85,10 @@ fn f32_at(b: &[u8], at: u64) -> f32 {
     f32::from_bits(u32_at(b, at))
 }
 
-/// `bytes` as `&[T]` (plain `f32`/`u32`/`u8` fields), as `mapped.rs` casts.
+/// `bytes` as `&[T]` (plain `f32`/`u32`/`u8` fields) by `mapped.rs`'s cast; the arrays' offsets
+/// and lengths were checked in `open`, so a misaligned or partial slice is a bug.
 fn cast<T>(bytes: &[u8]) -> &[T] {
-    let size = std::mem::size_of::<T>();
-    assert!(bytes.len().is_multiple_of(size));
-    assert!((bytes.as_ptr() as usize).is_multiple_of(std::mem::align_of::<T>()));
-    // SAFETY: aligned (checked), in bounds, every bit pattern a valid `T` (only `Sphere`,
-    // `u32`, `[f32; 3]` and `[u8; 4]` are cast here); borrows `bytes`.
-    unsafe { std::slice::from_raw_parts(bytes.as_ptr() as *const T, bytes.len() / size) }
+    super::mapped::cast(bytes).expect("an aligned whole array")
 }
 
 impl NativeIndex {
@@ -103,18 +97,7 @@ impl NativeIndex {
     /// cannot be mapped, or the CPU is big-endian: the caller then reads the file whole.
     /// A damaged header, TOC or index is an error naming the file and the byte offset.
     pub fn open(path: &Path) -> Result<Option<NativeIndex>, FormatError> {
-        if cfg!(target_endian = "big") {
-            return Ok(None);
-        }
-        let name = path.display().to_string();
-        let mut file = File::open(path).map_err(|e| FormatError::io(path, e))?;
-        let mut head = [0u8; 8];
-        if file.read_exact(&mut head).is_err() || &head != NATIVE_MAGIC {
-            return Ok(None);
-        }
-        // SAFETY: read-only; the hazard of another process rewriting the file while it is
-        // mapped is the one `load` accepts (`map.rs`): gtubes never writes a file in place.
-        let Ok(map) = (unsafe { memmap2::MmapOptions::new().map(&file) }) else {
+        let Some((name, map)) = super::mapped::map_native(path)? else {
             return Ok(None);
         };
         let layout = layout(&name, &map)?;
