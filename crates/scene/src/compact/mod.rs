@@ -33,13 +33,15 @@
 //!   snapped links below it: conservative by construction at any scale and offset. Children are
 //!   addressed from two bases (breadth-first node order; each node's leaves take consecutive
 //!   slots), so slots and nodes are plain `u32`. The top of the tree is quantized like the
-//!   rest (an `f32` top was not tried).
+//!   rest (an `f32` top was not tried: the plane decode of all levels together is ~6% of a
+//!   frame, perf in docs/benchmarks.md).
 //! * **Packets** (`packet.rs`): primary rays come as packets of 8 ([`CompactScene::closest_packet`])
 //!   and walk the tree together as in the `f32` scene (frustum test per node, per-ray tests at
 //!   leaves): a node's planes and a leaf's spheres are decoded once per packet instead of once
 //!   per ray, which is what closed most of the gap to the `f32` layout (docs/benchmarks.md).
 //! * **The kernel**: a leaf's spheres and their predecessors are decoded into `f32` [`Sphere`]s
-//!   on the stack (four SSE2 operations per sphere) and handed to the same `gtubes-geom`
+//!   on the stack (four SSE2 operations per sphere; the predecessors picked without a branch
+//!   on their codes, `points.rs`) and handed to the same `gtubes-geom`
 //!   kernels as the `f32` scene: hits are bit-identical to those of `Scene::build` of the
 //!   snapped set ([`CompactScene::snap_set`]). Surfaces for transparency use the paper's
 //!   collect-sort-sweep on the same pieces (no ordered traversal of quantized nodes yet): the
@@ -66,6 +68,8 @@ mod part;
 mod points;
 mod qnode;
 mod traverse;
+
+use std::mem::MaybeUninit;
 
 use gtubes_geom::{intersect_links4, occludes_links4, Surface};
 use gtubes_math::{Aabb, Ray, Sphere, Store};
@@ -358,18 +362,25 @@ impl CompactScene {
             let mut best: [Option<(u32, f32, Surface)>; PACKET] = [None; PACKET];
             let mut tm = [t_max; PACKET];
             let leaf = |lanes: u32, first: u32, count: u32, t_far: &mut [f32; PACKET]| {
-                // The leaf's groups of four, decoded once (a leaf holds at most 15 slots).
-                let groups: [Option<Group>; 4] = std::array::from_fn(|k| {
+                // The leaf's groups of four, decoded once, in place (a leaf holds at most 15
+                // slots): an array of `Option<Group>` built by `array::from_fn` was copied
+                // whole (560 bytes) on every leaf visit, 6% of the frame (perf).
+                let ng = count.div_ceil(4) as usize;
+                let mut slots = [MaybeUninit::<Group>::uninit(); 4];
+                for (k, g) in slots.iter_mut().enumerate().take(ng) {
                     let k = 4 * k as u32;
-                    (k < count).then(|| self.gather(first + k, (count - k).min(4)))
-                });
+                    g.write(self.gather(first + k, (count - k).min(4)));
+                }
+                // SAFETY: the first `ng` entries (`ng <= 4`: `count <= 15`) were written above;
+                // `MaybeUninit<Group>` has `Group`'s layout.
+                let groups: &[Group] =
+                    unsafe { std::slice::from_raw_parts(slots.as_ptr().cast::<Group>(), ng) };
                 let mut m = lanes;
                 while m != 0 {
                     let i = m.trailing_zeros() as usize;
                     m &= m - 1;
                     let (o, d) = (rays[i].origin, rays[i].dir);
-                    for (k, g) in groups.iter().enumerate() {
-                        let Some((a, b, has_b, valid)) = g else { break };
+                    for (k, (a, b, has_b, valid)) in groups.iter().enumerate() {
                         if let Some((lane, h)) =
                             intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[i])
                         {

@@ -418,32 +418,45 @@ impl PointStore {
         }
         let q = &self.q[f..f + n];
         decode4(q, blk.origin, self.step, a);
-        for i in 0..n {
+        // The predecessors without a branch on the codes (stream-var's leaves mix `PREV`,
+        // `NEAR` and `EXPLICIT` slots, whose branches the CPU mispredicted): every lane reads
+        // its candidate exception and near difference (the entry at its rank, or entry 0 for
+        // the lanes of other codes, so a read in the table's range), picks its predecessor
+        // slot out of the four, and decodes that sphere (a root its own, its bit clear).
+        let codes = blk.codes;
+        for (i, bi) in b.iter_mut().enumerate().take(n) {
             let lane = lane0 + i;
-            match (blk.codes >> (2 * lane)) & 3 {
-                ROOT => b[i] = a[i],
-                PREV => {
-                    b[i] = if i > 0 {
-                        a[i - 1]
-                    } else {
-                        self.sphere(first - 1)
-                    };
-                    has_b |= 1 << i;
-                }
-                EXPLICIT => {
-                    let r = rank(blk.codes, lane, false);
-                    b[i] = self.sphere(self.exceptions[(blk.exc_base + r) as usize]);
-                    has_b |= 1 << i;
-                }
-                _ => {
-                    let r = rank(blk.codes, lane, true);
-                    let d = self.near[(blk.near_base + r) as usize] as i16;
-                    b[i] = self.sphere(near_slot(first + i as u32, d));
-                    has_b |= 1 << i;
-                }
-            }
+            let slot = first + i as u32;
+            let code = (codes >> (2 * lane)) & 3;
+            let ei = if code == EXPLICIT {
+                (blk.exc_base + rank(codes, lane, false)) as usize
+            } else {
+                0
+            };
+            let ni = if code == NEAR {
+                (blk.near_base + rank(codes, lane, true)) as usize
+            } else {
+                0
+            };
+            let e = self.exceptions.get(ei).copied().unwrap_or(slot);
+            let d = self.near.get(ni).copied().unwrap_or(0) as i16;
+            let p = [slot, slot.wrapping_sub(1), e, near_slot(slot, d)][code as usize];
+            *bi = self.sphere_fast(p);
+            has_b |= u32::from(code != ROOT) << i;
         }
         has_b
+    }
+
+    /// [`PointStore::sphere`] with the decode of a block of 16-bit offsets in SSE2 ([`decode1`]:
+    /// the same bits).
+    #[inline(always)]
+    fn sphere_fast(&self, slot: u32) -> Sphere {
+        let s = slot as usize;
+        let b = &self.blocks[s / BLOCK];
+        if b.wide != u32::MAX {
+            return self.wide[b.wide as usize * BLOCK + s % BLOCK];
+        }
+        decode1(self.q[s], b.origin, self.step)
     }
 
     /// The bytes that [`PointStore::sphere`] and [`PointStore::parent`] read for `slot`, as
@@ -608,6 +621,35 @@ pub(crate) fn encode_block(
     }
 }
 
+/// `origin + q · step` for one slot (radius `0 + r · step`): [`decode4`]'s operations.
+#[inline(always)]
+fn decode1(q: [u16; 4], origin: [f32; 3], step: f32) -> Sphere {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of the x86-64 baseline; the load reads `q` (8 bytes) and the
+        // store writes one `Sphere` (16 bytes, `repr(C)`: x, y, z, radius).
+        unsafe {
+            let o = _mm_setr_ps(origin[0], origin[1], origin[2], 0.0);
+            let v = _mm_loadl_epi64(q.as_ptr() as *const __m128i);
+            let f = _mm_cvtepi32_ps(_mm_unpacklo_epi16(v, _mm_setzero_si128()));
+            let d = _mm_add_ps(_mm_mul_ps(f, _mm_set1_ps(step)), o);
+            let mut out = Sphere::default();
+            _mm_storeu_ps(&mut out as *mut Sphere as *mut f32, d);
+            out
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    Sphere {
+        center: Vec3::new(
+            origin[0] + f32::from(q[0]) * step,
+            origin[1] + f32::from(q[1]) * step,
+            origin[2] + f32::from(q[2]) * step,
+        ),
+        radius: f32::from(q[3]) * step,
+    }
+}
+
 /// `origin + q · step` for up to four slots of one block (radius `0 + r · step`).
 #[inline(always)]
 fn decode4(q: &[[u16; 4]], origin: [f32; 3], step: f32, out: &mut [Sphere; 4]) {
@@ -722,6 +764,37 @@ mod tests {
                     spheres[parent[slot] as usize]
                 };
                 assert_eq!(b[i], want, "slot {slot}");
+            }
+        }
+    }
+
+    /// Runs only (roots and previous slots, both tables empty, so every lane's table reads
+    /// fall back): `lanes` still gives every sphere and predecessor, at every offset and
+    /// across block ends (the branch-free predecessor pick of the common case).
+    #[test]
+    fn lanes_without_tables() {
+        let n = 3 * BLOCK + 5;
+        let step = step_for(1.0);
+        let spheres: Vec<Sphere> = (0..n)
+            .map(|i| snap_sphere(Sphere::new(Vec3::splat(i as f32 * 1e-3), 2e-4), step))
+            .collect();
+        let parent: Vec<u32> = (0..n)
+            .map(|i| if i % 9 == 0 { NO_PARENT } else { i as u32 - 1 })
+            .collect();
+        let p = PointStore::encode(&spheres, &parent, step);
+        assert_eq!((p.exceptions(), p.near(), p.wide_blocks()), (0, 0, 0));
+        for first in 0..n {
+            for count in 1..=(n - first).min(4) {
+                let (mut a, mut b) = ([Sphere::default(); 4], [Sphere::default(); 4]);
+                let has_b = p.lanes(first as u32, count as u32, &mut a, &mut b);
+                for i in 0..count {
+                    let slot = first + i;
+                    let root = parent[slot] == NO_PARENT;
+                    assert_eq!(a[i], spheres[slot], "slot {slot}");
+                    assert_eq!(has_b >> i & 1, u32::from(!root), "slot {slot}");
+                    let want = spheres[if root { slot } else { slot - 1 }];
+                    assert_eq!(b[i], want, "slot {slot}");
+                }
             }
         }
     }
