@@ -776,7 +776,7 @@ mod tests {
         let n = 3 * BLOCK + 5;
         let step = step_for(1.0);
         let spheres: Vec<Sphere> = (0..n)
-            .map(|i| snap_sphere(Sphere::new(Vec3::splat(i as f32 * 1e-3), 2e-4), step))
+            .map(|i| snap_sphere(Sphere::new(Vec3::splat(i as f32 * 1e-6), 2e-5), step))
             .collect();
         let parent: Vec<u32> = (0..n)
             .map(|i| if i % 9 == 0 { NO_PARENT } else { i as u32 - 1 })
