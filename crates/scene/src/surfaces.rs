@@ -20,14 +20,24 @@
 //!   exits of pieces that overlap it. So each window's pieces come from the closest-hit
 //!   traversal (front to back by box, a stack), which is cut once the pieces seen hold a budget
 //!   of surfaces (what the last ray its caller stopped used, on the same scratch; doubled for
-//!   each further window); boxes beyond the cut are culled, and one sort and sweep hand out the window's
-//!   surfaces. An opaque scene costs about one closest-hit query per window.
+//!   each further window); boxes beyond the cut are culled, and one sweep hands out the window's
+//!   surfaces (the pieces are kept in order of entry as they arrive, [`insert_sorted`], so
+//!   neither the budget checks nor the sweep sort). An opaque scene costs about one closest-hit query per window.
 //!   ([`surfaces_windowed`]; a heap-ordered traversal that finalised surfaces against the next
 //!   leaf's box entry was the method before, and lost: see `docs/benchmarks.md`.)
 //!
 //! A shadow or AO ray needs only the product of `1 − α` over its segment's surfaces, in any
 //! order: [`Scene::transmittance`] ([`transmittance_collected`]) cuts its window where the
 //! pieces seen so far would take the product below the floor.
+//!
+//! The windows pay only where a ray stops early; a ray that runs to its end (a transparent
+//! scene the ray leaves before the opacity saturates, most shadow and AO rays) needs every
+//! piece anyway, and the CSG's unordered collection with one sort gets them cheapest. So both
+//! the sweep and the transmittance first ask whether the last ray on the same scratch stopped
+//! early (neighbouring rays are alike): if it did not, they collect everything and sweep once,
+//! stopping the visit where the caller or the floor says; if it did, they take the windows.
+//! Each ray costs at most the dearer of the two, mostly the cheaper, and gets the same
+//! surfaces.
 //!
 //! Both sweep the same intervals in the same order of entry, so they give the same surfaces
 //! (only ties between intervals with equal entry may pick a different owner for it).
@@ -86,6 +96,13 @@ pub struct SurfaceScratch {
     /// (`surfaces_windowed`): the next ray's first window is sized by it, neighbouring rays
     /// being alike (0: none stopped yet).
     stopped_at: u32,
+    /// Whether the last sweep or transmittance query on this scratch stopped early (its
+    /// caller had seen enough, or the product fell below the floor). When it did not, the next
+    /// one collects every piece in any order and sweeps once, as the CSG does, which is the
+    /// cheapest way to the end of a ray; when it did, the next one takes the windows, which
+    /// pay for the pieces in front of the stop only. Neighbouring rays being alike, each ray
+    /// mostly gets the cheaper of the two; either gives the same surfaces.
+    stopped_last: bool,
 }
 
 impl SurfaceScratch {
@@ -223,6 +240,29 @@ impl Scene {
                 },
                 visit,
             );
+        }
+        if !scratch.stopped_last {
+            // The last ray ran to its end: collect everything, sweep once ([`stopped_last`]).
+            let (mut visited, mut stopped) = (0u32, false);
+            let mut visit = visit;
+            sweep_collected(
+                ray,
+                t_min,
+                t_max,
+                scratch,
+                |all| self.all_pieces(ray, t_min, t_max, all),
+                |s| {
+                    visited += 1;
+                    let more = visit(s);
+                    stopped = !more;
+                    more
+                },
+            );
+            if stopped {
+                scratch.stopped_last = true;
+                scratch.stopped_at = visited;
+            }
+            return;
         }
         surfaces_windowed(self, ray, t_min, t_max, scratch, visit)
     }
@@ -399,6 +439,15 @@ impl PieceSource for Scene {
         let b = self.bounds();
         (b.max - b.min).max_element().max(0.0)
     }
+
+    /// The CSG's collection: the any-hit walk, which does not order the children.
+    #[inline]
+    fn all_pieces(&self, ray: &Ray, t_min: f32, t_max: f32, out: &mut Vec<Pending>) {
+        self.bvh.any(ray, t_min, t_max, |first, count, _| {
+            self.pieces(ray, t_min, t_max, first, count, |p| out.push(p));
+            false
+        });
+    }
 }
 
 /// What the any-order transmittance ([`transmittance_collected`]) needs of a scene: a
@@ -429,6 +478,16 @@ pub(crate) trait PieceSource {
 
     /// The largest radius any piece can have (a bound: the merge tolerance's radius part).
     fn radius_bound(&self) -> f32;
+
+    /// Pushes every piece overlapping `t_min..t_max` onto `out`, in any order (the default
+    /// walks [`PieceSource::front_to_back`] without cutting it; a scene with a cheaper
+    /// unordered walk overrides it).
+    #[inline]
+    fn all_pieces(&self, ray: &Ray, t_min: f32, t_max: f32, out: &mut Vec<Pending>) {
+        self.front_to_back(ray, t_min, t_max, |first, count, _| {
+            self.leaf_pieces(ray, t_min, t_max, first, count, out)
+        });
+    }
 }
 
 /// The transmittance of `t_min < t < t_max`: the product of `1 − alpha(s)` over the exterior
@@ -444,12 +503,13 @@ pub(crate) trait PieceSource {
 /// no heap), and as soon as those collected so far would take the product below `floor` at a
 /// surface `t_s`, the traversal's bound is lowered to `t_s + m` (`m` a few merge tolerances
 /// plus the slab test's rounding): boxes beyond are culled, so the ray pays for the pieces in
-/// front of the cut only. Then one sort and one sweep over what was collected give the
+/// front of the cut only (the pieces kept in order as they arrive, [`insert_sorted`]). Then one
+/// sweep over what was collected gives the
 /// surfaces before `cut − m`, exact. Pieces found after the cut was set can only merge
 /// surfaces away (two crossing tubes) and so raise the product: then the sweep ends above the
 /// floor at `cut − m` and a next window starts there, its pieces collected from `m` before it
 /// (a piece ending before that cannot change a surface after it) and its surfaces counted from
-/// it. A segment with no piece at all costs one traversal and no sort.
+/// it. A segment with no piece at all costs one traversal and no sweep.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn transmittance_collected<S: PieceSource>(
     scene: &S,
@@ -464,6 +524,26 @@ pub(crate) fn transmittance_collected<S: PieceSource>(
     let r_tol = scene.radius_bound() * TOL_R;
     // Margin: eight merge tolerances at `t` (the slab test's rounding is far below one).
     let margin = |t: f32| 8.0 * ((ray_scale + t.abs()) * TOL_T + r_tol);
+    if !scratch.stopped_last {
+        // The last query ran to its end: collect everything, sweep once (`stopped_last`).
+        let all = &mut scratch.all;
+        all.clear();
+        scene.all_pieces(ray, t_min, t_max, all);
+        if all.is_empty() {
+            return 1.0;
+        }
+        all.sort_unstable_by(|a, b| b.cmp(a));
+        let mut tr = 1.0f32;
+        sweep_sorted(ray_scale, t_min, t_max, all, |s| {
+            tr *= 1.0 - alpha(s);
+            tr >= floor
+        });
+        if tr < floor {
+            scratch.stopped_last = true;
+            return 0.0;
+        }
+        return tr;
+    }
     let all = &mut scratch.all;
     let mut tr = 1.0f32;
     // Surfaces are counted from `lo`; pieces are collected from `start` (`lo − m` after the
@@ -475,13 +555,14 @@ pub(crate) fn transmittance_collected<S: PieceSource>(
         let mut next_check = 2usize;
         let tr_in = tr;
         scene.front_to_back(ray, start, t_max, |first, count, bound| {
+            let seen = all.len();
             scene.leaf_pieces(ray, start, *bound, first, count, all);
+            insert_sorted(all, seen);
             if all.len() < next_check {
                 return;
             }
             next_check = all.len() + (all.len() / 2).max(2);
             // Where would the pieces seen so far take the product below the floor?
-            all.sort_unstable_by(|a, b| b.cmp(a));
             let mut p = tr_in;
             let mut below = f32::INFINITY;
             sweep_sorted(ray_scale, start, t_max, all, |s| {
@@ -513,10 +594,10 @@ pub(crate) fn transmittance_collected<S: PieceSource>(
         };
         if all.is_empty() {
             if certain == f32::INFINITY {
+                scratch.stopped_last = false;
                 return tr;
             }
         } else {
-            all.sort_unstable_by(|a, b| b.cmp(a));
             let mut zero = false;
             sweep_sorted(ray_scale, start, t_max, all, |s| {
                 if s.t < lo {
@@ -536,6 +617,7 @@ pub(crate) fn transmittance_collected<S: PieceSource>(
                 return 0.0;
             }
             if certain == f32::INFINITY {
+                scratch.stopped_last = false;
                 return tr;
             }
         }
@@ -575,12 +657,13 @@ pub(crate) fn surfaces_windowed<S: PieceSource, F: FnMut(SurfaceHit) -> bool>(
         let mut cut = t_max;
         let mut next_check = (budget as usize / 2).max(2);
         scene.front_to_back(ray, start, t_max, |first, count, bound| {
+            let seen = all.len();
             scene.leaf_pieces(ray, start, *bound, first, count, all);
+            insert_sorted(all, seen);
             if all.len() < next_check {
                 return;
             }
             next_check = all.len() + (all.len() / 2).max(2);
-            all.sort_unstable_by(|a, b| b.cmp(a));
             let (mut n, mut at) = (0u32, f32::INFINITY);
             sweep_sorted(ray_scale, start, t_max, all, |s| {
                 if s.t < lo {
@@ -608,7 +691,6 @@ pub(crate) fn surfaces_windowed<S: PieceSource, F: FnMut(SurfaceHit) -> bool>(
         };
         let mut stopped = false;
         if !all.is_empty() {
-            all.sort_unstable_by(|a, b| b.cmp(a));
             sweep_sorted(ray_scale, start, t_max, all, |s| {
                 if s.t < lo {
                     return true;
@@ -633,6 +715,27 @@ pub(crate) fn surfaces_windowed<S: PieceSource, F: FnMut(SurfaceHit) -> bool>(
     };
     if stopped_any {
         scratch.stopped_at = visited;
+    }
+    scratch.stopped_last = stopped_any;
+}
+
+/// Moves the pieces `all[from..]` (one leaf's, just pushed) into place in `all[..from]`,
+/// which is in [`sweep_collected`]'s order (increasing entry, the id breaking ties), so that
+/// all of `all` is: an insertion from the back. The windows' traversal visits the leaves front
+/// to back by box, so a new piece rarely moves far, and the sorted pieces are ready for every
+/// budget check and the window's sweep without a sort (the order is total, so the result is
+/// the one the sort gave).
+#[inline]
+fn insert_sorted(all: &mut [Pending], from: usize) {
+    for i in from..all.len() {
+        let p = all[i];
+        let mut j = i;
+        // "Greater" is "earlier" (`Pending`'s `Ord`).
+        while j > 0 && p > all[j - 1] {
+            all[j] = all[j - 1];
+            j -= 1;
+        }
+        all[j] = p;
     }
 }
 

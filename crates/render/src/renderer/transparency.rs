@@ -111,12 +111,23 @@ thread_local! {
     static SHADOW: RefCell<SurfaceScratch> = RefCell::new(SurfaceScratch::default());
 }
 
+/// Whether a surface can be opaque under the render-wide `opacity`: every surface's own
+/// opacity is at most 1, so below 1 none can, and the closest-hit probe in front of the sweep
+/// could only ever tell a miss, which the sweep's first window tells at the same cost (one
+/// traversal that finds no piece). The probe is then skipped; the surfaces, and so the image,
+/// are the same.
+#[inline]
+fn may_be_opaque(opacity: f32) -> bool {
+    opacity >= 1.0
+}
+
 /// Calls `layer(hit, alpha, transmittance_before)` for each surface on the ray front to back
 /// while the transmittance stays above [`T_MIN`] (always, in CSG mode); returns the
 /// transmittance left.
 ///
 /// `outside`: the ray starts outside every tube (a primary ray from a camera outside them).
-/// Then the sweep is preceded by a closest-hit probe, exact by the argument of `link.rs`: the
+/// Then, where a surface can be opaque ([`may_be_opaque`]), the sweep is preceded by a
+/// closest-hit probe, exact by the argument of `link.rs`: the
 /// closest surface of any piece is the union's first entry. A miss has no surfaces at all, and
 /// an opaque first entry is the only surface that shows, so both end at closest-hit cost; only
 /// rays that meet a transparent surface pay for the sweep. The CSG reference never probes.
@@ -131,7 +142,7 @@ pub(crate) fn layers<S: Traceable>(
     mut layer: impl FnMut(&Hit, f32, f32),
 ) -> f32 {
     let stop = mode == SurfaceMode::Sweep;
-    if stop && outside {
+    if stop && outside && may_be_opaque(opacity) {
         let Some(h) = scene.closest(ray, t_min, f32::INFINITY) else {
             return 1.0;
         };
@@ -184,7 +195,7 @@ pub(crate) fn layers_medium<S: Traceable>(
     mut layer: impl FnMut(Layer),
 ) -> f32 {
     let stop = mode == SurfaceMode::Sweep;
-    if stop && outside {
+    if stop && outside && may_be_opaque(opacity) {
         let first = scene.closest(ray, t_min, f32::INFINITY);
         let opaque = first.filter(|h| h.alpha * opacity >= 1.0);
         if first.is_none() || opaque.is_some() {
@@ -244,7 +255,7 @@ pub(crate) fn choose<S: Traceable>(
     outside: bool,
     rng: &mut crate::sampling::Rng,
 ) -> Option<Hit> {
-    if mode == SurfaceMode::Sweep && outside {
+    if mode == SurfaceMode::Sweep && outside && may_be_opaque(opacity) {
         let h = scene.closest(ray, t_min, f32::INFINITY)?;
         if h.alpha * opacity >= 1.0 {
             return Some(h);
