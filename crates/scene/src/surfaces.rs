@@ -106,6 +106,16 @@ pub struct SurfaceScratch {
 }
 
 impl SurfaceScratch {
+    /// A scratch whose first sweep or transmittance query takes the windows, as after a ray
+    /// that stopped early (a fresh one collects everything first: [`Scene::surfaces`]); later
+    /// ones choose as usual. The two give the same surfaces; tests use this to check so.
+    pub fn windows_first() -> Self {
+        SurfaceScratch {
+            stopped_last: true,
+            ..Self::default()
+        }
+    }
+
     /// A buffer for scenes that collect their surfaces before visiting them (the triangle
     /// mesh sorts every crossing; a composite scene buffers its members'). The tube scene
     /// never touches it.

@@ -48,7 +48,17 @@ fn brute(set: &TubeSet, ray: &Ray, t_end: f32, n: usize, graze: f32) -> (u32, bo
 }
 
 fn surfaces(scene: &Scene, ray: &Ray, mode: SurfaceMode) -> Vec<SurfaceHit> {
-    let mut scratch = SurfaceScratch::default();
+    surfaces_with(scene, ray, mode, SurfaceScratch::default())
+}
+
+/// The surfaces through `scratch` (a fresh one collects every piece first in sweep mode;
+/// [`SurfaceScratch::windows_first`] takes the windows).
+fn surfaces_with(
+    scene: &Scene,
+    ray: &Ray,
+    mode: SurfaceMode,
+    mut scratch: SurfaceScratch,
+) -> Vec<SurfaceHit> {
     let mut v = Vec::new();
     scene.surfaces(ray, 0.0, f32::INFINITY, mode, &mut scratch, |s| {
         v.push(s);
@@ -82,6 +92,13 @@ fn check(name: &str, set: &TubeSet, rays: usize, seed: u64) {
         let sweep = surfaces(&scene, &ray, SurfaceMode::Sweep);
         let csg = surfaces(&scene, &ray, SurfaceMode::Csg);
         assert_eq!(sweep, csg, "{name} ray {k}: the two modes differ");
+        let windows = surfaces_with(
+            &scene,
+            &ray,
+            SurfaceMode::Sweep,
+            SurfaceScratch::windows_first(),
+        );
+        assert_eq!(windows, csg, "{name} ray {k}: the windows and the CSG differ");
         // Alternating entries and exits, in order, each on the surface.
         for (i, s) in sweep.iter().enumerate() {
             assert_eq!(s.entering, i % 2 == 0, "{name} ray {k}: {sweep:?}");

@@ -14,8 +14,10 @@ use std::path::Path;
 const FLOOR: f32 = 1.0 / 1024.0;
 
 /// `Π (1 − α·opacity)` over the front-to-back surfaces of `(t0, t1)`, 0 once below `floor`.
+/// Through the windowed sweep (the collect-all path is what `transmittance` mostly takes on a
+/// fresh or shared scratch, so the two are compared).
 fn ordered<S: Traceable>(s: &S, ray: &Ray, t0: f32, t1: f32, opacity: f32, floor: f32) -> f32 {
-    let mut scratch = SurfaceScratch::default();
+    let mut scratch = SurfaceScratch::windows_first();
     let mut tr = 1.0f32;
     s.surfaces(ray, t0, t1, SurfaceMode::Sweep, &mut scratch, |h| {
         tr *= 1.0 - s.surface_alpha(ray, h) * opacity;
@@ -87,6 +89,15 @@ fn compare<S: Traceable>(name: &str, s: &S, rays: usize, seed: u64) -> (usize, u
                     "{name} ray {k} ({ray:?}, {t0}..{t1}) opacity {opacity} floor {floor}: \
                      {got} vs ordered {want}"
                 );
+                // Both of its paths: everything collected at once, and the windows.
+                for mut fresh in [SurfaceScratch::default(), SurfaceScratch::windows_first()] {
+                    let got = s.transmittance(&ray, t0, t1, opacity, floor, &mut fresh);
+                    assert!(
+                        (got - want).abs() <= 1e-6 * want.max(got),
+                        "{name} ray {k} ({ray:?}, {t0}..{t1}) opacity {opacity} floor \
+                         {floor}, fresh scratch: {got} vs ordered {want}"
+                    );
+                }
                 if floor > 0.0 {
                     partial += (want > 0.0 && want < 1.0) as usize;
                     zero += (want == 0.0) as usize;
