@@ -98,7 +98,10 @@ fn check(name: &str, set: &TubeSet, rays: usize, seed: u64) {
             SurfaceMode::Sweep,
             SurfaceScratch::windows_first(),
         );
-        assert_eq!(windows, csg, "{name} ray {k}: the windows and the CSG differ");
+        assert_eq!(
+            windows, csg,
+            "{name} ray {k}: the windows and the CSG differ"
+        );
         // Alternating entries and exits, in order, each on the surface.
         for (i, s) in sweep.iter().enumerate() {
             assert_eq!(s.entering, i % 2 == 0, "{name} ray {k}: {sweep:?}");
