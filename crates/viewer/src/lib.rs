@@ -23,6 +23,7 @@ mod app;
 pub mod orbit;
 pub mod pacing;
 pub mod present;
+pub mod trace;
 pub mod worker;
 
 use std::path::PathBuf;

@@ -293,6 +293,8 @@ pub struct Rendered {
     pub rays: u64,
     /// Render time in seconds (without packing).
     pub seconds: f64,
+    /// When the request was sent, taken, rendered and packed ([`crate::trace`]).
+    pub timing: crate::trace::RenderTiming,
 }
 
 /// One frame to render.
@@ -311,6 +313,8 @@ pub struct RenderRequest {
     pub accumulate: bool,
     /// The scene to render.
     pub scene: Drawn,
+    /// When the UI sent it.
+    pub submitted: Instant,
 }
 
 /// Starts the render thread; it ends when `requests` is closed.
@@ -325,6 +329,7 @@ pub fn spawn_render_thread(
             let mut acc = Accumulator::default();
             let mut buffers = Buffers::default();
             for req in requests {
+                let taken = Instant::now();
                 let (w, h) = (req.camera.width, req.camera.height);
                 let key = (req.generation, w, h);
                 if !(req.accumulate && acc.key == key) {
@@ -339,7 +344,8 @@ pub fn spawn_render_thread(
                 let t0 = Instant::now();
                 let frame =
                     pool.install(|| req.scene.render_into(&req.camera, &settings, &mut buffers));
-                let seconds = t0.elapsed().as_secs_f64();
+                let rendered_at = Instant::now();
+                let seconds = rendered_at.duration_since(t0).as_secs_f64();
                 let rays = w as u64 * h as u64;
                 let (image, linear) = acc.add(frame, req.factor == 1);
                 let rendered = Rendered {
@@ -351,6 +357,12 @@ pub fn spawn_render_thread(
                     linear,
                     rays,
                     seconds,
+                    timing: crate::trace::RenderTiming {
+                        submitted: req.submitted,
+                        taken,
+                        rendered: rendered_at,
+                        packed: Instant::now(),
+                    },
                 };
                 if proxy.send_event(ToUi::Frame(rendered)).is_err() {
                     break; // the window is gone

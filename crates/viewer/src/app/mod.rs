@@ -130,6 +130,8 @@ struct App {
     error: Option<ViewerError>,
     render_tx: Sender<RenderRequest>,
     rebuild_tx: Sender<Style>,
+    /// The stages of every frame, when [`crate::trace::ENV`] is set.
+    trace: Option<crate::trace::Trace>,
 }
 
 /// Sets up the threads and runs the event loop until the window closes.
@@ -222,8 +224,12 @@ pub fn run(mut opts: ViewerOptions) -> Result<(), ViewerError> {
         error: None,
         render_tx,
         rebuild_tx,
+        trace: crate::trace::enabled().then(Default::default),
     };
     event_loop.run_app(&mut app)?;
+    if let Some(report) = app.trace.as_ref().and_then(|t| t.report()) {
+        eprint!("{report}");
+    }
     match app.error.take() {
         Some(e) => Err(e),
         None => Ok(()),
@@ -338,14 +344,21 @@ impl App {
                 accumulate,
                 motion: motion_frame,
                 scene,
+                submitted: Instant::now(),
             },
         );
         self.in_flight = true;
+        if let Some(t) = &mut self.trace {
+            t.submitted(Instant::now());
+        }
     }
 
     fn on_frame(&mut self, event_loop: &ActiveEventLoop, r: Rendered) {
         self.in_flight = false;
         self.rate().add(r.rays, r.seconds);
+        if let Some(t) = &mut self.trace {
+            t.arrived(r.timing, r.factor, Instant::now());
+        }
         let newer = self.shown.is_none_or(|s| r.generation > s.generation);
         let show = r.generation == self.generation || (r.motion && newer);
         if !show {
@@ -449,6 +462,7 @@ impl App {
         let (Some(nw), Some(nh)) = (NonZeroU32::new(w), NonZeroU32::new(h)) else {
             return; // minimised
         };
+        let t0 = Instant::now();
         let result = g.surface.resize(nw, nh).and_then(|()| {
             let mut buf = g.surface.buffer_mut()?;
             match &self.image {
@@ -457,6 +471,9 @@ impl App {
             }
             buf.present()
         });
+        if let Some(t) = &mut self.trace {
+            t.presented(t0.elapsed().as_secs_f64());
+        }
         if let Err(e) = result {
             self.fail(event_loop, ViewerError::Surface(e.to_string()));
         }
