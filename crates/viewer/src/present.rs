@@ -12,6 +12,7 @@
 use std::sync::OnceLock;
 
 use gtubes_render::Frame;
+use rayon::prelude::*;
 
 /// Entries of the display encoding table over linear [0, 1].
 pub const LUT_SIZE: usize = 1 << 14;
@@ -52,15 +53,20 @@ impl Packed {
 
     /// Packs linear RGB (`3·width·height` floats) multiplied by `scale` (1/samples for an
     /// accumulated sum).
+    /// In parallel (on the current rayon pool) over blocks of pixels.
     pub fn from_linear(width: u32, height: u32, rgb: &[f32], scale: f32) -> Packed {
+        const CHUNK: usize = 4096;
         let t = lut();
-        let pixels = rgb
-            .chunks_exact(3)
-            .map(|c| {
-                let [r, g, b] = [c[0], c[1], c[2]].map(|v| srgb8_fast(v * scale, t) as u32);
-                (r << 16) | (g << 8) | b
-            })
-            .collect();
+        let mut pixels = vec![0u32; rgb.len() / 3];
+        pixels
+            .par_chunks_mut(CHUNK)
+            .zip(rgb.par_chunks(3 * CHUNK))
+            .for_each(|(out, rgb)| {
+                for (o, c) in out.iter_mut().zip(rgb.chunks_exact(3)) {
+                    let [r, g, b] = [c[0], c[1], c[2]].map(|v| srgb8_fast(v * scale, t) as u32);
+                    *o = (r << 16) | (g << 8) | b;
+                }
+            });
         Packed {
             width,
             height,

@@ -33,6 +33,7 @@ use gtubes_request::{MaterialSpec, RequestError};
 use gtubes_scene::{CompactScene, MemoryReport, Scene, WithVolume};
 use gtubes_tubes::{TubeError, TubeSet};
 use gtubes_world::World;
+use rayon::prelude::*;
 use rayon::ThreadPool;
 use winit::event_loop::EventLoopProxy;
 
@@ -327,12 +328,14 @@ pub fn spawn_render_thread(
         .name("gtubes-view render".into())
         .spawn(move || {
             let mut acc = Accumulator::default();
-            let mut buffers = Buffers::default();
+            // Colour only: the viewer shows nothing else, and the AOVs were 4/5 of the final
+            // pass's stores.
+            let mut buffers = Buffers::colour_only();
             for req in requests {
                 let taken = Instant::now();
                 let (w, h) = (req.camera.width, req.camera.height);
                 let key = (req.generation, w, h);
-                if !(req.accumulate && acc.key == key) {
+                if !(req.accumulate && acc.key == key && acc.summed) {
                     // Started over in place: the sum's memory is kept.
                     acc.key = key;
                     acc.samples = 0;
@@ -347,7 +350,9 @@ pub fn spawn_render_thread(
                 let rendered_at = Instant::now();
                 let seconds = rendered_at.duration_since(t0).as_secs_f64();
                 let rays = w as u64 * h as u64;
-                let (image, linear) = acc.add(frame, req.factor == 1);
+                // Packed on the pool too: the pool would wait for the one thread otherwise.
+                let keep_sum = crate::samples_at_rest(settings.renderer) > 1;
+                let (image, linear) = pool.install(|| acc.add(frame, req.factor == 1, keep_sum));
                 let rendered = Rendered {
                     generation: req.generation,
                     factor: req.factor,
@@ -378,24 +383,46 @@ struct Accumulator {
     key: (u64, u32, u32),
     samples: u32,
     sum: Vec<f32>,
+    /// `sum` holds the passes (a first pass of a renderer that never accumulates is not
+    /// copied into it).
+    summed: bool,
 }
 
 impl Accumulator {
-    /// Adds a pass; returns the packed mean and, if `keep`, the linear mean RGB.
-    fn add(&mut self, frame: &Frame, keep: bool) -> (Packed, Option<Vec<f32>>) {
-        if self.samples == 0 {
-            self.sum.clear();
-            self.sum.extend_from_slice(&frame.rgb);
-        } else {
+    /// Adds a pass; returns the packed mean and, if `keep`, the linear mean RGB. With
+    /// `keep_sum` false (a renderer that never accumulates: the ray caster) a first pass is
+    /// packed straight from the frame and not copied into the sum. In parallel on the current
+    /// rayon pool.
+    fn add(&mut self, frame: &Frame, keep: bool, keep_sum: bool) -> (Packed, Option<Vec<f32>>) {
+        const CHUNK: usize = 3 * 4096;
+        let first = self.samples == 0;
+        if first && keep_sum {
+            self.sum.resize(frame.rgb.len(), 0.0);
             self.sum
-                .iter_mut()
-                .zip(&frame.rgb)
-                .for_each(|(s, v)| *s += v);
+                .par_chunks_mut(CHUNK)
+                .zip(frame.rgb.par_chunks(CHUNK))
+                .for_each(|(s, v)| s.copy_from_slice(v));
+        } else if !first {
+            self.sum
+                .par_chunks_mut(CHUNK)
+                .zip(frame.rgb.par_chunks(CHUNK))
+                .for_each(|(s, v)| s.iter_mut().zip(v).for_each(|(s, v)| *s += v));
         }
         self.samples += 1;
-        let k = 1.0 / self.samples as f32;
-        let image = Packed::from_linear(frame.width, frame.height, &self.sum, k);
-        let mean = keep.then(|| self.sum.iter().map(|v| v * k).collect());
+        self.summed = !first || keep_sum;
+        let (src, k) = if first {
+            (&frame.rgb, 1.0)
+        } else {
+            (&self.sum, 1.0 / self.samples as f32)
+        };
+        let image = Packed::from_linear(frame.width, frame.height, src, k);
+        let mean = keep.then(|| {
+            let mut m = vec![0.0; src.len()];
+            m.par_chunks_mut(CHUNK)
+                .zip(src.par_chunks(CHUNK))
+                .for_each(|(m, s)| m.iter_mut().zip(s).for_each(|(m, s)| *m = s * k));
+            m
+        });
         (image, mean)
     }
 }
@@ -734,19 +761,27 @@ mod tests {
         let mut acc = Accumulator::default();
         let mut f = Frame::new(1, 1);
         f.rgb = vec![1.0, 0.0, 0.0];
-        let (img, mean) = acc.add(&f, true);
+        let (img, mean) = acc.add(&f, true, true);
         assert_eq!(img.pixels[0], 0x00FF0000);
         assert_eq!(mean.unwrap(), vec![1.0, 0.0, 0.0]);
         f.rgb = vec![0.0, 0.0, 0.0];
-        let (_, mean) = acc.add(&f, true);
+        let (_, mean) = acc.add(&f, true, true);
         assert_eq!(acc.samples, 2);
         assert_eq!(mean.unwrap(), vec![0.5, 0.0, 0.0]);
         // Started over in place (a new view): the kept sum is replaced, not added to.
         acc.samples = 0;
         f.rgb = vec![0.0, 0.25, 1.0];
-        let (img, mean) = acc.add(&f, true);
+        let (img, mean) = acc.add(&f, true, true);
         assert_eq!(mean.unwrap(), vec![0.0, 0.25, 1.0]);
         assert_eq!(img.pixels[0] & 0xFF, 0xFF);
+        // A renderer that never accumulates: the pass is packed from the frame, the sum is
+        // not kept, and a pass asked to accumulate onto it starts over instead.
+        acc.samples = 0;
+        f.rgb = vec![0.5, 1.0, 0.0];
+        let (img, mean) = acc.add(&f, true, false);
+        assert_eq!(img.pixels[0], (188 << 16) | 0xFF00);
+        assert_eq!(mean.unwrap(), vec![0.5, 1.0, 0.0]);
+        assert!(!acc.summed);
     }
 
     #[test]

@@ -358,6 +358,7 @@ pub fn surface_counts<S: Traceable>(scene: &S, cam: &Camera, mode: SurfaceMode) 
 pub struct Buffers {
     acc: Vec<Accum>,
     frame: Frame,
+    colour_only: bool,
 }
 
 impl Buffers {
@@ -367,6 +368,17 @@ impl Buffers {
     pub fn bytes_for(width: u32, height: u32) -> u64 {
         let per_pixel = std::mem::size_of::<Accum>() as u64 + 11 * 4;
         (width as u64 * height as u64).saturating_mul(per_pixel)
+    }
+
+    /// Buffers whose frames hold the colour only: `rgb` and `samples` are filled, `depth`,
+    /// `normal`, `albedo` and `alpha` are left empty. For a display loop (the viewer) that
+    /// shows the colour and nothing else: writing the AOVs is 4/5 of the stores of the final
+    /// pass over the frame. The colour is the same as a full frame's, bit for bit.
+    pub fn colour_only() -> Buffers {
+        Buffers {
+            colour_only: true,
+            ..Buffers::default()
+        }
     }
 
     /// The last frame rendered into these buffers.
@@ -505,12 +517,34 @@ fn render_filtered<'b, S: Traceable>(
         }
     }
     let frame = &mut buffers.frame;
+    let k = 1.0 / done as f32;
+    const CHUNK: usize = 4096;
+    if buffers.colour_only {
+        if (frame.width, frame.height) != (w, h) || frame.rgb.len() != 3 * n {
+            *frame = Frame {
+                width: w,
+                height: h,
+                rgb: vec![0.0; 3 * n],
+                ..Frame::default()
+            };
+        }
+        frame.samples = done;
+        frame
+            .rgb
+            .par_chunks_mut(3 * CHUNK)
+            .zip(acc.par_chunks(CHUNK))
+            .for_each(|(rgb, acc)| {
+                for (i, a) in acc.iter().enumerate() {
+                    let c = if done == 1 { a.rgb } else { a.rgb * k };
+                    rgb[3 * i..3 * i + 3].copy_from_slice(&c.to_array());
+                }
+            });
+        return Some(frame);
+    }
     if (frame.width, frame.height) != (w, h) || frame.depth.len() != n {
         *frame = Frame::new(w, h);
     }
     frame.samples = done;
-    let k = 1.0 / done as f32;
-    const CHUNK: usize = 4096;
     frame
         .rgb
         .par_chunks_mut(3 * CHUNK)

@@ -265,3 +265,36 @@ fn identical_images_for_any_thread_count() {
         );
     }
 }
+
+/// `Buffers::colour_only` (the viewer's frames) gives the colour of a full frame bit for bit,
+/// for every renderer and for one sample or several, and leaves the AOVs empty; reused buffers
+/// switch sizes and back.
+#[test]
+fn colour_only_frames_match_full_frames() {
+    use gtubes_render::{render_into, Buffers};
+    let scene = white(gtubes_gen::y_branch());
+    let mut colour = Buffers::colour_only();
+    for (renderer, spp) in [
+        (RendererKind::Raycast, 1),
+        (RendererKind::Raycast, 3),
+        (RendererKind::Scivis, 2),
+        (RendererKind::PathTracer, 2),
+    ] {
+        for (w, h) in [(40, 30), (17, 9), (40, 30)] {
+            let cam = Camera::fit(scene.bounds(), w, h, 40.0);
+            let s = RenderSettings {
+                renderer,
+                spp,
+                background: [0.2, 0.3, 0.4],
+                ..RenderSettings::default()
+            };
+            let full = render(&scene, &cam, &s);
+            let f = render_into(&scene, &cam, &s, &mut colour, |_, _| {});
+            assert_eq!((f.width, f.height, f.samples), (w, h, full.samples));
+            assert_eq!(f.rgb, full.rgb, "{renderer:?} {spp} spp {w}x{h}");
+            assert!(f.depth.is_empty() && f.normal.is_empty() && f.albedo.is_empty());
+            assert!(f.alpha.is_empty());
+            assert!(full.hits() > 0, "the fit sees the branch");
+        }
+    }
+}

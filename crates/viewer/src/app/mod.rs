@@ -353,7 +353,17 @@ impl App {
         }
     }
 
+    /// A frame came back: show it, and ask for the next one at once, before the frame is
+    /// blitted and presented (the redraw follows this event), so the pool renders the next
+    /// frame while this one goes to the window.
     fn on_frame(&mut self, event_loop: &ActiveEventLoop, r: Rendered) {
+        self.take_frame(event_loop, r);
+        if !event_loop.exiting() {
+            self.schedule(Instant::now());
+        }
+    }
+
+    fn take_frame(&mut self, event_loop: &ActiveEventLoop, r: Rendered) {
         self.in_flight = false;
         self.rate().add(r.rays, r.seconds);
         if let Some(t) = &mut self.trace {
