@@ -253,6 +253,41 @@ impl Bvh {
         }
     }
 
+    /// [`Bvh::closest_packet`] for `K` packets traced as one packet of `8 K` rays (bit
+    /// `8 r + l` of `lanes` for `rays[r][l]`, with its own `t_max[r][l]`): `leaf(lanes, first,
+    /// count, t_max)` tests slots `first..first + count` for every ray of its `lanes` and lowers
+    /// their `t_max`, leaving the other lanes alone. The same guarantee as
+    /// [`Bvh::closest_packet`]; rays that share their origin (a block's sub-pixel samples) pay
+    /// each node's frustum test once for all of them (`packet.rs`). `K` is 1 to 8.
+    #[inline]
+    pub fn closest_packets<const K: usize, F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K])>(
+        &self,
+        rays: &[[Ray; PACKET]; K],
+        lanes: u64,
+        t_min: f32,
+        t_max: &mut [[f32; PACKET]; K],
+        mut leaf: F,
+    ) {
+        match &self.nodes {
+            // SAFETY: `N8` is built only when the CPU has AVX2 (`Bvh::build`).
+            #[cfg(target_arch = "x86_64")]
+            Nodes::N8(n) => unsafe { packet::closest_packets8(n, rays, lanes, t_min, t_max, leaf) },
+            _ => {
+                for i in 0..K * PACKET {
+                    let (r, l) = (i / PACKET, i % PACKET);
+                    if lanes >> i & 1 == 1 {
+                        let t0 = t_max[r][l];
+                        self.closest(&rays[r][l], t_min, t0, |first, count, t| {
+                            t_max[r][l] = *t;
+                            leaf(1 << i, first, count, t_max);
+                            *t = t_max[r][l];
+                        });
+                    }
+                }
+            }
+        }
+    }
+
     /// [`Bvh::closest`] for the rays `lanes` of `rays` (bit `i` for `rays[i]`) at once, each with
     /// its own `t_max[i]`: `leaf(lanes, first, count, t_max)` tests slots `first..first + count`
     /// for every ray in its `lanes` and lowers their `t_max`, and must leave the other lanes

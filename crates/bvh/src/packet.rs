@@ -36,6 +36,18 @@
 //! single-ray loop (`traverse.rs`), as Embree's "hybrid" packet traversal does (thresholds 2–4
 //! were measured no faster, 4 slower on the near view).
 //!
+//! Several packets as one ([`closest_packets8`], `K` registers of eight rays, up to 64): the
+//! ray caster traces a block's 4 × 2 pixels at all the samples of a pass (or 4 × 4 centre
+//! rays) together. Classes whose rays share their origin walk the frustum of all of them, so a
+//! node's frustum test is paid once for up to 64 rays; pending entries hold only the frustum
+//! entry and the lanes (no per-lane distances: the pop cull compares each lane's `t_max` with
+//! the frustum entry, a lower bound of its own), and a leaf child's exact per-ray test is made
+//! when it is popped, register by register, with the lanes' `t_max` of that moment. Measured
+//! (docs/benchmarks.md): a sample of a 17-sample frame went from about 1.07× to about 0.75×
+//! the CPU time of a one-sample frame; 4 × 4 centre rays (two registers) against 4 × 2 ones
+//! through this walk: the same on the neuron, about 9% faster on stream-var; 4 × 4 pixels at 4
+//! samples instead of 4 × 2 at 8: slower on the neuron's fitted view.
+//!
 //! Why this gives the single-ray answer: every box on the path from the root to the primitive a
 //! ray hits first contains that hit point, so the ray's slab test at any `t_max` not below the
 //! hit passes for all of them (the test is conservative), whatever order the leaves come in, and
@@ -65,14 +77,19 @@ struct Entry {
     key: f32,
 }
 
-/// Per-class constants: the rays' origins and inverse directions in lanes, the class's near and
-/// far plane of each axis, `t_min` broadcast.
-struct Pre {
-    org: [__m256; 3],
-    inv: [__m256; 3],
+/// The class's near and far plane of each axis and `t_min` broadcast.
+struct Planes {
     near: [usize; 3],
     far: [usize; 3],
     t_min: __m256,
+}
+
+/// Per-class constants: the rays' origins and inverse directions in lanes, the class's
+/// planes.
+struct Pre {
+    org: [__m256; 3],
+    inv: [__m256; 3],
+    planes: Planes,
     /// The frustum of the class (module docs), when its rays share their origin and no
     /// direction component is zero: the origin and the smallest and largest inverse direction
     /// of each axis over the class, broadcast (the lanes are the eight children there).
@@ -122,7 +139,7 @@ impl Frustum {
     /// over the eight children. `t_max` is the largest `t_max` of the class.
     #[inline]
     #[target_feature(enable = "avx2")]
-    fn children(&self, pre: &Pre, n: &Node8, t_max: f32) -> (u32, __m256) {
+    fn children(&self, pre: &Planes, n: &Node8, t_max: f32) -> (u32, __m256) {
         let p = n.planes.as_ptr() as *const f32;
         // SAFETY: `Node8` is 32-aligned with 32-byte plane rows, plane indices below 6.
         let ld = |k: usize| unsafe { _mm256_load_ps(p.add(8 * k)) };
@@ -168,29 +185,44 @@ fn hmax(v: __m256) -> f32 {
 }
 
 impl Pre {
-    /// The slab test of child `j` against every lane, as `RayAvx::hit_m256` does it for one ray
-    /// and eight children: lanes whose ray hits the box within its `t_max`, and their entries.
+    /// The slab test of child `j` against every lane ([`slab`]).
     #[inline]
     #[target_feature(enable = "avx2")]
     fn child(&self, n: &Node8, j: usize, t_max: __m256) -> (u32, __m256) {
-        let p = &n.planes;
-        let b = |k: usize| _mm256_set1_ps(p[k][j]);
-        let tx0 = _mm256_mul_ps(_mm256_sub_ps(b(self.near[0]), self.org[0]), self.inv[0]);
-        let ty0 = _mm256_mul_ps(_mm256_sub_ps(b(self.near[1]), self.org[1]), self.inv[1]);
-        let tz0 = _mm256_mul_ps(_mm256_sub_ps(b(self.near[2]), self.org[2]), self.inv[2]);
-        let tx1 = _mm256_mul_ps(_mm256_sub_ps(b(self.far[0]), self.org[0]), self.inv[0]);
-        let ty1 = _mm256_mul_ps(_mm256_sub_ps(b(self.far[1]), self.org[1]), self.inv[1]);
-        let tz1 = _mm256_mul_ps(_mm256_sub_ps(b(self.far[2]), self.org[2]), self.inv[2]);
-        // NaN-dropping order: the accumulator is always the second operand.
-        let lo = _mm256_max_ps(tx0, _mm256_max_ps(ty0, _mm256_max_ps(tz0, self.t_min)));
-        let hi = _mm256_min_ps(
-            tx1,
-            _mm256_min_ps(ty1, _mm256_min_ps(tz1, _mm256_set1_ps(f32::INFINITY))),
-        );
-        let hi = _mm256_min_ps(_mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)), t_max);
-        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
-        (mask, lo)
+        slab(&self.planes, n, j, &self.org, &self.inv, t_max)
     }
+}
+
+/// The slab test of child `j` against eight rays (origins `org`, inverse directions `inv` in
+/// lanes), as `RayAvx::hit_m256` does it for one ray and eight children: lanes whose ray hits
+/// the box within its `t_max`, and their entries.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn slab(
+    pl: &Planes,
+    n: &Node8,
+    j: usize,
+    org: &[__m256; 3],
+    inv: &[__m256; 3],
+    t_max: __m256,
+) -> (u32, __m256) {
+    let p = &n.planes;
+    let b = |k: usize| _mm256_set1_ps(p[k][j]);
+    let tx0 = _mm256_mul_ps(_mm256_sub_ps(b(pl.near[0]), org[0]), inv[0]);
+    let ty0 = _mm256_mul_ps(_mm256_sub_ps(b(pl.near[1]), org[1]), inv[1]);
+    let tz0 = _mm256_mul_ps(_mm256_sub_ps(b(pl.near[2]), org[2]), inv[2]);
+    let tx1 = _mm256_mul_ps(_mm256_sub_ps(b(pl.far[0]), org[0]), inv[0]);
+    let ty1 = _mm256_mul_ps(_mm256_sub_ps(b(pl.far[1]), org[1]), inv[1]);
+    let tz1 = _mm256_mul_ps(_mm256_sub_ps(b(pl.far[2]), org[2]), inv[2]);
+    // NaN-dropping order: the accumulator is always the second operand.
+    let lo = _mm256_max_ps(tx0, _mm256_max_ps(ty0, _mm256_max_ps(tz0, pl.t_min)));
+    let hi = _mm256_min_ps(
+        tx1,
+        _mm256_min_ps(ty1, _mm256_min_ps(tz1, _mm256_set1_ps(f32::INFINITY))),
+    );
+    let hi = _mm256_min_ps(_mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)), t_max);
+    let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
+    (mask, lo)
 }
 
 /// Closest hit of the rays `lanes` of `rays` (bit `i` for `rays[i]`) with
@@ -235,9 +267,11 @@ pub(crate) unsafe fn closest_packet8<F>(
         let pre = Pre {
             org,
             inv,
-            near: [0, 1, 2].map(|a| plane(a, neg(a))),
-            far: [0, 1, 2].map(|a| plane(a, !neg(a))),
-            t_min: _mm256_set1_ps(t_min),
+            planes: Planes {
+                near: [0, 1, 2].map(|a| plane(a, neg(a))),
+                far: [0, 1, 2].map(|a| plane(a, !neg(a))),
+                t_min: _mm256_set1_ps(t_min),
+            },
             frustum: frustum(&org, &inv, class),
         };
         // SAFETY: AVX2, the caller's contract.
@@ -368,7 +402,7 @@ unsafe fn class_loop<F>(
                         tfar,
                         lane_mask(act),
                     ));
-                    let (m, lo) = f.children(pre, node, t);
+                    let (m, lo) = f.children(&pre.planes, node, t);
                     let mut k = [0f32; 8];
                     // SAFETY: `k` holds 8 floats.
                     unsafe { _mm256_storeu_ps(k.as_mut_ptr(), lo) };
@@ -439,6 +473,335 @@ unsafe fn class_loop<F>(
                 break;
             }
         }
+    }
+}
+
+/// A pending child of the wide walk ([`closest_packets8`]): its code, the lanes that entered
+/// its parent, its frustum entry (the sort key, a lower bound of every lane's entry), and for a
+/// leaf where its box is (node `node`, slot `slot`), whose per-ray test waits until it is popped.
+#[derive(Clone, Copy)]
+struct Wide {
+    lanes: u64,
+    key: f32,
+    code: u32,
+    node: u32,
+    slot: u32,
+}
+
+/// [`leaf_packet`] for the wide walk.
+#[inline(never)]
+fn leaf_packets<const K: usize, F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K])>(
+    leaf: &mut F,
+    lanes: u64,
+    first: u32,
+    count: u32,
+    t_max: &mut [[f32; PACKET]; K],
+) {
+    leaf(lanes, first, count, t_max)
+}
+
+/// Lane `l` of `rays[r]` for the bit `i = 8 r + l` of a wide mask.
+#[inline(always)]
+fn split(i: u32) -> (usize, usize) {
+    (i as usize / PACKET, i as usize % PACKET)
+}
+
+/// The wide mask's byte of register `r`.
+#[inline(always)]
+fn byte(lanes: u64, r: usize) -> u32 {
+    (lanes >> (PACKET * r)) as u32 & 0xff
+}
+
+/// Closest hits of `K` packets of rays traced as one packet of `8 K` rays (bit `8 r + l` of
+/// `lanes` for `rays[r][l]`; the ray caster's samples of one block of pixels): as
+/// [`closest_packet8`], with one frustum test per node for all of them, so that several
+/// sub-pixel samples of the same pixels pay the inner nodes about once. A class whose rays do
+/// not share their origin, or have a zero direction component, is traced packet by packet with
+/// [`closest_packet8`]. The per-ray test of a leaf child is made when it is popped, with the
+/// lanes' `t_max` of that moment (the single-ray test at push followed by the pop cull is the
+/// same condition), so pending entries hold no per-lane distances.
+///
+/// # Safety
+/// The CPU must have AVX2 (this is compiled for it).
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn closest_packets8<const K: usize, F>(
+    nodes: &[Node8],
+    rays: &[[Ray; PACKET]; K],
+    lanes: u64,
+    t_min: f32,
+    t_max: &mut [[f32; PACKET]; K],
+    mut leaf: F,
+) where
+    F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K]),
+{
+    const { assert!(K >= 1 && K * PACKET <= 64) };
+    let lanes = if K * PACKET == 64 {
+        lanes
+    } else {
+        lanes & ((1u64 << (K * PACKET)) - 1)
+    };
+    let load = |v: [f32; PACKET]| {
+        // SAFETY: `v` holds PACKET = 8 floats.
+        unsafe { _mm256_loadu_ps(v.as_ptr()) }
+    };
+    let org: [[__m256; 3]; K] = std::array::from_fn(|r| {
+        [0, 1, 2].map(|a| load(std::array::from_fn(|i| rays[r][i].origin[a])))
+    });
+    let inv: [[__m256; 3]; K] = std::array::from_fn(|r| {
+        [0, 1, 2].map(|a| {
+            let d = load(std::array::from_fn(|i| rays[r][i].dir[a]));
+            _mm256_div_ps(_mm256_set1_ps(1.0), d)
+        })
+    });
+    let sign: [[u32; 3]; K] = std::array::from_fn(|r| inv[r].map(|v| _mm256_movemask_ps(v) as u32));
+    let mut rest = lanes;
+    while rest != 0 {
+        let (r0, l0) = split(rest.trailing_zeros());
+        let oct = (0..3).fold(0, |o, a| o | (sign[r0][a] >> l0 & 1) << a);
+        let class = (0..K).fold(0u64, |m, r| {
+            let sel = |a: usize| {
+                if oct >> a & 1 == 1 {
+                    sign[r][a]
+                } else {
+                    !sign[r][a]
+                }
+            };
+            m | ((sel(0) & sel(1) & sel(2) & 0xff) as u64) << (PACKET * r)
+        }) & rest;
+        rest &= !class;
+        let neg = |a: usize| oct >> a & 1 == 1;
+        let planes = Planes {
+            near: [0, 1, 2].map(|a| plane(a, neg(a))),
+            far: [0, 1, 2].map(|a| plane(a, !neg(a))),
+            t_min: _mm256_set1_ps(t_min),
+        };
+        match wide_frustum(rays[r0][l0].origin, &org, &inv, class) {
+            // SAFETY: AVX2, the caller's contract.
+            Some(f) => unsafe {
+                wide_loop(
+                    nodes, rays, &inv, &f, &planes, class, t_min, t_max, &mut leaf,
+                )
+            },
+            None => {
+                for r in 0..K {
+                    let b = byte(class, r);
+                    if b == 0 {
+                        continue;
+                    }
+                    let mut tr = t_max[r];
+                    let tm = &mut *t_max;
+                    let one = |m: u32, first: u32, count: u32, t: &mut [f32; PACKET]| {
+                        tm[r] = *t;
+                        leaf_packets(&mut leaf, (m as u64) << (PACKET * r), first, count, tm);
+                        *t = tm[r];
+                    };
+                    // SAFETY: AVX2.
+                    unsafe { closest_packet8(nodes, &rays[r], b, t_min, &mut tr, one) };
+                    t_max[r] = tr;
+                }
+            }
+        }
+    }
+}
+
+/// The frustum of the lanes `class` of `K` packets (see [`Pre::frustum`]): `None` unless they
+/// all start at `o` and no direction component is zero.
+#[target_feature(enable = "avx2")]
+fn wide_frustum<const K: usize>(
+    o: gtubes_math::Vec3,
+    org: &[[__m256; 3]; K],
+    inv: &[[__m256; 3]; K],
+    class: u64,
+) -> Option<Frustum> {
+    let abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    let inf = _mm256_set1_ps(f32::INFINITY);
+    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    for r in 0..K {
+        let b = byte(class, r);
+        if b == 0 {
+            continue;
+        }
+        let m = lane_mask(b);
+        for a in 0..3 {
+            let same = _mm256_cmp_ps::<_CMP_EQ_OQ>(org[r][a], _mm256_set1_ps(o[a]));
+            let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_and_ps(inv[r][a], abs), inf);
+            if _mm256_movemask_ps(_mm256_and_ps(_mm256_and_ps(same, finite), m)) as u32 != b {
+                return None;
+            }
+            lo[a] = lo[a].min(hmin(_mm256_blendv_ps(inf, inv[r][a], m)));
+            hi[a] = hi[a].max(hmax(_mm256_blendv_ps(
+                _mm256_set1_ps(f32::NEG_INFINITY),
+                inv[r][a],
+                m,
+            )));
+        }
+    }
+    let b = |v: [f32; 3]| v.map(|x| _mm256_set1_ps(x));
+    Some(Frustum {
+        org: b([o.x, o.y, o.z]),
+        inv_lo: b(lo),
+        inv_hi: b(hi),
+    })
+}
+
+/// The walk of one class of the wide packet, whose rays share the frustum `f`.
+///
+/// # Safety
+/// AVX2.
+#[inline]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn wide_loop<const K: usize, F>(
+    nodes: &[Node8],
+    rays: &[[Ray; PACKET]; K],
+    inv: &[[__m256; 3]; K],
+    f: &Frustum,
+    planes: &Planes,
+    class: u64,
+    t_min: f32,
+    t_max: &mut [[f32; PACKET]; K],
+    leaf: &mut F,
+) where
+    F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K]),
+{
+    // SAFETY (loads and stores of `t_max` rows): each holds PACKET = 8 floats.
+    let load = |t: &[[f32; PACKET]; K]| -> [__m256; K] {
+        std::array::from_fn(|r| unsafe { _mm256_loadu_ps(t[r].as_ptr()) })
+    };
+    let store = |t: &mut [[f32; PACKET]; K], v: &[__m256; K]| {
+        for r in 0..K {
+            unsafe { _mm256_storeu_ps(t[r].as_mut_ptr(), v[r]) };
+        }
+    };
+    let mut tfar = load(t_max);
+    let mut stack = [MaybeUninit::<Wide>::uninit(); STACK];
+    let mut sp = 0usize;
+    let mut cur = Wide {
+        lanes: class,
+        key: f32::NEG_INFINITY,
+        code: 0,
+        node: 0,
+        slot: 0,
+    };
+    loop {
+        let act = cur.lanes;
+        if is_leaf(cur.code) {
+            // The per-ray test of the leaf's box, with the lanes' current `t_max`.
+            let n = &nodes[cur.node as usize];
+            let mut m = 0u64;
+            for r in 0..K {
+                let b = byte(act, r);
+                if b != 0 {
+                    let (h, _) = slab(planes, n, cur.slot as usize, &f.org, &inv[r], tfar[r]);
+                    m |= ((h & b) as u64) << (PACKET * r);
+                }
+            }
+            if m != 0 {
+                let (first, count) = leaf_range(cur.code);
+                store(t_max, &tfar);
+                leaf_packets(leaf, m, first, count, t_max);
+                tfar = load(t_max);
+            }
+        } else if act.count_ones() <= SINGLE {
+            store(t_max, &tfar);
+            // SAFETY: AVX2.
+            unsafe { wide_singles(nodes, cur.code, rays, act, t_min, t_max, leaf) };
+            tfar = load(t_max);
+        } else {
+            let node = &nodes[cur.code as usize];
+            let neg = _mm256_set1_ps(f32::NEG_INFINITY);
+            let mut tv = neg;
+            for (r, t) in tfar.iter().enumerate() {
+                tv = _mm256_max_ps(tv, _mm256_blendv_ps(neg, *t, lane_mask(byte(act, r))));
+            }
+            let (mut cand, lo) = f.children(planes, node, hmax(tv));
+            let mut keys = [0f32; 8];
+            // SAFETY: `keys` holds 8 floats.
+            unsafe { _mm256_storeu_ps(keys.as_mut_ptr(), lo) };
+            let base = sp;
+            while cand != 0 {
+                let j = cand.trailing_zeros() as usize;
+                cand &= cand - 1;
+                let code = node.child[j];
+                if code == EMPTY {
+                    continue;
+                }
+                let e = Wide {
+                    lanes: act,
+                    key: keys[j],
+                    code,
+                    node: cur.code,
+                    slot: j as u32,
+                };
+                // Insertion sort onto the stack, farthest lowest (as the single-ray loop).
+                let mut k = sp;
+                // SAFETY: entries in `base..sp` were written in this loop.
+                while k > base && unsafe { stack[k - 1].assume_init_ref().key } < e.key {
+                    stack[k] = stack[k - 1];
+                    k -= 1;
+                }
+                stack[k] = MaybeUninit::new(e);
+                sp += 1;
+            }
+        }
+        // Pop the nearest pending entry with a lane whose `t_max` reaches its frustum entry.
+        loop {
+            if sp == 0 {
+                store(t_max, &tfar);
+                return;
+            }
+            sp -= 1;
+            // SAFETY: entries below `sp` were all written by the pushes above.
+            let e = unsafe { stack[sp].assume_init() };
+            let key = _mm256_set1_ps(e.key);
+            let mut m = 0u64;
+            for (r, t) in tfar.iter().enumerate() {
+                let le = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(key, *t)) as u64;
+                m |= le << (PACKET * r);
+            }
+            let m = m & e.lanes;
+            if m != 0 {
+                cur = Wide { lanes: m, ..e };
+                break;
+            }
+        }
+    }
+}
+
+/// [`singles`] for the wide packet: finishes the subtree `code` for each ray of `lanes`.
+///
+/// # Safety
+/// AVX2.
+#[inline]
+#[target_feature(enable = "avx2")]
+unsafe fn wide_singles<const K: usize, F>(
+    nodes: &[Node8],
+    code: u32,
+    rays: &[[Ray; PACKET]; K],
+    lanes: u64,
+    t_min: f32,
+    t_max: &mut [[f32; PACKET]; K],
+    leaf: &mut F,
+) where
+    F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K]),
+{
+    let mut m = lanes;
+    while m != 0 {
+        let i = m.trailing_zeros();
+        m &= m - 1;
+        let (r, l) = split(i);
+        let t0 = t_max[r][l];
+        let t = {
+            let tm = &mut *t_max;
+            let one = |first: u32, count: u32, t: &mut f32| {
+                tm[r][l] = *t;
+                leaf_packets(leaf, 1 << i, first, count, tm);
+                *t = tm[r][l];
+            };
+            // SAFETY: AVX2.
+            unsafe { closest_loop::<8, RayAvx, _>(nodes, code, &rays[r][l], t_min, t0, one) }
+        };
+        t_max[r][l] = t;
     }
 }
 
@@ -541,6 +904,95 @@ mod tests {
                 }
             }
             assert!(hits > 1000 && leaf_calls > 1000, "{hits} hits: rays miss");
+        }
+    }
+
+    /// [`Bvh::closest_packets`] of 2 and 8 packets as one: every ray gets the single-ray
+    /// nearest hit, with shared origins (the frustum walk, tight and wide spreads, mixed signs,
+    /// partial and empty registers) and separate ones or zero direction components (packet by
+    /// packet); lanes outside `lanes` are never shown a leaf; 4-wide trees ray by ray.
+    #[test]
+    fn wide_packets_find_the_single_ray_hits() {
+        fn check<const K: usize>(bvh: &Bvh, slot: &[Aabb], rng: &mut Rng, it: usize) -> u32 {
+            let eye = rng.vec3() * 3.0;
+            let view = (rng.vec3() * 0.3 - eye).normalize();
+            let spread = [0.001, 0.02, 0.3][it % 3];
+            let rays: [[Ray; PACKET]; K] = std::array::from_fn(|r| {
+                std::array::from_fn(|i| {
+                    let mut d = view + spread * rng.vec3();
+                    if it % 7 == 0 && (i + r) % 3 == 0 {
+                        d.z = 0.0;
+                    }
+                    let o = if it % 5 == 0 && r == K - 1 {
+                        eye + 0.01 * rng.vec3()
+                    } else {
+                        eye
+                    };
+                    Ray::new(o, d.normalize_or(Vec3::X))
+                })
+            });
+            let all = if K == 8 {
+                u64::MAX
+            } else {
+                (1u64 << (8 * K)) - 1
+            };
+            let lanes = match it % 4 {
+                0 => ((rng.below(1 << 32) as u64) << 32 | rng.below(1 << 32) as u64) & all,
+                1 => all & !0xff00,
+                _ => all,
+            };
+            let mut t_max = [[f32::INFINITY; PACKET]; K];
+            let mut best = [[None; PACKET]; K];
+            bvh.closest_packets(&rays, lanes, 0.0, &mut t_max, |m, first, count, t| {
+                assert_eq!(m & !lanes, 0, "a lane outside the packet");
+                for b in 0..8 * K {
+                    let (r, i) = (b / PACKET, b % PACKET);
+                    if m >> b & 1 == 0 {
+                        continue;
+                    }
+                    for s in first..first + count {
+                        if let Some((th, _)) = slot[s as usize].intersect(&rays[r][i], t[r][i]) {
+                            t[r][i] = th;
+                            best[r][i] = Some((s, th));
+                        }
+                    }
+                }
+            });
+            let mut hits = 0;
+            for b in 0..8 * K {
+                let (r, i) = (b / PACKET, b % PACKET);
+                if lanes >> b & 1 == 0 {
+                    assert_eq!((best[r][i], t_max[r][i]), (None, f32::INFINITY));
+                    continue;
+                }
+                let want = single(bvh, slot, &rays[r][i]);
+                assert_eq!(best[r][i].map(|b| b.1), want.map(|b| b.1), "{it} {r} {i}");
+                assert_eq!(t_max[r][i], want.map_or(f32::INFINITY, |b| b.1));
+                hits += want.is_some() as u32;
+            }
+            hits
+        }
+        let mut rng = Rng::new(9);
+        let prims: Vec<Aabb> = (0..4000)
+            .map(|_| {
+                let p = rng.vec3();
+                let q = p + 0.05 * rng.vec3();
+                Aabb::new(p.min(q), p.max(q))
+            })
+            .collect();
+        for wide8 in [true, false] {
+            let opts = BuildOptions {
+                wide8,
+                ..BuildOptions::default()
+            };
+            let bvh = Bvh::build(&prims, &opts);
+            let slot: Vec<Aabb> = bvh.order().iter().map(|&i| prims[i as usize]).collect();
+            let mut hits = 0;
+            for it in 0..300 {
+                hits += check::<2>(&bvh, &slot, &mut rng, it);
+                hits += check::<8>(&bvh, &slot, &mut rng, it);
+            }
+            assert!(hits > 5000, "{hits} hits: rays miss");
         }
     }
 }

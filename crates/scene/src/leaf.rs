@@ -119,6 +119,49 @@ pub(crate) fn closest_packet(
     best
 }
 
+/// [`closest_packet`] for `K` packets traced as one ([`gtubes_bvh::Bvh::closest_packets`]): each
+/// leaf gathered once for all its active rays, each ray tested as the single-ray leaf tests it.
+#[inline]
+pub(crate) fn closest_packets<const K: usize>(
+    s: &Scene,
+    rays: &[[Ray; PACKET]; K],
+    lanes: u64,
+    t_min: f32,
+    t_max: f32,
+) -> [[Option<(u32, f32, Surface)>; PACKET]; K] {
+    let mut best = [[None; PACKET]; K];
+    let mut tm = [[t_max; PACKET]; K];
+    s.bvh
+        .closest_packets(rays, lanes, t_min, &mut tm, |lanes, first, count, t_far| {
+            let (mut pad0, mut pad1) = ([Sphere::default(); 4], [Sphere::default(); 4]);
+            let g0 = gather(s, first, count.min(4), &mut pad0);
+            let g1 = (count > 4).then(|| gather(s, first + 4, count - 4, &mut pad1));
+            let mut m = lanes;
+            while m != 0 {
+                let i = m.trailing_zeros() as usize;
+                m &= m - 1;
+                let (r, l) = (i / PACKET, i % PACKET);
+                let (o, d) = (rays[r][l].origin, rays[r][l].dir);
+                let (a, b, has_b, valid) = &g0;
+                if let Some((lane, h)) =
+                    intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[r][l])
+                {
+                    t_far[r][l] = h.t;
+                    best[r][l] = Some((first + lane as u32, h.t, h.surface));
+                }
+                if let Some((a, b, has_b, valid)) = &g1 {
+                    if let Some((lane, h)) =
+                        intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[r][l])
+                    {
+                        t_far[r][l] = h.t;
+                        best[r][l] = Some((first + 4 + lane as u32, h.t, h.surface));
+                    }
+                }
+            }
+        });
+    best
+}
+
 #[inline]
 pub(crate) fn occluded(s: &Scene, ray: &Ray, t_min: f32, t_max: f32) -> bool {
     let (o, d) = (ray.origin, ray.dir);

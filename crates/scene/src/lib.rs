@@ -368,6 +368,29 @@ impl Scene {
         }
     }
 
+    /// [`Scene::closest_packet`] of `K` packets traced as one (bit `8 r + l` of `lanes` for
+    /// `rays[r][l]`; the other entries of `out` are set to `None`): the same hits, with one
+    /// frustum test per node for all the rays when they share their origin (a block's several
+    /// sub-pixel samples). `K` is 1 to 8.
+    pub fn closest_packets<const K: usize>(
+        &self,
+        rays: &[[Ray; PACKET]; K],
+        lanes: u64,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [[Option<Hit>; PACKET]; K],
+    ) {
+        let best = leaf::closest_packets(self, rays, lanes, t_min, t_max);
+        for ((o, b), ray) in out
+            .iter_mut()
+            .flatten()
+            .zip(best.iter().flatten())
+            .zip(rays.iter().flatten())
+        {
+            *o = b.map(|(slot, t, surface)| self.hit_record(ray, slot, t, surface));
+        }
+    }
+
     /// Work a closest-hit query does: (leaves visited, link tests, hit or not). For benchmarks
     /// and tuning; not a hot path.
     pub fn count_work(&self, ray: &Ray) -> (u32, u32, bool) {

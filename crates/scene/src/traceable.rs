@@ -79,6 +79,26 @@ pub trait Traceable: Sync {
         }
     }
 
+    /// [`Traceable::closest_packet`] of `K` packets (bit `8 r + l` of `lanes` for `rays[r][l]`,
+    /// into `out[r][l]`), for `K` of 1 to 8. The tube scene traces them as one packet (a
+    /// block's sub-pixel samples share their node visits); the default asks packet by packet.
+    #[inline]
+    fn closest_packets<const K: usize>(
+        &self,
+        rays: &[[Ray; PACKET]; K],
+        lanes: u64,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [[Option<Hit>; PACKET]; K],
+    ) where
+        Self: Sized,
+    {
+        for ((o, r), k) in out.iter_mut().zip(rays).zip(0..) {
+            let m = (lanes >> (PACKET * k)) as u32 & 0xff;
+            self.closest_packet(r, m, t_min, t_max, o);
+        }
+    }
+
     /// True when anything lies on the ray with `t_min < t < t_max`.
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool;
 
@@ -288,6 +308,18 @@ impl Traceable for Scene {
         out: &mut [Option<Hit>; PACKET],
     ) {
         Scene::closest_packet(self, rays, lanes, t_min, t_max, out)
+    }
+
+    #[inline]
+    fn closest_packets<const K: usize>(
+        &self,
+        rays: &[[Ray; PACKET]; K],
+        lanes: u64,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [[Option<Hit>; PACKET]; K],
+    ) {
+        Scene::closest_packets(self, rays, lanes, t_min, t_max, out)
     }
 
     #[inline]

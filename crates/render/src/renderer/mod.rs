@@ -459,16 +459,7 @@ fn render_filtered<'b, S: Traceable>(
         };
         match settings.renderer {
             RendererKind::Raycast => match setup.layered {
-                None => pass_packets(
-                    cam,
-                    acc,
-                    index..index + group,
-                    cancel,
-                    keep,
-                    |px, lanes, i, out| {
-                        raycast::sample_packet(scene, cam, &setup, px, lanes, i, out)
-                    },
-                ),
+                None => pass_raycast(scene, cam, &setup, acc, index..index + group, cancel, keep),
                 Some(mode) => pass(cam, acc, index, cancel, keep, |x, y| {
                     raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
                 }),
@@ -623,6 +614,105 @@ fn pass_packets<F>(
                                 continue;
                             }
                             acc[((y - y0) * w + x) as usize].add(s, index);
+                        }
+                    }
+                }
+            }
+        }
+    });
+}
+
+/// The opaque ray caster's pass over `samples` (at most [`SAMPLES_PER_PASS`]): each block's
+/// packets of 4 × 2 pixels are traced with all the pass's samples as one packet of up to 64 rays
+/// ([`pass_wide`]), so the sub-pixel samples of the same pixels share their node visits; a pass
+/// of one sample traces 4 × 4 pixels at once.
+fn pass_raycast<S: Traceable>(
+    scene: &S,
+    cam: &Camera,
+    setup: &Setup,
+    acc: &mut [Accum],
+    samples: std::ops::Range<u32>,
+    cancel: &AtomicBool,
+    keep: &(dyn Fn(u32) -> bool + Sync),
+) {
+    macro_rules! wide {
+        ($k:literal, $pairs:literal) => {
+            pass_wide::<$k, _>(
+                cam,
+                acc,
+                samples,
+                $pairs,
+                cancel,
+                keep,
+                |px, lanes, i, out| raycast::sample_packets(scene, cam, setup, px, lanes, i, out),
+            )
+        };
+    }
+    match samples.len() {
+        0 => {}
+        1 => wide!(2, 2),
+        2 => wide!(2, 1),
+        3 | 4 => wide!(4, 1),
+        _ => wide!(8, 1),
+    }
+}
+
+/// [`pass_packets`] with `K` packets traced as one: packet `r` of a group holds the 4 × 2
+/// pixels of row pair `r % pairs` (`pairs` row pairs, 1 or 2, from the group's first row) at
+/// sample `s + r / pairs`, the group's samples `s..` stepping through `samples` (registers
+/// past its end have no lanes). `packet(pixels, lanes, index, out)` fills `out[r][i]` for the
+/// bits `8 r + i` of `lanes` (pixels past the image edge are left out). Each pixel's samples
+/// are added in increasing order, so the sums are those of one pass per sample.
+fn pass_wide<const K: usize, F>(
+    cam: &Camera,
+    acc: &mut [Accum],
+    samples: std::ops::Range<u32>,
+    pairs: u32,
+    cancel: &AtomicBool,
+    keep: &(dyn Fn(u32) -> bool + Sync),
+    packet: F,
+) where
+    F: Fn(&[[(u32, u32); PACKET]; K], u64, &[u32; K], &mut [[PixelSample; PACKET]; K]) + Sync,
+{
+    const PW: u32 = 4;
+    const PH: u32 = PACKET as u32 / PW;
+    debug_assert!(pairs >= 1 && K as u32 % pairs == 0 && TILE % (PH * pairs) == 0);
+    let per = K as u32 / pairs;
+    let w = cam.width;
+    let band = (w * TILE) as usize;
+    acc.par_chunks_mut(band).enumerate().for_each(|(bi, acc)| {
+        if cancel.load(Ordering::Relaxed) || !keep(bi as u32) {
+            return;
+        }
+        let y0 = bi as u32 * TILE;
+        let rows = (acc.len() / w as usize) as u32;
+        let mut out = [[PixelSample::miss(Vec3::ZERO); PACKET]; K];
+        for x0 in (0..w).step_by(TILE as usize) {
+            for dy in (0..rows).step_by((PH * pairs) as usize) {
+                for px in (x0..(x0 + TILE).min(w)).step_by(PW as usize) {
+                    for s0 in samples.clone().step_by(per as usize) {
+                        let mut lanes = 0u64;
+                        let index: [u32; K] = std::array::from_fn(|r| s0 + r as u32 / pairs);
+                        let pixels: [[(u32, u32); PACKET]; K] = std::array::from_fn(|r| {
+                            let y = dy + PH * (r as u32 % pairs);
+                            let p: [(u32, u32); PACKET] =
+                                std::array::from_fn(|i| (px + i as u32 % PW, y + i as u32 / PW));
+                            if index[r] < samples.end {
+                                for (i, &(x, y)) in p.iter().enumerate() {
+                                    if x < w && y < rows {
+                                        lanes |= 1 << (PACKET * r + i);
+                                    }
+                                }
+                            }
+                            p.map(|(x, y)| (x, y0 + y))
+                        });
+                        packet(&pixels, lanes, &index, &mut out);
+                        for r in 0..K {
+                            for (i, (&(x, y), s)) in pixels[r].iter().zip(&out[r]).enumerate() {
+                                if lanes >> (PACKET * r + i) & 1 == 1 {
+                                    acc[((y - y0) * w + x) as usize].add(s, index[r]);
+                                }
+                            }
                         }
                     }
                 }

@@ -15,32 +15,46 @@ use crate::sampling::Rng;
 use crate::Camera;
 use gtubes_scene::{SurfaceMode, PACKET};
 
-/// The eye-light samples of the pixels `lanes` of a packet (bit `i` for `pixels[i]`), traced
-/// together ([`Traceable::closest_packet`]): the same rays, hits and shading as one at a time.
+/// The eye-light samples of `K` packets of pixels traced as one ([`Traceable::closest_packets`]): register
+/// `r` holds the pixels `pixels[r]` (lanes: byte `r` of `lanes`) at sample `index[r]`, so a
+/// block's several sub-pixel samples (or a 4 × 4 block of centre rays) share their node visits.
+/// The same rays, hits and shading as one packet at a time.
 #[inline]
-pub(super) fn sample_packet<S: Traceable>(
+pub(super) fn sample_packets<S: Traceable, const K: usize>(
     scene: &S,
     cam: &Camera,
     s: &Setup,
-    pixels: &[(u32, u32); PACKET],
-    lanes: u32,
-    index: u32,
-    out: &mut [PixelSample; PACKET],
+    pixels: &[[(u32, u32); PACKET]; K],
+    lanes: u64,
+    index: &[u32; K],
+    out: &mut [[PixelSample; PACKET]; K],
 ) {
-    let px = packet_pixels(pixels, lanes);
-    let rays: [gtubes_math::Ray; PACKET] = if index == 0 {
-        cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
-    } else {
-        jittered_packet(
-            cam,
-            &px,
-            &mut px.map(|(x, y)| Rng::for_pixel(x, y, index, s.seed)),
-        )
-    };
-    let mut hits = [None; PACKET];
-    scene.closest_packet(&rays, lanes, 0.0, f32::INFINITY, &mut hits);
-    for ((o, h), r) in out.iter_mut().zip(hits).zip(&rays) {
-        *o = shade(h, r, s);
+    let rays: [[gtubes_math::Ray; PACKET]; K] = std::array::from_fn(|r| {
+        let m = (lanes >> (PACKET * r)) as u32 & 0xff;
+        if m == 0 {
+            // Never traced: a register with no lanes.
+            return [gtubes_math::Ray::new(Vec3::ZERO, Vec3::Z); PACKET];
+        }
+        let px = packet_pixels(&pixels[r], m);
+        if index[r] == 0 {
+            cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
+        } else {
+            jittered_packet(
+                cam,
+                &px,
+                &mut px.map(|(x, y)| Rng::for_pixel(x, y, index[r], s.seed)),
+            )
+        }
+    });
+    let mut hits = [[None; PACKET]; K];
+    scene.closest_packets(&rays, lanes, 0.0, f32::INFINITY, &mut hits);
+    for ((o, h), r) in out
+        .iter_mut()
+        .flatten()
+        .zip(hits.iter().flatten())
+        .zip(rays.iter().flatten())
+    {
+        *o = shade(*h, r, s);
     }
 }
 
