@@ -1,7 +1,7 @@
 #!/bin/bash
 # alternate before/after: render --spp 1 and --spp 17, CPU s (user+sys) from /usr/bin/time
-# usage: aa16_aa.sh ROUNDS AFTER_BIN  -> lines: round prog scene view spp cpu wall
-R=${1:-3}; A=${2:-/work/wt/aa16/target/release/gtubes}
+# usage: benchsuite/aa_spp.sh ROUNDS AFTER_BIN (the before binary: /tmp/aa16_before)  -> lines: round prog scene view spp cpu wall
+R=${1:-3}; A=${2:-target/release/gtubes}
 declare -A V
 V[neuron,fitted]=""; V[neuron,near]="--camera-pos 0,0.3,6 --camera-target 0,0.3,0 --fovy 40"
 V[stream-var,fitted]=""; V[stream-var,near]="--camera-pos 0,0,1.6 --camera-target 0,0,0 --fovy 40"

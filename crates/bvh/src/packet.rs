@@ -43,8 +43,8 @@
 //! entry and the lanes (no per-lane distances: the pop cull compares each lane's `t_max` with
 //! the frustum entry, a lower bound of its own), and a leaf child's exact per-ray test is made
 //! when it is popped, register by register, with the lanes' `t_max` of that moment. Measured
-//! (docs/benchmarks.md): a sample of a 17-sample frame went from about 1.07× to about 0.75×
-//! the CPU time of a one-sample frame; 4 × 4 centre rays (two registers) against 4 × 2 ones
+//! (docs/benchmarks.md): a sample of a 17-sample frame on the neuron went from 0.20 to 0.15
+//! CPU s, 0.78–0.90× a one-sample frame (1.07–1.24× before); 4 × 4 centre rays (two registers) against 4 × 2 ones
 //! through this walk: the same on the neuron, about 9% faster on stream-var; 4 × 4 pixels at 4
 //! samples instead of 4 × 2 at 8: slower on the neuron's fitted view.
 //!
