@@ -920,10 +920,10 @@ mod tests {
             let rays: [[Ray; PACKET]; K] = std::array::from_fn(|r| {
                 std::array::from_fn(|i| {
                     let mut d = view + spread * rng.vec3();
-                    if it % 7 == 0 && (i + r) % 3 == 0 {
+                    if it.is_multiple_of(7) && (i + r).is_multiple_of(3) {
                         d.z = 0.0;
                     }
-                    let o = if it % 5 == 0 && r == K - 1 {
+                    let o = if it.is_multiple_of(5) && r == K - 1 {
                         eye + 0.01 * rng.vec3()
                     } else {
                         eye

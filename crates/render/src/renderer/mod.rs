@@ -676,7 +676,9 @@ fn pass_wide<const K: usize, F>(
 {
     const PW: u32 = 4;
     const PH: u32 = PACKET as u32 / PW;
-    debug_assert!(pairs >= 1 && K as u32 % pairs == 0 && TILE % (PH * pairs) == 0);
+    debug_assert!(
+        pairs >= 1 && (K as u32).is_multiple_of(pairs) && TILE.is_multiple_of(PH * pairs)
+    );
     let per = K as u32 / pairs;
     let w = cam.width;
     let band = (w * TILE) as usize;
