@@ -811,6 +811,28 @@ mod tests {
     use gtubes_math::{Aabb, Ray, Vec3};
     use gtubes_testkit::Rng;
 
+    /// 4000 random short segments' boxes in `[-1, 1]^3`.
+    fn segments(rng: &mut Rng) -> Vec<Aabb> {
+        (0..4000)
+            .map(|_| {
+                let p = rng.vec3();
+                let q = p + 0.05 * rng.vec3();
+                Aabb::new(p.min(q), p.max(q))
+            })
+            .collect()
+    }
+
+    /// The tree over `prims` (8- or 4-wide) and the boxes in its slot order.
+    fn tree(prims: &[Aabb], wide8: bool) -> (Bvh, Vec<Aabb>) {
+        let opts = BuildOptions {
+            wide8,
+            ..BuildOptions::default()
+        };
+        let bvh = Bvh::build(prims, &opts);
+        let slot = bvh.order().iter().map(|&i| prims[i as usize]).collect();
+        (bvh, slot)
+    }
+
     /// Nearest (slot, t) of a ray over the slot-ordered boxes, through the single-ray loop.
     fn single(bvh: &Bvh, slot: &[Aabb], ray: &Ray) -> Option<(u32, f32)> {
         let mut best = None;
@@ -832,20 +854,9 @@ mod tests {
     #[test]
     fn packets_find_the_single_ray_hits() {
         let mut rng = Rng::new(5);
-        let prims: Vec<Aabb> = (0..4000)
-            .map(|_| {
-                let p = rng.vec3();
-                let q = p + 0.05 * rng.vec3();
-                Aabb::new(p.min(q), p.max(q))
-            })
-            .collect();
+        let prims = segments(&mut rng);
         for wide8 in [true, false] {
-            let opts = BuildOptions {
-                wide8,
-                ..BuildOptions::default()
-            };
-            let bvh = Bvh::build(&prims, &opts);
-            let slot: Vec<Aabb> = bvh.order().iter().map(|&i| prims[i as usize]).collect();
+            let (bvh, slot) = tree(&prims, wide8);
             let (mut hits, mut leaf_calls) = (0, 0);
             for it in 0..600 {
                 let eye = rng.vec3() * 3.0;
@@ -973,20 +984,9 @@ mod tests {
             hits
         }
         let mut rng = Rng::new(9);
-        let prims: Vec<Aabb> = (0..4000)
-            .map(|_| {
-                let p = rng.vec3();
-                let q = p + 0.05 * rng.vec3();
-                Aabb::new(p.min(q), p.max(q))
-            })
-            .collect();
+        let prims = segments(&mut rng);
         for wide8 in [true, false] {
-            let opts = BuildOptions {
-                wide8,
-                ..BuildOptions::default()
-            };
-            let bvh = Bvh::build(&prims, &opts);
-            let slot: Vec<Aabb> = bvh.order().iter().map(|&i| prims[i as usize]).collect();
+            let (bvh, slot) = tree(&prims, wide8);
             let mut hits = 0;
             for it in 0..300 {
                 hits += check::<2>(&bvh, &slot, &mut rng, it);

@@ -98,25 +98,38 @@ pub(crate) fn closest_packet(
             while m != 0 {
                 let i = m.trailing_zeros() as usize;
                 m &= m - 1;
-                let (o, d) = (rays[i].origin, rays[i].dir);
-                let (a, b, has_b, valid) = &g0;
-                if let Some((lane, h)) =
-                    intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[i])
-                {
-                    t_far[i] = h.t;
-                    best[i] = Some((first + lane as u32, h.t, h.surface));
-                }
-                if let Some((a, b, has_b, valid)) = &g1 {
-                    if let Some((lane, h)) =
-                        intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[i])
-                    {
-                        t_far[i] = h.t;
-                        best[i] = Some((first + 4 + lane as u32, h.t, h.surface));
-                    }
-                }
+                let groups = (&g0, g1.as_ref());
+                ray_leaf(&rays[i], groups, first, t_min, &mut t_far[i], &mut best[i]);
             }
         });
     best
+}
+
+/// A leaf's one or two gathered groups of four links (from [`gather`]).
+type Group<'a> = (&'a [Sphere; 4], [Sphere; 4], u32, u32);
+
+/// One ray of a packet against a leaf's groups `(g0, g1)` starting at slot `first`: the nearest
+/// hit below `*t_far` lowers it and is recorded in `best`, as the single-ray leaf does.
+#[inline(always)]
+fn ray_leaf(
+    ray: &Ray,
+    (g0, g1): (&Group, Option<&Group>),
+    first: u32,
+    t_min: f32,
+    t_far: &mut f32,
+    best: &mut Option<(u32, f32, Surface)>,
+) {
+    let (o, d) = (ray.origin, ray.dir);
+    let mut test = |(a, b, has_b, valid): &Group, base: u32| {
+        if let Some((lane, h)) = intersect_links4(o, d, a, b, *has_b, *valid, t_min, *t_far) {
+            *t_far = h.t;
+            *best = Some((base + lane as u32, h.t, h.surface));
+        }
+    };
+    test(g0, first);
+    if let Some(g1) = g1 {
+        test(g1, first + 4);
+    }
 }
 
 /// [`closest_packet`] for `K` packets traced as one ([`gtubes_bvh::Bvh::closest_packets`]): each
@@ -141,22 +154,15 @@ pub(crate) fn closest_packets<const K: usize>(
                 let i = m.trailing_zeros() as usize;
                 m &= m - 1;
                 let (r, l) = (i / PACKET, i % PACKET);
-                let (o, d) = (rays[r][l].origin, rays[r][l].dir);
-                let (a, b, has_b, valid) = &g0;
-                if let Some((lane, h)) =
-                    intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[r][l])
-                {
-                    t_far[r][l] = h.t;
-                    best[r][l] = Some((first + lane as u32, h.t, h.surface));
-                }
-                if let Some((a, b, has_b, valid)) = &g1 {
-                    if let Some((lane, h)) =
-                        intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[r][l])
-                    {
-                        t_far[r][l] = h.t;
-                        best[r][l] = Some((first + 4 + lane as u32, h.t, h.surface));
-                    }
-                }
+                let groups = (&g0, g1.as_ref());
+                ray_leaf(
+                    &rays[r][l],
+                    groups,
+                    first,
+                    t_min,
+                    &mut t_far[r][l],
+                    &mut best[r][l],
+                );
             }
         });
     best
