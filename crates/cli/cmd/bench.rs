@@ -215,8 +215,9 @@ fn time_scene<S: gtubes_render::Traceable>(
 ) -> Result<(usize, f64, f64)> {
     settings.check(scene)?;
     // Frames reuse one set of buffers, as an interactive loop would: fresh 80 MB buffers
-    // per frame would time the kernel's page faults, not the renderer.
-    let mut buffers = gtubes_render::Buffers::default();
+    // per frame would time the kernel's page faults, not the renderer. The colour and the
+    // depth (the hits) are filled, what the peers' harnesses write.
+    let mut buffers = gtubes_render::Buffers::with_aovs(gtubes_render::Aovs::DEPTH);
     let hits = gtubes_render::render_into(scene, cam, settings, &mut buffers, |_, _| {}).hits();
     let (frame_s, cpu_s) = time_frames(a.frames, || {
         let f = gtubes_render::render_into(scene, cam, settings, &mut buffers, |_, _| {});
@@ -247,7 +248,7 @@ fn bench_variant(
         ..req.settings(&cam)?
     };
     scene.check(&settings)?;
-    let mut buffers = gtubes_render::Buffers::default();
+    let mut buffers = gtubes_render::Buffers::with_aovs(gtubes_render::Aovs::DEPTH);
     let hits = scene.render_into(&cam, &settings, &mut buffers).hits();
     let (frame_s, cpu_s) = time_frames(a.frames, || {
         std::hint::black_box(scene.render_into(&cam, &settings, &mut buffers));

@@ -38,7 +38,7 @@ pub fn run(a: &BenchArgs, req: &Request, input: &Loaded, threads: usize) -> Resu
             ..req.settings(&cam)?
         };
         settings.check(&scene)?;
-        let mut buffers = gtubes_render::Buffers::default();
+        let mut buffers = gtubes_render::Buffers::with_aovs(gtubes_render::Aovs::DEPTH);
         let hits =
             gtubes_render::render_into(&scene, &cam, &settings, &mut buffers, |_, _| {}).hits();
         let (mut wall, mut cpu) = (Vec::new(), Vec::new());

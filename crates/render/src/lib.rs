@@ -30,7 +30,8 @@ pub use light::{Light, Sky};
 pub use material::Material;
 pub use renderer::{
     default_lights, render, render_bands, render_cancellable, render_into, render_progressive,
-    surface_counts, Buffers, MaterialError, RenderSettings, RendererKind, SetupError, Transparency,
+    surface_counts, Aovs, Buffers, MaterialError, RenderSettings, RendererKind, SetupError,
+    Transparency,
 };
 
 /// Runs the README's usage example as a doctest, so it cannot rot.

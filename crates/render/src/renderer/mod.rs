@@ -354,11 +354,58 @@ pub fn surface_counts<S: Traceable>(scene: &S, cam: &Camera, mode: SurfaceMode) 
 /// Reusable frame and accumulation memory. A 1024² frame holds 80 MB of buffers; allocating
 /// them afresh every frame costs more in page faults than tracing an empty scene, so loops that
 /// render many frames (bench, viewer) keep one `Buffers` and call [`render_into`].
+///
+/// A render of one sample per pixel writes its samples straight into the frame (no
+/// accumulation buffer, no final pass over it); a render of several adds them up in the
+/// accumulation buffer and divides once at the end.
 #[derive(Default)]
 pub struct Buffers {
     acc: Vec<Accum>,
     frame: Frame,
-    colour_only: bool,
+    aovs: Aovs,
+}
+
+/// Which of a [`Frame`]'s buffers a render fills besides the colour (`rgb` and `samples` are
+/// always filled); the others are left empty. A front end asks for what it writes out: every
+/// buffer stored is a stream of stores per pixel.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Aovs {
+    /// [`Frame::depth`].
+    pub depth: bool,
+    /// [`Frame::normal`].
+    pub normal: bool,
+    /// [`Frame::albedo`].
+    pub albedo: bool,
+    /// [`Frame::alpha`].
+    pub alpha: bool,
+}
+
+impl Aovs {
+    /// Every buffer of the frame.
+    pub const ALL: Aovs = Aovs {
+        depth: true,
+        normal: true,
+        albedo: true,
+        alpha: true,
+    };
+    /// The colour alone.
+    pub const NONE: Aovs = Aovs {
+        depth: false,
+        normal: false,
+        albedo: false,
+        alpha: false,
+    };
+    /// The colour and the depth (what the peers' harnesses write).
+    pub const DEPTH: Aovs = Aovs {
+        depth: true,
+        ..Aovs::NONE
+    };
+}
+
+impl Default for Aovs {
+    fn default() -> Self {
+        Aovs::ALL
+    }
 }
 
 impl Buffers {
@@ -370,15 +417,20 @@ impl Buffers {
         (width as u64 * height as u64).saturating_mul(per_pixel)
     }
 
-    /// Buffers whose frames hold the colour only: `rgb` and `samples` are filled, `depth`,
-    /// `normal`, `albedo` and `alpha` are left empty. For a display loop (the viewer) that
-    /// shows the colour and nothing else: writing the AOVs is 4/5 of the stores of the final
-    /// pass over the frame. The colour is the same as a full frame's, bit for bit.
-    pub fn colour_only() -> Buffers {
+    /// Buffers whose frames hold the buffers of `aovs` and the colour; the others are left
+    /// empty. The values filled are those of a full frame, bit for bit.
+    pub fn with_aovs(aovs: Aovs) -> Buffers {
         Buffers {
-            colour_only: true,
+            aovs,
             ..Buffers::default()
         }
+    }
+
+    /// Buffers whose frames hold the colour only: `rgb` and `samples` are filled, `depth`,
+    /// `normal`, `albedo` and `alpha` are left empty. For a display loop (the viewer) that
+    /// shows the colour and nothing else. The colour is the same as a full frame's, bit for bit.
+    pub fn colour_only() -> Buffers {
+        Buffers::with_aovs(Aovs::NONE)
     }
 
     /// The last frame rendered into these buffers.
@@ -456,6 +508,26 @@ fn render_filtered<'b, S: Traceable>(
     let planned = settings.spp.max(1);
     let (w, h) = (cam.width, cam.height);
     let n = w as usize * h as usize;
+    let band = (w * TILE) as usize;
+    let aovs = buffers.aovs;
+    let frame = &mut buffers.frame;
+    frame.shape(w, h, aovs);
+    if planned == 1 {
+        // One sample: straight into the frame, which then needs no pass of its own.
+        frame.samples = 1;
+        run_pass(
+            scene,
+            cam,
+            settings,
+            &setup,
+            frame.bands(band),
+            0..1,
+            cancel,
+            keep,
+        );
+        on_frame(1, 1);
+        return (!cancel.load(Ordering::Relaxed)).then_some(&*frame);
+    }
     // Sample 0 assigns instead of adding, so the buffer needs no clearing between frames.
     buffers.acc.resize(n, Accum::default());
     let acc = &mut buffers.acc;
@@ -469,32 +541,17 @@ fn render_filtered<'b, S: Traceable>(
             (RendererKind::Raycast, None, None) => SAMPLES_PER_PASS.min(planned - done),
             _ => 1,
         };
-        match settings.renderer {
-            RendererKind::Raycast => match setup.layered {
-                None => pass_raycast(scene, cam, &setup, acc, index..index + group, cancel, keep),
-                Some(mode) => pass(cam, acc, index, cancel, keep, |x, y| {
-                    raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
-                }),
-            },
-            RendererKind::Scivis => match setup.layered {
-                None => pass_packets(
-                    cam,
-                    acc,
-                    index..index + group,
-                    cancel,
-                    keep,
-                    |px, lanes, i, out| {
-                        scivis::sample_packet(scene, cam, &setup, px, lanes, i, out)
-                    },
-                ),
-                Some(_) => pass(cam, acc, index, cancel, keep, |x, y| {
-                    scivis::sample(scene, cam, &setup, x, y, index)
-                }),
-            },
-            RendererKind::PathTracer => pass(cam, acc, index, cancel, keep, |x, y| {
-                path::sample(scene, cam, &setup, x, y, index)
-            }),
-        }
+        let bands = acc.par_chunks_mut(band);
+        run_pass(
+            scene,
+            cam,
+            settings,
+            &setup,
+            bands,
+            index..index + group,
+            cancel,
+            keep,
+        );
         if cancel.load(Ordering::Relaxed) {
             return None;
         }
@@ -507,58 +564,177 @@ fn render_filtered<'b, S: Traceable>(
             break;
         }
     }
-    let frame = &mut buffers.frame;
     let k = 1.0 / done as f32;
-    const CHUNK: usize = 4096;
-    if buffers.colour_only {
-        if (frame.width, frame.height) != (w, h) || frame.rgb.len() != 3 * n {
-            *frame = Frame {
-                width: w,
-                height: h,
-                rgb: vec![0.0; 3 * n],
-                ..Frame::default()
-            };
-        }
-        frame.samples = done;
-        frame
-            .rgb
-            .par_chunks_mut(3 * CHUNK)
-            .zip(acc.par_chunks(CHUNK))
-            .for_each(|(rgb, acc)| {
-                for (i, a) in acc.iter().enumerate() {
-                    let c = if done == 1 { a.rgb } else { a.rgb * k };
-                    rgb[3 * i..3 * i + 3].copy_from_slice(&c.to_array());
-                }
-            });
-        return Some(frame);
-    }
-    if (frame.width, frame.height) != (w, h) || frame.depth.len() != n {
-        *frame = Frame::new(w, h);
-    }
     frame.samples = done;
     frame
-        .rgb
-        .par_chunks_mut(3 * CHUNK)
-        .zip(frame.normal.par_chunks_mut(3 * CHUNK))
-        .zip(frame.albedo.par_chunks_mut(3 * CHUNK))
-        .zip(frame.depth.par_chunks_mut(CHUNK))
-        .zip(frame.alpha.par_chunks_mut(CHUNK))
-        .zip(acc.par_chunks(CHUNK))
-        .for_each(|(((((rgb, nrm), alb), depth), alpha), acc)| {
+        .bands(band)
+        .zip(acc.par_chunks(band))
+        .for_each(|(mut out, acc)| {
             for (i, a) in acc.iter().enumerate() {
-                let (c, nn, al, cover) = if done == 1 {
-                    (a.rgb, a.normal, a.albedo, a.alpha)
+                if done == 1 {
+                    out.set(i, a.rgb, a.depth, a.normal, a.albedo, a.alpha);
                 } else {
-                    (a.rgb * k, a.normal * k, a.albedo * k, a.alpha * k)
-                };
-                alpha[i] = cover;
-                rgb[3 * i..3 * i + 3].copy_from_slice(&c.to_array());
-                nrm[3 * i..3 * i + 3].copy_from_slice(&nn.to_array());
-                alb[3 * i..3 * i + 3].copy_from_slice(&al.to_array());
-                depth[i] = a.depth;
+                    out.set(
+                        i,
+                        a.rgb * k,
+                        a.depth,
+                        a.normal * k,
+                        a.albedo * k,
+                        a.alpha * k,
+                    );
+                }
             }
         });
     Some(frame)
+}
+
+/// One pass over the frame's bands at the samples `samples` (several only for the opaque ray
+/// caster), each pixel's samples put into its band's [`Sink`].
+#[allow(clippy::too_many_arguments)]
+fn run_pass<S: Traceable, B: Sink>(
+    scene: &S,
+    cam: &Camera,
+    settings: &RenderSettings,
+    setup: &Setup,
+    bands: impl IndexedParallelIterator<Item = B>,
+    samples: std::ops::Range<u32>,
+    cancel: &AtomicBool,
+    keep: &(dyn Fn(u32) -> bool + Sync),
+) {
+    let index = samples.start;
+    match settings.renderer {
+        RendererKind::Raycast => match setup.layered {
+            None => pass_raycast(scene, cam, setup, bands, samples, cancel, keep),
+            Some(mode) => pass(cam, bands, index, cancel, keep, |x, y| {
+                raycast::sample_layered(scene, cam, setup, x, y, index, mode)
+            }),
+        },
+        RendererKind::Scivis => match setup.layered {
+            None => pass_packets(cam, bands, samples, cancel, keep, |px, lanes, i, out| {
+                scivis::sample_packet(scene, cam, setup, px, lanes, i, out)
+            }),
+            Some(_) => pass(cam, bands, index, cancel, keep, |x, y| {
+                scivis::sample(scene, cam, setup, x, y, index)
+            }),
+        },
+        RendererKind::PathTracer => pass(cam, bands, index, cancel, keep, |x, y| {
+            path::sample(scene, cam, setup, x, y, index)
+        }),
+    }
+}
+
+/// Where a pass puts a band's samples: the accumulation buffer's band, or for a one-sample
+/// render the frame's band itself ([`FrameBand`]).
+trait Sink: Send {
+    /// Pixels in the band.
+    fn pixels(&self) -> usize;
+    /// Puts sample `index` of pixel `i` of the band.
+    fn put(&mut self, i: usize, s: &PixelSample, index: u32);
+}
+
+impl Sink for &mut [Accum] {
+    #[inline]
+    fn pixels(&self) -> usize {
+        self.len()
+    }
+    #[inline]
+    fn put(&mut self, i: usize, s: &PixelSample, index: u32) {
+        self[i].add(s, index);
+    }
+}
+
+/// One band of a frame's buffers; the buffers a render leaves out are empty slices.
+pub(crate) struct FrameBand<'a> {
+    rgb: &'a mut [f32],
+    depth: &'a mut [f32],
+    normal: &'a mut [f32],
+    albedo: &'a mut [f32],
+    alpha: &'a mut [f32],
+}
+
+impl FrameBand<'_> {
+    #[inline]
+    fn set(&mut self, i: usize, rgb: Vec3, depth: f32, normal: Vec3, albedo: Vec3, alpha: f32) {
+        self.rgb[3 * i..3 * i + 3].copy_from_slice(&rgb.to_array());
+        if !self.depth.is_empty() {
+            self.depth[i] = depth;
+        }
+        if !self.normal.is_empty() {
+            self.normal[3 * i..3 * i + 3].copy_from_slice(&normal.to_array());
+        }
+        if !self.albedo.is_empty() {
+            self.albedo[3 * i..3 * i + 3].copy_from_slice(&albedo.to_array());
+        }
+        if !self.alpha.is_empty() {
+            self.alpha[i] = alpha;
+        }
+    }
+}
+
+impl Sink for FrameBand<'_> {
+    #[inline]
+    fn pixels(&self) -> usize {
+        self.rgb.len() / 3
+    }
+    /// The one sample of a one-sample render (the first sample replaces, as
+    /// [`Accum::add`] does).
+    #[inline]
+    fn put(&mut self, i: usize, s: &PixelSample, _index: u32) {
+        self.set(i, s.rgb, s.depth, s.normal, s.albedo, s.alpha);
+    }
+}
+
+impl Frame {
+    /// Gives the frame the size `w` × `h` with the buffers of `aovs` (the colour always), the
+    /// others emptied; keeps the memory when the shape is unchanged.
+    fn shape(&mut self, w: u32, h: u32, aovs: Aovs) {
+        let n = w as usize * h as usize;
+        self.width = w;
+        self.height = h;
+        let fit = |v: &mut Vec<f32>, on: bool, per: usize| {
+            if on {
+                v.resize(per * n, 0.0);
+            } else {
+                *v = Vec::new();
+            }
+        };
+        fit(&mut self.rgb, true, 3);
+        fit(&mut self.depth, aovs.depth, 1);
+        fit(&mut self.normal, aovs.normal, 3);
+        fit(&mut self.albedo, aovs.albedo, 3);
+        fit(&mut self.alpha, aovs.alpha, 1);
+    }
+
+    /// The frame cut into bands of `band` pixels, for a pass over them in parallel.
+    fn bands(&mut self, band: usize) -> rayon::vec::IntoIter<FrameBand<'_>> {
+        fn cut(v: &mut [f32], per: usize, band: usize, bands: usize) -> Vec<&mut [f32]> {
+            if v.is_empty() {
+                (0..bands).map(|_| <&mut [f32]>::default()).collect()
+            } else {
+                v.chunks_mut(per * band).collect()
+            }
+        }
+        let n = self.rgb.len() / 3;
+        let bands = n.div_ceil(band.max(1));
+        let rgb = self.rgb.chunks_mut(3 * band);
+        let depth = cut(&mut self.depth, 1, band, bands);
+        let normal = cut(&mut self.normal, 3, band, bands);
+        let albedo = cut(&mut self.albedo, 3, band, bands);
+        let alpha = cut(&mut self.alpha, 1, band, bands);
+        rgb.zip(depth)
+            .zip(normal)
+            .zip(albedo)
+            .zip(alpha)
+            .map(|((((rgb, depth), normal), albedo), alpha)| FrameBand {
+                rgb,
+                depth,
+                normal,
+                albedo,
+                alpha,
+            })
+            .collect::<Vec<_>>()
+            .into_par_iter()
+    }
 }
 
 /// Per-pixel sums.
@@ -611,9 +787,9 @@ impl Default for Accum {
 /// sample `index`. Every sample of `samples` is traced block by block (a block's samples one
 /// after another while its nodes and links are in cache), each pixel's in increasing order,
 /// so the sums are those of one pass per sample.
-fn pass_packets<F>(
+fn pass_packets<F, B: Sink>(
     cam: &Camera,
-    acc: &mut [Accum],
+    bands: impl IndexedParallelIterator<Item = B>,
     samples: std::ops::Range<u32>,
     cancel: &AtomicBool,
     keep: &(dyn Fn(u32) -> bool + Sync),
@@ -624,13 +800,12 @@ fn pass_packets<F>(
     const PW: u32 = 4;
     const PH: u32 = PACKET as u32 / PW;
     let w = cam.width;
-    let band = (w * TILE) as usize;
-    acc.par_chunks_mut(band).enumerate().for_each(|(bi, acc)| {
+    bands.enumerate().for_each(|(bi, mut acc)| {
         if cancel.load(Ordering::Relaxed) || !keep(bi as u32) {
             return;
         }
         let y0 = bi as u32 * TILE;
-        let rows = (acc.len() / w as usize) as u32;
+        let rows = (acc.pixels() / w as usize) as u32;
         let mut out = [PixelSample::miss(Vec3::ZERO); PACKET];
         for x0 in (0..w).step_by(TILE as usize) {
             for index in samples.clone() {
@@ -647,7 +822,7 @@ fn pass_packets<F>(
                             if lanes >> i & 1 == 0 {
                                 continue;
                             }
-                            acc[((y - y0) * w + x) as usize].add(s, index);
+                            acc.put(((y - y0) * w + x) as usize, s, index);
                         }
                     }
                 }
@@ -660,20 +835,20 @@ fn pass_packets<F>(
 /// packets of 4 × 2 pixels are traced with all the pass's samples as one packet of up to 64 rays
 /// ([`pass_wide`]), so the sub-pixel samples of the same pixels share their node visits; a pass
 /// of one sample traces 4 × 4 pixels at once.
-fn pass_raycast<S: Traceable>(
+fn pass_raycast<S: Traceable, B: Sink>(
     scene: &S,
     cam: &Camera,
     setup: &Setup,
-    acc: &mut [Accum],
+    bands: impl IndexedParallelIterator<Item = B>,
     samples: std::ops::Range<u32>,
     cancel: &AtomicBool,
     keep: &(dyn Fn(u32) -> bool + Sync),
 ) {
     macro_rules! wide {
         ($k:literal, $pairs:literal) => {
-            pass_wide::<$k, _>(
+            pass_wide::<$k, _, _>(
                 cam,
-                acc,
+                bands,
                 samples,
                 $pairs,
                 cancel,
@@ -697,9 +872,9 @@ fn pass_raycast<S: Traceable>(
 /// past its end have no lanes). `packet(pixels, lanes, index, out)` fills `out[r][i]` for the
 /// bits `8 r + i` of `lanes` (pixels past the image edge are left out). Each pixel's samples
 /// are added in increasing order, so the sums are those of one pass per sample.
-fn pass_wide<const K: usize, F>(
+fn pass_wide<const K: usize, F, B: Sink>(
     cam: &Camera,
-    acc: &mut [Accum],
+    bands: impl IndexedParallelIterator<Item = B>,
     samples: std::ops::Range<u32>,
     pairs: u32,
     cancel: &AtomicBool,
@@ -715,13 +890,12 @@ fn pass_wide<const K: usize, F>(
     );
     let per = K as u32 / pairs;
     let w = cam.width;
-    let band = (w * TILE) as usize;
-    acc.par_chunks_mut(band).enumerate().for_each(|(bi, acc)| {
+    bands.enumerate().for_each(|(bi, mut acc)| {
         if cancel.load(Ordering::Relaxed) || !keep(bi as u32) {
             return;
         }
         let y0 = bi as u32 * TILE;
-        let rows = (acc.len() / w as usize) as u32;
+        let rows = (acc.pixels() / w as usize) as u32;
         let mut out = [[PixelSample::miss(Vec3::ZERO); PACKET]; K];
         for x0 in (0..w).step_by(TILE as usize) {
             for dy in (0..rows).step_by((PH * pairs) as usize) {
@@ -746,7 +920,7 @@ fn pass_wide<const K: usize, F>(
                         for r in 0..K {
                             for (i, (&(x, y), s)) in pixels[r].iter().zip(&out[r]).enumerate() {
                                 if lanes >> (PACKET * r + i) & 1 == 1 {
-                                    acc[((y - y0) * w + x) as usize].add(s, index[r]);
+                                    acc.put(((y - y0) * w + x) as usize, s, index[r]);
                                 }
                             }
                         }
@@ -759,9 +933,9 @@ fn pass_wide<const K: usize, F>(
 
 /// Adds one sample per pixel, `pixel(x, y)`, over the frame in parallel bands of blocks.
 /// Bands left when `cancel` is set are skipped.
-fn pass<F>(
+fn pass<F, B: Sink>(
     cam: &Camera,
-    acc: &mut [Accum],
+    bands: impl IndexedParallelIterator<Item = B>,
     index: u32,
     cancel: &AtomicBool,
     keep: &(dyn Fn(u32) -> bool + Sync),
@@ -770,18 +944,17 @@ fn pass<F>(
     F: Fn(u32, u32) -> PixelSample + Sync,
 {
     let w = cam.width;
-    let band = (w * TILE) as usize;
-    acc.par_chunks_mut(band).enumerate().for_each(|(bi, acc)| {
+    bands.enumerate().for_each(|(bi, mut acc)| {
         if cancel.load(Ordering::Relaxed) || !keep(bi as u32) {
             return;
         }
         let y0 = bi as u32 * TILE;
-        let rows = (acc.len() / w as usize) as u32;
+        let rows = (acc.pixels() / w as usize) as u32;
         for x0 in (0..w).step_by(TILE as usize) {
             for dy in 0..rows {
                 for x in x0..(x0 + TILE).min(w) {
                     let s = pixel(x, y0 + dy);
-                    acc[(dy * w + x) as usize].add(&s, index);
+                    acc.put((dy * w + x) as usize, &s, index);
                 }
             }
         }
