@@ -397,28 +397,54 @@ impl Camera {
 
     /// [`Camera::ray_at`] of the film positions `(px[i], py[i])` at once: the same rays bit
     /// for bit (the same `f64` operations lane by lane, which IEEE arithmetic rounds alike at
-    /// any vector width), written over arrays so that the compiler runs the square roots and
-    /// divisions of several rays per instruction.
+    /// any vector width), written as loops over arrays so that the square roots and divisions
+    /// of several rays run per instruction: two with the SSE2 baseline, four where the CPU has
+    /// AVX (detected at run time; no fused multiply-add, so the bits stay those of
+    /// [`Camera::ray_at`]).
     #[inline]
     pub fn rays_at<const N: usize>(&self, px: &[f64; N], py: &[f64; N]) -> [Ray; N] {
+        #[cfg(target_arch = "x86_64")]
+        if is_x86_feature_detected!("avx") {
+            // SAFETY: the CPU has AVX (checked just above).
+            return unsafe { self.rays_at_avx(px, py) };
+        }
+        self.rays_at_lanes(px, py)
+    }
+
+    /// [`Camera::rays_at_lanes`] compiled for AVX.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn rays_at_avx<const N: usize>(&self, px: &[f64; N], py: &[f64; N]) -> [Ray; N] {
+        self.rays_at_lanes(px, py)
+    }
+
+    /// The body of [`Camera::rays_at`], lane by lane in the order of [`Camera::ray_at`].
+    #[inline(always)]
+    pub(crate) fn rays_at_lanes<const N: usize>(&self, px: &[f64; N], py: &[f64; N]) -> [Ray; N] {
         let (sx, sy) = (2.0 / self.width as f64, 2.0 / self.height as f64);
         let aspect = self.width as f64 / self.height as f64;
-        let ku: [f64; N] = std::array::from_fn(|i| (px[i] * sx - 1.0) * self.tan_half * aspect);
-        let kv: [f64; N] = std::array::from_fn(|i| (1.0 - py[i] * sy) * self.tan_half);
-        let d: [[f64; N]; 3] = std::array::from_fn(|k| {
-            std::array::from_fn(|i| self.f[k] + ku[i] * self.r[k] + kv[i] * self.up[k])
-        });
-        let il: [f64; N] = std::array::from_fn(|i| {
-            1.0 / (d[0][i] * d[0][i] + d[1][i] * d[1][i] + d[2][i] * d[2][i]).sqrt()
-        });
+        let mut d = [[0.0f64; N]; 3];
+        for i in 0..N {
+            let ku = (px[i] * sx - 1.0) * self.tan_half * aspect;
+            let kv = (1.0 - py[i] * sy) * self.tan_half;
+            for k in 0..3 {
+                d[k][i] = self.f[k] + ku * self.r[k] + kv * self.up[k];
+            }
+        }
+        let mut il = [0.0f64; N];
+        for i in 0..N {
+            il[i] = 1.0 / (d[0][i] * d[0][i] + d[1][i] * d[1][i] + d[2][i] * d[2][i]).sqrt();
+        }
+        let mut dir = [[0.0f32; N]; 3];
+        for k in 0..3 {
+            for i in 0..N {
+                dir[k][i] = (d[k][i] * il[i]) as f32;
+            }
+        }
         let origin = Vec3::new(self.eye[0] as f32, self.eye[1] as f32, self.eye[2] as f32);
         std::array::from_fn(|i| Ray {
             origin,
-            dir: Vec3::new(
-                (d[0][i] * il[i]) as f32,
-                (d[1][i] * il[i]) as f32,
-                (d[2][i] * il[i]) as f32,
-            ),
+            dir: Vec3::new(dir[0][i], dir[1][i], dir[2][i]),
         })
     }
 
@@ -510,8 +536,9 @@ mod tests {
                 u * 97.0
             });
             let py: [f64; 8] = std::array::from_fn(|i| (px[i] * 1.618).fract() * 61.0);
-            for (i, r) in c.rays_at(&px, &py).iter().enumerate() {
-                let one = c.ray_at(px[i], py[i]);
+            let plain = c.rays_at_lanes(&px, &py);
+            for (i, r) in c.rays_at(&px, &py).iter().chain(&plain).enumerate() {
+                let one = c.ray_at(px[i % 8], py[i % 8]);
                 assert_eq!(
                     r.origin.to_array().map(f32::to_bits),
                     one.origin.to_array().map(f32::to_bits)
