@@ -25,6 +25,9 @@ release build of gtubes (`cargo build --release`).
 Timing: Mitsuba's is `time.process_time()` around `mi.render` (all its threads; the scene
 build is not counted); gtubes' is getrusage of the child process, the whole `gtubes render`
 (load, BVH build and writing the outputs included, so the ratio is conservative for gtubes).
+Each round also runs gtubes once more at 1 spp (same flags), so that the render alone can be
+compared too: gtubes' render-only CPU s per sample is (CPU s at SPP − CPU s at 1) / (SPP − 1),
+the process's fixed costs (load, build, outputs, which the Mitsuba figure leaves out) cancelled.
 The mean radiance is taken over the interior tube pixels (the centre rays of the pixel and of its
 4 neighbours hit a tube in gtubes' depth AOV, so the whole pixel is tube) and over the image; gtubes renders with a different seed each round, so the spread of its
 means over the rounds is the noise against which the two programs' difference is judged.
@@ -112,11 +115,11 @@ def run_mitsuba(mi, scene, seed):
     return time.perf_counter() - t0, time.process_time() - c0, img
 
 
-def run_gtubes(exe, path, eye, target, up, seed, a, tag):
+def run_gtubes(exe, path, eye, target, up, seed, a, tag, spp=None):
     hdr, depth = os.path.join(OUT, f"{tag}.npy"), os.path.join(OUT, f"{tag}.depth.npy")
     cmd = [exe, "render", path, "-o", os.path.join(OUT, f"{tag}.png"), "--renderer",
            "pathtracer", "--material", "diffuse", "--color", "0.5,0.5,0.5", "--light",
-           "sky:uniform:1", "--max-depth", "1000", "--spp", str(a.spp), "--size",
+           "sky:uniform:1", "--max-depth", "1000", "--spp", str(spp or a.spp), "--size",
            f"{a.size}x{a.size}", "--threads", str(a.threads), "--seed", str(seed),
            "--camera-pos", ",".join(map(repr, map(float, eye))),
            "--camera-target", ",".join(map(repr, map(float, target))),
@@ -187,15 +190,23 @@ def main():
             for prog in order:
                 if prog == "gtubes":
                     res[prog] = run_gtubes(a.gtubes, path, eye, target, up, r + 1, a, "gtubes")
+                    res["gtubes1"] = run_gtubes(a.gtubes, path, eye, target, up, r + 1, a,
+                                                "gtubes1", spp=1)
                 else:
                     res[prog] = run_mitsuba(mi, scene, r + 1)
             gw, gc, gimg, mask = res["gtubes"]
             mw, mc, mimg = res["mitsuba"]
+            g1w, g1c = res["gtubes1"][:2]
+            # Render only: the fixed costs of the process cancel (a.spp > 1).
+            grc = (gc - g1c) / max(a.spp - 1, 1)
+            grw = (gw - g1w) / max(a.spp - 1, 1)
             row = {"scene": name, "round": r, "size": a.size, "spp": a.spp,
                    "threads": a.threads, "gtubes_wall_s": gw, "gtubes_cpu_s": gc,
                    "mitsuba_wall_s": mw, "mitsuba_cpu_s": mc,
                    "gtubes_cpu_s_per_spp": gc / a.spp, "mitsuba_cpu_s_per_spp": mc / a.spp,
-                   "speedup_cpu": mc / gc, "tube_pixels": int(mask.sum()),
+                   "speedup_cpu": mc / gc, "gtubes_1spp_wall_s": g1w, "gtubes_1spp_cpu_s": g1c,
+                   "gtubes_render_cpu_s_per_spp": grc, "gtubes_render_wall_s_per_spp": grw,
+                   "speedup_cpu_render": mc / a.spp / grc, "tube_pixels": int(mask.sum()),
                    "gtubes_mean_tubes": float(gimg[mask].mean()),
                    "mitsuba_mean_tubes": float(mimg[mask].mean()),
                    "gtubes_mean_all": float(gimg.mean()),
@@ -204,7 +215,9 @@ def main():
             log.write(json.dumps(row) + "\n")
             log.flush()
             print(f"{name} round {r}: gtubes {gc:.2f} CPU s ({gw:.2f} wall), Mitsuba {mc:.2f} "
-                  f"CPU s ({mw:.2f} wall), {mc / gc:.2f}x; mean over tubes "
+                  f"CPU s ({mw:.2f} wall), {mc / gc:.2f}x; render only {grc:.5f} vs "
+                  f"{mc / a.spp:.5f} CPU s per sample, {row['speedup_cpu_render']:.2f}x; "
+                  f"mean over tubes "
                   f"{row['gtubes_mean_tubes']:.4f} vs {row['mitsuba_mean_tubes']:.4f}")
         diff = np.abs(gimg - mimg).mean(-1, keepdims=True).repeat(3, -1)
         pic = np.concatenate([srgb8(gimg), srgb8(mimg), srgb8(4 * diff)], axis=1)
@@ -213,7 +226,10 @@ def main():
         m = [x["mitsuba_mean_tubes"] for x in rounds]
         spread = (max(g) - min(g)) if len(g) > 1 else float("nan")
         print(f"{name}: median speedup (Mitsuba CPU s / gtubes CPU s) "
-              f"{statistics.median(x['speedup_cpu'] for x in rounds):.2f}x; CPU s per sample "
+              f"{statistics.median(x['speedup_cpu'] for x in rounds):.2f}x whole process, "
+              f"{statistics.median(x['speedup_cpu_render'] for x in rounds):.2f}x render only "
+              f"(gtubes {statistics.median(x['gtubes_render_cpu_s_per_spp'] for x in rounds):.5f}"
+              f" CPU s per sample); CPU s per sample "
               f"gtubes {statistics.median(x['gtubes_cpu_s_per_spp'] for x in rounds):.4f}, "
               f"Mitsuba {statistics.median(x['mitsuba_cpu_s_per_spp'] for x in rounds):.4f}; "
               f"mean radiance over {rounds[0]['tube_pixels']} interior tube pixels gtubes "

@@ -39,8 +39,8 @@ pub use transparency::Transparency;
 /// Side of a square block of pixels traced together.
 pub const TILE: u32 = 8;
 
-/// Samples per pixel the opaque ray caster traces in one pass over the frame, block by block
-/// (anti-aliasing, `spp > 1`): a block's nodes and links are fetched once for all of them.
+/// Samples per pixel the opaque ray caster and path tracer trace in one pass over the frame,
+/// block by block (`spp > 1`): a block's nodes and links are fetched once for all of them.
 const SAMPLES_PER_PASS: u32 = 8;
 
 /// Which renderer to run. An enum, not a trait object: it is matched once per frame.
@@ -465,13 +465,24 @@ fn render_filtered<'b, S: Traceable>(
         let index = done;
         // The ray caster's samples go [`SAMPLES_PER_PASS`] to a pass (a block's samples while
         // it is in cache); one per pass under a time limit, which is checked between passes.
-        let group = match (settings.renderer, setup.layered, settings.time_limit) {
-            (RendererKind::Raycast, None, None) => SAMPLES_PER_PASS.min(planned - done),
-            _ => 1,
+        // So do the path tracer's on opaque scenes without a medium, whose primary rays go
+        // through the same packets.
+        let packets = setup.layered.is_none()
+            && (settings.renderer == RendererKind::Raycast
+                || settings.renderer == RendererKind::PathTracer && !scene.has_medium());
+        let group = if packets && settings.time_limit.is_none() {
+            SAMPLES_PER_PASS.min(planned - done)
+        } else {
+            1
+        };
+        let at = || Packed {
+            scene,
+            cam,
+            setup: &setup,
         };
         match settings.renderer {
             RendererKind::Raycast => match setup.layered {
-                None => pass_raycast(scene, cam, &setup, acc, index..index + group, cancel, keep),
+                None => pass_grouped::<Raycast, _>(cam, acc, index..index + group, cancel, keep, at()),
                 Some(mode) => pass(cam, acc, index, cancel, keep, |x, y| {
                     raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
                 }),
@@ -491,6 +502,9 @@ fn render_filtered<'b, S: Traceable>(
                     scivis::sample(scene, cam, &setup, x, y, index)
                 }),
             },
+            RendererKind::PathTracer if packets => {
+                pass_grouped::<PathTracer, _>(cam, acc, index..index + group, cancel, keep, at())
+            }
             RendererKind::PathTracer => pass(cam, acc, index, cancel, keep, |x, y| {
                 path::sample(scene, cam, &setup, x, y, index)
             }),
@@ -656,18 +670,69 @@ fn pass_packets<F>(
     });
 }
 
-/// The opaque ray caster's pass over `samples` (at most [`SAMPLES_PER_PASS`]): each block's
-/// packets of 4 × 2 pixels are traced with all the pass's samples as one packet of up to 64 rays
-/// ([`pass_wide`]), so the sub-pixel samples of the same pixels share their node visits; a pass
-/// of one sample traces 4 × 4 pixels at once.
-fn pass_raycast<S: Traceable>(
-    scene: &S,
+/// What [`pass_grouped`] needs to trace a renderer's packets.
+struct Packed<'a, S> {
+    scene: &'a S,
+    cam: &'a Camera,
+    setup: &'a Setup,
+}
+
+/// A renderer whose samples of `K` packets of pixels are computed together ([`pass_wide`]'s
+/// `packet`).
+trait PacketRenderer {
+    fn sample<S: Traceable, const K: usize>(
+        at: &Packed<'_, S>,
+        pixels: &[[(u32, u32); PACKET]; K],
+        lanes: u64,
+        index: &[u32; K],
+        out: &mut [[PixelSample; PACKET]; K],
+    );
+}
+
+/// The opaque ray caster ([`raycast::sample_packets`]).
+struct Raycast;
+
+impl PacketRenderer for Raycast {
+    #[inline]
+    fn sample<S: Traceable, const K: usize>(
+        at: &Packed<'_, S>,
+        pixels: &[[(u32, u32); PACKET]; K],
+        lanes: u64,
+        index: &[u32; K],
+        out: &mut [[PixelSample; PACKET]; K],
+    ) {
+        raycast::sample_packets(at.scene, at.cam, at.setup, pixels, lanes, index, out)
+    }
+}
+
+/// The path tracer on opaque scenes without a medium ([`path::sample_packets`]).
+struct PathTracer;
+
+impl PacketRenderer for PathTracer {
+    #[inline]
+    fn sample<S: Traceable, const K: usize>(
+        at: &Packed<'_, S>,
+        pixels: &[[(u32, u32); PACKET]; K],
+        lanes: u64,
+        index: &[u32; K],
+        out: &mut [[PixelSample; PACKET]; K],
+    ) {
+        path::sample_packets(at.scene, at.cam, at.setup, pixels, lanes, index, out)
+    }
+}
+
+/// The pass over `samples` (at most [`SAMPLES_PER_PASS`]) of a renderer whose primary rays
+/// go through the packets (the opaque ray caster; the path tracer on opaque scenes): each
+/// block's packets of 4 × 2 pixels are traced with all the pass's samples as one packet of up
+/// to 64 rays ([`pass_wide`]), so the sub-pixel samples of the same pixels share their node
+/// visits; a pass of one sample traces 4 × 4 pixels at once.
+fn pass_grouped<R: PacketRenderer, S: Traceable>(
     cam: &Camera,
-    setup: &Setup,
     acc: &mut [Accum],
     samples: std::ops::Range<u32>,
     cancel: &AtomicBool,
     keep: &(dyn Fn(u32) -> bool + Sync),
+    at: Packed<'_, S>,
 ) {
     macro_rules! wide {
         ($k:literal, $pairs:literal) => {
@@ -678,7 +743,7 @@ fn pass_raycast<S: Traceable>(
                 $pairs,
                 cancel,
                 keep,
-                |px, lanes, i, out| raycast::sample_packets(scene, cam, setup, px, lanes, i, out),
+                |px, lanes, i, out| R::sample::<S, $k>(&at, px, lanes, i, out),
             )
         };
     }

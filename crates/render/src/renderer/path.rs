@@ -53,10 +53,10 @@
 //! Each sample also records the denoiser's AOVs: first-hit normal and albedo (base colour).
 
 use gtubes_math::{Ray, Vec3};
-use gtubes_scene::{Hit, Traceable};
+use gtubes_scene::{Hit, Traceable, PACKET};
 
 use super::spawn::{epsilon, spawn, Spawned};
-use super::{primary, transparency, PixelSample, Setup};
+use super::{jittered_packet, packet_pixels, primary, transparency, PixelSample, Setup};
 use crate::material::{Bsdf, Material};
 use crate::sampling::{power_heuristic, Frame, Rng};
 use crate::Camera;
@@ -73,7 +73,100 @@ pub(super) fn sample<S: Traceable>(
     index: u32,
 ) -> PixelSample {
     let mut rng = Rng::for_pixel(x, y, index, s.seed);
-    let mut ray = primary(cam, x, y, index, &mut rng);
+    let ray = primary(cam, x, y, index, &mut rng);
+    trace(scene, s, ray, None, rng)
+}
+
+/// The samples of `K` packets of pixels of an opaque scene without a medium, as [`sample`]
+/// computes them: register `r` holds the pixels `pixels[r]` (lanes: byte `r` of `lanes`) at
+/// sample `index[r]`. The primary rays are traced as one packet walk
+/// ([`Traceable::closest_packets`]: a block's rays, and several samples of them, share their
+/// node visits); each pixel then follows its path alone with its own generator, in the state
+/// the primary ray left it (the jitter drawn, as in [`primary`]), so it draws the same numbers
+/// in the same order and gives the same sample, up to the choice between two pieces hit at
+/// exactly the same `t` by a primary ray.
+#[inline]
+pub(super) fn sample_packets<S: Traceable, const K: usize>(
+    scene: &S,
+    cam: &Camera,
+    s: &Setup,
+    pixels: &[[(u32, u32); PACKET]; K],
+    lanes: u64,
+    index: &[u32; K],
+    out: &mut [[PixelSample; PACKET]; K],
+) {
+    debug_assert!(s.layered.is_none() && !scene.has_medium());
+    let mut rngs: [[Rng; PACKET]; K] = std::array::from_fn(|r| {
+        let m = (lanes >> (PACKET * r)) as u32 & 0xff;
+        packet_pixels(&pixels[r], m).map(|(x, y)| Rng::for_pixel(x, y, index[r], s.seed))
+    });
+    let rays: [[Ray; PACKET]; K] = std::array::from_fn(|r| {
+        let m = (lanes >> (PACKET * r)) as u32 & 0xff;
+        if m == 0 {
+            // Never traced: a register with no lanes.
+            return [Ray::new(Vec3::ZERO, Vec3::Z); PACKET];
+        }
+        let px = packet_pixels(&pixels[r], m);
+        if index[r] == 0 {
+            cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
+        } else {
+            jittered_packet(cam, &px, &mut rngs[r])
+        }
+    });
+    let mut hits = [[None; PACKET]; K];
+    scene.closest_packets(&rays, lanes, 0.0, f32::INFINITY, &mut hits);
+    for r in 0..K {
+        for i in 0..PACKET {
+            if lanes >> (PACKET * r + i) & 1 == 0 {
+                continue;
+            }
+            let ray = &rays[r][i];
+            out[r][i] = match hits[r][i] {
+                // Most primary rays of a fitted view miss: the sky seen directly needs no
+                // path state (nor the generator, whose later numbers nobody draws).
+                None if s.lights.iter().all(|li| li.hit_distance(ray, f32::INFINITY).is_none()) => {
+                    primary_miss(s, ray.dir)
+                }
+                h => trace(scene, s, *ray, Some(h), rngs[r][i].clone()),
+            };
+        }
+    }
+}
+
+/// What [`trace`] returns for a primary ray along `dir` that meets nothing, no sphere light
+/// included: the background where no light is seen along `dir`, else the sum of the lights'
+/// escaped radiance in the lights' order (at the camera β = 1 and the MIS weight is 1, so the
+/// same sums bit for bit).
+#[inline]
+fn primary_miss(s: &Setup, dir: Vec3) -> PixelSample {
+    let (mut l, mut seen) = (Vec3::ZERO, false);
+    for light in &s.lights {
+        let le = light.escaped(dir);
+        if le != Vec3::ZERO {
+            l += le;
+            seen = true;
+        }
+    }
+    if !seen {
+        l += s.background;
+    }
+    PixelSample {
+        rgb: if l.is_finite() { l } else { Vec3::ZERO },
+        ..PixelSample::miss(Vec3::ZERO)
+    }
+}
+
+/// The path of one pixel sample from its primary ray `ray`, with `rng` in the state the
+/// primary ray left it. `first`: the primary ray's closest hit when the caller traced it
+/// already (opaque scenes without a medium only).
+#[inline]
+fn trace<S: Traceable>(
+    scene: &S,
+    s: &Setup,
+    mut ray: Ray,
+    mut first: Option<Option<Hit>>,
+    mut rng: Rng,
+) -> PixelSample {
     let mut out = PixelSample::miss(Vec3::ZERO);
     let (mut beta, mut l) = (Vec3::ONE, Vec3::ZERO);
     let mut spawned: Option<Spawned> = None;
@@ -84,9 +177,10 @@ pub(super) fn sample<S: Traceable>(
     for depth in 0..=s.max_depth {
         let hit = match s.layered {
             None => {
-                let hit = match &spawned {
-                    None => scene.closest(&ray, 0.0, f32::INFINITY),
-                    Some(sp) => sp.closest(scene, f32::INFINITY),
+                let hit = match (first.take(), &spawned) {
+                    (Some(h), _) => h,
+                    (None, None) => scene.closest(&ray, 0.0, f32::INFINITY),
+                    (None, Some(sp)) => sp.closest(scene, f32::INFINITY),
                 };
                 match in_glass {
                     Some(id) => hit.and_then(|h| glass_exit(scene, &ray, h, id)),
@@ -254,4 +348,69 @@ fn glass_exit<S: Traceable>(scene: &S, ray: &Ray, first: Hit, id: u16) -> Option
         }
     }
     Some(cur)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::light::{Light, Sky};
+    use crate::{render, RenderSettings, RendererKind};
+    use gtubes_scene::Scene;
+
+    /// The packet pass (primary rays of a block, and several samples of it, in one walk)
+    /// gives every pixel the sum of the single-ray samples of [`sample`], bit for bit: each
+    /// pixel draws the same numbers in the same order. One sample (4 × 4 blocks), three (a
+    /// pass of three), eleven (a pass of eight, then three); diffuse, plastic and glass;
+    /// an image size that cuts blocks at the edges.
+    #[test]
+    fn packet_pass_equals_single_rays() {
+        let scene = Scene::build(&gtubes_gen::demo_neuron(7));
+        let cam = Camera::fit(scene.bounds(), 37, 29, 40.0);
+        for (material, spp) in [
+            (Material::Diffuse, 1),
+            (Material::Diffuse, 11),
+            (Material::Plastic { roughness: 0.2 }, 3),
+            (Material::Glass, 3),
+        ] {
+            let settings = RenderSettings {
+                renderer: RendererKind::PathTracer,
+                materials: vec![material],
+                lights: if material == Material::Diffuse && spp == 11 {
+                    vec![Light::Sky(Sky::Uniform(Vec3::ONE))]
+                } else {
+                    Vec::new()
+                },
+                max_depth: 1000,
+                spp,
+                seed: 5,
+                ..RenderSettings::default()
+            };
+            let frame = render(&scene, &cam, &settings);
+            assert_eq!(frame.samples, spp);
+            let setup = Setup::new(&scene, &cam, &settings);
+            let (mut hits, mut differ) = (0, 0);
+            for y in 0..cam.height {
+                for x in 0..cam.width {
+                    let mut sum = Vec3::ZERO;
+                    let mut depth = f32::INFINITY;
+                    for index in 0..spp {
+                        let s = sample(&scene, &cam, &setup, x, y, index);
+                        sum += s.rgb;
+                        if index == 0 {
+                            depth = s.depth;
+                        }
+                    }
+                    let want = if spp == 1 { sum } else { sum * (1.0 / spp as f32) };
+                    let i = (y * cam.width + x) as usize;
+                    let got = Vec3::from_slice(&frame.rgb[3 * i..3 * i + 3]);
+                    hits += depth.is_finite() as u32;
+                    if got != want || frame.depth[i].to_bits() != depth.to_bits() {
+                        differ += 1;
+                    }
+                }
+            }
+            assert!(hits > 50, "{material:?}: the fit sees the neuron ({hits} hits)");
+            assert_eq!(differ, 0, "{material:?}, {spp} spp: {differ} pixels differ");
+        }
+    }
 }
