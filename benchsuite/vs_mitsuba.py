@@ -48,7 +48,10 @@ import time
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-PEERS = os.path.join(ROOT, "..", "shared", "peers")
+# ../shared/peers beside the checkout (a worktree one level deeper finds it one more up).
+PEERS = next((p for p in (os.path.join(ROOT, "..", "shared", "peers"),
+                          os.path.join(ROOT, "..", "..", "shared", "peers"))
+              if os.path.isdir(p)), os.path.join(ROOT, "..", "shared", "peers"))
 sys.path.insert(0, PEERS)
 import tubes_io  # noqa: E402
 from camera import Camera  # noqa: E402
@@ -200,7 +203,7 @@ def main():
             # Render only: the fixed costs of the process cancel (a.spp > 1).
             grc = (gc - g1c) / max(a.spp - 1, 1)
             grw = (gw - g1w) / max(a.spp - 1, 1)
-            row = {"scene": name, "round": r, "size": a.size, "spp": a.spp,
+            row = {"scene": name, "gtubes": a.gtubes, "round": r, "size": a.size, "spp": a.spp,
                    "threads": a.threads, "gtubes_wall_s": gw, "gtubes_cpu_s": gc,
                    "mitsuba_wall_s": mw, "mitsuba_cpu_s": mc,
                    "gtubes_cpu_s_per_spp": gc / a.spp, "mitsuba_cpu_s_per_spp": mc / a.spp,

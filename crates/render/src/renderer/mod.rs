@@ -482,7 +482,9 @@ fn render_filtered<'b, S: Traceable>(
         };
         match settings.renderer {
             RendererKind::Raycast => match setup.layered {
-                None => pass_grouped::<Raycast, _>(cam, acc, index..index + group, cancel, keep, at()),
+                None => {
+                    pass_grouped::<Raycast, _>(cam, acc, index..index + group, cancel, keep, at())
+                }
                 Some(mode) => pass(cam, acc, index, cancel, keep, |x, y| {
                     raycast::sample_layered(scene, cam, &setup, x, y, index, mode)
                 }),

@@ -51,6 +51,14 @@
 //! (`transparency.rs`).
 //!
 //! Each sample also records the denoiser's AOVs: first-hit normal and albedo (base colour).
+//!
+//! **Primary rays in packets** (opaque scenes without a medium): the camera rays of a 4 × 4
+//! block, or of a 4 × 2 block at up to 8 samples per pass, are traced as one packet walk
+//! ([`sample_packets`]), as the ray caster traces them; each pixel then follows its path alone
+//! with its own generator in the state the primary ray left it, so the numbers, the order in
+//! which they are drawn and the sample are those of [`sample`] (a primary ray that meets two
+//! pieces at exactly the same `t` may report the other one). Bounce and shadow rays stay single:
+//! their origins and directions scatter (docs/benchmarks.md, scivis' shadow packets).
 
 use gtubes_math::{Ray, Vec3};
 use gtubes_scene::{Hit, Traceable, PACKET};
@@ -124,7 +132,11 @@ pub(super) fn sample_packets<S: Traceable, const K: usize>(
             out[r][i] = match hits[r][i] {
                 // Most primary rays of a fitted view miss: the sky seen directly needs no
                 // path state (nor the generator, whose later numbers nobody draws).
-                None if s.lights.iter().all(|li| li.hit_distance(ray, f32::INFINITY).is_none()) => {
+                None if s
+                    .lights
+                    .iter()
+                    .all(|li| li.hit_distance(ray, f32::INFINITY).is_none()) =>
+                {
                     primary_miss(s, ray.dir)
                 }
                 h => trace(scene, s, *ray, Some(h), rngs[r][i].clone()),
@@ -400,7 +412,11 @@ mod tests {
                             depth = s.depth;
                         }
                     }
-                    let want = if spp == 1 { sum } else { sum * (1.0 / spp as f32) };
+                    let want = if spp == 1 {
+                        sum
+                    } else {
+                        sum * (1.0 / spp as f32)
+                    };
                     let i = (y * cam.width + x) as usize;
                     let got = Vec3::from_slice(&frame.rgb[3 * i..3 * i + 3]);
                     hits += depth.is_finite() as u32;
@@ -409,7 +425,10 @@ mod tests {
                     }
                 }
             }
-            assert!(hits > 50, "{material:?}: the fit sees the neuron ({hits} hits)");
+            assert!(
+                hits > 50,
+                "{material:?}: the fit sees the neuron ({hits} hits)"
+            );
             assert_eq!(differ, 0, "{material:?}, {spp} spp: {differ} pixels differ");
         }
     }
