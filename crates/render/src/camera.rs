@@ -411,11 +411,57 @@ impl Camera {
         self.rays_at_lanes(px, py)
     }
 
-    /// [`Camera::rays_at_lanes`] compiled for AVX.
+    /// [`Camera::rays_at_lanes`] four lanes per AVX instruction (the compiler keeps the
+    /// loops' square roots and divisions scalar): the same operations in the same order, each
+    /// IEEE-rounded alike, and the same round-to-nearest conversion to `f32`, so the same bits.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx")]
     unsafe fn rays_at_avx<const N: usize>(&self, px: &[f64; N], py: &[f64; N]) -> [Ray; N] {
-        self.rays_at_lanes(px, py)
+        use std::arch::x86_64::*;
+        if N % 4 != 0 {
+            return self.rays_at_lanes(px, py);
+        }
+        let set = |v: f64| _mm256_set1_pd(v);
+        let (sx, sy) = (set(2.0 / self.width as f64), set(2.0 / self.height as f64));
+        let aspect = set(self.width as f64 / self.height as f64);
+        let (one, tan) = (set(1.0), set(self.tan_half));
+        let (f, r, up) = (self.f.map(set), self.r.map(set), self.up.map(set));
+        let mut dir = [[0.0f32; N]; 3];
+        for c in (0..N).step_by(4) {
+            // SAFETY: `c + 4 <= N` for the loads and the stores (N is a multiple of 4).
+            let (x, y) = unsafe {
+                (
+                    _mm256_loadu_pd(px.as_ptr().add(c)),
+                    _mm256_loadu_pd(py.as_ptr().add(c)),
+                )
+            };
+            let ku = _mm256_mul_pd(
+                _mm256_mul_pd(_mm256_sub_pd(_mm256_mul_pd(x, sx), one), tan),
+                aspect,
+            );
+            let kv = _mm256_mul_pd(_mm256_sub_pd(one, _mm256_mul_pd(y, sy)), tan);
+            let d: [__m256d; 3] = std::array::from_fn(|k| {
+                _mm256_add_pd(
+                    _mm256_add_pd(f[k], _mm256_mul_pd(ku, r[k])),
+                    _mm256_mul_pd(kv, up[k]),
+                )
+            });
+            let sq = _mm256_add_pd(
+                _mm256_add_pd(_mm256_mul_pd(d[0], d[0]), _mm256_mul_pd(d[1], d[1])),
+                _mm256_mul_pd(d[2], d[2]),
+            );
+            let il = _mm256_div_pd(one, _mm256_sqrt_pd(sq));
+            for k in 0..3 {
+                let v = _mm256_cvtpd_ps(_mm256_mul_pd(d[k], il));
+                // SAFETY: as above.
+                unsafe { _mm_storeu_ps(dir[k].as_mut_ptr().add(c), v) };
+            }
+        }
+        let origin = Vec3::new(self.eye[0] as f32, self.eye[1] as f32, self.eye[2] as f32);
+        std::array::from_fn(|i| Ray {
+            origin,
+            dir: Vec3::new(dir[0][i], dir[1][i], dir[2][i]),
+        })
     }
 
     /// The body of [`Camera::rays_at`], lane by lane in the order of [`Camera::ray_at`].
