@@ -418,7 +418,7 @@ impl Camera {
     #[target_feature(enable = "avx")]
     unsafe fn rays_at_avx<const N: usize>(&self, px: &[f64; N], py: &[f64; N]) -> [Ray; N] {
         use std::arch::x86_64::*;
-        if N % 4 != 0 {
+        if !N.is_multiple_of(4) {
             return self.rays_at_lanes(px, py);
         }
         let set = |v: f64| _mm256_set1_pd(v);
@@ -473,8 +473,8 @@ impl Camera {
         for i in 0..N {
             let ku = (px[i] * sx - 1.0) * self.tan_half * aspect;
             let kv = (1.0 - py[i] * sy) * self.tan_half;
-            for k in 0..3 {
-                d[k][i] = self.f[k] + ku * self.r[k] + kv * self.up[k];
+            for (k, dk) in d.iter_mut().enumerate() {
+                dk[i] = self.f[k] + ku * self.r[k] + kv * self.up[k];
             }
         }
         let mut il = [0.0f64; N];
