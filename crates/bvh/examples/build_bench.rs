@@ -4,7 +4,7 @@
 //! `cargo run --release -p gtubes-bvh --example build_bench -- FILE [builds threads max_leaf traversal_cost bins wide8]`
 //! (`wide8` 0 forces the 4-wide tree; default 1: 8-wide where the CPU has AVX2)
 
-use gtubes_bvh::{BuildOptions, Bvh};
+use gtubes_bvh::{decode_child, BuildOptions, Bvh, Child};
 use gtubes_math::{Aabb, Vec3};
 use std::hash::Hasher;
 use std::time::Instant;
@@ -33,6 +33,33 @@ fn cpu_seconds() -> f64 {
     (tick(11) + tick(12)) / 100.0
 }
 
+/// SAH cost of an 8-wide tree relative to its root box: `C_t` (`ct`, per node visit) times the
+/// area of every inner node plus the primitive count times the area of every leaf, over the
+/// root's area (half-areas; the collapse's own cost model).
+fn sah8(bvh: &Bvh, ct: f64) -> f64 {
+    let nodes = bvh.nodes8();
+    let ha = |b: &Aabb| {
+        let e = b.max - b.min;
+        (e.x * e.y + e.y * e.z + e.z * e.x) as f64
+    };
+    let root = ha(&bvh.bounds());
+    let mut cost = ct * root;
+    for n in nodes {
+        for (i, &c) in n.child.iter().enumerate() {
+            let b = Aabb::new(
+                Vec3::new(n.planes[0][i], n.planes[2][i], n.planes[4][i]),
+                Vec3::new(n.planes[1][i], n.planes[3][i], n.planes[5][i]),
+            );
+            match decode_child(c) {
+                Child::Empty => {}
+                Child::Inner(_) => cost += ct * ha(&b),
+                Child::Leaf { count, .. } => cost += count as f64 * ha(&b),
+            }
+        }
+    }
+    cost / root
+}
+
 fn main() {
     let a: Vec<String> = std::env::args().skip(1).collect();
     let Some(path) = a.first() else {
@@ -55,6 +82,7 @@ fn main() {
         traversal_cost: arg(4, d.traversal_cost),
         bins: arg(5, d.bins as f32) as u32,
         wide8: arg(6, 1.0) != 0.0,
+        clustered_top: arg(7, 1.0) != 0.0,
     };
     let builds = arg(1, 5.0) as usize;
     let pool = rayon::ThreadPoolBuilder::new()
@@ -64,6 +92,7 @@ fn main() {
     let (mut wall, mut cpu) = (Vec::new(), Vec::new());
     let mut nodes = 0;
     let mut hash = 0u64;
+    let mut sah = 0.0;
     for b in 0..builds {
         let (t0, c0) = (Instant::now(), cpu_seconds());
         let bvh = pool.install(|| Bvh::build(&boxes, &opts));
@@ -76,13 +105,14 @@ fn main() {
             let mut h = HashWrite(std::collections::hash_map::DefaultHasher::new());
             std::fmt::write(&mut h, format_args!("{bvh:?}")).expect("hash");
             hash = h.0.finish();
+            sah = sah8(&bvh, opts.traversal_cost as f64 * 1.75);
         }
         drop(bvh);
     }
     wall.sort_by(f64::total_cmp);
     cpu.sort_by(f64::total_cmp);
     println!(
-        "{} boxes, {opts:?}: build wall median {:.4} s (min {:.4}), CPU median {:.3} s, {:.2} B/prim, tree hash {hash:016x}",
+        "{} boxes, {opts:?}: build wall median {:.4} s (min {:.4}), CPU median {:.3} s, {:.2} B/prim, SAH {sah:.2}, tree hash {hash:016x}",
         boxes.len(),
         wall[builds / 2],
         wall[0],

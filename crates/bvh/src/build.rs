@@ -72,8 +72,8 @@ const IDX_TAG: u32 = 0x4000_0000;
 #[derive(Clone, Copy)]
 #[repr(C)]
 pub(crate) struct PrimRef {
-    lo: Vec4,
-    hi: Vec4,
+    pub(crate) lo: Vec4,
+    pub(crate) hi: Vec4,
 }
 
 const _: () = assert!(std::mem::size_of::<PrimRef>() == 32);
@@ -97,35 +97,35 @@ impl PrimRef {
     }
     /// Twice the centroid (the factor cancels in binning).
     #[inline(always)]
-    fn c2(&self) -> Vec4 {
+    pub(crate) fn c2(&self) -> Vec4 {
         self.lo + self.hi
     }
 }
 
 /// A box (and centroid box) as `Vec4`s; lane w is ignored.
 #[derive(Clone, Copy, Debug)]
-struct Box4 {
-    lo: Vec4,
-    hi: Vec4,
+pub(crate) struct Box4 {
+    pub(crate) lo: Vec4,
+    pub(crate) hi: Vec4,
 }
 
 impl Box4 {
-    const EMPTY: Box4 = Box4 {
+    pub(crate) const EMPTY: Box4 = Box4 {
         lo: Vec4::splat(f32::INFINITY),
         hi: Vec4::splat(f32::NEG_INFINITY),
     };
     #[inline(always)]
-    fn grow_box(&mut self, r: &PrimRef) {
+    pub(crate) fn grow_box(&mut self, r: &PrimRef) {
         self.lo = self.lo.min(r.lo);
         self.hi = self.hi.max(r.hi);
     }
     /// Grows by point `p`, skipping NaN lanes: `_mm_min_ps(p, acc)` returns `acc` when `p` is NaN.
     #[inline(always)]
-    fn grow_point(&mut self, p: Vec4) {
+    pub(crate) fn grow_point(&mut self, p: Vec4) {
         self.lo = vmin(p, self.lo);
         self.hi = vmax(p, self.hi);
     }
-    fn union(&self, o: &Box4) -> Box4 {
+    pub(crate) fn union(&self, o: &Box4) -> Box4 {
         Box4 {
             lo: self.lo.min(o.lo),
             hi: self.hi.max(o.hi),
@@ -139,7 +139,7 @@ impl Box4 {
             hi: self.hi * 2.0,
         }
     }
-    fn half_area(&self) -> f32 {
+    pub(crate) fn half_area(&self) -> f32 {
         let e = self.hi - self.lo;
         if !(e.x >= 0.0 && e.y >= 0.0 && e.z >= 0.0) {
             return 0.0;
@@ -176,14 +176,14 @@ enum Split {
 }
 
 #[derive(Clone, Copy)]
-struct Binner {
+pub(crate) struct Binner {
     origin: Vec4,
     scale: Vec4,
     n: usize,
 }
 
 impl Binner {
-    fn new(cent: &Box4, n: usize) -> Self {
+    pub(crate) fn new(cent: &Box4, n: usize) -> Self {
         let ext = cent.hi - cent.lo;
         let s = |e: f32| {
             if e > 0.0 && e.is_finite() {
@@ -200,8 +200,17 @@ impl Binner {
     }
     /// Bins of `r` on the three axes. NaN (empty box) and out-of-range values clamp into range.
     #[inline(always)]
-    fn bins(&self, r: &PrimRef) -> [usize; 3] {
-        let f = (r.c2() - self.origin) * self.scale;
+    /// The scale of axis `a` (0 when the centroids do not spread along it).
+    pub(crate) fn scale_of(&self, a: usize) -> f32 {
+        self.scale[a]
+    }
+    pub(crate) fn bins(&self, r: &PrimRef) -> [usize; 3] {
+        self.cells(r.c2())
+    }
+    /// Bins of the (doubled-centroid) point `p` on the three axes.
+    #[inline(always)]
+    pub(crate) fn cells(&self, p: Vec4) -> [usize; 3] {
+        let f = (p - self.origin) * self.scale;
         // Clamp in float first (NaN becomes 0 through `vmax`), then truncate: the float-to-int
         // conversion then needs no saturation checks.
         let f = vmin(vmax(f, Vec4::ZERO), Vec4::splat((self.n - 1) as f32));
@@ -289,12 +298,12 @@ impl<const N: usize> Bins<N> {
     }
 }
 
-struct Builder {
-    bins: usize,
-    max_leaf: usize,
-    ct: f32,
+pub(crate) struct Builder {
+    pub(crate) bins: usize,
+    pub(crate) max_leaf: usize,
+    pub(crate) ct: f32,
     /// Slots per wide node the collapse fills (4 or 8).
-    width: usize,
+    pub(crate) width: usize,
 }
 
 impl Builder {
@@ -476,7 +485,7 @@ impl Builder {
     /// and returns its collapse cost table. Only inner binary nodes are stored, `n - 1` of them:
     /// the root first, the left subtree's `left_len - 1` next, then the right subtree's. A single
     /// reference is a binary leaf whose box is its own.
-    fn subtree(
+    pub(crate) fn subtree(
         &self,
         refs: &mut [PrimRef],
         out: &mut [MaybeUninit<BNode>],
@@ -563,7 +572,7 @@ fn sort_small(refs: &mut [PrimRef], cent: &Box4) {
 }
 
 /// Bounds and doubled-centroid bounds of `refs`.
-fn bounds_of(refs: &[PrimRef]) -> (Box4, Box4) {
+pub(crate) fn bounds_of(refs: &[PrimRef]) -> (Box4, Box4) {
     let (mut b, mut c) = (Box4::EMPTY, Box4::EMPTY);
     for r in refs {
         b.grow_box(r);
@@ -722,31 +731,36 @@ pub(crate) fn build(
             Aabb::EMPTY,
         );
     }
-    let mut bin: Vec<MaybeUninit<BNode>> = Vec::with_capacity(n - 1);
-    // SAFETY: `MaybeUninit` needs no initialisation; `subtree` writes every entry it reaches and
-    // `flatten` reads only entries reached from the root.
-    unsafe { bin.set_len(n - 1) };
-    b.subtree(&mut refs, &mut bin, bx, cent, 0);
-    // The references (32 B per primitive) are freed before the wide nodes are written: the
-    // flatten needs only the order and the boxes of single-primitive slots, which it asks
-    // `box_of` for again. With the binary tree (32 B) and the nodes this was the build's
-    // memory peak.
+    // The binary nodes: in a buffer of their own, or (clustered top) in the input-order
+    // references' buffer, reused.
+    let mut plain: Vec<MaybeUninit<BNode>> = Vec::new();
+    let store: Vec<PrimRef>;
+    let bin: &[BNode] = if opts.clustered_top && n >= crate::cluster::MIN_REFS {
+        let (r, s) = crate::cluster::build_clustered(&b, refs, &cent);
+        refs = r;
+        store = s;
+        // SAFETY: `build_clustered` wrote all `n - 1` nodes at the start of `store`, whose
+        // size and alignment cover them.
+        unsafe { std::slice::from_raw_parts(store.as_ptr() as *const BNode, n - 1) }
+    } else {
+        plain.reserve_exact(n - 1);
+        // SAFETY: `MaybeUninit` needs no initialisation; `subtree` writes every entry it
+        // reaches and `flatten` reads only entries reached from the root.
+        unsafe { plain.set_len(n - 1) };
+        b.subtree(&mut refs, &mut plain, bx, cent, 0);
+        // SAFETY: every entry `flatten` follows from the root was written by `subtree` (a
+        // subtree over `m` references fills exactly its `m - 1` entries).
+        unsafe { std::slice::from_raw_parts(plain.as_ptr() as *const BNode, n - 1) }
+    };
     let order: Vec<u32> = refs.par_iter().map(PrimRef::index).collect();
     drop(refs);
     let leaf_box = |slot: u32| PrimRef::new(&box_of(order[slot as usize] as usize), 0).corners();
     let (lo, hi) = (bx.lo.truncate().to_array(), bx.hi.truncate().to_array());
-    let nodes = {
-        // SAFETY: every entry `flatten` follows from the root was written by `subtree` (a
-        // subtree over `m` references fills exactly its `m - 1` entries).
-        let bin: &[BNode] =
-            unsafe { std::slice::from_raw_parts(bin.as_ptr() as *const BNode, bin.len()) };
-        if wide8 {
-            Nodes::N8(flatten(bin, n, &leaf_box, lo, hi).into())
-        } else {
-            Nodes::N4(flatten(bin, n, &leaf_box, lo, hi).into())
-        }
+    let nodes = if wide8 {
+        Nodes::N8(flatten(bin, n, &leaf_box, lo, hi).into())
+    } else {
+        Nodes::N4(flatten(bin, n, &leaf_box, lo, hi).into())
     };
-    drop(bin);
     let total = if bx.aabb().is_empty() {
         Aabb::EMPTY
     } else {

@@ -36,6 +36,7 @@
 #![deny(missing_docs)]
 
 mod build;
+mod cluster;
 mod collapse;
 mod join;
 mod node;
@@ -71,6 +72,11 @@ pub struct BuildOptions {
     /// run time). `false`, or a CPU without AVX2, or a non-x86 target, gives 4-wide nodes
     /// ([`Node4`]) and the SSE (x86-64) or portable test; tests set it to cover that fallback.
     pub wide8: bool,
+    /// Split the top of the tree over grid cells of references (a clustered top, HLBVH-like,
+    /// `src/cluster.rs`) instead of over the references themselves, for inputs of at least
+    /// 32k primitives: fewer passes over the references. `false` gives the plain binned SAH
+    /// all the way down.
+    pub clustered_top: bool,
 }
 
 impl Default for BuildOptions {
@@ -80,6 +86,7 @@ impl Default for BuildOptions {
             traversal_cost: 4.0,
             bins: 16,
             wide8: true,
+            clustered_top: true,
         }
     }
 }

@@ -85,14 +85,19 @@ fn check_against_brute(n: usize, r: f32, opts: &BuildOptions, seed: u64) {
 fn check_width(n: usize, r: f32, opts: &BuildOptions, seed: u64) {
     let mut rng = Rng::new(seed);
     let s = spheres(&mut rng, n, r);
-    let b = boxes(&s);
+    check_set(&s, opts, &mut rng, 3000);
+}
+
+/// Builds over the spheres' boxes, validates, and checks `rays` random rays against brute force.
+fn check_set(s: &[Sphere], opts: &BuildOptions, rng: &mut Rng, rays: usize) {
+    let b = boxes(s);
     let bvh = Bvh::build(&b, opts);
     assert_eq!(bvh.width(), expected_width(opts));
     bvh.validate(&b).unwrap();
-    for k in 0..3000 {
-        let ray = ray(&mut rng, k, &s);
+    for k in 0..rays {
+        let ray = ray(rng, k, s);
         let t_far = if k % 7 == 0 { 0.5 } else { f32::INFINITY };
-        let want = brute(&ray, &s, t_far);
+        let want = brute(&ray, s, t_far);
         let mut got: Option<(f32, usize)> = None;
         bvh.closest(&ray, 0.0, t_far, |first, count, t_max| {
             for slot in first..first + count {
@@ -142,6 +147,41 @@ fn closest_and_any_match_brute_force() {
         },
         3,
     );
+}
+
+/// The clustered top (`src/cluster.rs`, inputs of at least 32k boxes) and the plain binned SAH
+/// (`clustered_top: false`): valid trees and brute-force hits on a uniform cloud, on random
+/// walks (streamline-like, one cell holding many more boxes than a group), and on a cloud with
+/// half its spheres at one point (a cluster whose centroids cannot be split).
+#[test]
+fn clustered_top_matches_brute_force() {
+    let mut rng = Rng::new(11);
+    let n = 40_000;
+    let cloud = spheres(&mut rng, n, 0.004);
+    let mut walks = Vec::with_capacity(n);
+    while walks.len() < n {
+        let mut p = rng.vec3();
+        for _ in 0..400 {
+            p += rng.vec3() * 0.01;
+            walks.push(Sphere::new(p, 0.003));
+        }
+    }
+    walks.truncate(n);
+    let mut lumped = spheres(&mut rng, n, 0.004);
+    for s in lumped.iter_mut().step_by(2) {
+        s.center = Vec3::new(0.25, -0.5, 0.125);
+    }
+    for (set, seed) in [(cloud, 12), (walks, 13), (lumped, 14)] {
+        for clustered_top in [true, false] {
+            let opts = BuildOptions {
+                clustered_top,
+                ..Default::default()
+            };
+            for o in widths(&opts) {
+                check_set(&set, &o, &mut Rng::new(seed), 400);
+            }
+        }
+    }
 }
 
 #[test]
