@@ -35,7 +35,7 @@
 //! Hoare branches predict well). The block partition and the interleaved bins are kept: they are
 //! no slower here and protect shuffled input.
 
-use crate::collapse::{combine, flatten, leaf_costs, BNode, Costs};
+use crate::collapse::{combine, combine_pair, flatten, leaf_costs, BNode, Costs};
 use crate::node::{Node4, WideNode, MAX_LEAF};
 use crate::BuildOptions;
 use crate::Nodes;
@@ -118,6 +118,11 @@ impl Box4 {
     pub(crate) fn grow_box(&mut self, r: &PrimRef) {
         self.lo = self.lo.min(r.lo);
         self.hi = self.hi.max(r.hi);
+    }
+    /// The box of one reference.
+    #[inline(always)]
+    pub(crate) fn of(r: &PrimRef) -> Box4 {
+        Box4 { lo: r.lo, hi: r.hi }
     }
     /// Grows by point `p`, skipping NaN lanes: `_mm_min_ps(p, acc)` returns `acc` when `p` is NaN.
     #[inline(always)]
@@ -451,6 +456,22 @@ impl Builder {
         let area = bounds.half_area();
         if n == 1 {
             return leaf_costs(area, 1);
+        }
+        if n == 2 {
+            // Two single references (~40% of the binary nodes): no sweep, no recursion, and
+            // the cost table in closed form.
+            let (la, ra) = (
+                Box4::of(&refs[0]).half_area(),
+                Box4::of(&refs[1]).half_area(),
+            );
+            let (d, choice) = combine_pair(area, self.max_leaf, self.ct, la, ra);
+            out[0].write(BNode {
+                lo: bounds.lo.truncate().to_array(),
+                hi: bounds.hi.truncate().to_array(),
+                left_len: 1,
+                choice,
+            });
+            return d;
         }
         let mut suffix = [Box4::EMPTY; SMALL];
         let mut acc = Box4::EMPTY;

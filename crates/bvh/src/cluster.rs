@@ -288,7 +288,11 @@ impl Builder {
                 }
                 (self.subtree(refs, out, b, c, *depth), b)
             }
-            Top::Split { refs: n, left, right } => {
+            Top::Split {
+                refs: n,
+                left,
+                right,
+            } => {
                 let nl = left.refs();
                 let (lrefs, rrefs) = refs.split_at_mut(nl);
                 let (me, rest) = out.split_first_mut().expect("n >= 2");

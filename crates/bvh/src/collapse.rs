@@ -131,6 +131,38 @@ fn combine_w<const W: usize>(
     (d, Choice(bits))
 }
 
+/// [`combine`] for a node over two single primitives whose boxes have half-areas `la` and
+/// `ra` (their tables are constant): every `dist_k` is `la + ra` with left share 1, so the
+/// table is `d_1` and then `min(d_1, la + ra)` for every `k >= 2`. The same operations and
+/// comparisons as [`combine`] on the two leaf tables, so the same bits (tested).
+#[inline(always)]
+pub(crate) fn combine_pair(
+    area: f32,
+    max_leaf: usize,
+    ct: f32,
+    la: f32,
+    ra: f32,
+) -> (Costs, Choice) {
+    let s = la + ra;
+    // `min_plus` keeps an infinite distance and share 0 when no sum is below its infinite
+    // start (an infinite or NaN sum).
+    let share = (s < f32::INFINITY) as u32;
+    let s = if share == 1 { s } else { f32::INFINITY };
+    let leaf = if 2 <= max_leaf {
+        area * 2.0
+    } else {
+        f32::INFINITY
+    };
+    let node = ct * area + s;
+    let is_leaf = leaf <= node;
+    let d1 = if is_leaf { leaf } else { node };
+    let take = s < d1;
+    let mut d = [if take { s } else { d1 }; MAX_W];
+    d[0] = d1;
+    let bits = is_leaf as u32 | (share & take as u32) << 1 | share << 22;
+    (d, Choice(bits))
+}
+
 /// `dist_k = min_{1 <= i < k} l[i - 1] + r[k - i - 1]` and its least argmin `i`, for
 /// `k = 2..=w` at index `k - 2` (entries past `w - 2` are meaningless).
 ///
@@ -413,6 +445,38 @@ mod tests {
             }
         }
         (dist, arg)
+    }
+
+    #[test]
+    fn combine_pair_equals_combine() {
+        let vals = [
+            0.0,
+            0.25,
+            1.0,
+            3.5,
+            1e-3,
+            7.0,
+            f32::INFINITY,
+            f32::NAN,
+            1e30,
+        ];
+        for &area in &vals[..6] {
+            for &la in &vals {
+                for &ra in &vals {
+                    for max_leaf in [1, 2, 8] {
+                        for (ct, w) in [(4.0, 4), (7.0, 8), (0.5, 8), (1e-3, 4)] {
+                            let (l, r) = (leaf_costs(la, 1), leaf_costs(ra, 1));
+                            let (d, c) = combine(area, 2, max_leaf, ct, w, &l, &r);
+                            let (dp, cp) = combine_pair(area, max_leaf, ct, la, ra);
+                            assert_eq!(c.0, cp.0, "{area} {la} {ra} {max_leaf} {ct} {w}");
+                            for k in 0..MAX_W {
+                                assert_eq!(d[k].to_bits(), dp[k].to_bits(), "{area} {la} {ra}");
+                            }
+                        }
+                    }
+                }
+            }
+        }
     }
 
     #[test]
