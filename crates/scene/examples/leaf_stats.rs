@@ -1,5 +1,6 @@
 //! Work per primary ray on a scene file: leaves visited and link tests, with the fitted camera.
-//! `cargo run --release -p gtubes-scene --example leaf_stats -- SCENE.tubes [W]`
+//! `cargo run --release -p gtubes-scene --example leaf_stats -- SCENE.tubes [W [CLUSTERED]]`
+//! (`CLUSTERED` 0 builds the BVH without the clustered top, `BuildOptions::clustered_top`)
 //! (reads the peer `.tubes` format directly so it needs no formats crate).
 
 use gtubes_math::{Ray, Sphere, Vec3};
@@ -19,7 +20,15 @@ fn main() {
         parent.push(i32::from_le_bytes(r[16..20].try_into().unwrap()) as i64);
     }
     let set = TubeSet::new(pts, &parent).expect("valid");
-    let scene = Scene::build(&set);
+    let mut opts = gtubes_scene::SceneOptions::default();
+    opts.bvh.clustered_top = args.get(3).is_none_or(|s| s != "0");
+    let t0 = std::time::Instant::now();
+    let scene = Scene::build_with(&set, &opts);
+    println!(
+        "clustered_top {}: scene build {:.3} s wall",
+        opts.bvh.clustered_top,
+        t0.elapsed().as_secs_f64()
+    );
     let b = scene.bounds();
     let c = b.center();
     let radius = b.extent().length() * 0.5;
