@@ -39,6 +39,9 @@
 //!   and walk the tree together as in the `f32` scene (frustum test per node, per-ray tests at
 //!   leaves): a node's planes and a leaf's spheres are decoded once per packet instead of once
 //!   per ray, which is what closed most of the gap to the `f32` layout (docs/benchmarks.md).
+//!   Several packets go as one ([`CompactScene::closest_packets`], the ray caster's 4 × 4
+//!   centre rays or a block's samples, up to 64 rays): one frustum test and one plane decode
+//!   per node for all of them, as the `f32` scene's `closest_packets`.
 //! * **The kernel**: a leaf's spheres and their predecessors are decoded into `f32` [`Sphere`]s
 //!   on the stack (four SSE2 operations per sphere; the predecessors picked without a branch
 //!   on their codes, `points.rs`) and handed to the same `gtubes-geom`
@@ -406,6 +409,70 @@ impl CompactScene {
         }
     }
 
+    /// [`CompactScene::closest_packet`] of `K` packets traced as one (bit `8 r + l` of `lanes`
+    /// for `rays[r][l]`; the other entries of `out` become `None`), as
+    /// [`Scene::closest_packets`]: where the rays share their origin (the ray caster's 4 × 4
+    /// centre rays, a block's samples) each visited node is decoded and tested once for all of
+    /// them and each leaf's spheres decoded once for all its rays (`packet.rs`). The same hits
+    /// as the single-ray walk (two pieces hit at exactly the same `t` may come in another
+    /// order). `K` is 1 to 8.
+    pub fn closest_packets<const K: usize>(
+        &self,
+        rays: &[[Ray; PACKET]; K],
+        lanes: u64,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [[Option<Hit>; PACKET]; K],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            let mut best: [[Option<(u32, f32, Surface)>; PACKET]; K] = [[None; PACKET]; K];
+            let mut tm = [[t_max; PACKET]; K];
+            let leaf = |lanes: u64, first: u32, count: u32, t_far: &mut [[f32; PACKET]; K]| {
+                let ng = count.div_ceil(4) as usize;
+                let mut slots = [MaybeUninit::<Group>::uninit(); 4];
+                for (k, g) in slots.iter_mut().enumerate().take(ng) {
+                    let k = 4 * k as u32;
+                    g.write(self.gather(first + k, (count - k).min(4)));
+                }
+                // SAFETY: as in `closest_packet`: the first `ng <= 4` entries were written.
+                let groups: &[Group] =
+                    unsafe { std::slice::from_raw_parts(slots.as_ptr().cast::<Group>(), ng) };
+                let mut m = lanes;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let (r, l) = (i / PACKET, i % PACKET);
+                    let (o, d) = (rays[r][l].origin, rays[r][l].dir);
+                    let (tf, bst) = (&mut t_far[r][l], &mut best[r][l]);
+                    for (k, (a, b, has_b, valid)) in groups.iter().enumerate() {
+                        if let Some((lane, h)) =
+                            intersect_links4(o, d, a, b, *has_b, *valid, t_min, *tf)
+                        {
+                            *tf = h.t;
+                            *bst = Some((first + 4 * k as u32 + lane as u32, h.t, h.surface));
+                        }
+                    }
+                }
+            };
+            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            unsafe { packet::closest_packets(&self.nodes, rays, lanes, t_min, &mut tm, leaf) };
+            for ((o, b), ray) in out
+                .iter_mut()
+                .flatten()
+                .zip(best.iter().flatten())
+                .zip(rays.iter().flatten())
+            {
+                *o = b.map(|(slot, t, surface)| self.hit_record(ray, slot, t, surface));
+            }
+            return;
+        }
+        for ((o, r), k) in out.iter_mut().zip(rays).zip(0..) {
+            let m = (lanes >> (PACKET * k)) as u32 & 0xff;
+            self.closest_packet(r, m, t_min, t_max, o);
+        }
+    }
+
     /// [`Traceable::occluded_leaving`]: one any-hit traversal, the link `slot`'s lane masked
     /// out of its group and its other surfaces tested alone (as [`Scene::occluded_leaving`]).
     pub fn occluded_leaving(&self, ray: &Ray, t_max: f32, slot: u32, surface: Surface) -> bool {
@@ -574,6 +641,18 @@ impl Traceable for CompactScene {
         out: &mut [Option<Hit>; PACKET],
     ) {
         CompactScene::closest_packet(self, rays, lanes, t_min, t_max, out)
+    }
+
+    #[inline]
+    fn closest_packets<const K: usize>(
+        &self,
+        rays: &[[Ray; PACKET]; K],
+        lanes: u64,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [[Option<Hit>; PACKET]; K],
+    ) {
+        CompactScene::closest_packets(self, rays, lanes, t_min, t_max, out)
     }
 
     #[inline]

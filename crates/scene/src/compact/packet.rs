@@ -131,22 +131,44 @@ impl Pre {
     #[inline]
     #[target_feature(enable = "avx2")]
     fn child(&self, p: &Planes, j: usize, t_max: __m256) -> (u32, __m256) {
-        let b = |k: usize| _mm256_set1_ps(p.0[k][j]);
-        let tx0 = _mm256_mul_ps(_mm256_sub_ps(b(self.near[0]), self.org[0]), self.inv[0]);
-        let ty0 = _mm256_mul_ps(_mm256_sub_ps(b(self.near[1]), self.org[1]), self.inv[1]);
-        let tz0 = _mm256_mul_ps(_mm256_sub_ps(b(self.near[2]), self.org[2]), self.inv[2]);
-        let tx1 = _mm256_mul_ps(_mm256_sub_ps(b(self.far[0]), self.org[0]), self.inv[0]);
-        let ty1 = _mm256_mul_ps(_mm256_sub_ps(b(self.far[1]), self.org[1]), self.inv[1]);
-        let tz1 = _mm256_mul_ps(_mm256_sub_ps(b(self.far[2]), self.org[2]), self.inv[2]);
-        let lo = _mm256_max_ps(tx0, _mm256_max_ps(ty0, _mm256_max_ps(tz0, self.t_min)));
-        let hi = _mm256_min_ps(
-            tx1,
-            _mm256_min_ps(ty1, _mm256_min_ps(tz1, _mm256_set1_ps(f32::INFINITY))),
-        );
-        let hi = _mm256_min_ps(_mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)), t_max);
-        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
-        (mask, lo)
+        slab(self, &rows(p, j), &self.org, &self.inv, t_max)
     }
+}
+
+/// Child `j`'s six decoded planes (`[min_x, max_x, min_y, max_y, min_z, max_z]`).
+#[inline(always)]
+fn rows(p: &Planes, j: usize) -> [f32; 6] {
+    [0, 1, 2, 3, 4, 5].map(|k| p.0[k][j])
+}
+
+/// The slab test of one decoded box (`rows`) against eight rays (origins `org`, inverse
+/// directions `inv` in lanes; the plane choice and `t_min` of `pre`): the single-ray quantized
+/// test's operations (`RayQ::hit_avx2`), lane by lane. Lanes whose ray hits the box within its
+/// `t_max`, and their entries.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn slab(
+    pre: &Pre,
+    rows: &[f32; 6],
+    org: &[__m256; 3],
+    inv: &[__m256; 3],
+    t_max: __m256,
+) -> (u32, __m256) {
+    let b = |k: usize| _mm256_set1_ps(rows[k]);
+    let tx0 = _mm256_mul_ps(_mm256_sub_ps(b(pre.near[0]), org[0]), inv[0]);
+    let ty0 = _mm256_mul_ps(_mm256_sub_ps(b(pre.near[1]), org[1]), inv[1]);
+    let tz0 = _mm256_mul_ps(_mm256_sub_ps(b(pre.near[2]), org[2]), inv[2]);
+    let tx1 = _mm256_mul_ps(_mm256_sub_ps(b(pre.far[0]), org[0]), inv[0]);
+    let ty1 = _mm256_mul_ps(_mm256_sub_ps(b(pre.far[1]), org[1]), inv[1]);
+    let tz1 = _mm256_mul_ps(_mm256_sub_ps(b(pre.far[2]), org[2]), inv[2]);
+    let lo = _mm256_max_ps(tx0, _mm256_max_ps(ty0, _mm256_max_ps(tz0, pre.t_min)));
+    let hi = _mm256_min_ps(
+        tx1,
+        _mm256_min_ps(ty1, _mm256_min_ps(tz1, _mm256_set1_ps(f32::INFINITY))),
+    );
+    let hi = _mm256_min_ps(_mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)), t_max);
+    let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
+    (mask, lo)
 }
 
 /// The class's frustum, when its rays share their origin and no direction component is zero.
@@ -386,5 +408,336 @@ fn class_loop<F>(
                 break;
             }
         }
+    }
+}
+
+/// A pending child of the wide walk: its lanes, its frustum entry (the sort key and the pop
+/// cull) and, for a leaf, its six decoded planes, for the per-ray test made when it is popped.
+#[derive(Clone, Copy)]
+struct Wide {
+    lanes: u64,
+    key: f32,
+    child: Child,
+    rows: [f32; 6],
+}
+
+/// [`leaf_packet`] for the wide walk.
+#[inline(never)]
+fn leaf_packets<const K: usize, F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K])>(
+    leaf: &mut F,
+    lanes: u64,
+    c: Child,
+    t_max: &mut [[f32; PACKET]; K],
+) {
+    leaf(lanes, c.index, c.count, t_max)
+}
+
+/// Lane `l` of `rays[r]` for the bit `i = 8 r + l` of a wide mask.
+#[inline(always)]
+fn split(i: u32) -> (usize, usize) {
+    (i as usize / PACKET, i as usize % PACKET)
+}
+
+/// The wide mask's byte of register `r`.
+#[inline(always)]
+fn byte(lanes: u64, r: usize) -> u32 {
+    (lanes >> (PACKET * r)) as u32 & 0xff
+}
+
+/// Closest hits of `K` packets traced as one packet of `8 K` rays (bit `8 r + l` of `lanes`
+/// for `rays[r][l]`; the ray caster's 4 × 4 centre rays or a block's samples): the walk of
+/// `gtubes-bvh`'s `closest_packets8` over [`QNode`]s. A class whose rays share their origin
+/// walks the frustum of all of them, so a node's planes are decoded and tested once for up to
+/// 64 rays, and a leaf's spheres decoded once for all its rays (the caller's closure);
+/// pending entries hold the frustum entry (a lower bound of each lane's, so the pop cull is
+/// safe) and a leaf child's decoded box, whose per-ray test ([`slab`], the single-ray test's
+/// operations) is made when it is popped, with the lanes' `t_max` of that moment. Other
+/// classes go packet by packet through [`closest_packet`]. Every ray gets its single-ray
+/// nearest hit (the argument of the module docs).
+///
+/// # Safety
+/// The CPU must have AVX2.
+#[target_feature(enable = "avx2")]
+pub(crate) unsafe fn closest_packets<const K: usize, F>(
+    nodes: &[QNode],
+    rays: &[[Ray; PACKET]; K],
+    lanes: u64,
+    t_min: f32,
+    t_max: &mut [[f32; PACKET]; K],
+    mut leaf: F,
+) where
+    F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K]),
+{
+    const { assert!(K >= 1 && K * PACKET <= 64) };
+    if nodes.is_empty() {
+        return;
+    }
+    let lanes = if K * PACKET == 64 {
+        lanes
+    } else {
+        lanes & ((1u64 << (K * PACKET)) - 1)
+    };
+    let load = |v: [f32; PACKET]| {
+        // SAFETY: `v` holds PACKET = 8 floats.
+        unsafe { _mm256_loadu_ps(v.as_ptr()) }
+    };
+    let org: [[__m256; 3]; K] = std::array::from_fn(|r| {
+        [0, 1, 2].map(|a| load(std::array::from_fn(|i| rays[r][i].origin[a])))
+    });
+    let inv: [[__m256; 3]; K] = std::array::from_fn(|r| {
+        [0, 1, 2].map(|a| {
+            let d = load(std::array::from_fn(|i| rays[r][i].dir[a]));
+            _mm256_div_ps(_mm256_set1_ps(1.0), d)
+        })
+    });
+    let sign: [[u32; 3]; K] = std::array::from_fn(|r| inv[r].map(|v| _mm256_movemask_ps(v) as u32));
+    let mut rest = lanes;
+    while rest != 0 {
+        let (r0, l0) = split(rest.trailing_zeros());
+        let oct = (0..3).fold(0, |o, a| o | (sign[r0][a] >> l0 & 1) << a);
+        let class = (0..K).fold(0u64, |m, r| {
+            let sel = |a: usize| {
+                if oct >> a & 1 == 1 {
+                    sign[r][a]
+                } else {
+                    !sign[r][a]
+                }
+            };
+            m | ((sel(0) & sel(1) & sel(2) & 0xff) as u64) << (PACKET * r)
+        }) & rest;
+        rest &= !class;
+        let neg = |a: usize| usize::from(oct >> a & 1 == 1);
+        let pre = Pre {
+            org: org[r0],
+            inv: inv[r0],
+            near: [0, 1, 2].map(|a| 2 * a + neg(a)),
+            far: [0, 1, 2].map(|a| 2 * a + 1 - neg(a)),
+            t_min: _mm256_set1_ps(t_min),
+            frustum: wide_frustum(rays[r0][l0].origin, &org, &inv, class),
+        };
+        match &pre.frustum {
+            Some(f) => wide_loop(
+                nodes, rays, &org, &inv, f, &pre, class, t_min, t_max, &mut leaf,
+            ),
+            None => {
+                for r in 0..K {
+                    let b = byte(class, r);
+                    if b == 0 {
+                        continue;
+                    }
+                    let mut tr = t_max[r];
+                    let tm = &mut *t_max;
+                    let one = |m: u32, first: u32, count: u32, t: &mut [f32; PACKET]| {
+                        tm[r] = *t;
+                        let c = Child {
+                            index: first,
+                            count,
+                        };
+                        leaf_packets(&mut leaf, u64::from(m) << (PACKET * r), c, tm);
+                        *t = tm[r];
+                    };
+                    // SAFETY: AVX2 (this function's).
+                    unsafe { closest_packet(nodes, &rays[r], b, t_min, &mut tr, one) };
+                    t_max[r] = tr;
+                }
+            }
+        }
+    }
+}
+
+/// The frustum of the lanes `class` of `K` packets: `None` unless they all start at `o` and no
+/// direction component is zero (as [`frustum`] for one packet).
+#[target_feature(enable = "avx2")]
+fn wide_frustum<const K: usize>(
+    o: gtubes_math::Vec3,
+    org: &[[__m256; 3]; K],
+    inv: &[[__m256; 3]; K],
+    class: u64,
+) -> Option<Frustum> {
+    let abs = _mm256_castsi256_ps(_mm256_set1_epi32(0x7fff_ffff));
+    let inf = _mm256_set1_ps(f32::INFINITY);
+    let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+    for r in 0..K {
+        let b = byte(class, r);
+        if b == 0 {
+            continue;
+        }
+        let m = lane_mask(b);
+        for a in 0..3 {
+            let same = _mm256_cmp_ps::<_CMP_EQ_OQ>(org[r][a], _mm256_set1_ps(o[a]));
+            let finite = _mm256_cmp_ps::<_CMP_LT_OQ>(_mm256_and_ps(inv[r][a], abs), inf);
+            if _mm256_movemask_ps(_mm256_and_ps(_mm256_and_ps(same, finite), m)) as u32 != b {
+                return None;
+            }
+            lo[a] = lo[a].min(hmin(_mm256_blendv_ps(inf, inv[r][a], m)));
+            hi[a] = hi[a].max(hmax(_mm256_blendv_ps(
+                _mm256_set1_ps(f32::NEG_INFINITY),
+                inv[r][a],
+                m,
+            )));
+        }
+    }
+    let b = |v: [f32; 3]| v.map(|x| _mm256_set1_ps(x));
+    Some(Frustum {
+        org: b([o.x, o.y, o.z]),
+        inv_lo: b(lo),
+        inv_hi: b(hi),
+    })
+}
+
+/// The walk of one class of the wide packet, whose rays share the frustum `f` (`pre` gives
+/// the plane choice and `t_min`).
+#[inline]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+fn wide_loop<const K: usize, F>(
+    nodes: &[QNode],
+    rays: &[[Ray; PACKET]; K],
+    org: &[[__m256; 3]; K],
+    inv: &[[__m256; 3]; K],
+    f: &Frustum,
+    pre: &Pre,
+    class: u64,
+    t_min: f32,
+    t_max: &mut [[f32; PACKET]; K],
+    leaf: &mut F,
+) where
+    F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K]),
+{
+    // SAFETY (loads and stores of `t_max` rows): each holds PACKET = 8 floats.
+    let load = |t: &[[f32; PACKET]; K]| -> [__m256; K] {
+        std::array::from_fn(|r| unsafe { _mm256_loadu_ps(t[r].as_ptr()) })
+    };
+    let store = |t: &mut [[f32; PACKET]; K], v: &[__m256; K]| {
+        for r in 0..K {
+            unsafe { _mm256_storeu_ps(t[r].as_mut_ptr(), v[r]) };
+        }
+    };
+    let mut tfar = load(t_max);
+    let mut stack = [MaybeUninit::<Wide>::uninit(); STACK];
+    let mut sp = 0usize;
+    let mut cur = Wide {
+        lanes: class,
+        key: f32::NEG_INFINITY,
+        child: ROOT,
+        rows: [0.0; 6],
+    };
+    loop {
+        let act = cur.lanes;
+        if cur.child.count > 0 {
+            // The per-ray test of the leaf's box, with the lanes' current `t_max`.
+            let mut m = 0u64;
+            for r in 0..K {
+                let b = byte(act, r);
+                if b != 0 {
+                    let (h, _) = slab(pre, &cur.rows, &org[r], &inv[r], tfar[r]);
+                    m |= u64::from(h & b) << (PACKET * r);
+                }
+            }
+            if m != 0 {
+                store(t_max, &tfar);
+                leaf_packets(leaf, m, cur.child, t_max);
+                tfar = load(t_max);
+            }
+        } else if act.count_ones() <= 1 {
+            store(t_max, &tfar);
+            wide_singles(nodes, cur.child, rays, act, t_min, t_max, leaf);
+            tfar = load(t_max);
+        } else {
+            let node = &nodes[cur.child.index as usize];
+            // SAFETY: AVX2 (this function's).
+            let planes = unsafe { node.planes_avx2() };
+            let neg = _mm256_set1_ps(f32::NEG_INFINITY);
+            let mut tv = neg;
+            for (r, t) in tfar.iter().enumerate() {
+                tv = _mm256_max_ps(tv, _mm256_blendv_ps(neg, *t, lane_mask(byte(act, r))));
+            }
+            let (cand, lo) = f.children(pre, &planes, hmax(tv));
+            let mut cand = cand & u32::from(node.live);
+            let mut keys = [0f32; 8];
+            // SAFETY: `keys` holds 8 floats.
+            unsafe { _mm256_storeu_ps(keys.as_mut_ptr(), lo) };
+            let base = sp;
+            while cand != 0 {
+                let j = cand.trailing_zeros() as usize;
+                cand &= cand - 1;
+                let child = node.child(j);
+                let e = Wide {
+                    lanes: act,
+                    key: keys[j],
+                    child,
+                    rows: if child.count > 0 {
+                        rows(&planes, j)
+                    } else {
+                        [0.0; 6]
+                    },
+                };
+                // Insertion sort onto the stack, farthest lowest (as the single-ray loop).
+                let mut k = sp;
+                // SAFETY: entries in `base..sp` were written in this loop.
+                while k > base && unsafe { stack[k - 1].assume_init_ref().key } < e.key {
+                    stack[k] = stack[k - 1];
+                    k -= 1;
+                }
+                stack[k] = MaybeUninit::new(e);
+                sp += 1;
+            }
+        }
+        // Pop the nearest pending entry with a lane whose `t_max` reaches its frustum entry.
+        loop {
+            if sp == 0 {
+                store(t_max, &tfar);
+                return;
+            }
+            sp -= 1;
+            // SAFETY: entries below `sp` were all written by the pushes above.
+            let e = unsafe { stack[sp].assume_init() };
+            let key = _mm256_set1_ps(e.key);
+            let mut m = 0u64;
+            for (r, t) in tfar.iter().enumerate() {
+                let le = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(key, *t)) as u64;
+                m |= le << (PACKET * r);
+            }
+            let m = m & e.lanes;
+            if m != 0 {
+                cur = Wide { lanes: m, ..e };
+                break;
+            }
+        }
+    }
+}
+
+/// [`singles`] for the wide packet: finishes the subtree `start` for each ray of `lanes`.
+#[inline]
+#[target_feature(enable = "avx2")]
+fn wide_singles<const K: usize, F>(
+    nodes: &[QNode],
+    start: Child,
+    rays: &[[Ray; PACKET]; K],
+    lanes: u64,
+    t_min: f32,
+    t_max: &mut [[f32; PACKET]; K],
+    leaf: &mut F,
+) where
+    F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K]),
+{
+    let mut m = lanes;
+    while m != 0 {
+        let i = m.trailing_zeros();
+        m &= m - 1;
+        let (r, l) = split(i);
+        let t0 = t_max[r][l];
+        let tm = &mut *t_max;
+        let one = |first: u32, count: u32, t: &mut f32| {
+            tm[r][l] = *t;
+            let c = Child {
+                index: first,
+                count,
+            };
+            leaf_packets(leaf, 1 << i, c, tm);
+            *t = tm[r][l];
+        };
+        let t = closest_loop::<true, _>(nodes, start, &rays[r][l], t_min, t0, one);
+        t_max[r][l] = t;
     }
 }

@@ -130,7 +130,11 @@ fn packets_equal_single_rays() {
                         r.origin += Vec3::new(1e-3, -2e-3, 5e-4) * k as f32;
                     }
                 }
-                let lanes = if p % 3 == 0 { 0b1011_0110 } else { 0xff };
+                let lanes = if p.is_multiple_of(3) {
+                    0b1011_0110
+                } else {
+                    0xff
+                };
                 let mut got = [None; PACKET];
                 compact.closest_packet(&packet, lanes, 0.0, f32::INFINITY, &mut got);
                 for (k, ray) in packet.iter().enumerate() {
@@ -155,6 +159,96 @@ fn packets_equal_single_rays() {
         }
     }
     assert!(checked > 1000, "only {checked} hits");
+}
+
+/// Several packets traced as one (`closest_packets`: 4 × 4 centre rays in two registers, and
+/// eight registers of a block's jittered samples) get the closest hit of each ray traced alone:
+/// the same depth bits, and the same surface and normal where no other piece is hit at the
+/// same depth; full and partial lane masks, shared origins (the frustum walk) and separate
+/// ones (packet by packet).
+#[test]
+fn wide_packets_equal_single_rays() {
+    fn check<const K: usize>(compact: &CompactScene, grid: &[Ray], n: usize, p: usize) -> usize {
+        let mut rng = Rng::new(p as u64 + 17);
+        let rays: [[Ray; PACKET]; K] = std::array::from_fn(|r| {
+            std::array::from_fn(|k| {
+                // Register r: rows 2 r, 2 r + 1 of a 4-wide block (K = 2), or the same 4 × 2
+                // pixels again with a small jitter of the direction (K = 8).
+                let (i, j) = if K == 2 {
+                    (k % 4, 2 * r + k / 4)
+                } else {
+                    (k % 4, k / 4)
+                };
+                let (i, j) = ((4 * p) % n + i, (2 * (p / (n / 4))) % n + j);
+                let mut ray = grid[(i.min(n - 1)) * n + j.min(n - 1)];
+                if K > 2 && r > 0 {
+                    let d =
+                        ray.dir + Vec3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), 0.0) * 2e-3;
+                    ray = Ray::new(ray.origin, d.normalize());
+                }
+                if p % 7 == 3 && r == K - 1 {
+                    ray.origin += Vec3::new(1e-3, -2e-3, 5e-4) * k as f32;
+                }
+                ray
+            })
+        });
+        let all = if K == 8 {
+            u64::MAX
+        } else {
+            (1u64 << (8 * K)) - 1
+        };
+        let lanes = if p.is_multiple_of(3) {
+            all & 0x5a5a_f00f_36c9_ff7e
+        } else {
+            all
+        };
+        let mut got = [[None; PACKET]; K];
+        compact.closest_packets(&rays, lanes, 0.0, f32::INFINITY, &mut got);
+        let mut hits = 0;
+        for r in 0..K {
+            for k in 0..PACKET {
+                if lanes >> (8 * r + k) & 1 == 0 {
+                    assert!(got[r][k].is_none());
+                    continue;
+                }
+                let want = compact.closest(&rays[r][k], 0.0, f32::INFINITY);
+                let g = &got[r][k];
+                assert_eq!(
+                    g.map(|h| h.t.to_bits()),
+                    want.map(|h| h.t.to_bits()),
+                    "{:?}",
+                    rays[r][k]
+                );
+                if let (Some(g), Some(w)) = (g, want) {
+                    hits += 1;
+                    if g.slot == w.slot {
+                        assert_eq!(g.surface, w.surface);
+                        assert_eq!(
+                            g.normal.to_array().map(f32::to_bits),
+                            w.normal.to_array().map(f32::to_bits)
+                        );
+                    }
+                }
+            }
+        }
+        hits
+    }
+    let mut checked = 0;
+    for (_, set) in test_sets() {
+        let compact = CompactScene::build(&set).unwrap();
+        let b = compact.bounds();
+        for eye in eyes(b) {
+            let n = 48;
+            let grid = rays(b, eye, n);
+            for p in 0..(n / 4) * (n / 2) {
+                checked += check::<2>(&compact, &grid, n, p);
+                if p % 4 == 0 {
+                    checked += check::<8>(&compact, &grid, n, p);
+                }
+            }
+        }
+    }
+    assert!(checked > 2000, "only {checked} hits");
 }
 
 /// Against the unsnapped input, depths differ by no more than the snap can move a surface
