@@ -145,9 +145,12 @@ pub(crate) fn build(
         let ids = out.spill_read(s0, m)?;
         let bvh = Bvh::build_fn(m, |j| input.link_box(ids[j] as usize), &opts.bvh);
         let order = bvh.order();
-        let topo = Topology::of(&F32Nodes::of_bvh(&bvh), true, |s| {
-            ids[order[s as usize] as usize]
-        })
+        let topo = Topology::of(
+            &F32Nodes::of_bvh(&bvh),
+            true,
+            |s| ids[order[s as usize] as usize],
+            |s| input.parent[ids[order[s as usize] as usize] as usize],
+        )
         .map_err(|e| bad(e.to_string()))?;
         if topo.old_of_new.len() != m {
             return Err(bad(format!(

@@ -21,9 +21,10 @@
 //!   spheres in `f32` instead (16 of 31566 blocks on stream-var 1M, 48 of 31257 on neuron 1M).
 //! * **Predecessors**: 2 bits per slot in the block header: none, the previous slot (a run of
 //!   one polyline: each node's leaves are ordered by their first input point and each leaf's
-//!   slots by input index, so a polyline cut into consecutive leaves stays one run), near (a
-//!   16-bit signed slot difference in the near table: the tree is spatial, so a run that
-//!   starts in another leaf nearly always finds its predecessor within 32767 slots), or
+//!   slots by input index, so a polyline cut into consecutive leaves stays one run; the leaf
+//!   chains below carry more runs across leaves), near (a 16-bit signed slot difference in
+//!   the near table: the tree is spatial, so a run that starts in another leaf nearly always
+//!   finds its predecessor within 32767 slots), or
 //!   explicit in an exception table (4 B each). Stream-var's leaves mix many parallel lines:
 //!   0.49 predecessors per link are not the previous slot at 1M, 0.98 at 50M, where the 4-byte
 //!   table alone was 3.9 B per link (docs/benchmarks.md has the split between the tables).
@@ -42,6 +43,9 @@
 //!   Several packets go as one ([`CompactScene::closest_packets`], the ray caster's 4 × 4
 //!   centre rays or a block's samples, up to 64 rays): one frustum test and one plane decode
 //!   per node for all of them, as the `f32` scene's `closest_packets`.
+//! * **Leaf chains** ([`chain`]): a node's leaves are ordered so that a run of one polyline
+//!   that leaves one leaf continues at the first slot of the next, whose predecessor is then
+//!   the previous slot (`PREV`) instead of a near or explicit entry.
 //! * **The kernel**: a leaf's spheres and their predecessors are decoded into `f32` [`Sphere`]s
 //!   on the stack (four SSE2 operations per sphere; the predecessors picked without a branch
 //!   on their codes, `points.rs`) and handed to the same `gtubes-geom`
@@ -182,7 +186,12 @@ impl CompactScene {
             kids,
             mut old_of_new,
             ..
-        } = Topology::of(&f32_nodes, n > 0, input)?;
+        } = Topology::of(&f32_nodes, n > 0, input, |s| {
+            match scene.parent[s as usize] {
+                NO_PARENT => NO_PARENT,
+                p => input(p),
+            }
+        })?;
         let leaf_slots = old_of_new.len();
         // Stored predecessors of a subset scene are in no leaf: they go last.
         let mut new_of_old = vec![u32::MAX; n];
@@ -781,11 +790,13 @@ pub(crate) struct Topology {
 
 impl Topology {
     /// Converts `nodes` (`any`: the tree has a root); `input` maps an old slot to its input
-    /// point.
+    /// point, `pred` an old slot to its predecessor's input point ([`NO_PARENT`] for none),
+    /// which orders each node's leaves into chains ([`chain`]).
     pub(crate) fn of(
         nodes: &F32Nodes<'_>,
         any: bool,
         input: impl Fn(u32) -> u32,
+        pred: impl Fn(u32) -> u32,
     ) -> Result<Topology, CompactError> {
         let node_count = nodes.len();
         let mut kids: Vec<[Kid; 8]> = Vec::with_capacity(node_count);
@@ -830,7 +841,8 @@ impl Topology {
                 })
                 .collect();
             sorted.sort_by_key(|v| input(v[0]));
-            for v in sorted {
+            let tail = old_of_new.last().map(|&s| input(s));
+            for v in chain(sorted, tail, &input, &pred) {
                 row[k] = Kid::Leaf(old_of_new.len() as u32, v.len() as u32);
                 old_of_new.extend(v);
                 k += 1;
@@ -843,6 +855,100 @@ impl Topology {
             depth: deepest,
         })
     }
+}
+
+/// A node's leaves (each sorted by input point, the leaves by their first) reordered so that
+/// runs of one polyline continue from leaf to leaf where they can: a leaf whose run starts
+/// with the successor of a run's last point in the leaf before it follows that leaf, that run
+/// last in the one and the continuing run first in the other, so the predecessor of the
+/// continuing run's first slot is the previous slot (a `PREV` code: no table entry, the same
+/// cache line) instead of a near or explicit one. Greedy, in the leaves' order: each chain
+/// starts at the first unplaced leaf (a leaf continuing `tail`, the input point of the slot
+/// placed last before this node, is preferred) and grows while some unplaced leaf continues
+/// it. Every leaf keeps its slots, each run its order, so only which slot precedes which
+/// changes. Measured in docs/benchmarks.md (the codes' shares before and after).
+pub(crate) fn chain(
+    leaves: Vec<Vec<u32>>,
+    tail: Option<u32>,
+    input: impl Fn(u32) -> u32,
+    pred: impl Fn(u32) -> u32,
+) -> Vec<Vec<u32>> {
+    let n = leaves.len();
+    if n == 0 {
+        return leaves;
+    }
+    // Each leaf's runs: maximal stretches whose slots continue the slot before them.
+    let runs: Vec<Vec<&[u32]>> = leaves
+        .iter()
+        .map(|v| {
+            let mut out = Vec::new();
+            let mut start = 0;
+            for k in 1..v.len() {
+                if pred(v[k]) != input(v[k - 1]) {
+                    out.push(&v[start..k]);
+                    start = k;
+                }
+            }
+            out.push(&v[start..]);
+            out
+        })
+        .collect();
+    // The run of leaf `j` whose first point continues point `p`, if any.
+    let continues = |j: usize, p: u32| runs[j].iter().position(|r| pred(r[0]) == p);
+    let mut used = vec![false; n];
+    let mut out: Vec<Vec<u32>> = Vec::with_capacity(n);
+    let mut last = tail;
+    while out.len() < n {
+        let first_free = (0..n).find(|&i| !used[i]).expect("a leaf is left");
+        let head = last.and_then(|p| {
+            (0..n)
+                .filter(|&j| !used[j])
+                .find_map(|j| Some((j, continues(j, p)?)))
+        });
+        let (mut cur, mut in_run) = match head {
+            Some((j, r)) => (j, Some(r)),
+            None => (first_free, None),
+        };
+        loop {
+            used[cur] = true;
+            let single = runs[cur].len() == 1;
+            // A run of `cur` (not its first one, unless it is its only one) that a free leaf
+            // continues.
+            let next = runs[cur].iter().enumerate().find_map(|(rc, r)| {
+                if in_run == Some(rc) && !single {
+                    return None;
+                }
+                let p = input(*r.last().expect("runs are not empty"));
+                (0..n)
+                    .filter(|&j| !used[j])
+                    .find_map(|j| Some((j, continues(j, p)?, rc)))
+            });
+            let out_run = next.map(|(_, _, rc)| rc);
+            let mut v = Vec::with_capacity(leaves[cur].len());
+            if let Some(i) = in_run {
+                v.extend_from_slice(runs[cur][i]);
+            }
+            for (k, r) in runs[cur].iter().enumerate() {
+                if Some(k) != in_run && Some(k) != out_run {
+                    v.extend_from_slice(r);
+                }
+            }
+            if let Some(o) = out_run.filter(|&o| Some(o) != in_run) {
+                v.extend_from_slice(runs[cur][o]);
+            }
+            debug_assert_eq!(v.len(), leaves[cur].len());
+            last = v.last().map(|&s| input(s));
+            out.push(v);
+            match next {
+                Some((j, rj, _)) => {
+                    cur = j;
+                    in_run = Some(rj);
+                }
+                None => break,
+            }
+        }
+    }
+    out
 }
 
 /// The quantized nodes of `kids` around the exact boxes of their links (`link_box` of a new

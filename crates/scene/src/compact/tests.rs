@@ -864,3 +864,199 @@ fn compact_parts_trace_as_the_mapped_scene_and_keep_the_brute_force_links() {
     assert!(whole.touched_bytes <= f.file_bytes().next_multiple_of(4096));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// Slots that follow their predecessor in `leaves` laid out one after the other.
+fn prev_links(leaves: &[Vec<u32>], tail: Option<u32>, pred: impl Fn(u32) -> u32) -> usize {
+    let mut last = tail;
+    let mut count = 0;
+    for &s in leaves.iter().flatten() {
+        count += usize::from(last == Some(pred(s)));
+        last = Some(s);
+    }
+    count
+}
+
+/// The leaf chains: parallel lines cut into leaves that each hold one or two links of every
+/// line become runs continuing from leaf to leaf (here the identity is the input index).
+#[test]
+fn chained_leaves_continue_their_runs() {
+    // Lines of 100 points: point `100 l + k` follows `100 l + k - 1`.
+    let pred = |s: u32| {
+        if s.is_multiple_of(100) {
+            NO_PARENT
+        } else {
+            s - 1
+        }
+    };
+    let id = |s: u32| s;
+    // Three leaves of a node, sorted by first point: each holds points k, k+1 of lines 0 and 1.
+    let leaves = vec![
+        vec![1, 2, 101, 102],
+        vec![3, 4, 103, 104],
+        vec![5, 105, 106],
+    ];
+    let got = chain(leaves.clone(), None, id, pred);
+    assert_eq!(
+        got,
+        vec![
+            vec![101, 102, 1, 2],
+            vec![3, 4, 103, 104],
+            vec![105, 106, 5]
+        ]
+    );
+    assert_eq!(prev_links(&leaves, None, pred), 5);
+    assert_eq!(prev_links(&got, None, pred), 7);
+    // A tail before the node: the leaf continuing it goes first, that run first.
+    let got = chain(leaves.clone(), Some(100), id, pred);
+    assert_eq!(got[0], vec![101, 102, 1, 2]);
+    let got = chain(leaves, Some(2), id, pred);
+    assert_eq!(got[0], vec![3, 4, 103, 104]);
+    // Random nodes: every leaf keeps its slots, every run its order, and no slot that
+    // followed its predecessor stops doing so inside its leaf; the chains gain links.
+    let mut rng = Rng::new(5);
+    let mut gained = 0;
+    for _ in 0..500 {
+        let lines = 1 + rng.below(6) as u32;
+        let mut pts: Vec<u32> = (0..lines)
+            .flat_map(|l| {
+                let k0 = 1 + rng.below(20) as u32;
+                let len = 1 + rng.below(12) as u32;
+                (k0..k0 + len).map(move |k| 100 * l + k)
+            })
+            .collect();
+        // Deal consecutive stretches of the points to leaves of at most 15 slots.
+        let mut leaves: Vec<Vec<u32>> = Vec::new();
+        while !pts.is_empty() {
+            let take = (1 + rng.below(4)).min(pts.len());
+            let at = rng.below(leaves.len() + 1);
+            let stretch: Vec<u32> = pts.drain(..take).collect();
+            match leaves.get_mut(at) {
+                Some(l) if l.len() + stretch.len() <= 15 => l.extend(stretch),
+                _ => leaves.push(stretch),
+            }
+        }
+        for l in &mut leaves {
+            l.sort();
+        }
+        leaves.sort_by_key(|l| l[0]);
+        let got = chain(leaves.clone(), None, id, pred);
+        let mut a: Vec<Vec<u32>> = leaves
+            .iter()
+            .map(|l| {
+                let mut l = l.clone();
+                l.sort();
+                l
+            })
+            .collect();
+        let mut b: Vec<Vec<u32>> = got
+            .iter()
+            .map(|l| {
+                let mut l = l.clone();
+                l.sort();
+                l
+            })
+            .collect();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b, "{leaves:?} -> {got:?}");
+        let inside = |ls: &[Vec<u32>]| {
+            ls.iter()
+                .map(|l| l.windows(2).filter(|w| pred(w[1]) == w[0]).count())
+                .sum::<usize>()
+        };
+        assert_eq!(inside(&got), inside(&leaves), "{leaves:?} -> {got:?}");
+        let (before, after) = (
+            prev_links(&leaves, None, pred),
+            prev_links(&got, None, pred),
+        );
+        assert!(after >= before, "{leaves:?} -> {got:?}");
+        gained += after - before;
+    }
+    assert!(gained > 100, "chains gained only {gained} links");
+}
+
+/// Parallel lines close together (as stream-var's): leaves mix several lines, so the leaf
+/// chains reorder runs.
+fn parallel_lines() -> TubeSet {
+    let mut rng = Rng::new(11);
+    let (mut pts, mut parents) = (Vec::new(), Vec::<i64>::new());
+    for l in 0..48 {
+        let o = Vec3::new((l % 8) as f32 * 0.02, (l / 8) as f32 * 0.02, 0.0);
+        for k in 0..120 {
+            parents.push(if k == 0 { -1 } else { pts.len() as i64 - 1 });
+            let jitter = rng.vec3() * 0.002;
+            pts.push(Sphere::new(
+                o + Vec3::new(0.0, 0.0, k as f32 * 0.01) + jitter,
+                0.003,
+            ));
+        }
+    }
+    TubeSet::new(pts, &parents).unwrap()
+}
+
+/// Every slot of a compact scene (in memory, read back from its file, and bucketed) holds one
+/// snapped input point with that point's snapped predecessor (or none): the multisets of
+/// (sphere, decoded predecessor's sphere) pairs equal the input's snapped to the scene's grid,
+/// whatever order the leaf chains gave the slots and whichever code (`PREV`, near, explicit)
+/// a predecessor got.
+#[test]
+fn every_slot_keeps_its_point_and_its_predecessor() {
+    let d = file_dir("chains");
+    // (-0 and +0 are one coordinate: `+ 0.0` makes both +0.)
+    let bits =
+        |s: Sphere| [s.center.x, s.center.y, s.center.z, s.radius].map(|x| (x + 0.0).to_bits());
+    let mut sets = test_sets();
+    sets.push(("parallel", parallel_lines()));
+    sets.push(("branching", gtubes_gen::branching_polyline(3000, 7)));
+    for (name, set) in &sets {
+        let mem = CompactScene::build(set).unwrap();
+        // The (sphere, predecessor's sphere) pairs of the input snapped to `step`.
+        let want = |step: f32| {
+            let snapped = CompactScene::snap_set(set, step);
+            let (sp, par) = (snapped.points(), snapped.parent());
+            let mut v: Vec<_> = (0..sp.len())
+                .map(|i| {
+                    let p = (par[i] != NO_PARENT).then(|| bits(sp[par[i] as usize]));
+                    (bits(sp[i]), p)
+                })
+                .collect();
+            v.sort();
+            v
+        };
+        let pairs = |c: &CompactScene| {
+            let pts = &c.points;
+            let mut v: Vec<_> = (0..c.points() as u32)
+                .map(|s| {
+                    let p = pts.parent(s);
+                    assert!(p == NO_PARENT || p < c.points() as u32, "{name}: slot {s}");
+                    (
+                        bits(pts.sphere(s)),
+                        (p != NO_PARENT).then(|| bits(pts.sphere(p))),
+                    )
+                })
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(pairs(&mem), want(mem.snap().step), "{name}: in memory");
+        let p = d.join(format!("{name}.gtscene"));
+        mem.save(&p, &crate::SceneExtras::default()).unwrap();
+        let (back, _) = CompactScene::open(&p).unwrap();
+        assert_eq!(pairs(&back), want(mem.snap().step), "{name}: read back");
+        if mem.points() > 200 {
+            let q = d.join(format!("{name}-bucketed.gtscene"));
+            CompactScene::build_bucketed(
+                &set.into(),
+                &SceneOptions::default(),
+                64,
+                &q,
+                |_| crate::SceneExtras::default(),
+                &|_, _, _| {},
+            )
+            .unwrap();
+            let (bk, _) = CompactScene::open(&q).unwrap();
+            assert_eq!(pairs(&bk), want(bk.snap().step), "{name}: bucketed");
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
+}
