@@ -21,9 +21,10 @@
 //!   spheres in `f32` instead (16 of 31566 blocks on stream-var 1M, 48 of 31257 on neuron 1M).
 //! * **Predecessors**: 2 bits per slot in the block header: none, the previous slot (a run of
 //!   one polyline: each node's leaves are ordered by their first input point and each leaf's
-//!   slots by input index, so a polyline cut into consecutive leaves stays one run), near (a
-//!   16-bit signed slot difference in the near table: the tree is spatial, so a run that
-//!   starts in another leaf nearly always finds its predecessor within 32767 slots), or
+//!   slots by input index, so a polyline cut into consecutive leaves stays one run; the leaf
+//!   chains below carry more runs across leaves), near (a 16-bit signed slot difference in
+//!   the near table: the tree is spatial, so a run that starts in another leaf nearly always
+//!   finds its predecessor within 32767 slots), or
 //!   explicit in an exception table (4 B each). Stream-var's leaves mix many parallel lines:
 //!   0.49 predecessors per link are not the previous slot at 1M, 0.98 at 50M, where the 4-byte
 //!   table alone was 3.9 B per link (docs/benchmarks.md has the split between the tables).
@@ -39,6 +40,12 @@
 //!   and walk the tree together as in the `f32` scene (frustum test per node, per-ray tests at
 //!   leaves): a node's planes and a leaf's spheres are decoded once per packet instead of once
 //!   per ray, which is what closed most of the gap to the `f32` layout (docs/benchmarks.md).
+//!   Several packets go as one ([`CompactScene::closest_packets`], the ray caster's 4 × 4
+//!   centre rays or a block's samples, up to 64 rays): one frustum test and one plane decode
+//!   per node for all of them, as the `f32` scene's `closest_packets`.
+//! * **Leaf chains** ([`chain`]): a node's leaves are ordered so that a run of one polyline
+//!   that leaves one leaf continues at the first slot of the next, whose predecessor is then
+//!   the previous slot (`PREV`) instead of a near or explicit entry.
 //! * **The kernel**: a leaf's spheres and their predecessors are decoded into `f32` [`Sphere`]s
 //!   on the stack (four SSE2 operations per sphere; the predecessors picked without a branch
 //!   on their codes, `points.rs`) and handed to the same `gtubes-geom`
@@ -50,8 +57,8 @@
 //!   topology is kept, the spheres are snapped and the boxes refitted around the snapped links
 //!   bottom-up, so the conversion applies equally to a tree built bucket by bucket.
 //!
-//! Measured on the peers' scenes (docs/benchmarks.md): 14.5 B per link on neuron 1M and on
-//! stream-var 1M, 15.1 on stream-var 50M (f32: 33.9, 31.9 and 30.7).
+//! Measured on the peers' scenes (docs/benchmarks.md): 14.4 B per link on neuron 1M, 14.3 on
+//! stream-var 1M, 14.85 on stream-var 50M (f32: 33.9, 31.9 and 30.7).
 //!
 //! Not kept in this layout: the input-index map (`keep_input_index`: picking answers no input
 //! point). [`CompactScene::save`] / [`CompactScene::open`] write and map it as a `.gtscene` of
@@ -179,7 +186,12 @@ impl CompactScene {
             kids,
             mut old_of_new,
             ..
-        } = Topology::of(&f32_nodes, n > 0, input)?;
+        } = Topology::of(&f32_nodes, n > 0, input, |s| {
+            match scene.parent[s as usize] {
+                NO_PARENT => NO_PARENT,
+                p => input(p),
+            }
+        })?;
         let leaf_slots = old_of_new.len();
         // Stored predecessors of a subset scene are in no leaf: they go last.
         let mut new_of_old = vec![u32::MAX; n];
@@ -406,6 +418,70 @@ impl CompactScene {
         }
     }
 
+    /// [`CompactScene::closest_packet`] of `K` packets traced as one (bit `8 r + l` of `lanes`
+    /// for `rays[r][l]`; the other entries of `out` become `None`), as
+    /// [`Scene::closest_packets`]: where the rays share their origin (the ray caster's 4 × 4
+    /// centre rays, a block's samples) each visited node is decoded and tested once for all of
+    /// them and each leaf's spheres decoded once for all its rays (`packet.rs`). The same hits
+    /// as the single-ray walk (two pieces hit at exactly the same `t` may come in another
+    /// order). `K` is 1 to 8.
+    pub fn closest_packets<const K: usize>(
+        &self,
+        rays: &[[Ray; PACKET]; K],
+        lanes: u64,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [[Option<Hit>; PACKET]; K],
+    ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            let mut best: [[Option<(u32, f32, Surface)>; PACKET]; K] = [[None; PACKET]; K];
+            let mut tm = [[t_max; PACKET]; K];
+            let leaf = |lanes: u64, first: u32, count: u32, t_far: &mut [[f32; PACKET]; K]| {
+                let ng = count.div_ceil(4) as usize;
+                let mut slots = [MaybeUninit::<Group>::uninit(); 4];
+                for (k, g) in slots.iter_mut().enumerate().take(ng) {
+                    let k = 4 * k as u32;
+                    g.write(self.gather(first + k, (count - k).min(4)));
+                }
+                // SAFETY: as in `closest_packet`: the first `ng <= 4` entries were written.
+                let groups: &[Group] =
+                    unsafe { std::slice::from_raw_parts(slots.as_ptr().cast::<Group>(), ng) };
+                let mut m = lanes;
+                while m != 0 {
+                    let i = m.trailing_zeros() as usize;
+                    m &= m - 1;
+                    let (r, l) = (i / PACKET, i % PACKET);
+                    let (o, d) = (rays[r][l].origin, rays[r][l].dir);
+                    let (tf, bst) = (&mut t_far[r][l], &mut best[r][l]);
+                    for (k, (a, b, has_b, valid)) in groups.iter().enumerate() {
+                        if let Some((lane, h)) =
+                            intersect_links4(o, d, a, b, *has_b, *valid, t_min, *tf)
+                        {
+                            *tf = h.t;
+                            *bst = Some((first + 4 * k as u32 + lane as u32, h.t, h.surface));
+                        }
+                    }
+                }
+            };
+            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            unsafe { packet::closest_packets(&self.nodes, rays, lanes, t_min, &mut tm, leaf) };
+            for ((o, b), ray) in out
+                .iter_mut()
+                .flatten()
+                .zip(best.iter().flatten())
+                .zip(rays.iter().flatten())
+            {
+                *o = b.map(|(slot, t, surface)| self.hit_record(ray, slot, t, surface));
+            }
+            return;
+        }
+        for ((o, r), k) in out.iter_mut().zip(rays).zip(0..) {
+            let m = (lanes >> (PACKET * k)) as u32 & 0xff;
+            self.closest_packet(r, m, t_min, t_max, o);
+        }
+    }
+
     /// [`Traceable::occluded_leaving`]: one any-hit traversal, the link `slot`'s lane masked
     /// out of its group and its other surfaces tested alone (as [`Scene::occluded_leaving`]).
     pub fn occluded_leaving(&self, ray: &Ray, t_max: f32, slot: u32, surface: Surface) -> bool {
@@ -577,6 +653,18 @@ impl Traceable for CompactScene {
     }
 
     #[inline]
+    fn closest_packets<const K: usize>(
+        &self,
+        rays: &[[Ray; PACKET]; K],
+        lanes: u64,
+        t_min: f32,
+        t_max: f32,
+        out: &mut [[Option<Hit>; PACKET]; K],
+    ) {
+        CompactScene::closest_packets(self, rays, lanes, t_min, t_max, out)
+    }
+
+    #[inline]
     fn occluded(&self, ray: &Ray, t_min: f32, t_max: f32) -> bool {
         CompactScene::occluded(self, ray, t_min, t_max)
     }
@@ -702,11 +790,13 @@ pub(crate) struct Topology {
 
 impl Topology {
     /// Converts `nodes` (`any`: the tree has a root); `input` maps an old slot to its input
-    /// point.
+    /// point, `pred` an old slot to its predecessor's input point ([`NO_PARENT`] for none),
+    /// which orders each node's leaves into chains ([`chain`]).
     pub(crate) fn of(
         nodes: &F32Nodes<'_>,
         any: bool,
         input: impl Fn(u32) -> u32,
+        pred: impl Fn(u32) -> u32,
     ) -> Result<Topology, CompactError> {
         let node_count = nodes.len();
         let mut kids: Vec<[Kid; 8]> = Vec::with_capacity(node_count);
@@ -751,7 +841,8 @@ impl Topology {
                 })
                 .collect();
             sorted.sort_by_key(|v| input(v[0]));
-            for v in sorted {
+            let tail = old_of_new.last().map(|&s| input(s));
+            for v in chain(sorted, tail, &input, &pred) {
                 row[k] = Kid::Leaf(old_of_new.len() as u32, v.len() as u32);
                 old_of_new.extend(v);
                 k += 1;
@@ -764,6 +855,100 @@ impl Topology {
             depth: deepest,
         })
     }
+}
+
+/// A node's leaves (each sorted by input point, the leaves by their first) reordered so that
+/// runs of one polyline continue from leaf to leaf where they can: a leaf whose run starts
+/// with the successor of a run's last point in the leaf before it follows that leaf, that run
+/// last in the one and the continuing run first in the other, so the predecessor of the
+/// continuing run's first slot is the previous slot (a `PREV` code: no table entry, the same
+/// cache line) instead of a near or explicit one. Greedy, in the leaves' order: each chain
+/// starts at the first unplaced leaf (a leaf continuing `tail`, the input point of the slot
+/// placed last before this node, is preferred) and grows while some unplaced leaf continues
+/// it. Every leaf keeps its slots, each run its order, so only which slot precedes which
+/// changes. Measured in docs/benchmarks.md (the codes' shares before and after).
+pub(crate) fn chain(
+    leaves: Vec<Vec<u32>>,
+    tail: Option<u32>,
+    input: impl Fn(u32) -> u32,
+    pred: impl Fn(u32) -> u32,
+) -> Vec<Vec<u32>> {
+    let n = leaves.len();
+    if n == 0 {
+        return leaves;
+    }
+    // Each leaf's runs: maximal stretches whose slots continue the slot before them.
+    let runs: Vec<Vec<&[u32]>> = leaves
+        .iter()
+        .map(|v| {
+            let mut out = Vec::new();
+            let mut start = 0;
+            for k in 1..v.len() {
+                if pred(v[k]) != input(v[k - 1]) {
+                    out.push(&v[start..k]);
+                    start = k;
+                }
+            }
+            out.push(&v[start..]);
+            out
+        })
+        .collect();
+    // The run of leaf `j` whose first point continues point `p`, if any.
+    let continues = |j: usize, p: u32| runs[j].iter().position(|r| pred(r[0]) == p);
+    let mut used = vec![false; n];
+    let mut out: Vec<Vec<u32>> = Vec::with_capacity(n);
+    let mut last = tail;
+    while out.len() < n {
+        let first_free = (0..n).find(|&i| !used[i]).expect("a leaf is left");
+        let head = last.and_then(|p| {
+            (0..n)
+                .filter(|&j| !used[j])
+                .find_map(|j| Some((j, continues(j, p)?)))
+        });
+        let (mut cur, mut in_run) = match head {
+            Some((j, r)) => (j, Some(r)),
+            None => (first_free, None),
+        };
+        loop {
+            used[cur] = true;
+            let single = runs[cur].len() == 1;
+            // A run of `cur` (not its first one, unless it is its only one) that a free leaf
+            // continues.
+            let next = runs[cur].iter().enumerate().find_map(|(rc, r)| {
+                if in_run == Some(rc) && !single {
+                    return None;
+                }
+                let p = input(*r.last().expect("runs are not empty"));
+                (0..n)
+                    .filter(|&j| !used[j])
+                    .find_map(|j| Some((j, continues(j, p)?, rc)))
+            });
+            let out_run = next.map(|(_, _, rc)| rc);
+            let mut v = Vec::with_capacity(leaves[cur].len());
+            if let Some(i) = in_run {
+                v.extend_from_slice(runs[cur][i]);
+            }
+            for (k, r) in runs[cur].iter().enumerate() {
+                if Some(k) != in_run && Some(k) != out_run {
+                    v.extend_from_slice(r);
+                }
+            }
+            if let Some(o) = out_run.filter(|&o| Some(o) != in_run) {
+                v.extend_from_slice(runs[cur][o]);
+            }
+            debug_assert_eq!(v.len(), leaves[cur].len());
+            last = v.last().map(|&s| input(s));
+            out.push(v);
+            match next {
+                Some((j, rj, _)) => {
+                    cur = j;
+                    in_run = Some(rj);
+                }
+                None => break,
+            }
+        }
+    }
+    out
 }
 
 /// The quantized nodes of `kids` around the exact boxes of their links (`link_box` of a new
