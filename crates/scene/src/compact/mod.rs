@@ -329,6 +329,23 @@ impl CompactScene {
         (a, b, has_b, (1u32 << count) - 1)
     }
 
+    /// Calls `f` with the groups of four of the leaf at slots `first..first + count` (a leaf
+    /// holds at most 15), decoded once, in place: an array of `Option<Group>` built by
+    /// `array::from_fn` was copied whole (560 bytes) on every leaf visit, 6% of the frame
+    /// (perf).
+    #[inline(always)]
+    fn with_groups<R>(&self, first: u32, count: u32, f: impl FnOnce(&[Group]) -> R) -> R {
+        let ng = count.div_ceil(4) as usize;
+        let mut slots = [MaybeUninit::<Group>::uninit(); 4];
+        for (k, g) in slots.iter_mut().enumerate().take(ng) {
+            let k = 4 * k as u32;
+            g.write(self.gather(first + k, (count - k).min(4)));
+        }
+        // SAFETY: the first `ng` entries (`ng <= 4`: `count <= 15`) were written above;
+        // `MaybeUninit<Group>` has `Group`'s layout.
+        f(unsafe { std::slice::from_raw_parts(slots.as_ptr().cast::<Group>(), ng) })
+    }
+
     /// Nearest surface hit with `t_min < t < t_max`.
     pub fn closest(&self, ray: &Ray, t_min: f32, t_max: f32) -> Option<Hit> {
         let mut best: Option<(u32, f32, Surface)> = None;
@@ -374,33 +391,15 @@ impl CompactScene {
             let mut best: [Option<(u32, f32, Surface)>; PACKET] = [None; PACKET];
             let mut tm = [t_max; PACKET];
             let leaf = |lanes: u32, first: u32, count: u32, t_far: &mut [f32; PACKET]| {
-                // The leaf's groups of four, decoded once, in place (a leaf holds at most 15
-                // slots): an array of `Option<Group>` built by `array::from_fn` was copied
-                // whole (560 bytes) on every leaf visit, 6% of the frame (perf).
-                let ng = count.div_ceil(4) as usize;
-                let mut slots = [MaybeUninit::<Group>::uninit(); 4];
-                for (k, g) in slots.iter_mut().enumerate().take(ng) {
-                    let k = 4 * k as u32;
-                    g.write(self.gather(first + k, (count - k).min(4)));
-                }
-                // SAFETY: the first `ng` entries (`ng <= 4`: `count <= 15`) were written above;
-                // `MaybeUninit<Group>` has `Group`'s layout.
-                let groups: &[Group] =
-                    unsafe { std::slice::from_raw_parts(slots.as_ptr().cast::<Group>(), ng) };
-                let mut m = lanes;
-                while m != 0 {
-                    let i = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let (o, d) = (rays[i].origin, rays[i].dir);
-                    for (k, (a, b, has_b, valid)) in groups.iter().enumerate() {
-                        if let Some((lane, h)) =
-                            intersect_links4(o, d, a, b, *has_b, *valid, t_min, t_far[i])
-                        {
-                            t_far[i] = h.t;
-                            best[i] = Some((first + 4 * k as u32 + lane as u32, h.t, h.surface));
-                        }
+                self.with_groups(first, count, |groups| {
+                    let mut m = lanes;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        let ray = &rays[i];
+                        ray_groups(ray, groups, first, t_min, &mut t_far[i], &mut best[i]);
                     }
-                }
+                })
             };
             // SAFETY: `avx2` is set only where the CPU has AVX2.
             unsafe { packet::closest_packet(&self.nodes, rays, lanes, t_min, &mut tm, leaf) };
@@ -438,31 +437,16 @@ impl CompactScene {
             let mut best: [[Option<(u32, f32, Surface)>; PACKET]; K] = [[None; PACKET]; K];
             let mut tm = [[t_max; PACKET]; K];
             let leaf = |lanes: u64, first: u32, count: u32, t_far: &mut [[f32; PACKET]; K]| {
-                let ng = count.div_ceil(4) as usize;
-                let mut slots = [MaybeUninit::<Group>::uninit(); 4];
-                for (k, g) in slots.iter_mut().enumerate().take(ng) {
-                    let k = 4 * k as u32;
-                    g.write(self.gather(first + k, (count - k).min(4)));
-                }
-                // SAFETY: as in `closest_packet`: the first `ng <= 4` entries were written.
-                let groups: &[Group] =
-                    unsafe { std::slice::from_raw_parts(slots.as_ptr().cast::<Group>(), ng) };
-                let mut m = lanes;
-                while m != 0 {
-                    let i = m.trailing_zeros() as usize;
-                    m &= m - 1;
-                    let (r, l) = (i / PACKET, i % PACKET);
-                    let (o, d) = (rays[r][l].origin, rays[r][l].dir);
-                    let (tf, bst) = (&mut t_far[r][l], &mut best[r][l]);
-                    for (k, (a, b, has_b, valid)) in groups.iter().enumerate() {
-                        if let Some((lane, h)) =
-                            intersect_links4(o, d, a, b, *has_b, *valid, t_min, *tf)
-                        {
-                            *tf = h.t;
-                            *bst = Some((first + 4 * k as u32 + lane as u32, h.t, h.surface));
-                        }
+                self.with_groups(first, count, |groups| {
+                    let mut m = lanes;
+                    while m != 0 {
+                        let i = m.trailing_zeros() as usize;
+                        m &= m - 1;
+                        let (r, l) = (i / PACKET, i % PACKET);
+                        let (tf, bst) = (&mut t_far[r][l], &mut best[r][l]);
+                        ray_groups(&rays[r][l], groups, first, t_min, tf, bst);
                     }
-                }
+                })
             };
             // SAFETY: `avx2` is set only where the CPU has AVX2.
             unsafe { packet::closest_packets(&self.nodes, rays, lanes, t_min, &mut tm, leaf) };
@@ -854,6 +838,27 @@ impl Topology {
             old_of_new,
             depth: deepest,
         })
+    }
+}
+
+/// One ray of a packet against a leaf's decoded `groups` starting at slot `first`: the nearest
+/// hit below `*t_far` lowers it and is recorded in `best` (slot, `t`, surface), as the
+/// single-ray leaf of [`CompactScene::closest`] does.
+#[inline(always)]
+fn ray_groups(
+    ray: &Ray,
+    groups: &[Group],
+    first: u32,
+    t_min: f32,
+    t_far: &mut f32,
+    best: &mut Option<(u32, f32, Surface)>,
+) {
+    let (o, d) = (ray.origin, ray.dir);
+    for (k, (a, b, has_b, valid)) in groups.iter().enumerate() {
+        if let Some((lane, h)) = intersect_links4(o, d, a, b, *has_b, *valid, t_min, *t_far) {
+            *t_far = h.t;
+            *best = Some((first + 4 * k as u32 + lane as u32, h.t, h.surface));
+        }
     }
 }
 
