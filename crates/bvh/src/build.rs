@@ -203,12 +203,12 @@ impl Binner {
             n,
         }
     }
-    /// Bins of `r` on the three axes. NaN (empty box) and out-of-range values clamp into range.
-    #[inline(always)]
     /// The scale of axis `a` (0 when the centroids do not spread along it).
     pub(crate) fn scale_of(&self, a: usize) -> f32 {
         self.scale[a]
     }
+    /// Bins of `r` on the three axes. NaN (empty box) and out-of-range values clamp into range.
+    #[inline(always)]
     pub(crate) fn bins(&self, r: &PrimRef) -> [usize; 3] {
         self.cells(r.c2())
     }
@@ -230,6 +230,49 @@ impl Binner {
         #[cfg(not(target_arch = "x86_64"))]
         [f.x as usize, f.y as usize, f.z as usize]
     }
+}
+
+/// The binned SAH sweep over `nb` bins per axis (boxes `b`, reference counts `n`; axes of
+/// zero extent in `binner` skipped): right-to-left areas and counts, then left-to-right costs
+/// `area(left) · n(left) + area(right) · n(right)`; returns the least `(cost, axis, bin)`,
+/// cutting before `bin`, or an infinite cost when no cut has references on both sides. For
+/// the reference bins of [`Builder`] (`u32` counts) and the cluster bins of the clustered top
+/// (`u64` counts: one cluster may hold many references).
+#[inline]
+pub(crate) fn sah_sweep<const N: usize, C: Copy + Into<u64>>(
+    b: &[[Box4; N]; 3],
+    n: &[[C; N]; 3],
+    nb: usize,
+    binner: &Binner,
+) -> (f32, usize, usize) {
+    let mut best = (f32::INFINITY, 0, 0);
+    for a in 0..3 {
+        if binner.scale_of(a) == 0.0 {
+            continue;
+        }
+        let mut r_area = [0f32; N];
+        let mut r_n = [0u64; N];
+        let (mut acc, mut cnt) = (Box4::EMPTY, 0u64);
+        for k in (1..nb).rev() {
+            acc = acc.union(&b[a][k]);
+            cnt += n[a][k].into();
+            r_area[k] = acc.half_area();
+            r_n[k] = cnt;
+        }
+        let (mut acc, mut cnt) = (Box4::EMPTY, 0u64);
+        for k in 1..nb {
+            acc = acc.union(&b[a][k - 1]);
+            cnt += n[a][k - 1].into();
+            if cnt == 0 || r_n[k] == 0 {
+                continue;
+            }
+            let cost = acc.half_area() * cnt as f32 + r_area[k] * r_n[k] as f32;
+            if cost < best.0 {
+                best = (cost, a, k);
+            }
+        }
+    }
+    best
 }
 
 /// Bins of all three axes, `N` per axis (16 or [`MAX_BINS`]: clearing 32 bins where 16 are
@@ -368,35 +411,8 @@ impl Builder {
             b.fill(refs, binner);
             b
         };
-        // Sweep: right-to-left areas and counts, then left-to-right costs.
-        let mut best = (f32::INFINITY, 0, 0);
         let nb = binner.n;
-        for a in 0..3 {
-            if binner.scale[a] == 0.0 {
-                continue;
-            }
-            let mut r_area = [0f32; N];
-            let mut r_n = [0u32; N];
-            let (mut acc, mut cnt) = (Box4::EMPTY, 0);
-            for k in (1..nb).rev() {
-                acc = acc.union(&bins.b[a][k]);
-                cnt += bins.n[a][k];
-                r_area[k] = acc.half_area();
-                r_n[k] = cnt;
-            }
-            let (mut acc, mut cnt) = (Box4::EMPTY, 0);
-            for k in 1..nb {
-                acc = acc.union(&bins.b[a][k - 1]);
-                cnt += bins.n[a][k - 1];
-                if cnt == 0 || r_n[k] == 0 {
-                    continue;
-                }
-                let cost = acc.half_area() * cnt as f32 + r_area[k] * r_n[k] as f32;
-                if cost < best.0 {
-                    best = (cost, a, k);
-                }
-            }
-        }
+        let best = sah_sweep(&bins.b, &bins.n, nb, binner);
         if best.0.is_finite() {
             let (axis, bin) = (best.1, best.2);
             let side = |r: std::ops::Range<usize>| {

@@ -19,7 +19,7 @@
 //! primitive, plus 4 B of keys and 4 B of indices), then the input-order array is reused for
 //! the binary nodes (same size, so no fresh pages are touched for them).
 
-use crate::build::{Binner, Box4, Builder, PrimRef, MAX_BINS, MAX_SAH_DEPTH};
+use crate::build::{sah_sweep, Binner, Box4, Builder, PrimRef, MAX_BINS, MAX_SAH_DEPTH};
 use crate::collapse::{combine, BNode, Costs};
 use glam::Vec4;
 use rayon::prelude::*;
@@ -215,33 +215,7 @@ impl Builder {
                 bn[a][k[a]] += c.count as u64;
             }
         }
-        let mut best = (f32::INFINITY, 0, 0);
-        for a in 0..3 {
-            if binner.scale_of(a) == 0.0 {
-                continue;
-            }
-            let mut r_area = [0f32; MAX_BINS];
-            let mut r_n = [0u64; MAX_BINS];
-            let (mut acc, mut cnt) = (Box4::EMPTY, 0);
-            for k in (1..nb).rev() {
-                acc = acc.union(&bb[a][k]);
-                cnt += bn[a][k];
-                r_area[k] = acc.half_area();
-                r_n[k] = cnt;
-            }
-            let (mut acc, mut cnt) = (Box4::EMPTY, 0);
-            for k in 1..nb {
-                acc = acc.union(&bb[a][k - 1]);
-                cnt += bn[a][k - 1];
-                if cnt == 0 || r_n[k] == 0 {
-                    continue;
-                }
-                let cost = acc.half_area() * cnt as f32 + r_area[k] * r_n[k] as f32;
-                if cost < best.0 {
-                    best = (cost, a, k);
-                }
-            }
-        }
+        let best = sah_sweep(&bb, &bn, nb, &binner);
         if best.0.is_finite() {
             let (axis, bin) = (best.1, best.2);
             let mut i = 0;
