@@ -32,7 +32,8 @@
 //!   per-axis power-of-two grid relative to the node's origin, chosen by evaluating the decode
 //!   expression and stepping outward, so every decoded box contains the exact box of the
 //!   snapped links below it: conservative by construction at any scale and offset. Children are
-//!   addressed from two bases (breadth-first node order; each node's leaves take consecutive
+//!   addressed from two bases (each node's internal children consecutive, the groups depth first
+//!   ([`Topology`]); each node's leaves take consecutive
 //!   slots), so slots and nodes are plain `u32`. The top of the tree is quantized like the
 //!   rest (an `f32` top was not tried: the plane decode of all levels together is ~6% of a
 //!   frame, perf in docs/benchmarks.md).
@@ -759,10 +760,16 @@ pub(crate) fn displacement(a: Sphere, b: Sphere) -> f32 {
         .max((a.radius - b.radius).abs())
 }
 
-/// An `f32` tree's topology in the compact order: breadth-first nodes, each node's internal
-/// children consecutive and its leaves taking consecutive slots, in order of their first input
-/// point and each sorted by input index (so a polyline cut into consecutive leaves of one node
-/// stays one run of slots).
+/// An `f32` tree's topology in the compact order: each node's internal children consecutive
+/// (a sibling group, as the quantized addressing needs) and its leaves taking consecutive
+/// slots, in order of their first input point and each sorted by input index (so a polyline
+/// cut into consecutive leaves of one node stays one run of slots). The nodes are visited
+/// depth first, and a node's sibling group and leaf slots are handed out at its visit, so a
+/// subtree's nodes and slots lie together in memory, as the `f32` tree's depth-first order
+/// keeps them: the breadth-first order used before put the nodes of one level, and the slots
+/// of leaves at one depth, together across the whole scene, so a ray's path and a link's
+/// predecessor in a neighbouring leaf of another depth lay far apart (measured in
+/// docs/benchmarks.md).
 pub(crate) struct Topology {
     /// Children of each new node.
     pub(crate) kids: Vec<[Kid; 8]>,
@@ -783,17 +790,21 @@ impl Topology {
         pred: impl Fn(u32) -> u32,
     ) -> Result<Topology, CompactError> {
         let node_count = nodes.len();
+        // `old[i]`: the f32 node of new node `i`, with its depth; new indices are handed out a
+        // sibling group at a time, when the parent is visited, and the visits go depth first.
+        let mut old: Vec<(u32, u32)> = Vec::with_capacity(node_count);
         let mut kids: Vec<[Kid; 8]> = Vec::with_capacity(node_count);
-        let mut queue: Vec<(u32, u32)> = Vec::with_capacity(node_count); // (f32 node, depth)
         let mut old_of_new: Vec<u32> = Vec::new();
+        // New nodes still to visit, the next on top.
+        let mut stack: Vec<u32> = Vec::new();
         if any {
-            queue.push((0, 1));
+            old.push((0, 1));
+            kids.push([Kid::Empty; 8]);
+            stack.push(0);
         }
-        let mut head = 0;
         let mut deepest = 0;
-        while head < queue.len() {
-            let (old, depth) = queue[head];
-            head += 1;
+        while let Some(i) = stack.pop() {
+            let (o, depth) = old[i as usize];
             deepest = deepest.max(depth as usize);
             if depth as usize > traverse::MAX_DEPTH {
                 return Err(CompactError(format!(
@@ -804,18 +815,22 @@ impl Topology {
             let mut row = [Kid::Empty; 8];
             let mut leaves: Vec<(u32, u32)> = Vec::new();
             let mut k = 0;
-            for &code in nodes.codes(old as usize) {
+            let group = old.len() as u32;
+            for &code in nodes.codes(o as usize) {
                 if code == u32::MAX {
                     continue;
                 }
                 if code & (1 << 31) == 0 {
-                    row[k] = Kid::Node(queue.len() as u32);
-                    queue.push((code, depth + 1));
+                    row[k] = Kid::Node(old.len() as u32);
+                    old.push((code, depth + 1));
+                    kids.push([Kid::Empty; 8]);
                     k += 1;
                 } else {
                     leaves.push((code & ((1 << 28) - 1), ((code >> 28) & 7) + 1));
                 }
             }
+            // The first child visited next.
+            stack.extend((group..old.len() as u32).rev());
             let mut sorted: Vec<Vec<u32>> = leaves
                 .iter()
                 .map(|&(first, count)| {
@@ -831,7 +846,7 @@ impl Topology {
                 old_of_new.extend(v);
                 k += 1;
             }
-            kids.push(row);
+            kids[i as usize] = row;
         }
         Ok(Topology {
             kids,
@@ -957,7 +972,7 @@ pub(crate) fn chain(
 }
 
 /// The quantized nodes of `kids` around the exact boxes of their links (`link_box` of a new
-/// slot), refitted bottom-up (children after parents in breadth-first order), and the root's
+/// slot), refitted bottom-up (children after parents), and the root's
 /// exact box.
 pub(crate) fn quantize(
     kids: &[[Kid; 8]],

@@ -10,7 +10,7 @@
 //! but the scalar reference and the SIMD test are kept identical op for op).
 //!
 //! Children are addressed with two bases: internal children are stored consecutively from
-//! `child_base` (breadth-first layout), leaf children's slots consecutively from `leaf_base` in
+//! `child_base` (a sibling group; the groups are laid out depth first), leaf children's slots consecutively from `leaf_base` in
 //! child order, so child `k` is `child_base + popcount(internal below k)` or the slots
 //! `leaf_base + (sum of the leaf counts below k) ..+ count_k`. Slots and nodes are `u32`: up to
 //! 4 billion primitives.

@@ -79,7 +79,7 @@ fn compact_equals_f32_of_the_snapped_set() {
         let f32s = Scene::build(&snapped);
         assert_eq!(compact.links(), f32s.links());
         for eye in eyes(f32s.bounds()) {
-            let mut hits = 0;
+            let (mut hits, mut ties) = (0, 0);
             for ray in rays(f32s.bounds(), eye, 64) {
                 let a = compact.closest(&ray, 0.0, f32::INFINITY);
                 let b = f32s.closest(&ray, 0.0, f32::INFINITY);
@@ -87,8 +87,21 @@ fn compact_equals_f32_of_the_snapped_set() {
                     (Some(a), Some(b)) => {
                         hits += 1;
                         assert_eq!(a.t.to_bits(), b.t.to_bits(), "{name} {ray:?}");
-                        assert_eq!(a.surface, b.surface, "{name} {ray:?}");
-                        assert_eq!(a.normal, b.normal, "{name} {ray:?}");
+                        // Two links hit at exactly the same `t` may come in another order
+                        // (the layouts order their leaves apart); the same link gives the
+                        // same surface and normal bits.
+                        let link_c = (compact.points.sphere(a.slot), compact.parent_sphere(a.slot));
+                        let link_f = (
+                            f32s.spheres[b.slot as usize],
+                            (f32s.parent[b.slot as usize] != NO_PARENT)
+                                .then(|| f32s.spheres[f32s.parent[b.slot as usize] as usize]),
+                        );
+                        if link_c == link_f {
+                            assert_eq!(a.surface, b.surface, "{name} {ray:?}");
+                            assert_eq!(a.normal, b.normal, "{name} {ray:?}");
+                        } else {
+                            ties += 1;
+                        }
                     }
                     (None, None) => {}
                     (a, b) => panic!("{name} {ray:?}: compact {a:?}, f32 {b:?}"),
@@ -102,6 +115,7 @@ fn compact_equals_f32_of_the_snapped_set() {
                 }
             }
             assert!(hits > 50, "{name}: only {hits} hits");
+            assert!(ties * 100 <= hits, "{name}: {ties} ties of {hits} hits");
         }
     }
 }
