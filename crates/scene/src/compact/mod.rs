@@ -58,8 +58,8 @@
 //!   topology is kept, the spheres are snapped and the boxes refitted around the snapped links
 //!   bottom-up, so the conversion applies equally to a tree built bucket by bucket.
 //!
-//! Measured on the peers' scenes (docs/benchmarks.md): 14.4 B per link on neuron 1M, 14.3 on
-//! stream-var 1M, 14.85 on stream-var 50M (f32: 33.9, 31.9 and 30.7).
+//! Measured on the peers' scenes (docs/benchmarks.md): 14.3 B per link on neuron 1M, 14.1 on
+//! stream-var 1M, 14.73 on stream-var 50M (f32: 33.9, 31.9 and 30.7).
 //!
 //! Not kept in this layout: the input-index map (`keep_input_index`: picking answers no input
 //! point). [`CompactScene::save`] / [`CompactScene::open`] write and map it as a `.gtscene` of
