@@ -10,8 +10,10 @@
 //!   all but one block in 256 use 16-bit offsets ([`points::choose_step`]). On the peers' scenes
 //!   `k = 0` (half an ulp, the wish) is impossible with 16-bit offsets: their links are
 //!   0.01 long in `[-1, 1]³` (stream-var) or `[-8, 8]³` (neuron), where 65535 ulps are 0.0078
-//!   or 0.031, so one link alone spans more than 16 bits; they get `k = 7` (128 ulps: a largest
-//!   move of 7.6e-6 and 3.1e-5, 0.4% and 0.5% of their thinnest radii). The snap moves each
+//!   or 0.031, so one link alone spans more than 16 bits; their 1M scenes get `k = 6` (64 ulps:
+//!   a largest move of 3.8e-6 and 1.5e-5, 0.2% and 0.25% of their thinnest radii; `k = 7`
+//!   before the depth-first layout made blocks of consecutive slots tighter), stream-var 50M
+//!   `k = 5` (denser points: tighter blocks). The snap moves each
 //!   coordinate and radius by at most half a step; [`CompactScene::snap`] reports the step,
 //!   `k` and the largest move, `gtubes info --bvh --layout compact` and `bench --json` print
 //!   them, and the `f32` layout ([`crate::Scene`]) stays for the exact input.
