@@ -1074,3 +1074,53 @@ fn every_slot_keeps_its_point_and_its_predecessor() {
     }
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// The layout is depth first by sibling groups: under every node, the descendant nodes fill one
+/// range of the node array and the leaves' slots one range of slots (what keeps a ray's path
+/// and a link's neighbours together in memory; the breadth-first order had neither). (A bucketed
+/// file keeps it inside each bucket; its top region stays breadth first.)
+#[test]
+fn subtrees_are_contiguous() {
+    /// (first, last, count) of the descendant nodes and of the slots under node `i`.
+    fn walk(nodes: &[QNode], i: usize, ranges: &mut Vec<((u32, u32, u32), (u32, u32, u32))>) {
+        let (mut n, mut s) = ((u32::MAX, 0u32, 0u32), (u32::MAX, 0u32, 0u32));
+        let mut add = |r: &mut (u32, u32, u32), lo: u32, hi: u32, c: u32| {
+            *r = (r.0.min(lo), r.1.max(hi), r.2 + c);
+        };
+        for k in 0..8 {
+            if nodes[i].live >> k & 1 == 0 {
+                continue;
+            }
+            let c = nodes[i].child(k);
+            if c.count > 0 {
+                add(&mut s, c.index, c.index + c.count - 1, c.count);
+            } else {
+                walk(nodes, c.index as usize, ranges);
+                let (dn, ds) = *ranges.last().unwrap();
+                add(&mut n, c.index, c.index, 1);
+                if dn.2 > 0 {
+                    add(&mut n, dn.0, dn.1, dn.2);
+                }
+                add(&mut s, ds.0, ds.1, ds.2);
+            }
+        }
+        ranges.push((n, s));
+    }
+    let check = |name: &str, c: &CompactScene| {
+        let mut ranges = Vec::new();
+        walk(&c.nodes, 0, &mut ranges);
+        assert!(ranges.len() > 20, "{name}: only {} nodes", ranges.len());
+        for &(n, s) in &ranges {
+            if n.2 > 0 {
+                assert_eq!(n.1 - n.0 + 1, n.2, "{name}: descendant nodes {n:?}");
+            }
+            assert_eq!(s.1 - s.0 + 1, s.2, "{name}: slots {s:?}");
+        }
+    };
+    check(
+        "demo",
+        &CompactScene::build(&gtubes_gen::demo_neuron(1)).unwrap(),
+    );
+    let random = random_set(5, 200, 60, Vec3::splat(2.0), 1.0);
+    check("random", &CompactScene::build(&random).unwrap());
+}
