@@ -9,8 +9,8 @@
 //!    grid's ulp from the largest `|coordinate| + radius` of the input.
 //! 2. **Trees**, one bucket at a time: today's SAH [`Bvh`] over the bucket's links, its
 //!    topology converted ([`Topology`]: depth first by sibling groups, leaves in input
-//!    order), the bucket's slot order written to the spill, each point's slot noted (4 B per point), the topology
-//!    kept (about 4 B per link) and the `f32` tree dropped. The blocks of 32 slots are formed
+//!    order), the bucket's slot order written to the spill, each point's slot noted (4 B per
+//!    point), the topology kept (about 4 B per link) and the `f32` tree dropped. The blocks of 32 slots are formed
 //!    in slot order across buckets, and each block's span (in ulps) counted in the histogram
 //!    [`points::choose_step`] chooses the step from: the in-memory build's rule on this slot
 //!    order.
