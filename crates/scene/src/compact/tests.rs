@@ -1081,10 +1081,13 @@ fn every_slot_keeps_its_point_and_its_predecessor() {
 /// file keeps it inside each bucket; its top region stays breadth first.)
 #[test]
 fn subtrees_are_contiguous() {
-    /// (first, last, count) of the descendant nodes and of the slots under node `i`.
-    fn walk(nodes: &[QNode], i: usize, ranges: &mut Vec<((u32, u32, u32), (u32, u32, u32))>) {
+    /// First, last and count of a set of indices.
+    type Range = (u32, u32, u32);
+    /// The ranges of the descendant nodes and of the slots under node `i` (and under each
+    /// node below it, pushed first).
+    fn walk(nodes: &[QNode], i: usize, ranges: &mut Vec<(Range, Range)>) {
         let (mut n, mut s) = ((u32::MAX, 0u32, 0u32), (u32::MAX, 0u32, 0u32));
-        let mut add = |r: &mut (u32, u32, u32), lo: u32, hi: u32, c: u32| {
+        let add = |r: &mut Range, lo: u32, hi: u32, c: u32| {
             *r = (r.0.min(lo), r.1.max(hi), r.2 + c);
         };
         for k in 0..8 {
