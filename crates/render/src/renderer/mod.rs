@@ -320,6 +320,32 @@ pub(crate) fn jittered_packet(
     )
 }
 
+/// The primary rays of `K` packets of pixels (register `r`: the pixels `pixels[r]`, lanes byte
+/// `r` of `lanes`, at sample `index[r]`), as the packet renderers trace them: the centre rays
+/// ([`Camera::rays`]) at sample 0, `jittered(r, px)` (a [`jittered_packet`] with the caller's
+/// generators) after that; a register with no lanes gets placeholder rays that are never traced.
+#[inline(always)]
+pub(crate) fn packet_rays<const K: usize>(
+    cam: &Camera,
+    pixels: &[[(u32, u32); PACKET]; K],
+    lanes: u64,
+    index: &[u32; K],
+    mut jittered: impl FnMut(usize, &[(u32, u32); PACKET]) -> [Ray; PACKET],
+) -> [[Ray; PACKET]; K] {
+    std::array::from_fn(|r| {
+        let m = (lanes >> (PACKET * r)) as u32 & 0xff;
+        if m == 0 {
+            return [Ray::new(Vec3::ZERO, Vec3::Z); PACKET];
+        }
+        let px = packet_pixels(&pixels[r], m);
+        if index[r] == 0 {
+            cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
+        } else {
+            jittered(r, &px)
+        }
+    })
+}
+
 /// Renders on the current rayon pool: `spp` accumulated frames (or fewer, with `time_limit`).
 pub fn render<S: Traceable>(scene: &S, cam: &Camera, settings: &RenderSettings) -> Frame {
     render_progressive(scene, cam, settings, |_, _| {})

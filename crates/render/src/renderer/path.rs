@@ -64,7 +64,9 @@ use gtubes_math::{Ray, Vec3};
 use gtubes_scene::{Hit, Traceable, PACKET};
 
 use super::spawn::{epsilon, spawn, Spawned};
-use super::{jittered_packet, packet_pixels, primary, transparency, PixelSample, Setup};
+use super::{
+    jittered_packet, packet_pixels, packet_rays, primary, transparency, PixelSample, Setup,
+};
 use crate::material::{Bsdf, Material};
 use crate::sampling::{power_heuristic, Frame, Rng};
 use crate::Camera;
@@ -108,18 +110,8 @@ pub(super) fn sample_packets<S: Traceable, const K: usize>(
         let m = (lanes >> (PACKET * r)) as u32 & 0xff;
         packet_pixels(&pixels[r], m).map(|(x, y)| Rng::for_pixel(x, y, index[r], s.seed))
     });
-    let rays: [[Ray; PACKET]; K] = std::array::from_fn(|r| {
-        let m = (lanes >> (PACKET * r)) as u32 & 0xff;
-        if m == 0 {
-            // Never traced: a register with no lanes.
-            return [Ray::new(Vec3::ZERO, Vec3::Z); PACKET];
-        }
-        let px = packet_pixels(&pixels[r], m);
-        if index[r] == 0 {
-            cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
-        } else {
-            jittered_packet(cam, &px, &mut rngs[r])
-        }
+    let rays = packet_rays(cam, pixels, lanes, index, |r, px| {
+        jittered_packet(cam, px, &mut rngs[r])
     });
     let mut hits = [[None; PACKET]; K];
     scene.closest_packets(&rays, lanes, 0.0, f32::INFINITY, &mut hits);

@@ -10,7 +10,7 @@ use gtubes_math::Vec3;
 use gtubes_scene::Traceable;
 
 use super::transparency::composite;
-use super::{jittered_packet, packet_pixels, primary, PixelSample, Setup};
+use super::{jittered_packet, packet_rays, primary, PixelSample, Setup};
 use crate::sampling::Rng;
 use crate::Camera;
 use gtubes_scene::{SurfaceMode, PACKET};
@@ -29,22 +29,13 @@ pub(super) fn sample_packets<S: Traceable, const K: usize>(
     index: &[u32; K],
     out: &mut [[PixelSample; PACKET]; K],
 ) {
-    let rays: [[gtubes_math::Ray; PACKET]; K] = std::array::from_fn(|r| {
-        let m = (lanes >> (PACKET * r)) as u32 & 0xff;
-        if m == 0 {
-            // Never traced: a register with no lanes.
-            return [gtubes_math::Ray::new(Vec3::ZERO, Vec3::Z); PACKET];
-        }
-        let px = packet_pixels(&pixels[r], m);
-        if index[r] == 0 {
-            cam.rays(&px.map(|p| p.0), &px.map(|p| p.1))
-        } else {
-            jittered_packet(
-                cam,
-                &px,
-                &mut px.map(|(x, y)| Rng::for_pixel(x, y, index[r], s.seed)),
-            )
-        }
+    // The generators only for jittered samples, made where they are drawn from.
+    let rays = packet_rays(cam, pixels, lanes, index, |r, px| {
+        jittered_packet(
+            cam,
+            px,
+            &mut px.map(|(x, y)| Rng::for_pixel(x, y, index[r], s.seed)),
+        )
     });
     let mut hits = [[None; PACKET]; K];
     scene.closest_packets(&rays, lanes, 0.0, f32::INFINITY, &mut hits);
