@@ -21,15 +21,11 @@ use anyhow::{bail, Context, Result};
 use gtubes_render::{Aovs, Buffers, Camera, RenderSettings, Traceable};
 use gtubes_request::layout::TubeScene;
 
-fn cpu_seconds() -> f64 {
-    // SAFETY: getrusage only writes into the struct passed; RUSAGE_SELF is always valid.
-    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
-    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
-        return f64::NAN;
-    }
-    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
-    tv(u.ru_utime) + tv(u.ru_stime)
-}
+/// `gtubes bench`'s CPU clock (the binary's module, not a library's: included by path).
+#[allow(dead_code)]
+#[path = "../crates/cli/rusage.rs"]
+mod rusage;
+use rusage::cpu_seconds;
 
 fn vec3(s: &str) -> Result<[f64; 3]> {
     let v: Vec<f64> = s
