@@ -100,11 +100,12 @@ pub(crate) enum Nodes {
     N8(Store<Node8>),
 }
 
-/// True when this CPU runs the 8-wide AVX2 traversal.
+/// True when this CPU runs the 8-wide AVX2 traversal (AVX2 and POPCNT: the packet walks and
+/// the leaf closures they call are compiled for both; every AVX2 CPU has POPCNT).
 fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        is_x86_feature_detected!("avx2")
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("popcnt")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -365,7 +366,9 @@ impl Bvh {
     /// of 8-wide nodes).
     pub fn from_stored8(nodes: Store<Node8>, n_slots: usize, bounds: Aabb) -> Result<Bvh, String> {
         if !has_avx2() {
-            return Err("8-wide nodes need a CPU with AVX2, and this one has none".into());
+            return Err(
+                "8-wide nodes need a CPU with AVX2 and POPCNT, and this one lacks them".into(),
+            );
         }
         validate::structure(&nodes, n_slots)?;
         Ok(Self::stored(Nodes::N8(nodes), n_slots, bounds))

@@ -104,6 +104,7 @@ struct Frustum {
 
 /// Calls the leaf closure out of line, as the single-ray loop does (`traverse.rs`).
 #[inline(never)]
+#[target_feature(enable = "avx2,popcnt")]
 fn leaf_packet<F: FnMut(u32, u32, u32, &mut [f32; PACKET])>(
     leaf: &mut F,
     lanes: u32,
@@ -116,7 +117,7 @@ fn leaf_packet<F: FnMut(u32, u32, u32, &mut [f32; PACKET])>(
 
 /// The smallest of eight floats.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn hmin(v: __m256) -> f32 {
     let m = _mm_min_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
     let m = _mm_min_ps(m, _mm_movehl_ps(m, m));
@@ -126,7 +127,7 @@ fn hmin(v: __m256) -> f32 {
 
 /// All-ones in the lanes of `bits`.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn lane_mask(bits: u32) -> __m256 {
     let one = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
     let b = _mm256_and_si256(_mm256_set1_epi32(bits as i32), one);
@@ -138,7 +139,7 @@ impl Frustum {
     /// hits), and the smallest entry any of them can have per child (the sort key), in one pass
     /// over the eight children. `t_max` is the largest `t_max` of the class.
     #[inline]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     fn children(&self, pre: &Planes, n: &Node8, t_max: f32) -> (u32, __m256) {
         let p = n.planes.as_ptr() as *const f32;
         // SAFETY: `Node8` is 32-aligned with 32-byte plane rows, plane indices below 6.
@@ -176,7 +177,7 @@ impl Frustum {
 
 /// The largest of eight floats.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn hmax(v: __m256) -> f32 {
     let m = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
     let m = _mm_max_ps(m, _mm_movehl_ps(m, m));
@@ -187,7 +188,7 @@ fn hmax(v: __m256) -> f32 {
 impl Pre {
     /// The slab test of child `j` against every lane ([`slab`]).
     #[inline]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     fn child(&self, n: &Node8, j: usize, t_max: __m256) -> (u32, __m256) {
         slab(&self.planes, n, j, &self.org, &self.inv, t_max)
     }
@@ -197,7 +198,7 @@ impl Pre {
 /// lanes), as `RayAvx::hit_m256` does it for one ray and eight children: lanes whose ray hits
 /// the box within its `t_max`, and their entries.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn slab(
     pl: &Planes,
     n: &Node8,
@@ -230,8 +231,8 @@ fn slab(
 /// for each ray of `lanes` and lowers its `t_max`; other lanes of `t_max` must be left alone.
 ///
 /// # Safety
-/// The CPU must have AVX2 (this is compiled for it).
-#[target_feature(enable = "avx2")]
+/// The CPU must have AVX2 and POPCNT (this is compiled for them).
+#[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn closest_packet8<F>(
     nodes: &[Node8],
     rays: &[Ray; PACKET],
@@ -280,7 +281,7 @@ pub(crate) unsafe fn closest_packet8<F>(
 }
 
 /// The class's frustum (see [`Pre::frustum`]), or `None`.
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn frustum(org: &[__m256; 3], inv: &[__m256; 3], class: u32) -> Option<Frustum> {
     let m = lane_mask(class);
     let first = class.trailing_zeros() as usize;
@@ -318,7 +319,7 @@ fn frustum(org: &[__m256; 3], inv: &[__m256; 3], class: u32) -> Option<Frustum> 
 /// # Safety
 /// AVX2.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 unsafe fn singles<F>(
     nodes: &[Node8],
     code: u32,
@@ -354,7 +355,7 @@ unsafe fn singles<F>(
 /// # Safety
 /// AVX2.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 unsafe fn class_loop<F>(
     nodes: &[Node8],
     rays: &[Ray; PACKET],
@@ -490,6 +491,7 @@ struct Wide {
 
 /// [`leaf_packet`] for the wide walk.
 #[inline(never)]
+#[target_feature(enable = "avx2,popcnt")]
 fn leaf_packets<const K: usize, F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K])>(
     leaf: &mut F,
     lanes: u64,
@@ -522,8 +524,8 @@ fn byte(lanes: u64, r: usize) -> u32 {
 /// same condition), so pending entries hold no per-lane distances.
 ///
 /// # Safety
-/// The CPU must have AVX2 (this is compiled for it).
-#[target_feature(enable = "avx2")]
+/// The CPU must have AVX2 and POPCNT (this is compiled for them).
+#[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn closest_packets8<const K: usize, F>(
     nodes: &[Node8],
     rays: &[[Ray; PACKET]; K],
@@ -606,7 +608,7 @@ pub(crate) unsafe fn closest_packets8<const K: usize, F>(
 
 /// The frustum of the lanes `class` of `K` packets (see [`Pre::frustum`]): `None` unless they
 /// all start at `o` and no direction component is zero.
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn wide_frustum<const K: usize>(
     o: gtubes_math::Vec3,
     org: &[[__m256; 3]; K],
@@ -649,7 +651,7 @@ fn wide_frustum<const K: usize>(
 /// # Safety
 /// AVX2.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 #[allow(clippy::too_many_arguments)]
 unsafe fn wide_loop<const K: usize, F>(
     nodes: &[Node8],
@@ -773,7 +775,7 @@ unsafe fn wide_loop<const K: usize, F>(
 /// # Safety
 /// AVX2.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 unsafe fn wide_singles<const K: usize, F>(
     nodes: &[Node8],
     code: u32,

@@ -120,15 +120,16 @@ fn ray_leaf(
     best: &mut Option<(u32, f32, Surface)>,
 ) {
     let (o, d) = (ray.origin, ray.dir);
-    let mut test = |(a, b, has_b, valid): &Group, base: u32| {
+    // One call of the kernel in a loop (not a closure called twice), so that it is inlined
+    // into the packet walk's leaf and compiled with its target features.
+    for (k, g) in [Some(g0), g1].into_iter().enumerate() {
+        let Some((a, b, has_b, valid)) = g else {
+            break;
+        };
         if let Some((lane, h)) = intersect_links4(o, d, a, b, *has_b, *valid, t_min, *t_far) {
             *t_far = h.t;
-            *best = Some((base + lane as u32, h.t, h.surface));
+            *best = Some((first + 4 * k as u32 + lane as u32, h.t, h.surface));
         }
-    };
-    test(g0, first);
-    if let Some(g1) = g1 {
-        test(g1, first + 4);
     }
 }
 

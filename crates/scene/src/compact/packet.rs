@@ -53,6 +53,7 @@ struct Frustum {
 }
 
 #[inline(never)]
+#[target_feature(enable = "avx2,popcnt")]
 fn leaf_packet<F: FnMut(u32, u32, u32, &mut [f32; PACKET])>(
     leaf: &mut F,
     lanes: u32,
@@ -63,7 +64,7 @@ fn leaf_packet<F: FnMut(u32, u32, u32, &mut [f32; PACKET])>(
 }
 
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn hmin(v: __m256) -> f32 {
     let m = _mm_min_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
     let m = _mm_min_ps(m, _mm_movehl_ps(m, m));
@@ -72,7 +73,7 @@ fn hmin(v: __m256) -> f32 {
 }
 
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn hmax(v: __m256) -> f32 {
     let m = _mm_max_ps(_mm256_castps256_ps128(v), _mm256_extractf128_ps::<1>(v));
     let m = _mm_max_ps(m, _mm_movehl_ps(m, m));
@@ -82,7 +83,7 @@ fn hmax(v: __m256) -> f32 {
 
 /// All-ones in the lanes of `bits`.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn lane_mask(bits: u32) -> __m256 {
     let one = _mm256_setr_epi32(1, 2, 4, 8, 16, 32, 64, 128);
     let b = _mm256_and_si256(_mm256_set1_epi32(bits as i32), one);
@@ -92,36 +93,53 @@ fn lane_mask(bits: u32) -> __m256 {
 impl Frustum {
     /// Children some ray of the class may hit and their smallest possible entries, in one pass
     /// over the eight decoded children (`gtubes-bvh`'s `Frustum::children`).
-    #[inline]
-    #[target_feature(enable = "avx2")]
-    fn children(&self, pre: &Pre, p: &Planes, t_max: f32) -> (u32, __m256) {
-        // SAFETY: `Planes` is 32-aligned with 32-byte rows, plane indices below 6.
-        let ld = |k: usize| unsafe { _mm256_load_ps(p.0[k].as_ptr()) };
-        let near = |a: usize| {
-            let d = _mm256_sub_ps(ld(pre.near[a]), self.org[a]);
-            _mm256_min_ps(
-                _mm256_mul_ps(d, self.inv_lo[a]),
-                _mm256_mul_ps(d, self.inv_hi[a]),
-            )
-        };
-        let far = |a: usize| {
-            let d = _mm256_sub_ps(ld(pre.far[a]), self.org[a]);
-            _mm256_max_ps(
-                _mm256_mul_ps(d, self.inv_lo[a]),
-                _mm256_mul_ps(d, self.inv_hi[a]),
-            )
-        };
-        let lo = _mm256_max_ps(
-            near(0),
-            _mm256_max_ps(near(1), _mm256_max_ps(near(2), pre.t_min)),
-        );
-        let hi = _mm256_min_ps(far(0), _mm256_min_ps(far(1), far(2)));
-        let hi = _mm256_min_ps(
-            _mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)),
-            _mm256_set1_ps(t_max),
-        );
-        let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
-        (mask, lo)
+    ///
+    /// Always inlined, into the walks compiled for AVX2 (as `RayQ::hit_avx2`): with
+    /// `#[inline]` alone LLVM kept it out of the wide walk, a call per visited node.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2.
+    #[inline(always)]
+    unsafe fn children(&self, pre: &Pre, p: &Planes, t_max: f32) -> (u32, __m256) {
+        // SAFETY (every intrinsic): the caller's contract.
+        unsafe {
+            // Macros, not closures: the bodies must be compiled with the caller's AVX2.
+            // `Planes` is 32-aligned with 32-byte rows, plane indices below 6.
+            macro_rules! ld {
+                ($k:expr) => {
+                    _mm256_load_ps(p.0[$k].as_ptr())
+                };
+            }
+            macro_rules! near {
+                ($a:expr) => {{
+                    let d = _mm256_sub_ps(ld!(pre.near[$a]), self.org[$a]);
+                    _mm256_min_ps(
+                        _mm256_mul_ps(d, self.inv_lo[$a]),
+                        _mm256_mul_ps(d, self.inv_hi[$a]),
+                    )
+                }};
+            }
+            macro_rules! far {
+                ($a:expr) => {{
+                    let d = _mm256_sub_ps(ld!(pre.far[$a]), self.org[$a]);
+                    _mm256_max_ps(
+                        _mm256_mul_ps(d, self.inv_lo[$a]),
+                        _mm256_mul_ps(d, self.inv_hi[$a]),
+                    )
+                }};
+            }
+            let lo = _mm256_max_ps(
+                near!(0),
+                _mm256_max_ps(near!(1), _mm256_max_ps(near!(2), pre.t_min)),
+            );
+            let hi = _mm256_min_ps(far!(0), _mm256_min_ps(far!(1), far!(2)));
+            let hi = _mm256_min_ps(
+                _mm256_mul_ps(hi, _mm256_set1_ps(FAR_SCALE)),
+                _mm256_set1_ps(t_max),
+            );
+            let mask = _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(lo, hi)) as u32;
+            (mask, lo)
+        }
     }
 }
 
@@ -129,7 +147,7 @@ impl Pre {
     /// The slab test of decoded child `j` against every lane: the single-ray quantized test's
     /// operations (`RayQ::hit_avx2`) on the same decoded planes, lane by lane.
     #[inline]
-    #[target_feature(enable = "avx2")]
+    #[target_feature(enable = "avx2,popcnt")]
     fn child(&self, p: &Planes, j: usize, t_max: __m256) -> (u32, __m256) {
         slab(self, &rows(p, j), &self.org, &self.inv, t_max)
     }
@@ -146,7 +164,7 @@ fn rows(p: &Planes, j: usize) -> [f32; 6] {
 /// test's operations (`RayQ::hit_avx2`), lane by lane. Lanes whose ray hits the box within its
 /// `t_max`, and their entries.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn slab(
     pre: &Pre,
     rows: &[f32; 6],
@@ -172,7 +190,7 @@ fn slab(
 }
 
 /// The class's frustum, when its rays share their origin and no direction component is zero.
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn frustum(org: &[__m256; 3], inv: &[__m256; 3], class: u32) -> Option<Frustum> {
     let m = lane_mask(class);
     let first = class.trailing_zeros() as usize;
@@ -210,8 +228,8 @@ fn frustum(org: &[__m256; 3], inv: &[__m256; 3], class: u32) -> Option<Frustum> 
 /// `lanes` and lowers its `t_max`, leaving the other lanes alone (as `Bvh::closest_packet`).
 ///
 /// # Safety
-/// The CPU must have AVX2.
-#[target_feature(enable = "avx2")]
+/// The CPU must have AVX2 and POPCNT.
+#[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn closest_packet<F>(
     nodes: &[QNode],
     rays: &[Ray; PACKET],
@@ -261,7 +279,7 @@ pub(crate) unsafe fn closest_packet<F>(
 
 /// Finishes the subtree `start` for each ray of `lanes` on its own.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn singles<F>(
     nodes: &[QNode],
     start: Child,
@@ -299,7 +317,7 @@ fn singles<F>(
 
 /// The walk of one sign class.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn class_loop<F>(
     nodes: &[QNode],
     rays: &[Ray; PACKET],
@@ -343,7 +361,8 @@ fn class_loop<F>(
                         tfar,
                         lane_mask(act),
                     ));
-                    let (m, lo) = f.children(pre, &planes, t);
+                    // SAFETY: AVX2 (this function's).
+                    let (m, lo) = unsafe { f.children(pre, &planes, t) };
                     let mut k = [0f32; 8];
                     // SAFETY: `k` holds 8 floats.
                     unsafe { _mm256_storeu_ps(k.as_mut_ptr(), lo) };
@@ -423,6 +442,7 @@ struct Wide {
 
 /// [`leaf_packet`] for the wide walk.
 #[inline(never)]
+#[target_feature(enable = "avx2,popcnt")]
 fn leaf_packets<const K: usize, F: FnMut(u64, u32, u32, &mut [[f32; PACKET]; K])>(
     leaf: &mut F,
     lanes: u64,
@@ -456,8 +476,8 @@ fn byte(lanes: u64, r: usize) -> u32 {
 /// nearest hit (the argument of the module docs).
 ///
 /// # Safety
-/// The CPU must have AVX2.
-#[target_feature(enable = "avx2")]
+/// The CPU must have AVX2 and POPCNT.
+#[target_feature(enable = "avx2,popcnt")]
 pub(crate) unsafe fn closest_packets<const K: usize, F>(
     nodes: &[QNode],
     rays: &[[Ray; PACKET]; K],
@@ -547,7 +567,7 @@ pub(crate) unsafe fn closest_packets<const K: usize, F>(
 
 /// The frustum of the lanes `class` of `K` packets: `None` unless they all start at `o` and no
 /// direction component is zero (as [`frustum`] for one packet).
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn wide_frustum<const K: usize>(
     o: gtubes_math::Vec3,
     org: &[[__m256; 3]; K],
@@ -588,7 +608,7 @@ fn wide_frustum<const K: usize>(
 /// The walk of one class of the wide packet, whose rays share the frustum `f` (`pre` gives
 /// the plane choice and `t_min`).
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 #[allow(clippy::too_many_arguments)]
 fn wide_loop<const K: usize, F>(
     nodes: &[QNode],
@@ -652,7 +672,8 @@ fn wide_loop<const K: usize, F>(
             for (r, t) in tfar.iter().enumerate() {
                 tv = _mm256_max_ps(tv, _mm256_blendv_ps(neg, *t, lane_mask(byte(act, r))));
             }
-            let (cand, lo) = f.children(pre, &planes, hmax(tv));
+            // SAFETY: AVX2 (this function's).
+            let (cand, lo) = unsafe { f.children(pre, &planes, hmax(tv)) };
             let mut cand = cand & u32::from(node.live);
             let mut keys = [0f32; 8];
             // SAFETY: `keys` holds 8 floats.
@@ -709,7 +730,7 @@ fn wide_loop<const K: usize, F>(
 
 /// [`singles`] for the wide packet: finishes the subtree `start` for each ray of `lanes`.
 #[inline]
-#[target_feature(enable = "avx2")]
+#[target_feature(enable = "avx2,popcnt")]
 fn wide_singles<const K: usize, F>(
     nodes: &[QNode],
     start: Child,

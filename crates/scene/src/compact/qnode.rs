@@ -392,11 +392,12 @@ impl QNode {
     }
 }
 
-/// True when this CPU runs the AVX2 test.
+/// True when this CPU runs the AVX2 test and the packet walks (AVX2 and POPCNT: the walks, the
+/// leaves and the hit records they call are compiled for both; every AVX2 CPU has POPCNT).
 pub(crate) fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        is_x86_feature_detected!("avx2")
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("popcnt")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {

@@ -183,7 +183,7 @@ pub(crate) fn closest<F: FnMut(u32, u32, &mut f32)>(
 ) {
     #[cfg(target_arch = "x86_64")]
     if avx2 {
-        // SAFETY: `avx2` is set only where the CPU has AVX2.
+        // SAFETY: `avx2` is set only where the CPU has AVX2 and POPCNT.
         return unsafe { closest_avx2(nodes, ray, t_min, t_max, leaf) };
     }
     let _ = avx2;
@@ -203,7 +203,7 @@ pub(crate) fn any<F: FnMut(u32, u32, f32) -> bool>(
 ) -> bool {
     #[cfg(target_arch = "x86_64")]
     if avx2 {
-        // SAFETY: `avx2` is set only where the CPU has AVX2.
+        // SAFETY: `avx2` is set only where the CPU has AVX2 and POPCNT.
         return unsafe { any_avx2(nodes, ray, t_min, t_max, leaf) };
     }
     let _ = avx2;
