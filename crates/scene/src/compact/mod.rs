@@ -404,11 +404,10 @@ impl CompactScene {
                     }
                 })
             };
-            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            // SAFETY: `avx2` is set only where the CPU has AVX2 and POPCNT.
             unsafe { packet::closest_packet(&self.nodes, rays, lanes, t_min, &mut tm, leaf) };
-            for ((o, b), ray) in out.iter_mut().zip(best).zip(rays) {
-                *o = b.map(|(slot, t, surface)| self.hit_record(ray, slot, t, surface));
-            }
+            // SAFETY: as above.
+            unsafe { self.records(out.iter_mut().zip(best.iter().zip(rays))) };
             return;
         }
         for (i, (o, ray)) in out.iter_mut().zip(rays).enumerate() {
@@ -451,16 +450,14 @@ impl CompactScene {
                     }
                 })
             };
-            // SAFETY: `avx2` is set only where the CPU has AVX2.
+            // SAFETY: `avx2` is set only where the CPU has AVX2 and POPCNT.
             unsafe { packet::closest_packets(&self.nodes, rays, lanes, t_min, &mut tm, leaf) };
-            for ((o, b), ray) in out
+            let records = out
                 .iter_mut()
                 .flatten()
-                .zip(best.iter().flatten())
-                .zip(rays.iter().flatten())
-            {
-                *o = b.map(|(slot, t, surface)| self.hit_record(ray, slot, t, surface));
-            }
+                .zip(best.iter().flatten().zip(rays.iter().flatten()));
+            // SAFETY: as above.
+            unsafe { self.records(records) };
             return;
         }
         for ((o, r), k) in out.iter_mut().zip(rays).zip(0..) {
@@ -560,14 +557,41 @@ impl CompactScene {
         }
     }
 
+    /// The shading records of a packet's hits ([`CompactScene::hit_record`] of each), compiled
+    /// with the packet walk's features: the predecessor's ranks are one `popcnt` each instead
+    /// of the baseline's bit-twiddled count.
+    ///
+    /// # Safety
+    /// The CPU must have AVX2 and POPCNT (`self.avx2`).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,popcnt")]
+    unsafe fn records<'a>(
+        &self,
+        hits: impl Iterator<
+            Item = (
+                &'a mut Option<Hit>,
+                (&'a Option<(u32, f32, Surface)>, &'a Ray),
+            ),
+        >,
+    ) {
+        for (o, (b, ray)) in hits {
+            *o = b.map(|(slot, t, surface)| self.hit_record(ray, slot, t, surface));
+        }
+    }
+
     /// The shading record, as `Scene`'s (same normal, `u`, colour, opacity and material).
+    #[inline(always)]
     fn hit_record(&self, ray: &Ray, slot: u32, t: f32, surface: Surface) -> Hit {
-        let a = self.points.sphere(slot);
-        let b = self.parent_sphere(slot);
+        // The predecessor without a branch on its code, as the leaf decodes it (stream-var's
+        // mixed codes made the branchy `parent` mispredict).
+        let (p, has) = self.points.pred_fast(slot);
+        let a = self.points.sphere_fast(slot);
+        let pb = self.points.sphere_fast(p);
+        let b = has.then_some(pb);
+        let parent = if has { p } else { NO_PARENT };
         let position = ray.at(t);
         let normal = gtubes_geom::link_normal_on_ray(a, b, surface, ray.origin, ray.dir, t);
         let u = gtubes_geom::link_u(a, b, position);
-        let parent = self.points.parent(slot);
         let color = if self.colors.is_empty() {
             self.default_color
         } else {

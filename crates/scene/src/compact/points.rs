@@ -418,39 +418,62 @@ impl PointStore {
         }
         let q = &self.q[f..f + n];
         decode4(q, blk.origin, self.step, a);
-        // The predecessors without a branch on the codes (stream-var's leaves mix `PREV`,
-        // `NEAR` and `EXPLICIT` slots, whose branches the CPU mispredicted): every lane reads
-        // its candidate exception and near difference (the entry at its rank, or entry 0 for
-        // the lanes of other codes, so a read in the table's range), picks its predecessor
-        // slot out of the four, and decodes that sphere (a root its own, its bit clear).
-        let codes = blk.codes;
+        // The predecessors without a branch on the codes ([`PointStore::pick`]); a root
+        // decodes its own sphere, its bit clear.
         for (i, bi) in b.iter_mut().enumerate().take(n) {
-            let lane = lane0 + i;
-            let slot = first + i as u32;
-            let code = (codes >> (2 * lane)) & 3;
-            let ei = if code == EXPLICIT {
-                (blk.exc_base + rank(codes, lane, false)) as usize
-            } else {
-                0
-            };
-            let ni = if code == NEAR {
-                (blk.near_base + rank(codes, lane, true)) as usize
-            } else {
-                0
-            };
-            let e = self.exceptions.get(ei).copied().unwrap_or(slot);
-            let d = self.near.get(ni).copied().unwrap_or(0) as i16;
-            let p = [slot, slot.wrapping_sub(1), e, near_slot(slot, d)][code as usize];
+            let (p, has) = self.pick(blk, first + i as u32, lane0 + i);
             *bi = self.sphere_fast(p);
-            has_b |= u32::from(code != ROOT) << i;
+            has_b |= u32::from(has) << i;
         }
         has_b
+    }
+
+    /// The predecessor slot of `slot` and whether it has one (a root gives itself and
+    /// `false`), without a branch on its code ([`PointStore::pick`]).
+    #[inline(always)]
+    pub(crate) fn pred_fast(&self, slot: u32) -> (u32, bool) {
+        self.pick(
+            &self.blocks[slot as usize / BLOCK],
+            slot,
+            slot as usize % BLOCK,
+        )
+    }
+
+    /// The predecessor of `slot`, lane `lane` of block `blk`, without a branch on its code
+    /// (stream-var's leaves mix `PREV`, `NEAR` and `EXPLICIT` slots, whose branches the CPU
+    /// mispredicted): the lane reads its candidate exception and near difference (the entry
+    /// at its rank, or entry 0 for the lanes of other codes, so a read in the table's range)
+    /// and picks its predecessor slot out of the four. Both ranks come from two popcounts:
+    /// the codes with the high bit set below the lane (`EXPLICIT` or `NEAR`), and those with
+    /// both bits set (`NEAR`). Returns the slot (a root's own) and whether there is one.
+    #[inline(always)]
+    fn pick(&self, blk: &Block, slot: u32, lane: usize) -> (u32, bool) {
+        let codes = blk.codes;
+        let code = (codes >> (2 * lane)) & 3;
+        let below = codes & ((1u64 << (2 * lane)) - 1);
+        let high = below >> 1 & LO;
+        let near_rank = (below & high).count_ones();
+        let explicit_rank = high.count_ones() - near_rank;
+        let ei = if code == EXPLICIT {
+            (blk.exc_base + explicit_rank) as usize
+        } else {
+            0
+        };
+        let ni = if code == NEAR {
+            (blk.near_base + near_rank) as usize
+        } else {
+            0
+        };
+        let e = self.exceptions.get(ei).copied().unwrap_or(slot);
+        let d = self.near.get(ni).copied().unwrap_or(0) as i16;
+        let p = [slot, slot.wrapping_sub(1), e, near_slot(slot, d)][code as usize];
+        (p, code != ROOT)
     }
 
     /// [`PointStore::sphere`] with the decode of a block of 16-bit offsets in SSE2 ([`decode1`]:
     /// the same bits).
     #[inline(always)]
-    fn sphere_fast(&self, slot: u32) -> Sphere {
+    pub(crate) fn sphere_fast(&self, slot: u32) -> Sphere {
         let s = slot as usize;
         let b = &self.blocks[s / BLOCK];
         if b.wide != u32::MAX {
