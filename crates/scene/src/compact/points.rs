@@ -33,16 +33,15 @@ const NEAR: u64 = 3;
 /// The low bit of every 2-bit code.
 const LO: u64 = 0x5555_5555_5555_5555;
 
-/// Rank of lane `i`'s code among the `EXPLICIT` (`near` false) or `NEAR` codes below it.
+/// Ranks of lane `i` among the `EXPLICIT` and among the `NEAR` codes below it, from two
+/// popcounts: the codes with the high bit set (`EXPLICIT` or `NEAR`) and those with both bits
+/// set (`NEAR`).
 #[inline(always)]
-fn rank(codes: u64, i: usize, near: bool) -> u32 {
+fn ranks(codes: u64, i: usize) -> (u32, u32) {
     let below = codes & ((1u64 << (2 * i)) - 1);
-    let (lo, hi) = (below & LO, below >> 1 & LO);
-    if near {
-        (lo & hi).count_ones()
-    } else {
-        (!lo & hi).count_ones()
-    }
+    let high = below >> 1 & LO;
+    let near = (below & high).count_ones();
+    (high.count_ones() - near, near)
 }
 
 /// The predecessor slot of a `NEAR` code: `slot + delta`.
@@ -443,17 +442,13 @@ impl PointStore {
     /// (stream-var's leaves mix `PREV`, `NEAR` and `EXPLICIT` slots, whose branches the CPU
     /// mispredicted): the lane reads its candidate exception and near difference (the entry
     /// at its rank, or entry 0 for the lanes of other codes, so a read in the table's range)
-    /// and picks its predecessor slot out of the four. Both ranks come from two popcounts:
-    /// the codes with the high bit set below the lane (`EXPLICIT` or `NEAR`), and those with
-    /// both bits set (`NEAR`). Returns the slot (a root's own) and whether there is one.
+    /// and picks its predecessor slot out of the four ([`ranks`]). Returns the slot (a root's
+    /// own) and whether there is one.
     #[inline(always)]
     fn pick(&self, blk: &Block, slot: u32, lane: usize) -> (u32, bool) {
         let codes = blk.codes;
         let code = (codes >> (2 * lane)) & 3;
-        let below = codes & ((1u64 << (2 * lane)) - 1);
-        let high = below >> 1 & LO;
-        let near_rank = (below & high).count_ones();
-        let explicit_rank = high.count_ones() - near_rank;
+        let (explicit_rank, near_rank) = ranks(codes, lane);
         let ei = if code == EXPLICIT {
             (blk.exc_base + explicit_rank) as usize
         } else {
@@ -497,8 +492,8 @@ impl PointStore {
         }
         let i = slot % BLOCK;
         match (b.codes >> (2 * i)) & 3 {
-            EXPLICIT => f(3, (b.exc_base + rank(b.codes, i, false)) as usize * 4, 4),
-            NEAR => f(4, (b.near_base + rank(b.codes, i, true)) as usize * 2, 2),
+            EXPLICIT => f(3, (b.exc_base + ranks(b.codes, i).0) as usize * 4, 4),
+            NEAR => f(4, (b.near_base + ranks(b.codes, i).1) as usize * 2, 2),
             _ => {}
         }
     }
@@ -511,10 +506,10 @@ impl PointStore {
         match (b.codes >> (2 * i)) & 3 {
             ROOT => NO_PARENT,
             PREV => slot - 1,
-            EXPLICIT => self.exceptions[(b.exc_base + rank(b.codes, i, false)) as usize],
+            EXPLICIT => self.exceptions[(b.exc_base + ranks(b.codes, i).0) as usize],
             _ => near_slot(
                 slot,
-                self.near[(b.near_base + rank(b.codes, i, true)) as usize] as i16,
+                self.near[(b.near_base + ranks(b.codes, i).1) as usize] as i16,
             ),
         }
     }
