@@ -104,23 +104,33 @@ const SAMPLE: usize = 1 << 16;
 /// cannot drag the median to zero.
 pub(crate) fn default_radius(points: &[Sphere], starts: &[u32]) -> f32 {
     let n = points.len();
-    let stride = (n / SAMPLE).max(1);
     let mut is_start = vec![false; n];
     for &s in starts {
         is_start[s as usize] = true;
     }
-    let mut steps: Vec<f32> = (1..n)
-        .step_by(stride)
+    let steps: Vec<f32> = (1..n)
+        .step_by(sample_stride(n))
         .filter(|&i| !is_start[i])
         .map(|i| points[i].center.distance(points[i - 1].center))
         .filter(|d| d.is_finite() && *d > 0.0)
         .collect();
+    median_radius(steps)
+}
+
+/// The radius [`default_radius`] gives for its sample of positive finite `steps`.
+pub(crate) fn median_radius(mut steps: Vec<f32>) -> f32 {
     if steps.is_empty() {
         return 1.0;
     }
     let mid = steps.len() / 2;
     let (_, m, _) = steps.select_nth_unstable_by(mid, f32::total_cmp);
     0.1 * *m
+}
+
+/// The step between the sampled points of [`default_radius`] among `n`: it samples the steps
+/// ending at points `1, 1 + stride, 1 + 2 stride, ...`.
+pub(crate) fn sample_stride(n: usize) -> usize {
+    (n / SAMPLE).max(1)
 }
 
 /// A point at `(x, y, z)` with the radius still to be set.

@@ -29,6 +29,27 @@ const RECORD: u64 = 20;
 
 /// Parses a peer `.tubes` binary file held in memory. `name` is used only in errors.
 pub fn parse_tubes_bin(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
+    let (n, warnings) = tubes_count(name, bytes)?;
+    let mut points = Vec::with_capacity(n);
+    let mut parent = Vec::with_capacity(n);
+    for rec in tubes_records(bytes, n).chunks_exact(RECORD as usize) {
+        let (s, p) = tubes_record(rec);
+        points.push(s);
+        parent.push(p as i64);
+    }
+    let tubes = TubeSet::new(points, &parent).map_err(|e| {
+        let loc = tube_point(&e).map_or(Location::None, Location::Point);
+        FormatError::new(name, loc, ErrorKind::Tube(e))
+    })?;
+    Ok(Loaded::plain(tubes, Vec::new(), warnings))
+}
+
+/// Bytes per point of a `.tubes` file.
+pub(crate) const TUBES_RECORD: usize = RECORD as usize;
+
+/// The point count of the `.tubes` file `bytes`, checked against its length (at most as many
+/// points as the bytes hold), and the warning about bytes after them.
+pub(crate) fn tubes_count(name: &str, bytes: &[u8]) -> Result<(usize, Vec<String>), FormatError> {
     let err = |loc, kind| FormatError::new(name, loc, kind);
     if bytes.len() < 8 || &bytes[..8] != TUBES_MAGIC {
         return Err(err(
@@ -68,21 +89,23 @@ pub fn parse_tubes_bin(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> 
         }
     }
     // n * 20 <= file length, so n fits in usize and the allocation is bounded by the input.
-    let n = n as usize;
-    let body = &bytes[HEADER as usize..HEADER as usize + n * RECORD as usize];
-    let mut points = Vec::with_capacity(n);
-    let mut parent = Vec::with_capacity(n);
-    for rec in body.chunks_exact(RECORD as usize) {
-        let word = |k: usize| [rec[4 * k], rec[4 * k + 1], rec[4 * k + 2], rec[4 * k + 3]];
-        let f = |k: usize| f32::from_le_bytes(word(k));
-        points.push(Sphere::new(Vec3::new(f(0), f(1), f(2)), f(3)));
-        parent.push(i32::from_le_bytes(word(4)) as i64);
-    }
-    let tubes = TubeSet::new(points, &parent).map_err(|e| {
-        let loc = tube_point(&e).map_or(Location::None, Location::Point);
-        err(loc, ErrorKind::Tube(e))
-    })?;
-    Ok(Loaded::plain(tubes, Vec::new(), warnings))
+    Ok((n as usize, warnings))
+}
+
+/// The `n` records of a `.tubes` file whose count [`tubes_count`] checked.
+pub(crate) fn tubes_records(bytes: &[u8], n: usize) -> &[u8] {
+    &bytes[HEADER as usize..HEADER as usize + n * RECORD as usize]
+}
+
+/// One 20-byte record: the sphere and the predecessor as stored (negative: a root).
+#[inline]
+pub(crate) fn tubes_record(rec: &[u8]) -> (Sphere, i32) {
+    let word = |k: usize| [rec[4 * k], rec[4 * k + 1], rec[4 * k + 2], rec[4 * k + 3]];
+    let f = |k: usize| f32::from_le_bytes(word(k));
+    (
+        Sphere::new(Vec3::new(f(0), f(1), f(2)), f(3)),
+        i32::from_le_bytes(word(4)),
+    )
 }
 
 /// Parses a peer `.txt` point list held in memory. `name` is used only in errors.

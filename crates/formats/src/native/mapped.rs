@@ -127,6 +127,22 @@ pub(super) fn map_native(path: &Path) -> Result<Option<(String, memmap2::Mmap)>,
     Ok(Some((path.display().to_string(), map)))
 }
 
+/// Drops the pages of bytes `start..end` of `map`, a read-only map of a file, from this
+/// process's resident set (they stay in the page cache, and a later read maps them again).
+pub(crate) fn release_pages(map: &memmap2::Mmap, start: usize, end: usize) {
+    #[cfg(unix)]
+    if end > start {
+        // SAFETY: the map is a read-only shared map of a file: MADV_DONTNEED drops its page
+        // table entries and a later access reads the file's pages again, with the same
+        // bytes; nothing written can be lost.
+        let _ = unsafe {
+            map.unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, start, end - start)
+        };
+    }
+    #[cfg(not(unix))]
+    let _ = (map, start, end);
+}
+
 impl MappedNative {
     /// Maps `path` and checks it as [`crate::load`] would (the module docs say how), with the
     /// same errors; `Ok(None)` when it is not a `.gtubes` file (by its magic), when the CPU is
@@ -166,24 +182,9 @@ impl MappedNative {
         &self.map[e.offset as usize..(e.offset + e.len) as usize]
     }
 
-    /// Drops the pages of bytes `start..end` of the file from this process's resident set
-    /// (they stay in the page cache, and a later read maps them again).
+    /// Drops the pages of bytes `start..end` of the file from this process's resident set.
     fn release_range(&self, start: usize, end: usize) {
-        #[cfg(unix)]
-        if end > start {
-            // SAFETY: the map is a read-only shared map of a file: MADV_DONTNEED drops its page
-            // table entries and a later access reads the file's pages again, with the same
-            // bytes; nothing written can be lost.
-            let _ = unsafe {
-                self.map.unchecked_advise_range(
-                    memmap2::UncheckedAdvice::DontNeed,
-                    start,
-                    end - start,
-                )
-            };
-        }
-        #[cfg(not(unix))]
-        let _ = (start, end);
+        release_pages(&self.map, start, end);
     }
 
     /// Drops every page of the file from this process's resident set: a pass over the arrays

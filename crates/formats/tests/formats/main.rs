@@ -8,6 +8,7 @@ mod images;
 mod index;
 mod meshes;
 mod real_files;
+mod streamed;
 mod streamline_write;
 mod streamlines;
 mod volumes;

@@ -1,0 +1,445 @@
+//! Inputs converted to `.gtubes` without being loaded ([`StreamedInput`]), for builds of
+//! inputs too large to hold: a peer `.tubes` point list or an MRtrix `.tck` tractogram is
+//! mapped and read in passes, a piece at a time, and written with [`NativeStream`]. The pages
+//! of the input are dropped from the process as each piece is consumed, so the memory is a
+//! few pieces whatever the input's size.
+//!
+//! The arrays written are those [`crate::load`] gives, then changed by the constant rules of a
+//! [`PointRule`] as `--radius`, `--color` and `--radius-scale` change a loaded file, bit for
+//! bit; the errors and warnings are the loader's, naming the input and the same place in it.
+//!
+//! The passes:
+//! - `.tubes`: (1) the spheres are checked, (2) the predecessors are checked and the roots
+//!   counted, (3) the points are written. A cycle among predecessors that follow their points
+//!   is found when the written file is mapped and checked ([`MappedNative::open`]).
+//! - `.tck`: (1) the points and streamlines are counted and the data's end is checked, (2) the
+//!   steps of the default radius's sample are measured (only when the rule sets no radius:
+//!   the sample's stride depends on the point count), (3) the points are written.
+
+use std::path::Path;
+
+use gtubes_math::{Sphere, Vec3};
+use gtubes_tubes::NO_PARENT;
+
+use crate::error::tube_point;
+use crate::lines::{median_radius, sample_stride};
+use crate::native::mapped::release_pages;
+use crate::peer::{tubes_count, tubes_record, tubes_records, TUBES_RECORD};
+use crate::tck::{TckData, Triple};
+use crate::{
+    ErrorKind, Format, FormatError, Header, Location, MappedNative, NativeStream, StreamLayout,
+    StreamPiece,
+};
+
+/// Points per piece written (and, for `.tubes`, read): a piece's arrays take about 8 MB.
+const PIECE: usize = 1 << 18;
+
+/// The constant style rules a conversion applies to every point, as the request's style
+/// applies them to a loaded file: the radius, then the colour, then the radius scale.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PointRule {
+    /// Every radius (`--radius R`); `None` keeps the file's (or the reader's default).
+    pub radius: Option<f32>,
+    /// Every radius times this after the rest (`--radius-scale`; 1 leaves them).
+    pub radius_scale: f32,
+    /// One colour for every point (`--color`), written as the file's colours.
+    pub color: Option<[f32; 3]>,
+}
+
+impl Default for PointRule {
+    fn default() -> PointRule {
+        PointRule {
+            radius: None,
+            radius_scale: 1.0,
+            color: None,
+        }
+    }
+}
+
+impl PointRule {
+    #[inline]
+    fn apply(&self, s: &mut Sphere) {
+        if let Some(r) = self.radius {
+            s.radius = r;
+        }
+        if self.radius_scale != 1.0 {
+            s.radius *= self.radius_scale;
+        }
+    }
+}
+
+/// What a conversion found besides the arrays it wrote.
+#[derive(Clone, Debug)]
+pub struct Streamed {
+    /// Points written.
+    pub points: usize,
+    /// Lines (roots) written.
+    pub lines: usize,
+    /// The loader's warnings about the input, each prefixed with its name.
+    pub warnings: Vec<String>,
+    /// The `.tck` header, as [`crate::Loaded::header`] holds it.
+    pub header: Option<Header>,
+    /// The reader's default radius (before the rule's scale), when the input had no radii
+    /// and the rule set none ([`crate::Loaded::radius_is_default`]).
+    pub default_radius: Option<f32>,
+}
+
+enum Kind {
+    Tubes { points: usize, warnings: Vec<String> },
+    Tck,
+}
+
+/// An input that is converted rather than loaded (module docs), mapped, its header read.
+pub struct StreamedInput {
+    name: String,
+    map: memmap2::Mmap,
+    kind: Kind,
+}
+
+impl StreamedInput {
+    /// Maps `path` and reads its header when it is a `.tubes` or `.tck` file (by magic, then
+    /// by extension, as [`crate::load`] picks); `Ok(None)` for other formats, on a big-endian
+    /// CPU, or when the file cannot be mapped (the caller then loads it). A damaged header is
+    /// the loader's error.
+    pub fn open(path: &Path) -> Result<Option<StreamedInput>, FormatError> {
+        let name = path.display().to_string();
+        let meta = std::fs::metadata(path).map_err(|e| FormatError::io(path, e))?;
+        if !meta.is_file() || cfg!(target_endian = "big") || meta.len() == 0 {
+            return Ok(None);
+        }
+        let file = std::fs::File::open(path).map_err(|e| FormatError::io(path, e))?;
+        // SAFETY: read-only; another process truncating or rewriting the file while it is
+        // mapped is the hazard `load` accepts for `.gtubes` (native/map.rs).
+        let Ok(map) = (unsafe { memmap2::MmapOptions::new().map(&file) }) else {
+            return Ok(None);
+        };
+        let kind = match Format::from_magic(&map).or_else(|| Format::from_path(path)) {
+            Some(Format::TubesBin) => {
+                let (points, warnings) = tubes_count(&name, &map)?;
+                Kind::Tubes { points, warnings }
+            }
+            Some(Format::Tck) => {
+                TckData::read(&name, &map)?;
+                Kind::Tck
+            }
+            _ => return Ok(None),
+        };
+        #[cfg(unix)]
+        let _ = map.advise(memmap2::Advice::Sequential);
+        Ok(Some(StreamedInput { name, map, kind }))
+    }
+
+    /// The input's name, as errors give it.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// The input's size in bytes.
+    pub fn file_bytes(&self) -> u64 {
+        self.map.len() as u64
+    }
+
+    /// Writes the input as the `.gtubes` file `out` (with `rule` applied), maps it and checks
+    /// it; `progress(done, total)` hears of the bytes read over all passes. On error `out` is
+    /// not left behind.
+    pub fn convert(
+        &self,
+        out: &Path,
+        rule: &PointRule,
+        progress: &dyn Fn(u64, u64),
+    ) -> Result<(Streamed, MappedNative), FormatError> {
+        let streamed = match &self.kind {
+            Kind::Tubes { points, warnings } => {
+                self.convert_tubes(out, *points, warnings.clone(), rule, progress)?
+            }
+            Kind::Tck => self.convert_tck(out, rule, progress)?,
+        };
+        let out_name = out.display().to_string();
+        let mapped = MappedNative::open(out).map_err(|mut e| {
+            let _ = std::fs::remove_file(out);
+            if e.path == out_name {
+                e.path = self.name.clone();
+            }
+            e
+        })?;
+        let mapped = mapped.ok_or_else(|| {
+            let _ = std::fs::remove_file(out);
+            let msg = "the converted file cannot be mapped".to_string();
+            FormatError::new(&out_name, Location::None, ErrorKind::CannotWrite(msg))
+        })?;
+        Ok((streamed, mapped))
+    }
+
+    fn tube_err(&self, e: gtubes_tubes::TubeError) -> FormatError {
+        let loc = tube_point(&e).map_or(Location::None, Location::Point);
+        FormatError::new(&self.name, loc, ErrorKind::Tube(e))
+    }
+
+    /// [`crate::load`]'s error for a valid file without points.
+    fn empty(&self, msg: &str) -> FormatError {
+        FormatError::new(&self.name, Location::None, ErrorKind::Empty(msg.into()))
+    }
+
+    fn release(&self, start: usize, end: usize) {
+        release_pages(&self.map, start, end);
+    }
+
+    fn convert_tubes(
+        &self,
+        out: &Path,
+        n: usize,
+        warnings: Vec<String>,
+        rule: &PointRule,
+        progress: &dyn Fn(u64, u64),
+    ) -> Result<Streamed, FormatError> {
+        gtubes_tubes::check_point_count(n as u64).map_err(|e| self.tube_err(e))?;
+        if n == 0 {
+            let msg = "no control points: the file holds no sample, so there is nothing to draw";
+            return Err(self.empty(msg));
+        }
+        let records = tubes_records(&self.map, n);
+        let base = records.as_ptr() as usize - self.map.as_ptr() as usize;
+        let total = 3 * records.len() as u64;
+        let piece_bytes = PIECE * TUBES_RECORD;
+        let mut spheres = Vec::with_capacity(PIECE.min(n));
+        let mut parent = Vec::with_capacity(PIECE.min(n));
+        // Runs `f` over the records a piece at a time (its first point, its spheres and
+        // predecessors), then drops the piece's pages.
+        let pieces = |pass: u64,
+                      spheres: &mut Vec<Sphere>,
+                      parent: &mut Vec<u32>,
+                      f: &mut dyn FnMut(usize, &[Sphere], &[u32]) -> Result<(), FormatError>|
+         -> Result<(), FormatError> {
+            for (k, piece) in records.chunks(piece_bytes).enumerate() {
+                spheres.clear();
+                parent.clear();
+                for rec in piece.chunks_exact(TUBES_RECORD) {
+                    let (s, p) = tubes_record(rec);
+                    spheres.push(s);
+                    parent.push(if p < 0 { NO_PARENT } else { p as u32 });
+                }
+                let start = base + k * piece_bytes;
+                self.release(start, start + piece.len());
+                f(k * PIECE, spheres, parent)?;
+                progress(pass * records.len() as u64 + (k * piece_bytes + piece.len()) as u64, total);
+            }
+            Ok(())
+        };
+        // The loader's order: every sphere, then every predecessor.
+        pieces(0, &mut spheres, &mut parent, &mut |first, s, _| {
+            gtubes_tubes::check_spheres(s, first).map_err(|e| self.tube_err(e))
+        })?;
+        let mut lines = 0usize;
+        pieces(1, &mut spheres, &mut parent, &mut |first, _, p| {
+            gtubes_tubes::check_predecessors(p, first, n).map_err(|e| self.tube_err(e))?;
+            lines += p.iter().filter(|&&q| q == NO_PARENT).count();
+            Ok(())
+        })?;
+        let layout = StreamLayout {
+            points: n as u64,
+            lines: lines as u64,
+            colors: rule.color.is_some(),
+            ..StreamLayout::default()
+        };
+        let mut w = NativeStream::create(out, layout)?;
+        let mut roots = Vec::new();
+        let mut colors = Vec::new();
+        pieces(2, &mut spheres, &mut parent, &mut |first, s, p| {
+            let mut s = s.to_vec();
+            s.iter_mut().for_each(|s| rule.apply(s));
+            gtubes_tubes::check_spheres(&s, first).map_err(|e| self.tube_err(e))?;
+            roots.clear();
+            roots.extend(
+                (0..p.len())
+                    .filter(|&i| p[i] == NO_PARENT)
+                    .map(|i| (first + i) as u32),
+            );
+            if let Some(c) = rule.color {
+                colors.clear();
+                colors.resize(s.len(), c);
+            }
+            w.push(&piece(&s, p, &colors, &roots))
+        })?;
+        w.finish()?;
+        Ok(Streamed {
+            points: n,
+            lines,
+            warnings,
+            header: None,
+            default_radius: None,
+        })
+    }
+
+    fn convert_tck(
+        &self,
+        out: &Path,
+        rule: &PointRule,
+        progress: &dyn Fn(u64, u64),
+    ) -> Result<Streamed, FormatError> {
+        let bytes: &[u8] = &self.map;
+        let data = TckData::read(&self.name, bytes)?;
+        let offset = data.offset;
+        let data_len = (bytes.len() - offset) as u64;
+        let passes = if rule.radius.is_some() { 2 } else { 3 };
+        let total = passes * data_len;
+        // Drops the pages read so far in a pass and reports them.
+        let done = |pass: u64, from: &mut usize, at: usize| {
+            self.release(*from, at);
+            *from = at;
+            progress(pass * data_len + (at - offset) as u64, total);
+        };
+
+        // 1: count, as `Lines` counts (a break closes a line only when it has points).
+        let (mut points, mut lines, mut in_line) = (0usize, 0usize, 0usize);
+        let mut bad: Option<usize> = None;
+        let mut from = offset;
+        let end = data.walk(
+            bytes,
+            |t| match t {
+                Triple::Point(_, y, z) => {
+                    if bad.is_none() && !(y.is_finite() && z.is_finite()) {
+                        bad = Some(points);
+                    }
+                    points += 1;
+                    in_line += 1;
+                }
+                Triple::Break => {
+                    lines += usize::from(in_line > 0);
+                    in_line = 0;
+                }
+            },
+            |at| done(0, &mut from, at),
+        );
+        let open = in_line > 0;
+        lines += usize::from(open);
+        let data = data.finish(&self.name, bytes, end, open, lines)?;
+        gtubes_tubes::check_point_count(points as u64).map_err(|e| {
+            FormatError::new(&self.name, Location::None, ErrorKind::TooLarge(e.to_string()))
+        })?;
+        if points == 0 {
+            let msg = "0 streamlines: the file holds no line with a point, so there is nothing to draw";
+            return Err(self.empty(msg));
+        }
+        if let Some(point) = bad {
+            let what = "position";
+            return Err(self.tube_err(gtubes_tubes::TubeError::NonFinite { point, what }));
+        }
+
+        // 2: the default radius's sample of steps (`lines::default_radius`).
+        let radius = match rule.radius {
+            Some(r) => r,
+            None => {
+                let stride = sample_stride(points);
+                let (mut i, mut start, mut prev) = (0usize, true, Vec3::ZERO);
+                let mut steps = Vec::new();
+                let mut from = offset;
+                data.walk(
+                    bytes,
+                    |t| match t {
+                        Triple::Point(x, y, z) => {
+                            let c = Vec3::new(x, y, z);
+                            if i >= 1 && (i - 1).is_multiple_of(stride) && !start {
+                                let d = c.distance(prev);
+                                if d.is_finite() && d > 0.0 {
+                                    steps.push(d);
+                                }
+                            }
+                            (i, start, prev) = (i + 1, false, c);
+                        }
+                        Triple::Break => start = true,
+                    },
+                    |at| done(1, &mut from, at),
+                );
+                median_radius(steps)
+            }
+        };
+
+        // 3: write.
+        let layout = StreamLayout {
+            points: points as u64,
+            lines: lines as u64,
+            colors: rule.color.is_some(),
+            ..StreamLayout::default()
+        };
+        let mut w = NativeStream::create(out, layout)?;
+        let mut spheres = Vec::with_capacity(PIECE.min(points));
+        let mut parent = Vec::with_capacity(PIECE.min(points));
+        let (mut roots, mut colors) = (Vec::new(), Vec::new());
+        let (mut first, mut start) = (0usize, true);
+        let mut failed: Option<FormatError> = None;
+        let mut flush = |spheres: &mut Vec<Sphere>,
+                         parent: &mut Vec<u32>,
+                         roots: &mut Vec<u32>,
+                         first: &mut usize|
+         -> Result<(), FormatError> {
+            gtubes_tubes::check_spheres(spheres, *first).map_err(|e| self.tube_err(e))?;
+            if let Some(c) = rule.color {
+                colors.clear();
+                colors.resize(spheres.len(), c);
+            }
+            w.push(&piece(spheres, parent, &colors, roots))?;
+            *first += spheres.len();
+            spheres.clear();
+            parent.clear();
+            roots.clear();
+            Ok(())
+        };
+        let mut from = offset;
+        data.walk(
+            bytes,
+            |t| match t {
+                _ if failed.is_some() => {}
+                Triple::Point(x, y, z) => {
+                    let i = first + spheres.len();
+                    let mut s = Sphere::new(Vec3::new(x, y, z), radius);
+                    rule.apply(&mut s);
+                    spheres.push(s);
+                    if start {
+                        parent.push(NO_PARENT);
+                        roots.push(i as u32);
+                    } else {
+                        parent.push(i as u32 - 1);
+                    }
+                    start = false;
+                    if spheres.len() == PIECE {
+                        let r = flush(&mut spheres, &mut parent, &mut roots, &mut first);
+                        failed = r.err();
+                    }
+                }
+                Triple::Break => start = true,
+            },
+            |at| done(passes - 1, &mut from, at),
+        );
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        if !spheres.is_empty() {
+            flush(&mut spheres, &mut parent, &mut roots, &mut first)?;
+        }
+        w.finish()?;
+        Ok(Streamed {
+            points,
+            lines,
+            warnings: data.warnings,
+            header: Some(Header::Tck(data.header)),
+            default_radius: Some(radius).filter(|_| rule.radius.is_none()),
+        })
+    }
+}
+
+/// A piece of points without types or attributes.
+fn piece<'a>(
+    spheres: &'a [Sphere],
+    parent: &'a [u32],
+    colors: &'a [[f32; 3]],
+    roots: &'a [u32],
+) -> StreamPiece<'a> {
+    StreamPiece {
+        spheres,
+        parent,
+        colors,
+        point_type: &[],
+        roots,
+        attributes: &[],
+    }
+}

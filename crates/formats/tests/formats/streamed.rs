@@ -1,0 +1,200 @@
+//! Streamed conversion (`StreamedInput`): every `.tck` and `.tubes` test file converted in
+//! pieces gives the arrays, warnings and header that loading it gives (then the constant
+//! rules applied as the request's style applies them), bit for bit; every broken file gives
+//! the loader's error, and leaves no output behind.
+
+use std::path::{Path, PathBuf};
+
+use gtubes_formats::{
+    load, Header, Loaded, MappedColors, MappedNative, PointRule, StreamedInput,
+};
+use gtubes_math::Sphere;
+
+fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn out_dir(test: &str) -> PathBuf {
+    let d = Path::new(env!("CARGO_TARGET_TMPDIR")).join(test);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// What loading `path` and applying `rule` as `style::apply` does gives.
+fn expected(l: &Loaded, rule: &PointRule) -> (Vec<Sphere>, Vec<[f32; 3]>) {
+    let mut pts = l.tubes.points().to_vec();
+    if let Some(r) = rule.radius {
+        pts.iter_mut().for_each(|p| p.radius = r);
+    }
+    if rule.radius_scale != 1.0 {
+        pts.iter_mut().for_each(|p| p.radius *= rule.radius_scale);
+    }
+    let colors = match rule.color {
+        Some(c) => vec![c; pts.len()],
+        None => l.tubes.colors().to_vec(),
+    };
+    (pts, colors)
+}
+
+fn bits(s: &[Sphere]) -> Vec<[u32; 4]> {
+    s.iter()
+        .map(|s| {
+            [
+                s.center.x.to_bits(),
+                s.center.y.to_bits(),
+                s.center.z.to_bits(),
+                s.radius.to_bits(),
+            ]
+        })
+        .collect()
+}
+
+fn convert(path: &Path, out: &Path, rule: &PointRule) -> (gtubes_formats::Streamed, MappedNative) {
+    let s = StreamedInput::open(path).unwrap().expect("streamable");
+    s.convert(out, rule, &|_, _| {}).unwrap()
+}
+
+#[test]
+fn streamed_files_are_the_loaded_files_bit_for_bit() {
+    let d = out_dir("streamed-equal");
+    let mut files: Vec<PathBuf> = std::fs::read_dir(repo_root().join("tests/data/tck"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    files.sort();
+    files.push(repo_root().join("tests/data/peers/stream_2k.tubes"));
+    let rules = [
+        PointRule::default(),
+        PointRule {
+            radius: Some(0.3),
+            radius_scale: 1.0,
+            color: Some([0.9, 0.2, 0.1]),
+        },
+        PointRule {
+            radius: None,
+            radius_scale: 2.5,
+            color: None,
+        },
+    ];
+    let mut compared = 0;
+    for path in &files {
+        let Ok(l) = load(path) else { continue };
+        for (k, rule) in rules.iter().enumerate() {
+            let out = d.join(format!("k{k}.gtubes"));
+            let (s, m) = convert(path, &out, rule);
+            let (pts, colors) = expected(&l, rule);
+            let what = format!("{} rule {k}", path.display());
+            assert_eq!(bits(m.spheres()), bits(&pts), "{what}");
+            assert_eq!(m.parent(), l.tubes.parent(), "{what}");
+            match m.colors() {
+                MappedColors::None => assert!(colors.is_empty(), "{what}"),
+                MappedColors::Linear(c) => assert_eq!(c, &colors[..], "{what}"),
+                MappedColors::Bytes(_) => panic!("{what}: byte colours"),
+            }
+            assert_eq!((s.points, s.lines), (l.tubes.len(), l.lines.len()), "{what}");
+            assert_eq!(m.lines(), l.lines.len(), "{what}");
+            assert_eq!(s.warnings, l.warnings, "{what}");
+            assert_eq!(s.header, l.header, "{what}");
+            let default = l.radius_is_default && rule.radius.is_none();
+            assert_eq!(
+                s.default_radius,
+                default.then(|| l.tubes.points()[0].radius),
+                "{what}"
+            );
+            if let Some(Header::Tck(_)) = &s.header {
+                assert!(l.radius_is_default);
+            }
+            compared += 1;
+        }
+    }
+    // The 8 loadable .tck test files and the .tubes, three rules each.
+    assert!(compared >= 27, "{compared} conversions compared");
+}
+
+/// A `.tubes` file of `(x, y, z, r, parent)` records (the peers' layout: magic, u64 count).
+fn tubes_file(recs: &[(f32, f32, f32, f32, i32)], extra: &[u8]) -> Vec<u8> {
+    let mut b = b"TUBEPTS1".to_vec();
+    b.extend_from_slice(&(recs.len() as u64).to_le_bytes());
+    for &(x, y, z, r, p) in recs {
+        for v in [x, y, z, r] {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        b.extend_from_slice(&p.to_le_bytes());
+    }
+    b.extend_from_slice(extra);
+    b
+}
+
+fn tck_file(data: &[[f32; 3]], tail: &[u8]) -> Vec<u8> {
+    let h = "mrtrix tracks\ncount: 2\ndatatype: Float32LE\nfile: . 60\nEND\n";
+    let mut b = h.as_bytes().to_vec();
+    b.resize(60, b' ');
+    for t in data {
+        for v in t {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    b.extend_from_slice(tail);
+    b
+}
+
+#[test]
+fn broken_inputs_give_the_loaders_errors_and_no_output() {
+    let d = out_dir("streamed-errors");
+    let ok = |i: i32| (i as f32, 0.0, 0.0, 0.5, i - 1);
+    let nan = f32::NAN;
+    let inf = [f32::INFINITY; 3];
+    let brk = [nan; 3];
+    let cases: Vec<(&str, Vec<u8>)> = vec![
+        ("nan.tubes", tubes_file(&[ok(0), (1.0, nan, 0.0, 0.5, 0)], &[])),
+        ("negr.tubes", tubes_file(&[ok(0), (1.0, 0.0, 0.0, -1.0, 0)], &[])),
+        ("range.tubes", tubes_file(&[ok(0), (1.0, 0.0, 0.0, 0.5, 7)], &[])),
+        (
+            "cycle.tubes",
+            tubes_file(&[ok(0), (1.0, 0.0, 0.0, 0.5, 2), (2.0, 0.0, 0.0, 0.5, 1)], &[]),
+        ),
+        ("self.tubes", tubes_file(&[ok(0), (1.0, 0.0, 0.0, 0.5, 1)], &[])),
+        ("short.tubes", tubes_file(&[ok(0), ok(1)], &[]).split_at(40).0.to_vec()),
+        ("empty.tubes", tubes_file(&[], &[])),
+        ("trailing.tubes", tubes_file(&[ok(0), ok(1)], &[1, 2, 3])),
+        ("nan.tck", tck_file(&[[0.0; 3], [1.0, inf[0], 0.0], brk, inf], &[])),
+        ("partial.tck", tck_file(&[[0.0; 3], [1.0, 0.0, 0.0]], &[0, 0, 0, 0])),
+        ("empty.tck", tck_file(&[brk, inf], &[])),
+        ("open.tck", tck_file(&[[0.0; 3], [1.0, 0.0, 0.0]], &[])),
+    ];
+    for (name, bytes) in cases {
+        let path = d.join(name);
+        std::fs::write(&path, &bytes).unwrap();
+        let out = d.join(format!("{name}.gtubes"));
+        let loaded = load(&path);
+        let streamed = StreamedInput::open(&path)
+            .and_then(|s| s.expect("streamable").convert(&out, &PointRule::default(), &|_, _| {}));
+        match (loaded, streamed) {
+            (Err(a), Err(b)) => {
+                assert_eq!(a.to_string(), b.to_string(), "{name}");
+                assert!(!out.exists(), "{name}: output left behind");
+            }
+            (Ok(l), Ok((s, m))) => {
+                assert_eq!(s.warnings, l.warnings, "{name}");
+                assert!(!s.warnings.is_empty(), "{name}: a warning expected");
+                assert_eq!(m.parent(), l.tubes.parent(), "{name}");
+            }
+            (a, b) => panic!(
+                "{name}: loaded {:?}, streamed {:?}",
+                a.map(|_| ()),
+                b.map(|_| ())
+            ),
+        }
+        // No temporary file beside the output either.
+        let left: Vec<_> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .filter(|f| f.starts_with(&format!("{name}.gtubes")) || f.starts_with('.'))
+            .collect();
+        assert!(left.len() <= 1, "{name}: {left:?}");
+        let _ = std::fs::remove_file(&out);
+    }
+    // Other formats are not streamed.
+    let swc = repo_root().join("tests/data/peers/neuron_500.txt");
+    assert!(StreamedInput::open(&swc).unwrap().is_none());
+}
