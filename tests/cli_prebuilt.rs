@@ -248,6 +248,120 @@ fn bucketed_build_renders_as_the_in_memory_build() {
     assert!(names.is_empty(), "left behind: {names:?}");
 }
 
+/// A `.tck` and a `.tubes` built in buckets are converted in pieces to a temporary `.gtubes`
+/// and built in place: the scene renders the depth buffer and image the in-memory build of the
+/// same input and style renders, `info` describes the input (its `.tck` header, its lines),
+/// and nothing is left beside the output. A cut `.tubes` and an output in a missing directory
+/// are errors naming the file, with no output and no temporary file.
+#[test]
+fn converted_build_renders_as_the_in_memory_build() {
+    let d = scratch("prebuilt_converted");
+    let tck = data("tck/mrtrix_test_data_tracks.tck");
+    let tubes = data("peers/stream_2k.tubes");
+    for (input, style) in [(&tck, vec!["--radius", "0.4"]), (&tubes, vec![])] {
+        let mem = d.join("mem.gtscene");
+        let cv = d.join("cv.gtscene");
+        let mut a = vec![
+            "build",
+            input.as_str(),
+            "-o",
+            mem.to_str().unwrap(),
+            "--in-memory",
+        ];
+        a.extend(&style);
+        ok(&a);
+        let mut a = vec![
+            "build",
+            input,
+            "-o",
+            cv.to_str().unwrap(),
+            "--bucket-links",
+            "64",
+        ];
+        a.extend(&style);
+        let out = gtubes(&a);
+        assert!(out.status.success());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("converted"), "{err}");
+        let (mi, ci) = (
+            json(&["info", mem.to_str().unwrap(), "--json"]),
+            json(&["info", cv.to_str().unwrap(), "--json"]),
+        );
+        for k in [
+            "points", "links", "roots", "bounds", "header", "lines", "radius",
+        ] {
+            assert_eq!(mi[k], ci[k], "{input}: {k}");
+        }
+        assert!(ci["build"]["buckets"].as_u64().unwrap() > 5, "{ci}");
+        if input == &tck {
+            assert_eq!(ci["header"]["format"], "tck", "{ci}");
+        }
+        let mut outs = Vec::new();
+        for s in [&mem, &cv] {
+            let png = d.join("c.png");
+            let npy = d.join("c.npy");
+            ok(&[
+                "render",
+                s.to_str().unwrap(),
+                "-o",
+                png.to_str().unwrap(),
+                "--depth",
+                npy.to_str().unwrap(),
+                "--size",
+                "120x90",
+                "--spp",
+                "1",
+            ]);
+            outs.push((read_png(&png).2, std::fs::read(&npy).unwrap()));
+        }
+        assert!(outs[0].1 == outs[1].1, "{input}: depth differs");
+        let off = outs[0]
+            .0
+            .iter()
+            .zip(&outs[1].0)
+            .filter(|(a, b)| a.abs_diff(**b) > 2)
+            .count();
+        assert!(off <= 30, "{input}: {off} channels differ");
+    }
+    let bytes = std::fs::read(&tubes).unwrap();
+    let cut = d.join("cut.tubes");
+    std::fs::write(&cut, &bytes[..bytes.len() - 7]).unwrap();
+    let out = d.join("cut.gtscene");
+    let cut_s = cut.to_str().unwrap();
+    let e = fails(&[
+        "build",
+        cut_s,
+        "-o",
+        out.to_str().unwrap(),
+        "--bucket-links",
+        "64",
+    ]);
+    assert!(
+        e.contains(cut_s) && e.contains("byte 8") && e.contains("truncated"),
+        "{e}"
+    );
+    assert!(!out.exists());
+    let nowhere = d.join("missing").join("x.gtscene");
+    let e = fails(&[
+        "build",
+        &tck,
+        "-o",
+        nowhere.to_str().unwrap(),
+        "--bucket-links",
+        "64",
+    ]);
+    assert!(
+        e.contains(nowhere.to_str().unwrap()) && e.contains("cannot write"),
+        "{e}"
+    );
+    let left: Vec<_> = std::fs::read_dir(&d)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().into_string().unwrap())
+        .filter(|n| n.starts_with('.') || n.contains("tmp"))
+        .collect();
+    assert!(left.is_empty(), "left behind: {left:?}");
+}
+
 /// `build --layout compact` writes a compact scene that renders bit for bit as `render INPUT
 /// --layout compact` (the same PNG and depth buffer); built in buckets (`--bucket-links 64`)
 /// it renders the same depth buffer where it chose the same grid, else one within the grids'

@@ -65,6 +65,48 @@ pub fn run(a: &BuildArgs) -> Result<()> {
             });
         }
     }
+    // A `.tubes` or `.tck` input built in buckets is converted in pieces into a temporary
+    // `.gtubes` beside the output (removed after), which is then built in place: peak memory
+    // the build's, whatever the input's size.
+    if let Some((s, rule)) = may_bucket
+        .then(|| req.open_streamed())
+        .transpose()?
+        .flatten()
+    {
+        if let Some(bucket) = bucket_size(a, s.points_at_most()) {
+            let t = Instant::now();
+            let msg = format!(
+                "converting {} ({:.1} MB) to a temporary .gtubes",
+                s.name(),
+                s.file_bytes() as f64 / 1e6
+            );
+            let bar = crate::progress::Bar::new(msg.as_str(), s.file_bytes());
+            let converted = gtubes_request::prebuilt::convert(
+                &a.output,
+                &s,
+                &rule,
+                &job::Stderr,
+                &|done, total| bar.set(&msg, done, total),
+            )?;
+            drop((bar, s));
+            let compact = a.layout.unwrap_or_default().is_compact_for(
+                &gtubes_request::prebuilt::mapped_unbuilt(&converted.mapped),
+                gtubes_request::layout::physical_memory(),
+            );
+            let read_s = t.elapsed().as_secs_f64();
+            return bucketed(a, compact, "converted", read_s, |progress| {
+                gtubes_request::prebuilt::build_converted(
+                    &a.output,
+                    &a.input,
+                    &converted,
+                    &opts_default(),
+                    bucket,
+                    compact,
+                    progress,
+                )
+            });
+        }
+    }
     let input = req.load(&job::Stderr)?;
     let file = super::info::file_info(&a.input, &req)?;
     let links = input

@@ -85,7 +85,10 @@ pub struct Streamed {
 }
 
 enum Kind {
-    Tubes { points: usize, warnings: Vec<String> },
+    Tubes {
+        points: usize,
+        warnings: Vec<String>,
+    },
     Tck,
 }
 
@@ -94,6 +97,7 @@ pub struct StreamedInput {
     name: String,
     map: memmap2::Mmap,
     kind: Kind,
+    points_at_most: usize,
 }
 
 impl StreamedInput {
@@ -113,25 +117,36 @@ impl StreamedInput {
         let Ok(map) = (unsafe { memmap2::MmapOptions::new().map(&file) }) else {
             return Ok(None);
         };
-        let kind = match Format::from_magic(&map).or_else(|| Format::from_path(path)) {
-            Some(Format::TubesBin) => {
-                let (points, warnings) = tubes_count(&name, &map)?;
-                Kind::Tubes { points, warnings }
-            }
-            Some(Format::Tck) => {
-                TckData::read(&name, &map)?;
-                Kind::Tck
-            }
-            _ => return Ok(None),
-        };
+        let (kind, points_at_most) =
+            match Format::from_magic(&map).or_else(|| Format::from_path(path)) {
+                Some(Format::TubesBin) => {
+                    let (points, warnings) = tubes_count(&name, &map)?;
+                    (Kind::Tubes { points, warnings }, points)
+                }
+                Some(Format::Tck) => {
+                    let t = TckData::read(&name, &map)?;
+                    (Kind::Tck, (map.len() - t.offset) / t.triple())
+                }
+                _ => return Ok(None),
+            };
         #[cfg(unix)]
         let _ = map.advise(memmap2::Advice::Sequential);
-        Ok(Some(StreamedInput { name, map, kind }))
+        Ok(Some(StreamedInput {
+            name,
+            map,
+            kind,
+            points_at_most,
+        }))
     }
 
     /// The input's name, as errors give it.
     pub fn name(&self) -> &str {
         &self.name
+    }
+
+    /// At most how many points the input holds, from its header and size, before any pass.
+    pub fn points_at_most(&self) -> usize {
+        self.points_at_most
     }
 
     /// The input's size in bytes.
@@ -221,7 +236,10 @@ impl StreamedInput {
                 let start = base + k * piece_bytes;
                 self.release(start, start + piece.len());
                 f(k * PIECE, spheres, parent)?;
-                progress(pass * records.len() as u64 + (k * piece_bytes + piece.len()) as u64, total);
+                progress(
+                    pass * records.len() as u64 + (k * piece_bytes + piece.len()) as u64,
+                    total,
+                );
             }
             Ok(())
         };
@@ -314,10 +332,15 @@ impl StreamedInput {
         lines += usize::from(open);
         let data = data.finish(&self.name, bytes, end, open, lines)?;
         gtubes_tubes::check_point_count(points as u64).map_err(|e| {
-            FormatError::new(&self.name, Location::None, ErrorKind::TooLarge(e.to_string()))
+            FormatError::new(
+                &self.name,
+                Location::None,
+                ErrorKind::TooLarge(e.to_string()),
+            )
         })?;
         if points == 0 {
-            let msg = "0 streamlines: the file holds no line with a point, so there is nothing to draw";
+            let msg =
+                "0 streamlines: the file holds no line with a point, so there is nothing to draw";
             return Err(self.empty(msg));
         }
         if let Some(point) = bad {

@@ -301,7 +301,9 @@ impl TckData {
                 let mut parts = value.split_ascii_whitespace();
                 let (dot, off) = (parts.next(), parts.next().map(str::parse::<u64>));
                 match (dot, off) {
-                    (Some("."), Some(Ok(o))) if o >= header_end as u64 && o <= bytes.len() as u64 => {
+                    (Some("."), Some(Ok(o)))
+                        if o >= header_end as u64 && o <= bytes.len() as u64 =>
+                    {
                         o as usize
                     }
                     (Some("."), Some(Ok(o))) => {
@@ -319,7 +321,8 @@ impl TckData {
                         ))
                     }
                     _ => {
-                        let msg = format!("`file: {value}`: data in another file are not supported");
+                        let msg =
+                            format!("`file: {value}`: data in another file are not supported");
                         return Err(line_err(line, msg));
                     }
                 }

@@ -94,7 +94,10 @@ fn conversion_memory_does_not_grow_with_the_input() {
         ..PointRule::default()
     };
     let (small, large) = (1_000_000, 3_000_000);
-    for (ext, write) in [("tck", write_tck as fn(&Path, usize)), ("tubes", write_tubes)] {
+    for (ext, write) in [
+        ("tck", write_tck as fn(&Path, usize)),
+        ("tubes", write_tubes),
+    ] {
         let mut peaks = Vec::new();
         for n in [small, large] {
             let input = d.join(format!("in{n}.{ext}"));
@@ -108,7 +111,10 @@ fn conversion_memory_does_not_grow_with_the_input() {
         eprintln!("{ext}: peak heap {p1} B at {small} points, {p3} B at {large}");
         // Loading the large input would hold its 20 B spheres, 4 B predecessors and 12 B
         // colours per point: 108 MB.
-        assert!(p3 < 32 << 20, "{ext}: {p3} bytes at peak for {large} points");
+        assert!(
+            p3 < 32 << 20,
+            "{ext}: {p3} bytes at peak for {large} points"
+        );
         assert!(
             p3 < p1 + p1 / 4 + (1 << 20),
             "{ext}: {p1} bytes at peak for {small} points, {p3} for {large}"

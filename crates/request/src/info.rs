@@ -202,7 +202,17 @@ pub fn describe(l: &Loaded) -> FileInfo {
     for &t in &l.point_type {
         *types.entry(t).or_insert(0usize) += 1;
     }
-    let header = match &l.header {
+    FileInfo {
+        lines: l.lines.len(),
+        attributes,
+        types: types.into_iter().collect(),
+        header: header_json(l.header.as_ref()),
+    }
+}
+
+/// A streamline header as `info --json` lists it (`null` for none).
+pub fn header_json(header: Option<&Header>) -> Value {
+    match header {
         Some(Header::Trk(h)) => json!({
             "format": "trk", "version": h.version, "n_count": h.n_count,
             "byte_order": if h.big_endian { "big" } else { "little" },
@@ -218,12 +228,6 @@ pub fn describe(l: &Loaded) -> FileInfo {
             "positions": h.positions, "offsets": h.offsets,
         }),
         _ => json!(null),
-    };
-    FileInfo {
-        lines: l.lines.len(),
-        attributes,
-        types: types.into_iter().collect(),
-        header,
     }
 }
 

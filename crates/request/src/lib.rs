@@ -829,6 +829,43 @@ impl Request {
         Ok(Some(m))
     }
 
+    /// The one data file of this request opened for conversion in pieces
+    /// (`gtubes_formats::StreamedInput`: a `.tubes` or `.tck`), with the style rules it
+    /// takes along, when the request asks of it no more than constant rules (`--radius`,
+    /// `--radius-scale`, `--color`): one file, no scene file, no transform, material or
+    /// opacity, no rule that needs the whole file (`--radius-by`, `--color-by`, `--types`,
+    /// `--opacity-by`, `--emission-by`) and no sample. `Ok(None)` otherwise: the caller then
+    /// loads.
+    pub fn open_streamed(
+        &self,
+    ) -> Result<Option<(gtubes_formats::StreamedInput, gtubes_formats::PointRule)>, RequestError>
+    {
+        let one = match &self.data[..] {
+            [one] if self.scene_file.is_none() && one.is_plain() && one.input != DEMO => one,
+            _ => return Ok(None),
+        };
+        let s = &one.style;
+        if s.radius_by.is_some()
+            || s.color_by.is_some()
+            || s.types.is_some()
+            || s.opacity_by.is_some()
+            || s.emission_by.is_some()
+            || !s.sample.is_empty()
+        {
+            return Ok(None);
+        }
+        let Some(input) = gtubes_formats::StreamedInput::open(std::path::Path::new(&one.input))?
+        else {
+            return Ok(None);
+        };
+        let rule = gtubes_formats::PointRule {
+            radius: s.radius,
+            radius_scale: s.radius_scale,
+            color: s.color,
+        };
+        Ok(Some((input, rule)))
+    }
+
     /// The one data file of this request when loading it gives its arrays unchanged (one file,
     /// no scene file, no transform, material or per-file opacity, no style rule, no sample,
     /// not the demo): what [`Request::open_mapped`] maps and what a data-parallel rank may

@@ -243,14 +243,113 @@ pub fn build_mapped(
     compact: bool,
     progress: &(dyn Fn(gtubes_scene::BuildStage, u64, u64) + Sync),
 ) -> Result<gtubes_scene::BucketedBuild, RequestError> {
-    let release = || m.release();
     let file = crate::info::describe_mapped(m);
+    build_in_place(path, input, m, &file, opts, bucket_links, compact, progress)
+}
+
+/// An input converted to a temporary `.gtubes` in pieces ([`convert`]), mapped and checked;
+/// the temporary file is removed when this is dropped.
+pub struct Converted {
+    /// The converted file, mapped.
+    pub mapped: MappedNative,
+    /// What the input holds besides the geometry, as `info` describes the loaded input.
+    pub file: FileInfo,
+    tmp: std::path::PathBuf,
+}
+
+impl Drop for Converted {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_file(&self.tmp);
+    }
+}
+
+/// Converts `s` (with the request's constant `rule`, from `crate::Request::open_streamed`)
+/// into a temporary `.gtubes` beside `output`, in pieces, so that [`build_converted`] builds
+/// it in place with bounded memory whatever the input's size. The loader's warnings and its
+/// note about default radii go to `report`; `progress(done, total)` hears of the bytes read.
+pub fn convert(
+    output: &Path,
+    s: &gtubes_formats::StreamedInput,
+    rule: &gtubes_formats::PointRule,
+    report: &impl crate::Report,
+    progress: &dyn Fn(u64, u64),
+) -> Result<Converted, RequestError> {
+    let dir = output
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !dir.is_dir() {
+        return Err(RequestError::Invalid(format!(
+            "{}: cannot write: the directory {} does not exist",
+            output.display(),
+            dir.display()
+        )));
+    }
+    let stem = output
+        .file_name()
+        .map_or("scene".into(), |f| f.to_string_lossy());
+    let tmp = dir.join(format!(".{stem}.input-{}.gtubes", std::process::id()));
+    let (streamed, mapped) = s.convert(&tmp, rule, progress)?;
+    for w in &streamed.warnings {
+        report.warning(w);
+    }
+    if let Some(r) = streamed.default_radius {
+        report.note(&format!(
+            "the input has no radii; using {r} (set --radius R or --radius-by ATTR)"
+        ));
+    }
+    let file = FileInfo {
+        lines: streamed.lines,
+        attributes: Vec::new(),
+        types: Vec::new(),
+        header: crate::info::header_json(streamed.header.as_ref()),
+    };
+    Ok(Converted { mapped, file, tmp })
+}
+
+/// [`build_mapped`] of a [`Converted`] input: the file [`build_bucketed`] of the loaded,
+/// styled input writes, bit for bit (the metadata describes the input, not the temporary
+/// file).
+pub fn build_converted(
+    path: &Path,
+    input: &str,
+    c: &Converted,
+    opts: &gtubes_scene::SceneOptions,
+    bucket_links: usize,
+    compact: bool,
+    progress: &(dyn Fn(gtubes_scene::BuildStage, u64, u64) + Sync),
+) -> Result<gtubes_scene::BucketedBuild, RequestError> {
+    build_in_place(
+        path,
+        input,
+        &c.mapped,
+        &c.file,
+        opts,
+        bucket_links,
+        compact,
+        progress,
+    )
+}
+
+/// The bucketed build of the mapped `m`, described as `file`.
+#[allow(clippy::too_many_arguments)]
+fn build_in_place(
+    path: &Path,
+    input: &str,
+    m: &MappedNative,
+    file: &FileInfo,
+    opts: &gtubes_scene::SceneOptions,
+    bucket_links: usize,
+    compact: bool,
+    progress: &(dyn Fn(gtubes_scene::BuildStage, u64, u64) + Sync),
+) -> Result<gtubes_scene::BucketedBuild, RequestError> {
+    let release = || m.release();
     let d = Described::of_arrays(m.spheres(), m.parent(), None, &release);
     let ex = |b: &gtubes_scene::BucketedBuild| {
         extras_of(
             input,
             &d,
-            Some(&file),
+            Some(file),
             &b.memory,
             opts,
             b.width,
@@ -453,6 +552,75 @@ mod tests {
                 assert_eq!(p.info["points"], json!(loaded.tubes.len()));
             }
         }
+        let _ = std::fs::remove_dir_all(&d);
+    }
+
+    /// The converted build (`convert` + `build_converted`, a `.tck` or `.tubes` written to a
+    /// temporary `.gtubes` in pieces and built in place) writes the file the loaded build of
+    /// the styled input writes, byte for byte, in both layouts, with default radii, with
+    /// `--radius` and `--color`, and with `--radius-scale`; the temporary file is gone after.
+    #[test]
+    fn converted_build_writes_the_loaded_build_bit_for_bit() {
+        let d = std::env::temp_dir().join(format!("gtubes-converted-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let opts = gtubes_scene::SceneOptions::default();
+        let none = |_: gtubes_scene::BuildStage, _: u64, _: u64| {};
+        let inputs = [
+            "tests/data/tck/mrtrix_test_data_tracks.tck",
+            "tests/data/tck/nibabel_matlab_nan.tck",
+            "tests/data/peers/stream_2k.tubes",
+        ];
+        let mut compared = 0;
+        for rel in inputs {
+            let input = root.join(rel);
+            let input = input.to_str().unwrap();
+            for k in 0..3 {
+                let mut req = crate::Request::for_input(input);
+                let st = &mut req.data[0].style;
+                match k {
+                    1 => (st.radius, st.color) = (Some(0.3), Some([0.8, 0.1, 0.3])),
+                    2 => st.radius_scale = 2.5,
+                    _ => {}
+                }
+                let loaded = req.load(&crate::Quiet).unwrap();
+                let file = crate::info::describe(&gtubes_formats::load(Path::new(input)).unwrap());
+                let (s, rule) = req.open_streamed().unwrap().expect("streamable");
+                let c =
+                    convert(&d.join("b.gtscene"), &s, &rule, &crate::Quiet, &|_, _| {}).unwrap();
+                let tmp = c.tmp.clone();
+                assert!(tmp.exists());
+                for compact in [false, true] {
+                    let (a, b) = (d.join("a.gtscene"), d.join("b.gtscene"));
+                    let ba = build_bucketed(
+                        &a,
+                        input,
+                        &loaded.tubes,
+                        Some(&file),
+                        &opts,
+                        64,
+                        compact,
+                        &none,
+                    )
+                    .unwrap();
+                    let bb = build_converted(&b, input, &c, &opts, 64, compact, &none).unwrap();
+                    assert_eq!(ba.buckets, bb.buckets);
+                    let (fa, fb) = (std::fs::read(&a).unwrap(), std::fs::read(&b).unwrap());
+                    assert!(
+                        fa == fb,
+                        "{rel} style {k} compact {compact}: the files differ"
+                    );
+                    compared += 1;
+                }
+                drop(c);
+                assert!(!tmp.exists(), "the temporary input is removed");
+            }
+        }
+        assert_eq!(compared, 18);
+        // A rule that needs the whole file is not streamed.
+        let mut req = crate::Request::for_input(inputs[0]);
+        req.data[0].style.color_by = Some("length".into());
+        assert!(req.open_streamed().unwrap().is_none());
         let _ = std::fs::remove_dir_all(&d);
     }
 }

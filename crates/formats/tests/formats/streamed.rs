@@ -5,9 +5,7 @@
 
 use std::path::{Path, PathBuf};
 
-use gtubes_formats::{
-    load, Header, Loaded, MappedColors, MappedNative, PointRule, StreamedInput,
-};
+use gtubes_formats::{load, Header, Loaded, MappedColors, MappedNative, PointRule, StreamedInput};
 use gtubes_math::Sphere;
 
 fn repo_root() -> PathBuf {
@@ -91,7 +89,11 @@ fn streamed_files_are_the_loaded_files_bit_for_bit() {
                 MappedColors::Linear(c) => assert_eq!(c, &colors[..], "{what}"),
                 MappedColors::Bytes(_) => panic!("{what}: byte colours"),
             }
-            assert_eq!((s.points, s.lines), (l.tubes.len(), l.lines.len()), "{what}");
+            assert_eq!(
+                (s.points, s.lines),
+                (l.tubes.len(), l.lines.len()),
+                "{what}"
+            );
             assert_eq!(m.lines(), l.lines.len(), "{what}");
             assert_eq!(s.warnings, l.warnings, "{what}");
             assert_eq!(s.header, l.header, "{what}");
@@ -146,19 +148,43 @@ fn broken_inputs_give_the_loaders_errors_and_no_output() {
     let inf = [f32::INFINITY; 3];
     let brk = [nan; 3];
     let cases: Vec<(&str, Vec<u8>)> = vec![
-        ("nan.tubes", tubes_file(&[ok(0), (1.0, nan, 0.0, 0.5, 0)], &[])),
-        ("negr.tubes", tubes_file(&[ok(0), (1.0, 0.0, 0.0, -1.0, 0)], &[])),
-        ("range.tubes", tubes_file(&[ok(0), (1.0, 0.0, 0.0, 0.5, 7)], &[])),
+        (
+            "nan.tubes",
+            tubes_file(&[ok(0), (1.0, nan, 0.0, 0.5, 0)], &[]),
+        ),
+        (
+            "negr.tubes",
+            tubes_file(&[ok(0), (1.0, 0.0, 0.0, -1.0, 0)], &[]),
+        ),
+        (
+            "range.tubes",
+            tubes_file(&[ok(0), (1.0, 0.0, 0.0, 0.5, 7)], &[]),
+        ),
         (
             "cycle.tubes",
-            tubes_file(&[ok(0), (1.0, 0.0, 0.0, 0.5, 2), (2.0, 0.0, 0.0, 0.5, 1)], &[]),
+            tubes_file(
+                &[ok(0), (1.0, 0.0, 0.0, 0.5, 2), (2.0, 0.0, 0.0, 0.5, 1)],
+                &[],
+            ),
         ),
-        ("self.tubes", tubes_file(&[ok(0), (1.0, 0.0, 0.0, 0.5, 1)], &[])),
-        ("short.tubes", tubes_file(&[ok(0), ok(1)], &[]).split_at(40).0.to_vec()),
+        (
+            "self.tubes",
+            tubes_file(&[ok(0), (1.0, 0.0, 0.0, 0.5, 1)], &[]),
+        ),
+        (
+            "short.tubes",
+            tubes_file(&[ok(0), ok(1)], &[]).split_at(40).0.to_vec(),
+        ),
         ("empty.tubes", tubes_file(&[], &[])),
         ("trailing.tubes", tubes_file(&[ok(0), ok(1)], &[1, 2, 3])),
-        ("nan.tck", tck_file(&[[0.0; 3], [1.0, inf[0], 0.0], brk, inf], &[])),
-        ("partial.tck", tck_file(&[[0.0; 3], [1.0, 0.0, 0.0]], &[0, 0, 0, 0])),
+        (
+            "nan.tck",
+            tck_file(&[[0.0; 3], [1.0, inf[0], 0.0], brk, inf], &[]),
+        ),
+        (
+            "partial.tck",
+            tck_file(&[[0.0; 3], [1.0, 0.0, 0.0]], &[0, 0, 0, 0]),
+        ),
         ("empty.tck", tck_file(&[brk, inf], &[])),
         ("open.tck", tck_file(&[[0.0; 3], [1.0, 0.0, 0.0]], &[])),
     ];
@@ -167,8 +193,10 @@ fn broken_inputs_give_the_loaders_errors_and_no_output() {
         std::fs::write(&path, &bytes).unwrap();
         let out = d.join(format!("{name}.gtubes"));
         let loaded = load(&path);
-        let streamed = StreamedInput::open(&path)
-            .and_then(|s| s.expect("streamable").convert(&out, &PointRule::default(), &|_, _| {}));
+        let streamed = StreamedInput::open(&path).and_then(|s| {
+            s.expect("streamable")
+                .convert(&out, &PointRule::default(), &|_, _| {})
+        });
         match (loaded, streamed) {
             (Err(a), Err(b)) => {
                 assert_eq!(a.to_string(), b.to_string(), "{name}");
