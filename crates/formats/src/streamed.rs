@@ -1,20 +1,24 @@
 //! Inputs converted to `.gtubes` without being loaded ([`StreamedInput`]), for builds of
-//! inputs too large to hold: a peer `.tubes` point list or an MRtrix `.tck` tractogram is
-//! mapped and read in passes, a piece at a time, and written with [`NativeStream`]. The pages
-//! of the input are dropped from the process as each piece is consumed, so the memory is a
-//! few pieces whatever the input's size.
+//! inputs too large to hold: a peer `.tubes` point list, an MRtrix `.tck` or a TrackVis `.trk`
+//! tractogram is mapped and read in passes, a piece at a time, and written with
+//! [`NativeStream`]. The pages of the input are dropped from the process as each piece is
+//! consumed, so the memory is a few pieces whatever the input's size.
 //!
 //! The arrays written are those [`crate::load`] gives, then changed by the constant rules of a
 //! [`PointRule`] as `--radius`, `--color` and `--radius-scale` change a loaded file, bit for
 //! bit; the errors and warnings are the loader's, naming the input and the same place in it.
+//! A `.trk`'s scalars and properties are not written (a scene holds the geometry); they are
+//! described, with their ranges, as `info` describes them, and a scalar named like a radius
+//! gives the radii as the request's style takes it.
 //!
 //! The passes:
 //! - `.tubes`: (1) the spheres are checked, (2) the predecessors are checked and the roots
 //!   counted, (3) the points are written. A cycle among predecessors that follow their points
 //!   is found when the written file is mapped and checked ([`MappedNative::open`]).
-//! - `.tck`: (1) the points and streamlines are counted and the data's end is checked, (2) the
-//!   steps of the default radius's sample are measured (only when the rule sets no radius:
-//!   the sample's stride depends on the point count), (3) the points are written.
+//! - `.tck`, `.trk`: (1) the points and streamlines are counted, the records and the data's
+//!   end checked and the attributes' ranges taken, (2) the steps of the default radius's
+//!   sample are measured (only when the rule sets no radius: the sample's stride depends on
+//!   the point count), (3) the points are written.
 
 use std::path::Path;
 
@@ -26,9 +30,10 @@ use crate::lines::{median_radius, sample_stride};
 use crate::native::mapped::release_pages;
 use crate::peer::{tubes_count, tubes_record, tubes_records, TUBES_RECORD};
 use crate::tck::{TckData, Triple};
+use crate::trk::{Columns, TrkData, TrkWalked, HEADER as TRK_HEADER};
 use crate::{
-    ErrorKind, Format, FormatError, Header, Location, MappedNative, NativeStream, StreamLayout,
-    StreamPiece,
+    ErrorKind, Format, FormatError, Header, Location, MappedNative, NativeStream, Per,
+    StreamLayout, StreamPiece,
 };
 
 /// Points per piece written (and, for `.tubes`, read): a piece's arrays take about 8 MB.
@@ -82,6 +87,26 @@ pub struct Streamed {
     /// The reader's default radius (before the rule's scale), when the input had no radii
     /// and the rule set none ([`crate::Loaded::radius_is_default`]).
     pub default_radius: Option<f32>,
+    /// The per-point scalar taken as the radii, as `style::radius_attribute` takes it (a
+    /// `.trk` scalar named like a radius, when the rule sets none).
+    pub radius_from: Option<String>,
+    /// The attributes the input carries (not written: a scene holds the geometry), as
+    /// [`crate::Loaded::attributes`] lists them, each with its range.
+    pub attributes: Vec<AttributeSummary>,
+}
+
+/// An attribute of a converted input: its name, what it belongs to, its values per tuple,
+/// and the smallest and largest finite value ([`crate::Attribute::range`]).
+#[derive(Clone, Debug, PartialEq)]
+pub struct AttributeSummary {
+    /// As [`crate::Attribute::name`].
+    pub name: String,
+    /// As [`crate::Attribute::per`].
+    pub per: Per,
+    /// As [`crate::Attribute::components`].
+    pub components: usize,
+    /// As [`crate::Attribute::range`].
+    pub range: Option<(f32, f32)>,
 }
 
 enum Kind {
@@ -90,6 +115,7 @@ enum Kind {
         warnings: Vec<String>,
     },
     Tck,
+    Trk,
 }
 
 /// An input that is converted rather than loaded (module docs), mapped, its header read.
@@ -126,6 +152,10 @@ impl StreamedInput {
                 Some(Format::Tck) => {
                     let t = TckData::read(&name, &map)?;
                     (Kind::Tck, (map.len() - t.offset) / t.triple())
+                }
+                Some(Format::Trk) => {
+                    let t = TrkData::read(&name, &map)?;
+                    (Kind::Trk, (map.len() - TRK_HEADER) / t.per_point())
                 }
                 _ => return Ok(None),
             };
@@ -167,7 +197,7 @@ impl StreamedInput {
             Kind::Tubes { points, warnings } => {
                 self.convert_tubes(out, *points, warnings.clone(), rule, progress)?
             }
-            Kind::Tck => self.convert_tck(out, rule, progress)?,
+            Kind::Tck | Kind::Trk => self.convert_lines(out, rule, progress)?,
         };
         let out_name = out.display().to_string();
         let mapped = MappedNative::open(out).map_err(|mut e| {
@@ -285,20 +315,29 @@ impl StreamedInput {
             warnings,
             header: None,
             default_radius: None,
+            radius_from: None,
+            attributes: Vec::new(),
         })
     }
 
-    fn convert_tck(
+    /// A `.tck` or `.trk`: streamlines, points without radii (module docs).
+    fn convert_lines(
         &self,
         out: &Path,
         rule: &PointRule,
         progress: &dyn Fn(u64, u64),
     ) -> Result<Streamed, FormatError> {
         let bytes: &[u8] = &self.map;
-        let data = TckData::read(&self.name, bytes)?;
-        let offset = data.offset;
+        let mut src = match self.kind {
+            Kind::Tck => Lines::Tck(TckData::read(&self.name, bytes)?),
+            Kind::Trk => Lines::Trk(TrkData::read(&self.name, bytes)?),
+            Kind::Tubes { .. } => unreachable!("points, not lines"),
+        };
+        let offset = src.offset();
         let data_len = (bytes.len() - offset) as u64;
-        let passes = if rule.radius.is_some() { 2 } else { 3 };
+        let radius_col = src.radius_column();
+        let sample = rule.radius.is_none();
+        let passes = if sample { 3 } else { 2 };
         let total = passes * data_len;
         // Drops the pages read so far in a pass and reports them.
         let done = |pass: u64, from: &mut usize, at: usize| {
@@ -307,30 +346,53 @@ impl StreamedInput {
             progress(pass * data_len + (at - offset) as u64, total);
         };
 
-        // 1: count, as `Lines` counts (a break closes a line only when it has points).
+        // 1: count, as `lines::Lines` counts (a line with no point is no line), and describe
+        // the attributes (a property's range over the lines with points, as the loader keeps).
         let (mut points, mut lines, mut in_line) = (0usize, 0usize, 0usize);
         let mut bad: Option<usize> = None;
+        let attrs = src.attributes();
+        let mut ranges: Vec<Option<(f32, f32)>> = vec![None; attrs.len()];
+        let n_point_attrs = src.point_columns().len();
+        let widen = |r: &mut Option<(f32, f32)>, v: f32| {
+            if v.is_finite() {
+                *r = Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
+            }
+        };
         let mut from = offset;
-        let end = data.walk(
+        let end = src.walk(
+            &self.name,
             bytes,
-            |t| match t {
-                Triple::Point(_, y, z) => {
-                    if bad.is_none() && !(y.is_finite() && z.is_finite()) {
+            &mut |ev| match ev {
+                Event::Point(c, rec) => {
+                    if bad.is_none() && !c.is_finite() {
                         bad = Some(points);
+                    }
+                    for (k, col) in src.point_columns().iter().enumerate() {
+                        for j in 0..col.len {
+                            widen(&mut ranges[k], src.value(rec, 3 + col.start + j));
+                        }
                     }
                     points += 1;
                     in_line += 1;
                 }
-                Triple::Break => {
-                    lines += usize::from(in_line > 0);
+                Event::End(rec) => {
+                    if in_line > 0 {
+                        lines += 1;
+                        for (k, col) in src.line_columns().iter().enumerate() {
+                            for j in 0..col.len {
+                                let v = src.value(rec, col.start + j);
+                                widen(&mut ranges[n_point_attrs + k], v);
+                            }
+                        }
+                    }
                     in_line = 0;
                 }
             },
-            |at| done(0, &mut from, at),
-        );
+            &mut |at| done(0, &mut from, at),
+        )?;
         let open = in_line > 0;
         lines += usize::from(open);
-        let data = data.finish(&self.name, bytes, end, open, lines)?;
+        let (warnings, header) = src.finish(&self.name, bytes, end, open, lines)?;
         gtubes_tubes::check_point_count(points as u64).map_err(|e| {
             FormatError::new(
                 &self.name,
@@ -349,31 +411,51 @@ impl StreamedInput {
         }
 
         // 2: the default radius's sample of steps (`lines::default_radius`).
-        let radius = match rule.radius {
-            Some(r) => r,
-            None => {
-                let stride = sample_stride(points);
-                let (mut i, mut start, mut prev) = (0usize, true, Vec3::ZERO);
-                let mut steps = Vec::new();
-                let mut from = offset;
-                data.walk(
-                    bytes,
-                    |t| match t {
-                        Triple::Point(x, y, z) => {
-                            let c = Vec3::new(x, y, z);
-                            if i >= 1 && (i - 1).is_multiple_of(stride) && !start {
-                                let d = c.distance(prev);
-                                if d.is_finite() && d > 0.0 {
-                                    steps.push(d);
-                                }
+        let radius = if sample {
+            let stride = sample_stride(points);
+            let (mut i, mut start, mut prev) = (0usize, true, Vec3::ZERO);
+            let mut steps = Vec::new();
+            let mut from = offset;
+            src.walk(
+                &self.name,
+                bytes,
+                &mut |ev| match ev {
+                    Event::Point(c, _) => {
+                        if i >= 1 && (i - 1).is_multiple_of(stride) && !start {
+                            let d = c.distance(prev);
+                            if d.is_finite() && d > 0.0 {
+                                steps.push(d);
                             }
-                            (i, start, prev) = (i + 1, false, c);
                         }
-                        Triple::Break => start = true,
-                    },
-                    |at| done(1, &mut from, at),
-                );
-                median_radius(steps)
+                        (i, start, prev) = (i + 1, false, c);
+                    }
+                    Event::End(_) => start = true,
+                },
+                &mut |at| done(1, &mut from, at),
+            )?;
+            median_radius(steps)
+        } else {
+            0.0
+        };
+        // The radius of a point: the rule's, else a radius column's value where it is one,
+        // else the default; then the rule's scale.
+        let radius_of = |rec: &[u8]| -> f32 {
+            let r = match (rule.radius, radius_col) {
+                (Some(r), _) => r,
+                (None, Some(k)) => {
+                    let v = src.value(rec, 3 + k);
+                    if v.is_finite() && v >= 0.0 {
+                        v
+                    } else {
+                        radius
+                    }
+                }
+                (None, None) => radius,
+            };
+            if rule.radius_scale != 1.0 {
+                r * rule.radius_scale
+            } else {
+                r
             }
         };
 
@@ -408,15 +490,14 @@ impl StreamedInput {
             Ok(())
         };
         let mut from = offset;
-        data.walk(
+        src.walk(
+            &self.name,
             bytes,
-            |t| match t {
+            &mut |ev| match ev {
                 _ if failed.is_some() => {}
-                Triple::Point(x, y, z) => {
+                Event::Point(c, rec) => {
                     let i = first + spheres.len();
-                    let mut s = Sphere::new(Vec3::new(x, y, z), radius);
-                    rule.apply(&mut s);
-                    spheres.push(s);
+                    spheres.push(Sphere::new(c, radius_of(rec)));
                     if start {
                         parent.push(NO_PARENT);
                         roots.push(i as u32);
@@ -429,10 +510,10 @@ impl StreamedInput {
                         failed = r.err();
                     }
                 }
-                Triple::Break => start = true,
+                Event::End(_) => start = true,
             },
-            |at| done(passes - 1, &mut from, at),
-        );
+            &mut |at| done(passes - 1, &mut from, at),
+        )?;
         if let Some(e) = failed {
             return Err(e);
         }
@@ -440,13 +521,161 @@ impl StreamedInput {
             flush(&mut spheres, &mut parent, &mut roots, &mut first)?;
         }
         w.finish()?;
+        let attributes = attrs
+            .into_iter()
+            .zip(ranges)
+            .map(|((name, per, components), range)| AttributeSummary {
+                name,
+                per,
+                components,
+                range,
+            })
+            .collect();
+        let radius_from = match (rule.radius, radius_col) {
+            (None, Some(_)) => src.radius_name(),
+            _ => None,
+        };
         Ok(Streamed {
             points,
             lines,
-            warnings: data.warnings,
-            header: Some(Header::Tck(data.header)),
-            default_radius: Some(radius).filter(|_| rule.radius.is_none()),
+            warnings,
+            header: Some(header),
+            default_radius: (sample && radius_from.is_none()).then_some(radius),
+            radius_from,
+            attributes,
         })
+    }
+}
+
+/// One step of a streamline walk: a point (its position in RAS+ mm and its record, whose
+/// values after the position are its scalars) or the end of a line (its property record;
+/// a `.tck`'s NaN triple, which may end a line of no point).
+enum Event<'r> {
+    Point(Vec3, &'r [u8]),
+    End(&'r [u8]),
+}
+
+/// A streamline file's header, read.
+enum Lines {
+    Tck(TckData),
+    Trk(TrkData),
+}
+
+/// What a walk ended with: a `.tck`'s end-of-file marker, or what a `.trk` walk read.
+enum Ended {
+    Tck(Option<usize>),
+    Trk(TrkWalked),
+}
+
+impl Lines {
+    fn offset(&self) -> usize {
+        match self {
+            Lines::Tck(t) => t.offset,
+            Lines::Trk(_) => TRK_HEADER,
+        }
+    }
+
+    fn point_columns(&self) -> &[Columns] {
+        match self {
+            Lines::Tck(_) => &[],
+            Lines::Trk(t) => &t.scalars,
+        }
+    }
+
+    fn line_columns(&self) -> &[Columns] {
+        match self {
+            Lines::Tck(_) => &[],
+            Lines::Trk(t) => &t.props,
+        }
+    }
+
+    /// The attributes as the loader names them (scalars, then properties).
+    fn attributes(&self) -> Vec<(String, Per, usize)> {
+        let p = self.point_columns().iter().map(|c| (c, Per::Point));
+        let l = self.line_columns().iter().map(|c| (c, Per::Line));
+        p.chain(l)
+            .map(|(c, per)| (c.name.clone(), per, c.len))
+            .collect()
+    }
+
+    /// The first scalar column `style::radius_attribute` takes as the radius (one value, named
+    /// like a radius), as its place among a point record's scalars.
+    fn radius_column(&self) -> Option<usize> {
+        self.point_columns()
+            .iter()
+            .find(|c| c.len == 1 && c.name.to_ascii_lowercase().contains("radius"))
+            .map(|c| c.start)
+    }
+
+    fn radius_name(&self) -> Option<String> {
+        let k = self.radius_column()?;
+        let c = self.point_columns().iter().find(|c| c.start == k)?;
+        Some(c.name.clone())
+    }
+
+    #[inline]
+    fn value(&self, rec: &[u8], k: usize) -> f32 {
+        match self {
+            Lines::Tck(_) => 0.0,
+            Lines::Trk(t) => t.value(rec, k),
+        }
+    }
+
+    fn walk(
+        &self,
+        name: &str,
+        bytes: &[u8],
+        on: &mut dyn FnMut(Event),
+        done: &mut dyn FnMut(usize),
+    ) -> Result<Ended, FormatError> {
+        match self {
+            Lines::Tck(t) => Ok(Ended::Tck(t.walk(
+                bytes,
+                |tr| match tr {
+                    Triple::Point(x, y, z) => on(Event::Point(Vec3::new(x, y, z), &[])),
+                    Triple::Break => on(Event::End(&[])),
+                },
+                done,
+            ))),
+            Lines::Trk(t) => {
+                let per = t.per_point();
+                t.walk(
+                    name,
+                    bytes,
+                    |pts, prop| {
+                        for p in pts.chunks_exact(per) {
+                            on(Event::Point(t.point(p).center, p));
+                        }
+                        on(Event::End(prop));
+                    },
+                    done,
+                )
+                .map(Ended::Trk)
+            }
+        }
+    }
+
+    /// The loader's warnings about the data's end and the header, after the first walk
+    /// (`open`: a last line without its end; `lines`: lines with points).
+    fn finish(
+        &mut self,
+        name: &str,
+        bytes: &[u8],
+        end: Ended,
+        open: bool,
+        lines: usize,
+    ) -> Result<(Vec<String>, Header), FormatError> {
+        match (self, end) {
+            (Lines::Tck(t), Ended::Tck(end)) => {
+                t.finish(name, bytes, end, open, lines)?;
+                Ok((t.warnings.clone(), Header::Tck(t.header.clone())))
+            }
+            (Lines::Trk(t), Ended::Trk(w)) => {
+                t.finish(name, bytes, w);
+                Ok((t.warnings.clone(), Header::Trk(t.header.clone())))
+            }
+            _ => unreachable!("a walk ends as its file"),
+        }
     }
 }
 

@@ -28,7 +28,7 @@ const MAGIC: &[u8] = b"mrtrix tracks";
 
 /// Parses an MRtrix `.tck` file held in memory. `name` is used only in errors and warnings.
 pub fn parse_tck(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
-    let data = TckData::read(name, bytes)?;
+    let mut data = TckData::read(name, bytes)?;
     let mut lines = Lines::with_capacity((bytes.len() - data.offset) / data.triple());
     let mut first = 0usize;
     let end = data.walk(
@@ -43,9 +43,10 @@ pub fn parse_tck(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
         |_| {},
     );
     let open = lines.close_line(first);
+    data.finish(name, bytes, end, open, lines.starts.len())?;
     let TckData {
         header, warnings, ..
-    } = data.finish(name, bytes, end, open, lines.starts.len())?;
+    } = data;
     lines.warnings = warnings;
     let mut loaded = lines.finish(name)?;
     loaded.header = Some(Header::Tck(header));
@@ -140,13 +141,13 @@ impl TckData {
     /// (not closed by a NaN triple) and `lines` streamlines with points: the warnings about
     /// the end of the data and the count, or the `Truncated` error of a partial last triple.
     pub(crate) fn finish(
-        mut self,
+        &mut self,
         name: &str,
         bytes: &[u8],
         end: Option<usize>,
         open: bool,
         lines: usize,
-    ) -> Result<TckData, FormatError> {
+    ) -> Result<(), FormatError> {
         let triple = self.triple();
         let tail = (bytes.len() - self.offset) % triple;
         let warnings = &mut self.warnings;
@@ -182,7 +183,7 @@ impl TckData {
                 ));
             }
         }
-        Ok(self)
+        Ok(())
     }
 
     /// Reads the header of the `.tck` file `bytes`: the magic line, the `key: value` lines up

@@ -30,223 +30,48 @@ use crate::bytes::{arr, Endian};
 use crate::lines::{keep_rows, point, Lines};
 use crate::orient;
 use crate::{Attribute, ErrorKind, FormatError, Header, Loaded, Location, Per, TrkHeader};
+use gtubes_math::Sphere;
 
-const HEADER: usize = 1000;
+pub(crate) const HEADER: usize = 1000;
 
 /// A named group of consecutive scalar (or property) columns.
-struct Columns {
-    name: String,
-    start: usize,
-    len: usize,
+pub(crate) struct Columns {
+    pub(crate) name: String,
+    pub(crate) start: usize,
+    pub(crate) len: usize,
 }
 
 /// Parses a TrackVis `.trk` file held in memory. `name` is used only in errors and warnings.
 pub fn parse_trk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
-    let err = |at: usize, kind| FormatError::new(name, Location::Offset(at as u64), kind);
-    let bad = |at: usize, msg: String| err(at, ErrorKind::BadHeader(msg));
-    if !bytes.starts_with(b"TRACK") {
-        return Err(err(
-            0,
-            ErrorKind::BadMagic {
-                format: "TrackVis .trk",
-            },
-        ));
-    }
-    if bytes.len() < HEADER {
-        let kind = ErrorKind::Truncated {
-            expected: HEADER as u64,
-            found: bytes.len() as u64,
-        };
-        return Err(err(bytes.len(), kind));
-    }
-    let hdr_size = arr::<4>(bytes, 996);
-    let e = if Endian::Little.i32(hdr_size) == 1000 {
-        Endian::Little
-    } else if Endian::Big.i32(hdr_size) == 1000 {
-        Endian::Big
-    } else {
-        let v = Endian::Little.i32(hdr_size);
-        return Err(bad(
-            996,
-            format!("hdr_size is {v} in either byte order, not 1000"),
-        ));
-    };
-    let mut warnings = Vec::new();
-    let f32_at = |at: usize| e.f32(arr(bytes, at));
-    let i16_at = |at: usize| e.i16(arr(bytes, at));
-    let version = e.i32(arr(bytes, 992));
-    match version {
-        1 | 2 => {}
-        3 => warnings.push(format!("{name}: byte 992: version 3 is read as version 2")),
-        v => {
-            return Err(bad(
-                992,
-                format!("version {v}: only versions 1 and 2 exist"),
-            ))
-        }
-    }
-    let dims = [i16_at(6), i16_at(8), i16_at(10)].map(|d| d as f64);
-    let voxel = [f32_at(12), f32_at(16), f32_at(20)];
-    if voxel.iter().any(|v| !v.is_finite() || *v == 0.0) {
-        return Err(bad(
-            12,
-            format!("voxel_size {voxel:?} must be finite and non-zero"),
-        ));
-    }
-    let n_scalars = i16_at(36);
-    let n_props = i16_at(238);
-    if n_scalars < 0 || n_props < 0 {
-        let msg = format!("negative n_scalars ({n_scalars}) or n_properties ({n_props})");
-        return Err(bad(36, msg));
-    }
-    let (n_scalars, n_props) = (n_scalars as usize, n_props as usize);
-    let scalars = columns(&bytes[38..238], n_scalars, "scalars").map_err(|m| bad(38, m))?;
-    let props = columns(&bytes[240..440], n_props, "properties").map_err(|m| bad(240, m))?;
-
-    // The voxmm -> RAS+ mm affine, as nibabel's get_affine_trackvis_to_rasmm builds it.
-    let mut vox_to_ras = [[0.0f64; 4]; 4];
-    if version != 1 {
-        for (r, row) in vox_to_ras.iter_mut().enumerate() {
-            for (c, v) in row.iter_mut().enumerate() {
-                *v = f32_at(440 + 16 * r + 4 * c) as f64;
-            }
-        }
-    }
-    let vox_to_ras_recorded = vox_to_ras[3][3] != 0.0;
-    if !vox_to_ras_recorded {
-        warnings.push(format!(
-            "{name}: byte 440: vox_to_ras is not recorded; assuming the identity (as nibabel does)"
-        ));
-        vox_to_ras = [[0.0; 4]; 4];
-        for (i, row) in vox_to_ras.iter_mut().enumerate() {
-            row[i] = 1.0;
-        }
-    }
-    let affine_ornt = orient::of_affine(&vox_to_ras).ok_or_else(|| {
-        bad(
-            440,
-            "vox_to_ras is singular: its axis directions are unknown".into(),
-        )
-    })?;
-    let order_raw = &bytes[948..952];
-    let order = &order_raw[..order_raw.iter().position(|&b| b == 0).unwrap_or(4)];
-    let header_ornt = if order.is_empty() {
-        warnings.push(format!(
-            "{name}: byte 948: voxel_order is empty; assuming LPS"
-        ));
-        orient::from_codes(b"LPS")
-    } else {
-        orient::from_codes(order)
-    }
-    .ok_or_else(|| {
-        let shown = String::from_utf8_lossy(order);
-        bad(
-            948,
-            format!("voxel_order {shown:?} is not three distinct axis codes like LPS"),
-        )
-    })?;
-    let full = voxmm_to_rasmm(dims, voxel, &vox_to_ras, &header_ornt, &affine_ornt);
-    let order_used = if order.is_empty() {
-        "LPS".to_string()
-    } else {
-        String::from_utf8_lossy(order).to_ascii_uppercase()
-    };
-    let header = TrkHeader {
-        dims: [i16_at(6), i16_at(8), i16_at(10)],
-        voxel_size: voxel,
-        voxel_order: order_used,
-        vox_to_ras: vox_to_ras.map(|row| row.map(|v| v as f32)),
-        vox_to_ras_recorded,
-        version,
-        n_count: e.i32(arr(bytes, 988)),
-        big_endian: e == Endian::Big,
-    };
-    // nibabel casts the affine to float32 and applies it in float32.
-    let a: [[f32; 4]; 3] = [0, 1, 2].map(|r| full[r].map(|v| v as f32));
-
-    let n_count = e.i32(arr(bytes, 988));
-    if n_count < 0 {
-        return Err(bad(988, format!("n_count {n_count} is negative")));
-    }
-    let per_point = 4 * (3 + n_scalars);
-    let per_line = 4 * n_props;
+    let mut data = TrkData::read(name, bytes)?;
+    let (n_scalars, n_props) = (data.n_scalars, data.n_props);
     let body = bytes.len() - HEADER;
-    let mut lines = Lines::with_capacity(body / per_point);
-    let mut scalar_vals: Vec<f32> = Vec::with_capacity(body / per_point * n_scalars);
+    let mut lines = Lines::with_capacity(body / data.per_point());
+    let mut scalar_vals: Vec<f32> = Vec::with_capacity(body / data.per_point() * n_scalars);
     let mut prop_vals: Vec<f32> = Vec::new();
     let mut kept: Vec<bool> = Vec::new();
-    let mut at = HEADER;
-    let mut count = 0usize;
-    let mut empty = 0usize;
-    while n_count == 0 || count < n_count as usize {
-        if at == bytes.len() {
-            if n_count != 0 {
-                warnings.push(format!(
-                    "{name}: byte {at}: the header promises {n_count} streamlines, the file holds {count}"
-                ));
+    let walked = data.walk(
+        name,
+        bytes,
+        |pts, prop| {
+            let first = lines.points.len();
+            for p in pts.chunks_exact(data.per_point()) {
+                lines.points.push(data.point(p));
+                for k in 0..n_scalars {
+                    scalar_vals.push(data.value(p, 3 + k));
+                }
             }
-            break;
-        }
-        let truncated = |need: usize| {
-            let kind = ErrorKind::Truncated {
-                expected: need as u64,
-                found: bytes.len() as u64,
-            };
-            err(at, kind)
-        };
-        if bytes.len() - at < 4 {
-            return Err(truncated(at + 4));
-        }
-        let n = e.i32(arr(bytes, at));
-        if n < 0 {
-            return Err(err(
-                at,
-                ErrorKind::BadHeader(format!("streamline {count} has {n} points")),
-            ));
-        }
-        // n < 2^31 and per_point <= 4 * 32770, so this cannot overflow u64.
-        let need = n as u64 * per_point as u64 + per_line as u64 + 4;
-        if need > (bytes.len() - at) as u64 {
-            return Err(truncated((at as u64).saturating_add(need) as usize));
-        }
-        let rec = &bytes[at + 4..at + need as usize];
-        let (pts, prop) = rec.split_at(n as usize * per_point);
-        let first = lines.points.len();
-        for p in pts.chunks_exact(per_point) {
-            let (x, y, z) = (e.f32(arr(p, 0)), e.f32(arr(p, 4)), e.f32(arr(p, 8)));
-            lines.points.push(point(
-                x * a[0][0] + y * a[0][1] + z * a[0][2] + a[0][3],
-                x * a[1][0] + y * a[1][1] + z * a[1][2] + a[1][3],
-                x * a[2][0] + y * a[2][1] + z * a[2][2] + a[2][3],
-            ));
-            for k in 0..n_scalars {
-                scalar_vals.push(e.f32(arr(p, 12 + 4 * k)));
+            kept.push(lines.close_line(first));
+            for k in 0..n_props {
+                prop_vals.push(data.value(prop, k));
             }
-        }
-        let has_points = lines.close_line(first);
-        if !has_points {
-            empty += 1;
-        }
-        kept.push(has_points);
-        for k in 0..n_props {
-            prop_vals.push(e.f32(arr(prop, 4 * k)));
-        }
-        at += need as usize;
-        count += 1;
-    }
-    if at < bytes.len() {
-        warnings.push(format!(
-            "{name}: byte {at}: {} bytes after the {n_count} streamlines of the header are ignored",
-            bytes.len() - at
-        ));
-    }
-    if empty > 0 {
-        warnings.push(format!(
-            "{name}: {empty} streamlines without points are skipped"
-        ));
-    }
+        },
+        |_| {},
+    )?;
+    let count = walked.count;
+    data.finish(name, bytes, walked);
     let points = lines.points.len();
-    for c in &scalars {
+    for c in &data.scalars {
         let mut values = Vec::with_capacity(points * c.len);
         for row in scalar_vals.chunks_exact(n_scalars) {
             values.extend_from_slice(&row[c.start..c.start + c.len]);
@@ -258,7 +83,7 @@ pub fn parse_trk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
             values,
         });
     }
-    for c in &props {
+    for c in &data.props {
         let mut values = Vec::with_capacity(count * c.len);
         for row in prop_vals.chunks_exact(n_props) {
             values.extend_from_slice(&row[c.start..c.start + c.len]);
@@ -270,10 +95,286 @@ pub fn parse_trk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
             values: keep_rows(&values, c.len, &kept),
         });
     }
-    lines.warnings = warnings;
+    lines.warnings = data.warnings;
     let mut loaded = lines.finish(name)?;
-    loaded.header = Some(Header::Trk(header));
+    loaded.header = Some(Header::Trk(data.header));
     Ok(loaded)
+}
+
+/// A `.trk` header read: how the records are laid out and placed, and what the header said.
+pub(crate) struct TrkData {
+    e: Endian,
+    /// voxmm -> RAS+ mm, rows of the affine in f32 (nibabel applies it in f32).
+    a: [[f32; 4]; 3],
+    pub(crate) n_scalars: usize,
+    pub(crate) n_props: usize,
+    /// The named groups of scalar (per-point) and property (per-line) columns.
+    pub(crate) scalars: Vec<Columns>,
+    pub(crate) props: Vec<Columns>,
+    n_count: i32,
+    pub(crate) header: TrkHeader,
+    /// The header's warnings, then [`TrkData::finish`]'s.
+    pub(crate) warnings: Vec<String>,
+}
+
+/// What a [`TrkData::walk`] read.
+pub(crate) struct TrkWalked {
+    /// Streamlines read.
+    pub(crate) count: usize,
+    /// Of them, without points.
+    pub(crate) empty: usize,
+    /// The byte after the last.
+    at: usize,
+}
+
+impl TrkData {
+    /// Bytes per point record.
+    pub(crate) fn per_point(&self) -> usize {
+        4 * (3 + self.n_scalars)
+    }
+
+    /// The point of record `p`, in RAS+ mm.
+    #[inline]
+    pub(crate) fn point(&self, p: &[u8]) -> Sphere {
+        let (e, a) = (self.e, &self.a);
+        let (x, y, z) = (e.f32(arr(p, 0)), e.f32(arr(p, 4)), e.f32(arr(p, 8)));
+        point(
+            x * a[0][0] + y * a[0][1] + z * a[0][2] + a[0][3],
+            x * a[1][0] + y * a[1][1] + z * a[1][2] + a[1][3],
+            x * a[2][0] + y * a[2][1] + z * a[2][2] + a[2][3],
+        )
+    }
+
+    /// Value `k` of a record (a point's: 0..3 the position, then the scalars; a line's
+    /// properties).
+    #[inline]
+    pub(crate) fn value(&self, rec: &[u8], k: usize) -> f32 {
+        self.e.f32(arr(rec, 4 * k))
+    }
+
+    /// Calls `line(points, properties)` with the record bytes of each streamline, and
+    /// `done(bytes)` after each with the file offset reached; stops at the first damaged
+    /// record (its error).
+    pub(crate) fn walk(
+        &self,
+        name: &str,
+        bytes: &[u8],
+        mut line: impl FnMut(&[u8], &[u8]),
+        mut done: impl FnMut(usize),
+    ) -> Result<TrkWalked, FormatError> {
+        let err = |at: usize, kind| FormatError::new(name, Location::Offset(at as u64), kind);
+        let n_count = self.n_count;
+        let per_point = self.per_point();
+        let per_line = 4 * self.n_props;
+        let mut at = HEADER;
+        let mut count = 0usize;
+        let mut empty = 0usize;
+        while n_count == 0 || count < n_count as usize {
+            if at == bytes.len() {
+                break;
+            }
+            let truncated = |need: usize| {
+                let kind = ErrorKind::Truncated {
+                    expected: need as u64,
+                    found: bytes.len() as u64,
+                };
+                err(at, kind)
+            };
+            if bytes.len() - at < 4 {
+                return Err(truncated(at + 4));
+            }
+            let n = self.e.i32(arr(bytes, at));
+            if n < 0 {
+                return Err(err(
+                    at,
+                    ErrorKind::BadHeader(format!("streamline {count} has {n} points")),
+                ));
+            }
+            // n < 2^31 and per_point <= 4 * 32770, so this cannot overflow u64.
+            let need = n as u64 * per_point as u64 + per_line as u64 + 4;
+            if need > (bytes.len() - at) as u64 {
+                return Err(truncated((at as u64).saturating_add(need) as usize));
+            }
+            let rec = &bytes[at + 4..at + need as usize];
+            let (pts, prop) = rec.split_at(n as usize * per_point);
+            empty += usize::from(n == 0);
+            line(pts, prop);
+            at += need as usize;
+            count += 1;
+            done(at);
+        }
+        Ok(TrkWalked { count, empty, at })
+    }
+
+    /// The warnings about the end of the data after a [`TrkData::walk`].
+    pub(crate) fn finish(&mut self, name: &str, bytes: &[u8], w: TrkWalked) {
+        let (n_count, at) = (self.n_count, w.at);
+        if at == bytes.len() && n_count != 0 && w.count < n_count as usize {
+            self.warnings.push(format!(
+                "{name}: byte {at}: the header promises {n_count} streamlines, the file holds {}",
+                w.count
+            ));
+        }
+        if at < bytes.len() {
+            self.warnings.push(format!(
+                "{name}: byte {at}: {} bytes after the {n_count} streamlines of the header are \
+                 ignored",
+                bytes.len() - at
+            ));
+        }
+        if w.empty > 0 {
+            self.warnings.push(format!(
+                "{name}: {} streamlines without points are skipped",
+                w.empty
+            ));
+        }
+    }
+
+    /// Reads the header of the `.trk` file `bytes` (module docs).
+    pub(crate) fn read(name: &str, bytes: &[u8]) -> Result<TrkData, FormatError> {
+        let err = |at: usize, kind| FormatError::new(name, Location::Offset(at as u64), kind);
+        let bad = |at: usize, msg: String| err(at, ErrorKind::BadHeader(msg));
+        if !bytes.starts_with(b"TRACK") {
+            return Err(err(
+                0,
+                ErrorKind::BadMagic {
+                    format: "TrackVis .trk",
+                },
+            ));
+        }
+        if bytes.len() < HEADER {
+            let kind = ErrorKind::Truncated {
+                expected: HEADER as u64,
+                found: bytes.len() as u64,
+            };
+            return Err(err(bytes.len(), kind));
+        }
+        let hdr_size = arr::<4>(bytes, 996);
+        let e = if Endian::Little.i32(hdr_size) == 1000 {
+            Endian::Little
+        } else if Endian::Big.i32(hdr_size) == 1000 {
+            Endian::Big
+        } else {
+            let v = Endian::Little.i32(hdr_size);
+            return Err(bad(
+                996,
+                format!("hdr_size is {v} in either byte order, not 1000"),
+            ));
+        };
+        let mut warnings = Vec::new();
+        let f32_at = |at: usize| e.f32(arr(bytes, at));
+        let i16_at = |at: usize| e.i16(arr(bytes, at));
+        let version = e.i32(arr(bytes, 992));
+        match version {
+            1 | 2 => {}
+            3 => warnings.push(format!("{name}: byte 992: version 3 is read as version 2")),
+            v => {
+                return Err(bad(
+                    992,
+                    format!("version {v}: only versions 1 and 2 exist"),
+                ))
+            }
+        }
+        let dims = [i16_at(6), i16_at(8), i16_at(10)].map(|d| d as f64);
+        let voxel = [f32_at(12), f32_at(16), f32_at(20)];
+        if voxel.iter().any(|v| !v.is_finite() || *v == 0.0) {
+            return Err(bad(
+                12,
+                format!("voxel_size {voxel:?} must be finite and non-zero"),
+            ));
+        }
+        let n_scalars = i16_at(36);
+        let n_props = i16_at(238);
+        if n_scalars < 0 || n_props < 0 {
+            let msg = format!("negative n_scalars ({n_scalars}) or n_properties ({n_props})");
+            return Err(bad(36, msg));
+        }
+        let (n_scalars, n_props) = (n_scalars as usize, n_props as usize);
+        let scalars = columns(&bytes[38..238], n_scalars, "scalars").map_err(|m| bad(38, m))?;
+        let props = columns(&bytes[240..440], n_props, "properties").map_err(|m| bad(240, m))?;
+
+        // The voxmm -> RAS+ mm affine, as nibabel's get_affine_trackvis_to_rasmm builds it.
+        let mut vox_to_ras = [[0.0f64; 4]; 4];
+        if version != 1 {
+            for (r, row) in vox_to_ras.iter_mut().enumerate() {
+                for (c, v) in row.iter_mut().enumerate() {
+                    *v = f32_at(440 + 16 * r + 4 * c) as f64;
+                }
+            }
+        }
+        let vox_to_ras_recorded = vox_to_ras[3][3] != 0.0;
+        if !vox_to_ras_recorded {
+            warnings.push(format!(
+                "{name}: byte 440: vox_to_ras is not recorded; assuming the identity (as nibabel does)"
+            ));
+            vox_to_ras = [[0.0; 4]; 4];
+            for (i, row) in vox_to_ras.iter_mut().enumerate() {
+                row[i] = 1.0;
+            }
+        }
+        let affine_ornt = orient::of_affine(&vox_to_ras).ok_or_else(|| {
+            bad(
+                440,
+                "vox_to_ras is singular: its axis directions are unknown".into(),
+            )
+        })?;
+        let order_raw = &bytes[948..952];
+        let order = &order_raw[..order_raw.iter().position(|&b| b == 0).unwrap_or(4)];
+        let header_ornt = if order.is_empty() {
+            warnings.push(format!(
+                "{name}: byte 948: voxel_order is empty; assuming LPS"
+            ));
+            orient::from_codes(b"LPS")
+        } else {
+            orient::from_codes(order)
+        }
+        .ok_or_else(|| {
+            let shown = String::from_utf8_lossy(order);
+            bad(
+                948,
+                format!("voxel_order {shown:?} is not three distinct axis codes like LPS"),
+            )
+        })?;
+        let full = voxmm_to_rasmm(dims, voxel, &vox_to_ras, &header_ornt, &affine_ornt);
+        let order_used = if order.is_empty() {
+            "LPS".to_string()
+        } else {
+            String::from_utf8_lossy(order).to_ascii_uppercase()
+        };
+        let header = TrkHeader {
+            dims: [i16_at(6), i16_at(8), i16_at(10)],
+            voxel_size: voxel,
+            voxel_order: order_used,
+            vox_to_ras: vox_to_ras.map(|row| row.map(|v| v as f32)),
+            vox_to_ras_recorded,
+            version,
+            n_count: e.i32(arr(bytes, 988)),
+            big_endian: e == Endian::Big,
+        };
+        // nibabel casts the affine to float32 and applies it in float32.
+        let a: [[f32; 4]; 3] = [0, 1, 2].map(|r| full[r].map(|v| v as f32));
+
+        let n_count = e.i32(arr(bytes, 988));
+        if n_count < 0 {
+            return Err(bad(988, format!("n_count {n_count} is negative")));
+        }
+
+        let n_count = e.i32(arr(bytes, 988));
+        if n_count < 0 {
+            return Err(bad(988, format!("n_count {n_count} is negative")));
+        }
+        Ok(TrkData {
+            e,
+            a,
+            n_scalars,
+            n_props,
+            scalars,
+            props,
+            n_count,
+            header,
+            warnings,
+        })
+    }
 }
 
 /// nibabel's `get_affine_trackvis_to_rasmm`: the affine from TrackVis voxmm to RAS+ mm, for a

@@ -293,14 +293,32 @@ pub fn convert(
     for w in &streamed.warnings {
         report.warning(w);
     }
+    if let Some(name) = &streamed.radius_from {
+        report.note(&format!("radius from the point array `{name}`"));
+    }
     if let Some(r) = streamed.default_radius {
         report.note(&format!(
             "the input has no radii; using {r} (set --radius R or --radius-by ATTR)"
         ));
     }
+    let attributes = streamed
+        .attributes
+        .iter()
+        .map(|a| crate::info::AttrInfo {
+            name: a.name.clone(),
+            per: if a.per == gtubes_formats::Per::Point {
+                "point"
+            } else {
+                "line"
+            },
+            components: a.components,
+            dtype: "float32".into(),
+            range: a.range,
+        })
+        .collect();
     let file = FileInfo {
         lines: streamed.lines,
-        attributes: Vec::new(),
+        attributes,
         types: Vec::new(),
         header: crate::info::header_json(streamed.header.as_ref()),
     };
@@ -555,7 +573,8 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
     }
 
-    /// The converted build (`convert` + `build_converted`, a `.tck` or `.tubes` written to a
+    /// The converted build (`convert` + `build_converted`, a `.tck`, `.trk` (its scalars and
+    /// properties described in the metadata) or `.tubes` written to a
     /// temporary `.gtubes` in pieces and built in place) writes the file the loaded build of
     /// the styled input writes, byte for byte, in both layouts, with default radii, with
     /// `--radius` and `--color`, and with `--radius-scale`; the temporary file is gone after.
@@ -568,6 +587,8 @@ mod tests {
         let none = |_: gtubes_scene::BuildStage, _: u64, _: u64| {};
         let inputs = [
             "tests/data/tck/mrtrix_test_data_tracks.tck",
+            "tests/data/trk/dipy_tracks300.trk",
+            "tests/data/trk/nibabel_complex.trk",
             "tests/data/tck/nibabel_matlab_nan.tck",
             "tests/data/peers/stream_2k.tubes",
         ];
@@ -616,7 +637,7 @@ mod tests {
                 assert!(!tmp.exists(), "the temporary input is removed");
             }
         }
-        assert_eq!(compared, 18);
+        assert_eq!(compared, 30);
         // A rule that needs the whole file is not streamed.
         let mut req = crate::Request::for_input(inputs[0]);
         req.data[0].style.color_by = Some("length".into());

@@ -1,11 +1,13 @@
-//! Streamed conversion (`StreamedInput`): every `.tck` and `.tubes` test file converted in
+//! Streamed conversion (`StreamedInput`): every `.tck`, `.trk` and `.tubes` test file converted in
 //! pieces gives the arrays, warnings and header that loading it gives (then the constant
 //! rules applied as the request's style applies them), bit for bit; every broken file gives
 //! the loader's error, and leaves no output behind.
 
 use std::path::{Path, PathBuf};
 
-use gtubes_formats::{load, Header, Loaded, MappedColors, MappedNative, PointRule, StreamedInput};
+use gtubes_formats::{
+    load, AttributeSummary, Header, Loaded, MappedColors, MappedNative, PointRule, StreamedInput,
+};
 use gtubes_math::Sphere;
 
 fn repo_root() -> PathBuf {
@@ -23,6 +25,12 @@ fn expected(l: &Loaded, rule: &PointRule) -> (Vec<Sphere>, Vec<[f32; 3]>) {
     let mut pts = l.tubes.points().to_vec();
     if let Some(r) = rule.radius {
         pts.iter_mut().for_each(|p| p.radius = r);
+    } else if let Some(a) = radius_attribute(l) {
+        for (p, v) in pts.iter_mut().zip(&a.values) {
+            if v.is_finite() && *v >= 0.0 {
+                p.radius = *v;
+            }
+        }
     }
     if rule.radius_scale != 1.0 {
         pts.iter_mut().for_each(|p| p.radius *= rule.radius_scale);
@@ -32,6 +40,17 @@ fn expected(l: &Loaded, rule: &PointRule) -> (Vec<Sphere>, Vec<[f32; 3]>) {
         None => l.tubes.colors().to_vec(),
     };
     (pts, colors)
+}
+
+/// `gtubes_style::radius_attribute`: a per-point scalar named like a radius, when the file
+/// gave no radii.
+fn radius_attribute(l: &Loaded) -> Option<&gtubes_formats::Attribute> {
+    l.attributes.iter().find(|a| {
+        l.radius_is_default
+            && a.per == gtubes_formats::Per::Point
+            && a.components == 1
+            && a.name.to_ascii_lowercase().contains("radius")
+    })
 }
 
 fn bits(s: &[Sphere]) -> Vec<[u32; 4]> {
@@ -55,8 +74,9 @@ fn convert(path: &Path, out: &Path, rule: &PointRule) -> (gtubes_formats::Stream
 #[test]
 fn streamed_files_are_the_loaded_files_bit_for_bit() {
     let d = out_dir("streamed-equal");
-    let mut files: Vec<PathBuf> = std::fs::read_dir(repo_root().join("tests/data/tck"))
-        .unwrap()
+    let mut files: Vec<PathBuf> = ["tck", "trk"]
+        .iter()
+        .flat_map(|d| std::fs::read_dir(repo_root().join("tests/data").join(d)).unwrap())
         .map(|e| e.unwrap().path())
         .collect();
     files.sort();
@@ -97,7 +117,20 @@ fn streamed_files_are_the_loaded_files_bit_for_bit() {
             assert_eq!(m.lines(), l.lines.len(), "{what}");
             assert_eq!(s.warnings, l.warnings, "{what}");
             assert_eq!(s.header, l.header, "{what}");
-            let default = l.radius_is_default && rule.radius.is_none();
+            let from = radius_attribute(&l).filter(|_| rule.radius.is_none());
+            assert_eq!(s.radius_from, from.map(|a| a.name.clone()), "{what}");
+            let default = l.radius_is_default && rule.radius.is_none() && from.is_none();
+            let attrs: Vec<_> = l
+                .attributes
+                .iter()
+                .map(|a| AttributeSummary {
+                    name: a.name.clone(),
+                    per: a.per,
+                    components: a.components,
+                    range: a.range(),
+                })
+                .collect();
+            assert_eq!(s.attributes, attrs, "{what}");
             assert_eq!(
                 s.default_radius,
                 default.then(|| l.tubes.points()[0].radius),
@@ -109,8 +142,8 @@ fn streamed_files_are_the_loaded_files_bit_for_bit() {
             compared += 1;
         }
     }
-    // The 8 loadable .tck test files and the .tubes, three rules each.
-    assert!(compared >= 27, "{compared} conversions compared");
+    // The 8 loadable .tck test files, the .trk ones and the .tubes, three rules each.
+    assert!(compared >= 45, "{compared} conversions compared");
 }
 
 /// A `.tubes` file of `(x, y, z, r, parent)` records (the peers' layout: magic, u64 count).
@@ -140,6 +173,91 @@ fn tck_file(data: &[[f32; 3]], tail: &[u8]) -> Vec<u8> {
     b
 }
 
+/// A little-endian `.trk` (version 2, identity `vox_to_ras`, RAS, voxels of 1 mm) with one
+/// scalar called `scalar` and one property, of `lines` streamlines of `(x, y, z, scalar)`
+/// records, then `tail`.
+fn trk_file(scalar: &str, lines: &[Vec<[f32; 4]>], tail: &[u8]) -> Vec<u8> {
+    let mut h = vec![0u8; 1000];
+    h[..6].copy_from_slice(b"TRACK\0");
+    let put = |h: &mut Vec<u8>, at: usize, b: [u8; 4]| h[at..at + 4].copy_from_slice(&b);
+    for k in 0..3 {
+        put(&mut h, 12 + 4 * k, 1f32.to_le_bytes());
+        put(&mut h, 440 + 20 * k, 1f32.to_le_bytes());
+    }
+    put(&mut h, 500, 1f32.to_le_bytes());
+    h[36..38].copy_from_slice(&1i16.to_le_bytes());
+    h[38..38 + scalar.len()].copy_from_slice(scalar.as_bytes());
+    h[238..240].copy_from_slice(&1i16.to_le_bytes());
+    h[240..244].copy_from_slice(b"len\0");
+    h[948..951].copy_from_slice(b"RAS");
+    put(&mut h, 988, (lines.len() as i32).to_le_bytes());
+    put(&mut h, 992, 2i32.to_le_bytes());
+    put(&mut h, 996, 1000i32.to_le_bytes());
+    for l in lines {
+        h.extend_from_slice(&(l.len() as i32).to_le_bytes());
+        for r in l {
+            for v in r {
+                h.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        h.extend_from_slice(&(l.len() as f32).to_le_bytes());
+    }
+    h.extend_from_slice(tail);
+    h
+}
+
+/// A `.trk` scalar named like a radius gives the radii (its negative and NaN values the
+/// default), as the request's style takes it from a loaded file; the scalar and the property
+/// are described with their ranges.
+#[test]
+fn a_trk_radius_scalar_gives_the_radii() {
+    let d = out_dir("streamed-trk-radius");
+    let line = |k: f32| {
+        (0..5)
+            .map(|i| {
+                [
+                    i as f32,
+                    k,
+                    0.5 * i as f32,
+                    [0.2, -1.0, 0.4, f32::NAN, 0.3][i],
+                ]
+            })
+            .collect::<Vec<_>>()
+    };
+    let path = d.join("r.trk");
+    std::fs::write(
+        &path,
+        trk_file("TubeRadius", &[line(0.0), vec![], line(2.0)], &[]),
+    )
+    .unwrap();
+    let l = load(&path).unwrap();
+    let (s, m) = convert(&path, &d.join("r.gtubes"), &PointRule::default());
+    assert_eq!(s.radius_from.as_deref(), Some("TubeRadius"));
+    assert_eq!(s.default_radius, None);
+    let r: Vec<f32> = m.spheres().iter().map(|p| p.radius).collect();
+    let dflt = l.tubes.points()[1].radius;
+    assert_eq!(&r[..5], &[0.2, dflt, 0.4, dflt, 0.3]);
+    let (pts, _) = expected(&l, &PointRule::default());
+    assert_eq!(bits(m.spheres()), bits(&pts));
+    assert_eq!(s.attributes[0].range, Some((-1.0, 0.4)));
+    assert_eq!(s.attributes[1].range, Some((5.0, 5.0)));
+    assert_eq!(s.lines, 2);
+    assert_eq!(s.warnings, l.warnings);
+    assert!(
+        s.warnings.iter().any(|w| w.contains("without points")),
+        "{:?}",
+        s.warnings
+    );
+    // With `--radius` the scalar is not used.
+    let rule = PointRule {
+        radius: Some(0.7),
+        ..PointRule::default()
+    };
+    let (s, m) = convert(&path, &d.join("r2.gtubes"), &rule);
+    assert_eq!(s.radius_from, None);
+    assert!(m.spheres().iter().all(|p| p.radius == 0.7));
+}
+
 #[test]
 fn broken_inputs_give_the_loaders_errors_and_no_output() {
     let d = out_dir("streamed-errors");
@@ -147,6 +265,7 @@ fn broken_inputs_give_the_loaders_errors_and_no_output() {
     let nan = f32::NAN;
     let inf = [f32::INFINITY; 3];
     let brk = [nan; 3];
+    let line2 = || vec![[0.0, 0.0, 0.0, 0.1], [1.0, 0.0, 0.0, 0.2]];
     let cases: Vec<(&str, Vec<u8>)> = vec![
         (
             "nan.tubes",
@@ -187,6 +306,20 @@ fn broken_inputs_give_the_loaders_errors_and_no_output() {
         ),
         ("empty.tck", tck_file(&[brk, inf], &[])),
         ("open.tck", tck_file(&[[0.0; 3], [1.0, 0.0, 0.0]], &[])),
+        (
+            "cut.trk",
+            trk_file("fa", &[line2()], &[]).split_at(1030).0.to_vec(),
+        ),
+        (
+            "neg.trk",
+            trk_file("fa", &[line2()], &(-3i32).to_le_bytes()),
+        ),
+        (
+            "nan.trk",
+            trk_file("fa", &[vec![[0.0; 4], [1.0, nan, 0.0, 0.0]]], &[]),
+        ),
+        ("empty.trk", trk_file("fa", &[vec![], vec![]], &[])),
+        ("extra.trk", trk_file("fa", &[line2()], &[9, 9])),
     ];
     for (name, bytes) in cases {
         let path = d.join(name);
