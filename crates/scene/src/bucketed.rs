@@ -50,7 +50,7 @@ use std::os::unix::fs::FileExt;
 use std::path::{Path, PathBuf};
 
 use gtubes_bvh::{Bvh, TopTree, MAX_PRIMITIVES};
-use gtubes_math::{Aabb, Sphere};
+use gtubes_math::{Aabb, Sphere, Vec3};
 use gtubes_tubes::{TubeSet, NO_PARENT};
 use rayon::prelude::*;
 
@@ -183,6 +183,8 @@ const BINS: usize = 1 << (3 * GRID_BITS);
 const CHUNK: usize = 1 << 20;
 /// Chunks of the scan between two [`LinkInput::consumed`] calls.
 const RELEASE_CHUNKS: usize = 16;
+/// Ids read between two releases by [`LinkInput::gather`].
+const GATHER_RUN: usize = 1 << 16;
 /// Most buckets: the bucket size is raised above `n / MAX_BUCKETS` links.
 const MAX_BUCKETS: usize = 1 << 14;
 /// Bytes of all the sort pass's buffers together.
@@ -213,6 +215,45 @@ impl LinkInput<'_> {
         if let Some(r) = self.release {
             r();
         }
+    }
+
+    /// `f(i)` for each `i` of `ids`, in `ids`' order (`fill` is a placeholder, overwritten).
+    /// A bucket's links lie anywhere in the input, so reading them in tree order would page
+    /// all of a mapped input in: with a [`LinkInput::release`] hook the input is read in
+    /// increasing index order instead, [`GATHER_RUN`] ids at a time, released after each, so
+    /// the resident set holds what one run reads. Without one (arrays in memory), a plain map.
+    pub(crate) fn gather<T: Copy + Send + Sync>(
+        &self,
+        ids: &[u32],
+        fill: T,
+        f: impl Fn(usize) -> T + Sync,
+    ) -> Vec<T> {
+        if self.release.is_none() {
+            return ids.par_iter().map(|&i| f(i as usize)).collect();
+        }
+        let mut out = vec![fill; ids.len()];
+        if ids.windows(2).all(|w| w[0] <= w[1]) {
+            for (o, run) in out.chunks_mut(GATHER_RUN).zip(ids.chunks(GATHER_RUN)) {
+                o.par_iter_mut()
+                    .zip(run)
+                    .for_each(|(o, &i)| *o = f(i as usize));
+                self.consumed();
+            }
+        } else {
+            let mut order: Vec<u32> = (0..ids.len() as u32).collect();
+            order.par_sort_unstable_by_key(|&p| ids[p as usize]);
+            for run in order.chunks(GATHER_RUN) {
+                let v: Vec<T> = run
+                    .par_iter()
+                    .map(|&p| f(ids[p as usize] as usize))
+                    .collect();
+                for (&p, v) in run.iter().zip(v) {
+                    out[p as usize] = v;
+                }
+                self.consumed();
+            }
+        }
+        out
     }
 
     /// The sRGB8 colour of point `i` (colours given).
@@ -536,7 +577,9 @@ fn build(
     for b in 0..k {
         let (s0, m) = (first[b], sizes[b]);
         let ids = out.spill_read(s0, m)?;
-        let mut bvh = Bvh::build_fn(m, |j| input.link_box(ids[j] as usize), &opts.bvh);
+        let boxes = input.gather(&ids, Aabb::EMPTY, |i| input.link_box(i));
+        let mut bvh = Bvh::build_fn(m, |j| boxes[j], &opts.bvh);
+        drop(boxes);
         let leaf: Vec<u32> = bvh.order().par_iter().map(|&j| ids[j as usize]).collect();
         drop(ids);
         bvh.drop_order();
@@ -544,25 +587,19 @@ fn build(
         for (j, &i) in leaf.iter().enumerate() {
             slot_of[i as usize] = (s0 + j) as u32;
         }
-        let sp: Vec<Sphere> = leaf.par_iter().map(|&i| input.points[i as usize]).collect();
+        let sp = input.gather(&leaf, Sphere::new(Vec3::ZERO, 0.0), |i| input.points[i]);
         spheres.put(&mut out, bytes_of(&sp))?;
         drop(sp);
         if counts[2] > 0 {
-            let v: Vec<[u8; 4]> = leaf.par_iter().map(|&i| input.srgb(i as usize)).collect();
+            let v = input.gather(&leaf, [0u8; 4], |i| input.srgb(i));
             colors.put(&mut out, bytes_of(&v))?;
         }
         if counts[3] > 0 {
-            let v: Vec<u16> = leaf
-                .par_iter()
-                .map(|&i| (input.opacity[i as usize] * 65535.0).round() as u16)
-                .collect();
+            let v = input.gather(&leaf, 0u16, |i| (input.opacity[i] * 65535.0).round() as u16);
             alpha.put(&mut out, bytes_of(&v))?;
         }
         if counts[4] > 0 {
-            let v: Vec<u16> = leaf
-                .par_iter()
-                .map(|&i| input.material[i as usize])
-                .collect();
+            let v = input.gather(&leaf, 0u16, |i| input.material[i]);
             material.put(&mut out, bytes_of(&v))?;
         }
         if counts[5] > 0 {
@@ -593,9 +630,10 @@ fn build(
     for start in (0..n).step_by(CHUNK) {
         let end = (start + CHUNK).min(n);
         let leaf = out.spill_read(start, end - start)?;
-        let p: Vec<u32> = leaf
+        let p: Vec<u32> = input
+            .gather(&leaf, NO_PARENT, |i| input.parent[i])
             .par_iter()
-            .map(|&i| match input.parent[i as usize] {
+            .map(|&p| match p {
                 NO_PARENT => NO_PARENT,
                 p => slot_of[p as usize],
             })

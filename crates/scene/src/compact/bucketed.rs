@@ -31,7 +31,7 @@
 use std::path::Path;
 
 use gtubes_bvh::{Bvh, MAX_PRIMITIVES};
-use gtubes_math::{Aabb, Sphere};
+use gtubes_math::{Aabb, Sphere, Vec3};
 use gtubes_tubes::NO_PARENT;
 use rayon::prelude::*;
 
@@ -143,15 +143,19 @@ pub(crate) fn build(
             )));
         }
         let ids = out.spill_read(s0, m)?;
-        let bvh = Bvh::build_fn(m, |j| input.link_box(ids[j] as usize), &opts.bvh);
+        let boxes = input.gather(&ids, Aabb::EMPTY, |i| input.link_box(i));
+        let bvh = Bvh::build_fn(m, |j| boxes[j], &opts.bvh);
+        drop(boxes);
+        let parents = input.gather(&ids, NO_PARENT, |i| input.parent[i]);
         let order = bvh.order();
         let topo = Topology::of(
             &F32Nodes::of_bvh(&bvh),
             true,
             |s| ids[order[s as usize] as usize],
-            |s| input.parent[ids[order[s as usize] as usize] as usize],
+            |s| parents[order[s as usize] as usize],
         )
         .map_err(|e| bad(e.to_string()))?;
+        drop(parents);
         if topo.old_of_new.len() != m {
             return Err(bad(format!(
                 "bucket {b}: its tree's leaves hold {} of its {m} links",
@@ -165,9 +169,10 @@ pub(crate) fn build(
             .collect();
         drop((bvh, ids));
         out.spill_write(&leaf, s0)?;
-        for (j, &i) in leaf.iter().enumerate() {
+        let pts = input.gather(&leaf, Sphere::new(Vec3::ZERO, 0.0), |i| input.points[i]);
+        for (j, (&i, &p)) in leaf.iter().zip(&pts).enumerate() {
             slot_of[i as usize] = (s0 + j) as u32;
-            carry.push(input.points[i as usize]);
+            carry.push(p);
             if carry.len() == BLOCK {
                 needs[needed_k(block_span(&carry, ulp))] += 1;
                 carry.clear();
@@ -310,20 +315,24 @@ pub(crate) fn build(
     for b in 0..k {
         let (s0, m) = (first[b], sizes[b]);
         let leaf = out.spill_read(s0, m)?;
-        let snapped: Vec<(Sphere, f32)> = leaf
+        let raw = input.gather(&leaf, Sphere::new(Vec3::ZERO, 0.0), |i| input.points[i]);
+        let snapped: Vec<(Sphere, f32)> = raw
             .par_iter()
-            .map(|&i| {
-                let raw = input.points[i as usize];
+            .map(|&raw| {
                 let s = snap_sphere(raw, step);
                 (s, displacement(raw, s))
             })
             .collect();
+        drop(raw);
         max_displacement = snapped.iter().map(|p| p.1).fold(max_displacement, f32::max);
+        let parents = input.gather(&leaf, NO_PARENT, |i| input.parent[i]);
+        let pred_sphere: Vec<Sphere> =
+            input.gather(&parents, Sphere::new(Vec3::ZERO, 0.0), |p| match p as u32 {
+                NO_PARENT => Sphere::new(Vec3::ZERO, 0.0),
+                p => snap_sphere(input.points[p as usize], step),
+            });
         let link_box = |l: usize| {
-            let pb = match input.parent[leaf[l] as usize] {
-                NO_PARENT => None,
-                p => Some(snap_sphere(input.points[p as usize], step)),
-            };
+            let pb = (parents[l] != NO_PARENT).then(|| pred_sphere[l]);
             gtubes_geom::link_bounds(snapped[l].0, pb)
         };
         let bucket_kids = std::mem::take(&mut kids[b]);
@@ -340,10 +349,10 @@ pub(crate) fn build(
         }
         roots.push((q[0], bx));
         nodes_run.put(&mut out, bytes_of(&q[1..]))?;
-        drop(q);
-        for (l, &i) in leaf.iter().enumerate() {
+        drop((q, pred_sphere));
+        for (l, &p) in parents.iter().enumerate() {
             let s = s0 + l;
-            let code = match input.parent[i as usize] {
+            let code = match p {
                 NO_PARENT => None,
                 p => match slot_of[p as usize] {
                     ps if ps as usize + 1 == s => Some(None),
@@ -360,22 +369,17 @@ pub(crate) fn build(
         q_run.put(&mut out, bytes_of(&q_out))?;
         blocks_out.clear();
         q_out.clear();
+        drop(parents);
         if counts[cfile::COLORS] > 0 {
-            let v: Vec<[u8; 4]> = leaf.par_iter().map(|&i| input.srgb(i as usize)).collect();
+            let v = input.gather(&leaf, [0u8; 4], |i| input.srgb(i));
             colors.put(&mut out, bytes_of(&v))?;
         }
         if counts[cfile::ALPHA] > 0 {
-            let v: Vec<u16> = leaf
-                .par_iter()
-                .map(|&i| (input.opacity[i as usize] * 65535.0).round() as u16)
-                .collect();
+            let v = input.gather(&leaf, 0u16, |i| (input.opacity[i] * 65535.0).round() as u16);
             alpha.put(&mut out, bytes_of(&v))?;
         }
         if counts[cfile::MATERIAL] > 0 {
-            let v: Vec<u16> = leaf
-                .par_iter()
-                .map(|&i| input.material[i as usize])
-                .collect();
+            let v = input.gather(&leaf, 0u16, |i| input.material[i]);
             material.put(&mut out, bytes_of(&v))?;
         }
         input.consumed();
