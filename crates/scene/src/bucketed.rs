@@ -184,11 +184,16 @@ const CHUNK: usize = 1 << 20;
 /// Chunks of the scan between two [`LinkInput::consumed`] calls.
 const RELEASE_CHUNKS: usize = 16;
 /// Ids read between two releases by [`LinkInput::gather`].
-const GATHER_RUN: usize = 1 << 16;
+const GATHER_RUN: usize = 1 << 18;
 /// Most buckets: the bucket size is raised above `n / MAX_BUCKETS` links.
 const MAX_BUCKETS: usize = 1 << 14;
 /// Bytes of all the sort pass's buffers together.
 const SORT_BUFFERS: usize = 64 << 20;
+
+/// `v[order[j]]` for each `j`: values read in id order put in a tree's leaf order.
+pub(crate) fn in_order<T: Copy + Send + Sync>(order: &[u32], v: &[T]) -> Vec<T> {
+    order.par_iter().map(|&j| v[j as usize]).collect()
+}
 
 /// Spreads the low 7 bits of `v` to every third bit.
 fn spread(v: u32) -> u32 {
@@ -197,6 +202,52 @@ fn spread(v: u32) -> u32 {
         r |= ((v >> b) & 1) << (3 * b);
     }
     r
+}
+
+/// A bucket's links lie anywhere in the input, so reading them in tree order would page all
+/// of a mapped input in: with a [`LinkInput::release`] hook, [`Sweep::gather`] reads the input
+/// in increasing index order instead, [`GATHER_RUN`] ids at a time, released after each, so
+/// the resident set holds what one run reads. Without one (arrays in memory), a plain map.
+pub(crate) struct Sweep<'a> {
+    ids: &'a [u32],
+    /// `(id << 32) | position`, sorted; `None` when `ids` is sorted or there is no hook.
+    keys: Option<Vec<u64>>,
+}
+
+impl Sweep<'_> {
+    /// `f(i)` for each `i` of the ids, in their order (`fill` is a placeholder, overwritten).
+    pub(crate) fn gather<T: Copy + Send + Sync>(
+        &self,
+        input: &LinkInput<'_>,
+        fill: T,
+        f: impl Fn(usize) -> T + Sync,
+    ) -> Vec<T> {
+        let ids = self.ids;
+        if input.release.is_none() {
+            return ids.par_iter().map(|&i| f(i as usize)).collect();
+        }
+        let mut out = vec![fill; ids.len()];
+        match &self.keys {
+            None => {
+                for (o, run) in out.chunks_mut(GATHER_RUN).zip(ids.chunks(GATHER_RUN)) {
+                    o.par_iter_mut()
+                        .zip(run)
+                        .for_each(|(o, &i)| *o = f(i as usize));
+                    input.consumed();
+                }
+            }
+            Some(keys) => {
+                for run in keys.chunks(GATHER_RUN) {
+                    let v: Vec<T> = run.par_iter().map(|&k| f((k >> 32) as usize)).collect();
+                    for (&k, v) in run.iter().zip(v) {
+                        out[k as u32 as usize] = v;
+                    }
+                    input.consumed();
+                }
+            }
+        }
+        out
+    }
 }
 
 /// The input, checked and with the scan's figures.
@@ -217,43 +268,28 @@ impl LinkInput<'_> {
         }
     }
 
-    /// `f(i)` for each `i` of `ids`, in `ids`' order (`fill` is a placeholder, overwritten).
-    /// A bucket's links lie anywhere in the input, so reading them in tree order would page
-    /// all of a mapped input in: with a [`LinkInput::release`] hook the input is read in
-    /// increasing index order instead, [`GATHER_RUN`] ids at a time, released after each, so
-    /// the resident set holds what one run reads. Without one (arrays in memory), a plain map.
+    /// [`Sweep::gather`] of one array of values.
     pub(crate) fn gather<T: Copy + Send + Sync>(
         &self,
         ids: &[u32],
         fill: T,
         f: impl Fn(usize) -> T + Sync,
     ) -> Vec<T> {
-        if self.release.is_none() {
-            return ids.par_iter().map(|&i| f(i as usize)).collect();
-        }
-        let mut out = vec![fill; ids.len()];
-        if ids.windows(2).all(|w| w[0] <= w[1]) {
-            for (o, run) in out.chunks_mut(GATHER_RUN).zip(ids.chunks(GATHER_RUN)) {
-                o.par_iter_mut()
-                    .zip(run)
-                    .for_each(|(o, &i)| *o = f(i as usize));
-                self.consumed();
-            }
-        } else {
-            let mut order: Vec<u32> = (0..ids.len() as u32).collect();
-            order.par_sort_unstable_by_key(|&p| ids[p as usize]);
-            for run in order.chunks(GATHER_RUN) {
-                let v: Vec<T> = run
-                    .par_iter()
-                    .map(|&p| f(ids[p as usize] as usize))
-                    .collect();
-                for (&p, v) in run.iter().zip(v) {
-                    out[p as usize] = v;
-                }
-                self.consumed();
-            }
-        }
-        out
+        self.sweep(ids).gather(self, fill, f)
+    }
+
+    /// How [`Sweep::gather`] reads `ids` from this input.
+    pub(crate) fn sweep<'a>(&self, ids: &'a [u32]) -> Sweep<'a> {
+        let keys = (self.release.is_some() && !ids.windows(2).all(|w| w[0] <= w[1])).then(|| {
+            let mut k: Vec<u64> = ids
+                .par_iter()
+                .enumerate()
+                .map(|(p, &i)| (u64::from(i) << 32) | p as u64)
+                .collect();
+            k.par_sort_unstable();
+            k
+        });
+        Sweep { ids, keys }
     }
 
     /// The sRGB8 colour of point `i` (colours given).
@@ -576,32 +612,38 @@ fn build(
     progress(BuildStage::Build, 0, total);
     for b in 0..k {
         let (s0, m) = (first[b], sizes[b]);
+        // The bucket's ids are in increasing order: what the build and the arrays need of
+        // them is read in one sweep, then put in leaf order in memory.
         let ids = out.spill_read(s0, m)?;
-        let boxes = input.gather(&ids, Aabb::EMPTY, |i| input.link_box(i));
-        let mut bvh = Bvh::build_fn(m, |j| boxes[j], &opts.bvh);
-        drop(boxes);
-        let leaf: Vec<u32> = bvh.order().par_iter().map(|&j| ids[j as usize]).collect();
-        drop(ids);
-        bvh.drop_order();
+        let zero = Sphere::new(Vec3::ZERO, 0.0);
+        let got = input.gather(&ids, (Aabb::EMPTY, zero), |i| {
+            (input.link_box(i), input.points[i])
+        });
+        let mut bvh = Bvh::build_fn(m, |j| got[j].0, &opts.bvh);
+        let order = bvh.order();
+        let leaf: Vec<u32> = order.par_iter().map(|&j| ids[j as usize]).collect();
         out.spill_write(&leaf, s0)?;
         for (j, &i) in leaf.iter().enumerate() {
             slot_of[i as usize] = (s0 + j) as u32;
         }
-        let sp = input.gather(&leaf, Sphere::new(Vec3::ZERO, 0.0), |i| input.points[i]);
+        let sp: Vec<Sphere> = order.par_iter().map(|&j| got[j as usize].1).collect();
+        drop(got);
         spheres.put(&mut out, bytes_of(&sp))?;
         drop(sp);
         if counts[2] > 0 {
-            let v = input.gather(&leaf, [0u8; 4], |i| input.srgb(i));
-            colors.put(&mut out, bytes_of(&v))?;
+            let v = input.gather(&ids, [0u8; 4], |i| input.srgb(i));
+            colors.put(&mut out, bytes_of(&in_order(order, &v)))?;
         }
         if counts[3] > 0 {
-            let v = input.gather(&leaf, 0u16, |i| (input.opacity[i] * 65535.0).round() as u16);
-            alpha.put(&mut out, bytes_of(&v))?;
+            let v = input.gather(&ids, 0u16, |i| (input.opacity[i] * 65535.0).round() as u16);
+            alpha.put(&mut out, bytes_of(&in_order(order, &v)))?;
         }
         if counts[4] > 0 {
-            let v = input.gather(&leaf, 0u16, |i| input.material[i]);
-            material.put(&mut out, bytes_of(&v))?;
+            let v = input.gather(&ids, 0u16, |i| input.material[i]);
+            material.put(&mut out, bytes_of(&in_order(order, &v)))?;
         }
+        drop(ids);
+        bvh.drop_order();
         if counts[5] > 0 {
             index.put(&mut out, bytes_of(&leaf))?;
         }
@@ -861,6 +903,67 @@ pub(crate) fn plan(
 mod tests {
     use super::*;
     use gtubes_math::Vec3;
+
+    /// `gather` gives the values in the ids' order, sorted or not, reading the input in
+    /// increasing index order a run at a time and releasing after each run when there is a
+    /// hook; without one it is a plain map.
+    #[test]
+    fn gather_reads_in_index_order_and_releases_per_run() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let n = 3 * GATHER_RUN + 17;
+        let points: Vec<Sphere> = (0..n)
+            .map(|i| Sphere::new(Vec3::new(i as f32, 0.0, 0.0), 1.0))
+            .collect();
+        let parent: Vec<u32> = (0..n as u32).map(|i| i.wrapping_sub(1)).collect();
+        let released = AtomicUsize::new(0);
+        let hook = || {
+            released.fetch_add(1, Ordering::Relaxed);
+        };
+        let mut input = LinkInput {
+            points: &points,
+            parent: &parent,
+            colors: LinkColors::Linear(&[]),
+            opacity: &[],
+            material: &[],
+            release: Some(&hook),
+        };
+        let sorted: Vec<u32> = (0..n as u32).collect();
+        // A fixed shuffle: multiply by an odd constant modulo a power of two above n.
+        let m = (n as u32).next_power_of_two();
+        let shuffled: Vec<u32> = (0..m)
+            .map(|k| k.wrapping_mul(2_654_435_761) & (m - 1))
+            .filter(|&i| (i as usize) < n)
+            .collect();
+        assert_eq!(shuffled.len(), n);
+        let want = |ids: &[u32]| -> Vec<f32> {
+            ids.iter().map(|&i| points[i as usize].center.x).collect()
+        };
+        for ids in [&sorted, &shuffled] {
+            let before = released.load(Ordering::Relaxed);
+            let seen = std::sync::Mutex::new(Vec::new());
+            let got = input.gather(ids, -1.0f32, |i| {
+                seen.lock().unwrap().push(i);
+                points[i].center.x
+            });
+            assert_eq!(got, want(ids));
+            assert_eq!(released.load(Ordering::Relaxed) - before, 4);
+            // Each run is read in parallel; the runs come in increasing order of index.
+            let seen = seen.into_inner().unwrap();
+            for (r, run) in seen.chunks(GATHER_RUN).enumerate() {
+                let lo = r * GATHER_RUN;
+                assert!(
+                    run.iter().all(|&i| i >= lo && i < lo + GATHER_RUN),
+                    "run {r}"
+                );
+            }
+        }
+        input.release = None;
+        assert_eq!(
+            input.gather(&shuffled, 0.0, |i| points[i].center.x),
+            want(&shuffled)
+        );
+        assert_eq!(released.load(Ordering::Relaxed), 8);
+    }
 
     #[test]
     fn spread_interleaves() {

@@ -142,37 +142,39 @@ pub(crate) fn build(
                 "a bucket of {m} links exceeds the tree's limit of {MAX_PRIMITIVES}"
             )));
         }
+        // The bucket's ids are in increasing order: what the build needs of them is read in
+        // one sweep, then taken in tree order from memory.
         let ids = out.spill_read(s0, m)?;
-        let boxes = input.gather(&ids, Aabb::EMPTY, |i| input.link_box(i));
-        let bvh = Bvh::build_fn(m, |j| boxes[j], &opts.bvh);
-        drop(boxes);
-        let parents = input.gather(&ids, NO_PARENT, |i| input.parent[i]);
+        let zero = Sphere::new(Vec3::ZERO, 0.0);
+        let got = input.gather(&ids, (Aabb::EMPTY, NO_PARENT, zero), |i| {
+            (input.link_box(i), input.parent[i], input.points[i])
+        });
+        let bvh = Bvh::build_fn(m, |j| got[j].0, &opts.bvh);
         let order = bvh.order();
         let topo = Topology::of(
             &F32Nodes::of_bvh(&bvh),
             true,
             |s| ids[order[s as usize] as usize],
-            |s| parents[order[s as usize] as usize],
+            |s| got[order[s as usize] as usize].1,
         )
         .map_err(|e| bad(e.to_string()))?;
-        drop(parents);
         if topo.old_of_new.len() != m {
             return Err(bad(format!(
                 "bucket {b}: its tree's leaves hold {} of its {m} links",
                 topo.old_of_new.len()
             )));
         }
-        let leaf: Vec<u32> = topo
+        let at: Vec<u32> = topo
             .old_of_new
             .par_iter()
-            .map(|&o| ids[order[o as usize] as usize])
+            .map(|&o| order[o as usize])
             .collect();
+        let leaf: Vec<u32> = at.par_iter().map(|&j| ids[j as usize]).collect();
         drop((bvh, ids));
         out.spill_write(&leaf, s0)?;
-        let pts = input.gather(&leaf, Sphere::new(Vec3::ZERO, 0.0), |i| input.points[i]);
-        for (j, (&i, &p)) in leaf.iter().zip(&pts).enumerate() {
+        for (j, (&i, &a)) in leaf.iter().zip(&at).enumerate() {
             slot_of[i as usize] = (s0 + j) as u32;
-            carry.push(p);
+            carry.push(got[a as usize].2);
             if carry.len() == BLOCK {
                 needs[needed_k(block_span(&carry, ulp))] += 1;
                 carry.clear();
@@ -315,24 +317,29 @@ pub(crate) fn build(
     for b in 0..k {
         let (s0, m) = (first[b], sizes[b]);
         let leaf = out.spill_read(s0, m)?;
-        let raw = input.gather(&leaf, Sphere::new(Vec3::ZERO, 0.0), |i| input.points[i]);
-        let snapped: Vec<(Sphere, f32)> = raw
+        // Leaf order is no order of the input: one sorted sweep reads each link's point,
+        // predecessor and predecessor's sphere (most often the point before it).
+        let sweep = input.sweep(&leaf);
+        let zero = Sphere::new(Vec3::ZERO, 0.0);
+        let got = sweep.gather(input, (zero, NO_PARENT, zero), |i| {
+            let p = input.parent[i];
+            let ps = match p {
+                NO_PARENT => zero,
+                p => snap_sphere(input.points[p as usize], step),
+            };
+            (input.points[i], p, ps)
+        });
+        let snapped: Vec<(Sphere, f32)> = got
             .par_iter()
-            .map(|&raw| {
+            .map(|&(raw, _, _)| {
                 let s = snap_sphere(raw, step);
                 (s, displacement(raw, s))
             })
             .collect();
-        drop(raw);
         max_displacement = snapped.iter().map(|p| p.1).fold(max_displacement, f32::max);
-        let parents = input.gather(&leaf, NO_PARENT, |i| input.parent[i]);
-        let pred_sphere: Vec<Sphere> =
-            input.gather(&parents, Sphere::new(Vec3::ZERO, 0.0), |p| match p as u32 {
-                NO_PARENT => Sphere::new(Vec3::ZERO, 0.0),
-                p => snap_sphere(input.points[p as usize], step),
-            });
         let link_box = |l: usize| {
-            let pb = (parents[l] != NO_PARENT).then(|| pred_sphere[l]);
+            let (_, p, ps) = got[l];
+            let pb = (p != NO_PARENT).then_some(ps);
             gtubes_geom::link_bounds(snapped[l].0, pb)
         };
         let bucket_kids = std::mem::take(&mut kids[b]);
@@ -349,8 +356,8 @@ pub(crate) fn build(
         }
         roots.push((q[0], bx));
         nodes_run.put(&mut out, bytes_of(&q[1..]))?;
-        drop((q, pred_sphere));
-        for (l, &p) in parents.iter().enumerate() {
+        drop(q);
+        for (l, &(_, p, _)) in got.iter().enumerate() {
             let s = s0 + l;
             let code = match p {
                 NO_PARENT => None,
@@ -369,17 +376,17 @@ pub(crate) fn build(
         q_run.put(&mut out, bytes_of(&q_out))?;
         blocks_out.clear();
         q_out.clear();
-        drop(parents);
+        drop(got);
         if counts[cfile::COLORS] > 0 {
-            let v = input.gather(&leaf, [0u8; 4], |i| input.srgb(i));
+            let v = sweep.gather(input, [0u8; 4], |i| input.srgb(i));
             colors.put(&mut out, bytes_of(&v))?;
         }
         if counts[cfile::ALPHA] > 0 {
-            let v = input.gather(&leaf, 0u16, |i| (input.opacity[i] * 65535.0).round() as u16);
+            let v = sweep.gather(input, 0u16, |i| (input.opacity[i] * 65535.0).round() as u16);
             alpha.put(&mut out, bytes_of(&v))?;
         }
         if counts[cfile::MATERIAL] > 0 {
-            let v = input.gather(&leaf, 0u16, |i| input.material[i]);
+            let v = sweep.gather(input, 0u16, |i| input.material[i]);
             material.put(&mut out, bytes_of(&v))?;
         }
         input.consumed();
