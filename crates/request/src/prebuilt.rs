@@ -248,7 +248,7 @@ pub fn build_mapped(
 }
 
 /// An input converted to a temporary `.gtubes` in pieces ([`convert`]), mapped and checked;
-/// the temporary file is removed when this is dropped.
+/// the temporary file is removed once mapped (on Unix), else when this is dropped.
 pub struct Converted {
     /// The converted file, mapped.
     pub mapped: MappedNative,
@@ -290,6 +290,11 @@ pub fn convert(
         .map_or("scene".into(), |f| f.to_string_lossy());
     let tmp = dir.join(format!(".{stem}.input-{}.gtubes", std::process::id()));
     let (streamed, mapped) = s.convert(&tmp, rule, progress)?;
+    // The map keeps the file's pages; its name is not needed any more, and without it nothing
+    // is left behind however the build ends (an error, Ctrl-C, a kill). Where a mapped file
+    // cannot be removed, dropping the `Converted` removes it.
+    #[cfg(unix)]
+    let _ = std::fs::remove_file(&tmp);
     for w in &streamed.warnings {
         report.warning(w);
     }
@@ -610,7 +615,10 @@ mod tests {
                 let c =
                     convert(&d.join("b.gtscene"), &s, &rule, &crate::Quiet, &|_, _| {}).unwrap();
                 let tmp = c.tmp.clone();
-                assert!(tmp.exists());
+                assert!(
+                    !tmp.exists() || cfg!(not(unix)),
+                    "the name is removed once mapped"
+                );
                 for compact in [false, true] {
                     let (a, b) = (d.join("a.gtscene"), d.join("b.gtscene"));
                     let ba = build_bucketed(
@@ -635,6 +643,11 @@ mod tests {
                 }
                 drop(c);
                 assert!(!tmp.exists(), "the temporary input is removed");
+                assert!(std::fs::read_dir(&d).unwrap().all(|e| !e
+                    .unwrap()
+                    .file_name()
+                    .to_string_lossy()
+                    .starts_with('.')));
             }
         }
         assert_eq!(compared, 30);
