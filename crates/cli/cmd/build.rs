@@ -65,7 +65,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
             });
         }
     }
-    // A `.tubes`, `.tck` or `.trk` input built in buckets is converted in pieces into a temporary
+    // A `.tubes`, `.tck`, `.trk` or `.trx` input built in buckets is converted in pieces into a temporary
     // `.gtubes` beside the output (removed after), which is then built in place: peak memory
     // the build's, whatever the input's size.
     if let Some((s, rule)) = may_bucket

@@ -1,21 +1,24 @@
 //! Inputs converted to `.gtubes` without being loaded ([`StreamedInput`]), for builds of
-//! inputs too large to hold: a peer `.tubes` point list, an MRtrix `.tck` or a TrackVis `.trk`
-//! tractogram is mapped and read in passes, a piece at a time, and written with
+//! inputs too large to hold: a peer `.tubes` point list, an MRtrix `.tck`, a TrackVis `.trk` or
+//! a TRX tractogram is mapped and read in passes, a piece at a time, and written with
 //! [`NativeStream`]. The pages of the input are dropped from the process as each piece is
 //! consumed, so the memory is a few pieces whatever the input's size.
 //!
 //! The arrays written are those [`crate::load`] gives, then changed by the constant rules of a
 //! [`PointRule`] as `--radius`, `--color` and `--radius-scale` change a loaded file, bit for
 //! bit; the errors and warnings are the loader's, naming the input and the same place in it.
-//! A `.trk`'s scalars and properties are not written (a scene holds the geometry); they are
-//! described, with their ranges, as `info` describes them, and a scalar named like a radius
-//! gives the radii as the request's style takes it.
+//! A `.trk`'s scalars and properties and a TRX's `dpv`/`dps` arrays are not written (a scene
+//! holds the geometry); they are described, with their ranges, as `info` describes them. A
+//! `.trk` scalar named like a radius gives the radii as the request's style takes it; a TRX
+//! with such a per-vertex array is not converted ([`StreamedInput::open`] says `None`). A
+//! TRX's positions are read through their zip entry (stored or deflated) a piece at a time,
+//! its offsets whole (8 B per streamline).
 //!
 //! The passes:
 //! - `.tubes`: (1) the spheres are checked, (2) the predecessors are checked and the roots
 //!   counted, (3) the points are written. A cycle among predecessors that follow their points
 //!   is found when the written file is mapped and checked ([`MappedNative::open`]).
-//! - `.tck`, `.trk`: (1) the points and streamlines are counted, the records and the data's
+//! - `.tck`, `.trk`, `.trx`: (1) the points and streamlines are counted, the records and the data's
 //!   end checked and the attributes' ranges taken, (2) the steps of the default radius's
 //!   sample are measured (only when the rule sets no radius: the sample's stride depends on
 //!   the point count), (3) the points are written.
@@ -25,12 +28,15 @@ use std::path::Path;
 use gtubes_math::{Sphere, Vec3};
 use gtubes_tubes::NO_PARENT;
 
+use crate::bytes::Endian;
 use crate::error::tube_point;
+use crate::lines::keep_rows;
 use crate::lines::{median_radius, sample_stride};
 use crate::native::mapped::release_pages;
 use crate::peer::{tubes_count, tubes_record, tubes_records, TUBES_RECORD};
 use crate::tck::{TckData, Triple};
 use crate::trk::{Columns, TrkData, TrkWalked, HEADER as TRK_HEADER};
+use crate::trx::{read_member, read_member_in, trx_zip, TrxData};
 use crate::{
     ErrorKind, Format, FormatError, Header, Location, MappedNative, NativeStream, Per,
     StreamLayout, StreamPiece,
@@ -116,6 +122,7 @@ enum Kind {
     },
     Tck,
     Trk,
+    Trx,
 }
 
 /// An input that is converted rather than loaded (module docs), mapped, its header read.
@@ -127,7 +134,7 @@ pub struct StreamedInput {
 }
 
 impl StreamedInput {
-    /// Maps `path` and reads its header when it is a `.tubes` or `.tck` file (by magic, then
+    /// Maps `path` and reads its header when it is a `.tubes`, `.tck`, `.trk` or TRX file (by magic, then
     /// by extension, as [`crate::load`] picks); `Ok(None)` for other formats, on a big-endian
     /// CPU, or when the file cannot be mapped (the caller then loads it). A damaged header is
     /// the loader's error.
@@ -156,6 +163,20 @@ impl StreamedInput {
                 Some(Format::Trk) => {
                     let t = TrkData::read(&name, &map)?;
                     (Kind::Trk, (map.len() - TRK_HEADER) / t.per_point())
+                }
+                Some(Format::Trx) => {
+                    let (mut t, _) = TrxData::open(&name, &map)?;
+                    // A per-vertex array named like a radius gives the radii of a loaded file
+                    // (`style::radius_attribute`): such a file is loaded.
+                    let radius = t.attributes(&name).iter().any(|a| {
+                        a.per == Per::Point
+                            && a.components == 1
+                            && a.name.to_ascii_lowercase().contains("radius")
+                    });
+                    if radius {
+                        return Ok(None);
+                    }
+                    (Kind::Trx, t.nv)
                 }
                 _ => return Ok(None),
             };
@@ -197,7 +218,7 @@ impl StreamedInput {
             Kind::Tubes { points, warnings } => {
                 self.convert_tubes(out, *points, warnings.clone(), rule, progress)?
             }
-            Kind::Tck | Kind::Trk => self.convert_lines(out, rule, progress)?,
+            Kind::Tck | Kind::Trk | Kind::Trx => self.convert_lines(out, rule, progress)?,
         };
         let out_name = out.display().to_string();
         let mapped = MappedNative::open(out).map_err(|mut e| {
@@ -218,6 +239,94 @@ impl StreamedInput {
     fn tube_err(&self, e: gtubes_tubes::TubeError) -> FormatError {
         let loc = tube_point(&e).map_or(Location::None, Location::Point);
         FormatError::new(&self.name, loc, ErrorKind::Tube(e))
+    }
+
+    fn zip_err(&self, e: zip::result::ZipError) -> FormatError {
+        FormatError::new(
+            &self.name,
+            Location::None,
+            ErrorKind::Archive(e.to_string()),
+        )
+    }
+
+    /// The first pass over a TRX, in the loader's order: the positions read in pieces and
+    /// checked (the first vertex that is not finite), the offsets (and `starts`, the first
+    /// vertex of each streamline with points), then the attributes' ranges. `done` hears of the
+    /// compressed bytes of the positions consumed, as file offsets within `span`.
+    fn count_trx(
+        &self,
+        t: &mut TrxData,
+        starts: &mut Vec<u32>,
+        span: (usize, usize),
+        done: &mut dyn FnMut(usize),
+    ) -> Result<(Option<usize>, Vec<AttributeSummary>), FormatError> {
+        let name = &self.name;
+        let mut zip = trx_zip(name, &self.map)?;
+        let (mut bad, mut i) = (None, 0usize);
+        let mut xyz = Vec::new();
+        let mut read = 0usize;
+        let size = t.positions_bytes().unwrap_or(0).max(1) as usize;
+        let pt = t.pt;
+        read_member_in(
+            &mut zip,
+            t.pi,
+            Some(t.positions_bytes()),
+            name,
+            PIECE * 3 * pt.size(),
+            &mut |b, _| {
+                xyz.clear();
+                pt.extend_f32(Endian::Little, b, &mut xyz);
+                for p in xyz.chunks_exact(3) {
+                    if bad.is_none() && !p.iter().all(|v| v.is_finite()) {
+                        bad = Some(i);
+                    }
+                    i += 1;
+                }
+                read += b.len();
+                done(span.0 + (read as u128 * span.1 as u128 / size as u128) as usize);
+                Ok(())
+            },
+        )?;
+        let offsets = t.offsets(&mut zip, name)?;
+        let kept = t.kept(&offsets, name, starts)?;
+        drop(offsets);
+        let mut out = Vec::new();
+        for a in t.attributes(name) {
+            let mut range: Option<(f32, f32)> = None;
+            let mut widen = |vs: &[f32]| {
+                for &v in vs.iter().filter(|v| v.is_finite()) {
+                    range = Some(range.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
+                }
+            };
+            let row = a.components * a.dtype.size();
+            let mut vals = Vec::new();
+            if a.per == Per::Point {
+                read_member_in(
+                    &mut zip,
+                    a.member,
+                    Some(a.bytes()),
+                    name,
+                    PIECE * row,
+                    &mut |b, _| {
+                        vals.clear();
+                        a.dtype.extend_f32(Endian::Little, b, &mut vals);
+                        widen(&vals);
+                        Ok(())
+                    },
+                )?;
+            } else {
+                let raw = read_member(&mut zip, a.member, Some(a.bytes()), name)?;
+                a.dtype.extend_f32(Endian::Little, &raw, &mut vals);
+                widen(&keep_rows(&vals, a.components, &kept));
+            }
+            out.push(AttributeSummary {
+                name: a.name,
+                per: a.per,
+                components: a.components,
+                range,
+            });
+        }
+        Ok((bad, out))
     }
 
     /// [`crate::load`]'s error for a valid file without points.
@@ -253,7 +362,7 @@ impl StreamedInput {
         let pieces = |pass: u64,
                       spheres: &mut Vec<Sphere>,
                       parent: &mut Vec<u32>,
-                      f: &mut dyn FnMut(usize, &[Sphere], &[u32]) -> Result<(), FormatError>|
+                      f: &mut PieceFn<'_>|
          -> Result<(), FormatError> {
             for (k, piece) in records.chunks(piece_bytes).enumerate() {
                 spheres.clear();
@@ -331,6 +440,18 @@ impl StreamedInput {
         let mut src = match self.kind {
             Kind::Tck => Lines::Tck(TckData::read(&self.name, bytes)?),
             Kind::Trk => Lines::Trk(TrkData::read(&self.name, bytes)?),
+            Kind::Trx => {
+                let (t, mut zip) = TrxData::open(&self.name, bytes)?;
+                let raw = zip.by_index_raw(t.pi).map_err(|e| self.zip_err(e))?;
+                let start = raw.data_start().unwrap_or(raw.header_start()) as usize;
+                let span = (start, raw.compressed_size() as usize);
+                drop(raw);
+                Lines::Trx {
+                    t,
+                    span,
+                    starts: Vec::new(),
+                }
+            }
             Kind::Tubes { .. } => unreachable!("points, not lines"),
         };
         let offset = src.offset();
@@ -348,51 +469,70 @@ impl StreamedInput {
 
         // 1: count, as `lines::Lines` counts (a line with no point is no line), and describe
         // the attributes (a property's range over the lines with points, as the loader keeps).
-        let (mut points, mut lines, mut in_line) = (0usize, 0usize, 0usize);
-        let mut bad: Option<usize> = None;
-        let attrs = src.attributes();
-        let mut ranges: Vec<Option<(f32, f32)>> = vec![None; attrs.len()];
-        let n_point_attrs = src.point_columns().len();
-        let widen = |r: &mut Option<(f32, f32)>, v: f32| {
-            if v.is_finite() {
-                *r = Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
-            }
-        };
         let mut from = offset;
-        let end = src.walk(
-            &self.name,
-            bytes,
-            &mut |ev| match ev {
-                Event::Point(c, rec) => {
-                    if bad.is_none() && !c.is_finite() {
-                        bad = Some(points);
+        let (points, lines, bad, attributes, warnings, header) =
+            if let Lines::Trx { t, starts, span } = &mut src {
+                let (bad, attributes) =
+                    self.count_trx(t, starts, *span, &mut |at| done(0, &mut from, at))?;
+                let h = Header::Trx(t.header.clone());
+                (t.nv, starts.len(), bad, attributes, t.warnings.clone(), h)
+            } else {
+                let (mut points, mut lines, mut in_line) = (0usize, 0usize, 0usize);
+                let mut bad: Option<usize> = None;
+                let attrs = src.attributes();
+                let mut ranges: Vec<Option<(f32, f32)>> = vec![None; attrs.len()];
+                let n_point_attrs = src.point_columns().len();
+                let widen = |r: &mut Option<(f32, f32)>, v: f32| {
+                    if v.is_finite() {
+                        *r = Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
                     }
-                    for (k, col) in src.point_columns().iter().enumerate() {
-                        for j in 0..col.len {
-                            widen(&mut ranges[k], src.value(rec, 3 + col.start + j));
-                        }
-                    }
-                    points += 1;
-                    in_line += 1;
-                }
-                Event::End(rec) => {
-                    if in_line > 0 {
-                        lines += 1;
-                        for (k, col) in src.line_columns().iter().enumerate() {
-                            for j in 0..col.len {
-                                let v = src.value(rec, col.start + j);
-                                widen(&mut ranges[n_point_attrs + k], v);
+                };
+                let end = src.walk(
+                    &self.name,
+                    bytes,
+                    &mut |ev| match ev {
+                        Event::Point(c, rec) => {
+                            if bad.is_none() && !c.is_finite() {
+                                bad = Some(points);
                             }
+                            for (k, col) in src.point_columns().iter().enumerate() {
+                                for j in 0..col.len {
+                                    widen(&mut ranges[k], src.value(rec, 3 + col.start + j));
+                                }
+                            }
+                            points += 1;
+                            in_line += 1;
                         }
-                    }
-                    in_line = 0;
-                }
-            },
-            &mut |at| done(0, &mut from, at),
-        )?;
-        let open = in_line > 0;
-        lines += usize::from(open);
-        let (warnings, header) = src.finish(&self.name, bytes, end, open, lines)?;
+                        Event::End(rec) => {
+                            if in_line > 0 {
+                                lines += 1;
+                                for (k, col) in src.line_columns().iter().enumerate() {
+                                    for j in 0..col.len {
+                                        let v = src.value(rec, col.start + j);
+                                        widen(&mut ranges[n_point_attrs + k], v);
+                                    }
+                                }
+                            }
+                            in_line = 0;
+                        }
+                    },
+                    &mut |at| done(0, &mut from, at),
+                )?;
+                let open = in_line > 0;
+                lines += usize::from(open);
+                let (warnings, header) = src.finish(&self.name, bytes, end, open, lines)?;
+                let attributes = attrs
+                    .into_iter()
+                    .zip(ranges)
+                    .map(|((name, per, components), range)| AttributeSummary {
+                        name,
+                        per,
+                        components,
+                        range,
+                    })
+                    .collect();
+                (points, lines, bad, attributes, warnings, header)
+            };
         gtubes_tubes::check_point_count(points as u64).map_err(|e| {
             FormatError::new(
                 &self.name,
@@ -521,16 +661,6 @@ impl StreamedInput {
             flush(&mut spheres, &mut parent, &mut roots, &mut first)?;
         }
         w.finish()?;
-        let attributes = attrs
-            .into_iter()
-            .zip(ranges)
-            .map(|((name, per, components), range)| AttributeSummary {
-                name,
-                per,
-                components,
-                range,
-            })
-            .collect();
         let radius_from = match (rule.radius, radius_col) {
             (None, Some(_)) => src.radius_name(),
             _ => None,
@@ -559,12 +689,20 @@ enum Event<'r> {
 enum Lines {
     Tck(TckData),
     Trk(TrkData),
+    /// The positions member's compressed bytes in the file (start, length), and the first
+    /// vertex of each streamline with points (filled by the first pass).
+    Trx {
+        t: TrxData,
+        span: (usize, usize),
+        starts: Vec<u32>,
+    },
 }
 
 /// What a walk ended with: a `.tck`'s end-of-file marker, or what a `.trk` walk read.
 enum Ended {
     Tck(Option<usize>),
     Trk(TrkWalked),
+    Trx,
 }
 
 impl Lines {
@@ -572,20 +710,21 @@ impl Lines {
         match self {
             Lines::Tck(t) => t.offset,
             Lines::Trk(_) => TRK_HEADER,
+            Lines::Trx { span, .. } => span.0,
         }
     }
 
     fn point_columns(&self) -> &[Columns] {
         match self {
-            Lines::Tck(_) => &[],
             Lines::Trk(t) => &t.scalars,
+            _ => &[],
         }
     }
 
     fn line_columns(&self) -> &[Columns] {
         match self {
-            Lines::Tck(_) => &[],
             Lines::Trk(t) => &t.props,
+            _ => &[],
         }
     }
 
@@ -616,8 +755,8 @@ impl Lines {
     #[inline]
     fn value(&self, rec: &[u8], k: usize) -> f32 {
         match self {
-            Lines::Tck(_) => 0.0,
             Lines::Trk(t) => t.value(rec, k),
+            _ => 0.0,
         }
     }
 
@@ -652,6 +791,36 @@ impl Lines {
                 )
                 .map(Ended::Trk)
             }
+            Lines::Trx { t, span, starts } => {
+                let mut zip = trx_zip(name, bytes)?;
+                let (mut i, mut next) = (0usize, 0usize);
+                let mut xyz = Vec::new();
+                let mut read = 0usize;
+                let size = t.positions_bytes().unwrap_or(0).max(1) as usize;
+                read_member_in(
+                    &mut zip,
+                    t.pi,
+                    Some(t.positions_bytes()),
+                    name,
+                    PIECE * 3 * t.pt.size(),
+                    &mut |b, _| {
+                        xyz.clear();
+                        t.pt.extend_f32(Endian::Little, b, &mut xyz);
+                        for p in xyz.chunks_exact(3) {
+                            if starts.get(next) == Some(&(i as u32)) {
+                                on(Event::End(&[]));
+                                next += 1;
+                            }
+                            on(Event::Point(Vec3::new(p[0], p[1], p[2]), &[]));
+                            i += 1;
+                        }
+                        read += b.len();
+                        done(span.0 + (read as u128 * span.1 as u128 / size as u128) as usize);
+                        Ok(())
+                    },
+                )?;
+                Ok(Ended::Trx)
+            }
         }
     }
 
@@ -674,10 +843,13 @@ impl Lines {
                 t.finish(name, bytes, w);
                 Ok((t.warnings.clone(), Header::Trk(t.header.clone())))
             }
-            _ => unreachable!("a walk ends as its file"),
+            _ => unreachable!("a walk ends as its file; a TRX is counted by `count_trx`"),
         }
     }
 }
+
+/// What a pass over a `.tubes` does with each piece: its first point, spheres, predecessors.
+type PieceFn<'a> = dyn FnMut(usize, &[Sphere], &[u32]) -> Result<(), FormatError> + 'a;
 
 /// A piece of points without types or attributes.
 fn piece<'a>(

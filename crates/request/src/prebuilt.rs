@@ -578,8 +578,8 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
     }
 
-    /// The converted build (`convert` + `build_converted`, a `.tck`, `.trk` (its scalars and
-    /// properties described in the metadata) or `.tubes` written to a
+    /// The converted build (`convert` + `build_converted`, a `.tck`, `.trk` or `.trx` (their
+    /// attributes described in the metadata) or `.tubes` written to a
     /// temporary `.gtubes` in pieces and built in place) writes the file the loaded build of
     /// the styled input writes, byte for byte, in both layouts, with default radii, with
     /// `--radius` and `--color`, and with `--radius-scale`; the temporary file is gone after.
@@ -594,6 +594,7 @@ mod tests {
             "tests/data/tck/mrtrix_test_data_tracks.tck",
             "tests/data/trk/dipy_tracks300.trk",
             "tests/data/trk/nibabel_complex.trk",
+            "tests/data/trx/derived_trxpy_nibabel_complex_f16_u64.trx",
             "tests/data/tck/nibabel_matlab_nan.tck",
             "tests/data/peers/stream_2k.tubes",
         ];
@@ -650,7 +651,7 @@ mod tests {
                     .starts_with('.')));
             }
         }
-        assert_eq!(compared, 30);
+        assert_eq!(compared, 36);
         // A rule that needs the whole file is not streamed.
         let mut req = crate::Request::for_input(inputs[0]);
         req.data[0].style.color_by = Some("length".into());

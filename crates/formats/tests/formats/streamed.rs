@@ -1,4 +1,4 @@
-//! Streamed conversion (`StreamedInput`): every `.tck`, `.trk` and `.tubes` test file converted in
+//! Streamed conversion (`StreamedInput`): every `.tck`, `.trk`, `.trx` and `.tubes` test file converted in
 //! pieces gives the arrays, warnings and header that loading it gives (then the constant
 //! rules applied as the request's style applies them), bit for bit; every broken file gives
 //! the loader's error, and leaves no output behind.
@@ -74,7 +74,7 @@ fn convert(path: &Path, out: &Path, rule: &PointRule) -> (gtubes_formats::Stream
 #[test]
 fn streamed_files_are_the_loaded_files_bit_for_bit() {
     let d = out_dir("streamed-equal");
-    let mut files: Vec<PathBuf> = ["tck", "trk"]
+    let mut files: Vec<PathBuf> = ["tck", "trk", "trx"]
         .iter()
         .flat_map(|d| std::fs::read_dir(repo_root().join("tests/data").join(d)).unwrap())
         .map(|e| e.unwrap().path())
@@ -142,8 +142,8 @@ fn streamed_files_are_the_loaded_files_bit_for_bit() {
             compared += 1;
         }
     }
-    // The 8 loadable .tck test files, the .trk ones and the .tubes, three rules each.
-    assert!(compared >= 45, "{compared} conversions compared");
+    // The 8 loadable .tck test files, the .trk and .trx ones and the .tubes, three rules each.
+    assert!(compared >= 51, "{compared} conversions compared");
 }
 
 /// A `.tubes` file of `(x, y, z, r, parent)` records (the peers' layout: magic, u64 count).
@@ -358,4 +358,77 @@ fn broken_inputs_give_the_loaders_errors_and_no_output() {
     // Other formats are not streamed.
     let swc = repo_root().join("tests/data/peers/neuron_500.txt");
     assert!(StreamedInput::open(&swc).unwrap().is_none());
+}
+
+/// Mutated test files (bytes flipped or overwritten, files cut short; fixed seed): the
+/// conversion gives the loader's error, or, where the file still loads, its arrays and
+/// warnings, and leaves no output when it fails.
+#[test]
+fn mutated_files_convert_as_they_load() {
+    let d = out_dir("streamed-mutated");
+    let files = [
+        "tck/mrtrix_test_data_tracks.tck",
+        "tck/nibabel_standard.tck",
+        "trk/nibabel_complex.trk",
+        "trk/dipy_tracks300.trk",
+        "trx/derived_trxpy_dipy_tracks300.trx",
+        "trx/derived_trxpy_nibabel_complex_f16_u64.trx",
+        "peers/stream_2k.tubes",
+    ];
+    let mut rng = gtubes_testkit::Rng::new(0x005e_ed15);
+    let (mut errors, mut loads) = (0, 0);
+    for rel in files {
+        let src = std::fs::read(repo_root().join("tests/data").join(rel)).unwrap();
+        let ext = rel.rsplit('.').next().unwrap();
+        for k in 0..60 {
+            let mut b = src.clone();
+            match rng.below(3) {
+                0 => b.truncate(rng.below(b.len())),
+                1 => {
+                    for _ in 0..1 + rng.below(3) {
+                        let i = rng.below(b.len());
+                        b[i] ^= 1 << rng.below(8);
+                    }
+                }
+                _ => {
+                    let i = rng.below(b.len().saturating_sub(4));
+                    let v: [u8; 4] = [[0xff; 4], [0; 4], [0, 0, 0xc0, 0x7f]][rng.below(3)];
+                    b[i..i + 4].copy_from_slice(&v);
+                }
+            }
+            let path = d.join(format!("m{k}.{ext}"));
+            std::fs::write(&path, &b).unwrap();
+            let out = d.join("m.gtubes");
+            let Ok(Some(s)) = StreamedInput::open(&path) else {
+                continue;
+            };
+            let what = format!("{rel} mutation {k}");
+            match (
+                load(&path),
+                s.convert(&out, &PointRule::default(), &|_, _| {}),
+            ) {
+                (Err(a), Err(b)) => {
+                    assert_eq!(a.to_string(), b.to_string(), "{what}");
+                    assert!(!out.exists(), "{what}: output left behind");
+                    errors += 1;
+                }
+                (Ok(l), Ok((st, m))) => {
+                    assert_eq!(bits(m.spheres()), bits(l.tubes.points()), "{what}");
+                    assert_eq!(m.parent(), l.tubes.parent(), "{what}");
+                    assert_eq!(st.warnings, l.warnings, "{what}");
+                    loads += 1;
+                }
+                (a, b) => panic!(
+                    "{what}: loaded {:?}, converted {:?}",
+                    a.map(|_| ()),
+                    b.map(|_| ())
+                ),
+            }
+            let _ = std::fs::remove_file(&out);
+        }
+    }
+    assert!(
+        errors > 50 && loads > 50,
+        "{errors} errors, {loads} loads compared"
+    );
 }
