@@ -475,7 +475,16 @@ pub(crate) fn read_member_in(
     // Read one byte past the declared size: a member longer than declared is caught, and the
     // reader reaches its end, where the zip crate checks the CRC.
     let mut r = (&mut m).take(size + 1);
-    let mut buf = vec![0u8; piece.min(reserve.max(1) + 1).max(1)];
+    // Whole reads grow their output as the data arrive; pieces are exactly `piece` bytes, so
+    // a piece that is a whole number of values stays one, however well the member compressed.
+    let mut buf = vec![
+        0u8;
+        if piece == usize::MAX {
+            reserve + 1
+        } else {
+            piece.max(1)
+        }
+    ];
     let mut got = 0u64;
     loop {
         let mut filled = 0;

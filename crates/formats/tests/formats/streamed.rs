@@ -432,3 +432,48 @@ fn mutated_files_convert_as_they_load() {
         "{errors} errors, {loads} loads compared"
     );
 }
+
+/// A TRX whose members are deflated and compress far better than 4:1 (the loader reserves
+/// no more than 4× the packed size): the conversion reads its positions in whole vertices
+/// all the same, and gives the loaded arrays and attribute ranges.
+#[test]
+fn a_deflated_trx_converts_as_it_loads() {
+    use std::io::Write;
+    let d = out_dir("streamed-trx-deflated");
+    let (lines, per) = (1000usize, 1000usize);
+    let nv = lines * per;
+    let path = d.join("deflated.trx");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+    let opts = zip::write::SimpleFileOptions::default()
+        .compression_method(zip::CompressionMethod::Deflated);
+    let header = format!(
+        "{{\"DIMENSIONS\": [10, 10, 10], \"VOXEL_TO_RASMM\": [[1,0,0,0],[0,1,0,0],[0,0,1,0],\
+         [0,0,0,1]], \"NB_VERTICES\": {nv}, \"NB_STREAMLINES\": {lines}}}"
+    );
+    z.start_file("header.json", opts).unwrap();
+    z.write_all(header.as_bytes()).unwrap();
+    z.start_file("positions.3.float32", opts).unwrap();
+    for i in 0..nv {
+        let t = (i % per) as f32 * 0.5;
+        for v in [t, (i / per % 4) as f32, 1.0] {
+            z.write_all(&v.to_le_bytes()).unwrap();
+        }
+    }
+    z.start_file("offsets.uint64", opts).unwrap();
+    for k in 0..=lines {
+        z.write_all(&((k * per) as u64).to_le_bytes()).unwrap();
+    }
+    z.start_file("dpv/fa.float32", opts).unwrap();
+    for i in 0..nv {
+        z.write_all(&((i % 7) as f32 * 0.1).to_le_bytes()).unwrap();
+    }
+    z.finish().unwrap();
+    let l = load(&path).unwrap();
+    let (s, m) = convert(&path, &d.join("deflated.gtubes"), &PointRule::default());
+    assert_eq!(bits(m.spheres()), bits(l.tubes.points()));
+    assert_eq!(m.parent(), l.tubes.parent());
+    assert_eq!(s.lines, lines);
+    assert_eq!(s.attributes.len(), 1);
+    assert_eq!(s.attributes[0].range, l.attributes[0].range());
+    assert_eq!(s.header, l.header);
+}
