@@ -47,10 +47,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
     {
         let links = m.points() - m.lines();
         if let Some(bucket) = bucket_size(a, links) {
-            let compact = a.layout.unwrap_or_default().is_compact_for(
-                &gtubes_request::prebuilt::mapped_unbuilt(&m),
-                gtubes_request::layout::physical_memory(),
-            );
+            let compact = compact_for(a, &m);
             let load_s = t_map.elapsed().as_secs_f64();
             return bucketed(a, compact, "mapped and checked", load_s, |progress| {
                 gtubes_request::prebuilt::build_mapped(
@@ -89,10 +86,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
                 &|done, total| bar.set(&msg, done, total),
             )?;
             drop((bar, s));
-            let compact = a.layout.unwrap_or_default().is_compact_for(
-                &gtubes_request::prebuilt::mapped_unbuilt(&converted.mapped),
-                gtubes_request::layout::physical_memory(),
-            );
+            let compact = compact_for(a, &converted.mapped);
             let read_s = t.elapsed().as_secs_f64();
             return bucketed(a, compact, "converted", read_s, |progress| {
                 gtubes_request::prebuilt::build_converted(
@@ -178,6 +172,14 @@ pub fn run(a: &BuildArgs) -> Result<()> {
         t1.elapsed().as_secs_f64()
     );
     Ok(())
+}
+
+/// Whether the scene of the mapped `m` is built compact (`--layout`, or auto by its size).
+fn compact_for(a: &BuildArgs, m: &gtubes_formats::MappedNative) -> bool {
+    a.layout.unwrap_or_default().is_compact_for(
+        &gtubes_request::prebuilt::mapped_unbuilt(m),
+        gtubes_request::layout::physical_memory(),
+    )
 }
 
 /// The build options of `gtubes build`.

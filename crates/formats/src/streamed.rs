@@ -392,32 +392,20 @@ impl StreamedInput {
             lines += p.iter().filter(|&&q| q == NO_PARENT).count();
             Ok(())
         })?;
-        let layout = StreamLayout {
-            points: n as u64,
-            lines: lines as u64,
-            colors: rule.color.is_some(),
-            ..StreamLayout::default()
-        };
-        let mut w = NativeStream::create(out, layout)?;
+        let mut w = Writer::create(out, n, lines, rule)?;
         let mut roots = Vec::new();
-        let mut colors = Vec::new();
         pieces(2, &mut spheres, &mut parent, &mut |first, s, p| {
             let mut s = s.to_vec();
             s.iter_mut().for_each(|s| rule.apply(s));
-            gtubes_tubes::check_spheres(&s, first).map_err(|e| self.tube_err(e))?;
             roots.clear();
             roots.extend(
                 (0..p.len())
                     .filter(|&i| p[i] == NO_PARENT)
                     .map(|i| (first + i) as u32),
             );
-            if let Some(c) = rule.color {
-                colors.clear();
-                colors.resize(s.len(), c);
-            }
-            w.push(&piece(&s, p, &colors, &roots))
+            w.push(self, first, &s, p, &roots)
         })?;
-        w.finish()?;
+        w.w.finish()?;
         Ok(Streamed {
             points: n,
             lines,
@@ -600,16 +588,10 @@ impl StreamedInput {
         };
 
         // 3: write.
-        let layout = StreamLayout {
-            points: points as u64,
-            lines: lines as u64,
-            colors: rule.color.is_some(),
-            ..StreamLayout::default()
-        };
-        let mut w = NativeStream::create(out, layout)?;
+        let mut w = Writer::create(out, points, lines, rule)?;
         let mut spheres = Vec::with_capacity(PIECE.min(points));
         let mut parent = Vec::with_capacity(PIECE.min(points));
-        let (mut roots, mut colors) = (Vec::new(), Vec::new());
+        let mut roots = Vec::new();
         let (mut first, mut start) = (0usize, true);
         let mut failed: Option<FormatError> = None;
         let mut flush = |spheres: &mut Vec<Sphere>,
@@ -617,12 +599,7 @@ impl StreamedInput {
                          roots: &mut Vec<u32>,
                          first: &mut usize|
          -> Result<(), FormatError> {
-            gtubes_tubes::check_spheres(spheres, *first).map_err(|e| self.tube_err(e))?;
-            if let Some(c) = rule.color {
-                colors.clear();
-                colors.resize(spheres.len(), c);
-            }
-            w.push(&piece(spheres, parent, &colors, roots))?;
+            w.push(self, *first, spheres, parent, roots)?;
             *first += spheres.len();
             spheres.clear();
             parent.clear();
@@ -660,7 +637,7 @@ impl StreamedInput {
         if !spheres.is_empty() {
             flush(&mut spheres, &mut parent, &mut roots, &mut first)?;
         }
-        w.finish()?;
+        w.w.finish()?;
         let radius_from = match (rule.radius, radius_col) {
             (None, Some(_)) => src.radius_name(),
             _ => None,
@@ -851,19 +828,56 @@ impl Lines {
 /// What a pass over a `.tubes` does with each piece: its first point, spheres, predecessors.
 type PieceFn<'a> = dyn FnMut(usize, &[Sphere], &[u32]) -> Result<(), FormatError> + 'a;
 
-/// A piece of points without types or attributes.
-fn piece<'a>(
-    spheres: &'a [Sphere],
-    parent: &'a [u32],
-    colors: &'a [[f32; 3]],
-    roots: &'a [u32],
-) -> StreamPiece<'a> {
-    StreamPiece {
-        spheres,
-        parent,
-        colors,
-        point_type: &[],
-        roots,
-        attributes: &[],
+/// The `.gtubes` a conversion writes: points without types or attributes, with the rule's
+/// colour when it sets one.
+struct Writer {
+    w: NativeStream,
+    color: Option<[f32; 3]>,
+    colors: Vec<[f32; 3]>,
+}
+
+impl Writer {
+    fn create(
+        out: &Path,
+        points: usize,
+        lines: usize,
+        rule: &PointRule,
+    ) -> Result<Writer, FormatError> {
+        let layout = StreamLayout {
+            points: points as u64,
+            lines: lines as u64,
+            colors: rule.color.is_some(),
+            ..StreamLayout::default()
+        };
+        Ok(Writer {
+            w: NativeStream::create(out, layout)?,
+            color: rule.color,
+            colors: Vec::new(),
+        })
+    }
+
+    /// Checks the next points (the first is point `first`; the rule applied), as the loader
+    /// checks them, and writes them.
+    fn push(
+        &mut self,
+        input: &StreamedInput,
+        first: usize,
+        spheres: &[Sphere],
+        parent: &[u32],
+        roots: &[u32],
+    ) -> Result<(), FormatError> {
+        gtubes_tubes::check_spheres(spheres, first).map_err(|e| input.tube_err(e))?;
+        if let Some(c) = self.color {
+            self.colors.clear();
+            self.colors.resize(spheres.len(), c);
+        }
+        self.w.push(&StreamPiece {
+            spheres,
+            parent,
+            colors: &self.colors,
+            point_type: &[],
+            roots,
+            attributes: &[],
+        })
     }
 }
