@@ -1,7 +1,8 @@
 //! The streamed conversion's heap stays bounded whatever the input's size: converting a
-//! `.tck` and a `.tubes` of 3M points peaks at about what 1M points take, a few pieces,
-//! far below the ~24 B per point that loading them holds. One `#[test]`, so the counter
-//! below sees one conversion at a time.
+//! `.tck` and a `.tubes` of 3M points peaks within a quarter of what 1M points take (14-18 MB
+//! measured: a few pieces, plus the `.gtubes` brick index's small per-chunk state, which does
+//! grow with the points), far below the ~36 B per point that loading them with colours holds.
+//! One `#[test]`, so the counter below sees one conversion at a time.
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::path::Path;
