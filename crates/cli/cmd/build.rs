@@ -62,9 +62,9 @@ pub fn run(a: &BuildArgs) -> Result<()> {
             });
         }
     }
-    // A `.tubes`, `.tck`, `.trk` or `.trx` input built in buckets is converted in pieces into a temporary
-    // `.gtubes` beside the output (removed after), which is then built in place: peak memory
-    // the build's, whatever the input's size.
+    // A `.tubes`, `.tck`, `.trk` or `.trx` input built in buckets is converted in pieces into
+    // a temporary `.gtubes` beside the output (its name removed once mapped), which is then
+    // built in place: peak memory the build's, whatever the input's size.
     if let Some((s, rule)) = may_bucket
         .then(|| req.open_streamed())
         .transpose()?
