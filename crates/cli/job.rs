@@ -269,7 +269,7 @@ pub fn open_native_index(
         && ix
             .point_attributes()
             .iter()
-            .any(|(n, c)| *c == 1 && n.to_ascii_lowercase().contains("radius"));
+            .any(|(n, c)| gtubes_formats::names_a_radius(n, *c));
     if radius_array {
         return Ok(None);
     }

@@ -74,7 +74,7 @@ pub use native::{MappedAttribute, MappedColors, MappedNative};
 pub use native::{NativeStream, StreamLayout, StreamPiece};
 pub use peer::{parse_tubes_bin, parse_tubes_txt, TUBES_MAGIC};
 pub use sniff::{load, load_any, Format};
-pub use streamed::{AttributeSummary, PointRule, Streamed, StreamedInput};
+pub use streamed::{names_a_radius, AttributeSummary, PointRule, Streamed, StreamedInput};
 pub use swc::parse_swc;
 pub use tck::parse_tck;
 pub use trk::parse_trk;

@@ -67,6 +67,20 @@ impl Default for PointRule {
     }
 }
 
+/// Whether an attribute of `components` values called `name` is one the request's style
+/// takes as the radii of a file without (`style::radius_attribute`): one value, named like a
+/// radius (`radius`, `TubeRadius`, ...).
+pub fn names_a_radius(name: &str, components: usize) -> bool {
+    components == 1 && name.to_ascii_lowercase().contains("radius")
+}
+
+/// Widens the range `r` to hold `v` when it is finite ([`crate::Attribute::range`]).
+fn widen(r: &mut Option<(f32, f32)>, v: f32) {
+    if v.is_finite() {
+        *r = Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
+    }
+}
+
 impl PointRule {
     #[inline]
     fn apply(&self, s: &mut Sphere) {
@@ -168,11 +182,10 @@ impl StreamedInput {
                     let (mut t, _) = TrxData::open(&name, &map)?;
                     // A per-vertex array named like a radius gives the radii of a loaded file
                     // (`style::radius_attribute`): such a file is loaded.
-                    let radius = t.attributes(&name).iter().any(|a| {
-                        a.per == Per::Point
-                            && a.components == 1
-                            && a.name.to_ascii_lowercase().contains("radius")
-                    });
+                    let radius = t
+                        .attributes(&name)
+                        .iter()
+                        .any(|a| a.per == Per::Point && names_a_radius(&a.name, a.components));
                     if radius {
                         return Ok(None);
                     }
@@ -293,11 +306,7 @@ impl StreamedInput {
         let mut out = Vec::new();
         for a in t.attributes(name) {
             let mut range: Option<(f32, f32)> = None;
-            let mut widen = |vs: &[f32]| {
-                for &v in vs.iter().filter(|v| v.is_finite()) {
-                    range = Some(range.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
-                }
-            };
+            let mut take = |vs: &[f32]| vs.iter().for_each(|&v| widen(&mut range, v));
             let row = a.components * a.dtype.size();
             let mut vals = Vec::new();
             if a.per == Per::Point {
@@ -310,14 +319,14 @@ impl StreamedInput {
                     &mut |b, _| {
                         vals.clear();
                         a.dtype.extend_f32(Endian::Little, b, &mut vals);
-                        widen(&vals);
+                        take(&vals);
                         Ok(())
                     },
                 )?;
             } else {
                 let raw = read_member(&mut zip, a.member, Some(a.bytes()), name)?;
                 a.dtype.extend_f32(Endian::Little, &raw, &mut vals);
-                widen(&keep_rows(&vals, a.components, &kept));
+                take(&keep_rows(&vals, a.components, &kept));
             }
             out.push(AttributeSummary {
                 name: a.name,
@@ -444,7 +453,7 @@ impl StreamedInput {
         };
         let offset = src.offset();
         let data_len = (bytes.len() - offset) as u64;
-        let radius_col = src.radius_column();
+        let radius_col = src.radius_column().map(|c| c.start);
         let sample = rule.radius.is_none();
         let passes = if sample { 3 } else { 2 };
         let total = passes * data_len;
@@ -470,11 +479,6 @@ impl StreamedInput {
                 let attrs = src.attributes();
                 let mut ranges: Vec<Option<(f32, f32)>> = vec![None; attrs.len()];
                 let n_point_attrs = src.point_columns().len();
-                let widen = |r: &mut Option<(f32, f32)>, v: f32| {
-                    if v.is_finite() {
-                        *r = Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
-                    }
-                };
                 let end = src.walk(
                     &self.name,
                     bytes,
@@ -639,7 +643,7 @@ impl StreamedInput {
         }
         w.w.finish()?;
         let radius_from = match (rule.radius, radius_col) {
-            (None, Some(_)) => src.radius_name(),
+            (None, Some(_)) => src.radius_column().map(|c| c.name.clone()),
             _ => None,
         };
         Ok(Streamed {
@@ -714,19 +718,11 @@ impl Lines {
             .collect()
     }
 
-    /// The first scalar column `style::radius_attribute` takes as the radius (one value, named
-    /// like a radius), as its place among a point record's scalars.
-    fn radius_column(&self) -> Option<usize> {
+    /// The first scalar column `style::radius_attribute` takes as the radius.
+    fn radius_column(&self) -> Option<&Columns> {
         self.point_columns()
             .iter()
-            .find(|c| c.len == 1 && c.name.to_ascii_lowercase().contains("radius"))
-            .map(|c| c.start)
-    }
-
-    fn radius_name(&self) -> Option<String> {
-        let k = self.radius_column()?;
-        let c = self.point_columns().iter().find(|c| c.start == k)?;
-        Some(c.name.clone())
+            .find(|c| names_a_radius(&c.name, c.len))
     }
 
     #[inline]

@@ -154,7 +154,7 @@ pub fn describe_mapped(m: &gtubes_formats::MappedNative) -> FileInfo {
             }
             AttrInfo {
                 name: a.name.to_string(),
-                per: if a.per == Per::Point { "point" } else { "line" },
+                per: per_name(a.per),
                 components: a.components,
                 dtype: "float32".into(),
                 range,
@@ -176,6 +176,14 @@ pub fn describe_mapped(m: &gtubes_formats::MappedNative) -> FileInfo {
     }
 }
 
+/// `point` or `line`, as `info --json` names what an attribute belongs to.
+pub fn per_name(per: Per) -> &'static str {
+    match per {
+        Per::Point => "point",
+        Per::Line => "line",
+    }
+}
+
 /// What `l` holds besides the geometry.
 pub fn describe(l: &Loaded) -> FileInfo {
     let stored = |i: usize| match &l.header {
@@ -188,11 +196,7 @@ pub fn describe(l: &Loaded) -> FileInfo {
         .enumerate()
         .map(|(i, at)| AttrInfo {
             name: at.name.clone(),
-            per: if at.per == Per::Point {
-                "point"
-            } else {
-                "line"
-            },
+            per: per_name(at.per),
             components: at.components,
             dtype: stored(i).unwrap_or_else(|| "float32".into()),
             range: at.range(),

@@ -811,8 +811,7 @@ impl Request {
         let radius_array = m.radius_is_default()
             && m.attributes().iter().any(|a| {
                 a.per == gtubes_formats::Per::Point
-                    && a.components == 1
-                    && a.name.to_ascii_lowercase().contains("radius")
+                    && gtubes_formats::names_a_radius(a.name, a.components)
             });
         if radius_array {
             return Ok(None);

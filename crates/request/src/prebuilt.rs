@@ -311,11 +311,7 @@ pub fn convert(
         .iter()
         .map(|a| crate::info::AttrInfo {
             name: a.name.clone(),
-            per: if a.per == gtubes_formats::Per::Point {
-                "point"
-            } else {
-                "line"
-            },
+            per: crate::info::per_name(a.per),
             components: a.components,
             dtype: "float32".into(),
             range: a.range,

@@ -621,7 +621,7 @@ fn build(
         });
         let mut bvh = Bvh::build_fn(m, |j| got[j].0, &opts.bvh);
         let order = bvh.order();
-        let leaf: Vec<u32> = order.par_iter().map(|&j| ids[j as usize]).collect();
+        let leaf = in_order(order, &ids);
         out.spill_write(&leaf, s0)?;
         for (j, &i) in leaf.iter().enumerate() {
             slot_of[i as usize] = (s0 + j) as u32;
@@ -902,7 +902,6 @@ pub(crate) fn plan(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use gtubes_math::Vec3;
 
     /// `gather` gives the values in the ids' order, sorted or not, reading the input in
     /// increasing index order a run at a time and releasing after each run when there is a

@@ -97,9 +97,8 @@ pub fn radius_attribute(loaded: &Loaded) -> Option<&Attribute> {
     }
     loaded.attributes.iter().find(|a| {
         a.per == Per::Point
-            && a.components == 1
             && a.values.len() == loaded.tubes.len()
-            && a.name.to_ascii_lowercase().contains("radius")
+            && gtubes_formats::names_a_radius(&a.name, a.components)
     })
 }
 

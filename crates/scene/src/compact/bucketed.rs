@@ -44,7 +44,7 @@ use super::traverse::MAX_DEPTH;
 use super::{
     displacement, quantize, CompactScene, CompactStats, F32Nodes, Kid, SnapReport, Topology,
 };
-use crate::bucketed::{plan, BucketedBuild, BuildStage, LinkInput, Plan, Running};
+use crate::bucketed::{in_order, plan, BucketedBuild, BuildStage, LinkInput, Plan, Running};
 use crate::file::{bytes_of, err, SceneExtras, SceneFileError};
 use crate::{MemoryReport, SceneOptions};
 
@@ -169,7 +169,7 @@ pub(crate) fn build(
             .par_iter()
             .map(|&o| order[o as usize])
             .collect();
-        let leaf: Vec<u32> = at.par_iter().map(|&j| ids[j as usize]).collect();
+        let leaf = in_order(&at, &ids);
         drop((bvh, ids));
         out.spill_write(&leaf, s0)?;
         for (j, (&i, &a)) in leaf.iter().zip(&at).enumerate() {
