@@ -258,7 +258,14 @@ fn converted_build_renders_as_the_in_memory_build() {
     let d = scratch("prebuilt_converted");
     let tck = data("tck/mrtrix_test_data_tracks.tck");
     let tubes = data("peers/stream_2k.tubes");
-    for (input, style) in [(&tck, vec!["--radius", "0.4"]), (&tubes, vec![])] {
+    let vtk = data("vtk/derived_vtk9_v51_ascii_mrtrix_tracks.vtk");
+    let swc = data("swc/neurom_Neuron.swc");
+    for (input, style) in [
+        (&tck, vec!["--radius", "0.4"]),
+        (&tubes, vec![]),
+        (&vtk, vec!["--radius-scale", "3"]),
+        (&swc, vec!["--color", "0.2,0.5,0.9"]),
+    ] {
         let mem = d.join("mem.gtscene");
         let cv = d.join("cv.gtscene");
         let mut a = vec![

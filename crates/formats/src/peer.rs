@@ -18,7 +18,7 @@ use gtubes_tubes::TubeSet;
 
 use crate::error::{show_token, tube_point};
 use crate::number::{parse_f32, parse_i64};
-use crate::text::{cr_only, Cursor};
+use crate::text::{lone_cr, Cursor};
 use crate::{ErrorKind, FormatError, Loaded, Location};
 
 /// The first 8 bytes of a `.tubes` file.
@@ -113,15 +113,39 @@ pub(crate) fn tubes_record(rec: &[u8]) -> (Sphere, i32) {
 /// Unlike SWC, extra columns are an error: the format has exactly five, so a sixth means the
 /// file is something else (an SWC with a `.txt` name, say) and guessing would misplace points.
 pub fn parse_tubes_txt(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
-    const COLUMNS: [&str; 5] = ["x", "y", "z", "radius", "parent"];
-    if cr_only(bytes) {
-        let msg = "lines end in a lone CR (old Mac OS); convert the file to LF or CRLF";
-        return Err(FormatError::syntax(name, 1, msg.into()));
-    }
+    lone_cr(name, bytes)?;
     let mut points = Vec::with_capacity(bytes.len() / 40);
     let mut parent = Vec::with_capacity(bytes.len() / 40);
     let mut lines: Vec<usize> = Vec::with_capacity(bytes.len() / 40);
+    txt_points(
+        name,
+        bytes,
+        |s, p, line| {
+            points.push(s);
+            parent.push(p);
+            lines.push(line);
+        },
+        &mut |_| {},
+    )?;
+    let tubes = TubeSet::new(points, &parent).map_err(|e| {
+        let loc = tube_point(&e).map_or(Location::None, |i| Location::Line(lines[i]));
+        FormatError::new(name, loc, ErrorKind::Tube(e))
+    })?;
+    Ok(Loaded::plain(tubes, Vec::new(), Vec::new()))
+}
+
+/// Parses the points of a peer `.txt` file in order, handing each (sphere, predecessor as
+/// written, 1-based line) to `f`; checks syntax only. `at(done)` hears of the bytes read so
+/// far, every few thousand lines.
+pub(crate) fn txt_points(
+    name: &str,
+    bytes: &[u8],
+    mut f: impl FnMut(Sphere, i64, usize),
+    at: &mut dyn FnMut(usize),
+) -> Result<(), FormatError> {
+    const COLUMNS: [&str; 5] = ["x", "y", "z", "radius", "parent"];
     let mut c = Cursor::new(bytes);
+    let mut k = 0u32;
     while !c.at_end() {
         let Some(first) = c.field() else {
             c.next_line();
@@ -152,14 +176,12 @@ pub fn parse_tubes_txt(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> 
         let center = Vec3::new(float(0)?, float(1)?, float(2)?);
         let radius = float(3)?;
         let p = parse_i64(tok[4]).ok_or_else(|| bad(4, "an integer"))?;
-        points.push(Sphere::new(center, radius));
-        parent.push(p);
-        lines.push(line);
+        f(Sphere::new(center, radius), p, line);
         c.next_line();
+        k = k.wrapping_add(1);
+        if k.is_multiple_of(4096) {
+            at(c.pos());
+        }
     }
-    let tubes = TubeSet::new(points, &parent).map_err(|e| {
-        let loc = tube_point(&e).map_or(Location::None, |i| Location::Line(lines[i]));
-        FormatError::new(name, loc, ErrorKind::Tube(e))
-    })?;
-    Ok(Loaded::plain(tubes, Vec::new(), Vec::new()))
+    Ok(())
 }

@@ -1,16 +1,17 @@
 //! Inputs converted to `.gtubes` without being loaded ([`StreamedInput`]), for builds of
-//! inputs too large to hold: a peer `.tubes` point list, an MRtrix `.tck`, a TrackVis `.trk` or
-//! a TRX tractogram is mapped and read in passes, a piece at a time, and written with
-//! [`NativeStream`]. The pages of the input are dropped from the process as each piece is
+//! inputs too large to hold: a peer `.tubes` point list, an MRtrix `.tck`, a TrackVis `.trk`, a
+//! TRX tractogram or a legacy VTK polydata file is mapped and read in passes, a piece at a
+//! time, and written with [`NativeStream`]. The pages of the input are dropped from the process as each piece is
 //! consumed, so the memory is a few pieces whatever the input's size.
 //!
 //! The arrays written are those [`crate::load`] gives, then changed by the constant rules of a
 //! [`PointRule`] as `--radius`, `--color` and `--radius-scale` change a loaded file, bit for
 //! bit; the errors and warnings are the loader's, naming the input and the same place in it.
-//! A `.trk`'s scalars and properties and a TRX's `dpv`/`dps` arrays are not written (a scene
-//! holds the geometry); they are described, with their ranges, as `info` describes them. A
-//! `.trk` scalar named like a radius gives the radii as the request's style takes it; a TRX
-//! with such a per-vertex array is not converted ([`StreamedInput::open`] says `None`). A
+//! A `.trk`'s scalars and properties, a TRX's `dpv`/`dps` arrays and a VTK file's point and
+//! cell arrays are not written (a scene holds the geometry); they are described, with their
+//! ranges, as `info` describes them. A `.trk` scalar or a VTK point array named like a radius
+//! gives the radii as the request's style takes it; a TRX with such a per-vertex array is not
+//! converted ([`StreamedInput::open`] says `None`). A
 //! TRX's positions are read through their zip entry (stored or deflated) a piece at a time,
 //! its offsets whole (8 B per streamline).
 //!
@@ -18,7 +19,13 @@
 //! - `.tubes`: (1) the spheres are checked, (2) the predecessors are checked and the roots
 //!   counted, (3) the points are written. A cycle among predecessors that follow their points
 //!   is found when the written file is mapped and checked ([`MappedNative::open`]).
-//! - `.tck`, `.trk`, `.trx`: (1) the points and streamlines are counted, the records and the data's
+//! - `.vtk`: (0) opening it reads every section as the loader does, checking each array and
+//!   keeping only where it lies and the lines' offsets (8 B per line, `vtk::VtkData`); then the
+//!   connectivity is checked (1 bit per point for the points it uses), the arrays' tuple
+//!   counts and ranges taken, and the passes below follow, reading the points (and a radius
+//!   array) in place. Where the connectivity is not `0, 1, ..., n-1` (no real file seen so
+//!   far) the points are gathered in memory first: 12 B per point, 16 with a radius array.
+//! - `.tck`, `.trk`, `.trx`, `.vtk`: (1) the points and streamlines are counted, the records and the data's
 //!   end checked and the attributes' ranges taken, (2) the steps of the default radius's
 //!   sample are measured (only when the rule sets no radius: the sample's stride depends on
 //!   the point count), (3) the points are written.
@@ -33,10 +40,14 @@ use crate::error::tube_point;
 use crate::lines::keep_rows;
 use crate::lines::{median_radius, sample_stride};
 use crate::native::mapped::release_pages;
+use crate::peer::txt_points;
 use crate::peer::{tubes_count, tubes_record, tubes_records, TUBES_RECORD};
+use crate::swc::{self, IdIndex, Sample};
 use crate::tck::{TckData, Triple};
+use crate::text::lone_cr;
 use crate::trk::{Columns, TrkData, TrkWalked, HEADER as TRK_HEADER};
 use crate::trx::{read_member, read_member_in, trx_zip, TrxData};
+use crate::vtk::VtkData;
 use crate::{
     ErrorKind, Format, FormatError, Header, Location, MappedNative, NativeStream, Per,
     StreamLayout, StreamPiece,
@@ -75,7 +86,7 @@ pub fn names_a_radius(name: &str, components: usize) -> bool {
 }
 
 /// Widens the range `r` to hold `v` when it is finite ([`crate::Attribute::range`]).
-fn widen(r: &mut Option<(f32, f32)>, v: f32) {
+pub(crate) fn widen(r: &mut Option<(f32, f32)>, v: f32) {
     if v.is_finite() {
         *r = Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
     }
@@ -113,6 +124,8 @@ pub struct Streamed {
     /// The attributes the input carries (not written: a scene holds the geometry), as
     /// [`crate::Loaded::attributes`] lists them, each with its range.
     pub attributes: Vec<AttributeSummary>,
+    /// The SWC types written and how many points have each, by type.
+    pub types: Vec<(i32, usize)>,
 }
 
 /// An attribute of a converted input: its name, what it belongs to, its values per tuple,
@@ -137,6 +150,11 @@ enum Kind {
     Tck,
     Trk,
     Trx,
+    Vtk(VtkData),
+    /// SWC samples (`swc`) or a peer `.txt` point list: text, a point per line.
+    Text {
+        swc: bool,
+    },
 }
 
 /// An input that is converted rather than loaded (module docs), mapped, its header read.
@@ -148,8 +166,9 @@ pub struct StreamedInput {
 }
 
 impl StreamedInput {
-    /// Maps `path` and reads its header when it is a `.tubes`, `.tck`, `.trk` or TRX file (by magic, then
-    /// by extension, as [`crate::load`] picks); `Ok(None)` for other formats, on a big-endian
+    /// Maps `path` and reads its header when it is a `.tubes`, `.tck`, `.trk`, TRX or legacy VTK
+    /// file (by magic, then by extension, as [`crate::load`] picks; a VTK file's sections are
+    /// all read and checked here); `Ok(None)` for other formats, on a big-endian
     /// CPU, or when the file cannot be mapped (the caller then loads it). A damaged header is
     /// the loader's error.
     pub fn open(path: &Path) -> Result<Option<StreamedInput>, FormatError> {
@@ -191,6 +210,17 @@ impl StreamedInput {
                     }
                     (Kind::Trx, t.nv)
                 }
+                Some(f @ (Format::Swc | Format::TubesTxt)) => {
+                    lone_cr(&name, &map)?;
+                    let lines = memchr::memchr_iter(b'\n', &map).count() + 1;
+                    let swc = f == Format::Swc;
+                    (Kind::Text { swc }, lines)
+                }
+                Some(Format::Vtk) => {
+                    let v = VtkData::read(&name, &map, &|a, b| release_pages(&map, a, b))?;
+                    let n = v.points_out();
+                    (Kind::Vtk(v), n)
+                }
                 _ => return Ok(None),
             };
         #[cfg(unix)]
@@ -231,13 +261,20 @@ impl StreamedInput {
             Kind::Tubes { points, warnings } => {
                 self.convert_tubes(out, *points, warnings.clone(), rule, progress)?
             }
-            Kind::Tck | Kind::Trk | Kind::Trx => self.convert_lines(out, rule, progress)?,
+            Kind::Tck | Kind::Trk | Kind::Trx | Kind::Vtk(_) => {
+                self.convert_lines(out, rule, progress)?
+            }
+            Kind::Text { swc } => self.convert_text(out, *swc, rule, progress)?,
         };
         let out_name = out.display().to_string();
         let mapped = MappedNative::open(out).map_err(|mut e| {
             let _ = std::fs::remove_file(out);
             if e.path == out_name {
                 e.path = self.name.clone();
+                // A cycle, found in the written file: a text format names the sample's line.
+                if let (Kind::Text { swc }, Location::Point(i)) = (&self.kind, e.location) {
+                    e.location = Location::Line(self.line_of_sample(*swc, i));
+                }
             }
             e
         })?;
@@ -401,7 +438,7 @@ impl StreamedInput {
             lines += p.iter().filter(|&&q| q == NO_PARENT).count();
             Ok(())
         })?;
-        let mut w = Writer::create(out, n, lines, rule)?;
+        let mut w = Writer::create(out, n, lines, rule, false)?;
         let mut roots = Vec::new();
         pieces(2, &mut spheres, &mut parent, &mut |first, s, p| {
             let mut s = s.to_vec();
@@ -423,10 +460,257 @@ impl StreamedInput {
             default_radius: None,
             radius_from: None,
             attributes: Vec::new(),
+            types: Vec::new(),
         })
     }
 
-    /// A `.tck` or `.trk`: streamlines, points without radii (module docs).
+    /// Reads the samples of an SWC (`swc`) or peer `.txt` file in order, as their loaders
+    /// do, handing each to `f`; `pass` places the pass in the progress of `passes`; the pages
+    /// read are dropped as it goes.
+    fn text_pass(
+        &self,
+        swc: bool,
+        (pass, passes): (u64, u64),
+        progress: &dyn Fn(u64, u64),
+        f: &mut dyn FnMut(Sample),
+    ) -> Result<(), FormatError> {
+        let (name, bytes) = (&self.name, &self.map[..]);
+        let len = bytes.len() as u64;
+        let mut from = 0usize;
+        let mut at = |pos: usize| {
+            self.release(from, pos);
+            from = pos;
+            progress(pass * len + pos as u64, passes * len);
+        };
+        if swc {
+            swc::samples_at(name, bytes, f, &mut at)?;
+        } else {
+            let mut g = |sphere, parent, line| {
+                f(Sample {
+                    id: 0,
+                    ty: 0,
+                    sphere,
+                    parent,
+                    line,
+                })
+            };
+            txt_points(name, bytes, &mut g, &mut at)?;
+        }
+        at(bytes.len());
+        Ok(())
+    }
+
+    /// The line of sample `i` of a text file (for an error found after the passes).
+    fn line_of_sample(&self, swc: bool, i: usize) -> usize {
+        let (mut k, mut line) = (0usize, 0usize);
+        let _ = self.text_pass(swc, (0, 1), &|_, _| {}, &mut |s| {
+            if k == i {
+                line = s.line;
+            }
+            k += 1;
+        });
+        line
+    }
+
+    /// An SWC or peer `.txt` file (module docs).
+    fn convert_text(
+        &self,
+        out: &Path,
+        swc: bool,
+        rule: &PointRule,
+        progress: &dyn Fn(u64, u64),
+    ) -> Result<Streamed, FormatError> {
+        let name = &self.name;
+        let passes = if swc { 4 } else { 3 };
+        let tube_err = |e: gtubes_tubes::TubeError, line: Option<usize>| {
+            let loc = line.map_or(Location::None, Location::Line);
+            FormatError::new(name, loc, ErrorKind::Tube(e))
+        };
+
+        // 1: count, the ids' range, the first bad sphere (reported after the loader's earlier
+        // errors).
+        let (mut n, mut ids) = (0usize, (i64::MAX, i64::MIN));
+        let mut piece: Vec<Sphere> = Vec::with_capacity(PIECE);
+        let mut lines: Vec<usize> = Vec::with_capacity(PIECE);
+        let mut bad: Option<FormatError> = None;
+        let mut check = |piece: &mut Vec<Sphere>, lines: &mut Vec<usize>, first: usize| {
+            if bad.is_none() {
+                if let Err(e) = gtubes_tubes::check_spheres(piece, first) {
+                    let line = tube_point(&e).map(|i| lines[i - first]);
+                    bad = Some(tube_err(e, line));
+                }
+            }
+            piece.clear();
+            lines.clear();
+        };
+        self.text_pass(swc, (0, passes), progress, &mut |s| {
+            ids = (ids.0.min(s.id), ids.1.max(s.id));
+            piece.push(s.sphere);
+            lines.push(s.line);
+            n += 1;
+            if piece.len() == PIECE {
+                check(&mut piece, &mut lines, n - PIECE);
+            }
+        })?;
+        let left = piece.len();
+        check(&mut piece, &mut lines, n - left);
+        drop((piece, lines));
+        if let Err(e) = gtubes_tubes::check_point_count(n as u64) {
+            return Err(if swc {
+                let kind = ErrorKind::TooLarge(e.to_string());
+                FormatError::new(name, Location::None, kind)
+            } else {
+                tube_err(e, None)
+            });
+        }
+        if n == 0 {
+            return Err(self.empty(
+                "no control points: the file holds no sample, so there is nothing to draw",
+            ));
+        }
+
+        // 2 (SWC): the ids' index, from the file read again.
+        let index = if swc {
+            let mut each = |f: &mut dyn FnMut(usize, i64)| {
+                let mut i = 0usize;
+                let _ = self.text_pass(true, (1, passes), progress, &mut |s| {
+                    f(i, s.id);
+                    i += 1;
+                });
+            };
+            match IdIndex::collect(n, ids, &mut each) {
+                Ok(index) => Some(index),
+                Err((first, second)) => {
+                    let (mut i, mut at) = (0usize, [(0usize, 0i64); 2]);
+                    let _ = self.text_pass(true, (0, 1), &|_, _| {}, &mut |s| {
+                        if i == first {
+                            at[0] = (s.line, s.id);
+                        }
+                        if i == second {
+                            at[1] = (s.line, s.id);
+                        }
+                        i += 1;
+                    });
+                    let kind = ErrorKind::DuplicateId {
+                        id: at[1].1,
+                        first_line: at[0].0,
+                    };
+                    return Err(FormatError::new(name, Location::Line(at[1].0), kind));
+                }
+            }
+        } else {
+            None
+        };
+        if let Some(e) = bad {
+            return Err(e);
+        }
+
+        // The predecessor of sample `i`: its parent id resolved (a missing one a root), or
+        // the `.txt` index checked.
+        let parent_of = |i: usize, s: &Sample, missing: &mut Option<&mut usize>| {
+            if s.parent < 0 {
+                return Ok(NO_PARENT);
+            }
+            match &index {
+                Some(index) => Ok(index.get(s.parent).unwrap_or_else(|| {
+                    if let Some(m) = missing {
+                        **m += 1;
+                    }
+                    NO_PARENT
+                })),
+                None if (s.parent as u64) < n as u64 => Ok(s.parent as u32),
+                None => {
+                    let e = gtubes_tubes::TubeError::ParentOutOfRange {
+                        point: i,
+                        parent: s.parent,
+                        points: n,
+                    };
+                    Err(tube_err(e, Some(s.line)))
+                }
+            }
+        };
+
+        // 3: predecessors and roots; the missing parents' warnings.
+        let mut warnings = Vec::new();
+        let (mut roots, mut missing, mut i) = (0usize, 0usize, 0usize);
+        let mut failed = None;
+        let pass = if swc { 2 } else { 1 };
+        self.text_pass(swc, (pass, passes), progress, &mut |s| {
+            if failed.is_some() {
+                return;
+            }
+            let before = missing;
+            match parent_of(i, &s, &mut Some(&mut missing)) {
+                Ok(p) => {
+                    roots += usize::from(p == NO_PARENT);
+                    if missing > before && missing <= swc::MAX_WARNINGS {
+                        warnings.push(swc::missing_parent(name, s.line, s.parent, s.id));
+                    }
+                }
+                Err(e) => failed = Some(e),
+            }
+            i += 1;
+        })?;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        if swc {
+            swc::finish_warnings(name, missing, false, &mut warnings);
+        }
+
+        // 4: write.
+        let mut w = Writer::create(out, n, roots, rule, swc)?;
+        let mut spheres = Vec::with_capacity(PIECE);
+        let mut parent = Vec::with_capacity(PIECE);
+        let mut types = Vec::with_capacity(if swc { PIECE } else { 0 });
+        let mut root_ids = Vec::new();
+        let mut counts = std::collections::BTreeMap::new();
+        let (mut first, mut i) = (0usize, 0usize);
+        let mut failed = None;
+        self.text_pass(swc, (passes - 1, passes), progress, &mut |s| {
+            if failed.is_some() {
+                return;
+            }
+            let p = parent_of(i, &s, &mut None).unwrap_or(NO_PARENT);
+            let mut sphere = s.sphere;
+            rule.apply(&mut sphere);
+            spheres.push(sphere);
+            parent.push(p);
+            if p == NO_PARENT {
+                root_ids.push(i as u32);
+            }
+            if swc {
+                types.push(s.ty);
+                *counts.entry(s.ty).or_insert(0usize) += 1;
+            }
+            i += 1;
+            if spheres.len() == PIECE || i == n {
+                let r = w.push_typed(self, first, &spheres, &parent, &types, &root_ids);
+                failed = r.err();
+                first += spheres.len();
+                spheres.clear();
+                parent.clear();
+                types.clear();
+                root_ids.clear();
+            }
+        })?;
+        if let Some(e) = failed {
+            return Err(e);
+        }
+        w.w.finish()?;
+        Ok(Streamed {
+            points: n,
+            lines: roots,
+            warnings,
+            header: None,
+            default_radius: None,
+            radius_from: None,
+            attributes: Vec::new(),
+            types: counts.into_iter().collect(),
+        })
+    }
+
+    /// A `.tck`, `.trk`, TRX or VTK file: streamlines, points without radii (module docs).
     fn convert_lines(
         &self,
         out: &Path,
@@ -434,7 +718,7 @@ impl StreamedInput {
         progress: &dyn Fn(u64, u64),
     ) -> Result<Streamed, FormatError> {
         let bytes: &[u8] = &self.map;
-        let mut src = match self.kind {
+        let mut src = match &self.kind {
             Kind::Tck => Lines::Tck(TckData::read(&self.name, bytes)?),
             Kind::Trk => Lines::Trk(TrkData::read(&self.name, bytes)?),
             Kind::Trx => {
@@ -449,7 +733,18 @@ impl StreamedInput {
                     starts: Vec::new(),
                 }
             }
-            Kind::Tubes { .. } => unreachable!("points, not lines"),
+            Kind::Vtk(v) => {
+                let radius = v.radius.map(|k| Columns {
+                    name: v.arrays[k].name.clone(),
+                    start: 0,
+                    len: 1,
+                });
+                Lines::Vtk {
+                    v: v.clone(),
+                    radius,
+                }
+            }
+            Kind::Tubes { .. } | Kind::Text { .. } => unreachable!("points, not lines"),
         };
         let offset = src.offset();
         let data_len = (bytes.len() - offset) as u64;
@@ -464,6 +759,13 @@ impl StreamedInput {
             progress(pass * data_len + (at - offset) as u64, total);
         };
 
+        let release = |a: usize, b: usize| self.release(a, b);
+        // A VTK file: the loader's checks of its lines and arrays, and the arrays' ranges.
+        let vtk_ranges = match &mut src {
+            Lines::Vtk { v, .. } => Some(v.check(&self.name, bytes, &release)?),
+            _ => None,
+        };
+
         // 1: count, as `lines::Lines` counts (a line with no point is no line), and describe
         // the attributes (a property's range over the lines with points, as the loader keeps).
         let mut from = offset;
@@ -471,7 +773,7 @@ impl StreamedInput {
             if let Lines::Trx { t, starts, span } = &mut src {
                 let (bad, attributes) =
                     self.count_trx(t, starts, *span, &mut |at| done(0, &mut from, at))?;
-                let h = Header::Trx(t.header.clone());
+                let h = Some(Header::Trx(t.header.clone()));
                 (t.nv, starts.len(), bad, attributes, t.warnings.clone(), h)
             } else {
                 let (mut points, mut lines, mut in_line) = (0usize, 0usize, 0usize);
@@ -509,10 +811,21 @@ impl StreamedInput {
                         }
                     },
                     &mut |at| done(0, &mut from, at),
+                    &release,
                 )?;
                 let open = in_line > 0;
                 lines += usize::from(open);
                 let (warnings, header) = src.finish(&self.name, bytes, end, open, lines)?;
+                let (attrs, ranges) = match (&src, vtk_ranges) {
+                    (Lines::Vtk { v, .. }, Some(r)) => {
+                        let a = v.arrays.iter();
+                        (
+                            a.map(|a| (a.name.clone(), a.per, a.components)).collect(),
+                            r,
+                        )
+                    }
+                    _ => (attrs, ranges),
+                };
                 let attributes = attrs
                     .into_iter()
                     .zip(ranges)
@@ -564,6 +877,7 @@ impl StreamedInput {
                     Event::End(_) => start = true,
                 },
                 &mut |at| done(1, &mut from, at),
+                &release,
             )?;
             median_radius(steps)
         } else {
@@ -592,7 +906,7 @@ impl StreamedInput {
         };
 
         // 3: write.
-        let mut w = Writer::create(out, points, lines, rule)?;
+        let mut w = Writer::create(out, points, lines, rule, false)?;
         let mut spheres = Vec::with_capacity(PIECE.min(points));
         let mut parent = Vec::with_capacity(PIECE.min(points));
         let mut roots = Vec::new();
@@ -634,6 +948,7 @@ impl StreamedInput {
                 Event::End(_) => start = true,
             },
             &mut |at| done(passes - 1, &mut from, at),
+            &release,
         )?;
         if let Some(e) = failed {
             return Err(e);
@@ -650,10 +965,11 @@ impl StreamedInput {
             points,
             lines,
             warnings,
-            header: Some(header),
+            header,
             default_radius: (sample && radius_from.is_none()).then_some(radius),
             radius_from,
             attributes,
+            types: Vec::new(),
         })
     }
 }
@@ -677,6 +993,11 @@ enum Lines {
         span: (usize, usize),
         starts: Vec<u32>,
     },
+    /// A legacy VTK file, and its radius array as a column of the walk's records.
+    Vtk {
+        v: VtkData,
+        radius: Option<Columns>,
+    },
 }
 
 /// What a walk ended with: a `.tck`'s end-of-file marker, or what a `.trk` walk read.
@@ -684,6 +1005,7 @@ enum Ended {
     Tck(Option<usize>),
     Trk(TrkWalked),
     Trx,
+    Vtk,
 }
 
 impl Lines {
@@ -692,6 +1014,7 @@ impl Lines {
             Lines::Tck(t) => t.offset,
             Lines::Trk(_) => TRK_HEADER,
             Lines::Trx { span, .. } => span.0,
+            Lines::Vtk { v, .. } => v.start,
         }
     }
 
@@ -720,6 +1043,9 @@ impl Lines {
 
     /// The first scalar column `style::radius_attribute` takes as the radius.
     fn radius_column(&self) -> Option<&Columns> {
+        if let Lines::Vtk { radius, .. } = self {
+            return radius.as_ref();
+        }
         self.point_columns()
             .iter()
             .find(|c| names_a_radius(&c.name, c.len))
@@ -729,6 +1055,7 @@ impl Lines {
     fn value(&self, rec: &[u8], k: usize) -> f32 {
         match self {
             Lines::Trk(t) => t.value(rec, k),
+            Lines::Vtk { .. } => f32::from_le_bytes([rec[0], rec[1], rec[2], rec[3]]),
             _ => 0.0,
         }
     }
@@ -739,8 +1066,25 @@ impl Lines {
         bytes: &[u8],
         on: &mut dyn FnMut(Event),
         done: &mut dyn FnMut(usize),
+        release: &dyn Fn(usize, usize),
     ) -> Result<Ended, FormatError> {
         match self {
+            Lines::Vtk { v, .. } => {
+                v.walk(
+                    name,
+                    bytes,
+                    |p| match p {
+                        Some(p) => {
+                            let c = Vec3::new(p.at[0], p.at[1], p.at[2]);
+                            on(Event::Point(c, &p.radius.to_le_bytes()))
+                        }
+                        None => on(Event::End(&[])),
+                    },
+                    done,
+                    release,
+                );
+                Ok(Ended::Vtk)
+            }
             Lines::Tck(t) => Ok(Ended::Tck(t.walk(
                 bytes,
                 |tr| match tr {
@@ -806,16 +1150,17 @@ impl Lines {
         end: Ended,
         open: bool,
         lines: usize,
-    ) -> Result<(Vec<String>, Header), FormatError> {
+    ) -> Result<(Vec<String>, Option<Header>), FormatError> {
         match (self, end) {
             (Lines::Tck(t), Ended::Tck(end)) => {
                 t.finish(name, bytes, end, open, lines)?;
-                Ok((t.warnings.clone(), Header::Tck(t.header.clone())))
+                Ok((t.warnings.clone(), Some(Header::Tck(t.header.clone()))))
             }
             (Lines::Trk(t), Ended::Trk(w)) => {
                 t.finish(name, bytes, w);
-                Ok((t.warnings.clone(), Header::Trk(t.header.clone())))
+                Ok((t.warnings.clone(), Some(Header::Trk(t.header.clone()))))
             }
+            (Lines::Vtk { v, .. }, Ended::Vtk) => Ok((v.warnings.clone(), None)),
             _ => unreachable!("a walk ends as its file; a TRX is counted by `count_trx`"),
         }
     }
@@ -838,11 +1183,13 @@ impl Writer {
         points: usize,
         lines: usize,
         rule: &PointRule,
+        point_type: bool,
     ) -> Result<Writer, FormatError> {
         let layout = StreamLayout {
             points: points as u64,
             lines: lines as u64,
             colors: rule.color.is_some(),
+            point_type,
             ..StreamLayout::default()
         };
         Ok(Writer {
@@ -862,6 +1209,19 @@ impl Writer {
         parent: &[u32],
         roots: &[u32],
     ) -> Result<(), FormatError> {
+        self.push_typed(input, first, spheres, parent, &[], roots)
+    }
+
+    /// [`Writer::push`] with the points' types (SWC), when the file has them.
+    fn push_typed(
+        &mut self,
+        input: &StreamedInput,
+        first: usize,
+        spheres: &[Sphere],
+        parent: &[u32],
+        point_type: &[i32],
+        roots: &[u32],
+    ) -> Result<(), FormatError> {
         gtubes_tubes::check_spheres(spheres, first).map_err(|e| input.tube_err(e))?;
         if let Some(c) = self.color {
             self.colors.clear();
@@ -871,7 +1231,7 @@ impl Writer {
             spheres,
             parent,
             colors: &self.colors,
-            point_type: &[],
+            point_type,
             roots,
             attributes: &[],
         })

@@ -24,7 +24,7 @@ use gtubes_tubes::TubeSet;
 
 use crate::error::{show_token, tube_point};
 use crate::number::{parse_f32, parse_i64};
-use crate::text::{cr_only, Cursor};
+use crate::text::{lone_cr, Cursor};
 use crate::{ErrorKind, FormatError, Loaded, Location};
 
 /// Column names, for error messages.
@@ -49,13 +49,7 @@ struct Samples {
 ///
 /// The returned [`Loaded::point_type`] holds the type column, one entry per point.
 pub fn parse_swc(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
-    if cr_only(bytes) {
-        return Err(FormatError::syntax(
-            name,
-            1,
-            "lines end in a lone CR (old Mac OS); convert the file to LF or CRLF".into(),
-        ));
-    }
+    lone_cr(name, bytes)?;
     let s = scan(name, bytes)?;
     resolve(name, s)
 }
@@ -70,14 +64,49 @@ fn scan(name: &str, bytes: &[u8]) -> Result<Samples, FormatError> {
     s.parents.reserve(guess);
     s.types.reserve(guess);
     s.lines.reserve(guess);
+    samples(name, bytes, |x| {
+        s.points.push(x.sphere);
+        s.ids.push(x.id);
+        s.types.push(x.ty);
+        s.parents.push(x.parent);
+        s.lines.push(x.line as u32);
+    })?;
+    Ok(s)
+}
+
+/// One sample line, parsed.
+pub(crate) struct Sample {
+    pub(crate) id: i64,
+    pub(crate) ty: i32,
+    pub(crate) sphere: Sphere,
+    pub(crate) parent: i64,
+    /// Its 1-based line (below 2^32).
+    pub(crate) line: usize,
+}
+
+/// Parses the sample lines in order, handing each to `f`; checks syntax only. `at(done)`
+/// hears of the bytes read so far, every few thousand lines.
+pub(crate) fn samples(name: &str, bytes: &[u8], f: impl FnMut(Sample)) -> Result<(), FormatError> {
+    samples_at(name, bytes, f, &mut |_| {})
+}
+
+/// [`samples`] with progress.
+pub(crate) fn samples_at(
+    name: &str,
+    bytes: &[u8],
+    mut f: impl FnMut(Sample),
+    at: &mut dyn FnMut(usize),
+) -> Result<(), FormatError> {
     let mut c = Cursor::new(bytes);
+    let mut any = false;
+    let mut k = 0u32;
     while !c.at_end() {
         let Some(first) = c.field() else {
             c.next_line();
             continue;
         };
         let line = c.line();
-        if s.ids.is_empty() && first[0].is_ascii_alphabetic() {
+        if !any && first[0].is_ascii_alphabetic() {
             c.next_line(); // a header without '#'
             continue;
         }
@@ -110,21 +139,28 @@ fn scan(name: &str, bytes: &[u8]) -> Result<Samples, FormatError> {
         let center = Vec3::new(float(2)?, float(3)?, float(4)?);
         let radius = float(5)?;
         let parent = int(6)?;
-        let line32 = u32::try_from(line).map_err(|_| {
+        u32::try_from(line).map_err(|_| {
             FormatError::new(
                 name,
                 Location::Line(line),
                 ErrorKind::TooLarge("more than 2^32 lines".into()),
             )
         })?;
-        s.points.push(Sphere::new(center, radius));
-        s.ids.push(id);
-        s.types.push(ty);
-        s.parents.push(parent);
-        s.lines.push(line32);
+        any = true;
+        f(Sample {
+            id,
+            ty,
+            sphere: Sphere::new(center, radius),
+            parent,
+            line,
+        });
         c.next_line();
+        k = k.wrapping_add(1);
+        if k.is_multiple_of(4096) {
+            at(c.pos());
+        }
     }
-    Ok(s)
+    Ok(())
 }
 
 /// Maps ids to indices, turns missing parents into roots with a warning, and validates.
@@ -163,25 +199,13 @@ fn resolve(name: &str, s: Samples) -> Result<Loaded, FormatError> {
             None => {
                 missing += 1;
                 if missing <= MAX_WARNINGS {
-                    warnings.push(format!(
-                        "{name}:{}: parent {p} of sample {} does not exist; the sample starts a new tree",
-                        line_of(i),
-                        ids[i],
-                    ));
+                    warnings.push(missing_parent(name, line_of(i), p, ids[i]));
                 }
                 parent.push(-1);
             }
         }
     }
-    if missing > MAX_WARNINGS {
-        warnings.push(format!(
-            "{name}: {} more samples with a missing parent also start new trees",
-            missing - MAX_WARNINGS
-        ));
-    }
-    if points.is_empty() {
-        warnings.push(format!("{name}: no samples"));
-    }
+    finish_warnings(name, missing, points.is_empty(), &mut warnings);
     let tubes = TubeSet::new(points, &parent).map_err(|e| {
         let loc = tube_point(&e).map_or(Location::None, |i| Location::Line(line_of(i)));
         FormatError::new(name, loc, ErrorKind::Tube(e))
@@ -189,10 +213,29 @@ fn resolve(name: &str, s: Samples) -> Result<Loaded, FormatError> {
     Ok(Loaded::plain(tubes, types, warnings))
 }
 
+/// The warning about sample `id` on `line`, whose parent `p` no sample has.
+pub(crate) fn missing_parent(name: &str, line: usize, p: i64, id: i64) -> String {
+    format!("{name}:{line}: parent {p} of sample {id} does not exist; the sample starts a new tree")
+}
+
+/// The warnings after the samples: how many more missing parents than were listed, and a file
+/// without samples.
+pub(crate) fn finish_warnings(name: &str, missing: usize, empty: bool, w: &mut Vec<String>) {
+    if missing > MAX_WARNINGS {
+        w.push(format!(
+            "{name}: {} more samples with a missing parent also start new trees",
+            missing - MAX_WARNINGS
+        ));
+    }
+    if empty {
+        w.push(format!("{name}: no samples"));
+    }
+}
+
 /// Id-to-index map without hashing. SWC ids are nearly always a dense range (`1..=n`, `0..n`,
 /// or with a few gaps), so a flat array offset by the smallest id answers in one load; sparse
 /// ids fall back to a sorted list and binary search. Both are built in one pass (plus a sort).
-enum IdIndex {
+pub(crate) enum IdIndex {
     Dense { min: i64, slot: Vec<u32> },
     Sorted(Vec<(i64, u32)>),
 }
@@ -202,28 +245,43 @@ const EMPTY: u32 = u32::MAX;
 impl IdIndex {
     /// Builds the map, or returns the sample indices `(first, second)` of a duplicate id: the
     /// earliest sample whose id was already used, and that earlier use.
-    fn build(ids: &[i64]) -> Result<IdIndex, (usize, usize)> {
-        let n = ids.len();
+    pub(crate) fn build(ids: &[i64]) -> Result<IdIndex, (usize, usize)> {
         let (min, max) = ids
             .iter()
             .fold((i64::MAX, i64::MIN), |(a, b), &x| (a.min(x), b.max(x)));
+        IdIndex::collect(ids.len(), (min, max), &mut |f| {
+            ids.iter().enumerate().for_each(|(i, &id)| f(i, id))
+        })
+    }
+
+    /// [`IdIndex::build`] from `n` ids in `range` (smallest, largest) that `each` hands out,
+    /// as (sample, id), in sample order: a streamed file read again instead of its ids held.
+    #[allow(clippy::type_complexity)]
+    pub(crate) fn collect(
+        n: usize,
+        (min, max): (i64, i64),
+        each: &mut dyn FnMut(&mut dyn FnMut(usize, i64)),
+    ) -> Result<IdIndex, (usize, usize)> {
         let span = (max as i128 - min as i128 + 1).max(0) as u128;
         if n > 0 && span <= 2 * n as u128 + 64 {
             let mut slot = vec![EMPTY; span as usize];
-            for (i, &id) in ids.iter().enumerate() {
-                let s = &mut slot[(id - min) as usize];
-                if *s != EMPTY {
-                    return Err((*s as usize, i));
+            let mut dup = None;
+            each(&mut |i, id| {
+                if dup.is_none() {
+                    let s = &mut slot[(id - min) as usize];
+                    if *s != EMPTY {
+                        dup = Some((*s as usize, i));
+                    }
+                    *s = i as u32;
                 }
-                *s = i as u32;
-            }
-            return Ok(IdIndex::Dense { min, slot });
+            });
+            return match dup {
+                Some(d) => Err(d),
+                None => Ok(IdIndex::Dense { min, slot }),
+            };
         }
-        let mut v: Vec<(i64, u32)> = ids
-            .iter()
-            .enumerate()
-            .map(|(i, &id)| (id, i as u32))
-            .collect();
+        let mut v: Vec<(i64, u32)> = Vec::with_capacity(n);
+        each(&mut |i, id| v.push((id, i as u32)));
         v.sort_unstable();
         let dup = v
             .windows(2)
@@ -236,7 +294,7 @@ impl IdIndex {
     }
 
     #[inline]
-    fn get(&self, id: i64) -> Option<u32> {
+    pub(crate) fn get(&self, id: i64) -> Option<u32> {
         match self {
             IdIndex::Dense { min, slot } => {
                 let k = id.checked_sub(*min)?;

@@ -46,6 +46,12 @@ impl<'a> Cursor<'a> {
         self.line
     }
 
+    /// The byte the cursor is at.
+    #[inline]
+    pub(crate) fn pos(&self) -> usize {
+        self.pos
+    }
+
     /// True once the whole buffer has been consumed.
     #[inline]
     pub(crate) fn at_end(&self) -> bool {
@@ -91,6 +97,15 @@ impl<'a> Cursor<'a> {
 /// text parsers reject it up front. Only a file with no `\n` at all pays for the second scan.
 pub(crate) fn cr_only(buf: &[u8]) -> bool {
     memchr::memchr(b'\n', buf).is_none() && memchr::memchr(b'\r', buf).is_some()
+}
+
+/// The text parsers' error for a file whose lines end in a lone CR ([`cr_only`]).
+pub(crate) fn lone_cr(name: &str, buf: &[u8]) -> Result<(), crate::FormatError> {
+    if cr_only(buf) {
+        let msg = "lines end in a lone CR (old Mac OS); convert the file to LF or CRLF";
+        return Err(crate::FormatError::syntax(name, 1, msg.into()));
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -29,7 +29,9 @@
 //!
 //! Memory: before any array is allocated its count is checked against the bytes left (one byte
 //! and a separator per ASCII number, the value size per binary one), so `POINTS 10000000000`
-//! in a small file is an error, not an allocation.
+//! in a small file is an error, not an allocation. [`VtkData`] reads a file for a conversion in
+//! pieces (`streamed.rs`): the same walk over the sections checks every array without keeping
+//! it, then the lines are walked with the points read in place.
 //!
 //! Speed: ASCII numbers go through the SWC parser's byte-level number parser (`number.rs`);
 //! binary arrays are converted in bulk (`bytes.rs`).
@@ -40,22 +42,59 @@ use crate::number::{parse_f32, parse_i64};
 use crate::{Attribute, ErrorKind, FormatError, Loaded, Location, Per};
 
 /// Cell arrays as offsets into a connectivity list: cell `k` is `conn[off[k]..off[k + 1]]`.
+/// A skimming reader ([`VtkData`]) keeps `off` but not `conn`, whose data begin at `conn_at`:
+/// `size` values of `conn_ty` (5.x), or the legacy layout's interleaved counts and indices.
+#[derive(Clone)]
 pub(crate) struct Cells {
     pub(crate) off: Vec<i64>,
     pub(crate) conn: Vec<i64>,
+    pub(crate) conn_at: usize,
+    pub(crate) conn_ty: Scalar,
+    pub(crate) interleaved: bool,
 }
 
 impl Cells {
     pub(crate) fn count(&self) -> usize {
         self.off.len().saturating_sub(1)
     }
+
+    /// No cells (a file without `LINES`).
+    fn none() -> Cells {
+        Cells {
+            off: vec![0],
+            conn: Vec::new(),
+            conn_at: 0,
+            conn_ty: Scalar::I64,
+            interleaved: false,
+        }
+    }
+
+    /// The connectivity's entries.
+    fn size(&self) -> usize {
+        self.off.last().map_or(0, |&l| l as usize)
+    }
 }
 
+#[derive(Clone, Copy)]
 pub(crate) struct Reader<'a> {
     pub(crate) b: &'a [u8],
     pub(crate) pos: usize,
     pub(crate) name: &'a str,
     pub(crate) binary: bool,
+    /// Checks data arrays without keeping them ([`VtkData`]; cell offsets are kept), and
+    /// hands the ranges of bytes it is done with to this, to drop their pages.
+    skim: Option<&'a dyn Fn(usize, usize)>,
+}
+
+/// Where an array's data begin, how many values it has and of what type; `scale` multiplies
+/// Where an array's data begin, how many values it has and of what type; each value is
+/// divided by `div` (255 for binary `COLOR_SCALARS`, as the loader scales them).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Span {
+    pub(crate) at: usize,
+    pub(crate) count: usize,
+    pub(crate) ty: Scalar,
+    pub(crate) div: f32,
 }
 
 /// Which data section attribute keywords belong to.
@@ -71,6 +110,8 @@ enum Section {
 pub(crate) struct PolyData<'a> {
     r: Reader<'a>,
     pub(crate) xyz: Vec<f32>,
+    /// The `POINTS` array's data (`3 n` values).
+    points: Option<Span>,
     have_points: bool,
     lines: Option<Cells>,
     /// The `POLYGONS` cells (the mesh reader's triangles, fanned).
@@ -79,7 +120,8 @@ pub(crate) struct PolyData<'a> {
     other_cells: usize,
     /// Cell sections read and not used as lines: (keyword, cell count).
     pub(crate) skipped: Vec<(String, usize)>,
-    attributes: Vec<(Attribute, usize)>,
+    /// Each with the line of its keyword and its data.
+    attributes: Vec<(Attribute, usize, Span)>,
     pub(crate) warnings: Vec<String>,
 }
 
@@ -119,7 +161,18 @@ pub fn parse_vtk(name: &str, bytes: &[u8]) -> Result<Loaded, FormatError> {
 
 /// The header and the sections of a polydata file (the one tokenizer of both readers).
 pub(crate) fn polydata<'a>(name: &'a str, bytes: &'a [u8]) -> Result<PolyData<'a>, FormatError> {
+    polydata_in(name, bytes, None)
+}
+
+/// [`polydata`], keeping the arrays, or with `skim` checking them as it would read them and
+/// keeping only where they lie (and the cell offsets), handing what it read to `skim`.
+fn polydata_in<'a>(
+    name: &'a str,
+    bytes: &'a [u8],
+    skim: Option<&'a dyn Fn(usize, usize)>,
+) -> Result<PolyData<'a>, FormatError> {
     let (mut r, warnings, dat, d) = Reader::open(name, bytes)?;
+    r.skim = skim;
     if !(kw(&d, 0, b"DATASET") && kw(&d, 1, b"POLYDATA")) {
         let shown = d
             .iter()
@@ -138,12 +191,13 @@ pub(crate) fn polydata<'a>(name: &'a str, bytes: &'a [u8]) -> Result<PolyData<'a
     }
 
     let mut xyz: Vec<f32> = Vec::new();
+    let mut points = None;
     let mut have_points = false;
     let mut lines: Option<Cells> = None;
     let mut cells_before_lines = 0usize; // vertex cells, which CELL_DATA lists first
     let mut other_cells = 0usize;
     let mut section = Section::None;
-    let mut attributes: Vec<(Attribute, usize)> = Vec::new(); // with the line of the keyword
+    let mut attributes: Vec<(Attribute, usize, Span)> = Vec::new();
     let mut polygons: Option<Cells> = None;
     let mut skipped: Vec<(String, usize)> = Vec::new();
     while let Some((at, t)) = r.keyword_line() {
@@ -155,6 +209,7 @@ pub(crate) fn polydata<'a>(name: &'a str, bytes: &'a [u8]) -> Result<PolyData<'a
                 let cnt = n
                     .checked_mul(3)
                     .ok_or_else(|| r.syntax(at, "too many points".into()))?;
+                points = Some(r.span(cnt, ty));
                 xyz = r.values(cnt, ty)?;
                 have_points = true;
             }
@@ -201,6 +256,7 @@ pub(crate) fn polydata<'a>(name: &'a str, bytes: &'a [u8]) -> Result<PolyData<'a
                     let cnt = k
                         .checked_mul(tuples)
                         .ok_or_else(|| r.syntax(aat, "array too large".into()))?;
+                    let span = r.span(cnt, ty);
                     let values = r.values(cnt, ty)?;
                     if section != Section::None && k > 0 {
                         let per = if matches!(section, Section::Point(_)) {
@@ -216,6 +272,7 @@ pub(crate) fn polydata<'a>(name: &'a str, bytes: &'a [u8]) -> Result<PolyData<'a
                                 values,
                             },
                             aat,
+                            span,
                         ));
                     }
                 }
@@ -263,9 +320,11 @@ pub(crate) fn polydata<'a>(name: &'a str, bytes: &'a [u8]) -> Result<PolyData<'a
                 let cnt = rows
                     .checked_mul(k)
                     .ok_or_else(|| r.syntax(at, "array too large".into()))?;
+                let mut span = r.span(cnt, ty);
                 let mut values = r.values(cnt, ty)?;
                 if key.as_slice() == b"COLOR_SCALARS" && r.binary {
                     values.iter_mut().for_each(|v| *v /= 255.0);
+                    span.div = 255.0;
                 }
                 if k > 0 {
                     attributes.push((
@@ -276,6 +335,7 @@ pub(crate) fn polydata<'a>(name: &'a str, bytes: &'a [u8]) -> Result<PolyData<'a
                             values,
                         },
                         at,
+                        span,
                     ));
                 }
             }
@@ -297,6 +357,7 @@ pub(crate) fn polydata<'a>(name: &'a str, bytes: &'a [u8]) -> Result<PolyData<'a
     Ok(PolyData {
         r,
         xyz,
+        points,
         have_points,
         lines,
         polygons,
@@ -319,17 +380,14 @@ fn lines_to_tubes(
     lines: Option<Cells>,
     cells_before_lines: usize,
     other_cells: usize,
-    attributes: Vec<(Attribute, usize)>,
+    attributes: Vec<(Attribute, usize, Span)>,
     mut warnings: Vec<String>,
 ) -> Result<Loaded, FormatError> {
     if !have_points && lines.as_ref().is_some_and(|c| !c.conn.is_empty()) {
         return Err(r.syntax(bytes.len(), "LINES without POINTS".into()));
     }
     let npoints = xyz.len() / 3;
-    let cells = lines.unwrap_or(Cells {
-        off: vec![0],
-        conn: Vec::new(),
-    });
+    let cells = lines.unwrap_or_else(Cells::none);
     let n_cells = cells_before_lines + cells.count() + other_cells;
 
     // Lines to chains.
@@ -389,7 +447,7 @@ fn lines_to_tubes(
     if empty > 0 {
         warnings.push(format!("{name}: {empty} lines without points are skipped"));
     }
-    for (mut a, at) in attributes {
+    for (mut a, at, _) in attributes {
         let rows = a.values.len() / a.components;
         match a.per {
             Per::Point => {
@@ -435,6 +493,7 @@ impl<'a> Reader<'a> {
             pos: 0,
             name,
             binary: false,
+            skim: None,
         };
         let mut warnings = Vec::new();
         // Header: version line, title (optional), format.
@@ -651,64 +710,113 @@ impl<'a> Reader<'a> {
         (i > s).then(|| (s, &b[s..i]))
     }
 
-    /// Reads `count` values of type `ty` as `f32`.
-    fn values(&mut self, count: usize, ty: Scalar) -> Result<Vec<f32>, FormatError> {
-        self.room(count, ty.size())?;
-        let mut out = Vec::with_capacity(count);
-        if self.binary {
-            let end = self.pos + count * ty.size();
-            ty.extend_f32(Endian::Big, &self.b[self.pos..end], &mut out);
-            self.pos = end;
-            return Ok(out);
+    /// The span of `count` values of type `ty` starting here.
+    fn span(&self, count: usize, ty: Scalar) -> Span {
+        Span {
+            at: self.pos,
+            count,
+            ty,
+            div: 1.0,
         }
-        for _ in 0..count {
+    }
+
+    /// Parses `count` ASCII tokens with `parse`, handing each to `take`; `what` names them in
+    /// the errors ("values", "integers").
+    fn ascii<T>(
+        &mut self,
+        count: usize,
+        what: &str,
+        parse: impl Fn(&[u8]) -> Option<T>,
+        mut take: impl FnMut(T),
+    ) -> Result<(), FormatError> {
+        let mut from = self.pos;
+        for k in 0..count {
+            if let Some(release) = self.skim {
+                if self.pos - from > 1 << 20 {
+                    release(from, self.pos);
+                    from = self.pos;
+                }
+            }
             let Some((at, tok)) = self.token() else {
                 return Err(self.syntax(
                     self.b.len(),
-                    format!("the file ends after {} of {count} values", out.len()),
+                    format!("the file ends after {k} of {count} {what}"),
                 ));
             };
-            let v = parse_f32(tok).ok_or_else(|| {
+            let v = parse(tok).ok_or_else(|| {
                 let s = crate::error::show_token(tok);
-                self.syntax(at, format!("expected a number, found `{s}`"))
+                let a = if what == "values" {
+                    "a number"
+                } else {
+                    "an integer"
+                };
+                self.syntax(at, format!("expected {a}, found `{s}`"))
             })?;
-            out.push(v);
+            take(v);
         }
+        if let Some(release) = self.skim {
+            release(from, self.pos);
+        }
+        Ok(())
+    }
+
+    /// Reads `count` values of type `ty` as `f32` (none kept when skimming).
+    fn values(&mut self, count: usize, ty: Scalar) -> Result<Vec<f32>, FormatError> {
+        self.room(count, ty.size())?;
+        let keep = self.skim.is_none();
+        let mut out = Vec::with_capacity(if keep { count } else { 0 });
+        if self.binary {
+            let end = self.pos + count * ty.size();
+            if keep {
+                ty.extend_f32(Endian::Big, &self.b[self.pos..end], &mut out);
+            }
+            self.pos = end;
+            return Ok(out);
+        }
+        self.ascii(count, "values", parse_f32, |v| {
+            if keep {
+                out.push(v)
+            }
+        })?;
         Ok(out)
     }
 
-    /// Reads `count` integers of type `ty`.
-    fn ints(&mut self, count: usize, ty: Scalar) -> Result<Vec<i64>, FormatError> {
+    /// Reads `count` integers of type `ty` (checked and not kept unless `keep`).
+    fn ints(&mut self, count: usize, ty: Scalar, keep: bool) -> Result<Vec<i64>, FormatError> {
         if !ty.is_int() {
             return Err(self.syntax(self.pos, "cell arrays must have an integer type".into()));
         }
         self.room(count, ty.size())?;
-        let mut out = Vec::with_capacity(count);
+        let mut out = Vec::with_capacity(if keep { count } else { 0 });
         if self.binary {
             let end = self.pos + count * ty.size();
             let at = self.pos;
-            ty.extend_i64(Endian::Big, &self.b[at..end], &mut out)
-                .ok_or_else(|| self.syntax(at, "an index is beyond 2^63".into()))?;
+            let beyond = || self.syntax(at, "an index is beyond 2^63".into());
+            if keep {
+                ty.extend_i64(Endian::Big, &self.b[at..end], &mut out)
+                    .ok_or_else(beyond)?;
+            } else if ty == Scalar::U64 {
+                // The one type whose values can fail: the top bit of each big-endian value.
+                if self.b[at..end].chunks_exact(8).any(|v| v[0] >= 0x80) {
+                    return Err(beyond());
+                }
+                if let Some(release) = self.skim {
+                    release(at, end);
+                }
+            }
             self.pos = end;
             return Ok(out);
         }
-        for _ in 0..count {
-            let Some((at, tok)) = self.token() else {
-                return Err(self.syntax(
-                    self.b.len(),
-                    format!("the file ends after {} of {count} integers", out.len()),
-                ));
-            };
-            let v = parse_i64(tok).ok_or_else(|| {
-                let s = crate::error::show_token(tok);
-                self.syntax(at, format!("expected an integer, found `{s}`"))
-            })?;
-            out.push(v);
-        }
+        self.ascii(count, "integers", parse_i64, |v| {
+            if keep {
+                out.push(v)
+            }
+        })?;
         Ok(out)
     }
 
-    /// Reads a cell array in either layout; `t` is its keyword line.
+    /// Reads a cell array in either layout; `t` is its keyword line. Skimming, the
+    /// connectivity is checked and not kept.
     fn cells(&mut self, t: &[&[u8]], at: usize) -> Result<Cells, FormatError> {
         let what = String::from_utf8_lossy(t[0]).into_owned();
         let n = self.count(t, 1, at)?;
@@ -717,7 +825,7 @@ impl<'a> Reader<'a> {
         match self.keyword_line() {
             Some((oat, o)) if kw(&o, 0, b"OFFSETS") => {
                 let oty = self.scalar(&o, 1, oat)?;
-                let off = self.ints(n, oty)?;
+                let off = self.ints(n, oty, true)?;
                 let Some((cat, c)) = self
                     .keyword_line()
                     .filter(|(_, c)| kw(c, 0, b"CONNECTIVITY"))
@@ -727,7 +835,8 @@ impl<'a> Reader<'a> {
                     );
                 };
                 let cty = self.scalar(&c, 1, cat)?;
-                let conn = self.ints(size, cty)?;
+                let conn_at = self.pos;
+                let conn = self.ints(size, cty, self.skim.is_none())?;
                 let ok = off.first().is_none_or(|&f| f == 0)
                     && off.windows(2).all(|w| w[0] <= w[1])
                     && off.last().is_none_or(|&l| l == size as i64);
@@ -736,28 +845,60 @@ impl<'a> Reader<'a> {
                     return Err(self.syntax(oat, msg));
                 }
                 let off = if off.is_empty() { vec![0] } else { off };
-                Ok(Cells { off, conn })
+                Ok(Cells {
+                    off,
+                    conn,
+                    conn_at,
+                    conn_ty: cty,
+                    interleaved: false,
+                })
             }
             _ => {
                 self.pos = save;
                 let data_at = self.pos;
-                let raw = self.ints(size, Scalar::I32)?;
+                let skim = self.skim.is_some();
+                // Skimming, the data are checked first, as reading them whole would, then
+                // walked for the cells' counts.
+                let raw = self.ints(size, Scalar::I32, !skim)?;
+                let mut walk = skim.then(|| {
+                    let mut r = *self;
+                    r.pos = data_at;
+                    Numbers::new(r, data_at, size, Scalar::I32)
+                });
                 let mut off = Vec::with_capacity(n.min(size) + 1);
-                let mut conn = Vec::with_capacity(size.saturating_sub(n));
+                let mut conn = Vec::with_capacity(if skim { 0 } else { size.saturating_sub(n) });
                 off.push(0);
-                let mut i = 0;
-                while i < raw.len() {
-                    let c = raw[i];
-                    if c < 0 || (c as u64) > (raw.len() - i - 1) as u64 {
+                let (mut i, mut entries, mut from) = (0usize, 0i64, data_at);
+                while i < size {
+                    let c = match &mut walk {
+                        Some(w) => w.next_i64(),
+                        None => raw[i],
+                    };
+                    if c < 0 || (c as u64) > (size - i - 1) as u64 {
                         let msg = format!(
                             "{what}: cell {} has {c} points, more than the data hold",
                             off.len() - 1
                         );
                         return Err(self.syntax(data_at, msg));
                     }
-                    conn.extend_from_slice(&raw[i + 1..i + 1 + c as usize]);
-                    off.push(conn.len() as i64);
+                    match &mut walk {
+                        Some(w) => {
+                            w.skip(c as usize);
+                            if let Some(release) = self.skim {
+                                if w.pos() - from > 1 << 20 {
+                                    release(from, w.pos());
+                                    from = w.pos();
+                                }
+                            }
+                        }
+                        None => conn.extend_from_slice(&raw[i + 1..i + 1 + c as usize]),
+                    }
+                    entries += c;
+                    off.push(entries);
                     i += 1 + c as usize;
+                }
+                if let (Some(release), Some(w)) = (self.skim, &walk) {
+                    release(from, w.pos());
                 }
                 if off.len() - 1 != n {
                     let msg = format!(
@@ -766,9 +907,459 @@ impl<'a> Reader<'a> {
                     );
                     return Err(self.syntax(at, msg));
                 }
-                Ok(Cells { off, conn })
+                Ok(Cells {
+                    off,
+                    conn,
+                    conn_at: data_at,
+                    conn_ty: Scalar::I32,
+                    interleaved: true,
+                })
             }
         }
+    }
+}
+
+/// Values decoded per run of a binary [`Numbers`] cursor.
+const RUN: usize = 4096;
+
+/// A cursor over an array the skim checked: ASCII tokens parsed one at a time, or big-endian
+/// binary values decoded a run at a time. The values were checked, so a read cannot fail
+/// (past the end it gives NaN or 0).
+pub(crate) struct Numbers<'a> {
+    r: Reader<'a>,
+    ty: Scalar,
+    /// Values not yet decoded (binary).
+    left: usize,
+    f: Vec<f32>,
+    i: Vec<i64>,
+    k: usize,
+}
+
+impl<'a> Numbers<'a> {
+    pub(crate) fn new(mut r: Reader<'a>, at: usize, count: usize, ty: Scalar) -> Numbers<'a> {
+        r.pos = at;
+        Numbers {
+            r,
+            ty,
+            left: count,
+            f: Vec::new(),
+            i: Vec::new(),
+            k: 0,
+        }
+    }
+
+    fn of(r: Reader<'a>, s: Span) -> Numbers<'a> {
+        Numbers::new(r, s.at, s.count, s.ty)
+    }
+
+    /// The bytes read so far end here.
+    pub(crate) fn pos(&self) -> usize {
+        self.r.pos
+    }
+
+    /// Decodes the next run of binary values, as integers or as `f32`; returns false at the
+    /// end.
+    fn refill(&mut self, int: bool) -> bool {
+        let n = self.left.min(RUN);
+        let (at, end) = (self.r.pos, self.r.pos + n * self.ty.size());
+        let Some(b) = self.r.b.get(at..end) else {
+            return false;
+        };
+        self.f.clear();
+        self.i.clear();
+        if int {
+            let _ = self.ty.extend_i64(Endian::Big, b, &mut self.i);
+        } else {
+            self.ty.extend_f32(Endian::Big, b, &mut self.f);
+        }
+        self.k = 0;
+        self.left -= n;
+        self.r.pos = end;
+        n > 0
+    }
+
+    #[inline]
+    pub(crate) fn next_f32(&mut self) -> f32 {
+        if !self.r.binary {
+            return self
+                .r
+                .token()
+                .and_then(|(_, t)| parse_f32(t))
+                .unwrap_or(f32::NAN);
+        }
+        if self.k == self.f.len() && !self.refill(false) {
+            return f32::NAN;
+        }
+        self.k += 1;
+        self.f.get(self.k - 1).copied().unwrap_or(f32::NAN)
+    }
+
+    #[inline]
+    pub(crate) fn next_i64(&mut self) -> i64 {
+        if !self.r.binary {
+            return self.r.token().and_then(|(_, t)| parse_i64(t)).unwrap_or(0);
+        }
+        if self.k == self.i.len() && !self.refill(true) {
+            return 0;
+        }
+        self.k += 1;
+        self.i.get(self.k - 1).copied().unwrap_or(0)
+    }
+
+    /// Skips `n` values.
+    pub(crate) fn skip(&mut self, mut n: usize) {
+        if !self.r.binary {
+            (0..n).for_each(|_| {
+                self.r.token();
+            });
+            return;
+        }
+        let buffered = self.f.len().max(self.i.len()) - self.k;
+        let k = buffered.min(n);
+        self.k += k;
+        n -= k;
+        let n = n.min(self.left);
+        self.r.pos += n * self.ty.size();
+        self.left -= n;
+    }
+}
+
+/// A point or cell array of a skimmed file: what the loader calls its attribute, where its
+/// keyword line starts and where its data lie.
+#[derive(Clone, Debug)]
+pub(crate) struct VtkArray {
+    pub(crate) name: String,
+    pub(crate) per: Per,
+    pub(crate) components: usize,
+    at: usize,
+    span: Span,
+}
+
+/// A legacy VTK polydata file read for walks ([`crate::streamed`]): [`polydata`] checked every
+/// section as it reads them and kept only where the arrays lie and the lines' offsets (8 B
+/// per line); [`VtkData::check`] then makes the loader's checks of the lines and arrays.
+/// When the connectivity is the identity (every file seen so far) a walk reads the points
+/// and radii in place; otherwise `check` gathers the points (12 B each) and radii (4 B).
+#[derive(Clone)]
+pub(crate) struct VtkData {
+    /// Where the first array's data begin.
+    pub(crate) start: usize,
+    binary: bool,
+    points: Option<Span>,
+    have_points: bool,
+    cells: Cells,
+    cells_before_lines: usize,
+    other_cells: usize,
+    pub(crate) arrays: Vec<VtkArray>,
+    pub(crate) warnings: Vec<String>,
+    /// The first per-point array named like a radius (`style::radius_attribute`).
+    pub(crate) radius: Option<usize>,
+    identity: bool,
+    xyz: Vec<f32>,
+    radii: Vec<f32>,
+}
+
+/// A walk's view of a point: its position and, when the file has a radius array, its value.
+pub(crate) struct VtkPoint {
+    pub(crate) at: [f32; 3],
+    pub(crate) radius: f32,
+}
+
+impl VtkData {
+    /// Reads and checks the file's sections (a whole pass over it), keeping where they lie.
+    pub(crate) fn read(
+        name: &str,
+        bytes: &[u8],
+        release: &dyn Fn(usize, usize),
+    ) -> Result<VtkData, FormatError> {
+        let p = polydata_in(name, bytes, Some(release))?;
+        let mut warnings = p.warnings;
+        for (kind, n) in p.skipped {
+            warnings.push(format!(
+                "{name}: {n} {kind} cells are not lines and are skipped"
+            ));
+        }
+        let arrays: Vec<VtkArray> = p
+            .attributes
+            .into_iter()
+            .map(|(a, at, span)| VtkArray {
+                name: a.name,
+                per: a.per,
+                components: a.components,
+                at,
+                span,
+            })
+            .collect();
+        let radius = arrays
+            .iter()
+            .position(|a| a.per == Per::Point && crate::names_a_radius(&a.name, a.components));
+        let mut v = VtkData {
+            start: 0,
+            binary: p.r.binary,
+            points: p.points,
+            have_points: p.have_points,
+            cells: p.lines.unwrap_or_else(Cells::none),
+            cells_before_lines: p.cells_before_lines,
+            other_cells: p.other_cells,
+            arrays,
+            warnings,
+            radius,
+            identity: true,
+            xyz: Vec::new(),
+            radii: Vec::new(),
+        };
+        v.start = v.data_start(bytes);
+        Ok(v)
+    }
+
+    fn reader<'a>(&self, name: &'a str, bytes: &'a [u8]) -> Reader<'a> {
+        Reader {
+            b: bytes,
+            pos: 0,
+            name,
+            binary: self.binary,
+            skim: None,
+        }
+    }
+
+    fn npoints(&self) -> usize {
+        self.points.map_or(0, |s| s.count / 3)
+    }
+
+    /// The points the lines give (entries of the connectivity).
+    pub(crate) fn points_out(&self) -> usize {
+        self.cells.size()
+    }
+
+    /// Where the data begin: the first array's start.
+    fn data_start(&self, bytes: &[u8]) -> usize {
+        let spans = self
+            .points
+            .iter()
+            .chain(self.arrays.iter().map(|a| &a.span));
+        spans
+            .map(|s| s.at)
+            .chain([self.cells.conn_at])
+            .filter(|&a| a > 0)
+            .min()
+            .unwrap_or(bytes.len())
+            .min(bytes.len())
+    }
+
+    /// The connectivity in order: `g(k, i)` hears that entry `k` is point `i`.
+    fn connectivity(
+        &self,
+        r: Reader<'_>,
+        release: &dyn Fn(usize, usize),
+        mut g: impl FnMut(usize, i64),
+    ) {
+        let c = &self.cells;
+        let values = c.size() + if c.interleaved { c.count() } else { 0 };
+        let mut n = Numbers::new(r, c.conn_at, values, c.conn_ty);
+        let mut from = c.conn_at;
+        let mut k = 0usize;
+        for w in c.off.windows(2) {
+            if c.interleaved {
+                n.next_i64();
+            }
+            for _ in w[0]..w[1] {
+                g(k, n.next_i64());
+                k += 1;
+            }
+            if n.pos() - from > 1 << 20 {
+                release(from, n.pos());
+                from = n.pos();
+            }
+        }
+        release(from, n.pos());
+    }
+
+    /// The loader's checks of the lines and arrays, in its order (`lines_to_tubes`); gathers
+    /// the points and radii when the connectivity is not the identity. Returns each
+    /// attribute's range over what the loader keeps of it.
+    pub(crate) fn check(
+        &mut self,
+        name: &str,
+        bytes: &[u8],
+        release: &dyn Fn(usize, usize),
+    ) -> Result<Vec<Option<(f32, f32)>>, FormatError> {
+        let r = self.reader(name, bytes);
+        if !self.have_points && self.cells.size() > 0 {
+            return Err(r.syntax(bytes.len(), "LINES without POINTS".into()));
+        }
+        let npoints = self.npoints();
+        let cells = &self.cells;
+        let n_cells = self.cells_before_lines + cells.count() + self.other_cells;
+        let m = cells.size();
+
+        // The connectivity: its range, whether it is the identity, which points it uses.
+        let mut used = vec![0u64; npoints.div_ceil(64)];
+        let mut bad: Option<(usize, i64)> = None;
+        let mut identity = m == npoints;
+        self.connectivity(r, release, |k, i| {
+            if bad.is_none() && (i < 0 || i as u64 >= npoints as u64) {
+                bad = Some((k, i));
+            }
+            if bad.is_none() {
+                identity &= i == k as i64;
+                used[i as usize / 64] |= 1 << (i % 64);
+            }
+        });
+        if let Some((k, i)) = bad {
+            let msg = format!(
+                "LINES: connectivity entry {k} is point {i}, but there are {npoints} points"
+            );
+            return Err(FormatError::new(
+                name,
+                Location::None,
+                ErrorKind::BadHeader(msg),
+            ));
+        }
+        self.identity = identity;
+        if !identity {
+            let unused = npoints - used.iter().map(|w| w.count_ones() as usize).sum::<usize>();
+            if unused > 0 {
+                self.warnings.push(format!(
+                    "{name}: {unused} points belong to no line and are dropped"
+                ));
+            }
+        }
+        let kept: Vec<bool> = cells.off.windows(2).map(|w| w[1] > w[0]).collect();
+        let empty = kept.iter().filter(|k| !**k).count();
+        if empty > 0 {
+            self.warnings
+                .push(format!("{name}: {empty} lines without points are skipped"));
+        }
+        for a in &self.arrays {
+            let rows = a.span.count / a.components;
+            let (want, what) = match a.per {
+                Per::Point => (
+                    npoints,
+                    format!("POINT_DATA has {rows} tuples for {npoints} points"),
+                ),
+                Per::Line => (
+                    n_cells,
+                    format!("CELL_DATA has {rows} tuples for {n_cells} cells"),
+                ),
+            };
+            if rows != want {
+                return Err(r.syntax(a.at, format!("{}: {what}", a.name)));
+            }
+        }
+
+        // The ranges, over the rows the loader keeps: the used points, the lines with points.
+        let mut ranges = Vec::with_capacity(self.arrays.len());
+        for a in &self.arrays {
+            let mut n = Numbers::of(r, a.span);
+            let k = a.components;
+            let mut range: Option<(f32, f32)> = None;
+            let mut from = a.span.at;
+            let (rows, first) = match a.per {
+                Per::Point => (npoints, 0),
+                Per::Line => (cells.count(), self.cells_before_lines),
+            };
+            n.skip(first * k);
+            for row in 0..rows {
+                let keep = match a.per {
+                    Per::Point => identity || used[row / 64] >> (row % 64) & 1 == 1,
+                    Per::Line => kept[row],
+                };
+                for _ in 0..k {
+                    let v = n.next_f32() / a.span.div;
+                    if keep {
+                        crate::streamed::widen(&mut range, v);
+                    }
+                }
+                if n.pos() - from > 1 << 20 {
+                    release(from, n.pos());
+                    from = n.pos();
+                }
+            }
+            release(from, n.pos());
+            ranges.push(range);
+        }
+        drop(used);
+
+        if !identity {
+            if let Some(p) = self.points {
+                let mut n = Numbers::of(r, p);
+                self.xyz = (0..p.count).map(|_| n.next_f32()).collect();
+                release(p.at, n.pos());
+            }
+            if let Some(k) = self.radius {
+                let s = self.arrays[k].span;
+                let mut n = Numbers::of(r, s);
+                self.radii = (0..s.count).map(|_| n.next_f32() / s.div).collect();
+                release(s.at, n.pos());
+            }
+        }
+        Ok(ranges)
+    }
+
+    /// Walks the lines after [`VtkData::check`]: `on` hears of each point of a line, and
+    /// `None` at the end of each line (also of a line without points); `done` of the position
+    /// in the points' data as it goes.
+    pub(crate) fn walk(
+        &self,
+        name: &str,
+        bytes: &[u8],
+        mut on: impl FnMut(Option<VtkPoint>),
+        done: &mut dyn FnMut(usize),
+        release: &dyn Fn(usize, usize),
+    ) {
+        let r = self.reader(name, bytes);
+        let c = &self.cells;
+        if self.identity {
+            let Some(p) = self.points else {
+                c.off.windows(2).for_each(|_| on(None));
+                return;
+            };
+            let mut pts = Numbers::of(r, p);
+            let rad = self.radius.map(|k| self.arrays[k].span);
+            let mut radii = rad.map(|s| Numbers::of(r, s));
+            let mut rfrom = rad.map_or(0, |s| s.at);
+            for w in c.off.windows(2) {
+                for _ in w[0]..w[1] {
+                    let at = [pts.next_f32(), pts.next_f32(), pts.next_f32()];
+                    let radius = match (&mut radii, rad) {
+                        (Some(n), Some(s)) => n.next_f32() / s.div,
+                        _ => f32::NAN,
+                    };
+                    on(Some(VtkPoint { at, radius }));
+                }
+                on(None);
+                done(pts.pos());
+                if let Some(n) = &radii {
+                    if n.pos() - rfrom > 1 << 20 {
+                        release(rfrom, n.pos());
+                        rfrom = n.pos();
+                    }
+                }
+            }
+            if let Some(n) = &radii {
+                release(rfrom, n.pos());
+            }
+            return;
+        }
+        // Cells in order, each ended after its last entry (a cell without entries where its
+        // offset is reached).
+        let mut boundary = c.off.iter().skip(1).map(|&o| o as usize).peekable();
+        // Lines without points before the first entry.
+        while boundary.peek() == Some(&0) {
+            on(None);
+            boundary.next();
+        }
+        self.connectivity(r, release, |k, i| {
+            let i = i as usize;
+            let at = [self.xyz[3 * i], self.xyz[3 * i + 1], self.xyz[3 * i + 2]];
+            let radius = self.radii.get(i).copied().unwrap_or(f32::NAN);
+            on(Some(VtkPoint { at, radius }));
+            while boundary.peek() == Some(&(k + 1)) {
+                on(None);
+                boundary.next();
+            }
+        });
+        done(bytes.len());
     }
 }
 

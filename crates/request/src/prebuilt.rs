@@ -320,7 +320,7 @@ pub fn convert(
     let file = FileInfo {
         lines: streamed.lines,
         attributes,
-        types: Vec::new(),
+        types: streamed.types.clone(),
         header: crate::info::header_json(streamed.header.as_ref()),
     };
     Ok(Converted { mapped, file, tmp })
@@ -574,8 +574,9 @@ mod tests {
         let _ = std::fs::remove_dir_all(&d);
     }
 
-    /// The converted build (`convert` + `build_converted`, a `.tck`, `.trk` or `.trx` (their
-    /// attributes described in the metadata) or `.tubes` written to a
+    /// The converted build (`convert` + `build_converted`, a `.tck`, `.trk`, `.trx` or `.vtk`
+    /// (their attributes described in the metadata), `.swc` (its types), `.tubes` or `.txt`
+    /// written to a
     /// temporary `.gtubes` in pieces and built in place) writes the file the loaded build of
     /// the styled input writes, byte for byte, in both layouts, with default radii, with
     /// `--radius` and `--color`, and with `--radius-scale`; the temporary file is gone after.
@@ -593,6 +594,10 @@ mod tests {
             "tests/data/trx/derived_trxpy_nibabel_complex_f16_u64.trx",
             "tests/data/tck/nibabel_matlab_nan.tck",
             "tests/data/peers/stream_2k.tubes",
+            "tests/data/vtk/derived_vtk9_v51_binary_mrtrix_tracks.vtk",
+            "tests/data/vtk/derived_vtk9_v42_ascii_nibabel_complex_pointdata.vtk",
+            "tests/data/swc/neurom_Neuron_missing_parents.swc",
+            "tests/data/peers/y_branch.txt",
         ];
         let mut compared = 0;
         for rel in inputs {
@@ -647,7 +652,7 @@ mod tests {
                     .starts_with('.')));
             }
         }
-        assert_eq!(compared, 36);
+        assert_eq!(compared, 60);
         // A rule that needs the whole file is not streamed.
         let mut req = crate::Request::for_input(inputs[0]);
         req.data[0].style.color_by = Some("length".into());
