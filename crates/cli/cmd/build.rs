@@ -62,7 +62,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
             });
         }
     }
-    // A `.tubes`, `.tck`, `.trk`, `.trx` or `.vtk` input built in buckets is converted in pieces into
+    // An input in another format than `.gtubes` built in buckets is converted in pieces into
     // a temporary `.gtubes` beside the output (its name removed once mapped), which is then
     // built in place: peak memory the build's, whatever the input's size.
     if let Some((s, rule)) = may_bucket

@@ -219,8 +219,8 @@ pub struct BuildArgs {
     pub threads: Option<usize>,
     /// Build in buckets of at most N links, one at a time, writing each into the file
     /// (bounded memory: 4 B per point and one bucket's build; a .gtubes input is mapped in
-    /// place, a .tubes, .tck, .trk, .trx or .vtk one converted in pieces to a temporary .gtubes
-    /// beside the output first, .swc and .txt loaded). Default: buckets of 4M links for inputs above 8M
+    /// place, any other (.tubes, .tck, .trk, .trx, .vtk, .swc, .txt) converted in pieces to a
+    /// temporary .gtubes beside the output first). Default: buckets of 4M links for inputs above 8M
     /// links, the in-memory build below.
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..), conflicts_with = "in_memory")]
     pub bucket_links: Option<u64>,

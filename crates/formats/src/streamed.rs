@@ -212,7 +212,12 @@ impl StreamedInput {
                 }
                 Some(f @ (Format::Swc | Format::TubesTxt)) => {
                     lone_cr(&name, &map)?;
-                    let lines = memchr::memchr_iter(b'\n', &map).count() + 1;
+                    // At most one point per line; the pages dropped as they are counted.
+                    let mut lines = 1;
+                    for (k, c) in map.chunks(1 << 20).enumerate() {
+                        lines += memchr::memchr_iter(b'\n', c).count();
+                        release_pages(&map, k << 20, (k << 20) + c.len());
+                    }
                     let swc = f == Format::Swc;
                     (Kind::Text { swc }, lines)
                 }

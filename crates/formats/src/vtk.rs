@@ -86,7 +86,6 @@ pub(crate) struct Reader<'a> {
     skim: Option<&'a dyn Fn(usize, usize)>,
 }
 
-/// Where an array's data begin, how many values it has and of what type; `scale` multiplies
 /// Where an array's data begin, how many values it has and of what type; each value is
 /// divided by `div` (255 for binary `COLOR_SCALARS`, as the loader scales them).
 #[derive(Clone, Copy, Debug)]

@@ -829,8 +829,8 @@ impl Request {
     }
 
     /// The one data file of this request opened for conversion in pieces
-    /// (`gtubes_formats::StreamedInput`: a `.tubes`, `.tck`, `.trk`, `.trx` or `.vtk`), with the
-    /// style rules it
+    /// (`gtubes_formats::StreamedInput`: a `.tubes`, `.tck`, `.trk`, `.trx`, `.vtk`, `.swc` or
+    /// `.txt`), with the style rules it
     /// takes along, when the request asks of it no more than constant rules (`--radius`,
     /// `--radius-scale`, `--color`): one file, no scene file, no transform, material or
     /// opacity, no rule that needs the whole file (`--radius-by`, `--color-by`, `--types`,

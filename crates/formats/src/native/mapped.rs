@@ -127,9 +127,19 @@ pub(super) fn map_native(path: &Path) -> Result<Option<(String, memmap2::Mmap)>,
     Ok(Some((path.display().to_string(), map)))
 }
 
+/// Bytes before `start` that [`release_pages`] drops as well. A page fault maps the pages
+/// around the faulting one that the page cache holds (Linux's fault-around, 64 KB by
+/// default), so a sequential reader that releases what it read in small steps has the last
+/// pages before each step mapped again by its next fault, and never releases them: reading a
+/// 3.3 GB SWC file in steps of 250 KB left 0.53 GB resident this way.
+const FAULT_AROUND_SLACK: usize = 1 << 20;
+
 /// Drops the pages of bytes `start..end` of `map`, a read-only map of a file, from this
-/// process's resident set (they stay in the page cache, and a later read maps them again).
+/// process's resident set (they stay in the page cache, and a later read maps them again),
+/// and those of the [`FAULT_AROUND_SLACK`] bytes before `start`, which a reader releasing
+/// what lies behind it in steps is done with too (releasing them early costs at most a fault).
 pub(crate) fn release_pages(map: &memmap2::Mmap, start: usize, end: usize) {
+    let start = start.saturating_sub(FAULT_AROUND_SLACK);
     #[cfg(unix)]
     if end > start {
         // SAFETY: the map is a read-only shared map of a file: MADV_DONTNEED drops its page
