@@ -9,11 +9,11 @@
 //! bit; the errors and warnings are the loader's, naming the input and the same place in it.
 //! A `.trk`'s scalars and properties, a TRX's `dpv`/`dps` arrays and a VTK file's point and
 //! cell arrays are not written (a scene holds the geometry); they are described, with their
-//! ranges, as `info` describes them. A `.trk` scalar or a VTK point array named like a radius
-//! gives the radii as the request's style takes it; a TRX with such a per-vertex array is not
-//! converted ([`StreamedInput::open`] says `None`). A
-//! TRX's positions are read through their zip entry (stored or deflated) a piece at a time,
-//! its offsets whole (8 B per streamline).
+//! ranges, as `info` describes them. A `.trk` scalar, a TRX `dpv` array or a VTK point array
+//! named like a radius gives the radii as the request's style takes it (a TRX's kept in
+//! memory, 4 B per vertex, as its member is read for its range). A TRX's positions are read
+//! through their zip entry (stored or deflated) a piece at a time, its offsets whole (8 B per
+//! streamline).
 //!
 //! The passes:
 //! - `.tubes`: (1) the spheres are checked, (2) the predecessors are checked and the roots
@@ -198,16 +198,7 @@ impl StreamedInput {
                     (Kind::Trk, (map.len() - TRK_HEADER) / t.per_point())
                 }
                 Some(Format::Trx) => {
-                    let (mut t, _) = TrxData::open(&name, &map)?;
-                    // A per-vertex array named like a radius gives the radii of a loaded file
-                    // (`style::radius_attribute`): such a file is loaded.
-                    let radius = t
-                        .attributes(&name)
-                        .iter()
-                        .any(|a| a.per == Per::Point && names_a_radius(&a.name, a.components));
-                    if radius {
-                        return Ok(None);
-                    }
+                    let (t, _) = TrxData::open(&name, &map)?;
                     (Kind::Trx, t.nv)
                 }
                 Some(f @ (Format::Swc | Format::TubesTxt)) => {
@@ -313,6 +304,7 @@ impl StreamedInput {
         t: &mut TrxData,
         starts: &mut Vec<u32>,
         span: (usize, usize),
+        radius: &mut Option<(Columns, Vec<f32>)>,
         done: &mut dyn FnMut(usize),
     ) -> Result<(Option<usize>, Vec<AttributeSummary>), FormatError> {
         let name = &self.name;
@@ -351,6 +343,11 @@ impl StreamedInput {
             let mut take = |vs: &[f32]| vs.iter().for_each(|&v| widen(&mut range, v));
             let row = a.components * a.dtype.size();
             let mut vals = Vec::new();
+            // The first per-vertex array named like a radius gives the radii
+            // (`style::radius_attribute`): its values are kept, 4 B per vertex.
+            let keep =
+                a.per == Per::Point && radius.is_none() && names_a_radius(&a.name, a.components);
+            let mut radii = Vec::new();
             if a.per == Per::Point {
                 read_member_in(
                     &mut zip,
@@ -362,9 +359,20 @@ impl StreamedInput {
                         vals.clear();
                         a.dtype.extend_f32(Endian::Little, b, &mut vals);
                         take(&vals);
+                        if keep {
+                            radii.extend_from_slice(&vals);
+                        }
                         Ok(())
                     },
                 )?;
+                if keep {
+                    let c = Columns {
+                        name: a.name.clone(),
+                        start: 0,
+                        len: 1,
+                    };
+                    *radius = Some((c, radii));
+                }
             } else {
                 let raw = read_member(&mut zip, a.member, Some(a.bytes()), name)?;
                 a.dtype.extend_f32(Endian::Little, &raw, &mut vals);
@@ -736,6 +744,7 @@ impl StreamedInput {
                     t,
                     span,
                     starts: Vec::new(),
+                    radius: None,
                 }
             }
             Kind::Vtk(v) => {
@@ -753,7 +762,6 @@ impl StreamedInput {
         };
         let offset = src.offset();
         let data_len = (bytes.len() - offset) as u64;
-        let radius_col = src.radius_column().map(|c| c.start);
         let sample = rule.radius.is_none();
         let passes = if sample { 3 } else { 2 };
         let total = passes * data_len;
@@ -774,75 +782,80 @@ impl StreamedInput {
         // 1: count, as `lines::Lines` counts (a line with no point is no line), and describe
         // the attributes (a property's range over the lines with points, as the loader keeps).
         let mut from = offset;
-        let (points, lines, bad, attributes, warnings, header) =
-            if let Lines::Trx { t, starts, span } = &mut src {
-                let (bad, attributes) =
-                    self.count_trx(t, starts, *span, &mut |at| done(0, &mut from, at))?;
-                let h = Some(Header::Trx(t.header.clone()));
-                (t.nv, starts.len(), bad, attributes, t.warnings.clone(), h)
-            } else {
-                let (mut points, mut lines, mut in_line) = (0usize, 0usize, 0usize);
-                let mut bad: Option<usize> = None;
-                let attrs = src.attributes();
-                let mut ranges: Vec<Option<(f32, f32)>> = vec![None; attrs.len()];
-                let n_point_attrs = src.point_columns().len();
-                let end = src.walk(
-                    &self.name,
-                    bytes,
-                    &mut |ev| match ev {
-                        Event::Point(c, rec) => {
-                            if bad.is_none() && !c.is_finite() {
-                                bad = Some(points);
-                            }
-                            for (k, col) in src.point_columns().iter().enumerate() {
-                                for j in 0..col.len {
-                                    widen(&mut ranges[k], src.value(rec, 3 + col.start + j));
-                                }
-                            }
-                            points += 1;
-                            in_line += 1;
+        let (points, lines, bad, attributes, warnings, header) = if let Lines::Trx {
+            t,
+            starts,
+            span,
+            radius,
+        } = &mut src
+        {
+            let (bad, attributes) =
+                self.count_trx(t, starts, *span, radius, &mut |at| done(0, &mut from, at))?;
+            let h = Some(Header::Trx(t.header.clone()));
+            (t.nv, starts.len(), bad, attributes, t.warnings.clone(), h)
+        } else {
+            let (mut points, mut lines, mut in_line) = (0usize, 0usize, 0usize);
+            let mut bad: Option<usize> = None;
+            let attrs = src.attributes();
+            let mut ranges: Vec<Option<(f32, f32)>> = vec![None; attrs.len()];
+            let n_point_attrs = src.point_columns().len();
+            let end = src.walk(
+                &self.name,
+                bytes,
+                &mut |ev| match ev {
+                    Event::Point(c, rec) => {
+                        if bad.is_none() && !c.is_finite() {
+                            bad = Some(points);
                         }
-                        Event::End(rec) => {
-                            if in_line > 0 {
-                                lines += 1;
-                                for (k, col) in src.line_columns().iter().enumerate() {
-                                    for j in 0..col.len {
-                                        let v = src.value(rec, col.start + j);
-                                        widen(&mut ranges[n_point_attrs + k], v);
-                                    }
-                                }
+                        for (k, col) in src.point_columns().iter().enumerate() {
+                            for j in 0..col.len {
+                                widen(&mut ranges[k], src.value(rec, 3 + col.start + j));
                             }
-                            in_line = 0;
                         }
-                    },
-                    &mut |at| done(0, &mut from, at),
-                    &release,
-                )?;
-                let open = in_line > 0;
-                lines += usize::from(open);
-                let (warnings, header) = src.finish(&self.name, bytes, end, open, lines)?;
-                let (attrs, ranges) = match (&src, vtk_ranges) {
-                    (Lines::Vtk { v, .. }, Some(r)) => {
-                        let a = v.arrays.iter();
-                        (
-                            a.map(|a| (a.name.clone(), a.per, a.components)).collect(),
-                            r,
-                        )
+                        points += 1;
+                        in_line += 1;
                     }
-                    _ => (attrs, ranges),
-                };
-                let attributes = attrs
-                    .into_iter()
-                    .zip(ranges)
-                    .map(|((name, per, components), range)| AttributeSummary {
-                        name,
-                        per,
-                        components,
-                        range,
-                    })
-                    .collect();
-                (points, lines, bad, attributes, warnings, header)
+                    Event::End(rec) => {
+                        if in_line > 0 {
+                            lines += 1;
+                            for (k, col) in src.line_columns().iter().enumerate() {
+                                for j in 0..col.len {
+                                    let v = src.value(rec, col.start + j);
+                                    widen(&mut ranges[n_point_attrs + k], v);
+                                }
+                            }
+                        }
+                        in_line = 0;
+                    }
+                },
+                &mut |at| done(0, &mut from, at),
+                &release,
+            )?;
+            let open = in_line > 0;
+            lines += usize::from(open);
+            let (warnings, header) = src.finish(&self.name, bytes, end, open, lines)?;
+            let (attrs, ranges) = match (&src, vtk_ranges) {
+                (Lines::Vtk { v, .. }, Some(r)) => {
+                    let a = v.arrays.iter();
+                    (
+                        a.map(|a| (a.name.clone(), a.per, a.components)).collect(),
+                        r,
+                    )
+                }
+                _ => (attrs, ranges),
             };
+            let attributes = attrs
+                .into_iter()
+                .zip(ranges)
+                .map(|((name, per, components), range)| AttributeSummary {
+                    name,
+                    per,
+                    components,
+                    range,
+                })
+                .collect();
+            (points, lines, bad, attributes, warnings, header)
+        };
         gtubes_tubes::check_point_count(points as u64).map_err(|e| {
             FormatError::new(
                 &self.name,
@@ -859,6 +872,9 @@ impl StreamedInput {
             let what = "position";
             return Err(self.tube_err(gtubes_tubes::TubeError::NonFinite { point, what }));
         }
+
+        // The column of the radii, when the file has one (a TRX's is known after pass 1).
+        let radius_col = src.radius_column().map(|c| c.start);
 
         // 2: the default radius's sample of steps (`lines::default_radius`).
         let radius = if sample {
@@ -997,6 +1013,8 @@ enum Lines {
         t: TrxData,
         span: (usize, usize),
         starts: Vec<u32>,
+        /// The per-vertex array taken as the radii and its values (filled by the first pass).
+        radius: Option<(Columns, Vec<f32>)>,
     },
     /// A legacy VTK file, and its radius array as a column of the walk's records.
     Vtk {
@@ -1048,8 +1066,10 @@ impl Lines {
 
     /// The first scalar column `style::radius_attribute` takes as the radius.
     fn radius_column(&self) -> Option<&Columns> {
-        if let Lines::Vtk { radius, .. } = self {
-            return radius.as_ref();
+        match self {
+            Lines::Vtk { radius, .. } => return radius.as_ref(),
+            Lines::Trx { radius, .. } => return radius.as_ref().map(|r| &r.0),
+            _ => {}
         }
         self.point_columns()
             .iter()
@@ -1060,7 +1080,9 @@ impl Lines {
     fn value(&self, rec: &[u8], k: usize) -> f32 {
         match self {
             Lines::Trk(t) => t.value(rec, k),
-            Lines::Vtk { .. } => f32::from_le_bytes([rec[0], rec[1], rec[2], rec[3]]),
+            Lines::Vtk { .. } | Lines::Trx { .. } => {
+                f32::from_le_bytes([rec[0], rec[1], rec[2], rec[3]])
+            }
             _ => 0.0,
         }
     }
@@ -1113,7 +1135,13 @@ impl Lines {
                 )
                 .map(Ended::Trk)
             }
-            Lines::Trx { t, span, starts } => {
+            Lines::Trx {
+                t,
+                span,
+                starts,
+                radius,
+            } => {
+                let radii = radius.as_ref().map(|r| &r.1[..]);
                 let mut zip = trx_zip(name, bytes)?;
                 let (mut i, mut next) = (0usize, 0usize);
                 let mut xyz = Vec::new();
@@ -1133,7 +1161,11 @@ impl Lines {
                                 on(Event::End(&[]));
                                 next += 1;
                             }
-                            on(Event::Point(Vec3::new(p[0], p[1], p[2]), &[]));
+                            let r = radii.and_then(|r| r.get(i)).map(|r| r.to_le_bytes());
+                            on(Event::Point(
+                                Vec3::new(p[0], p[1], p[2]),
+                                r.as_ref().map_or(&[], |r| &r[..]),
+                            ));
                             i += 1;
                         }
                         read += b.len();

@@ -899,3 +899,67 @@ fn a_deflated_trx_converts_as_it_loads() {
     assert_eq!(s.attributes[0].range, l.attributes[0].range());
     assert_eq!(s.header, l.header);
 }
+
+/// A TRX with a per-vertex array named like a radius (stored as float16, with a negative and
+/// a NaN value), and a second such array after it: the first gives the radii, as the request's
+/// style takes them from the loaded file (where a value is negative or NaN the default
+/// radius stays), with every rule.
+#[test]
+fn a_trx_radius_array_gives_the_radii() {
+    use std::io::Write;
+    let d = out_dir("streamed-trx-radius");
+    let (lines, per) = (5usize, 7usize);
+    let nv = lines * per;
+    let path = d.join("radius.trx");
+    let mut z = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
+    let opts =
+        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
+    let header = format!(
+        "{{\"DIMENSIONS\": [10, 10, 10], \"VOXEL_TO_RASMM\": [[1,0,0,0],[0,1,0,0],[0,0,1,0],\
+         [0,0,0,1]], \"NB_VERTICES\": {nv}, \"NB_STREAMLINES\": {lines}}}"
+    );
+    z.start_file("header.json", opts).unwrap();
+    z.write_all(header.as_bytes()).unwrap();
+    z.start_file("positions.3.float32", opts).unwrap();
+    for i in 0..nv {
+        for v in [(i % per) as f32, (i / per) as f32, 0.5] {
+            z.write_all(&v.to_le_bytes()).unwrap();
+        }
+    }
+    z.start_file("offsets.uint64", opts).unwrap();
+    for k in 0..=lines {
+        z.write_all(&((k * per) as u64).to_le_bytes()).unwrap();
+    }
+    z.start_file("dpv/fa.float32", opts).unwrap();
+    for i in 0..nv {
+        z.write_all(&(i as f32 * 0.01).to_le_bytes()).unwrap();
+    }
+    z.start_file("dpv/radius.float16", opts).unwrap();
+    for i in 0..nv {
+        let r = match i {
+            3 => -0.5,
+            4 => f32::NAN,
+            _ => 0.05 + (i % 5) as f32 * 0.01,
+        };
+        z.write_all(&half::f16::from_f32(r).to_le_bytes()).unwrap();
+    }
+    z.start_file("dpv/TubeRadius.float32", opts).unwrap();
+    for _ in 0..nv {
+        z.write_all(&9.0f32.to_le_bytes()).unwrap();
+    }
+    z.finish().unwrap();
+    let l = load(&path).unwrap();
+    for (k, rule) in RULES.iter().enumerate() {
+        let what = format!("radius.trx rule {k}");
+        assert_converts_as_loaded(&path, &l, &d.join("r.gtubes"), rule, &what);
+    }
+    let (s, m) = convert(&path, &d.join("r.gtubes"), &PointRule::default());
+    assert_eq!(s.radius_from.as_deref(), Some("radius"));
+    let r: Vec<f32> = m.spheres().iter().map(|p| p.radius).collect();
+    assert_eq!(r[0], half::f16::from_f32(0.05).to_f32());
+    assert_eq!(
+        r[3], r[4],
+        "the default radius where the array is negative or NaN"
+    );
+    assert!(r[3] != r[2] && r.iter().all(|&x| x != 9.0));
+}
