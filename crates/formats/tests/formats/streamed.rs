@@ -172,6 +172,34 @@ fn assert_converts_as_loaded(path: &Path, l: &Loaded, out: &Path, rule: &PointRu
     }
 }
 
+/// Loads `path` and converts it to `out`: where both fail, the same error and no output left;
+/// where both succeed, the loaded file and the conversion, for the caller's checks.
+fn load_and_convert(
+    path: &Path,
+    out: &Path,
+    name: &str,
+) -> Option<(Loaded, gtubes_formats::Streamed, MappedNative)> {
+    let _ = std::fs::remove_file(out);
+    let loaded = load(path);
+    let streamed = StreamedInput::open(path).and_then(|s| {
+        s.expect("streamable")
+            .convert(out, &PointRule::default(), &|_, _| {})
+    });
+    match (loaded, streamed) {
+        (Err(a), Err(b)) => {
+            assert_eq!(a.to_string(), b.to_string(), "{name}");
+            assert!(!out.exists(), "{name}: output left behind: {a}");
+            None
+        }
+        (Ok(l), Ok((s, m))) => Some((l, s, m)),
+        (a, b) => panic!(
+            "{name}: loaded {:?}, streamed {:?}",
+            a.map(|_| ()),
+            b.map(|_| ())
+        ),
+    }
+}
+
 /// A `.tubes` file of `(x, y, z, r, parent)` records (the peers' layout: magic, u64 count).
 fn tubes_file(recs: &[(f32, f32, f32, f32, i32)], extra: &[u8]) -> Vec<u8> {
     let mut b = b"TUBEPTS1".to_vec();
@@ -577,27 +605,10 @@ fn broken_vtk_files_give_the_loaders_errors() {
         let path = d.join(name);
         std::fs::write(&path, &bytes).unwrap();
         let out = d.join(format!("{name}.gtubes"));
-        let _ = std::fs::remove_file(&out);
-        let loaded = load(&path);
-        let streamed = StreamedInput::open(&path).and_then(|s| {
-            s.expect("streamable")
-                .convert(&out, &PointRule::default(), &|_, _| {})
-        });
-        match (loaded, streamed) {
-            (Err(a), Err(b)) => {
-                assert_eq!(a.to_string(), b.to_string(), "{name}");
-                assert!(!out.exists(), "{name}: output left behind: {a}");
-            }
-            (Ok(l), Ok((s, m))) => {
-                assert_eq!(s.warnings, l.warnings, "{name}");
-                assert_eq!(bits(m.spheres()), bits(l.tubes.points()), "{name}");
-                assert!(name == "unused.vtk", "{name}: loads");
-            }
-            (a, b) => panic!(
-                "{name}: loaded {:?}, streamed {:?}",
-                a.map(|_| ()),
-                b.map(|_| ())
-            ),
+        if let Some((l, s, m)) = load_and_convert(&path, &out, name) {
+            assert_eq!(s.warnings, l.warnings, "{name}");
+            assert_eq!(bits(m.spheres()), bits(l.tubes.points()), "{name}");
+            assert!(name == "unused.vtk", "{name}: loads");
         }
         let _ = std::fs::remove_file(&out);
     }
@@ -696,27 +707,10 @@ fn broken_inputs_give_the_loaders_errors_and_no_output() {
         let path = d.join(name);
         std::fs::write(&path, &bytes).unwrap();
         let out = d.join(format!("{name}.gtubes"));
-        let _ = std::fs::remove_file(&out);
-        let loaded = load(&path);
-        let streamed = StreamedInput::open(&path).and_then(|s| {
-            s.expect("streamable")
-                .convert(&out, &PointRule::default(), &|_, _| {})
-        });
-        match (loaded, streamed) {
-            (Err(a), Err(b)) => {
-                assert_eq!(a.to_string(), b.to_string(), "{name}");
-                assert!(!out.exists(), "{name}: output left behind: {a}");
-            }
-            (Ok(l), Ok((s, m))) => {
-                assert_eq!(s.warnings, l.warnings, "{name}");
-                assert!(!s.warnings.is_empty(), "{name}: a warning expected");
-                assert_eq!(m.parent(), l.tubes.parent(), "{name}");
-            }
-            (a, b) => panic!(
-                "{name}: loaded {:?}, streamed {:?}",
-                a.map(|_| ()),
-                b.map(|_| ())
-            ),
+        if let Some((l, s, m)) = load_and_convert(&path, &out, name) {
+            assert_eq!(s.warnings, l.warnings, "{name}");
+            assert!(!s.warnings.is_empty(), "{name}: a warning expected");
+            assert_eq!(m.parent(), l.tubes.parent(), "{name}");
         }
         // No temporary file beside the output either.
         let left: Vec<_> = std::fs::read_dir(&d)
