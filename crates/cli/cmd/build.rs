@@ -63,7 +63,7 @@ pub fn run(a: &BuildArgs) -> Result<()> {
         }
     }
     // An input in another format than `.gtubes` built in buckets is converted in pieces into
-    // a temporary `.gtubes` beside the output (its name removed once mapped), which is then
+    // a temporary `.gtubes` beside the output (on Unix a file without a name), which is then
     // built in place: peak memory the build's, whatever the input's size.
     if let Some((s, rule)) = may_bucket
         .then(|| req.open_streamed())

@@ -30,6 +30,7 @@
 //!   sample are measured (only when the rule sets no radius: the sample's stride depends on
 //!   the point count), (3) the points are written.
 
+use std::fs::File;
 use std::path::Path;
 
 use gtubes_math::{Sphere, Vec3};
@@ -244,9 +245,11 @@ impl StreamedInput {
         self.map.len() as u64
     }
 
-    /// Writes the input as the `.gtubes` file `out` (with `rule` applied), maps it and checks
-    /// it; `progress(done, total)` hears of the bytes read over all passes. On error `out` is
-    /// not left behind.
+    /// Writes the input as a `.gtubes` file (with `rule` applied), maps it and checks it;
+    /// `progress(done, total)` hears of the bytes read over all passes. On Unix the file has
+    /// no name (a temporary file in `out`'s directory, removed as soon as it is open,
+    /// `NativeStream::create_unnamed`), so nothing is left behind however the process ends;
+    /// elsewhere it is `out`, not left behind on error. Errors about it name `out`.
     pub fn convert(
         &self,
         out: &Path,
@@ -263,7 +266,8 @@ impl StreamedInput {
             Kind::Text { swc } => self.convert_text(out, *swc, rule, progress)?,
         };
         let out_name = out.display().to_string();
-        let mapped = MappedNative::open(out).map_err(|mut e| {
+        let (streamed, file) = streamed;
+        let mapped = MappedNative::open_file(file, out).map_err(|mut e| {
             let _ = std::fs::remove_file(out);
             if e.path == out_name {
                 e.path = self.name.clone();
@@ -404,7 +408,7 @@ impl StreamedInput {
         warnings: Vec<String>,
         rule: &PointRule,
         progress: &dyn Fn(u64, u64),
-    ) -> Result<Streamed, FormatError> {
+    ) -> Result<(Streamed, File), FormatError> {
         gtubes_tubes::check_point_count(n as u64).map_err(|e| self.tube_err(e))?;
         if n == 0 {
             let msg = "no control points: the file holds no sample, so there is nothing to draw";
@@ -464,8 +468,8 @@ impl StreamedInput {
             );
             w.push(self, first, &s, p, &roots)
         })?;
-        w.w.finish()?;
-        Ok(Streamed {
+        let file = w.w.finish_file()?;
+        let streamed = Streamed {
             points: n,
             lines,
             warnings,
@@ -474,7 +478,8 @@ impl StreamedInput {
             radius_from: None,
             attributes: Vec::new(),
             types: Vec::new(),
-        })
+        };
+        Ok((streamed, file))
     }
 
     /// Reads the samples of an SWC (`swc`) or peer `.txt` file in order, as their loaders
@@ -532,7 +537,7 @@ impl StreamedInput {
         swc: bool,
         rule: &PointRule,
         progress: &dyn Fn(u64, u64),
-    ) -> Result<Streamed, FormatError> {
+    ) -> Result<(Streamed, File), FormatError> {
         let name = &self.name;
         let passes = if swc { 4 } else { 3 };
         let tube_err = |e: gtubes_tubes::TubeError, line: Option<usize>| {
@@ -710,8 +715,8 @@ impl StreamedInput {
         if let Some(e) = failed {
             return Err(e);
         }
-        w.w.finish()?;
-        Ok(Streamed {
+        let file = w.w.finish_file()?;
+        let streamed = Streamed {
             points: n,
             lines: roots,
             warnings,
@@ -720,7 +725,8 @@ impl StreamedInput {
             radius_from: None,
             attributes: Vec::new(),
             types: counts.into_iter().collect(),
-        })
+        };
+        Ok((streamed, file))
     }
 
     /// A `.tck`, `.trk`, TRX or VTK file: streamlines, points without radii (module docs).
@@ -729,7 +735,7 @@ impl StreamedInput {
         out: &Path,
         rule: &PointRule,
         progress: &dyn Fn(u64, u64),
-    ) -> Result<Streamed, FormatError> {
+    ) -> Result<(Streamed, File), FormatError> {
         let bytes: &[u8] = &self.map;
         let mut src = match &self.kind {
             Kind::Tck => Lines::Tck(TckData::read(&self.name, bytes)?),
@@ -977,12 +983,12 @@ impl StreamedInput {
         if !spheres.is_empty() {
             flush(&mut spheres, &mut parent, &mut roots, &mut first)?;
         }
-        w.w.finish()?;
+        let file = w.w.finish_file()?;
         let radius_from = match (rule.radius, radius_col) {
             (None, Some(_)) => src.radius_column().map(|c| c.name.clone()),
             _ => None,
         };
-        Ok(Streamed {
+        let streamed = Streamed {
             points,
             lines,
             warnings,
@@ -991,7 +997,8 @@ impl StreamedInput {
             radius_from,
             attributes,
             types: Vec::new(),
-        })
+        };
+        Ok((streamed, file))
     }
 }
 
@@ -1230,7 +1237,7 @@ impl Writer {
             ..StreamLayout::default()
         };
         Ok(Writer {
-            w: NativeStream::create(out, layout)?,
+            w: NativeStream::create_unnamed(out, layout)?,
             color: rule.color,
             colors: Vec::new(),
         })

@@ -248,7 +248,9 @@ pub fn build_mapped(
 }
 
 /// An input converted to a temporary `.gtubes` in pieces ([`convert`]), mapped and checked;
-/// the temporary file is removed once mapped (on Unix), else when this is dropped.
+/// on Unix the file has no name from the moment it is created
+/// (`gtubes_formats::NativeStream::create_unnamed`), elsewhere it is removed when this is
+/// dropped.
 pub struct Converted {
     /// The converted file, mapped.
     pub mapped: MappedNative,
@@ -289,12 +291,10 @@ pub fn convert(
         .file_name()
         .map_or("scene".into(), |f| f.to_string_lossy());
     let tmp = dir.join(format!(".{stem}.input-{}.gtubes", std::process::id()));
+    // On Unix the file written has no name (it is removed as soon as it is open), so nothing
+    // is left behind however the build ends (an error, Ctrl-C, a kill), during the conversion
+    // as after it; elsewhere dropping the `Converted` removes it.
     let (streamed, mapped) = s.convert(&tmp, rule, progress)?;
-    // The map keeps the file's pages; its name is not needed any more, and without it nothing
-    // is left behind however the build ends (an error, Ctrl-C, a kill). Where a mapped file
-    // cannot be removed, dropping the `Converted` removes it.
-    #[cfg(unix)]
-    let _ = std::fs::remove_file(&tmp);
     for w in &streamed.warnings {
         report.warning(w);
     }
@@ -617,10 +617,7 @@ mod tests {
                 let c =
                     convert(&d.join("b.gtscene"), &s, &rule, &crate::Quiet, &|_, _| {}).unwrap();
                 let tmp = c.tmp.clone();
-                assert!(
-                    !tmp.exists() || cfg!(not(unix)),
-                    "the name is removed once mapped"
-                );
+                assert!(!tmp.exists() || cfg!(not(unix)), "the file has no name");
                 for compact in [false, true] {
                     let (a, b) = (d.join("a.gtscene"), d.join("b.gtscene"));
                     let ba = build_bucketed(

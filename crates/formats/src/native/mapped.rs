@@ -113,7 +113,17 @@ pub(super) fn map_native(path: &Path) -> Result<Option<(String, memmap2::Mmap)>,
     if cfg!(target_endian = "big") {
         return Ok(None);
     }
-    let mut file = File::open(path).map_err(|e| FormatError::io(path, e))?;
+    let file = File::open(path).map_err(|e| FormatError::io(path, e))?;
+    map_native_file(file, path)
+}
+
+/// [`map_native`] of a file already open (named `path` in errors).
+fn map_native_file(
+    mut file: File,
+    path: &Path,
+) -> Result<Option<(String, memmap2::Mmap)>, FormatError> {
+    use std::io::Seek;
+    file.rewind().map_err(|e| FormatError::io(path, e))?;
     let mut head = [0u8; 8];
     if file.read_exact(&mut head).is_err() || &head != NATIVE_MAGIC {
         return Ok(None);
@@ -161,6 +171,22 @@ impl MappedNative {
         let Some((name, map)) = map_native(path)? else {
             return Ok(None);
         };
+        MappedNative::checked(name, map)
+    }
+
+    /// [`MappedNative::open`] of a file already open, named `path` in errors (one that
+    /// [`crate::NativeStream::finish_file`] wrote, perhaps without a name).
+    pub fn open_file(file: File, path: &Path) -> Result<Option<MappedNative>, FormatError> {
+        if cfg!(target_endian = "big") {
+            return Ok(None);
+        }
+        let Some((name, map)) = map_native_file(file, path)? else {
+            return Ok(None);
+        };
+        MappedNative::checked(name, map)
+    }
+
+    fn checked(name: String, map: memmap2::Mmap) -> Result<Option<MappedNative>, FormatError> {
         let layout = layout(&name, &map)?;
         let m = MappedNative { name, map, layout };
         for k in [

@@ -60,6 +60,8 @@ impl Array {
 pub struct NativeStream {
     path: PathBuf,
     tmp: PathBuf,
+    /// The file has no name (Unix: [`NativeStream::create_unnamed`]); `finish` keeps it open.
+    unnamed: bool,
     file: File,
     arrays: Vec<Array>,
     layout: StreamLayout,
@@ -92,6 +94,19 @@ pub struct StreamPiece<'a> {
 }
 
 impl NativeStream {
+    /// Starts a file that nothing names (a temporary file in `path`'s directory, its name
+    /// removed as soon as it is open, on Unix), for a caller that maps it once written
+    /// ([`NativeStream::finish_file`]): however the process ends, no file is left behind.
+    /// Elsewhere it is [`NativeStream::create`] of `path`. Errors name `path`.
+    pub fn create_unnamed(path: &Path, layout: StreamLayout) -> Result<NativeStream, FormatError> {
+        let mut s = NativeStream::create(path, layout)?;
+        #[cfg(unix)]
+        if std::fs::remove_file(&s.tmp).is_ok() {
+            s.unnamed = true;
+        }
+        Ok(s)
+    }
+
     /// Starts `path` (written as a temporary file beside it until [`NativeStream::finish`]).
     pub fn create(path: &Path, layout: StreamLayout) -> Result<NativeStream, FormatError> {
         let (p, l) = (layout.points, layout.lines);
@@ -170,6 +185,7 @@ impl NativeStream {
         Ok(NativeStream {
             path: path.to_path_buf(),
             tmp,
+            unnamed: false,
             file,
             arrays,
             layout,
@@ -305,7 +321,14 @@ impl NativeStream {
 
     /// Writes the header and TOC, syncs and renames the file over the target; fails (and
     /// removes the temporary file) when fewer points or lines came than announced.
-    pub fn finish(mut self) -> Result<(), FormatError> {
+    pub fn finish(self) -> Result<(), FormatError> {
+        self.finish_file().map(|_| ())
+    }
+
+    /// [`NativeStream::finish`], returning the file, open; a file without a name
+    /// ([`NativeStream::create_unnamed`]) keeps none and is not synced (it goes with the
+    /// process).
+    pub fn finish_file(mut self) -> Result<File, FormatError> {
         if let Some(a) = self
             .arrays
             .iter()
@@ -379,10 +402,12 @@ impl NativeStream {
             .map_err(|e| io(&self, e))?;
         // Zero padding between arrays is the file's holes; the length covers the last array.
         self.file.set_len(file_size).map_err(|e| io(&self, e))?;
-        self.file.sync_all().map_err(|e| io(&self, e))?;
-        std::fs::rename(&self.tmp, &self.path).map_err(|e| io(&self, e))?;
+        if !self.unnamed {
+            self.file.sync_all().map_err(|e| io(&self, e))?;
+            std::fs::rename(&self.tmp, &self.path).map_err(|e| io(&self, e))?;
+        }
         self.done = true;
-        Ok(())
+        self.file.try_clone().map_err(|e| io(&self, e))
     }
 }
 
@@ -396,7 +421,7 @@ fn read_sphere(file: &File, at: u64, p: u64) -> std::io::Result<Sphere> {
 
 impl Drop for NativeStream {
     fn drop(&mut self) {
-        if !self.done {
+        if !self.done && !self.unnamed {
             let _ = std::fs::remove_file(&self.tmp);
         }
     }

@@ -957,3 +957,57 @@ fn a_trx_radius_array_gives_the_radii() {
     );
     assert!(r[3] != r[2] && r.iter().all(|&x| x != 9.0));
 }
+
+/// The file a conversion writes has no name (Unix): at every moment of the conversion, and
+/// while the result is mapped, the output's directory holds the input alone, so a build
+/// killed at any point leaves nothing behind.
+#[cfg(unix)]
+#[test]
+fn a_conversion_leaves_no_file_at_any_moment() {
+    let d = out_dir("streamed-unnamed");
+    let names = || -> Vec<String> {
+        let mut v: Vec<String> = std::fs::read_dir(&d)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        v.sort();
+        v
+    };
+    for rel in [
+        "peers/stream_2k.tubes",
+        "tck/mrtrix_test_data_tracks.tck",
+        "swc/neurom_Neuron.swc",
+        "vtk/derived_vtk9_v51_binary_mrtrix_tracks.vtk",
+    ] {
+        let src = repo_root().join("tests/data").join(rel);
+        let name = src.file_name().unwrap().to_string_lossy().into_owned();
+        let input = d.join(&name);
+        std::fs::copy(&src, &input).unwrap();
+        let seen = std::cell::Cell::new(0usize);
+        let look = |_: u64, _: u64| {
+            assert_eq!(
+                names(),
+                std::slice::from_ref(&name),
+                "{rel}: during the conversion"
+            );
+            seen.set(seen.get() + 1);
+        };
+        let s = StreamedInput::open(&input).unwrap().expect("streamable");
+        let (_, m) = s
+            .convert(&d.join("out.gtubes"), &PointRule::default(), &look)
+            .unwrap();
+        assert!(
+            seen.get() >= 3,
+            "{rel}: progress heard {} times",
+            seen.get()
+        );
+        assert_eq!(names(), std::slice::from_ref(&name), "{rel}: while mapped");
+        assert_eq!(
+            m.spheres().len(),
+            load(&input).unwrap().tubes.len(),
+            "{rel}"
+        );
+        drop(m);
+        std::fs::remove_file(&input).unwrap();
+    }
+}
