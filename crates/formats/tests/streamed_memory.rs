@@ -166,7 +166,13 @@ fn conversion_memory_does_not_grow_with_the_input() {
             let out = d.join("out.gtubes");
             peaks.push(peak_of(&input, &out, &colored));
             std::fs::remove_file(&input).unwrap();
-            std::fs::remove_file(&out).unwrap();
+            // The converted file has no name on Unix (`NativeStream::create_unnamed`).
+            assert!(
+                !out.exists() || cfg!(not(unix)),
+                "{ext}: {} left",
+                out.display()
+            );
+            let _ = std::fs::remove_file(&out);
         }
         let (p1, p3) = (peaks[0], peaks[1]);
         eprintln!("{ext}: peak heap {p1} B at {small} points, {p3} B at {large}");
