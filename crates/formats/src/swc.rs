@@ -267,8 +267,10 @@ impl IdIndex {
             let mut slot = vec![EMPTY; span as usize];
             let mut dup = None;
             each(&mut |i, id| {
-                if dup.is_none() {
-                    let s = &mut slot[(id - min) as usize];
+                // Every id lies in the range (a file read again could differ: never index out
+                // of the table).
+                let at = usize::try_from(id.wrapping_sub(min)).ok();
+                if let (None, Some(s)) = (dup, at.and_then(|k| slot.get_mut(k))) {
                     if *s != EMPTY {
                         dup = Some((*s as usize, i));
                     }

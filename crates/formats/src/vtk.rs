@@ -1350,7 +1350,9 @@ impl VtkData {
         }
         self.connectivity(r, release, |k, i| {
             let i = i as usize;
-            let at = [self.xyz[3 * i], self.xyz[3 * i + 1], self.xyz[3 * i + 2]];
+            // Checked in `check`; a file changed since reads NaN, which the writer refuses.
+            let xyz = |k: usize| self.xyz.get(3 * i + k).copied().unwrap_or(f32::NAN);
+            let at = [xyz(0), xyz(1), xyz(2)];
             let radius = self.radii.get(i).copied().unwrap_or(f32::NAN);
             on(Some(VtkPoint { at, radius }));
             while boundary.peek() == Some(&(k + 1)) {
