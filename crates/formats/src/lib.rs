@@ -74,7 +74,7 @@ pub use native::{MappedAttribute, MappedColors, MappedNative};
 pub use native::{NativeStream, StreamLayout, StreamPiece};
 pub use peer::{parse_tubes_bin, parse_tubes_txt, TUBES_MAGIC};
 pub use sniff::{load, load_any, Format};
-pub use streamed::{names_a_radius, AttributeSummary, PointRule, Streamed, StreamedInput};
+pub use streamed::{names_a_radius, widen, AttributeSummary, PointRule, Streamed, StreamedInput};
 pub use swc::parse_swc;
 pub use tck::parse_tck;
 pub use trk::parse_trk;
@@ -141,12 +141,9 @@ pub struct Attribute {
 impl Attribute {
     /// The smallest and largest finite value over all components; `None` when there is none.
     pub fn range(&self) -> Option<(f32, f32)> {
-        self.values
-            .iter()
-            .filter(|v| v.is_finite())
-            .fold(None, |r, &v| {
-                Some(r.map_or((v, v), |(lo, hi): (f32, f32)| (lo.min(v), hi.max(v))))
-            })
+        let mut r = None;
+        self.values.iter().for_each(|&v| widen(&mut r, v));
+        r
     }
 }
 

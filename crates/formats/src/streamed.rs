@@ -86,8 +86,10 @@ pub fn names_a_radius(name: &str, components: usize) -> bool {
     components == 1 && name.to_ascii_lowercase().contains("radius")
 }
 
-/// Widens the range `r` to hold `v` when it is finite ([`crate::Attribute::range`]).
-pub(crate) fn widen(r: &mut Option<(f32, f32)>, v: f32) {
+/// Widens the range `r` (smallest, largest) to hold `v` when it is finite: the one rule of
+/// every attribute range ([`crate::Attribute::range`], the conversions' summaries, `info` of a
+/// mapped file), so that they agree.
+pub fn widen(r: &mut Option<(f32, f32)>, v: f32) {
     if v.is_finite() {
         *r = Some(r.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
     }

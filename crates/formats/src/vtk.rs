@@ -397,18 +397,13 @@ fn lines_to_tubes(
         .enumerate()
         .find(|(_, &i)| i < 0 || i as u64 >= npoints as u64)
     {
-        let msg =
-            format!("LINES: connectivity entry {k} is point {i}, but there are {npoints} points");
-        return Err(FormatError::new(
-            name,
-            Location::None,
-            ErrorKind::BadHeader(msg),
-        ));
+        return Err(bad_entry(name, k, i, npoints));
     }
     let identity = m == npoints && cells.conn.iter().enumerate().all(|(k, &i)| i == k as i64);
     let mut out = Lines::default();
     let mut kept = Vec::with_capacity(cells.count());
     let index: Vec<usize>;
+    let mut unused = 0;
     if identity {
         out.points = xyz
             .chunks_exact(3)
@@ -434,26 +429,15 @@ fn lines_to_tubes(
         }
         let mut used = vec![false; npoints];
         cells.conn.iter().for_each(|&i| used[i as usize] = true);
-        let unused = used.iter().filter(|u| !**u).count();
-        if unused > 0 {
-            warnings.push(format!(
-                "{name}: {unused} points belong to no line and are dropped"
-            ));
-        }
+        unused = used.iter().filter(|u| !**u).count();
         index = cells.conn.iter().map(|&i| i as usize).collect();
     }
-    let empty = kept.iter().filter(|k| !**k).count();
-    if empty > 0 {
-        warnings.push(format!("{name}: {empty} lines without points are skipped"));
-    }
+    line_warnings(name, unused, &kept, &mut warnings);
     for (mut a, at, _) in attributes {
         let rows = a.values.len() / a.components;
+        check_rows(&r, at, &a.name, a.per, rows, npoints, n_cells)?;
         match a.per {
             Per::Point => {
-                if rows != npoints {
-                    let msg = format!("POINT_DATA has {rows} tuples for {npoints} points");
-                    return Err(r.syntax(at, format!("{}: {msg}", a.name)));
-                }
                 if !identity {
                     let k = a.components;
                     a.values = index
@@ -463,10 +447,6 @@ fn lines_to_tubes(
                 }
             }
             Per::Line => {
-                if rows != n_cells {
-                    let msg = format!("CELL_DATA has {rows} tuples for {n_cells} cells");
-                    return Err(r.syntax(at, format!("{}: {msg}", a.name)));
-                }
                 let k = a.components;
                 let mine =
                     &a.values[k * cells_before_lines..k * (cells_before_lines + cells.count())];
@@ -551,6 +531,53 @@ impl<'a> Reader<'a> {
         };
         Ok((r, warnings, dat, d))
     }
+}
+
+/// The error of connectivity entry `k`, point `i`, outside `0..npoints` (both readers).
+fn bad_entry(name: &str, k: usize, i: i64, npoints: usize) -> FormatError {
+    let msg = format!("LINES: connectivity entry {k} is point {i}, but there are {npoints} points");
+    FormatError::new(name, Location::None, ErrorKind::BadHeader(msg))
+}
+
+/// The warnings about `unused` points and the lines without points (`kept[k]` false), in the
+/// loader's order (both readers).
+fn line_warnings(name: &str, unused: usize, kept: &[bool], warnings: &mut Vec<String>) {
+    if unused > 0 {
+        warnings.push(format!(
+            "{name}: {unused} points belong to no line and are dropped"
+        ));
+    }
+    let empty = kept.iter().filter(|k| !**k).count();
+    if empty > 0 {
+        warnings.push(format!("{name}: {empty} lines without points are skipped"));
+    }
+}
+
+/// The check of array `attr`'s tuple count, `rows`, against the `npoints` points or `n_cells`
+/// cells it belongs to; its keyword line starts at `at` (both readers).
+fn check_rows(
+    r: &Reader<'_>,
+    at: usize,
+    attr: &str,
+    per: Per,
+    rows: usize,
+    npoints: usize,
+    n_cells: usize,
+) -> Result<(), FormatError> {
+    let (want, what) = match per {
+        Per::Point => (
+            npoints,
+            format!("POINT_DATA has {rows} tuples for {npoints} points"),
+        ),
+        Per::Line => (
+            n_cells,
+            format!("CELL_DATA has {rows} tuples for {n_cells} cells"),
+        ),
+    };
+    if rows != want {
+        return Err(r.syntax(at, format!("{attr}: {what}")));
+    }
+    Ok(())
 }
 
 /// True when token `i` is keyword `k` (case-insensitive, as VTK compares keywords).
@@ -1205,45 +1232,19 @@ impl VtkData {
             }
         });
         if let Some((k, i)) = bad {
-            let msg = format!(
-                "LINES: connectivity entry {k} is point {i}, but there are {npoints} points"
-            );
-            return Err(FormatError::new(
-                name,
-                Location::None,
-                ErrorKind::BadHeader(msg),
-            ));
+            return Err(bad_entry(name, k, i, npoints));
         }
         self.identity = identity;
-        if !identity {
-            let unused = npoints - used.iter().map(|w| w.count_ones() as usize).sum::<usize>();
-            if unused > 0 {
-                self.warnings.push(format!(
-                    "{name}: {unused} points belong to no line and are dropped"
-                ));
-            }
-        }
+        let unused = if identity {
+            0
+        } else {
+            npoints - used.iter().map(|w| w.count_ones() as usize).sum::<usize>()
+        };
         let kept: Vec<bool> = cells.off.windows(2).map(|w| w[1] > w[0]).collect();
-        let empty = kept.iter().filter(|k| !**k).count();
-        if empty > 0 {
-            self.warnings
-                .push(format!("{name}: {empty} lines without points are skipped"));
-        }
+        line_warnings(name, unused, &kept, &mut self.warnings);
         for a in &self.arrays {
             let rows = a.span.count / a.components;
-            let (want, what) = match a.per {
-                Per::Point => (
-                    npoints,
-                    format!("POINT_DATA has {rows} tuples for {npoints} points"),
-                ),
-                Per::Line => (
-                    n_cells,
-                    format!("CELL_DATA has {rows} tuples for {n_cells} cells"),
-                ),
-            };
-            if rows != want {
-                return Err(r.syntax(a.at, format!("{}: {what}", a.name)));
-            }
+            check_rows(&r, a.at, &a.name, a.per, rows, npoints, n_cells)?;
         }
 
         // The ranges, over the rows the loader keeps: the used points, the lines with points.

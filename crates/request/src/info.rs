@@ -147,9 +147,8 @@ pub fn describe_mapped(m: &gtubes_formats::MappedNative) -> FileInfo {
         .map(|a| {
             let mut range: Option<(f32, f32)> = None;
             for run in a.values.chunks(gtubes_tubes::STATS_RUN) {
-                for &v in run.iter().filter(|v| v.is_finite()) {
-                    range = Some(range.map_or((v, v), |(lo, hi)| (lo.min(v), hi.max(v))));
-                }
+                run.iter()
+                    .for_each(|&v| gtubes_formats::widen(&mut range, v));
                 m.release();
             }
             AttrInfo {
