@@ -475,6 +475,7 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             "compact_wide_blocks": stats.map(|c| c.wide_blocks),
             "compact_explicit_predecessors": stats.map(|c| c.explicit_predecessors),
             "compact_near_predecessors": stats.map(|c| c.near_predecessors),
+            "compact_short_predecessors": stats.map(|c| c.short_predecessors),
         });
         println!("{v}");
     } else {
@@ -501,15 +502,9 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
         println!("layout       {layout}   (attributes {attributes} bytes, apart)");
         if let (Some(s), Some(c)) = (snap, stats) {
             println!(
-                "snap         step {:e} ({} ulps), largest move {:e}; {} nodes, {} of {} \
-                 blocks in f32, {} explicit predecessors",
-                s.step,
-                s.step / s.ulp,
-                s.max_displacement,
+                "snap         {} nodes; {}",
                 c.nodes,
-                c.wide_blocks,
-                c.blocks,
-                c.explicit_predecessors
+                gtubes_request::info::compact_line(&s, &c)
             );
         }
         if let Some((voxels, accel)) = volume {

@@ -67,12 +67,9 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         // without a build.
         if let Some((s, c)) = snap {
             v["layout"] = json!("compact");
-            v["snap_step"] = json!(s.step);
-            v["snap_ulp"] = json!(s.ulp);
-            v["snap_max_displacement"] = json!(s.max_displacement);
-            v["compact_wide_blocks"] = json!(c.wide_blocks);
-            v["compact_explicit_predecessors"] = json!(c.explicit_predecessors);
-            v["compact_near_predecessors"] = json!(c.near_predecessors);
+            for (k, x) in info::compact_json(&s, &c) {
+                v[k] = x;
+            }
         }
         println!("{}", serde_json::to_string_pretty(&v)?);
         return Ok(());
@@ -125,17 +122,7 @@ pub fn run(a: &InfoArgs) -> Result<()> {
         println!("bytes/link     {:.2}  (geometry + BVH)", m.bytes_per_link());
     }
     if let Some((s, c)) = snap {
-        println!(
-            "layout         compact: points snapped to a grid of step {:e} ({} ulps of the \
-             largest coordinate), largest move {:e}; {} of {} point blocks in f32, {} explicit \
-             predecessors",
-            s.step,
-            s.step / s.ulp,
-            s.max_displacement,
-            c.wide_blocks,
-            c.blocks,
-            c.explicit_predecessors
-        );
+        println!("layout         compact: {}", info::compact_line(&s, &c));
     }
     if let Some(f) = &file {
         if f.attributes.is_empty() {
@@ -235,17 +222,7 @@ fn prebuilt(a: &InfoArgs, req: &gtubes_request::Request) -> Result<()> {
                 "bvh            {} bytes  ({} quantized 8-wide nodes)",
                 m.bvh, st.nodes
             );
-            println!(
-                "layout         compact: points snapped to a grid of step {:e} ({} ulps of the \
-                 largest coordinate), largest move {:e}; {} of {} point blocks in f32, {} \
-                 explicit predecessors",
-                s.step,
-                s.step / s.ulp,
-                s.max_displacement,
-                st.wide_blocks,
-                st.blocks,
-                st.explicit_predecessors
-            );
+            println!("layout         compact: {}", info::compact_line(&s, &st));
         }
     }
     println!(

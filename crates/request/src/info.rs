@@ -250,3 +250,44 @@ pub fn type_name(t: i32) -> &'static str {
         _ => "custom",
     }
 }
+
+/// The compact layout's figures as `info --json` and `bench --json` report them: the snap
+/// and the encoding's counts.
+pub fn compact_json(
+    snap: &gtubes_scene::SnapReport,
+    stats: &gtubes_scene::CompactStats,
+) -> serde_json::Map<String, Value> {
+    let v = json!({
+        "snap_step": snap.step,
+        "snap_ulp": snap.ulp,
+        "snap_max_displacement": snap.max_displacement,
+        "compact_nodes": stats.nodes,
+        "compact_wide_blocks": stats.wide_blocks,
+        "compact_explicit_predecessors": stats.explicit_predecessors,
+        "compact_near_predecessors": stats.near_predecessors,
+        "compact_short_predecessors": stats.short_predecessors,
+    });
+    match v {
+        Value::Object(m) => m,
+        _ => unreachable!("a JSON object"),
+    }
+}
+
+/// The compact layout in one line of `info` and `bench`: the grid, the blocks kept in `f32`
+/// and how the predecessors that are not the previous slot are stored.
+pub fn compact_line(snap: &gtubes_scene::SnapReport, stats: &gtubes_scene::CompactStats) -> String {
+    format!(
+        "points snapped to a grid of step {:e} ({} ulps of the largest coordinate), largest \
+         move {:e}; {} of {} point blocks in f32; predecessors: {} near ({} in 1 byte, {} in \
+         2), {} explicit",
+        snap.step,
+        snap.step / snap.ulp,
+        snap.max_displacement,
+        stats.wide_blocks,
+        stats.blocks,
+        stats.near_predecessors,
+        stats.short_predecessors,
+        stats.near_predecessors - stats.short_predecessors,
+        stats.explicit_predecessors
+    )
+}

@@ -435,11 +435,9 @@ pub fn open(path: &Path) -> Result<Prebuilt, RequestError> {
     info["bytes_per_link"] = json!(m.bytes_per_link());
     if let TubeScene::Compact(c) = &scene {
         let (s, st) = (c.snap(), c.stats());
-        info["snap_step"] = json!(s.step);
-        info["snap_ulp"] = json!(s.ulp);
-        info["snap_max_displacement"] = json!(s.max_displacement);
-        info["compact_wide_blocks"] = json!(st.wide_blocks);
-        info["compact_explicit_predecessors"] = json!(st.explicit_predecessors);
+        for (k, v) in crate::info::compact_json(&s, &st) {
+            info[k] = v;
+        }
     }
     Ok(Prebuilt {
         scene,

@@ -40,7 +40,7 @@ pub const SCENE_VERSION: u32 = 1;
 /// The layout version of scenes in the compact layout (`CompactScene::save`): the same
 /// header, section table and checks, other sections (docs/scene-format.md). A reader of
 /// version 1 only refuses these files by their version.
-pub const COMPACT_VERSION: u32 = 3;
+pub const COMPACT_VERSION: u32 = 4;
 
 /// Section starts are multiples of this.
 pub(crate) const ALIGN: usize = 64;
@@ -127,8 +127,8 @@ pub(crate) const T_RGBA8: u32 = 4;
 pub(crate) const T_SPHERE: u32 = 5;
 pub(crate) const T_NODE4: u32 = 6;
 pub(crate) const T_NODE8: u32 = 7;
-pub(crate) const T_QNODE: u32 = 8;
-pub(crate) const T_BLOCK: u32 = 9;
+pub(crate) const T_QNODE: u32 = 12;
+pub(crate) const T_BLOCK: u32 = 11;
 pub(crate) const T_Q16: u32 = 10;
 
 pub(crate) fn elem_size(t: u32) -> usize {
@@ -140,8 +140,8 @@ pub(crate) fn elem_size(t: u32) -> usize {
         T_SPHERE => 16,
         T_NODE4 => std::mem::size_of::<Node4>(),
         T_NODE8 => std::mem::size_of::<Node8>(),
-        T_QNODE => 80,
-        T_BLOCK => 32,
+        T_QNODE => 76,
+        T_BLOCK => 24,
         T_Q16 => 8,
         _ => 0,
     }
@@ -828,14 +828,14 @@ mod tests {
         b[0] = b'X';
         expect("magic", &b, "wrong magic");
         let mut b = bytes.clone();
-        b[8..12].copy_from_slice(&4u32.to_le_bytes());
-        expect("version", &b, "version 4; this gtubes reads versions 1");
+        b[8..12].copy_from_slice(&5u32.to_le_bytes());
+        expect("version", &b, "version 5; this gtubes reads versions 1");
         let mut b = bytes.clone();
-        b[8..12].copy_from_slice(&3u32.to_le_bytes());
+        b[8..12].copy_from_slice(&COMPACT_VERSION.to_le_bytes());
         expect(
             "layout",
             &b,
-            "compact layout (version 3), read as one in the f32 layout",
+            "compact layout (version 4), read as one in the f32 layout",
         );
         // A flipped bit anywhere in the header, the section table included.
         for at in [

@@ -266,15 +266,15 @@ pub(crate) fn build(
         has(input.opacity.len()),
         if scan.uniform { 0 } else { n },
     ];
-    let mut sizes10 = [(0usize, 0usize); cfile::SECTIONS.len()];
+    let mut section_sizes = [(0usize, 0usize); cfile::SECTIONS.len()];
     for (i, &c) in counts.iter().enumerate() {
-        sizes10[i] = (c * crate::file::elem_size(cfile::SECTIONS[i].2), c);
+        section_sizes[i] = (c * crate::file::elem_size(cfile::SECTIONS[i].2), c);
     }
-    let (layout, _) = cfile::lay_out(&sizes10);
+    let (layout, _) = cfile::lay_out(&section_sizes);
     let off = |i: usize| layout[i].offset as usize;
 
     // 3. Encode and write, bucket by bucket in slot order.
-    let mut nodes_run = Running::new(off(cfile::NODES) + top_count * 80);
+    let mut nodes_run = Running::new(off(cfile::NODES) + top_count * std::mem::size_of::<QNode>());
     let [mut blocks_run, mut q_run, mut colors, mut alpha, mut material] = [
         cfile::BLOCKS,
         cfile::OFFSETS,
@@ -283,8 +283,7 @@ pub(crate) fn build(
         cfile::MATERIAL,
     ]
     .map(|i| Running::new(off(i)));
-    let (mut wide, mut exceptions) = (Vec::<Sphere>::new(), Vec::<u32>::new());
-    let mut near = Vec::<u16>::new();
+    let mut wide = Vec::<Sphere>::new();
     let mut roots: Vec<(QNode, Aabb)> = Vec::with_capacity(k);
     let mut max_displacement = 0f32;
     let mut pend: Vec<(Sphere, Option<Option<u32>>)> = Vec::with_capacity(BLOCK);
@@ -294,26 +293,26 @@ pub(crate) fn build(
                  blocks_out: &mut Vec<Block>,
                  q_out: &mut Vec<[u16; 4]>,
                  wide: &mut Vec<Sphere>,
-                 pred: &mut Predecessors<'_>| {
+                 pred: &mut Predecessors|
+     -> Result<(), SceneFileError> {
         let sp: Vec<Sphere> = pend.iter().map(|p| p.0).collect();
         let at = q_out.len();
         q_out.resize(at + sp.len(), [0; 4]);
-        blocks_out.push(encode_block(
-            &sp,
-            pend.iter().map(|p| p.1),
-            step,
-            &mut q_out[at..],
-            wide,
-            pred,
-        ));
-        pred.first += sp.len();
+        blocks_out.push(
+            encode_block(
+                &sp,
+                pend.iter().map(|p| p.1),
+                step,
+                &mut q_out[at..],
+                wide,
+                pred,
+            )
+            .map_err(bad)?,
+        );
         pend.clear();
+        Ok(())
     };
-    let mut pred = Predecessors {
-        first: 0,
-        explicit: &mut exceptions,
-        near: &mut near,
-    };
+    let mut pred = Predecessors::default();
     for b in 0..k {
         let (s0, m) = (first[b], sizes[b]);
         let leaf = out.spill_read(s0, m)?;
@@ -368,7 +367,7 @@ pub(crate) fn build(
             };
             pend.push((snapped[l].0, code));
             if pend.len() == BLOCK {
-                flush(&mut pend, &mut blocks_out, &mut q_out, &mut wide, &mut pred);
+                flush(&mut pend, &mut blocks_out, &mut q_out, &mut wide, &mut pred)?;
             }
         }
         drop(snapped);
@@ -393,11 +392,12 @@ pub(crate) fn build(
         progress(BuildStage::Link, first[b + 1] as u64, total);
     }
     if !pend.is_empty() {
-        flush(&mut pend, &mut blocks_out, &mut q_out, &mut wide, &mut pred);
+        flush(&mut pend, &mut blocks_out, &mut q_out, &mut wide, &mut pred)?;
         blocks_run.put(&mut out, bytes_of(&blocks_out))?;
         q_run.put(&mut out, bytes_of(&q_out))?;
     }
     drop(slot_of);
+    let (preds, pred_counts) = pred.finish();
 
     // 4. The top region, bottom-up: bucket roots as encoded, top nodes around their children.
     let mut top_q = vec![QNode::default(); top_count];
@@ -440,8 +440,9 @@ pub(crate) fn build(
         nodes: node_count,
         blocks,
         wide_blocks: wide.len() / BLOCK,
-        explicit_predecessors: exceptions.len(),
-        near_predecessors: near.len(),
+        explicit_predecessors: pred_counts.explicit,
+        near_predecessors: pred_counts.near1 + pred_counts.near2,
+        short_predecessors: pred_counts.near1,
     };
     let snap = SnapReport {
         step,
@@ -449,12 +450,8 @@ pub(crate) fn build(
         max_displacement,
     };
     let memory = MemoryReport {
-        geometry: blocks * std::mem::size_of::<Block>()
-            + n * 8
-            + wide.len() * 16
-            + exceptions.len() * 4
-            + near.len() * 2,
-        bvh: node_count * 80,
+        geometry: blocks * std::mem::size_of::<Block>() + n * 8 + wide.len() * 16 + preds.len(),
+        bvh: node_count * std::mem::size_of::<QNode>(),
         attributes: counts[3] * 4 + counts[4] * 2 + counts[5] * 2,
         links: scan.links,
     };
@@ -471,16 +468,14 @@ pub(crate) fn build(
     };
     let extras = extras(&built);
     let outline = bytes_of(&extras.outline);
-    sizes10[cfile::WIDE] = (wide.len() * 16, wide.len());
-    sizes10[cfile::EXCEPTIONS] = (exceptions.len() * 4, exceptions.len());
-    sizes10[cfile::NEAR] = (near.len() * 2, near.len());
-    sizes10[cfile::META] = (extras.meta.len(), extras.meta.len());
-    sizes10[cfile::OUTLINE] = (outline.len(), extras.outline.len());
-    let (mut sections, file_len) = cfile::lay_out(&sizes10);
-    let tail: [(usize, &[u8]); 5] = [
+    section_sizes[cfile::WIDE] = (wide.len() * 16, wide.len());
+    section_sizes[cfile::PREDECESSORS] = (preds.len(), preds.len());
+    section_sizes[cfile::META] = (extras.meta.len(), extras.meta.len());
+    section_sizes[cfile::OUTLINE] = (outline.len(), extras.outline.len());
+    let (mut sections, file_len) = cfile::lay_out(&section_sizes);
+    let tail: [(usize, &[u8]); 4] = [
         (cfile::WIDE, bytes_of(&wide)),
-        (cfile::EXCEPTIONS, bytes_of(&exceptions)),
-        (cfile::NEAR, bytes_of(&near)),
+        (cfile::PREDECESSORS, &preds),
         (cfile::META, &extras.meta),
         (cfile::OUTLINE, outline),
     ];

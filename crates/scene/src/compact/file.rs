@@ -1,5 +1,5 @@
 //! The compact layout's `.gtscene` (version [`COMPACT_VERSION`]): the quantized nodes, the point
-//! blocks and offsets, the attributes, the wide spheres, the exception and near tables (last: the
+//! blocks and offsets, the attributes, the wide spheres and the predecessor stream (last: the
 //! bucketed build knows their lengths only at its end), memory-mapped back with
 //! no parse and no build (docs/scene-format.md has the layout).
 //!
@@ -9,8 +9,8 @@
 //! the `f32` reader checks of the header and table, everything a query indexes with: the
 //! tree's structure ([`qnode::validate_tree`]: children in range and after their parent,
 //! reached once, the depth within the traversal stack, leaves inside the slots) and the points'
-//! ([`PointStore::validate`]: one block per 32 slots, wide blocks and exceptions in range,
-//! every exception a slot), so a file that passes cannot make a query read out of bounds or
+//! ([`PointStore::from_parts`]: one block per 32 slots, wide blocks and predecessor entries
+//! in range, every predecessor a slot or a root), so a file that passes cannot make a query read out of bounds or
 //! loop. Not read on open: the node planes, the offsets, the wide spheres and the attributes
 //! (`verify_scene_file` checks every section's CRC).
 
@@ -27,14 +27,14 @@ use super::{CompactScene, SnapReport};
 use crate::file::{
     align_up, bytes_of, check_prelude, err, get_f32, get_u32, get_u64, map_file, put_f32, put_u32,
     put_u64, read_section, write_file, SceneExtras, SceneFileError, Section, COMPACT_VERSION,
-    ENTRY, SCENE_MAGIC, T_BLOCK, T_Q16, T_QNODE, T_RGBA8, T_SPHERE, T_U16, T_U32, T_U8,
+    ENTRY, SCENE_MAGIC, T_BLOCK, T_Q16, T_QNODE, T_RGBA8, T_SPHERE, T_U16, T_U8,
 };
 
 /// Bytes of the fixed header: the `f32` file's 112 and the snap (step, ulp, largest move).
 const FIXED: usize = 128;
 
 /// The sections, in file order: (kind, name, element type).
-pub(crate) const SECTIONS: [(u32, &str, u32); 11] = [
+pub(crate) const SECTIONS: [(u32, &str, u32); 10] = [
     (10, "quantized nodes", T_QNODE),
     (11, "point blocks", T_BLOCK),
     (12, "point offsets", T_Q16),
@@ -42,8 +42,7 @@ pub(crate) const SECTIONS: [(u32, &str, u32); 11] = [
     (4, "opacities", T_U16),
     (5, "material ids", T_U16),
     (13, "wide spheres", T_SPHERE),
-    (14, "explicit predecessors", T_U32),
-    (15, "near predecessors", T_U16),
+    (16, "predecessors", T_U8),
     (8, "metadata", T_U8),
     (9, "outline", T_SPHERE),
 ];
@@ -54,10 +53,9 @@ pub(crate) const COLORS: usize = 3;
 pub(crate) const ALPHA: usize = 4;
 pub(crate) const MATERIAL: usize = 5;
 pub(crate) const WIDE: usize = 6;
-pub(crate) const EXCEPTIONS: usize = 7;
-pub(crate) const NEAR: usize = 8;
-pub(crate) const META: usize = 9;
-pub(crate) const OUTLINE: usize = 10;
+pub(crate) const PREDECESSORS: usize = 7;
+pub(crate) const META: usize = 8;
+pub(crate) const OUTLINE: usize = 9;
 
 /// Bytes of the header: fixed part, section table, CRC.
 pub(crate) fn header_len() -> usize {
@@ -200,7 +198,7 @@ impl CompactScene {
             path,
             "writing .gtscene files needs a little-endian CPU",
         ));
-        let [blocks, offsets, wide, exceptions, near] = self.points.parts();
+        let [blocks, offsets, wide, preds] = self.points.parts();
         let data: [(&[u8], usize); SECTIONS.len()] = [
             (self.nodes.as_bytes(), self.nodes.len()),
             blocks,
@@ -209,8 +207,7 @@ impl CompactScene {
             (self.alpha.as_bytes(), self.alpha.len()),
             (self.material.as_bytes(), self.material.len()),
             wide,
-            exceptions,
-            near,
+            preds,
             (&extras.meta, extras.meta.len()),
             (bytes_of(&extras.outline), extras.outline.len()),
         ];
@@ -268,16 +265,16 @@ impl CompactScene {
         let blocks: Store<Block> = get!(BLOCKS);
         let q: Store<[u16; 4]> = get!(OFFSETS);
         let wide: Store<Sphere> = get!(WIDE);
-        let exceptions: Store<u32> = get!(EXCEPTIONS);
-        let near: Store<u16> = get!(NEAR);
+        let preds: Store<u8> = get!(PREDECESSORS);
         let colors: Store<[u8; 4]> = get!(COLORS);
         let alpha: Store<u16> = get!(ALPHA);
         let material: Store<u16> = get!(MATERIAL);
         let outline: Store<Sphere> = get!(OUTLINE);
         let h = t.header;
-        let points = PointStore::from_parts(h.snap.step, blocks, q, wide, exceptions, near);
         let corrupt = |m: String| err(path, format!("{m}: the file is corrupt"));
-        let links = points.validate().map_err(corrupt)?;
+        let points =
+            PointStore::from_parts(h.snap.step, blocks, q, wide, preds).map_err(corrupt)?;
+        let links = points.counts().links();
         if links as u64 != h.links {
             return Err(corrupt(format!(
                 "the header records {} links, the predecessor codes give {links}",

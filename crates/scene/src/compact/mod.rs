@@ -1,4 +1,4 @@
-//! The compact exact layout (issue #16): a tube scene in about 14 bytes per link, geometry and
+//! The compact exact layout (issue #16): a tube scene in under 14 bytes per link, geometry and
 //! BVH together, traced by the unchanged `f32` tube kernels.
 //!
 //! # Design
@@ -18,19 +18,21 @@
 //!   `k` and the largest move, `gtubes info --bvh --layout compact` and `bench --json` print
 //!   them, and the `f32` layout ([`crate::Scene`]) stays for the exact input.
 //! * **Points** ([`points`]): blocks of 32 consecutive slots share an origin on the grid; each
-//!   slot holds three 16-bit offsets and a 16-bit radius in steps (8 B), the block header 32 B
-//!   (1 B per point). A block whose points lie more than 65535 steps apart keeps its snapped
-//!   spheres in `f32` instead (16 of 31566 blocks on stream-var 1M, 48 of 31257 on neuron 1M).
-//! * **Predecessors**: 2 bits per slot in the block header: none, the previous slot (a run of
-//!   one polyline: each node's leaves are ordered by their first input point and each leaf's
-//!   slots by input index, so a polyline cut into consecutive leaves stays one run; the leaf
-//!   chains below carry more runs across leaves), near (a 16-bit signed slot difference in
-//!   the near table: the tree is spatial, so a run that starts in another leaf nearly always
-//!   finds its predecessor within 32767 slots), or
-//!   explicit in an exception table (4 B each). Stream-var's leaves mix many parallel lines:
-//!   0.49 predecessors per link are not the previous slot at 1M, 0.98 at 50M, where the 4-byte
-//!   table alone was 3.9 B per link (docs/benchmarks.md has the split between the tables).
-//! * **Nodes** ([`qnode`]): 8-wide, 80 B (Ylitie et al. 2017): 8-bit child planes on a
+//!   slot holds three 16-bit offsets and a 16-bit radius in steps (8 B), the block header 24 B
+//!   (0.75 B per point). A block whose points lie more than 65535 steps apart keeps its snapped
+//!   spheres in `f32` instead (43 of 31566 blocks on stream-var 1M, 101 of 31257 on neuron 1M).
+//! * **Predecessors**: 2 bits per slot in the block header: the previous slot (a run of one
+//!   polyline: each node's leaves are ordered by their first input point and each leaf's slots
+//!   by input index, so a polyline cut into consecutive leaves stays one run; the leaf chains
+//!   below carry more runs across leaves), near (a signed slot difference of 1 byte within
+//!   ±127 or 2 bytes within ±32767: the tree is spatial, so a run that starts in another leaf
+//!   nearly always finds its predecessor nearby), or far (the slot in 4 bytes; a root is
+//!   far with no slot). The entries lie in one byte stream, block by block. Stream-var's
+//!   leaves mix many parallel lines: 0.40 predecessors per link are not the previous slot at
+//!   1M, 0.98 at 50M, where a 4-byte table alone was 3.9 B per link (docs/benchmarks.md has
+//!   the split between the sizes).
+//! * **Nodes** ([`qnode`]): 8-wide, 76 B (Ylitie et al. 2017's 80 B without the used-child
+//!   mask, which the internal mask and the leaf counts give): 8-bit child planes on a
 //!   per-axis power-of-two grid relative to the node's origin, chosen by evaluating the decode
 //!   expression and stepping outward, so every decoded box contains the exact box of the
 //!   snapped links below it: conservative by construction at any scale and offset. Children are
@@ -60,12 +62,12 @@
 //!   topology is kept, the spheres are snapped and the boxes refitted around the snapped links
 //!   bottom-up, so the conversion applies equally to a tree built bucket by bucket.
 //!
-//! Measured on the peers' scenes (docs/benchmarks.md): 14.3 B per link on neuron 1M, 14.1 on
-//! stream-var 1M, 14.73 on stream-var 50M (f32: 33.9, 31.9 and 30.7).
+//! Measured on the peers' scenes (docs/benchmarks.md): 13.69 B per link on neuron 1M,
+//! 13.42 on stream-var 1M, 13.86 on stream-var 50M (f32: 33.9, 31.9 and 30.7).
 //!
 //! Not kept in this layout: the input-index map (`keep_input_index`: picking answers no input
 //! point). [`CompactScene::save`] / [`CompactScene::open`] write and map it as a `.gtscene` of
-//! version 3 (`file.rs`); [`CompactScene::build_bucketed`] builds that file bucket by bucket
+//! version 4 (`file.rs`); [`CompactScene::build_bucketed`] builds that file bucket by bucket
 //! without the `f32` scene or the compact one in memory (`bucketed.rs`), for up to 2^32 − 2
 //! points. The in-memory [`CompactScene::build`] converts a whole `f32` scene (2^28 points at
 //! most) and peaks at it plus the compact one.
@@ -125,9 +127,11 @@ pub struct CompactStats {
     /// Predecessors stored explicitly, 4 bytes each (runs that start in another leaf, more
     /// than 32767 slots away).
     pub explicit_predecessors: usize,
-    /// Predecessors stored as 16-bit slot differences (runs that start in another leaf
-    /// nearby in slot order).
+    /// Predecessors stored as slot differences of 1 or 2 bytes (runs that start in another
+    /// leaf nearby in slot order).
     pub near_predecessors: usize,
+    /// Of those, the differences within ±127 (1 byte).
+    pub short_predecessors: usize,
 }
 
 /// Why a compact scene could not be made.
@@ -234,7 +238,7 @@ impl CompactScene {
         };
         debug_assert!(leaf_slots <= spheres.len());
         let (nodes, bounds) = quantize(&kids, link_box)?;
-        let points = PointStore::encode(&spheres, &parent, step);
+        let points = PointStore::encode(&spheres, &parent, step).map_err(CompactError)?;
         drop((spheres, parent));
         let permute = |v: &[u16]| -> Vec<u16> {
             if v.is_empty() {
@@ -282,8 +286,9 @@ impl CompactScene {
             nodes: self.nodes.len(),
             blocks: self.points.blocks(),
             wide_blocks: self.points.wide_blocks(),
-            explicit_predecessors: self.points.exceptions(),
-            near_predecessors: self.points.near(),
+            explicit_predecessors: self.points.counts().explicit,
+            near_predecessors: self.points.counts().near1 + self.points.counts().near2,
+            short_predecessors: self.points.counts().near1,
         }
     }
 

@@ -370,7 +370,7 @@ fn class_loop<F>(
                 }
                 None => (0xff, None),
             };
-            cand &= u32::from(node.live);
+            cand &= node.live();
             while cand != 0 {
                 let j = cand.trailing_zeros() as usize;
                 cand &= cand - 1;
@@ -674,7 +674,7 @@ fn wide_loop<const K: usize, F>(
             }
             // SAFETY: AVX2 (this function's).
             let (cand, lo) = unsafe { f.children(pre, &planes, hmax(tv)) };
-            let mut cand = cand & u32::from(node.live);
+            let mut cand = cand & node.live();
             let mut keys = [0f32; 8];
             // SAFETY: `keys` holds 8 floats.
             unsafe { _mm256_storeu_ps(keys.as_mut_ptr(), lo) };

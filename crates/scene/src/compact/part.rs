@@ -1,4 +1,4 @@
-//! A compact `.gtscene` (version 3) read in parts: what a rank of a data-parallel render
+//! A compact `.gtscene` (version 4) read in parts: what a rank of a data-parallel render
 //! needs of it (its brick's links and their ghosts), as [`crate::SceneFile`] does for the
 //! `f32` layout.
 //!
@@ -24,7 +24,7 @@ use gtubes_bvh::Bvh;
 use gtubes_math::{Aabb, Sphere};
 use gtubes_tubes::NO_PARENT;
 
-use super::file::{self, ALPHA, BLOCKS, COLORS, EXCEPTIONS, MATERIAL, NEAR, NODES, OFFSETS, WIDE};
+use super::file::{self, ALPHA, BLOCKS, COLORS, MATERIAL, NODES, OFFSETS, PREDECESSORS, WIDE};
 use super::CompactScene;
 use crate::file::{err, SceneExtras, SceneFileError, Section};
 use crate::part::{LocalSlots, Pages};
@@ -88,7 +88,7 @@ impl CompactFile {
             let n = &nodes[i];
             let mut c = 0;
             for k in 0..8 {
-                if n.live >> k & 1 == 0 {
+                if n.live() >> k & 1 == 0 {
                     continue;
                 }
                 let ch = n.child(k);
@@ -120,7 +120,7 @@ impl CompactFile {
         while let Some(i) = open.pop() {
             let n = &nodes[i];
             for k in 0..8 {
-                if n.live >> k & 1 == 0 {
+                if n.live() >> k & 1 == 0 {
                     continue;
                 }
                 let ch = n.child(k);
@@ -159,7 +159,7 @@ impl CompactFile {
         let pts = &sc.points;
         let mut pages = Pages::new(self.file_len as usize);
         let at = |i: usize| self.sections[i].offset as usize;
-        let arrays = [at(BLOCKS), at(OFFSETS), at(WIDE), at(EXCEPTIONS), at(NEAR)];
+        let arrays = [at(BLOCKS), at(OFFSETS), at(WIDE), at(PREDECESSORS)];
         let touch_point = |pages: &mut Pages, s: u32| {
             pts.footprint(s, |a, off, len| pages.touch(arrays[a] + off, len));
         };
@@ -173,10 +173,13 @@ impl CompactFile {
             let mut stack = vec![0usize];
             while let Some(i) = stack.pop() {
                 visited += 1;
-                pages.touch(at(NODES) + i * std::mem::size_of::<super::QNode>(), 80);
+                pages.touch(
+                    at(NODES) + i * std::mem::size_of::<super::QNode>(),
+                    std::mem::size_of::<super::QNode>(),
+                );
                 let n = &sc.nodes[i];
                 for k in 0..8 {
-                    if n.live >> k & 1 == 0 || !node(&n.child_box(k)) {
+                    if n.live() >> k & 1 == 0 || !node(&n.child_box(k)) {
                         continue;
                     }
                     let ch = n.child(k);

@@ -1,5 +1,5 @@
-//! The spheres on the global grid and the predecessors, 8 bytes per point plus 1 byte of block
-//! header (module docs of `compact`).
+//! The spheres on the global grid and the predecessors, 8 bytes per point plus 0.75 byte of
+//! block header (module docs of `compact`).
 //!
 //! Slots are grouped in blocks of [`BLOCK`] consecutive slots. A block holds an origin on the
 //! grid, and each slot three 16-bit offsets and a 16-bit radius in grid steps: centre
@@ -8,16 +8,21 @@
 //! an `f32` and the addition is exact too: the decoded sphere is the snapped sphere, bit for bit.
 //! A block whose offsets or radii do not fit in 16 bits (points farther apart than 65535 steps)
 //! keeps its snapped spheres in `f32` in a side table instead ("wide" blocks; counted in the
-//! bytes, and rare: [`PointStore::wide_blocks`]).
+//! bytes, and rare: [`PointStore::wide_blocks`]); its header says so with a NaN origin, the
+//! block's index in the wide table in the bits of the origin's second coordinate.
 //!
-//! Predecessors: 2 bits per slot in the block header, `ROOT` (none), `PREV` (slot − 1, the common
-//! case inside a run of one polyline), `NEAR` (a slot within ±32767 of this one: the signed
-//! 16-bit difference is stored in the near table) or `EXPLICIT` (the slot is stored in the
-//! exception table, 4 bytes). The header gives the index of the block's first near and first
-//! explicit entry; the rank within the block is a popcount of the codes below. `NEAR` is what
-//! dense scenes need: where parallel lines share leaves, a leaf rarely holds two consecutive
-//! links of one line, but the predecessor lies in a leaf nearby in slot order (the tree is
-//! spatial): on stream-var 50M, 43.4M of the 49.2M such predecessors are near (docs/benchmarks.md).
+//! Predecessors: 2 bits per slot in the block header, `PREV` (slot − 1, the common case inside
+//! a run of one polyline), `NEAR1` and `NEAR2` (a slot within ±127 or ±32767 of this one: the
+//! signed difference in 1 or 2 bytes of the predecessor stream) or `FAR` (4 bytes: the slot, or
+//! [`NO_PARENT`] for a root). The block's entries lie consecutively in the stream from the
+//! header's byte offset, so a slot's entry is at that offset plus the bytes of the codes below
+//! it, `1 · NEAR1 + 2 · NEAR2 + 4 · FAR`, three popcounts ([`entry_at`]). Every slot reads
+//! the 4 bytes at its entry (the stream ends with [`PAD`] bytes so that it can) and keeps the
+//! 1, 2 or 4 of them its code says: one load, no branch. `NEAR` is what dense scenes need:
+//! where parallel lines share leaves, a leaf rarely holds two consecutive links of one line,
+//! but the predecessor lies in a leaf nearby in slot order (the tree is spatial): on
+//! stream-var 50M, 43.4M of the 49.2M such predecessors are near, 23M of them within ±127
+//! (docs/benchmarks.md).
 
 use gtubes_math::{Plain, Sphere, Store, Vec3};
 use gtubes_tubes::NO_PARENT;
@@ -25,57 +30,129 @@ use gtubes_tubes::NO_PARENT;
 /// Slots per block.
 pub const BLOCK: usize = 32;
 
-const ROOT: u64 = 0;
-const PREV: u64 = 1;
-const EXPLICIT: u64 = 2;
-const NEAR: u64 = 3;
+const PREV: u64 = 0;
+const NEAR1: u64 = 1;
+const NEAR2: u64 = 2;
+const FAR: u64 = 3;
 
 /// The low bit of every 2-bit code.
 const LO: u64 = 0x5555_5555_5555_5555;
 
-/// Ranks of lane `i` among the `EXPLICIT` and among the `NEAR` codes below it, from two
-/// popcounts: the codes with the high bit set (`EXPLICIT` or `NEAR`) and those with both bits
-/// set (`NEAR`).
+/// Bytes after the stream's last entry: a slot at the end reads 4 bytes in range.
+pub(crate) const PAD: usize = 4;
+
+/// The entry bytes of the codes in `codes` (the lanes' codes masked to those counted):
+/// `NEAR1 + 2 NEAR2 + 4 FAR`, from the low bits (`NEAR1` and `FAR`), the high bits (`NEAR2`
+/// and `FAR`) and both (`FAR`).
 #[inline(always)]
-fn ranks(codes: u64, i: usize) -> (u32, u32) {
-    let below = codes & ((1u64 << (2 * i)) - 1);
-    let high = below >> 1 & LO;
-    let near = (below & high).count_ones();
-    (high.count_ones() - near, near)
+fn entry_bytes(codes: u64) -> u32 {
+    let lo = codes & LO;
+    let hi = codes >> 1 & LO;
+    lo.count_ones() + 2 * hi.count_ones() + (lo & hi).count_ones()
 }
 
-/// The predecessor slot of a `NEAR` code: `slot + delta`.
+/// The byte offset of lane `i`'s entry among its block's entries.
 #[inline(always)]
-fn near_slot(slot: u32, delta: i16) -> u32 {
-    slot.wrapping_add(delta as i32 as u32)
+fn entry_at(codes: u64, i: usize) -> u32 {
+    entry_bytes(codes & ((1u64 << (2 * i)) - 1))
 }
 
-/// The near table's difference for predecessor `p` of `slot`, when it fits in 16 bits.
-pub(crate) fn near_delta(slot: usize, p: u32) -> Option<i16> {
-    i16::try_from(i64::from(p) - slot as i64).ok()
+/// The predecessor named by a slot's code and the 4 stream bytes at its entry (little
+/// endian): [`NO_PARENT`] for a root.
+#[inline(always)]
+fn decode_pred(code: u64, slot: u32, w: u32) -> u32 {
+    let near1 = slot.wrapping_add(w as u8 as i8 as i32 as u32);
+    let near2 = slot.wrapping_add(w as u16 as i16 as i32 as u32);
+    [slot.wrapping_sub(1), near1, near2, w][code as usize]
 }
 
-/// The header of [`BLOCK`] slots: 32 bytes.
+/// The code and entry bytes for predecessor `p` of `slot` (`None`: a root).
+pub(crate) fn pred_code(slot: usize, p: Option<u32>) -> (u64, [u8; 4], usize) {
+    let Some(p) = p else {
+        return (FAR, NO_PARENT.to_le_bytes(), 4);
+    };
+    let d = i64::from(p) - slot as i64;
+    if d == -1 {
+        (PREV, [0; 4], 0)
+    } else if let Ok(d) = i8::try_from(d) {
+        (NEAR1, [d as u8, 0, 0, 0], 1)
+    } else if let Ok(d) = i16::try_from(d) {
+        let b = d.to_le_bytes();
+        (NEAR2, [b[0], b[1], 0, 0], 2)
+    } else {
+        (FAR, p.to_le_bytes(), 4)
+    }
+}
+
+/// The header of [`BLOCK`] slots: 24 bytes.
 #[derive(Clone, Copy, Debug, Default)]
 #[repr(C)]
 pub(crate) struct Block {
-    /// Grid origin of the block's offsets (a multiple of the step).
+    /// Grid origin of the block's offsets (a multiple of the step); for a wide block,
+    /// `[NaN, index in the wide table as bits, 0]`.
     origin: [f32; 3],
-    /// Index in the exception table of the block's first `EXPLICIT` slot.
-    exc_base: u32,
-    /// 2 bits per slot: `ROOT`, `PREV`, `EXPLICIT` or `NEAR`.
+    /// Byte offset in the predecessor stream of the block's first entry.
+    base: u32,
+    /// 2 bits per slot: `PREV`, `NEAR1`, `NEAR2` or `FAR`.
     codes: u64,
-    /// Index of the block in the wide table, or `u32::MAX` when its offsets fit in 16 bits.
-    wide: u32,
-    /// Index in the near table of the block's first `NEAR` slot.
-    near_base: u32,
 }
 
-const _: () = assert!(std::mem::size_of::<Block>() == 32);
+const _: () = assert!(std::mem::size_of::<Block>() == 24);
 
-// SAFETY: `repr(C)`, 32 bytes of `f32`, `u32` and `u64` fields in that order without padding
+// SAFETY: `repr(C)`, 24 bytes of `f32`, `u32` and `u64` fields in that order without padding
 // (asserted above), no invalid bit patterns.
 unsafe impl Plain for Block {}
+
+impl Block {
+    /// The block's index in the wide table, when its spheres are kept in `f32`.
+    #[inline(always)]
+    fn wide(&self) -> Option<usize> {
+        self.origin[0]
+            .is_nan()
+            .then(|| self.origin[1].to_bits() as usize)
+    }
+}
+
+/// How the predecessors are stored: counts by code ([`PointStore::counts`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(crate) struct Counts {
+    /// Previous slot (no bytes).
+    pub(crate) prev: usize,
+    /// Within ±127 slots (1 byte).
+    pub(crate) near1: usize,
+    /// Within ±32767 slots (2 bytes).
+    pub(crate) near2: usize,
+    /// Farther (4 bytes).
+    pub(crate) explicit: usize,
+    /// Roots (4 bytes: [`NO_PARENT`]).
+    pub(crate) roots: usize,
+}
+
+impl Counts {
+    /// Slots with a predecessor.
+    pub(crate) fn links(&self) -> usize {
+        self.prev + self.near1 + self.near2 + self.explicit
+    }
+
+    fn add(&mut self, code: u64, p: u32) {
+        match code {
+            PREV => self.prev += 1,
+            NEAR1 => self.near1 += 1,
+            NEAR2 => self.near2 += 1,
+            _ if p == NO_PARENT => self.roots += 1,
+            _ => self.explicit += 1,
+        }
+    }
+
+    fn merge(mut self, o: Counts) -> Counts {
+        self.prev += o.prev;
+        self.near1 += o.near1;
+        self.near2 += o.near2;
+        self.explicit += o.explicit;
+        self.roots += o.roots;
+        self
+    }
+}
 
 /// The points of a compact scene, in slot order.
 pub(crate) struct PointStore {
@@ -83,8 +160,9 @@ pub(crate) struct PointStore {
     blocks: Store<Block>,
     q: Store<[u16; 4]>,
     wide: Store<Sphere>,
-    exceptions: Store<u32>,
-    near: Store<u16>,
+    /// The predecessor entries, block by block, then [`PAD`] zero bytes.
+    preds: Store<u8>,
+    counts: Counts,
 }
 
 /// The largest `|coordinate| + radius` of a set of spheres.
@@ -182,14 +260,17 @@ pub(crate) fn snap_sphere(s: Sphere, step: f32) -> Sphere {
 impl PointStore {
     /// Encodes snapped `spheres` (multiples of `step`) with predecessor slots `parent`
     /// ([`NO_PARENT`] for none), both in slot order.
-    pub(crate) fn encode(spheres: &[Sphere], parent: &[u32], step: f32) -> PointStore {
+    pub(crate) fn encode(
+        spheres: &[Sphere],
+        parent: &[u32],
+        step: f32,
+    ) -> Result<PointStore, String> {
         assert_eq!(spheres.len(), parent.len());
         let n = spheres.len();
         let mut blocks = Vec::with_capacity(n.div_ceil(BLOCK));
         let mut q = vec![[0u16; 4]; n];
         let mut wide = Vec::new();
-        let mut exceptions = Vec::new();
-        let mut near = Vec::new();
+        let mut pred = Predecessors::default();
         for (b, chunk) in spheres.chunks(BLOCK).enumerate() {
             let first = b * BLOCK;
             let codes =
@@ -207,156 +288,164 @@ impl PointStore {
                 step,
                 &mut q[first..first + chunk.len()],
                 &mut wide,
-                &mut Predecessors {
-                    first,
-                    explicit: &mut exceptions,
-                    near: &mut near,
-                },
-            ));
+                &mut pred,
+            )?);
         }
+        let (preds, counts) = pred.finish();
         let store = PointStore {
             step,
             blocks: blocks.into(),
             q: q.into(),
             wide: wide.into(),
-            exceptions: exceptions.into(),
-            near: near.into(),
+            preds: preds.into(),
+            counts,
         };
         debug_assert!((0..n).all(|i| store.sphere(i as u32) == spheres[i]));
-        store
+        debug_assert!((0..n).all(|i| store.parent(i as u32) == parent[i]));
+        Ok(store)
     }
 
-    /// The store of arrays read back (from a file): [`PointStore::validate`] must pass
-    /// before any query.
+    /// The store of arrays read back (from a file), checked: one block per [`BLOCK`] slots,
+    /// every wide block inside the wide table, every block's predecessor entries inside the
+    /// stream (before its [`PAD`]), each predecessor a slot or a root, no `PREV` at slot 0.
+    /// Reads the block headers and the predecessor stream; the counts by code come from them.
     pub(crate) fn from_parts(
         step: f32,
         blocks: Store<Block>,
         q: Store<[u16; 4]>,
         wide: Store<Sphere>,
-        exceptions: Store<u32>,
-        near: Store<u16>,
-    ) -> PointStore {
-        PointStore {
+        preds: Store<u8>,
+    ) -> Result<PointStore, String> {
+        let n = q.len();
+        if blocks.len() != n.div_ceil(BLOCK) {
+            return Err(format!(
+                "{} point blocks for {n} points (expected {})",
+                blocks.len(),
+                n.div_ceil(BLOCK)
+            ));
+        }
+        if !wide.len().is_multiple_of(BLOCK) {
+            return Err(format!(
+                "{} wide spheres, not whole blocks of {BLOCK}",
+                wide.len()
+            ));
+        }
+        if !(step.is_finite() && step > 0.0) {
+            return Err(format!("grid step {step} is not a positive number"));
+        }
+        if preds.len() < PAD {
+            return Err(format!(
+                "a predecessor stream of {} bytes (at least the {PAD} bytes of padding)",
+                preds.len()
+            ));
+        }
+        let mut store = PointStore {
             step,
             blocks,
             q,
             wide,
-            exceptions,
-            near,
-        }
+            preds,
+            counts: Counts::default(),
+        };
+        store.counts = store.check()?;
+        Ok(store)
     }
 
-    /// The arrays as bytes, in the file's order: blocks, offsets, wide spheres, exceptions,
-    /// near differences.
-    pub(crate) fn parts(&self) -> [(&[u8], usize); 5] {
-        [
-            (self.blocks.as_bytes(), self.blocks.len()),
-            (self.q.as_bytes(), self.q.len()),
-            (self.wide.as_bytes(), self.wide.len()),
-            (self.exceptions.as_bytes(), self.exceptions.len()),
-            (self.near.as_bytes(), self.near.len()),
-        ]
-    }
-
-    /// Checks what the queries index with: one block per [`BLOCK`] slots, every wide block
-    /// inside the wide table, every block's exceptions and near differences inside their
-    /// tables, each exception a slot and each near difference landing on a slot, no `PREV` at
-    /// slot 0. Returns the number of links (slots with a predecessor). Reads the block headers,
-    /// the exception table and the near table.
-    pub(crate) fn validate(&self) -> Result<usize, String> {
+    /// The checks of [`PointStore::from_parts`], per block in parallel; the counts by code.
+    fn check(&self) -> Result<Counts, String> {
         let n = self.q.len();
-        if self.blocks.len() != n.div_ceil(BLOCK) {
-            return Err(format!(
-                "{} point blocks for {n} points (expected {})",
-                self.blocks.len(),
-                n.div_ceil(BLOCK)
-            ));
-        }
-        if !self.wide.len().is_multiple_of(BLOCK) {
-            return Err(format!(
-                "{} wide spheres, not whole blocks of {BLOCK}",
-                self.wide.len()
-            ));
-        }
-        if !(self.step.is_finite() && self.step > 0.0) {
-            return Err(format!("grid step {} is not a positive number", self.step));
-        }
         let wide_blocks = self.wide.len() / BLOCK;
-        if n > 0 && self.blocks[0].codes & 3 == PREV {
-            return Err("slot 0 has the previous slot as predecessor".into());
-        }
-        // Per block, in parallel: the codes of its lanes by bit tricks (low and high bit of
-        // each 2-bit code), the wide index, the exception and near ranges, the near slots.
-        let check = |b: usize, blk: &Block| -> Result<usize, String> {
+        let end = (self.preds.len() - PAD) as u64;
+        let check = |b: usize, blk: &Block| -> Result<Counts, String> {
             let lanes = (n - b * BLOCK).min(BLOCK);
             let mask = if lanes == BLOCK {
                 u64::MAX
             } else {
                 (1u64 << (2 * lanes)) - 1
             };
-            let (lo, hi) = (blk.codes & mask & LO, (blk.codes & mask) >> 1 & LO);
-            if blk.wide != u32::MAX && blk.wide as usize >= wide_blocks {
-                return Err(format!(
-                    "point block {b}: wide block {} out of range ({wide_blocks} wide blocks)",
-                    blk.wide
-                ));
-            }
-            let explicit = u64::from((!lo & hi).count_ones());
-            if u64::from(blk.exc_base) + explicit > self.exceptions.len() as u64 {
-                return Err(format!(
-                    "point block {b}: exceptions {}..{} out of range ({} stored)",
-                    blk.exc_base,
-                    u64::from(blk.exc_base) + explicit,
-                    self.exceptions.len()
-                ));
-            }
-            let near = u64::from((lo & hi).count_ones());
-            if u64::from(blk.near_base) + near > self.near.len() as u64 {
-                return Err(format!(
-                    "point block {b}: near predecessors {}..{} out of range ({} stored)",
-                    blk.near_base,
-                    u64::from(blk.near_base) + near,
-                    self.near.len()
-                ));
-            }
-            let mut m = lo & hi;
-            let mut k = blk.near_base as usize;
-            while m != 0 {
-                let i = m.trailing_zeros() as usize / 2;
-                m &= m - 1;
-                let p = (b * BLOCK + i) as i64 + i64::from(self.near[k] as i16);
-                k += 1;
-                if p < 0 || p >= n as i64 {
+            let codes = blk.codes & mask;
+            if let Some(w) = blk.wide() {
+                if w >= wide_blocks {
                     return Err(format!(
-                        "point block {b}, slot {i}: near predecessor {p} out of range ({n} \
-                         points)"
+                        "point block {b}: wide block {w} out of range ({wide_blocks} wide blocks)"
                     ));
                 }
             }
-            Ok((lo | hi).count_ones() as usize)
+            let bytes = u64::from(entry_bytes(codes));
+            if u64::from(blk.base) + bytes > end {
+                return Err(format!(
+                    "point block {b}: predecessor entries {}..{} out of range ({end} bytes)",
+                    blk.base,
+                    u64::from(blk.base) + bytes,
+                ));
+            }
+            if b == 0 && codes & 3 == PREV {
+                return Err("slot 0 has the previous slot as predecessor".into());
+            }
+            // The lanes with entries (a code other than `PREV`).
+            let mut m = (codes | codes >> 1) & LO;
+            let mut counts = Counts {
+                prev: lanes - m.count_ones() as usize,
+                ..Counts::default()
+            };
+            while m != 0 {
+                let i = m.trailing_zeros() as usize / 2;
+                m &= m - 1;
+                let slot = b * BLOCK + i;
+                let code = codes >> (2 * i) & 3;
+                let w = self.word(blk.base as usize + entry_at(codes, i) as usize);
+                let target = match code {
+                    NEAR1 => slot as i64 + i64::from(w as u8 as i8),
+                    NEAR2 => slot as i64 + i64::from(w as u16 as i16),
+                    _ if w == NO_PARENT => -1,
+                    _ => i64::from(w),
+                };
+                let root = code == FAR && w == NO_PARENT;
+                if !root && !(0..n as i64).contains(&target) {
+                    let kind = if code == FAR { "explicit" } else { "near" };
+                    return Err(format!(
+                        "point block {b}, slot {i}: {kind} predecessor {target} out of range \
+                         ({n} points)"
+                    ));
+                }
+                counts.add(code, if root { NO_PARENT } else { target as u32 });
+            }
+            Ok(counts)
         };
         use rayon::prelude::*;
-        let links = self
-            .blocks
+        self.blocks
             .par_chunks(4096)
             .enumerate()
             .map(|(c, chunk)| {
-                chunk.iter().enumerate().try_fold(0usize, |acc, (j, blk)| {
-                    Ok::<usize, String>(acc + check(c * 4096 + j, blk)?)
-                })
+                chunk
+                    .iter()
+                    .enumerate()
+                    .try_fold(Counts::default(), |acc, (j, blk)| {
+                        Ok::<Counts, String>(acc.merge(check(c * 4096 + j, blk)?))
+                    })
             })
-            .try_reduce(|| 0, |a, b| Ok(a + b))?;
-        if let Some(i) = self
-            .exceptions
-            .par_iter()
-            .position_first(|&p| p as usize >= n)
-        {
-            return Err(format!(
-                "explicit predecessor {i}: slot {} out of range ({n} points)",
-                self.exceptions[i]
-            ));
+            .try_reduce(Counts::default, |a, b| Ok(a.merge(b)))
+    }
+
+    /// The arrays as bytes, in the file's order: blocks, offsets, wide spheres, predecessor
+    /// stream.
+    pub(crate) fn parts(&self) -> [(&[u8], usize); 4] {
+        [
+            (self.blocks.as_bytes(), self.blocks.len()),
+            (self.q.as_bytes(), self.q.len()),
+            (self.wide.as_bytes(), self.wide.len()),
+            (self.preds.as_bytes(), self.preds.len()),
+        ]
+    }
+
+    /// The 4 stream bytes at `at` (little endian); [`NO_PARENT`] past the end, which a
+    /// checked store never reads.
+    #[inline(always)]
+    fn word(&self, at: usize) -> u32 {
+        match self.preds.get(at..at + 4) {
+            Some(b) => u32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+            None => NO_PARENT,
         }
-        Ok(links)
     }
 
     /// The sphere of `slot`, exactly as it was encoded.
@@ -364,8 +453,8 @@ impl PointStore {
     pub(crate) fn sphere(&self, slot: u32) -> Sphere {
         let slot = slot as usize;
         let b = &self.blocks[slot / BLOCK];
-        if b.wide != u32::MAX {
-            return self.wide[b.wide as usize * BLOCK + slot % BLOCK];
+        if let Some(w) = b.wide() {
+            return self.wide[w * BLOCK + slot % BLOCK];
         }
         let q = self.q[slot];
         let s = self.step;
@@ -397,7 +486,7 @@ impl PointStore {
         let lane0 = f % BLOCK;
         let blk = &self.blocks[f / BLOCK];
         let mut has_b = 0;
-        if blk.wide != u32::MAX || lane0 + n > BLOCK {
+        if blk.wide().is_some() || lane0 + n > BLOCK {
             for i in 0..n {
                 let slot = first + i as u32;
                 a[i] = self.sphere(slot);
@@ -439,30 +528,16 @@ impl PointStore {
     }
 
     /// The predecessor of `slot`, lane `lane` of block `blk`, without a branch on its code
-    /// (stream-var's leaves mix `PREV`, `NEAR` and `EXPLICIT` slots, whose branches the CPU
-    /// mispredicted): the lane reads its candidate exception and near difference (the entry
-    /// at its rank, or entry 0 for the lanes of other codes, so a read in the table's range)
-    /// and picks its predecessor slot out of the four ([`ranks`]). Returns the slot (a root's
-    /// own) and whether there is one.
+    /// (stream-var's leaves mix `PREV`, `NEAR` and `FAR` slots, whose branches the CPU
+    /// mispredicted): every lane reads the 4 bytes at its entry and keeps what its code
+    /// says ([`decode_pred`]). Returns the slot (a root's own) and whether there is one.
     #[inline(always)]
     fn pick(&self, blk: &Block, slot: u32, lane: usize) -> (u32, bool) {
-        let codes = blk.codes;
-        let code = (codes >> (2 * lane)) & 3;
-        let (explicit_rank, near_rank) = ranks(codes, lane);
-        let ei = if code == EXPLICIT {
-            (blk.exc_base + explicit_rank) as usize
-        } else {
-            0
-        };
-        let ni = if code == NEAR {
-            (blk.near_base + near_rank) as usize
-        } else {
-            0
-        };
-        let e = self.exceptions.get(ei).copied().unwrap_or(slot);
-        let d = self.near.get(ni).copied().unwrap_or(0) as i16;
-        let p = [slot, slot.wrapping_sub(1), e, near_slot(slot, d)][code as usize];
-        (p, code != ROOT)
+        let code = (blk.codes >> (2 * lane)) & 3;
+        let w = self.word(blk.base as usize + entry_at(blk.codes, lane) as usize);
+        let p = decode_pred(code, slot, w);
+        let root = p == NO_PARENT;
+        (if root { slot } else { p }, !root)
     }
 
     /// [`PointStore::sphere`] with the decode of a block of 16-bit offsets in SSE2 ([`decode1`]:
@@ -471,31 +546,27 @@ impl PointStore {
     pub(crate) fn sphere_fast(&self, slot: u32) -> Sphere {
         let s = slot as usize;
         let b = &self.blocks[s / BLOCK];
-        if b.wide != u32::MAX {
-            return self.wide[b.wide as usize * BLOCK + s % BLOCK];
+        if let Some(w) = b.wide() {
+            return self.wide[w * BLOCK + s % BLOCK];
         }
         decode1(self.q[s], b.origin, self.step)
     }
 
     /// The bytes that [`PointStore::sphere`] and [`PointStore::parent`] read for `slot`, as
     /// `(array, byte offset in it, length)` with array 0 the blocks, 1 the offsets, 2 the
-    /// wide spheres, 3 the exceptions and 4 the near differences: what a part read touches
+    /// wide spheres and 3 the predecessor stream: what a part read touches
     /// ([`super::part`]).
     pub(crate) fn footprint(&self, slot: u32, mut f: impl FnMut(usize, usize, usize)) {
         let slot = slot as usize;
         let b = &self.blocks[slot / BLOCK];
-        f(0, (slot / BLOCK) * std::mem::size_of::<Block>(), 32);
-        if b.wide != u32::MAX {
-            f(2, (b.wide as usize * BLOCK + slot % BLOCK) * 16, 16);
-        } else {
-            f(1, slot * 8, 8);
+        let size = std::mem::size_of::<Block>();
+        f(0, (slot / BLOCK) * size, size);
+        match b.wide() {
+            Some(w) => f(2, (w * BLOCK + slot % BLOCK) * 16, 16),
+            None => f(1, slot * 8, 8),
         }
         let i = slot % BLOCK;
-        match (b.codes >> (2 * i)) & 3 {
-            EXPLICIT => f(3, (b.exc_base + ranks(b.codes, i).0) as usize * 4, 4),
-            NEAR => f(4, (b.near_base + ranks(b.codes, i).1) as usize * 2, 2),
-            _ => {}
-        }
+        f(3, (b.base + entry_at(b.codes, i)) as usize, 4);
     }
 
     /// The predecessor slot of `slot`, or [`NO_PARENT`].
@@ -503,15 +574,12 @@ impl PointStore {
     pub(crate) fn parent(&self, slot: u32) -> u32 {
         let i = slot as usize % BLOCK;
         let b = &self.blocks[slot as usize / BLOCK];
-        match (b.codes >> (2 * i)) & 3 {
-            ROOT => NO_PARENT,
-            PREV => slot - 1,
-            EXPLICIT => self.exceptions[(b.exc_base + ranks(b.codes, i).0) as usize],
-            _ => near_slot(
-                slot,
-                self.near[(b.near_base + ranks(b.codes, i).1) as usize] as i16,
-            ),
-        }
+        let code = (b.codes >> (2 * i)) & 3;
+        decode_pred(
+            code,
+            slot,
+            self.word(b.base as usize + entry_at(b.codes, i) as usize),
+        )
     }
 
     /// Number of slots.
@@ -529,14 +597,9 @@ impl PointStore {
         self.blocks.len()
     }
 
-    /// Predecessors stored explicitly (4 bytes each).
-    pub(crate) fn exceptions(&self) -> usize {
-        self.exceptions.len()
-    }
-
-    /// Predecessors stored as 16-bit differences.
-    pub(crate) fn near(&self) -> usize {
-        self.near.len()
+    /// The predecessors by code.
+    pub(crate) fn counts(&self) -> Counts {
+        self.counts
     }
 
     /// Bytes held (every array at its length).
@@ -544,8 +607,7 @@ impl PointStore {
         self.blocks.len() * std::mem::size_of::<Block>()
             + self.q.len() * 8
             + self.wide.len() * std::mem::size_of::<Sphere>()
-            + self.exceptions.len() * 4
-            + self.near.len() * 2
+            + self.preds.len()
     }
 
     /// Bytes of the arrays as allocated (a `Store` holds exactly its values).
@@ -555,28 +617,40 @@ impl PointStore {
     }
 }
 
-/// Where [`encode_block`] puts the predecessors that are not the previous slot.
-pub(crate) struct Predecessors<'a> {
-    /// The block's first slot.
+/// Where [`encode_block`] puts the predecessors that are not the previous slot: the stream
+/// being written and the counts so far.
+#[derive(Default)]
+pub(crate) struct Predecessors {
+    /// The next block's first slot.
     pub(crate) first: usize,
-    /// The exception table (4-byte slots).
-    pub(crate) explicit: &'a mut Vec<u32>,
-    /// The near table (16-bit differences, two's complement).
-    pub(crate) near: &'a mut Vec<u16>,
+    /// The entries so far.
+    pub(crate) stream: Vec<u8>,
+    /// The codes so far.
+    pub(crate) counts: Counts,
 }
 
-/// Encodes one block of snapped `chunk` (multiples of `step`): `codes` yields per slot `None`
-/// (a root), `Some(None)` (the previous slot) or `Some(Some(p))` (slot `p`: a near difference
-/// when it fits in 16 bits, else an exception); the offsets go to `q` (one per slot), a block
-/// too wide for them to `wide`.
+impl Predecessors {
+    /// The stream with its [`PAD`], and the counts.
+    pub(crate) fn finish(mut self) -> (Vec<u8>, Counts) {
+        self.stream.extend_from_slice(&[0; PAD]);
+        (self.stream, self.counts)
+    }
+}
+
+/// Encodes one block of snapped `chunk` (multiples of `step`), its first slot `pred.first`:
+/// `codes` yields per slot `None` (a root), `Some(None)` (the previous slot) or
+/// `Some(Some(p))` (slot `p`: a near difference in 1 or 2 bytes when it fits, else the slot in
+/// 4); the offsets go to `q` (one per slot), a block too wide for them to `wide`. Advances
+/// `pred.first` past the block. Fails when the stream passes 4 GiB (the header's `u32`
+/// offset).
 pub(crate) fn encode_block(
     chunk: &[Sphere],
     codes: impl Iterator<Item = Option<Option<u32>>>,
     step: f32,
     q: &mut [[u16; 4]],
     wide: &mut Vec<Sphere>,
-    pred: &mut Predecessors<'_>,
-) -> Block {
+    pred: &mut Predecessors,
+) -> Result<Block, String> {
     let inv = 1.0 / f64::from(step);
     let mut lo = [f32::INFINITY; 3];
     for s in chunk {
@@ -589,26 +663,27 @@ pub(crate) fn encode_block(
     let fits = chunk.iter().all(|s| {
         (0..3).all(|a| steps(s.center[a], lo[a]) <= 65535.0) && f64::from(s.radius) * inv <= 65535.0
     });
+    let base = u32::try_from(pred.stream.len()).map_err(|_| {
+        format!(
+            "more than 4 GiB of predecessor entries at slot {} (the block header's offset is 32 \
+             bits)",
+            pred.first
+        )
+    })?;
     let mut bits = 0u64;
-    let exc_base = pred.explicit.len() as u32;
-    let near_base = pred.near.len() as u32;
     for (i, code) in codes.enumerate().take(chunk.len()) {
-        let c = match code {
-            None => ROOT,
-            Some(None) => PREV,
-            Some(Some(p)) => match near_delta(pred.first + i, p) {
-                Some(d) => {
-                    pred.near.push(d as u16);
-                    NEAR
-                }
-                None => {
-                    pred.explicit.push(p);
-                    EXPLICIT
-                }
-            },
+        let slot = pred.first + i;
+        let p = match code {
+            None => None,
+            Some(None) => Some((slot as u32).wrapping_sub(1)),
+            Some(p) => p,
         };
+        let (c, bytes, len) = pred_code(slot, p);
+        pred.stream.extend_from_slice(&bytes[..len]);
+        pred.counts.add(c, p.unwrap_or(NO_PARENT));
         bits |= c << (2 * i);
     }
+    pred.first += chunk.len();
     for (s, qs) in chunk.iter().zip(q.iter_mut()) {
         *qs = if fits {
             [
@@ -621,22 +696,20 @@ pub(crate) fn encode_block(
             [0; 4]
         };
     }
-    let wide_index = if fits {
-        u32::MAX
+    let origin = if fits {
+        lo
     } else {
         let index = (wide.len() / BLOCK) as u32;
         wide.extend_from_slice(chunk);
         // A short last block is padded to a whole block.
         wide.resize(wide.len().next_multiple_of(BLOCK), Sphere::default());
-        index
+        [f32::NAN, f32::from_bits(index), 0.0]
     };
-    Block {
-        origin: lo,
-        exc_base,
+    Ok(Block {
+        origin,
+        base,
         codes: bits,
-        wide: wide_index,
-        near_base,
-    }
+    })
 }
 
 /// `origin + q · step` for one slot (radius `0 + r · step`): [`decode4`]'s operations.
@@ -725,8 +798,27 @@ mod tests {
         }
     }
 
+    /// `lanes` against the spheres and predecessors, at every first slot and count.
+    fn check_lanes(p: &PointStore, spheres: &[Sphere], parent: &[u32]) {
+        let n = spheres.len();
+        for first in 0..n {
+            for count in 1..=(n - first).min(4) {
+                let (mut a, mut b) = ([Sphere::default(); 4], [Sphere::default(); 4]);
+                let has_b = p.lanes(first as u32, count as u32, &mut a, &mut b);
+                for i in 0..count {
+                    let slot = first + i;
+                    let root = parent[slot] == NO_PARENT;
+                    assert_eq!(a[i], spheres[slot], "slot {slot}");
+                    assert_eq!(has_b >> i & 1, u32::from(!root), "slot {slot}");
+                    let want = spheres[if root { slot } else { parent[slot] as usize }];
+                    assert_eq!(b[i], want, "slot {slot}");
+                }
+            }
+        }
+    }
+
     /// Spheres and predecessors come back exactly: dense blocks, wide blocks (points far
-    /// apart), a short last block, roots, runs and explicit predecessors.
+    /// apart), a short last block, roots, runs and near predecessors.
     #[test]
     fn points_and_predecessors_round_trip() {
         let mut rng = Rng::new(3);
@@ -748,49 +840,47 @@ mod tests {
             .map(|i| match i % 7 {
                 0 => NO_PARENT,
                 3 => ((i * 13) % n) as u32,
+                5 => ((i + 150) % n) as u32,
                 _ => i as u32 - 1,
             })
             .collect();
-        let p = PointStore::encode(&spheres, &parent, step);
+        let p = PointStore::encode(&spheres, &parent, step).unwrap();
         assert_eq!(p.wide_blocks(), 2);
-        assert_eq!(p.exceptions(), 0, "every predecessor is within 32767 slots");
+        let c = p.counts();
+        assert_eq!(c.explicit, 0, "every predecessor is within 32767 slots");
+        assert_eq!(c.roots, parent.iter().filter(|&&q| q == NO_PARENT).count());
         assert_eq!(
-            p.near(),
+            c.near1 + c.near2,
             parent
                 .iter()
                 .enumerate()
                 .filter(|&(i, &q)| q != NO_PARENT && q as usize + 1 != i)
                 .count()
         );
+        assert!(c.near1 > 0 && c.near2 > 0, "{c:?}");
         for i in 0..n {
             assert_eq!(p.sphere(i as u32), spheres[i], "slot {i}");
             assert_eq!(p.parent(i as u32), parent[i], "slot {i}");
         }
-        // The four-lane decode gives the same spheres and predecessors, at every offset.
-        for first in 0..n {
-            let count = (n - first).min(1 + first % 4);
-            let (mut a, mut b) = ([Sphere::default(); 4], [Sphere::default(); 4]);
-            let has_b = p.lanes(first as u32, count as u32, &mut a, &mut b);
-            for i in 0..count {
-                let slot = first + i;
-                assert_eq!(a[i], spheres[slot], "slot {slot}");
-                let root = parent[slot] == NO_PARENT;
-                assert_eq!(has_b >> i & 1, u32::from(!root));
-                let want = if root {
-                    spheres[slot]
-                } else {
-                    spheres[parent[slot] as usize]
-                };
-                assert_eq!(b[i], want, "slot {slot}");
-            }
-        }
+        check_lanes(&p, &spheres, &parent);
+        // Read back from its own arrays, the store passes the checks with the same counts.
+        let again = PointStore::from_parts(
+            step,
+            p.blocks.clone(),
+            p.q.clone(),
+            p.wide.clone(),
+            p.preds.clone(),
+        )
+        .unwrap();
+        assert_eq!(again.counts(), c);
     }
 
-    /// Runs only (roots and previous slots, both tables empty, so every lane's table reads
-    /// fall back): `lanes` still gives every sphere and predecessor, at every offset and
-    /// across block ends (the branch-free predecessor pick of the common case).
+    /// Runs only (roots and previous slots: the stream holds only the roots' 4-byte
+    /// entries): `lanes` still gives every sphere and predecessor, at every offset and across
+    /// block ends (the branch-free predecessor pick of the common case), and the last slot
+    /// reads its 4 bytes inside the padding.
     #[test]
-    fn lanes_without_tables() {
+    fn lanes_of_runs() {
         let n = 3 * BLOCK + 5;
         let step = step_for(1.0);
         let spheres: Vec<Sphere> = (0..n)
@@ -799,27 +889,19 @@ mod tests {
         let parent: Vec<u32> = (0..n)
             .map(|i| if i % 9 == 0 { NO_PARENT } else { i as u32 - 1 })
             .collect();
-        let p = PointStore::encode(&spheres, &parent, step);
-        assert_eq!((p.exceptions(), p.near(), p.wide_blocks()), (0, 0, 0));
-        for first in 0..n {
-            for count in 1..=(n - first).min(4) {
-                let (mut a, mut b) = ([Sphere::default(); 4], [Sphere::default(); 4]);
-                let has_b = p.lanes(first as u32, count as u32, &mut a, &mut b);
-                for i in 0..count {
-                    let slot = first + i;
-                    let root = parent[slot] == NO_PARENT;
-                    assert_eq!(a[i], spheres[slot], "slot {slot}");
-                    assert_eq!(has_b >> i & 1, u32::from(!root), "slot {slot}");
-                    let want = spheres[if root { slot } else { slot - 1 }];
-                    assert_eq!(b[i], want, "slot {slot}");
-                }
-            }
-        }
+        let p = PointStore::encode(&spheres, &parent, step).unwrap();
+        let c = p.counts();
+        assert_eq!(
+            (c.explicit, c.near1, c.near2, p.wide_blocks()),
+            (0, 0, 0, 0)
+        );
+        assert_eq!(p.preds.len(), 4 * c.roots + PAD);
+        check_lanes(&p, &spheres, &parent);
     }
 
-    /// Predecessors farther than 16 bits reach go to the exception table, the others to the
-    /// near table (both limits, ±32767 and ±32768, on either side), and all come back through
-    /// `parent`, `lanes` and the checks; a damaged exception or near entry is refused.
+    /// Each code at both ends of its reach: ±127 and ±128 (one byte or two), ±32767 and
+    /// ±32768 (two bytes or the slot), on either side; all come back through `parent`,
+    /// `lanes` and the checks, and a damaged entry is refused.
     #[test]
     fn near_and_far_predecessors() {
         let n = 3 * 32768 + 5;
@@ -832,37 +914,43 @@ mod tests {
                 )
             })
             .collect();
+        let away = |i: usize, d: i64| ((i as i64 + d).rem_euclid(n as i64)) as u32;
         let parent: Vec<u32> = (0..n)
-            .map(|i| match i % 6 {
+            .map(|i| match i % 11 {
                 0 => NO_PARENT,
                 1 => i as u32 - 1,
-                2 => (i + 40_000) as u32 % n as u32,
-                3 if i >= 32767 => (i - 32767) as u32,
-                3 => i as u32 + 32767,
-                4 if i >= 32768 => (i - 32768) as u32,
-                _ => ((i + 32768) % n) as u32,
+                2 => away(i, 40_000),
+                3 => away(i, 127),
+                4 => away(i, -127),
+                5 => away(i, 128),
+                6 => away(i, -128),
+                7 => away(i, 32767),
+                8 => away(i, -32767),
+                9 => away(i, 32768),
+                _ => away(i, -32768),
             })
             .collect();
-        let p = PointStore::encode(&spheres, &parent, step);
-        let far = (0..n)
-            .filter(|&i| {
-                parent[i] != NO_PARENT
-                    && parent[i] as usize + 1 != i
-                    && near_delta(i, parent[i]).is_none()
-            })
-            .count();
-        assert!(
-            far > n / 4 && p.near() > n / 10,
-            "{far} far, {} near",
-            p.near()
-        );
-        assert_eq!(p.exceptions(), far);
+        let p = PointStore::encode(&spheres, &parent, step).unwrap();
+        let (mut want, mut prev) = (Counts::default(), 0);
+        for (i, &q) in parent.iter().enumerate() {
+            let d = i64::from(q) - i as i64;
+            match q {
+                NO_PARENT => want.roots += 1,
+                _ if d == -1 => prev += 1,
+                _ if (-128..128).contains(&d) => want.near1 += 1,
+                _ if (-32768..32768).contains(&d) => want.near2 += 1,
+                _ => want.explicit += 1,
+            }
+        }
+        want.prev = prev;
+        assert_eq!(p.counts(), want);
+        assert!(want.near1 > n / 11 && want.near2 > n / 11 && want.explicit > n / 11);
         assert_eq!(
-            p.validate().unwrap(),
-            parent.iter().filter(|&&q| q != NO_PARENT).count()
+            p.preds.len(),
+            want.near1 + 2 * want.near2 + 4 * (want.explicit + want.roots) + PAD
         );
-        for (i, &want) in parent.iter().enumerate() {
-            assert_eq!(p.parent(i as u32), want, "slot {i}");
+        for (i, &q) in parent.iter().enumerate() {
+            assert_eq!(p.parent(i as u32), q, "slot {i}");
         }
         for first in (0..n).step_by(3) {
             let count = (n - first).min(4);
@@ -876,27 +964,46 @@ mod tests {
                 }
             }
         }
-        let damaged = |exc: Vec<u32>, near: Vec<u16>| {
+        let damaged = |blocks: Vec<Block>, preds: Vec<u8>| {
             PointStore::from_parts(
                 step,
-                p.blocks.clone(),
+                blocks.into(),
                 p.q.clone(),
                 p.wide.clone(),
-                exc.into(),
-                near.into(),
+                preds.into(),
             )
-            .validate()
-            .unwrap_err()
+            .err()
+            .expect("refused")
         };
-        let mut exc = p.exceptions.to_vec();
-        exc[7] = n as u32;
-        assert!(damaged(exc, p.near.to_vec()).contains("explicit predecessor 7"));
-        let mut near = p.near.to_vec();
-        // The first near entry is slot 3's (+32767): sent below slot 0.
-        assert_eq!(near[0], 32767);
-        near[0] = i16::MIN as u16;
-        assert!(damaged(p.exceptions.to_vec(), near).contains("slot 3: near predecessor -32765"));
-        let short = p.near[..p.near.len() - 1].to_vec();
-        assert!(damaged(p.exceptions.to_vec(), short).contains("near predecessors"));
+        let (blocks, stream) = (p.blocks.to_vec(), p.preds.to_vec());
+        // Slot 2's entry (the first after slot 0's root) is its slot, 4 bytes: past the end.
+        assert_eq!(parent[2], 40_002);
+        let mut s = stream.clone();
+        s[4..8].copy_from_slice(&(n as u32).to_le_bytes());
+        let e = damaged(blocks.clone(), s);
+        assert!(e.contains("slot 2: explicit predecessor"), "{e}");
+        // Slot 3's one byte (+127) sent below slot 0.
+        assert_eq!(stream[8], 127);
+        let mut s = stream.clone();
+        s[8] = i8::MIN as u8;
+        let e = damaged(blocks.clone(), s);
+        assert!(e.contains("slot 3: near predecessor -125"), "{e}");
+        // The padding cut: the last block's entries reach past the end.
+        let e = damaged(blocks.clone(), stream[..stream.len() - 1].to_vec());
+        assert!(e.contains("predecessor entries"), "{e}");
+        // A wide index past the wide table.
+        let mut bl = blocks.clone();
+        let k = p.wide_blocks();
+        bl[5].origin = [f32::NAN, f32::from_bits(k as u32), 0.0];
+        let e = damaged(bl, stream.clone());
+        assert!(
+            e.contains(&format!("point block 5: wide block {k} out of range")),
+            "{e}"
+        );
+        // The previous slot at slot 0.
+        let mut bl = blocks.clone();
+        bl[0].codes &= !3;
+        let e = damaged(bl, stream.clone());
+        assert!(e.contains("slot 0 has the previous slot"), "{e}");
     }
 }

@@ -1,4 +1,4 @@
-//! The quantized 8-wide node (80 bytes) and its slab test (AVX2, or a portable loop).
+//! The quantized 8-wide node (76 bytes) and its slab test (AVX2, or a portable loop).
 //!
 //! Child boxes are 8-bit planes on a per-axis power-of-two grid relative to the node's
 //! origin: plane = `origin + q · 2^e`, computed in `f32` as a product (exact: an 8-bit integer
@@ -22,9 +22,10 @@ use gtubes_math::{Aabb, Ray};
 pub(crate) const FAR_SCALE: f32 =
     1.0 + 2.0 * (3.0 * f32::EPSILON * 0.5) / (1.0 - 3.0 * f32::EPSILON * 0.5);
 
-/// A quantized 8-wide node: 80 bytes.
+/// A quantized 8-wide node: 76 bytes. A child is used when it is internal or a leaf of at
+/// least one slot ([`QNode::live`]); the others keep inverted planes and are masked off.
 #[derive(Clone, Copy, Debug, Default)]
-#[repr(C, align(16))]
+#[repr(C)]
 pub(crate) struct QNode {
     /// Box origin (the exact min corner of the children's union).
     pub(crate) origin: [f32; 3],
@@ -40,15 +41,12 @@ pub(crate) struct QNode {
     pub(crate) child_base: u32,
     /// Slot of the first leaf child's first primitive.
     pub(crate) leaf_base: u32,
-    /// Bit `k`: child `k` is used (the test masks the others off).
-    pub(crate) live: u8,
-    pub(crate) _pad: [u8; 3],
 }
 
-const _: () = assert!(std::mem::size_of::<QNode>() == 80);
+const _: () = assert!(std::mem::size_of::<QNode>() == 76);
 
 // SAFETY: `repr(C)`, fields of `f32`, `u8` arrays and `u32` laid out without padding (12 + 3
-// + 1 + 48 + 12 + 1 + 3 = 80 bytes, asserted above), no invalid bit patterns.
+// + 1 + 48 + 12 = 76 bytes, asserted above), no invalid bit patterns.
 unsafe impl gtubes_math::Plain for QNode {}
 
 struct Child64 {
@@ -58,7 +56,7 @@ struct Child64 {
 
 /// Checks what traversal indexes with, for nodes read from a file: every live internal child
 /// names a later node (so no cycle) reached from no other parent, the depth stays within the
-/// traversal stack's bound, and every live leaf holds 1 to 15 slots inside `slots`. Reads
+/// traversal stack's bound, and every live leaf's slots lie inside `slots`. Reads
 /// every node's children once.
 pub(crate) fn validate_tree(nodes: &[QNode], slots: usize, max_depth: usize) -> Result<(), String> {
     if nodes.is_empty() {
@@ -72,8 +70,9 @@ pub(crate) fn validate_tree(nodes: &[QNode], slots: usize, max_depth: usize) -> 
         if d == 0 {
             continue; // unreachable: never traversed
         }
+        let live = n.live();
         for k in 0..8 {
-            if n.live >> k & 1 == 0 {
+            if live >> k & 1 == 0 {
                 continue;
             }
             // `child` in 64 bits: a damaged base must not overflow.
@@ -108,8 +107,6 @@ pub(crate) fn validate_tree(nodes: &[QNode], slots: usize, max_depth: usize) -> 
                     return Err(format!("node {j} is deeper than {max_depth} levels"));
                 }
                 depth[j] = d + 1;
-            } else if c.count == 0 {
-                return Err(format!("node {i}: leaf child {k} holds no slots"));
             } else if c.index + u64::from(c.count) > slots as u64 {
                 return Err(format!(
                     "node {i}: leaf child {k} at slots {}..{} out of range ({slots} points)",
@@ -142,7 +139,24 @@ fn decode(origin: f32, q: u8, s: f32) -> f32 {
     origin + f32::from(q) * s
 }
 
+/// Bit `k` set where nibble `k` of `counts` is not 0: the leaf children.
+#[inline(always)]
+pub(crate) fn leaf_mask(counts: u32) -> u32 {
+    // Bit 4k: nibble k is not 0; then the eight bits gathered, two, four, eight at a time.
+    let x = counts | counts >> 1;
+    let x = (x | x >> 2) & 0x1111_1111;
+    let x = (x | x >> 3) & 0x0303_0303;
+    let x = (x | x >> 6) & 0x000F_000F;
+    (x | x >> 12) & 0xFF
+}
+
 impl QNode {
+    /// Bit `k`: child `k` is used (internal, or a leaf of at least one slot).
+    #[inline(always)]
+    pub(crate) fn live(&self) -> u32 {
+        u32::from(self.internal) | leaf_mask(self.counts)
+    }
+
     /// Child `k` (which must be live).
     #[inline(always)]
     pub(crate) fn child(&self, k: usize) -> Child {
@@ -183,19 +197,17 @@ impl QNode {
     pub(crate) fn set_boxes(&mut self, boxes: &[Option<Aabb>; 8]) -> bool {
         let mut lo = [f32::INFINITY; 3];
         let mut hi = [f32::NEG_INFINITY; 3];
-        self.live = 0;
-        for (k, b) in boxes.iter().enumerate() {
-            if let Some(b) = b {
-                self.live |= 1 << k;
-                for a in 0..3 {
-                    lo[a] = lo[a].min(b.min[a]);
-                    hi[a] = hi[a].max(b.max[a]);
-                }
+        let mut used = false;
+        for b in boxes.iter().flatten() {
+            used = true;
+            for a in 0..3 {
+                lo[a] = lo[a].min(b.min[a]);
+                hi[a] = hi[a].max(b.max[a]);
             }
         }
         // Unused children keep inverted planes (255 below, 0 above); `live` masks them.
         self.planes = [[255; 8], [0; 8], [255; 8], [0; 8], [255; 8], [0; 8]];
-        if self.live == 0 {
+        if !used {
             self.origin = [0.0; 3];
             self.exp = [127; 3];
             return true;
@@ -295,7 +307,7 @@ impl RayQ {
             *t = lo;
             mask |= u32::from(lo <= hi) << k;
         }
-        (mask & u32::from(n.live), tn)
+        (mask & n.live(), tn)
     }
 
     /// The AVX2 test (hit mask of live children, entry distances).
@@ -351,7 +363,7 @@ impl RayQ {
             let mut tn = [0f32; 8];
             // SAFETY: `tn` holds 8 floats; the store is unaligned.
             _mm256_storeu_ps(tn.as_mut_ptr(), lo);
-            (mask & u32::from(n.live), tn)
+            (mask & n.live(), tn)
         }
     }
 }
@@ -438,9 +450,27 @@ mod tests {
                         let d = n.child_box(k);
                         assert!(d.contains(b), "{b:?} not in {d:?}");
                     }
-                    None => assert_eq!(n.live >> k & 1, 0),
+                    None => assert_eq!(n.planes[0][k], 255),
                 }
             }
+        }
+    }
+
+    /// The leaf mask is the nibbles that are not 0, for every nibble pattern and value.
+    #[test]
+    fn leaf_mask_marks_the_nonzero_nibbles() {
+        let mut rng = Rng::new(9);
+        for it in 0..20_000u32 {
+            let counts = if it < 256 {
+                // Every subset of nibbles, each 1 or 15.
+                (0..8).fold(0u32, |c, k| {
+                    c | ((it >> k & 1) * (1 + 14 * (k % 2))) << (4 * k)
+                })
+            } else {
+                rng.next_u64() as u32
+            };
+            let want = (0..8).fold(0, |m, k| m | u32::from(counts >> (4 * k) & 15 != 0) << k);
+            assert_eq!(leaf_mask(counts), want, "{counts:08x}");
         }
     }
 

@@ -541,7 +541,7 @@ fn compact_file_round_trips_bit_for_bit() {
     crate::verify_scene_file(&p).unwrap();
     // The f32 reader refuses it by its layout, naming both.
     let e = Scene::open(&p).err().unwrap().to_string();
-    assert!(e.contains("compact layout (version 3)"), "{e}");
+    assert!(e.contains("compact layout (version 4)"), "{e}");
     // An empty scene too.
     let q = d.join("empty.gtscene");
     let empty = CompactScene::build(&TubeSet::default()).unwrap();
@@ -594,17 +594,22 @@ fn damaged_compact_files_are_refused_with_the_problem_named() {
     longer.extend_from_slice(&[0; 64]);
     expect("longer", &longer, "extended");
     let mut b = bytes.clone();
-    b[8..12].copy_from_slice(&4u32.to_le_bytes());
-    expect("version", &b, "version 4; this gtubes reads versions 1");
-    // Version 2 (before the near predecessors): refused, to be built again.
-    let mut b = bytes.clone();
-    b[8..12].copy_from_slice(&2u32.to_le_bytes());
-    expect(
-        "version2",
-        &b,
-        "version 2; this gtubes reads versions 1 (f32 layout) and 3 (compact layout) (build \
-         the scene again",
-    );
+    b[8..12].copy_from_slice(&5u32.to_le_bytes());
+    expect("version", &b, "version 5; this gtubes reads versions 1");
+    // Versions 2 and 3 (32-byte block headers, separate exception and near tables):
+    // refused, to be built again.
+    for v in [2u32, 3] {
+        let mut b = bytes.clone();
+        b[8..12].copy_from_slice(&v.to_le_bytes());
+        expect(
+            &format!("version{v}"),
+            &b,
+            &format!(
+                "version {v}; this gtubes reads versions 1 (f32 layout) and 4 (compact layout) \
+                 (build the scene again"
+            ),
+        );
+    }
     let mut b = bytes.clone();
     b[8..12].copy_from_slice(&1u32.to_le_bytes());
     expect(
@@ -642,7 +647,8 @@ fn damaged_compact_files_are_refused_with_the_problem_named() {
     let leafy = (0..c.nodes.len())
         .find(|&i| c.nodes[i].counts != 0)
         .expect("a node with leaves");
-    let lb = sec(file::NODES) + 80 * leafy + 72;
+    let size = std::mem::size_of::<QNode>();
+    let lb = sec(file::NODES) + size * leafy + 72;
     put("leaf", lb, &(c.points() as u32).to_le_bytes(), "leaf child");
     put(
         "leafwrap",
@@ -651,36 +657,55 @@ fn damaged_compact_files_are_refused_with_the_problem_named() {
         "out of range",
     );
     let _ = leaf_base;
-    let counts = sec(file::NODES) + 80 * leafy + 64;
-    let live = sec(file::NODES) + 80 * leafy + 76;
+    // A leaf of 15 slots past the last: the leaf counts (a nibble each) at byte 64.
+    let counts = sec(file::NODES) + size * leafy + 64;
     let mut b = bytes.clone();
-    b[counts..counts + 4].copy_from_slice(&0u32.to_le_bytes());
-    b[live] = 0xff;
-    expect("empty-leaf", &b, "holds no slots");
+    b[counts..counts + 4].copy_from_slice(&0xFFFF_FFFFu32.to_le_bytes());
+    b[lb..lb + 4].copy_from_slice(&(c.points() as u32 - 8).to_le_bytes());
+    expect("long-leaf", &b, "leaf child");
+    // The block header: origin f32[3] (a NaN first coordinate marks a wide block, its index
+    // in the second's bits), the stream offset u32, the codes u64.
     let blk = sec(file::BLOCKS);
-    put("wide", blk + 24, &7u32.to_le_bytes(), "wide block");
+    let mut wide = f32::NAN.to_le_bytes().to_vec();
+    wide.extend_from_slice(&7u32.to_le_bytes());
     put(
-        "exc-base",
+        "wide",
+        blk,
+        &wide,
+        "point block 0: wide block 7 out of range",
+    );
+    put(
+        "base",
         blk + 12,
         &(u32::MAX - 1).to_le_bytes(),
-        "exceptions",
+        "point block 0: predecessor entries",
     );
-    let mut b = bytes.clone();
-    b[blk + 16..blk + 24].copy_from_slice(&u64::MAX.to_le_bytes());
-    b[blk + 28..blk + 32].copy_from_slice(&(u32::MAX - 1).to_le_bytes());
-    expect("near-base", &b, "near predecessors");
     put(
         "prev0",
         blk + 16,
-        &1u64.to_le_bytes(),
+        &0u64.to_le_bytes(),
         "slot 0 has the previous slot",
     );
-    // The first near difference sent below slot 0 (this small scene's slots are < 32768).
+    // A root's or an explicit predecessor's 4-byte entry sent past the last slot.
+    let far = (0..c.points() as u32)
+        .find(|&s| {
+            let p = c.points.parent(s);
+            p == NO_PARENT || (i64::from(p) - i64::from(s)).abs() > 32767
+        })
+        .expect("a root");
+    let mut at = None;
+    c.points.footprint(far, |a, off, len| {
+        if a == 3 {
+            at = Some((off, len));
+        }
+    });
+    let (off, len) = at.unwrap();
+    assert_eq!(len, 4);
     put(
-        "near",
-        sec(file::NEAR),
-        &i16::MIN.to_le_bytes(),
-        "near predecessor -",
+        "far",
+        sec(file::PREDECESSORS) + off,
+        &(c.points() as u32 + 5).to_le_bytes(),
+        &format!("explicit predecessor {} out of range", c.points() + 5),
     );
     // A flipped byte in the offsets is a value, not checked on open; the full check finds it.
     let mut b = bytes.clone();
@@ -1091,7 +1116,7 @@ fn subtrees_are_contiguous() {
             *r = (r.0.min(lo), r.1.max(hi), r.2 + c);
         };
         for k in 0..8 {
-            if nodes[i].live >> k & 1 == 0 {
+            if nodes[i].live() >> k & 1 == 0 {
                 continue;
             }
             let c = nodes[i].child(k);
