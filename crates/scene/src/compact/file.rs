@@ -10,9 +10,9 @@
 //! tree's structure ([`qnode::validate_tree`]: children in range and after their parent,
 //! reached once, the depth within the traversal stack, leaves inside the slots) and the points'
 //! ([`PointStore::from_parts`]: one block per 32 slots, wide blocks and predecessor entries
-//! in range, every predecessor a slot or a root), so a file that passes cannot make a query read out of bounds or
-//! loop. Not read on open: the node planes, the offsets, the wide spheres and the attributes
-//! (`verify_scene_file` checks every section's CRC).
+//! in range, every predecessor a slot or a root), so a file that passes cannot make a query
+//! read out of bounds or loop. Not read on open: the node planes, the offsets, the wide
+//! spheres and the attributes (`verify_scene_file` checks every section's CRC).
 
 use std::path::Path;
 use std::sync::Arc;

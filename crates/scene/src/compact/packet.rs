@@ -642,23 +642,52 @@ fn wide_loop<const K: usize, F>(
         child: ROOT,
         rows: [0.0; 6],
     };
+    // How far apart the rays' directions are (largest per-axis range): at entry distance `t`
+    // the packet's rays are up to `t · spread` apart.
+    let spread = {
+        let (mut lo, mut hi) = ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]);
+        let mut m = class;
+        while m != 0 {
+            let (r, l) = split(m.trailing_zeros());
+            m &= m - 1;
+            for a in 0..3 {
+                lo[a] = lo[a].min(rays[r][l].dir[a]);
+                hi[a] = hi[a].max(rays[r][l].dir[a]);
+            }
+        }
+        (0..3).map(|a| hi[a] - lo[a]).fold(0.0f32, f32::max)
+    };
     loop {
-        let act = cur.lanes;
-        if cur.child.count > 0 {
-            // The per-ray test of the leaf's box, with the lanes' current `t_max`.
+        // The per-ray test of the entry's box, with the lanes' current `t_max`: always for a
+        // leaf, and for a node smaller than the packet's width where its box begins. The
+        // frustum keeps every lane of the packets, so where the boxes are smaller than the
+        // packet (a sparse scene seen from afar) most of its rays miss most of the boxes the
+        // frustum meets and would walk their subtrees for nothing; where they are larger (the
+        // dense views) nearly every ray hits them and the test would cost without culling.
+        let small = || {
+            let extent = (cur.rows[1] - cur.rows[0])
+                .max(cur.rows[3] - cur.rows[2])
+                .max(cur.rows[5] - cur.rows[4]);
+            extent < cur.key * spread
+        };
+        let act = if cur.child.count == 0 && (cur.child.index == ROOT.index || !small()) {
+            cur.lanes
+        } else {
             let mut m = 0u64;
             for r in 0..K {
-                let b = byte(act, r);
+                let b = byte(cur.lanes, r);
                 if b != 0 {
                     let (h, _) = slab(pre, &cur.rows, &org[r], &inv[r], tfar[r]);
                     m |= u64::from(h & b) << (PACKET * r);
                 }
             }
-            if m != 0 {
-                store(t_max, &tfar);
-                leaf_packets(leaf, m, cur.child, t_max);
-                tfar = load(t_max);
-            }
+            m
+        };
+        if act == 0 {
+        } else if cur.child.count > 0 {
+            store(t_max, &tfar);
+            leaf_packets(leaf, act, cur.child, t_max);
+            tfar = load(t_max);
         } else if act.count_ones() <= 1 {
             store(t_max, &tfar);
             wide_singles(nodes, cur.child, rays, act, t_min, t_max, leaf);
@@ -687,11 +716,7 @@ fn wide_loop<const K: usize, F>(
                     lanes: act,
                     key: keys[j],
                     child,
-                    rows: if child.count > 0 {
-                        rows(&planes, j)
-                    } else {
-                        [0.0; 6]
-                    },
+                    rows: rows(&planes, j),
                 };
                 // Insertion sort onto the stack, farthest lowest (as the single-ray loop).
                 let mut k = sp;
