@@ -849,19 +849,20 @@ fn mutated_files_convert_as_they_load() {
     );
 }
 
-/// A TRX whose members are deflated and compress far better than 4:1 (the loader reserves
-/// no more than 4× the packed size): the conversion reads its positions in whole vertices
-/// all the same, and gives the loaded arrays and attribute ranges.
-#[test]
-fn a_deflated_trx_converts_as_it_loads() {
+/// Writes a TRX of `lines` streamlines of `per` vertices (a 10³ grid, identity
+/// `VOXEL_TO_RASMM`), its members stored by `method`: vertex `i` at `position(i)`, then the
+/// `dpv` members `(file name, bytes)` in order.
+fn write_trx(
+    path: &Path,
+    method: zip::CompressionMethod,
+    (lines, per): (usize, usize),
+    position: impl Fn(usize) -> [f32; 3],
+    dpv: &[(&str, Vec<u8>)],
+) {
     use std::io::Write;
-    let d = out_dir("streamed-trx-deflated");
-    let (lines, per) = (1000usize, 1000usize);
     let nv = lines * per;
-    let path = d.join("deflated.trx");
-    let mut z = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
-    let opts = zip::write::SimpleFileOptions::default()
-        .compression_method(zip::CompressionMethod::Deflated);
+    let mut z = zip::ZipWriter::new(std::fs::File::create(path).unwrap());
+    let opts = zip::write::SimpleFileOptions::default().compression_method(method);
     let header = format!(
         "{{\"DIMENSIONS\": [10, 10, 10], \"VOXEL_TO_RASMM\": [[1,0,0,0],[0,1,0,0],[0,0,1,0],\
          [0,0,0,1]], \"NB_VERTICES\": {nv}, \"NB_STREAMLINES\": {lines}}}"
@@ -870,8 +871,7 @@ fn a_deflated_trx_converts_as_it_loads() {
     z.write_all(header.as_bytes()).unwrap();
     z.start_file("positions.3.float32", opts).unwrap();
     for i in 0..nv {
-        let t = (i % per) as f32 * 0.5;
-        for v in [t, (i / per % 4) as f32, 1.0] {
+        for v in position(i) {
             z.write_all(&v.to_le_bytes()).unwrap();
         }
     }
@@ -879,11 +879,31 @@ fn a_deflated_trx_converts_as_it_loads() {
     for k in 0..=lines {
         z.write_all(&((k * per) as u64).to_le_bytes()).unwrap();
     }
-    z.start_file("dpv/fa.float32", opts).unwrap();
-    for i in 0..nv {
-        z.write_all(&((i % 7) as f32 * 0.1).to_le_bytes()).unwrap();
+    for (name, bytes) in dpv {
+        z.start_file(format!("dpv/{name}"), opts).unwrap();
+        z.write_all(bytes).unwrap();
     }
     z.finish().unwrap();
+}
+
+/// A TRX whose members are deflated and compress far better than 4:1 (the loader reserves
+/// no more than 4× the packed size): the conversion reads its positions in whole vertices
+/// all the same, and gives the loaded arrays and attribute ranges.
+#[test]
+fn a_deflated_trx_converts_as_it_loads() {
+    let d = out_dir("streamed-trx-deflated");
+    let (lines, per) = (1000usize, 1000usize);
+    let path = d.join("deflated.trx");
+    let fa: Vec<u8> = (0..lines * per)
+        .flat_map(|i| ((i % 7) as f32 * 0.1).to_le_bytes())
+        .collect();
+    write_trx(
+        &path,
+        zip::CompressionMethod::Deflated,
+        (lines, per),
+        |i| [(i % per) as f32 * 0.5, (i / per % 4) as f32, 1.0],
+        &[("fa.float32", fa)],
+    );
     let l = load(&path).unwrap();
     let (s, m) = convert(&path, &d.join("deflated.gtubes"), &PointRule::default());
     assert_eq!(bits(m.spheres()), bits(l.tubes.points()));
@@ -900,48 +920,35 @@ fn a_deflated_trx_converts_as_it_loads() {
 /// radius stays), with every rule.
 #[test]
 fn a_trx_radius_array_gives_the_radii() {
-    use std::io::Write;
     let d = out_dir("streamed-trx-radius");
     let (lines, per) = (5usize, 7usize);
     let nv = lines * per;
     let path = d.join("radius.trx");
-    let mut z = zip::ZipWriter::new(std::fs::File::create(&path).unwrap());
-    let opts =
-        zip::write::SimpleFileOptions::default().compression_method(zip::CompressionMethod::Stored);
-    let header = format!(
-        "{{\"DIMENSIONS\": [10, 10, 10], \"VOXEL_TO_RASMM\": [[1,0,0,0],[0,1,0,0],[0,0,1,0],\
-         [0,0,0,1]], \"NB_VERTICES\": {nv}, \"NB_STREAMLINES\": {lines}}}"
+    let fa: Vec<u8> = (0..nv)
+        .flat_map(|i| (i as f32 * 0.01).to_le_bytes())
+        .collect();
+    let radius: Vec<u8> = (0..nv)
+        .flat_map(|i| {
+            let r = match i {
+                3 => -0.5,
+                4 => f32::NAN,
+                _ => 0.05 + (i % 5) as f32 * 0.01,
+            };
+            half::f16::from_f32(r).to_le_bytes()
+        })
+        .collect();
+    let tube: Vec<u8> = (0..nv).flat_map(|_| 9.0f32.to_le_bytes()).collect();
+    write_trx(
+        &path,
+        zip::CompressionMethod::Stored,
+        (lines, per),
+        |i| [(i % per) as f32, (i / per) as f32, 0.5],
+        &[
+            ("fa.float32", fa),
+            ("radius.float16", radius),
+            ("TubeRadius.float32", tube),
+        ],
     );
-    z.start_file("header.json", opts).unwrap();
-    z.write_all(header.as_bytes()).unwrap();
-    z.start_file("positions.3.float32", opts).unwrap();
-    for i in 0..nv {
-        for v in [(i % per) as f32, (i / per) as f32, 0.5] {
-            z.write_all(&v.to_le_bytes()).unwrap();
-        }
-    }
-    z.start_file("offsets.uint64", opts).unwrap();
-    for k in 0..=lines {
-        z.write_all(&((k * per) as u64).to_le_bytes()).unwrap();
-    }
-    z.start_file("dpv/fa.float32", opts).unwrap();
-    for i in 0..nv {
-        z.write_all(&(i as f32 * 0.01).to_le_bytes()).unwrap();
-    }
-    z.start_file("dpv/radius.float16", opts).unwrap();
-    for i in 0..nv {
-        let r = match i {
-            3 => -0.5,
-            4 => f32::NAN,
-            _ => 0.05 + (i % 5) as f32 * 0.01,
-        };
-        z.write_all(&half::f16::from_f32(r).to_le_bytes()).unwrap();
-    }
-    z.start_file("dpv/TubeRadius.float32", opts).unwrap();
-    for _ in 0..nv {
-        z.write_all(&9.0f32.to_le_bytes()).unwrap();
-    }
-    z.finish().unwrap();
     let l = load(&path).unwrap();
     for (k, rule) in RULES.iter().enumerate() {
         let what = format!("radius.trx rule {k}");
