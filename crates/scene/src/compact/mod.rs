@@ -104,7 +104,7 @@ pub use points::BLOCK as POINT_BLOCK;
 type Group = ([Sphere; 4], [Sphere; 4], u32, u32);
 
 /// What the grid snap changed (module docs).
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct SnapReport {
     /// The grid step: a power of two, `ulp · 2^k` for the smallest `k` that lets nearly every
     /// block of points use 16-bit offsets ([`CompactScene::from_scene`]).
@@ -116,7 +116,7 @@ pub struct SnapReport {
 }
 
 /// Counts of the encoding, for reports and tuning.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct CompactStats {
     /// Quantized nodes.
     pub nodes: usize,
@@ -282,13 +282,14 @@ impl CompactScene {
 
     /// Counts of the encoding.
     pub fn stats(&self) -> CompactStats {
+        let c = self.points.counts();
         CompactStats {
             nodes: self.nodes.len(),
             blocks: self.points.blocks(),
             wide_blocks: self.points.wide_blocks(),
-            explicit_predecessors: self.points.counts().explicit,
-            near_predecessors: self.points.counts().near1 + self.points.counts().near2,
-            short_predecessors: self.points.counts().near1,
+            explicit_predecessors: c.explicit,
+            near_predecessors: c.near1 + c.near2,
+            short_predecessors: c.near1,
         }
     }
 

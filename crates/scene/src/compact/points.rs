@@ -533,11 +533,18 @@ impl PointStore {
     /// says ([`decode_pred`]). Returns the slot (a root's own) and whether there is one.
     #[inline(always)]
     fn pick(&self, blk: &Block, slot: u32, lane: usize) -> (u32, bool) {
-        let code = (blk.codes >> (2 * lane)) & 3;
-        let w = self.word(blk.base as usize + entry_at(blk.codes, lane) as usize);
-        let p = decode_pred(code, slot, w);
+        let p = self.pred_in(blk, slot, lane);
         let root = p == NO_PARENT;
         (if root { slot } else { p }, !root)
+    }
+
+    /// The predecessor of `slot`, lane `lane` of block `blk`, or [`NO_PARENT`]: the 4 bytes
+    /// at its entry, kept as its code says ([`decode_pred`]).
+    #[inline(always)]
+    fn pred_in(&self, blk: &Block, slot: u32, lane: usize) -> u32 {
+        let code = (blk.codes >> (2 * lane)) & 3;
+        let w = self.word(blk.base as usize + entry_at(blk.codes, lane) as usize);
+        decode_pred(code, slot, w)
     }
 
     /// [`PointStore::sphere`] with the decode of a block of 16-bit offsets in SSE2 ([`decode1`]:
@@ -572,13 +579,10 @@ impl PointStore {
     /// The predecessor slot of `slot`, or [`NO_PARENT`].
     #[inline(always)]
     pub(crate) fn parent(&self, slot: u32) -> u32 {
-        let i = slot as usize % BLOCK;
-        let b = &self.blocks[slot as usize / BLOCK];
-        let code = (b.codes >> (2 * i)) & 3;
-        decode_pred(
-            code,
+        self.pred_in(
+            &self.blocks[slot as usize / BLOCK],
             slot,
-            self.word(b.base as usize + entry_at(b.codes, i) as usize),
+            slot as usize % BLOCK,
         )
     }
 
