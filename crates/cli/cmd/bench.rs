@@ -445,8 +445,6 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
         compact,
     } = report;
     let layout = if compact.is_some() { "compact" } else { "f32" };
-    let snap = compact.map(|(s, _)| s);
-    let stats = compact.map(|(_, c)| c);
     let variant = a.variant.unwrap_or_default().name();
     // Every variant goes through the shipped renderers' loop (`Traceable`).
     let frame_loop = "render";
@@ -456,7 +454,7 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
     let mrays_cpu = rays / (cpu_s / threads as f64) * 1e-6;
     let renderer = format!("{:?}", req.render.renderer).to_lowercase();
     if a.json {
-        let v = json!({
+        let mut v = json!({
             "harness": "gtubes", "renderer": renderer,
             "fps": 1.0 / frame_s, "input": a.input, "width": w, "height": h, "threads": threads,
             "points": points, "links": mem.links,
@@ -469,14 +467,10 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
             "volume_voxel_bytes": volume.map(|v| v.0),
             "volume_acceleration_bytes": volume.map(|v| v.1),
             "layout": layout, "attribute_bytes": attributes,
-            "snap_step": snap.map(|s| s.step), "snap_ulp": snap.map(|s| s.ulp),
-            "snap_max_displacement": snap.map(|s| s.max_displacement),
-            "compact_nodes": stats.map(|c| c.nodes),
-            "compact_wide_blocks": stats.map(|c| c.wide_blocks),
-            "compact_explicit_predecessors": stats.map(|c| c.explicit_predecessors),
-            "compact_near_predecessors": stats.map(|c| c.near_predecessors),
-            "compact_short_predecessors": stats.map(|c| c.short_predecessors),
         });
+        for (k, x) in gtubes_request::info::compact_json_or_null(compact) {
+            v[k] = x;
+        }
         println!("{v}");
     } else {
         println!(
@@ -500,7 +494,7 @@ fn run_on(a: &BenchArgs, dist: Option<&crate::dist::Dist>) -> Result<()> {
         );
         println!("primitives   {}   (BVH primitives)", mem.primitives);
         println!("layout       {layout}   (attributes {attributes} bytes, apart)");
-        if let (Some(s), Some(c)) = (snap, stats) {
+        if let Some((s, c)) = compact {
             println!(
                 "snap         {} nodes; {}",
                 c.nodes,

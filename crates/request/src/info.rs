@@ -273,6 +273,20 @@ pub fn compact_json(
     }
 }
 
+/// [`compact_json`] of a compact scene's figures, or its keys with `null` values for a scene
+/// in the `f32` layout (`bench --json` reports the same keys for both).
+pub fn compact_json_or_null(
+    compact: Option<(gtubes_scene::SnapReport, gtubes_scene::CompactStats)>,
+) -> serde_json::Map<String, Value> {
+    match compact {
+        Some((s, c)) => compact_json(&s, &c),
+        None => compact_json(&Default::default(), &Default::default())
+            .into_iter()
+            .map(|(k, _)| (k, Value::Null))
+            .collect(),
+    }
+}
+
 /// The compact layout in one line of `info` and `bench`: the grid, the blocks kept in `f32`
 /// and how the predecessors that are not the previous slot are stored.
 pub fn compact_line(snap: &gtubes_scene::SnapReport, stats: &gtubes_scene::CompactStats) -> String {
